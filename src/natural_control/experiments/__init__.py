@@ -1,0 +1,17 @@
+"""The paper's experiments, one module each; ``EXPERIMENTS`` maps CLI names to modules."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from ..errors import InputError
+from . import discounted, horizon, initial_states
+
+EXPERIMENTS: dict[str, ModuleType] = {m.NAME: m for m in (horizon, initial_states, discounted)}
+
+
+def get_experiment(name: str) -> ModuleType:
+    """The experiment module called ``name``; InputError naming the known ones otherwise."""
+    if name not in EXPERIMENTS:
+        raise InputError(f"unknown experiment {name!r}; choose one of {', '.join(EXPERIMENTS)}.")
+    return EXPERIMENTS[name]

@@ -1,0 +1,67 @@
+"""Appendix A3: discounted cost ratio of greedy to optimal, closed form versus policy evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..plotting import figure
+from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
+from ..task import TrackingTask, validate_parameters
+
+NAME = "discounted"
+TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
+COLUMNS = ["p", "alpha", "optimal", "greedy", "ratio", "closed_form", "limit"]
+_PAPER = {
+    "radius": 4,
+    "p": [0.0, 0.25, 0.5, 0.75, 0.9],
+    "alpha": [round(a, 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99],
+    "policy_horizon": 300,
+    "optimal_start": [[0, 1], [0, 0]],
+    "greedy_start": [[0, 0], [0, 0]],
+    "boundary": "reference",
+}
+SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+
+
+def validate(settings: dict) -> None:
+    for p in settings["p"]:
+        validate_parameters(settings["radius"], p, settings["boundary"])
+    if any(not 0 < a < 1 for a in settings["alpha"]):
+        raise InputError(f"every discount factor alpha must lie in (0, 1), got {settings['alpha']}.")
+
+
+def units(settings: dict) -> list[dict]:
+    return [{"p": p} for p in settings["p"]]
+
+
+def run_unit(settings: dict, p: float) -> list[dict]:
+    """The stationary optimal policy is the long-horizon DP policy at period 0 (Table t2)."""
+    task = TrackingTask(settings["radius"], p, settings["boundary"])
+    optimal_policy = dynamic_programming(task, settings["policy_horizon"]).controls[0]
+    greedy_policy = greedy_controls(task)
+    i_opt, i_greedy = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
+    rows = []
+    for alpha in settings["alpha"]:
+        optimal = evaluate_discounted(task, optimal_policy, alpha)[i_opt]
+        greedy = evaluate_discounted(task, greedy_policy, alpha)[i_greedy]
+        rows.append({
+            "p": p, "alpha": alpha, "optimal": optimal, "greedy": greedy, "ratio": greedy / optimal,
+            "closed_form": discounted_ratio(p, alpha), "limit": 1 + 1 / (1 - p) if p < 1 else np.inf,
+        })
+    return rows
+
+
+def plot(rows: list[dict], settings: dict):
+    fig, (ax,) = figure(width=6.0, height=4.5)
+    fine = np.linspace(min(settings["alpha"]), max(settings["alpha"]), 200)
+    for colour, p in zip(["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"] * 10, settings["p"]):
+        mine = [r for r in rows if r["p"] == p]
+        ax.plot(fine, [discounted_ratio(p, a) for a in fine], "-", color=colour, lw=1.2)
+        ax.plot([r["alpha"] for r in mine], [r["ratio"] for r in mine], "o", color=colour, mfc="none",
+                label=f"p = {p:g}")
+    ax.plot([], [], "k-", lw=1.2, label=r"closed form $\alpha + \alpha^2/(1-\alpha p)$")
+    ax.plot([], [], "ko", mfc="none", label="policy evaluation")
+    ax.set(title=TITLE, xlabel=r"discount factor $\alpha$", ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$")
+    ax.legend(loc="upper left")
+    return fig

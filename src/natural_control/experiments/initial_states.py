@@ -1,0 +1,58 @@
+"""Figure 'result6': optimal and greedy cost versus horizon from several initial states."""
+
+from __future__ import annotations
+
+from ..plotting import figure
+from ..task import TrackingTask
+from .horizon import horizon_curves
+
+NAME = "initial-states"
+TITLE = "Expected total cost versus horizon from different initial states"
+COLUMNS = ["start", "ax", "ay", "bx", "by", "horizon", "optimal", "greedy"]
+_PAPER = {
+    "radius": 4,
+    "p": 0.0,
+    "horizon": 30,
+    "starts": [[[0, 1], [0, 0]], [[3, 0], [0, 0]], [[4, 0], [0, 0]]],
+    "boundary": "reference",
+}
+SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+
+
+def validate(settings: dict) -> None:
+    task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
+    for start in settings["starts"]:
+        task.index(*start)
+
+
+def state_label(start) -> str:
+    (ax, ay), (bx, by) = start
+    return f"(({ax},{ay}),({bx},{by}))"
+
+
+def units(settings: dict) -> list[dict]:
+    return [{"start": state_label(start)} for start in settings["starts"]]
+
+
+def run_unit(settings: dict, start: str) -> list[dict]:
+    task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
+    (ax, ay), (bx, by) = state = next(s for s in settings["starts"] if state_label(s) == start)
+    curves = horizon_curves(task, settings["horizon"], state, state)
+    return [
+        {"start": start, "ax": ax, "ay": ay, "bx": bx, "by": by, "horizon": h, "optimal": o, "greedy": g}
+        for h, (o, g) in enumerate(curves, start=1)
+    ]
+
+
+def plot(rows: list[dict], settings: dict):
+    fig, (ax,) = figure(width=6.0, height=4.5)
+    colours = ["tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
+    for colour, start in zip(colours * 10, dict.fromkeys(r["start"] for r in rows)):
+        mine = [r for r in rows if r["start"] == start]
+        h = [r["horizon"] for r in mine]
+        ax.plot(h, [r["optimal"] for r in mine], "o-", color=colour, mfc="none", ms=4, label=f"optimal {start}")
+        ax.plot(h, [r["greedy"] for r in mine], "+--", color=colour, ms=6, label=f"greedy {start}")
+    ax.set(title=f"{TITLE}\n(p = {settings['p']:g}, R = {settings['radius']})",
+           xlabel="horizon N (time periods)", ylabel="expected total cost")
+    ax.legend(ncols=2, loc="upper left")
+    return fig

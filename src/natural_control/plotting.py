@@ -1,0 +1,29 @@
+"""One figure style for every experiment: legible at paper size."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+STYLE = {
+    "font.size": 11,
+    "axes.titlesize": 12,
+    "axes.labelsize": 11,
+    "legend.fontsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+}
+OPTIMAL = {"color": "tab:blue", "marker": "o", "markerfacecolor": "none", "linestyle": "none", "label": "optimal"}
+GREEDY = {"color": "tab:red", "marker": "+", "markersize": 8, "linestyle": "none", "label": "greedy"}
+FITTED = {"color": "black", "marker": "x", "markersize": 5, "linestyle": "none", "label": "fitted VI"}
+
+
+def figure(ncols: int = 1, width: float = 5.5, height: float = 4.0):
+    """A new figure with ``ncols`` axes in the package style; returns (figure, list of axes)."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False, layout="constrained")
+    return fig, list(axes.ravel())

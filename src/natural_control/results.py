@@ -1,0 +1,87 @@
+"""Writing results: atomic CSV, PNG and JSON manifest files.
+
+Every file is written to a temporary name in its own folder and moved into place, so an
+interrupted run never leaves a half-written file under the final name.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+import tempfile
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .errors import InputError
+
+
+def writable_path(path: str | os.PathLike, *, directory: bool = False) -> Path:
+    """Check (creating folders as needed) that ``path`` can be written; InputError if not."""
+    path = Path(path)
+    folder = path if directory else path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"cannot create the output folder {str(folder)!r}: {error.strerror}.") from None
+    if not directory and path.is_dir():
+        raise InputError(f"the output path {str(path)!r} is a folder; give a file name.")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"the output folder {str(folder)!r} is not writable.")
+    return path
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[io.IOBase], None], binary: bool = False) -> None:
+    """Call ``write(file)`` on a temporary file beside ``path``, then rename it into place."""
+    path = Path(path)
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(descriptor, "wb" if binary else "w", **({} if binary else {"newline": ""})) as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def format_value(value: Any) -> Any:
+    """Integral floats as integers (``10``, not ``10.0``); other values as Python writes them."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer() and abs(value) < 1e16:
+        return str(int(value))
+    return value
+
+
+def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> None:
+    """Write ``rows`` (dicts) with ``columns`` in that order."""
+
+    def write(file: io.IOBase) -> None:
+        writer = csv.DictWriter(file, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: format_value(row[key]) for key in columns})
+
+    atomic_write(path, write)
+
+
+def write_manifest(path: str | os.PathLike, **payload: Any) -> None:
+    """JSON manifest: the given payload plus the package version and platform."""
+    manifest = {"package": "natural-control", "version": __version__, "python": platform.python_version(), **payload}
+    atomic_write(path, lambda file: json.dump(manifest, file, indent=2, sort_keys=False, default=str))
+
+
+def save_figure(figure, path: str | os.PathLike) -> None:
+    """Save a Matplotlib figure as PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    atomic_write(path, lambda file: figure.savefig(file, format="png", dpi=150, bbox_inches="tight"), binary=True)
+    plt.close(figure)

@@ -1,0 +1,129 @@
+"""Exact solvers on the tracking task: dynamic programming, greedy, policy evaluation.
+
+Everything works on whole arrays of states; the only Python loops run over periods and
+over the three target moves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import identity
+from scipy.sparse.linalg import spsolve
+
+from .errors import InputError
+from .task import CONTROLS, MOVES, TrackingTask
+
+DEAD = -1
+"""Control recorded for a state with no allowed control (constrained mode); its value is inf."""
+
+Policy = np.ndarray | Callable[[int], np.ndarray]
+"""A policy: controls per state ``(n,)`` (stationary), per period and state ``(N, n)``, or a
+function of the period returning ``(n,)``."""
+
+
+@dataclass(frozen=True)
+class DynamicProgram:
+    """Finite-horizon optimum: ``values[k]`` is the cost-to-go at period k (``values[N] = 0``)
+    and ``controls[k]`` the optimal control index at period k (``DEAD`` where none is allowed)."""
+
+    values: np.ndarray
+    controls: np.ndarray
+
+
+def validate_horizon(horizon: int) -> None:
+    if not float(horizon).is_integer() or horizon < 1:
+        raise InputError(f"horizon must be an integer >= 1, got {horizon}.")
+
+
+def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First minimiser over controls of ``scores`` (n, 3) and its value; DEAD where all are inf."""
+    controls = np.argmin(scores, axis=1)
+    best = scores[np.arange(len(scores)), controls]
+    return np.where(np.isinf(best) & (best > 0), DEAD, controls), best
+
+
+def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
+    """Backward induction over ``horizon`` periods with terminal cost 0."""
+    validate_horizon(horizon)
+    values = np.zeros((horizon + 1, task.n_states))
+    controls = np.empty((horizon, task.n_states), dtype=np.int8)
+    for k in range(horizon - 1, -1, -1):
+        controls[k], best = choose(task.expected_next(values[k + 1]))
+        values[k] = task.cost + best
+    return DynamicProgram(values, controls)
+
+
+def greedy_controls(task: TrackingTask) -> np.ndarray:
+    """The greedy policy: minimise the expected next-period cost ``E|a + u - b2|^2``.
+
+    Reference semantics ignore D altogether; constrained mode chooses among allowed controls.
+    """
+    nxt = task.a[:, None, None, :] + CONTROLS[None, :, None, :] - MOVES[None, None, :, :]
+    expected = (task.probabilities[:, None, :] * (nxt**2).sum(axis=-1)).sum(axis=2)
+    return choose(np.where(task.allowed, expected, np.inf))[0]
+
+
+def policy_table(policy: Policy, horizon: int, n_states: int) -> np.ndarray:
+    """Controls per period and state, shape (horizon, n), from any accepted policy form."""
+    if callable(policy):
+        table = np.stack([np.asarray(policy(k)) for k in range(horizon)])
+    else:
+        table = np.asarray(policy)
+        if table.ndim == 1:
+            table = np.broadcast_to(table, (horizon, len(table)))
+    if table.shape != (horizon, n_states):
+        raise InputError(
+            f"a policy must give one control per state ({n_states}) for each of {horizon} periods, "
+            f"got shape {table.shape}."
+        )
+    if table.size and (table.min() < DEAD or table.max() > 2):
+        raise InputError("policy controls must be indices 0, 1, 2 into the control list (or -1 for dead).")
+    return table
+
+
+def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndarray:
+    """Expected total cost of a policy: ``values[k]`` from period k on, shape (N+1, n).
+
+    A successor outside D contributes nothing under reference semantics and makes the value
+    inf under constrained semantics; so does a DEAD control.
+    """
+    validate_horizon(horizon)
+    table = policy_table(policy, horizon, task.n_states)
+    values = np.zeros((horizon + 1, task.n_states))
+    for k in range(horizon - 1, -1, -1):
+        if k == horizon - 1 or not np.array_equal(table[k], table[k + 1]):
+            transitions, offset = task.policy_operator(np.maximum(table[k], 0))
+        step = offset + transitions @ values[k + 1]
+        values[k] = np.where(table[k] == DEAD, np.inf, task.cost + step)
+    return values
+
+
+def evaluate_discounted(task: TrackingTask, controls: np.ndarray, alpha: float) -> np.ndarray:
+    """Discounted infinite-horizon cost of a stationary policy: solve ``(I - alpha P_mu) J = g``.
+
+    Leaving-D mass is dropped under reference semantics. Under constrained semantics a state
+    whose policy can leave D, is DEAD, or reaches such a state has value inf.
+    """
+    if not 0.0 < alpha < 1.0:
+        raise InputError(f"the discount factor alpha must lie in (0, 1), got {alpha}.")
+    controls = np.asarray(controls)
+    transitions, offset = task.policy_operator(np.maximum(controls, 0))
+    system = (identity(task.n_states, format="csc") - alpha * transitions).tocsc()
+    values = spsolve(system, task.cost)
+    if task.boundary == "constrained":
+        bad = (controls == DEAD) | np.isinf(offset)
+        while True:
+            grown = bad | (transitions @ bad.astype(float) > 0)
+            if (grown == bad).all():
+                break
+            bad = grown
+        values = np.where(bad, np.inf, values)
+    return values
+
+
+def discounted_ratio(p: float, alpha: float) -> float:
+    """Appendix A3: greedy over optimal discounted cost, ``alpha + alpha^2 / (1 - alpha p)``."""
+    return alpha + alpha**2 / (1.0 - alpha * p)

@@ -1,0 +1,211 @@
+"""The tracking task of SPEC section 1: a controllable Markov chain held as arrays.
+
+A state is ``(a, b)``: ``a = c - t`` (tracker minus target) in ``D = {-R..R}^2`` and ``b``
+the target's previous move. Successor indices, probabilities and costs are precomputed
+once so that every solver works on whole arrays, never on one state at a time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .errors import InputError
+
+MOVES = np.array([(0, 1), (0, 0), (1, 1)])
+"""Target moves ``T = [r, s, d]`` in SPEC order."""
+MOVE_NAMES = ("r", "s", "d")
+CONTROLS = np.array([(1, 0), (0, 1), (0, 0)])
+"""Tracker controls ``U`` in SPEC order; argmins keep the first minimiser in this order."""
+PROBABILITY_FLOOR = 1e-10
+"""Transitions with probability at or below this do not exist."""
+OUTSIDE_PENALTY = 1e6
+"""Reference semantics: the running sum becomes this when a successor leaves ``D``."""
+BOUNDARIES = ("reference", "constrained")
+OUTSIDE = -1
+"""Successor index of a move that leaves ``D``."""
+
+
+def chain_matrix(p: float) -> np.ndarray:
+    """Target chain ``P[b, b2]`` over ``T``: r->r p, r->s 1-p, s->d 1, d->r 1."""
+    return np.array([[p, 1.0 - p, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+def n_states_for_radius(radius: int) -> int:
+    """``n = 3 (2R+1)^2``."""
+    return 3 * (2 * radius + 1) ** 2
+
+
+def radius_for_states(n_states: int) -> int:
+    """The radius whose task has exactly ``n_states`` states, or an InputError naming neighbours."""
+    radius = int(round((np.sqrt(max(n_states, 0) / 3) - 1) / 2))
+    if radius >= 1 and n_states_for_radius(radius) == n_states:
+        return radius
+    below = max(1, radius if n_states_for_radius(radius) < n_states else radius - 1)
+    nearest = sorted({n_states_for_radius(r) for r in (below, below + 1)})
+    raise InputError(
+        f"{n_states} is not a valid number of states (3(2R+1)^2 with R >= 1); "
+        f"the nearest valid counts are {' and '.join(map(str, nearest))}."
+    )
+
+
+def validate_parameters(radius: int, p: float, boundary: str = "reference") -> None:
+    """Raise InputError for a radius below 1, ``p`` outside [0, 1] or an unknown boundary."""
+    if not float(radius).is_integer() or radius < 1:
+        raise InputError(f"radius must be an integer >= 1, got {radius}.")
+    if not 0.0 <= p <= 1.0:
+        raise InputError(f"p must lie in [0, 1], got {p}.")
+    if boundary not in BOUNDARIES:
+        raise InputError(f"unknown boundary mode {boundary!r}; choose one of {', '.join(BOUNDARIES)}.")
+
+
+@dataclass(frozen=True)
+class TrackingTask:
+    """The benchmark task for radius ``R``, chain parameter ``p`` and a boundary mode.
+
+    ``boundary="reference"`` reproduces the published code (SPEC "Leaving D");
+    ``"constrained"`` allows a control only if every successor stays in ``D``.
+    """
+
+    radius: int
+    p: float
+    boundary: str = "reference"
+
+    def __post_init__(self) -> None:
+        validate_parameters(self.radius, self.p, self.boundary)
+
+    @property
+    def side(self) -> int:
+        return 2 * self.radius + 1
+
+    @property
+    def n_states(self) -> int:
+        return n_states_for_radius(self.radius)
+
+    @cached_property
+    def positions(self) -> np.ndarray:
+        """All ``a`` in ``D``, ascending lexicographic order of ``(a_x, a_y)``: shape (side^2, 2)."""
+        r = np.arange(-self.radius, self.radius + 1)
+        ax, ay = np.meshgrid(r, r, indexing="ij")
+        return np.column_stack([ax.ravel(), ay.ravel()])
+
+    @cached_property
+    def a(self) -> np.ndarray:
+        """Position of every state, shape (n, 2)."""
+        return np.repeat(self.positions, 3, axis=0)
+
+    @cached_property
+    def move(self) -> np.ndarray:
+        """Index into ``MOVES`` of every state's previous target move, shape (n,)."""
+        return np.tile(np.arange(3), len(self.positions))
+
+    @property
+    def b(self) -> np.ndarray:
+        """Previous target move of every state, shape (n, 2)."""
+        return MOVES[self.move]
+
+    @cached_property
+    def cost(self) -> np.ndarray:
+        """Cost of a period ``g(i) = |a|^2``, shape (n,)."""
+        return (self.a**2).sum(axis=1).astype(float)
+
+    @cached_property
+    def probabilities(self) -> np.ndarray:
+        """``p(b2 | b_i)`` for every state and next move in ``T`` order, shape (n, 3)."""
+        return chain_matrix(self.p)[self.move]
+
+    @cached_property
+    def exists(self) -> np.ndarray:
+        """Which transitions exist (probability above the floor), shape (n, 3)."""
+        return self.probabilities > PROBABILITY_FLOOR
+
+    @cached_property
+    def successors(self) -> np.ndarray:
+        """Index of the next state for every (state, control, next move), OUTSIDE if it leaves D.
+
+        Shape (n, 3 controls, 3 moves).
+        """
+        nxt = self.a[:, None, None, :] + CONTROLS[None, :, None, :] - MOVES[None, None, :, :]
+        inside = (np.abs(nxt) <= self.radius).all(axis=-1)
+        position = (nxt[..., 0] + self.radius) * self.side + (nxt[..., 1] + self.radius)
+        index = position * 3 + np.arange(3)[None, None, :]
+        return np.where(inside, index, OUTSIDE)
+
+    @cached_property
+    def leaves(self) -> np.ndarray:
+        """Whether an existing transition leaves D, shape (n, 3 controls, 3 moves)."""
+        return (self.successors == OUTSIDE) & self.exists[:, None, :]
+
+    @cached_property
+    def allowed(self) -> np.ndarray:
+        """Controls allowed at each state, shape (n, 3): all of them under reference semantics."""
+        if self.boundary == "reference":
+            return np.ones((self.n_states, 3), dtype=bool)
+        return ~self.leaves.any(axis=2)
+
+    def index(self, a: tuple[int, int], b: tuple[int, int]) -> int:
+        """State index of ``(a, b)``; InputError if ``a`` is outside D or ``b`` is not a move."""
+        matches = np.flatnonzero((MOVES == np.asarray(b)).all(axis=1))
+        if len(matches) == 0:
+            raise InputError(f"{tuple(b)} is not a target move; moves are {[tuple(m) for m in MOVES]}.")
+        ax, ay = a
+        if max(abs(ax), abs(ay)) > self.radius:
+            raise InputError(f"position {tuple(a)} lies outside D = {{-{self.radius}..{self.radius}}}^2.")
+        return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + matches[0])
+
+    def state(self, index: int) -> tuple[tuple[int, int], tuple[int, int]]:
+        """The ``(a, b)`` pair of a state index."""
+        return tuple(int(v) for v in self.a[index]), tuple(int(v) for v in self.b[index])
+
+    def _operator(self, weights: np.ndarray):
+        """Sparse (3n x n) matrix whose row ``u*n + i`` holds the weights of state i, control u."""
+        from scipy.sparse import csr_matrix
+
+        n = self.n_states
+        rows = (np.arange(3)[None, :, None] * n + np.arange(n)[:, None, None]).repeat(3, axis=2)
+        keep = weights > 0
+        return csr_matrix((weights[keep], (rows[keep], self.successors[keep])), shape=(3 * n, n))
+
+    @cached_property
+    def _control_operator(self) -> tuple:
+        """Operator and offsets that give ``expected_next`` (the DP and FVI rule)."""
+        inside = self.exists[:, None, :] & ~self.leaves
+        if self.boundary == "constrained":
+            offset = np.where(self.allowed, 0.0, np.inf)
+        else:
+            # The running sum restarts at the penalty after the last move that leaves D.
+            j = np.arange(3)
+            last_leave = np.where(self.leaves, j, -1).max(axis=2)
+            inside &= j[None, None, :] > last_leave[:, :, None]
+            offset = np.where(last_leave >= 0, OUTSIDE_PENALTY, 0.0)
+        return self._operator(np.where(inside, self.probabilities[:, None, :], 0.0)), offset
+
+    @cached_property
+    def _evaluation_operator(self) -> tuple:
+        """Operator and offsets of policy evaluation: leaving D adds nothing (reference) or inf."""
+        inside = self.exists[:, None, :] & ~self.leaves
+        offset = np.where(self.leaves.any(axis=2) & (self.boundary == "constrained"), np.inf, 0.0)
+        return self._operator(np.where(inside, self.probabilities[:, None, :], 0.0)), offset
+
+    def expected_next(self, values: np.ndarray) -> np.ndarray:
+        """Per control, the expectation of ``values`` over the next state, with the leaving-D rules.
+
+        Reference: successors are added in ``T`` order and one outside ``D`` REPLACES the running
+        sum by ``OUTSIDE_PENALTY`` (later ones keep adding). Constrained: a control that can leave
+        ``D`` gets ``inf``. Returns shape (n, 3 controls).
+        """
+        operator, offset = self._control_operator
+        return offset + (operator @ np.asarray(values, dtype=float)).reshape(3, -1).T
+
+    def policy_operator(self, controls: np.ndarray) -> tuple:
+        """Sparse ``P_mu`` (n x n) and offsets (n,) for one control per state (policy evaluation).
+
+        A successor outside D contributes nothing under reference semantics; under constrained
+        semantics the offset is inf where the control can leave D.
+        """
+        operator, offset = self._evaluation_operator
+        rows = np.arange(self.n_states)
+        controls = np.asarray(controls, dtype=np.intp)
+        return operator[controls * self.n_states + rows], offset[rows, controls]

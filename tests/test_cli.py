@@ -1,0 +1,97 @@
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from natural_control.cli import main
+
+
+def read_csv(path):
+    with open(path) as file:
+        return list(csv.DictReader(file))
+
+
+def test_values_writes_one_row_per_state_in_state_order(tmp_path):
+    out = tmp_path / "v.csv"
+    assert main(["values", "--radius", "4", "--horizon", "30", "--p", "0", "--out", str(out)]) == 0
+    rows = read_csv(out)
+    assert list(rows[0]) == ["ax", "ay", "bx", "by", "optimal", "greedy"]
+    assert len(rows) == 243
+    assert [rows[0][k] for k in ("ax", "ay", "bx", "by")] == ["-4", "-4", "0", "1"]
+    start = next(r for r in rows if (r["ax"], r["ay"], r["bx"], r["by"]) == ("0", "1", "0", "0"))
+    assert float(start["optimal"]) == 10
+    greedy_start = next(r for r in rows if (r["ax"], r["ay"], r["bx"], r["by"]) == ("0", "0", "0", "0"))
+    assert float(greedy_start["greedy"]) == 20
+    manifest = json.loads((tmp_path / "v.json").read_text())
+    assert manifest["settings"]["horizon"] == 30 and manifest["version"]
+
+
+def test_values_accepts_states_and_reports_dead_states(tmp_path):
+    out = tmp_path / "c.csv"
+    assert main(["values", "--states", "75", "--horizon", "5", "--p", "0.5", "--boundary", "constrained",
+                 "--out", str(out)]) == 0
+    rows = read_csv(out)
+    assert len(rows) == 75
+    assert any(r["optimal"] == "inf" for r in rows)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["values", "--radius", "0", "--horizon", "3", "--p", "0.5"], "radius"),
+    (["values", "--radius", "2", "--horizon", "0", "--p", "0.5"], "horizon"),
+    (["values", "--radius", "2", "--horizon", "3", "--p", "1.5"], "p must lie in [0, 1]"),
+    (["values", "--states", "100", "--horizon", "3", "--p", "0.5"], "75 and 147"),
+    (["values", "--radius", "2", "--horizon", "3", "--p", "0.5", "--boundary", "open"], "boundary"),
+    (["values", "--radius", "2", "--horizon", "3", "--p", "half"], "invalid float"),
+    (["run", "nonsense"], "unknown experiment"),
+    (["run", "horizon", "--radius", "x"], "--radius must be int"),
+    (["run", "discounted", "--seed", "3"], "no setting 'seed'"),
+])
+def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys, args, fragment):
+    if "--out" not in args:
+        args = args + ["--out", str(tmp_path / ("x.csv" if args[0] == "values" else "dir"))]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert fragment in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_unwritable_output_is_refused_before_work(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["values", "--radius", "1", "--horizon", "2", "--p", "0", "--out", str(blocker / "v.csv")]) == 2
+    assert "cannot create the output folder" in capsys.readouterr().err
+    assert main(["run", "horizon", "--out", str(blocker / "d")]) == 2
+
+
+@pytest.mark.parametrize("name", ["horizon", "initial-states", "discounted"])
+def test_run_writes_csv_png_and_manifest(tmp_path, name):
+    assert main(["run", name, "--out", str(tmp_path), "--no-progress"]) == 0
+    for suffix in (".csv", ".png", ".json"):
+        assert (tmp_path / f"{name}{suffix}").stat().st_size > 0
+    manifest = json.loads((tmp_path / f"{name}.json").read_text())
+    assert manifest["experiment"] == name and manifest["seconds"] >= 0
+    assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob(".*"))  # no checkpoint or temporary file left behind
+
+
+def test_horizon_experiment_reproduces_paper_curves(tmp_path):
+    main(["run", "horizon", "--out", str(tmp_path), "--no-progress"])
+    rows = {(float(r["p"]), int(r["horizon"])): r for r in read_csv(tmp_path / "horizon.csv")}
+    assert float(rows[0.0, 30]["optimal"]) == 10 and float(rows[0.0, 30]["greedy"]) == 20
+    assert float(rows[1.0, 30]["optimal"]) == 1 and float(rows[1.0, 30]["greedy"]) == 29
+    assert len(rows) == 60
+
+
+def test_overrides_change_settings(tmp_path):
+    main(["run", "initial-states", "--out", str(tmp_path), "--no-progress", "--horizon", "5",
+          "--starts", "1,1,0,0;2,2,1,1"])
+    rows = read_csv(tmp_path / "initial-states.csv")
+    assert {r["start"] for r in rows} == {"((1,1),(0,0))", "((2,2),(1,1))"} and len(rows) == 10
+
+
+def test_console_script_runs_as_module():
+    result = subprocess.run([sys.executable, "-m", "natural_control.cli", "values", "--radius", "1"],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "required" in result.stderr and "Traceback" not in result.stderr

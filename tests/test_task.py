@@ -1,0 +1,64 @@
+import numpy as np
+import pytest
+
+from natural_control.errors import InputError
+from natural_control.task import CONTROLS, MOVES, TrackingTask, n_states_for_radius, radius_for_states
+
+from . import oracle
+
+
+def test_state_counts_match_spec():
+    counts = {1: 27, 2: 75, 3: 147, 4: 243, 5: 363, 6: 507, 10: 1323, 11: 1587, 21: 5547, 22: 6075,
+              40: 19683, 42: 21675, 43: 22707}
+    for radius, n in counts.items():
+        assert n_states_for_radius(radius) == n
+        assert TrackingTask(radius, 0.5).n_states == n
+        assert radius_for_states(n) == radius
+
+
+def test_state_order_is_lexicographic_positions_then_moves():
+    task = TrackingTask(2, 0.5)
+    expected = [(a, MOVES[m].tolist()) for a, m in oracle.states(2)]
+    got = [(tuple(task.a[i]), task.b[i].tolist()) for i in range(task.n_states)]
+    assert got == expected
+    assert task.index((-2, -2), (0, 1)) == 0
+    assert task.index((-2, -1), (1, 1)) == 5
+    assert task.state(task.index((1, -2), (0, 0))) == ((1, -2), (0, 0))
+
+
+def test_spec_orders_of_moves_and_controls():
+    assert MOVES.tolist() == [[0, 1], [0, 0], [1, 1]]
+    assert CONTROLS.tolist() == [[1, 0], [0, 1], [0, 0]]
+
+
+def test_invalid_state_count_names_nearest_valid_counts():
+    with pytest.raises(InputError, match="75 and 147"):
+        radius_for_states(100)
+    with pytest.raises(InputError, match="27"):
+        radius_for_states(5)
+
+
+@pytest.mark.parametrize("radius,p,boundary", [(0, 0.5, "reference"), (2, -0.1, "reference"),
+                                               (2, 1.5, "reference"), (2, 0.5, "open")])
+def test_bad_parameters_are_refused(radius, p, boundary):
+    with pytest.raises(InputError):
+        TrackingTask(radius, p, boundary)
+
+
+@pytest.mark.parametrize("boundary", ["reference", "constrained"])
+@pytest.mark.parametrize("p", [0.0, 0.3, 1.0])
+def test_expected_next_follows_the_leaving_d_rule_state_by_state(boundary, p):
+    radius = 2
+    task = TrackingTask(radius, p, boundary)
+    values = np.random.default_rng(0).uniform(0, 10, task.n_states)
+    got = task.expected_next(values)
+    for i, (a, m) in enumerate(oracle.states(radius)):
+        expected = [oracle.q_value(radius, p, boundary, a, m, u, values) for u in range(3)]
+        np.testing.assert_allclose(got[i], expected, rtol=1e-12)
+
+
+def test_transitions_with_negligible_probability_do_not_exist():
+    task = TrackingTask(3, 1e-11)
+    r = 0
+    assert not task.exists[task.move == r][:, 0].any()
+    assert task.exists[task.move == r][:, 1].all()
