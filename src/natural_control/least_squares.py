@@ -1,0 +1,165 @@
+"""Least-squares solvers for fitted value iteration: LSQR or a factorise-once direct solver.
+
+FVI solves ``r_k = argmin_r |Phi r - beta_k|`` for every period with the same training
+design matrix ``Phi`` (n states x m features).  ``make_solver`` gives either solver behind
+one ``.solve(beta)`` call, so FVI can use the paper's LSQR or the direct solver alike.
+
+The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n x n) when
+``n <= m``, else ``H = Phi^T Phi`` (m x m), by a symmetric eigendecomposition computed in
+float64 even for float32 ``Phi``.  Each solve is then O(n m) at most, and the training
+predictions ``Phi x = Q_r Q_r^T beta`` in the ``n <= m`` case need no pass over ``Phi``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.linalg
+from scipy.linalg.blas import dsyrk
+
+from .errors import InputError
+from .lsqr import LsqrResult, lsqr
+
+_BLOCK_BYTES = 1 << 26
+"""Size of the float64 column block converted at a time while forming a Gram matrix."""
+
+
+@dataclass(frozen=True)
+class DirectResult:
+    """Minimum-norm least-squares solution ``x``, ``relres = |beta - Phi x| / |beta|``, the
+    numerical rank used, and ``iterations = None`` (so it reads like an ``LsqrResult``)."""
+
+    x: np.ndarray
+    relres: float
+    rank: int
+    iterations: None = None
+
+
+class SolveResult(Protocol):
+    """What FVI reads from either solver's result."""
+
+    x: np.ndarray
+    relres: float
+    iterations: int | None
+
+
+class LeastSquaresSolver(Protocol):
+    """A solver bound to one design matrix, solving ``min |Phi x - beta|`` per call."""
+
+    def solve(self, beta: np.ndarray) -> SolveResult: ...
+
+
+def _float_matrix(Phi: np.ndarray) -> np.ndarray:
+    """``Phi`` as a 2-D float32/float64 array, without copying one that already is."""
+    Phi = np.asarray(Phi)
+    if Phi.ndim != 2:
+        raise InputError(f"the design matrix must be 2-D, got shape {Phi.shape}.")
+    return Phi if Phi.dtype in (np.float32, np.float64) else Phi.astype(np.float64)
+
+
+def _gram(A: np.ndarray) -> np.ndarray:
+    """Upper triangle of ``A A^T`` in float64 (Fortran order), accumulated by ``dsyrk`` over
+    column blocks so a float32 ``A`` is never converted whole."""
+    p, q = A.shape
+    G = np.zeros((p, p), order="F")
+    cols = max(1, _BLOCK_BYTES // (8 * p))
+    for j in range(0, q, cols):
+        block = np.asfortranarray(A[:, j : j + cols], dtype=np.float64)
+        G = dsyrk(1.0, block, beta=1.0, c=G, overwrite_c=1)
+    return G
+
+
+class DirectSolver:
+    """Minimum-norm least squares ``x = Phi^+ beta`` for many ``beta``, one factorisation.
+
+    The Gram matrix of the smaller side, ``S = Q diag(lam) Q^T``, keeps the eigenvalues
+    ``lam > rtol * max(lam)``; the default ``rtol = max(n, m) * eps`` (float64) is
+    ``numpy.linalg.matrix_rank``'s default for ``S``.  Forming ``S`` squares the singular
+    values of ``Phi``, so singular values below about ``sqrt(rtol)`` times the largest
+    (~1e-6 at paper scale) are treated as zero: a pseudo-inverse at that resolution, which
+    is what makes one Gram product (instead of an SVD or a QR of a copy of ``Phi``) enough.
+
+    ``Phi`` is kept by reference, not copied; products with it run in its own dtype.
+    Memory beyond ``Phi`` is two float64 matrices of the smaller side's size (``S`` and
+    its eigenvectors) during factorisation, then the ``rank`` kept eigenvectors.
+    """
+
+    def __init__(self, Phi: np.ndarray, *, rtol: float | None = None) -> None:
+        self.Phi = _float_matrix(Phi)
+        n, m = self.Phi.shape
+        self._rows_side = n <= m
+        S = _gram(self.Phi if self._rows_side else self.Phi.T)
+        if not np.isfinite(np.diag(S)).all():
+            raise InputError("the design matrix must be finite.")
+        lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
+        del S
+        if rtol is None:
+            rtol = max(n, m) * np.finfo(np.float64).eps
+        first = int(np.searchsorted(lam, rtol * max(lam[-1], 0.0), side="right")) if lam.size else 0
+        self.rank = lam.size - first
+        self._lam = lam[first:]
+        self._Q = np.ascontiguousarray(Q[:, first:]) if first else Q
+
+    def _matvec(self, M: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``M @ w`` in ``Phi``'s dtype (so a float32 ``Phi`` is not upcast), as float64."""
+        return (M @ w.astype(self.Phi.dtype, copy=False)).astype(np.float64, copy=False)
+
+    def _check(self, beta: np.ndarray) -> np.ndarray:
+        beta = np.asarray(beta, dtype=np.float64)
+        n = self.Phi.shape[0]
+        if beta.shape != (n,):
+            raise InputError(f"beta must have shape ({n},) to match the design matrix, got {beta.shape}.")
+        return beta
+
+    def train_predictions(self, beta: np.ndarray) -> np.ndarray:
+        """``Phi @ x`` for the minimum-norm solution ``x``: the projection of ``beta`` on the
+        range of ``Phi`` (no pass over ``Phi`` when ``n <= m``)."""
+        return self._solve(self._check(beta), want_x=False)[1]
+
+    def solve(self, beta: np.ndarray) -> DirectResult:
+        """Minimum-norm least-squares solution of ``Phi x ~ beta``."""
+        beta = self._check(beta)
+        x, p = self._solve(beta, want_x=True)
+        n2b = float(np.linalg.norm(beta))
+        relres = float(np.linalg.norm(beta - p)) / n2b if n2b else 0.0
+        return DirectResult(x, relres, self.rank)
+
+    def _solve(self, beta: np.ndarray, *, want_x: bool) -> tuple[np.ndarray | None, np.ndarray]:
+        """``(x or None, Phi x)``; ``x`` is always formed when factorising ``Phi^T Phi``."""
+        Q, lam = self._Q, self._lam
+        if self._rows_side:  # x = Phi^T Q lam^-1 Q^T beta,  Phi x = Q Q^T beta
+            w = Q.T @ beta
+            x = self._matvec(self.Phi.T, Q @ (w / lam)) if want_x else None
+            return x, Q @ w
+        x = Q @ ((Q.T @ self._matvec(self.Phi.T, beta)) / lam)  # x = H^+ Phi^T beta
+        return x, self._matvec(self.Phi, x)
+
+
+class LsqrSolver:
+    """``lsqr`` bound to one design matrix and its tolerance and iteration limit."""
+
+    def __init__(self, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> None:
+        self.Phi = _float_matrix(Phi)
+        self.tol = tol
+        self.maxit = maxit
+
+    def solve(self, beta: np.ndarray) -> LsqrResult:
+        """LSQR from zero with MATLAB's stopping rules."""
+        return lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
+
+
+SOLVER_KINDS = ("lsqr", "direct")
+
+
+def make_solver(
+    kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000
+) -> LeastSquaresSolver:
+    """The solver FVI asks for: ``"lsqr"`` (tol and maxit apply) or ``"direct"`` (exact
+    minimum-norm solution; tol and maxit do not apply)."""
+    if kind == "lsqr":
+        return LsqrSolver(Phi, tol=tol, maxit=maxit)
+    if kind == "direct":
+        return DirectSolver(Phi)
+    raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")

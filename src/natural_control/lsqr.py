@@ -1,0 +1,164 @@
+"""LSQR (Paige & Saunders 1982) with MATLAB's stopping rules, from ``x0 = 0``.
+
+SciPy's ``scipy.sparse.linalg.lsqr`` cannot reproduce MATLAB's iteration counts: its
+residual test adds ``atol |A| |x|`` and its normal-equations test uses a smaller running
+``|A|`` estimate.  This module transcribes the loop of MATLAB's ``lsqr.m`` (no
+preconditioner) so that iteration counts and relative residuals match the published ones:
+
+* Before the loop, ``beta_1 u_1 = b`` and ``alpha_1 v_1 = A^T u_1``.  ``b = 0`` returns
+  ``x = 0`` after 0 iterations (relres 0, the 0/0 convention MATLAB uses); ``A^T b = 0``
+  returns ``x = 0`` after 0 iterations, which is already the least-squares solution.
+* Iteration ``i`` (one Golub-Kahan step) first forms ``beta_{i+1} u_{i+1} = A v_i -
+  alpha_i u_i`` and updates ``normA = sqrt(sum_{j<=i} alpha_j^2 + beta_{j+1}^2)``; only then
+  is the *previous* iterate ``x_{i-1}`` tested, with the residual norm ``normr`` and
+  ``normar = |A^T r|`` carried by the recurrences (``normr = prod |s_j| |b|``,
+  ``normar = alpha_i |s_{i-1} phi_{i-1}|``):
+
+  - ``normr <= tol |b|``                      -> flag ``RESIDUAL``
+  - ``normar <= tol * normA * normr``         -> flag ``NORMAL_EQUATIONS``
+
+  If either holds, LSQR returns ``x_{i-1}`` and reports ``i - 1`` iterations, so the first
+  test (at ``i = 1``) can succeed at iteration 0 with ``x = 0``.  MATLAB reports flag 0 for
+  both rules; when both hold we report ``RESIDUAL``.
+* Stagnation as MATLAB: when the step ``|phi_i d_i|`` is below ``eps |x_{i-1}|`` for three
+  consecutive iterations, ``x_{i-1}`` is returned with flag ``STAGNATION`` (``eps`` of the
+  working precision, so float32 input stagnates at float32 resolution).
+* After ``maxit`` iterations the final iterate is tested once more with the same two rules
+  (``normA`` then lacks the step ``maxit + 1`` terms, as in MATLAB); if neither holds the
+  flag is ``MAXIT`` (MATLAB's flag 1).
+
+``relres = normr / |b|`` is the recurrence estimate, as MATLAB returns; it agrees with the
+true residual of ``x`` to rounding in double precision.
+
+Each iteration costs one ``A @ v``, one ``A.T @ u`` and O(m + n) vector work; there is no
+reorthogonalisation.  ``u`` and ``v`` stay in ``A``'s dtype (so float32 matrices are never
+converted); ``x`` and the search direction are accumulated in float64.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from .errors import InputError
+
+STAGNATION_STEPS = 3
+"""Consecutive negligible steps after which LSQR stops (MATLAB's ``maxstagsteps``)."""
+
+
+class LsqrFlag(IntEnum):
+    """Why LSQR stopped."""
+
+    RESIDUAL = 0
+    """``|b - Ax| <= tol |b|``."""
+    NORMAL_EQUATIONS = 1
+    """``|A^T (b - Ax)| <= tol normA |b - Ax|``."""
+    MAXIT = 2
+    """``maxit`` iterations without meeting either rule."""
+    STAGNATION = 3
+    """Three consecutive steps below machine precision relative to ``|x|``."""
+
+
+@dataclass(frozen=True)
+class LsqrResult:
+    """The iterate LSQR returned, its iteration count, ``relres = |b - Ax| / |b|`` and
+    ``normar = |A^T (b - Ax)|`` (both from the recurrences), and why it stopped."""
+
+    x: np.ndarray
+    iterations: int
+    relres: float
+    flag: LsqrFlag
+    normar: float
+
+
+def _norm(w: np.ndarray) -> float:
+    return float(np.linalg.norm(w))
+
+
+def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LsqrResult:
+    """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's
+    ``lsqr`` does (see the module docstring for the exact rules and iteration count).
+
+    ``A`` is an ``(m, n)`` float32 or float64 array (used without copying) and ``b`` an
+    ``(m,)`` vector; ``tol >= 0`` and ``maxit >= 0``.
+    """
+    A = np.asarray(A)
+    if A.ndim != 2:
+        raise InputError(f"LSQR needs a 2-D matrix, got an array of shape {A.shape}.")
+    if A.dtype not in (np.float32, np.float64):
+        A = A.astype(np.float64)
+    m, n = A.shape
+    b = np.asarray(b, dtype=np.float64)
+    if b.shape != (m,):
+        raise InputError(f"the right-hand side must have shape ({m},) to match A, got {b.shape}.")
+    if not np.isfinite(b).all():
+        raise InputError("the right-hand side must be finite.")
+    if not (tol >= 0):
+        raise InputError(f"tol must be a number >= 0, got {tol}.")
+    if int(maxit) != maxit or maxit < 0:
+        raise InputError(f"maxit must be a whole number >= 0, got {maxit}.")
+    dtype = A.dtype
+    eps = float(np.finfo(dtype).eps)
+
+    x = np.zeros(n)
+    n2b = _norm(b)
+    if n2b == 0:
+        return LsqrResult(x, 0, 0.0, LsqrFlag.RESIDUAL, 0.0)
+    beta = n2b
+    u = (b / beta).astype(dtype)
+    v = A.T @ u
+    alpha = _norm(v)
+    if alpha == 0:
+        return LsqrResult(x, 0, 1.0, LsqrFlag.NORMAL_EQUATIONS, 0.0)
+    v /= alpha
+
+    tolb = tol * n2b
+    normr = beta
+    normar = alpha * beta
+    norma = 0.0
+    c, s, phibar = 1.0, 0.0, beta
+    d = np.zeros(n)
+    stag = 0
+
+    def converged() -> LsqrFlag | None:
+        if normr <= tolb:
+            return LsqrFlag.RESIDUAL
+        if normar <= tol * norma * normr:
+            return LsqrFlag.NORMAL_EQUATIONS
+        return None
+
+    for i in range(1, int(maxit) + 1):
+        u = A @ v - alpha * u
+        beta = _norm(u)
+        if beta != 0:
+            u /= beta
+        norma = math.hypot(norma, alpha, beta)
+        flag = converged()
+        if flag is not None:
+            return LsqrResult(x, i - 1, normr / n2b, flag, normar)
+
+        thet = -s * alpha
+        rhot = c * alpha
+        rho = math.hypot(rhot, beta)
+        c = rhot / rho
+        s = -beta / rho
+        phi = c * phibar
+        phibar = s * phibar
+        d = (v - thet * d) / rho
+        stag = stag + 1 if abs(phi) * _norm(d) < eps * _norm(x) else 0
+        if stag >= STAGNATION_STEPS:
+            return LsqrResult(x, i - 1, normr / n2b, LsqrFlag.STAGNATION, normar)
+
+        x += phi * d
+        normr *= abs(s)
+        v = A.T @ u - beta * v
+        alpha = _norm(v)
+        if alpha != 0:
+            v /= alpha
+        normar = alpha * abs(s * phi)
+
+    flag = converged()
+    return LsqrResult(x, int(maxit), normr / n2b, LsqrFlag.MAXIT if flag is None else flag, normar)
