@@ -1,0 +1,366 @@
+"""Image sources, MATLAB-compatible gray conversion and the patch bank (SPEC section 2).
+
+A source is named by one string (the CLI's ``--images SRC``):
+
+- a path to an image file (PNG, JPEG, TIFF, PPM/PGM, 8 or 16 bit; gray, RGB, RGBA, palette)
+  or to a folder of them (taken in name order);
+- ``builtin`` (natural photographs bundled with scikit-image and scikit-learn, pooled) or
+  ``builtin:NAME`` for one of them (see :data:`BUILTIN_IMAGES`);
+- ``dead-leaves:SIDE[:SEED]``, a synthetic image from the dead-leaves occlusion model.
+
+Every image is converted to gray and cropped to its top-left ``L x L`` square. The usable part
+for states is further cropped to a multiple of the code-patch side :data:`CODE_SIZE`, so that
+every representation sees the same pixels for the same state.
+
+State layout. A source holding ONE image uses SPEC's layout exactly: with ``n`` states and
+``q = ceil(sqrt(n))``, state ``k`` takes grid cell ``divmod(k, q)``. A source holding several
+images is a pooled bank: states fill image 0's cells row-major on that image's own full grid
+(``q_i = floor(L_i' / A)`` columns, ``L_i'`` the usable side), then image 1's, and so on; so
+for a pooled source "q" is each image's own grid width.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from .errors import InputError
+
+CODE_SIZE = 12
+"""Side ``c`` of the code patches (SPEC section 2)."""
+
+# MATLAB's rgb2gray weights: the first row of inv(NTSC matrix); SPEC quotes them to 4 digits.
+_RGB2GRAY = np.linalg.inv(
+    np.array([[1.0, 0.956, 0.621], [1.0, -0.272, -0.647], [1.0, -1.106, 1.703]])
+)[0]
+
+_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".ppm", ".pgm", ".pnm", ".bmp", ".gif"}
+
+BUILTIN_IMAGES: dict[str, tuple[str, str]] = {
+    "brick": ("skimage.data", "brick.png"),
+    "camera": ("skimage.data", "camera.png"),
+    "chelsea": ("skimage.data", "chelsea.png"),
+    "coffee": ("skimage.data", "coffee.png"),
+    "grass": ("skimage.data", "grass.png"),
+    "gravel": ("skimage.data", "gravel.png"),
+    "moon": ("skimage.data", "moon.png"),
+    "motorcycle": ("skimage.data", "motorcycle_left.png"),
+    "rocket": ("skimage.data", "rocket.jpg"),
+    "china": ("sklearn.datasets.images", "china.jpg"),
+    "flower": ("sklearn.datasets.images", "flower.jpg"),
+}
+"""Natural photographs that ship inside scikit-image and scikit-learn (read from the installed
+package folders, never downloaded). Left out on purpose: astronaut (black space), hubble_deep_field
+(black sky) and retina (black surround) have flat patches; motorcycle_right repeats motorcycle_left's scene;
+the rest are drawings, text, microscopy or synthetic."""
+
+
+def to_gray(array: np.ndarray) -> np.ndarray:
+    """Gray float64 image in [0, 1], as MATLAB's ``rgb2gray(im2double(array))``.
+
+    Integers are scaled by their type's range (uint8 by 255, uint16 by 65535), floats are
+    kept, booleans become 0/1; RGB and RGBA use the luma weights (alpha is dropped), gray
+    with alpha keeps the gray channel.
+    """
+    a = np.asarray(array)
+    if a.dtype == bool:
+        x = a.astype(np.float64)
+    elif np.issubdtype(a.dtype, np.integer):
+        info = np.iinfo(a.dtype)
+        x = (a.astype(np.float64) - info.min) / (info.max - info.min)
+    elif np.issubdtype(a.dtype, np.floating):
+        x = a.astype(np.float64)
+    else:
+        raise InputError(f"an image array of dtype {a.dtype} cannot be converted to gray; give integer, float or boolean pixels.")
+    if x.ndim == 2:
+        return x
+    if x.ndim == 3 and x.shape[2] in (1, 2):
+        return x[:, :, 0].copy()
+    if x.ndim == 3 and x.shape[2] in (3, 4):
+        return np.clip(x[:, :, :3] @ _RGB2GRAY, 0.0, 1.0)
+    raise InputError(f"an image array of shape {a.shape} is neither gray (H x W) nor colour (H x W x 3 or 4); give a 2-D or 3-channel image.")
+
+
+@dataclass(frozen=True, eq=False)
+class GrayImage:
+    """One gray image: ``pixels`` is float64 ``L x L`` in [0, 1] (top-left square)."""
+
+    name: str
+    pixels: np.ndarray
+    original_size: tuple[int, int]  # (height, width) before cropping
+    _digest: list = field(default_factory=list, repr=False)
+
+    @property
+    def side(self) -> int:
+        return self.pixels.shape[0]
+
+    @property
+    def usable_side(self) -> int:
+        """Side cropped to a multiple of :data:`CODE_SIZE` (what every representation sees)."""
+        return self.side - self.side % CODE_SIZE
+
+    def grid(self, patch: int) -> int:
+        """Number of patch cells per row and column: ``floor(usable_side / patch)``."""
+        return self.usable_side // patch
+
+    def digest(self) -> str:
+        """SHA-256 of the pixel content (shape and float64 bytes), memoised."""
+        if not self._digest:
+            h = hashlib.sha256(repr(self.pixels.shape).encode())
+            h.update(np.ascontiguousarray(self.pixels, dtype=np.float64).tobytes())
+            self._digest.append(h.hexdigest())
+        return self._digest[0]
+
+
+class ImageSource:
+    """The images a source spec names, and the patch bank built on them."""
+
+    def __init__(self, name: str, images: list[GrayImage]):
+        self.name = name
+        self.images = images
+
+    def __repr__(self) -> str:
+        return f"ImageSource({self.name!r}, {len(self.images)} images)"
+
+    def capacity(self, patch: int) -> int:
+        """Most states the source can hold with ``patch x patch`` state patches."""
+        _check_patch(patch)
+        return sum(im.grid(patch) ** 2 for im in self.images)
+
+    def cells(self, n_states: int, patch: int) -> np.ndarray:
+        """``(n_states, 3)`` int array of ``(image_index, row, col)`` in state order."""
+        _check_patch(patch)
+        if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
+            raise InputError(f"the number of states must be a positive integer, not {n_states!r}.")
+        n = int(n_states)
+        if len(self.images) == 1:
+            im = self.images[0]
+            q = math.isqrt(n - 1) + 1  # ceil(sqrt(n))
+            if q * patch > im.usable_side:
+                raise InputError(
+                    f"image '{im.name}' ({im.usable_side} x {im.usable_side} usable pixels) holds at most "
+                    f"{self.capacity(patch)} states of {patch} x {patch} pixels, not {n}; "
+                    "ask for fewer states, a smaller patch or a larger image."
+                )
+            k = np.arange(n)
+            return np.column_stack([np.zeros(n, dtype=np.int64), k // q, k % q])
+        cap = self.capacity(patch)
+        if n > cap:
+            raise InputError(
+                f"source '{self.name}' holds at most {cap} states of {patch} x {patch} pixels, not {n}; "
+                "ask for fewer states, a smaller patch or more images."
+            )
+        parts, left = [], n
+        for i, im in enumerate(self.images):
+            g = im.grid(patch)
+            take = min(left, g * g)
+            k = np.arange(take)
+            parts.append(np.column_stack([np.full(take, i, dtype=np.int64), k // g, k % g]))
+            left -= take
+            if left == 0:
+                break
+        return np.concatenate(parts)
+
+    def patches(self, cells: np.ndarray, patch: int) -> np.ndarray:
+        """Gray ``patch x patch`` pixels of the given cells, shape ``(n, patch, patch)``."""
+        out = np.empty((len(cells), patch, patch))
+        for i, im in enumerate(self.images):
+            sel = np.flatnonzero(cells[:, 0] == i)
+            if sel.size:
+                g = im.grid(patch)
+                tiles = im.pixels[: g * patch, : g * patch].reshape(g, patch, g, patch)
+                out[sel] = tiles[cells[sel, 1], :, cells[sel, 2], :]
+        return out
+
+    def check_distinct(self, cells: np.ndarray, patch: int) -> None:
+        """Proposition 1: every state's patch is non-flat and no two are equal, else InputError."""
+        flat = self.patches(cells, patch).reshape(len(cells), -1)
+        constant = np.flatnonzero(flat.max(axis=1) == flat.min(axis=1))
+        if constant.size:
+            i, r, c = cells[constant[0]]
+            raise InputError(
+                f"image '{self.images[i].name}' has a flat (constant) {patch} x {patch} patch at cell (row {r}, col {c}) "
+                f"({constant.size} flat in all), but Proposition 1 needs distinct patches; use another image, "
+                "fewer states or another patch size."
+            )
+        _, first, counts = np.unique(flat, axis=0, return_index=True, return_counts=True)
+        if (counts > 1).any():
+            dup = first[counts > 1][0]
+            other = next(j for j in range(len(flat)) if j != dup and np.array_equal(flat[j], flat[dup]))
+            (i, r, c), (i2, r2, c2) = cells[dup], cells[other]
+            raise InputError(
+                f"the {patch} x {patch} patches at image '{self.images[i].name}' cell (row {r}, col {c}) and image "
+                f"'{self.images[i2].name}' cell (row {r2}, col {c2}) are identical, but Proposition 1 needs distinct "
+                "patches; use another image, fewer states or another patch size."
+            )
+
+
+def _check_patch(patch: int) -> None:
+    if isinstance(patch, bool) or not isinstance(patch, (int, np.integer)) or patch < 1:
+        raise InputError(f"the patch side must be a positive integer number of pixels, not {patch!r}.")
+
+
+def _gray_image(name: str, array: np.ndarray) -> GrayImage:
+    gray = to_gray(array)
+    h, w = gray.shape
+    side = min(h, w)
+    return GrayImage(name, np.ascontiguousarray(gray[:side, :side]), (h, w))
+
+
+def _read_netpbm16(path: Path) -> np.ndarray | None:
+    """Pixels of a binary PGM/PPM with maxval > 255 as uint16 scaled to 0..65535, else None.
+
+    Pillow reads such files at 8-bit precision, so the 16-bit case is decoded here.
+    """
+    with open(path, "rb") as f:
+        head = f.read(1024)
+    if head[:2] not in (b"P5", b"P6"):
+        return None
+    tokens, pos = [], 2
+    while len(tokens) < 3:
+        while pos < len(head) and head[pos : pos + 1].isspace():
+            pos += 1
+        if head[pos : pos + 1] == b"#":
+            pos = head.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while end < len(head) and not head[end : end + 1].isspace():
+            end += 1
+        tokens.append(int(head[pos:end]))
+        pos = end
+    width, height, maxval = tokens
+    if maxval <= 255:
+        return None
+    channels = 3 if head[:2] == b"P6" else 1
+    count = width * height * channels
+    data = np.fromfile(path, dtype=">u2", count=count, offset=pos + 1)
+    if data.size != count:
+        raise InputError(f"'{path}' is truncated ({data.size} of {count} 16-bit samples); give an intact PGM/PPM file.")
+    pixels = data.reshape(height, width, channels).squeeze(axis=2) if channels == 1 else data.reshape(height, width, 3)
+    return np.round(pixels.astype(np.float64) * (65535 / maxval)).astype(np.uint16)
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Pixel array of an image file (first frame), as stored (uint8, uint16, float or bool)."""
+    path = Path(path)
+    try:
+        if path.suffix.lower() in (".ppm", ".pgm", ".pnm"):
+            pixels = _read_netpbm16(path)
+            if pixels is not None:
+                return pixels
+        if path.suffix.lower() in (".tif", ".tiff"):
+            import tifffile
+
+            return np.asarray(tifffile.imread(path, key=0))
+        with Image.open(path) as im:
+            im.load()
+            if im.mode == "P":
+                im = im.convert("RGBA" if "transparency" in im.info else "RGB")
+            elif im.mode in ("CMYK", "YCbCr", "LAB", "HSV"):
+                im = im.convert("RGB")
+            pixels = np.asarray(im)
+            if im.mode in ("I", "I;16", "I;16B", "I;16L") and pixels.dtype != np.uint16:
+                pixels = np.clip(pixels, 0, 65535).astype(np.uint16)  # 16-bit gray PNG opens as mode I
+            return pixels
+    except InputError:
+        raise
+    except UnidentifiedImageError:
+        raise InputError(f"'{path}' is not an image file that can be read; give a PNG, JPEG, TIFF or PPM/PGM image.") from None
+    except (OSError, SyntaxError, ValueError, EOFError) as exc:
+        raise InputError(f"'{path}' could not be read as an image ({exc}); give an intact PNG, JPEG, TIFF or PPM/PGM file.") from None
+
+
+def _builtin(name: str) -> GrayImage:
+    package, filename = BUILTIN_IMAGES[name]
+    with resources.as_file(resources.files(package) / filename) as path:
+        return _gray_image(name, read_image(path))
+
+
+def dead_leaves(side: int, seed: int = 0, *, r_min: float = 2.0, noise: float = 0.004) -> np.ndarray:
+    """A ``side x side`` dead-leaves image in [0, 1]: occluding disks of uniform gray.
+
+    Radii follow ``p(r) ~ r^-3`` on ``[r_min, side/2]`` (scale invariance, hence a power
+    spectrum close to ``1/f^2``); centres are uniform; leaves are laid front to back until
+    the image is covered (any pixel still bare after the budget gets its own gray, a leaf
+    smaller than a pixel). Faint Gaussian sensor noise (std ``noise``) keeps leaf interiors
+    from being exactly flat, as in a photograph. Deterministic for a seed.
+    """
+    rng = np.random.default_rng(seed)
+    r_max = side / 2
+    img = np.empty((side, side))
+    bare = np.ones((side, side), dtype=bool)
+    remaining = side * side
+    mean_area = 2 * np.pi * r_min**2 * np.log(r_max / r_min)  # E[pi r^2] for p(r) ~ r^-3
+    budget = int(8 * side * side / mean_area) + 1000
+    batch = 4096
+    for start in range(0, budget, batch):
+        u = rng.random(batch)
+        radii = r_min / np.sqrt(1 - u * (1 - (r_min / r_max) ** 2))  # inverse CDF of r^-3 on [r_min, r_max]
+        cy, cx = rng.uniform(-r_max / 4, side + r_max / 4, (2, batch))
+        grays = rng.random(batch)
+        y0 = np.clip(np.floor(cy - radii).astype(int), 0, side)
+        y1 = np.clip(np.ceil(cy + radii).astype(int) + 1, 0, side)
+        x0 = np.clip(np.floor(cx - radii).astype(int), 0, side)
+        x1 = np.clip(np.ceil(cx + radii).astype(int) + 1, 0, side)
+        for k in np.flatnonzero((y1 > y0) & (x1 > x0)):
+            ys = np.arange(y0[k], y1[k])[:, None] - cy[k]
+            xs = np.arange(x0[k], x1[k])[None, :] - cx[k]
+            box = bare[y0[k] : y1[k], x0[k] : x1[k]]
+            hit = (ys * ys + xs * xs <= radii[k] ** 2) & box
+            img[y0[k] : y1[k], x0[k] : x1[k]][hit] = grays[k]
+            box &= ~hit
+        remaining = int(bare.sum())
+        if remaining == 0:
+            break
+    if remaining:
+        img[bare] = rng.random(remaining)
+    img += rng.normal(0.0, noise, img.shape)
+    return np.clip(img, 0.0, 1.0)
+
+
+def _dead_leaves_source(spec: str) -> ImageSource:
+    parts = spec.split(":")
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        side = int(parts[1])
+        seed = int(parts[2]) if len(parts) == 3 else 0
+        if side < CODE_SIZE or seed < 0:
+            raise ValueError
+    except ValueError:
+        raise InputError(
+            f"'{spec}' is not a valid dead-leaves source; write dead-leaves:SIDE[:SEED] with SIDE >= {CODE_SIZE} "
+            "pixels and SEED >= 0, e.g. dead-leaves:2844:0."
+        ) from None
+    name = f"dead-leaves:{side}:{seed}"
+    return ImageSource(spec, [_gray_image(name, dead_leaves(side, seed))])
+
+
+def load_source(spec: str) -> ImageSource:
+    """The :class:`ImageSource` a spec string names (see the module docstring)."""
+    if not isinstance(spec, str) or not spec:
+        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {spec!r}.")
+    if spec == "builtin":
+        return ImageSource(spec, [_builtin(name) for name in BUILTIN_IMAGES])
+    if spec.startswith("builtin:"):
+        name = spec.split(":", 1)[1]
+        if name not in BUILTIN_IMAGES:
+            raise InputError(f"there is no builtin image '{name}'; choose one of {', '.join(BUILTIN_IMAGES)}.")
+        return ImageSource(spec, [_builtin(name)])
+    if spec.startswith("dead-leaves:"):
+        return _dead_leaves_source(spec)
+    path = Path(spec).expanduser()
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith("."))
+        if not files:
+            raise InputError(f"folder '{spec}' holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
+        return ImageSource(spec, [_gray_image(p.name, read_image(p)) for p in files])
+    if path.is_file():
+        return ImageSource(spec, [_gray_image(path.name, read_image(path))])
+    raise InputError(f"image source '{spec}' is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
