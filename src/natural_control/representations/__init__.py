@@ -1,0 +1,160 @@
+"""Image representations and the design matrix built from them (SPEC sections 2 and 3).
+
+Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``.
+Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
+of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
+Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``).
+Your own representation: any object following :class:`Representation`.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+import numpy as np
+
+from ..cache import Cache
+from ..errors import InputError
+from ..images import GrayImage, ImageSource, load_source
+from .base import BaseRepresentation, Representation
+from .raw import Raw
+from .sparse import SparseCode
+from .whitened import Whitened
+
+__all__ = [
+    "REPRESENTATIONS",
+    "EXTRACTIONS",
+    "Representation",
+    "BaseRepresentation",
+    "Raw",
+    "Whitened",
+    "SparseCode",
+    "get_representation",
+    "representation_image",
+    "design_matrix",
+]
+
+_REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
+    "raw": (Raw, {"upscale": 1}),
+    "raw-x4": (Raw, {"upscale": 2}),
+    "whitened": (Whitened, {}),
+    "sparse-x4": (SparseCode, {"overcompleteness": 4}),
+    "sparse-x16": (SparseCode, {"overcompleteness": 16}),
+    "sparse-x64": (SparseCode, {"overcompleteness": 64}),
+}
+REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
+EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
+
+_DEFAULT = object()  # "use the default disk cache"
+
+
+def get_representation(name: str, **params: Any) -> BaseRepresentation:
+    """A new representation object for a registered name; ``params`` go to its constructor
+    (``random_state`` is accepted, and ignored, by representations that are not random)."""
+    if name not in _REGISTRY:
+        raise InputError(f"unknown representation '{name}'; choose one of {', '.join(REPRESENTATIONS)}.")
+    cls, fixed = _REGISTRY[name]
+    accepted = inspect.signature(cls).parameters
+    if "random_state" not in accepted:
+        params.pop("random_state", None)
+    unknown = sorted(set(params) - set(accepted) | set(params) & set(fixed))
+    if unknown:
+        raise InputError(f"representation '{name}' takes no parameter {', '.join(unknown)}; it takes {', '.join(p for p in accepted if p not in fixed)}.")
+    return cls(**fixed, **params)
+
+
+def _call(method: Any, arg: np.ndarray, out: np.ndarray) -> None:
+    """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``."""
+    if "out" in inspect.signature(method).parameters:
+        result = method(arg, out=out)
+        if result is not out:
+            out[...] = result
+    else:
+        out[...] = method(arg)
+
+
+def representation_image(
+    image: GrayImage, representation: Representation, *, dtype: Any = np.float64, cache: Cache | None = None
+) -> np.ndarray:
+    """The representation image of ``image`` (its usable square), from ``cache`` when given.
+
+    With a cache it is a read-only memory map of the cached file (no copy in memory).
+    """
+    gray = image.pixels[: image.usable_side, : image.usable_side]
+    side = representation.scale * image.usable_side
+    build = lambda out: _call(representation.transform_image, gray, out)  # noqa: E731
+    get_params = getattr(representation, "get_params", None)
+    if cache is None or get_params is None:
+        out = np.empty((side, side), dtype=dtype)
+        build(out)
+        return out
+    parts = {"image": image.digest(), "representation": type(representation).__qualname__, "params": get_params()}
+    return cache.get_or_build(parts, (side, side), dtype, build)
+
+
+def _resolve(representation: str | Representation, seed: int) -> Representation:
+    if isinstance(representation, str):
+        return get_representation(representation, random_state=seed)
+    if not isinstance(getattr(representation, "scale", None), (int, np.integer)) or not callable(getattr(representation, "transform_image", None)):
+        raise InputError(f"{representation!r} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray).")
+    return representation
+
+
+def design_matrix(
+    source: str | ImageSource,
+    representation: str | Representation,
+    n_states: int,
+    *,
+    patch: int = 19,
+    extraction: str = "mosaic",
+    seed: int = 0,
+    dtype: Any = np.float64,
+    cache: Cache | None | object = _DEFAULT,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Features of the first ``n_states`` states, one row per state in state order.
+
+    ``source``: a spec string (see :func:`natural_control.images.load_source`) or an
+    ImageSource; ``representation``: a registered name or a :class:`Representation`;
+    ``seed``: the random_state of random representations; ``cache``: a :class:`Cache`, None
+    for none, or by default the user cache folder; ``out``: an optional
+    ``(n_states, (s*patch)^2)`` array (e.g. a memory-mapped ``.npy``) to fill.
+    Checks Proposition 1 (distinct, non-flat patches) on the states used.
+    """
+    src = load_source(source) if isinstance(source, str) else source
+    if not isinstance(src, ImageSource):
+        raise InputError(f"{source!r} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
+    if extraction not in EXTRACTIONS:
+        raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise InputError(f"dtype must be float32 or float64, not {dtype}.")
+    rep = _resolve(representation, seed)
+    cells = src.cells(n_states, patch)
+    src.check_distinct(cells, patch)
+    if cache is _DEFAULT:
+        cache = Cache()
+    block = rep.scale * patch
+    shape = (len(cells), block * block)
+    if out is None:
+        out = np.empty(shape, dtype=dtype)
+    elif out.shape != shape:
+        raise InputError(f"out has shape {out.shape} but {len(cells)} states of {rep!r} need {shape}.")
+    for i, image in enumerate(src.images):
+        sel = np.flatnonzero(cells[:, 0] == i)  # contiguous: states fill images in order
+        if sel.size == 0:
+            continue
+        rows = slice(sel[0], sel[-1] + 1)
+        if extraction == "aligned":
+            if not callable(getattr(rep, "transform_patches", None)):
+                raise InputError(f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'.")
+            _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
+            continue
+        rep_image = representation_image(image, rep, dtype=dtype, cache=cache)
+        g = rep_image.shape[0] // block
+        tiles = rep_image[: g * block, : g * block].reshape(g, block, g, block)
+        for r in np.unique(cells[rows, 1]):  # one band of the representation image at a time
+            k = sel[cells[sel, 1] == r]
+            out[k] = tiles[r][:, cells[k, 2], :].transpose(1, 0, 2).reshape(len(k), -1)
+    return out

@@ -1,0 +1,87 @@
+"""The representation protocol, a scikit-learn-like base class and code-patch tiling helpers."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import InputError
+
+
+@runtime_checkable
+class Representation(Protocol):
+    """What ``design_matrix`` needs from a representation (built-in or your own).
+
+    ``scale`` (s): the representation image of an ``L x L`` gray image is ``s L x s L``, and a
+    state's feature vector has ``(s A)^2`` entries for ``A x A`` state patches.
+
+    ``transform_image(gray, out=None)``: the representation image of a gray float64 image
+    whose side is a multiple of 12 (used by ``extraction="mosaic"``); when ``out`` (an
+    ``s L x s L`` float32/float64 array, possibly a memory map) is given, write into it and
+    return it. Accepting ``out`` is optional.
+
+    ``transform_patches(patches)`` (only for ``extraction="aligned"``): ``(n, A, A)`` gray
+    patches to ``(n, (s A)^2)`` features, each computed from its own patch.
+
+    ``get_params()`` (optional, as in scikit-learn): the constructor arguments; with it the
+    representation images are cached on disk, keyed by the class name and these values.
+    """
+
+    scale: int
+
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray: ...
+
+
+class BaseRepresentation:
+    """Constructor arguments are stored as given; ``get_params`` lists them (scikit-learn style)."""
+
+    scale: int
+
+    def get_params(self) -> dict[str, Any]:
+        names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
+        return {name: getattr(self, name) for name in names}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    def transform_patches(self, patches: np.ndarray) -> np.ndarray:
+        raise InputError(f"{type(self).__name__} has no aligned form; use extraction 'mosaic'.")
+
+
+def output_array(shape: tuple[int, ...], out: np.ndarray | None) -> np.ndarray:
+    """``out`` checked against ``shape``, or a new float64 array."""
+    if out is None:
+        return np.empty(shape)
+    if out.shape != shape:
+        raise ValueError(f"out has shape {out.shape}, expected {shape}")
+    return out
+
+
+def crop_to_codes(gray: np.ndarray, code_size: int) -> np.ndarray:
+    """Top-left part of a square gray image whose side is a multiple of ``code_size``."""
+    gray = np.asarray(gray, dtype=np.float64)
+    if gray.ndim != 2 or gray.shape[0] != gray.shape[1]:
+        raise InputError(f"a representation needs a square gray image, not one of shape {gray.shape}.")
+    side = gray.shape[0] - gray.shape[0] % code_size
+    if side == 0:
+        raise InputError(f"a {gray.shape[0]} x {gray.shape[0]} image is smaller than one {code_size} x {code_size} code patch; give a larger image.")
+    return gray[:side, :side]
+
+
+def code_patches(gray: np.ndarray, code_size: int, row0: int = 0, row1: int | None = None) -> np.ndarray:
+    """Code patches of code rows ``[row0, row1)`` as rows ``(n, c*c)``, row-major over the grid."""
+    g = gray.shape[0] // code_size
+    row1 = g if row1 is None else row1
+    block = gray[row0 * code_size : row1 * code_size, : g * code_size]
+    tiles = block.reshape(row1 - row0, code_size, g, code_size).transpose(0, 2, 1, 3)
+    return tiles.reshape(-1, code_size * code_size)
+
+
+def place_codes(codes: np.ndarray, out_rows: np.ndarray, tile: int) -> None:
+    """Write codes ``(rows*g, tile*tile)`` as ``tile x tile`` tiles into image rows ``out_rows``."""
+    rows = out_rows.shape[0] // tile
+    g = out_rows.shape[1] // tile
+    out_rows.reshape(rows, tile, g, tile)[...] = codes.reshape(rows, g, tile, tile).transpose(0, 2, 1, 3)

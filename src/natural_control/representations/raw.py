@@ -1,0 +1,61 @@
+"""Raw pixels, and the raw image upscaled bicubically as MATLAB's ``imresize`` does."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import BaseRepresentation, output_array
+
+
+def keys_cubic(x: np.ndarray) -> np.ndarray:
+    """Keys' cubic convolution kernel with ``a = -0.5`` (MATLAB's bicubic)."""
+    ax = np.abs(x)
+    return np.where(
+        ax <= 1, 1.5 * ax**3 - 2.5 * ax**2 + 1, np.where(ax < 2, -0.5 * ax**3 + 2.5 * ax**2 - 4 * ax + 2, 0.0)
+    )
+
+
+def _contributions(n_in: int, scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """Input indices and weights of each output sample (MATLAB ``imresize`` ``contributions``)."""
+    x = np.arange(1, n_in * scale + 1)
+    u = x / scale + 0.5 * (1 - 1 / scale)
+    left = np.floor(u - 2)
+    idx = left[:, None] + np.arange(6)  # 1-based, kernel width 4 plus 2
+    w = keys_cubic(u[:, None] - idx)
+    w /= w.sum(axis=1, keepdims=True)
+    mirror = np.concatenate([np.arange(n_in), np.arange(n_in)[::-1]])  # MATLAB's symmetric edge
+    idx = mirror[(idx.astype(np.int64) - 1) % (2 * n_in)]
+    keep = w.any(axis=0)
+    return idx[:, keep], w[:, keep]
+
+
+def imresize_bicubic(image: np.ndarray, scale: int) -> np.ndarray:
+    """Upscale the last two axes by an integer factor as MATLAB's ``imresize(I, scale)``."""
+    out = np.asarray(image, dtype=np.float64)
+    for axis in (-2, -1):
+        idx, w = _contributions(out.shape[axis], scale)
+        moved = np.moveaxis(out, axis, -1)
+        out = np.moveaxis(np.einsum("...ok,ok->...o", moved[..., idx], w), -1, axis)
+    return out
+
+
+class Raw(BaseRepresentation):
+    """Gray pixels, upscaled ``upscale`` times per side (``upscale=2`` is the paper's raw x4)."""
+
+    def __init__(self, upscale: int = 1):
+        self.upscale = upscale
+
+    @property
+    def scale(self) -> int:
+        return self.upscale
+
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        side = np.shape(gray)[0]
+        out = output_array((self.upscale * side, self.upscale * side), out)
+        out[...] = gray if self.upscale == 1 else imresize_bicubic(gray, self.upscale)
+        return out
+
+    def transform_patches(self, patches: np.ndarray) -> np.ndarray:
+        """Each patch on its own (upscaled alone, with MATLAB's edge handling)."""
+        up = patches if self.upscale == 1 else imresize_bicubic(patches, self.upscale)
+        return np.asarray(up, dtype=np.float64).reshape(len(patches), -1)

@@ -1,0 +1,78 @@
+"""Overcomplete sparse codes: minimum-norm least-squares codes on a Gabor dictionary."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import InputError
+from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
+from .gabor import gabor_dictionary
+
+_CHUNK_BYTES = 32 * 2**20  # float64 codes computed at once
+
+
+class SparseCode(BaseRepresentation):
+    """Codes ``a = W^+ p`` of each patch ``p`` on ``overcompleteness * side^2`` Gabor functions.
+
+    ``W^+`` (the pseudo-inverse, from one SVD of the dictionary) gives the same minimum-norm
+    least-squares solution as LSQR run to convergence, for all patches by matrix products.
+    Mosaic: ``transform_image`` codes every ``code_size`` code patch and tiles each code as an
+    ``s c x s c`` block (row-major) in place. Aligned: ``transform_patches`` codes each state
+    patch on a dictionary built for the patch's own side. Dictionaries are seeded by
+    ``random_state`` alone (one fresh generator per side); ``dictionaries_`` and ``solvers_``
+    memoise them per side.
+    """
+
+    def __init__(self, overcompleteness: int = 4, code_size: int = 12, random_state: int = 0):
+        self.overcompleteness = overcompleteness
+        self.code_size = code_size
+        self.random_state = random_state
+
+    @property
+    def scale(self) -> int:
+        s = math.isqrt(self.overcompleteness)
+        if s < 1 or s * s != self.overcompleteness:
+            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
+        return s
+
+    def dictionary(self, side: int) -> np.ndarray:
+        """The ``(side^2, overcompleteness * side^2)`` Gabor dictionary for ``side x side`` patches."""
+        cache = self.__dict__.setdefault("dictionaries_", {})
+        if side not in cache:
+            cache[side] = gabor_dictionary(side, self.overcompleteness * side * side, self.random_state)
+        return cache[side]
+
+    def _solver(self, side: int) -> np.ndarray:
+        """``W^+`` transposed, so that codes are ``patches @ solver`` (rows are patches)."""
+        cache = self.__dict__.setdefault("solvers_", {})
+        if side not in cache:
+            cache[side] = np.ascontiguousarray(scipy.linalg.pinv(self.dictionary(side)).T)
+        return cache[side]
+
+    def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Codes of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, overcompleteness side^2)``."""
+        patches = np.asarray(patches, dtype=np.float64)
+        solver = self._solver(math.isqrt(patches.shape[1]))
+        out = output_array((len(patches), solver.shape[1]), out)
+        step = max(1, _CHUNK_BYTES // (8 * solver.shape[1]))
+        for k in range(0, len(patches), step):
+            out[k : k + step] = patches[k : k + step] @ solver
+        return out
+
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        c, s = self.code_size, self.scale
+        gray = crop_to_codes(gray, c)
+        g = gray.shape[0] // c
+        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
+        solver = self._solver(c)
+        rows = max(1, _CHUNK_BYTES // (8 * g * solver.shape[1]))
+        for r in range(0, g, rows):
+            r1 = min(g, r + rows)
+            place_codes(code_patches(gray, c, r, r1) @ solver, out[r * s * c : r1 * s * c], s * c)
+        return out
+
+    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return self.encode(np.reshape(patches, (len(patches), -1)), out)
