@@ -282,46 +282,58 @@ def _builtin(name: str) -> GrayImage:
         return _gray_image(name, read_image(path))
 
 
-def dead_leaves(side: int, seed: int = 0, *, r_min: float = 2.0, noise: float = 0.004) -> np.ndarray:
+def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 0.004) -> np.ndarray:
     """A ``side x side`` dead-leaves image in [0, 1]: occluding disks of uniform gray.
 
     Radii follow ``p(r) ~ r^-3`` on ``[r_min, side/2]`` (scale invariance, hence a power
-    spectrum close to ``1/f^2``); centres are uniform; leaves are laid front to back until
-    the image is covered (any pixel still bare after the budget gets its own gray, a leaf
-    smaller than a pixel). Faint Gaussian sensor noise (std ``noise``) keeps leaf interiors
-    from being exactly flat, as in a photograph. Deterministic for a seed.
+    spectrum close to ``1/f^2``); centres are uniform; leaf ``k`` lies in front of all later
+    ones, and leaves are drawn until the image is covered (any pixel still bare after the
+    budget gets its own gray, a leaf smaller than a pixel). Faint Gaussian sensor noise (std
+    ``noise``) keeps leaf interiors from being exactly flat, as in a photograph.
+    Deterministic for a seed.
     """
     rng = np.random.default_rng(seed)
     r_max = side / 2
-    img = np.empty((side, side))
-    bare = np.ones((side, side), dtype=bool)
-    remaining = side * side
+    n_px = side * side
+    front = np.full(n_px, np.iinfo(np.int64).max)  # index of the front-most leaf on each pixel
+    grays = np.empty(0)
     mean_area = 2 * np.pi * r_min**2 * np.log(r_max / r_min)  # E[pi r^2] for p(r) ~ r^-3
-    budget = int(8 * side * side / mean_area) + 1000
-    batch = 4096
-    for start in range(0, budget, batch):
+    batch = int(2 * n_px / mean_area) + 100
+    for start in range(0, 12 * batch, batch):
         u = rng.random(batch)
-        radii = r_min / np.sqrt(1 - u * (1 - (r_min / r_max) ** 2))  # inverse CDF of r^-3 on [r_min, r_max]
-        cy, cx = rng.uniform(-r_max / 4, side + r_max / 4, (2, batch))
-        grays = rng.random(batch)
-        y0 = np.clip(np.floor(cy - radii).astype(int), 0, side)
-        y1 = np.clip(np.ceil(cy + radii).astype(int) + 1, 0, side)
-        x0 = np.clip(np.floor(cx - radii).astype(int), 0, side)
-        x1 = np.clip(np.ceil(cx + radii).astype(int) + 1, 0, side)
-        for k in np.flatnonzero((y1 > y0) & (x1 > x0)):
-            ys = np.arange(y0[k], y1[k])[:, None] - cy[k]
-            xs = np.arange(x0[k], x1[k])[None, :] - cx[k]
-            box = bare[y0[k] : y1[k], x0[k] : x1[k]]
-            hit = (ys * ys + xs * xs <= radii[k] ** 2) & box
-            img[y0[k] : y1[k], x0[k] : x1[k]][hit] = grays[k]
-            box &= ~hit
-        remaining = int(bare.sum())
-        if remaining == 0:
+        radii = r_min / np.sqrt(1 - u * (1 - (r_min / r_max) ** 2))  # inverse CDF of r^-3
+        centres = rng.uniform(-r_max / 4, side + r_max / 4, (batch, 2))
+        grays = np.concatenate([grays, rng.random(batch)])
+        half = np.ceil(radii).astype(np.int64)
+        for h in np.unique(half):  # leaves with the same box size at once
+            k = np.flatnonzero(half == h)
+            if h > 16:
+                for j in k:  # few large leaves: one box each
+                    _cover(front, side, centres[j], radii[j], h, np.array([start + j]))
+            else:
+                _cover(front, side, centres[k], radii[k], h, start + k)
+        if front.max() < np.iinfo(np.int64).max:
             break
-    if remaining:
-        img[bare] = rng.random(remaining)
-    img += rng.normal(0.0, noise, img.shape)
-    return np.clip(img, 0.0, 1.0)
+    bare = front == np.iinfo(np.int64).max
+    img = np.empty(n_px)
+    img[~bare] = grays[front[~bare]]
+    img[bare] = rng.random(int(bare.sum()))
+    img += rng.normal(0.0, noise, n_px)
+    return np.clip(img, 0.0, 1.0).reshape(side, side)
+
+
+def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray, h: int, index: np.ndarray) -> None:
+    """Mark the pixels of disks (all with box half-width ``h``) with the smallest leaf index."""
+    centres = np.reshape(centres, (-1, 2))
+    radii = np.reshape(radii, -1)
+    base = np.floor(centres).astype(np.int64)
+    off = np.arange(-h, h + 2)
+    ys = base[:, 0, None, None] + off[None, :, None]
+    xs = base[:, 1, None, None] + off[None, None, :]
+    hit = ((ys - centres[:, 0, None, None]) ** 2 + (xs - centres[:, 1, None, None]) ** 2 <= radii[:, None, None] ** 2)
+    hit &= (ys >= 0) & (ys < side) & (xs >= 0) & (xs < side)
+    leaf = np.broadcast_to(np.reshape(index, (-1, 1, 1)), hit.shape)[hit]
+    np.minimum.at(front, (np.broadcast_to(ys, hit.shape) * side + np.broadcast_to(xs, hit.shape))[hit], leaf)
 
 
 def _dead_leaves_source(spec: str) -> ImageSource:
