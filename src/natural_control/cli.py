@@ -15,7 +15,10 @@ from .results import write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
-OVERRIDES = ("radius", "horizon", "p", "alpha", "starts", "boundary", "seed")
+OVERRIDES = (
+    "radius", "horizon", "p", "alpha", "starts", "boundary", "images", "representation", "representations",
+    "solver", "patch", "extraction", "seed", "dtype", "fraction", "tol", "maxit",
+)
 """Experiment settings that the ``run`` command can override, with the same names everywhere."""
 
 
@@ -87,9 +90,44 @@ def run_command(args: argparse.Namespace) -> int:
 
     module = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
-    manifest = run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress)
-    print(f"{module.NAME}: wrote {', '.join(manifest['files'])} and {module.NAME}.json to {args.out} "
-          f"({manifest['seconds']:.1f} s)")
+    report(run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress), args.out)
+    return 0
+
+
+def report(manifest: dict, out: str) -> None:
+    name = manifest["experiment"]
+    if manifest.get("up_to_date"):
+        print(f"{name}: up to date in {out} (same settings; delete {name}.json to recompute)")
+    else:
+        print(f"{name}: wrote {', '.join(manifest['files'])} and {name}.json to {out} ({manifest['seconds']:.1f} s)")
+
+
+def add_reproduce_parser(subparsers) -> None:
+    from .experiments.runner import SCALES
+
+    parser = subparsers.add_parser("reproduce", help="run every experiment and write an index page")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
+    parser.add_argument("--images", help="image source for every experiment (default: each experiment's own)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    parser.set_defaults(func=reproduce_command)
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    from .experiments import EXPERIMENTS
+    from .experiments.runner import resolve_settings, run_experiment
+    from .report import write_index
+
+    overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
+                 for name, module in EXPERIMENTS.items()}
+    for name, module in EXPERIMENTS.items():  # check every setting before the first long run
+        resolve_settings(module, args.scale, overrides[name])
+    manifests = []
+    for name, module in EXPERIMENTS.items():
+        manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
+        report(manifests[-1], args.out)
+    index = write_index(args.out, manifests)
+    print(f"index: {index}")
     return 0
 
 
@@ -99,6 +137,7 @@ def build_parser() -> Parser:
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     add_values_parser(subparsers)
     add_run_parser(subparsers)
+    add_reproduce_parser(subparsers)
     return parser
 
 

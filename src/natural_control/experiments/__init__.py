@@ -5,9 +5,15 @@ from __future__ import annotations
 from types import ModuleType
 
 from ..errors import InputError
-from . import discounted, horizon, initial_states
+from . import (
+    all_initial_states, capacity, discounted, horizon, initial_states, iterations, partial_training, tracking_cost,
+)
 
-EXPERIMENTS: dict[str, ModuleType] = {m.NAME: m for m in (horizon, initial_states, discounted)}
+EXPERIMENTS: dict[str, ModuleType] = {
+    m.NAME: m
+    for m in (horizon, initial_states, discounted, iterations, capacity, tracking_cost, all_initial_states,
+              partial_training)
+}
 
 
 def get_experiment(name: str) -> ModuleType:

@@ -105,9 +105,15 @@ def run_experiment(
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
 ) -> dict:
-    """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest."""
+    """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
+
+    A finished run with the same settings is not repeated; an interrupted one continues
+    from its checkpoint."""
     settings = resolve_settings(module, scale, overrides)
     out_dir = writable_path(out_dir, directory=True)
+    earlier = finished(module, out_dir, settings)
+    if earlier is not None:
+        return {**earlier, "up_to_date": True}
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)
     if not done:
@@ -128,9 +134,6 @@ def run_experiment(
                 os.fsync(log.fileno())
             rows.extend(done[key])
     seconds = time.perf_counter() - started
-    stem = out_dir / module.NAME
-    write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
-    save_figure(module.plot(rows, settings), stem.with_suffix(".png"))
     manifest = {
         "experiment": module.NAME,
         "title": module.TITLE,
@@ -139,9 +142,30 @@ def run_experiment(
         "seconds": round(seconds, 3),
         "files": [f"{module.NAME}.csv", f"{module.NAME}.png"],
     }
+    extra = module.tables(rows, settings) if hasattr(module, "tables") else {}
+    for name, (table, columns) in extra.items():
+        write_csv(out_dir / f"{name}.csv", table, columns)
+        write_manifest(out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": module.NAME})
+        manifest["files"].append(f"{name}.csv")
+    stem = out_dir / module.NAME
+    write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
+    save_figure(module.plot(rows, settings), stem.with_suffix(".png"))
     write_manifest(stem.with_suffix(".json"), **manifest)
     checkpoint.unlink()
     return manifest
+
+
+def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
+    """The manifest of a finished earlier run with the same settings, if all its files exist."""
+    path = out_dir / f"{module.NAME}.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    same = manifest.get("settings") == json.loads(json.dumps(settings, default=str))
+    if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
+        return manifest
+    return None
 
 
 def plain(row: dict) -> dict:

@@ -1,0 +1,80 @@
+"""Shared by `iterations` (figure result1) and `capacity` (figure result2, table t1): how many
+least-squares iterations a linear network needs to store n cost-to-go values (N = 1, p = 0),
+for each representation, image source and state count."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..fvi import fitted_value_iteration
+from ..least_squares import SOLVER_KINDS
+from ..plotting import figure
+from ..representations import REPRESENTATIONS, design_matrix
+from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+
+COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
+STORED_RELRES = 1e-6
+
+
+def validate(settings: dict) -> None:
+    for radius in settings["radius"]:
+        validate_parameters(radius, settings["p"], settings["boundary"])
+    for name in settings["representations"]:
+        if name not in REPRESENTATIONS:
+            raise InputError(f"unknown representation {name!r}; choose from {', '.join(REPRESENTATIONS)}.")
+    if settings["solver"] not in SOLVER_KINDS:
+        raise InputError(f"unknown solver {settings['solver']!r}; choose one of {', '.join(SOLVER_KINDS)}.")
+
+
+def units(settings: dict) -> list[dict]:
+    return [
+        {"representation": name, "image": image, "states": n_states_for_radius(radius)}
+        for name in settings["representations"]
+        for image in settings["images"]
+        for radius in settings["radius"]
+    ]
+
+
+def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
+    task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
+    phi = design_matrix(image, representation, states, patch=settings["patch"],
+                        extraction=settings["extraction"], seed=settings["seed"])
+    fit = fitted_value_iteration(task, phi, settings["horizon"], solver=settings["solver"],
+                                 tol=settings["tol"], maxit=settings["maxit"])
+    relres = float(fit.relres.max())
+    return [{
+        "representation": representation, "image": image, "patch": settings["patch"], "states": states,
+        "features": phi.shape[1], "iterations": int(fit.iterations.sum()), "relres": relres,
+        "stored": relres <= STORED_RELRES,
+    }]
+
+
+def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per representation: state counts, iterations averaged over images, stored by all images."""
+    curves = {}
+    for name in dict.fromkeys(r["representation"] for r in rows):
+        mine = [r for r in rows if r["representation"] == name]
+        states = np.array(sorted({r["states"] for r in mine}))
+        iters = np.array([np.mean([r["iterations"] for r in mine if r["states"] == n]) for n in states])
+        stored = np.array([all(r["stored"] for r in mine if r["states"] == n) for n in states])
+        curves[name] = (states, iters, stored)
+    return curves
+
+
+def plot(rows: list[dict], settings: dict, title: str):
+    fig, (ax,) = figure(width=6.5, height=4.5)
+    colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))
+    for name, (states, iters, stored) in mean_curves(rows).items():
+        colour = colours.get(name, "black")
+        ax.plot(states[stored], iters[stored], "o-", color=colour, label=f"{name} (stored)")
+        if (~stored).any():
+            ax.plot(states[~stored], iters[~stored], "x", color=colour, label=f"{name} (not stored)")
+        features = next(r["features"] for r in rows if r["representation"] == name)
+        ax.axvline(features, color=colour, ls="--", lw=0.8)
+    ax.set(xscale="log", yscale="log", xlabel="number of stored cost-to-go values (states n)",
+           ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
+           title=f"{title}\npatch {settings['patch']}x{settings['patch']} px, relres <= {STORED_RELRES:g}; "
+                 "dashed: number of features")
+    ax.legend(loc="upper left", fontsize=8)
+    return fig

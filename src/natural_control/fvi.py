@@ -1,0 +1,104 @@
+"""Fitted value iteration with a linear network ``J_k(phi) = r_k . phi`` (SPEC section 4).
+
+Backwards from ``r_N = 0``: the targets are ``beta_i = g(i) + min_u |E[J_{k+1}(phi(next))]|``
+(the published code's absolute value, with the task's leaving-D rules), and ``r_k`` is the
+least-squares fit of the training states' targets. The fitted policy takes
+``argmin_u E[J_{k+1}(phi(next))]`` (no absolute value) at every state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .least_squares import make_solver
+from .solvers import choose, evaluate_policy, validate_horizon
+from .task import TrackingTask
+
+PARTIAL_FRACTION = 0.78
+
+
+@dataclass(frozen=True)
+class FittedValues:
+    """Result of fitted value iteration.
+
+    ``controls[k]``: fitted policy at period k (control indices, all states);
+    ``values[k]``: the network's cost-to-go ``Phi_k r_k`` at every state (``values[N] = 0``);
+    ``iterations[k]``: LSQR iterations at period k (-1 for the direct solver);
+    ``relres[k]``: ``|beta - Phi r| / |beta|`` on the training states;
+    ``training``: indices of the training states.
+    """
+
+    controls: np.ndarray
+    values: np.ndarray
+    iterations: np.ndarray
+    relres: np.ndarray
+    training: np.ndarray
+
+    def policy_cost(self, task: TrackingTask) -> np.ndarray:
+        """Expected total cost of the fitted policy from every start, by exact policy evaluation."""
+        return evaluate_policy(task, self.controls, len(self.controls))[0]
+
+
+def partial_training_set(task: TrackingTask, fraction: float = PARTIAL_FRACTION) -> np.ndarray:
+    """SPEC's partial training set: the first ``floor(fraction n)`` states in state order among
+    those with ``a_x >= 0 or a_y >= 0``, topped up in state order from the others."""
+    size = int(np.floor(fraction * task.n_states))
+    ahead = (task.a >= 0).any(axis=1)
+    order = np.concatenate([np.flatnonzero(ahead), np.flatnonzero(~ahead)])
+    return np.sort(order[:size])
+
+
+def fitted_value_iteration(
+    task: TrackingTask,
+    features: np.ndarray | Sequence[np.ndarray],
+    horizon: int,
+    *,
+    solver: str = "lsqr",
+    training: np.ndarray | None = None,
+    tol: float = 1e-6,
+    maxit: int = 50000,
+    progress: Callable[[int], None] | None = None,
+) -> FittedValues:
+    """Run fitted value iteration over ``horizon`` periods.
+
+    ``features`` is the design matrix of all states (n x m, state order), or a sequence of
+    ``horizon`` of them, one image per period (``features[k]`` represents period k).
+    ``training`` lists the states whose targets are fitted (default: all; under constrained
+    semantics dead states are always left out). ``progress(1)`` is called after each period.
+    """
+    validate_horizon(horizon)
+    per_period = features if isinstance(features, Sequence) else [features] * horizon
+    if len(per_period) != horizon:
+        raise InputError(f"give one design matrix per period ({horizon}), got {len(per_period)}.")
+    for phi in per_period:
+        if phi.ndim != 2 or phi.shape[0] != task.n_states:
+            raise InputError(
+                f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}."
+            )
+    train = np.arange(task.n_states) if training is None else np.unique(np.asarray(training))
+    train = train[task.allowed[train].any(axis=1)]
+    solvers: dict[int, object] = {}
+    n = task.n_states
+    controls = np.empty((horizon, n), dtype=np.int8)
+    values = np.zeros((horizon + 1, n))
+    iterations = np.full(horizon, -1)
+    relres = np.zeros(horizon)
+    for k in range(horizon - 1, -1, -1):
+        expected = task.expected_next(values[k + 1])
+        controls[k] = choose(expected)[0]
+        beta = task.cost + np.abs(expected).min(axis=1)
+        phi = per_period[k]
+        if id(phi) not in solvers:
+            rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
+            solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
+        result = solvers[id(phi)].solve(beta[train])
+        values[k] = phi @ result.x.astype(phi.dtype, copy=False)
+        iterations[k] = -1 if result.iterations is None else result.iterations
+        relres[k] = result.relres
+        if progress is not None:
+            progress(1)
+    return FittedValues(controls, values, iterations, relres, train)
