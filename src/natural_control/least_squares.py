@@ -54,8 +54,8 @@ class LeastSquaresSolver(Protocol):
 def _float_matrix(Phi: np.ndarray) -> np.ndarray:
     """``Phi`` as a 2-D float32/float64 array, without copying one that already is."""
     Phi = np.asarray(Phi)
-    if Phi.ndim != 2:
-        raise InputError(f"the design matrix must be 2-D, got shape {Phi.shape}.")
+    if Phi.ndim != 2 or Phi.size == 0:
+        raise InputError(f"the design matrix must be 2-D and non-empty, got shape {Phi.shape}.")
     return Phi if Phi.dtype in (np.float32, np.float64) else Phi.astype(np.float64)
 
 
@@ -74,12 +74,15 @@ def _gram(A: np.ndarray) -> np.ndarray:
 class DirectSolver:
     """Minimum-norm least squares ``x = Phi^+ beta`` for many ``beta``, one factorisation.
 
-    The Gram matrix of the smaller side, ``S = Q diag(lam) Q^T``, keeps the eigenvalues
-    ``lam > rtol * max(lam)``; the default ``rtol = max(n, m) * eps`` (float64) is
-    ``numpy.linalg.matrix_rank``'s default for ``S``.  Forming ``S`` squares the singular
-    values of ``Phi``, so singular values below about ``sqrt(rtol)`` times the largest
-    (~1e-6 at paper scale) are treated as zero: a pseudo-inverse at that resolution, which
-    is what makes one Gram product (instead of an SVD or a QR of a copy of ``Phi``) enough.
+    The Gram matrix of the smaller side, ``S = Q diag(lam) Q^T``, keeps the singular values
+    ``sqrt(lam) > rtol * max(sqrt(lam))`` of ``Phi`` (``rtol`` as in ``numpy.linalg.pinv``).
+    Forming ``S`` squares the singular values, and float64 rounding in ``S`` is about
+    ``max(n, m) * eps * max(lam)`` (``numpy.linalg.matrix_rank``'s tolerance for ``S``; a few
+    ``eps`` at least for tiny matrices), so the default ``rtol = sqrt(max(n, m, 32) * eps)``
+    (float64 eps; ~2e-6 at paper scale) is the finest cutoff ``S`` resolves: a
+    pseudo-inverse at that resolution, which is what lets one Gram product stand in for an
+    SVD or a QR of a copy of ``Phi``.  For float32 ``Phi`` it is also above the rounding
+    level of the data (~``eps32 * max sigma``) once ``max(n, m) >= 64``.
 
     ``Phi`` is kept by reference, not copied; products with it run in its own dtype.
     Memory beyond ``Phi`` is two float64 matrices of the smaller side's size (``S`` and
@@ -96,8 +99,8 @@ class DirectSolver:
         lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
         del S
         if rtol is None:
-            rtol = max(n, m) * np.finfo(np.float64).eps
-        first = int(np.searchsorted(lam, rtol * max(lam[-1], 0.0), side="right")) if lam.size else 0
+            rtol = float(np.sqrt(max(n, m, 32) * np.finfo(np.float64).eps))
+        first = int(np.searchsorted(lam, rtol**2 * max(lam[-1], 0.0), side="right"))
         self.rank = lam.size - first
         self._lam = lam[first:]
         self._Q = np.ascontiguousarray(Q[:, first:]) if first else Q

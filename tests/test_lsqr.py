@@ -1,0 +1,293 @@
+"""LSQR's MATLAB stopping rules against an independent Krylov-subspace reference, and the
+direct solver against numpy's pseudo-inverse."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from scipy.sparse.linalg import lsqr as scipy_lsqr
+
+from natural_control import least_squares
+from natural_control.errors import InputError
+from natural_control.least_squares import DirectSolver, make_solver
+from natural_control.lsqr import LsqrFlag, lsqr
+
+
+def krylov_reference(A: np.ndarray, b: np.ndarray, kmax: int) -> list[dict]:
+    """For k = 0..kmax, the k-th LSQR iterate computed without LSQR's recurrences.
+
+    In exact arithmetic x_k minimises |b - A x| over the Krylov space K_k(A^T A, A^T b),
+    whose orthonormal basis V_k is built here by Gram-Schmidt with reorthogonalisation.
+    The running Frobenius estimate MATLAB uses when it tests x_k is |B_{k+1}|_F, the
+    bidiagonal after k + 1 steps; since A V_{k+1} = U_{k+2} B_{k+1}, that is |A V_{k+1}|_F.
+    SciPy tests x_k with |B_k|_F = |A V_k|_F.
+    """
+    n = A.shape[1]
+    V = np.zeros((n, 0))
+    w = A.T @ b
+    for _ in range(kmax + 1):
+        for _ in range(2):
+            w = w - V @ (V.T @ w)
+        V = np.column_stack([V, w / np.linalg.norm(w)])
+        w = A.T @ (A @ V[:, -1])
+    steps = []
+    for k in range(kmax + 1):
+        AV = A @ V[:, :k]
+        x = V[:, :k] @ np.linalg.lstsq(AV, b, rcond=None)[0] if k else np.zeros(n)
+        r = b - A @ x
+        steps.append(
+            dict(
+                x=x,
+                normr=np.linalg.norm(r),
+                normar=np.linalg.norm(A.T @ r),
+                norma_matlab=np.linalg.norm(A @ V[:, : k + 1]),
+                norma_scipy=np.linalg.norm(AV),
+            )
+        )
+    return steps
+
+
+def matlab_ratios(steps: list[dict]) -> np.ndarray:
+    """MATLAB's normal-equations test quantity normar / (normA normr) for each x_k."""
+    return np.array([s["normar"] / (s["norma_matlab"] * s["normr"]) for s in steps])
+
+
+def inconsistent_system(seed: int, m: int = 40, n: int = 15) -> tuple[np.ndarray, np.ndarray]:
+    """Random tall matrix with decaying column scales (so LSQR converges gradually)."""
+    rng = np.random.default_rng(seed)
+    return rng.standard_normal((m, n)) * np.geomspace(1, 0.05, n), rng.standard_normal(m)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_normal_equations_rule_stops_where_the_reference_does(seed):
+    A, b = inconsistent_system(seed)
+    steps = krylov_reference(A, b, 10)
+    ratio = matlab_ratios(steps)
+    relres = np.array([s["normr"] for s in steps]) / np.linalg.norm(b)
+    checked = 0
+    for k in range(1, len(steps)):
+        above = ratio[:k].min()
+        if ratio[k] * 1.02 < above:  # k is the first iterate below any tol in between
+            tol = np.sqrt(ratio[k] * above)
+            assert relres[: k + 1].min() > tol  # the residual rule cannot fire first
+            res = lsqr(A, b, tol=tol)
+            assert (res.iterations, res.flag) == (k, LsqrFlag.NORMAL_EQUATIONS)
+            np.testing.assert_allclose(res.x, steps[k]["x"], rtol=1e-6, atol=1e-8)
+            checked += 1
+    assert checked >= 3
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_matlab_and_scipy_rules_stop_at_different_iterations(seed):
+    """MATLAB's normA includes one more bidiagonalisation step than SciPy's, so at a tol
+    between the two ratios for x_1 MATLAB stops at 1 and SciPy (atol = tol) goes on."""
+    A, b = inconsistent_system(seed)
+    steps = krylov_reference(A, b, 1)
+    s0, s1 = steps
+    matlab_1 = s1["normar"] / (s1["norma_matlab"] * s1["normr"])
+    scipy_1 = s1["normar"] / (s1["norma_scipy"] * s1["normr"])
+    matlab_0 = s0["normar"] / (s0["norma_matlab"] * s0["normr"])
+    upper = min(scipy_1, matlab_0)
+    assert upper > 1.1 * matlab_1
+    tol = np.sqrt(upper * matlab_1)
+    res = lsqr(A, b, tol=tol)
+    assert (res.iterations, res.flag) == (1, LsqrFlag.NORMAL_EQUATIONS)
+    scipy_iterations = scipy_lsqr(A, b, atol=tol, btol=0, conlim=0)[2]
+    assert scipy_iterations > 1
+    # MATLAB's final test after maxit iterations lacks the extra step, as SciPy's does.
+    assert lsqr(A, b, tol=tol, maxit=1).flag == LsqrFlag.MAXIT
+
+
+def test_residual_rule_stops_where_the_reference_does():
+    rng = np.random.default_rng(3)
+    n = 30
+    A = np.eye(n) + 0.5 * rng.standard_normal((n, n)) / np.sqrt(n)
+    b = A @ rng.standard_normal(n)
+    steps = krylov_reference(A, b, 8)
+    relres = np.array([s["normr"] for s in steps]) / np.linalg.norm(b)
+    ratio = matlab_ratios(steps)
+    k = 6
+    tol = np.sqrt(relres[k] * relres[k - 1])
+    assert relres[k] * 1.02 < tol < relres[: k].min() / 1.02
+    assert ratio[: k + 1].min() > tol  # the normal-equations rule cannot fire first
+    res = lsqr(A, b, tol=tol)
+    assert (res.iterations, res.flag) == (k, LsqrFlag.RESIDUAL)
+    assert res.relres == pytest.approx(relres[k], rel=1e-8)
+    # The final test after maxit iterations still applies the residual rule.
+    assert (lsqr(A, b, tol=tol, maxit=k).flag, lsqr(A, b, tol=tol, maxit=k - 1).flag) == (
+        LsqrFlag.RESIDUAL,
+        LsqrFlag.MAXIT,
+    )
+
+
+def test_first_check_can_stop_at_iteration_zero():
+    """b almost orthogonal to range(A): x = 0 already meets the normal-equations rule."""
+    rng = np.random.default_rng(4)
+    A = rng.standard_normal((30, 10))
+    q, _ = np.linalg.qr(A, mode="complete")
+    b = q[:, 10:] @ rng.standard_normal(20) + 1e-9 * (A @ rng.standard_normal(10))
+    (s0,) = krylov_reference(A, b, 0)
+    assert s0["normar"] < 0.1 * 1e-6 * s0["norma_matlab"] * s0["normr"]
+    res = lsqr(A, b, tol=1e-6)
+    assert (res.iterations, res.flag, res.relres) == (0, LsqrFlag.NORMAL_EQUATIONS, 1.0)
+    assert not res.x.any()
+    assert scipy_lsqr(A, b, atol=1e-6, btol=1e-6)[2] >= 1  # SciPy never stops at 0
+
+
+def test_maxit_returns_the_krylov_iterate():
+    A, b = inconsistent_system(5)
+    steps = krylov_reference(A, b, 7)
+    res = lsqr(A, b, tol=0, maxit=7)
+    assert (res.iterations, res.flag) == (7, LsqrFlag.MAXIT)
+    np.testing.assert_allclose(res.x, steps[7]["x"], rtol=1e-8, atol=1e-10)
+    assert res.normar == pytest.approx(steps[7]["normar"], rel=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(50, 20), (20, 50), (30, 30)])
+def test_consistent_systems_match_scipy_and_minimum_norm(shape):
+    rng = np.random.default_rng(6)
+    A = rng.standard_normal(shape)
+    b = A @ rng.standard_normal(shape[1])
+    res = lsqr(A, b, tol=1e-12)
+    assert res.flag == LsqrFlag.RESIDUAL
+    scale = np.linalg.norm(np.linalg.pinv(A) @ b)
+    np.testing.assert_allclose(res.x, np.linalg.pinv(A) @ b, atol=1e-9 * scale)
+    np.testing.assert_allclose(res.x, scipy_lsqr(A, b, atol=1e-14, btol=1e-14)[0], atol=1e-9 * scale)
+
+
+def test_well_conditioned_square_system_takes_at_most_n_iterations():
+    rng = np.random.default_rng(7)
+    n = 60
+    A = np.eye(n) + 0.3 * rng.standard_normal((n, n)) / np.sqrt(n)
+    b = rng.standard_normal(n)
+    res = lsqr(A, b, tol=1e-10)
+    assert res.flag == LsqrFlag.RESIDUAL
+    assert res.iterations <= n
+    assert np.linalg.norm(b - A @ res.x) <= 1e-9 * np.linalg.norm(b)
+
+
+def test_relres_matches_the_true_residual():
+    A, b = inconsistent_system(8, m=200, n=80)
+    res = lsqr(A, b, tol=1e-8)
+    true = np.linalg.norm(b - A @ res.x) / np.linalg.norm(b)
+    assert res.relres == pytest.approx(true, rel=1e-10)
+    assert res.normar == pytest.approx(np.linalg.norm(A.T @ (b - A @ res.x)), rel=1e-4)
+
+
+def test_zero_rhs_gives_zero_after_no_iterations():
+    res = lsqr(np.ones((4, 3)), np.zeros(4))
+    assert (res.iterations, res.relres, res.flag) == (0, 0.0, LsqrFlag.RESIDUAL)
+    assert res.x.shape == (3,) and not res.x.any()
+
+
+def test_tol_zero_stagnates_instead_of_running_to_maxit():
+    rng = np.random.default_rng(9)
+    A = rng.standard_normal((30, 10))
+    x_true = rng.standard_normal(10)
+    res = lsqr(A, A @ x_true, tol=0, maxit=10_000)
+    assert res.flag == LsqrFlag.STAGNATION
+    assert res.iterations < 200
+    np.testing.assert_allclose(res.x, x_true, rtol=1e-10)
+
+
+def test_float32_matrix_is_used_without_upcasting():
+    A, b = inconsistent_system(10, m=120, n=40)
+    res32 = lsqr(A.astype(np.float32), b, tol=1e-6)
+    x = np.linalg.lstsq(A, b, rcond=None)[0]
+    assert res32.flag in (LsqrFlag.RESIDUAL, LsqrFlag.NORMAL_EQUATIONS)
+    assert res32.x.dtype == np.float64
+    np.testing.assert_allclose(res32.x, x, rtol=0, atol=1e-3 * np.linalg.norm(x))
+
+
+def test_bad_lsqr_input_is_an_input_error():
+    with pytest.raises(InputError):
+        lsqr(np.ones((4, 3)), np.ones(3))
+    with pytest.raises(InputError):
+        lsqr(np.ones((4, 3)), np.ones(4), tol=-1)
+    with pytest.raises(InputError):
+        lsqr(np.ones((4, 3)), np.ones(4), maxit=2.5)
+
+
+def low_rank(rng: np.random.Generator, n: int, m: int, rank: int) -> np.ndarray:
+    return rng.standard_normal((n, rank)) @ rng.standard_normal((rank, m))
+
+
+@pytest.mark.parametrize("shape", [(30, 50), (50, 30)])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_rank_deficient_direct_solve_is_the_minimum_norm_solution(shape, dtype):
+    rng = np.random.default_rng(11)
+    Phi = low_rank(rng, *shape, rank=8).astype(dtype)
+    beta = rng.standard_normal(shape[0])
+    P = Phi.astype(np.float64)
+    expected = np.linalg.pinv(P, rtol=1e-5) @ beta  # float32 rounding is not rank
+    solver = DirectSolver(Phi)
+    res = solver.solve(beta)
+    atol = (1e-10 if dtype == np.float64 else 1e-5) * np.linalg.norm(expected)
+    assert solver.rank == res.rank == 8
+    np.testing.assert_allclose(res.x, expected, atol=atol)
+    np.testing.assert_allclose(solver.train_predictions(beta), P @ expected, atol=atol * np.linalg.norm(P))
+    assert res.relres == pytest.approx(np.linalg.norm(beta - P @ expected) / np.linalg.norm(beta), rel=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(1, 12),
+    m=st.integers(1, 12),
+    rank=st.integers(0, 12),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_direct_solve_matches_pinv(n, m, rank, seed):
+    rng = np.random.default_rng(seed)
+    Phi = low_rank(rng, n, m, min(rank, n, m))
+    beta = rng.standard_normal(n)
+    sigma = np.linalg.svd(Phi, compute_uv=False)
+    relative = sigma / sigma[0] if sigma[0] else sigma
+    assume(not ((relative > 1e-10) & (relative < 1e-5)).any())  # rank is unambiguous
+    kept = relative[relative >= 1e-5]
+    solver = DirectSolver(Phi)
+    res = solver.solve(beta)
+    expected = np.linalg.pinv(Phi, rtol=1e-10) @ beta
+    assert res.rank == kept.size
+    # Forming the Gram matrix costs accuracy as eps * cond(Phi)^2.
+    loss = 1e-13 * (kept[0] / kept[-1] if kept.size else 1.0) ** 2
+    np.testing.assert_allclose(res.x, expected, atol=loss * (1 + np.linalg.norm(expected)))
+    np.testing.assert_allclose(solver.train_predictions(beta), Phi @ expected, atol=loss * (1 + np.linalg.norm(beta)))
+
+
+def test_gram_blocks_accumulate(monkeypatch):
+    rng = np.random.default_rng(12)
+    Phi = rng.standard_normal((20, 45)).astype(np.float32)
+    monkeypatch.setattr(least_squares, "_BLOCK_BYTES", 8 * 20 * 4)  # 4-column blocks
+    beta = rng.standard_normal(20)
+    res = DirectSolver(Phi).solve(beta)
+    np.testing.assert_allclose(res.x, np.linalg.pinv(Phi.astype(np.float64)) @ beta, atol=1e-6)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_direct_and_lsqr_agree_on_full_row_rank_systems(dtype):
+    rng = np.random.default_rng(13)
+    Phi = rng.standard_normal((40, 100)).astype(dtype)
+    beta = rng.standard_normal(40)
+    results = {kind: make_solver(kind, Phi).solve(beta) for kind in ("lsqr", "direct")}
+    P = Phi.astype(np.float64)
+    predictions = {kind: P @ r.x for kind, r in results.items()}
+    assert np.linalg.norm(predictions["lsqr"] - predictions["direct"]) <= 2e-6 * np.linalg.norm(beta)
+    assert results["lsqr"].iterations > 0 and results["direct"].iterations is None
+    assert results["lsqr"].relres <= 1e-6
+    tight = make_solver("lsqr", Phi, tol=1e-12).solve(beta).x
+    np.testing.assert_allclose(tight, results["direct"].x, atol=1e-6 * np.linalg.norm(tight))
+
+
+def test_make_solver_rejects_unknown_kind():
+    with pytest.raises(InputError, match="unknown least-squares solver"):
+        make_solver("cholesky", np.ones((3, 3)))
+
+
+def test_direct_zero_rhs_and_zero_matrix():
+    solver = DirectSolver(np.zeros((3, 5)))
+    res = solver.solve(np.ones(3))
+    assert solver.rank == 0 and not res.x.any() and res.relres == 1.0
+    res = DirectSolver(np.ones((3, 5))).solve(np.zeros(3))
+    assert not res.x.any() and res.relres == 0.0
