@@ -291,3 +291,10 @@ def test_direct_zero_rhs_and_zero_matrix():
     assert solver.rank == 0 and not res.x.any() and res.relres == 1.0
     res = DirectSolver(np.ones((3, 5))).solve(np.zeros(3))
     assert not res.x.any() and res.relres == 0.0
+
+
+def test_rhs_orthogonal_to_the_range_gives_zero_after_no_iterations():
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    res = lsqr(A, np.array([0.0, 0.0, 2.0]))
+    assert (res.iterations, res.relres, res.flag) == (0, 1.0, LsqrFlag.NORMAL_EQUATIONS)
+    assert not res.x.any()

@@ -7,7 +7,8 @@ preconditioner) so that iteration counts and relative residuals match the publis
 
 * Before the loop, ``beta_1 u_1 = b`` and ``alpha_1 v_1 = A^T u_1``.  ``b = 0`` returns
   ``x = 0`` after 0 iterations (relres 0, the 0/0 convention MATLAB uses); ``A^T b = 0``
-  returns ``x = 0`` after 0 iterations, which is already the least-squares solution.
+  returns ``x = 0``, already the least-squares solution, after 0 iterations with flag
+  ``NORMAL_EQUATIONS`` and the true relres 1 (the MATLAB source reports relres 0 here).
 * Iteration ``i`` (one Golub-Kahan step) first forms ``beta_{i+1} u_{i+1} = A v_i -
   alpha_i u_i`` and updates ``normA = sqrt(sum_{j<=i} alpha_j^2 + beta_{j+1}^2)``; only then
   is the *previous* iterate ``x_{i-1}`` tested, with the residual norm ``normr`` and
