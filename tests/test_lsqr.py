@@ -298,3 +298,16 @@ def test_rhs_orthogonal_to_the_range_gives_zero_after_no_iterations():
     res = lsqr(A, np.array([0.0, 0.0, 2.0]))
     assert (res.iterations, res.relres, res.flag) == (0, 1.0, LsqrFlag.NORMAL_EQUATIONS)
     assert not res.x.any()
+
+
+@pytest.mark.parametrize("shape,rank,fast", [((30, 80), 30, True), ((80, 30), 30, True), ((30, 80), 12, False),
+                                             ((80, 30), 12, False)])
+def test_direct_solver_takes_cholesky_only_when_well_conditioned(shape, rank, fast):
+    rng = np.random.default_rng(7)
+    Phi = rng.standard_normal((shape[0], rank)) @ rng.standard_normal((rank, shape[1]))
+    beta = rng.standard_normal(shape[0])
+    solver = DirectSolver(Phi)
+    assert (solver._cholesky is not None) == fast and solver.rank == rank
+    fit = solver.solve(beta)
+    np.testing.assert_allclose(fit.x, np.linalg.pinv(Phi) @ beta, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(fit.predictions, Phi @ fit.x, rtol=1e-8, atol=1e-8)

@@ -96,7 +96,7 @@ def fitted_value_iteration(
             rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
             solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
         result = solvers[id(phi)].solve(beta[train])
-        values[k] = phi @ result.x.astype(phi.dtype, copy=False)
+        values[k] = result.predictions if len(train) == n else phi @ result.x.astype(phi.dtype, copy=False)
         iterations[k] = -1 if result.iterations is None else result.iterations
         relres[k] = result.relres
         if progress is not None:

@@ -5,9 +5,9 @@ design matrix ``Phi`` (n states x m features).  ``make_solver`` gives either sol
 one ``.solve(beta)`` call, so FVI can use the paper's LSQR or the direct solver alike.
 
 The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n x n) when
-``n <= m``, else ``H = Phi^T Phi`` (m x m), by a symmetric eigendecomposition computed in
-float64 even for float32 ``Phi``.  Each solve is then O(n m) at most, and the training
-predictions ``Phi x = Q_r Q_r^T beta`` in the ``n <= m`` case need no pass over ``Phi``.
+``n <= m``, else ``H = Phi^T Phi`` (m x m), computed in float64 even for float32 ``Phi``:
+by Cholesky when it is well conditioned (the fast path at paper scale), else by a
+symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 """
 
 from __future__ import annotations
@@ -20,35 +20,29 @@ import scipy.linalg
 from scipy.linalg.blas import dsyrk
 
 from .errors import InputError
-from .lsqr import LsqrResult, lsqr
+from .lsqr import lsqr
 
 _BLOCK_BYTES = 1 << 26
 """Size of the float64 column block converted at a time while forming a Gram matrix."""
 
 
 @dataclass(frozen=True)
-class DirectResult:
-    """Minimum-norm least-squares solution ``x``, ``relres = |beta - Phi x| / |beta|``, the
-    numerical rank used, and ``iterations = None`` (so it reads like an ``LsqrResult``)."""
-
-    x: np.ndarray
-    relres: float
-    rank: int
-    iterations: None = None
-
-
-class SolveResult(Protocol):
-    """What FVI reads from either solver's result."""
+class Fit:
+    """A least-squares fit: ``x``, ``relres = |beta - Phi x| / |beta|``, the iterations LSQR
+    took (None for the direct solver), ``predictions = Phi x`` and the numerical rank used
+    (None for LSQR)."""
 
     x: np.ndarray
     relres: float
     iterations: int | None
+    predictions: np.ndarray
+    rank: int | None = None
 
 
 class LeastSquaresSolver(Protocol):
     """A solver bound to one design matrix, solving ``min |Phi x - beta|`` per call."""
 
-    def solve(self, beta: np.ndarray) -> SolveResult: ...
+    def solve(self, beta: np.ndarray) -> Fit: ...
 
 
 def _float_matrix(Phi: np.ndarray) -> np.ndarray:
@@ -96,10 +90,14 @@ class DirectSolver:
         S = _gram(self.Phi if self._rows_side else self.Phi.T)
         if not np.isfinite(np.diag(S)).all():
             raise InputError("the design matrix must be finite.")
-        lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
-        del S
         if rtol is None:
             rtol = float(np.sqrt(max(n, m, 32) * np.finfo(np.float64).eps))
+        self._cholesky = _well_conditioned_cholesky(S, rtol**2)
+        if self._cholesky is not None:
+            self.rank = S.shape[0]
+            return
+        lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
+        del S
         first = int(np.searchsorted(lam, rtol**2 * max(lam[-1], 0.0), side="right"))
         self.rank = lam.size - first
         self._lam = lam[first:]
@@ -121,16 +119,20 @@ class DirectSolver:
         range of ``Phi`` (no pass over ``Phi`` when ``n <= m``)."""
         return self._solve(self._check(beta), want_x=False)[1]
 
-    def solve(self, beta: np.ndarray) -> DirectResult:
+    def solve(self, beta: np.ndarray) -> Fit:
         """Minimum-norm least-squares solution of ``Phi x ~ beta``."""
         beta = self._check(beta)
         x, p = self._solve(beta, want_x=True)
-        n2b = float(np.linalg.norm(beta))
-        relres = float(np.linalg.norm(beta - p)) / n2b if n2b else 0.0
-        return DirectResult(x, relres, self.rank)
+        return Fit(x, _relres(beta, p), None, p, self.rank)
 
     def _solve(self, beta: np.ndarray, *, want_x: bool) -> tuple[np.ndarray | None, np.ndarray]:
         """``(x or None, Phi x)``; ``x`` is always formed when factorising ``Phi^T Phi``."""
+        if self._cholesky is not None:
+            c = scipy.linalg.cho_solve(self._cholesky, beta if self._rows_side else self._matvec(self.Phi.T, beta))
+            if not self._rows_side:  # x = H^-1 Phi^T beta
+                return c, self._matvec(self.Phi, c)
+            x = self._matvec(self.Phi.T, c)  # x = Phi^T G^-1 beta; Phi x = beta up to rounding
+            return x, self._matvec(self.Phi, x)
         Q, lam = self._Q, self._lam
         if self._rows_side:  # x = Phi^T Q lam^-1 Q^T beta,  Phi x = Q Q^T beta
             w = Q.T @ beta
@@ -138,6 +140,36 @@ class DirectSolver:
             return x, Q @ w
         x = Q @ ((Q.T @ self._matvec(self.Phi.T, beta)) / lam)  # x = H^+ Phi^T beta
         return x, self._matvec(self.Phi, x)
+
+
+def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
+    norm = float(np.linalg.norm(beta))
+    return float(np.linalg.norm(beta - predictions)) / norm if norm else 0.0
+
+
+def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> tuple[np.ndarray, bool] | None:
+    """Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
+    definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
+    None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
+    flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
+    ``S`` is left intact for the fallback."""
+    factor, info = scipy.linalg.lapack.dpotrf(S, lower=False, clean=True, overwrite_a=False)
+    if info != 0:
+        return None
+    rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")
+    return (factor, False) if info == 0 and rcond > min_rcond else None
+
+
+def _symmetric_norm1(S: np.ndarray) -> float:
+    """1-norm of the symmetric matrix whose upper triangle is ``S``, a band of rows at a time."""
+    n = S.shape[0]
+    columns, rows = np.zeros(n), np.zeros(n)
+    band = max(1, _BLOCK_BYTES // (8 * n))
+    for i in range(0, n, band):
+        block = np.abs(np.triu(S[i : i + band], k=i))
+        columns += block.sum(axis=0)  # entries above the diagonal of each column
+        rows[i : i + band] = block.sum(axis=1)  # the same entries, as the column's lower part
+    return float((columns + rows - np.abs(np.diag(S))).max())
 
 
 class LsqrSolver:
@@ -148,9 +180,11 @@ class LsqrSolver:
         self.tol = tol
         self.maxit = maxit
 
-    def solve(self, beta: np.ndarray) -> LsqrResult:
+    def solve(self, beta: np.ndarray) -> Fit:
         """LSQR from zero with MATLAB's stopping rules."""
-        return lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
+        result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
+        predictions = (self.Phi @ result.x.astype(self.Phi.dtype, copy=False)).astype(np.float64, copy=False)
+        return Fit(result.x, result.relres, result.iterations, predictions)
 
 
 SOLVER_KINDS = ("lsqr", "direct")

@@ -13,7 +13,7 @@ _COMMON = {
     "solver": "lsqr", "tol": 1e-6, "maxit": 50000, "seed": 0,
 }
 SETTINGS = {
-    "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10, 11]},
+    "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10]},
     "paper": {**_COMMON, "images": ["dead-leaves:2844"], "radius": list(range(1, 17))},
 }
 

@@ -1,0 +1,90 @@
+import numpy as np
+import pytest
+
+from natural_control.errors import InputError
+from natural_control.fvi import fitted_value_iteration, partial_training_set
+from natural_control.solvers import dynamic_programming
+from natural_control.task import TrackingTask
+
+
+def random_features(task, features, seed=0):
+    return np.random.default_rng(seed).standard_normal((task.n_states, features))
+
+
+def test_partial_training_set_matches_spec_counts():
+    task = TrackingTask(10, 0.4)
+    training = partial_training_set(task)
+    assert len(training) == 1031
+    ahead = (task.a >= 0).any(axis=1)
+    assert ahead.sum() == 1023
+    assert ahead[training].sum() == 1023
+    others = np.flatnonzero(~ahead)
+    assert set(training[~ahead[training]]) == set(others[:8])
+
+
+def test_with_enough_features_fvi_is_the_absolute_value_dynamic_program():
+    """With full row rank, the network interpolates beta exactly: J_k = g + min_u |E J_{k+1}|."""
+    task = TrackingTask(2, 0.4)
+    fit = fitted_value_iteration(task, random_features(task, 200), 8, solver="direct")
+    for k in range(7, -1, -1):
+        beta = task.cost + np.abs(task.expected_next(fit.values[k + 1])).min(axis=1)
+        np.testing.assert_allclose(fit.values[k], beta, rtol=1e-8, atol=1e-12 * np.abs(beta).max())
+    dp = dynamic_programming(task, 8)
+    feasible = dp.values[0] < 1e6
+    np.testing.assert_allclose(fit.policy_cost(task)[feasible], dp.values[0][feasible], rtol=1e-9)
+
+
+@pytest.mark.parametrize("features", [40, 300])
+def test_direct_and_lsqr_choose_the_same_policy(features):
+    task = TrackingTask(3, 0.6)
+    phi = random_features(task, features, seed=1)
+    lsqr = fitted_value_iteration(task, phi, 5, solver="lsqr", tol=1e-10)
+    direct = fitted_value_iteration(task, phi, 5, solver="direct")
+    # Where two controls tie (up to rounding) either choice is the same policy in value.
+    compared = 0
+    for k in range(5):
+        q = np.sort(task.expected_next(direct.values[k + 1]), axis=1)
+        clear = q[:, 1] - q[:, 0] > 1e-6 * np.abs(q[:, 1])
+        np.testing.assert_array_equal(lsqr.controls[k][clear], direct.controls[k][clear])
+        compared += clear.sum()
+    assert compared > task.n_states
+    np.testing.assert_allclose(lsqr.policy_cost(task), direct.policy_cost(task), rtol=1e-9)
+    assert (lsqr.iterations > 0).all() and (direct.iterations == -1).all()
+    np.testing.assert_allclose(lsqr.relres, direct.relres, rtol=1e-3, atol=1e-9)
+
+
+def test_too_few_features_leave_a_residual():
+    task = TrackingTask(3, 0.0)
+    fit = fitted_value_iteration(task, random_features(task, 30), 1, solver="lsqr")
+    assert fit.relres[0] > 1e-3 and fit.iterations[0] > 0
+
+
+def test_one_image_per_period_uses_each_design_matrix():
+    task = TrackingTask(2, 0.3)
+    a, b = random_features(task, 200, 2), random_features(task, 200, 3)
+    same = fitted_value_iteration(task, [a, a, a], 3, solver="direct")
+    np.testing.assert_allclose(same.values, fitted_value_iteration(task, a, 3, solver="direct").values)
+    mixed = fitted_value_iteration(task, [a, b, a], 3, solver="direct")
+    np.testing.assert_allclose(mixed.values, same.values, rtol=1e-8, atol=1e-6)  # both interpolate exactly
+    narrow = fitted_value_iteration(task, [a[:, :20], b, a], 3, solver="direct")
+    assert not np.allclose(narrow.values[0], same.values[0])
+    with pytest.raises(InputError, match="one design matrix per period"):
+        fitted_value_iteration(task, [a, b], 3)
+
+
+def test_constrained_mode_skips_dead_states():
+    task = TrackingTask(2, 0.5, "constrained")
+    fit = fitted_value_iteration(task, random_features(task, 200), 4, solver="direct")
+    dead = ~task.allowed.any(axis=1)
+    assert dead.any() and not np.isin(np.flatnonzero(dead), fit.training).any()
+    assert np.isfinite(fit.values).all()
+    cost = fit.policy_cost(task)
+    assert np.isinf(cost[dead]).all()
+
+
+def test_design_matrix_shape_is_checked():
+    task = TrackingTask(1, 0.5)
+    with pytest.raises(InputError, match="one row per state"):
+        fitted_value_iteration(task, np.zeros((5, 3)), 2)
+    with pytest.raises(InputError, match="unknown least-squares solver"):
+        fitted_value_iteration(task, np.ones((27, 3)), 2, solver="qr")
