@@ -61,19 +61,17 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int]):
 
     starts = greedy_suboptimal(rows)
     index = np.arange(1, len(starts) + 1)
-    fig, (ax,) = figure(width=7.0, height=4.5)
+    fig, (ax, zoom) = figure(ncols=2, width=5.0, height=4.2)
     series = [("optimal", OPTIMAL), ("greedy", GREEDY), ("fitted", FITTED)]
+    lo, hi = window if window[1] <= len(starts) else (max(1, len(starts) // 2 - 25), len(starts) // 2 + 25)
+    part = slice(lo - 1, hi)
     for key, style in series:
         ax.plot(index, [r[key] for r in starts], **{**style, "markersize": 2})
-    ax.set(yscale="log", xlabel="initial state index (starts with a suboptimal greedy policy)",
-           ylabel="expected total cost", title=title)
+        zoom.plot(index[part], [r[key] for r in starts[part]], **{**style, "markersize": 5})
+    ax.axvspan(lo, hi, color="0.85", zorder=0)
+    ax.set(yscale="log", xlabel="initial state index", ylabel="expected total cost",
+           title=f"all {len(starts)} starts with a suboptimal greedy policy")
+    zoom.set(xlabel="initial state index", ylabel="expected total cost", title=f"close-up: starts {lo}-{hi}")
     ax.legend(loc="lower right", markerscale=3)
-    lo, hi = window if window[1] <= len(starts) else (max(1, len(starts) // 2 - 25), len(starts) // 2 + 25)
-    if hi > lo:
-        inset = ax.inset_axes([0.08, 0.55, 0.4, 0.38])
-        part = slice(lo - 1, hi)
-        for key, style in series:
-            inset.plot(index[part], [r[key] for r in starts[part]], **{**style, "markersize": 4})
-        inset.set_title(f"starts {lo}-{hi}", fontsize=8)
-        inset.tick_params(labelsize=7)
+    fig.suptitle(title)
     return fig

@@ -1,0 +1,132 @@
+"""What the paper's results must show, checked on the builtin images (issue: FVI experiments)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from natural_control.experiments import (
+    all_initial_states, capacity, get_experiment, horizon, iterations, partial_training, tracking_cost,
+)
+from natural_control.experiments.fitted import FEASIBLE, greedy_suboptimal
+from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.errors import InputError
+
+
+def stored(module, representation, states, **overrides):
+    settings = resolve_settings(module, "quick", overrides)
+    return module.run_unit(settings, representation=representation, image="builtin", states=states)[0]
+
+
+def test_whitened_stores_243_cost_to_go_values_but_not_363():
+    assert stored(capacity, "whitened", 243)["stored"]
+    row = stored(capacity, "whitened", 363)
+    assert not row["stored"] and row["features"] == 361
+
+
+def test_sparse_x4_stores_1323_but_not_1587():
+    assert stored(capacity, "sparse-x4", 1323)["stored"]
+    row = stored(capacity, "sparse-x4", 1587, solver="direct")  # LSQR cannot beat the least-squares optimum
+    assert not row["stored"] and row["features"] == 1444
+
+
+def test_raw_needs_several_times_more_iterations_than_whitened():
+    for states in (147, 243):
+        raw, white = stored(iterations, "raw", states), stored(iterations, "whitened", states)
+        assert raw["stored"] and white["stored"]
+        assert raw["iterations"] >= 4 * white["iterations"]
+
+
+def test_tracking_cost_is_optimal_where_stored_and_above_greedy_beyond():
+    settings = resolve_settings(tracking_cost, "quick")
+    rows = [row for unit in tracking_cost.units(settings) for row in tracking_cost.run_unit(settings, **unit)]
+    by = {(r["representation"], r["states"]): r for r in rows}
+    for name, (stored_count, next_count) in zip(settings["representations"], settings["states"]):
+        assert by[name, stored_count]["fitted"] == pytest.approx(by[name, stored_count]["optimal"], rel=1e-9)
+        assert by[name, next_count]["fitted"] > by[name, next_count]["greedy"]
+    assert by["whitened", 243]["optimal"] < by["whitened", 243]["greedy"]
+
+
+def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
+    settings = resolve_settings(all_initial_states, "quick")
+    assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"]) == \
+        (10, 200, 0.4, "sparse-x4")
+    rows = all_initial_states.run_unit(settings, radius=10)
+    feasible = [r for r in rows if r["optimal"] < FEASIBLE]
+    assert len(rows) == 1323 and len(feasible) == 1322
+    np.testing.assert_allclose([r["fitted"] for r in feasible], [r["optimal"] for r in feasible], rtol=1e-6)
+    assert len(greedy_suboptimal(rows)) == 672
+
+
+def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts():
+    settings = resolve_settings(partial_training, "quick")
+    assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"],
+            settings["fraction"]) == (10, 400, 0.4, "sparse-x4", 0.78)
+    rows = partial_training.run_unit(settings, radius=10)
+    assert sum(r["trained"] for r in rows) == 1031
+    starts = greedy_suboptimal(rows)
+    assert len(starts) == 672
+    np.testing.assert_allclose([r["fitted"] for r in starts], [r["optimal"] for r in starts], rtol=1e-6)
+
+
+def test_capacity_writes_table1(tmp_path):
+    manifest = run_experiment(capacity, tmp_path, "quick", {"representations": "whitened,sparse-x4",
+                                                            "radius": "2,4,5"}, progress=False)
+    assert "table1.csv" in manifest["files"]
+    lines = (tmp_path / "table1.csv").read_text().splitlines()
+    assert lines[0] == "representation,iterations,states"
+    table = {line.split(",")[0]: line.split(",") for line in lines[1:]}
+    assert table["whitened"][2] == "243" and table["sparse-x4"][2] == "363"
+    assert json.loads((tmp_path / "table1.json").read_text())["derived_from"] == "capacity"
+    header = (tmp_path / "capacity.csv").read_text().splitlines()[0]
+    assert header == "representation,image,patch,states,features,iterations,relres,stored"
+
+
+def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
+    module = get_experiment("horizon")
+    calls = []
+    original = module.run_unit
+
+    def failing(settings, **unit):
+        calls.append(unit)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return original(settings, **unit)
+
+    monkeypatch.setattr(module, "run_unit", failing)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(module, tmp_path, progress=False)
+    assert not (tmp_path / "horizon.csv").exists()
+    checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
+    settings = resolve_settings(module, "quick")
+    assert len(read_checkpoint(checkpoint, settings)) == 1
+    with open(checkpoint, "a") as file:
+        file.write('{"unit": "cut sho')  # a line cut short by the interruption
+    monkeypatch.setattr(module, "run_unit", lambda settings, **unit: (calls.append(unit), original(settings, **unit))[1])
+    run_experiment(module, tmp_path, progress=False)
+    assert calls == [{"p": 0.0}, {"p": 1.0}, {"p": 1.0}]  # p = 0 was not redone
+    resumed = (tmp_path / "horizon.csv").read_text()
+    fresh = tmp_path / "fresh"
+    run_experiment(horizon, fresh, progress=False)
+    assert resumed == (fresh / "horizon.csv").read_text()
+    assert not checkpoint.exists()
+    before = len(calls)
+    run_experiment(module, tmp_path, progress=False)
+    assert len(calls) == before  # finished with the same settings: nothing is redone
+
+
+def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
+    settings = resolve_settings(horizon, "quick")
+    checkpoint = tmp_path / "c.jsonl"
+    checkpoint.write_text(json.dumps({"settings": {**settings, "horizon": 5}}) + "\n"
+                          + json.dumps({"unit": "x", "rows": []}) + "\n")
+    assert read_checkpoint(checkpoint, settings) == {}
+
+
+def test_unknown_override_names_the_settings():
+    with pytest.raises(InputError, match="no setting 'alpha'"):
+        resolve_settings(capacity, "quick", {"alpha": "0.5"})
+    with pytest.raises(InputError, match="unknown representation"):
+        resolve_settings(capacity, "quick", {"representations": "raw,fancy"})
+    with pytest.raises(InputError, match="unknown solver"):
+        resolve_settings(all_initial_states, "quick", {"solver": "qr"})
