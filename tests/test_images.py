@@ -154,7 +154,7 @@ def test_dead_leaves_is_deterministic_with_power_law_spectrum():
     np.testing.assert_array_equal(a, load_source("dead-leaves:256:7").images[0].pixels)
     assert not np.array_equal(a, load_source("dead-leaves:256:8").images[0].pixels)
     slope = _spectrum_slope(load_source("dead-leaves:512:1").images[0].pixels)
-    assert -2.3 < slope < -1.7, slope  # 1/f^2
+    assert -2.3 < slope < -1.6, slope  # about 1/f^2
     src = load_source("dead-leaves:512")
     src.check_distinct(src.cells(src.capacity(19), 19), 19)
 

@@ -1,0 +1,179 @@
+"""Representations (SPEC section 3) and the design matrix (SPEC section 2)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse.linalg import lsqr
+from scipy.stats import norm
+
+from natural_control.errors import InputError
+from natural_control.images import ImageSource, _gray_image, load_source
+from natural_control.representations import (
+    REPRESENTATIONS,
+    SparseCode,
+    Whitened,
+    design_matrix,
+    get_representation,
+)
+from natural_control.representations.gabor import gabor_functions, sample_gabor_parameters
+from natural_control.representations.raw import imresize_bicubic
+
+CAMERA = load_source("builtin:camera")
+
+
+def _tiles(image, side):
+    """Non-overlapping side x side tiles as rows, by plain loops (independent of the code)."""
+    g = image.shape[0] // side
+    return np.array([image[i * side : (i + 1) * side, j * side : (j + 1) * side].ravel() for i in range(g) for j in range(g)])
+
+
+def test_registry_names_and_unknown_name():
+    assert REPRESENTATIONS == ("raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "sparse-x64")
+    assert [get_representation(n).scale for n in REPRESENTATIONS] == [1, 2, 1, 2, 4, 8]
+    with pytest.raises(InputError, match="unknown representation 'sparse-x8'"):
+        design_matrix(CAMERA, "sparse-x8", 10, cache=None)
+    with pytest.raises(InputError, match="unknown extraction"):
+        design_matrix(CAMERA, "raw", 10, extraction="tiled", cache=None)
+    with pytest.raises(InputError, match="perfect square"):
+        SparseCode(overcompleteness=8).scale
+
+
+def test_whitened_code_patches_have_identity_covariance():
+    image = CAMERA.images[0].pixels[:504, :504]
+    codes = _tiles(Whitened().transform_image(image), 12)
+    assert codes.shape == (42 * 42, 144)
+    np.testing.assert_allclose(np.cov(codes, rowvar=False), np.eye(144), atol=1e-8)
+    np.testing.assert_allclose(codes.mean(axis=0), 0, atol=1e-10)
+
+
+def test_gabor_sampler_quantiles_match_pareto_through_gaussian_copula():
+    p = sample_gabor_parameters(400_000, random_state=5)
+    u = np.array([0.05, 0.25, 0.5, 0.75, 0.95])
+    closed = {  # Pareto(a, b) quantile of Ncdf(load * Ninv(u))
+        "sx": 0.13 * (1 - u) ** (-1 / 1.51),
+        "sy": 0.068 * (1 - u) ** (-1 / 1.66),
+        "lam": 0.195 * (1 - norm.cdf(1.25 * norm.ppf(u))) ** (-1 / 2.81),
+    }
+    for name, expected in closed.items():
+        np.testing.assert_allclose(np.quantile(p[name], u), expected, rtol=0.02, err_msg=name)
+    assert np.all(np.argsort(p["sx"]) == np.argsort(p["sy"]))  # one z drives both (comonotone)
+    for name, (lo, hi) in {"phi": (0, 2 * np.pi), "vphi": (0, np.pi), "x0": (-0.5, 0.5), "y0": (-0.5, 0.5)}.items():
+        np.testing.assert_allclose(np.quantile(p[name], u), lo + (hi - lo) * u, atol=0.01 * (hi - lo), err_msg=name)
+
+
+def test_gabor_function_matches_the_formula_pixel_by_pixel():
+    p = {"sx": np.array([0.2]), "sy": np.array([0.1]), "lam": np.array([0.3]), "phi": np.array([0.7]),
+         "vphi": np.array([1.1]), "x0": np.array([0.1]), "y0": np.array([-0.2])}
+    g = gabor_functions(5, p)[:, 0].reshape(5, 5)
+    grid = np.linspace(-0.5, 0.5, 5)
+    for i in range(5):
+        for j in range(5):
+            x, y = grid[i] - 0.1, grid[j] + 0.2
+            rx, ry = x * math.cos(0.7) - y * math.sin(0.7), x * math.sin(0.7) + y * math.cos(0.7)
+            want = 0.2 * math.exp(-(rx**2 / 0.04 + ry**2 / 0.01) / 2) * math.cos(2 * math.pi * ry / 0.3 + 1.1)
+            assert g[i, j] == pytest.approx(want, abs=1e-14)
+
+
+@pytest.mark.parametrize("m, side", [(4, 12), (16, 12), (64, 12), (4, 19)])
+def test_codes_reconstruct_are_minimum_norm_and_agree_with_lsqr(m, side):
+    rep = SparseCode(overcompleteness=m, random_state=3)
+    w = rep.dictionary(side)
+    assert w.shape == (side * side, m * side * side)
+    patches = _tiles(CAMERA.images[0].pixels, side)[:: 97][:8]
+    codes = rep.encode(patches)
+    np.testing.assert_allclose(codes @ w.T, patches, atol=1e-10)  # W a = p
+    # minimum norm: a lies in the row space of W (a = W^T y), so no null-space part
+    y, *_ = np.linalg.lstsq(w.T, codes.T, rcond=None)
+    np.testing.assert_allclose(w.T @ y, codes.T, atol=1e-10)
+    if side != 12:
+        return  # the aligned 19 x 19 dictionary is ill-conditioned: LSQR stops short at 600 iterations
+    sigma_min = np.linalg.svd(w, compute_uv=False)[-1]
+    for p, a in zip(patches[:3], codes[:3]):
+        x = lsqr(w, p, atol=0, btol=1e-6, iter_lim=600)[0]  # SPEC: tolerance 1e-6, 600 iterations
+        # LSQR's residual is at most 1e-6 |p| and stays in the row space, so it is this close
+        assert np.linalg.norm(x - a) <= 1.01e-6 * np.linalg.norm(p) / sigma_min
+
+
+def test_sparse_dictionary_is_seeded():
+    a = SparseCode(16, random_state=1).dictionary(12)
+    np.testing.assert_array_equal(a, SparseCode(16, random_state=1).dictionary(12))
+    assert not np.array_equal(a, SparseCode(16, random_state=2).dictionary(12))
+    x = design_matrix(CAMERA, "sparse-x4", 50, seed=9, cache=None)
+    assert x.tobytes() == design_matrix(CAMERA, "sparse-x4", 50, seed=9, cache=None).tobytes()
+
+
+def test_imresize_matches_matlab_bicubic_by_hand():
+    # Keys a=-0.5 at scale 2: samples at u = x/2 + 1/4; edges mirrored as MATLAB's imresize
+    phase_a = np.array([-0.0234375, 0.2265625, 0.8671875, -0.0703125])  # u = n + 3/4 on n-1..n+2
+    v = np.array([1.0, 2.0, 3.0, 4.0])
+    ext = np.concatenate([v[1::-1], v, v[:1:-1]])  # 2 1 | 1 2 3 4 | 4 3  (symmetric padding)
+    want = []
+    for x in range(1, 9):
+        u = x / 2 + 0.25
+        n = math.floor(u)
+        w = phase_a if u - n == 0.75 else phase_a[::-1]
+        want.append(w @ ext[n - 1 + 1 : n + 3 + 1])
+    np.testing.assert_allclose(imresize_bicubic(v[None, :], 2)[0], want, atol=1e-15)
+    np.testing.assert_allclose(want, [0.90625, 1.1796875, 1.7265625, 2.25, 2.75, 3.2734375, 3.8203125, 4.09375])
+    img = np.outer(np.arange(5.0), np.array([3.0, 1.0, 4.0, 1.0, 5.0, 9.0]))
+    np.testing.assert_allclose(imresize_bicubic(img, 2), np.outer(imresize_bicubic(np.arange(5.0)[None], 2)[0], imresize_bicubic(np.array([[3.0, 1, 4, 1, 5, 9]]), 2)[0]), atol=1e-12)
+
+
+def test_camera_ranks():
+    """SPEC facts: complete codes store at most 361; the x4 mosaic mixes neighbouring codes."""
+    rank = lambda name, ext="mosaic": np.linalg.matrix_rank(design_matrix(CAMERA, name, 675, extraction=ext, cache=None))  # noqa: E731
+    assert rank("raw") == 361
+    assert rank("whitened") == 361
+    assert rank("sparse-x4") == 675
+    assert rank("sparse-x4", "aligned") <= 361
+
+
+def test_mosaic_block_is_the_spec_block():
+    n, a = 40, 19  # q = 7
+    x = design_matrix(CAMERA, "sparse-x16", n, cache=None)
+    image = CAMERA.images[0].pixels[:504, :504]
+    rep_image = SparseCode(16).transform_image(image)
+    assert rep_image.shape == (4 * 504, 4 * 504)
+    for k in (0, 6, 7, 39):
+        row, col = divmod(k, 7)
+        block = rep_image[row * 4 * a : (row + 1) * 4 * a, col * 4 * a : (col + 1) * 4 * a]
+        np.testing.assert_array_equal(x[k], block.ravel())
+    # each code patch's code sits in place as a 48 x 48 tile
+    np.testing.assert_allclose(rep_image[48:96, 96:144].ravel(), SparseCode(16).encode(image[12:24, 24:36].reshape(1, -1))[0])
+
+
+def test_pooled_states_use_their_own_image():
+    rng = np.random.default_rng(0)
+    imgs = [_gray_image("a", rng.random((160, 170))), _gray_image("b", rng.random((200, 200)))]
+    src = ImageSource("two", imgs)  # usable sides 156 and 192: 4 x 4 and 5 x 5 cells of 38
+    x = design_matrix(src, "whitened", 16 + 7, patch=38, cache=None)
+    rep_b = Whitened().transform_image(imgs[1].pixels[:192, :192])
+    np.testing.assert_array_equal(x[16], rep_b[:38, :38].ravel())
+    np.testing.assert_array_equal(x[22], rep_b[38:76, 38:76].ravel())  # cell (1, 1) of b's 5-wide grid
+
+
+def test_float32_and_user_representation():
+    x64 = design_matrix(CAMERA, "whitened", 30, cache=None)
+    x32 = design_matrix(CAMERA, "whitened", 30, dtype=np.float32, cache=None)
+    assert x32.dtype == np.float32
+    np.testing.assert_allclose(x32, x64, rtol=1e-6, atol=1e-6)
+
+    class Negative:  # the protocol: an integer scale and transform_image(gray)
+        scale = 1
+
+        def transform_image(self, gray):
+            return 1.0 - gray
+
+    np.testing.assert_allclose(design_matrix(CAMERA, Negative(), 30, cache=None), 1 - design_matrix(CAMERA, "raw", 30, cache=None))
+    with pytest.raises(InputError, match="no aligned form"):
+        design_matrix(CAMERA, Negative(), 30, extraction="aligned", cache=None)
+    with pytest.raises(InputError, match="not a representation"):
+        design_matrix(CAMERA, object(), 30, cache=None)
+
+
+def test_design_matrix_refuses_repeated_patches():
+    tile = np.random.default_rng(1).random((19, 19))
+    src = ImageSource("tiled", [_gray_image("tiled", np.tile(tile, (3, 3)))])
+    with pytest.raises(InputError, match="identical"):
+        design_matrix(src, "raw", 4, cache=None)
