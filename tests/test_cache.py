@@ -1,0 +1,75 @@
+"""The disk cache: reuse, atomic writes, checksums, rebuild of corrupt files, keys."""
+
+import os
+
+import numpy as np
+import pytest
+
+from natural_control.cache import Cache, CorruptCacheWarning
+from natural_control.images import load_source
+from natural_control.representations import design_matrix
+
+
+def _builder(calls, value=1.5):
+    def build(out):
+        calls.append(1)
+        out[...] = value + np.arange(out.size).reshape(out.shape)
+
+    return build
+
+
+def test_second_get_reads_the_file(tmp_path):
+    cache, calls = Cache(tmp_path), []
+    a = cache.get_or_build({"x": 1}, (4, 5), np.float32, _builder(calls))
+    b = cache.get_or_build({"x": 1}, (4, 5), np.float32, _builder(calls))
+    assert calls == [1] and isinstance(b, np.memmap) and b.dtype == np.float32
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(np.load(next(tmp_path.glob("*.npy"))), 1.5 + np.arange(20).reshape(4, 5))
+
+
+@pytest.mark.parametrize("damage", ["flip", "truncate"])
+def test_corrupt_file_is_reported_and_rebuilt(tmp_path, damage):
+    cache, calls = Cache(tmp_path), []
+    cache.get_or_build({"x": 2}, (50, 50), np.float64, _builder(calls))
+    (path,) = tmp_path.glob("*.npy")
+    data = bytearray(path.read_bytes())
+    if damage == "flip":
+        data[len(data) // 2] ^= 0xFF
+    else:
+        data = data[: len(data) - 100]
+    path.write_bytes(bytes(data))
+    with pytest.warns(CorruptCacheWarning, match="corrupt"):
+        again = cache.get_or_build({"x": 2}, (50, 50), np.float64, _builder(calls))
+    assert calls == [1, 1]
+    np.testing.assert_array_equal(again, 1.5 + np.arange(2500).reshape(50, 50))
+
+
+def test_crash_during_build_leaves_nothing_behind(tmp_path):
+    cache = Cache(tmp_path)
+
+    def crash(out):
+        out[:2] = 7.0
+        raise RuntimeError("killed")
+
+    with pytest.raises(RuntimeError):
+        cache.get_or_build({"x": 3}, (10, 10), np.float64, crash)
+    assert list(tmp_path.iterdir()) == []
+    assert cache.load(Cache.key({"x": 3, "shape": [10, 10], "dtype": "<f8"})) is None
+
+
+def test_keys_separate_representation_seed_dtype_and_image(tmp_path, monkeypatch):
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path / "env"))
+    assert Cache().root == tmp_path / "env"
+    cache = Cache(tmp_path / "c")
+    src = load_source("builtin:camera")
+    runs = [("sparse-x4", 0, np.float64), ("sparse-x4", 1, np.float64), ("sparse-x4", 0, np.float32), ("whitened", 0, np.float64)]
+    for name, seed, dtype in runs:
+        cached = design_matrix(src, name, 100, seed=seed, dtype=dtype, cache=cache)
+        np.testing.assert_array_equal(cached, design_matrix(src, name, 100, seed=seed, dtype=dtype, cache=None))
+    assert len(list((tmp_path / "c").glob("*.npy"))) == 4
+    design_matrix("builtin:coffee", "whitened", 100, cache=cache)
+    assert len(list((tmp_path / "c").glob("*.npy"))) == 5
+    design_matrix(src, "sparse-x4", 100, seed=1, cache=cache)  # reused
+    assert len(list((tmp_path / "c").glob("*.npy"))) == 5
+    assert not [p for p in (tmp_path / "c").iterdir() if p.suffix != ".npy"]
+    assert all(os.path.getsize(p) > 0 for p in (tmp_path / "c").iterdir())
