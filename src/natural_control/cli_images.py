@@ -1,0 +1,96 @@
+"""The ``represent`` and ``images`` sub-commands, and the shared ``--images SRC`` option."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .cache import Cache
+from .errors import InputError
+from .images import load_source
+from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, get_representation
+
+
+def add_images_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--images SRC`` (default ``builtin``) to a sub-command."""
+    parser.add_argument(
+        "--images", default="builtin", metavar="SRC",
+        help="image file or folder, builtin, builtin:NAME or dead-leaves:SIDE[:SEED] (default: builtin)",
+    )
+
+
+def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """``represent``: write the design matrix (one row per state, in state order) as ``.npy``."""
+    p = subparsers.add_parser("represent", help="write the design matrix of a representation as .npy",
+                              description="Write the design matrix (one row per state, in state order) as a .npy file.")
+    add_images_argument(p)
+    p.add_argument("--representation", required=True, choices=REPRESENTATIONS, metavar="NAME", help=", ".join(REPRESENTATIONS))
+    p.add_argument("--extraction", default="mosaic", choices=EXTRACTIONS, help="mosaic (the paper's, default) or aligned")
+    p.add_argument("--patch", type=int, default=19, help="state patch side A in pixels (default 19)")
+    p.add_argument("--states", type=int, required=True, metavar="N", help="number of states")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Gabor dictionary (default 0)")
+    p.add_argument("--dtype", default="float64", choices=("float64", "float32"))
+    p.add_argument("--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)")
+    p.add_argument("--no-cache", action="store_true", help="compute without the disk cache")
+    p.add_argument("--out", required=True, metavar="FILE.npy", help="output file")
+    p.set_defaults(func=run_represent)
+    return p
+
+
+def add_images_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """``images [SRC]``: list a source's images, sizes, patch cells and largest state counts."""
+    p = subparsers.add_parser("images", help="list what an image source holds",
+                              description="List a source's images, their sizes, patch cells and the largest state count per patch size.")
+    p.add_argument("source", nargs="?", default=None, metavar="SRC", help="image source (default: builtin)")
+    add_images_argument(p)
+    p.add_argument("--patch", type=int, nargs="+", default=[19, 20], metavar="A", help="patch sides to report (default 19 20)")
+    p.set_defaults(func=run_images)
+    return p
+
+
+def run_represent(args: argparse.Namespace) -> int:
+    """Handler of ``represent``: the matrix is written straight into the output file."""
+    out = Path(args.out)
+    if out.suffix != ".npy":
+        raise InputError(f"--out must name a .npy file, not '{args.out}'.")
+    if not out.parent.exists():
+        raise InputError(f"the folder of --out ('{out.parent}') does not exist; create it or choose another path.")
+    source = load_source(args.images)
+    rep = get_representation(args.representation, random_state=args.seed)
+    cells = source.cells(args.states, args.patch)  # check the size before opening the file
+    cache = None if args.no_cache else Cache(args.cache_dir)
+    shape = (len(cells), (rep.scale * args.patch) ** 2)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        matrix = np.lib.format.open_memmap(tmp, mode="w+", dtype=args.dtype, shape=shape)
+        design_matrix(source, rep, args.states, patch=args.patch, extraction=args.extraction,
+                      dtype=args.dtype, cache=cache, out=matrix)
+        matrix.flush()
+        del matrix
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    print(f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})")
+    return 0
+
+
+def run_images(args: argparse.Namespace) -> int:
+    """Handler of ``images``: one line per image, then the source's totals."""
+    spec = args.source if args.source is not None else args.images
+    source = load_source(spec)
+    for a in args.patch:
+        if a < 1:
+            raise InputError(f"--patch must be positive, not {a}.")
+    head = "".join(f"  cells@{a:<4}" for a in args.patch)
+    print(f"source {source.name}: {len(source.images)} image(s)")
+    print(f"{'image':<24}{'height x width':>16}{'used side':>11}{head}")
+    for im in source.images:
+        h, w = im.original_size
+        cells = "".join(f"  {im.grid(a) ** 2:<10}" for a in args.patch)
+        print(f"{im.name:<24}{f'{h} x {w}':>16}{im.usable_side:>11}{cells}")
+    for a in args.patch:
+        print(f"largest state count with {a} x {a} patches: {source.capacity(a)}")
+    return 0
