@@ -106,14 +106,10 @@ class Cache:
         try:
             out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)
             build(out)
-            out.flush()
-            del out
-            length = tmp.stat().st_size
-            digest = _file_digest(tmp, length)
+            del out  # unmapped; the page cache holds the data, and the checksum guards it on disk
+            digest = _file_digest(tmp, tmp.stat().st_size)
             with open(tmp, "ab") as f:
                 f.write(MAGIC + digest)
-                f.flush()
-                os.fsync(f.fileno())
             os.replace(tmp, self.path(key))
         finally:
             tmp.unlink(missing_ok=True)

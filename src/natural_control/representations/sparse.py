@@ -17,7 +17,7 @@ _CHUNK_BYTES = 32 * 2**20  # float64 codes computed at once
 class SparseCode(BaseRepresentation):
     """Codes ``a = W^+ p`` of each patch ``p`` on ``overcompleteness * side^2`` Gabor functions.
 
-    ``W^+`` (the pseudo-inverse, from one SVD of the dictionary) gives the same minimum-norm
+    ``W^+`` (the pseudo-inverse, from one QR factorisation of ``W^T``) gives the same minimum-norm
     least-squares solution as LSQR run to convergence, for all patches by matrix products.
     Mosaic: ``transform_image`` codes every ``code_size`` code patch and tiles each code as an
     ``s c x s c`` block (row-major) in place. Aligned: ``transform_patches`` codes each state
@@ -49,7 +49,13 @@ class SparseCode(BaseRepresentation):
         """``W^+`` transposed, so that codes are ``patches @ solver`` (rows are patches)."""
         cache = self.__dict__.setdefault("solvers_", {})
         if side not in cache:
-            cache[side] = np.ascontiguousarray(scipy.linalg.pinv(self.dictionary(side)).T)
+            w = self.dictionary(side)
+            q, r = np.linalg.qr(w.T)  # W^T = Q R, so W^+ = Q R^-T when W has full row rank
+            d = np.abs(np.diag(r))
+            if d.min() > 1e-10 * d.max():
+                cache[side] = scipy.linalg.solve_triangular(r, q.T)
+            else:  # rank-deficient dictionary: the SVD pseudo-inverse
+                cache[side] = np.ascontiguousarray(scipy.linalg.pinv(w).T)
         return cache[side]
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
