@@ -6,7 +6,7 @@ import tifffile
 from PIL import Image
 
 from natural_control.errors import InputError
-from natural_control.images import BUILTIN_IMAGES, ImageSource, load_source, to_gray
+from natural_control.images import BUILTIN_IMAGES, GrayImage, ImageSource, load_source, to_gray
 
 SPEC_WEIGHTS = np.array([0.2989, 0.5870, 0.1140])  # SPEC section 2, quoted to 4 digits
 
@@ -161,7 +161,5 @@ def test_dead_leaves_is_deterministic_with_power_law_spectrum():
 
 def test_image_source_from_python():
     rng = np.random.default_rng(4)
-    from natural_control.images import _gray_image
-
-    src = ImageSource("mine", [_gray_image("a", rng.random((40, 40))), _gray_image("b", rng.random((60, 50)))])
+    src = ImageSource("mine", [GrayImage.from_array("a", rng.random((40, 40))), GrayImage.from_array("b", rng.random((60, 50)))])
     assert src.capacity(12) == 9 + 16

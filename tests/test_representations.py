@@ -8,7 +8,7 @@ from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
 
 from natural_control.errors import InputError
-from natural_control.images import ImageSource, _gray_image, load_source
+from natural_control.images import GrayImage, ImageSource, load_source
 from natural_control.representations import (
     REPRESENTATIONS,
     SparseCode,
@@ -145,7 +145,7 @@ def test_mosaic_block_is_the_spec_block():
 
 def test_pooled_states_use_their_own_image():
     rng = np.random.default_rng(0)
-    imgs = [_gray_image("a", rng.random((160, 170))), _gray_image("b", rng.random((200, 200)))]
+    imgs = [GrayImage.from_array("a", rng.random((160, 170))), GrayImage.from_array("b", rng.random((200, 200)))]
     src = ImageSource("two", imgs)  # usable sides 156 and 192: 4 x 4 and 5 x 5 cells of 38
     x = design_matrix(src, "whitened", 16 + 7, patch=38, cache=None)
     rep_b = Whitened().transform_image(imgs[1].pixels[:192, :192])
@@ -174,6 +174,30 @@ def test_float32_and_user_representation():
 
 def test_design_matrix_refuses_repeated_patches():
     tile = np.random.default_rng(1).random((19, 19))
-    src = ImageSource("tiled", [_gray_image("tiled", np.tile(tile, (3, 3)))])
+    src = ImageSource("tiled", [GrayImage.from_array("tiled", np.tile(tile, (3, 3)))])
     with pytest.raises(InputError, match="identical"):
         design_matrix(src, "raw", 4, cache=None)
+
+
+def test_represent_and_images_commands(tmp_path, capsys):
+    import argparse
+
+    from natural_control.cli_images import add_images_parser, add_represent_parser
+
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    add_represent_parser(sub)
+    add_images_parser(sub)
+    out = tmp_path / "x.npy"
+    args = parser.parse_args(["represent", "--images", "builtin:camera", "--representation", "whitened",
+                              "--states", "30", "--out", str(out), "--no-cache", "--dtype", "float32"])
+    assert args.func(args) == 0
+    np.testing.assert_array_equal(np.load(out), design_matrix(CAMERA, "whitened", 30, dtype=np.float32, cache=None))
+    assert [p.name for p in tmp_path.iterdir()] == ["x.npy"]
+    args = parser.parse_args(["images", "builtin:camera", "--patch", "19", "12"])
+    assert args.func(args) == 0
+    text = capsys.readouterr().out
+    assert "camera" in text and "19 x 19 patches: 676" in text and "12 x 12 patches: 1764" in text
+    bad = parser.parse_args(["represent", "--representation", "raw", "--states", "10", "--out", str(tmp_path / "x.txt")])
+    with pytest.raises(InputError, match=r"\.npy"):
+        bad.func(bad)

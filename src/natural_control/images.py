@@ -96,6 +96,14 @@ class GrayImage:
     original_size: tuple[int, int]  # (height, width) before cropping
     _digest: list = field(default_factory=list, repr=False)
 
+    @classmethod
+    def from_array(cls, name: str, array: np.ndarray) -> "GrayImage":
+        """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array."""
+        gray = to_gray(array)
+        h, w = gray.shape
+        side = min(h, w)
+        return cls(name, np.ascontiguousarray(gray[:side, :side]), (h, w))
+
     @property
     def side(self) -> int:
         return self.pixels.shape[0]
@@ -206,13 +214,6 @@ def _check_patch(patch: int) -> None:
         raise InputError(f"the patch side must be a positive integer number of pixels, not {patch!r}.")
 
 
-def _gray_image(name: str, array: np.ndarray) -> GrayImage:
-    gray = to_gray(array)
-    h, w = gray.shape
-    side = min(h, w)
-    return GrayImage(name, np.ascontiguousarray(gray[:side, :side]), (h, w))
-
-
 def _read_netpbm16(path: Path) -> np.ndarray | None:
     """Pixels of a binary PGM/PPM with maxval > 255 as uint16 scaled to 0..65535, else None.
 
@@ -279,7 +280,7 @@ def read_image(path: str | Path) -> np.ndarray:
 def _builtin(name: str) -> GrayImage:
     package, filename = BUILTIN_IMAGES[name]
     with resources.as_file(resources.files(package) / filename) as path:
-        return _gray_image(name, read_image(path))
+        return GrayImage.from_array(name, read_image(path))
 
 
 def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 0.004) -> np.ndarray:
@@ -351,7 +352,7 @@ def _dead_leaves_source(spec: str) -> ImageSource:
             "pixels and SEED >= 0, e.g. dead-leaves:2844:0."
         ) from None
     name = f"dead-leaves:{side}:{seed}"
-    return ImageSource(spec, [_gray_image(name, dead_leaves(side, seed))])
+    return ImageSource(spec, [GrayImage.from_array(name, dead_leaves(side, seed))])
 
 
 def load_source(spec: str) -> ImageSource:
@@ -372,7 +373,7 @@ def load_source(spec: str) -> ImageSource:
         files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith("."))
         if not files:
             raise InputError(f"folder '{spec}' holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
-        return ImageSource(spec, [_gray_image(p.name, read_image(p)) for p in files])
+        return ImageSource(spec, [GrayImage.from_array(p.name, read_image(p)) for p in files])
     if path.is_file():
-        return ImageSource(spec, [_gray_image(path.name, read_image(path))])
+        return ImageSource(spec, [GrayImage.from_array(path.name, read_image(path))])
     raise InputError(f"image source '{spec}' is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")

@@ -4,7 +4,21 @@ Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``spars
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``).
-Your own representation: any object following :class:`Representation`.
+Your own representation: any object following :class:`Representation`, e.g.::
+
+    import numpy as np
+    from natural_control.representations import design_matrix
+
+    class Contrast:                      # the gray image minus its mean
+        scale = 1                        # representation image as large as the image
+        def transform_image(self, gray):
+            return gray - gray.mean()
+        def transform_patches(self, patches):   # optional: extraction="aligned"
+            return (patches - patches.mean(axis=(1, 2), keepdims=True)).reshape(len(patches), -1)
+        def get_params(self):            # optional: enables the disk cache
+            return {}
+
+    X = design_matrix("builtin:camera", Contrast(), 675)   # (675, 19 * 19)
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import InputError
+from ..images import CODE_SIZE
 from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
 from .gabor import gabor_dictionary
 
@@ -26,7 +27,7 @@ class SparseCode(BaseRepresentation):
     memoise them per side.
     """
 
-    def __init__(self, overcompleteness: int = 4, code_size: int = 12, random_state: int = 0):
+    def __init__(self, overcompleteness: int = 4, code_size: int = CODE_SIZE, random_state: int = 0):
         self.overcompleteness = overcompleteness
         self.code_size = code_size
         self.random_state = random_state

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..images import CODE_SIZE
 from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
 
 
@@ -16,7 +17,7 @@ class Whitened(BaseRepresentation):
 
     scale = 1
 
-    def __init__(self, code_size: int = 12):
+    def __init__(self, code_size: int = CODE_SIZE):
         self.code_size = code_size
 
     def _fit_transform(self, x: np.ndarray, what: str) -> np.ndarray:
