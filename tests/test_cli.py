@@ -95,3 +95,22 @@ def test_console_script_runs_as_module():
     result = subprocess.run([sys.executable, "-m", "natural_control.cli", "values", "--radius", "1"],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "required" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_represent_and_images_commands(tmp_path, capsys):
+    import numpy as np
+
+    out = tmp_path / "phi.npy"
+    assert main(["represent", "--images", "builtin:camera", "--representation", "whitened", "--states", "75",
+                 "--out", str(out)]) == 0
+    assert np.load(out).shape == (75, 361)
+    assert main(["images", "builtin:camera"]) == 0
+    assert "676" in capsys.readouterr().out  # 26 x 26 cells of 19 pixels in the 504-pixel usable square
+    assert main(["represent", "--representation", "fancy", "--states", "75", "--out", str(out)]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_bad_image_source_is_refused_before_any_work(tmp_path, capsys):
+    assert main(["run", "capacity", "--images", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    assert "check the path" in capsys.readouterr().err
+    assert not (tmp_path / "o" / ".capacity.checkpoint.jsonl").exists()

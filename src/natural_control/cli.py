@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
+from .cli_images import add_images_parser, add_represent_parser
 from .errors import InputError
 from .results import write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
@@ -138,6 +139,8 @@ def build_parser() -> Parser:
     add_values_parser(subparsers)
     add_run_parser(subparsers)
     add_reproduce_parser(subparsers)
+    add_represent_parser(subparsers)
+    add_images_parser(subparsers)
     return parser
 
 

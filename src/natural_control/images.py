@@ -25,6 +25,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from importlib import resources
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -102,7 +103,9 @@ class GrayImage:
         gray = to_gray(array)
         h, w = gray.shape
         side = min(h, w)
-        return cls(name, np.ascontiguousarray(gray[:side, :side]), (h, w))
+        pixels = np.ascontiguousarray(gray[:side, :side])
+        pixels.setflags(write=False)  # sources are shared (memoised) and digests memoised
+        return cls(name, pixels, (h, w))
 
     @property
     def side(self) -> int:
@@ -337,7 +340,8 @@ def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray,
     np.minimum.at(front, (np.broadcast_to(ys, hit.shape) * side + np.broadcast_to(xs, hit.shape))[hit], leaf)
 
 
-def _dead_leaves_source(spec: str) -> ImageSource:
+def _dead_leaves_parameters(spec: str) -> tuple[int, int]:
+    """``(side, seed)`` of a ``dead-leaves:SIDE[:SEED]`` spec."""
     parts = spec.split(":")
     try:
         if len(parts) not in (2, 3):
@@ -351,29 +355,43 @@ def _dead_leaves_source(spec: str) -> ImageSource:
             f"'{spec}' is not a valid dead-leaves source; write dead-leaves:SIDE[:SEED] with SIDE >= {CODE_SIZE} "
             "pixels and SEED >= 0, e.g. dead-leaves:2844:0."
         ) from None
-    name = f"dead-leaves:{side}:{seed}"
-    return ImageSource(spec, [GrayImage.from_array(name, dead_leaves(side, seed))])
+    return side, seed
 
 
-def load_source(spec: str) -> ImageSource:
-    """The :class:`ImageSource` a spec string names (see the module docstring)."""
-    if not isinstance(spec, str) or not spec:
-        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {spec!r}.")
+@lru_cache(maxsize=4)
+def _generated_source(spec: str) -> ImageSource:
+    """Builtin and dead-leaves sources never change, so a process builds each once."""
     if spec == "builtin":
         return ImageSource(spec, [_builtin(name) for name in BUILTIN_IMAGES])
+    if spec.startswith("builtin:"):
+        return ImageSource(spec, [_builtin(spec.split(":", 1)[1])])
+    side, seed = _dead_leaves_parameters(spec)
+    return ImageSource(spec, [GrayImage.from_array(f"dead-leaves:{side}:{seed}", dead_leaves(side, seed))])
+
+
+def check_source(spec: str) -> None:
+    """Raise InputError if ``spec`` cannot name a source, without reading or drawing images."""
+    if not isinstance(spec, str) or not spec:
+        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {spec!r}.")
     if spec.startswith("builtin:"):
         name = spec.split(":", 1)[1]
         if name not in BUILTIN_IMAGES:
             raise InputError(f"there is no builtin image '{name}'; choose one of {', '.join(BUILTIN_IMAGES)}.")
-        return ImageSource(spec, [_builtin(name)])
-    if spec.startswith("dead-leaves:"):
-        return _dead_leaves_source(spec)
+    elif spec.startswith("dead-leaves:"):
+        _dead_leaves_parameters(spec)
+    elif spec != "builtin" and not Path(spec).expanduser().exists():
+        raise InputError(f"image source '{spec}' is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
+
+
+def load_source(spec: str) -> ImageSource:
+    """The :class:`ImageSource` a spec string names (see the module docstring)."""
+    check_source(spec)
+    if spec == "builtin" or spec.startswith(("builtin:", "dead-leaves:")):
+        return _generated_source(spec)
     path = Path(spec).expanduser()
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith("."))
         if not files:
             raise InputError(f"folder '{spec}' holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
         return ImageSource(spec, [GrayImage.from_array(p.name, read_image(p)) for p in files])
-    if path.is_file():
-        return ImageSource(spec, [GrayImage.from_array(path.name, read_image(path))])
-    raise InputError(f"image source '{spec}' is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
+    return ImageSource(spec, [GrayImage.from_array(path.name, read_image(path))])

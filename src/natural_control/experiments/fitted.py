@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..images import check_source
 from ..fvi import fitted_value_iteration
 from ..least_squares import SOLVER_KINDS
 from ..representations import REPRESENTATIONS, design_matrix
@@ -17,6 +18,7 @@ FEASIBLE = 1e6
 
 def validate(settings: dict) -> None:
     validate_parameters(settings.get("radius", 1), settings["p"], settings["boundary"])
+    check_source(settings["images"])
     names = settings.get("representations", [settings.get("representation")])
     for name in names:
         if name not in REPRESENTATIONS:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..images import check_source
 from ..fvi import fitted_value_iteration
 from ..least_squares import SOLVER_KINDS
 from ..plotting import figure
@@ -20,6 +21,8 @@ STORED_RELRES = 1e-6
 def validate(settings: dict) -> None:
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
+    for image in settings["images"]:
+        check_source(image)
     for name in settings["representations"]:
         if name not in REPRESENTATIONS:
             raise InputError(f"unknown representation {name!r}; choose from {', '.join(REPRESENTATIONS)}.")
