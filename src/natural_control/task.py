@@ -24,6 +24,9 @@ PROBABILITY_FLOOR = 1e-10
 OUTSIDE_PENALTY = 1e6
 """Reference semantics: the running sum becomes this when a successor leaves ``D``."""
 BOUNDARIES = ("reference", "constrained")
+OPTIMAL_START = ((0, 1), (0, 0))
+GREEDY_START = ((0, 0), (0, 0))
+"""The paper's standard starts: the first state of the optimal (Table t2) and greedy (t3) cycles."""
 OUTSIDE = -1
 """Successor index of a move that leaves ``D``."""
 

@@ -7,7 +7,8 @@ import numpy as np
 from ..errors import InputError
 from ..plotting import figure
 from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
-from ..task import TrackingTask, validate_parameters
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask
+from . import horizon
 
 NAME = "discounted"
 TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
@@ -17,16 +18,15 @@ _PAPER = {
     "p": [0.0, 0.25, 0.5, 0.75, 0.9],
     "alpha": [round(a, 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99],
     "policy_horizon": 300,
-    "optimal_start": [[0, 1], [0, 0]],
-    "greedy_start": [[0, 0], [0, 0]],
+    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
+    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
     "boundary": "reference",
 }
 SETTINGS = {"quick": _PAPER, "paper": _PAPER}
 
 
 def validate(settings: dict) -> None:
-    for p in settings["p"]:
-        validate_parameters(settings["radius"], p, settings["boundary"])
+    horizon.validate(settings)
     if any(not 0 < a < 1 for a in settings["alpha"]):
         raise InputError(f"every discount factor alpha must lie in (0, 1), got {settings['alpha']}.")
 

@@ -8,6 +8,7 @@ from ..errors import InputError
 from ..images import check_source
 from ..fvi import fitted_value_iteration
 from ..least_squares import SOLVER_KINDS
+from ..progress import bar
 from ..representations import REPRESENTATIONS, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..task import TrackingTask, validate_parameters
@@ -33,8 +34,10 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
     phi = design_matrix(settings["images"], representation, task.n_states, patch=settings["patch"],
                         extraction=settings["extraction"], seed=settings["seed"],
                         dtype=np.dtype(settings["dtype"]))
-    fit = fitted_value_iteration(task, phi, horizon, solver=settings["solver"], training=training,
-                                 tol=settings["tol"], maxit=settings["maxit"])
+    with bar(total=horizon, desc=f"fitted value iteration ({settings['solver']})", unit="period",
+             leave=False) as periods:
+        fit = fitted_value_iteration(task, phi, horizon, solver=settings["solver"], training=training,
+                                     tol=settings["tol"], maxit=settings["maxit"], progress=periods.update)
     del phi
     optimal = dynamic_programming(task, horizon).values[0]
     greedy = evaluate_policy(task, greedy_controls(task), horizon)[0]

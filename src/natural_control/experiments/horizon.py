@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..plotting import GREEDY, OPTIMAL, figure
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..task import TrackingTask, validate_parameters
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, validate_parameters
 
 NAME = "horizon"
 TITLE = "Optimal and greedy expected total cost versus horizon"
@@ -13,8 +13,8 @@ _PAPER = {
     "radius": 4,
     "p": [0.0, 1.0],
     "horizon": 30,
-    "optimal_start": [[0, 1], [0, 0]],
-    "greedy_start": [[0, 0], [0, 0]],
+    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
+    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
     "boundary": "reference",
 }
 SETTINGS = {"quick": _PAPER, "paper": _PAPER}

@@ -15,9 +15,9 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from tqdm.auto import tqdm
 
 from ..errors import InputError
+from ..progress import bar, shown
 from ..results import save_figure, write_csv, write_manifest, writable_path
 
 SCALES = ("quick", "paper")
@@ -121,12 +121,10 @@ def run_experiment(
     started = time.perf_counter()
     units = module.units(settings)
     rows: list[dict] = []
-    with open(checkpoint, "a") as log, tqdm(
-        units, desc=module.NAME, unit="unit", disable=not progress, dynamic_ncols=True
-    ) as bar:
-        for unit in bar:
+    with shown(progress), open(checkpoint, "a") as log, bar(units, desc=module.NAME, unit="unit") as units_bar:
+        for unit in units_bar:
             key = unit_key(unit)
-            bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
+            units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
             if key not in done:
                 done[key] = [plain(row) for row in module.run_unit(settings, **unit)]
                 log.write(json.dumps({"unit": key, "rows": done[key]}) + "\n")

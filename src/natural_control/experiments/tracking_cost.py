@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..task import TrackingTask, radius_for_states
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from .fitted import costs, validate  # noqa: F401
 
 NAME = "tracking-cost"
@@ -13,7 +13,7 @@ TITLE = "Expected total cost of tracking versus number of states"
 COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
 _COMMON = {"horizon": 30, "p": 0.75, "boundary": "reference", "patch": 19, "extraction": "mosaic",
            "solver": "direct", "tol": 1e-6, "maxit": 50000, "seed": 0, "dtype": "float64",
-           "optimal_start": [[0, 1], [0, 0]], "greedy_start": [[0, 0], [0, 0]]}
+           "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])], "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])]}
 SETTINGS = {
     "quick": {**_COMMON, "images": "builtin", "representations": ["whitened", "sparse-x4"],
               "states": [[243, 363], [1323, 1587]]},

@@ -1,0 +1,27 @@
+"""Progress bars that a caller can switch off for everything it runs (``--no-progress``)."""
+
+from __future__ import annotations
+
+import contextvars
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from tqdm.auto import tqdm
+
+_SHOWN = contextvars.ContextVar("natural_control_progress", default=True)
+
+
+@contextmanager
+def shown(flag: bool) -> Iterator[None]:
+    """Show (or hide) every progress bar opened inside this block."""
+    token = _SHOWN.set(flag)
+    try:
+        yield
+    finally:
+        _SHOWN.reset(token)
+
+
+def bar(iterable=None, *, total: int | None = None, desc: str = "", unit: str = "it", leave: bool = True) -> tqdm:
+    """A tqdm bar saying what it is doing, hidden when progress is switched off."""
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=leave, disable=not _SHOWN.get(),
+                dynamic_ncols=True)
