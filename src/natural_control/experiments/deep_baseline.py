@@ -1,0 +1,183 @@
+"""Deep-RL baseline: Stable-Baselines3 DQN on the Gymnasium environment, on raw pixels and on
+a sparse code, beside fitted value iteration and the exact optimum (needs ``natural-control[deep]``).
+
+Every policy's expected total cost is computed exactly, by policy evaluation on the model,
+from the standard starts: ``((0,1),(0,0))`` for the learned and optimal trackers and
+``((0,0),(0,0))`` for the greedy one (as in tracking-cost). DQN's policy is the greedy action
+of its Q-network at every state's observation (one batch), a stationary policy; the optimal
+policy varies with the period, so over a finite horizon the best stationary policy can cost a
+little more than the optimum. A learned policy that can leave D from its start is reported
+with cost inf: under the benchmark's model (dynamic programming's penalty) leaving D is never
+worth it, while policy evaluation alone would count the rest of such a path as free.
+
+DQN trains on episodes from uniformly drawn starts, with ``leave_cost = 2 R^2 N`` charged on
+leaving D (more than staying could ever cost), so that ending an episode early does not pay.
+``train_seconds`` is wall-clock training time (fitted VI: the fit; exact rows: the solve);
+``env_steps`` counts environment steps, 0 for the rows that use the known model instead.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..env import PIXELS, TrackingEnv
+from ..errors import InputError
+from ..fvi import fitted_value_iteration
+from ..representations import REPRESENTATIONS, design_matrix
+from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..task import TrackingTask, radius_for_states, validate_parameters
+
+NAME = "deep-baseline"
+TITLE = "DQN against fitted value iteration and the exact optimum"
+COLUMNS = ["agent", "representation", "states", "expected_cost", "optimal", "greedy", "train_seconds", "env_steps"]
+_COMMON = {
+    "p": 0.75, "boundary": "reference", "patch": 19, "seed": 0,
+    "optimal_start": [[0, 1], [0, 0]], "greedy_start": [[0, 0], [0, 0]],
+    "representations": [PIXELS, "sparse-x4"], "fvi_representation": "sparse-x4",
+    "learning_rate": 1e-3, "gamma": 0.95, "buffer_size": 50000, "learning_starts": 1000, "batch_size": 64,
+    "train_freq": 4, "target_update_interval": 500, "exploration_fraction": 0.3, "exploration_final_eps": 0.05,
+    "net_arch": [64, 64], "torch_threads": 1,
+}
+SETTINGS = {
+    "quick": {**_COMMON, "images": "builtin", "states": [27, 75], "horizon": 20, "dqn_steps": 20000},
+    "paper": {**_COMMON, "images": "dead-leaves:2844", "states": [27, 75, 147, 243], "horizon": 30,
+              "dqn_steps": 200000},
+}
+AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
+
+
+def validate(settings: dict) -> None:
+    validate_parameters(1, settings["p"], settings["boundary"])
+    validate_horizon(settings["horizon"])
+    for n in settings["states"]:
+        radius_for_states(n)
+    for name in settings["representations"]:
+        if name not in (*REPRESENTATIONS, PIXELS):
+            raise InputError(f"unknown representation {name!r} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}.")
+    if settings["fvi_representation"] not in REPRESENTATIONS:
+        raise InputError(f"unknown fvi-representation {settings['fvi_representation']!r}; choose from {', '.join(REPRESENTATIONS)}.")
+    for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size"):
+        if settings[key] < 1:
+            raise InputError(f"{key.replace('_', '-')} must be at least 1, got {settings[key]}.")
+
+
+def units(settings: dict) -> list[dict]:
+    """Per state count: DQN on each representation first (so a missing extra fails at once), then the rest."""
+    out = []
+    for n in settings["states"]:
+        out += [{"states": n, "agent": "dqn", "representation": r} for r in settings["representations"]]
+        out += [{"states": n, "agent": "fitted-vi", "representation": settings["fvi_representation"]},
+                {"states": n, "agent": "optimal", "representation": ""},
+                {"states": n, "agent": "greedy", "representation": ""}]
+    return out
+
+
+def leave_cost(task: TrackingTask, horizon: int) -> float:
+    """A charge for leaving D above anything staying could cost: ``2 R^2 N``."""
+    return 2.0 * task.radius**2 * horizon
+
+
+def feasible_cost(task: TrackingTask, controls: np.ndarray, horizon: int) -> np.ndarray:
+    """Expected total cost from every start, inf where the policy can leave D (constrained evaluation)."""
+    strict = TrackingTask(task.radius, task.p, "constrained")
+    return evaluate_policy(strict, controls, horizon)[0]
+
+
+def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[np.ndarray, float, int]:
+    """Train DQN on the environment; returns its greedy control at every state, seconds, env steps."""
+    try:
+        import torch
+        from stable_baselines3 import DQN
+    except ImportError:
+        raise InputError("the DQN baseline needs the deep extra: install natural-control[deep] (Stable-Baselines3 and torch).") from None
+    torch.set_num_threads(settings["torch_threads"])
+    horizon = settings["horizon"]
+    env = TrackingEnv(task.radius, horizon, task.p, settings["images"], representation, task.boundary,
+                      patch=settings["patch"], code_seed=settings["seed"], leave_cost=leave_cost(task, horizon))
+    model = DQN(
+        "MlpPolicy", env, seed=settings["seed"], verbose=0, device="cpu",
+        policy_kwargs={"net_arch": list(settings["net_arch"])},
+        **{key: settings[key] for key in ("learning_rate", "gamma", "buffer_size", "learning_starts", "batch_size",
+                                          "train_freq", "target_update_interval", "exploration_fraction",
+                                          "exploration_final_eps")},
+    )
+    started = time.perf_counter()
+    model.learn(total_timesteps=settings["dqn_steps"])
+    seconds = time.perf_counter() - started
+    controls, _ = model.predict(env.observations, deterministic=True)
+    return np.asarray(controls, dtype=np.intp), seconds, int(model.num_timesteps)
+
+
+def run_unit(settings: dict, states: int, agent: str, representation: str) -> list[dict]:
+    task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
+    horizon = settings["horizon"]
+    start, greedy_start = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
+    started = time.perf_counter()
+    dp = dynamic_programming(task, horizon)
+    dp_seconds = time.perf_counter() - started
+    greedy = evaluate_policy(task, greedy_controls(task), horizon)[0, greedy_start]
+    optimal = dp.values[0, start]
+    steps = 0
+    if agent == "dqn":
+        controls, seconds, steps = train_dqn(settings, task, representation)
+        cost = feasible_cost(task, controls, horizon)[start]
+    elif agent == "fitted-vi":
+        phi = design_matrix(settings["images"], representation, states, patch=settings["patch"], seed=settings["seed"])
+        started = time.perf_counter()
+        fit = fitted_value_iteration(task, phi, horizon, solver="direct")
+        seconds = time.perf_counter() - started
+        cost = feasible_cost(task, fit.controls, horizon)[start]
+    elif agent == "optimal":
+        cost, seconds = optimal, dp_seconds
+    elif agent == "greedy":
+        cost, seconds = greedy, 0.0
+    else:
+        raise InputError(f"unknown agent {agent!r}; choose one of {', '.join(AGENTS)}.")
+    return [{"agent": agent, "representation": representation, "states": states, "expected_cost": float(cost),
+             "optimal": float(optimal), "greedy": float(greedy), "train_seconds": round(seconds, 3),
+             "env_steps": steps}]
+
+
+def plot(rows: list[dict], settings: dict):
+    """Expected cost per agent at each state count (exact optimum and greedy as lines), and training time."""
+    from ..plotting import figure
+
+    fig, (cost_ax, time_ax) = figure(ncols=2, width=5.5, height=4.2)
+    counts = list(dict.fromkeys(r["states"] for r in rows))
+    learned = [(r["agent"], r["representation"]) for r in rows if r["agent"] in ("dqn", "fitted-vi")]
+    learned = list(dict.fromkeys(learned))
+    width = 0.8 / max(len(learned), 1)
+    colours = ["tab:orange", "tab:purple", "tab:green", "tab:brown", "tab:pink"]
+    x = np.arange(len(counts))
+    for j, (agent, rep) in enumerate(learned):
+        mine = {r["states"]: r for r in rows if (r["agent"], r["representation"]) == (agent, rep)}
+        pos = x - 0.4 + width * (j + 0.5)
+        label = f"{'DQN' if agent == 'dqn' else 'fitted VI'} ({rep})"
+        costs = [mine[n]["expected_cost"] if n in mine else math.nan for n in counts]
+        finite = [c if math.isfinite(c) else math.nan for c in costs]
+        cost_ax.bar(pos, finite, width, color=colours[j % len(colours)], label=label)
+        for xp, c in zip(pos, costs):
+            if c == math.inf:
+                cost_ax.annotate("leaves D", (xp, 0), rotation=90, ha="center", va="bottom", fontsize=8)
+        time_ax.bar(pos, [mine[n]["train_seconds"] if n in mine else math.nan for n in counts], width,
+                    color=colours[j % len(colours)], label=label)
+        for xp, n in zip(pos, counts):
+            if n in mine and mine[n]["env_steps"]:
+                time_ax.annotate(f"{mine[n]['env_steps'] // 1000}k steps", (xp, mine[n]["train_seconds"]),
+                                 rotation=90, ha="center", va="bottom", fontsize=7)
+    reference = {n: next(r for r in rows if r["states"] == n) for n in counts}
+    cost_ax.plot(x, [reference[n]["optimal"] for n in counts], "o", color="black", mfc="none", ms=9,
+                 label="exact optimal")
+    cost_ax.plot(x, [reference[n]["greedy"] for n in counts], "_", color="tab:red", ms=22, mew=2, label="exact greedy")
+    for ax in (cost_ax, time_ax):
+        ax.set_xticks(x, [str(n) for n in counts])
+        ax.set_xlabel("number of states")
+    cost_ax.set(ylabel="expected total cost from the standard start",
+                title=f"N = {settings['horizon']}, p = {settings['p']:g}")
+    time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (CPU)")
+    cost_ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle(TITLE)
+    return fig
