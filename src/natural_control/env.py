@@ -106,6 +106,8 @@ class TrackingEnv(gym.Env):
             self.observation_space = spaces.Box(low, high, self.observations.shape[1:], np.float32)
         self.action_space = spaces.Discrete(3)
         self.optimal_values = dynamic_programming(self.task, self.horizon).values
+        kept = np.where(self.task.exists, self.task.probabilities, 0.0)  # transitions at the floor do not exist
+        self._next_move = kept / kept.sum(axis=1, keepdims=True)
         self._index = 0  # the current state, or after leaving D the last state inside it
         self._live = False
         self._period = 0
@@ -136,7 +138,7 @@ class TrackingEnv(gym.Env):
         if not self.action_space.contains(action):
             raise InputError(f"action must be a control index 0, 1 or 2, got {action!r}.")
         i, u = self._index, int(action)
-        b2 = int(self.np_random.choice(3, p=self.task.probabilities[i]))
+        b2 = int(self.np_random.choice(3, p=self._next_move[i]))
         nxt = int(self.task.successors[i, u, b2])
         reward = -float(self.task.cost[i])
         self._period += 1

@@ -166,8 +166,8 @@ def plot(rows: list[dict], settings: dict):
                     color=colours[j % len(colours)], label=label)
         for xp, n in zip(pos, counts):
             if n in mine and mine[n]["env_steps"]:
-                time_ax.annotate(f"{mine[n]['env_steps'] // 1000}k steps", (xp, mine[n]["train_seconds"]),
-                                 rotation=90, ha="center", va="bottom", fontsize=7)
+                time_ax.annotate(f"{mine[n]['env_steps'] // 1000}k steps", (xp, mine[n]["train_seconds"] / 1.5),
+                                 rotation=90, ha="center", va="top", fontsize=7, color="white")
     reference = {n: next(r for r in rows if r["states"] == n) for n in counts}
     cost_ax.plot(x, [reference[n]["optimal"] for n in counts], "o", color="black", mfc="none", ms=9,
                  label="exact optimal")
