@@ -116,15 +116,22 @@ def add_reproduce_parser(subparsers) -> None:
 
 def reproduce_command(args: argparse.Namespace) -> int:
     from .experiments import EXPERIMENTS
-    from .experiments.runner import resolve_settings, run_experiment
+    from .experiments.runner import missing_requirements, resolve_settings, run_experiment
     from .report import write_index
 
+    experiments = {}
+    for name, module in EXPERIMENTS.items():
+        missing = missing_requirements(module)
+        if missing:
+            print(f"{name}: skipped, it needs {', '.join(missing)} (pip install 'natural-control[deep]')")
+        else:
+            experiments[name] = module
     overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
-                 for name, module in EXPERIMENTS.items()}
-    for name, module in EXPERIMENTS.items():  # check every setting before the first long run
+                 for name, module in experiments.items()}
+    for name, module in experiments.items():  # check every setting before the first long run
         resolve_settings(module, args.scale, overrides[name])
     manifests = []
-    for name, module in EXPERIMENTS.items():
+    for name, module in experiments.items():
         manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
         report(manifests[-1], args.out)
     index = write_index(args.out, manifests)

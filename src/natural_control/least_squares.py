@@ -128,7 +128,8 @@ class DirectSolver:
     def _solve(self, beta: np.ndarray, *, want_x: bool) -> tuple[np.ndarray | None, np.ndarray]:
         """``(x or None, Phi x)``; ``x`` is always formed when factorising ``Phi^T Phi``."""
         if self._cholesky is not None:
-            c = scipy.linalg.cho_solve(self._cholesky, beta if self._rows_side else self._matvec(self.Phi.T, beta))
+            rhs = beta if self._rows_side else self._matvec(self.Phi.T, beta)
+            c, info = scipy.linalg.lapack.dpotrs(self._cholesky, rhs, lower=False)  # no finiteness pass over G
             if not self._rows_side:  # x = H^-1 Phi^T beta
                 return c, self._matvec(self.Phi, c)
             x = self._matvec(self.Phi.T, c)  # x = Phi^T G^-1 beta; Phi x = beta up to rounding
@@ -147,8 +148,8 @@ def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
     return float(np.linalg.norm(beta - predictions)) / norm if norm else 0.0
 
 
-def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> tuple[np.ndarray, bool] | None:
-    """Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
+def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> np.ndarray | None:
+    """Upper Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
     definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
@@ -157,7 +158,7 @@ def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> tuple[np.ndar
     if info != 0:
         return None
     rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")
-    return (factor, False) if info == 0 and rcond > min_rcond else None
+    return factor if info == 0 and rcond > min_rcond else None
 
 
 def _symmetric_norm1(S: np.ndarray) -> float:

@@ -6,13 +6,14 @@ from types import ModuleType
 
 from ..errors import InputError
 from . import (
-    all_initial_states, capacity, discounted, horizon, initial_states, iterations, partial_training, tracking_cost,
+    all_initial_states, capacity, deep_baseline, discounted, horizon, initial_states, iterations, partial_training,
+    tracking_cost,
 )
 
 EXPERIMENTS: dict[str, ModuleType] = {
     m.NAME: m
     for m in (horizon, initial_states, discounted, iterations, capacity, tracking_cost, all_initial_states,
-              partial_training)
+              partial_training, deep_baseline)
 }
 
 
@@ -21,3 +22,4 @@ def get_experiment(name: str) -> ModuleType:
     if name not in EXPERIMENTS:
         raise InputError(f"unknown experiment {name!r}; choose one of {', '.join(EXPERIMENTS)}.")
     return EXPERIMENTS[name]
+

@@ -28,14 +28,15 @@ from ..errors import InputError
 from ..fvi import fitted_value_iteration
 from ..representations import REPRESENTATIONS, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..task import TrackingTask, radius_for_states, validate_parameters
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states, validate_parameters
 
 NAME = "deep-baseline"
 TITLE = "DQN against fitted value iteration and the exact optimum"
 COLUMNS = ["agent", "representation", "states", "expected_cost", "optimal", "greedy", "train_seconds", "env_steps"]
 _COMMON = {
     "p": 0.75, "boundary": "reference", "patch": 19, "seed": 0,
-    "optimal_start": [[0, 1], [0, 0]], "greedy_start": [[0, 0], [0, 0]],
+    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
+    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
     "representations": [PIXELS, "sparse-x4"], "fvi_representation": "sparse-x4",
     "learning_rate": 1e-3, "gamma": 0.95, "buffer_size": 50000, "learning_starts": 1000, "batch_size": 64,
     "train_freq": 4, "target_update_interval": 500, "exploration_fraction": 0.3, "exploration_final_eps": 0.05,
@@ -47,6 +48,8 @@ SETTINGS = {
               "dqn_steps": 200000},
 }
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
+REQUIRES = ("stable_baselines3", "torch")
+"""Modules of the optional ``deep`` extra; ``reproduce`` skips this experiment without them."""
 
 
 def validate(settings: dict) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from importlib.util import find_spec
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -38,6 +39,11 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
+
+
+def missing_requirements(module: ModuleType) -> list[str]:
+    """Optional modules an experiment needs (its ``REQUIRES``) that are not installed."""
+    return [name for name in getattr(module, "REQUIRES", ()) if find_spec(name) is None]
 
 
 def coerce(key: str, value: Any, default: Any) -> Any:
@@ -109,6 +115,9 @@ def run_experiment(
 
     A finished run with the same settings is not repeated; an interrupted one continues
     from its checkpoint."""
+    missing = missing_requirements(module)
+    if missing:
+        raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
     out_dir = writable_path(out_dir, directory=True)
     earlier = finished(module, out_dir, settings)
