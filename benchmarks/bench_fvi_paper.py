@@ -6,10 +6,13 @@ MATLAB code takes about 33 GPU-hours for this run. The command runs in a child p
 that its wall time and peak resident memory are measured alone; the representation cache
 is a fresh temporary folder unless NATURAL_CONTROL_CACHE is set (then a warm cache is used).
 
-Run: python benchmarks/bench_fvi_paper.py [--images dead-leaves:2844] [--radius 42]
+It also prints how many feasible starts the fitted policy serves optimally (relative 1e-6).
+
+Run: python benchmarks/bench_fvi_paper.py [--images dead-leaves:2844] [--radius 42] [--out DIR]
 """
 
 import argparse
+import csv
 import os
 import resource
 import subprocess
@@ -20,13 +23,15 @@ import time
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--images", default="dead-leaves:2844")
 parser.add_argument("--radius", default="42")
+parser.add_argument("--out", help="keep the experiment's files here (default: a temporary folder)")
 args = parser.parse_args()
 
 with tempfile.TemporaryDirectory() as scratch:
+    out = args.out or os.path.join(scratch, "out")
     env = {**os.environ}
     env.setdefault("NATURAL_CONTROL_CACHE", os.path.join(scratch, "cache"))
     command = [sys.executable, "-m", "natural_control.cli", "run", "all-initial-states", "--scale", "paper",
-               "--images", args.images, "--radius", args.radius, "--out", os.path.join(scratch, "out")]
+               "--images", args.images, "--radius", args.radius, "--out", out]
     started = time.perf_counter()
     result = subprocess.run(command, env=env)
     seconds = time.perf_counter() - started
@@ -37,3 +42,10 @@ with tempfile.TemporaryDirectory() as scratch:
     print(f"wall time {seconds:.1f} s ({seconds / 600:.2f} of the 10-minute target); "
           f"peak memory {peak_gb:.2f} GB ({peak_gb / 16:.2f} of the 16 GB target)")
     print(f"speed-up over the published 33 GPU-hours: {33 * 3600 / seconds:.0f}x")
+    with open(os.path.join(out, "all-initial-states.csv")) as file:
+        rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(file)]
+    feasible = [r for r in rows if r["optimal"] < 1e6]
+    optimal = sum(abs(r["fitted"] - r["optimal"]) <= 1e-6 * r["optimal"] for r in feasible)
+    suboptimal_greedy = sum(abs(r["greedy"] - r["optimal"]) > 1e-9 * r["optimal"] for r in feasible)
+    print(f"fitted policy optimal from {optimal} of {len(feasible)} feasible starts; "
+          f"greedy suboptimal from {suboptimal_greedy}")

@@ -130,3 +130,18 @@ def test_unknown_override_names_the_settings():
         resolve_settings(capacity, "quick", {"representations": "raw,fancy"})
     with pytest.raises(InputError, match="unknown solver"):
         resolve_settings(all_initial_states, "quick", {"solver": "qr"})
+
+
+def test_command_line_values_take_the_shape_of_each_setting():
+    settings = resolve_settings(tracking_cost, "quick", {"representations": "whitened", "states": "243,363",
+                                                         "optimal_start": "1,1,0,0"})
+    assert settings["states"] == [[243, 363]] and settings["optimal_start"] == [[1, 1], [0, 0]]
+    settings = resolve_settings(get_experiment("initial-states"), "quick", {"starts": "(1,1),(0,0);2,2,1,1"})
+    assert settings["starts"] == [[[1, 1], [0, 0]], [[2, 2], [1, 1]]]
+    assert resolve_settings(horizon, "quick", {"p": "0.5", "horizon": "7"})["p"] == [0.5]
+    with pytest.raises(InputError, match="nearest valid counts are 75 and 147"):
+        resolve_settings(tracking_cost, "quick", {"representations": "whitened", "states": "100"})
+    with pytest.raises(InputError, match="one group of state counts per representation"):
+        resolve_settings(tracking_cost, "quick", {"states": "243"})
+    with pytest.raises(InputError, match="must be a state"):
+        resolve_settings(horizon, "quick", {"optimal_start": "1,2"})

@@ -16,11 +16,7 @@ from .results import write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
-OVERRIDES = (
-    "radius", "horizon", "p", "alpha", "starts", "boundary", "images", "representation", "representations",
-    "solver", "patch", "extraction", "seed", "dtype", "fraction", "tol", "maxit",
-)
-"""Experiment settings that the ``run`` command can override, with the same names everywhere."""
+
 
 
 class Parser(argparse.ArgumentParser):
@@ -79,9 +75,11 @@ def add_run_parser(subparsers) -> None:
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    for name in OVERRIDES:
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=f"set_{name}", metavar="VALUE",
-                            help="override this setting (lists comma-separated)")
+    settings = sorted({key for module in EXPERIMENTS.values() for scale in SCALES for key in module.SETTINGS[scale]})
+    overrides = parser.add_argument_group("settings", "override any setting of the experiment, same name everywhere "
+                                          "(lists comma-separated; states 'ax,ay,bx,by' separated by ';')")
+    for name in settings:
+        overrides.add_argument(f"--{name.replace('_', '-')}", dest=f"set_{name}", metavar="VALUE")
     parser.set_defaults(func=run_command)
 
 

@@ -51,8 +51,12 @@ def coerce(key: str, value: Any, default: Any) -> Any:
     if not isinstance(value, str):
         return value
     try:
-        if isinstance(default, list) and default and isinstance(default[0], list):
+        if is_state(key):
+            return parse_state(value)
+        if key == "starts":
             return [parse_state(part) for part in value.split(";") if part.strip()]
+        if isinstance(default, list) and default and isinstance(default[0], list):  # groups separated by ';'
+            return [coerce(key, part, default[0]) for part in value.split(";") if part.strip()]
         if isinstance(default, list):
             item = default[0] if default else ""
             return [coerce(key, part.strip(), item) for part in value.split(",") if part.strip()]
@@ -66,10 +70,19 @@ def coerce(key: str, value: Any, default: Any) -> Any:
             return float(value)
     except ValueError:
         kind = "a comma-separated list" if isinstance(default, list) else type(default).__name__
-        if isinstance(default, list) and default and isinstance(default[0], list):
+        if is_state(key):
+            kind = "a state 'ax,ay,bx,by'"
+        elif key == "starts":
             kind = "states 'ax,ay,bx,by' separated by ';'"
+        elif isinstance(default, list) and default and isinstance(default[0], list):
+            kind = "comma-separated lists separated by ';'"
         raise InputError(f"--{key.replace('_', '-')} must be {kind}, got {value!r}.") from None
     return value
+
+
+def is_state(key: str) -> bool:
+    """Settings named ``*_start`` hold one state ``[[ax, ay], [bx, by]]``."""
+    return key.endswith("_start")
 
 
 def parse_state(text: str) -> list[list[int]]:

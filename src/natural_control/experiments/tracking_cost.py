@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
-from .fitted import costs, validate  # noqa: F401
+from ..errors import InputError
+from . import fitted
+from .fitted import costs
 
 NAME = "tracking-cost"
 TITLE = "Expected total cost of tracking versus number of states"
@@ -21,6 +23,16 @@ SETTINGS = {
               "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
               "states": [[243, 363], [1323, 1587], [5547, 6075], [21675]]},
 }
+
+
+def validate(settings: dict) -> None:
+    fitted.validate(settings)
+    if len(settings["states"]) != len(settings["representations"]):
+        raise InputError(f"give one group of state counts per representation ({len(settings['representations'])} "
+                         f"groups separated by ';'), got {len(settings['states'])}.")
+    for counts in settings["states"]:
+        for n in counts:
+            radius_for_states(n)
 
 
 def units(settings: dict) -> list[dict]:
