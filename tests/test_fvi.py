@@ -88,3 +88,18 @@ def test_design_matrix_shape_is_checked():
         fitted_value_iteration(task, np.zeros((5, 3)), 2)
     with pytest.raises(InputError, match="unknown least-squares solver"):
         fitted_value_iteration(task, np.ones((27, 3)), 2, solver="qr")
+
+
+def test_float32_design_matrix_keeps_the_fit_accurate():
+    """An ill-conditioned float32 design matrix: products accumulated in float32 would give
+    predictions off by far more than the gaps between controls; the fit must stay optimal."""
+    task = TrackingTask(4, 0.4)
+    rng = np.random.default_rng(3)
+    u, _ = np.linalg.qr(rng.standard_normal((task.n_states, task.n_states)))
+    v, _ = np.linalg.qr(rng.standard_normal((task.n_states + 100, task.n_states)))
+    phi = ((u * np.logspace(0, -4, task.n_states)) @ v.T).astype(np.float32)
+    fit = fitted_value_iteration(task, phi, 20, solver="direct")
+    dp = dynamic_programming(task, 20)
+    feasible = dp.values[0] < 1e6
+    np.testing.assert_allclose(fit.policy_cost(task)[feasible], dp.values[0][feasible], rtol=1e-9)
+    assert fit.relres.max() < 1e-8

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .least_squares import make_solver
+from .least_squares import make_solver, matvec
 from .solvers import choose, evaluate_policy, validate_horizon
 from .task import TrackingTask
 
@@ -96,7 +96,7 @@ def fitted_value_iteration(
             rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
             solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
         result = solvers[id(phi)].solve(beta[train])
-        values[k] = result.predictions if len(train) == n else phi @ result.x.astype(phi.dtype, copy=False)
+        values[k] = result.predictions if len(train) == n else matvec(phi, result.x)
         iterations[k] = -1 if result.iterations is None else result.iterations
         relres[k] = result.relres
         if progress is not None:

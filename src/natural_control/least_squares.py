@@ -12,7 +12,7 @@ symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -26,17 +26,25 @@ _BLOCK_BYTES = 1 << 26
 """Size of the float64 column block converted at a time while forming a Gram matrix."""
 
 
-@dataclass(frozen=True)
 class Fit:
-    """A least-squares fit: ``x``, ``relres = |beta - Phi x| / |beta|``, the iterations LSQR
-    took (None for the direct solver), ``predictions = Phi x`` and the numerical rank used
-    (None for LSQR)."""
+    """A least-squares fit: the solution ``x``, ``relres = |beta - Phi x| / |beta|``, the
+    iterations LSQR took (None for the direct solver), ``predictions = Phi x`` (float64) and
+    the numerical rank used (None for LSQR). ``x`` may be given as a function that computes it
+    on first use: fitted value iteration on all states needs only the predictions."""
 
-    x: np.ndarray
-    relres: float
-    iterations: int | None
-    predictions: np.ndarray
-    rank: int | None = None
+    def __init__(self, x: np.ndarray | Callable[[], np.ndarray], relres: float, iterations: int | None,
+                 predictions: np.ndarray, rank: int | None = None) -> None:
+        self._x = x
+        self.relres = relres
+        self.iterations = iterations
+        self.predictions = predictions
+        self.rank = rank
+
+    @property
+    def x(self) -> np.ndarray:
+        if callable(self._x):
+            self._x = self._x()
+        return self._x
 
 
 class LeastSquaresSolver(Protocol):
@@ -51,6 +59,19 @@ def _float_matrix(Phi: np.ndarray) -> np.ndarray:
     if Phi.ndim != 2 or Phi.size == 0:
         raise InputError(f"the design matrix must be 2-D and non-empty, got shape {Phi.shape}.")
     return Phi if Phi.dtype in (np.float32, np.float64) else Phi.astype(np.float64)
+
+
+def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``M @ w`` in float64 for a float32 or float64 matrix (a transposed view too), a band of
+    rows converted at a time: float32 accumulation would lose the accuracy the fit needs."""
+    w = np.asarray(w, dtype=np.float64)
+    if M.dtype == np.float64:
+        return M @ w
+    out = np.empty(M.shape[0])
+    band = max(1, _BLOCK_BYTES // (8 * M.shape[1]))
+    for i in range(0, M.shape[0], band):
+        out[i : i + band] = M[i : i + band].astype(np.float64) @ w
+    return out
 
 
 def _gram(A: np.ndarray) -> np.ndarray:
@@ -78,9 +99,14 @@ class DirectSolver:
     SVD or a QR of a copy of ``Phi``.  For float32 ``Phi`` it is also above the rounding
     level of the data (~``eps32 * max sigma``) once ``max(n, m) >= 64``.
 
-    ``Phi`` is kept by reference, not copied; products with it run in its own dtype.
-    Memory beyond ``Phi`` is two float64 matrices of the smaller side's size (``S`` and
-    its eigenvectors) during factorisation, then the ``rank`` kept eigenvectors.
+    A well-conditioned ``S`` (LAPACK's reciprocal condition estimate above ``rtol^2``) is
+    factorised by Cholesky, n^3/3 flops, instead of the eigendecomposition's ~9 n^3.
+
+    ``Phi`` is kept by reference, not copied; products with it are accumulated in float64
+    (a band of rows at a time), since float32 accumulation loses the accuracy the fit needs.
+    Memory beyond ``Phi`` is two float64 matrices of the smaller side's size: ``S`` and its
+    Cholesky factor, or ``S`` and its eigenvectors during factorisation and then the
+    ``rank`` kept eigenvectors.
     """
 
     def __init__(self, Phi: np.ndarray, *, rtol: float | None = None) -> None:
@@ -95,6 +121,7 @@ class DirectSolver:
         self._cholesky = _well_conditioned_cholesky(S, rtol**2)
         if self._cholesky is not None:
             self.rank = S.shape[0]
+            self._gram_matrix = S  # kept for accurate predictions G c (Phi x = beta in exact arithmetic)
             return
         lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
         del S
@@ -102,10 +129,6 @@ class DirectSolver:
         self.rank = lam.size - first
         self._lam = lam[first:]
         self._Q = np.ascontiguousarray(Q[:, first:]) if first else Q
-
-    def _matvec(self, M: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """``M @ w`` in ``Phi``'s dtype (so a float32 ``Phi`` is not upcast), as float64."""
-        return (M @ w.astype(self.Phi.dtype, copy=False)).astype(np.float64, copy=False)
 
     def _check(self, beta: np.ndarray) -> np.ndarray:
         beta = np.asarray(beta, dtype=np.float64)
@@ -117,30 +140,30 @@ class DirectSolver:
     def train_predictions(self, beta: np.ndarray) -> np.ndarray:
         """``Phi @ x`` for the minimum-norm solution ``x``: the projection of ``beta`` on the
         range of ``Phi`` (no pass over ``Phi`` when ``n <= m``)."""
-        return self._solve(self._check(beta), want_x=False)[1]
+        return self.solve(beta).predictions
 
     def solve(self, beta: np.ndarray) -> Fit:
-        """Minimum-norm least-squares solution of ``Phi x ~ beta``."""
-        beta = self._check(beta)
-        x, p = self._solve(beta, want_x=True)
-        return Fit(x, _relres(beta, p), None, p, self.rank)
+        """Minimum-norm least-squares solution of ``Phi x ~ beta``, all in float64.
 
-    def _solve(self, beta: np.ndarray, *, want_x: bool) -> tuple[np.ndarray | None, np.ndarray]:
-        """``(x or None, Phi x)``; ``x`` is always formed when factorising ``Phi^T Phi``."""
+        With ``n <= m`` the predictions come from the Gram matrix alone and ``x = Phi^T c``
+        is formed only when asked for; with ``n > m``, ``x = H^+ Phi^T beta``.
+        """
+        beta = self._check(beta)
+        if self._rows_side:
+            if self._cholesky is not None:
+                c, _ = scipy.linalg.lapack.dpotrs(self._cholesky, beta, lower=False)
+                p = scipy.linalg.blas.dsymv(1.0, self._gram_matrix, c, lower=0)
+            else:  # c = Q lam^-1 Q^T beta, Phi x = Q Q^T beta
+                w = self._Q.T @ beta
+                c, p = self._Q @ (w / self._lam), self._Q @ w
+            return Fit(lambda: matvec(self.Phi.T, c), _relres(beta, p), None, p, self.rank)
+        rhs = matvec(self.Phi.T, beta)
         if self._cholesky is not None:
-            rhs = beta if self._rows_side else self._matvec(self.Phi.T, beta)
-            c, info = scipy.linalg.lapack.dpotrs(self._cholesky, rhs, lower=False)  # no finiteness pass over G
-            if not self._rows_side:  # x = H^-1 Phi^T beta
-                return c, self._matvec(self.Phi, c)
-            x = self._matvec(self.Phi.T, c)  # x = Phi^T G^-1 beta; Phi x = beta up to rounding
-            return x, self._matvec(self.Phi, x)
-        Q, lam = self._Q, self._lam
-        if self._rows_side:  # x = Phi^T Q lam^-1 Q^T beta,  Phi x = Q Q^T beta
-            w = Q.T @ beta
-            x = self._matvec(self.Phi.T, Q @ (w / lam)) if want_x else None
-            return x, Q @ w
-        x = Q @ ((Q.T @ self._matvec(self.Phi.T, beta)) / lam)  # x = H^+ Phi^T beta
-        return x, self._matvec(self.Phi, x)
+            x, _ = scipy.linalg.lapack.dpotrs(self._cholesky, rhs, lower=False)
+        else:
+            x = self._Q @ ((self._Q.T @ rhs) / self._lam)
+        p = matvec(self.Phi, x)
+        return Fit(x, _relres(beta, p), None, p, self.rank)
 
 
 def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
@@ -184,8 +207,7 @@ class LsqrSolver:
     def solve(self, beta: np.ndarray) -> Fit:
         """LSQR from zero with MATLAB's stopping rules."""
         result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
-        predictions = (self.Phi @ result.x.astype(self.Phi.dtype, copy=False)).astype(np.float64, copy=False)
-        return Fit(result.x, result.relres, result.iterations, predictions)
+        return Fit(result.x, result.relres, result.iterations, matvec(self.Phi, result.x))
 
 
 SOLVER_KINDS = ("lsqr", "direct")
