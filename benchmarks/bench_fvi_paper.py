@@ -28,6 +28,9 @@ args = parser.parse_args()
 
 with tempfile.TemporaryDirectory() as scratch:
     out = args.out or os.path.join(scratch, "out")
+    for suffix in (".json", ".csv", ".png"):  # a finished run with the same settings would be skipped
+        if os.path.exists(os.path.join(out, "all-initial-states" + suffix)):
+            os.remove(os.path.join(out, "all-initial-states" + suffix))
     env = {**os.environ}
     env.setdefault("NATURAL_CONTROL_CACHE", os.path.join(scratch, "cache"))
     command = [sys.executable, "-m", "natural_control.cli", "run", "all-initial-states", "--scale", "paper",

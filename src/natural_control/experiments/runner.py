@@ -17,6 +17,7 @@ from types import ModuleType
 from typing import Any
 
 
+from .. import __version__
 from ..errors import InputError
 from ..progress import bar, shown
 from ..results import save_figure, write_csv, write_manifest, writable_path
@@ -176,13 +177,15 @@ def run_experiment(
 
 
 def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
-    """The manifest of a finished earlier run with the same settings, if all its files exist."""
+    """The manifest of a finished earlier run with the same settings and package version, if
+    all its files exist."""
     path = out_dir / f"{module.NAME}.json"
     try:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    same = manifest.get("settings") == json.loads(json.dumps(settings, default=str))
+    same = (manifest.get("settings") == json.loads(json.dumps(settings, default=str))
+            and manifest.get("version") == __version__)
     if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
