@@ -2,6 +2,8 @@
 
 import math
 
+import json
+
 import numpy as np
 import pytest
 from scipy.sparse.linalg import lsqr
@@ -193,7 +195,8 @@ def test_represent_and_images_commands(tmp_path, capsys):
                               "--states", "30", "--out", str(out), "--no-cache", "--dtype", "float32"])
     assert args.func(args) == 0
     np.testing.assert_array_equal(np.load(out), design_matrix(CAMERA, "whitened", 30, dtype=np.float32, cache=None))
-    assert [p.name for p in tmp_path.iterdir()] == ["x.npy"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json", "x.npy"]  # no temporary file left
+    assert json.loads((tmp_path / "x.json").read_text())["settings"]["representation"] == "whitened"
     args = parser.parse_args(["images", "builtin:camera", "--patch", "19", "12"])
     assert args.func(args) == 0
     text = capsys.readouterr().out

@@ -11,6 +11,7 @@ import numpy as np
 from .cache import Cache
 from .errors import InputError
 from .images import load_source
+from .results import writable_path, write_manifest
 from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, get_representation
 
 
@@ -53,11 +54,9 @@ def add_images_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 def run_represent(args: argparse.Namespace) -> int:
     """Handler of ``represent``: the matrix is written straight into the output file."""
-    out = Path(args.out)
-    if out.suffix != ".npy":
+    if Path(args.out).suffix != ".npy":
         raise InputError(f"--out must name a .npy file, not '{args.out}'.")
-    if not out.parent.exists():
-        raise InputError(f"the folder of --out ('{out.parent}') does not exist; create it or choose another path.")
+    out = writable_path(args.out)
     source = load_source(args.images)
     rep = get_representation(args.representation, random_state=args.seed)
     cells = source.cells(args.states, args.patch)  # check the size before opening the file
@@ -73,6 +72,10 @@ def run_represent(args: argparse.Namespace) -> int:
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
+    settings = {key: getattr(args, key) for key in
+                ("images", "representation", "extraction", "patch", "states", "seed", "dtype")}
+    write_manifest(out.with_suffix(".json"), command="represent", settings=settings,
+                   images=[image.name for image in source.images], shape=list(shape), files=[out.name])
     print(f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})")
     return 0
 
