@@ -1,8 +1,7 @@
 """Representations (SPEC section 3) and the design matrix (SPEC section 2)."""
 
-import math
-
 import json
+import math
 
 import numpy as np
 import pytest
