@@ -128,7 +128,7 @@ def test_unknown_override_names_the_settings():
         resolve_settings(capacity, "quick", {"alpha": "0.5"})
     with pytest.raises(InputError, match="unknown representation"):
         resolve_settings(capacity, "quick", {"representations": "raw,fancy"})
-    with pytest.raises(InputError, match="unknown solver"):
+    with pytest.raises(InputError, match="unknown least-squares solver"):
         resolve_settings(all_initial_states, "quick", {"solver": "qr"})
 
 

@@ -121,7 +121,8 @@ class DirectSolver:
         self._cholesky = _well_conditioned_cholesky(S, rtol**2)
         if self._cholesky is not None:
             self.rank = S.shape[0]
-            self._gram_matrix = S  # kept for accurate predictions G c (Phi x = beta in exact arithmetic)
+            if self._rows_side:  # kept for accurate predictions G c (Phi x = beta in exact arithmetic)
+                self._gram_matrix = S
             return
         lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
         del S
@@ -213,13 +214,16 @@ class LsqrSolver:
 SOLVER_KINDS = ("lsqr", "direct")
 
 
+def check_solver(kind: str) -> None:
+    """InputError unless ``kind`` is one of :data:`SOLVER_KINDS`."""
+    if kind not in SOLVER_KINDS:
+        raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
+
+
 def make_solver(
     kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000
 ) -> LeastSquaresSolver:
     """The solver FVI asks for: ``"lsqr"`` (tol and maxit apply) or ``"direct"`` (exact
     minimum-norm solution; tol and maxit do not apply)."""
-    if kind == "lsqr":
-        return LsqrSolver(Phi, tol=tol, maxit=maxit)
-    if kind == "direct":
-        return DirectSolver(Phi)
-    raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
+    check_solver(kind)
+    return LsqrSolver(Phi, tol=tol, maxit=maxit) if kind == "lsqr" else DirectSolver(Phi)

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..images import check_source
 from ..fvi import fitted_value_iteration
-from ..least_squares import SOLVER_KINDS
+from ..images import check_source
+from ..least_squares import check_solver
 from ..progress import bar
-from ..representations import REPRESENTATIONS, design_matrix
+from ..representations import check_representation, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..task import TrackingTask, validate_parameters
 
@@ -17,15 +16,19 @@ FEASIBLE = 1e6
 """Starts whose optimal value reaches this leave D under reference semantics: infeasible."""
 
 
+def check_fit_settings(images: list[str], representations: list[str], solver: str) -> None:
+    """Image sources, representation names and the solver, checked before any work."""
+    for image in images:
+        check_source(image)
+    for name in representations:
+        check_representation(name)
+    check_solver(solver)
+
+
 def validate(settings: dict) -> None:
     validate_parameters(settings.get("radius", 1), settings["p"], settings["boundary"])
-    check_source(settings["images"])
-    names = settings.get("representations", [settings.get("representation")])
-    for name in names:
-        if name not in REPRESENTATIONS:
-            raise InputError(f"unknown representation {name!r}; choose from {', '.join(REPRESENTATIONS)}.")
-    if settings["solver"] not in SOLVER_KINDS:
-        raise InputError(f"unknown solver {settings['solver']!r}; choose one of {', '.join(SOLVER_KINDS)}.")
+    check_fit_settings([settings["images"]], settings.get("representations", [settings.get("representation")]),
+                       settings["solver"])
 
 
 def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):

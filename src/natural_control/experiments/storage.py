@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..images import check_source
 from ..fvi import fitted_value_iteration
-from ..least_squares import SOLVER_KINDS
 from ..plotting import figure
 from ..representations import REPRESENTATIONS, design_matrix
+from .fitted import check_fit_settings
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
@@ -21,13 +19,7 @@ STORED_RELRES = 1e-6
 def validate(settings: dict) -> None:
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
-    for image in settings["images"]:
-        check_source(image)
-    for name in settings["representations"]:
-        if name not in REPRESENTATIONS:
-            raise InputError(f"unknown representation {name!r}; choose from {', '.join(REPRESENTATIONS)}.")
-    if settings["solver"] not in SOLVER_KINDS:
-        raise InputError(f"unknown solver {settings['solver']!r}; choose one of {', '.join(SOLVER_KINDS)}.")
+    check_fit_settings(settings["images"], settings["representations"], settings["solver"])
 
 
 def units(settings: dict) -> list[dict]:

@@ -44,6 +44,7 @@ __all__ = [
     "Raw",
     "Whitened",
     "SparseCode",
+    "check_representation",
     "get_representation",
     "representation_image",
     "design_matrix",
@@ -63,11 +64,16 @@ EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
 _DEFAULT = object()  # "use the default disk cache"
 
 
+def check_representation(name: str) -> None:
+    """InputError unless ``name`` is a registered representation."""
+    if name not in _REGISTRY:
+        raise InputError(f"unknown representation '{name}'; choose one of {', '.join(REPRESENTATIONS)}.")
+
+
 def get_representation(name: str, **params: Any) -> BaseRepresentation:
     """A new representation object for a registered name; ``params`` go to its constructor
     (``random_state`` is accepted, and ignored, by representations that are not random)."""
-    if name not in _REGISTRY:
-        raise InputError(f"unknown representation '{name}'; choose one of {', '.join(REPRESENTATIONS)}.")
+    check_representation(name)
     cls, fixed = _REGISTRY[name]
     accepted = inspect.signature(cls).parameters
     if "random_state" not in accepted:
