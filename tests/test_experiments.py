@@ -9,7 +9,7 @@ from natural_control.experiments import (
     all_initial_states, capacity, get_experiment, horizon, iterations, partial_training, tracking_cost,
 )
 from natural_control.experiments.fitted import FEASIBLE, greedy_suboptimal
-from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
 from natural_control.errors import InputError
 
 
@@ -118,7 +118,7 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
 def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
     settings = resolve_settings(horizon, "quick")
     checkpoint = tmp_path / "c.jsonl"
-    checkpoint.write_text(json.dumps({"settings": {**settings, "horizon": 5}}) + "\n"
+    checkpoint.write_text(json.dumps(stamp({**settings, "horizon": 5})) + "\n"
                           + json.dumps({"unit": "x", "rows": []}) + "\n")
     assert read_checkpoint(checkpoint, settings) == {}
 

@@ -98,13 +98,18 @@ def unit_key(unit: dict) -> str:
     return json.dumps(unit, sort_keys=True, default=str)
 
 
+def stamp(settings: dict) -> dict:
+    """What identifies a run's results: its settings (as JSON reads them back) and the package version."""
+    return {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
+
+
 def read_checkpoint(path: Path, settings: dict) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings (else nothing)."""
+    """Rows of finished units from an earlier run with the same settings and version (else nothing)."""
     if not path.exists():
         return {}
     lines = path.read_text().splitlines()
     try:
-        if not lines or json.loads(lines[0]) != {"settings": json.loads(json.dumps(settings, default=str))}:
+        if not lines or json.loads(lines[0]) != stamp(settings):
             return {}
     except json.JSONDecodeError:
         return {}
@@ -140,7 +145,7 @@ def run_experiment(
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)
     if not done:
-        checkpoint.write_text(json.dumps({"settings": settings}, default=str) + "\n")
+        checkpoint.write_text(json.dumps(stamp(settings)) + "\n")
     started = time.perf_counter()
     units = module.units(settings)
     rows: list[dict] = []
@@ -184,9 +189,7 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    same = (manifest.get("settings") == json.loads(json.dumps(settings, default=str))
-            and manifest.get("version") == __version__)
-    if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
+    if {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings) and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
 
