@@ -12,7 +12,7 @@ import numpy as np
 from . import __version__
 from .cli_images import add_images_parser, add_represent_parser
 from .errors import InputError
-from .results import write_csv, write_manifest, writable_path
+from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
@@ -47,12 +47,7 @@ def values_command(args: argparse.Namespace) -> int:
     optimal = dynamic_programming(task, args.horizon).values[0]
     greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
     seconds = time.perf_counter() - started
-    a, b = task.a, task.b
-    rows = (
-        {"ax": a[i, 0], "ay": a[i, 1], "bx": b[i, 0], "by": b[i, 1], "optimal": optimal[i], "greedy": greedy[i]}
-        for i in range(task.n_states)
-    )
-    write_csv(out, rows, ["ax", "ay", "bx", "by", "optimal", "greedy"])
+    write_csv(out, state_rows(task, optimal=optimal, greedy=greedy), [*STATE_COLUMNS, "optimal", "greedy"])
     write_manifest(
         out.with_suffix(".json"),
         command="values",

@@ -17,6 +17,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 from .errors import InputError
 
@@ -59,6 +61,16 @@ def format_value(value: Any) -> Any:
     if isinstance(value, float) and math.isfinite(value) and value.is_integer() and abs(value) < 1e16:
         return str(int(value))
     return value
+
+
+STATE_COLUMNS = ["ax", "ay", "bx", "by"]
+
+
+def state_rows(task, **columns: Any) -> list[dict]:
+    """One row per state of ``task`` in state order: ``ax,ay,bx,by`` then ``columns`` (one
+    value per state each), as plain Python numbers."""
+    values = {"ax": task.a[:, 0], "ay": task.a[:, 1], "bx": task.b[:, 0], "by": task.b[:, 1], **columns}
+    return [dict(zip(values, row)) for row in zip(*(np.asarray(v).tolist() for v in values.values()))]
 
 
 def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> None:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from ..task import TrackingTask
-from .fitted import costs, per_state_rows, plot_starts, validate  # noqa: F401
+from ..results import STATE_COLUMNS, state_rows
+from .fitted import costs, plot_starts, validate  # noqa: F401
 
 NAME = "all-initial-states"
 TITLE = "Expected total cost from every start with a suboptimal greedy policy"
-COLUMNS = ["ax", "ay", "bx", "by", "optimal", "greedy", "fitted"]
+COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted"]
 _COMMON = {"horizon": 200, "p": 0.4, "boundary": "reference", "patch": 19, "extraction": "mosaic",
            "solver": "direct", "tol": 1e-6, "maxit": 50000, "seed": 0}
 SETTINGS = {
@@ -24,7 +25,7 @@ def units(settings: dict) -> list[dict]:
 def run_unit(settings: dict, radius: int) -> list[dict]:
     task = TrackingTask(radius, settings["p"], settings["boundary"])
     optimal, greedy, fitted, _ = costs(settings, task, settings["representation"])
-    return per_state_rows(task, optimal, greedy, fitted)
+    return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted)
 
 
 def plot(rows: list[dict], settings: dict):

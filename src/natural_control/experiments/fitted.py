@@ -47,17 +47,6 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
     return optimal, greedy, fit.policy_cost(task), fit
 
 
-def per_state_rows(task: TrackingTask, optimal, greedy, fitted, **extra) -> list[dict]:
-    """One row per state in state order: ``ax,ay,bx,by,optimal,greedy,fitted`` (+ extras)."""
-    a, b = task.a, task.b
-    return [
-        {"ax": int(a[i, 0]), "ay": int(a[i, 1]), "bx": int(b[i, 0]), "by": int(b[i, 1]),
-         "optimal": float(optimal[i]), "greedy": float(greedy[i]), "fitted": float(fitted[i]),
-         **{key: value[i] for key, value in extra.items()}}
-        for i in range(task.n_states)
-    ]
-
-
 def greedy_suboptimal(rows: list[dict]) -> list[dict]:
     """Feasible starts where the greedy policy costs more than the optimal one."""
     return [r for r in rows if r["optimal"] < FEASIBLE and not np.isclose(r["greedy"], r["optimal"], rtol=1e-9, atol=0)]

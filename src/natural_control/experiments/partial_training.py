@@ -6,11 +6,12 @@ import numpy as np
 
 from ..fvi import partial_training_set
 from ..task import TrackingTask
-from .fitted import costs, per_state_rows, plot_starts, validate  # noqa: F401
+from ..results import STATE_COLUMNS, state_rows
+from .fitted import costs, plot_starts, validate  # noqa: F401
 
 NAME = "partial-training"
 TITLE = "Fitted value iteration trained on the partial training set"
-COLUMNS = ["ax", "ay", "bx", "by", "optimal", "greedy", "fitted", "trained"]
+COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained"]
 _PAPER = {"radius": 10, "horizon": 400, "p": 0.4, "boundary": "reference", "representation": "sparse-x4",
           "images": "builtin", "patch": 19, "extraction": "mosaic", "solver": "direct", "tol": 1e-6,
           "maxit": 50000, "seed": 0, "dtype": "float64", "fraction": 0.78}
@@ -27,7 +28,7 @@ def run_unit(settings: dict, radius: int) -> list[dict]:
     optimal, greedy, fitted, _ = costs(settings, task, settings["representation"], training)
     trained = np.zeros(task.n_states, dtype=bool)
     trained[training] = True
-    return per_state_rows(task, optimal, greedy, fitted, trained=trained.tolist())
+    return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted, trained=trained)
 
 
 def plot(rows: list[dict], settings: dict):
