@@ -15,10 +15,11 @@ import argparse
 import csv
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
+
+from child import run_child
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--images", default="dead-leaves:2844")
@@ -36,11 +37,9 @@ with tempfile.TemporaryDirectory() as scratch:
     command = [sys.executable, "-m", "natural_control.cli", "run", "all-initial-states", "--scale", "paper",
                "--images", args.images, "--radius", args.radius, "--out", out]
     started = time.perf_counter()
-    result = subprocess.run(command, env=env)
+    run_child(command, env=env)
     seconds = time.perf_counter() - started
     peak_gb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20  # kB -> GB
-    if result.returncode:
-        sys.exit(result.returncode)
     print(f"all-initial-states --scale paper --images {args.images} --radius {args.radius}")
     print(f"wall time {seconds:.1f} s ({seconds / 600:.2f} of the 10-minute target); "
           f"peak memory {peak_gb:.2f} GB ({peak_gb / 16:.2f} of the 16 GB target)")

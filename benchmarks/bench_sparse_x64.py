@@ -15,10 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import subprocess
 import sys
 import tempfile
 import time
+
+from child import run_child
 
 GIB = 2**30
 
@@ -76,8 +77,8 @@ def main() -> None:
         if a.only and task != a.only:
             continue
         with tempfile.TemporaryDirectory(dir=".") as work:
-            done = subprocess.run([sys.executable, __file__, "--child", task, str(a.side), dtype, work],
-                                  capture_output=True, text=True, check=True)
+            done = run_child([sys.executable, __file__, "--child", task, str(a.side), dtype, work],
+                             capture_output=True, text=True)
         print(done.stdout.strip().splitlines()[-1], flush=True)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import sys
 import time
 from collections.abc import Sequence
@@ -146,6 +147,7 @@ def build_parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
+    faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)

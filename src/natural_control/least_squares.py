@@ -8,6 +8,12 @@ The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n 
 ``n <= m``, else ``H = Phi^T Phi`` (m x m), computed in float64 even for float32 ``Phi``:
 by Cholesky when it is well conditioned (the fast path at paper scale), else by a
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
+
+We own the tiling of the Gram product and of the Cholesky factorisation rather than calling
+``dsyrk``/``dpotrf`` on the whole matrix: OpenBLAS's threaded ``syrk`` (which its ``potrf``
+calls) segfaults at orders above about 20000 (0.3.30 and 0.3.31, the wheels numpy 2.4 and
+scipy 1.17 ship), and the paper's run has order 21675.  Here every symmetric level-3 call
+has order at most :data:`_TILE`; the bulk of the work is ``gemm``, threaded and safe.
 """
 
 from __future__ import annotations
@@ -23,7 +29,15 @@ from .errors import InputError
 from .lsqr import lsqr
 
 _BLOCK_BYTES = 1 << 26
-"""Size of the float64 column block converted at a time while forming a Gram matrix."""
+"""Size of the float64 band of rows converted at a time in a product with a float32 matrix."""
+
+_GRAM_BLOCK_BYTES = 1 << 29
+"""Size of the float64 column block converted at a time while forming a Gram matrix: each
+block costs one pass over the Gram matrix, so blocks are large."""
+
+_TILE = 2048
+"""Order of the diagonal tiles of the Gram product and of the blocked Cholesky
+factorisation, well below the orders where threaded OpenBLAS ``syrk`` crashes."""
 
 
 class Fit:
@@ -75,15 +89,47 @@ def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def _gram(A: np.ndarray) -> np.ndarray:
-    """Upper triangle of ``A A^T`` in float64 (Fortran order), accumulated by ``dsyrk`` over
-    column blocks so a float32 ``A`` is never converted whole."""
+    """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
+    :data:`_TILE` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
+    float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
+    stays zero."""
     p, q = A.shape
     G = np.zeros((p, p), order="F")
-    cols = max(1, _BLOCK_BYTES // (8 * p))
+    cols = max(1, _GRAM_BLOCK_BYTES // (8 * p))
     for j in range(0, q, cols):
-        block = np.asfortranarray(A[:, j : j + cols], dtype=np.float64)
-        G = dsyrk(1.0, block, beta=1.0, c=G, overwrite_c=1)
+        block = np.asarray(A[:, j : j + cols], dtype=np.float64)
+        for i in range(0, p, _TILE):
+            panel = G[: i + _TILE, i : i + _TILE]
+            product = block[: i + _TILE] @ block[i : i + _TILE].T
+            if j:
+                panel += product
+            else:
+                panel[...] = product
     return G
+
+
+def _cholesky(S: np.ndarray) -> tuple[np.ndarray, int]:
+    """Upper Cholesky factor of the symmetric matrix whose upper triangle is ``S`` (left
+    intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order :data:`_TILE`,
+    ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
+    with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
+    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read."""
+    n = S.shape[0]
+    U = np.array(S, order="F")
+    for k in range(0, n, _TILE):
+        e = min(k + _TILE, n)
+        tile, info = scipy.linalg.lapack.dpotrf(U[k:e, k:e], lower=False, clean=True)
+        if info:
+            return U, k + info if info > 0 else info
+        U[k:e, k:e] = tile
+        if e == n:
+            break
+        panel = scipy.linalg.blas.dtrsm(1.0, tile, U[k:e, e:], side=0, lower=0, trans_a=1)
+        U[k:e, e:] = panel
+        for j in range(e, n, _TILE):
+            f = min(j + _TILE, n)
+            U[e:f, j:f] -= panel[:, : f - e].T @ panel[:, j - e : f - e]
+    return U, 0
 
 
 class DirectSolver:
@@ -178,7 +224,7 @@ def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> np.ndarray | 
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
     ``S`` is left intact for the fallback."""
-    factor, info = scipy.linalg.lapack.dpotrf(S, lower=False, clean=True, overwrite_a=False)
+    factor, info = _cholesky(S)
     if info != 0:
         return None
     rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")

@@ -1,0 +1,49 @@
+"""The direct solver's Gram product and Cholesky factorisation at the paper's order, 21675.
+
+OpenBLAS's threaded ``dsyrk`` (and ``dpotrf``, which calls it) segfaults at orders above about
+20000, so this runs in a child process: a crash fails the test with the signal's name instead
+of killing the test session.  About 8 GB of memory and a minute on two cores.
+"""
+
+import signal
+import subprocess
+import sys
+import textwrap
+
+CHILD = textwrap.dedent(
+    """
+    import faulthandler
+    import numpy as np
+    import scipy.linalg
+    from natural_control import least_squares
+
+    faulthandler.enable()
+    n, m = 21675, 64
+    A = np.random.default_rng(0).standard_normal((n, m), dtype=np.float32)
+    S = least_squares._gram(A)
+    rows = [0, 1, 9999, 20000, n - 1]
+    A64 = A.astype(np.float64)
+    for i in rows:
+        for j in rows:
+            if i <= j:
+                assert abs(S[i, j] - A64[i] @ A64[j]) <= 1e-12 * m, (i, j)
+    S[np.diag_indices(n)] += m  # A A^T + m I: positive definite, condition about 400
+    U = least_squares._well_conditioned_cholesky(S, 1e-12)
+    assert U is not None, "the shifted Gram matrix is well conditioned"
+    x_true = np.random.default_rng(1).standard_normal(n)
+    b = A64 @ (A64.T @ x_true) + m * x_true
+    x, info = scipy.linalg.lapack.dpotrs(U, b, lower=False)
+    assert info == 0
+    error = np.abs(x - x_true).max()
+    assert error < 1e-9, error
+    print("ok", error)
+    """
+)
+
+
+def test_gram_and_cholesky_at_order_21675_float32():
+    result = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=900)
+    if result.returncode < 0:
+        raise AssertionError(f"the child was killed by {signal.Signals(-result.returncode).name}:\n{result.stderr[-3000:]}")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.startswith("ok")
