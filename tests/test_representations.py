@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
 
@@ -46,6 +47,34 @@ def test_whitened_code_patches_have_identity_covariance():
     assert codes.shape == (42 * 42, 144)
     np.testing.assert_allclose(np.cov(codes, rowvar=False), np.eye(144), atol=1e-8)
     np.testing.assert_allclose(codes.mean(axis=0), 0, atol=1e-10)
+
+
+def _zca_by_hand(rows):
+    """SPEC's whitening written out: rows minus their mean, times C^(-1/2) of the covariance
+    normalised by count - 1. C^(-1/2) comes from a Schur-based matrix power, not an eigh."""
+    centred = rows - rows.mean(axis=0)
+    cov = centred.T @ centred / (len(rows) - 1)
+    return centred @ np.real(scipy.linalg.fractional_matrix_power(cov, -0.5))
+
+
+def test_whitened_code_is_zca_not_just_any_whitening():
+    """Identity covariance holds for every whitening (PCA's X U diag(w)^-1/2 too); only ZCA's
+    X U diag(w)^-1/2 U^T equals the symmetric C^(-1/2) applied to the centred patches."""
+    image = CAMERA.images[0].pixels[:504, :504]
+    codes = _tiles(Whitened().transform_image(image), 12)
+    want = _zca_by_hand(_tiles(image, 12))
+    scale = np.abs(want).max()
+    np.testing.assert_allclose(codes, want, rtol=0, atol=1e-9 * scale)
+    # the check separates ZCA from PCA whitening on this image by far more than its tolerance
+    centred = _tiles(image, 12) - _tiles(image, 12).mean(axis=0)
+    w, u = np.linalg.eigh(np.cov(centred, rowvar=False))
+    assert np.abs(centred @ (u / np.sqrt(w)) - want).max() > 1e3 * 1e-9 * scale
+
+
+def test_whitened_state_patches_are_zca_of_those_patches():
+    patches = np.random.default_rng(4).random((200, 6, 6))
+    got = Whitened().transform_patches(patches)
+    np.testing.assert_allclose(got, _zca_by_hand(patches.reshape(200, 36)), rtol=0, atol=1e-10)
 
 
 def test_gabor_sampler_quantiles_match_pareto_through_gaussian_copula():
