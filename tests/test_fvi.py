@@ -6,6 +6,8 @@ from natural_control.fvi import fitted_value_iteration, partial_training_set
 from natural_control.solvers import dynamic_programming
 from natural_control.task import TrackingTask
 
+from . import oracle
+
 
 def random_features(task, features, seed=0):
     return np.random.default_rng(seed).standard_normal((task.n_states, features))
@@ -57,6 +59,33 @@ def test_too_few_features_leave_a_residual():
     task = TrackingTask(3, 0.0)
     fit = fitted_value_iteration(task, random_features(task, 30), 1, solver="lsqr")
     assert fit.relres[0] > 1e-3 and fit.iterations[0] > 0
+
+
+def test_targets_and_policy_by_hand_where_fitted_values_go_negative():
+    """Three features for 27 states: the fitted values go negative, so ``min_u |E J|`` (targets)
+    and ``argmin_u E J`` (policy) differ from ``min_u E J`` and ``argmin_u |E J|``. The whole
+    recursion is redone here state by state (oracle's leaving-D sums, NumPy's lstsq)."""
+    radius, p, horizon = 1, 0.5, 4
+    task = TrackingTask(radius, p)
+    phi = random_features(task, 3)
+    fit = fitted_value_iteration(task, phi, horizon, solver="direct")
+    states = oracle.states(radius)
+    values = [0.0] * len(states)
+    targets_differ = policies_differ = negative = 0
+    for k in range(horizon - 1, -1, -1):
+        q = [[oracle.q_value(radius, p, "reference", a, m, u, values) for u in range(3)] for a, m in states]
+        beta = [a[0] ** 2 + a[1] ** 2 + min(abs(x) for x in qs) for (a, _), qs in zip(states, q)]
+        policy = [qs.index(min(qs)) for qs in q]  # first minimiser, no absolute value
+        assert fit.controls[k].tolist() == policy, f"period {k}"
+        targets_differ += sum(min(abs(x) for x in qs) != min(qs) for qs in q)
+        policies_differ += sum([abs(x) for x in qs].index(min(abs(x) for x in qs)) != u for qs, u in zip(q, policy))
+        values = phi @ np.linalg.lstsq(phi, np.array(beta), rcond=None)[0]
+        np.testing.assert_allclose(fit.values[k], values, rtol=1e-9, atol=1e-9 * np.abs(values).max(),
+                                   err_msg=f"period {k}")
+        negative += (values < 0).sum()
+        values = values.tolist()
+    # the case really exercises both rules (else dropping or adding |.| could not show)
+    assert negative > 0 and targets_differ > 0 and policies_differ > 0
 
 
 def test_one_image_per_period_uses_each_design_matrix():
