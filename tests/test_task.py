@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from natural_control.errors import InputError
+from natural_control.solvers import dynamic_programming
 from natural_control.task import CONTROLS, MOVES, TrackingTask, n_states_for_radius, radius_for_states
 
 from . import oracle
@@ -62,3 +63,54 @@ def test_transitions_with_negligible_probability_do_not_exist():
     r = 0
     assert not task.exists[task.move == r][:, 0].any()
     assert task.exists[task.move == r][:, 1].all()
+
+
+@pytest.mark.parametrize("radius", [1, 3])
+@pytest.mark.parametrize("p", [0.1, 0.4, 0.75, 0.9])
+def test_leaving_d_replaces_the_running_sum_by_hand(radius, p):
+    """Worked by hand from SPEC "Leaving D", with J = 1 + index so every term is visible.
+
+    Only from b = r with 0 < p < 1 are there two successors (r first, then s), so only there
+    can "replace" differ from "add" or from "stop adding": (A) r stays in D, s leaves: the
+    r term is thrown away; (B) r leaves, s stays: the s term is still added after the
+    penalty. At every b = r state some control stays in D, so dynamic programming never picks
+    these controls and its values cannot show the rule; FVI's targets and fitted policy read
+    these per-control sums directly."""
+    task = TrackingTask(radius, p)
+    values = 1.0 + np.arange(task.n_states)
+    got = task.expected_next(values)
+    R, r, s, d = radius, (0, 1), (0, 0), (1, 1)
+    J = lambda a, b: 1.0 + task.index(a, b)  # noqa: E731
+    up, right, stay = 1, 0, 2  # control indices of (0,1), (1,0), (0,0)
+    # (A) a = (0, R), u = (0,1): r -> (0, R) inside, s -> (0, R+1) outside: 0 + p J(...) replaced.
+    assert got[task.index((0, R), r), up] == 1e6
+    # (B) a = (0, -R), u = (0,0): r -> (0, -R-1) outside, s -> (0, -R) inside, added afterwards.
+    assert got[task.index((0, -R), r), stay] == pytest.approx(1e6 + (1 - p) * J((0, -R), s), rel=1e-15)
+    # both successors leave: a = (R, 0), u = (1,0) -> (R+1, -1) and (R+1, 0)
+    assert got[task.index((R, 0), r), right] == 1e6
+    # neither leaves: a = (0, R), u = (1,0) -> (1, R-1) with r and (1, R) with s
+    assert got[task.index((0, R), r), right] == pytest.approx(p * J((1, R - 1), r) + (1 - p) * J((1, R), s),
+                                                              rel=1e-15)
+    # the corner where every control leaves D (one successor, d): all three sums are the penalty,
+    # its value is g + 1e6, and the constrained mode calls it dead
+    corner = task.index((-R, -R), s)
+    assert got[corner].tolist() == [1e6, 1e6, 1e6]
+    assert dynamic_programming(task, 3).values[0, corner] == 2 * R**2 + 1e6
+    assert np.isinf(TrackingTask(radius, p, "constrained").expected_next(values)[corner]).all()
+
+
+@pytest.mark.parametrize("p", [0.05, 0.5, 0.95])
+def test_expected_next_matches_oracle_on_every_control_that_leaves_d(p):
+    """All (state, control) pairs with a successor outside D, at a radius other than the
+    sweep above, against the oracle's running-sum transcription."""
+    radius = 3
+    task = TrackingTask(radius, p)
+    values = np.random.default_rng(1).uniform(0, 100, task.n_states)
+    got = task.expected_next(values)
+    checked = 0
+    for i, (a, m) in enumerate(oracle.states(radius)):
+        for u in range(3):
+            if any(j is None for _, j in oracle.successors(radius, p, a, m, u)):
+                assert got[i, u] == pytest.approx(oracle.q_value(radius, p, "reference", a, m, u, values), rel=1e-14)
+                checked += 1
+    assert checked > 4 * (2 * radius + 1)  # every edge of D contributes
