@@ -176,3 +176,41 @@ def test_time_varying_and_callable_policies_agree():
     np.testing.assert_array_equal(table, callable_values)
     feasible = dp.values[0] < 1e6
     np.testing.assert_allclose(table[0][feasible], dp.values[0][feasible])
+
+
+@pytest.mark.parametrize("p", [0.4, 0.7, 1.0])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_discounted_inf_spreads_to_every_state_that_can_reach_a_dead_one(p, seed):
+    """Constrained mode: a stay-if-allowed policy with three states forced to leave D. Which
+    states must be inf (they can leave D, are DEAD, or reach such a state with positive
+    probability, through any number of steps) is found by plain reachability over the oracle's
+    successors; the rest must equal a dense solve of (I - alpha P) J = g on those states."""
+    radius, alpha = 3, 0.9
+    task = TrackingTask(radius, p, "constrained")
+    rng = np.random.default_rng(seed)
+    policy = np.where(task.allowed.any(axis=1), np.where(task.allowed, [1, 2, 0], 9).argmin(axis=1), DEAD)
+    can_leave = np.flatnonzero(task.allowed.any(axis=1) & ~task.allowed.all(axis=1))
+    for i in rng.choice(can_leave, 3, replace=False):
+        policy[i] = np.flatnonzero(~task.allowed[i])[0]
+    states = oracle.states(radius)
+    succ = [[] if u < 0 else oracle.successors(radius, p, a, m, int(u)) for (a, m), u in zip(states, policy)]
+    bad = {i for i, u in enumerate(policy) if u < 0 or any(j is None for _, j in succ[i])}
+    direct, steps = set(bad), 0
+    while True:
+        new = {i for i in range(len(states)) if i not in bad and any(j in bad for _, j in succ[i])}
+        if not new:
+            break
+        bad |= new
+        steps += 1
+    assert steps >= 2 and len(bad) > len(direct) + 1  # the spread is more than one step deep
+    values = evaluate_discounted(task, policy, alpha)
+    assert set(np.flatnonzero(np.isinf(values))) == bad
+    good = [i for i in range(len(states)) if i not in bad]
+    assert good
+    where = {i: k for k, i in enumerate(good)}
+    system = np.eye(len(good))
+    for k, i in enumerate(good):
+        for prob, j in succ[i]:
+            system[k, where[j]] -= alpha * prob
+    cost = [states[i][0][0] ** 2 + states[i][0][1] ** 2 for i in good]
+    np.testing.assert_allclose(values[good], np.linalg.solve(system, cost), rtol=1e-10)
