@@ -13,6 +13,8 @@ from natural_control.experiments.runner import resolve_settings
 from natural_control.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from natural_control.task import OUTSIDE_PENALTY, TrackingTask
 
+from . import oracle
+
 needs_deep = pytest.mark.skipif(
     importlib.util.find_spec("stable_baselines3") is None or importlib.util.find_spec("torch") is None,
     reason="the deep extra is not installed (pip install natural-control[deep])",
@@ -80,9 +82,50 @@ def test_plot_marks_policies_that_leave_D():
     assert any(t.get_text() == "leaves D" for t in fig.axes[0].texts)
 
 
+def exact_cost(controls, radius=1, p=0.75, horizon=10, start=((0, 1), (0, 0))):
+    """The stationary policy's constrained expected cost from ``start``, by the oracle."""
+    table = [list(map(int, controls))] * horizon
+    return oracle.evaluate(radius, p, horizon, table, "constrained")[oracle.index(radius, start[0], 1)]
+
+
+T2 = {((0, 1), 1): 0, ((0, 0), 2): 1, ((0, 0), 0): 1}
+"""Table t2's cycle as (position, move index) -> control index: (1,0), (0,1), (0,1)."""
+
+
+@pytest.mark.parametrize("name,policy,finite", [
+    ("table t2, stay elsewhere", [T2.get(s, 2) for s in oracle.states(1)], True),
+    ("always (0,1): leaves D from (-1,1) after an s move", [1] * 27, False),
+])
+def test_dqn_row_reports_the_exact_constrained_cost_of_the_learned_policy(monkeypatch, name, policy, finite):
+    """DQN's training is replaced by a known policy, so the row's cost can be checked against
+    the oracle's state-by-state evaluation (reference evaluation would count leaving as free)."""
+    monkeypatch.setattr(deep_baseline, "train_dqn", lambda settings, task, rep: (np.array(policy), 0.5, 7))
+    row = deep_baseline.run_unit(small(p=0.75), 27, "dqn", "pixels")[0]
+    want = exact_cost(policy)
+    assert math.isfinite(want) == finite
+    if finite:
+        assert row["expected_cost"] == pytest.approx(want, rel=1e-12)
+    else:
+        assert row["expected_cost"] == math.inf
+    assert (row["train_seconds"], row["env_steps"]) == (0.5, 7)
+    if finite:  # the paper: Table t2's stationary policy is optimal for every p (here from its own cycle)
+        optimal = oracle.dynamic_programming(1, 0.75, 10)[0][oracle.index(1, (0, 1), 1)]
+        assert row["optimal"] == pytest.approx(optimal, rel=1e-12)
+        assert row["expected_cost"] == pytest.approx(optimal, rel=1e-12)
+
+
 @needs_deep
-def test_dqn_trains_for_the_budget_and_is_no_better_than_optimal():
+def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatch):
     settings = small(dqn_steps=1500, learning_starts=200)
+    learned = []
+    train = deep_baseline.train_dqn
+    monkeypatch.setattr(deep_baseline, "train_dqn", lambda *args: learned.append(train(*args)) or learned[-1])
     row = deep_baseline.run_unit(settings, 27, "dqn", "sparse-x4")[0]
-    assert row["env_steps"] == 1500 and row["train_seconds"] > 0
-    assert row["expected_cost"] >= row["optimal"] - 1e-9
+    controls, seconds, steps = learned[0]
+    assert row["env_steps"] == steps == 1500 and row["train_seconds"] > 0
+    assert controls.shape == (27,) and set(controls.tolist()) <= {0, 1, 2}
+    want = exact_cost(controls)
+    if math.isfinite(want):
+        assert row["expected_cost"] == pytest.approx(want, rel=1e-12)
+    else:
+        assert row["expected_cost"] == math.inf
