@@ -80,3 +80,29 @@ def evaluate(radius, p, horizon, table, boundary="reference"):
             new.append(a[0] ** 2 + a[1] ** 2 + total)
         values = new
     return values
+
+
+def value_curve(radius, p, horizon, boundary="reference"):
+    """Optimal values of the 1-, 2-, ..., horizon-period problems: item h-1 is the h-period one."""
+    values, curve = [0.0] * len(states(radius)), []
+    for _ in range(horizon):
+        values = [a[0] ** 2 + a[1] ** 2 + min(q_value(radius, p, boundary, a, m, u, values) for u in range(3))
+                  for a, m in states(radius)]
+        curve.append(values)
+    return curve
+
+
+def greedy_path_cost(radius, a, m, horizon):
+    """p = 0 only (the target chain is then deterministic: r -> s -> d -> r): follow the greedy
+    tracker step by step and add up |a|^2; a step outside D ends the sum (it adds nothing)."""
+    following = {0: 1, 1: 2, 2: 0}
+    total = 0
+    for _ in range(horizon):
+        if max(abs(a[0]), abs(a[1])) > radius:
+            break
+        total += a[0] ** 2 + a[1] ** 2
+        m = following[m]
+        nxt = [(a[0] + u[0] - MOVES[m][0], a[1] + u[1] - MOVES[m][1]) for u in CONTROLS]
+        costs = [x * x + y * y for x, y in nxt]
+        a = nxt[costs.index(min(costs))]
+    return total
