@@ -73,3 +73,15 @@ def test_keys_separate_representation_seed_dtype_and_image(tmp_path, monkeypatch
     assert len(list((tmp_path / "c").glob("*.npy"))) == 5
     assert not [p for p in (tmp_path / "c").iterdir() if p.suffix != ".npy"]
     assert all(os.path.getsize(p) > 0 for p in (tmp_path / "c").iterdir())
+
+
+def test_entry_that_is_a_folder_is_left_alone_and_computed_without_the_cache(tmp_path):
+    cache, calls = Cache(tmp_path), []
+    cache.get_or_build({"x": 7}, (3, 3), np.float64, _builder(calls))
+    (path,) = tmp_path.glob("*.npy")
+    path.unlink()
+    path.mkdir()
+    with pytest.warns(CorruptCacheWarning, match="is a folder, not a regular file"):
+        again = cache.get_or_build({"x": 7}, (3, 3), np.float64, _builder(calls))
+    assert calls == [1, 1] and path.is_dir() and list(tmp_path.iterdir()) == [path]
+    np.testing.assert_array_equal(again, 1.5 + np.arange(9).reshape(3, 3))

@@ -1,9 +1,10 @@
 """Disk cache of representation images: atomic writes, checksummed files, self-healing.
 
 A cached array is an ordinary ``.npy`` file followed by a trailer (``MAGIC`` + the SHA-256 of
-everything before it), so ``numpy.load`` reads it as is. Files are written to a temporary
-name in the cache folder and renamed into place, so a crash never leaves a half file under
-a real name; a file whose checksum does not match is reported with a warning and rebuilt.
+everything before the trailer), so ``numpy.load`` reads it as is. Files are written to a temporary name in the
+cache folder (space reserved first) and renamed into place, so a crash never leaves a half
+file under a real name; a file whose checksum does not match is reported with a warning and
+rebuilt, and an entry that is not a regular file is left alone and computed without the cache.
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import uuid
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +21,7 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
+from .files import file_kind, replace, reserved_memmap, temporary_path, writable_path
 
 MAGIC = b"NCSHA256"
 _TRAILER = len(MAGIC) + 32
@@ -28,7 +29,7 @@ _BLOCK = 16 * 2**20
 
 
 class CorruptCacheWarning(UserWarning):
-    """A cache file failed its checksum and is being rebuilt."""
+    """A cache entry failed its checksum, or is not a regular file, and is being rebuilt."""
 
 
 def default_cache_dir() -> Path:
@@ -72,12 +73,25 @@ class Cache:
     def path(self, key: str) -> Path:
         return self.root / f"{key}.npy"
 
+    def prepare(self) -> None:
+        """Create the cache folder; InputError if it cannot be written."""
+        try:
+            writable_path(self.root, directory=True, role="cache")
+        except InputError as error:
+            raise InputError(f"{error} Choose another --cache-dir (or NATURAL_CONTROL_CACHE), or use --no-cache.") from None
+
     def load(self, key: str) -> np.ndarray | None:
         """The cached array (read-only memory map) if present and intact, else None.
 
-        A corrupt file is removed with a :class:`CorruptCacheWarning`.
+        A corrupt file is removed, and an entry that is not a regular file left alone, with a
+        :class:`CorruptCacheWarning`.
         """
         path = self.path(key)
+        kind = file_kind(path)
+        if kind is not None:
+            warnings.warn(f"cache entry {path} is {kind}, not a regular file; computing without the cache "
+                          "(remove it to cache this array again).", CorruptCacheWarning, stacklevel=3)
+            return None
         if not path.exists():
             return None
         size = path.stat().st_size
@@ -85,7 +99,8 @@ class Cache:
             f.seek(max(0, size - _TRAILER))
             trailer = f.read()
         if size <= _TRAILER or trailer[: len(MAGIC)] != MAGIC or _file_digest(path, size - _TRAILER) != trailer[len(MAGIC) :]:
-            warnings.warn(f"cache file {path} is corrupt (checksum mismatch); rebuilding it.", CorruptCacheWarning, stacklevel=3)
+            warnings.warn(f"cache file {path} is corrupt (checksum mismatch); rebuilding it.",
+                          CorruptCacheWarning, stacklevel=3)
             path.unlink(missing_ok=True)
             return None
         return np.load(path, mmap_mode="r")
@@ -95,22 +110,26 @@ class Cache:
     ) -> np.ndarray:
         """The array for ``parts``: from disk, or made by ``build(out)`` filling a disk-backed ``out``."""
         key = self.key({**parts, "shape": list(shape), "dtype": np.dtype(dtype).str})
+        self.prepare()
         found = self.load(key)
         if found is not None:
             return found
+        path = self.path(key)
+        if file_kind(path) is not None:
+            out = np.empty(shape, dtype)
+            build(out)
+            return out
+        tmp = temporary_path(path)
         try:
-            self.root.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"the cache folder {self.root} cannot be created ({exc}); choose a writable --cache-dir or use --no-cache.") from None
-        tmp = self.root / f".{key}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
-        try:
-            out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)
+            out = reserved_memmap(tmp, dtype, shape, extra=_TRAILER)
+            size = out.offset + out.nbytes
             build(out)
             del out  # unmapped; the page cache holds the data, and the checksum guards it on disk
-            digest = _file_digest(tmp, tmp.stat().st_size)
-            with open(tmp, "ab") as f:
-                f.write(MAGIC + digest)
-            os.replace(tmp, self.path(key))
+            digest = _file_digest(tmp, size)
+            with open(tmp, "r+b") as f:
+                f.seek(size)
+                f.write(MAGIC + digest)  # into the space reserved for it
+            replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
-        return np.load(self.path(key), mmap_mode="r")
+        return np.load(path, mmap_mode="r")

@@ -12,7 +12,8 @@ import numpy as np
 from . import __version__
 from .cli_images import add_images_parser, add_represent_parser
 from .errors import InputError
-from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
+from .files import writable_path
+from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
@@ -43,13 +44,14 @@ def values_command(args: argparse.Namespace) -> int:
     task = TrackingTask(radius, args.p, args.boundary)
     validate_horizon(args.horizon)
     out = writable_path(args.out)
+    manifest = writable_path(out.with_suffix(".json"))
     started = time.perf_counter()
     optimal = dynamic_programming(task, args.horizon).values[0]
     greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
     seconds = time.perf_counter() - started
     write_csv(out, state_rows(task, optimal=optimal, greedy=greedy), [*STATE_COLUMNS, "optimal", "greedy"])
     write_manifest(
-        out.with_suffix(".json"),
+        manifest,
         command="values",
         settings={"radius": radius, "states": task.n_states, "horizon": args.horizon, "p": args.p,
                   "boundary": args.boundary},

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
-
-import numpy as np
 
 from .cache import Cache
 from .errors import InputError
 from .images import load_source
-from .results import writable_path, write_manifest
+from .files import replace, reserved_memmap, temporary_path, writable_path
+from .results import write_manifest
 from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, get_representation
 
 
@@ -57,24 +55,27 @@ def run_represent(args: argparse.Namespace) -> int:
     if Path(args.out).suffix != ".npy":
         raise InputError(f"--out must name a .npy file, not '{args.out}'.")
     out = writable_path(args.out)
+    manifest = writable_path(out.with_suffix(".json"))
     source = load_source(args.images)
     rep = get_representation(args.representation, random_state=args.seed)
     cells = source.cells(args.states, args.patch)  # check the size before opening the file
     cache = None if args.no_cache else Cache(args.cache_dir)
+    if cache is not None:
+        cache.prepare()
     shape = (len(cells), (rep.scale * args.patch) ** 2)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    tmp = temporary_path(out)
     try:
-        matrix = np.lib.format.open_memmap(tmp, mode="w+", dtype=args.dtype, shape=shape)
+        matrix = reserved_memmap(tmp, args.dtype, shape)
         design_matrix(source, rep, args.states, patch=args.patch, extraction=args.extraction,
                       dtype=args.dtype, cache=cache, out=matrix)
         matrix.flush()
         del matrix
-        os.replace(tmp, out)
+        replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
     settings = {key: getattr(args, key) for key in
                 ("images", "representation", "extraction", "patch", "states", "seed", "dtype")}
-    write_manifest(out.with_suffix(".json"), command="represent", settings=settings,
+    write_manifest(manifest, command="represent", settings=settings,
                    images=[image.name for image in source.images], shape=list(shape), files=[out.name])
     print(f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})")
     return 0

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from . import __version__
-from .results import atomic_write
+from .files import atomic_write
 
 MAX_ROWS = 40
 """Rows of a table shown on the page; the CSV beside it holds them all."""

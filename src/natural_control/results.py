@@ -1,7 +1,8 @@
 """Writing results: atomic CSV, PNG and JSON manifest files.
 
-Every file is written to a temporary name in its own folder and moved into place, so an
-interrupted run never leaves a half-written file under the final name.
+Every file is written by :func:`natural_control.files.atomic_write` to a temporary name in
+its own folder and moved into place, so an interrupted run never leaves a half-written file
+under the final name.
 """
 
 from __future__ import annotations
@@ -12,48 +13,13 @@ import json
 import math
 import os
 import platform
-import tempfile
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from pathlib import Path
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from . import __version__
-from .errors import InputError
-
-
-def writable_path(path: str | os.PathLike, *, directory: bool = False) -> Path:
-    """Check (creating folders as needed) that ``path`` can be written; InputError if not."""
-    path = Path(path)
-    folder = path if directory else path.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise InputError(f"cannot create the output folder {str(folder)!r}: {error.strerror}.") from None
-    if not directory and path.is_dir():
-        raise InputError(f"the output path {str(path)!r} is a folder; give a file name.")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"the output folder {str(folder)!r} is not writable.")
-    return path
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[io.IOBase], None], binary: bool = False) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, then rename it into place."""
-    path = Path(path)
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(descriptor, "wb" if binary else "w", **({} if binary else {"newline": ""})) as file:
-            write(file)
-            file.flush()
-            os.fsync(file.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+from .files import atomic_write
 
 
 def format_value(value: Any) -> Any:
@@ -76,7 +42,7 @@ def state_rows(task, **columns: Any) -> list[dict]:
 def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> None:
     """Write ``rows`` (dicts) with ``columns`` in that order."""
 
-    def write(file: io.IOBase) -> None:
+    def write(file: io.StringIO) -> None:
         writer = csv.DictWriter(file, fieldnames=list(columns), extrasaction="ignore")
         writer.writeheader()
         for row in rows:

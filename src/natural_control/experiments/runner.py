@@ -20,7 +20,9 @@ from typing import Any
 from .. import __version__
 from ..errors import InputError
 from ..progress import bar, shown
-from ..results import save_figure, write_csv, write_manifest, writable_path
+from ..cache import Cache
+from ..files import atomic_write, check_replaceable, space_for, writable_path
+from ..results import save_figure, write_csv, write_manifest
 
 SCALES = ("quick", "paper")
 
@@ -139,13 +141,22 @@ def run_experiment(
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
     out_dir = writable_path(out_dir, directory=True)
+    for name in (f".{module.NAME}.checkpoint.jsonl", *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json"))):
+        check_replaceable(out_dir / name)
+    if "images" in settings:
+        Cache().prepare()
     earlier = finished(module, out_dir, settings)
     if earlier is not None:
         return {**earlier, "up_to_date": True}
+    return run_units(module, out_dir, scale, settings, progress)
+
+
+def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool) -> dict:
+    """Do the units not in the checkpoint, then write the files; returns the manifest."""
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)
     if not done:
-        checkpoint.write_text(json.dumps(stamp(settings)) + "\n")
+        atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings)) + "\n"))
     started = time.perf_counter()
     units = module.units(settings)
     rows: list[dict] = []
@@ -155,9 +166,11 @@ def run_experiment(
             units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
             if key not in done:
                 done[key] = [plain(row) for row in module.run_unit(settings, **unit)]
-                log.write(json.dumps({"unit": key, "rows": done[key]}) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
+                record = json.dumps({"unit": key, "rows": done[key]}) + "\n"
+                with space_for(checkpoint, len(record)):
+                    log.write(record)
+                    log.flush()
+                    os.fsync(log.fileno())
             rows.extend(done[key])
     seconds = time.perf_counter() - started
     manifest = {

@@ -1,0 +1,139 @@
+"""Safe writing: only regular files are ever replaced, temporary files carry their owner's
+PID, and disk space is reserved before data is written.
+
+Every temporary file of the package is named by :func:`temporary_path`:
+``.NAME.natural-control-PID-RANDOM.tmp`` beside the file ``NAME`` it will become.
+"""
+
+from __future__ import annotations
+
+import errno
+import io
+import os
+import re
+import secrets
+import shutil
+import stat
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+KERNEL_FOLDERS = ("proc", "sys")
+_TEMPORARY = re.compile(r"\.(.+)\.natural-control-(\d+)-[0-9a-f]{8}\.tmp")
+_KINDS = {stat.S_IFDIR: "a folder", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
+          stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket"}
+
+
+def file_kind(path: str | os.PathLike) -> str | None:
+    """None if ``path`` is a regular file (after symbolic links) or absent, else what it is."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as error:
+        return None if error.errno in (errno.ENOENT, errno.ENOTDIR) else f"unreachable ({error.strerror})"
+    return None if stat.S_ISREG(mode) else _KINDS.get(stat.S_IFMT(mode), "not a regular file")
+
+
+def refuse_kernel_folders(path: str | os.PathLike, role: str = "output") -> Path:
+    """``path`` with symbolic links resolved; InputError if that is under /proc or /sys."""
+    real = Path(os.path.realpath(path))
+    if real.parts[1:2] and real.parts[1] in KERNEL_FOLDERS:
+        raise InputError(f"the {role} path {str(path)!r} is under /{real.parts[1]}, which holds no files; "
+                         "choose a path on a disk.")
+    return real
+
+
+def check_replaceable(path: str | os.PathLike, role: str = "output") -> None:
+    """InputError unless ``path`` is a regular file or absent, outside /proc and /sys."""
+    kind = file_kind(refuse_kernel_folders(path, role))
+    if kind is not None:
+        raise InputError(f"the {role} path {str(path)!r} is {kind}, not a regular file; "
+                         "give the name of a regular file, or of a new one.")
+
+
+def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str = "output") -> Path:
+    """Check (creating folders as needed) that ``path`` can be written; InputError if not."""
+    path = Path(path)
+    folder = path if directory else path.parent
+    if directory:
+        refuse_kernel_folders(folder, role)
+    else:
+        check_replaceable(path, role)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"cannot create the {role} folder {str(folder)!r}: {error.strerror}.") from None
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"the {role} folder {str(folder)!r} is not writable.")
+    return path
+
+
+def temporary_path(path: Path) -> Path:
+    """A fresh temporary name beside ``path``, carrying this process's PID."""
+    return path.with_name(f".{path.name}.natural-control-{os.getpid()}-{secrets.token_hex(4)}.tmp")
+
+
+def replace(temporary: Path, path: Path) -> None:
+    """Move ``temporary`` onto ``path``, which must be a regular file or absent."""
+    check_replaceable(path)
+    os.replace(temporary, path)
+
+
+@contextmanager
+def space_for(path: Path, size: int) -> Iterator[None]:
+    """Turn a full disk while writing ``size`` bytes to ``path`` (or to its temporary file) into an InputError."""
+    try:
+        yield
+    except OSError as error:
+        if error.errno != errno.ENOSPC:
+            raise
+        match = _TEMPORARY.fullmatch(path.name)
+        target = path.with_name(match[1]) if match else path
+        free = shutil.disk_usage(path.parent).free
+        raise InputError(f"no space left on the device for {target}: it needs {_megabytes(size)} in {path.parent}, "
+                         f"which has {_megabytes(free)} free.") from None
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size} bytes"
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], binary: bool = False) -> None:
+    """Call ``write(file)`` on an in-memory file, then write it to a temporary file beside
+    ``path`` (its space reserved first) and rename that into place."""
+    path = Path(path)
+    buffer: Any = io.BytesIO() if binary else io.StringIO(newline="")
+    write(buffer)
+    data = buffer.getvalue() if binary else buffer.getvalue().encode()
+    check_replaceable(path)
+    temporary = temporary_path(path)
+    try:
+        with space_for(path, len(data)), open(temporary, "xb") as file:
+            if data:
+                os.posix_fallocate(file.fileno(), 0, len(data))
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())
+        replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int = 0) -> np.memmap:
+    """A new ``.npy`` memory map at the temporary ``path``, its disk space (plus ``extra``
+    bytes after the array) allocated now, so a full disk is an InputError, not a SIGBUS."""
+    header = 128  # at least; the exact offset is known once the file exists
+    with space_for(path, header + int(np.prod(shape)) * np.dtype(dtype).itemsize + extra):
+        matrix = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+        descriptor = os.open(path, os.O_RDWR)
+        try:
+            os.posix_fallocate(descriptor, 0, matrix.offset + matrix.nbytes + extra)
+        finally:
+            os.close(descriptor)
+    return matrix
+

@@ -1,0 +1,130 @@
+"""Where things are written: only regular files are replaced, and a full disk is one line."""
+
+import errno
+import fnmatch
+import os
+import socket
+import stat
+import subprocess
+import sys
+
+import pytest
+
+from natural_control.cli import main
+
+VALUES = ["values", "--radius", "1", "--horizon", "2", "--p", "0"]
+CLI = [sys.executable, "-m", "natural_control.cli"]
+
+
+def one_line(capsys, fragment):
+    err = capsys.readouterr().err
+    assert fragment in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def special_file(path, kind):
+    """Make ``path`` a character device (like /dev/full), FIFO, socket or folder."""
+    if kind == "device":
+        if os.geteuid() != 0:
+            pytest.skip("making a character device needs root")
+        os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 7))
+    elif kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "socket":
+        with socket.socket(socket.AF_UNIX) as server:
+            server.bind(str(path))
+    else:
+        path.mkdir()
+    return os.lstat(path).st_mode
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "socket", "folder"])
+@pytest.mark.parametrize("which", ["v.csv", "v.json"])
+def test_values_replaces_only_regular_files(tmp_path, capsys, kind, which):
+    mode = special_file(tmp_path / which, kind)
+    assert main([*VALUES, "--out", str(tmp_path / "v.csv")]) == 2
+    one_line(capsys, "not a regular file")
+    assert os.lstat(tmp_path / which).st_mode == mode
+    assert [p.name for p in tmp_path.iterdir()] == [which]  # nothing written, no temporary file
+
+
+@pytest.mark.parametrize("name", ["phi.npy", "phi.json"])
+def test_represent_replaces_only_regular_files(tmp_path, capsys, name):
+    mode = special_file(tmp_path / name, "fifo")
+    assert main(["represent", "--images", "builtin:camera", "--representation", "whitened", "--states", "75",
+                 "--no-cache", "--out", str(tmp_path / "phi.npy")]) == 2
+    one_line(capsys, "is a FIFO, not a regular file")
+    assert os.lstat(tmp_path / name).st_mode == mode and [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_run_replaces_only_regular_files(tmp_path, capsys):
+    special_file(tmp_path / "horizon.png", "socket")
+    assert main(["run", "horizon", "--out", str(tmp_path), "--no-progress"]) == 2
+    one_line(capsys, "is a socket")
+    assert [p.name for p in tmp_path.iterdir()] == ["horizon.png"]  # no checkpoint either
+
+
+@pytest.mark.parametrize("args", [
+    [*VALUES, "--out", "/proc/natural-control-test.csv"],
+    [*VALUES, "--out", "/sys/natural-control-test/v.csv"],
+    [*VALUES, "--out", "/proc/self/cwd/../../proc/x.csv"],
+    ["run", "horizon", "--no-progress", "--out", "/proc/natural-control-test"],
+    ["represent", "--representation", "whitened", "--states", "75", "--out", "/sys/x.npy"],
+    ["represent", "--representation", "whitened", "--states", "75", "--cache-dir", "/proc", "--out", "OUT/x.npy"],
+])
+def test_kernel_folders_are_refused(tmp_path, capsys, args):
+    args = [arg.replace("OUT", str(tmp_path)) for arg in args]
+    assert main(args) == 2
+    one_line(capsys, "which holds no files")
+    assert not list(tmp_path.iterdir())
+
+
+def test_cache_folder_under_proc_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", "/proc")
+    assert main(["represent", "--representation", "whitened", "--states", "75", "--out", str(tmp_path / "x.npy")]) == 2
+    one_line(capsys, "the cache path '/proc' is under /proc")
+    assert main(["run", "capacity", "--no-progress", "--out", str(tmp_path)]) == 2
+    one_line(capsys, "use --no-cache")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a 1 MB tmpfs (needs root and mount)."""
+    folder = tmp_path / "small"
+    folder.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(folder)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs: {mounted.stderr.decode().strip()}")
+    yield folder
+    subprocess.run(["umount", str(folder)], check=True)
+
+
+def fill(folder):
+    """Write a file into ``folder`` until its disk is full."""
+    with open(folder / "filler", "wb", buffering=0) as file:
+        try:
+            while True:
+                file.write(b"x" * 4096)
+        except OSError as error:
+            assert error.errno == errno.ENOSPC
+
+
+@pytest.mark.parametrize("out,cache", [("small/phi.npy", "cache"), ("phi.npy", "small")])
+def test_represent_on_a_full_disk_says_how_much_space_it_needs(tmp_path, small_disk, out, cache):
+    # a subprocess: before the space was reserved, the memory-mapped write died of SIGBUS
+    result = subprocess.run([*CLI, "represent", "--images", "builtin:camera", "--representation", "whitened",
+                             "--states", "675", "--out", str(tmp_path / out), "--cache-dir", str(tmp_path / cache)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    target = tmp_path / out if cache == "cache" else small_disk / "*.npy"
+    needed = "1.9 MB" if cache == "cache" else "2.0 MB"  # 675 x 361 doubles; the 504 x 504 image
+    assert fnmatch.fnmatch(result.stderr, f"*no space left on the device for {target}: it needs {needed} in {small_disk}*")
+    assert not list(small_disk.iterdir()) and not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize("args", [[*VALUES, "--out", "SMALL/v.csv"], ["run", "horizon", "--no-progress", "--out", "SMALL"]])
+def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
+    fill(small_disk)
+    assert main([arg.replace("SMALL", str(small_disk)) for arg in args]) == 2
+    one_line(capsys, f"in {small_disk}, which has 0 bytes free")
+    assert [p.name for p in small_disk.iterdir()] == ["filler"]
