@@ -1,12 +1,15 @@
-"""Where things are written: only regular files are replaced, and a full disk is one line."""
+"""Where things are written: only regular files are replaced, a full disk is one line, killed
+runs leave nothing behind for long."""
 
 import errno
 import fnmatch
 import os
+import signal
 import socket
 import stat
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -128,3 +131,38 @@ def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
     assert main([arg.replace("SMALL", str(small_disk)) for arg in args]) == 2
     one_line(capsys, f"in {small_disk}, which has 0 bytes free")
     assert [p.name for p in small_disk.iterdir()] == ["filler"]
+
+
+def start_represent(tmp_path):
+    return subprocess.Popen([*CLI, "represent", "--images", "builtin:camera", "--representation", "sparse-x4",
+                             "--states", "675", "--out", str(tmp_path / "out" / "phi.npy"),
+                             "--cache-dir", str(tmp_path / "cache")], stderr=subprocess.PIPE, text=True)
+
+
+def temporaries(tmp_path):
+    return sorted(p.name for folder in ("out", "cache") for p in (tmp_path / folder).glob(".*.tmp"))
+
+
+def kill_while_writing(tmp_path, signum):
+    """Start ``represent``, send ``signum`` once it is writing the output and the cache."""
+    child = start_represent(tmp_path)
+    deadline = time.monotonic() + 120
+    while not all(list((tmp_path / folder).glob(f".*.natural-control-{child.pid}-*.tmp")) for folder in ("out", "cache")):
+        assert child.poll() is None and time.monotonic() < deadline, "represent ended before it could be killed"
+        time.sleep(0.05)
+    child.send_signal(signum)
+    _, err = child.communicate(timeout=60)
+    return child, err
+
+
+def test_killed_represent_leaves_no_temporary_file_after_the_next_run(tmp_path):
+    child, _ = kill_while_writing(tmp_path, signal.SIGKILL)
+    assert child.returncode == -signal.SIGKILL and len(temporaries(tmp_path)) == 2  # the leftovers
+    child, err = kill_while_writing(tmp_path, signal.SIGTERM)
+    assert child.returncode == 143 and err.strip().endswith("interrupted (SIGTERM); rerun the same command to continue.")
+    assert "Traceback" not in err and not [name for name in temporaries(tmp_path) if f"-{child.pid}-" in name]
+    child = start_represent(tmp_path)
+    assert child.wait(timeout=120) == 0
+    assert temporaries(tmp_path) == []
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["phi.json", "phi.npy"]
+

@@ -74,7 +74,7 @@ class Cache:
         return self.root / f"{key}.npy"
 
     def prepare(self) -> None:
-        """Create the cache folder; InputError if it cannot be written."""
+        """Create the cache folder and sweep what killed runs left in it; InputError if it cannot be written."""
         try:
             writable_path(self.root, directory=True, role="cache")
         except InputError as error:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -146,17 +147,31 @@ def build_parser() -> Parser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so that it cleans up as after Ctrl-C."""
+
+
+def terminate(signum: int, frame) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
+    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2;
+    Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("natural-control: interrupted; rerun the same command to continue.", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:
+        terminated = isinstance(interrupt, Terminated)
+        print(f"natural-control: interrupted{' (SIGTERM)' if terminated else ''}; rerun the same command to continue.",
+              file=sys.stderr)
+        return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

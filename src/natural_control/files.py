@@ -1,5 +1,6 @@
 """Safe writing: only regular files are ever replaced, temporary files carry their owner's
-PID, and disk space is reserved before data is written.
+PID (so a later run can sweep what a killed one left), and disk space is reserved before data
+is written.
 
 Every temporary file of the package is named by :func:`temporary_path`:
 ``.NAME.natural-control-PID-RANDOM.tmp`` beside the file ``NAME`` it will become.
@@ -56,7 +57,9 @@ def check_replaceable(path: str | os.PathLike, role: str = "output") -> None:
 
 
 def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str = "output") -> Path:
-    """Check (creating folders as needed) that ``path`` can be written; InputError if not."""
+    """Check (creating folders as needed) that ``path`` can be written; InputError if not.
+
+    Temporary files that killed runs left in its folder are removed."""
     path = Path(path)
     folder = path if directory else path.parent
     if directory:
@@ -69,12 +72,35 @@ def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str
         raise InputError(f"cannot create the {role} folder {str(folder)!r}: {error.strerror}.") from None
     if not os.access(folder, os.W_OK):
         raise InputError(f"the {role} folder {str(folder)!r} is not writable.")
+    sweep_temporaries(folder)
     return path
 
 
 def temporary_path(path: Path) -> Path:
     """A fresh temporary name beside ``path``, carrying this process's PID."""
     return path.with_name(f".{path.name}.natural-control-{os.getpid()}-{secrets.token_hex(4)}.tmp")
+
+
+def sweep_temporaries(folder: Path) -> None:
+    """Remove the temporary files in ``folder`` whose process is no longer running."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        match = _TEMPORARY.fullmatch(name)
+        if match and not _running(int(match[2])) and stat.S_ISREG(os.lstat(folder / name).st_mode):
+            (folder / name).unlink(missing_ok=True)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def replace(temporary: Path, path: Path) -> None:
