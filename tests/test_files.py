@@ -1,5 +1,5 @@
 """Where things are written: only regular files are replaced, a full disk is one line, killed
-runs leave nothing behind for long."""
+runs leave nothing behind for long, and two runs into one folder do not collide."""
 
 import errno
 import fnmatch
@@ -166,3 +166,13 @@ def test_killed_represent_leaves_no_temporary_file_after_the_next_run(tmp_path):
     assert temporaries(tmp_path) == []
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["phi.json", "phi.npy"]
 
+
+def test_two_identical_runs_at_once_do_not_collide(tmp_path):
+    runs = [subprocess.Popen([*CLI, "run", "horizon", "--no-progress", "--out", str(tmp_path / "out")],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [run.communicate(timeout=120) + (run.returncode,) for run in runs]
+    assert [rc for _, _, rc in results] == [0, 0], results
+    assert not any("Traceback" in err for _, err, _ in results)
+    assert main(["run", "horizon", "--no-progress", "--out", str(tmp_path / "fresh")]) == 0
+    assert (tmp_path / "out" / "horizon.csv").read_text() == (tmp_path / "fresh" / "horizon.csv").read_text()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["horizon.csv", "horizon.json", "horizon.png"]

@@ -1,6 +1,6 @@
 """Safe writing: only regular files are ever replaced, temporary files carry their owner's
-PID (so a later run can sweep what a killed one left), and disk space is reserved before data
-is written.
+PID (so a later run can sweep what a killed one left), disk space is reserved before data is
+written, and an exclusive lock keeps two runs from sharing one output.
 
 Every temporary file of the package is named by :func:`temporary_path`:
 ``.NAME.natural-control-PID-RANDOM.tmp`` beside the file ``NAME`` it will become.
@@ -9,12 +9,14 @@ Every temporary file of the package is named by :func:`temporary_path`:
 from __future__ import annotations
 
 import errno
+import fcntl
 import io
 import os
 import re
 import secrets
 import shutil
 import stat
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -163,3 +165,39 @@ def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int =
             os.close(descriptor)
     return matrix
 
+
+@contextmanager
+def exclusive_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``path`` (made for it, removed after), waiting with a
+    message while another process holds it."""
+    check_replaceable(path)
+    waiting = False
+    while True:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if not waiting:
+                    print(f"natural-control: another run is writing {path.parent} ({path.name}); "
+                          "waiting for it to finish.", file=sys.stderr)
+                    waiting = True
+                fcntl.flock(descriptor, fcntl.LOCK_EX)
+        except BaseException:
+            os.close(descriptor)
+            raise
+        if _same_file(descriptor, path):  # not removed by the holder we waited for
+            break
+        os.close(descriptor)
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+        os.close(descriptor)
+
+
+def _same_file(descriptor: int, path: Path) -> bool:
+    try:
+        return os.path.samestat(os.fstat(descriptor), os.stat(path))
+    except FileNotFoundError:
+        return False

@@ -3,7 +3,9 @@
 An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SETTINGS`` (one plain
 dict per scale), ``units(settings)`` (the sweep, a list of keyword dicts),
 ``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``. Finished
-units are appended to a checkpoint file, so an interrupted run continues where it stopped.
+units are appended to a checkpoint file, so an interrupted run continues where it stopped;
+a lock on ``.NAME.lock`` keeps a second run of the same experiment into the same folder
+waiting until the first is done.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from .. import __version__
 from ..errors import InputError
 from ..progress import bar, shown
 from ..cache import Cache
-from ..files import atomic_write, check_replaceable, space_for, writable_path
+from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..results import save_figure, write_csv, write_manifest
 
 SCALES = ("quick", "paper")
@@ -135,7 +137,7 @@ def run_experiment(
     """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
 
     A finished run with the same settings is not repeated; an interrupted one continues
-    from its checkpoint."""
+    from its checkpoint; a run of the same experiment into the same folder is waited for."""
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
@@ -145,10 +147,11 @@ def run_experiment(
         check_replaceable(out_dir / name)
     if "images" in settings:
         Cache().prepare()
-    earlier = finished(module, out_dir, settings)
-    if earlier is not None:
-        return {**earlier, "up_to_date": True}
-    return run_units(module, out_dir, scale, settings, progress)
+    with exclusive_lock(out_dir / f".{module.NAME}.lock"):
+        earlier = finished(module, out_dir, settings)
+        if earlier is not None:
+            return {**earlier, "up_to_date": True}
+        return run_units(module, out_dir, scale, settings, progress)
 
 
 def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool) -> dict:
