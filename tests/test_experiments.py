@@ -115,6 +115,28 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
     assert len(calls) == before  # finished with the same settings: nothing is redone
 
 
+def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
+    module = get_experiment("horizon")
+    original = module.run_unit
+
+    def interrupted_after_one(settings, **unit):
+        if unit["p"] != 0.0:
+            raise KeyboardInterrupt
+        return original(settings, **unit)
+
+    monkeypatch.setattr(module, "run_unit", interrupted_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(module, tmp_path, progress=False)
+    checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
+    with open(checkpoint, "a") as file:
+        file.write('{"unit": "{\\"p\\": 1.0}", "rows": [{"p"')  # killed while writing the next record
+    monkeypatch.setattr(module, "run_unit", original)
+    monkeypatch.setattr(module, "plot", lambda rows, settings: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):  # both units done, killed before the files are written
+        run_experiment(module, tmp_path, progress=False)
+    assert len(read_checkpoint(checkpoint, resolve_settings(module, "quick"))) == 2
+
+
 def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
     settings = resolve_settings(horizon, "quick")
     checkpoint = tmp_path / "c.jsonl"

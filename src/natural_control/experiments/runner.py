@@ -108,22 +108,30 @@ def stamp(settings: dict) -> dict:
 
 
 def read_checkpoint(path: Path, settings: dict) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings and version (else nothing)."""
-    if not path.exists():
+    """Rows of finished units from an earlier run with the same settings and version (else nothing).
+
+    A last line cut short by an interruption is cut off the file, so that the records
+    appended next start on a line of their own."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
         return {}
-    lines = path.read_text().splitlines()
+    lines = data.split(b"\n")[:-1]  # what follows the last newline is a torn line, or nothing
     try:
         if not lines or json.loads(lines[0]) != stamp(settings):
             return {}
     except json.JSONDecodeError:
         return {}
-    done = {}
+    done, end = {}, len(lines[0]) + 1
     for line in lines[1:]:
         try:
             record = json.loads(line)
         except json.JSONDecodeError:  # a line cut short by an interruption: redo that unit
             break
         done[record["unit"]] = record["rows"]
+        end += len(line) + 1
+    if end < len(data):
+        os.truncate(path, end)
     return done
 
 
