@@ -75,6 +75,18 @@ def test_keys_separate_representation_seed_dtype_and_image(tmp_path, monkeypatch
     assert all(os.path.getsize(p) > 0 for p in (tmp_path / "c").iterdir())
 
 
+def test_entry_copied_under_another_key_is_rebuilt(tmp_path):
+    cache, calls = Cache(tmp_path), []
+    cache.get_or_build({"x": 5}, (4, 4), np.float64, _builder(calls, 1.0))
+    cache.get_or_build({"x": 6}, (4, 4), np.float64, _builder(calls, 2.0))
+    five, six = (cache.path(Cache.key({"x": x, "shape": [4, 4], "dtype": "<f8"})) for x in (5, 6))
+    six.write_bytes(five.read_bytes())  # a valid entry, but of another key
+    with pytest.warns(CorruptCacheWarning, match="not the entry of its key"):
+        again = cache.get_or_build({"x": 6}, (4, 4), np.float64, _builder(calls, 2.0))
+    assert calls == [1, 1, 1]
+    np.testing.assert_array_equal(again, 2.0 + np.arange(16).reshape(4, 4))
+
+
 def test_entry_that_is_a_folder_is_left_alone_and_computed_without_the_cache(tmp_path):
     cache, calls = Cache(tmp_path), []
     cache.get_or_build({"x": 7}, (3, 3), np.float64, _builder(calls))

@@ -1,7 +1,8 @@
 """Disk cache of representation images: atomic writes, checksummed files, self-healing.
 
 A cached array is an ordinary ``.npy`` file followed by a trailer (``MAGIC`` + the SHA-256 of
-everything before the trailer), so ``numpy.load`` reads it as is. Files are written to a temporary name in the
+its key and of everything before the trailer), so ``numpy.load`` reads it as is, and a valid
+entry copied under another key fails its check. Files are written to a temporary name in the
 cache folder (space reserved first) and renamed into place, so a crash never leaves a half
 file under a real name; a file whose checksum does not match is reported with a warning and
 rebuilt, and an entry that is not a regular file is left alone and computed without the cache.
@@ -42,8 +43,8 @@ def default_cache_dir() -> Path:
     return Path(platformdirs.user_cache_dir("natural-control"))
 
 
-def _file_digest(path: Path, length: int) -> bytes:
-    h = hashlib.sha256()
+def _file_digest(path: Path, length: int, key: str) -> bytes:
+    h = hashlib.sha256(key.encode())
     with open(path, "rb") as f:
         left = length
         while left > 0:
@@ -98,8 +99,8 @@ class Cache:
         with open(path, "rb") as f:
             f.seek(max(0, size - _TRAILER))
             trailer = f.read()
-        if size <= _TRAILER or trailer[: len(MAGIC)] != MAGIC or _file_digest(path, size - _TRAILER) != trailer[len(MAGIC) :]:
-            warnings.warn(f"cache file {path} is corrupt (checksum mismatch); rebuilding it.",
+        if size <= _TRAILER or trailer[: len(MAGIC)] != MAGIC or _file_digest(path, size - _TRAILER, key) != trailer[len(MAGIC) :]:
+            warnings.warn(f"cache file {path} is corrupt or not the entry of its key (checksum mismatch); rebuilding it.",
                           CorruptCacheWarning, stacklevel=3)
             path.unlink(missing_ok=True)
             return None
@@ -125,7 +126,7 @@ class Cache:
             size = out.offset + out.nbytes
             build(out)
             del out  # unmapped; the page cache holds the data, and the checksum guards it on disk
-            digest = _file_digest(tmp, size)
+            digest = _file_digest(tmp, size, key)
             with open(tmp, "r+b") as f:
                 f.seek(size)
                 f.write(MAGIC + digest)  # into the space reserved for it
