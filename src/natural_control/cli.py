@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import faulthandler
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -13,7 +14,8 @@ import numpy as np
 from . import __version__
 from .cli_images import add_images_parser, add_represent_parser
 from .errors import InputError
-from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
+from .files import writable_path
+from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
@@ -44,13 +46,14 @@ def values_command(args: argparse.Namespace) -> int:
     task = TrackingTask(radius, args.p, args.boundary)
     validate_horizon(args.horizon)
     out = writable_path(args.out)
+    manifest = writable_path(out.with_suffix(".json"))
     started = time.perf_counter()
     optimal = dynamic_programming(task, args.horizon).values[0]
     greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
     seconds = time.perf_counter() - started
     write_csv(out, state_rows(task, optimal=optimal, greedy=greedy), [*STATE_COLUMNS, "optimal", "greedy"])
     write_manifest(
-        out.with_suffix(".json"),
+        manifest,
         command="values",
         settings={"radius": radius, "states": task.n_states, "horizon": args.horizon, "p": args.p,
                   "boundary": args.boundary},
@@ -145,18 +148,32 @@ def build_parser() -> Parser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so that it cleans up as after Ctrl-C."""
+
+
+def terminate(signum: int, frame) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
+    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2;
+    Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
     faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("natural-control: interrupted; rerun the same command to continue.", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:
+        terminated = isinstance(interrupt, Terminated)
+        print(f"natural-control: interrupted{' (SIGTERM)' if terminated else ''}; rerun the same command to continue.",
+              file=sys.stderr)
+        return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

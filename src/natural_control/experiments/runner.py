@@ -3,7 +3,9 @@
 An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SETTINGS`` (one plain
 dict per scale), ``units(settings)`` (the sweep, a list of keyword dicts),
 ``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``. Finished
-units are appended to a checkpoint file, so an interrupted run continues where it stopped.
+units are appended to a checkpoint file, so an interrupted run continues where it stopped;
+a lock on ``.NAME.lock`` keeps a second run of the same experiment into the same folder
+waiting until the first is done.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from typing import Any
 from .. import __version__
 from ..errors import InputError
 from ..progress import bar, shown
-from ..results import save_figure, write_csv, write_manifest, writable_path
+from ..cache import Cache
+from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
+from ..results import save_figure, write_csv, write_manifest
 
 SCALES = ("quick", "paper")
 
@@ -104,22 +108,30 @@ def stamp(settings: dict) -> dict:
 
 
 def read_checkpoint(path: Path, settings: dict) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings and version (else nothing)."""
-    if not path.exists():
+    """Rows of finished units from an earlier run with the same settings and version (else nothing).
+
+    A last line cut short by an interruption is cut off the file, so that the records
+    appended next start on a line of their own."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
         return {}
-    lines = path.read_text().splitlines()
+    lines = data.split(b"\n")[:-1]  # what follows the last newline is a torn line, or nothing
     try:
         if not lines or json.loads(lines[0]) != stamp(settings):
             return {}
     except json.JSONDecodeError:
         return {}
-    done = {}
+    done, end = {}, len(lines[0]) + 1
     for line in lines[1:]:
         try:
             record = json.loads(line)
         except json.JSONDecodeError:  # a line cut short by an interruption: redo that unit
             break
         done[record["unit"]] = record["rows"]
+        end += len(line) + 1
+    if end < len(data):
+        os.truncate(path, end)
     return done
 
 
@@ -133,19 +145,29 @@ def run_experiment(
     """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
 
     A finished run with the same settings is not repeated; an interrupted one continues
-    from its checkpoint."""
+    from its checkpoint; a run of the same experiment into the same folder is waited for."""
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
     out_dir = writable_path(out_dir, directory=True)
-    earlier = finished(module, out_dir, settings)
-    if earlier is not None:
-        return {**earlier, "up_to_date": True}
+    for name in (f".{module.NAME}.checkpoint.jsonl", *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json"))):
+        check_replaceable(out_dir / name)
+    if "images" in settings:
+        Cache().prepare()
+    with exclusive_lock(out_dir / f".{module.NAME}.lock"):
+        earlier = finished(module, out_dir, settings)
+        if earlier is not None:
+            return {**earlier, "up_to_date": True}
+        return run_units(module, out_dir, scale, settings, progress)
+
+
+def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool) -> dict:
+    """Do the units not in the checkpoint, then write the files; returns the manifest."""
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)
     if not done:
-        checkpoint.write_text(json.dumps(stamp(settings)) + "\n")
+        atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings)) + "\n"))
     started = time.perf_counter()
     units = module.units(settings)
     rows: list[dict] = []
@@ -155,9 +177,11 @@ def run_experiment(
             units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
             if key not in done:
                 done[key] = [plain(row) for row in module.run_unit(settings, **unit)]
-                log.write(json.dumps({"unit": key, "rows": done[key]}) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
+                record = json.dumps({"unit": key, "rows": done[key]}) + "\n"
+                with space_for(checkpoint, len(record)):
+                    log.write(record)
+                    log.flush()
+                    os.fsync(log.fileno())
             rows.extend(done[key])
     seconds = time.perf_counter() - started
     manifest = {
