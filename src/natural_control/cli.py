@@ -159,7 +159,7 @@ def terminate(signum: int, frame) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2;
     Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
-    faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    faulthandler.enable(sys.__stderr__)  # a native crash (BLAS, LAPACK) prints the Python stack on fd 2
     previous = signal.signal(signal.SIGTERM, terminate)
     try:
         args = build_parser().parse_args(argv)
