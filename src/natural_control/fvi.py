@@ -93,6 +93,8 @@ def fitted_value_iteration(
         beta = task.cost + np.abs(expected).min(axis=1)
         phi = per_period[k]
         if id(phi) not in solvers:
+            if len(train) != n and not isinstance(phi, np.ndarray):
+                raise InputError("a design operator cannot be restricted to training states; use operator 'dense'.")
             rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
             solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
         result = solvers[id(phi)].solve(beta[train])

@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg
 from scipy.linalg.blas import dsyrk
+from scipy.sparse.linalg import LinearOperator
 
 from .errors import InputError
 from .lsqr import lsqr
@@ -198,10 +199,10 @@ def _symmetric_norm1(S: np.ndarray) -> float:
 
 
 class LsqrSolver:
-    """``lsqr`` bound to one design matrix and its tolerance and iteration limit."""
+    """``lsqr`` bound to one design matrix (or float64 linear operator) and its tolerance and iteration limit."""
 
-    def __init__(self, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> None:
-        self.Phi = _float_matrix(Phi)
+    def __init__(self, Phi: np.ndarray | LinearOperator, *, tol: float = 1e-6, maxit: int = 50000) -> None:
+        self.Phi = Phi if isinstance(Phi, LinearOperator) else _float_matrix(Phi)
         self.tol = tol
         self.maxit = maxit
 

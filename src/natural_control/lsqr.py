@@ -32,7 +32,8 @@ preconditioner) so that iteration counts and relative residuals match the publis
 true residual of ``x`` to rounding in double precision.
 
 Each iteration costs one ``A @ v``, one ``A.T @ u`` and O(m + n) vector work; there is no
-reorthogonalisation.  ``u`` and ``v`` stay in ``A``'s dtype (so float32 matrices are never
+reorthogonalisation. ``A`` may also be a linear operator (``shape``, ``dtype``, ``matvec``
+and ``rmatvec``, e.g. a ``scipy.sparse.linalg.LinearOperator``), whose two products are used.  ``u`` and ``v`` stay in ``A``'s dtype (so float32 matrices are never
 converted); ``x`` and the search direction are accumulated in float64.
 """
 
@@ -41,6 +42,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -79,19 +81,30 @@ def _norm(w: np.ndarray) -> float:
     return float(np.linalg.norm(w))
 
 
-def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LsqrResult:
-    """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's
-    ``lsqr`` does (see the module docstring for the exact rules and iteration count).
-
-    ``A`` is an ``(m, n)`` float32 or float64 array (used without copying) and ``b`` an
-    ``(m,)`` vector; ``tol >= 0`` and ``maxit >= 0``.
-    """
+def _products(A: Any) -> tuple[Any, Any, np.dtype, tuple[int, int]]:
+    """``v -> A v``, ``u -> A^T u``, the working dtype and the shape, for an array or a linear operator."""
+    if callable(getattr(A, "matvec", None)) and callable(getattr(A, "rmatvec", None)):
+        dtype = np.dtype(A.dtype)
+        if dtype not in (np.float32, np.float64) or len(A.shape) != 2:
+            raise InputError(f"LSQR needs a 2-D float32 or float64 operator, got {dtype} of shape {A.shape}.")
+        return A.matvec, A.rmatvec, dtype, A.shape
     A = np.asarray(A)
     if A.ndim != 2:
         raise InputError(f"LSQR needs a 2-D matrix, got an array of shape {A.shape}.")
     if A.dtype not in (np.float32, np.float64):
         A = A.astype(np.float64)
-    m, n = A.shape
+    return A.dot, A.T.dot, A.dtype, A.shape
+
+
+def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LsqrResult:
+    """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's
+    ``lsqr`` does (see the module docstring for the exact rules and iteration count).
+
+    ``A`` is an ``(m, n)`` float32 or float64 array (used without copying) or a linear
+    operator with ``shape``, ``dtype``, ``matvec`` and ``rmatvec``; ``b`` an ``(m,)`` vector;
+    ``tol >= 0`` and ``maxit >= 0``.
+    """
+    product, transposed, dtype, (m, n) = _products(A)
     b = np.asarray(b, dtype=np.float64)
     if b.shape != (m,):
         raise InputError(f"the right-hand side must have shape ({m},) to match A, got {b.shape}.")
@@ -101,7 +114,6 @@ def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000)
         raise InputError(f"tol must be a number >= 0, got {tol}.")
     if int(maxit) != maxit or maxit < 0:
         raise InputError(f"maxit must be a whole number >= 0, got {maxit}.")
-    dtype = A.dtype
     eps = float(np.finfo(dtype).eps)
 
     x = np.zeros(n)
@@ -110,7 +122,7 @@ def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000)
         return LsqrResult(x, 0, 0.0, LsqrFlag.RESIDUAL, 0.0)
     beta = n2b
     u = (b / beta).astype(dtype)
-    v = A.T @ u
+    v = transposed(u)
     alpha = _norm(v)
     if alpha == 0:
         return LsqrResult(x, 0, 1.0, LsqrFlag.NORMAL_EQUATIONS, 0.0)
@@ -132,7 +144,7 @@ def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000)
         return None
 
     for i in range(1, int(maxit) + 1):
-        u = A @ v - alpha * u
+        u = product(v) - alpha * u
         beta = _norm(u)
         if beta != 0:
             u /= beta
@@ -155,7 +167,7 @@ def lsqr(A: np.ndarray, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000)
 
         x += phi * d
         normr *= abs(s)
-        v = A.T @ u - beta * v
+        v = transposed(u) - beta * v
         alpha = _norm(v)
         if alpha != 0:
             v /= alpha

@@ -9,7 +9,7 @@ NAME = "capacity"
 TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
 _COMMON = {
     "patch": 19, "horizon": 1, "p": 0.0, "boundary": "reference", "extraction": "mosaic",
-    "solver": "lsqr", "tol": 1e-6, "maxit": 50000, "seed": 0,
+    "solver": "lsqr", "operator": "auto", "tol": 1e-6, "maxit": 50000, "seed": 0,
 }
 SETTINGS = {
     "quick": {**_COMMON, "representations": ["whitened", "sparse-x4", "sparse-x16"], "images": ["builtin"],

@@ -10,7 +10,7 @@ TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
 _COMMON = {
     "representations": ["raw", "raw-x4", "whitened", "sparse-x4"],
     "patch": 20, "horizon": 1, "p": 0.0, "boundary": "reference", "extraction": "mosaic",
-    "solver": "lsqr", "tol": 1e-6, "maxit": 50000, "seed": 0,
+    "solver": "lsqr", "operator": "auto", "tol": 1e-6, "maxit": 50000, "seed": 0,
 }
 SETTINGS = {
     "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10]},

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
-from ..representations import REPRESENTATIONS, design_matrix
+from ..errors import InputError
+from ..representations import REPRESENTATIONS, check_operator, design_operator
 from .fitted import check_fit_settings
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 
@@ -20,6 +21,9 @@ def validate(settings: dict) -> None:
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
     check_fit_settings(settings["images"], settings["representations"], settings["solver"])
+    check_operator(settings["operator"])
+    if settings["operator"] == "structured" and settings["solver"] != "lsqr":
+        raise InputError("the structured operator needs the lsqr solver; use operator 'dense' or 'auto'.")
 
 
 def units(settings: dict) -> list[dict]:
@@ -33,8 +37,9 @@ def units(settings: dict) -> list[dict]:
 
 def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    phi = design_matrix(image, representation, states, patch=settings["patch"],
-                        extraction=settings["extraction"], seed=settings["seed"])
+    operator = settings["operator"] if settings["solver"] == "lsqr" else "dense"
+    phi = design_operator(image, representation, states, patch=settings["patch"],
+                          extraction=settings["extraction"], seed=settings["seed"], operator=operator)
     fit = fitted_value_iteration(task, phi, settings["horizon"], solver=settings["solver"],
                                  tol=settings["tol"], maxit=settings["maxit"])
     relres = float(fit.relres.max())

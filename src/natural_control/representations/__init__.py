@@ -34,6 +34,7 @@ from ..images import GrayImage, ImageSource, load_source
 from .base import BaseRepresentation, Representation
 from .raw import Raw
 from .sparse import SparseCode
+from .structured import OPERATORS, StructuredDesign, check_operator, structured_design, supports_structured
 from .whitened import Whitened
 
 __all__ = [
@@ -48,6 +49,11 @@ __all__ = [
     "get_representation",
     "representation_image",
     "design_matrix",
+    "OPERATORS",
+    "StructuredDesign",
+    "check_operator",
+    "design_operator",
+    "supports_structured",
 ]
 
 _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
@@ -121,6 +127,20 @@ def _resolve(representation: str | Representation, seed: int) -> Representation:
     return representation
 
 
+def _states(source: str | ImageSource, representation: str | Representation, n_states: int, patch: int,
+            extraction: str, seed: int) -> tuple[ImageSource, Representation, np.ndarray]:
+    """The source, the representation and the checked cells of the first ``n_states`` states."""
+    src = load_source(source) if isinstance(source, str) else source
+    if not isinstance(src, ImageSource):
+        raise InputError(f"{source!r} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
+    if extraction not in EXTRACTIONS:
+        raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
+    rep = _resolve(representation, seed)
+    cells = src.cells(n_states, patch)
+    src.check_distinct(cells, patch)
+    return src, rep, cells
+
+
 def design_matrix(
     source: str | ImageSource,
     representation: str | Representation,
@@ -142,17 +162,41 @@ def design_matrix(
     ``(n_states, (s*patch)^2)`` array (e.g. a memory-mapped ``.npy``) to fill.
     Checks Proposition 1 (distinct, non-flat patches) on the states used.
     """
-    src = load_source(source) if isinstance(source, str) else source
-    if not isinstance(src, ImageSource):
-        raise InputError(f"{source!r} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
-    if extraction not in EXTRACTIONS:
-        raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
     dtype = np.dtype(dtype)
     if dtype not in (np.float32, np.float64):
         raise InputError(f"dtype must be float32 or float64, not {dtype}.")
-    rep = _resolve(representation, seed)
-    cells = src.cells(n_states, patch)
-    src.check_distinct(cells, patch)
+    src, rep, cells = _states(source, representation, n_states, patch, extraction, seed)
+    return _fill(src, rep, cells, patch, extraction, dtype, cache, out)
+
+
+def design_operator(
+    source: str | ImageSource,
+    representation: str | Representation,
+    n_states: int,
+    *,
+    patch: int = 19,
+    extraction: str = "mosaic",
+    seed: int = 0,
+    operator: str = "auto",
+    cache: Cache | None | object = _DEFAULT,
+) -> np.ndarray | StructuredDesign:
+    """The float64 design matrix (``operator="dense"``), its :class:`StructuredDesign`
+    (``"structured"``, for representations with ``linear_code``; no representation image is
+    built), or (``"auto"``) the structured one where supported and its cost model says it is
+    faster. Other arguments as :func:`design_matrix`.
+    """
+    check_operator(operator)
+    src, rep, cells = _states(source, representation, n_states, patch, extraction, seed)
+    if operator == "structured" or operator == "auto" and supports_structured(rep, extraction):
+        structured = structured_design(src, rep, cells, patch, extraction)
+        if operator == "structured" or structured.cost() < structured.dense_cost():
+            return structured
+    return _fill(src, rep, cells, patch, extraction, np.dtype(np.float64), cache, None)
+
+
+def _fill(src: ImageSource, rep: Representation, cells: np.ndarray, patch: int, extraction: str,
+          dtype: np.dtype, cache: Cache | None | object, out: np.ndarray | None) -> np.ndarray:
+    """The design matrix of the states at ``cells``, written into ``out`` when given."""
     if cache is _DEFAULT:
         cache = Cache()
     block = rep.scale * patch

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..images import CODE_SIZE
 from .base import BaseRepresentation, output_array
 
 
@@ -49,6 +50,11 @@ class Raw(BaseRepresentation):
     def scale(self) -> int:
         return self.upscale
 
+    @property
+    def code_size(self) -> int | None:
+        """Any tile of the image is its own code when not upscaled; upscaling mixes tiles (None)."""
+        return CODE_SIZE if self.upscale == 1 else None
+
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         side = np.shape(gray)[0]
         out = output_array((self.upscale * side, self.upscale * side), out)
@@ -59,3 +65,10 @@ class Raw(BaseRepresentation):
         """Each patch on its own (upscaled alone, with MATLAB's edge handling)."""
         up = patches if self.upscale == 1 else imresize_bicubic(patches, self.upscale)
         return np.asarray(up, dtype=np.float64).reshape(len(patches), -1)
+
+    def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Upscaled ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and
+        the upscaling of each pixel's unit patch."""
+        patches = np.asarray(patches, dtype=np.float64)
+        side = patches.shape[1]
+        return patches.reshape(len(patches), -1), self.transform_patches(np.eye(side * side).reshape(-1, side, side))

@@ -83,3 +83,8 @@ class SparseCode(BaseRepresentation):
 
     def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         return self.encode(np.reshape(patches, (len(patches), -1)), out)
+
+    def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Codes of ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and ``W^+`` transposed."""
+        patches = np.asarray(patches, dtype=np.float64)
+        return patches.reshape(len(patches), -1), self._solver(patches.shape[1])

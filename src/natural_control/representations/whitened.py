@@ -20,7 +20,8 @@ class Whitened(BaseRepresentation):
     def __init__(self, code_size: int = CODE_SIZE):
         self.code_size = code_size
 
-    def _fit_transform(self, x: np.ndarray, what: str) -> np.ndarray:
+    def _fit(self, x: np.ndarray, what: str) -> np.ndarray:
+        """Fit ``mean_`` and ``whitening_`` on the rows of ``x``; return ``x`` centred."""
         n, d = x.shape
         self.mean_ = x.mean(axis=0)
         xc = x - self.mean_
@@ -31,7 +32,10 @@ class Whitened(BaseRepresentation):
                 f"give a larger, less uniform image (at least {d + 1} patches)."
             )
         self.whitening_ = (u / np.sqrt(w)) @ u.T
-        return xc @ self.whitening_
+        return xc
+
+    def _fit_transform(self, x: np.ndarray, what: str) -> np.ndarray:
+        return self._fit(x, what) @ self.whitening_
 
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         gray = crop_to_codes(gray, self.code_size)
@@ -42,3 +46,10 @@ class Whitened(BaseRepresentation):
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
         """Whitening fitted on the given patches themselves (the states' own A x A patches)."""
         return self._fit_transform(np.asarray(patches, dtype=np.float64).reshape(len(patches), -1), "state patches")
+
+    def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Codes of ``(n, side, side)`` patches, whitened on themselves, as ``inputs @ matrix``:
+        the centred flat patches and ``whitening_``."""
+        patches = np.asarray(patches, dtype=np.float64)
+        what = "code patches" if patches.shape[1] == self.code_size else "state patches"
+        return self._fit(patches.reshape(len(patches), -1), what), self.whitening_
