@@ -33,9 +33,12 @@ from .base import code_patches
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
 
-FLOPS_PER_BYTE = 4.0
-"""Machine balance for the ``auto`` cost model: GEMM flops per byte of memory streamed in
-the time (2 cores here: about 18 GFLOP/s against 7 GB/s; ``benchmarks/bench_structured.py``)."""
+FLOPS_PER_BYTE = 3.0
+"""``auto`` cost model: GEMM flops that cost as much as one byte of the dense matrix streamed."""
+INPUT_WEIGHT = 6.0
+"""``auto`` cost model: a byte of the gathered inputs costs this many dense bytes (it is read in
+up to ``c^2`` small products, not one long one). Both constants: fitted to
+``benchmarks/bench_structured.py`` at x64, R = 20 and 42, on this 2-core machine under load."""
 
 
 def check_operator(kind: str) -> None:
@@ -93,7 +96,7 @@ class StructuredDesign(LinearOperator):
         for matrix, groups in self.codes:
             z = np.zeros((p * p, matrix.shape[0]))
             for rows, inputs, combos in groups:
-                z[combos] = (y[rows] @ inputs).reshape(len(combos), -1)
+                z[combos] += (y[rows] @ inputs).reshape(len(combos), -1)  # images add up per class
             parts = (z @ matrix).reshape(p, p, t, t)
             for j, start in enumerate(self._starts):  # columns first, then rows
                 rows_done[:, :, start : start + t] += parts[:, j]
@@ -106,12 +109,13 @@ class StructuredDesign(LinearOperator):
         return 8.0 * self.shape[0] * self.shape[1]
 
     def cost(self) -> float:
-        """One structured product in dense-byte equivalents: the gathered inputs streamed,
-        the piece grid written and read, and the GEMM flops over :data:`FLOPS_PER_BYTE`."""
+        """One structured product in dense-byte equivalents: the gathered inputs streamed
+        (times :data:`INPUT_WEIGHT`), the piece grid written and read, and the GEMM flops
+        over :data:`FLOPS_PER_BYTE`."""
         grid = (len(self._starts) * self.tile) ** 2
         total = 0.0
         for matrix, groups in self.codes:
-            total += 8.0 * sum(inputs.size for _, inputs, _ in groups) + 3 * 8.0 * grid
+            total += INPUT_WEIGHT * 8.0 * sum(inputs.size for _, inputs, _ in groups) + 3 * 8.0 * grid
             total += 2.0 * grid * matrix.shape[0] / FLOPS_PER_BYTE
         return total
 

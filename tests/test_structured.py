@@ -1,0 +1,100 @@
+"""The structured design operator (issue 10): products, LSQR on it, and the choice of operator."""
+
+import numpy as np
+import pytest
+from scipy.sparse.linalg import aslinearoperator
+
+from natural_control.errors import InputError
+from natural_control.experiments import capacity, iterations
+from natural_control.experiments.runner import resolve_settings
+from natural_control.fvi import fitted_value_iteration
+from natural_control.lsqr import lsqr
+from natural_control.representations import StructuredDesign, design_matrix, design_operator, supports_structured
+from natural_control.representations import get_representation
+from natural_control.task import TrackingTask
+
+# builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
+# enough in each to whiten the state patches themselves (aligned whitened).
+SOURCES = {"builtin": 1076, "dead-leaves:500": 420}
+LINEAR = [("raw", "mosaic"), ("raw", "aligned"), ("raw-x4", "aligned"), ("whitened", "mosaic"),
+          ("whitened", "aligned")] + [(f"sparse-x{k}", e) for k in (4, 16, 64) for e in ("mosaic", "aligned")]
+
+
+def relative(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+@pytest.mark.parametrize("source", SOURCES)
+@pytest.mark.parametrize("name,extraction", LINEAR)
+def test_products_equal_the_dense_ones(source, name, extraction):
+    n = SOURCES[source]
+    op = design_operator(source, name, n, extraction=extraction, operator="structured")
+    dense = design_matrix(source, name, n, extraction=extraction)
+    assert isinstance(op, StructuredDesign) and op.shape == dense.shape
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        r, y = rng.standard_normal(dense.shape[1]), rng.standard_normal(n)
+        assert relative(op.matvec(r), dense @ r) < 1e-12
+        assert relative(op.rmatvec(y), dense.T @ y) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["whitened", "sparse-x4"])
+def test_products_with_20_pixel_patches(name):  # 20 and 12 share a factor: 3 offsets per axis
+    op = design_operator("builtin", name, 900, patch=20, operator="structured")
+    dense = design_matrix("builtin", name, 900, patch=20)
+    r, y = np.random.default_rng(1).standard_normal(dense.shape[1]), np.random.default_rng(2).standard_normal(900)
+    assert relative(op @ r, dense @ r) < 1e-12
+    assert relative(op.T @ y, dense.T @ y) < 1e-12
+
+
+def test_representations_without_a_tiled_linear_code_fall_back_to_dense():
+    assert not supports_structured(get_representation("raw-x4"), "mosaic")
+    assert supports_structured(get_representation("raw-x4"), "aligned")
+    with pytest.raises(InputError, match="no structured operator"):
+        design_operator("builtin", "raw-x4", 50, operator="structured")
+    assert isinstance(design_operator("builtin", "raw-x4", 50), np.ndarray)
+    with pytest.raises(InputError, match="unknown operator"):
+        design_operator("builtin", "raw", 50, operator="sparse")
+
+
+def test_auto_picks_dense_for_few_states_and_structured_for_many():
+    assert isinstance(design_operator("builtin", "sparse-x64", 300), np.ndarray)
+    assert isinstance(design_operator("builtin", "whitened", 3000), np.ndarray)  # 361 features: dense is small
+    assert isinstance(design_operator("dead-leaves:2844", "sparse-x64", 12000), StructuredDesign)
+
+
+def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
+    dense = design_matrix("builtin", "sparse-x4", 300)
+    b = np.random.default_rng(3).standard_normal(300)
+    on_matrix, on_operator = lsqr(dense, b), lsqr(aslinearoperator(dense), b)
+    assert on_operator.iterations == on_matrix.iterations > 10
+    np.testing.assert_allclose(on_operator.x, on_matrix.x, rtol=1e-12, atol=1e-12)
+    with pytest.raises(InputError, match="2-D float32 or float64 operator"):
+        lsqr(aslinearoperator(dense.astype(np.complex128)), b)
+
+
+@pytest.mark.parametrize("module,name,states", [
+    (capacity, "whitened", 243), (capacity, "whitened", 363), (capacity, "sparse-x4", 1323),
+    (capacity, "sparse-x16", 1587), (iterations, "raw", 147), (iterations, "sparse-x4", 243),
+])
+def test_storage_verdicts_and_iterations_match_dense(module, name, states):
+    rows = [module.run_unit(resolve_settings(module, "quick", {"operator": kind}), representation=name,
+                            image="builtin", states=states)[0] for kind in ("dense", "structured")]
+    dense, structured = rows
+    assert structured["stored"] == dense["stored"] and structured["features"] == dense["features"]
+    assert abs(structured["iterations"] - dense["iterations"]) <= max(1, 0.02 * dense["iterations"])
+
+
+def test_operator_setting_is_checked():
+    with pytest.raises(InputError, match="unknown operator"):
+        resolve_settings(capacity, "quick", {"operator": "fast"})
+    with pytest.raises(InputError, match="needs the lsqr solver"):
+        resolve_settings(iterations, "quick", {"operator": "structured", "solver": "direct"})
+    assert resolve_settings(capacity, "paper", {"operator": "dense"})["operator"] == "dense"
+
+
+def test_fvi_refuses_to_restrict_an_operator_to_training_states():
+    task = TrackingTask(1, 0.0, "reference")
+    op = design_operator("builtin", "whitened", task.n_states, operator="structured")
+    with pytest.raises(InputError, match="cannot be restricted"):
+        fitted_value_iteration(task, op, 1, training=np.arange(5))
