@@ -63,6 +63,7 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_run_parser(subparsers) -> None:
     from .experiments import EXPERIMENTS
+    from .experiments.executors import add_cluster_options
     from .experiments.runner import SCALES
 
     parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)")
@@ -70,6 +71,7 @@ def add_run_parser(subparsers) -> None:
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_cluster_options(parser)
     settings = sorted({key for module in EXPERIMENTS.values() for scale in SCALES for key in module.SETTINGS[scale]})
     overrides = parser.add_argument_group("settings", "override any setting of the experiment, same name everywhere "
                                           "(lists comma-separated; states 'ax,ay,bx,by' separated by ';')")
@@ -80,11 +82,15 @@ def add_run_parser(subparsers) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     from .experiments import get_experiment
+    from .experiments.executors import executor_from_args
     from .experiments.runner import run_experiment
 
     module = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
-    report(run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress), args.out)
+    with executor_from_args(args) as executor:
+        manifest = run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress,
+                                  executor=executor)
+    report(manifest, args.out)
     return 0
 
 
@@ -97,6 +103,7 @@ def report(manifest: dict, out: str) -> None:
 
 
 def add_reproduce_parser(subparsers) -> None:
+    from .experiments.executors import add_cluster_options
     from .experiments.runner import SCALES
 
     parser = subparsers.add_parser("reproduce", help="run every experiment and write an index page")
@@ -104,11 +111,13 @@ def add_reproduce_parser(subparsers) -> None:
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--images", help="image source for every experiment (default: each experiment's own)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    add_cluster_options(parser)
     parser.set_defaults(func=reproduce_command)
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
     from .experiments import EXPERIMENTS
+    from .experiments.executors import executor_from_args
     from .experiments.runner import missing_requirements, resolve_settings, run_experiment
     from .report import write_index
 
@@ -124,9 +133,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
     for name, module in experiments.items():  # check every setting before the first long run
         resolve_settings(module, args.scale, overrides[name])
     manifests = []
-    for name, module in experiments.items():
-        manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
-        report(manifests[-1], args.out)
+    with executor_from_args(args) as executor:  # one cluster for every experiment
+        for name, module in experiments.items():
+            manifests.append(run_experiment(module, args.out, args.scale, overrides[name],
+                                            progress=not args.no_progress, executor=executor))
+            report(manifests[-1], args.out)
     index = write_index(args.out, manifests)
     print(f"index: {index}")
     return 0

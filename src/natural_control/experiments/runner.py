@@ -19,7 +19,8 @@ from typing import Any
 
 from .. import __version__
 from ..errors import InputError
-from ..progress import bar, shown
+from ..progress import shown
+from .executors import DaskExecutor, SerialExecutor
 from ..results import save_figure, write_csv, write_manifest, writable_path
 
 SCALES = ("quick", "paper")
@@ -129,11 +130,12 @@ def run_experiment(
     scale: str = "quick",
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
+    executor: SerialExecutor | DaskExecutor | None = None,
 ) -> dict:
     """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
 
     A finished run with the same settings is not repeated; an interrupted one continues
-    from its checkpoint."""
+    from its checkpoint. ``executor`` runs the units (default: serially in this process)."""
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
@@ -148,17 +150,15 @@ def run_experiment(
         checkpoint.write_text(json.dumps(stamp(settings)) + "\n")
     started = time.perf_counter()
     units = module.units(settings)
-    rows: list[dict] = []
-    with shown(progress), open(checkpoint, "a") as log, bar(units, desc=module.NAME, unit="unit") as units_bar:
-        for unit in units_bar:
-            key = unit_key(unit)
-            units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
-            if key not in done:
-                done[key] = [plain(row) for row in module.run_unit(settings, **unit)]
-                log.write(json.dumps({"unit": key, "rows": done[key]}) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
-            rows.extend(done[key])
+    pending = [unit for unit in units if unit_key(unit) not in done]
+    with shown(progress), open(checkpoint, "a") as log:
+        for unit, unit_rows in (executor or SerialExecutor()).run(module, settings, pending, len(units)):
+            key = unit_key(unit)  # units arrive as they finish; only this process writes
+            done[key] = [plain(row) for row in unit_rows]
+            log.write(json.dumps({"unit": key, "rows": done[key]}) + "\n")
+            log.flush()
+            os.fsync(log.fileno())
+    rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {
         "experiment": module.NAME,
