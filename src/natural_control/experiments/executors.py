@@ -123,7 +123,7 @@ class DaskExecutor:
         else:
             threads = str(self.blas_threads)
             self.cluster = self.distributed.LocalCluster(
-                n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                 silence_logs=logging.ERROR, env=dict.fromkeys(BLAS_VARIABLES, threads))
             self.client = self.distributed.Client(self.cluster, set_as_default=False)
         return self.client
