@@ -19,9 +19,9 @@ import distributed  # the test extra installs it: CI runs these tests
 import pytest
 from threadpoolctl import threadpool_limits
 
-from natural_control.cli import main
+from natural_control.cli import build_parser, main
 from natural_control.experiments import capacity, get_experiment
-from natural_control.experiments.executors import BLAS_VARIABLES, status
+from natural_control.experiments.executors import BLAS_VARIABLES, executor_from_args, status
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
 
 DASK = str(Path(sys.executable).with_name("dask"))
@@ -156,10 +156,15 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
 
 
 def test_workers_2_outputs_are_byte_identical(reference, tmp_path):
-    for name, overrides in QUICK.items():
-        out = tmp_path / name
-        assert main(["run", name, "--out", str(out), "--workers", "2", "--no-progress", *options(overrides)]) == 0
-        assert outputs(out) == reference[name]
+    executor = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "2"]))
+    assert (executor.workers, executor.blas_threads) == (2, 1)
+    with executor:  # one local cluster for both sweeps, as reproduce does
+        for name, overrides in QUICK.items():
+            out = tmp_path / name
+            run_experiment(get_experiment(name), out, "quick", overrides, progress=False, executor=executor)
+            assert outputs(out) == reference[name]
+        assert len(executor.client.scheduler_info()["workers"]) == 2
+    assert executor.cluster is None  # stopped on leaving
 
 
 def test_a_worker_killed_mid_run_changes_nothing(cluster, reference, tmp_path):
@@ -227,15 +232,18 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def test_an_unreachable_scheduler_is_one_line_and_exit_2_within_10_seconds(tmp_path):
-    started = time.monotonic()
-    result = subprocess.run([sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(tmp_path),
-                             "--scheduler", f"tcp://127.0.0.1:{free_port()}"], capture_output=True, text=True, env=ENV,
-                            timeout=30)
+def test_an_unreachable_scheduler_is_one_line_and_exit_2_within_10_seconds(tmp_path, capsys):
+    address = f"tcp://127.0.0.1:{free_port()}"
+    started = time.monotonic()  # in this process, so a loaded machine's slow imports do not count
+    assert main(["run", "capacity", "--out", str(tmp_path / "a"), "--scheduler", address]) == 2
     assert time.monotonic() - started < 10
-    assert result.returncode == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "cannot reach the Dask scheduler" in err
+    result = subprocess.run([sys.executable, "-m", "natural_control.cli", "reproduce", "--out", str(tmp_path / "b"),
+                             "--scheduler", address], capture_output=True, text=True, env=ENV, timeout=60)
+    assert result.returncode == 2, result.stderr
     assert len(result.stderr.splitlines()) == 1 and "cannot reach the Dask scheduler" in result.stderr
-    assert not list(tmp_path.iterdir())  # no work, no files
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # no work, no files
 
 
 @pytest.mark.parametrize("args,fragment", [
