@@ -201,6 +201,8 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference
     while not checkpoint.exists() or len(checkpoint.read_text().splitlines()) < 2:  # one unit written
         assert run.poll() is None and time.monotonic() < deadline, log.read_text()
         time.sleep(0.01)
+    running = [k for keys in cluster.client.processing().values() for k in keys if str(k).startswith("capacity-")]
+    assert running, "the first unit reached the checkpoint only after every unit had finished"  # as units finish
     run.send_signal(signal.SIGINT)
     assert run.wait(timeout=30) == 130, log.read_text()
     assert "interrupted; rerun the same command to continue" in log.read_text()
