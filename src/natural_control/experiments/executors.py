@@ -218,7 +218,7 @@ class DaskExecutor:
     def forget_lost(client, running: dict[str, str]) -> None:
         """Drop the units of workers that have left the cluster (they are rescheduled)."""
         try:
-            alive = set(client.scheduler_info(n_workers=-1)["workers"])
+            alive = set(client.scheduler_info()["workers"])  # every worker (n_workers=-1 is the default)
         except Exception:  # a slow scheduler only delays the progress display
             return
         for key, worker in list(running.items()):
