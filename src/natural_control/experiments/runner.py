@@ -21,10 +21,11 @@ from typing import Any
 
 from .. import __version__
 from ..errors import InputError
-from ..progress import bar, shown
 from ..cache import Cache
 from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
+from ..progress import shown
 from ..results import save_figure, write_csv, write_manifest
+from .executors import DaskExecutor, SerialExecutor
 
 SCALES = ("quick", "paper")
 
@@ -141,11 +142,13 @@ def run_experiment(
     scale: str = "quick",
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
+    executor: SerialExecutor | DaskExecutor | None = None,
 ) -> dict:
     """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
 
     A finished run with the same settings is not repeated; an interrupted one continues
-    from its checkpoint; a run of the same experiment into the same folder is waited for."""
+    from its checkpoint; a run of the same experiment into the same folder is waited for.
+    ``executor`` runs the units (default: serially in this process)."""
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
@@ -159,10 +162,11 @@ def run_experiment(
         earlier = finished(module, out_dir, settings)
         if earlier is not None:
             return {**earlier, "up_to_date": True}
-        return run_units(module, out_dir, scale, settings, progress)
+        return run_units(module, out_dir, scale, settings, progress, executor)
 
 
-def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool) -> dict:
+def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool,
+              executor: SerialExecutor | DaskExecutor | None = None) -> dict:
     """Do the units not in the checkpoint, then write the files; returns the manifest."""
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)
@@ -170,19 +174,17 @@ def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, pro
         atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings)) + "\n"))
     started = time.perf_counter()
     units = module.units(settings)
-    rows: list[dict] = []
-    with shown(progress), open(checkpoint, "a") as log, bar(units, desc=module.NAME, unit="unit") as units_bar:
-        for unit in units_bar:
-            key = unit_key(unit)
-            units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)
-            if key not in done:
-                done[key] = [plain(row) for row in module.run_unit(settings, **unit)]
-                record = json.dumps({"unit": key, "rows": done[key]}) + "\n"
-                with space_for(checkpoint, len(record)):
-                    log.write(record)
-                    log.flush()
-                    os.fsync(log.fileno())
-            rows.extend(done[key])
+    pending = [unit for unit in units if unit_key(unit) not in done]
+    with shown(progress), open(checkpoint, "a") as log:
+        for unit, unit_rows in (executor or SerialExecutor()).run(module, settings, pending, len(units)):
+            key = unit_key(unit)  # units arrive as they finish; only this process writes
+            done[key] = [plain(row) for row in unit_rows]
+            record = json.dumps({"unit": key, "rows": done[key]}) + "\n"
+            with space_for(checkpoint, len(record)):
+                log.write(record)
+                log.flush()
+                os.fsync(log.fileno())
+    rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {
         "experiment": module.NAME,
