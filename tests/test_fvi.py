@@ -103,3 +103,22 @@ def test_float32_design_matrix_keeps_the_fit_accurate():
     feasible = dp.values[0] < 1e6
     np.testing.assert_allclose(fit.policy_cost(task)[feasible], dp.values[0][feasible], rtol=1e-9)
     assert fit.relres.max() < 1e-8
+
+
+@pytest.mark.parametrize("keywords,fragment", [
+    ({"maxit": 0}, "maxit must be an integer >= 1, got 0"),
+    ({"tol": -1e-6}, "tol must be a number in [0, 1]"),
+    ({"training": [0, 27]}, "training must list state indices in [0, 27)"),
+    ({"training": [-1, 3]}, "training must list state indices in [0, 27)"),
+])
+def test_bad_fit_options_name_the_argument(keywords, fragment):
+    task = TrackingTask(1, 0.5)
+    with pytest.raises(InputError) as error:
+        fitted_value_iteration(task, random_features(task, 40), 2, **keywords)
+    assert fragment in str(error.value)
+
+
+@pytest.mark.parametrize("fraction", [2, -0.5, 0, None])
+def test_training_fraction_must_lie_in_0_1(fraction):
+    with pytest.raises(InputError, match=r"training fraction must be a number in \(0, 1\]"):
+        partial_training_set(TrackingTask(2, 0.5), fraction)

@@ -62,3 +62,24 @@ def test_transitions_with_negligible_probability_do_not_exist():
     r = 0
     assert not task.exists[task.move == r][:, 0].any()
     assert task.exists[task.move == r][:, 1].all()
+
+
+@pytest.mark.parametrize("radius,p,fragment", [("3", 0.5, "radius must be an integer >= 1, got '3'"),
+                                               (True, 0.5, "radius must be an integer >= 1, got True"),
+                                               (2, None, "p must be a number in [0, 1], got None")])
+def test_wrong_types_are_refused_naming_the_argument(radius, p, fragment):
+    with pytest.raises(InputError) as error:
+        TrackingTask(radius, p)
+    assert fragment in str(error.value)
+
+
+def test_echoed_values_are_plain_numbers_cut_to_80_characters():
+    with pytest.raises(InputError) as error:
+        radius_for_states(np.int64(100))
+    assert str(error.value).startswith("100 is not") and "np." not in str(error.value)
+    with pytest.raises(InputError) as error:
+        radius_for_states(10**120_000 + 1)
+    assert len(str(error.value)) < 300 and "about 120001 digits" in str(error.value)
+    with pytest.raises(InputError) as error:
+        TrackingTask(2, 0.5, "x" * 1000)
+    assert len(str(error.value)) < 200

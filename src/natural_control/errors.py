@@ -1,5 +1,52 @@
-"""The one exception type for bad user input: the CLI prints its message and exits 2."""
+"""The one exception type for bad user input, and the checks that raise it.
+
+The CLI prints an InputError's message and exits 2. Every message that echoes a value the user
+gave shows it through :func:`echo`, so NumPy scalars read as plain numbers and a huge value is cut.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+from typing import Any
+
+import numpy as np
+
+ECHO_LIMIT = 80
+"""Most characters of a value echoed in a message."""
 
 
 class InputError(ValueError):
     """Bad input, with a one-sentence message saying what was wrong and what would be right."""
+
+
+def echo(value: Any) -> str:
+    """``value`` as a message shows it: strings quoted, NumPy scalars as Python ones, at most
+    :data:`ECHO_LIMIT` characters (a longer one is cut and its length given)."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, int) and value.bit_length() > 4 * ECHO_LIMIT:  # str() of a huge int is slow or refused
+        return f"a number of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    text = repr(value) if isinstance(value, str) else str(value)
+    if len(text) <= ECHO_LIMIT:
+        return text
+    tail = f"... ({len(text)} characters)"
+    return text[: ECHO_LIMIT - len(tail)] + tail
+
+
+def check_integer(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int if it is an integer (not a bool, not a string) >= ``minimum``, else InputError."""
+    integral = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and float(value).is_integer())
+    if isinstance(value, (bool, np.bool_)) or not integral or value < minimum:
+        raise InputError(f"{name} must be an integer >= {minimum}, got {echo(value)}.")
+    return int(value)
+
+
+def check_number(name: str, value: Any, low: float, high: float, *, open_low: bool = False) -> float:
+    """``value`` as a float if it is a real number in ``[low, high]`` (``(low, high]`` with ``open_low``), else InputError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real) or not (
+        (low < value if open_low else low <= value) and value <= high
+    ):
+        interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
+        raise InputError(f"{name} must be a number in {interval}, got {echo(value)}.")
+    return float(value)

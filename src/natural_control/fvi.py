@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .least_squares import make_solver, matvec
+from .errors import InputError, check_integer, check_number, echo
+from .least_squares import check_solver, make_solver, matvec
 from .solvers import choose, evaluate_policy, validate_horizon
 from .task import TrackingTask
 
@@ -43,13 +43,33 @@ class FittedValues:
         return evaluate_policy(task, self.controls, len(self.controls))[0]
 
 
+def check_fraction(fraction: float) -> float:
+    """InputError unless the training fraction is a number in (0, 1]."""
+    return check_number("the training fraction", fraction, 0.0, 1.0, open_low=True)
+
+
+def check_fit_options(solver: str, tol: float, maxit: int) -> None:
+    """InputError for an unknown solver, ``tol`` outside [0, 1] or ``maxit`` below 1."""
+    check_solver(solver)
+    check_number("tol", tol, 0.0, 1.0)
+    check_integer("maxit", maxit, 1)
+
+
 def partial_training_set(task: TrackingTask, fraction: float = PARTIAL_FRACTION) -> np.ndarray:
     """SPEC's partial training set: the first ``floor(fraction n)`` states in state order among
     those with ``a_x >= 0 or a_y >= 0``, topped up in state order from the others."""
-    size = int(np.floor(fraction * task.n_states))
+    size = int(np.floor(check_fraction(fraction) * task.n_states))
     ahead = (task.a >= 0).any(axis=1)
     order = np.concatenate([np.flatnonzero(ahead), np.flatnonzero(~ahead)])
     return np.sort(order[:size])
+
+
+def training_indices(training: Sequence[int] | np.ndarray, n_states: int) -> np.ndarray:
+    """Sorted unique state indices of ``training``; InputError unless they are integers in [0, n)."""
+    train = np.unique(np.asarray(training))
+    if train.size == 0 or not np.issubdtype(train.dtype, np.integer) or train[0] < 0 or train[-1] >= n_states:
+        raise InputError(f"training must list state indices in [0, {n_states}), got {echo(np.asarray(training).tolist())}.")
+    return train
 
 
 def fitted_value_iteration(
@@ -71,6 +91,7 @@ def fitted_value_iteration(
     semantics dead states are always left out). ``progress(1)`` is called after each period.
     """
     validate_horizon(horizon)
+    check_fit_options(solver, tol, maxit)
     per_period = features if isinstance(features, Sequence) else [features] * horizon
     if len(per_period) != horizon:
         raise InputError(f"give one design matrix per period ({horizon}), got {len(per_period)}.")
@@ -79,7 +100,7 @@ def fitted_value_iteration(
             raise InputError(
                 f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}."
             )
-    train = np.arange(task.n_states) if training is None else np.unique(np.asarray(training))
+    train = np.arange(task.n_states) if training is None else training_indices(training, task.n_states)
     train = train[task.allowed[train].any(axis=1)]
     solvers: dict[int, object] = {}
     n = task.n_states

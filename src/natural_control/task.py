@@ -7,12 +7,13 @@ once so that every solver works on whole arrays, never on one state at a time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, check_integer, check_number, echo
 
 MOVES = np.array([(0, 1), (0, 0), (1, 1)])
 """Target moves ``T = [r, s, d]`` in SPEC order."""
@@ -43,25 +44,25 @@ def n_states_for_radius(radius: int) -> int:
 
 def radius_for_states(n_states: int) -> int:
     """The radius whose task has exactly ``n_states`` states, or an InputError naming neighbours."""
-    radius = int(round((np.sqrt(max(n_states, 0) / 3) - 1) / 2))
+    n_states = check_integer("the number of states", n_states, 1)
+    radius = max(0, (math.isqrt(n_states // 3) - 1) // 2)  # exact for integers of any size
     if radius >= 1 and n_states_for_radius(radius) == n_states:
         return radius
     below = max(1, radius if n_states_for_radius(radius) < n_states else radius - 1)
     nearest = sorted({n_states_for_radius(r) for r in (below, below + 1)})
     raise InputError(
-        f"{n_states} is not a valid number of states (3(2R+1)^2 with R >= 1); "
-        f"the nearest valid counts are {' and '.join(map(str, nearest))}."
+        f"{echo(n_states)} is not a valid number of states (3(2R+1)^2 with R >= 1); "
+        f"the nearest valid counts are {' and '.join(map(echo, nearest))}."
     )
 
 
 def validate_parameters(radius: int, p: float, boundary: str = "reference") -> None:
-    """Raise InputError for a radius below 1, ``p`` outside [0, 1] or an unknown boundary."""
-    if not float(radius).is_integer() or radius < 1:
-        raise InputError(f"radius must be an integer >= 1, got {radius}.")
-    if not 0.0 <= p <= 1.0:
-        raise InputError(f"p must lie in [0, 1], got {p}.")
+    """Raise InputError for a radius that is not an integer >= 1, ``p`` that is not a number in
+    [0, 1] or an unknown boundary."""
+    check_integer("radius", radius, 1)
+    check_number("p", p, 0.0, 1.0)
     if boundary not in BOUNDARIES:
-        raise InputError(f"unknown boundary mode {boundary!r}; choose one of {', '.join(BOUNDARIES)}.")
+        raise InputError(f"unknown boundary mode {echo(boundary)}; choose one of {', '.join(BOUNDARIES)}.")
 
 
 @dataclass(frozen=True)
@@ -152,11 +153,11 @@ class TrackingTask:
         """State index of ``(a, b)``; InputError if ``a`` is outside D or ``b`` is not a move."""
         matches = np.flatnonzero((MOVES == np.asarray(b)).all(axis=1))
         if len(matches) == 0:
-            raise InputError(f"{tuple(b)} is not a target move; moves are {[tuple(m) for m in MOVES]}.")
+            raise InputError(f"{echo(tuple(np.asarray(b).tolist()))} is not a target move; moves are {MOVES.tolist()}.")
         ax, ay = a
         if max(abs(ax), abs(ay)) > self.radius:
-            raise InputError(f"position {tuple(a)} lies outside D = {{-{self.radius}..{self.radius}}}^2.")
-        return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + matches[0])
+            raise InputError(f"position {echo(tuple(np.asarray(a).tolist()))} lies outside D = {{-{self.radius}..{self.radius}}}^2.")
+        return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + int(matches[0]))
 
     def state(self, index: int) -> tuple[tuple[int, int], tuple[int, int]]:
         """The ``(a, b)`` pair of a state index."""

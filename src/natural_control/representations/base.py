@@ -7,7 +7,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_integer
 
 
 @runtime_checkable
@@ -49,6 +49,11 @@ class BaseRepresentation:
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
         raise InputError(f"{type(self).__name__} has no aligned form; use extraction 'mosaic'.")
+
+
+def check_seed(seed: int) -> int:
+    """InputError unless the seed of a random representation is an integer >= 0."""
+    return check_integer("the seed (random_state)", seed, 0)
 
 
 def output_array(shape: tuple[int, ...], out: np.ndarray | None) -> np.ndarray:

@@ -9,7 +9,7 @@ import scipy.linalg
 
 from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
+from .base import BaseRepresentation, check_seed, code_patches, crop_to_codes, output_array, place_codes
 from .gabor import gabor_dictionary
 
 _CHUNK_BYTES = 32 * 2**20  # float64 codes computed at once
@@ -30,7 +30,7 @@ class SparseCode(BaseRepresentation):
     def __init__(self, overcompleteness: int = 4, code_size: int = CODE_SIZE, random_state: int = 0):
         self.overcompleteness = overcompleteness
         self.code_size = code_size
-        self.random_state = random_state
+        self.random_state = check_seed(random_state)
 
     @property
     def scale(self) -> int:
