@@ -163,3 +163,35 @@ def test_image_source_from_python():
     rng = np.random.default_rng(4)
     src = ImageSource("mine", [GrayImage.from_array("a", rng.random((40, 40))), GrayImage.from_array("b", rng.random((60, 50)))])
     assert src.capacity(12) == 9 + 16
+
+
+def _png_header(path, width, height):
+    """A PNG that declares its size but holds no pixels: Pillow opens it lazily."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+                     + chunk(b"IEND", b""))
+    return str(path)
+
+
+def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tmp_path, monkeypatch):
+    big = _png_header(tmp_path / "big.png", 14000, 14000)
+    with pytest.raises(InputError, match=r"14000 x 14000 = 196,000,000 pixels, more than the limit of 89,478,485; "
+                                         r"set NATURAL_CONTROL_MAX_PIXELS=196000000"):
+        load_source(big)
+    monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "196000000")
+    with pytest.raises(InputError, match="could not be read"):  # past the limit: read, and found truncated
+        load_source(big)
+    monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "100")
+    with pytest.raises(InputError, match="more than the limit of 100"):
+        load_source(_png(tmp_path / "small.png", np.zeros((20, 20), dtype=np.uint8)))
+
+
+def test_dead_leaves_too_large_for_memory_is_refused_before_drawing():
+    with pytest.raises(InputError, match=r"a 99999999999 x 99999999999 dead-leaves image needs about .* of memory; "
+                                         r"this machine has .* free"):
+        load_source("dead-leaves:99999999999")

@@ -203,3 +203,12 @@ def test_represent_and_images_commands(tmp_path, capsys):
     bad = parser.parse_args(["represent", "--representation", "raw", "--states", "10", "--out", str(tmp_path / "x.txt")])
     with pytest.raises(InputError, match=r"\.npy"):
         bad.func(bad)
+
+
+def test_negative_seed_and_unknown_dtype_are_refused_in_the_api():
+    with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0, got -1"):
+        SparseCode(random_state=-1)
+    with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0, got -1"):
+        design_matrix("builtin:camera", "raw", 27, seed=-1, cache=None)
+    with pytest.raises(InputError, match="dtype must be float32 or float64, not 'foo'"):
+        design_matrix("builtin:camera", "raw", 27, dtype="foo", cache=None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -10,8 +11,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
-from .cli_images import add_images_parser, add_represent_parser
-from .errors import InputError
+from .cli_images import add_force_argument, add_images_parser, add_represent_parser
+from .errors import ECHO_LIMIT, InputError, echo
+from .resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
 from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
@@ -23,6 +25,7 @@ class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
+        message = re.sub(rf"'([^']{{{ECHO_LIMIT - 1},}})'", lambda m: echo(m.group(1)), message)  # argparse echoes values whole
         raise InputError(f"{message} (see '{self.prog} --help').")
 
 
@@ -35,6 +38,7 @@ def add_values_parser(subparsers) -> None:
     parser.add_argument("--p", type=float, required=True, help="target chain parameter in [0, 1]")
     parser.add_argument("--boundary", default="reference", help=f"leaving-D rules: {' or '.join(BOUNDARIES)}")
     parser.add_argument("--out", required=True, help="output CSV file (a JSON manifest is written beside it)")
+    add_force_argument(parser)
     parser.set_defaults(func=values_command)
 
 
@@ -43,10 +47,15 @@ def values_command(args: argparse.Namespace) -> int:
     task = TrackingTask(radius, args.p, args.boundary)
     validate_horizon(args.horizon)
     out = writable_path(args.out)
-    started = time.perf_counter()
-    optimal = dynamic_programming(task, args.horizon).values[0]
-    greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
-    seconds = time.perf_counter() - started
+    n = task.n_states
+    with forced(args.force):
+        Needs(value_tables(n, args.horizon, 2) + n * ROW_BYTES, {out.parent: n * CSV_ROW_BYTES}).check(
+            f"values on {echo(n)} states over {args.horizon} periods")
+    with forced():  # checked above, as a whole
+        started = time.perf_counter()
+        optimal = dynamic_programming(task, args.horizon).values[0]
+        greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
+        seconds = time.perf_counter() - started
     write_csv(out, state_rows(task, optimal=optimal, greedy=greedy), [*STATE_COLUMNS, "optimal", "greedy"])
     write_manifest(
         out.with_suffix(".json"),
@@ -70,6 +79,7 @@ def add_run_parser(subparsers) -> None:
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_force_argument(parser)
     settings = sorted({key for module in EXPERIMENTS.values() for scale in SCALES for key in module.SETTINGS[scale]})
     overrides = parser.add_argument_group("settings", "override any setting of the experiment, same name everywhere "
                                           "(lists comma-separated; states 'ax,ay,bx,by' separated by ';')")
@@ -84,7 +94,8 @@ def run_command(args: argparse.Namespace) -> int:
 
     module = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
-    report(run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress), args.out)
+    with forced(args.force):
+        report(run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress), args.out)
     return 0
 
 
@@ -104,6 +115,7 @@ def add_reproduce_parser(subparsers) -> None:
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--images", help="image source for every experiment (default: each experiment's own)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    add_force_argument(parser)
     parser.set_defaults(func=reproduce_command)
 
 
@@ -121,12 +133,13 @@ def reproduce_command(args: argparse.Namespace) -> int:
             experiments[name] = module
     overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
                  for name, module in experiments.items()}
-    for name, module in experiments.items():  # check every setting before the first long run
-        resolve_settings(module, args.scale, overrides[name])
-    manifests = []
-    for name, module in experiments.items():
-        manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
-        report(manifests[-1], args.out)
+    with forced(args.force):
+        for name, module in experiments.items():  # check every setting before the first long run
+            resolve_settings(module, args.scale, overrides[name])
+        manifests = []
+        for name, module in experiments.items():
+            manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
+            report(manifests[-1], args.out)
     index = write_index(args.out, manifests)
     print(f"index: {index}")
     return 0
@@ -151,6 +164,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("natural-control: error: ran out of memory; ask for less (the estimate before the work refuses "
+              "such requests unless --force is given).", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("natural-control: interrupted; rerun the same command to continue.", file=sys.stderr)

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from .cache import Cache
-from .errors import InputError
+from .errors import InputError, echo
 from .images import load_source
 from .results import writable_path, write_manifest
-from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, get_representation
+from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, design_needs, get_representation
+from .resources import Needs, forced
 
 
 def add_images_argument(parser: argparse.ArgumentParser) -> None:
@@ -21,6 +22,12 @@ def add_images_argument(parser: argparse.ArgumentParser) -> None:
         "--images", default="builtin", metavar="SRC",
         help="image file or folder, builtin, builtin:NAME or dead-leaves:SIDE[:SEED] (default: builtin)",
     )
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    """``--force``: run even where the estimate says memory or disk will not suffice."""
+    parser.add_argument("--force", action="store_true",
+                        help="try even if the memory or disk estimate exceeds what is free")
 
 
 def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -37,6 +44,7 @@ def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     p.add_argument("--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)")
     p.add_argument("--no-cache", action="store_true", help="compute without the disk cache")
     p.add_argument("--out", required=True, metavar="FILE.npy", help="output file")
+    add_force_argument(p)
     p.set_defaults(func=run_represent)
     return p
 
@@ -55,18 +63,22 @@ def add_images_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 def run_represent(args: argparse.Namespace) -> int:
     """Handler of ``represent``: the matrix is written straight into the output file."""
     if Path(args.out).suffix != ".npy":
-        raise InputError(f"--out must name a .npy file, not '{args.out}'.")
+        raise InputError(f"--out must name a .npy file, not {echo(args.out)}.")
     out = writable_path(args.out)
-    source = load_source(args.images)
     rep = get_representation(args.representation, random_state=args.seed)
-    cells = source.cells(args.states, args.patch)  # check the size before opening the file
     cache = None if args.no_cache else Cache(args.cache_dir)
-    shape = (len(cells), (rep.scale * args.patch) ** 2)
+    with forced(args.force):  # the sizes and the memory and disk they need, before opening the file
+        source = load_source(args.images)
+        shape = (args.states, (rep.scale * args.patch) ** 2)
+        matrix_bytes = Needs(disk={out.parent: shape[0] * shape[1] * np.dtype(args.dtype).itemsize})
+        (design_needs(source, rep, args.states, patch=args.patch, extraction=args.extraction, dtype=args.dtype,
+                      cache=cache, allocate=False) + matrix_bytes).check(f"represent with {args.states} states")
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     try:
         matrix = np.lib.format.open_memmap(tmp, mode="w+", dtype=args.dtype, shape=shape)
-        design_matrix(source, rep, args.states, patch=args.patch, extraction=args.extraction,
-                      dtype=args.dtype, cache=cache, out=matrix)
+        with forced():  # checked above, as a whole
+            design_matrix(source, rep, args.states, patch=args.patch, extraction=args.extraction,
+                          dtype=args.dtype, cache=cache, out=matrix)
         matrix.flush()
         del matrix
         os.replace(tmp, out)
@@ -86,7 +98,7 @@ def run_images(args: argparse.Namespace) -> int:
     source = load_source(spec)
     for a in args.patch:
         if a < 1:
-            raise InputError(f"--patch must be positive, not {a}.")
+            raise InputError(f"--patch must be positive, not {echo(a)}.")
     head = "".join(f"  cells@{a:<4}" for a in args.patch)
     print(f"source {source.name}: {len(source.images)} image(s)")
     print(f"{'image':<24}{'height x width':>16}{'used side':>11}{head}")

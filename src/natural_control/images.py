@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import resources
 from functools import lru_cache
@@ -31,7 +34,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from .errors import InputError
+from .errors import InputError, check_integer, echo
+from .resources import DEAD_LEAVES_PIXEL_BYTES, Needs
 
 CODE_SIZE = 12
 """Side ``c`` of the code patches (SPEC section 2)."""
@@ -148,7 +152,7 @@ class ImageSource:
         """``(n_states, 3)`` int array of ``(image_index, row, col)`` in state order."""
         _check_patch(patch)
         if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
-            raise InputError(f"the number of states must be a positive integer, not {n_states!r}.")
+            raise InputError(f"the number of states must be a positive integer, not {echo(n_states)}.")
         n = int(n_states)
         if len(self.images) == 1:
             im = self.images[0]
@@ -189,6 +193,12 @@ class ImageSource:
                 out[sel] = tiles[cells[sel, 1], :, cells[sel, 2], :]
         return out
 
+    def state_cells(self, n_states: int, patch: int) -> np.ndarray:
+        """:meth:`cells` of the first ``n_states`` states, checked against Proposition 1."""
+        cells = self.cells(n_states, patch)
+        self.check_distinct(cells, patch)
+        return cells
+
     def check_distinct(self, cells: np.ndarray, patch: int) -> None:
         """Proposition 1: every state's patch is non-flat and no two are equal, else InputError."""
         flat = self.patches(cells, patch).reshape(len(cells), -1)
@@ -214,7 +224,7 @@ class ImageSource:
 
 def _check_patch(patch: int) -> None:
     if isinstance(patch, bool) or not isinstance(patch, (int, np.integer)) or patch < 1:
-        raise InputError(f"the patch side must be a positive integer number of pixels, not {patch!r}.")
+        raise InputError(f"the patch side must be a positive integer number of pixels, not {echo(patch)}.")
 
 
 def _read_netpbm16(path: Path) -> np.ndarray | None:
@@ -241,13 +251,53 @@ def _read_netpbm16(path: Path) -> np.ndarray | None:
     width, height, maxval = tokens
     if maxval <= 255:
         return None
+    check_pixels(path, height, width)
     channels = 3 if head[:2] == b"P6" else 1
     count = width * height * channels
     data = np.fromfile(path, dtype=">u2", count=count, offset=pos + 1)
     if data.size != count:
-        raise InputError(f"'{path}' is truncated ({data.size} of {count} 16-bit samples); give an intact PGM/PPM file.")
+        raise InputError(f"{echo(str(path))} is truncated ({data.size} of {count} 16-bit samples); give an intact PGM/PPM file.")
     pixels = data.reshape(height, width, channels).squeeze(axis=2) if channels == 1 else data.reshape(height, width, 3)
     return np.round(pixels.astype(np.float64) * (65535 / maxval)).astype(np.uint16)
+
+
+MAX_PIXELS_VARIABLE = "NATURAL_CONTROL_MAX_PIXELS"
+"""Environment variable that sets the most pixels an image file may have (default Pillow's)."""
+DEFAULT_MAX_PIXELS = 89_478_485
+"""Pillow's own limit against decompression bombs (about 0.7 GB of float64 gray pixels)."""
+
+
+def max_pixels() -> int:
+    """The most pixels an image file may have: ``$NATURAL_CONTROL_MAX_PIXELS``, else :data:`DEFAULT_MAX_PIXELS`."""
+    text = os.environ.get(MAX_PIXELS_VARIABLE)
+    if text is None:
+        return DEFAULT_MAX_PIXELS
+    try:
+        return check_integer(MAX_PIXELS_VARIABLE, int(text), 1)
+    except ValueError:
+        raise InputError(f"{MAX_PIXELS_VARIABLE} must be a whole number of pixels >= 1, got {echo(text)}.") from None
+
+
+def check_pixels(path: Path, height: int, width: int) -> None:
+    """InputError if an image of ``height x width`` has more pixels than :func:`max_pixels`."""
+    limit = max_pixels()
+    if height * width > limit:
+        raise InputError(
+            f"{echo(str(path))} is {width} x {height} = {height * width:,} pixels, more than the limit of {limit:,}; "
+            f"set {MAX_PIXELS_VARIABLE}={height * width} to read it anyway."
+        )
+
+
+@contextmanager
+def _open_unchecked(path: Path) -> Iterator[Image.Image]:
+    """The lazily opened image, with Pillow's decompression-bomb check left to :func:`check_pixels`."""
+    previous, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None
+    try:
+        im = Image.open(path)
+    finally:
+        Image.MAX_IMAGE_PIXELS = previous
+    with im:
+        yield im
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -261,8 +311,11 @@ def read_image(path: str | Path) -> np.ndarray:
         if path.suffix.lower() in (".tif", ".tiff"):
             import tifffile
 
-            return np.asarray(tifffile.imread(path, key=0))
-        with Image.open(path) as im:
+            with tifffile.TiffFile(path) as tif:
+                check_pixels(path, *tif.pages[0].shape[:2])
+                return np.asarray(tif.pages[0].asarray())
+        with _open_unchecked(path) as im:
+            check_pixels(path, im.height, im.width)
             im.load()
             if im.mode == "P":
                 im = im.convert("RGBA" if "transparency" in im.info else "RGB")
@@ -275,9 +328,9 @@ def read_image(path: str | Path) -> np.ndarray:
     except InputError:
         raise
     except UnidentifiedImageError:
-        raise InputError(f"'{path}' is not an image file that can be read; give a PNG, JPEG, TIFF or PPM/PGM image.") from None
+        raise InputError(f"{echo(str(path))} is not an image file that can be read; give a PNG, JPEG, TIFF or PPM/PGM image.") from None
     except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise InputError(f"'{path}' could not be read as an image ({exc}); give an intact PNG, JPEG, TIFF or PPM/PGM file.") from None
+        raise InputError(f"{echo(str(path))} could not be read as an image ({exc}); give an intact PNG, JPEG, TIFF or PPM/PGM file.") from None
 
 
 def _builtin(name: str) -> GrayImage:
@@ -296,7 +349,9 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     ``noise``) keeps leaf interiors from being exactly flat, as in a photograph.
     Deterministic for a seed.
     """
-    rng = np.random.default_rng(seed)
+    check_integer("the dead-leaves side", side, CODE_SIZE)
+    Needs(side * side * DEAD_LEAVES_PIXEL_BYTES).check(f"a {side} x {side} dead-leaves image")
+    rng = np.random.default_rng(check_integer("the dead-leaves seed", seed, 0))
     r_max = side / 2
     n_px = side * side
     front = np.full(n_px, np.iinfo(np.int64).max)  # index of the front-most leaf on each pixel
@@ -352,7 +407,7 @@ def _dead_leaves_parameters(spec: str) -> tuple[int, int]:
             raise ValueError
     except ValueError:
         raise InputError(
-            f"'{spec}' is not a valid dead-leaves source; write dead-leaves:SIDE[:SEED] with SIDE >= {CODE_SIZE} "
+            f"{echo(spec)} is not a valid dead-leaves source; write dead-leaves:SIDE[:SEED] with SIDE >= {CODE_SIZE} "
             "pixels and SEED >= 0, e.g. dead-leaves:2844:0."
         ) from None
     return side, seed
@@ -372,15 +427,22 @@ def _generated_source(spec: str) -> ImageSource:
 def check_source(spec: str) -> None:
     """Raise InputError if ``spec`` cannot name a source, without reading or drawing images."""
     if not isinstance(spec, str) or not spec:
-        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {spec!r}.")
+        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {echo(spec)}.")
     if spec.startswith("builtin:"):
         name = spec.split(":", 1)[1]
         if name not in BUILTIN_IMAGES:
-            raise InputError(f"there is no builtin image '{name}'; choose one of {', '.join(BUILTIN_IMAGES)}.")
+            raise InputError(f"there is no builtin image {echo(name)}; choose one of {', '.join(BUILTIN_IMAGES)}.")
     elif spec.startswith("dead-leaves:"):
         _dead_leaves_parameters(spec)
-    elif spec != "builtin" and not Path(spec).expanduser().exists():
-        raise InputError(f"image source '{spec}' is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
+    elif spec != "builtin" and not _exists(spec):
+        raise InputError(f"image source {echo(spec)} is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
+
+
+def _exists(spec: str) -> bool:
+    try:
+        return Path(spec).expanduser().exists()
+    except (OSError, ValueError):  # a name too long for the file system, or with a NUL byte
+        return False
 
 
 def load_source(spec: str) -> ImageSource:
@@ -392,6 +454,6 @@ def load_source(spec: str) -> ImageSource:
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith("."))
         if not files:
-            raise InputError(f"folder '{spec}' holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
+            raise InputError(f"folder {echo(spec)} holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
         return ImageSource(spec, [GrayImage.from_array(p.name, read_image(p)) for p in files])
     return ImageSource(spec, [GrayImage.from_array(path.name, read_image(path))])

@@ -13,7 +13,8 @@ import numpy as np
 from scipy.sparse import identity
 from scipy.sparse.linalg import spsolve
 
-from .errors import InputError
+from .errors import InputError, check_integer, echo
+from .resources import Needs, value_tables
 from .task import CONTROLS, MOVES, TrackingTask
 
 DEAD = -1
@@ -34,8 +35,8 @@ class DynamicProgram:
 
 
 def validate_horizon(horizon: int) -> None:
-    if not float(horizon).is_integer() or horizon < 1:
-        raise InputError(f"horizon must be an integer >= 1, got {horizon}.")
+    """InputError unless ``horizon`` is an integer >= 1."""
+    check_integer("horizon", horizon, 1)
 
 
 def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -48,6 +49,7 @@ def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     """Backward induction over ``horizon`` periods with terminal cost 0."""
     validate_horizon(horizon)
+    Needs(value_tables(task.n_states, horizon)).check(f"dynamic programming on {echo(task.n_states)} states over {horizon} periods")
     values = np.zeros((horizon + 1, task.n_states))
     controls = np.empty((horizon, task.n_states), dtype=np.int8)
     for k in range(horizon - 1, -1, -1):
@@ -91,6 +93,7 @@ def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndar
     inf under constrained semantics; so does a DEAD control.
     """
     validate_horizon(horizon)
+    Needs(value_tables(task.n_states, horizon)).check(f"policy evaluation on {echo(task.n_states)} states over {horizon} periods")
     table = policy_table(policy, horizon, task.n_states)
     values = np.zeros((horizon + 1, task.n_states))
     for k in range(horizon - 1, -1, -1):

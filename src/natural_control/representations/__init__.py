@@ -29,9 +29,10 @@ from typing import Any
 import numpy as np
 
 from ..cache import Cache
-from ..errors import InputError
+from ..errors import InputError, echo
+from ..resources import WORK_BYTES, Needs
 from ..images import GrayImage, ImageSource, load_source
-from .base import BaseRepresentation, Representation
+from .base import BaseRepresentation, Representation, check_seed
 from .raw import Raw
 from .sparse import SparseCode
 from .whitened import Whitened
@@ -44,10 +45,14 @@ __all__ = [
     "Raw",
     "Whitened",
     "SparseCode",
+    "check_dtype",
+    "check_extraction",
     "check_representation",
+    "check_seed",
     "get_representation",
     "representation_image",
     "design_matrix",
+    "design_needs",
 ]
 
 _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
@@ -66,8 +71,25 @@ _DEFAULT = object()  # "use the default disk cache"
 
 def check_representation(name: str) -> None:
     """InputError unless ``name`` is a registered representation."""
-    if name not in _REGISTRY:
-        raise InputError(f"unknown representation '{name}'; choose one of {', '.join(REPRESENTATIONS)}.")
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise InputError(f"unknown representation {echo(name)}; choose one of {', '.join(REPRESENTATIONS)}.")
+
+
+def check_extraction(extraction: str) -> None:
+    """InputError unless ``extraction`` is one of :data:`EXTRACTIONS`."""
+    if not isinstance(extraction, str) or extraction not in EXTRACTIONS:
+        raise InputError(f"unknown extraction {echo(extraction)}; choose one of {', '.join(EXTRACTIONS)}.")
+
+
+def check_dtype(dtype: Any) -> np.dtype:
+    """The NumPy dtype of a design matrix; InputError unless it is float32 or float64."""
+    try:
+        resolved = np.dtype(dtype)
+    except (TypeError, ValueError):
+        resolved = None
+    if resolved not in (np.float32, np.float64):
+        raise InputError(f"dtype must be float32 or float64, not {echo(dtype)}.")
+    return resolved
 
 
 def get_representation(name: str, **params: Any) -> BaseRepresentation:
@@ -76,8 +98,8 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
     check_representation(name)
     cls, fixed = _REGISTRY[name]
     accepted = inspect.signature(cls).parameters
-    if "random_state" not in accepted:
-        params.pop("random_state", None)
+    if "random_state" not in accepted and "random_state" in params:
+        check_seed(params.pop("random_state"))
     unknown = sorted(set(params) - set(accepted) | set(params) & set(fixed))
     if unknown:
         raise InputError(f"representation '{name}' takes no parameter {', '.join(unknown)}; it takes {', '.join(p for p in accepted if p not in fixed)}.")
@@ -113,11 +135,40 @@ def representation_image(
     return cache.get_or_build(parts, (side, side), dtype, build)
 
 
+def design_needs(
+    source: ImageSource,
+    representation: Representation,
+    n_states: int,
+    *,
+    patch: int = 19,
+    extraction: str = "mosaic",
+    dtype: Any = np.float64,
+    cache: Cache | None = None,
+    allocate: bool = True,
+) -> Needs:
+    """Memory and disk that :func:`design_matrix` needs: the matrix (``allocate``: in memory), the
+    patch check, and per image used the representation image (in ``cache``, else in memory) and
+    the transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel)."""
+    cells = source.cells(n_states, patch)
+    itemsize = check_dtype(dtype).itemsize
+    features = (representation.scale * patch) ** 2
+    base = Needs((n_states * features * itemsize if allocate else 0) + 16 * n_states * patch * patch + WORK_BYTES)
+    upscale = 48 * representation.scale**2 if isinstance(representation, Raw) and representation.scale > 1 else 32
+    if extraction == "aligned":
+        return base + Needs(n_states * patch * patch * upscale)
+    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
+    pixels = max(image.usable_side**2 for image in images)
+    held = sum(image.usable_side**2 for image in images) * representation.scale**2 * itemsize
+    if cache is None or getattr(representation, "get_params", None) is None:
+        return base + Needs(held + pixels * upscale)
+    return base + Needs(pixels * upscale, {cache.root: held})
+
+
 def _resolve(representation: str | Representation, seed: int) -> Representation:
     if isinstance(representation, str):
         return get_representation(representation, random_state=seed)
     if not isinstance(getattr(representation, "scale", None), (int, np.integer)) or not callable(getattr(representation, "transform_image", None)):
-        raise InputError(f"{representation!r} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray).")
+        raise InputError(f"{echo(representation)} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray).")
     return representation
 
 
@@ -144,17 +195,15 @@ def design_matrix(
     """
     src = load_source(source) if isinstance(source, str) else source
     if not isinstance(src, ImageSource):
-        raise InputError(f"{source!r} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
-    if extraction not in EXTRACTIONS:
-        raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
-    dtype = np.dtype(dtype)
-    if dtype not in (np.float32, np.float64):
-        raise InputError(f"dtype must be float32 or float64, not {dtype}.")
+        raise InputError(f"{echo(source)} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
+    check_extraction(extraction)
+    dtype = check_dtype(dtype)
     rep = _resolve(representation, seed)
-    cells = src.cells(n_states, patch)
-    src.check_distinct(cells, patch)
     if cache is _DEFAULT:
         cache = Cache()
+    design_needs(src, rep, n_states, patch=patch, extraction=extraction, dtype=dtype, cache=cache,
+                 allocate=out is None).check(f"a design matrix of {n_states} states ({echo(rep)})")
+    cells = src.state_cells(n_states, patch)
     block = rep.scale * patch
     shape = (len(cells), block * block)
     if out is None:
