@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from natural_control.cli import main
@@ -40,12 +41,12 @@ def test_values_accepts_states_and_reports_dead_states(tmp_path):
 @pytest.mark.parametrize("args,fragment", [
     (["values", "--radius", "0", "--horizon", "3", "--p", "0.5"], "radius"),
     (["values", "--radius", "2", "--horizon", "0", "--p", "0.5"], "horizon"),
-    (["values", "--radius", "2", "--horizon", "3", "--p", "1.5"], "p must lie in [0, 1]"),
+    (["values", "--radius", "2", "--horizon", "3", "--p", "1.5"], "p must be a number in [0, 1]"),
     (["values", "--states", "100", "--horizon", "3", "--p", "0.5"], "75 and 147"),
     (["values", "--radius", "2", "--horizon", "3", "--p", "0.5", "--boundary", "open"], "boundary"),
     (["values", "--radius", "2", "--horizon", "3", "--p", "half"], "invalid float"),
     (["run", "nonsense"], "unknown experiment"),
-    (["run", "horizon", "--radius", "x"], "--radius must be int"),
+    (["run", "horizon", "--radius", "x"], "--radius must be an integer"),
     (["run", "discounted", "--seed", "3"], "no setting 'seed'"),
 ])
 def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys, args, fragment):
@@ -114,3 +115,64 @@ def test_bad_image_source_is_refused_before_any_work(tmp_path, capsys):
     assert main(["run", "capacity", "--images", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
     assert "check the path" in capsys.readouterr().err
     assert not (tmp_path / "o" / ".capacity.checkpoint.jsonl").exists()
+
+
+HUGE = "1" * 120_000
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["run", "capacity", "--seed", "-1"], "seed (random_state) must be an integer >= 0, got -1"),
+    (["represent", "--representation", "sparse-x4", "--states", "27", "--seed", "-1"], "seed (random_state) must be"),
+    (["run", "tracking-cost", "--dtype", "foo"], "dtype must be float32 or float64, not 'foo'"),
+    (["run", "horizon", "--p="], "--p must be a comma-separated list of one or more floats, got ''"),
+    (["represent", "--representation", "raw", "--states", "27", "--images", "dead-leaves:99999999999"],
+     "dead-leaves image needs about"),
+    (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
+    (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
+    (["run", "capacity", "--maxit", "0"], "maxit must be an integer >= 1, got 0"),
+    (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
+    (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),
+    (["run", "tracking-cost", "--horizon", "0"], "horizon must be an integer >= 1, got 0"),
+    (["run", "tracking-cost", "--states", "243;21675"], "holds at most 6082 states"),
+    (["run", "horizon", "--radius", HUGE], "(120002 characters)"),
+    (["values", "--radius", HUGE, "--horizon", "3", "--p", "0"], "(120002 characters)"),
+])
+def test_bad_settings_are_refused_in_one_short_line_before_any_output(tmp_path, capsys, args, fragment):
+    out = tmp_path / ("out.csv" if args[0] == "values" else "out.npy" if args[0] == "represent" else "dir")
+    assert main([*args, "--out", str(out), "--no-progress"][: None if args[0] == "run" else -1]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and err.count("\n") == 1 and "Traceback" not in err and len(err) < 400
+    assert not out.exists() or not any(out.iterdir())  # no checkpoint, CSV or partial file
+
+
+def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 2 * 10**9)
+    assert main(["values", "--radius", "1200", "--horizon", "30", "--p", "0", "--out", str(tmp_path / "v.csv")]) == 2
+    assert ("values on 17294403 states over 30 periods needs about 24 GB of memory; this machine has 2 GB free"
+            in capsys.readouterr().err)
+    assert main(["represent", "--images", "dead-leaves:20000", "--representation", "sparse-x64", "--states", "20000",
+                 "--out", str(tmp_path / "r.npy")]) == 2
+    assert "a 20000 x 20000 dead-leaves image needs about 16 GB of memory" in capsys.readouterr().err
+    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 10**4)
+    small = ["values", "--radius", "3", "--horizon", "3", "--p", "0", "--out", str(tmp_path / "s.csv")]
+    assert main(small) == 2 and "needs about" in capsys.readouterr().err
+    assert main([*small, "--force"]) == 0 and (tmp_path / "s.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv", "s.json"]  # nothing from the refusals
+
+
+def test_represent_refuses_a_matrix_larger_than_the_free_disk(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("shutil.disk_usage", lambda path: type("Usage", (), {"free": 10**4})())
+    assert main(["represent", "--representation", "raw", "--states", "27", "--no-cache",
+                 "--out", str(tmp_path / "r.npy")]) == 2
+    assert "represent with 27 states needs about 78 KB of disk under" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_reproduce_checks_every_experiment_before_running_any(tmp_path, capsys):
+    from PIL import Image
+
+    Image.fromarray(np.full((300, 300), 7, dtype=np.uint8)).save(tmp_path / "flat.png")
+    out = tmp_path / "out"
+    assert main(["reproduce", "--images", str(tmp_path / "flat.png"), "--out", str(out), "--no-progress"]) == 2
+    assert "flat (constant)" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())

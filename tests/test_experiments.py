@@ -145,3 +145,18 @@ def test_command_line_values_take_the_shape_of_each_setting():
         resolve_settings(tracking_cost, "quick", {"states": "243"})
     with pytest.raises(InputError, match="must be a state"):
         resolve_settings(horizon, "quick", {"optimal_start": "1,2"})
+
+
+def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch):
+    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 22 * 10**9)
+    resolve_settings(all_initial_states, "paper")  # about 10 GB: the Gram matrix of 21675 states and its factor
+    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 8 * 10**9)
+    with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 10 GB of memory"):
+        resolve_settings(all_initial_states, "paper")
+
+
+def test_api_overrides_of_the_wrong_type_are_refused():
+    with pytest.raises(InputError, match="--radius must be an integer, got True"):
+        resolve_settings(horizon, "quick", {"radius": True})
+    with pytest.raises(InputError, match="--p must be a comma-separated list of one or more floats, got"):
+        resolve_settings(horizon, "quick", {"p": []})

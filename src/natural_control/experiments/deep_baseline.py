@@ -24,9 +24,10 @@ import time
 import numpy as np
 
 from ..env import PIXELS, TrackingEnv
-from ..errors import InputError
+from ..errors import InputError, check_integer, check_number, echo
+from ..images import check_source, load_source
 from ..fvi import fitted_value_iteration
-from ..representations import REPRESENTATIONS, design_matrix
+from ..representations import REPRESENTATIONS, check_seed, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states, validate_parameters
 
@@ -55,16 +56,27 @@ REQUIRES = ("stable_baselines3", "torch")
 def validate(settings: dict) -> None:
     validate_parameters(1, settings["p"], settings["boundary"])
     validate_horizon(settings["horizon"])
+    check_seed(settings["seed"])
+    check_source(settings["images"])
     for n in settings["states"]:
-        radius_for_states(n)
+        task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
+        task.index(*settings["optimal_start"])
+        task.index(*settings["greedy_start"])
+        load_source(settings["images"]).state_cells(n, settings["patch"])
     for name in settings["representations"]:
         if name not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(f"unknown representation {name!r} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}.")
+            raise InputError(f"unknown representation {echo(name)} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}.")
     if settings["fvi_representation"] not in REPRESENTATIONS:
-        raise InputError(f"unknown fvi-representation {settings['fvi_representation']!r}; choose from {', '.join(REPRESENTATIONS)}.")
-    for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size"):
-        if settings[key] < 1:
-            raise InputError(f"{key.replace('_', '-')} must be at least 1, got {settings[key]}.")
+        raise InputError(f"unknown fvi-representation {echo(settings['fvi_representation'])}; choose from {', '.join(REPRESENTATIONS)}.")
+    for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size", "train_freq", "target_update_interval"):
+        check_integer(key.replace("_", "-"), settings[key], 1)
+    for width in settings["net_arch"]:
+        check_integer("every net-arch width", width, 1)
+    check_integer("learning-starts", settings["learning_starts"], 0)
+    check_number("learning-rate", settings["learning_rate"], 0.0, math.inf, open_low=True)
+    check_number("gamma", settings["gamma"], 0.0, 1.0, open_low=True)
+    for key in ("exploration_fraction", "exploration_final_eps"):
+        check_number(key.replace("_", "-"), settings[key], 0.0, 1.0)
 
 
 def units(settings: dict) -> list[dict]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, echo
 from ..plotting import figure
 from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask
@@ -26,9 +26,10 @@ SETTINGS = {"quick": _PAPER, "paper": _PAPER}
 
 
 def validate(settings: dict) -> None:
-    horizon.validate(settings)
+    horizon.check_task(settings, settings["p"], settings["policy_horizon"],
+                       [settings["optimal_start"], settings["greedy_start"]])
     if any(not 0 < a < 1 for a in settings["alpha"]):
-        raise InputError(f"every discount factor alpha must lie in (0, 1), got {settings['alpha']}.")
+        raise InputError(f"every discount factor alpha must lie in (0, 1), got {echo(settings['alpha'])}.")
 
 
 def units(settings: dict) -> list[dict]:

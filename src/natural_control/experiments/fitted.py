@@ -4,31 +4,52 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fvi import fitted_value_iteration
-from ..images import check_source
-from ..least_squares import check_solver
+from ..cache import Cache
+from ..fvi import check_fit_options, check_fraction, fitted_value_iteration
+from ..images import check_source, load_source
 from ..progress import bar
-from ..representations import check_representation, design_matrix
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..task import TrackingTask, validate_parameters
+from ..representations import check_dtype, check_extraction, check_representation, design_matrix, design_needs, get_representation
+from ..resources import ROW_BYTES, Needs, gram_bytes, value_tables
+from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 
 FEASIBLE = 1e6
 """Starts whose optimal value reaches this leave D under reference semantics: infeasible."""
 
 
-def check_fit_settings(images: list[str], representations: list[str], solver: str) -> None:
-    """Image sources, representation names and the solver, checked before any work."""
-    for image in images:
+def check_units(settings: dict, units: list[tuple[str, str, int]], fraction: float = 1.0) -> None:
+    """Every setting of a fitted-VI experiment, then each unit ``(image source, representation,
+    states)``: its states against the source (count and Proposition 1) and the memory and disk its
+    design matrix, fit and value tables need; all before the first unit starts."""
+    validate_horizon(settings["horizon"])
+    check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
+    check_extraction(settings["extraction"])
+    dtype = check_dtype(settings.get("dtype", "float64"))
+    for image, name, n in units:
         check_source(image)
-    for name in representations:
         check_representation(name)
-    check_solver(solver)
+        validate_parameters(radius_for_states(n), settings["p"], settings["boundary"])
+    cache, checked = Cache(), set()
+    for image, name, n in units:
+        source = load_source(image)
+        rep = get_representation(name, random_state=settings["seed"])
+        design = design_needs(source, rep, n, patch=settings["patch"], extraction=settings["extraction"],
+                              dtype=dtype, cache=cache)
+        features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
+        fit = Needs(gram_bytes(trained, features, settings["solver"]) + value_tables(n, settings["horizon"], 4)
+                    + n * ROW_BYTES + (trained * features * dtype.itemsize if trained < n else 0))
+        (design + fit).check(f"fitted value iteration on {n} states ({name}, {image})")
+        if (image, n) not in checked:
+            source.state_cells(n, settings["patch"])
+            checked.add((image, n))
 
 
 def validate(settings: dict) -> None:
-    validate_parameters(settings.get("radius", 1), settings["p"], settings["boundary"])
-    check_fit_settings([settings["images"]], settings.get("representations", [settings.get("representation")]),
-                       settings["solver"])
+    """all-initial-states and partial-training: one unit on the task of ``radius``."""
+    validate_parameters(settings["radius"], settings["p"], settings["boundary"])
+    fraction = check_fraction(settings["fraction"]) if "fraction" in settings else 1.0
+    check_units(settings, [(settings["images"], settings["representation"], n_states_for_radius(settings["radius"]))],
+                fraction)
 
 
 def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from ..plotting import GREEDY, OPTIMAL, figure
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, validate_parameters
+from ..errors import echo
+from ..resources import Needs, value_tables
+from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask
 
 NAME = "horizon"
 TITLE = "Optimal and greedy expected total cost versus horizon"
@@ -20,9 +22,19 @@ _PAPER = {
 SETTINGS = {"quick": _PAPER, "paper": _PAPER}
 
 
+def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> None:
+    """The task at ``radius`` for every ``p``, the horizon, the starts (inside D) and the memory
+    of the exact solvers, before any work."""
+    validate_horizon(horizon)
+    for p in ps:
+        task = TrackingTask(settings["radius"], p, settings["boundary"])
+    for start in starts:
+        task.index(*start)
+    Needs(value_tables(task.n_states, horizon, 2)).check(f"the exact solvers on {echo(task.n_states)} states over {horizon} periods")
+
+
 def validate(settings: dict) -> None:
-    for p in settings["p"]:
-        validate_parameters(settings["radius"], p, settings["boundary"])
+    check_task(settings, settings["p"], settings["horizon"], [settings["optimal_start"], settings["greedy_start"]])
 
 
 def units(settings: dict) -> list[dict]:

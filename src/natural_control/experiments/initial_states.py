@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..plotting import figure
 from ..task import TrackingTask
-from .horizon import horizon_curves
+from .horizon import check_task, horizon_curves
 
 NAME = "initial-states"
 TITLE = "Expected total cost versus horizon from different initial states"
@@ -20,9 +20,7 @@ SETTINGS = {"quick": _PAPER, "paper": _PAPER}
 
 
 def validate(settings: dict) -> None:
-    task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
-    for start in settings["starts"]:
-        task.index(*start)
+    check_task(settings, [settings["p"]], settings["horizon"], settings["starts"])
 
 
 def state_label(start) -> str:

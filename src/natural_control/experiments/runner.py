@@ -16,10 +16,13 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 
 from .. import __version__
-from ..errors import InputError
+from ..errors import InputError, echo
 from ..progress import bar, shown
+from ..resources import forced
 from ..results import save_figure, write_csv, write_manifest, writable_path
 
 SCALES = ("quick", "paper")
@@ -28,15 +31,17 @@ SCALES = ("quick", "paper")
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
     """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere)."""
     if scale not in SCALES:
-        raise InputError(f"unknown scale {scale!r}; choose one of {', '.join(SCALES)}.")
+        raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
     settings = dict(module.SETTINGS[scale])
     for key, value in (overrides or {}).items():
         if key not in settings:
             raise InputError(
-                f"experiment {module.NAME!r} has no setting {key.replace('_', '-')!r}; "
+                f"experiment {module.NAME!r} has no setting {echo(str(key).replace('_', '-'))}; "
                 f"its settings are {', '.join(k.replace('_', '-') for k in settings)}."
             )
         settings[key] = coerce(key, value, settings[key])
+        if not fits(key, settings[key], module.SETTINGS[scale][key]):
+            raise InputError(f"--{key.replace('_', '-')} must be {kind(key, module.SETTINGS[scale][key])}, got {echo(value)}.")
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
@@ -70,15 +75,45 @@ def coerce(key: str, value: Any, default: Any) -> Any:
         if isinstance(default, float):
             return float(value)
     except ValueError:
-        kind = "a comma-separated list" if isinstance(default, list) else type(default).__name__
-        if is_state(key):
-            kind = "a state 'ax,ay,bx,by'"
-        elif key == "starts":
-            kind = "states 'ax,ay,bx,by' separated by ';'"
-        elif isinstance(default, list) and default and isinstance(default[0], list):
-            kind = "comma-separated lists separated by ';'"
-        raise InputError(f"--{key.replace('_', '-')} must be {kind}, got {value!r}.") from None
+        raise InputError(f"--{key.replace('_', '-')} must be {kind(key, default)}, got {echo(value)}.") from None
     return value
+
+
+def kind(key: str, default: Any) -> str:
+    """What a setting holds, in the words of its error messages."""
+    if is_state(key):
+        return "a state 'ax,ay,bx,by'"
+    if key == "starts":
+        return "one or more states 'ax,ay,bx,by' separated by ';'"
+    if isinstance(default, list) and default and isinstance(default[0], list):
+        return "one or more comma-separated lists separated by ';'"
+    if isinstance(default, list):
+        return f"a comma-separated list of one or more {type(default[0]).__name__ if default else 'value'}s"
+    return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}.get(
+        type(default).__name__, type(default).__name__)
+
+
+def fits(key: str, value: Any, default: Any) -> bool:
+    """Whether ``value`` has the type and nesting of the setting's default (lists not empty)."""
+    if is_state(key):
+        return is_state_value(value)
+    if key == "starts":
+        return isinstance(value, list) and len(value) > 0 and all(is_state_value(v) for v in value)
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, (int, float)):
+        number = (int, np.integer) if isinstance(default, int) else (int, float, np.integer, np.floating)
+        return isinstance(value, number) and not isinstance(value, (bool, np.bool_))
+    if isinstance(default, list):
+        return isinstance(value, list) and len(value) > 0 and (not default or all(fits(key, v, default[0]) for v in value))
+    return isinstance(value, type(default))
+
+
+def is_state_value(value: Any) -> bool:
+    """Whether ``value`` is a state ``[[ax, ay], [bx, by]]`` of integers."""
+    pairs = value if isinstance(value, (list, tuple)) and len(value) == 2 else [None]
+    return all(isinstance(pair, (list, tuple)) and len(pair) == 2 and all(
+        isinstance(c, (int, np.integer)) and not isinstance(c, (bool, np.bool_)) for c in pair) for pair in pairs)
 
 
 def is_state(key: str) -> bool:
@@ -149,7 +184,8 @@ def run_experiment(
     started = time.perf_counter()
     units = module.units(settings)
     rows: list[dict] = []
-    with shown(progress), open(checkpoint, "a") as log, bar(units, desc=module.NAME, unit="unit") as units_bar:
+    # validate() checked the memory and disk of every unit, so the units are not refused midway
+    with forced(), shown(progress), open(checkpoint, "a") as log, bar(units, desc=module.NAME, unit="unit") as units_bar:
         for unit in units_bar:
             key = unit_key(unit)
             units_bar.set_postfix_str(", ".join(f"{k}={v}" for k, v in unit.items()), refresh=False)

@@ -9,7 +9,7 @@ import numpy as np
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
 from ..representations import REPRESENTATIONS, design_matrix
-from .fitted import check_fit_settings
+from .fitted import check_units
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
@@ -19,7 +19,7 @@ STORED_RELRES = 1e-6
 def validate(settings: dict) -> None:
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
-    check_fit_settings(settings["images"], settings["representations"], settings["solver"])
+    check_units(settings, [(unit["image"], unit["representation"], unit["states"]) for unit in units(settings)])
 
 
 def units(settings: dict) -> list[dict]:

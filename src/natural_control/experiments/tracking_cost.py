@@ -26,13 +26,14 @@ SETTINGS = {
 
 
 def validate(settings: dict) -> None:
-    fitted.validate(settings)
     if len(settings["states"]) != len(settings["representations"]):
         raise InputError(f"give one group of state counts per representation ({len(settings['representations'])} "
                          f"groups separated by ';'), got {len(settings['states'])}.")
-    for counts in settings["states"]:
-        for n in counts:
-            radius_for_states(n)
+    for n in {n for counts in settings["states"] for n in counts}:
+        task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
+        task.index(*settings["optimal_start"])
+        task.index(*settings["greedy_start"])
+    fitted.check_units(settings, [(settings["images"], unit["representation"], unit["states"]) for unit in units(settings)])
 
 
 def units(settings: dict) -> list[dict]:
