@@ -115,9 +115,11 @@ def fill(folder):
 @pytest.mark.parametrize("out,cache", [("small/phi.npy", "cache"), ("phi.npy", "small")])
 def test_represent_on_a_full_disk_says_how_much_space_it_needs(tmp_path, small_disk, out, cache):
     # a subprocess: before the space was reserved, the memory-mapped write died of SIGBUS
-    result = subprocess.run([*CLI, "represent", "--images", "builtin:camera", "--representation", "whitened",
-                             "--states", "675", "--out", str(tmp_path / out), "--cache-dir", str(tmp_path / cache)],
-                            capture_output=True, text=True)
+    command = [*CLI, "represent", "--images", "builtin:camera", "--representation", "whitened",
+               "--states", "675", "--out", str(tmp_path / out), "--cache-dir", str(tmp_path / cache)]
+    estimated = subprocess.run(command, capture_output=True, text=True)  # refused up front by the estimate
+    assert estimated.returncode == 2 and f"of disk under {small_disk}" in estimated.stderr, estimated.stderr
+    result = subprocess.run([*command, "--force"], capture_output=True, text=True)  # then by the reservation
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     target = tmp_path / out if cache == "cache" else small_disk / "*.npy"
     needed = "1.9 MB" if cache == "cache" else "2.0 MB"  # 675 x 361 doubles; the 504 x 504 image
@@ -128,7 +130,10 @@ def test_represent_on_a_full_disk_says_how_much_space_it_needs(tmp_path, small_d
 @pytest.mark.parametrize("args", [[*VALUES, "--out", "SMALL/v.csv"], ["run", "horizon", "--no-progress", "--out", "SMALL"]])
 def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
     fill(small_disk)
-    assert main([arg.replace("SMALL", str(small_disk)) for arg in args]) == 2
+    args = [arg.replace("SMALL", str(small_disk)) for arg in args]
+    assert main(args) == 2  # refused by the estimate where there is one, else when writing
+    one_line(capsys, "0 bytes free")
+    assert main([*args, "--force"]) == 2  # the estimate passed over: refused when writing
     one_line(capsys, f"in {small_disk}, which has 0 bytes free")
     assert [p.name for p in small_disk.iterdir()] == ["filler"]
 

@@ -114,3 +114,22 @@ def test_expected_next_matches_oracle_on_every_control_that_leaves_d(p):
                 assert got[i, u] == pytest.approx(oracle.q_value(radius, p, "reference", a, m, u, values), rel=1e-14)
                 checked += 1
     assert checked > 4 * (2 * radius + 1)  # every edge of D contributes
+@pytest.mark.parametrize("radius,p,fragment", [("3", 0.5, "radius must be an integer >= 1, got '3'"),
+                                               (True, 0.5, "radius must be an integer >= 1, got True"),
+                                               (2, None, "p must be a number in [0, 1], got None")])
+def test_wrong_types_are_refused_naming_the_argument(radius, p, fragment):
+    with pytest.raises(InputError) as error:
+        TrackingTask(radius, p)
+    assert fragment in str(error.value)
+
+
+def test_echoed_values_are_plain_numbers_cut_to_80_characters():
+    with pytest.raises(InputError) as error:
+        radius_for_states(np.int64(100))
+    assert str(error.value).startswith("100 is not") and "np." not in str(error.value)
+    with pytest.raises(InputError) as error:
+        radius_for_states(10**120_000 + 1)
+    assert len(str(error.value)) < 300 and "about 120001 digits" in str(error.value)
+    with pytest.raises(InputError) as error:
+        TrackingTask(2, 0.5, "x" * 1000)
+    assert len(str(error.value)) < 200

@@ -28,6 +28,7 @@ from typing import Any
 from .. import __version__
 from ..errors import InputError
 from ..progress import bar, shown
+from ..resources import forced
 
 TOPIC = "natural-control-unit-started"
 """Dask event topic on which a worker announces the unit it starts (for the progress bar)."""
@@ -246,7 +247,7 @@ def run_unit_task(module_name: str, settings: dict, unit: dict, blas_threads: in
     from .runner import plain
 
     module = importlib.import_module(module_name)
-    with blas_limit(blas_threads), shown(False):
+    with blas_limit(blas_threads), shown(False), forced():  # the client checked the unit's memory and disk
         return [plain(row) for row in module.run_unit(settings, **unit)]
 
 
