@@ -12,6 +12,7 @@ import numpy as np
 
 from . import __version__
 from .cli_images import add_images_parser, add_represent_parser
+from .claims import COLUMNS as CLAIM_COLUMNS
 from .errors import InputError
 from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
@@ -95,6 +96,17 @@ def report(manifest: dict, out: str) -> None:
         print(f"{name}: up to date in {out} (same settings; delete {name}.json to recompute)")
     else:
         print(f"{name}: wrote {', '.join(manifest['files'])} and {name}.json to {out} ({manifest['seconds']:.1f} s)")
+    for claim in manifest.get("claims", []):
+        if claim["verdict"] != "match":
+            print(f"  {claim['verdict']}: {claim['claim']} (paper {claim['paper']}, measured {claim['measured'] or '-'})")
+    if manifest.get("claims"):
+        print(f"  claims: {verdict_counts(manifest['claims'])}")
+
+
+def verdict_counts(claims: list[dict]) -> str:
+    from .claims import VERDICTS
+
+    return ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in VERDICTS)
 
 
 def add_reproduce_parser(subparsers) -> None:
@@ -113,11 +125,13 @@ def reproduce_command(args: argparse.Namespace) -> int:
     from .experiments.runner import missing_requirements, resolve_settings, run_experiment
     from .report import write_index
 
-    experiments = {}
+    started = time.perf_counter()
+    experiments, skipped = {}, {}
     for name, module in EXPERIMENTS.items():
         missing = missing_requirements(module)
         if missing:
-            print(f"{name}: skipped, it needs {', '.join(missing)} (pip install 'natural-control[deep]')")
+            skipped[name] = f"it needs {', '.join(missing)}: pip install 'natural-control[deep]'"
+            print(f"{name}: skipped, {skipped[name]}")
         else:
             experiments[name] = module
     overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
@@ -128,7 +142,12 @@ def reproduce_command(args: argparse.Namespace) -> int:
     for name, module in experiments.items():
         manifests.append(run_experiment(module, args.out, args.scale, overrides[name], progress=not args.no_progress))
         report(manifests[-1], args.out)
-    index = write_index(args.out, manifests)
+    claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
+    out = writable_path(args.out, directory=True)
+    write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
+    write_manifest(out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv"], claims=claims)
+    index = write_index(out, manifests, scale=args.scale, skipped=skipped, seconds=time.perf_counter() - started)
+    print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
     return 0
 

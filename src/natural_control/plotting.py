@@ -27,3 +27,9 @@ def figure(ncols: int = 1, width: float = 5.5, height: float = 4.0):
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False, layout="constrained")
     return fig, list(axes.ravel())
+
+
+def legend_outside(fig, ax, **kwargs):
+    """The curves of ``ax`` in one legend below the figure's axes, where it covers no data."""
+    handles, labels = ax.get_legend_handles_labels()
+    return fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3), **kwargs)

@@ -56,14 +56,18 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     return DynamicProgram(values, controls)
 
 
+def greedy_scores(task: TrackingTask) -> np.ndarray:
+    """The expected next-period cost ``E|a + u - b2|^2`` of every state and control, shape (n, 3)."""
+    nxt = task.a[:, None, None, :] + CONTROLS[None, :, None, :] - MOVES[None, None, :, :]
+    return (task.probabilities[:, None, :] * (nxt**2).sum(axis=-1)).sum(axis=2)
+
+
 def greedy_controls(task: TrackingTask) -> np.ndarray:
-    """The greedy policy: minimise the expected next-period cost ``E|a + u - b2|^2``.
+    """The greedy policy: minimise ``greedy_scores``.
 
     Reference semantics ignore D altogether; constrained mode chooses among allowed controls.
     """
-    nxt = task.a[:, None, None, :] + CONTROLS[None, :, None, :] - MOVES[None, None, :, :]
-    expected = (task.probabilities[:, None, :] * (nxt**2).sum(axis=-1)).sum(axis=2)
-    return choose(np.where(task.allowed, expected, np.inf))[0]
+    return choose(np.where(task.allowed, greedy_scores(task), np.inf))[0]
 
 
 def policy_table(policy: Policy, horizon: int, n_states: int) -> np.ndarray:

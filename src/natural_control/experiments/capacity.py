@@ -1,11 +1,13 @@
-"""Figure 'result2' and table t1: storage capacity of each code (361-pixel patches)."""
+"""Figure 'result2' (Figure 4) and table t1 (Table 1): storage capacity of each code (361-pixel patches)."""
 
 from __future__ import annotations
 
+from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import COLUMNS, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "capacity"
+PAPER = "Figure 4, Table 1"
 TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
 _COMMON = {
     "patch": 19, "horizon": 1, "p": 0.0, "boundary": "reference", "extraction": "mosaic",
@@ -33,3 +35,27 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
         table.append({"representation": name, "states": int(best),
                       "iterations": float(iters[states == best][0]) if stored.any() else float("nan")})
     return {"table1": (table, TABLE_COLUMNS)}
+
+
+def _table1(name: str, states: int, iterations: int) -> list[Claim]:
+    """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``."""
+    return [
+        Claim(f"Table 1: {name} stores {states} cost-to-go values (361-pixel patches)", True,
+              at_count(name, states, "stored"), fitted=True),
+        Claim(f"Table 1: {name} stores {states} values in {iterations} least-squares iterations", iterations,
+              at_count(name, states, "iterations"), tolerance=0.25, relative=True, fitted=True),
+    ]
+
+
+CLAIMS = [
+    *_table1("whitened", 243, 177),
+    Claim("whitened (361 features) cannot store 363 cost-to-go values", False, at_count("whitened", 363, "stored"),),
+    *_table1("sparse-x4", 1323, 2963),
+    *_table1("sparse-x16", 5043, 4527),
+    *_table1("sparse-x64", 19683, 9679),
+    *_table1("sparse-x64", 21675, 20009),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    return storage.caption(tables, settings, "Table 1 lists the largest count each code stores.")

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from ..env import PIXELS, TrackingEnv
+from ..claims import state_label
 from ..errors import InputError
 from ..fvi import fitted_value_iteration
 from ..representations import REPRESENTATIONS, design_matrix
@@ -31,6 +32,7 @@ from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, val
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states, validate_parameters
 
 NAME = "deep-baseline"
+PAPER = "not in the paper (a deep-RL baseline)"
 TITLE = "DQN against fitted value iteration and the exact optimum"
 COLUMNS = ["agent", "representation", "states", "expected_cost", "optimal", "greedy", "train_seconds", "env_steps"]
 _COMMON = {
@@ -184,3 +186,11 @@ def plot(rows: list[dict], settings: dict):
     cost_ax.legend(loc="upper left", fontsize=8)
     fig.suptitle(TITLE)
     return fig
+
+
+def caption(tables: dict, settings: dict) -> str:
+    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}), by exact policy "
+            f"evaluation, of DQN ({settings['dqn_steps']} steps) and fitted VI ({settings['fvi_representation']}) "
+            f"policies from {state_label(settings['optimal_start'])}, beside the exact optimal policy from the same "
+            f"start and the exact greedy policy from {state_label(settings['greedy_start'])}; right: training time. "
+            "A learned policy that can leave D is marked 'leaves D' (cost inf).")

@@ -4,19 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..claims import Claim, state_label
 from ..errors import InputError
-from ..plotting import figure
+from ..plotting import figure, legend_outside
 from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask
 from . import horizon
 
 NAME = "discounted"
+PAPER = "Appendix A3"
 TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
 COLUMNS = ["p", "alpha", "optimal", "greedy", "ratio", "closed_form", "limit"]
 _PAPER = {
     "radius": 4,
     "p": [0.0, 0.25, 0.5, 0.75, 0.9],
-    "alpha": [round(a, 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99],
+    "alpha": [round(float(a), 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99, 0.9999],
     "policy_horizon": 300,
     "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
     "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
@@ -62,6 +64,39 @@ def plot(rows: list[dict], settings: dict):
                 label=f"p = {p:g}")
     ax.plot([], [], "k-", lw=1.2, label=r"closed form $\alpha + \alpha^2/(1-\alpha p)$")
     ax.plot([], [], "ko", mfc="none", label="policy evaluation")
-    ax.set(title=TITLE, xlabel=r"discount factor $\alpha$", ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$")
-    ax.legend(loc="upper left")
+    starts = (f"greedy from $i^G_1$ = {state_label(settings['greedy_start'])} / "
+              f"optimal from $i^*_1$ = {state_label(settings['optimal_start'])}")
+    ax.set(title=f"{TITLE}\n{starts}", xlabel=r"discount factor $\alpha$", ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$")
+    legend_outside(fig, ax)
     return fig
+
+
+def _worst_gap(tables) -> float | None:
+    """Largest relative gap between policy evaluation and the closed form over all p and alpha."""
+    return max((abs(r["ratio"] / r["closed_form"] - 1) for r in tables["rows"]), default=None)
+
+
+def _near_one(p: float):
+    """Reader: the evaluated ratio at p and the largest alpha."""
+    def read(tables):
+        mine = [r for r in tables["rows"] if r["p"] == p]
+        return max(mine, key=lambda r: r["alpha"])["ratio"] if mine else None
+    return read
+
+
+CLAIMS = [
+    Claim("the discounted ratio greedy/optimal is alpha + alpha^2/(1 - alpha p) for every p and alpha "
+          "(largest relative gap)", 0, _worst_gap, tolerance=1e-9),
+    Claim("as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 2 at p=0 (alpha = 0.9999)", 2, _near_one(0.0),
+          tolerance=1e-3, relative=True),
+    Claim("as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 5 at p=0.75 (alpha = 0.9999)", 5, _near_one(0.75),
+          tolerance=1e-3, relative=True),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    return (f"Discounted infinite-horizon cost of the stationary greedy policy from "
+            f"{state_label(settings['greedy_start'])} over that of the stationary optimal policy from "
+            f"{state_label(settings['optimal_start'])} (R = {settings['radius']}), as in the appendix: circles by "
+            "exact policy evaluation, lines the closed form. The circles should lie on the lines and approach "
+            "1 + 1/(1-p) as alpha -> 1.")

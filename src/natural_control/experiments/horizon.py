@@ -1,14 +1,19 @@
-"""Figure 'result5': optimal versus greedy expected total cost as the horizon grows."""
+"""Figure 'result5' (Figure 5) and tables t2, t3: optimal versus greedy expected total cost as
+the horizon grows, and the stationary policies on their three-state cycles."""
 
 from __future__ import annotations
 
-from ..plotting import GREEDY, OPTIMAL, figure
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, validate_parameters
+import numpy as np
+
+from ..claims import Claim, at, state_label
+from ..plotting import GREEDY, OPTIMAL, figure, legend_outside
+from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores
+from ..task import CONTROLS, GREEDY_START, OPTIMAL_START, TrackingTask, validate_parameters
 
 NAME = "horizon"
+PAPER = "Figure 5, Tables 2 and 3"
 TITLE = "Optimal and greedy expected total cost versus horizon"
-COLUMNS = ["p", "horizon", "optimal", "greedy"]
+COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start"]
 _PAPER = {
     "radius": 4,
     "p": [0.0, 1.0],
@@ -16,12 +21,16 @@ _PAPER = {
     "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
     "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
     "boundary": "reference",
+    "policy_p": 0.0,
 }
 SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
+GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
+TABLE_COLUMNS = ["state", "control", "cost"]
 
 
 def validate(settings: dict) -> None:
-    for p in settings["p"]:
+    for p in [*settings["p"], settings.get("policy_p", 0.0)]:
         validate_parameters(settings["radius"], p, settings["boundary"])
 
 
@@ -29,31 +38,114 @@ def units(settings: dict) -> list[dict]:
     return [{"p": p} for p in settings["p"]]
 
 
-def horizon_curves(task: TrackingTask, horizon: int, optimal_start, greedy_start) -> list[tuple[float, float]]:
-    """(optimal, greedy) total cost for every horizon 1..N from one backward pass each.
-
-    The task is time-invariant, so the cost-to-go at period k of an N-period problem is the
-    value of an (N - k)-period problem.
-    """
-    optimal = dynamic_programming(task, horizon).values[:, task.index(*optimal_start)]
-    greedy = evaluate_policy(task, greedy_controls(task), horizon)[:, task.index(*greedy_start)]
-    return [(optimal[horizon - h], greedy[horizon - h]) for h in range(1, horizon + 1)]
+def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[float, ...]]:
+    """(optimal from ``starts[0]``, greedy from ``starts[1]``, optimal from ``starts[2]``, ...)
+    total cost for every horizon 1..N from one backward pass each: the task is time-invariant,
+    so the cost-to-go at period k of an N-period problem is the value of an (N - k)-period one."""
+    values = (dynamic_programming(task, horizon).values, evaluate_policy(task, greedy_controls(task), horizon))
+    columns = [values[j % 2][:, task.index(*start)] for j, start in enumerate(starts)]
+    return [tuple(float(c[horizon - h]) for c in columns) for h in range(1, horizon + 1)]
 
 
 def run_unit(settings: dict, p: float) -> list[dict]:
     task = TrackingTask(settings["radius"], p, settings["boundary"])
-    curves = horizon_curves(task, settings["horizon"], settings["optimal_start"], settings["greedy_start"])
-    return [{"p": p, "horizon": h, "optimal": o, "greedy": g} for h, (o, g) in enumerate(curves, start=1)]
+    curves = horizon_curves(task, settings["horizon"], settings["optimal_start"], settings["greedy_start"],
+                            settings["greedy_start"])
+    return [{"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og}
+            for h, (o, g, og) in enumerate(curves, start=1)]
+
+
+def control_label(u: int) -> str:
+    return "({},{})".format(*CONTROLS[u])
+
+
+def policy_table(task: TrackingTask, scores: np.ndarray, cycle) -> list[dict]:
+    """State, every control attaining the minimum of ``scores`` (ties joined by ' or ') and g."""
+    table = []
+    for state in cycle:
+        i = task.index(*state)
+        best = np.flatnonzero(np.isclose(scores[i], scores[i].min(), rtol=1e-12, atol=1e-12))
+        table.append({"state": state_label(state), "control": " or ".join(control_label(u) for u in best),
+                      "cost": float(task.cost[i])})
+    return table
+
+
+def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
+    """table2.csv and table3.csv: the optimal (period 0 of an N-period problem) and greedy
+    policy on their cycles, with every tied control."""
+    task = TrackingTask(settings["radius"], settings["policy_p"], settings["boundary"])
+    values = dynamic_programming(task, settings["horizon"]).values
+    optimal = task.expected_next(values[1])
+    return {"table2": (policy_table(task, optimal, OPTIMAL_CYCLE), TABLE_COLUMNS),
+            "table3": (policy_table(task, greedy_scores(task), GREEDY_CYCLE), TABLE_COLUMNS)}
+
+
+def _ratio_gap(tables) -> float | None:
+    """Largest |greedy - (N - 1) optimal| over the horizons at p = 1 (None without p = 1)."""
+    mine = [r for r in tables["rows"] if r["p"] == 1.0]
+    return max(abs(r["greedy"] - (r["horizon"] - 1) * r["optimal"]) for r in mine) if mine else None
+
+
+def _step(column: str, p: float, n: int):
+    """Reader: increase of ``column`` over the last three periods up to horizon n."""
+    def read(tables):
+        now, before = at(column, p=p, horizon=n)(tables), at(column, p=p, horizon=n - 3)(tables)
+        return None if now is None or before is None else now - before
+    return read
+
+
+CLAIMS = [
+    Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, at("optimal", p=0.0, horizon=30)),
+    Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, at("greedy", p=0.0, horizon=30)),
+    Claim("optimal cost 1 at N=30, p=1 (R=4, from ((0,1),(0,0)))", 1, at("optimal", p=1.0, horizon=30)),
+    Claim("greedy cost 29 at N=30, p=1 (R=4, from ((0,0),(0,0)))", 29, at("greedy", p=1.0, horizon=30)),
+    Claim("at p=0 the optimal cost grows by one every three periods (N=27 to 30)", 1, _step("optimal", 0.0, 30)),
+    Claim("at p=0 the greedy cost grows by two every three periods (N=27 to 30)", 2, _step("greedy", 0.0, 30)),
+    Claim("at p=1 greedy costs N-1 times optimal for N=1..30 (largest gap)", 0, _ratio_gap),
+    Claim("from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0", 20,
+          at("optimal_at_greedy_start", p=0.0, horizon=30), ours=True,
+          note="the figure's gap compares two different starts"),
+    Claim("from ((0,0),(0,0)) greedy is optimal: 29 at N=30, p=1", 29,
+          at("optimal_at_greedy_start", p=1.0, horizon=30), ours=True,
+          note="the figure's gap compares two different starts"),
+    *[Claim(f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}", u,
+            at("control", "table2", state=state_label(s))) for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))],
+    *[Claim(f"Table 2: the cost per period at {state_label(s)} is {g}", g,
+            at("cost", "table2", state=state_label(s))) for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))],
+    Claim("Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
+          "(1,0) or (0,1)", at("control", "table2", state="((0,0),(0,1))"), ours=True,
+          note="the paper lists (0,1); both attain the minimum"),
+    *[Claim(f"Table 3: the greedy control at {state_label(s)} is {u}", u,
+            at("control", "table3", state=state_label(s))) for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))],
+    Claim("Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
+          "(1,0) or (0,1)", at("control", "table3", state="((0,0),(0,0))"), ours=True,
+          note="both reach distance 1 after the diagonal move"),
+    *[Claim(f"Table 3: the cost per period at {state_label(s)} is {g}", g,
+            at("cost", "table3", state=state_label(s))) for s, g in zip(GREEDY_CYCLE, (0, 1, 1))],
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
+    return (f"Expected total cost over N = 1..{settings['horizon']} periods (R = {settings['radius']}): the optimal "
+            f"policy from {o} (circles), the greedy policy from {g} (pluses), as in the paper, and the optimal "
+            f"policy from the greedy start {g} (line). The two starts are the first states of the stationary "
+            f"cycles of Tables 2 and 3; from {g} greedy is optimal at p = 0 and p = 1, so the gap between circles "
+            "and pluses is a difference of starts, not of policies. Tables 2 and 3 list every tied control.")
 
 
 def plot(rows: list[dict], settings: dict):
     ps = settings["p"]
-    fig, axes = figure(len(ps), width=4.5)
+    o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
+    fig, axes = figure(len(ps), width=4.2)
     for ax, p in zip(axes, ps):
         mine = [row for row in rows if row["p"] == p]
-        ax.plot([r["horizon"] for r in mine], [r["optimal"] for r in mine], **OPTIMAL)
-        ax.plot([r["horizon"] for r in mine], [r["greedy"] for r in mine], **GREEDY)
+        h = [r["horizon"] for r in mine]
+        ax.plot(h, [r["optimal_at_greedy_start"] for r in mine], "-", color="0.6", lw=1.5, zorder=0,
+                label=f"optimal from {g}")
+        ax.plot(h, [r["optimal"] for r in mine], **{**OPTIMAL, "label": f"optimal from {o}"})
+        ax.plot(h, [r["greedy"] for r in mine], **{**GREEDY, "label": f"greedy from {g}"})
         ax.set(title=f"p = {p:g}", xlabel="horizon N (time periods)", ylabel="expected total cost")
-        ax.legend(title=f"R = {settings['radius']}", loc="upper left")
+    legend_outside(fig, axes[0], title=f"R = {settings['radius']}")
     fig.suptitle(TITLE)
     return fig

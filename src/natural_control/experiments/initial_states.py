@@ -1,12 +1,14 @@
-"""Figure 'result6': optimal and greedy cost versus horizon from several initial states."""
+"""Figure 'result6' (Figure 6): optimal and greedy cost versus horizon from several initial states."""
 
 from __future__ import annotations
 
-from ..plotting import figure
+from ..claims import Claim, state_label
+from ..plotting import figure, legend_outside
 from ..task import TrackingTask
 from .horizon import horizon_curves
 
 NAME = "initial-states"
+PAPER = "Figure 6"
 TITLE = "Expected total cost versus horizon from different initial states"
 COLUMNS = ["start", "ax", "ay", "bx", "by", "horizon", "optimal", "greedy"]
 _PAPER = {
@@ -23,11 +25,6 @@ def validate(settings: dict) -> None:
     task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
     for start in settings["starts"]:
         task.index(*start)
-
-
-def state_label(start) -> str:
-    (ax, ay), (bx, by) = start
-    return f"(({ax},{ay}),({bx},{by}))"
 
 
 def units(settings: dict) -> list[dict]:
@@ -54,5 +51,29 @@ def plot(rows: list[dict], settings: dict):
         ax.plot(h, [r["greedy"] for r in mine], "+--", color=colour, ms=6, label=f"greedy {start}")
     ax.set(title=f"{TITLE}\n(p = {settings['p']:g}, R = {settings['radius']})",
            xlabel="horizon N (time periods)", ylabel="expected total cost")
-    ax.legend(ncols=2, loc="upper left")
+    legend_outside(fig, ax)
     return fig
+
+
+def greedy_optimal_until(start: str):
+    """Reader: the longest horizon up to which greedy costs the optimal amount from ``start``."""
+    def read(tables) -> int | None:
+        mine = sorted((r["horizon"], r["greedy"] - r["optimal"]) for r in tables["rows"] if r["start"] == start)
+        gaps = [gap > 1e-9 for _, gap in mine]
+        return None if not mine else (mine[gaps.index(True) - 1][0] if True in gaps else mine[-1][0])
+    return read
+
+
+CLAIMS = [
+    Claim("from ((4,0),(0,0)) (top pair, p=0) the policies reach the stationary cycle around N=14: greedy is "
+          "optimal up to that horizon", 14, greedy_optimal_until("((4,0),(0,0))"), tolerance=1,
+          note="the paper says 'around 14'"),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    starts = ", ".join(state_label(s) for s in settings["starts"])
+    return (f"Expected total cost of the optimal (circles, solid) and greedy (pluses, dashed) policies over "
+            f"N = 1..{settings['horizon']} at p = {settings['p']:g}, both from the same start, one colour per start: "
+            f"{starts}. Far from the target greedy is optimal; the curves part once the tracker reaches "
+            "the stationary cycle of Tables 2 and 3, later for starts further away.")

@@ -1,11 +1,13 @@
-"""Figure 'result1': least-squares iterations to store n cost-to-go values (400-pixel patches)."""
+"""Figure 'result1' (Figure 3): least-squares iterations to store n cost-to-go values (400-pixel patches)."""
 
 from __future__ import annotations
 
+from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import COLUMNS, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "iterations"
+PAPER = "Figure 3"
 TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
 _COMMON = {
     "representations": ["raw", "raw-x4", "whitened", "sparse-x4"],
@@ -20,3 +22,17 @@ SETTINGS = {
 
 def plot(rows: list[dict], settings: dict):
     return storage.plot(rows, settings, TITLE)
+
+
+CLAIMS = [
+    Claim("sparse-x4 stores 1323 cost-to-go values with 400-pixel patches", True,
+          at_count("sparse-x4", 1323, "stored"), fitted=True),
+    Claim("sparse-x4 stores them in 2701 least-squares iterations", 2701, at_count("sparse-x4", 1323, "iterations"),
+          tolerance=0.25, relative=True, fitted=True),
+    Claim("raw-x4 stores fewer than 400 cost-to-go values", 400, best_stored("raw-x4"), compare="<",
+          requires={"representations": ["raw-x4"], "radius": [5, 6]}, fitted=True),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    return storage.caption(tables, settings, "Figure 3 uses 400-pixel patches for legibility at small n.")

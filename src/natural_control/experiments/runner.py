@@ -2,7 +2,8 @@
 
 An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SETTINGS`` (one plain
 dict per scale), ``units(settings)`` (the sweep, a list of keyword dicts),
-``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``. Finished
+``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``; optionally
+``tables(rows, settings)`` (derived tables) and ``CLAIMS`` (see ``claims``). Finished
 units are appended to a checkpoint file, so an interrupted run continues where it stopped.
 """
 
@@ -18,6 +19,7 @@ from typing import Any
 
 
 from .. import __version__
+from ..claims import check
 from ..errors import InputError
 from ..progress import bar, shown
 from ..results import save_figure, write_csv, write_manifest, writable_path
@@ -162,6 +164,7 @@ def run_experiment(
     seconds = time.perf_counter() - started
     manifest = {
         "experiment": module.NAME,
+        "paper": module.PAPER,
         "title": module.TITLE,
         "scale": scale,
         "settings": settings,
@@ -173,6 +176,9 @@ def run_experiment(
         write_csv(out_dir / f"{name}.csv", table, columns)
         write_manifest(out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": module.NAME})
         manifest["files"].append(f"{name}.csv")
+    tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
+    manifest["caption"] = module.caption(tables, settings)
+    manifest["claims"] = check(getattr(module, "CLAIMS", []), module.NAME, tables, settings, module.SETTINGS["paper"])
     stem = out_dir / module.NAME
     write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
     save_figure(module.plot(rows, settings), stem.with_suffix(".png"))

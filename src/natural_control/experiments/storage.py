@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..claims import format_setting
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
 from ..representations import REPRESENTATIONS, design_matrix
@@ -55,6 +56,35 @@ def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.
         stored = np.array([all(r["stored"] for r in mine if r["states"] == n) for n in states])
         curves[name] = (states, iters, stored)
     return curves
+
+
+def at_count(name: str, states: int, what: str):
+    """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``."""
+    def read(tables):
+        curve = mean_curves(tables["rows"]).get(name)
+        if curve is None or states not in curve[0]:
+            return None
+        j = list(curve[0]).index(states)
+        return bool(curve[2][j]) if what == "stored" else float(curve[1][j])
+    return read
+
+
+def best_stored(name: str):
+    """Reader: the largest count ``name`` stores by every image in the sweep (0 if none)."""
+    def read(tables):
+        curve = mean_curves(tables["rows"]).get(name)
+        return None if curve is None else int(curve[0][curve[2]].max(initial=0))
+    return read
+
+
+def caption(tables: dict, settings: dict, extra: str) -> str:
+    images = settings["images"]
+    return (f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
+            f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
+            f"patches, {'averaged over ' + str(len(images)) + ' image sources' if len(images) > 1 else 'on ' + images[0]}"
+            f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
+            f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
+            f"features, the most values it can store. {extra}")
 
 
 def plot(rows: list[dict], settings: dict, title: str):

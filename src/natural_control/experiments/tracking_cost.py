@@ -1,16 +1,18 @@
-"""Figure 'result3': cost of fitted value iteration at the largest count each code stores and
+"""Figure 'result3' (Figure 7): cost of fitted value iteration at the largest count each code stores and
 the next one, beside the exact optimal and greedy costs."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..claims import Claim, state_label
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from ..errors import InputError
 from . import fitted
 from .fitted import costs
 
 NAME = "tracking-cost"
+PAPER = "Figure 7"
 TITLE = "Expected total cost of tracking versus number of states"
 COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
 _COMMON = {"horizon": 30, "p": 0.75, "boundary": "reference", "patch": 19, "extraction": "mosaic",
@@ -63,5 +65,41 @@ def plot(rows: list[dict], settings: dict):
     ax.set_xticks(x, labels, fontsize=8)
     ax.set(xlabel="representation and number of states", ylabel="expected total cost",
            title=f"{TITLE}\nN = {settings['horizon']}, p = {settings['p']:g}")
-    ax.legend(loc="upper left")
+    handles, names = ax.get_legend_handles_labels()
+    starts = {"fitted VI": "optimal_start", "exact optimal": "optimal_start", "exact greedy": "greedy_start"}
+    fig.legend(handles, [f"{n} from {state_label(settings[starts[n]])}" for n in names], loc="outside lower center",
+               ncols=3)
     return fig
+
+
+def ratio(column: str, representation: str, states: int):
+    """Reader: fitted cost over ``column`` (optimal or greedy) at one representation and state count."""
+    def read(tables):
+        row = next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
+        return None if row is None else row["fitted"] / row[column]
+    return read
+
+
+def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
+    claims = [Claim(f"fitted VI with {name} is optimal at {stored} states (N=30, p=0.75)", 1,
+                    ratio("optimal", name, stored), tolerance=1e-6, relative=True, fitted=True)]
+    if beyond:
+        claims.append(Claim(f"fitted VI with {name} costs more than greedy at {beyond} states", 1,
+                            ratio("greedy", name, beyond), compare=">", fitted=True))
+    return claims
+
+
+CLAIMS = [
+    *_optimal_until("whitened", 243, 363),
+    *_optimal_until("sparse-x4", 1323, 1587),
+    *_optimal_until("sparse-x16", 5547, 6075),
+    *_optimal_until("sparse-x64", 21675, None),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}) of the fitted-VI "
+            f"policy (bars) and the exact optimal policy (circles), both from {state_label(settings['optimal_start'])}"
+            f", and of the exact greedy policy from {state_label(settings['greedy_start'])} (dashes), as in the paper. "
+            "Each code is run at the largest state count it stores and the next one: a bar on the circle is optimal, "
+            f"a bar above the dash is worse than greedy. Codes run: {', '.join(settings['representations'])}.")

@@ -1,0 +1,150 @@
+"""Claims: the paper's numbers (and our own findings) checked against a run's rows.
+
+Each experiment lists its claims as data, ``CLAIMS = [Claim(...), ...]``: the sentence, the
+expected value, the tolerance and how to read the measured value from the experiment's
+tables (``{"rows": rows, **tables}``). ``check`` turns them into rows of ``claims.csv``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+COLUMNS = ["claim", "experiment", "paper", "measured", "tolerance", "verdict", "note"]
+VERDICTS = ("match", "differs", "not-run")
+PAPER_IMAGES = "the paper averages 48 Geisler-Perry images"
+
+Tables = Mapping[str, list[dict]]
+Value = float | int | str | None
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One checkable statement.
+
+    ``read(tables)`` gives the measured value, ``None`` when the run holds no such value.
+    Numbers match within ``tolerance`` (relative if ``relative``), or one-sided for
+    ``compare`` ``">"``/``"<"``; a text matches when ``paper`` is one of its alternatives
+    separated by ``" or "`` (tied controls). ``requires`` names settings the claim needs
+    (a list setting must contain the values, any other must equal it); ``fitted`` marks a
+    claim about a fitted network, whose result depends on the images; ``ours`` a finding of
+    this package rather than the paper's.
+    """
+
+    text: str
+    paper: float | str
+    read: Callable[[Tables], Value]
+    tolerance: float = 0.0
+    relative: bool = False
+    compare: str = "="
+    requires: dict[str, Any] = field(default_factory=dict)
+    fitted: bool = False
+    ours: bool = False
+    note: str = ""
+
+
+def at(column: str, table: str = "rows", **where: Any) -> Callable[[Tables], Value]:
+    """Reader: ``column`` of the one row of ``table`` whose fields equal ``where`` (None if none)."""
+
+    def read(tables: Tables) -> Value:
+        found = [r[column] for r in tables.get(table, []) if all(r.get(k) == v for k, v in where.items())]
+        return found[0] if len(found) == 1 else None
+
+    return read
+
+
+def state_label(state) -> str:
+    """``((ax,ay),(bx,by))`` as the paper writes a state."""
+    (ax, ay), (bx, by) = state
+    return f"(({ax},{ay}),({bx},{by}))"
+
+
+def format_number(value: Value) -> str:
+    """A value as the report shows it: integral numbers without decimals, others to 6 digits."""
+    if value is None:
+        return ""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool):
+        return str(value).lower()
+    value = float(value)
+    if math.isfinite(value) and value.is_integer():
+        return str(int(value))
+    return f"{value:.6g}"
+
+
+def tolerance_text(claim: Claim) -> str:
+    if claim.compare != "=":
+        return f"{'above' if claim.compare == '>' else 'below'} {format_number(claim.paper)}"
+    if isinstance(claim.paper, str) or claim.tolerance == 0:
+        return "exact"
+    return f"{claim.tolerance:.0%}" if claim.relative else f"±{format_number(claim.tolerance)}"
+
+
+def agrees(claim: Claim, measured: Value) -> bool:
+    if isinstance(claim.paper, str):
+        return claim.paper == str(measured) or claim.paper in str(measured).split(" or ")
+    measured = float(measured)
+    if claim.compare == ">":
+        return measured > claim.paper
+    if claim.compare == "<":
+        return measured < claim.paper
+    allowed = claim.tolerance * (abs(claim.paper) if claim.relative else 1.0)
+    return abs(measured - claim.paper) <= allowed + 1e-9 * max(1.0, abs(claim.paper))
+
+
+def satisfied(requires: dict[str, Any], settings: Mapping[str, Any]) -> bool:
+    def has(key: str, value: Any) -> bool:
+        given = settings.get(key)
+        if isinstance(given, list):
+            return all(v in given for v in (value if isinstance(value, list) else [value]))
+        return given == value
+
+    return all(has(k, v) for k, v in requires.items())
+
+
+def check(claims: list[Claim], experiment: str, tables: Tables, settings: Mapping[str, Any],
+          paper_settings: Mapping[str, Any]) -> list[dict]:
+    """One ``claims.csv`` row per claim for a run of ``experiment`` with ``settings``."""
+    out = []
+    for claim in claims:
+        notes = ["our finding, not the paper's"] if claim.ours else []
+        if not satisfied(claim.requires, settings):
+            measured, verdict = None, "not-run"
+            needs = ", ".join(f"{k.replace('_', '-')} {format_setting(v, k)}" for k, v in claim.requires.items())
+            notes.append("needs --scale paper" if satisfied(claim.requires, paper_settings) else f"needs {needs}")
+        else:
+            measured = claim.read(tables)
+            if isinstance(measured, float) and math.isnan(measured):
+                measured = None
+            verdict = "not-run" if measured is None else "match" if agrees(claim, measured) else "differs"
+            if measured is None:
+                notes.append("not in this run's sweep" + ("; --scale paper covers it" if settings != paper_settings else ""))
+            if claim.fitted:
+                images = settings.get("images")
+                notes.append(f"{PAPER_IMAGES}; this run used {format_setting(images)}")
+        notes += [claim.note] if claim.note else []
+        out.append({
+            "claim": f"Ours: {claim.text}" if claim.ours else claim.text, "experiment": experiment,
+            "paper": format_number(claim.paper), "measured": format_number(measured),
+            "tolerance": tolerance_text(claim), "verdict": verdict, "note": "; ".join(notes),
+        })
+    return out
+
+
+def format_setting(value: Any, key: str = "") -> str:
+    """A setting as plain text: states as the paper writes them (keys ``*_start`` and ``starts``),
+    lists comma-separated (groups by ';'), runs of consecutive integers as ``a..b``."""
+    if key.endswith("_start"):
+        return state_label(value)
+    if key == "starts":
+        return "; ".join(state_label(v) for v in value)
+    if isinstance(value, list):
+        if len(value) > 3 and all(type(v) is int for v in value) and value == list(range(value[0], value[-1] + 1)):
+            return f"{value[0]}..{value[-1]}"
+        return ("; " if any(isinstance(v, list) for v in value) else ", ").join(format_setting(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
