@@ -63,20 +63,31 @@ def values_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_run_parser(subparsers) -> None:
+def add_run_parser(subparsers, name: str | None = None) -> None:
+    """The ``run`` parser; for a known experiment ``name`` its own settings only, each with
+    its description and its quick and paper values."""
+    from .claims import format_setting
     from .experiments import EXPERIMENTS
     from .experiments.runner import SCALES
+    from .experiments.settings_help import DESCRIPTIONS
 
-    parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)")
+    module = EXPERIMENTS.get(name)
+    about = f"{module.PAPER}: {module.TITLE}" if module else None
+    parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)", description=about)
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    settings = sorted({key for module in EXPERIMENTS.values() for scale in SCALES for key in module.SETTINGS[scale]})
-    overrides = parser.add_argument_group("settings", "override any setting of the experiment, same name everywhere "
-                                          "(lists comma-separated; states 'ax,ay,bx,by' separated by ';')")
-    for name in settings:
-        overrides.add_argument(f"--{name.replace('_', '-')}", dest=f"set_{name}", metavar="VALUE")
+    modules = [module] if module else list(EXPERIMENTS.values())
+    settings = sorted({key for m in modules for scale in SCALES for key in m.SETTINGS[scale]})
+    overrides = parser.add_argument_group("settings", "override a setting (lists comma-separated; states "
+                                          "'ax,ay,bx,by' separated by ';')")
+    for key in settings:
+        values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES) \
+            if module else ""
+        text = f"{DESCRIPTIONS.get(key, key)} ({values})" if module else None
+        overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE",
+                               help=text.replace("%", "%%") if text else None)
     parser.set_defaults(func=run_command)
 
 
@@ -152,12 +163,13 @@ def reproduce_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> Parser:
+def build_parser(experiment: str | None = None) -> Parser:
+    """The command line; ``experiment`` narrows ``run``'s settings to that experiment's."""
     parser = Parser(prog="natural-control", description=__doc__)
     parser.add_argument("--version", action="version", version=f"natural-control {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     add_values_parser(subparsers)
-    add_run_parser(subparsers)
+    add_run_parser(subparsers, experiment)
     add_reproduce_parser(subparsers)
     add_represent_parser(subparsers)
     add_images_parser(subparsers)
@@ -168,7 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
     faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        args = build_parser(argv[1] if len(argv) > 1 and argv[0] == "run" else None).parse_args(argv)
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)

@@ -88,18 +88,22 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
 
 
 def plot(rows: list[dict], settings: dict, title: str):
-    fig, (ax,) = figure(width=6.5, height=4.5)
+    from ..plotting import legend_outside
+
+    fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))
     for name, (states, iters, stored) in mean_curves(rows).items():
         colour = colours.get(name, "black")
         ax.plot(states[stored], iters[stored], "o-", color=colour, label=f"{name} (stored)")
         if (~stored).any():
-            ax.plot(states[~stored], iters[~stored], "x", color=colour, label=f"{name} (not stored)")
+            ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
         features = next(r["features"] for r in rows if r["representation"] == name)
         ax.axvline(features, color=colour, ls="--", lw=0.8)
+        ax.text(features, 0.98, f"{name}: {features} features ", transform=ax.get_xaxis_transform(), rotation=90,
+                ha="right", va="top", fontsize=7, color=colour)
     ax.set(xscale="log", yscale="log", xlabel="number of stored cost-to-go values (states n)",
            ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
-           title=f"{title}\npatch {settings['patch']}x{settings['patch']} px, relres <= {STORED_RELRES:g}; "
-                 "dashed: number of features")
-    ax.legend(loc="upper left", fontsize=8)
+           title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
+                 f"stored: relres <= {STORED_RELRES:g}")
+    legend_outside(fig, ax, fontsize=8)
     return fig

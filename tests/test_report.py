@@ -1,0 +1,86 @@
+"""index.html as a reproduction report, parsed as a reader's browser would."""
+
+import csv
+import re
+from html.parser import HTMLParser
+
+from natural_control.experiments import EXPERIMENTS
+from natural_control.experiments.runner import missing_requirements
+
+REPR = re.compile(r"np\.\w+\(|array\(|PosixPath\(|<object |\bdtype\(")
+
+
+class Page(HTMLParser):
+    """Sections by id, each with its headings, paragraphs by class, images and table count."""
+
+    def __init__(self):
+        super().__init__()
+        self.sections, self.current, self.tag, self.tables_before_sections = {}, None, [], 0
+        self.classes = []
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section":
+            self.current = self.sections.setdefault(attrs["id"], {"h2": "", "caption": "", "tables": 0, "img": []})
+        elif tag == "table":
+            if self.current is None:
+                self.tables_before_sections += 1
+                self.classes.append(attrs.get("class"))
+            else:
+                self.current["tables"] += 1
+        elif tag == "img" and self.current is not None:
+            self.current["img"].append(attrs["src"])
+        self.tag.append((tag, attrs.get("class")))
+
+    def handle_endtag(self, tag):
+        if tag == "section":
+            self.current = None
+        while self.tag and self.tag.pop()[0] != tag:
+            pass
+
+    def handle_data(self, data):
+        if self.current is not None and self.tag:
+            tag, cls = self.tag[-1]
+            if tag in ("h2", "small"):
+                self.current["h2"] += data
+            elif tag == "p" and cls == "caption":
+                self.current["caption"] += data
+
+
+def test_index_is_a_report(reproduced):
+    text = (reproduced / "index.html").read_text()
+    page = Page()
+    page.feed(text)
+    assert "claims" in page.classes and "meta" in page.classes
+    for field in ("scale", "a reduced run", "images", "date", "machine", "cores", "GiB memory"):
+        assert field in text
+    ran = [name for name, module in EXPERIMENTS.items() if not missing_requirements(module)]
+    for name in ran:
+        section = page.sections[name]
+        paper = EXPERIMENTS[name].PAPER
+        assert section["h2"].startswith(paper), (name, section["h2"])
+        assert len(section["caption"].split(". ")) >= 2 and "from" in section["caption"], name
+        assert section["tables"] >= 2 and f"{name}.png" in section["img"]  # settings and data
+        assert f"href='{name}.csv'" in text
+    for name in set(EXPERIMENTS) - set(ran):
+        assert f"<b>{name}</b>: skipped, it needs" in text
+    order = [text.index(f"<section id='{name}'>") for name in
+             ("iterations", "capacity", "horizon", "initial-states", "tracking-cost", "all-initial-states",
+              "partial-training", "discounted")]
+    assert order == sorted(order)
+    assert not REPR.search(text), REPR.search(text)
+
+
+def test_claims_table_is_coloured_by_verdict(reproduced):
+    text = (reproduced / "index.html").read_text()
+    with open(reproduced / "claims.csv", newline="") as file:
+        verdicts = [row["verdict"] for row in csv.DictReader(file)]
+    assert text.count("<tr class='match'>") >= verdicts.count("match")
+    assert "tr.match td.v{background" in text
+
+
+def test_partial_training_rows_cover_every_state_with_trained(reproduced):
+    with open(reproduced / "partial-training.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 1323 and len({(r["ax"], r["ay"], r["bx"], r["by"]) for r in rows}) == 1323
+    assert sum(r["trained"] == "True" for r in rows) == 1031
