@@ -7,12 +7,24 @@ os.environ.setdefault("NATURAL_CONTROL_CACHE", tempfile.mkdtemp(prefix="natural-
 
 import pytest
 
+SMALL = {  # quick settings trimmed where no exact claim depends on them, so the suite stays in minutes
+    "iterations": {"radius": [1, 2], "representations": ["whitened", "sparse-x4"]},
+    "capacity": {"radius": [4, 5], "representations": ["whitened"]},
+    "tracking-cost": {"representations": ["whitened"], "states": [[27, 75]]},
+    "all-initial-states": {"radius": 2},
+}
+
 
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory):
-    """The output folder of one ``reproduce --scale quick`` (minutes; shared by the report tests)."""
+    """The output folder of one ``reproduce --scale quick`` with the sweeps of ``SMALL`` trimmed
+    (every exact claim, partial-training and the R=42 sweep at quick scale)."""
     from natural_control.cli import main
+    from natural_control.experiments import EXPERIMENTS
 
     out = tmp_path_factory.mktemp("reproduce-quick")
-    assert main(["reproduce", "--scale", "quick", "--out", str(out), "--no-progress"]) == 0
+    with pytest.MonkeyPatch.context() as patch:
+        for name, trimmed in SMALL.items():
+            patch.setitem(EXPERIMENTS[name].SETTINGS, "quick", {**EXPERIMENTS[name].SETTINGS["quick"], **trimmed})
+        assert main(["reproduce", "--scale", "quick", "--out", str(out), "--no-progress"]) == 0
     return out

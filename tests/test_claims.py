@@ -70,7 +70,7 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     wanted = exact_claims()
     assert all(key in by for key in wanted)
     assert [(key, by[key]["verdict"]) for key in wanted if by[key]["verdict"] != "match"] == []
-    assert by["partial-training", f"greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"
+    assert by["partial-training", "greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"
     assert by["all-initial-states", "greedy is suboptimal from 10880 of 21675 starts (R=42, N=200, p=0.4)"][
         "measured"] == "10880"
     assert {r["verdict"] for r in rows} <= {"match", "differs", "not-run"}

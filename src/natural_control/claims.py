@@ -121,7 +121,8 @@ def check(claims: list[Claim], experiment: str, tables: Tables, settings: Mappin
                 measured = None
             verdict = "not-run" if measured is None else "match" if agrees(claim, measured) else "differs"
             if measured is None:
-                notes.append("not in this run's sweep" + ("; --scale paper covers it" if settings != paper_settings else ""))
+                wider = "; --scale paper covers it" if settings != paper_settings else ""
+                notes.append(f"not in this run's sweep{wider}")
             if claim.fitted:
                 images = settings.get("images")
                 notes.append(f"{PAPER_IMAGES}; this run used {format_setting(images)}")

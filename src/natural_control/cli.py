@@ -11,14 +11,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
-from .cli_images import add_images_parser, add_represent_parser
 from .claims import COLUMNS as CLAIM_COLUMNS
+from .cli_images import add_images_parser, add_represent_parser
 from .errors import InputError
-from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest, writable_path
+from .results import STATE_COLUMNS, state_rows, writable_path, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
-
-
 
 
 class Parser(argparse.ArgumentParser):
@@ -109,7 +107,8 @@ def report(manifest: dict, out: str) -> None:
         print(f"{name}: wrote {', '.join(manifest['files'])} and {name}.json to {out} ({manifest['seconds']:.1f} s)")
     for claim in manifest.get("claims", []):
         if claim["verdict"] != "match":
-            print(f"  {claim['verdict']}: {claim['claim']} (paper {claim['paper']}, measured {claim['measured'] or '-'})")
+            measured = claim["measured"] or "-"
+            print(f"  {claim['verdict']}: {claim['claim']} (paper {claim['paper']}, measured {measured})")
     if manifest.get("claims"):
         print(f"  claims: {verdict_counts(manifest['claims'])}")
 

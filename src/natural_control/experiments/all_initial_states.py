@@ -11,7 +11,7 @@ from ..claims import Claim, at
 from ..results import STATE_COLUMNS, state_rows
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..task import TrackingTask
-from .fitted import COUNT_COLUMNS, EXTREME_COLUMNS, count_table, costs, extreme_table, plot_starts, validate  # noqa: F401
+from .fitted import COUNT_COLUMNS, EXTREME_COLUMNS, costs, count_table, extreme_table, plot_starts, validate  # noqa: F401
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"

@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from ..env import PIXELS, TrackingEnv
 from ..claims import state_label
+from ..env import PIXELS, TrackingEnv
 from ..errors import InputError
 from ..fvi import fitted_value_iteration
 from ..representations import REPRESENTATIONS, design_matrix
@@ -61,9 +61,11 @@ def validate(settings: dict) -> None:
         radius_for_states(n)
     for name in settings["representations"]:
         if name not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(f"unknown representation {name!r} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}.")
+            known = ", ".join((*REPRESENTATIONS, PIXELS))
+            raise InputError(f"unknown representation {name!r} for DQN; choose from {known}.")
     if settings["fvi_representation"] not in REPRESENTATIONS:
-        raise InputError(f"unknown fvi-representation {settings['fvi_representation']!r}; choose from {', '.join(REPRESENTATIONS)}.")
+        raise InputError(f"unknown fvi-representation {settings['fvi_representation']!r}; "
+                         f"choose from {', '.join(REPRESENTATIONS)}.")
     for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size"):
         if settings[key] < 1:
             raise InputError(f"{key.replace('_', '-')} must be at least 1, got {settings[key]}.")
@@ -97,7 +99,8 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[
         import torch
         from stable_baselines3 import DQN
     except ImportError:
-        raise InputError("the DQN baseline needs the deep extra: install natural-control[deep] (Stable-Baselines3 and torch).") from None
+        raise InputError("the DQN baseline needs the deep extra: install natural-control[deep] "
+                         "(Stable-Baselines3 and torch).") from None
     torch.set_num_threads(settings["torch_threads"])
     horizon = settings["horizon"]
     env = TrackingEnv(task.radius, horizon, task.p, settings["images"], representation, task.boundary,

@@ -109,7 +109,8 @@ CLAIMS = [
           at("optimal_at_greedy_start", p=1.0, horizon=30), ours=True,
           note="the figure's gap compares two different starts"),
     *[Claim(f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}", u,
-            at("control", "table2", state=state_label(s))) for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))],
+            at("control", "table2", state=state_label(s)))
+      for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))],
     *[Claim(f"Table 2: the cost per period at {state_label(s)} is {g}", g,
             at("cost", "table2", state=state_label(s))) for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))],
     Claim("Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",

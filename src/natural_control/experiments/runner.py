@@ -17,12 +17,11 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-
 from .. import __version__
 from ..claims import check
 from ..errors import InputError
 from ..progress import bar, shown
-from ..results import save_figure, write_csv, write_manifest, writable_path
+from ..results import save_figure, writable_path, write_csv, write_manifest
 
 SCALES = ("quick", "paper")
 
@@ -195,7 +194,8 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    if {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings) and all((out_dir / name).exists() for name in manifest.get("files", [])):
+    same = {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings)
+    if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
 

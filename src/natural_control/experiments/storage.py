@@ -10,8 +10,8 @@ from ..claims import format_setting
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
 from ..representations import REPRESENTATIONS, design_matrix
-from .fitted import check_fit_settings
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from .fitted import check_fit_settings
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
 STORED_RELRES = 1e-6
@@ -79,9 +79,10 @@ def best_stored(name: str):
 
 def caption(tables: dict, settings: dict, extra: str) -> str:
     images = settings["images"]
+    source = f"averaged over {len(images)} image sources" if len(images) > 1 else f"on {images[0]}"
     return (f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
             f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
-            f"patches, {'averaged over ' + str(len(images)) + ' image sources' if len(images) > 1 else 'on ' + images[0]}"
+            f"patches, {source}"
             f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
             f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
             f"features, the most values it can store. {extra}")

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..claims import Claim, state_label
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from ..errors import InputError
+from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from . import fitted
 from .fitted import costs
 
@@ -17,7 +17,8 @@ TITLE = "Expected total cost of tracking versus number of states"
 COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
 _COMMON = {"horizon": 30, "p": 0.75, "boundary": "reference", "patch": 19, "extraction": "mosaic",
            "solver": "direct", "tol": 1e-6, "maxit": 50000, "seed": 0, "dtype": "float64",
-           "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])], "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])]}
+           "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
+           "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])]}
 SETTINGS = {
     "quick": {**_COMMON, "images": "builtin", "representations": ["whitened", "sparse-x4"],
               "states": [[243, 363], [1323, 1587]]},
