@@ -4,6 +4,7 @@ import csv
 import re
 from html.parser import HTMLParser
 
+from natural_control.claims import format_setting
 from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.runner import missing_requirements
 
@@ -59,7 +60,10 @@ def test_index_is_a_report(reproduced):
         section = page.sections[name]
         paper = EXPERIMENTS[name].PAPER
         assert section["h2"].startswith(paper), (name, section["h2"])
-        assert len(section["caption"].split(". ")) >= 2 and "from" in section["caption"], name
+        assert len(section["caption"].split(". ")) >= 2, name
+        settings = EXPERIMENTS[name].SETTINGS["quick"]
+        for key in [k for k in settings if k.endswith("_start")]:  # captions name every start state
+            assert format_setting(settings[key], key) in section["caption"], (name, key)
         assert section["tables"] >= 2 and f"{name}.png" in section["img"]  # settings and data
         assert f"href='{name}.csv'" in text
     for name in set(EXPERIMENTS) - set(ran):

@@ -111,6 +111,8 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
     """Optimal, greedy and fitted cost for each start with a suboptimal greedy policy (the
     paper's view, with a close-up); with ``every_start``, a third panel of fitted over optimal
     cost from every feasible start, trained and untrained marked apart."""
+    from matplotlib.ticker import FuncFormatter
+
     from ..plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 
     starts = greedy_suboptimal(rows)
@@ -137,6 +139,9 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
             mine = [(i, r["fitted"] / r["optimal"]) for i, r in enumerate(feasible, start=1) if r["trained"] == trained]
             every.plot(*zip(*mine), linestyle="none", markersize=2.5, mfc="none", **style)
         every.axhline(1.0, color="black", lw=0.8)
+        plain = FuncFormatter(lambda y, _: f"{y:g}")
+        every.yaxis.set_major_formatter(plain)
+        every.yaxis.set_minor_formatter(plain)
         every.set(yscale="log", xlabel="feasible start (state order)", ylabel="fitted / optimal expected cost",
                   title=f"every feasible start ({len(feasible)})")
         legend.remove()

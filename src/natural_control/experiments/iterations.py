@@ -30,7 +30,7 @@ CLAIMS = [
     Claim("sparse-x4 stores them in 2701 least-squares iterations", 2701, at_count("sparse-x4", 1323, "iterations"),
           tolerance=0.25, relative=True, fitted=True),
     Claim("raw-x4 stores fewer than 400 cost-to-go values", 400, best_stored("raw-x4"), compare="<",
-          requires={"representations": ["raw-x4"], "radius": [5, 6]}, fitted=True),
+          requires={"representations": ["raw-x4"], "radius": [5, 7]}, fitted=True),
 ]
 
 
