@@ -80,7 +80,7 @@ def tolerance_text(claim: Claim) -> str:
         return f"{'above' if claim.compare == '>' else 'below'} {format_number(claim.paper)}"
     if isinstance(claim.paper, str) or claim.tolerance == 0:
         return "exact"
-    return f"{claim.tolerance:.0%}" if claim.relative else f"±{format_number(claim.tolerance)}"
+    return f"{claim.tolerance * 100:g}%" if claim.relative else f"±{format_number(claim.tolerance)}"
 
 
 def agrees(claim: Claim, measured: Value) -> bool:

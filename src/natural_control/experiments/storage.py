@@ -89,6 +89,8 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
 
 
 def plot(rows: list[dict], settings: dict, title: str):
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
     from ..plotting import legend_outside
 
     fig, (ax,) = figure(width=7.0, height=5.0)
@@ -106,5 +108,9 @@ def plot(rows: list[dict], settings: dict, title: str):
            ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
            title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
                  f"stored: relres <= {STORED_RELRES:g}")
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plain)
+        axis.set_minor_formatter(NullFormatter())
     legend_outside(fig, ax, fontsize=8)
     return fig
