@@ -102,7 +102,7 @@ def section(out_dir: Path, manifest: dict) -> str:
                      if f.endswith(".csv"))
     claims = manifest.get("claims", [])
     return (f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
-            f"<small>({name})</small></h2>"
+            f"<small>({name})</small></h2><p class=caption>{html.escape(manifest.get('caption', ''))}</p>"
             f"<img src='{name}.png' alt='{html.escape(manifest.get('paper', name))}'>"
             + (f"<h3>Claims</h3>{claims_html(claims)}" if claims else "")
             + f"<h3>Settings</h3>{settings_html(manifest['settings'])}<p class=note>{manifest['seconds']:.1f} s; "
