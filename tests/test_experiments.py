@@ -51,7 +51,7 @@ def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
     settings = resolve_settings(all_initial_states, "quick")
     assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"]) == \
         (10, 200, 0.4, "sparse-x4")
-    rows = all_initial_states.run_unit(settings, radius=10)
+    rows = all_initial_states.run_unit(settings, radius=10, fitted=True)
     feasible = [r for r in rows if r["optimal"] < FEASIBLE]
     assert len(rows) == 1323 and len(feasible) == 1322
     np.testing.assert_allclose([r["fitted"] for r in feasible], [r["optimal"] for r in feasible], rtol=1e-6)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import faulthandler
+import io
 import sys
 import time
 from collections.abc import Sequence
@@ -76,16 +77,18 @@ def add_run_parser(subparsers, name: str | None = None) -> None:
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    modules = [module] if module else list(EXPERIMENTS.values())
-    settings = sorted({key for m in modules for scale in SCALES for key in m.SETTINGS[scale]})
+    settings = sorted({key for m in EXPERIMENTS.values() for scale in SCALES for key in m.SETTINGS[scale]})
     overrides = parser.add_argument_group("settings", "override a setting (lists comma-separated; states "
                                           "'ax,ay,bx,by' separated by ';')")
-    for key in settings:
-        values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES) \
-            if module else ""
-        text = f"{DESCRIPTIONS.get(key, key)} ({values})" if module else None
-        overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE",
-                               help=text.replace("%", "%%") if text else None)
+    for key in settings:  # another experiment's setting stays accepted, so the runner can name the right ones
+        if module is None:
+            text = None
+        elif key in module.SETTINGS["quick"]:
+            values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES)
+            text = f"{DESCRIPTIONS.get(key, key)} ({values})".replace("%", "%%")
+        else:
+            text = argparse.SUPPRESS
+        overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=text)
     parser.set_defaults(func=run_command)
 
 
@@ -177,7 +180,10 @@ def build_parser(experiment: str | None = None) -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
-    faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    try:
+        faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    except (AttributeError, io.UnsupportedOperation):  # stderr without a file descriptor (captured)
+        pass
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
         args = build_parser(argv[1] if len(argv) > 1 and argv[0] == "run" else None).parse_args(argv)
