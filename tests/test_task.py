@@ -79,7 +79,7 @@ def test_leaving_d_replaces_the_running_sum_by_hand(radius, p):
     task = TrackingTask(radius, p)
     values = 1.0 + np.arange(task.n_states)
     got = task.expected_next(values)
-    R, r, s, d = radius, (0, 1), (0, 0), (1, 1)
+    R, r, s = radius, (0, 1), (0, 0)
     J = lambda a, b: 1.0 + task.index(a, b)  # noqa: E731
     up, right, stay = 1, 0, 2  # control indices of (0,1), (1,0), (0,0)
     # (A) a = (0, R), u = (0,1): r -> (0, R) inside, s -> (0, R+1) outside: 0 + p J(...) replaced.

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
+from .claims import COLUMNS as CLAIM_COLUMNS
 from .cli_images import add_force_argument, add_images_parser, add_represent_parser
 from .errors import ECHO_LIMIT, InputError, echo
 from .files import writable_path
@@ -20,8 +21,6 @@ from .resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
 from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
-
-
 
 
 class Parser(argparse.ArgumentParser):
@@ -74,23 +73,36 @@ def values_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_run_parser(subparsers) -> None:
+def add_run_parser(subparsers, name: str | None = None) -> None:
+    """The ``run`` parser; for a known experiment ``name`` its own settings only, each with
+    its description and its quick and paper values."""
+    from .claims import format_setting
     from .experiments import EXPERIMENTS
     from .experiments.executors import add_cluster_options
     from .experiments.runner import SCALES
+    from .experiments.settings_help import DESCRIPTIONS
 
-    parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)")
+    module = EXPERIMENTS.get(name)
+    about = f"{module.PAPER}: {module.TITLE}" if module else None
+    parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)", description=about)
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_cluster_options(parser)
     add_force_argument(parser)
-    settings = sorted({key for module in EXPERIMENTS.values() for scale in SCALES for key in module.SETTINGS[scale]})
-    overrides = parser.add_argument_group("settings", "override any setting of the experiment, same name everywhere "
-                                          "(lists comma-separated; states 'ax,ay,bx,by' separated by ';')")
-    for name in settings:
-        overrides.add_argument(f"--{name.replace('_', '-')}", dest=f"set_{name}", metavar="VALUE")
+    settings = sorted({key for m in EXPERIMENTS.values() for scale in SCALES for key in m.SETTINGS[scale]})
+    overrides = parser.add_argument_group("settings", "override a setting (lists comma-separated; states "
+                                          "'ax,ay,bx,by' separated by ';')")
+    for key in settings:  # another experiment's setting stays accepted, so the runner can name the right ones
+        if module is None:
+            text = None
+        elif key in module.SETTINGS["quick"]:
+            values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES)
+            text = f"{DESCRIPTIONS.get(key, key)} ({values})".replace("%", "%%")
+        else:
+            text = argparse.SUPPRESS
+        overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=text)
     parser.set_defaults(func=run_command)
 
 
@@ -114,6 +126,18 @@ def report(manifest: dict, out: str) -> None:
         print(f"{name}: up to date in {out} (same settings; delete {name}.json to recompute)")
     else:
         print(f"{name}: wrote {', '.join(manifest['files'])} and {name}.json to {out} ({manifest['seconds']:.1f} s)")
+    for claim in manifest.get("claims", []):
+        if claim["verdict"] != "match":
+            measured = claim["measured"] or "-"
+            print(f"  {claim['verdict']}: {claim['claim']} (paper {claim['paper']}, measured {measured})")
+    if manifest.get("claims"):
+        print(f"  claims: {verdict_counts(manifest['claims'])}")
+
+
+def verdict_counts(claims: list[dict]) -> str:
+    from .claims import VERDICTS
+
+    return ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in VERDICTS)
 
 
 def add_reproduce_parser(subparsers) -> None:
@@ -136,11 +160,13 @@ def reproduce_command(args: argparse.Namespace) -> int:
     from .experiments.runner import missing_requirements, resolve_settings, run_experiment
     from .report import write_index
 
-    experiments = {}
+    started = time.perf_counter()
+    experiments, skipped = {}, {}
     for name, module in EXPERIMENTS.items():
         missing = missing_requirements(module)
         if missing:
-            print(f"{name}: skipped, it needs {', '.join(missing)} (pip install 'natural-control[deep]')")
+            skipped[name] = f"it needs {', '.join(missing)}: pip install 'natural-control[deep]'"
+            print(f"{name}: skipped, {skipped[name]}")
         else:
             experiments[name] = module
     overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
@@ -154,17 +180,23 @@ def reproduce_command(args: argparse.Namespace) -> int:
                 manifests.append(run_experiment(module, args.out, args.scale, overrides[name],
                                                 progress=not args.no_progress, executor=executor))
                 report(manifests[-1], args.out)
-    index = write_index(args.out, manifests)
+    claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
+    out = writable_path(args.out, directory=True)
+    write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
+    write_manifest(out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv"], claims=claims)
+    index = write_index(out, manifests, scale=args.scale, skipped=skipped, seconds=time.perf_counter() - started)
+    print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
     return 0
 
 
-def build_parser() -> Parser:
+def build_parser(experiment: str | None = None) -> Parser:
+    """The command line; ``experiment`` narrows ``run``'s settings to that experiment's."""
     parser = Parser(prog="natural-control", description=__doc__)
     parser.add_argument("--version", action="version", version=f"natural-control {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     add_values_parser(subparsers)
-    add_run_parser(subparsers)
+    add_run_parser(subparsers, experiment)
     add_reproduce_parser(subparsers)
     add_represent_parser(subparsers)
     add_images_parser(subparsers)
@@ -185,7 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     faulthandler.enable(sys.__stderr__)  # a native crash (BLAS, LAPACK) prints the Python stack on fd 2
     previous = signal.signal(signal.SIGTERM, terminate)
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        args = build_parser(argv[1] if len(argv) > 1 and argv[0] == "run" else None).parse_args(argv)
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)

@@ -23,7 +23,6 @@ from typing import Protocol
 
 import numpy as np
 import scipy.linalg
-from scipy.linalg.blas import dsyrk
 from scipy.sparse.linalg import LinearOperator
 
 from .errors import InputError

@@ -2,7 +2,8 @@
 
 An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SETTINGS`` (one plain
 dict per scale), ``units(settings)`` (the sweep, a list of keyword dicts),
-``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``. Finished
+``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``; optionally
+``tables(rows, settings)`` (derived tables) and ``CLAIMS`` (see ``claims``). Finished
 units are appended to a checkpoint file, so an interrupted run continues where it stopped;
 a lock on ``.NAME.lock`` keeps a second run of the same experiment into the same folder
 waiting until the first is done.
@@ -20,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-
 from .. import __version__
 from ..cache import Cache
+from ..claims import check
 from ..errors import InputError, echo
 from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..progress import shown
@@ -224,6 +225,7 @@ def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, pro
     seconds = time.perf_counter() - started
     manifest = {
         "experiment": module.NAME,
+        "paper": module.PAPER,
         "title": module.TITLE,
         "scale": scale,
         "settings": settings,
@@ -235,6 +237,9 @@ def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, pro
         write_csv(out_dir / f"{name}.csv", table, columns)
         write_manifest(out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": module.NAME})
         manifest["files"].append(f"{name}.csv")
+    tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
+    manifest["caption"] = module.caption(tables, settings)
+    manifest["claims"] = check(getattr(module, "CLAIMS", []), module.NAME, tables, settings, module.SETTINGS["paper"])
     stem = out_dir / module.NAME
     write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
     save_figure(module.plot(rows, settings), stem.with_suffix(".png"))
@@ -251,7 +256,8 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    if {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings) and all((out_dir / name).exists() for name in manifest.get("files", [])):
+    same = {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings)
+    if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..claims import format_setting
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
 from ..errors import InputError
@@ -62,19 +63,59 @@ def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.
     return curves
 
 
+def at_count(name: str, states: int, what: str):
+    """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``."""
+    def read(tables):
+        curve = mean_curves(tables["rows"]).get(name)
+        if curve is None or states not in curve[0]:
+            return None
+        j = list(curve[0]).index(states)
+        return bool(curve[2][j]) if what == "stored" else float(curve[1][j])
+    return read
+
+
+def best_stored(name: str):
+    """Reader: the largest count ``name`` stores by every image in the sweep (0 if none)."""
+    def read(tables):
+        curve = mean_curves(tables["rows"]).get(name)
+        return None if curve is None else int(curve[0][curve[2]].max(initial=0))
+    return read
+
+
+def caption(tables: dict, settings: dict, extra: str) -> str:
+    images = settings["images"]
+    source = f"averaged over {len(images)} image sources" if len(images) > 1 else f"on {images[0]}"
+    return (f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
+            f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
+            f"patches, {source}"
+            f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
+            f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
+            f"features, the most values it can store. {extra}")
+
+
 def plot(rows: list[dict], settings: dict, title: str):
-    fig, (ax,) = figure(width=6.5, height=4.5)
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    from ..plotting import legend_outside
+
+    fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))
     for name, (states, iters, stored) in mean_curves(rows).items():
         colour = colours.get(name, "black")
         ax.plot(states[stored], iters[stored], "o-", color=colour, label=f"{name} (stored)")
         if (~stored).any():
-            ax.plot(states[~stored], iters[~stored], "x", color=colour, label=f"{name} (not stored)")
+            ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
         features = next(r["features"] for r in rows if r["representation"] == name)
         ax.axvline(features, color=colour, ls="--", lw=0.8)
+        ax.text(features, 0.98, f"{name}: {features} features ", transform=ax.get_xaxis_transform(), rotation=90,
+                ha="right", va="top", fontsize=7, color=colour)
     ax.set(xscale="log", yscale="log", xlabel="number of stored cost-to-go values (states n)",
            ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
-           title=f"{title}\npatch {settings['patch']}x{settings['patch']} px, relres <= {STORED_RELRES:g}; "
-                 "dashed: number of features")
-    ax.legend(loc="upper left", fontsize=8)
+           title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
+                 f"stored: relres <= {STORED_RELRES:g}")
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plain)
+        axis.set_minor_formatter(NullFormatter())
+    legend_outside(fig, ax, fontsize=8)
     return fig
