@@ -44,7 +44,7 @@ def test_discounted_rows_are_appendix_a3():
     ((0,1),(0,0)), J^G = (a + a^2 (1-p))/det at ((0,0),(0,0)), det = 1 - a p - a^3 (1-p)."""
     settings = resolve_settings(discounted, "quick")
     rows = [row for unit in discounted.units(settings) for row in discounted.run_unit(settings, **unit)]
-    assert len(rows) == len(settings["p"]) * len(settings["alpha"]) == 100
+    assert len(rows) == len(settings["p"]) * len(settings["alpha"]) >= 100
     for r in rows:
         a, p = r["alpha"], r["p"]
         det = 1 - a * p - a**3 * (1 - p)

@@ -180,4 +180,5 @@ def test_two_identical_runs_at_once_do_not_collide(tmp_path):
     assert not any("Traceback" in err for _, err, _ in results)
     assert main(["run", "horizon", "--no-progress", "--out", str(tmp_path / "fresh")]) == 0
     assert (tmp_path / "out" / "horizon.csv").read_text() == (tmp_path / "fresh" / "horizon.csv").read_text()
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["horizon.csv", "horizon.json", "horizon.png"]
+    written = sorted(p.name for p in (tmp_path / "out").iterdir())  # no lock, checkpoint or temporary left
+    assert written == sorted(p.name for p in (tmp_path / "fresh").iterdir()) and "horizon.png" in written
