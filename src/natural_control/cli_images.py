@@ -13,6 +13,7 @@ from .errors import InputError
 from .images import load_source
 from .results import writable_path, write_manifest
 from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, get_representation
+from .representations.sparsity import sparsity
 
 
 def add_images_argument(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +33,9 @@ def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     p.add_argument("--extraction", default="mosaic", choices=EXTRACTIONS, help="mosaic (the paper's, default) or aligned")
     p.add_argument("--patch", type=int, default=19, help="state patch side A in pixels (default 19)")
     p.add_argument("--states", type=int, required=True, metavar="N", help="number of states")
-    p.add_argument("--seed", type=int, default=0, help="seed of the Gabor dictionary (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Gabor dictionary or random projection (default 0)")
+    p.add_argument("--nonzeros", type=int, default=None, metavar="K", help="omp-x*: atoms per 12x12 code patch (default 36)")
+    p.add_argument("--alpha", type=float, default=None, help="lasso-x*: the L1 penalty (default 0.02)")
     p.add_argument("--dtype", default="float64", choices=("float64", "float32"))
     p.add_argument("--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)")
     p.add_argument("--no-cache", action="store_true", help="compute without the disk cache")
@@ -58,7 +61,9 @@ def run_represent(args: argparse.Namespace) -> int:
         raise InputError(f"--out must name a .npy file, not '{args.out}'.")
     out = writable_path(args.out)
     source = load_source(args.images)
-    rep = get_representation(args.representation, random_state=args.seed)
+    given = {k: v for k, v in (("nonzeros", getattr(args, "nonzeros", None)), ("alpha", getattr(args, "alpha", None))) if v is not None}
+    rep = get_representation(args.representation, random_state=args.seed, **given)
+    getattr(rep, "check", lambda: None)()  # bad parameters: one line before any work
     cells = source.cells(args.states, args.patch)  # check the size before opening the file
     cache = None if args.no_cache else Cache(args.cache_dir)
     shape = (len(cells), (rep.scale * args.patch) ** 2)
@@ -75,7 +80,9 @@ def run_represent(args: argparse.Namespace) -> int:
     settings = {key: getattr(args, key) for key in
                 ("images", "representation", "extraction", "patch", "states", "seed", "dtype")}
     write_manifest(out.with_suffix(".json"), command="represent", settings=settings,
-                   images=[image.name for image in source.images], shape=list(shape), files=[out.name])
+                   images=[image.name for image in source.images], shape=list(shape), files=[out.name],
+                   params=rep.get_params() if hasattr(rep, "get_params") else {},
+                   sparsity=sparsity(np.load(out, mmap_mode="r")))
     print(f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})")
     return 0
 

@@ -9,11 +9,12 @@ from . import (
     all_initial_states, capacity, deep_baseline, discounted, horizon, initial_states, iterations, partial_training,
     tracking_cost,
 )
+from . import generalisation, mechanism  # issue 9
 
 EXPERIMENTS: dict[str, ModuleType] = {
     m.NAME: m
     for m in (horizon, initial_states, discounted, iterations, capacity, tracking_cost, all_initial_states,
-              partial_training, deep_baseline)
+              partial_training, mechanism, generalisation, deep_baseline)
 }
 
 

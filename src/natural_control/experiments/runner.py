@@ -168,6 +168,8 @@ def run_experiment(
         "seconds": round(seconds, 3),
         "files": [f"{module.NAME}.csv", f"{module.NAME}.png"],
     }
+    if hasattr(module, "summary"):  # claims and notes computed from the rows
+        manifest["summary"] = module.summary(rows, settings)
     extra = module.tables(rows, settings) if hasattr(module, "tables") else {}
     for name, (table, columns) in extra.items():
         write_csv(out_dir / f"{name}.csv", table, columns)

@@ -1,6 +1,7 @@
 """Image representations and the design matrix built from them (SPEC sections 2 and 3).
 
-Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``.
+Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``; and
+``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16, 64.
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``).
@@ -32,6 +33,8 @@ from ..cache import Cache
 from ..errors import InputError
 from ..images import GrayImage, ImageSource, load_source
 from .base import BaseRepresentation, Representation
+from .dictionary_codes import LassoCode, OMPCode
+from .random_features import RandomFeatures
 from .raw import Raw
 from .sparse import SparseCode
 from .whitened import Whitened
@@ -44,6 +47,9 @@ __all__ = [
     "Raw",
     "Whitened",
     "SparseCode",
+    "OMPCode",
+    "LassoCode",
+    "RandomFeatures",
     "check_representation",
     "get_representation",
     "representation_image",
@@ -57,6 +63,9 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
     "sparse-x4": (SparseCode, {"overcompleteness": 4}),
     "sparse-x16": (SparseCode, {"overcompleteness": 16}),
     "sparse-x64": (SparseCode, {"overcompleteness": 64}),
+    **{f"{family}-x{k}": (cls, {"overcompleteness": k, **fixed}) for family, cls, fixed in (
+        ("omp", OMPCode, {}), ("lasso", LassoCode, {}), ("random-linear", RandomFeatures, {"activation": "linear"}),
+        ("random-relu", RandomFeatures, {"activation": "relu"})) for k in (4, 16, 64)},  # issue 9
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")

@@ -1,0 +1,156 @@
+"""Control on untrained states (issue 9): does storage capacity bring optimal control on states
+the network was not trained on?
+
+Fitted value iteration is trained on a fraction of the states, either SPEC's ordered set (the
+partial-training rule: states with ``a_x >= 0 or a_y >= 0`` first, in state order) or a uniformly
+random set drawn with the seed, and its policy is evaluated exactly from every feasible start
+(optimal value below 1e6). Rows per (representation, training set, fraction) and subset of starts
+(``trained``, ``untrained``, ``all``): the share of starts where the fitted policy is optimal
+(relative 1e-6), the median and worst ratio of its expected cost to the optimal one, and the share
+where greedy is optimal. The manifest adds, per unit, how many greedy-suboptimal starts the fitted
+policy gets right and on how many other starts it is worse than optimal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..fvi import partial_training_set
+from ..plotting import figure
+from ..task import TrackingTask
+from .fitted import FEASIBLE, costs, validate as validate_fit
+from .mechanism import CODE_PARAMS, build_representation
+
+NAME = "generalisation"
+TITLE = "Fitted value iteration on untrained states"
+COLUMNS = ["representation", "training_set", "fraction", "subset", "starts", "fitted_optimal_share", "median_ratio",
+           "worst_ratio", "greedy_optimal_share"]
+TRAINING_SETS = ("ordered", "random")
+SUBSETS = ("trained", "untrained", "all")
+OPTIMAL_RTOL = 1e-6
+
+_COMMON = {
+    "representations": ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"],
+    "training_sets": ["ordered", "random"], "fractions": [0.5, 0.6, 0.7, 0.78, 0.9, 1.0],
+    "p": 0.4, "boundary": "reference", "patch": 19, "extraction": "mosaic", "solver": "direct", "tol": 1e-6,
+    "maxit": 50000, "seed": 0, "dtype": "float64", "nonzeros": 36, "alpha": 0.02,
+}
+SETTINGS = {
+    "quick": {**_COMMON, "radius": 7, "horizon": 100, "images": "builtin"},
+    "paper": {**_COMMON, "radius": 10, "horizon": 400, "images": "dead-leaves:2844"},
+}
+
+
+def check_fraction(fraction: float) -> None:
+    if not 0 < fraction <= 1:
+        raise InputError(f"a training fraction must lie in (0, 1], not {fraction!r}.")
+
+
+def validate(settings: dict) -> None:
+    validate_fit(settings)
+    for fraction in settings["fractions"]:
+        check_fraction(fraction)
+    for kind in settings["training_sets"]:
+        if kind not in TRAINING_SETS:
+            raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
+    for name in settings["representations"]:
+        getattr(build_representation(name, settings), "check", lambda: None)()
+
+
+def units(settings: dict) -> list[dict]:
+    return [{"representation": name, "training_set": kind, "fraction": fraction}
+            for name in settings["representations"] for kind in settings["training_sets"]
+            for fraction in settings["fractions"]]
+
+
+def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: int = 0) -> np.ndarray:
+    """Sorted indices of ``floor(fraction n)`` training states: SPEC's ordered set, or uniformly
+    random without replacement from ``numpy.random.default_rng(seed)``."""
+    check_fraction(fraction)
+    if kind == "ordered":
+        return partial_training_set(task, fraction)
+    if kind == "random":
+        size = int(np.floor(fraction * task.n_states))
+        return np.sort(np.random.default_rng(seed).choice(task.n_states, size, replace=False))
+    raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
+
+
+def is_optimal(cost: np.ndarray, optimal: np.ndarray) -> np.ndarray:
+    return np.isclose(cost, optimal, rtol=OPTIMAL_RTOL, atol=0)
+
+
+def subset_row(optimal: np.ndarray, greedy: np.ndarray, fitted: np.ndarray, starts: np.ndarray) -> dict:
+    """The measures over the starts selected by the boolean mask ``starts`` (NaN where empty)."""
+    o, g, f = optimal[starts], greedy[starts], fitted[starts]
+    if o.size == 0:
+        nan = float("nan")
+        return {"starts": 0, "fitted_optimal_share": nan, "median_ratio": nan, "worst_ratio": nan,
+                "greedy_optimal_share": nan}
+    ratio = f / o
+    return {"starts": int(o.size), "fitted_optimal_share": float(is_optimal(f, o).mean()),
+            "median_ratio": float(np.median(ratio)), "worst_ratio": float(ratio.max()),
+            "greedy_optimal_share": float(is_optimal(g, o).mean())}
+
+
+def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:
+    task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
+    training = choose_training_set(task, training_set, fraction, settings["seed"])
+    rep = build_representation(representation, settings)
+    optimal, greedy, fitted, _ = costs(settings, task, rep, training)
+    feasible = optimal < FEASIBLE
+    trained = np.zeros(task.n_states, dtype=bool)
+    trained[training] = True
+    greedy_bad = feasible & ~is_optimal(greedy, optimal)
+    fitted_ok = is_optimal(fitted, optimal)
+    extra = {"training_states": int(trained.sum()), "states": task.n_states,
+             "greedy_suboptimal_starts": int(greedy_bad.sum()),
+             "fitted_optimal_on_greedy_suboptimal": int((greedy_bad & fitted_ok).sum()),
+             "fitted_worse_on_other_starts": int((feasible & ~greedy_bad & (fitted > optimal) & ~fitted_ok).sum())}
+    masks = {"trained": feasible & trained, "untrained": feasible & ~trained, "all": feasible}
+    return [{"representation": representation, "training_set": training_set, "fraction": fraction, "subset": subset,
+             **subset_row(optimal, greedy, fitted, masks[subset]), **extra} for subset in SUBSETS]
+
+
+def summary(rows: list[dict], settings: dict) -> dict:
+    """Which codes are optimal from every untrained start, and the greedy-suboptimal count per unit."""
+    untrained = [r for r in rows if r["subset"] == "untrained" and r["starts"] > 0]
+    always = sorted({f"{r['representation']} ({r['training_set']}, {r['fraction']:g})" for r in untrained
+                     if r["fitted_optimal_share"] == 1.0})
+    units = [{k: r[k] for k in ("representation", "training_set", "fraction", "training_states",
+                                "greedy_suboptimal_starts", "fitted_optimal_on_greedy_suboptimal",
+                                "fitted_worse_on_other_starts")} for r in rows if r["subset"] == "all"]
+    best = {}
+    for r in untrained:
+        key = r["representation"]
+        best[key] = max(best.get(key, 0.0), r["fitted_optimal_share"])
+    return {"optimal_rtol": OPTIMAL_RTOL, "optimal_on_every_untrained_start": always,
+            "best_untrained_optimal_share": best, "units": units,
+            "code_params": {k: settings[k] for k in CODE_PARAMS}}
+
+
+def plot(rows: list[dict], settings: dict):
+    fig, axes = figure(ncols=2, width=5.2, height=4.4)
+    names = list(dict.fromkeys(r["representation"] for r in rows))
+    colours = dict(zip(names, [f"C{i}" for i in range(len(names))]))
+    styles = {"ordered": ("-", "o"), "random": ("--", "s")}
+    for ax, subset in zip(axes, ("trained", "untrained")):
+        for name in names:
+            for kind in dict.fromkeys(r["training_set"] for r in rows):
+                mine = sorted((r for r in rows if r["representation"] == name and r["training_set"] == kind
+                               and r["subset"] == subset and r["starts"] > 0), key=lambda r: r["fraction"])
+                if mine:
+                    line, marker = styles.get(kind, ("-", "o"))
+                    ax.plot([r["fraction"] for r in mine], [r["fitted_optimal_share"] for r in mine], line,
+                            marker=marker, markersize=4, color=colours[name], label=f"{name}, {kind}")
+        greedy = [r for r in rows if r["subset"] == subset and r["starts"] > 0]
+        if greedy:
+            ax.plot(*zip(*sorted({(r["fraction"], r["greedy_optimal_share"]) for r in greedy
+                                  if r["training_set"] == "ordered"} or {(r["fraction"], r["greedy_optimal_share"]) for r in greedy})),
+                    ":", color="0.4", lw=1, label="greedy (ordered set's starts)")
+        ax.set(xlabel="training fraction", ylabel=f"share of {subset} starts where fitted VI is optimal",
+               title=f"{subset} starts", ylim=(-0.03, 1.03))
+    axes[1].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{TITLE}: R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}, "
+                 f"{settings['images']}", fontsize=10)
+    return fig

@@ -1,0 +1,194 @@
+"""Capacity by cause (issue 9): what lets a linear network store more values than a patch has pixels.
+
+For each representation, extraction (``mosaic``: the paper's block of the stitched representation
+image; ``aligned``: the code of the state's own patch) and state count: the numerical rank of the
+design matrix, its condition number, LSQR iterations to store the N = 1 cost-to-go values and
+whether they are stored (capacity's rule, relres <= 1e-6), and the code's sparsity.
+
+A code that is linear in the state's own ``d``-pixel patch (raw, whitened, the minimum-norm
+``sparse-xK``, ``random-linear-xK``) gives, with aligned extraction, a design matrix
+``Phi = P M`` with ``P`` the ``n x d`` patches: rank at most ``d`` (361 for 19 x 19), whatever the
+number of features. Mosaic extraction escapes the bound because a state's block holds parts of
+the codes of neighbouring code patches, which see pixels outside the state's patch; a nonlinear
+code (``omp``, ``lasso``, ``random-relu``) may escape it even aligned. The experiment measures both.
+
+Where the design matrix has full row rank (rank = states) and every state is trained, fitted
+value iteration fits its targets exactly, so its values are the exact ones and its policy is the
+exact policy up to rounding and ties; the manifest lists those cases (``full_row_rank``).
+At quick scale LSQR stops at 20000 iterations (capacity's 50000 at paper scale), so ``stored``
+there means stored within 20000 iterations; the rank does not depend on it.
+Rank: one SVD (singular values only) per design matrix; rank = number of singular values above
+``max(n, m) * eps * sigma_max`` (NumPy's ``matrix_rank`` rule), with the ranks at other relative
+tolerances taken from the same singular values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import InputError
+from ..fvi import fitted_value_iteration
+from ..plotting import figure
+from ..representations import EXTRACTIONS, design_matrix, get_representation
+from ..representations.sparsity import sparsity
+from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from .fitted import check_fit_settings
+from .storage import STORED_RELRES
+
+NAME = "mechanism"
+TITLE = "Capacity by cause: extraction, sparsity and nonlinearity"
+COLUMNS = ["representation", "extraction", "image", "states", "features", "rank", "condition", "iterations",
+           "stored", "zero_fraction", "hoyer"]
+RANK_RULE = "singular values > max(n, m) * eps(float64) * sigma_max (numpy.linalg.matrix_rank's default)"
+OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
+"""Relative tolerances (times sigma_max) at which the rank is also reported, from the same SVD."""
+CODE_PARAMS = ("nonzeros", "alpha")
+"""Settings passed to the representations that take them (omp: nonzeros; lasso: alpha)."""
+LINEAR_BUILTINS = {"raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "sparse-x64"}
+"""Registered representations without a ``linear`` attribute that are linear (whitened: affine) in the patch."""
+
+_COMMON = {
+    "extractions": ["mosaic", "aligned"], "patch": 19, "horizon": 1, "p": 0.0, "boundary": "reference",
+    "solver": "lsqr", "tol": 1e-6, "maxit": 50000, "seed": 0, "nonzeros": 36, "alpha": 0.02,
+    "representations": ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "lasso-x4", "random-linear-x4",
+                        "random-relu-x4"],
+}
+SETTINGS = {
+    "quick": {**_COMMON, "images": ["builtin:camera"], "radius": [5, 7], "maxit": 20000},  # 363, 675 states
+    "paper": {**_COMMON, "images": ["dead-leaves:2844"], "radius": [4, 5, 7, 10, 15, 20]},
+}
+
+
+def build_representation(name: str, settings: dict):
+    """The representation object for ``name`` with the experiment's seed, nonzeros and alpha."""
+    accepted = get_representation(name).get_params()
+    return get_representation(name, random_state=settings["seed"],
+                              **{k: settings[k] for k in CODE_PARAMS if k in accepted})
+
+
+def is_linear(rep, name: str) -> bool:
+    return bool(getattr(rep, "linear", name in LINEAR_BUILTINS))
+
+
+def validate(settings: dict) -> None:
+    for radius in settings["radius"]:
+        validate_parameters(radius, settings["p"], settings["boundary"])
+    check_fit_settings(settings["images"], settings["representations"], settings["solver"])
+    for extraction in settings["extractions"]:
+        if extraction not in EXTRACTIONS:
+            raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
+    for name in settings["representations"]:
+        getattr(build_representation(name, settings), "check", lambda: None)()
+
+
+def units(settings: dict) -> list[dict]:
+    return [
+        {"representation": name, "extraction": extraction, "image": image, "states": n_states_for_radius(radius)}
+        for name in settings["representations"]
+        for extraction in settings["extractions"]
+        for image in settings["images"]
+        for radius in settings["radius"]
+    ]
+
+
+def rank_profile(phi: np.ndarray) -> dict:
+    """Rank (NumPy's rule), condition number and ranks at :data:`OTHER_RTOLS`, from one SVD."""
+    s = scipy.linalg.svdvals(phi, check_finite=False)
+    tolerance = max(phi.shape) * np.finfo(np.float64).eps * s[0]
+    return {
+        "rank": int((s > tolerance).sum()),
+        "rank_tolerance": float(tolerance),
+        "condition": float(s[0] / s[-1]) if s[-1] > 0 else float("inf"),
+        "ranks_at": {f"{rtol:g}": int((s > rtol * s[0]).sum()) for rtol in OTHER_RTOLS},
+    }
+
+
+def run_unit(settings: dict, representation: str, extraction: str, image: str, states: int) -> list[dict]:
+    rep = build_representation(representation, settings)
+    phi = design_matrix(image, rep, states, patch=settings["patch"], extraction=extraction, seed=settings["seed"])
+    task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
+    fit = fitted_value_iteration(task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"],
+                                 maxit=settings["maxit"])
+    relres = float(fit.relres.max())
+    return [{
+        "representation": representation, "extraction": extraction, "image": image, "states": states,
+        "features": phi.shape[1], **rank_profile(phi), "iterations": int(fit.iterations.sum()), "relres": relres,
+        "stored": relres <= STORED_RELRES, **sparsity(phi), "linear": is_linear(rep, representation),
+        "pixels": settings["patch"] ** 2,
+    }]
+
+
+def _exceed(rows: list[dict]) -> dict:
+    """Per representation: the largest rank, the pixel bound d, and whether it exceeds d."""
+    out = {}
+    for name in dict.fromkeys(r["representation"] for r in rows):
+        mine = [r for r in rows if r["representation"] == name]
+        best = max(mine, key=lambda r: r["rank"])
+        out[name] = {"max_rank": best["rank"], "at_states": best["states"], "d": best["pixels"],
+                     "exceeds_d": best["rank"] > best["pixels"]}
+    return out
+
+
+def summary(rows: list[dict], settings: dict) -> dict:
+    """Claims, computed from the rows (the manifest's ``summary``)."""
+    d = settings["patch"] ** 2
+    pick = lambda linear, extraction: [r for r in rows if r["linear"] == linear and r["extraction"] == extraction]  # noqa: E731
+    aligned_linear, mosaic_linear = pick(True, "aligned"), pick(True, "mosaic")
+    aligned_nonlinear, mosaic_nonlinear = pick(False, "aligned"), pick(False, "mosaic")
+    claims = [
+        {"claim": f"aligned linear codes never exceed d = {d} (a theorem: Phi = patches x a fixed matrix)",
+         "holds": all(r["rank"] <= d for r in aligned_linear) if aligned_linear else None,
+         "measured": _exceed(aligned_linear)},
+        {"claim": f"mosaic linear codes exceed d = {d}",
+         "holds": any(r["rank"] > d for r in mosaic_linear) if mosaic_linear else None,
+         "measured": _exceed(mosaic_linear)},
+        {"claim": f"nonlinear aligned codes (omp, lasso, random-relu) exceed d = {d}",
+         "holds": any(r["rank"] > d for r in aligned_nonlinear) if aligned_nonlinear else None,
+         "measured": _exceed(aligned_nonlinear)},
+        {"claim": f"nonlinear mosaic codes exceed d = {d}",
+         "holds": any(r["rank"] > d for r in mosaic_nonlinear) if mosaic_nonlinear else None,
+         "measured": _exceed(mosaic_nonlinear)},
+    ]
+    full = [f"{r['representation']} {r['extraction']} {r['image']} n={r['states']}" for r in rows
+            if r["rank"] == r["states"]]
+    return {
+        "rank_rule": RANK_RULE,
+        "pixels_d": d,
+        "claims": claims,
+        "full_row_rank": full,
+        "full_row_rank_note": ("where rank = states and every state is trained, fitted value iteration interpolates "
+                               "its targets, so its values and policy equal the exact ones up to rounding and ties"),
+        "stored_but_not_full_rank": [f"{r['representation']} {r['extraction']} n={r['states']}" for r in rows
+                                     if r["stored"] and r["rank"] < r["states"]],
+    }
+
+
+def plot(rows: list[dict], settings: dict):
+    d = settings["patch"] ** 2
+    extractions = list(dict.fromkeys(r["extraction"] for r in rows)) or settings["extractions"]
+    fig, axes = figure(ncols=len(extractions), width=5.2, height=4.6)
+    names = list(dict.fromkeys(r["representation"] for r in rows))
+    colours = dict(zip(names, [f"C{i}" for i in range(len(names))]))
+    states = sorted({r["states"] for r in rows})
+    for ax, extraction in zip(axes, extractions):
+        ax.plot(states, states, ":", color="0.5", lw=1, label="rank = states (all storable)")
+        ax.axhline(d, color="black", ls="--", lw=1, label=f"d = {d} pixels (aligned linear bound)")
+        for name in names:
+            mine = sorted((r for r in rows if r["representation"] == name and r["extraction"] == extraction),
+                          key=lambda r: r["states"])
+            if not mine:
+                continue
+            x, y = [r["states"] for r in mine], [r["rank"] for r in mine]
+            style = "-" if mine[0]["linear"] else "--"
+            ax.plot(x, y, style, color=colours[name], lw=1.2, label=f"{name}{'' if mine[0]['linear'] else ' (nonlinear)'}")
+            stored = [r["stored"] for r in mine]
+            ax.scatter([a for a, s in zip(x, stored) if s], [b for b, s in zip(y, stored) if s], color=colours[name], s=28, zorder=3)
+            ax.scatter([a for a, s in zip(x, stored) if not s], [b for b, s in zip(y, stored) if not s],
+                       facecolors="none", edgecolors=colours[name], s=28, zorder=3)
+        ax.set(xlabel="states n", ylabel="rank of the design matrix (values storable)",
+               title=f"{extraction} extraction")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{TITLE}\nfilled: LSQR stores all n values (relres <= {STORED_RELRES:g}); open: not stored; "
+                 f"on the diagonal FVI with all states trained is exact", fontsize=10)
+    return fig

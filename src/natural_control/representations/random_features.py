@@ -1,0 +1,85 @@
+"""Random features of a patch: seeded Gaussian projections, linear or followed by a ReLU.
+
+``random-linear-xK``: ``f = p P`` with ``P`` a ``side^2 x K side^2`` matrix of independent
+``N(0, 1/side^2)`` entries, a linear code like ``sparse-xK``'s minimum-norm code but with no
+image model at all. ``random-relu-xK``: ``max(0, p P)`` with the same ``P``, nonlinear in the
+patch and exactly zero where the projection is negative. Mosaic extraction tiles the features of
+each 12 x 12 code patch in place as an ``s 12 x s 12`` block, as the Gabor codes do; aligned
+extraction projects each state's own ``A x A`` patch with the ``P`` drawn for side ``A``.
+``P`` depends on ``random_state`` and the side alone (memoised in ``projections_``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..images import CODE_SIZE
+from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
+
+ACTIVATIONS = ("linear", "relu")
+_CHUNK_BYTES = 32 * 2**20
+
+
+class RandomFeatures(BaseRepresentation):
+    """Seeded Gaussian projections of each patch onto ``overcompleteness * side^2`` features."""
+
+    def __init__(self, overcompleteness: int = 4, activation: str = "linear", code_size: int = CODE_SIZE,
+                 random_state: int = 0):
+        self.overcompleteness = overcompleteness
+        self.activation = activation
+        self.code_size = code_size
+        self.random_state = random_state
+
+    @property
+    def linear(self) -> bool:
+        return self.activation == "linear"
+
+    @property
+    def scale(self) -> int:
+        s = math.isqrt(self.overcompleteness)
+        if s < 1 or s * s != self.overcompleteness:
+            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
+        return s
+
+    def check(self) -> None:
+        if self.activation not in ACTIVATIONS:
+            raise InputError(f"unknown activation {self.activation!r}; choose one of {', '.join(ACTIVATIONS)}.")
+
+    def projection(self, side: int) -> np.ndarray:
+        """The ``(side^2, K side^2)`` Gaussian projection for ``side x side`` patches."""
+        cache = self.__dict__.setdefault("projections_", {})
+        if side not in cache:
+            rng = np.random.default_rng(self.random_state)
+            d = side * side
+            cache[side] = rng.standard_normal((d, self.overcompleteness * d)) / side
+        return cache[side]
+
+    def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Features of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, K side^2)``."""
+        self.check()
+        patches = np.asarray(patches, dtype=np.float64)
+        p = self.projection(math.isqrt(patches.shape[1]))
+        out = output_array((len(patches), p.shape[1]), out)
+        step = max(1, _CHUNK_BYTES // (8 * p.shape[1]))
+        for k in range(0, len(patches), step):
+            f = patches[k : k + step] @ p
+            out[k : k + step] = f if self.linear else np.maximum(f, 0.0)
+        return out
+
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        c, s = self.code_size, self.scale
+        self.check()
+        gray = crop_to_codes(gray, c)
+        g = gray.shape[0] // c
+        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
+        rows = max(1, _CHUNK_BYTES // (8 * g * self.overcompleteness * c * c))
+        for r in range(0, g, rows):
+            r1 = min(g, r + rows)
+            place_codes(self.encode(code_patches(gray, c, r, r1)), out[r * s * c : r1 * s * c], s * c)
+        return out
+
+    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return self.encode(np.reshape(patches, (len(patches), -1)), out)

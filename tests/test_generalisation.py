@@ -1,0 +1,86 @@
+"""Issue 9: fitted value iteration on untrained states (experiment `generalisation`)."""
+
+import numpy as np
+import pytest
+
+from natural_control.cli import main
+from natural_control.errors import InputError
+from natural_control.experiments import all_initial_states, generalisation
+from natural_control.experiments.fitted import FEASIBLE
+from natural_control.experiments.runner import resolve_settings, run_experiment
+from natural_control.task import TrackingTask
+
+SMALL = {"radius": "3", "horizon": "20", "representations": "sparse-x4,random-relu-x4"}
+
+
+def test_training_sets():
+    task = TrackingTask(10, 0.4)
+    ordered = generalisation.choose_training_set(task, "ordered", 0.78)
+    assert len(ordered) == 1031  # SPEC: 1023 + 8 of 1323
+    random = generalisation.choose_training_set(task, "random", 0.78, seed=5)
+    assert len(random) == 1031 and len(np.unique(random)) == 1031
+    np.testing.assert_array_equal(random, generalisation.choose_training_set(task, "random", 0.78, seed=5))
+    assert not np.array_equal(random, generalisation.choose_training_set(task, "random", 0.78, seed=6))
+    np.testing.assert_array_equal(generalisation.choose_training_set(task, "random", 1.0), np.arange(1323))
+
+
+def test_trained_and_untrained_starts_add_up_to_all_feasible_starts():
+    settings = resolve_settings(generalisation, "quick", SMALL)
+    task = TrackingTask(3, settings["p"])
+    for kind, fraction in (("ordered", 0.6), ("random", 0.5)):
+        rows = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", kind, fraction)}
+        assert rows["trained"]["starts"] + rows["untrained"]["starts"] == rows["all"]["starts"]
+        assert rows["all"]["training_states"] == int(np.floor(fraction * task.n_states))
+        assert 0 < rows["untrained"]["starts"] < rows["all"]["starts"] <= task.n_states
+        for key in ("fitted_optimal_share", "greedy_optimal_share"):  # shares weighted by starts add up too
+            parts = rows["trained"][key] * rows["trained"]["starts"] + rows["untrained"][key] * rows["untrained"]["starts"]
+            assert parts == pytest.approx(rows["all"][key] * rows["all"]["starts"])
+
+
+def test_fraction_one_equals_all_initial_states():
+    settings = resolve_settings(generalisation, "quick", SMALL)
+    reference = all_initial_states.run_unit(resolve_settings(all_initial_states, "quick", {
+        "radius": "3", "horizon": "20", "representation": "sparse-x4"}), radius=3)
+    optimal = np.array([r["optimal"] for r in reference])
+    fitted = np.array([r["fitted"] for r in reference])
+    greedy = np.array([r["greedy"] for r in reference])
+    feasible = optimal < FEASIBLE
+    ratio = fitted[feasible] / optimal[feasible]
+    expected = {"starts": int(feasible.sum()),
+                "fitted_optimal_share": np.isclose(fitted, optimal, rtol=1e-6, atol=0)[feasible].mean(),
+                "median_ratio": np.median(ratio), "worst_ratio": ratio.max(),
+                "greedy_optimal_share": np.isclose(greedy, optimal, rtol=1e-6, atol=0)[feasible].mean()}
+    for kind in ("ordered", "random"):
+        rows = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", kind, 1.0)}
+        assert rows["untrained"]["starts"] == 0
+        for subset in ("all", "trained"):
+            for key, value in expected.items():
+                assert rows[subset][key] == pytest.approx(value, rel=1e-12), (kind, subset, key)
+
+
+def test_sparse_x4_at_r10_with_the_78_percent_set():
+    """Issue 9: optimal on all 672 greedy-suboptimal starts, worse than optimal on 567 others."""
+    settings = resolve_settings(generalisation, "quick", {"radius": "10", "horizon": "400"})
+    row = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", "ordered", 0.78)}["all"]
+    assert row["greedy_suboptimal_starts"] == 672
+    assert row["fitted_optimal_on_greedy_suboptimal"] == 672
+    assert row["fitted_worse_on_other_starts"] == 567
+
+
+def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
+    manifest = run_experiment(generalisation, tmp_path, "quick", {**SMALL, "representations": "sparse-x4",
+                                                                  "fractions": "0.7,1.0"}, progress=False)
+    lines = (tmp_path / "generalisation.csv").read_text().splitlines()
+    assert lines[0] == ("representation,training_set,fraction,subset,starts,fitted_optimal_share,median_ratio,"
+                        "worst_ratio,greedy_optimal_share")
+    assert len(lines) == 1 + 2 * 2 * 3
+    assert {u["fraction"] for u in manifest["summary"]["units"]} == {0.7, 1.0}
+    for bad in ("0", "1.5", "-0.2", "0.5,2"):
+        with pytest.raises(InputError, match=r"\(0, 1\]"):
+            resolve_settings(generalisation, "quick", {"fractions": bad})
+        assert main(["run", "generalisation", "--out", str(tmp_path / "bad"), "--fractions", bad]) == 2
+        assert capfd.readouterr().err.count("\n") == 1
+    with pytest.raises(InputError, match="training set"):
+        resolve_settings(generalisation, "quick", {"training_sets": "ordered,shuffled"})
+    with pytest.raises(InputError, match="unknown representation"):
+        resolve_settings(generalisation, "quick", {"representations": "fancy-x4"})

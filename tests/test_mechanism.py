@@ -1,0 +1,139 @@
+"""Issue 9: sparse codes, random features, and what stores the values (experiment `mechanism`)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from natural_control.cli import main
+from natural_control.errors import InputError
+from natural_control.experiments import mechanism
+from natural_control.experiments.runner import resolve_settings, run_experiment
+from natural_control.images import load_source
+from natural_control.representations import LassoCode, OMPCode, RandomFeatures, design_matrix, get_representation
+from natural_control.representations.base import code_patches
+from natural_control.representations.sparsity import sparsity
+
+CAMERA = load_source("builtin:camera")
+DEAD_LEAVES = load_source("dead-leaves:456:3")  # 24 x 24 cells of 19: 576 states
+D = 19 * 19
+
+
+def _rank(x):
+    return mechanism.rank_profile(x)["rank"]
+
+
+@pytest.mark.parametrize("source", [CAMERA, DEAD_LEAVES], ids=["camera", "dead-leaves"])
+@pytest.mark.parametrize("name", ["sparse-x4", "random-linear-x4"])
+def test_aligned_linear_codes_have_rank_at_most_the_pixels(source, name):
+    """A theorem: Phi = patches @ M, so rank <= d = 361 however many features; mosaic escapes it."""
+    aligned = design_matrix(source, name, 507, extraction="aligned", cache=None)
+    assert aligned.shape == (507, 1444)
+    assert _rank(aligned) == D
+    assert _rank(design_matrix(source, name, 507, cache=None)) == 507
+
+
+def test_omp_codes_have_at_most_k_nonzeros_and_fit_the_patch_on_their_atoms():
+    rep = OMPCode(4, nonzeros=36)
+    patches = code_patches(CAMERA.images[0].pixels[:504, :504], 12)[::7]
+    codes = rep.encode(patches)
+    dictionary = rep.dictionary(12)
+    assert codes.shape == (len(patches), 576)
+    nonzeros = (codes != 0).sum(axis=1)
+    assert nonzeros.max() <= 36 and np.median(nonzeros) == 36
+    recon = codes @ dictionary
+    error = np.linalg.norm(patches - recon, axis=1) / np.linalg.norm(patches, axis=1)
+    assert np.median(error) < 0.03 and error.max() < 0.12  # the docstring's 2.3 % median, 11 % worst
+    for code, patch, fit in list(zip(codes, patches, recon))[:20]:  # least squares on the chosen atoms
+        atoms = dictionary[code != 0]
+        np.testing.assert_allclose(atoms @ (patch - fit), 0, atol=1e-9 * np.linalg.norm(patch))
+    exact = OMPCode(4, nonzeros=144).encode(patches[:30])  # as many atoms as pixels: exact
+    np.testing.assert_allclose(exact @ dictionary, patches[:30], atol=1e-8)
+    aligned = design_matrix(CAMERA, OMPCode(4), 40, extraction="aligned", cache=None)
+    assert (aligned != 0).sum(axis=1).max() <= OMPCode(4).nonzeros_for(19) == 90
+    tiles = design_matrix(CAMERA, OMPCode(4), 40, cache=None)  # mosaic: each 24 x 24 tile is one code
+    image = OMPCode(4).transform_image(CAMERA.images[0].pixels[:504, :504])
+    tile_nonzeros = (image.reshape(42, 24, 42, 24) != 0).sum(axis=(1, 3))
+    assert tile_nonzeros.max() <= 36 and tiles.shape == (40, 1444)
+
+
+def test_lasso_codes_are_sparse_and_shrink_with_alpha():
+    patches = code_patches(CAMERA.images[0].pixels[:120, :504], 12)[:60]
+    few = (LassoCode(4, alpha=0.05).encode(patches) != 0).sum(axis=1)
+    many = (LassoCode(4, alpha=0.01).encode(patches) != 0).sum(axis=1)
+    assert np.median(few) < np.median(many) < 576
+
+
+@pytest.mark.parametrize("name", ["omp-x4", "random-relu-x4", "lasso-x4"])
+def test_same_seed_same_bytes(name):
+    gray = CAMERA.images[0].pixels[:96, :96]
+    a = get_representation(name, random_state=3).transform_image(gray)
+    b = get_representation(name, random_state=3).transform_image(gray)
+    c = get_representation(name, random_state=4).transform_image(gray)
+    assert a.tobytes() == b.tobytes()
+    assert a.tobytes() != c.tobytes()
+
+
+def test_random_relu_is_zero_exactly_where_the_projection_is_negative():
+    gray = CAMERA.images[0].pixels[:120, :120]
+    linear = RandomFeatures(16, "linear", random_state=2).transform_image(gray)
+    relu = RandomFeatures(16, "relu", random_state=2).transform_image(gray)
+    assert np.array_equal(relu == 0, linear <= 0) and (linear < 0).mean() > 0.3
+    np.testing.assert_array_equal(relu[linear > 0], linear[linear > 0])
+    patches = CAMERA.patches(CAMERA.cells(10, 19), 19)
+    lin, rel = (RandomFeatures(4, a, random_state=2).transform_patches(patches) for a in ("linear", "relu"))
+    np.testing.assert_array_equal(rel, np.maximum(lin, 0))
+
+
+def test_sparsity_zero_fraction_and_hoyer():
+    s = sparsity(np.array([[1.0, 0, 0, 0], [1.0, 1, 1, 1]]))
+    assert s["zero_fraction"] == 3 / 8
+    assert s["hoyer"] == pytest.approx(0.5)  # 1 for one nonzero, 0 for equal magnitudes
+
+
+def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
+    out = tmp_path / "x.npy"
+    assert main(["represent", "--images", "builtin:camera", "--representation", "random-relu-x4", "--states", "20",
+                 "--no-cache", "--out", str(out)]) == 0
+    manifest = json.loads((tmp_path / "x.json").read_text())
+    assert manifest["sparsity"]["zero_fraction"] == pytest.approx((np.load(out) == 0).mean())
+    assert 0 < manifest["sparsity"]["hoyer"] < 1
+    capfd.readouterr()
+    bad = [["--representation", "omp-x4", "--nonzeros", "0"], ["--representation", "omp-x4", "--nonzeros", "577"],
+           ["--representation", "lasso-x4", "--alpha", "0"], ["--representation", "lasso-x4", "--alpha", "-1"],
+           ["--representation", "fancy-x4"], ["--representation", "raw", "--alpha", "1"]]
+    for args in bad:
+        assert main(["represent", "--images", "builtin:camera", "--states", "20", "--no-cache", "--out",
+                     str(tmp_path / "y.npy"), *args]) == 2, args
+        err = capfd.readouterr().err
+        assert err.count("\n") == 1 and "error" in err, args
+    assert not (tmp_path / "y.npy").exists()
+    with pytest.raises(InputError, match="nonzeros"):
+        resolve_settings(mechanism, "quick", {"nonzeros": "600"})
+    with pytest.raises(InputError, match="alpha"):
+        resolve_settings(mechanism, "quick", {"alpha": "0"})
+
+
+def test_mechanism_rows_claims_and_files(tmp_path):
+    overrides = {"representations": "sparse-x4,random-linear-x4,random-relu-x4", "radius": "5"}
+    manifest = run_experiment(mechanism, tmp_path, "quick", overrides, progress=False)
+    header = (tmp_path / "mechanism.csv").read_text().splitlines()[0]
+    assert header == "representation,extraction,image,states,features,rank,condition,iterations,stored,zero_fraction,hoyer"
+    claims = {c["claim"].split(" (")[0]: c for c in manifest["summary"]["claims"]}
+    assert claims["aligned linear codes never exceed d = 361"]["holds"] is True
+    assert claims["mosaic linear codes exceed d = 361"]["holds"] is True
+    assert claims["nonlinear aligned codes"]["measured"]["random-relu-x4"]["max_rank"] == 363
+    assert "sparse-x4 mosaic builtin:camera n=363" in manifest["summary"]["full_row_rank"]
+    assert "sparse-x4 aligned builtin:camera n=363" not in manifest["summary"]["full_row_rank"]
+    assert manifest["summary"]["rank_rule"].startswith("singular values > max(n, m)")
+    assert (tmp_path / "mechanism.png").stat().st_size > 0
+
+
+def test_rank_uses_one_svd_per_design_matrix(monkeypatch):
+    calls = []
+    original = mechanism.scipy.linalg.svdvals
+    monkeypatch.setattr(mechanism.scipy.linalg, "svdvals", lambda a, **k: (calls.append(a.shape), original(a, **k))[1])
+    monkeypatch.setattr(np.linalg, "svd", lambda *a, **k: pytest.fail("a second SVD"))
+    monkeypatch.setattr(np.linalg, "matrix_rank", lambda *a, **k: pytest.fail("a second SVD"))
+    profile = mechanism.rank_profile(np.vstack([np.eye(3), np.ones(3)]).T.copy())
+    assert calls == [(3, 4)] and profile["rank"] == 3 and set(profile["ranks_at"]) == {"1e-12", "1e-10", "1e-08"}
