@@ -147,7 +147,10 @@ def build_parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2."""
-    faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    try:
+        faulthandler.enable()  # a crash in native code (BLAS, LAPACK) prints the Python stack
+    except (AttributeError, OSError, ValueError):  # stderr without a file descriptor (captured by a caller)
+        pass
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
