@@ -58,6 +58,7 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
             if optimal >= 1e6:
                 continue  # infeasible start (leaves D)
             assert greedy >= optimal - 1e-9
+            assert fitted == pytest.approx(optimal, rel=1e-6)  # sparse-x4 stores every value at this size
             suboptimal += greedy > optimal + 1e-9
     assert suboptimal > 0
 
