@@ -40,7 +40,7 @@ def test_trained_and_untrained_starts_add_up_to_all_feasible_starts():
 def test_fraction_one_equals_all_initial_states():
     settings = resolve_settings(generalisation, "quick", SMALL)
     reference = all_initial_states.run_unit(resolve_settings(all_initial_states, "quick", {
-        "radius": "3", "horizon": "20", "representation": "sparse-x4"}), radius=3)
+        "radius": "3", "horizon": "20", "representation": "sparse-x4"}), radius=3, fitted=True)
     optimal = np.array([r["optimal"] for r in reference])
     fitted = np.array([r["fitted"] for r in reference])
     greedy = np.array([r["greedy"] for r in reference])

@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..fvi import partial_training_set
+from ..fvi import check_fraction, partial_training_set
 from ..plotting import figure
-from ..task import TrackingTask
-from .fitted import FEASIBLE, costs, validate as validate_fit
+from ..task import TrackingTask, n_states_for_radius, validate_parameters
+from .fitted import FEASIBLE, check_units, costs
 from .mechanism import CODE_PARAMS, build_representation
 
 NAME = "generalisation"
@@ -43,15 +43,13 @@ SETTINGS = {
 }
 
 
-def check_fraction(fraction: float) -> None:
-    if not 0 < fraction <= 1:
-        raise InputError(f"a training fraction must lie in (0, 1], not {fraction!r}.")
-
-
 def validate(settings: dict) -> None:
-    validate_fit(settings)
+    validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     for fraction in settings["fractions"]:
         check_fraction(fraction)
+    n = n_states_for_radius(settings["radius"])
+    check_units(settings, [(settings["images"], name, n) for name in settings["representations"]],
+                min(settings["fractions"]))
     for kind in settings["training_sets"]:
         if kind not in TRAINING_SETS:
             raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")

@@ -29,11 +29,12 @@ import scipy.linalg
 
 from ..errors import InputError
 from ..fvi import fitted_value_iteration
+from ..images import check_source
+from ..least_squares import check_solver
 from ..plotting import figure
 from ..representations import EXTRACTIONS, design_matrix, get_representation
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
-from .fitted import check_fit_settings
 from .storage import STORED_RELRES
 
 NAME = "mechanism"
@@ -75,7 +76,9 @@ def is_linear(rep, name: str) -> bool:
 def validate(settings: dict) -> None:
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
-    check_fit_settings(settings["images"], settings["representations"], settings["solver"])
+    for image in settings["images"]:
+        check_source(image)
+    check_solver(settings["solver"])
     for extraction in settings["extractions"]:
         if extraction not in EXTRACTIONS:
             raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
