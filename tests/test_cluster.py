@@ -152,7 +152,9 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
                      *options(overrides)]) == 0
         assert outputs(out) == reference[name]
         assert not (out / f".{name}.checkpoint.jsonl").exists()
-    assert len(sizes) == 9 and max(sizes) < 4096  # no design matrix goes through the scheduler
+    units = sum(len(get_experiment(name).units(resolve_settings(get_experiment(name), "quick", overrides)))
+                for name, overrides in QUICK.items())
+    assert len(sizes) == units and max(sizes) < 4096  # one task a unit; no design matrix goes through the scheduler
 
 
 def test_workers_2_outputs_are_byte_identical(reference, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -53,6 +54,20 @@ class BaseRepresentation:
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
         raise InputError(f"{type(self).__name__} has no aligned form; use extraction 'mosaic'.")
+
+
+class OvercompleteCode(BaseRepresentation):
+    """A code with ``overcompleteness`` coefficients per pixel of each 12x12 code patch: its
+    representation image is ``scale = sqrt(overcompleteness)`` times the image's side."""
+
+    overcompleteness: int
+
+    @property
+    def scale(self) -> int:
+        s = math.isqrt(self.overcompleteness)
+        if s < 1 or s * s != self.overcompleteness:
+            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
+        return s
 
 
 def check_seed(seed: int) -> int:

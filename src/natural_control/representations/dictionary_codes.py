@@ -26,25 +26,18 @@ from sklearn.exceptions import ConvergenceWarning
 
 from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
+from .base import OvercompleteCode, code_patches, crop_to_codes, output_array, place_codes
 from .gabor import gabor_dictionary
 
 _CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
 
 
-class _GaborSparseCode(BaseRepresentation):
+class _GaborSparseCode(OvercompleteCode):
     """Shared by :class:`OMPCode` and :class:`LassoCode`: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
     extractions. Subclasses define ``_encode(patches, dictionary, gram, side)`` and ``check()``."""
 
     linear = False
-
-    @property
-    def scale(self) -> int:
-        s = math.isqrt(self.overcompleteness)
-        if s < 1 or s * s != self.overcompleteness:
-            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
-        return s
 
     def atoms(self, side: int | None = None) -> int:
         """Number of atoms for ``side x side`` patches (default: the code patch)."""

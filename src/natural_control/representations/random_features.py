@@ -17,13 +17,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
+from .base import OvercompleteCode, code_patches, crop_to_codes, output_array, place_codes
 
 ACTIVATIONS = ("linear", "relu")
 _CHUNK_BYTES = 32 * 2**20
 
 
-class RandomFeatures(BaseRepresentation):
+class RandomFeatures(OvercompleteCode):
     """Seeded Gaussian projections of each patch onto ``overcompleteness * side^2`` features."""
 
     def __init__(self, overcompleteness: int = 4, activation: str = "linear", code_size: int = CODE_SIZE,
@@ -36,13 +36,6 @@ class RandomFeatures(BaseRepresentation):
     @property
     def linear(self) -> bool:
         return self.activation == "linear"
-
-    @property
-    def scale(self) -> int:
-        s = math.isqrt(self.overcompleteness)
-        if s < 1 or s * s != self.overcompleteness:
-            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
-        return s
 
     def check(self) -> None:
         if self.activation not in ACTIVATIONS:

@@ -7,15 +7,14 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import BaseRepresentation, check_seed, code_patches, crop_to_codes, output_array, place_codes
+from .base import OvercompleteCode, check_seed, code_patches, crop_to_codes, output_array, place_codes
 from .gabor import gabor_dictionary
 
 _CHUNK_BYTES = 32 * 2**20  # float64 codes computed at once
 
 
-class SparseCode(BaseRepresentation):
+class SparseCode(OvercompleteCode):
     """Codes ``a = W^+ p`` of each patch ``p`` on ``overcompleteness * side^2`` Gabor functions.
 
     ``W^+`` (the pseudo-inverse, from one QR factorisation of ``W^T``) gives the same minimum-norm
@@ -31,13 +30,6 @@ class SparseCode(BaseRepresentation):
         self.overcompleteness = overcompleteness
         self.code_size = code_size
         self.random_state = check_seed(random_state)
-
-    @property
-    def scale(self) -> int:
-        s = math.isqrt(self.overcompleteness)
-        if s < 1 or s * s != self.overcompleteness:
-            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
-        return s
 
     def dictionary(self, side: int) -> np.ndarray:
         """The ``(side^2, overcompleteness * side^2)`` Gabor dictionary for ``side x side`` patches."""
