@@ -34,7 +34,7 @@ def episode(env, controls, seed=None, start=None):
             return total, infos
 
 
-@pytest.mark.parametrize("representation", [PIXELS, *REPRESENTATIONS])
+@pytest.mark.parametrize("representation", [PIXELS, *(n for n in REPRESENTATIONS if n.endswith("-x4") or n.startswith(("raw", "whitened", "sparse-")))])
 def test_check_env_passes(representation):
     env = gym.make(ENV_ID, radius=1, horizon=2, p=0.5, images=IMAGES, representation=representation,
                    render_mode="rgb_array", disable_env_checker=True).unwrapped

@@ -1,7 +1,8 @@
 """Image representations and the design matrix built from them (SPEC sections 2 and 3).
 
 Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``; and
-``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16, 64.
+``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16 (scikit-learn's
+OMP and LARS code one patch at a time, which makes x64 impractical at image scale).
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``).
@@ -76,7 +77,7 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
     "sparse-x64": (SparseCode, {"overcompleteness": 64}),
     **{f"{family}-x{k}": (cls, {"overcompleteness": k, **fixed}) for family, cls, fixed in (
         ("omp", OMPCode, {}), ("lasso", LassoCode, {}), ("random-linear", RandomFeatures, {"activation": "linear"}),
-        ("random-relu", RandomFeatures, {"activation": "relu"})) for k in (4, 16, 64)},  # issue 9
+        ("random-relu", RandomFeatures, {"activation": "relu"})) for k in (4, 16)},  # issue 9
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
