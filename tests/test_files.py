@@ -69,7 +69,7 @@ def test_run_replaces_only_regular_files(tmp_path, capsys):
 @pytest.mark.parametrize("args", [
     [*VALUES, "--out", "/proc/natural-control-test.csv"],
     [*VALUES, "--out", "/sys/natural-control-test/v.csv"],
-    [*VALUES, "--out", "/proc/self/cwd/../../proc/x.csv"],
+    [*VALUES, "--out", "/proc/self/cwd/" + "../" * 64 + "proc/x.csv"],  # enough ".." to reach / from any cwd
     ["run", "horizon", "--no-progress", "--out", "/proc/natural-control-test"],
     ["represent", "--representation", "whitened", "--states", "75", "--out", "/sys/x.npy"],
     ["represent", "--representation", "whitened", "--states", "75", "--cache-dir", "/proc", "--out", "OUT/x.npy"],
