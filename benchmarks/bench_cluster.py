@@ -17,8 +17,12 @@ import time
 
 UNITS = 8
 OVERRIDES = {
-    "representations": "sparse-x4", "images": ",".join(f"dead-leaves:600:{seed}" for seed in range(1, UNITS + 1)),
-    "radius": "8", "solver": "lsqr", "tol": "0", "maxit": "1500",
+    "representations": "sparse-x4",
+    "images": ",".join(f"dead-leaves:600:{seed}" for seed in range(1, UNITS + 1)),
+    "radius": "8",
+    "solver": "lsqr",
+    "tol": "0",
+    "maxit": "1500",
 }
 
 
@@ -53,19 +57,32 @@ def main() -> None:
     settings = resolve_settings(capacity, "quick", OVERRIDES)
     started = time.perf_counter()
     for image in settings["images"]:  # build the representation images once, untimed
-        design_matrix(image, "sparse-x4", n_states_for_radius(8), patch=settings["patch"],
-                      extraction=settings["extraction"], seed=settings["seed"])
+        design_matrix(
+            image,
+            "sparse-x4",
+            n_states_for_radius(8),
+            patch=settings["patch"],
+            extraction=settings["extraction"],
+            seed=settings["seed"],
+        )
     print(f"cache of {UNITS} sparse-x4 codes built in {time.perf_counter() - started:.1f} s (not timed)")
     with threadpool_limits(limits=1):
         serial = timed(None, os.path.join(scratch, "serial"))
     one = on_cluster(1, os.path.join(scratch, "one"))
     two = on_cluster(2, os.path.join(scratch, "two"))
-    same = all(open(os.path.join(scratch, d, "capacity.csv"), "rb").read()
-               == open(os.path.join(scratch, "serial", "capacity.csv"), "rb").read() for d in ("one", "two"))
-    print(f"{UNITS} equal units: serial {serial:.1f} s, 1 worker {one:.1f} s, 2 workers {two:.1f} s "
-          f"(os.cpu_count() = {os.cpu_count()}, load average {os.getloadavg()[0]:.1f})")
-    print(f"speed-up 2 workers / 1 worker: {one / two:.2f}x (target >= 1.7x); 1 worker / serial: {serial / one:.2f}x; "
-          f"outputs identical: {same}")
+    same = all(
+        open(os.path.join(scratch, d, "capacity.csv"), "rb").read()
+        == open(os.path.join(scratch, "serial", "capacity.csv"), "rb").read()
+        for d in ("one", "two")
+    )
+    print(
+        f"{UNITS} equal units: serial {serial:.1f} s, 1 worker {one:.1f} s, 2 workers {two:.1f} s "
+        f"(os.cpu_count() = {os.cpu_count()}, load average {os.getloadavg()[0]:.1f})"
+    )
+    print(
+        f"speed-up 2 workers / 1 worker: {one / two:.2f}x (target >= 1.7x); 1 worker / serial: {serial / one:.2f}x; "
+        f"outputs identical: {same}"
+    )
 
 
 if __name__ == "__main__":

@@ -34,20 +34,37 @@ with tempfile.TemporaryDirectory() as scratch:
             os.remove(os.path.join(out, "all-initial-states" + suffix))
     env = {**os.environ}
     env.setdefault("NATURAL_CONTROL_CACHE", os.path.join(scratch, "cache"))
-    command = [sys.executable, "-m", "natural_control.cli", "run", "all-initial-states", "--scale", "paper",
-               "--images", args.images, "--radius", args.radius, "--out", out]
+    command = [
+        sys.executable,
+        "-m",
+        "natural_control.cli",
+        "run",
+        "all-initial-states",
+        "--scale",
+        "paper",
+        "--images",
+        args.images,
+        "--radius",
+        args.radius,
+        "--out",
+        out,
+    ]
     started = time.perf_counter()
     run_child(command, env=env)
     seconds = time.perf_counter() - started
     peak_gb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20  # kB -> GB
     print(f"all-initial-states --scale paper --images {args.images} --radius {args.radius}")
-    print(f"wall time {seconds:.1f} s ({seconds / 600:.2f} of the 10-minute target); "
-          f"peak memory {peak_gb:.2f} GB ({peak_gb / 16:.2f} of the 16 GB target)")
+    print(
+        f"wall time {seconds:.1f} s ({seconds / 600:.2f} of the 10-minute target); "
+        f"peak memory {peak_gb:.2f} GB ({peak_gb / 16:.2f} of the 16 GB target)"
+    )
     print(f"speed-up over the published 33 GPU-hours: {33 * 3600 / seconds:.0f}x")
     with open(os.path.join(out, "all-initial-states.csv")) as file:
         rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(file)]
     feasible = [r for r in rows if r["optimal"] < 1e6]
     optimal = sum(abs(r["fitted"] - r["optimal"]) <= 1e-6 * r["optimal"] for r in feasible)
     suboptimal_greedy = sum(abs(r["greedy"] - r["optimal"]) > 1e-9 * r["optimal"] for r in feasible)
-    print(f"fitted policy optimal from {optimal} of {len(feasible)} feasible starts; "
-          f"greedy suboptimal from {suboptimal_greedy}")
+    print(
+        f"fitted policy optimal from {optimal} of {len(feasible)} feasible starts; "
+        f"greedy suboptimal from {suboptimal_greedy}"
+    )

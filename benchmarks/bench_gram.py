@@ -57,6 +57,10 @@ def one_thread_potrf():
 
 (_, info), serial_cholesky = timed(one_thread_potrf)
 assert info == 0
-print(f"Gram     tiled {tiled_gram:7.1f} s   one-thread dsyrk  {serial_gram:7.1f} s   ratio {serial_gram / tiled_gram:.2f}x")
-print(f"Cholesky tiled {tiled_cholesky:7.1f} s   one-thread dpotrf {serial_cholesky:7.1f} s   "
-      f"ratio {serial_cholesky / tiled_cholesky:.2f}x")
+print(
+    f"Gram     tiled {tiled_gram:7.1f} s   one-thread dsyrk  {serial_gram:7.1f} s   ratio {serial_gram / tiled_gram:.2f}x"
+)
+print(
+    f"Cholesky tiled {tiled_cholesky:7.1f} s   one-thread dpotrf {serial_cholesky:7.1f} s   "
+    f"ratio {serial_cholesky / tiled_cholesky:.2f}x"
+)

@@ -34,31 +34,50 @@ def bench_omp(side: int) -> None:
     patches = (side // 12) ** 2
     results = {}
     for name, rep in (("sparse-x4 (min-norm)", SparseCode(4)), ("omp-x4 (k=36)", OMPCode(4))):
-        getattr(rep, "_solver", getattr(rep, "dictionary"))(12)  # dictionary set-up is not timed
+        getattr(rep, "_solver", rep.dictionary)(12)  # dictionary set-up is not timed
         wall, cpu = time.perf_counter(), time.process_time()
         rep.transform_image(gray)
         results[name] = (time.perf_counter() - wall, time.process_time() - cpu)
-        print(f"{name}: {results[name][0]:.2f} s wall, {results[name][1]:.2f} s CPU, "
-              f"{1e6 * results[name][0] / patches:.1f} us per code patch ({patches} patches, side {side})", flush=True)
+        print(
+            f"{name}: {results[name][0]:.2f} s wall, {results[name][1]:.2f} s CPU, "
+            f"{1e6 * results[name][0] / patches:.1f} us per code patch ({patches} patches, side {side})",
+            flush=True,
+        )
     (base, base_cpu), (omp, omp_cpu) = results.values()
-    print(f"omp / min-norm: {omp / base:.1f}x wall, {omp_cpu / base_cpu:.1f}x CPU (target 3x; floor: "
-          f"{1e3 * omp_cpu / patches:.2f} ms CPU per patch in scikit-learn's per-patch OMP)", flush=True)
+    print(
+        f"omp / min-norm: {omp / base:.1f}x wall, {omp_cpu / base_cpu:.1f}x CPU (target 3x; floor: "
+        f"{1e3 * omp_cpu / patches:.2f} ms CPU per patch in scikit-learn's per-patch OMP)",
+        flush=True,
+    )
 
 
 def bench_experiments() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "NATURAL_CONTROL_CACHE": os.path.join(scratch, "cache")}
         for name in ("partial-training", "mechanism", "generalisation"):
-            command = [sys.executable, "-m", "natural_control.cli", "run", name, "--scale", "quick", "--no-progress",
-                       "--out", os.path.join(scratch, "out")]
+            command = [
+                sys.executable,
+                "-m",
+                "natural_control.cli",
+                "run",
+                name,
+                "--scale",
+                "quick",
+                "--no-progress",
+                "--out",
+                os.path.join(scratch, "out"),
+            ]
             wall, cpu = time.perf_counter(), os.times()
             run_child(command, env=env, capture_output=True, text=True)
             after = os.times()
             seconds = time.perf_counter() - wall
             child_cpu = after.children_user + after.children_system - cpu.children_user - cpu.children_system
             target = "baseline" if name == "partial-training" else f"{seconds / 300:.2f} of the 5-minute target"
-            print(f"{name} --scale quick (cold cache): {seconds:.1f} s wall, {child_cpu:.1f} s CPU ({target}); "
-                  f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", flush=True)
+            print(
+                f"{name} --scale quick (cold cache): {seconds:.1f} s wall, {child_cpu:.1f} s CPU ({target}); "
+                f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
+                flush=True,
+            )
 
 
 def main() -> None:

@@ -12,8 +12,17 @@ from child import run_child
 
 with tempfile.TemporaryDirectory() as scratch:
     env = {**os.environ, "NATURAL_CONTROL_CACHE": os.path.join(scratch, "cache")}
-    command = [sys.executable, "-m", "natural_control.cli", "reproduce", "--scale", "quick", "--no-progress",
-               "--out", os.path.join(scratch, "out")]
+    command = [
+        sys.executable,
+        "-m",
+        "natural_control.cli",
+        "reproduce",
+        "--scale",
+        "quick",
+        "--no-progress",
+        "--out",
+        os.path.join(scratch, "out"),
+    ]
     started = time.perf_counter()
     run_child(command, env=env)
     seconds = time.perf_counter() - started

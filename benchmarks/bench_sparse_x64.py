@@ -51,15 +51,33 @@ def _child(task: str, side: int, dtype: str, work: str) -> dict:
         path = f"{work}/dl.png"
         Image.fromarray(np.round(gray * 65535).astype(np.uint16)).save(path)
         n = min(21675, (side // 19) ** 2)
-        args = argparse.Namespace(images=path, representation="sparse-x64", extraction="mosaic", patch=19, states=n,
-                                  seed=0, dtype=dtype, cache_dir=f"{work}/cache", no_cache=False, out=f"{work}/x.npy")
+        args = argparse.Namespace(
+            images=path,
+            representation="sparse-x64",
+            extraction="mosaic",
+            patch=19,
+            states=n,
+            seed=0,
+            dtype=dtype,
+            cache_dir=f"{work}/cache",
+            no_cache=False,
+            out=f"{work}/x.npy",
+        )
         t = time.perf_counter()
         cli_images.run_represent(args)
         seconds = time.perf_counter() - t
         size = (8 * (side - side % 12)) ** 2 * np.dtype(dtype).itemsize / GIB
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    return {"task": task, "side": side, "dtype": dtype, "seconds": round(seconds, 2), "dead_leaves_s": round(made, 2),
-            "representation_GiB": round(size, 3), "peak_rss_GiB": round(peak, 3), "rss_before_GiB": round(base, 3)}
+    return {
+        "task": task,
+        "side": side,
+        "dtype": dtype,
+        "seconds": round(seconds, 2),
+        "dead_leaves_s": round(made, 2),
+        "representation_GiB": round(size, 3),
+        "peak_rss_GiB": round(peak, 3),
+        "rss_before_GiB": round(base, 3),
+    }
 
 
 def main() -> None:
@@ -77,8 +95,9 @@ def main() -> None:
         if a.only and task != a.only:
             continue
         with tempfile.TemporaryDirectory(dir=".") as work:
-            done = run_child([sys.executable, __file__, "--child", task, str(a.side), dtype, work],
-                             capture_output=True, text=True)
+            done = run_child(
+                [sys.executable, __file__, "--child", task, str(a.side), dtype, work], capture_output=True, text=True
+            )
         print(done.stdout.strip().splitlines()[-1], flush=True)
 
 

@@ -70,12 +70,18 @@ def bench(source: str, representation: str, radius: int, iterations: int, repeat
     d_time, s_time = best_per_iteration([dense, structured], b, iterations, repeats)
     faster = "structured" if s_time < d_time else "dense"
     print(f"{representation} R={radius} ({n} x {dense.shape[1]}), K = {iterations}:")
-    print(f"  per iteration: dense {d_time * 1e3:8.1f} ms  structured {s_time * 1e3:8.1f} ms"
-          f"  speed-up {d_time / s_time:5.2f} x (target >= {TARGET_SPEED})")
-    print(f"  peak memory:   dense {d_mem / 2**20:8.0f} MiB structured {s_mem / 2**20:8.0f} MiB"
-          f"  ratio {s_mem / d_mem:5.3f} (target <= {TARGET_MEMORY:.3f})")
-    print(f"  build:         dense {d_build:8.1f} s   structured {s_build:8.1f} s"
-          f"  (model cost ratio structured/dense {structured.cost() / structured.dense_cost():.3f})")
+    print(
+        f"  per iteration: dense {d_time * 1e3:8.1f} ms  structured {s_time * 1e3:8.1f} ms"
+        f"  speed-up {d_time / s_time:5.2f} x (target >= {TARGET_SPEED})"
+    )
+    print(
+        f"  peak memory:   dense {d_mem / 2**20:8.0f} MiB structured {s_mem / 2**20:8.0f} MiB"
+        f"  ratio {s_mem / d_mem:5.3f} (target <= {TARGET_MEMORY:.3f})"
+    )
+    print(
+        f"  build:         dense {d_build:8.1f} s   structured {s_build:8.1f} s"
+        f"  (model cost ratio structured/dense {structured.cost() / structured.dense_cost():.3f})"
+    )
     print(f"  auto picks {auto}; measured faster: {faster} ({'ok' if auto == faster else 'WRONG'})")
 
 

@@ -86,8 +86,10 @@ def value_curve(radius, p, horizon, boundary="reference"):
     """Optimal values of the 1-, 2-, ..., horizon-period problems: item h-1 is the h-period one."""
     values, curve = [0.0] * len(states(radius)), []
     for _ in range(horizon):
-        values = [a[0] ** 2 + a[1] ** 2 + min(q_value(radius, p, boundary, a, m, u, values) for u in range(3))
-                  for a, m in states(radius)]
+        values = [
+            a[0] ** 2 + a[1] ** 2 + min(q_value(radius, p, boundary, a, m, u, values) for u in range(3))
+            for a, m in states(radius)
+        ]
         curve.append(values)
     return curve
 

@@ -62,7 +62,12 @@ def test_keys_separate_representation_seed_dtype_and_image(tmp_path, monkeypatch
     assert Cache().root == tmp_path / "env"
     cache = Cache(tmp_path / "c")
     src = load_source("builtin:camera")
-    runs = [("sparse-x4", 0, np.float64), ("sparse-x4", 1, np.float64), ("sparse-x4", 0, np.float32), ("whitened", 0, np.float64)]
+    runs = [
+        ("sparse-x4", 0, np.float64),
+        ("sparse-x4", 1, np.float64),
+        ("sparse-x4", 0, np.float32),
+        ("whitened", 0, np.float64),
+    ]
     for name, seed, dtype in runs:
         cached = design_matrix(src, name, 100, seed=seed, dtype=dtype, cache=cache)
         np.testing.assert_array_equal(cached, design_matrix(src, name, 100, seed=seed, dtype=dtype, cache=None))

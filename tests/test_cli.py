@@ -31,24 +31,31 @@ def test_values_writes_one_row_per_state_in_state_order(tmp_path):
 
 def test_values_accepts_states_and_reports_dead_states(tmp_path):
     out = tmp_path / "c.csv"
-    assert main(["values", "--states", "75", "--horizon", "5", "--p", "0.5", "--boundary", "constrained",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            ["values", "--states", "75", "--horizon", "5", "--p", "0.5", "--boundary", "constrained", "--out", str(out)]
+        )
+        == 0
+    )
     rows = read_csv(out)
     assert len(rows) == 75
     assert any(r["optimal"] == "inf" for r in rows)
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["values", "--radius", "0", "--horizon", "3", "--p", "0.5"], "radius"),
-    (["values", "--radius", "2", "--horizon", "0", "--p", "0.5"], "horizon"),
-    (["values", "--radius", "2", "--horizon", "3", "--p", "1.5"], "p must be a number in [0, 1]"),
-    (["values", "--states", "100", "--horizon", "3", "--p", "0.5"], "75 and 147"),
-    (["values", "--radius", "2", "--horizon", "3", "--p", "0.5", "--boundary", "open"], "boundary"),
-    (["values", "--radius", "2", "--horizon", "3", "--p", "half"], "invalid float"),
-    (["run", "nonsense"], "unknown experiment"),
-    (["run", "horizon", "--radius", "x"], "--radius must be an integer"),
-    (["run", "discounted", "--seed", "3"], "no setting 'seed'"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["values", "--radius", "0", "--horizon", "3", "--p", "0.5"], "radius"),
+        (["values", "--radius", "2", "--horizon", "0", "--p", "0.5"], "horizon"),
+        (["values", "--radius", "2", "--horizon", "3", "--p", "1.5"], "p must be a number in [0, 1]"),
+        (["values", "--states", "100", "--horizon", "3", "--p", "0.5"], "75 and 147"),
+        (["values", "--radius", "2", "--horizon", "3", "--p", "0.5", "--boundary", "open"], "boundary"),
+        (["values", "--radius", "2", "--horizon", "3", "--p", "half"], "invalid float"),
+        (["run", "nonsense"], "unknown experiment"),
+        (["run", "horizon", "--radius", "x"], "--radius must be an integer"),
+        (["run", "discounted", "--seed", "3"], "no setting 'seed'"),
+    ],
+)
 def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys, args, fragment):
     if "--out" not in args:
         args = args + ["--out", str(tmp_path / ("x.csv" if args[0] == "values" else "dir"))]
@@ -86,15 +93,27 @@ def test_horizon_experiment_reproduces_paper_curves(tmp_path):
 
 
 def test_overrides_change_settings(tmp_path):
-    main(["run", "initial-states", "--out", str(tmp_path), "--no-progress", "--horizon", "5",
-          "--starts", "1,1,0,0;2,2,1,1"])
+    main(
+        [
+            "run",
+            "initial-states",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+            "--horizon",
+            "5",
+            "--starts",
+            "1,1,0,0;2,2,1,1",
+        ]
+    )
     rows = read_csv(tmp_path / "initial-states.csv")
     assert {r["start"] for r in rows} == {"((1,1),(0,0))", "((2,2),(1,1))"} and len(rows) == 10
 
 
 def test_console_script_runs_as_module():
-    result = subprocess.run([sys.executable, "-m", "natural_control.cli", "values", "--radius", "1"],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "natural_control.cli", "values", "--radius", "1"], capture_output=True, text=True
+    )
     assert result.returncode == 2 and "required" in result.stderr and "Traceback" not in result.stderr
 
 
@@ -102,8 +121,22 @@ def test_represent_and_images_commands(tmp_path, capsys):
     import numpy as np
 
     out = tmp_path / "phi.npy"
-    assert main(["represent", "--images", "builtin:camera", "--representation", "whitened", "--states", "75",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "represent",
+                "--images",
+                "builtin:camera",
+                "--representation",
+                "whitened",
+                "--states",
+                "75",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert np.load(out).shape == (75, 361)
     assert main(["images", "builtin:camera"]) == 0
     assert "676" in capsys.readouterr().out  # 26 x 26 cells of 19 pixels in the 504-pixel usable square
@@ -120,23 +153,31 @@ def test_bad_image_source_is_refused_before_any_work(tmp_path, capsys):
 HUGE = "1" * 120_000
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["run", "capacity", "--seed", "-1"], "seed (random_state) must be an integer >= 0, got -1"),
-    (["represent", "--representation", "sparse-x4", "--states", "27", "--seed", "-1"], "seed (random_state) must be"),
-    (["run", "tracking-cost", "--dtype", "foo"], "dtype must be float32 or float64, not 'foo'"),
-    (["run", "horizon", "--p="], "--p must be a comma-separated list of one or more floats, got ''"),
-    (["represent", "--representation", "raw", "--states", "27", "--images", "dead-leaves:99999999999"],
-     "dead-leaves image needs about"),
-    (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
-    (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
-    (["run", "capacity", "--maxit", "0"], "maxit must be an integer >= 1, got 0"),
-    (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
-    (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),
-    (["run", "tracking-cost", "--horizon", "0"], "horizon must be an integer >= 1, got 0"),
-    (["run", "tracking-cost", "--states", "243;21675"], "holds at most 6082 states"),
-    (["run", "horizon", "--radius", HUGE], "(120002 characters)"),
-    (["values", "--radius", HUGE, "--horizon", "3", "--p", "0"], "(120002 characters)"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["run", "capacity", "--seed", "-1"], "seed (random_state) must be an integer >= 0, got -1"),
+        (
+            ["represent", "--representation", "sparse-x4", "--states", "27", "--seed", "-1"],
+            "seed (random_state) must be",
+        ),
+        (["run", "tracking-cost", "--dtype", "foo"], "dtype must be float32 or float64, not 'foo'"),
+        (["run", "horizon", "--p="], "--p must be a comma-separated list of one or more floats, got ''"),
+        (
+            ["represent", "--representation", "raw", "--states", "27", "--images", "dead-leaves:99999999999"],
+            "dead-leaves image needs about",
+        ),
+        (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
+        (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
+        (["run", "capacity", "--maxit", "0"], "maxit must be an integer >= 1, got 0"),
+        (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
+        (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),
+        (["run", "tracking-cost", "--horizon", "0"], "horizon must be an integer >= 1, got 0"),
+        (["run", "tracking-cost", "--states", "243;21675"], "holds at most 6082 states"),
+        (["run", "horizon", "--radius", HUGE], "(120002 characters)"),
+        (["values", "--radius", HUGE, "--horizon", "3", "--p", "0"], "(120002 characters)"),
+    ],
+)
 def test_bad_settings_are_refused_in_one_short_line_before_any_output(tmp_path, capsys, args, fragment):
     out = tmp_path / ("out.csv" if args[0] == "values" else "out.npy" if args[0] == "represent" else "dir")
     assert main([*args, "--out", str(out), "--no-progress"][: None if args[0] == "run" else -1]) == 2
@@ -148,10 +189,26 @@ def test_bad_settings_are_refused_in_one_short_line_before_any_output(tmp_path, 
 def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("natural_control.resources.available_memory", lambda: 2 * 10**9)
     assert main(["values", "--radius", "1200", "--horizon", "30", "--p", "0", "--out", str(tmp_path / "v.csv")]) == 2
-    assert ("values on 17294403 states over 30 periods needs about 24 GB of memory; this machine has 2 GB free"
-            in capsys.readouterr().err)
-    assert main(["represent", "--images", "dead-leaves:20000", "--representation", "sparse-x64", "--states", "20000",
-                 "--out", str(tmp_path / "r.npy")]) == 2
+    assert (
+        "values on 17294403 states over 30 periods needs about 24 GB of memory; this machine has 2 GB free"
+        in capsys.readouterr().err
+    )
+    assert (
+        main(
+            [
+                "represent",
+                "--images",
+                "dead-leaves:20000",
+                "--representation",
+                "sparse-x64",
+                "--states",
+                "20000",
+                "--out",
+                str(tmp_path / "r.npy"),
+            ]
+        )
+        == 2
+    )
     assert "a 20000 x 20000 dead-leaves image needs about 16 GB of memory" in capsys.readouterr().err
     monkeypatch.setattr("natural_control.resources.available_memory", lambda: 10**4)
     small = ["values", "--radius", "3", "--horizon", "3", "--p", "0", "--out", str(tmp_path / "s.csv")]
@@ -162,8 +219,10 @@ def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced
 
 def test_represent_refuses_a_matrix_larger_than_the_free_disk(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("shutil.disk_usage", lambda path: type("Usage", (), {"free": 10**4})())
-    assert main(["represent", "--representation", "raw", "--states", "27", "--no-cache",
-                 "--out", str(tmp_path / "r.npy")]) == 2
+    assert (
+        main(["represent", "--representation", "raw", "--states", "27", "--no-cache", "--out", str(tmp_path / "r.npy")])
+        == 2
+    )
     assert "represent with 27 states needs about 78 KB of disk under" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 

@@ -73,8 +73,10 @@ class Localhost:
     def __init__(self, folder: Path):
         self.folder, self.processes, self.workers = folder, [], []
         file = folder / "scheduler.json"
-        self.spawn([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                    "--scheduler-file", str(file)], "scheduler")
+        self.spawn(
+            [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
+            "scheduler",
+        )
         deadline = time.monotonic() + 60
         while not file.exists() or not file.read_text().strip():
             assert time.monotonic() < deadline, "the scheduler did not start"
@@ -94,8 +96,22 @@ class Localhost:
         self.workers = [worker for worker in self.workers if worker.poll() is None]
         while len(self.workers) < count:
             name = f"worker{len(self.processes)}"
-            worker = self.spawn([DASK, "worker", self.address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                                 "--host", "127.0.0.1", "--name", name], name)
+            worker = self.spawn(
+                [
+                    DASK,
+                    "worker",
+                    self.address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                    "--name",
+                    name,
+                ],
+                name,
+            )
             worker.name = name
             self.workers.append(worker)
         deadline = time.monotonic() + 60
@@ -130,13 +146,24 @@ def cluster(tmp_path_factory):
 
 def client_process(cluster: Localhost, out: Path, log: Path) -> subprocess.Popen:
     """`natural-control run capacity` of the slow sweep on the cluster, as its own process."""
-    command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out),
-               "--scheduler", cluster.address, *options(SLOW)]
+    command = [
+        sys.executable,
+        "-m",
+        "natural_control.cli",
+        "run",
+        "capacity",
+        "--out",
+        str(out),
+        "--scheduler",
+        cluster.address,
+        *options(SLOW),
+    ]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=open(log, "w"), env=ENV)
 
 
-def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(cluster, reference, tmp_path,
-                                                                                monkeypatch):
+def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
+    cluster, reference, tmp_path, monkeypatch
+):
     cluster.ensure(2)
     sizes = []
     submit = distributed.Client.submit
@@ -148,12 +175,16 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
     monkeypatch.setattr(distributed.Client, "submit", recording)
     for name, overrides in QUICK.items():
         out = tmp_path / name
-        assert main(["run", name, "--out", str(out), "--scheduler", cluster.address, "--no-progress",
-                     *options(overrides)]) == 0
+        assert (
+            main(["run", name, "--out", str(out), "--scheduler", cluster.address, "--no-progress", *options(overrides)])
+            == 0
+        )
         assert outputs(out) == reference[name]
         assert not (out / f".{name}.checkpoint.jsonl").exists()
-    units = sum(len(get_experiment(name).units(resolve_settings(get_experiment(name), "quick", overrides)))
-                for name, overrides in QUICK.items())
+    units = sum(
+        len(get_experiment(name).units(resolve_settings(get_experiment(name), "quick", overrides)))
+        for name, overrides in QUICK.items()
+    )
     assert len(sizes) == units and max(sizes) < 4096  # one task a unit; no design matrix goes through the scheduler
 
 
@@ -178,8 +209,11 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster, reference, tmp_path):
     while not busy:  # a worker that is running one of this run's units
         assert run.poll() is None and time.monotonic() < deadline, log.read_text()
         processing = cluster.client.processing()
-        busy = [w for w in cluster.workers if any(str(k).startswith("capacity-") for k in
-                                                 processing.get(cluster.address_of(w), ()))]
+        busy = [
+            w
+            for w in cluster.workers
+            if any(str(k).startswith("capacity-") for k in processing.get(cluster.address_of(w), ()))
+        ]
         time.sleep(0.02)
     victim = busy[0]
     gone = cluster.address_of(victim)
@@ -216,16 +250,24 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference
     computed = []
     if rerun == "serial":
         original = capacity.run_unit
-        monkeypatch.setattr(capacity, "run_unit", lambda settings, **unit: (computed.append(unit),
-                                                                            original(settings, **unit))[1])
+        monkeypatch.setattr(
+            capacity, "run_unit", lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1]
+        )
         with threadpool_limits(limits=1):
             assert main(["run", "capacity", "--out", str(out), "--no-progress", *options(SLOW)]) == 0
     else:
         submit = distributed.Client.submit
-        monkeypatch.setattr(distributed.Client, "submit",
-                            lambda self, *args, **kwargs: (computed.append(args), submit(self, *args, **kwargs))[1])
-        assert main(["run", "capacity", "--out", str(out), "--scheduler", cluster.address, "--no-progress",
-                     *options(SLOW)]) == 0
+        monkeypatch.setattr(
+            distributed.Client,
+            "submit",
+            lambda self, *args, **kwargs: (computed.append(args), submit(self, *args, **kwargs))[1],
+        )
+        assert (
+            main(
+                ["run", "capacity", "--out", str(out), "--scheduler", cluster.address, "--no-progress", *options(SLOW)]
+            )
+            == 0
+        )
     assert len(computed) == SLOW_UNITS - len(done)  # finished units are not redone
     assert outputs(out) == reference["slow"]
 
@@ -243,20 +285,37 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_2_within_10_seconds(tmp_p
     assert time.monotonic() - started < 10
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "cannot reach the Dask scheduler" in err
-    result = subprocess.run([sys.executable, "-m", "natural_control.cli", "reproduce", "--out", str(tmp_path / "b"),
-                             "--scheduler", address], capture_output=True, text=True, env=ENV, timeout=60)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "natural_control.cli",
+            "reproduce",
+            "--out",
+            str(tmp_path / "b"),
+            "--scheduler",
+            address,
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+    )
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.splitlines()) == 1 and "cannot reach the Dask scheduler" in result.stderr
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # no work, no files
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["--threads-per-worker", "2"], "--threads-per-worker needs --workers N or --scheduler ADDRESS"),
-    (["--workers", "0"], "--workers must be at least 1"),
-    (["--workers", "2", "--threads-per-worker", "0"], "--threads-per-worker must be at least 1"),
-    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not allowed with argument"),
-    (["--workers", "two"], "invalid int value"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["--threads-per-worker", "2"], "--threads-per-worker needs --workers N or --scheduler ADDRESS"),
+        (["--workers", "0"], "--workers must be at least 1"),
+        (["--workers", "2", "--threads-per-worker", "0"], "--threads-per-worker must be at least 1"),
+        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not allowed with argument"),
+        (["--workers", "two"], "invalid int value"),
+    ],
+)
 def test_bad_cluster_options_are_one_line(tmp_path, capsys, args, fragment):
     for command in (["run", "horizon"], ["reproduce"]):
         assert main([*command, "--out", str(tmp_path), *args]) == 2
@@ -272,9 +331,11 @@ def test_without_dask_the_options_say_how_to_install_it(tmp_path, capsys, monkey
 
 
 def test_a_serial_run_does_not_import_dask(tmp_path):
-    code = ("import sys; from natural_control.cli import main; "
-            f"assert main(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress', '--horizon', '3']) == 0; "
-            "assert 'distributed' not in sys.modules and 'dask' not in sys.modules, 'dask imported'")
+    code = (
+        "import sys; from natural_control.cli import main; "
+        f"assert main(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress', '--horizon', '3']) == 0; "
+        "assert 'distributed' not in sys.modules and 'dask' not in sys.modules, 'dask imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, env=ENV, timeout=120)
 
 
@@ -283,4 +344,5 @@ def test_progress_names_the_worker_of_each_running_unit():
     assert status({}, labels) == "0 running"
     assert status({"k1": "tcp://127.0.0.1:4001", "k2": "tcp://10.0.0.2:4002"}, labels) == (
         "2 running: 127.0.0.1:4001: representation=sparse-x4, states=75; "
-        "10.0.0.2:4002: representation=whitened, states=27")
+        "10.0.0.2:4002: representation=whitened, states=27"
+    )

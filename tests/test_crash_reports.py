@@ -8,9 +8,11 @@ BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
 def test_cli_enables_faulthandler():
-    script = ("import faulthandler\nfrom natural_control import cli\n"
-              "try:\n    cli.main(['--version'])\nexcept SystemExit:\n    pass\n"
-              "print(faulthandler.is_enabled())")
+    script = (
+        "import faulthandler\nfrom natural_control import cli\n"
+        "try:\n    cli.main(['--version'])\nexcept SystemExit:\n    pass\n"
+        "print(faulthandler.is_enabled())"
+    )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "True"
 

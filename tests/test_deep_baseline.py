@@ -43,8 +43,10 @@ def test_model_rows_match_the_exact_solvers():
     task = TrackingTask(1, 0.75)
     optimal = dynamic_programming(task, 10).values[0, task.index((0, 1), (0, 0))]
     greedy = evaluate_policy(task, greedy_controls(task), 10)[0, task.index((0, 0), (0, 0))]
-    rows = {a: deep_baseline.run_unit(settings, 27, a, rep)[0]
-            for a, rep in [("optimal", ""), ("greedy", ""), ("fitted-vi", "sparse-x4")]}
+    rows = {
+        a: deep_baseline.run_unit(settings, 27, a, rep)[0]
+        for a, rep in [("optimal", ""), ("greedy", ""), ("fitted-vi", "sparse-x4")]
+    }
     assert rows["optimal"]["expected_cost"] == pytest.approx(optimal, rel=1e-12)
     assert rows["greedy"]["expected_cost"] == pytest.approx(greedy, rel=1e-12)
     assert greedy > optimal
@@ -73,11 +75,25 @@ def test_dqn_without_the_extra_says_how_to_install_it(monkeypatch):
 
 
 def test_plot_marks_policies_that_leave_D():
-    rows = [{"agent": a, "representation": r, "states": 27, "expected_cost": c, "optimal": 4.0, "greedy": 16.0,
-             "train_seconds": s, "env_steps": e}
-            for a, r, c, s, e in [("dqn", "pixels", math.inf, 3.0, 2000), ("dqn", "sparse-x4", 4.0, 3.0, 2000),
-                                  ("fitted-vi", "sparse-x4", 4.0, 0.01, 0), ("optimal", "", 4.0, 0.001, 0),
-                                  ("greedy", "", 16.0, 0.0, 0)]]
+    rows = [
+        {
+            "agent": a,
+            "representation": r,
+            "states": 27,
+            "expected_cost": c,
+            "optimal": 4.0,
+            "greedy": 16.0,
+            "train_seconds": s,
+            "env_steps": e,
+        }
+        for a, r, c, s, e in [
+            ("dqn", "pixels", math.inf, 3.0, 2000),
+            ("dqn", "sparse-x4", 4.0, 3.0, 2000),
+            ("fitted-vi", "sparse-x4", 4.0, 0.01, 0),
+            ("optimal", "", 4.0, 0.001, 0),
+            ("greedy", "", 16.0, 0.0, 0),
+        ]
+    ]
     fig = deep_baseline.plot(rows, small())
     assert any(t.get_text() == "leaves D" for t in fig.axes[0].texts)
 
@@ -92,10 +108,13 @@ T2 = {((0, 1), 1): 0, ((0, 0), 2): 1, ((0, 0), 0): 1}
 """Table t2's cycle as (position, move index) -> control index: (1,0), (0,1), (0,1)."""
 
 
-@pytest.mark.parametrize("name,policy,finite", [
-    ("table t2, stay elsewhere", [T2.get(s, 2) for s in oracle.states(1)], True),
-    ("always (0,1): leaves D from (-1,1) after an s move", [1] * 27, False),
-])
+@pytest.mark.parametrize(
+    "name,policy,finite",
+    [
+        ("table t2, stay elsewhere", [T2.get(s, 2) for s in oracle.states(1)], True),
+        ("always (0,1): leaves D from (-1,1) after an s move", [1] * 27, False),
+    ],
+)
 def test_dqn_row_reports_the_exact_constrained_cost_of_the_learned_policy(monkeypatch, name, policy, finite):
     """DQN's training is replaced by a known policy, so the row's cost can be checked against
     the oracle's state-by-state evaluation (reference evaluation would count leaving as free)."""

@@ -34,10 +34,21 @@ def episode(env, controls, seed=None, start=None):
             return total, infos
 
 
-@pytest.mark.parametrize("representation", [PIXELS, *(n for n in REPRESENTATIONS if n.endswith("-x4") or n.startswith(("raw", "whitened", "sparse-")))])
+@pytest.mark.parametrize(
+    "representation",
+    [PIXELS, *(n for n in REPRESENTATIONS if n.endswith("-x4") or n.startswith(("raw", "whitened", "sparse-")))],
+)
 def test_check_env_passes(representation):
-    env = gym.make(ENV_ID, radius=1, horizon=2, p=0.5, images=IMAGES, representation=representation,
-                   render_mode="rgb_array", disable_env_checker=True).unwrapped
+    env = gym.make(
+        ENV_ID,
+        radius=1,
+        horizon=2,
+        p=0.5,
+        images=IMAGES,
+        representation=representation,
+        render_mode="rgb_array",
+        disable_env_checker=True,
+    ).unwrapped
     check_env(env)
     obs, _ = env.reset(seed=0)
     assert obs.dtype == env.observation_space.dtype and env.observation_space.contains(obs)
@@ -71,8 +82,14 @@ def test_seeded_episodes_repeat_exactly():
             if terminated or truncated:
                 break
         runs.append(trace)
-    same = lambda s, t: len(s) == len(t) and all(  # noqa: E731
-        np.array_equal(x[0], y[0]) and x[1:] == y[1:] for x, y in zip(s, t))
+    same = (
+        lambda s, t: (
+            len(s) == len(t)
+            and all(  # noqa: E731
+                np.array_equal(x[0], y[0]) and x[1:] == y[1:] for x, y in zip(s, t)
+            )
+        )
+    )
     assert same(runs[0], runs[1])
     assert not same(runs[0], runs[2])
 
@@ -90,7 +107,8 @@ def test_deterministic_target_optimal_controls_return_minus_the_optimal_value(p)
         assert total == -dp.values[0, i]
         assert len(infos) == horizon + 1 and not infos[-1]["left_D"]
         assert [info["optimal_value"] for info in infos] == [
-            dp.values[k, task.index(*info["state"])] for k, info in enumerate(infos)]
+            dp.values[k, task.index(*info["state"])] for k, info in enumerate(infos)
+        ]
 
 
 def test_stochastic_target_mean_return_is_minus_the_optimal_value():
@@ -148,8 +166,9 @@ def test_render_draws_a_uint8_rgb_frame_with_the_tracker():
 
 
 def test_vector_environment_steps_and_autoresets():
-    envs = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", radius=1, horizon=2, p=0.5,
-                        images=IMAGES, representation=PIXELS)
+    envs = gym.make_vec(
+        ENV_ID, num_envs=3, vectorization_mode="sync", radius=1, horizon=2, p=0.5, images=IMAGES, representation=PIXELS
+    )
     obs, info = envs.reset(seed=0)
     assert obs.shape == (3, 19, 19, 1) and info["period"].tolist() == [0, 0, 0]
     for _ in range(3):
@@ -158,16 +177,19 @@ def test_vector_environment_steps_and_autoresets():
     envs.close()
 
 
-@pytest.mark.parametrize("kwargs, call", [
-    ({"representation": "sparse"}, None),
-    ({"leave_cost": -1.0}, None),
-    ({"horizon": 0}, None),
-    ({"render_mode": "human"}, None),
-    ({}, lambda env: env.reset(options={"start": ((5, 0), (0, 0))})),
-    ({}, lambda env: env.reset(options={"begin": ((0, 0), (0, 0))})),
-    ({}, lambda env: env.step(0)),
-    ({}, lambda env: (env.reset(), env.step(3))),
-])
+@pytest.mark.parametrize(
+    "kwargs, call",
+    [
+        ({"representation": "sparse"}, None),
+        ({"leave_cost": -1.0}, None),
+        ({"horizon": 0}, None),
+        ({"render_mode": "human"}, None),
+        ({}, lambda env: env.reset(options={"start": ((5, 0), (0, 0))})),
+        ({}, lambda env: env.reset(options={"begin": ((0, 0), (0, 0))})),
+        ({}, lambda env: env.step(0)),
+        ({}, lambda env: (env.reset(), env.step(3))),
+    ],
+)
 def test_bad_input_raises_input_error(kwargs, call):
     with pytest.raises(InputError):
         env = make(**kwargs)

@@ -5,12 +5,18 @@ import json
 import numpy as np
 import pytest
 
+from natural_control.errors import InputError
 from natural_control.experiments import (
-    all_initial_states, capacity, get_experiment, horizon, iterations, partial_training, tracking_cost,
+    all_initial_states,
+    capacity,
+    get_experiment,
+    horizon,
+    iterations,
+    partial_training,
+    tracking_cost,
 )
 from natural_control.experiments.fitted import FEASIBLE, greedy_suboptimal
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
-from natural_control.errors import InputError
 
 
 def stored(module, representation, states, **overrides):
@@ -49,8 +55,12 @@ def test_tracking_cost_is_optimal_where_stored_and_above_greedy_beyond():
 
 def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
     settings = resolve_settings(all_initial_states, "quick")
-    assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"]) == \
-        (10, 200, 0.4, "sparse-x4")
+    assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"]) == (
+        10,
+        200,
+        0.4,
+        "sparse-x4",
+    )
     rows = all_initial_states.run_unit(settings, radius=10, fitted=True)
     feasible = [r for r in rows if r["optimal"] < FEASIBLE]
     assert len(rows) == 1323 and len(feasible) == 1322
@@ -60,8 +70,13 @@ def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
 
 def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts():
     settings = resolve_settings(partial_training, "quick")
-    assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"],
-            settings["fraction"]) == (10, 400, 0.4, "sparse-x4", 0.78)
+    assert (
+        settings["radius"],
+        settings["horizon"],
+        settings["p"],
+        settings["representation"],
+        settings["fraction"],
+    ) == (10, 400, 0.4, "sparse-x4", 0.78)
     rows = partial_training.run_unit(settings, radius=10)
     assert sum(r["trained"] for r in rows) == 1031
     starts = greedy_suboptimal(rows)
@@ -70,8 +85,9 @@ def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts():
 
 
 def test_capacity_writes_table1(tmp_path):
-    manifest = run_experiment(capacity, tmp_path, "quick", {"representations": "whitened,sparse-x4",
-                                                            "radius": "2,4,5"}, progress=False)
+    manifest = run_experiment(
+        capacity, tmp_path, "quick", {"representations": "whitened,sparse-x4", "radius": "2,4,5"}, progress=False
+    )
     assert "table1.csv" in manifest["files"]
     lines = (tmp_path / "table1.csv").read_text().splitlines()
     assert lines[0] == "representation,iterations,states"
@@ -102,7 +118,9 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
     assert len(read_checkpoint(checkpoint, settings)) == 1
     with open(checkpoint, "a") as file:
         file.write('{"unit": "cut sho')  # a line cut short by the interruption
-    monkeypatch.setattr(module, "run_unit", lambda settings, **unit: (calls.append(unit), original(settings, **unit))[1])
+    monkeypatch.setattr(
+        module, "run_unit", lambda settings, **unit: (calls.append(unit), original(settings, **unit))[1]
+    )
     run_experiment(module, tmp_path, progress=False)
     assert calls == [{"p": 0.0}, {"p": 1.0}, {"p": 1.0}]  # p = 0 was not redone
     resumed = (tmp_path / "horizon.csv").read_text()
@@ -140,8 +158,9 @@ def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
 def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
     settings = resolve_settings(horizon, "quick")
     checkpoint = tmp_path / "c.jsonl"
-    checkpoint.write_text(json.dumps(stamp({**settings, "horizon": 5})) + "\n"
-                          + json.dumps({"unit": "x", "rows": []}) + "\n")
+    checkpoint.write_text(
+        json.dumps(stamp({**settings, "horizon": 5})) + "\n" + json.dumps({"unit": "x", "rows": []}) + "\n"
+    )
     assert read_checkpoint(checkpoint, settings) == {}
 
 
@@ -155,8 +174,9 @@ def test_unknown_override_names_the_settings():
 
 
 def test_command_line_values_take_the_shape_of_each_setting():
-    settings = resolve_settings(tracking_cost, "quick", {"representations": "whitened", "states": "243,363",
-                                                         "optimal_start": "1,1,0,0"})
+    settings = resolve_settings(
+        tracking_cost, "quick", {"representations": "whitened", "states": "243,363", "optimal_start": "1,1,0,0"}
+    )
     assert settings["states"] == [[243, 363]] and settings["optimal_start"] == [[1, 1], [0, 0]]
     settings = resolve_settings(get_experiment("initial-states"), "quick", {"starts": "(1,1),(0,0);2,2,1,1"})
     assert settings["starts"] == [[[1, 1], [0, 0]], [[2, 2], [1, 1]]]

@@ -53,8 +53,23 @@ def test_values_replaces_only_regular_files(tmp_path, capsys, kind, which):
 @pytest.mark.parametrize("name", ["phi.npy", "phi.json"])
 def test_represent_replaces_only_regular_files(tmp_path, capsys, name):
     mode = special_file(tmp_path / name, "fifo")
-    assert main(["represent", "--images", "builtin:camera", "--representation", "whitened", "--states", "75",
-                 "--no-cache", "--out", str(tmp_path / "phi.npy")]) == 2
+    assert (
+        main(
+            [
+                "represent",
+                "--images",
+                "builtin:camera",
+                "--representation",
+                "whitened",
+                "--states",
+                "75",
+                "--no-cache",
+                "--out",
+                str(tmp_path / "phi.npy"),
+            ]
+        )
+        == 2
+    )
     one_line(capsys, "is a FIFO, not a regular file")
     assert os.lstat(tmp_path / name).st_mode == mode and [p.name for p in tmp_path.iterdir()] == [name]
 
@@ -66,14 +81,17 @@ def test_run_replaces_only_regular_files(tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir()] == ["horizon.png"]  # no checkpoint either
 
 
-@pytest.mark.parametrize("args", [
-    [*VALUES, "--out", "/proc/natural-control-test.csv"],
-    [*VALUES, "--out", "/sys/natural-control-test/v.csv"],
-    [*VALUES, "--out", "/proc/self/cwd/" + "../" * 64 + "proc/x.csv"],  # enough ".." to reach / from any cwd
-    ["run", "horizon", "--no-progress", "--out", "/proc/natural-control-test"],
-    ["represent", "--representation", "whitened", "--states", "75", "--out", "/sys/x.npy"],
-    ["represent", "--representation", "whitened", "--states", "75", "--cache-dir", "/proc", "--out", "OUT/x.npy"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        [*VALUES, "--out", "/proc/natural-control-test.csv"],
+        [*VALUES, "--out", "/sys/natural-control-test/v.csv"],
+        [*VALUES, "--out", "/proc/self/cwd/" + "../" * 64 + "proc/x.csv"],  # enough ".." to reach / from any cwd
+        ["run", "horizon", "--no-progress", "--out", "/proc/natural-control-test"],
+        ["represent", "--representation", "whitened", "--states", "75", "--out", "/sys/x.npy"],
+        ["represent", "--representation", "whitened", "--states", "75", "--cache-dir", "/proc", "--out", "OUT/x.npy"],
+    ],
+)
 def test_kernel_folders_are_refused(tmp_path, capsys, args):
     args = [arg.replace("OUT", str(tmp_path)) for arg in args]
     assert main(args) == 2
@@ -115,19 +133,35 @@ def fill(folder):
 @pytest.mark.parametrize("out,cache", [("small/phi.npy", "cache"), ("phi.npy", "small")])
 def test_represent_on_a_full_disk_says_how_much_space_it_needs(tmp_path, small_disk, out, cache):
     # a subprocess: before the space was reserved, the memory-mapped write died of SIGBUS
-    command = [*CLI, "represent", "--images", "builtin:camera", "--representation", "whitened",
-               "--states", "675", "--out", str(tmp_path / out), "--cache-dir", str(tmp_path / cache)]
+    command = [
+        *CLI,
+        "represent",
+        "--images",
+        "builtin:camera",
+        "--representation",
+        "whitened",
+        "--states",
+        "675",
+        "--out",
+        str(tmp_path / out),
+        "--cache-dir",
+        str(tmp_path / cache),
+    ]
     estimated = subprocess.run(command, capture_output=True, text=True)  # refused up front by the estimate
     assert estimated.returncode == 2 and f"of disk under {small_disk}" in estimated.stderr, estimated.stderr
     result = subprocess.run([*command, "--force"], capture_output=True, text=True)  # then by the reservation
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     target = tmp_path / out if cache == "cache" else small_disk / "*.npy"
     needed = "1.9 MB" if cache == "cache" else "2.0 MB"  # 675 x 361 doubles; the 504 x 504 image
-    assert fnmatch.fnmatch(result.stderr, f"*no space left on the device for {target}: it needs {needed} in {small_disk}*")
+    assert fnmatch.fnmatch(
+        result.stderr, f"*no space left on the device for {target}: it needs {needed} in {small_disk}*"
+    )
     assert not list(small_disk.iterdir()) and not list(tmp_path.glob("*.tmp"))
 
 
-@pytest.mark.parametrize("args", [[*VALUES, "--out", "SMALL/v.csv"], ["run", "horizon", "--no-progress", "--out", "SMALL"]])
+@pytest.mark.parametrize(
+    "args", [[*VALUES, "--out", "SMALL/v.csv"], ["run", "horizon", "--no-progress", "--out", "SMALL"]]
+)
 def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
     fill(small_disk)
     args = [arg.replace("SMALL", str(small_disk)) for arg in args]
@@ -139,9 +173,24 @@ def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
 
 
 def start_represent(tmp_path):
-    return subprocess.Popen([*CLI, "represent", "--images", "builtin:camera", "--representation", "sparse-x4",
-                             "--states", "675", "--out", str(tmp_path / "out" / "phi.npy"),
-                             "--cache-dir", str(tmp_path / "cache")], stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [
+            *CLI,
+            "represent",
+            "--images",
+            "builtin:camera",
+            "--representation",
+            "sparse-x4",
+            "--states",
+            "675",
+            "--out",
+            str(tmp_path / "out" / "phi.npy"),
+            "--cache-dir",
+            str(tmp_path / "cache"),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def temporaries(tmp_path):
@@ -152,7 +201,9 @@ def kill_while_writing(tmp_path, signum):
     """Start ``represent``, send ``signum`` once it is writing the output and the cache."""
     child = start_represent(tmp_path)
     deadline = time.monotonic() + 120
-    while not all(list((tmp_path / folder).glob(f".*.natural-control-{child.pid}-*.tmp")) for folder in ("out", "cache")):
+    while not all(
+        list((tmp_path / folder).glob(f".*.natural-control-{child.pid}-*.tmp")) for folder in ("out", "cache")
+    ):
         assert child.poll() is None and time.monotonic() < deadline, "represent ended before it could be killed"
         time.sleep(0.05)
     child.send_signal(signum)
@@ -164,7 +215,9 @@ def test_killed_represent_leaves_no_temporary_file_after_the_next_run(tmp_path):
     child, _ = kill_while_writing(tmp_path, signal.SIGKILL)
     assert child.returncode == -signal.SIGKILL and len(temporaries(tmp_path)) == 2  # the leftovers
     child, err = kill_while_writing(tmp_path, signal.SIGTERM)
-    assert child.returncode == 143 and err.strip().endswith("interrupted (SIGTERM); rerun the same command to continue.")
+    assert child.returncode == 143 and err.strip().endswith(
+        "interrupted (SIGTERM); rerun the same command to continue."
+    )
     assert "Traceback" not in err and not [name for name in temporaries(tmp_path) if f"-{child.pid}-" in name]
     child = start_represent(tmp_path)
     assert child.wait(timeout=120) == 0
@@ -173,8 +226,15 @@ def test_killed_represent_leaves_no_temporary_file_after_the_next_run(tmp_path):
 
 
 def test_two_identical_runs_at_once_do_not_collide(tmp_path):
-    runs = [subprocess.Popen([*CLI, "run", "horizon", "--no-progress", "--out", str(tmp_path / "out")],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    runs = [
+        subprocess.Popen(
+            [*CLI, "run", "horizon", "--no-progress", "--out", str(tmp_path / "out")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
     results = [run.communicate(timeout=120) + (run.returncode,) for run in runs]
     assert [rc for _, _, rc in results] == [0, 0], results
     assert not any("Traceback" in err for _, err, _ in results)

@@ -80,8 +80,9 @@ def test_targets_and_policy_by_hand_where_fitted_values_go_negative():
         targets_differ += sum(min(abs(x) for x in qs) != min(qs) for qs in q)
         policies_differ += sum([abs(x) for x in qs].index(min(abs(x) for x in qs)) != u for qs, u in zip(q, policy))
         values = phi @ np.linalg.lstsq(phi, np.array(beta), rcond=None)[0]
-        np.testing.assert_allclose(fit.values[k], values, rtol=1e-9, atol=1e-9 * np.abs(values).max(),
-                                   err_msg=f"period {k}")
+        np.testing.assert_allclose(
+            fit.values[k], values, rtol=1e-9, atol=1e-9 * np.abs(values).max(), err_msg=f"period {k}"
+        )
         negative += (values < 0).sum()
         values = values.tolist()
     # the case really exercises both rules (else dropping or adding |.| could not show)
@@ -134,12 +135,15 @@ def test_float32_design_matrix_keeps_the_fit_accurate():
     assert fit.relres.max() < 1e-8
 
 
-@pytest.mark.parametrize("keywords,fragment", [
-    ({"maxit": 0}, "maxit must be an integer >= 1, got 0"),
-    ({"tol": -1e-6}, "tol must be a number in [0, 1]"),
-    ({"training": [0, 27]}, "training must list state indices in [0, 27)"),
-    ({"training": [-1, 3]}, "training must list state indices in [0, 27)"),
-])
+@pytest.mark.parametrize(
+    "keywords,fragment",
+    [
+        ({"maxit": 0}, "maxit must be an integer >= 1, got 0"),
+        ({"tol": -1e-6}, "tol must be a number in [0, 1]"),
+        ({"training": [0, 27]}, "training must list state indices in [0, 27)"),
+        ({"training": [-1, 3]}, "training must list state indices in [0, 27)"),
+    ],
+)
 def test_bad_fit_options_name_the_argument(keywords, fragment):
     task = TrackingTask(1, 0.5)
     with pytest.raises(InputError) as error:

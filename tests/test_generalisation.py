@@ -33,23 +33,31 @@ def test_trained_and_untrained_starts_add_up_to_all_feasible_starts():
         assert rows["all"]["training_states"] == int(np.floor(fraction * task.n_states))
         assert 0 < rows["untrained"]["starts"] < rows["all"]["starts"] <= task.n_states
         for key in ("fitted_optimal_share", "greedy_optimal_share"):  # shares weighted by starts add up too
-            parts = rows["trained"][key] * rows["trained"]["starts"] + rows["untrained"][key] * rows["untrained"]["starts"]
+            parts = (
+                rows["trained"][key] * rows["trained"]["starts"] + rows["untrained"][key] * rows["untrained"]["starts"]
+            )
             assert parts == pytest.approx(rows["all"][key] * rows["all"]["starts"])
 
 
 def test_fraction_one_equals_all_initial_states():
     settings = resolve_settings(generalisation, "quick", SMALL)
-    reference = all_initial_states.run_unit(resolve_settings(all_initial_states, "quick", {
-        "radius": "3", "horizon": "20", "representation": "sparse-x4"}), radius=3, fitted=True)
+    reference = all_initial_states.run_unit(
+        resolve_settings(all_initial_states, "quick", {"radius": "3", "horizon": "20", "representation": "sparse-x4"}),
+        radius=3,
+        fitted=True,
+    )
     optimal = np.array([r["optimal"] for r in reference])
     fitted = np.array([r["fitted"] for r in reference])
     greedy = np.array([r["greedy"] for r in reference])
     feasible = optimal < FEASIBLE
     ratio = fitted[feasible] / optimal[feasible]
-    expected = {"starts": int(feasible.sum()),
-                "fitted_optimal_share": np.isclose(fitted, optimal, rtol=1e-6, atol=0)[feasible].mean(),
-                "median_ratio": np.median(ratio), "worst_ratio": ratio.max(),
-                "greedy_optimal_share": np.isclose(greedy, optimal, rtol=1e-6, atol=0)[feasible].mean()}
+    expected = {
+        "starts": int(feasible.sum()),
+        "fitted_optimal_share": np.isclose(fitted, optimal, rtol=1e-6, atol=0)[feasible].mean(),
+        "median_ratio": np.median(ratio),
+        "worst_ratio": ratio.max(),
+        "greedy_optimal_share": np.isclose(greedy, optimal, rtol=1e-6, atol=0)[feasible].mean(),
+    }
     for kind in ("ordered", "random"):
         rows = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", kind, 1.0)}
         assert rows["untrained"]["starts"] == 0
@@ -68,11 +76,18 @@ def test_sparse_x4_at_r10_with_the_78_percent_set():
 
 
 def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
-    manifest = run_experiment(generalisation, tmp_path, "quick", {**SMALL, "representations": "sparse-x4",
-                                                                  "fractions": "0.7,1.0"}, progress=False)
+    manifest = run_experiment(
+        generalisation,
+        tmp_path,
+        "quick",
+        {**SMALL, "representations": "sparse-x4", "fractions": "0.7,1.0"},
+        progress=False,
+    )
     lines = (tmp_path / "generalisation.csv").read_text().splitlines()
-    assert lines[0] == ("representation,training_set,fraction,subset,starts,fitted_optimal_share,median_ratio,"
-                        "worst_ratio,greedy_optimal_share")
+    assert lines[0] == (
+        "representation,training_set,fraction,subset,starts,fitted_optimal_share,median_ratio,"
+        "worst_ratio,greedy_optimal_share"
+    )
     assert len(lines) == 1 + 2 * 2 * 3
     assert {u["fraction"] for u in manifest["summary"]["units"]} == {0.7, 1.0}
     for bad in ("0", "1.5", "-0.2", "0.5,2"):

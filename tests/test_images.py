@@ -39,7 +39,9 @@ def test_file_formats_read_to_the_same_gray(tmp_path):
         assert img.original_size == (30, 40) and img.pixels.shape == (30, 30)
     pal = Image.fromarray(rgb).quantize(16)
     pal.save(tmp_path / "pal.png")
-    np.testing.assert_array_equal(load_source(str(tmp_path / "pal.png")).images[0].pixels, to_gray(np.asarray(pal.convert("RGB")))[:30, :30])
+    np.testing.assert_array_equal(
+        load_source(str(tmp_path / "pal.png")).images[0].pixels, to_gray(np.asarray(pal.convert("RGB")))[:30, :30]
+    )
     g8 = rgb[:, :, 0]
     _png(tmp_path / "g.pgm", g8)
     np.testing.assert_array_equal(load_source(str(tmp_path / "g.pgm")).images[0].pixels, g8[:30, :30] / 255)
@@ -48,10 +50,14 @@ def test_file_formats_read_to_the_same_gray(tmp_path):
     np.testing.assert_allclose(load_source(str(tmp_path / "g16.png")).images[0].pixels, g16[:30, :30] / 65535)
     rgb16 = rng.integers(0, 65536, (30, 40, 3), dtype=np.uint16)
     tifffile.imwrite(tmp_path / "c16.tif", rgb16)
-    np.testing.assert_allclose(load_source(str(tmp_path / "c16.tif")).images[0].pixels, ((rgb16 / 65535) @ SPEC_WEIGHTS)[:30, :30], atol=1.5e-4)
+    np.testing.assert_allclose(
+        load_source(str(tmp_path / "c16.tif")).images[0].pixels, ((rgb16 / 65535) @ SPEC_WEIGHTS)[:30, :30], atol=1.5e-4
+    )
     # 16-bit binary PPM (the Geisler-Perry format), written byte by byte: full 16-bit precision
     (tmp_path / "c16.ppm").write_bytes(b"P6\n# comment\n40 30\n65535\n" + rgb16.astype(">u2").tobytes())
-    np.testing.assert_allclose(load_source(str(tmp_path / "c16.ppm")).images[0].pixels, ((rgb16 / 65535) @ SPEC_WEIGHTS)[:30, :30], atol=1.5e-4)
+    np.testing.assert_allclose(
+        load_source(str(tmp_path / "c16.ppm")).images[0].pixels, ((rgb16 / 65535) @ SPEC_WEIGHTS)[:30, :30], atol=1.5e-4
+    )
     Image.fromarray(rgb).save(tmp_path / "x.jpg", quality=95)
     assert np.abs(load_source(str(tmp_path / "x.jpg")).images[0].pixels - expected).mean() < 0.05
 
@@ -59,7 +65,9 @@ def test_file_formats_read_to_the_same_gray(tmp_path):
 def test_folder_is_read_in_name_order(tmp_path):
     rng = np.random.default_rng(2)
     for name in ["b.png", "a.png", "c.tif"]:
-        _png(tmp_path / name, rng.integers(0, 256, (24, 24), dtype=np.uint8)) if name.endswith("png") else tifffile.imwrite(tmp_path / name, rng.random((24, 24)))
+        _png(tmp_path / name, rng.integers(0, 256, (24, 24), dtype=np.uint8)) if name.endswith(
+            "png"
+        ) else tifffile.imwrite(tmp_path / name, rng.random((24, 24)))
     (tmp_path / "notes.txt").write_text("not an image")
     assert [im.name for im in load_source(str(tmp_path)).images] == ["a.png", "b.png", "c.tif"]
 
@@ -116,7 +124,9 @@ def test_bad_sources_give_clear_errors(tmp_path):
     for spec in ["builtin:nope", "dead-leaves:abc", "dead-leaves:5", ""]:
         with pytest.raises(InputError):
             load_source(spec)
-    small = load_source(_png(tmp_path / "small.png", np.random.default_rng(0).integers(0, 256, (30, 30), dtype=np.uint8)))
+    small = load_source(
+        _png(tmp_path / "small.png", np.random.default_rng(0).integers(0, 256, (30, 30), dtype=np.uint8))
+    )
     with pytest.raises(InputError, match="holds at most 1 states"):
         small.cells(2, 19)
 
@@ -161,7 +171,9 @@ def test_dead_leaves_is_deterministic_with_power_law_spectrum():
 
 def test_image_source_from_python():
     rng = np.random.default_rng(4)
-    src = ImageSource("mine", [GrayImage.from_array("a", rng.random((40, 40))), GrayImage.from_array("b", rng.random((60, 50)))])
+    src = ImageSource(
+        "mine", [GrayImage.from_array("a", rng.random((40, 40))), GrayImage.from_array("b", rng.random((60, 50)))]
+    )
     assert src.capacity(12) == 9 + 16
 
 
@@ -173,15 +185,21 @@ def _png_header(path, width, height):
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
-                     + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+        + chunk(b"IEND", b"")
+    )
     return str(path)
 
 
 def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tmp_path, monkeypatch):
     big = _png_header(tmp_path / "big.png", 14000, 14000)
-    with pytest.raises(InputError, match=r"14000 x 14000 = 196,000,000 pixels, more than the limit of 89,478,485; "
-                                         r"set NATURAL_CONTROL_MAX_PIXELS=196000000"):
+    with pytest.raises(
+        InputError,
+        match=r"14000 x 14000 = 196,000,000 pixels, more than the limit of 89,478,485; "
+        r"set NATURAL_CONTROL_MAX_PIXELS=196000000",
+    ):
         load_source(big)
     monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "196000000")
     with pytest.raises(InputError, match="could not be read"):  # past the limit: read, and found truncated
@@ -192,6 +210,9 @@ def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tm
 
 
 def test_dead_leaves_too_large_for_memory_is_refused_before_drawing():
-    with pytest.raises(InputError, match=r"a 99999999999 x 99999999999 dead-leaves image needs about .* of memory; "
-                                         r"this machine has .* free"):
+    with pytest.raises(
+        InputError,
+        match=r"a 99999999999 x 99999999999 dead-leaves image needs about .* of memory; "
+        r"this machine has .* free",
+    ):
         load_source("dead-leaves:99999999999")

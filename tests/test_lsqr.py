@@ -110,7 +110,7 @@ def test_residual_rule_stops_where_the_reference_does():
     ratio = matlab_ratios(steps)
     k = 6
     tol = np.sqrt(relres[k] * relres[k - 1])
-    assert relres[k] * 1.02 < tol < relres[: k].min() / 1.02
+    assert relres[k] * 1.02 < tol < relres[:k].min() / 1.02
     assert ratio[: k + 1].min() > tol  # the normal-equations rule cannot fire first
     res = lsqr(A, b, tol=tol)
     assert (res.iterations, res.flag) == (k, LsqrFlag.RESIDUAL)
@@ -300,8 +300,9 @@ def test_rhs_orthogonal_to_the_range_gives_zero_after_no_iterations():
     assert not res.x.any()
 
 
-@pytest.mark.parametrize("shape,rank,fast", [((30, 80), 30, True), ((80, 30), 30, True), ((30, 80), 12, False),
-                                             ((80, 30), 12, False)])
+@pytest.mark.parametrize(
+    "shape,rank,fast", [((30, 80), 30, True), ((80, 30), 30, True), ((30, 80), 12, False), ((80, 30), 12, False)]
+)
 def test_direct_solver_takes_cholesky_only_when_well_conditioned(shape, rank, fast):
     rng = np.random.default_rng(7)
     Phi = rng.standard_normal((shape[0], rank)) @ rng.standard_normal((rank, shape[1]))

@@ -93,18 +93,52 @@ def test_sparsity_zero_fraction_and_hoyer():
 
 def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
     out = tmp_path / "x.npy"
-    assert main(["represent", "--images", "builtin:camera", "--representation", "random-relu-x4", "--states", "20",
-                 "--no-cache", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "represent",
+                "--images",
+                "builtin:camera",
+                "--representation",
+                "random-relu-x4",
+                "--states",
+                "20",
+                "--no-cache",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     manifest = json.loads((tmp_path / "x.json").read_text())
     assert manifest["sparsity"]["zero_fraction"] == pytest.approx((np.load(out) == 0).mean())
     assert 0 < manifest["sparsity"]["hoyer"] < 1
     capfd.readouterr()
-    bad = [["--representation", "omp-x4", "--nonzeros", "0"], ["--representation", "omp-x4", "--nonzeros", "577"],
-           ["--representation", "lasso-x4", "--alpha", "0"], ["--representation", "lasso-x4", "--alpha", "-1"],
-           ["--representation", "fancy-x4"], ["--representation", "raw", "--alpha", "1"]]
+    bad = [
+        ["--representation", "omp-x4", "--nonzeros", "0"],
+        ["--representation", "omp-x4", "--nonzeros", "577"],
+        ["--representation", "lasso-x4", "--alpha", "0"],
+        ["--representation", "lasso-x4", "--alpha", "-1"],
+        ["--representation", "fancy-x4"],
+        ["--representation", "raw", "--alpha", "1"],
+    ]
     for args in bad:
-        assert main(["represent", "--images", "builtin:camera", "--states", "20", "--no-cache", "--out",
-                     str(tmp_path / "y.npy"), *args]) == 2, args
+        assert (
+            main(
+                [
+                    "represent",
+                    "--images",
+                    "builtin:camera",
+                    "--states",
+                    "20",
+                    "--no-cache",
+                    "--out",
+                    str(tmp_path / "y.npy"),
+                    *args,
+                ]
+            )
+            == 2
+        ), args
         err = capfd.readouterr().err
         assert err.count("\n") == 1 and "error" in err, args
     assert not (tmp_path / "y.npy").exists()
@@ -118,7 +152,9 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     overrides = {"representations": "sparse-x4,random-linear-x4,random-relu-x4", "radius": "5"}
     manifest = run_experiment(mechanism, tmp_path, "quick", overrides, progress=False)
     header = (tmp_path / "mechanism.csv").read_text().splitlines()[0]
-    assert header == "representation,extraction,image,states,features,rank,condition,iterations,stored,zero_fraction,hoyer"
+    assert (
+        header == "representation,extraction,image,states,features,rank,condition,iterations,stored,zero_fraction,hoyer"
+    )
     claims = {c["claim"].split(" (")[0]: c for c in manifest["summary"]["claims"]}
     assert claims["aligned linear codes never exceed d = 361"]["holds"] is True
     assert claims["mosaic linear codes exceed d = 361"]["holds"] is True

@@ -44,6 +44,8 @@ CHILD = textwrap.dedent(
 def test_gram_and_cholesky_at_order_21675_float32():
     result = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=900)
     if result.returncode < 0:
-        raise AssertionError(f"the child was killed by {signal.Signals(-result.returncode).name}:\n{result.stderr[-3000:]}")
+        raise AssertionError(
+            f"the child was killed by {signal.Signals(-result.returncode).name}:\n{result.stderr[-3000:]}"
+        )
     assert result.returncode == 0, result.stderr[-3000:]
     assert result.stdout.startswith("ok")

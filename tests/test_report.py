@@ -68,9 +68,19 @@ def test_index_is_a_report(reproduced):
         assert f"href='{name}.csv'" in text
     for name in set(EXPERIMENTS) - set(ran):
         assert f"<b>{name}</b>: skipped, it needs" in text
-    order = [text.index(f"<section id='{name}'>") for name in
-             ("iterations", "capacity", "horizon", "initial-states", "tracking-cost", "all-initial-states",
-              "partial-training", "discounted")]
+    order = [
+        text.index(f"<section id='{name}'>")
+        for name in (
+            "iterations",
+            "capacity",
+            "horizon",
+            "initial-states",
+            "tracking-cost",
+            "all-initial-states",
+            "partial-training",
+            "discounted",
+        )
+    ]
     assert order == sorted(order)
     assert not REPR.search(text), REPR.search(text)
 

@@ -27,7 +27,9 @@ CAMERA = load_source("builtin:camera")
 def _tiles(image, side):
     """Non-overlapping side x side tiles as rows, by plain loops (independent of the code)."""
     g = image.shape[0] // side
-    return np.array([image[i * side : (i + 1) * side, j * side : (j + 1) * side].ravel() for i in range(g) for j in range(g)])
+    return np.array(
+        [image[i * side : (i + 1) * side, j * side : (j + 1) * side].ravel() for i in range(g) for j in range(g)]
+    )
 
 
 def test_registry_names_and_unknown_name():
@@ -39,7 +41,7 @@ def test_registry_names_and_unknown_name():
     with pytest.raises(InputError, match="unknown extraction"):
         design_matrix(CAMERA, "raw", 10, extraction="tiled", cache=None)
     with pytest.raises(InputError, match="perfect square"):
-        SparseCode(overcompleteness=8).scale
+        _ = SparseCode(overcompleteness=8).scale
 
 
 def test_whitened_code_patches_have_identity_covariance():
@@ -94,8 +96,15 @@ def test_gabor_sampler_quantiles_match_pareto_through_gaussian_copula():
 
 
 def test_gabor_function_matches_the_formula_pixel_by_pixel():
-    p = {"sx": np.array([0.2]), "sy": np.array([0.1]), "lam": np.array([0.3]), "phi": np.array([0.7]),
-         "vphi": np.array([1.1]), "x0": np.array([0.1]), "y0": np.array([-0.2])}
+    p = {
+        "sx": np.array([0.2]),
+        "sy": np.array([0.1]),
+        "lam": np.array([0.3]),
+        "phi": np.array([0.7]),
+        "vphi": np.array([1.1]),
+        "x0": np.array([0.1]),
+        "y0": np.array([-0.2]),
+    }
     g = gabor_functions(5, p)[:, 0].reshape(5, 5)
     grid = np.linspace(-0.5, 0.5, 5)
     for i in range(5):
@@ -111,7 +120,7 @@ def test_codes_reconstruct_are_minimum_norm_and_agree_with_lsqr(m, side):
     rep = SparseCode(overcompleteness=m, random_state=3)
     w = rep.dictionary(side)
     assert w.shape == (side * side, m * side * side)
-    patches = _tiles(CAMERA.images[0].pixels, side)[:: 97][:8]
+    patches = _tiles(CAMERA.images[0].pixels, side)[::97][:8]
     codes = rep.encode(patches)
     np.testing.assert_allclose(codes @ w.T, patches, atol=1e-10)  # W a = p
     # minimum norm: a lies in the row space of W (a = W^T y), so no null-space part
@@ -148,12 +157,20 @@ def test_imresize_matches_matlab_bicubic_by_hand():
     np.testing.assert_allclose(imresize_bicubic(v[None, :], 2)[0], want, atol=1e-15)
     np.testing.assert_allclose(want, [0.90625, 1.1796875, 1.7265625, 2.25, 2.75, 3.2734375, 3.8203125, 4.09375])
     img = np.outer(np.arange(5.0), np.array([3.0, 1.0, 4.0, 1.0, 5.0, 9.0]))
-    np.testing.assert_allclose(imresize_bicubic(img, 2), np.outer(imresize_bicubic(np.arange(5.0)[None], 2)[0], imresize_bicubic(np.array([[3.0, 1, 4, 1, 5, 9]]), 2)[0]), atol=1e-12)
+    np.testing.assert_allclose(
+        imresize_bicubic(img, 2),
+        np.outer(
+            imresize_bicubic(np.arange(5.0)[None], 2)[0], imresize_bicubic(np.array([[3.0, 1, 4, 1, 5, 9]]), 2)[0]
+        ),
+        atol=1e-12,
+    )
 
 
 def test_camera_ranks():
     """SPEC facts: complete codes store at most 361; the x4 mosaic mixes neighbouring codes."""
-    rank = lambda name, ext="mosaic": np.linalg.matrix_rank(design_matrix(CAMERA, name, 675, extraction=ext, cache=None))  # noqa: E731
+    rank = lambda name, ext="mosaic": np.linalg.matrix_rank(
+        design_matrix(CAMERA, name, 675, extraction=ext, cache=None)
+    )  # noqa: E731
     assert rank("raw") == 361
     assert rank("whitened") == 361
     assert rank("sparse-x4") == 675
@@ -171,7 +188,9 @@ def test_mosaic_block_is_the_spec_block():
         block = rep_image[row * 4 * a : (row + 1) * 4 * a, col * 4 * a : (col + 1) * 4 * a]
         np.testing.assert_array_equal(x[k], block.ravel())
     # each code patch's code sits in place as a 48 x 48 tile
-    np.testing.assert_allclose(rep_image[48:96, 96:144].ravel(), SparseCode(16).encode(image[12:24, 24:36].reshape(1, -1))[0])
+    np.testing.assert_allclose(
+        rep_image[48:96, 96:144].ravel(), SparseCode(16).encode(image[12:24, 24:36].reshape(1, -1))[0]
+    )
 
 
 def test_pooled_states_use_their_own_image():
@@ -196,7 +215,9 @@ def test_float32_and_user_representation():
         def transform_image(self, gray):
             return 1.0 - gray
 
-    np.testing.assert_allclose(design_matrix(CAMERA, Negative(), 30, cache=None), 1 - design_matrix(CAMERA, "raw", 30, cache=None))
+    np.testing.assert_allclose(
+        design_matrix(CAMERA, Negative(), 30, cache=None), 1 - design_matrix(CAMERA, "raw", 30, cache=None)
+    )
     with pytest.raises(InputError, match="no aligned form"):
         design_matrix(CAMERA, Negative(), 30, extraction="aligned", cache=None)
     with pytest.raises(InputError, match="not a representation"):
@@ -220,8 +241,22 @@ def test_represent_and_images_commands(tmp_path, capsys):
     add_represent_parser(sub)
     add_images_parser(sub)
     out = tmp_path / "x.npy"
-    args = parser.parse_args(["represent", "--images", "builtin:camera", "--representation", "whitened",
-                              "--states", "30", "--out", str(out), "--no-cache", "--dtype", "float32"])
+    args = parser.parse_args(
+        [
+            "represent",
+            "--images",
+            "builtin:camera",
+            "--representation",
+            "whitened",
+            "--states",
+            "30",
+            "--out",
+            str(out),
+            "--no-cache",
+            "--dtype",
+            "float32",
+        ]
+    )
     assert args.func(args) == 0
     np.testing.assert_array_equal(np.load(out), design_matrix(CAMERA, "whitened", 30, dtype=np.float32, cache=None))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json", "x.npy"]  # no temporary file left
@@ -230,7 +265,9 @@ def test_represent_and_images_commands(tmp_path, capsys):
     assert args.func(args) == 0
     text = capsys.readouterr().out
     assert "camera" in text and "19 x 19 patches: 676" in text and "12 x 12 patches: 1764" in text
-    bad = parser.parse_args(["represent", "--representation", "raw", "--states", "10", "--out", str(tmp_path / "x.txt")])
+    bad = parser.parse_args(
+        ["represent", "--representation", "raw", "--states", "10", "--out", str(tmp_path / "x.txt")]
+    )
     with pytest.raises(InputError, match=r"\.npy"):
         bad.func(bad)
 

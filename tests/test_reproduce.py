@@ -29,8 +29,7 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
     assert (float(horizon[0.0, 30]["optimal"]), float(horizon[0.0, 30]["greedy"])) == (10, 20)  # SPEC, p = 0
     assert (float(horizon[1.0, 30]["optimal"]), float(horizon[1.0, 30]["greedy"])) == (1, 29)  # SPEC, p = 1
 
-    near = {int(r["horizon"]): r for r in csv_rows(out / "initial-states.csv")
-            if r["start"] == "((0,1),(0,0))"}
+    near = {int(r["horizon"]): r for r in csv_rows(out / "initial-states.csv") if r["start"] == "((0,1),(0,0))"}
     assert (float(near[30]["optimal"]), float(near[30]["greedy"])) == (10, 19)  # see test_experiment_values
 
     shown = csv_rows(out / "discounted.csv")
@@ -52,8 +51,9 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
         assert len(rows) == 3 * (2 * radius + 1) ** 2
         for r in rows:
             a = (int(r["ax"]), int(r["ay"]))
-            assert float(r["optimal"]) == pytest.approx(curve[oracle.index(radius, a, oracle.MOVES.index(
-                (int(r["bx"]), int(r["by"]))))], rel=1e-12)
+            assert float(r["optimal"]) == pytest.approx(
+                curve[oracle.index(radius, a, oracle.MOVES.index((int(r["bx"]), int(r["by"]))))], rel=1e-12
+            )
             optimal, greedy, fitted = float(r["optimal"]), float(r["greedy"]), float(r["fitted"])
             if optimal >= 1e6:
                 continue  # infeasible start (leaves D)

@@ -5,7 +5,12 @@ from hypothesis import strategies as st
 
 from natural_control.errors import InputError
 from natural_control.solvers import (
-    DEAD, discounted_ratio, dynamic_programming, evaluate_discounted, evaluate_policy, greedy_controls,
+    DEAD,
+    discounted_ratio,
+    dynamic_programming,
+    evaluate_discounted,
+    evaluate_policy,
+    greedy_controls,
 )
 from natural_control.task import CONTROLS, TrackingTask
 
@@ -112,8 +117,11 @@ def test_vectorised_solvers_agree_with_state_by_state_oracle(config, boundary):
     np.testing.assert_allclose(dp.values[0], values, rtol=1e-12)
     assert dp.controls.tolist() == controls
     greedy = greedy_controls(task)
-    np.testing.assert_allclose(evaluate_policy(task, greedy, horizon)[0],
-                               oracle.evaluate(radius, p, horizon, [greedy.tolist()] * horizon, boundary), rtol=1e-12)
+    np.testing.assert_allclose(
+        evaluate_policy(task, greedy, horizon)[0],
+        oracle.evaluate(radius, p, horizon, [greedy.tolist()] * horizon, boundary),
+        rtol=1e-12,
+    )
 
 
 @settings(max_examples=30, deadline=None)
@@ -147,10 +155,12 @@ def test_values_never_decrease_with_horizon(config, boundary):
 def test_dead_states_are_reported_dead(radius, p):
     task = TrackingTask(radius, p, "constrained")
     dp = dynamic_programming(task, 3)
-    dead = np.array([
-        all(any(j is None for _, j in oracle.successors(radius, p, a, m, u)) for u in range(3))
-        for a, m in oracle.states(radius)
-    ])
+    dead = np.array(
+        [
+            all(any(j is None for _, j in oracle.successors(radius, p, a, m, u)) for u in range(3))
+            for a, m in oracle.states(radius)
+        ]
+    )
     assert dead.any()  # the corner far ahead of the target always is
     assert np.all(np.isinf(dp.values[0][dead])) and np.all(dp.controls[-1][dead] == DEAD)
     assert np.all(greedy_controls(task)[dead] == DEAD)

@@ -9,15 +9,25 @@ from natural_control.experiments import capacity, iterations
 from natural_control.experiments.runner import resolve_settings
 from natural_control.fvi import fitted_value_iteration
 from natural_control.lsqr import lsqr
-from natural_control.representations import StructuredDesign, design_matrix, design_operator, supports_structured
-from natural_control.representations import get_representation
+from natural_control.representations import (
+    StructuredDesign,
+    design_matrix,
+    design_operator,
+    get_representation,
+    supports_structured,
+)
 from natural_control.task import TrackingTask
 
 # builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
 # enough in each to whiten the state patches themselves (aligned whitened).
 SOURCES = {"builtin": 1076, "dead-leaves:500": 420}
-LINEAR = [("raw", "mosaic"), ("raw", "aligned"), ("raw-x4", "aligned"), ("whitened", "mosaic"),
-          ("whitened", "aligned")] + [(f"sparse-x{k}", e) for k in (4, 16, 64) for e in ("mosaic", "aligned")]
+LINEAR = [
+    ("raw", "mosaic"),
+    ("raw", "aligned"),
+    ("raw-x4", "aligned"),
+    ("whitened", "mosaic"),
+    ("whitened", "aligned"),
+] + [(f"sparse-x{k}", e) for k in (4, 16, 64) for e in ("mosaic", "aligned")]
 
 
 def relative(a: np.ndarray, b: np.ndarray) -> float:
@@ -73,13 +83,24 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
         lsqr(aslinearoperator(dense.astype(np.complex128)), b)
 
 
-@pytest.mark.parametrize("module,name,states", [
-    (capacity, "whitened", 243), (capacity, "whitened", 363), (capacity, "sparse-x4", 1323),
-    (capacity, "sparse-x16", 1587), (iterations, "raw", 147), (iterations, "sparse-x4", 243),
-])
+@pytest.mark.parametrize(
+    "module,name,states",
+    [
+        (capacity, "whitened", 243),
+        (capacity, "whitened", 363),
+        (capacity, "sparse-x4", 1323),
+        (capacity, "sparse-x16", 1587),
+        (iterations, "raw", 147),
+        (iterations, "sparse-x4", 243),
+    ],
+)
 def test_storage_verdicts_and_iterations_match_dense(module, name, states):
-    rows = [module.run_unit(resolve_settings(module, "quick", {"operator": kind}), representation=name,
-                            image="builtin", states=states)[0] for kind in ("dense", "structured")]
+    rows = [
+        module.run_unit(
+            resolve_settings(module, "quick", {"operator": kind}), representation=name, image="builtin", states=states
+        )[0]
+        for kind in ("dense", "structured")
+    ]
     dense, structured = rows
     assert structured["stored"] == dense["stored"] and structured["features"] == dense["features"]
     assert abs(structured["iterations"] - dense["iterations"]) <= max(1, 0.02 * dense["iterations"])

@@ -9,8 +9,21 @@ from . import oracle
 
 
 def test_state_counts_match_spec():
-    counts = {1: 27, 2: 75, 3: 147, 4: 243, 5: 363, 6: 507, 10: 1323, 11: 1587, 21: 5547, 22: 6075,
-              40: 19683, 42: 21675, 43: 22707}
+    counts = {
+        1: 27,
+        2: 75,
+        3: 147,
+        4: 243,
+        5: 363,
+        6: 507,
+        10: 1323,
+        11: 1587,
+        21: 5547,
+        22: 6075,
+        40: 19683,
+        42: 21675,
+        43: 22707,
+    }
     for radius, n in counts.items():
         assert n_states_for_radius(radius) == n
         assert TrackingTask(radius, 0.5).n_states == n
@@ -39,8 +52,9 @@ def test_invalid_state_count_names_nearest_valid_counts():
         radius_for_states(5)
 
 
-@pytest.mark.parametrize("radius,p,boundary", [(0, 0.5, "reference"), (2, -0.1, "reference"),
-                                               (2, 1.5, "reference"), (2, 0.5, "open")])
+@pytest.mark.parametrize(
+    "radius,p,boundary", [(0, 0.5, "reference"), (2, -0.1, "reference"), (2, 1.5, "reference"), (2, 0.5, "open")]
+)
 def test_bad_parameters_are_refused(radius, p, boundary):
     with pytest.raises(InputError):
         TrackingTask(radius, p, boundary)
@@ -89,8 +103,7 @@ def test_leaving_d_replaces_the_running_sum_by_hand(radius, p):
     # both successors leave: a = (R, 0), u = (1,0) -> (R+1, -1) and (R+1, 0)
     assert got[task.index((R, 0), r), right] == 1e6
     # neither leaves: a = (0, R), u = (1,0) -> (1, R-1) with r and (1, R) with s
-    assert got[task.index((0, R), r), right] == pytest.approx(p * J((1, R - 1), r) + (1 - p) * J((1, R), s),
-                                                              rel=1e-15)
+    assert got[task.index((0, R), r), right] == pytest.approx(p * J((1, R - 1), r) + (1 - p) * J((1, R), s), rel=1e-15)
     # the corner where every control leaves D (one successor, d): all three sums are the penalty,
     # its value is g + 1e6, and the constrained mode calls it dead
     corner = task.index((-R, -R), s)
@@ -114,9 +127,16 @@ def test_expected_next_matches_oracle_on_every_control_that_leaves_d(p):
                 assert got[i, u] == pytest.approx(oracle.q_value(radius, p, "reference", a, m, u, values), rel=1e-14)
                 checked += 1
     assert checked > 4 * (2 * radius + 1)  # every edge of D contributes
-@pytest.mark.parametrize("radius,p,fragment", [("3", 0.5, "radius must be an integer >= 1, got '3'"),
-                                               (True, 0.5, "radius must be an integer >= 1, got True"),
-                                               (2, None, "p must be a number in [0, 1], got None")])
+
+
+@pytest.mark.parametrize(
+    "radius,p,fragment",
+    [
+        ("3", 0.5, "radius must be an integer >= 1, got '3'"),
+        (True, 0.5, "radius must be an integer >= 1, got True"),
+        (2, None, "p must be a number in [0, 1], got None"),
+    ],
+)
 def test_wrong_types_are_refused_naming_the_argument(radius, p, fragment):
     with pytest.raises(InputError) as error:
         TrackingTask(radius, p)

@@ -79,7 +79,9 @@ class Cache:
         try:
             writable_path(self.root, directory=True, role="cache")
         except InputError as error:
-            raise InputError(f"{error} Choose another --cache-dir (or NATURAL_CONTROL_CACHE), or use --no-cache.") from None
+            raise InputError(
+                f"{error} Choose another --cache-dir (or NATURAL_CONTROL_CACHE), or use --no-cache."
+            ) from None
 
     def load(self, key: str) -> np.ndarray | None:
         """The cached array (read-only memory map) if present and intact, else None.
@@ -90,8 +92,12 @@ class Cache:
         path = self.path(key)
         kind = file_kind(path)
         if kind is not None:
-            warnings.warn(f"cache entry {path} is {kind}, not a regular file; computing without the cache "
-                          "(remove it to cache this array again).", CorruptCacheWarning, stacklevel=3)
+            warnings.warn(
+                f"cache entry {path} is {kind}, not a regular file; computing without the cache "
+                "(remove it to cache this array again).",
+                CorruptCacheWarning,
+                stacklevel=3,
+            )
             return None
         if not path.exists():
             return None
@@ -99,9 +105,16 @@ class Cache:
         with open(path, "rb") as f:
             f.seek(max(0, size - _TRAILER))
             trailer = f.read()
-        if size <= _TRAILER or trailer[: len(MAGIC)] != MAGIC or _file_digest(path, size - _TRAILER, key) != trailer[len(MAGIC) :]:
-            warnings.warn(f"cache file {path} is corrupt or not the entry of its key (checksum mismatch); rebuilding it.",
-                          CorruptCacheWarning, stacklevel=3)
+        if (
+            size <= _TRAILER
+            or trailer[: len(MAGIC)] != MAGIC
+            or _file_digest(path, size - _TRAILER, key) != trailer[len(MAGIC) :]
+        ):
+            warnings.warn(
+                f"cache file {path} is corrupt or not the entry of its key (checksum mismatch); rebuilding it.",
+                CorruptCacheWarning,
+                stacklevel=3,
+            )
             path.unlink(missing_ok=True)
             return None
         return np.load(path, mmap_mode="r")

@@ -105,8 +105,9 @@ def satisfied(requires: dict[str, Any], settings: Mapping[str, Any]) -> bool:
     return all(has(k, v) for k, v in requires.items())
 
 
-def check(claims: list[Claim], experiment: str, tables: Tables, settings: Mapping[str, Any],
-          paper_settings: Mapping[str, Any]) -> list[dict]:
+def check(
+    claims: list[Claim], experiment: str, tables: Tables, settings: Mapping[str, Any], paper_settings: Mapping[str, Any]
+) -> list[dict]:
     """One ``claims.csv`` row per claim for a run of ``experiment`` with ``settings``."""
     out = []
     for claim in claims:
@@ -127,11 +128,17 @@ def check(claims: list[Claim], experiment: str, tables: Tables, settings: Mappin
                 images = settings.get("images")
                 notes.append(f"{PAPER_IMAGES}; this run used {format_setting(images)}")
         notes += [claim.note] if claim.note else []
-        out.append({
-            "claim": f"Ours: {claim.text}" if claim.ours else claim.text, "experiment": experiment,
-            "paper": format_number(claim.paper), "measured": format_number(measured),
-            "tolerance": tolerance_text(claim), "verdict": verdict, "note": "; ".join(notes),
-        })
+        out.append(
+            {
+                "claim": f"Ours: {claim.text}" if claim.ours else claim.text,
+                "experiment": experiment,
+                "paper": format_number(claim.paper),
+                "measured": format_number(measured),
+                "tolerance": tolerance_text(claim),
+                "verdict": verdict,
+                "note": "; ".join(notes),
+            }
+        )
     return out
 
 

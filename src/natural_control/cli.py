@@ -27,7 +27,9 @@ class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        message = re.sub(rf"'([^']{{{ECHO_LIMIT - 1},}})'", lambda m: echo(m.group(1)), message)  # argparse echoes values whole
+        message = re.sub(
+            rf"'([^']{{{ECHO_LIMIT - 1},}})'", lambda m: echo(m.group(1)), message
+        )  # argparse echoes values whole
         raise InputError(f"{message} (see '{self.prog} --help').")
 
 
@@ -53,7 +55,8 @@ def values_command(args: argparse.Namespace) -> int:
     n = task.n_states
     with forced(args.force):
         Needs(value_tables(n, args.horizon, 2) + n * ROW_BYTES, {out.parent: n * CSV_ROW_BYTES}).check(
-            f"values on {echo(n)} states over {args.horizon} periods")
+            f"values on {echo(n)} states over {args.horizon} periods"
+        )
     with forced():  # checked above, as a whole
         started = time.perf_counter()
         optimal = dynamic_programming(task, args.horizon).values[0]
@@ -63,8 +66,13 @@ def values_command(args: argparse.Namespace) -> int:
     write_manifest(
         manifest,
         command="values",
-        settings={"radius": radius, "states": task.n_states, "horizon": args.horizon, "p": args.p,
-                  "boundary": args.boundary},
+        settings={
+            "radius": radius,
+            "states": task.n_states,
+            "horizon": args.horizon,
+            "p": args.p,
+            "boundary": args.boundary,
+        },
         solver_seconds=round(seconds, 4),
         dead_states=int(np.isinf(optimal).sum()),
         files=[out.name],
@@ -92,8 +100,9 @@ def add_run_parser(subparsers, name: str | None = None) -> None:
     add_cluster_options(parser)
     add_force_argument(parser)
     settings = sorted({key for m in EXPERIMENTS.values() for scale in SCALES for key in m.SETTINGS[scale]})
-    overrides = parser.add_argument_group("settings", "override a setting (lists comma-separated; states "
-                                          "'ax,ay,bx,by' separated by ';')")
+    overrides = parser.add_argument_group(
+        "settings", "override a setting (lists comma-separated; states 'ax,ay,bx,by' separated by ';')"
+    )
     for key in settings:  # another experiment's setting stays accepted, so the runner can name the right ones
         if module is None:
             text = None
@@ -114,8 +123,9 @@ def run_command(args: argparse.Namespace) -> int:
     module = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
     with forced(args.force), executor_from_args(args) as executor:
-        manifest = run_experiment(module, args.out, args.scale, overrides, progress=not args.no_progress,
-                                  executor=executor)
+        manifest = run_experiment(
+            module, args.out, args.scale, overrides, progress=not args.no_progress, executor=executor
+        )
     report(manifest, args.out)
     return 0
 
@@ -169,16 +179,21 @@ def reproduce_command(args: argparse.Namespace) -> int:
             print(f"{name}: skipped, {skipped[name]}")
         else:
             experiments[name] = module
-    overrides = {name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
-                 for name, module in experiments.items()}
+    overrides = {
+        name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
+        for name, module in experiments.items()
+    }
     with forced(args.force):
         for name, module in experiments.items():  # check every setting before the first long run
             resolve_settings(module, args.scale, overrides[name])
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
             for name, module in experiments.items():
-                manifests.append(run_experiment(module, args.out, args.scale, overrides[name],
-                                                progress=not args.no_progress, executor=executor))
+                manifests.append(
+                    run_experiment(
+                        module, args.out, args.scale, overrides[name], progress=not args.no_progress, executor=executor
+                    )
+                )
                 report(manifests[-1], args.out)
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
     out = writable_path(args.out, directory=True)
@@ -224,13 +239,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"natural-control: error: {error}", file=sys.stderr)
         return 2
     except MemoryError:
-        print("natural-control: error: ran out of memory; ask for less (the estimate before the work refuses "
-              "such requests unless --force is given).", file=sys.stderr)
+        print(
+            "natural-control: error: ran out of memory; ask for less (the estimate before the work refuses "
+            "such requests unless --force is given).",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt as interrupt:
         terminated = isinstance(interrupt, Terminated)
-        print(f"natural-control: interrupted{' (SIGTERM)' if terminated else ''}; rerun the same command to continue.",
-              file=sys.stderr)
+        print(
+            f"natural-control: interrupted{' (SIGTERM)' if terminated else ''}; rerun the same command to continue.",
+            file=sys.stderr,
+        )
         return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -9,8 +9,8 @@ import numpy as np
 
 from .cache import Cache
 from .errors import InputError, echo
-from .images import load_source
 from .files import replace, reserved_memmap, temporary_path, writable_path
+from .images import load_source
 from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, design_needs, get_representation
 from .representations.sparsity import sparsity
 from .resources import Needs, forced
@@ -20,31 +20,45 @@ from .results import write_manifest
 def add_images_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--images SRC`` (default ``builtin``) to a sub-command."""
     parser.add_argument(
-        "--images", default="builtin", metavar="SRC",
+        "--images",
+        default="builtin",
+        metavar="SRC",
         help="image file or folder, builtin, builtin:NAME or dead-leaves:SIDE[:SEED] (default: builtin)",
     )
 
 
 def add_force_argument(parser: argparse.ArgumentParser) -> None:
     """``--force``: run even where the estimate says memory or disk will not suffice."""
-    parser.add_argument("--force", action="store_true",
-                        help="try even if the memory or disk estimate exceeds what is free")
+    parser.add_argument(
+        "--force", action="store_true", help="try even if the memory or disk estimate exceeds what is free"
+    )
 
 
 def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """``represent``: write the design matrix (one row per state, in state order) as ``.npy``."""
-    p = subparsers.add_parser("represent", help="write the design matrix of a representation as .npy",
-                              description="Write the design matrix (one row per state, in state order) as a .npy file.")
+    p = subparsers.add_parser(
+        "represent",
+        help="write the design matrix of a representation as .npy",
+        description="Write the design matrix (one row per state, in state order) as a .npy file.",
+    )
     add_images_argument(p)
-    p.add_argument("--representation", required=True, choices=REPRESENTATIONS, metavar="NAME", help=", ".join(REPRESENTATIONS))
-    p.add_argument("--extraction", default="mosaic", choices=EXTRACTIONS, help="mosaic (the paper's, default) or aligned")
+    p.add_argument(
+        "--representation", required=True, choices=REPRESENTATIONS, metavar="NAME", help=", ".join(REPRESENTATIONS)
+    )
+    p.add_argument(
+        "--extraction", default="mosaic", choices=EXTRACTIONS, help="mosaic (the paper's, default) or aligned"
+    )
     p.add_argument("--patch", type=int, default=19, help="state patch side A in pixels (default 19)")
     p.add_argument("--states", type=int, required=True, metavar="N", help="number of states")
     p.add_argument("--seed", type=int, default=0, help="seed of the Gabor dictionary or random projection (default 0)")
-    p.add_argument("--nonzeros", type=int, default=None, metavar="K", help="omp-x*: atoms per 12x12 code patch (default 36)")
+    p.add_argument(
+        "--nonzeros", type=int, default=None, metavar="K", help="omp-x*: atoms per 12x12 code patch (default 36)"
+    )
     p.add_argument("--alpha", type=float, default=None, help="lasso-x*: the L1 penalty (default 0.02)")
     p.add_argument("--dtype", default="float64", choices=("float64", "float32"))
-    p.add_argument("--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)")
+    p.add_argument(
+        "--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)"
+    )
     p.add_argument("--no-cache", action="store_true", help="compute without the disk cache")
     p.add_argument("--out", required=True, metavar="FILE.npy", help="output file")
     add_force_argument(p)
@@ -54,11 +68,16 @@ def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
 
 def add_images_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """``images [SRC]``: list a source's images, sizes, patch cells and largest state counts."""
-    p = subparsers.add_parser("images", help="list what an image source holds",
-                              description="List a source's images, their sizes, patch cells and the largest state count per patch size.")
+    p = subparsers.add_parser(
+        "images",
+        help="list what an image source holds",
+        description="List a source's images, their sizes, patch cells and the largest state count per patch size.",
+    )
     p.add_argument("source", nargs="?", default=None, metavar="SRC", help="image source (default: builtin)")
     add_images_argument(p)
-    p.add_argument("--patch", type=int, nargs="+", default=[19, 20], metavar="A", help="patch sides to report (default 19 20)")
+    p.add_argument(
+        "--patch", type=int, nargs="+", default=[19, 20], metavar="A", help="patch sides to report (default 19 20)"
+    )
     p.set_defaults(func=run_images)
     return p
 
@@ -69,7 +88,11 @@ def run_represent(args: argparse.Namespace) -> int:
         raise InputError(f"--out must name a .npy file, not {echo(args.out)}.")
     out = writable_path(args.out)
     manifest = writable_path(out.with_suffix(".json"))
-    given = {k: v for k, v in (("nonzeros", getattr(args, "nonzeros", None)), ("alpha", getattr(args, "alpha", None))) if v is not None}
+    given = {
+        k: v
+        for k, v in (("nonzeros", getattr(args, "nonzeros", None)), ("alpha", getattr(args, "alpha", None)))
+        if v is not None
+    }
     rep = get_representation(args.representation, random_state=args.seed, **given)
     getattr(rep, "check", lambda: None)()  # bad parameters: one line before any work
     cache = None if args.no_cache else Cache(args.cache_dir)
@@ -79,26 +102,55 @@ def run_represent(args: argparse.Namespace) -> int:
         source = load_source(args.images)
         shape = (args.states, (rep.scale * args.patch) ** 2)
         matrix_bytes = Needs(disk={out.parent: shape[0] * shape[1] * np.dtype(args.dtype).itemsize})
-        (design_needs(source, rep, args.states, patch=args.patch, extraction=args.extraction, dtype=args.dtype,
-                      cache=cache, allocate=False) + matrix_bytes).check(f"represent with {args.states} states")
+        (
+            design_needs(
+                source,
+                rep,
+                args.states,
+                patch=args.patch,
+                extraction=args.extraction,
+                dtype=args.dtype,
+                cache=cache,
+                allocate=False,
+            )
+            + matrix_bytes
+        ).check(f"represent with {args.states} states")
     tmp = temporary_path(out)
     try:
         matrix = reserved_memmap(tmp, args.dtype, shape)
         with forced():  # checked above, as a whole
-            design_matrix(source, rep, args.states, patch=args.patch, extraction=args.extraction,
-                          dtype=args.dtype, cache=cache, out=matrix)
+            design_matrix(
+                source,
+                rep,
+                args.states,
+                patch=args.patch,
+                extraction=args.extraction,
+                dtype=args.dtype,
+                cache=cache,
+                out=matrix,
+            )
         matrix.flush()
         del matrix
         replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
-    settings = {key: getattr(args, key) for key in
-                ("images", "representation", "extraction", "patch", "states", "seed", "dtype")}
-    write_manifest(manifest, command="represent", settings=settings,
-                   images=[image.name for image in source.images], shape=list(shape), files=[out.name],
-                   params=rep.get_params() if hasattr(rep, "get_params") else {},
-                   sparsity=sparsity(np.load(out, mmap_mode="r")))
-    print(f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})")
+    settings = {
+        key: getattr(args, key)
+        for key in ("images", "representation", "extraction", "patch", "states", "seed", "dtype")
+    }
+    write_manifest(
+        manifest,
+        command="represent",
+        settings=settings,
+        images=[image.name for image in source.images],
+        shape=list(shape),
+        files=[out.name],
+        params=rep.get_params() if hasattr(rep, "get_params") else {},
+        sparsity=sparsity(np.load(out, mmap_mode="r")),
+    )
+    print(
+        f"wrote {out}: {shape[0]} states x {shape[1]} features ({args.representation}, {args.extraction}, {args.dtype})"
+    )
     return 0
 
 

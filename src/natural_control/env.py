@@ -83,7 +83,9 @@ class TrackingEnv(gym.Env):
         self.task = TrackingTask(radius, p, boundary)
         validate_horizon(horizon)
         if representation not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(f"unknown representation {representation!r}; choose one of {', '.join((*REPRESENTATIONS, PIXELS))}.")
+            raise InputError(
+                f"unknown representation {representation!r}; choose one of {', '.join((*REPRESENTATIONS, PIXELS))}."
+            )
         if not (math.isfinite(leave_cost) and leave_cost >= 0):
             raise InputError(f"leave_cost must be a finite number >= 0, got {leave_cost}.")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -100,8 +102,9 @@ class TrackingEnv(gym.Env):
             self.observations = pixels.astype(np.uint8)[..., None]
             self.observation_space = spaces.Box(0, 255, (patch, patch, 1), np.uint8)
         else:
-            self.observations = design_matrix(self.source, representation, self.task.n_states, patch=patch,
-                                              seed=code_seed, dtype=np.float32)
+            self.observations = design_matrix(
+                self.source, representation, self.task.n_states, patch=patch, seed=code_seed, dtype=np.float32
+            )
             low, high = self.observations.min(), self.observations.max()  # the range of this code's vectors
             self.observation_space = spaces.Box(low, high, self.observations.shape[1:], np.float32)
         self.action_space = spaces.Discrete(3)
@@ -155,8 +158,12 @@ class TrackingEnv(gym.Env):
         return self.observations[self._index].copy(), reward, left, truncated, self._info(left=left)
 
     def _info(self, left: bool) -> dict[str, Any]:
-        info = {"state": self._shown, "period": self._period, "left_D": left,
-                "action_mask": self.task.allowed[self._index].astype(np.int8)}
+        info = {
+            "state": self._shown,
+            "period": self._period,
+            "left_D": left,
+            "action_mask": self.task.allowed[self._index].astype(np.int8),
+        }
         if not left:
             info["optimal_value"] = float(self.optimal_values[self._period, self._index])
         return info
@@ -183,7 +190,7 @@ class TrackingEnv(gym.Env):
         x0, y0 = col * self.patch * scale, row * self.patch * scale
         size = max(self.patch * scale, 3)
         draw.rectangle([x0 - 2, y0 - 2, x0 + size + 2, y0 + size + 2], outline=(230, 30, 30), width=2)
-        tile = parent.pixels[row * self.patch:(row + 1) * self.patch, col * self.patch:(col + 1) * self.patch]
+        tile = parent.pixels[row * self.patch : (row + 1) * self.patch, col * self.patch : (col + 1) * self.patch]
         enlarged = Image.fromarray(np.round(tile * 255).astype(np.uint8)).resize((h, h), Image.Resampling.NEAREST)
         frame.paste(enlarged.convert("RGB"), (h + 20, 0))
         draw.rectangle([h + 20, 0, 2 * h + 19, h - 1], outline=(230, 30, 30), width=2)
@@ -204,6 +211,10 @@ class TrackingEnv(gym.Env):
         if inside:
             draw.rectangle(box(ax, ay, cell / 4), fill=(30, 80, 220))
         status = f"cost {ax * ax + ay * ay}" if inside else "left D"
-        draw.text((4, h + 8), f"period {self._period}/{self.horizon}   a = ({ax}, {ay})   b = ({bx}, {by})   {status}"
-                  "   [image | state patch | grid: target green, tracker blue]", fill=(0, 0, 0))
+        draw.text(
+            (4, h + 8),
+            f"period {self._period}/{self.horizon}   a = ({ax}, {ay})   b = ({bx}, {by})   {status}"
+            "   [image | state patch | grid: target green, tracker blue]",
+            fill=(0, 0, 0),
+        )
         return np.asarray(frame)

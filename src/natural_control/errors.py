@@ -36,7 +36,9 @@ def echo(value: Any) -> str:
 
 def check_integer(name: str, value: Any, minimum: int) -> int:
     """``value`` as an int if it is an integer (not a bool, not a string) >= ``minimum``, else InputError."""
-    integral = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and float(value).is_integer())
+    integral = isinstance(value, (int, np.integer)) or (
+        isinstance(value, (float, np.floating)) and float(value).is_integer()
+    )
     if isinstance(value, (bool, np.bool_)) or not integral or value < minimum:
         raise InputError(f"{name} must be an integer >= {minimum}, got {echo(value)}.")
     return int(value)
@@ -44,8 +46,10 @@ def check_integer(name: str, value: Any, minimum: int) -> int:
 
 def check_number(name: str, value: Any, low: float, high: float, *, open_low: bool = False) -> float:
     """``value`` as a float if it is a real number in ``[low, high]`` (``(low, high]`` with ``open_low``), else InputError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real) or not (
-        (low < value if open_low else low <= value) and value <= high
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, Real)
+        or not ((low < value if open_low else low <= value) and value <= high)
     ):
         interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
         raise InputError(f"{name} must be a number in {interval}, got {echo(value)}.")

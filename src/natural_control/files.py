@@ -28,8 +28,13 @@ from .errors import InputError
 
 KERNEL_FOLDERS = ("proc", "sys")
 _TEMPORARY = re.compile(r"\.(.+)\.natural-control-(\d+)-[0-9a-f]{8}\.tmp")
-_KINDS = {stat.S_IFDIR: "a folder", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
-          stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket"}
+_KINDS = {
+    stat.S_IFDIR: "a folder",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFIFO: "a FIFO",
+    stat.S_IFSOCK: "a socket",
+}
 
 
 def file_kind(path: str | os.PathLike) -> str | None:
@@ -45,8 +50,9 @@ def refuse_kernel_folders(path: str | os.PathLike, role: str = "output") -> Path
     """``path`` with symbolic links resolved; InputError if that is under /proc or /sys."""
     real = Path(os.path.realpath(path))
     if real.parts[1:2] and real.parts[1] in KERNEL_FOLDERS:
-        raise InputError(f"the {role} path {str(path)!r} is under /{real.parts[1]}, which holds no files; "
-                         "choose a path on a disk.")
+        raise InputError(
+            f"the {role} path {str(path)!r} is under /{real.parts[1]}, which holds no files; choose a path on a disk."
+        )
     return real
 
 
@@ -54,8 +60,10 @@ def check_replaceable(path: str | os.PathLike, role: str = "output") -> None:
     """InputError unless ``path`` is a regular file or absent, outside /proc and /sys."""
     kind = file_kind(refuse_kernel_folders(path, role))
     if kind is not None:
-        raise InputError(f"the {role} path {str(path)!r} is {kind}, not a regular file; "
-                         "give the name of a regular file, or of a new one.")
+        raise InputError(
+            f"the {role} path {str(path)!r} is {kind}, not a regular file; "
+            "give the name of a regular file, or of a new one."
+        )
 
 
 def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str = "output") -> Path:
@@ -122,8 +130,10 @@ def space_for(path: Path, size: int) -> Iterator[None]:
         match = _TEMPORARY.fullmatch(path.name)
         target = path.with_name(match[1]) if match else path
         free = shutil.disk_usage(path.parent).free
-        raise InputError(f"no space left on the device for {target}: it needs {_megabytes(size)} in {path.parent}, "
-                         f"which has {_megabytes(free)} free.") from None
+        raise InputError(
+            f"no space left on the device for {target}: it needs {_megabytes(size)} in {path.parent}, "
+            f"which has {_megabytes(free)} free."
+        ) from None
 
 
 def _megabytes(size: int) -> str:
@@ -179,8 +189,11 @@ def exclusive_lock(path: Path) -> Iterator[None]:
                 fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 if not waiting:
-                    print(f"natural-control: another run is writing {path.parent} ({path.name}); "
-                          "waiting for it to finish.", file=sys.stderr)
+                    print(
+                        f"natural-control: another run is writing {path.parent} ({path.name}); "
+                        "waiting for it to finish.",
+                        file=sys.stderr,
+                    )
                     waiting = True
                 fcntl.flock(descriptor, fcntl.LOCK_EX)
         except BaseException:

@@ -68,7 +68,9 @@ def training_indices(training: Sequence[int] | np.ndarray, n_states: int) -> np.
     """Sorted unique state indices of ``training``; InputError unless they are integers in [0, n)."""
     train = np.unique(np.asarray(training))
     if train.size == 0 or not np.issubdtype(train.dtype, np.integer) or train[0] < 0 or train[-1] >= n_states:
-        raise InputError(f"training must list state indices in [0, {n_states}), got {echo(np.asarray(training).tolist())}.")
+        raise InputError(
+            f"training must list state indices in [0, {n_states}), got {echo(np.asarray(training).tolist())}."
+        )
     return train
 
 
@@ -97,9 +99,7 @@ def fitted_value_iteration(
         raise InputError(f"give one design matrix per period ({horizon}), got {len(per_period)}.")
     for phi in per_period:
         if phi.ndim != 2 or phi.shape[0] != task.n_states:
-            raise InputError(
-                f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}."
-            )
+            raise InputError(f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}.")
     train = np.arange(task.n_states) if training is None else training_indices(training, task.n_states)
     train = train[task.allowed[train].any(axis=1)]
     solvers: dict[int, object] = {}

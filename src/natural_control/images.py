@@ -27,8 +27,8 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from importlib import resources
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -41,9 +41,7 @@ CODE_SIZE = 12
 """Side ``c`` of the code patches (SPEC section 2)."""
 
 # MATLAB's rgb2gray weights: the first row of inv(NTSC matrix); SPEC quotes them to 4 digits.
-_RGB2GRAY = np.linalg.inv(
-    np.array([[1.0, 0.956, 0.621], [1.0, -0.272, -0.647], [1.0, -1.106, 1.703]])
-)[0]
+_RGB2GRAY = np.linalg.inv(np.array([[1.0, 0.956, 0.621], [1.0, -0.272, -0.647], [1.0, -1.106, 1.703]]))[0]
 
 _SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".ppm", ".pgm", ".pnm", ".bmp", ".gif"}
 
@@ -82,14 +80,18 @@ def to_gray(array: np.ndarray) -> np.ndarray:
     elif np.issubdtype(a.dtype, np.floating):
         x = a.astype(np.float64)
     else:
-        raise InputError(f"an image array of dtype {a.dtype} cannot be converted to gray; give integer, float or boolean pixels.")
+        raise InputError(
+            f"an image array of dtype {a.dtype} cannot be converted to gray; give integer, float or boolean pixels."
+        )
     if x.ndim == 2:
         return x
     if x.ndim == 3 and x.shape[2] in (1, 2):
         return x[:, :, 0].copy()
     if x.ndim == 3 and x.shape[2] in (3, 4):
         return np.clip(x[:, :, :3] @ _RGB2GRAY, 0.0, 1.0)
-    raise InputError(f"an image array of shape {a.shape} is neither gray (H x W) nor colour (H x W x 3 or 4); give a 2-D or 3-channel image.")
+    raise InputError(
+        f"an image array of shape {a.shape} is neither gray (H x W) nor colour (H x W x 3 or 4); give a 2-D or 3-channel image."
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +104,7 @@ class GrayImage:
     _digest: list = field(default_factory=list, repr=False)
 
     @classmethod
-    def from_array(cls, name: str, array: np.ndarray) -> "GrayImage":
+    def from_array(cls, name: str, array: np.ndarray) -> GrayImage:
         """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array."""
         gray = to_gray(array)
         h, w = gray.shape
@@ -256,7 +258,9 @@ def _read_netpbm16(path: Path) -> np.ndarray | None:
     count = width * height * channels
     data = np.fromfile(path, dtype=">u2", count=count, offset=pos + 1)
     if data.size != count:
-        raise InputError(f"{echo(str(path))} is truncated ({data.size} of {count} 16-bit samples); give an intact PGM/PPM file.")
+        raise InputError(
+            f"{echo(str(path))} is truncated ({data.size} of {count} 16-bit samples); give an intact PGM/PPM file."
+        )
     pixels = data.reshape(height, width, channels).squeeze(axis=2) if channels == 1 else data.reshape(height, width, 3)
     return np.round(pixels.astype(np.float64) * (65535 / maxval)).astype(np.uint16)
 
@@ -328,9 +332,13 @@ def read_image(path: str | Path) -> np.ndarray:
     except InputError:
         raise
     except UnidentifiedImageError:
-        raise InputError(f"{echo(str(path))} is not an image file that can be read; give a PNG, JPEG, TIFF or PPM/PGM image.") from None
+        raise InputError(
+            f"{echo(str(path))} is not an image file that can be read; give a PNG, JPEG, TIFF or PPM/PGM image."
+        ) from None
     except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise InputError(f"{echo(str(path))} could not be read as an image ({exc}); give an intact PNG, JPEG, TIFF or PPM/PGM file.") from None
+        raise InputError(
+            f"{echo(str(path))} could not be read as an image ({exc}); give an intact PNG, JPEG, TIFF or PPM/PGM file."
+        ) from None
 
 
 def _builtin(name: str) -> GrayImage:
@@ -389,7 +397,7 @@ def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray,
     off = np.arange(-h, h + 2)
     ys = base[:, 0, None, None] + off[None, :, None]
     xs = base[:, 1, None, None] + off[None, None, :]
-    hit = ((ys - centres[:, 0, None, None]) ** 2 + (xs - centres[:, 1, None, None]) ** 2 <= radii[:, None, None] ** 2)
+    hit = (ys - centres[:, 0, None, None]) ** 2 + (xs - centres[:, 1, None, None]) ** 2 <= radii[:, None, None] ** 2
     hit &= (ys >= 0) & (ys < side) & (xs >= 0) & (xs < side)
     leaf = np.broadcast_to(np.reshape(index, (-1, 1, 1)), hit.shape)[hit]
     np.minimum.at(front, (np.broadcast_to(ys, hit.shape) * side + np.broadcast_to(xs, hit.shape))[hit], leaf)
@@ -427,7 +435,9 @@ def _generated_source(spec: str) -> ImageSource:
 def check_source(spec: str) -> None:
     """Raise InputError if ``spec`` cannot name a source, without reading or drawing images."""
     if not isinstance(spec, str) or not spec:
-        raise InputError(f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {echo(spec)}.")
+        raise InputError(
+            f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {echo(spec)}."
+        )
     if spec.startswith("builtin:"):
         name = spec.split(":", 1)[1]
         if name not in BUILTIN_IMAGES:
@@ -435,7 +445,9 @@ def check_source(spec: str) -> None:
     elif spec.startswith("dead-leaves:"):
         _dead_leaves_parameters(spec)
     elif spec != "builtin" and not _exists(spec):
-        raise InputError(f"image source {echo(spec)} is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path.")
+        raise InputError(
+            f"image source {echo(spec)} is neither an existing file or folder nor builtin[:NAME] or dead-leaves:SIDE[:SEED]; check the path."
+        )
 
 
 def _exists(spec: str) -> bool:
@@ -452,8 +464,12 @@ def load_source(spec: str) -> ImageSource:
         return _generated_source(spec)
     path = Path(spec).expanduser()
     if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith("."))
+        files = sorted(
+            p for p in path.iterdir() if p.is_file() and p.suffix.lower() in _SUFFIXES and not p.name.startswith(".")
+        )
         if not files:
-            raise InputError(f"folder {echo(spec)} holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images.")
+            raise InputError(
+                f"folder {echo(spec)} holds no image files ({', '.join(sorted(_SUFFIXES))}); point --images at a folder of images."
+            )
         return ImageSource(spec, [GrayImage.from_array(p.name, read_image(p)) for p in files])
     return ImageSource(spec, [GrayImage.from_array(path.name, read_image(path))])

@@ -46,8 +46,14 @@ class Fit:
     the numerical rank used (None for LSQR). ``x`` may be given as a function that computes it
     on first use: fitted value iteration on all states needs only the predictions."""
 
-    def __init__(self, x: np.ndarray | Callable[[], np.ndarray], relres: float, iterations: int | None,
-                 predictions: np.ndarray, rank: int | None = None) -> None:
+    def __init__(
+        self,
+        x: np.ndarray | Callable[[], np.ndarray],
+        relres: float,
+        iterations: int | None,
+        predictions: np.ndarray,
+        rank: int | None = None,
+    ) -> None:
         self._x = x
         self.relres = relres
         self.iterations = iterations
@@ -266,9 +272,7 @@ def check_solver(kind: str) -> None:
         raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
 
 
-def make_solver(
-    kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000
-) -> LeastSquaresSolver:
+def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LeastSquaresSolver:
     """The solver FVI asks for: ``"lsqr"`` (tol and maxit apply) or ``"direct"`` (exact
     minimum-norm solution; tol and maxit do not apply)."""
     check_solver(kind)

@@ -21,9 +21,18 @@ def shown(flag: bool) -> Iterator[None]:
         _SHOWN.reset(token)
 
 
-def bar(iterable=None, *, total: int | None = None, desc: str = "", unit: str = "it", leave: bool = True,
-        initial: int = 0) -> tqdm:
+def bar(
+    iterable=None, *, total: int | None = None, desc: str = "", unit: str = "it", leave: bool = True, initial: int = 0
+) -> tqdm:
     """A tqdm bar saying what it is doing (``initial`` of ``total`` done before), hidden when
     progress is switched off."""
-    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=leave, initial=initial, disable=not _SHOWN.get(),
-                dynamic_ncols=True)
+    return tqdm(
+        iterable,
+        total=total,
+        desc=desc,
+        unit=unit,
+        leave=leave,
+        initial=initial,
+        disable=not _SHOWN.get(),
+        dynamic_ncols=True,
+    )

@@ -19,8 +19,10 @@ from .files import atomic_write
 
 MAX_ROWS = 25
 """Rows of a long table shown on the page; the CSV beside it holds them all."""
-PAPER = ("P. N. Loxley, <i>Optimal Control with Natural Images: Efficient Reinforcement Learning using "
-         "Overcomplete Sparse Codes</i>")
+PAPER = (
+    "P. N. Loxley, <i>Optimal Control with Natural Images: Efficient Reinforcement Learning using "
+    "Overcomplete Sparse Codes</i>"
+)
 STYLE = """body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;line-height:1.4}
 img{max-width:100%}table{border-collapse:collapse;font-size:12px;margin:.5em 0}
 td,th{border:1px solid #ccc;padding:2px 6px}td.n{text-align:right}.note{color:#555;font-size:12px}
@@ -56,23 +58,31 @@ def table_html(path: Path, max_rows: int = MAX_ROWS) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     lines = "".join("<tr>" + "".join(cell(c) for c in row) + "</tr>" for row in body[:max_rows])
     more = f"first {max_rows} of {len(body)} rows; " if len(body) > max_rows else ""
-    return (f"<table><thead><tr>{head}</tr></thead><tbody>{lines}</tbody></table>"
-            f"<p class=note>{more}all rows in <a href='{path.name}'>{path.name}</a></p>")
+    return (
+        f"<table><thead><tr>{head}</tr></thead><tbody>{lines}</tbody></table>"
+        f"<p class=note>{more}all rows in <a href='{path.name}'>{path.name}</a></p>"
+    )
 
 
 def claims_html(claims: list[dict]) -> str:
     head = "".join(f"<th>{c}</th>" for c in CLAIM_COLUMNS)
     rows = "".join(
-        f"<tr class='{c['verdict']}'>" + "".join(
+        f"<tr class='{c['verdict']}'>"
+        + "".join(
             f"<td class=v>{html.escape(c[k])}</td>" if k == "verdict" else f"<td>{html.escape(str(c[k]))}</td>"
-            for k in CLAIM_COLUMNS) + "</tr>"
-        for c in claims)
+            for k in CLAIM_COLUMNS
+        )
+        + "</tr>"
+        for c in claims
+    )
     return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
 
 
 def settings_html(settings: dict) -> str:
-    items = "".join(f"<tr><th>{html.escape(k.replace('_', '-'))}</th><td>{html.escape(format_setting(v, k))}</td></tr>"
-                    for k, v in settings.items())
+    items = "".join(
+        f"<tr><th>{html.escape(k.replace('_', '-'))}</th><td>{html.escape(format_setting(v, k))}</td></tr>"
+        for k, v in settings.items()
+    )
     return f"<table class=settings>{items}</table>"
 
 
@@ -83,8 +93,11 @@ def reductions(manifests: list[dict]) -> list[str]:
     lines = []
     for m in manifests:
         paper = EXPERIMENTS[m["experiment"]].SETTINGS["paper"] if m["experiment"] in EXPERIMENTS else {}
-        diff = [f"{k.replace('_', '-')} {format_setting(v, k)} (paper scale: {format_setting(paper[k], k)})"
-                for k, v in m["settings"].items() if k in paper and paper[k] != v]
+        diff = [
+            f"{k.replace('_', '-')} {format_setting(v, k)} (paper scale: {format_setting(paper[k], k)})"
+            for k, v in m["settings"].items()
+            if k in paper and paper[k] != v
+        ]
         if diff:
             lines.append(f"<b>{html.escape(m['experiment'])}</b>: {html.escape('; '.join(diff))}")
     return lines
@@ -92,25 +105,35 @@ def reductions(manifests: list[dict]) -> list[str]:
 
 def machine() -> str:
     memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30 if hasattr(os, "sysconf") else math.nan
-    return (f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, {memory:.0f} GiB memory, "
-            f"Python {platform.python_version()}")
+    return (
+        f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, {memory:.0f} GiB memory, "
+        f"Python {platform.python_version()}"
+    )
 
 
 def section(out_dir: Path, manifest: dict) -> str:
     name = manifest["experiment"]
-    tables = "".join(f"<h4>{html.escape(f)}</h4>{table_html(out_dir / f)}" for f in manifest["files"]
-                     if f.endswith(".csv"))
+    tables = "".join(
+        f"<h4>{html.escape(f)}</h4>{table_html(out_dir / f)}" for f in manifest["files"] if f.endswith(".csv")
+    )
     claims = manifest.get("claims", [])
-    return (f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
-            f"<small>({name})</small></h2><p class=caption>{html.escape(manifest.get('caption', ''))}</p>"
-            f"<img src='{name}.png' alt='{html.escape(manifest.get('paper', name))}'>"
-            + (f"<h3>Claims</h3>{claims_html(claims)}" if claims else "")
-            + f"<h3>Settings</h3>{settings_html(manifest['settings'])}<p class=note>{manifest['seconds']:.1f} s; "
-            f"<a href='{name}.json'>manifest</a></p><h3>Data</h3>{tables}</section>")
+    return (
+        f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
+        f"<small>({name})</small></h2><p class=caption>{html.escape(manifest.get('caption', ''))}</p>"
+        f"<img src='{name}.png' alt='{html.escape(manifest.get('paper', name))}'>"
+        + (f"<h3>Claims</h3>{claims_html(claims)}" if claims else "")
+        + f"<h3>Settings</h3>{settings_html(manifest['settings'])}<p class=note>{manifest['seconds']:.1f} s; "
+        f"<a href='{name}.json'>manifest</a></p><h3>Data</h3>{tables}</section>"
+    )
 
 
-def write_index(out_dir: str | os.PathLike, manifests: list[dict], scale: str = "quick",
-                skipped: dict[str, str] | None = None, seconds: float = math.nan) -> Path:
+def write_index(
+    out_dir: str | os.PathLike,
+    manifests: list[dict],
+    scale: str = "quick",
+    skipped: dict[str, str] | None = None,
+    seconds: float = math.nan,
+) -> Path:
     """Write ``out_dir/index.html`` for the given experiment manifests; returns its path."""
     out_dir = Path(out_dir)
     manifests = sorted(manifests, key=paper_order)
@@ -118,12 +141,21 @@ def write_index(out_dir: str | os.PathLike, manifests: list[dict], scale: str = 
     counts = ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in ("match", "differs", "not-run"))
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
     reduced = reductions(manifests)
-    scale_text = (f"<b>{scale}</b>: a reduced run; it differs from <code>--scale paper</code> in<ul>"
-                  + "".join(f"<li>{line}</li>" for line in reduced) + "</ul>") if reduced else f"<b>{scale}</b>"
-    skipped_html = "".join(f"<li><b>{html.escape(k)}</b>: skipped, {html.escape(v)}</li>"
-                           for k, v in (skipped or {}).items())
-    links = " · ".join(f"<a href='#{m['experiment']}'>{html.escape(m.get('paper', m['experiment']))}</a>"
-                       for m in manifests)
+    scale_text = (
+        (
+            f"<b>{scale}</b>: a reduced run; it differs from <code>--scale paper</code> in<ul>"
+            + "".join(f"<li>{line}</li>" for line in reduced)
+            + "</ul>"
+        )
+        if reduced
+        else f"<b>{scale}</b>"
+    )
+    skipped_html = "".join(
+        f"<li><b>{html.escape(k)}</b>: skipped, {html.escape(v)}</li>" for k, v in (skipped or {}).items()
+    )
+    links = " · ".join(
+        f"<a href='#{m['experiment']}'>{html.escape(m.get('paper', m['experiment']))}</a>" for m in manifests
+    )
     own = sum(m["seconds"] for m in manifests)
     page = f"""<!doctype html><html><head><meta charset=utf-8><title>natural-control reproduction report</title>
 <style>{STYLE}</style></head><body>
@@ -131,15 +163,15 @@ def write_index(out_dir: str | os.PathLike, manifests: list[dict], scale: str = 
 <table class=meta>
 <tr><th>package</th><td>natural-control {html.escape(__version__)}</td></tr>
 <tr><th>scale</th><td>{scale_text}</td></tr>
-<tr><th>images</th><td>{html.escape('; '.join(images))} (the paper used the 48 Geisler-Perry images of Set 5)</td></tr>
-<tr><th>date</th><td>{datetime.datetime.now().astimezone().isoformat(timespec='minutes')}</td></tr>
+<tr><th>images</th><td>{html.escape("; ".join(images))} (the paper used the 48 Geisler-Perry images of Set 5)</td></tr>
+<tr><th>date</th><td>{datetime.datetime.now().astimezone().isoformat(timespec="minutes")}</td></tr>
 <tr><th>time</th><td>{seconds:.0f} s for this call; the experiments' own runs took {own:.0f} s</td></tr>
 <tr><th>machine</th><td>{html.escape(machine())}</td></tr>
 </table>
 <h2>Claims</h2><p>Every number the paper states, checked against this run ({counts}); <i>Ours</i> marks our own
 findings. All in <a href='claims.csv'>claims.csv</a>.</p>{claims_html(claims)}
-{f'<h2>Skipped</h2><ul>{skipped_html}</ul>' if skipped_html else ''}
-<p>{links}</p>{''.join(section(out_dir, m) for m in manifests)}</body></html>"""
+{f"<h2>Skipped</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
+<p>{links}</p>{"".join(section(out_dir, m) for m in manifests)}</body></html>"""
     path = out_dir / "index.html"
     atomic_write(path, lambda file: file.write(page))
     return path

@@ -61,7 +61,7 @@ class Needs:
     memory: int = 0
     disk: dict[Path, int] = field(default_factory=dict)
 
-    def __add__(self, other: "Needs") -> "Needs":
+    def __add__(self, other: Needs) -> Needs:
         disk = dict(self.disk)
         for folder, size in other.disk.items():
             disk[folder] = disk.get(folder, 0) + size
@@ -73,8 +73,10 @@ class Needs:
             return
         free = available_memory()
         if self.memory > free:
-            raise InputError(f"{what} needs about {human(self.memory)} of memory; this machine has {human(free)} "
-                             "free (ask for less, or use --force to try anyway).")
+            raise InputError(
+                f"{what} needs about {human(self.memory)} of memory; this machine has {human(free)} "
+                "free (ask for less, or use --force to try anyway)."
+            )
         per_disk: dict[int, tuple[Path, int]] = {}
         for folder, size in self.disk.items():
             existing = _existing(folder)
@@ -83,8 +85,10 @@ class Needs:
         for folder, size in per_disk.values():
             room = shutil.disk_usage(folder).free
             if size > room:
-                raise InputError(f"{what} needs about {human(size)} of disk under {folder}; it has {human(room)} "
-                                 "free (ask for less, free some space, or use --force to try anyway).")
+                raise InputError(
+                    f"{what} needs about {human(size)} of disk under {folder}; it has {human(room)} "
+                    "free (ask for less, free some space, or use --force to try anyway)."
+                )
 
 
 def available_memory() -> int:
@@ -113,7 +117,7 @@ def _existing(folder: Path) -> Path:
 def human(size: int) -> str:
     """Bytes in the largest unit that keeps the number >= 1: '41 GB', '2.5 MB'."""
     value = float(size)
-    for unit in ("bytes", "KB", "MB", "GB", "TB"):
+    for unit in ("bytes", "KB", "MB", "GB", "TB"):  # noqa: B007 (the unit the loop stops at is the answer)
         if value < 1000:
             break
         value /= 1000

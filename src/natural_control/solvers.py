@@ -49,7 +49,9 @@ def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     """Backward induction over ``horizon`` periods with terminal cost 0."""
     validate_horizon(horizon)
-    Needs(value_tables(task.n_states, horizon)).check(f"dynamic programming on {echo(task.n_states)} states over {horizon} periods")
+    Needs(value_tables(task.n_states, horizon)).check(
+        f"dynamic programming on {echo(task.n_states)} states over {horizon} periods"
+    )
     values = np.zeros((horizon + 1, task.n_states))
     controls = np.empty((horizon, task.n_states), dtype=np.int8)
     for k in range(horizon - 1, -1, -1):
@@ -97,7 +99,9 @@ def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndar
     inf under constrained semantics; so does a DEAD control.
     """
     validate_horizon(horizon)
-    Needs(value_tables(task.n_states, horizon)).check(f"policy evaluation on {echo(task.n_states)} states over {horizon} periods")
+    Needs(value_tables(task.n_states, horizon)).check(
+        f"policy evaluation on {echo(task.n_states)} states over {horizon} periods"
+    )
     table = policy_table(policy, horizon, task.n_states)
     values = np.zeros((horizon + 1, task.n_states))
     for k in range(horizon - 1, -1, -1):

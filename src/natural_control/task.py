@@ -156,7 +156,9 @@ class TrackingTask:
             raise InputError(f"{echo(tuple(np.asarray(b).tolist()))} is not a target move; moves are {MOVES.tolist()}.")
         ax, ay = a
         if max(abs(ax), abs(ay)) > self.radius:
-            raise InputError(f"position {echo(tuple(np.asarray(a).tolist()))} lies outside D = {{-{self.radius}..{self.radius}}}^2.")
+            raise InputError(
+                f"position {echo(tuple(np.asarray(a).tolist()))} lies outside D = {{-{self.radius}..{self.radius}}}^2."
+            )
         return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + int(matches[0]))
 
     def state(self, index: int) -> tuple[tuple[int, int], tuple[int, int]]:

@@ -5,16 +5,35 @@ from __future__ import annotations
 from types import ModuleType
 
 from ..errors import InputError
-from . import (
-    all_initial_states, capacity, deep_baseline, discounted, horizon, initial_states, iterations, partial_training,
+from . import (  # issue 9
+    all_initial_states,
+    capacity,
+    deep_baseline,
+    discounted,
+    generalisation,
+    horizon,
+    initial_states,
+    iterations,
+    mechanism,
+    partial_training,
     tracking_cost,
 )
-from . import generalisation, mechanism  # issue 9
 
 EXPERIMENTS: dict[str, ModuleType] = {
     m.NAME: m
-    for m in (horizon, initial_states, discounted, iterations, capacity, tracking_cost, all_initial_states,
-              partial_training, mechanism, generalisation, deep_baseline)
+    for m in (
+        horizon,
+        initial_states,
+        discounted,
+        iterations,
+        capacity,
+        tracking_cost,
+        all_initial_states,
+        partial_training,
+        mechanism,
+        generalisation,
+        deep_baseline,
+    )
 }
 
 
@@ -23,4 +42,3 @@ def get_experiment(name: str) -> ModuleType:
     if name not in EXPERIMENTS:
         raise InputError(f"unknown experiment {name!r}; choose one of {', '.join(EXPERIMENTS)}.")
     return EXPERIMENTS[name]
-

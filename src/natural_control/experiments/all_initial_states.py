@@ -17,19 +17,37 @@ NAME = "all-initial-states"
 PAPER = "Figure 8"
 TITLE = "Expected total cost from every start with a suboptimal greedy policy"
 COLUMNS = ["radius", *STATE_COLUMNS, "optimal", "greedy", "fitted"]
-_COMMON = {"horizon": 200, "p": 0.4, "boundary": "reference", "patch": 19, "extraction": "mosaic",
-           "solver": "direct", "tol": 1e-6, "maxit": 50000, "seed": 0, "exact_radius": 42}
+_COMMON = {
+    "horizon": 200,
+    "p": 0.4,
+    "boundary": "reference",
+    "patch": 19,
+    "extraction": "mosaic",
+    "solver": "direct",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+    "exact_radius": 42,
+}
 SETTINGS = {
     "quick": {**_COMMON, "radius": 10, "representation": "sparse-x4", "images": "builtin", "dtype": "float64"},
-    "paper": {**_COMMON, "radius": 42, "representation": "sparse-x64", "images": "dead-leaves:2844",
-              "dtype": "float32"},
+    "paper": {
+        **_COMMON,
+        "radius": 42,
+        "representation": "sparse-x64",
+        "images": "dead-leaves:2844",
+        "dtype": "float32",
+    },
 }
 
 
 def units(settings: dict) -> list[dict]:
     fitted = [{"radius": settings["radius"], "fitted": True}]
-    return fitted + ([{"radius": settings["exact_radius"], "fitted": False}]
-                     if settings["exact_radius"] != settings["radius"] else [])
+    return fitted + (
+        [{"radius": settings["exact_radius"], "fitted": False}]
+        if settings["exact_radius"] != settings["radius"]
+        else []
+    )
 
 
 def run_unit(settings: dict, radius: int, fitted: bool) -> list[dict]:
@@ -67,52 +85,99 @@ def _greedy_optimal_all(tables) -> int | None:
 
 _R42 = "(R=42, N=200, p=0.4)"
 CLAIMS = [
-    Claim(f"greedy is suboptimal from 10880 of 21675 starts {_R42}", 10880,
-          at("greedy_suboptimal", COUNTS, group="R=42")),
+    Claim(
+        f"greedy is suboptimal from 10880 of 21675 starts {_R42}", 10880, at("greedy_suboptimal", COUNTS, group="R=42")
+    ),
     Claim(f"greedy is optimal from the remaining 10795 starts {_R42}", 10795, _greedy_optimal_all),
-    Claim(f"greedy is optimal from 10794 feasible starts; one start is infeasible (optimal value >= 1e6) {_R42}",
-          10794, at("greedy_optimal", COUNTS, group="R=42"), ours=True,
-          note="the paper's 10795 is 21675 - 10880 and counts the infeasible start"),
-    Claim(f"the lowest optimal cost among greedy-suboptimal starts is at ((0,0),(1,1)) {_R42}", "((0,0),(1,1))",
-          at("state", EXTREMES, group="R=42", extreme=LOW_SUB)),
-    Claim("the optimal cost from ((0,0),(1,1)) is 54", 54,
-          at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB), tolerance=0.5),
-    Claim("the greedy cost from ((0,0),(1,1)) is 144", 144,
-          at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB), tolerance=0.5),
-    Claim(f"the highest optimal cost among greedy-suboptimal starts is at ((42,-42),(1,1)) {_R42}",
-          "((42,-42),(1,1))", at("state", EXTREMES, group="R=42", extreme=HIGH_SUB)),
-    Claim("the optimal cost from ((42,-42),(1,1)) is 185870 (rounded)", 185870,
-          at("optimal", EXTREMES, group="R=42", extreme=HIGH_SUB),
-          tolerance=5),
-    Claim("the greedy cost from ((42,-42),(1,1)) is 185890 (rounded)", 185890,
-          at("greedy", EXTREMES, group="R=42", extreme=HIGH_SUB),
-          tolerance=5),
-    Claim(f"where greedy is optimal, the lowest cost is at ((0,0),(0,0)) {_R42}", "((0,0),(0,0))",
-          at("state", EXTREMES, group="R=42", extreme=LOW_OPT)),
-    Claim("the optimal and greedy cost from ((0,0),(0,0)) is 145", 145,
-          at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT), tolerance=0.5),
-    Claim(f"where greedy is optimal, the highest cost is at ((-42,-42),(1,1)) {_R42}", "((-42,-42),(1,1))",
-          at("state", EXTREMES, group="R=42", extreme=HIGH_OPT)),
-    Claim("the optimal and greedy cost from ((-42,-42),(1,1)) is 701100 (rounded)", 701100,
-          at("optimal", EXTREMES, group="R=42", extreme=HIGH_OPT),
-          tolerance=50),
-    Claim(f"fitted VI (sparse-x64) is optimal from every feasible start {_R42}", 21674,
-          at("fitted_optimal", COUNTS, group="R=42"), requires={"radius": 42, "representation": "sparse-x64"},
-          fitted=True, note="21674 feasible starts"),
+    Claim(
+        f"greedy is optimal from 10794 feasible starts; one start is infeasible (optimal value >= 1e6) {_R42}",
+        10794,
+        at("greedy_optimal", COUNTS, group="R=42"),
+        ours=True,
+        note="the paper's 10795 is 21675 - 10880 and counts the infeasible start",
+    ),
+    Claim(
+        f"the lowest optimal cost among greedy-suboptimal starts is at ((0,0),(1,1)) {_R42}",
+        "((0,0),(1,1))",
+        at("state", EXTREMES, group="R=42", extreme=LOW_SUB),
+    ),
+    Claim(
+        "the optimal cost from ((0,0),(1,1)) is 54",
+        54,
+        at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
+        tolerance=0.5,
+    ),
+    Claim(
+        "the greedy cost from ((0,0),(1,1)) is 144",
+        144,
+        at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
+        tolerance=0.5,
+    ),
+    Claim(
+        f"the highest optimal cost among greedy-suboptimal starts is at ((42,-42),(1,1)) {_R42}",
+        "((42,-42),(1,1))",
+        at("state", EXTREMES, group="R=42", extreme=HIGH_SUB),
+    ),
+    Claim(
+        "the optimal cost from ((42,-42),(1,1)) is 185870 (rounded)",
+        185870,
+        at("optimal", EXTREMES, group="R=42", extreme=HIGH_SUB),
+        tolerance=5,
+    ),
+    Claim(
+        "the greedy cost from ((42,-42),(1,1)) is 185890 (rounded)",
+        185890,
+        at("greedy", EXTREMES, group="R=42", extreme=HIGH_SUB),
+        tolerance=5,
+    ),
+    Claim(
+        f"where greedy is optimal, the lowest cost is at ((0,0),(0,0)) {_R42}",
+        "((0,0),(0,0))",
+        at("state", EXTREMES, group="R=42", extreme=LOW_OPT),
+    ),
+    Claim(
+        "the optimal and greedy cost from ((0,0),(0,0)) is 145",
+        145,
+        at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT),
+        tolerance=0.5,
+    ),
+    Claim(
+        f"where greedy is optimal, the highest cost is at ((-42,-42),(1,1)) {_R42}",
+        "((-42,-42),(1,1))",
+        at("state", EXTREMES, group="R=42", extreme=HIGH_OPT),
+    ),
+    Claim(
+        "the optimal and greedy cost from ((-42,-42),(1,1)) is 701100 (rounded)",
+        701100,
+        at("optimal", EXTREMES, group="R=42", extreme=HIGH_OPT),
+        tolerance=50,
+    ),
+    Claim(
+        f"fitted VI (sparse-x64) is optimal from every feasible start {_R42}",
+        21674,
+        at("fitted_optimal", COUNTS, group="R=42"),
+        requires={"radius": 42, "representation": "sparse-x64"},
+        fitted=True,
+        note="21674 feasible starts",
+    ),
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
     counts = next(r for r in tables[COUNTS] if r["group"] == f"R={settings['radius']}")
-    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}) of the optimal, "
-            f"greedy and fitted-VI ({settings['representation']}, R = {settings['radius']}) policies, each from the "
-            f"same start, for the {counts['greedy_suboptimal']} starts where greedy is suboptimal (state order); the "
-            f"close-up shows fitted VI on the optimum. Fitted VI is optimal from {counts['fitted_optimal']} of "
-            f"{counts['starts'] - counts['infeasible']} feasible starts. The R = {settings['exact_radius']} counts and "
-            "extremes of the paper come from dynamic programming alone (tables below).")
+    return (
+        f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}) of the optimal, "
+        f"greedy and fitted-VI ({settings['representation']}, R = {settings['radius']}) policies, each from the "
+        f"same start, for the {counts['greedy_suboptimal']} starts where greedy is suboptimal (state order); the "
+        f"close-up shows fitted VI on the optimum. Fitted VI is optimal from {counts['fitted_optimal']} of "
+        f"{counts['starts'] - counts['infeasible']} feasible starts. The R = {settings['exact_radius']} counts and "
+        "extremes of the paper come from dynamic programming alone (tables below)."
+    )
 
 
 def plot(rows: list[dict], settings: dict):
-    title = (f"{TITLE}\n{settings['representation']}, R = {settings['radius']}, "
-             f"N = {settings['horizon']}, p = {settings['p']:g}")
+    title = (
+        f"{TITLE}\n{settings['representation']}, R = {settings['radius']}, "
+        f"N = {settings['horizon']}, p = {settings['p']:g}"
+    )
     return plot_starts([r for r in rows if r["radius"] == settings["radius"]], title, (4000, 4050))

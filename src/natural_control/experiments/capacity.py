@@ -10,14 +10,30 @@ NAME = "capacity"
 PAPER = "Figure 4, Table 1"
 TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
 _COMMON = {
-    "patch": 19, "horizon": 1, "p": 0.0, "boundary": "reference", "extraction": "mosaic",
-    "solver": "lsqr", "operator": "auto", "tol": 1e-6, "maxit": 50000, "seed": 0,
+    "patch": 19,
+    "horizon": 1,
+    "p": 0.0,
+    "boundary": "reference",
+    "extraction": "mosaic",
+    "solver": "lsqr",
+    "operator": "auto",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
 }
 SETTINGS = {
-    "quick": {**_COMMON, "representations": ["whitened", "sparse-x4", "sparse-x16"], "images": ["builtin"],
-              "radius": [1, 2, 3, 4, 5, 7, 10, 11]},
-    "paper": {**_COMMON, "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
-              "images": ["dead-leaves:2844"], "radius": list(range(1, 43))},
+    "quick": {
+        **_COMMON,
+        "representations": ["whitened", "sparse-x4", "sparse-x16"],
+        "images": ["builtin"],
+        "radius": [1, 2, 3, 4, 5, 7, 10, 11],
+    },
+    "paper": {
+        **_COMMON,
+        "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
+        "images": ["dead-leaves:2844"],
+        "radius": list(range(1, 43)),
+    },
 }
 TABLE_COLUMNS = ["representation", "iterations", "states"]
 
@@ -32,24 +48,43 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
     table = []
     for name, (states, iters, stored) in storage.mean_curves(rows).items():
         best = states[stored].max() if stored.any() else 0
-        table.append({"representation": name, "states": int(best),
-                      "iterations": float(iters[states == best][0]) if stored.any() else float("nan")})
+        table.append(
+            {
+                "representation": name,
+                "states": int(best),
+                "iterations": float(iters[states == best][0]) if stored.any() else float("nan"),
+            }
+        )
     return {"table1": (table, TABLE_COLUMNS)}
 
 
 def _table1(name: str, states: int, iterations: int) -> list[Claim]:
     """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``."""
     return [
-        Claim(f"Table 1: {name} stores {states} cost-to-go values (361-pixel patches)", True,
-              at_count(name, states, "stored"), fitted=True),
-        Claim(f"Table 1: {name} stores {states} values in {iterations} least-squares iterations", iterations,
-              at_count(name, states, "iterations"), tolerance=0.25, relative=True, fitted=True),
+        Claim(
+            f"Table 1: {name} stores {states} cost-to-go values (361-pixel patches)",
+            True,
+            at_count(name, states, "stored"),
+            fitted=True,
+        ),
+        Claim(
+            f"Table 1: {name} stores {states} values in {iterations} least-squares iterations",
+            iterations,
+            at_count(name, states, "iterations"),
+            tolerance=0.25,
+            relative=True,
+            fitted=True,
+        ),
     ]
 
 
 CLAIMS = [
     *_table1("whitened", 243, 177),
-    Claim("whitened (361 features) cannot store 363 cost-to-go values", False, at_count("whitened", 363, "stored"),),
+    Claim(
+        "whitened (361 features) cannot store 363 cost-to-go values",
+        False,
+        at_count("whitened", 363, "stored"),
+    ),
     *_table1("sparse-x4", 1323, 2963),
     *_table1("sparse-x16", 5043, 4527),
     *_table1("sparse-x64", 19683, 9679),

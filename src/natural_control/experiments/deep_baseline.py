@@ -26,8 +26,8 @@ import numpy as np
 from ..claims import state_label
 from ..env import PIXELS, TrackingEnv
 from ..errors import InputError, check_integer, check_number, echo
-from ..images import check_source, load_source
 from ..fvi import fitted_value_iteration
+from ..images import check_source, load_source
 from ..representations import REPRESENTATIONS, check_seed, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states, validate_parameters
@@ -37,18 +37,35 @@ PAPER = "not in the paper (a deep-RL baseline)"
 TITLE = "DQN against fitted value iteration and the exact optimum"
 COLUMNS = ["agent", "representation", "states", "expected_cost", "optimal", "greedy", "train_seconds", "env_steps"]
 _COMMON = {
-    "p": 0.75, "boundary": "reference", "patch": 19, "seed": 0,
+    "p": 0.75,
+    "boundary": "reference",
+    "patch": 19,
+    "seed": 0,
     "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
     "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
-    "representations": [PIXELS, "sparse-x4"], "fvi_representation": "sparse-x4",
-    "learning_rate": 1e-3, "gamma": 0.95, "buffer_size": 50000, "learning_starts": 1000, "batch_size": 64,
-    "train_freq": 4, "target_update_interval": 500, "exploration_fraction": 0.3, "exploration_final_eps": 0.05,
-    "net_arch": [64, 64], "torch_threads": 1,
+    "representations": [PIXELS, "sparse-x4"],
+    "fvi_representation": "sparse-x4",
+    "learning_rate": 1e-3,
+    "gamma": 0.95,
+    "buffer_size": 50000,
+    "learning_starts": 1000,
+    "batch_size": 64,
+    "train_freq": 4,
+    "target_update_interval": 500,
+    "exploration_fraction": 0.3,
+    "exploration_final_eps": 0.05,
+    "net_arch": [64, 64],
+    "torch_threads": 1,
 }
 SETTINGS = {
     "quick": {**_COMMON, "images": "builtin", "states": [27, 75], "horizon": 20, "dqn_steps": 20000},
-    "paper": {**_COMMON, "images": "dead-leaves:2844", "states": [27, 75, 147, 243], "horizon": 30,
-              "dqn_steps": 200000},
+    "paper": {
+        **_COMMON,
+        "images": "dead-leaves:2844",
+        "states": [27, 75, 147, 243],
+        "horizon": 30,
+        "dqn_steps": 200000,
+    },
 }
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
 REQUIRES = ("stable_baselines3", "torch")
@@ -67,9 +84,13 @@ def validate(settings: dict) -> None:
         load_source(settings["images"]).state_cells(n, settings["patch"])
     for name in settings["representations"]:
         if name not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(f"unknown representation {echo(name)} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}.")
+            raise InputError(
+                f"unknown representation {echo(name)} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}."
+            )
     if settings["fvi_representation"] not in REPRESENTATIONS:
-        raise InputError(f"unknown fvi-representation {echo(settings['fvi_representation'])}; choose from {', '.join(REPRESENTATIONS)}.")
+        raise InputError(
+            f"unknown fvi-representation {echo(settings['fvi_representation'])}; choose from {', '.join(REPRESENTATIONS)}."
+        )
     for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size", "train_freq", "target_update_interval"):
         check_integer(key.replace("_", "-"), settings[key], 1)
     for width in settings["net_arch"]:
@@ -86,9 +107,11 @@ def units(settings: dict) -> list[dict]:
     out = []
     for n in settings["states"]:
         out += [{"states": n, "agent": "dqn", "representation": r} for r in settings["representations"]]
-        out += [{"states": n, "agent": "fitted-vi", "representation": settings["fvi_representation"]},
-                {"states": n, "agent": "optimal", "representation": ""},
-                {"states": n, "agent": "greedy", "representation": ""}]
+        out += [
+            {"states": n, "agent": "fitted-vi", "representation": settings["fvi_representation"]},
+            {"states": n, "agent": "optimal", "representation": ""},
+            {"states": n, "agent": "greedy", "representation": ""},
+        ]
     return out
 
 
@@ -109,18 +132,43 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[
         import torch
         from stable_baselines3 import DQN
     except ImportError:
-        raise InputError("the DQN baseline needs the deep extra: install natural-control[deep] "
-                         "(Stable-Baselines3 and torch).") from None
+        raise InputError(
+            "the DQN baseline needs the deep extra: install natural-control[deep] (Stable-Baselines3 and torch)."
+        ) from None
     torch.set_num_threads(settings["torch_threads"])
     horizon = settings["horizon"]
-    env = TrackingEnv(task.radius, horizon, task.p, settings["images"], representation, task.boundary,
-                      patch=settings["patch"], code_seed=settings["seed"], leave_cost=leave_cost(task, horizon))
+    env = TrackingEnv(
+        task.radius,
+        horizon,
+        task.p,
+        settings["images"],
+        representation,
+        task.boundary,
+        patch=settings["patch"],
+        code_seed=settings["seed"],
+        leave_cost=leave_cost(task, horizon),
+    )
     model = DQN(
-        "MlpPolicy", env, seed=settings["seed"], verbose=0, device="cpu",
+        "MlpPolicy",
+        env,
+        seed=settings["seed"],
+        verbose=0,
+        device="cpu",
         policy_kwargs={"net_arch": list(settings["net_arch"])},
-        **{key: settings[key] for key in ("learning_rate", "gamma", "buffer_size", "learning_starts", "batch_size",
-                                          "train_freq", "target_update_interval", "exploration_fraction",
-                                          "exploration_final_eps")},
+        **{
+            key: settings[key]
+            for key in (
+                "learning_rate",
+                "gamma",
+                "buffer_size",
+                "learning_starts",
+                "batch_size",
+                "train_freq",
+                "target_update_interval",
+                "exploration_fraction",
+                "exploration_final_eps",
+            )
+        },
     )
     started = time.perf_counter()
     model.learn(total_timesteps=settings["dqn_steps"])
@@ -154,9 +202,18 @@ def run_unit(settings: dict, states: int, agent: str, representation: str) -> li
         cost, seconds = greedy, 0.0
     else:
         raise InputError(f"unknown agent {agent!r}; choose one of {', '.join(AGENTS)}.")
-    return [{"agent": agent, "representation": representation, "states": states, "expected_cost": float(cost),
-             "optimal": float(optimal), "greedy": float(greedy), "train_seconds": round(seconds, 3),
-             "env_steps": steps}]
+    return [
+        {
+            "agent": agent,
+            "representation": representation,
+            "states": states,
+            "expected_cost": float(cost),
+            "optimal": float(optimal),
+            "greedy": float(greedy),
+            "train_seconds": round(seconds, 3),
+            "env_steps": steps,
+        }
+    ]
 
 
 def plot(rows: list[dict], settings: dict):
@@ -180,21 +237,35 @@ def plot(rows: list[dict], settings: dict):
         for xp, c in zip(pos, costs):
             if c == math.inf:
                 cost_ax.annotate("leaves D", (xp, 0), rotation=90, ha="center", va="bottom", fontsize=8)
-        time_ax.bar(pos, [mine[n]["train_seconds"] if n in mine else math.nan for n in counts], width,
-                    color=colours[j % len(colours)], label=label)
+        time_ax.bar(
+            pos,
+            [mine[n]["train_seconds"] if n in mine else math.nan for n in counts],
+            width,
+            color=colours[j % len(colours)],
+            label=label,
+        )
         for xp, n in zip(pos, counts):
             if n in mine and mine[n]["env_steps"]:
-                time_ax.annotate(f"{mine[n]['env_steps'] // 1000}k steps", (xp, mine[n]["train_seconds"] / 1.5),
-                                 rotation=90, ha="center", va="top", fontsize=7, color="white")
+                time_ax.annotate(
+                    f"{mine[n]['env_steps'] // 1000}k steps",
+                    (xp, mine[n]["train_seconds"] / 1.5),
+                    rotation=90,
+                    ha="center",
+                    va="top",
+                    fontsize=7,
+                    color="white",
+                )
     reference = {n: next(r for r in rows if r["states"] == n) for n in counts}
-    cost_ax.plot(x, [reference[n]["optimal"] for n in counts], "o", color="black", mfc="none", ms=9,
-                 label="exact optimal")
+    cost_ax.plot(
+        x, [reference[n]["optimal"] for n in counts], "o", color="black", mfc="none", ms=9, label="exact optimal"
+    )
     cost_ax.plot(x, [reference[n]["greedy"] for n in counts], "_", color="tab:red", ms=22, mew=2, label="exact greedy")
     for ax in (cost_ax, time_ax):
         ax.set_xticks(x, [str(n) for n in counts])
         ax.set_xlabel("number of states")
-    cost_ax.set(ylabel="expected total cost from the standard start",
-                title=f"N = {settings['horizon']}, p = {settings['p']:g}")
+    cost_ax.set(
+        ylabel="expected total cost from the standard start", title=f"N = {settings['horizon']}, p = {settings['p']:g}"
+    )
     time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (CPU)")
     cost_ax.legend(loc="upper left", fontsize=8)
     fig.suptitle(TITLE)
@@ -202,8 +273,10 @@ def plot(rows: list[dict], settings: dict):
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}), by exact policy "
-            f"evaluation, of DQN ({settings['dqn_steps']} steps) and fitted VI ({settings['fvi_representation']}) "
-            f"policies from {state_label(settings['optimal_start'])}, beside the exact optimal policy from the same "
-            f"start and the exact greedy policy from {state_label(settings['greedy_start'])}; right: training time. "
-            "A learned policy that can leave D is marked 'leaves D' (cost inf).")
+    return (
+        f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}), by exact policy "
+        f"evaluation, of DQN ({settings['dqn_steps']} steps) and fitted VI ({settings['fvi_representation']}) "
+        f"policies from {state_label(settings['optimal_start'])}, beside the exact optimal policy from the same "
+        f"start and the exact greedy policy from {state_label(settings['greedy_start'])}; right: training time. "
+        "A learned policy that can leave D is marked 'leaves D' (cost inf)."
+    )

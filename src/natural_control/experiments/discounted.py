@@ -28,8 +28,9 @@ SETTINGS = {"quick": _PAPER, "paper": _PAPER}
 
 
 def validate(settings: dict) -> None:
-    horizon.check_task(settings, settings["p"], settings["policy_horizon"],
-                       [settings["optimal_start"], settings["greedy_start"]])
+    horizon.check_task(
+        settings, settings["p"], settings["policy_horizon"], [settings["optimal_start"], settings["greedy_start"]]
+    )
     if any(not 0 < a < 1 for a in settings["alpha"]):
         raise InputError(f"every discount factor alpha must lie in (0, 1), got {echo(settings['alpha'])}.")
 
@@ -48,10 +49,17 @@ def run_unit(settings: dict, p: float) -> list[dict]:
     for alpha in settings["alpha"]:
         optimal = evaluate_discounted(task, optimal_policy, alpha)[i_opt]
         greedy = evaluate_discounted(task, greedy_policy, alpha)[i_greedy]
-        rows.append({
-            "p": p, "alpha": alpha, "optimal": optimal, "greedy": greedy, "ratio": greedy / optimal,
-            "closed_form": discounted_ratio(p, alpha), "limit": 1 + 1 / (1 - p) if p < 1 else np.inf,
-        })
+        rows.append(
+            {
+                "p": p,
+                "alpha": alpha,
+                "optimal": optimal,
+                "greedy": greedy,
+                "ratio": greedy / optimal,
+                "closed_form": discounted_ratio(p, alpha),
+                "limit": 1 + 1 / (1 - p) if p < 1 else np.inf,
+            }
+        )
     return rows
 
 
@@ -61,12 +69,15 @@ def plot(rows: list[dict], settings: dict):
     for colour, p in zip(["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"] * 10, settings["p"]):
         mine = [r for r in rows if r["p"] == p]
         ax.plot(fine, [discounted_ratio(p, a) for a in fine], "-", color=colour, lw=1.2)
-        ax.plot([r["alpha"] for r in mine], [r["ratio"] for r in mine], "o", color=colour, mfc="none",
-                label=f"p = {p:g}")
+        ax.plot(
+            [r["alpha"] for r in mine], [r["ratio"] for r in mine], "o", color=colour, mfc="none", label=f"p = {p:g}"
+        )
     ax.plot([], [], "k-", lw=1.2, label=r"closed form $\alpha + \alpha^2/(1-\alpha p)$")
     ax.plot([], [], "ko", mfc="none", label="policy evaluation")
-    starts = (f"greedy from $i^G_1$ = {state_label(settings['greedy_start'])} / "
-              f"optimal from $i^*_1$ = {state_label(settings['optimal_start'])}")
+    starts = (
+        f"greedy from $i^G_1$ = {state_label(settings['greedy_start'])} / "
+        f"optimal from $i^*_1$ = {state_label(settings['optimal_start'])}"
+    )
     ax.set(title=f"{TITLE}\n{starts}", xlabel=r"discount factor $\alpha$", ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$")
     legend_outside(fig, ax)
     return fig
@@ -79,25 +90,44 @@ def _worst_gap(tables) -> float | None:
 
 def _near_one(p: float):
     """Reader: the evaluated ratio at p and the largest alpha."""
+
     def read(tables):
         mine = [r for r in tables["rows"] if r["p"] == p]
         return max(mine, key=lambda r: r["alpha"])["ratio"] if mine else None
+
     return read
 
 
 CLAIMS = [
-    Claim("the discounted ratio greedy/optimal is alpha + alpha^2/(1 - alpha p) for every p and alpha "
-          "(largest relative gap)", 0, _worst_gap, tolerance=1e-9),
-    Claim("as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 2 at p=0 (alpha = 0.9999)", 2, _near_one(0.0),
-          tolerance=1e-3, relative=True),
-    Claim("as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 5 at p=0.75 (alpha = 0.9999)", 5, _near_one(0.75),
-          tolerance=1e-3, relative=True),
+    Claim(
+        "the discounted ratio greedy/optimal is alpha + alpha^2/(1 - alpha p) for every p and alpha "
+        "(largest relative gap)",
+        0,
+        _worst_gap,
+        tolerance=1e-9,
+    ),
+    Claim(
+        "as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 2 at p=0 (alpha = 0.9999)",
+        2,
+        _near_one(0.0),
+        tolerance=1e-3,
+        relative=True,
+    ),
+    Claim(
+        "as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 5 at p=0.75 (alpha = 0.9999)",
+        5,
+        _near_one(0.75),
+        tolerance=1e-3,
+        relative=True,
+    ),
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return (f"Discounted infinite-horizon cost of the stationary greedy policy from "
-            f"{state_label(settings['greedy_start'])} over that of the stationary optimal policy from "
-            f"{state_label(settings['optimal_start'])} (R = {settings['radius']}), as in the appendix: circles by "
-            "exact policy evaluation, lines the closed form. The circles should lie on the lines and approach "
-            "1 + 1/(1-p) as alpha -> 1.")
+    return (
+        f"Discounted infinite-horizon cost of the stationary greedy policy from "
+        f"{state_label(settings['greedy_start'])} over that of the stationary optimal policy from "
+        f"{state_label(settings['optimal_start'])} (R = {settings['radius']}), as in the appendix: circles by "
+        "exact policy evaluation, lines the closed form. The circles should lie on the lines and approach "
+        "1 + 1/(1-p) as alpha -> 1."
+    )

@@ -83,8 +83,7 @@ class DaskExecutor:
     cluster is started, and the client connected, when the first unit is due; ``close``
     stops the local cluster (an existing one is left running)."""
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None,
-                 threads_per_worker: int | None = None):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None):
         if (workers is None) == (scheduler is None):
             raise InputError("give one of --workers N or --scheduler ADDRESS.")
         if workers is not None and workers < 1:
@@ -124,8 +123,13 @@ class DaskExecutor:
         else:
             threads = str(self.blas_threads)
             self.cluster = self.distributed.LocalCluster(
-                n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                silence_logs=logging.ERROR, env=dict.fromkeys(BLAS_VARIABLES, threads))
+                n_workers=self.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+                env=dict.fromkeys(BLAS_VARIABLES, threads),
+            )
             self.client = self.distributed.Client(self.cluster, set_as_default=False)
         return self.client
 
@@ -137,8 +141,10 @@ class DaskExecutor:
         from distributed.core import rpc
 
         def unreachable(reason: str) -> InputError:
-            return InputError(f"cannot reach the Dask scheduler at {self.scheduler!r} ({reason}); start one with "
-                              "'dask scheduler' or check the address.")
+            return InputError(
+                f"cannot reach the Dask scheduler at {self.scheduler!r} ({reason}); start one with "
+                "'dask scheduler' or check the address."
+            )
 
         started = time.monotonic()
         try:
@@ -177,8 +183,9 @@ class DaskExecutor:
         futures = {}
         for unit in units:  # plain arguments only: names, settings, one unit (a few hundred bytes)
             key = f"{module.NAME}-{tokenize(module.__name__, settings, unit, self.blas_threads, __version__)}"
-            future = client.submit(run_unit_task, module.__name__, settings, unit, self.blas_threads, __version__,
-                                   key=key)
+            future = client.submit(
+                run_unit_task, module.__name__, settings, unit, self.blas_threads, __version__, key=key
+            )
             futures[future] = unit
         labels = {future.key: describe(unit) for future, unit in futures.items()}
         running: dict[str, str] = {}  # key -> worker address, as workers announce what they start
@@ -241,8 +248,10 @@ def run_unit_task(module_name: str, settings: dict, unit: dict, blas_threads: in
     Everything it needs is computed here (task, images, design matrix); only names, numbers
     and the rows travel."""
     if version != __version__:
-        raise RuntimeError(f"this Dask worker has natural-control {__version__} but the client has {version}; "
-                           "install the same version everywhere.")
+        raise RuntimeError(
+            f"this Dask worker has natural-control {__version__} but the client has {version}; "
+            "install the same version everywhere."
+        )
     announce()
     from .runner import plain
 
@@ -273,14 +282,22 @@ def blas_limit(threads: int | None):
 
 def add_cluster_options(parser) -> None:
     """``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    group = parser.add_argument_group("cluster", f"run the units on Dask (needs {INSTALL_HINT}); "
-                                      "default: serially in this process")
+    group = parser.add_argument_group(
+        "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
+    )
     where = group.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="use the running Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)")
-    group.add_argument("--threads-per-worker", type=int, metavar="T",
-                       help="BLAS threads per worker (default 1 with --workers; the worker's own with --scheduler)")
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="use the running Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
+    )
+    group.add_argument(
+        "--threads-per-worker",
+        type=int,
+        metavar="T",
+        help="BLAS threads per worker (default 1 with --workers; the worker's own with --scheduler)",
+    )
 
 
 def executor_from_args(args: Any) -> SerialExecutor | DaskExecutor:

@@ -12,7 +12,14 @@ from ..claims import state_label
 from ..fvi import check_fit_options, check_fraction, fitted_value_iteration
 from ..images import check_source, load_source
 from ..progress import bar
-from ..representations import check_dtype, check_extraction, check_representation, design_matrix, design_needs, get_representation
+from ..representations import (
+    check_dtype,
+    check_extraction,
+    check_representation,
+    design_matrix,
+    design_needs,
+    get_representation,
+)
 from ..resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
@@ -38,11 +45,16 @@ def check_units(settings: dict, units: list[tuple[str, str, int]], fraction: flo
     for image, name, n in units:
         source = load_source(image)
         rep = get_representation(name, random_state=settings["seed"])
-        design = design_needs(source, rep, n, patch=settings["patch"], extraction=settings["extraction"],
-                              dtype=dtype, cache=cache)
+        design = design_needs(
+            source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
+        )
         features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
-        fit = Needs(gram_bytes(trained, features, settings["solver"]) + value_tables(n, settings["horizon"], 4)
-                    + n * ROW_BYTES + (trained * features * dtype.itemsize if trained < n else 0))
+        fit = Needs(
+            gram_bytes(trained, features, settings["solver"])
+            + value_tables(n, settings["horizon"], 4)
+            + n * ROW_BYTES
+            + (trained * features * dtype.itemsize if trained < n else 0)
+        )
         (design + fit).check(f"fitted value iteration on {n} states ({name}, {image})")
         if (image, n) not in checked:
             source.state_cells(n, settings["patch"])
@@ -53,20 +65,36 @@ def validate(settings: dict) -> None:
     """all-initial-states and partial-training: one unit on the task of ``radius``."""
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     fraction = check_fraction(settings["fraction"]) if "fraction" in settings else 1.0
-    check_units(settings, [(settings["images"], settings["representation"], n_states_for_radius(settings["radius"]))],
-                fraction)
+    check_units(
+        settings, [(settings["images"], settings["representation"], n_states_for_radius(settings["radius"]))], fraction
+    )
 
 
 def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
     """Expected total cost from every start of the optimal, greedy and fitted policies."""
     horizon = settings["horizon"]
-    phi = design_matrix(settings["images"], representation, task.n_states, patch=settings["patch"],
-                        extraction=settings["extraction"], seed=settings["seed"],
-                        dtype=np.dtype(settings["dtype"]))
-    with bar(total=horizon, desc=f"fitted value iteration ({settings['solver']})", unit="period",
-             leave=False) as periods:
-        fit = fitted_value_iteration(task, phi, horizon, solver=settings["solver"], training=training,
-                                     tol=settings["tol"], maxit=settings["maxit"], progress=periods.update)
+    phi = design_matrix(
+        settings["images"],
+        representation,
+        task.n_states,
+        patch=settings["patch"],
+        extraction=settings["extraction"],
+        seed=settings["seed"],
+        dtype=np.dtype(settings["dtype"]),
+    )
+    with bar(
+        total=horizon, desc=f"fitted value iteration ({settings['solver']})", unit="period", leave=False
+    ) as periods:
+        fit = fitted_value_iteration(
+            task,
+            phi,
+            horizon,
+            solver=settings["solver"],
+            training=training,
+            tol=settings["tol"],
+            maxit=settings["maxit"],
+            progress=periods.update,
+        )
     del phi
     optimal = dynamic_programming(task, horizon).values[0]
     greedy = evaluate_policy(task, greedy_controls(task), horizon)[0]
@@ -75,8 +103,17 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
 
 FITTED_RTOL = 1e-6
 """The fitted policy counts as optimal from a start when its cost is within this of the optimum."""
-COUNT_COLUMNS = ["group", "starts", "infeasible", "greedy_suboptimal", "greedy_optimal", "fitted_optimal",
-                 "fitted_worse", "median_excess_percent", "max_ratio"]
+COUNT_COLUMNS = [
+    "group",
+    "starts",
+    "infeasible",
+    "greedy_suboptimal",
+    "greedy_optimal",
+    "fitted_optimal",
+    "fitted_worse",
+    "median_excess_percent",
+    "max_ratio",
+]
 EXTREME_COLUMNS = ["group", "extreme", "state", "optimal", "greedy", "fitted"]
 
 
@@ -102,14 +139,19 @@ def count_table(rows: list[dict], groups: dict[str, Callable[[dict], bool]]) -> 
         worse = ~np.isclose(fitted, optimal, rtol=FITTED_RTOL, atol=0)
         ratio = fitted[worse] / optimal[worse]
         has_fit = bool(len(fitted)) and not np.isnan(fitted).all()
-        table.append({
-            "group": name, "starts": len(mine), "infeasible": int((~feasible).sum()),
-            "greedy_suboptimal": int(suboptimal.sum()), "greedy_optimal": int((feasible & ~suboptimal).sum()),
-            "fitted_optimal": int((~worse).sum()) if has_fit else math.nan,
-            "fitted_worse": int(worse.sum()) if has_fit else math.nan,
-            "median_excess_percent": float(np.median(ratio - 1) * 100) if has_fit and len(ratio) else math.nan,
-            "max_ratio": float(ratio.max()) if has_fit and len(ratio) else math.nan,
-        })
+        table.append(
+            {
+                "group": name,
+                "starts": len(mine),
+                "infeasible": int((~feasible).sum()),
+                "greedy_suboptimal": int(suboptimal.sum()),
+                "greedy_optimal": int((feasible & ~suboptimal).sum()),
+                "fitted_optimal": int((~worse).sum()) if has_fit else math.nan,
+                "fitted_worse": int(worse.sum()) if has_fit else math.nan,
+                "median_excess_percent": float(np.median(ratio - 1) * 100) if has_fit and len(ratio) else math.nan,
+                "max_ratio": float(ratio.max()) if has_fit and len(ratio) else math.nan,
+            }
+        )
     return table
 
 
@@ -117,15 +159,22 @@ def extreme_table(rows: list[dict], group: str) -> list[dict]:
     """The lowest and highest optimal cost among greedy-suboptimal and among greedy-optimal
     feasible starts (the paper's Figure 8 discussion)."""
     table = []
-    for kind, member in (("greedy suboptimal", is_greedy_suboptimal),
-                         ("greedy optimal", lambda r: r["optimal"] < FEASIBLE and not is_greedy_suboptimal(r))):
+    for kind, member in (
+        ("greedy suboptimal", is_greedy_suboptimal),
+        ("greedy optimal", lambda r: r["optimal"] < FEASIBLE and not is_greedy_suboptimal(r)),
+    ):
         mine = [r for r in rows if member(r)]
         for extreme, pick in (("lowest", min), ("highest", max)):
             if mine:
                 r = pick(mine, key=lambda r: r["optimal"])
-                table.append({"group": group, "extreme": f"{extreme} optimal cost, {kind}",
-                              "state": state_label(((r["ax"], r["ay"]), (r["bx"], r["by"]))),
-                              **{k: r.get(k, math.nan) for k in ("optimal", "greedy", "fitted")}})
+                table.append(
+                    {
+                        "group": group,
+                        "extreme": f"{extreme} optimal cost, {kind}",
+                        "state": state_label(((r["ax"], r["ay"]), (r["bx"], r["by"]))),
+                        **{k: r.get(k, math.nan) for k in ("optimal", "greedy", "fitted")},
+                    }
+                )
     return table
 
 
@@ -148,24 +197,37 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
         ax.plot(index, [r[key] for r in starts], **{**style, "markersize": 2})
         zoom.plot(index[part], [r[key] for r in starts[part]], **{**style, "markersize": 5})
     ax.axvspan(lo, hi, color="0.85", zorder=0)
-    ax.set(yscale="log", xlabel="greedy-suboptimal start (state order)", ylabel="expected total cost",
-           title=f"the {len(starts)} starts with a suboptimal greedy policy")
-    zoom.set(xlabel="greedy-suboptimal start (state order)", ylabel="expected total cost",
-             title=f"close-up: starts {lo}-{hi}")
+    ax.set(
+        yscale="log",
+        xlabel="greedy-suboptimal start (state order)",
+        ylabel="expected total cost",
+        title=f"the {len(starts)} starts with a suboptimal greedy policy",
+    )
+    zoom.set(
+        xlabel="greedy-suboptimal start (state order)",
+        ylabel="expected total cost",
+        title=f"close-up: starts {lo}-{hi}",
+    )
     legend = legend_outside(fig, ax, markerscale=2)
     if every_start:
         every = axes[2]
         feasible = [r for r in rows if r["optimal"] < FEASIBLE]
-        for trained, style in ((True, {"color": "tab:green", "marker": "o", "label": "trained start"}),
-                               (False, {"color": "tab:purple", "marker": "s", "label": "untrained start"})):
+        for trained, style in (
+            (True, {"color": "tab:green", "marker": "o", "label": "trained start"}),
+            (False, {"color": "tab:purple", "marker": "s", "label": "untrained start"}),
+        ):
             mine = [(i, r["fitted"] / r["optimal"]) for i, r in enumerate(feasible, start=1) if r["trained"] == trained]
             every.plot(*zip(*mine), linestyle="none", markersize=2.5, mfc="none", **style)
         every.axhline(1.0, color="black", lw=0.8)
         plain = FuncFormatter(lambda y, _: f"{y:g}")
         every.yaxis.set_major_formatter(plain)
         every.yaxis.set_minor_formatter(plain)
-        every.set(yscale="log", xlabel="feasible start (state order)", ylabel="fitted / optimal expected cost",
-                  title=f"every feasible start ({len(feasible)})")
+        every.set(
+            yscale="log",
+            xlabel="feasible start (state order)",
+            ylabel="fitted / optimal expected cost",
+            title=f"every feasible start ({len(feasible)})",
+        )
         legend.remove()
         handles = [*ax.get_legend_handles_labels()[0], *every.get_legend_handles_labels()[0]]
         fig.legend(handles, [h.get_label() for h in handles], loc="outside lower center", ncols=5, markerscale=2)

@@ -25,17 +25,36 @@ from .mechanism import CODE_PARAMS, build_representation
 NAME = "generalisation"
 TITLE = "Fitted value iteration on untrained states"
 PAPER = "Beyond the paper"
-COLUMNS = ["representation", "training_set", "fraction", "subset", "starts", "fitted_optimal_share", "median_ratio",
-           "worst_ratio", "greedy_optimal_share"]
+COLUMNS = [
+    "representation",
+    "training_set",
+    "fraction",
+    "subset",
+    "starts",
+    "fitted_optimal_share",
+    "median_ratio",
+    "worst_ratio",
+    "greedy_optimal_share",
+]
 TRAINING_SETS = ("ordered", "random")
 SUBSETS = ("trained", "untrained", "all")
 OPTIMAL_RTOL = 1e-6
 
 _COMMON = {
     "representations": ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"],
-    "training_sets": ["ordered", "random"], "fractions": [0.5, 0.6, 0.7, 0.78, 0.9, 1.0],
-    "p": 0.4, "boundary": "reference", "patch": 19, "extraction": "mosaic", "solver": "direct", "tol": 1e-6,
-    "maxit": 50000, "seed": 0, "dtype": "float64", "nonzeros": 36, "alpha": 0.02,
+    "training_sets": ["ordered", "random"],
+    "fractions": [0.5, 0.6, 0.7, 0.78, 0.9, 1.0],
+    "p": 0.4,
+    "boundary": "reference",
+    "patch": 19,
+    "extraction": "mosaic",
+    "solver": "direct",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+    "dtype": "float64",
+    "nonzeros": 36,
+    "alpha": 0.02,
 }
 SETTINGS = {
     "quick": {**_COMMON, "radius": 7, "horizon": 100, "images": "builtin"},
@@ -48,8 +67,9 @@ def validate(settings: dict) -> None:
     for fraction in settings["fractions"]:
         check_fraction(fraction)
     n = n_states_for_radius(settings["radius"])
-    check_units(settings, [(settings["images"], name, n) for name in settings["representations"]],
-                min(settings["fractions"]))
+    check_units(
+        settings, [(settings["images"], name, n) for name in settings["representations"]], min(settings["fractions"])
+    )
     for kind in settings["training_sets"]:
         if kind not in TRAINING_SETS:
             raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
@@ -58,9 +78,12 @@ def validate(settings: dict) -> None:
 
 
 def units(settings: dict) -> list[dict]:
-    return [{"representation": name, "training_set": kind, "fraction": fraction}
-            for name in settings["representations"] for kind in settings["training_sets"]
-            for fraction in settings["fractions"]]
+    return [
+        {"representation": name, "training_set": kind, "fraction": fraction}
+        for name in settings["representations"]
+        for kind in settings["training_sets"]
+        for fraction in settings["fractions"]
+    ]
 
 
 def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: int = 0) -> np.ndarray:
@@ -84,12 +107,21 @@ def subset_row(optimal: np.ndarray, greedy: np.ndarray, fitted: np.ndarray, star
     o, g, f = optimal[starts], greedy[starts], fitted[starts]
     if o.size == 0:
         nan = float("nan")
-        return {"starts": 0, "fitted_optimal_share": nan, "median_ratio": nan, "worst_ratio": nan,
-                "greedy_optimal_share": nan}
+        return {
+            "starts": 0,
+            "fitted_optimal_share": nan,
+            "median_ratio": nan,
+            "worst_ratio": nan,
+            "greedy_optimal_share": nan,
+        }
     ratio = f / o
-    return {"starts": int(o.size), "fitted_optimal_share": float(is_optimal(f, o).mean()),
-            "median_ratio": float(np.median(ratio)), "worst_ratio": float(ratio.max()),
-            "greedy_optimal_share": float(is_optimal(g, o).mean())}
+    return {
+        "starts": int(o.size),
+        "fitted_optimal_share": float(is_optimal(f, o).mean()),
+        "median_ratio": float(np.median(ratio)),
+        "worst_ratio": float(ratio.max()),
+        "greedy_optimal_share": float(is_optimal(g, o).mean()),
+    }
 
 
 def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:
@@ -102,38 +134,74 @@ def run_unit(settings: dict, representation: str, training_set: str, fraction: f
     trained[training] = True
     greedy_bad = feasible & ~is_optimal(greedy, optimal)
     fitted_ok = is_optimal(fitted, optimal)
-    extra = {"training_states": int(trained.sum()), "states": task.n_states,
-             "greedy_suboptimal_starts": int(greedy_bad.sum()),
-             "fitted_optimal_on_greedy_suboptimal": int((greedy_bad & fitted_ok).sum()),
-             "fitted_worse_on_other_starts": int((feasible & ~greedy_bad & (fitted > optimal) & ~fitted_ok).sum())}
+    extra = {
+        "training_states": int(trained.sum()),
+        "states": task.n_states,
+        "greedy_suboptimal_starts": int(greedy_bad.sum()),
+        "fitted_optimal_on_greedy_suboptimal": int((greedy_bad & fitted_ok).sum()),
+        "fitted_worse_on_other_starts": int((feasible & ~greedy_bad & (fitted > optimal) & ~fitted_ok).sum()),
+    }
     masks = {"trained": feasible & trained, "untrained": feasible & ~trained, "all": feasible}
-    return [{"representation": representation, "training_set": training_set, "fraction": fraction, "subset": subset,
-             **subset_row(optimal, greedy, fitted, masks[subset]), **extra} for subset in SUBSETS]
+    return [
+        {
+            "representation": representation,
+            "training_set": training_set,
+            "fraction": fraction,
+            "subset": subset,
+            **subset_row(optimal, greedy, fitted, masks[subset]),
+            **extra,
+        }
+        for subset in SUBSETS
+    ]
 
 
 def summary(rows: list[dict], settings: dict) -> dict:
     """Which codes are optimal from every untrained start, and the greedy-suboptimal count per unit."""
     untrained = [r for r in rows if r["subset"] == "untrained" and r["starts"] > 0]
-    always = sorted({f"{r['representation']} ({r['training_set']}, {r['fraction']:g})" for r in untrained
-                     if r["fitted_optimal_share"] == 1.0})
-    units = [{k: r[k] for k in ("representation", "training_set", "fraction", "training_states",
-                                "greedy_suboptimal_starts", "fitted_optimal_on_greedy_suboptimal",
-                                "fitted_worse_on_other_starts")} for r in rows if r["subset"] == "all"]
+    always = sorted(
+        {
+            f"{r['representation']} ({r['training_set']}, {r['fraction']:g})"
+            for r in untrained
+            if r["fitted_optimal_share"] == 1.0
+        }
+    )
+    units = [
+        {
+            k: r[k]
+            for k in (
+                "representation",
+                "training_set",
+                "fraction",
+                "training_states",
+                "greedy_suboptimal_starts",
+                "fitted_optimal_on_greedy_suboptimal",
+                "fitted_worse_on_other_starts",
+            )
+        }
+        for r in rows
+        if r["subset"] == "all"
+    ]
     best = {}
     for r in untrained:
         key = r["representation"]
         best[key] = max(best.get(key, 0.0), r["fitted_optimal_share"])
-    return {"optimal_rtol": OPTIMAL_RTOL, "optimal_on_every_untrained_start": always,
-            "best_untrained_optimal_share": best, "units": units,
-            "code_params": {k: settings[k] for k in CODE_PARAMS}}
+    return {
+        "optimal_rtol": OPTIMAL_RTOL,
+        "optimal_on_every_untrained_start": always,
+        "best_untrained_optimal_share": best,
+        "units": units,
+        "code_params": {k: settings[k] for k in CODE_PARAMS},
+    }
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return (f"Share of starts from which the fitted policy is optimal (relative {OPTIMAL_RTOL:g}) against the "
-            f"fraction of states it was trained on, one line per code, trained and untrained starts apart "
-            f"(R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']}); the ordered training "
-            "set is SPEC's, the random one is drawn with the seed. The question is whether any code gives "
-            "optimal control on states it was not trained on.")
+    return (
+        f"Share of starts from which the fitted policy is optimal (relative {OPTIMAL_RTOL:g}) against the "
+        f"fraction of states it was trained on, one line per code, trained and untrained starts apart "
+        f"(R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']}); the ordered training "
+        "set is SPEC's, the random one is drawn with the seed. The question is whether any code gives "
+        "optimal control on states it was not trained on."
+    )
 
 
 def plot(rows: list[dict], settings: dict):
@@ -144,20 +212,51 @@ def plot(rows: list[dict], settings: dict):
     for ax, subset in zip(axes, ("trained", "untrained")):
         for name in names:
             for kind in dict.fromkeys(r["training_set"] for r in rows):
-                mine = sorted((r for r in rows if r["representation"] == name and r["training_set"] == kind
-                               and r["subset"] == subset and r["starts"] > 0), key=lambda r: r["fraction"])
+                mine = sorted(
+                    (
+                        r
+                        for r in rows
+                        if r["representation"] == name
+                        and r["training_set"] == kind
+                        and r["subset"] == subset
+                        and r["starts"] > 0
+                    ),
+                    key=lambda r: r["fraction"],
+                )
                 if mine:
                     line, marker = styles.get(kind, ("-", "o"))
-                    ax.plot([r["fraction"] for r in mine], [r["fitted_optimal_share"] for r in mine], line,
-                            marker=marker, markersize=4, color=colours[name], label=f"{name}, {kind}")
+                    ax.plot(
+                        [r["fraction"] for r in mine],
+                        [r["fitted_optimal_share"] for r in mine],
+                        line,
+                        marker=marker,
+                        markersize=4,
+                        color=colours[name],
+                        label=f"{name}, {kind}",
+                    )
         greedy = [r for r in rows if r["subset"] == subset and r["starts"] > 0]
         if greedy:
-            ax.plot(*zip(*sorted({(r["fraction"], r["greedy_optimal_share"]) for r in greedy
-                                  if r["training_set"] == "ordered"} or {(r["fraction"], r["greedy_optimal_share"]) for r in greedy})),
-                    ":", color="0.4", lw=1, label="greedy (ordered set's starts)")
-        ax.set(xlabel="training fraction", ylabel=f"share of {subset} starts where fitted VI is optimal",
-               title=f"{subset} starts", ylim=(-0.03, 1.03))
+            ax.plot(
+                *zip(
+                    *sorted(
+                        {(r["fraction"], r["greedy_optimal_share"]) for r in greedy if r["training_set"] == "ordered"}
+                        or {(r["fraction"], r["greedy_optimal_share"]) for r in greedy}
+                    )
+                ),
+                ":",
+                color="0.4",
+                lw=1,
+                label="greedy (ordered set's starts)",
+            )
+        ax.set(
+            xlabel="training fraction",
+            ylabel=f"share of {subset} starts where fitted VI is optimal",
+            title=f"{subset} starts",
+            ylim=(-0.03, 1.03),
+        )
     axes[1].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"{TITLE}: R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}, "
-                 f"{settings['images']}", fontsize=10)
+    fig.suptitle(
+        f"{TITLE}: R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}, {settings['images']}",
+        fontsize=10,
+    )
     return fig

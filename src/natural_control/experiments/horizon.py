@@ -39,12 +39,18 @@ def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> N
         task = TrackingTask(settings["radius"], p, settings["boundary"])
     for start in starts:
         task.index(*start)
-    Needs(value_tables(task.n_states, horizon, 2)).check(f"the exact solvers on {echo(task.n_states)} states over {horizon} periods")
+    Needs(value_tables(task.n_states, horizon, 2)).check(
+        f"the exact solvers on {echo(task.n_states)} states over {horizon} periods"
+    )
 
 
 def validate(settings: dict) -> None:
-    check_task(settings, [*settings["p"], settings.get("policy_p", 0.0)], settings["horizon"],
-               [settings["optimal_start"], settings["greedy_start"]])
+    check_task(
+        settings,
+        [*settings["p"], settings.get("policy_p", 0.0)],
+        settings["horizon"],
+        [settings["optimal_start"], settings["greedy_start"]],
+    )
 
 
 def units(settings: dict) -> list[dict]:
@@ -62,10 +68,13 @@ def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[floa
 
 def run_unit(settings: dict, p: float) -> list[dict]:
     task = TrackingTask(settings["radius"], p, settings["boundary"])
-    curves = horizon_curves(task, settings["horizon"], settings["optimal_start"], settings["greedy_start"],
-                            settings["greedy_start"])
-    return [{"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og}
-            for h, (o, g, og) in enumerate(curves, start=1)]
+    curves = horizon_curves(
+        task, settings["horizon"], settings["optimal_start"], settings["greedy_start"], settings["greedy_start"]
+    )
+    return [
+        {"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og}
+        for h, (o, g, og) in enumerate(curves, start=1)
+    ]
 
 
 def control_label(u: int) -> str:
@@ -78,8 +87,13 @@ def policy_table(task: TrackingTask, scores: np.ndarray, cycle) -> list[dict]:
     for state in cycle:
         i = task.index(*state)
         best = np.flatnonzero(np.isclose(scores[i], scores[i].min(), rtol=1e-12, atol=1e-12))
-        table.append({"state": state_label(state), "control": " or ".join(control_label(u) for u in best),
-                      "cost": float(task.cost[i])})
+        table.append(
+            {
+                "state": state_label(state),
+                "control": " or ".join(control_label(u) for u in best),
+                "cost": float(task.cost[i]),
+            }
+        )
     return table
 
 
@@ -89,8 +103,10 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
     task = TrackingTask(settings["radius"], settings["policy_p"], settings["boundary"])
     values = dynamic_programming(task, settings["horizon"]).values
     optimal = task.expected_next(values[1])
-    return {"table2": (policy_table(task, optimal, OPTIMAL_CYCLE), TABLE_COLUMNS),
-            "table3": (policy_table(task, greedy_scores(task), GREEDY_CYCLE), TABLE_COLUMNS)}
+    return {
+        "table2": (policy_table(task, optimal, OPTIMAL_CYCLE), TABLE_COLUMNS),
+        "table3": (policy_table(task, greedy_scores(task), GREEDY_CYCLE), TABLE_COLUMNS),
+    }
 
 
 def _ratio_gap(tables) -> float | None:
@@ -101,9 +117,11 @@ def _ratio_gap(tables) -> float | None:
 
 def _step(column: str, p: float, n: int):
     """Reader: increase of ``column`` over the last three periods up to horizon n."""
+
     def read(tables):
         now, before = at(column, p=p, horizon=n)(tables), at(column, p=p, horizon=n - 3)(tables)
         return None if now is None or before is None else now - before
+
     return read
 
 
@@ -115,37 +133,68 @@ CLAIMS = [
     Claim("at p=0 the optimal cost grows by one every three periods (N=27 to 30)", 1, _step("optimal", 0.0, 30)),
     Claim("at p=0 the greedy cost grows by two every three periods (N=27 to 30)", 2, _step("greedy", 0.0, 30)),
     Claim("at p=1 greedy costs N-1 times optimal for N=1..30 (largest gap)", 0, _ratio_gap),
-    Claim("from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0", 20,
-          at("optimal_at_greedy_start", p=0.0, horizon=30), ours=True,
-          note="the figure's gap compares two different starts"),
-    Claim("from ((0,0),(0,0)) greedy is optimal: 29 at N=30, p=1", 29,
-          at("optimal_at_greedy_start", p=1.0, horizon=30), ours=True,
-          note="the figure's gap compares two different starts"),
-    *[Claim(f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}", u,
-            at("control", "table2", state=state_label(s)))
-      for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))],
-    *[Claim(f"Table 2: the cost per period at {state_label(s)} is {g}", g,
-            at("cost", "table2", state=state_label(s))) for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))],
-    Claim("Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
-          "(1,0) or (0,1)", at("control", "table2", state="((0,0),(0,1))"), ours=True,
-          note="the paper lists (0,1); both attain the minimum"),
-    *[Claim(f"Table 3: the greedy control at {state_label(s)} is {u}", u,
-            at("control", "table3", state=state_label(s))) for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))],
-    Claim("Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
-          "(1,0) or (0,1)", at("control", "table3", state="((0,0),(0,0))"), ours=True,
-          note="both reach distance 1 after the diagonal move"),
-    *[Claim(f"Table 3: the cost per period at {state_label(s)} is {g}", g,
-            at("cost", "table3", state=state_label(s))) for s, g in zip(GREEDY_CYCLE, (0, 1, 1))],
+    Claim(
+        "from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0",
+        20,
+        at("optimal_at_greedy_start", p=0.0, horizon=30),
+        ours=True,
+        note="the figure's gap compares two different starts",
+    ),
+    Claim(
+        "from ((0,0),(0,0)) greedy is optimal: 29 at N=30, p=1",
+        29,
+        at("optimal_at_greedy_start", p=1.0, horizon=30),
+        ours=True,
+        note="the figure's gap compares two different starts",
+    ),
+    *[
+        Claim(
+            f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}",
+            u,
+            at("control", "table2", state=state_label(s)),
+        )
+        for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))
+    ],
+    *[
+        Claim(f"Table 2: the cost per period at {state_label(s)} is {g}", g, at("cost", "table2", state=state_label(s)))
+        for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))
+    ],
+    Claim(
+        "Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
+        "(1,0) or (0,1)",
+        at("control", "table2", state="((0,0),(0,1))"),
+        ours=True,
+        note="the paper lists (0,1); both attain the minimum",
+    ),
+    *[
+        Claim(
+            f"Table 3: the greedy control at {state_label(s)} is {u}", u, at("control", "table3", state=state_label(s))
+        )
+        for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))
+    ],
+    Claim(
+        "Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
+        "(1,0) or (0,1)",
+        at("control", "table3", state="((0,0),(0,0))"),
+        ours=True,
+        note="both reach distance 1 after the diagonal move",
+    ),
+    *[
+        Claim(f"Table 3: the cost per period at {state_label(s)} is {g}", g, at("cost", "table3", state=state_label(s)))
+        for s, g in zip(GREEDY_CYCLE, (0, 1, 1))
+    ],
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
     o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
-    return (f"Expected total cost over N = 1..{settings['horizon']} periods (R = {settings['radius']}): the optimal "
-            f"policy from {o} (circles), the greedy policy from {g} (pluses), as in the paper, and the optimal "
-            f"policy from the greedy start {g} (line). The two starts are the first states of the stationary "
-            f"cycles of Tables 2 and 3; from {g} greedy is optimal at p = 0 and p = 1, so the gap between circles "
-            "and pluses is a difference of starts, not of policies. Tables 2 and 3 list every tied control.")
+    return (
+        f"Expected total cost over N = 1..{settings['horizon']} periods (R = {settings['radius']}): the optimal "
+        f"policy from {o} (circles), the greedy policy from {g} (pluses), as in the paper, and the optimal "
+        f"policy from the greedy start {g} (line). The two starts are the first states of the stationary "
+        f"cycles of Tables 2 and 3; from {g} greedy is optimal at p = 0 and p = 1, so the gap between circles "
+        "and pluses is a difference of starts, not of policies. Tables 2 and 3 list every tied control."
+    )
 
 
 def plot(rows: list[dict], settings: dict):
@@ -155,8 +204,15 @@ def plot(rows: list[dict], settings: dict):
     for ax, p in zip(axes, ps):
         mine = [row for row in rows if row["p"] == p]
         h = [r["horizon"] for r in mine]
-        ax.plot(h, [r["optimal_at_greedy_start"] for r in mine], "-", color="0.6", lw=1.5, zorder=0,
-                label=f"optimal from {g}")
+        ax.plot(
+            h,
+            [r["optimal_at_greedy_start"] for r in mine],
+            "-",
+            color="0.6",
+            lw=1.5,
+            zorder=0,
+            label=f"optimal from {g}",
+        )
         ax.plot(h, [r["optimal"] for r in mine], **{**OPTIMAL, "label": f"optimal from {o}"})
         ax.plot(h, [r["greedy"] for r in mine], **{**GREEDY, "label": f"greedy from {g}"})
         ax.set(title=f"p = {p:g}", xlabel="horizon N (time periods)", ylabel="expected total cost")

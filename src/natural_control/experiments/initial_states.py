@@ -47,31 +47,43 @@ def plot(rows: list[dict], settings: dict):
         h = [r["horizon"] for r in mine]
         ax.plot(h, [r["optimal"] for r in mine], "o-", color=colour, mfc="none", ms=4, label=f"optimal {start}")
         ax.plot(h, [r["greedy"] for r in mine], "+--", color=colour, ms=6, label=f"greedy {start}")
-    ax.set(title=f"{TITLE}\n(p = {settings['p']:g}, R = {settings['radius']})",
-           xlabel="horizon N (time periods)", ylabel="expected total cost")
+    ax.set(
+        title=f"{TITLE}\n(p = {settings['p']:g}, R = {settings['radius']})",
+        xlabel="horizon N (time periods)",
+        ylabel="expected total cost",
+    )
     legend_outside(fig, ax)
     return fig
 
 
 def greedy_optimal_until(start: str):
     """Reader: the longest horizon up to which greedy costs the optimal amount from ``start``."""
+
     def read(tables) -> int | None:
         mine = sorted((r["horizon"], r["greedy"] - r["optimal"]) for r in tables["rows"] if r["start"] == start)
         gaps = [gap > 1e-9 for _, gap in mine]
         return None if not mine else (mine[gaps.index(True) - 1][0] if True in gaps else mine[-1][0])
+
     return read
 
 
 CLAIMS = [
-    Claim("from ((4,0),(0,0)) (top pair, p=0) the policies reach the stationary cycle around N=14: greedy is "
-          "optimal up to that horizon", 14, greedy_optimal_until("((4,0),(0,0))"), tolerance=1,
-          note="the paper says 'around 14'"),
+    Claim(
+        "from ((4,0),(0,0)) (top pair, p=0) the policies reach the stationary cycle around N=14: greedy is "
+        "optimal up to that horizon",
+        14,
+        greedy_optimal_until("((4,0),(0,0))"),
+        tolerance=1,
+        note="the paper says 'around 14'",
+    ),
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
     starts = ", ".join(state_label(s) for s in settings["starts"])
-    return (f"Expected total cost of the optimal (circles, solid) and greedy (pluses, dashed) policies over "
-            f"N = 1..{settings['horizon']} at p = {settings['p']:g}, both from the same start, one colour per start: "
-            f"{starts}. Far from the target greedy is optimal; the curves part once the tracker reaches "
-            "the stationary cycle of Tables 2 and 3, later for starts further away.")
+    return (
+        f"Expected total cost of the optimal (circles, solid) and greedy (pluses, dashed) policies over "
+        f"N = 1..{settings['horizon']} at p = {settings['p']:g}, both from the same start, one colour per start: "
+        f"{starts}. Far from the target greedy is optimal; the curves part once the tracker reaches "
+        "the stationary cycle of Tables 2 and 3, later for starts further away."
+    )

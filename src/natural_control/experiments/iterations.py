@@ -11,8 +11,16 @@ PAPER = "Figure 3"
 TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
 _COMMON = {
     "representations": ["raw", "raw-x4", "whitened", "sparse-x4"],
-    "patch": 20, "horizon": 1, "p": 0.0, "boundary": "reference", "extraction": "mosaic",
-    "solver": "lsqr", "operator": "auto", "tol": 1e-6, "maxit": 50000, "seed": 0,
+    "patch": 20,
+    "horizon": 1,
+    "p": 0.0,
+    "boundary": "reference",
+    "extraction": "mosaic",
+    "solver": "lsqr",
+    "operator": "auto",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
 }
 SETTINGS = {
     "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10]},
@@ -25,12 +33,28 @@ def plot(rows: list[dict], settings: dict):
 
 
 CLAIMS = [
-    Claim("sparse-x4 stores 1323 cost-to-go values with 400-pixel patches", True,
-          at_count("sparse-x4", 1323, "stored"), fitted=True),
-    Claim("sparse-x4 stores them in 2701 least-squares iterations", 2701, at_count("sparse-x4", 1323, "iterations"),
-          tolerance=0.25, relative=True, fitted=True),
-    Claim("raw-x4 stores fewer than 400 cost-to-go values", 400, best_stored("raw-x4"), compare="<",
-          requires={"representations": ["raw-x4"], "radius": [5, 7]}, fitted=True),
+    Claim(
+        "sparse-x4 stores 1323 cost-to-go values with 400-pixel patches",
+        True,
+        at_count("sparse-x4", 1323, "stored"),
+        fitted=True,
+    ),
+    Claim(
+        "sparse-x4 stores them in 2701 least-squares iterations",
+        2701,
+        at_count("sparse-x4", 1323, "iterations"),
+        tolerance=0.25,
+        relative=True,
+        fitted=True,
+    ),
+    Claim(
+        "raw-x4 stores fewer than 400 cost-to-go values",
+        400,
+        best_stored("raw-x4"),
+        compare="<",
+        requires={"representations": ["raw-x4"], "radius": [5, 7]},
+        fitted=True,
+    ),
 ]
 
 

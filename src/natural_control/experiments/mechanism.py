@@ -40,8 +40,19 @@ from .storage import STORED_RELRES
 NAME = "mechanism"
 TITLE = "Capacity by cause: extraction, sparsity and nonlinearity"
 PAPER = "Beyond the paper"
-COLUMNS = ["representation", "extraction", "image", "states", "features", "rank", "condition", "iterations",
-           "stored", "zero_fraction", "hoyer"]
+COLUMNS = [
+    "representation",
+    "extraction",
+    "image",
+    "states",
+    "features",
+    "rank",
+    "condition",
+    "iterations",
+    "stored",
+    "zero_fraction",
+    "hoyer",
+]
 RANK_RULE = "singular values > max(n, m) * eps(float64) * sigma_max (numpy.linalg.matrix_rank's default)"
 OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
 """Relative tolerances (times sigma_max) at which the rank is also reported, from the same SVD."""
@@ -51,10 +62,27 @@ LINEAR_BUILTINS = {"raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "spar
 """Registered representations without a ``linear`` attribute that are linear (whitened: affine) in the patch."""
 
 _COMMON = {
-    "extractions": ["mosaic", "aligned"], "patch": 19, "horizon": 1, "p": 0.0, "boundary": "reference",
-    "solver": "lsqr", "tol": 1e-6, "maxit": 50000, "seed": 0, "nonzeros": 36, "alpha": 0.02,
-    "representations": ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "lasso-x4", "random-linear-x4",
-                        "random-relu-x4"],
+    "extractions": ["mosaic", "aligned"],
+    "patch": 19,
+    "horizon": 1,
+    "p": 0.0,
+    "boundary": "reference",
+    "solver": "lsqr",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+    "nonzeros": 36,
+    "alpha": 0.02,
+    "representations": [
+        "raw",
+        "whitened",
+        "sparse-x4",
+        "sparse-x16",
+        "omp-x4",
+        "lasso-x4",
+        "random-linear-x4",
+        "random-relu-x4",
+    ],
 }
 SETTINGS = {
     "quick": {**_COMMON, "images": ["builtin:camera"], "radius": [5, 7], "maxit": 20000},  # 363, 675 states
@@ -65,8 +93,9 @@ SETTINGS = {
 def build_representation(name: str, settings: dict):
     """The representation object for ``name`` with the experiment's seed, nonzeros and alpha."""
     accepted = get_representation(name).get_params()
-    return get_representation(name, random_state=settings["seed"],
-                              **{k: settings[k] for k in CODE_PARAMS if k in accepted})
+    return get_representation(
+        name, random_state=settings["seed"], **{k: settings[k] for k in CODE_PARAMS if k in accepted}
+    )
 
 
 def is_linear(rep, name: str) -> bool:
@@ -112,15 +141,26 @@ def run_unit(settings: dict, representation: str, extraction: str, image: str, s
     rep = build_representation(representation, settings)
     phi = design_matrix(image, rep, states, patch=settings["patch"], extraction=extraction, seed=settings["seed"])
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    fit = fitted_value_iteration(task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"],
-                                 maxit=settings["maxit"])
+    fit = fitted_value_iteration(
+        task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"], maxit=settings["maxit"]
+    )
     relres = float(fit.relres.max())
-    return [{
-        "representation": representation, "extraction": extraction, "image": image, "states": states,
-        "features": phi.shape[1], **rank_profile(phi), "iterations": int(fit.iterations.sum()), "relres": relres,
-        "stored": relres <= STORED_RELRES, **sparsity(phi), "linear": is_linear(rep, representation),
-        "pixels": settings["patch"] ** 2,
-    }]
+    return [
+        {
+            "representation": representation,
+            "extraction": extraction,
+            "image": image,
+            "states": states,
+            "features": phi.shape[1],
+            **rank_profile(phi),
+            "iterations": int(fit.iterations.sum()),
+            "relres": relres,
+            "stored": relres <= STORED_RELRES,
+            **sparsity(phi),
+            "linear": is_linear(rep, representation),
+            "pixels": settings["patch"] ** 2,
+        }
+    ]
 
 
 def _exceed(rows: list[dict]) -> dict:
@@ -129,8 +169,12 @@ def _exceed(rows: list[dict]) -> dict:
     for name in dict.fromkeys(r["representation"] for r in rows):
         mine = [r for r in rows if r["representation"] == name]
         best = max(mine, key=lambda r: r["rank"])
-        out[name] = {"max_rank": best["rank"], "at_states": best["states"], "d": best["pixels"],
-                     "exceeds_d": best["rank"] > best["pixels"]}
+        out[name] = {
+            "max_rank": best["rank"],
+            "at_states": best["states"],
+            "d": best["pixels"],
+            "exceeds_d": best["rank"] > best["pixels"],
+        }
     return out
 
 
@@ -141,41 +185,59 @@ def summary(rows: list[dict], settings: dict) -> dict:
     aligned_linear, mosaic_linear = pick(True, "aligned"), pick(True, "mosaic")
     aligned_nonlinear, mosaic_nonlinear = pick(False, "aligned"), pick(False, "mosaic")
     claims = [
-        {"claim": f"aligned linear codes never exceed d = {d} (a theorem: Phi = patches x a fixed matrix)",
-         "holds": all(r["rank"] <= d for r in aligned_linear) if aligned_linear else None,
-         "measured": _exceed(aligned_linear)},
-        {"claim": f"mosaic linear codes exceed d = {d}",
-         "holds": any(r["rank"] > d for r in mosaic_linear) if mosaic_linear else None,
-         "measured": _exceed(mosaic_linear)},
-        {"claim": f"nonlinear aligned codes (omp, lasso, random-relu) exceed d = {d}",
-         "holds": any(r["rank"] > d for r in aligned_nonlinear) if aligned_nonlinear else None,
-         "measured": _exceed(aligned_nonlinear)},
-        {"claim": f"nonlinear mosaic codes exceed d = {d}",
-         "holds": any(r["rank"] > d for r in mosaic_nonlinear) if mosaic_nonlinear else None,
-         "measured": _exceed(mosaic_nonlinear)},
+        {
+            "claim": f"aligned linear codes never exceed d = {d} (a theorem: Phi = patches x a fixed matrix)",
+            "holds": all(r["rank"] <= d for r in aligned_linear) if aligned_linear else None,
+            "measured": _exceed(aligned_linear),
+        },
+        {
+            "claim": f"mosaic linear codes exceed d = {d}",
+            "holds": any(r["rank"] > d for r in mosaic_linear) if mosaic_linear else None,
+            "measured": _exceed(mosaic_linear),
+        },
+        {
+            "claim": f"nonlinear aligned codes (omp, lasso, random-relu) exceed d = {d}",
+            "holds": any(r["rank"] > d for r in aligned_nonlinear) if aligned_nonlinear else None,
+            "measured": _exceed(aligned_nonlinear),
+        },
+        {
+            "claim": f"nonlinear mosaic codes exceed d = {d}",
+            "holds": any(r["rank"] > d for r in mosaic_nonlinear) if mosaic_nonlinear else None,
+            "measured": _exceed(mosaic_nonlinear),
+        },
     ]
-    full = [f"{r['representation']} {r['extraction']} {r['image']} n={r['states']}" for r in rows
-            if r["rank"] == r["states"]]
+    full = [
+        f"{r['representation']} {r['extraction']} {r['image']} n={r['states']}"
+        for r in rows
+        if r["rank"] == r["states"]
+    ]
     return {
         "rank_rule": RANK_RULE,
         "pixels_d": d,
         "claims": claims,
         "full_row_rank": full,
-        "full_row_rank_note": ("where rank = states and every state is trained, fitted value iteration interpolates "
-                               "its targets, so its values and policy equal the exact ones up to rounding and ties"),
-        "stored_but_not_full_rank": [f"{r['representation']} {r['extraction']} n={r['states']}" for r in rows
-                                     if r["stored"] and r["rank"] < r["states"]],
+        "full_row_rank_note": (
+            "where rank = states and every state is trained, fitted value iteration interpolates "
+            "its targets, so its values and policy equal the exact ones up to rounding and ties"
+        ),
+        "stored_but_not_full_rank": [
+            f"{r['representation']} {r['extraction']} n={r['states']}"
+            for r in rows
+            if r["stored"] and r["rank"] < r["states"]
+        ],
     }
 
 
 def caption(tables: dict, settings: dict) -> str:
     d = settings["patch"] ** 2
-    return (f"Numerical rank of the design matrix against the number of states, per code, for mosaic extraction "
-            f"(a state's block of the stitched representation image) and aligned extraction (the code of the "
-            f"state's own patch), with the pixel bound d = {d} drawn. An aligned linear code has rank at most d "
-            "whatever its overcompleteness; look for which codes pass d, and whether they are linear. Where the "
-            "rank equals the number of states and every state is trained, fitted value iteration interpolates its "
-            "targets, so its policy equals the exact one up to rounding and ties.")
+    return (
+        f"Numerical rank of the design matrix against the number of states, per code, for mosaic extraction "
+        f"(a state's block of the stitched representation image) and aligned extraction (the code of the "
+        f"state's own patch), with the pixel bound d = {d} drawn. An aligned linear code has rank at most d "
+        "whatever its overcompleteness; look for which codes pass d, and whether they are linear. Where the "
+        "rank equals the number of states and every state is trained, fitted value iteration interpolates its "
+        "targets, so its policy equals the exact one up to rounding and ties."
+    )
 
 
 def plot(rows: list[dict], settings: dict):
@@ -189,20 +251,40 @@ def plot(rows: list[dict], settings: dict):
         ax.plot(states, states, ":", color="0.5", lw=1, label="rank = states (all storable)")
         ax.axhline(d, color="black", ls="--", lw=1, label=f"d = {d} pixels (aligned linear bound)")
         for name in names:
-            mine = sorted((r for r in rows if r["representation"] == name and r["extraction"] == extraction),
-                          key=lambda r: r["states"])
+            mine = sorted(
+                (r for r in rows if r["representation"] == name and r["extraction"] == extraction),
+                key=lambda r: r["states"],
+            )
             if not mine:
                 continue
             x, y = [r["states"] for r in mine], [r["rank"] for r in mine]
             style = "-" if mine[0]["linear"] else "--"
-            ax.plot(x, y, style, color=colours[name], lw=1.2, label=f"{name}{'' if mine[0]['linear'] else ' (nonlinear)'}")
+            ax.plot(
+                x, y, style, color=colours[name], lw=1.2, label=f"{name}{'' if mine[0]['linear'] else ' (nonlinear)'}"
+            )
             stored = [r["stored"] for r in mine]
-            ax.scatter([a for a, s in zip(x, stored) if s], [b for b, s in zip(y, stored) if s], color=colours[name], s=28, zorder=3)
-            ax.scatter([a for a, s in zip(x, stored) if not s], [b for b, s in zip(y, stored) if not s],
-                       facecolors="none", edgecolors=colours[name], s=28, zorder=3)
-        ax.set(xlabel="states n", ylabel="rank of the design matrix (values storable)",
-               title=f"{extraction} extraction")
+            ax.scatter(
+                [a for a, s in zip(x, stored) if s],
+                [b for b, s in zip(y, stored) if s],
+                color=colours[name],
+                s=28,
+                zorder=3,
+            )
+            ax.scatter(
+                [a for a, s in zip(x, stored) if not s],
+                [b for b, s in zip(y, stored) if not s],
+                facecolors="none",
+                edgecolors=colours[name],
+                s=28,
+                zorder=3,
+            )
+        ax.set(
+            xlabel="states n", ylabel="rank of the design matrix (values storable)", title=f"{extraction} extraction"
+        )
     axes[0].legend(fontsize=7, loc="upper left")
-    fig.suptitle(f"{TITLE}\nfilled: LSQR stores all n values (relres <= {STORED_RELRES:g}); open: not stored; "
-                 f"on the diagonal FVI with all states trained is exact", fontsize=10)
+    fig.suptitle(
+        f"{TITLE}\nfilled: LSQR stores all n values (relres <= {STORED_RELRES:g}); open: not stored; "
+        f"on the diagonal FVI with all states trained is exact",
+        fontsize=10,
+    )
     return fig

@@ -14,9 +14,22 @@ NAME = "partial-training"
 PAPER = "Figure 9"
 TITLE = "Fitted value iteration trained on the partial training set"
 COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained"]
-_PAPER = {"radius": 10, "horizon": 400, "p": 0.4, "boundary": "reference", "representation": "sparse-x4",
-          "images": "builtin", "patch": 19, "extraction": "mosaic", "solver": "direct", "tol": 1e-6,
-          "maxit": 50000, "seed": 0, "dtype": "float64", "fraction": 0.78}
+_PAPER = {
+    "radius": 10,
+    "horizon": 400,
+    "p": 0.4,
+    "boundary": "reference",
+    "representation": "sparse-x4",
+    "images": "builtin",
+    "patch": 19,
+    "extraction": "mosaic",
+    "solver": "direct",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+    "dtype": "float64",
+    "fraction": 0.78,
+}
 SETTINGS = {"quick": _PAPER, "paper": {**_PAPER, "images": "dead-leaves:2844"}}
 COUNTS = f"{NAME}-counts"
 GROUPS = {
@@ -57,11 +70,22 @@ _SET = "(R=10, N=400, p=0.4)"
 CLAIMS = [
     Claim(f"1031 of 1323 states form the 78% training set {_SET}", 1031, at("starts", COUNTS, group="trained")),
     Claim(f"greedy is suboptimal from 672 starts {_SET}", 672, at("greedy_suboptimal", COUNTS, group="every start")),
-    Claim(f"fitted VI (sparse-x4, partial training) is optimal from all 672 greedy-suboptimal starts {_SET}", 672,
-          at("fitted_optimal", COUNTS, group="greedy suboptimal"), fitted=True),
-    Claim(f"outside the 672 starts of the figure, fitted VI (partial training) is worse than optimal from some "
-          f"feasible starts {_SET}", 0, _fitted_worse_outside, compare=">", fitted=True, ours=True,
-          note="counts by trained and untrained start in the partial-training section"),
+    Claim(
+        f"fitted VI (sparse-x4, partial training) is optimal from all 672 greedy-suboptimal starts {_SET}",
+        672,
+        at("fitted_optimal", COUNTS, group="greedy suboptimal"),
+        fitted=True,
+    ),
+    Claim(
+        f"outside the 672 starts of the figure, fitted VI (partial training) is worse than optimal from some "
+        f"feasible starts {_SET}",
+        0,
+        _fitted_worse_outside,
+        compare=">",
+        fitted=True,
+        ours=True,
+        note="counts by trained and untrained start in the partial-training section",
+    ),
 ]
 
 
@@ -73,18 +97,22 @@ def caption(tables: dict, settings: dict) -> str:
         return f"{r['fitted_optimal']} of {r['starts'] - r['infeasible']} {group}"
 
     every = by["every start"]
-    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}, R = "
-            f"{settings['radius']}) of the optimal, greedy and fitted-VI ({settings['representation']}) policies, each "
-            f"from the same start, with fitting on {by['trained']['starts']} of {every['starts']} states. Left and "
-            f"middle, as in the paper: the {every['greedy_suboptimal']} starts where greedy is suboptimal; right: "
-            f"fitted over optimal cost from every feasible start, trained and untrained apart. Fitted VI is optimal "
-            f"from {share('trained')} and {share('untrained')} starts, and from {share('greedy suboptimal')} "
-            f"starts; where it is worse, the median excess is {every['median_excess_percent']:.0f}% and the largest "
-            f"ratio {every['max_ratio']:.2g}.")
+    return (
+        f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}, R = "
+        f"{settings['radius']}) of the optimal, greedy and fitted-VI ({settings['representation']}) policies, each "
+        f"from the same start, with fitting on {by['trained']['starts']} of {every['starts']} states. Left and "
+        f"middle, as in the paper: the {every['greedy_suboptimal']} starts where greedy is suboptimal; right: "
+        f"fitted over optimal cost from every feasible start, trained and untrained apart. Fitted VI is optimal "
+        f"from {share('trained')} and {share('untrained')} starts, and from {share('greedy suboptimal')} "
+        f"starts; where it is worse, the median excess is {every['median_excess_percent']:.0f}% and the largest "
+        f"ratio {every['max_ratio']:.2g}."
+    )
 
 
 def plot(rows: list[dict], settings: dict):
     trained = sum(r["trained"] for r in rows)
-    title = (f"{TITLE} ({trained} of {len(rows)} states)\n{settings['representation']}, "
-             f"R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}")
+    title = (
+        f"{TITLE} ({trained} of {len(rows)} states)\n{settings['representation']}, "
+        f"R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}"
+    )
     return plot_starts(rows, title, (300, 350), every_start=True)

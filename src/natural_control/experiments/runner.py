@@ -47,7 +47,9 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
             )
         settings[key] = coerce(key, value, settings[key])
         if not fits(key, settings[key], module.SETTINGS[scale][key]):
-            raise InputError(f"--{key.replace('_', '-')} must be {kind(key, module.SETTINGS[scale][key])}, got {echo(value)}.")
+            raise InputError(
+                f"--{key.replace('_', '-')} must be {kind(key, module.SETTINGS[scale][key])}, got {echo(value)}."
+            )
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
@@ -96,7 +98,8 @@ def kind(key: str, default: Any) -> str:
     if isinstance(default, list):
         return f"a comma-separated list of one or more {type(default[0]).__name__ if default else 'value'}s"
     return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}.get(
-        type(default).__name__, type(default).__name__)
+        type(default).__name__, type(default).__name__
+    )
 
 
 def fits(key: str, value: Any, default: Any) -> bool:
@@ -111,15 +114,21 @@ def fits(key: str, value: Any, default: Any) -> bool:
         number = (int, np.integer) if isinstance(default, int) else (int, float, np.integer, np.floating)
         return isinstance(value, number) and not isinstance(value, (bool, np.bool_))
     if isinstance(default, list):
-        return isinstance(value, list) and len(value) > 0 and (not default or all(fits(key, v, default[0]) for v in value))
+        return (
+            isinstance(value, list) and len(value) > 0 and (not default or all(fits(key, v, default[0]) for v in value))
+        )
     return isinstance(value, type(default))
 
 
 def is_state_value(value: Any) -> bool:
     """Whether ``value`` is a state ``[[ax, ay], [bx, by]]`` of integers."""
     pairs = value if isinstance(value, (list, tuple)) and len(value) == 2 else [None]
-    return all(isinstance(pair, (list, tuple)) and len(pair) == 2 and all(
-        isinstance(c, (int, np.integer)) and not isinstance(c, (bool, np.bool_)) for c in pair) for pair in pairs)
+    return all(
+        isinstance(pair, (list, tuple))
+        and len(pair) == 2
+        and all(isinstance(c, (int, np.integer)) and not isinstance(c, (bool, np.bool_)) for c in pair)
+        for pair in pairs
+    )
 
 
 def is_state(key: str) -> bool:
@@ -190,7 +199,10 @@ def run_experiment(
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
     out_dir = writable_path(out_dir, directory=True)
-    for name in (f".{module.NAME}.checkpoint.jsonl", *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json"))):
+    for name in (
+        f".{module.NAME}.checkpoint.jsonl",
+        *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json")),
+    ):
         check_replaceable(out_dir / name)
     if "images" in settings:
         Cache().prepare()
@@ -201,8 +213,14 @@ def run_experiment(
         return run_units(module, out_dir, scale, settings, progress, executor)
 
 
-def run_units(module: ModuleType, out_dir: Path, scale: str, settings: dict, progress: bool,
-              executor: SerialExecutor | DaskExecutor | None = None) -> dict:
+def run_units(
+    module: ModuleType,
+    out_dir: Path,
+    scale: str,
+    settings: dict,
+    progress: bool,
+    executor: SerialExecutor | DaskExecutor | None = None,
+) -> dict:
     """Do the units not in the checkpoint, then write the files; returns the manifest."""
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     done = read_checkpoint(checkpoint, settings)

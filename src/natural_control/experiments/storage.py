@@ -7,12 +7,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..claims import format_setting
+from ..errors import InputError
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
-from ..errors import InputError
 from ..representations import REPRESENTATIONS, check_operator, design_operator
-from .fitted import check_units
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from .fitted import check_units
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
 STORED_RELRES = 1e-6
@@ -39,16 +39,31 @@ def units(settings: dict) -> list[dict]:
 def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     operator = settings["operator"] if settings["solver"] == "lsqr" else "dense"
-    phi = design_operator(image, representation, states, patch=settings["patch"],
-                          extraction=settings["extraction"], seed=settings["seed"], operator=operator)
-    fit = fitted_value_iteration(task, phi, settings["horizon"], solver=settings["solver"],
-                                 tol=settings["tol"], maxit=settings["maxit"])
+    phi = design_operator(
+        image,
+        representation,
+        states,
+        patch=settings["patch"],
+        extraction=settings["extraction"],
+        seed=settings["seed"],
+        operator=operator,
+    )
+    fit = fitted_value_iteration(
+        task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"], maxit=settings["maxit"]
+    )
     relres = float(fit.relres.max())
-    return [{
-        "representation": representation, "image": image, "patch": settings["patch"], "states": states,
-        "features": phi.shape[1], "iterations": int(fit.iterations.sum()), "relres": relres,
-        "stored": relres <= STORED_RELRES,
-    }]
+    return [
+        {
+            "representation": representation,
+            "image": image,
+            "patch": settings["patch"],
+            "states": states,
+            "features": phi.shape[1],
+            "iterations": int(fit.iterations.sum()),
+            "relres": relres,
+            "stored": relres <= STORED_RELRES,
+        }
+    ]
 
 
 def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -65,32 +80,38 @@ def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.
 
 def at_count(name: str, states: int, what: str):
     """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``."""
+
     def read(tables):
         curve = mean_curves(tables["rows"]).get(name)
         if curve is None or states not in curve[0]:
             return None
         j = list(curve[0]).index(states)
         return bool(curve[2][j]) if what == "stored" else float(curve[1][j])
+
     return read
 
 
 def best_stored(name: str):
     """Reader: the largest count ``name`` stores by every image in the sweep (0 if none)."""
+
     def read(tables):
         curve = mean_curves(tables["rows"]).get(name)
         return None if curve is None else int(curve[0][curve[2]].max(initial=0))
+
     return read
 
 
 def caption(tables: dict, settings: dict, extra: str) -> str:
     images = settings["images"]
     source = f"averaged over {len(images)} image sources" if len(images) > 1 else f"on {images[0]}"
-    return (f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
-            f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
-            f"patches, {source}"
-            f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
-            f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
-            f"features, the most values it can store. {extra}")
+    return (
+        f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
+        f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
+        f"patches, {source}"
+        f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
+        f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
+        f"features, the most values it can store. {extra}"
+    )
 
 
 def plot(rows: list[dict], settings: dict, title: str):
@@ -107,12 +128,25 @@ def plot(rows: list[dict], settings: dict, title: str):
             ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
         features = next(r["features"] for r in rows if r["representation"] == name)
         ax.axvline(features, color=colour, ls="--", lw=0.8)
-        ax.text(features, 0.98, f"{name}: {features} features ", transform=ax.get_xaxis_transform(), rotation=90,
-                ha="right", va="top", fontsize=7, color=colour)
-    ax.set(xscale="log", yscale="log", xlabel="number of stored cost-to-go values (states n)",
-           ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
-           title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
-                 f"stored: relres <= {STORED_RELRES:g}")
+        ax.text(
+            features,
+            0.98,
+            f"{name}: {features} features ",
+            transform=ax.get_xaxis_transform(),
+            rotation=90,
+            ha="right",
+            va="top",
+            fontsize=7,
+            color=colour,
+        )
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="number of stored cost-to-go values (states n)",
+        ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
+        title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
+        f"stored: relres <= {STORED_RELRES:g}",
+    )
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)

@@ -15,41 +15,73 @@ NAME = "tracking-cost"
 PAPER = "Figure 7"
 TITLE = "Expected total cost of tracking versus number of states"
 COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
-_COMMON = {"horizon": 30, "p": 0.75, "boundary": "reference", "patch": 19, "extraction": "mosaic",
-           "solver": "direct", "tol": 1e-6, "maxit": 50000, "seed": 0, "dtype": "float64",
-           "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
-           "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])]}
+_COMMON = {
+    "horizon": 30,
+    "p": 0.75,
+    "boundary": "reference",
+    "patch": 19,
+    "extraction": "mosaic",
+    "solver": "direct",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+    "dtype": "float64",
+    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
+    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
+}
 SETTINGS = {
-    "quick": {**_COMMON, "images": "builtin", "representations": ["whitened", "sparse-x4"],
-              "states": [[243, 363], [1323, 1587]]},
-    "paper": {**_COMMON, "images": "dead-leaves:2844", "dtype": "float32",
-              "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
-              "states": [[243, 363], [1323, 1587], [5547, 6075], [21675]]},
+    "quick": {
+        **_COMMON,
+        "images": "builtin",
+        "representations": ["whitened", "sparse-x4"],
+        "states": [[243, 363], [1323, 1587]],
+    },
+    "paper": {
+        **_COMMON,
+        "images": "dead-leaves:2844",
+        "dtype": "float32",
+        "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
+        "states": [[243, 363], [1323, 1587], [5547, 6075], [21675]],
+    },
 }
 
 
 def validate(settings: dict) -> None:
     if len(settings["states"]) != len(settings["representations"]):
-        raise InputError(f"give one group of state counts per representation ({len(settings['representations'])} "
-                         f"groups separated by ';'), got {len(settings['states'])}.")
+        raise InputError(
+            f"give one group of state counts per representation ({len(settings['representations'])} "
+            f"groups separated by ';'), got {len(settings['states'])}."
+        )
     for n in {n for counts in settings["states"] for n in counts}:
         task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
         task.index(*settings["optimal_start"])
         task.index(*settings["greedy_start"])
-    fitted.check_units(settings, [(settings["images"], unit["representation"], unit["states"]) for unit in units(settings)])
+    fitted.check_units(
+        settings, [(settings["images"], unit["representation"], unit["states"]) for unit in units(settings)]
+    )
 
 
 def units(settings: dict) -> list[dict]:
-    return [{"representation": name, "states": n}
-            for name, counts in zip(settings["representations"], settings["states"]) for n in counts]
+    return [
+        {"representation": name, "states": n}
+        for name, counts in zip(settings["representations"], settings["states"])
+        for n in counts
+    ]
 
 
 def run_unit(settings: dict, representation: str, states: int) -> list[dict]:
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     optimal, greedy, fitted, _ = costs(settings, task, representation)
     i_opt, i_greedy = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
-    return [{"representation": representation, "states": states, "fitted": float(fitted[i_opt]),
-             "optimal": float(optimal[i_opt]), "greedy": float(greedy[i_greedy])}]
+    return [
+        {
+            "representation": representation,
+            "states": states,
+            "fitted": float(fitted[i_opt]),
+            "optimal": float(optimal[i_opt]),
+            "greedy": float(greedy[i_greedy]),
+        }
+    ]
 
 
 def plot(rows: list[dict], settings: dict):
@@ -60,34 +92,54 @@ def plot(rows: list[dict], settings: dict):
     labels = [f"{r['representation']}\n{r['states']}" for r in rows]
     x = np.arange(len(rows))
     colours = dict(zip(names, ["tab:blue", "tab:orange", "tab:green", "tab:red"] * 3))
-    ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows],
-           label="fitted VI")
+    ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows], label="fitted VI")
     ax.plot(x, [r["optimal"] for r in rows], "o", color="black", mfc="none", label="exact optimal")
     ax.plot(x, [r["greedy"] for r in rows], "_", color="tab:red", ms=18, mew=2, label="exact greedy")
     ax.set_xticks(x, labels, fontsize=8)
-    ax.set(xlabel="representation and number of states", ylabel="expected total cost",
-           title=f"{TITLE}\nN = {settings['horizon']}, p = {settings['p']:g}")
+    ax.set(
+        xlabel="representation and number of states",
+        ylabel="expected total cost",
+        title=f"{TITLE}\nN = {settings['horizon']}, p = {settings['p']:g}",
+    )
     handles, names = ax.get_legend_handles_labels()
     starts = {"fitted VI": "optimal_start", "exact optimal": "optimal_start", "exact greedy": "greedy_start"}
-    fig.legend(handles, [f"{n} from {state_label(settings[starts[n]])}" for n in names], loc="outside lower center",
-               ncols=3)
+    fig.legend(
+        handles, [f"{n} from {state_label(settings[starts[n]])}" for n in names], loc="outside lower center", ncols=3
+    )
     return fig
 
 
 def ratio(column: str, representation: str, states: int):
     """Reader: fitted cost over ``column`` (optimal or greedy) at one representation and state count."""
+
     def read(tables):
         row = next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
         return None if row is None else row["fitted"] / row[column]
+
     return read
 
 
 def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
-    claims = [Claim(f"fitted VI with {name} is optimal at {stored} states (N=30, p=0.75)", 1,
-                    ratio("optimal", name, stored), tolerance=1e-6, relative=True, fitted=True)]
+    claims = [
+        Claim(
+            f"fitted VI with {name} is optimal at {stored} states (N=30, p=0.75)",
+            1,
+            ratio("optimal", name, stored),
+            tolerance=1e-6,
+            relative=True,
+            fitted=True,
+        )
+    ]
     if beyond:
-        claims.append(Claim(f"fitted VI with {name} costs more than greedy at {beyond} states", 1,
-                            ratio("greedy", name, beyond), compare=">", fitted=True))
+        claims.append(
+            Claim(
+                f"fitted VI with {name} costs more than greedy at {beyond} states",
+                1,
+                ratio("greedy", name, beyond),
+                compare=">",
+                fitted=True,
+            )
+        )
     return claims
 
 
@@ -100,8 +152,10 @@ CLAIMS = [
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return (f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}) of the fitted-VI "
-            f"policy (bars) and the exact optimal policy (circles), both from {state_label(settings['optimal_start'])}"
-            f", and of the exact greedy policy from {state_label(settings['greedy_start'])} (dashes), as in the paper. "
-            "Each code is run at the largest state count it stores and the next one: a bar on the circle is optimal, "
-            f"a bar above the dash is worse than greedy. Codes run: {', '.join(settings['representations'])}.")
+    return (
+        f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}) of the fitted-VI "
+        f"policy (bars) and the exact optimal policy (circles), both from {state_label(settings['optimal_start'])}"
+        f", and of the exact greedy policy from {state_label(settings['greedy_start'])} (dashes), as in the paper. "
+        "Each code is run at the largest state count it stores and the next one: a bar on the circle is optimal, "
+        f"a bar above the dash is worse than greedy. Codes run: {', '.join(settings['representations'])}."
+    )

@@ -32,8 +32,8 @@ import numpy as np
 
 from ..cache import Cache
 from ..errors import InputError, echo
-from ..resources import WORK_BYTES, Needs
 from ..images import GrayImage, ImageSource, load_source
+from ..resources import WORK_BYTES, Needs
 from .base import BaseRepresentation, Representation, check_seed
 from .dictionary_codes import LassoCode, OMPCode
 from .random_features import RandomFeatures
@@ -75,9 +75,16 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
     "sparse-x4": (SparseCode, {"overcompleteness": 4}),
     "sparse-x16": (SparseCode, {"overcompleteness": 16}),
     "sparse-x64": (SparseCode, {"overcompleteness": 64}),
-    **{f"{family}-x{k}": (cls, {"overcompleteness": k, **fixed}) for family, cls, fixed in (
-        ("omp", OMPCode, {}), ("lasso", LassoCode, {}), ("random-linear", RandomFeatures, {"activation": "linear"}),
-        ("random-relu", RandomFeatures, {"activation": "relu"})) for k in (4, 16)},  # issue 9
+    **{
+        f"{family}-x{k}": (cls, {"overcompleteness": k, **fixed})
+        for family, cls, fixed in (
+            ("omp", OMPCode, {}),
+            ("lasso", LassoCode, {}),
+            ("random-linear", RandomFeatures, {"activation": "linear"}),
+            ("random-relu", RandomFeatures, {"activation": "relu"}),
+        )
+        for k in (4, 16)
+    },  # issue 9
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
@@ -118,7 +125,9 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
         check_seed(params.pop("random_state"))
     unknown = sorted(set(params) - set(accepted) | set(params) & set(fixed))
     if unknown:
-        raise InputError(f"representation '{name}' takes no parameter {', '.join(unknown)}; it takes {', '.join(p for p in accepted if p not in fixed)}.")
+        raise InputError(
+            f"representation '{name}' takes no parameter {', '.join(unknown)}; it takes {', '.join(p for p in accepted if p not in fixed)}."
+        )
     return cls(**fixed, **params)
 
 
@@ -183,17 +192,24 @@ def design_needs(
 def _resolve(representation: str | Representation, seed: int) -> Representation:
     if isinstance(representation, str):
         return get_representation(representation, random_state=seed)
-    if not isinstance(getattr(representation, "scale", None), (int, np.integer)) or not callable(getattr(representation, "transform_image", None)):
-        raise InputError(f"{echo(representation)} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray).")
+    if not isinstance(getattr(representation, "scale", None), (int, np.integer)) or not callable(
+        getattr(representation, "transform_image", None)
+    ):
+        raise InputError(
+            f"{echo(representation)} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray)."
+        )
     return representation
 
 
-def _resolve_inputs(source: str | ImageSource, representation: str | Representation, extraction: str,
-                    seed: int) -> tuple[ImageSource, Representation]:
+def _resolve_inputs(
+    source: str | ImageSource, representation: str | Representation, extraction: str, seed: int
+) -> tuple[ImageSource, Representation]:
     """The checked source and representation of a design matrix or operator."""
     src = load_source(source) if isinstance(source, str) else source
     if not isinstance(src, ImageSource):
-        raise InputError(f"{echo(source)} is not an image source; give a spec string such as 'builtin' or an ImageSource.")
+        raise InputError(
+            f"{echo(source)} is not an image source; give a spec string such as 'builtin' or an ImageSource."
+        )
     check_extraction(extraction)
     return src, _resolve(representation, seed)
 
@@ -249,13 +265,22 @@ def design_operator(
     return _fill(src, rep, n_states, patch, extraction, np.dtype(np.float64), cache, None)
 
 
-def _fill(src: ImageSource, rep: Representation, n_states: int, patch: int, extraction: str,
-          dtype: np.dtype, cache: Cache | None | object, out: np.ndarray | None) -> np.ndarray:
+def _fill(
+    src: ImageSource,
+    rep: Representation,
+    n_states: int,
+    patch: int,
+    extraction: str,
+    dtype: np.dtype,
+    cache: Cache | None | object,
+    out: np.ndarray | None,
+) -> np.ndarray:
     """The design matrix of the first ``n_states`` states, written into ``out`` when given."""
     if cache is _DEFAULT:
         cache = Cache()
-    design_needs(src, rep, n_states, patch=patch, extraction=extraction, dtype=dtype, cache=cache,
-                 allocate=out is None).check(f"a design matrix of {n_states} states ({echo(rep)})")
+    design_needs(
+        src, rep, n_states, patch=patch, extraction=extraction, dtype=dtype, cache=cache, allocate=out is None
+    ).check(f"a design matrix of {n_states} states ({echo(rep)})")
     cells = src.state_cells(n_states, patch)
     block = rep.scale * patch
     shape = (len(cells), block * block)
@@ -270,7 +295,9 @@ def _fill(src: ImageSource, rep: Representation, n_states: int, patch: int, extr
         rows = slice(sel[0], sel[-1] + 1)
         if extraction == "aligned":
             if not callable(getattr(rep, "transform_patches", None)):
-                raise InputError(f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'.")
+                raise InputError(
+                    f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'."
+                )
             _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
             continue
         rep_image = representation_image(image, rep, dtype=dtype, cache=cache)

@@ -66,7 +66,9 @@ class OvercompleteCode(BaseRepresentation):
     def scale(self) -> int:
         s = math.isqrt(self.overcompleteness)
         if s < 1 or s * s != self.overcompleteness:
-            raise InputError(f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}.")
+            raise InputError(
+                f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}."
+            )
         return s
 
 
@@ -91,7 +93,9 @@ def crop_to_codes(gray: np.ndarray, code_size: int) -> np.ndarray:
         raise InputError(f"a representation needs a square gray image, not one of shape {gray.shape}.")
     side = gray.shape[0] - gray.shape[0] % code_size
     if side == 0:
-        raise InputError(f"a {gray.shape[0]} x {gray.shape[0]} image is smaller than one {code_size} x {code_size} code patch; give a larger image.")
+        raise InputError(
+            f"a {gray.shape[0]} x {gray.shape[0]} image is smaller than one {code_size} x {code_size} code patch; give a larger image."
+        )
     return gray[:side, :side]
 
 

@@ -97,7 +97,9 @@ class OMPCode(_GaborSparseCode):
     the patch on them, so the residual is orthogonal to every chosen atom.
     """
 
-    def __init__(self, overcompleteness: int = 4, nonzeros: int = 36, code_size: int = CODE_SIZE, random_state: int = 0):
+    def __init__(
+        self, overcompleteness: int = 4, nonzeros: int = 36, code_size: int = CODE_SIZE, random_state: int = 0
+    ):
         self.overcompleteness = overcompleteness
         self.nonzeros = nonzeros
         self.code_size = code_size
@@ -106,8 +108,14 @@ class OMPCode(_GaborSparseCode):
     def check(self) -> None:
         """InputError unless ``1 <= nonzeros <= atoms`` of the code patch."""
         atoms = self.atoms()
-        if isinstance(self.nonzeros, bool) or not isinstance(self.nonzeros, (int, np.integer)) or not 1 <= self.nonzeros <= atoms:
-            raise InputError(f"--nonzeros must be an integer from 1 to the {atoms} atoms of omp-x{self.overcompleteness}, not {self.nonzeros!r}.")
+        if (
+            isinstance(self.nonzeros, bool)
+            or not isinstance(self.nonzeros, (int, np.integer))
+            or not 1 <= self.nonzeros <= atoms
+        ):
+            raise InputError(
+                f"--nonzeros must be an integer from 1 to the {atoms} atoms of omp-x{self.overcompleteness}, not {self.nonzeros!r}."
+            )
 
     def nonzeros_for(self, side: int) -> int:
         """Atoms per ``side x side`` patch: ``nonzeros`` scaled by the patch's area, at least 1."""
@@ -128,7 +136,9 @@ class LassoCode(_GaborSparseCode):
     on the patch size, so aligned patches use the same ``alpha``.
     """
 
-    def __init__(self, overcompleteness: int = 4, alpha: float = 0.02, code_size: int = CODE_SIZE, random_state: int = 0):
+    def __init__(
+        self, overcompleteness: int = 4, alpha: float = 0.02, code_size: int = CODE_SIZE, random_state: int = 0
+    ):
         self.overcompleteness = overcompleteness
         self.alpha = alpha
         self.code_size = code_size
@@ -136,8 +146,15 @@ class LassoCode(_GaborSparseCode):
 
     def check(self) -> None:
         """InputError unless ``alpha > 0``."""
-        if isinstance(self.alpha, bool) or not isinstance(self.alpha, (int, float, np.number)) or not self.alpha > 0 or not math.isfinite(self.alpha):
+        if (
+            isinstance(self.alpha, bool)
+            or not isinstance(self.alpha, (int, float, np.number))
+            or not self.alpha > 0
+            or not math.isfinite(self.alpha)
+        ):
             raise InputError(f"--alpha must be a positive number, not {self.alpha!r}.")
 
     def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
-        return sparse_encode(x, d, gram=gram, cov=d @ x.T, algorithm="lasso_lars", alpha=float(self.alpha), max_iter=2000)
+        return sparse_encode(
+            x, d, gram=gram, cov=d @ x.T, algorithm="lasso_lars", alpha=float(self.alpha), max_iter=2000
+        )

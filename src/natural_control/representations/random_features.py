@@ -26,8 +26,9 @@ _CHUNK_BYTES = 32 * 2**20
 class RandomFeatures(OvercompleteCode):
     """Seeded Gaussian projections of each patch onto ``overcompleteness * side^2`` features."""
 
-    def __init__(self, overcompleteness: int = 4, activation: str = "linear", code_size: int = CODE_SIZE,
-                 random_state: int = 0):
+    def __init__(
+        self, overcompleteness: int = 4, activation: str = "linear", code_size: int = CODE_SIZE, random_state: int = 0
+    ):
         self.overcompleteness = overcompleteness
         self.activation = activation
         self.code_size = code_size

@@ -64,8 +64,14 @@ class StructuredDesign(LinearOperator):
     shifts in feature pixels (``m s``); ``tile``: ``s c``; ``window``: ``s A``.
     """
 
-    def __init__(self, codes: list[tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]],
-                 shifts: np.ndarray, tile: int, window: int, n_states: int) -> None:
+    def __init__(
+        self,
+        codes: list[tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]],
+        shifts: np.ndarray,
+        tile: int,
+        window: int,
+        n_states: int,
+    ) -> None:
         super().__init__(np.float64, (n_states, window * window))
         self.codes = codes
         self.tile = tile
@@ -125,11 +131,14 @@ def _pieces(patch: int, code: int) -> list[np.ndarray]:
     return [np.arange((o + patch - 1) // code + 1) * code - o for o in range(code)]
 
 
-def structured_design(source: ImageSource, representation: Any, cells: np.ndarray, patch: int,
-                      extraction: str) -> StructuredDesign:
+def structured_design(
+    source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
+) -> StructuredDesign:
     """The :class:`StructuredDesign` of the states at ``cells`` (``ImageSource.cells`` order)."""
     if not supports_structured(representation, extraction):
-        raise InputError(f"{representation!r} has no structured operator for extraction {extraction!r}; use operator 'dense'.")
+        raise InputError(
+            f"{representation!r} has no structured operator for extraction {extraction!r}; use operator 'dense'."
+        )
     s = representation.scale
     code = patch if extraction == "aligned" else representation.code_size
     by_shift = _pieces(patch, code)
