@@ -123,6 +123,17 @@ def test_stochastic_target_mean_return_is_minus_the_optimal_value():
     assert abs(returns.mean() + dp.values[0, task.index(*start)]) < 4 * error
 
 
+def test_controls_attribute_names_each_actions_tracker_move():
+    """SPEC's U = [(1,0), (0,1), (0,0)]; each step moves the tracker by a' = a + u - b'."""
+    env = gym.make(ENV_ID, radius=2, horizon=5, p=0.5, images=IMAGES, representation="raw")
+    assert env.unwrapped.controls == ((1, 0), (0, 1), (0, 0))
+    for action, (dx, dy) in enumerate(env.unwrapped.controls):
+        _, info = env.reset(seed=action, options={"start": ((0, 0), (0, 0))})
+        _, _, _, _, info = env.step(action)
+        (ax, ay), (bx, by) = info["state"]
+        assert (ax + bx, ay + by) == (dx, dy)
+
+
 def test_leaving_D_under_reference_drops_the_rest_as_policy_evaluation_does():
     """Always (0, 1) from the centre of R = 1 leaves D on some paths: the mean return is minus
     the policy's evaluated cost, in which a successor outside D contributes nothing."""
@@ -138,7 +149,8 @@ def test_leaving_D_under_reference_drops_the_rest_as_policy_evaluation_does():
     assert abs(returns.mean() + expected) < 4 * returns.std(ddof=1) / np.sqrt(len(returns))
     _, infos = runs[int(np.flatnonzero(left)[0])]
     (ax, ay), _ = infos[-1]["state"]
-    assert max(abs(ax), abs(ay)) > 1 and "optimal_value" not in infos[-1]
+    assert max(abs(ax), abs(ay)) > 1 and np.isnan(infos[-1]["optimal_value"])
+    assert all(info.keys() == infos[0].keys() for _, run in runs for info in run)
 
 
 def test_constrained_leaving_terminates_reports_the_state_and_charges_leave_cost():

@@ -20,9 +20,11 @@ ends the same way and ``info["action_mask"]`` says which controls cannot leave D
 Because rewards are costs, ending early is attractive to a learning agent: give ``leave_cost``
 (charged on the step that leaves D) when training one.
 
-``info`` holds ``state`` ``((ax, ay), (bx, by))``, ``period``, ``left_D``, ``action_mask`` (int8,
-the controls the task allows here) and, while inside D, ``optimal_value``: the exact optimal
-cost-to-go from this state and period (dynamic programming). The optimal policy is
+``env.unwrapped.controls[i]`` is the tracker move ``(dx, dy)`` of action ``i``. ``info`` has the
+same keys at every step: ``state`` ``((ax, ay), (bx, by))``, ``period``, ``left_D``,
+``action_mask`` (int8, the controls the task allows here) and ``optimal_value``, the exact
+optimal cost-to-go from this state and period (dynamic programming), NaN once the tracker has
+left D. The optimal policy is
 time-varying; the period is in ``info``, not in the observation.
 """
 
@@ -107,7 +109,9 @@ class TrackingEnv(gym.Env):
             )
             low, high = self.observations.min(), self.observations.max()  # the range of this code's vectors
             self.observation_space = spaces.Box(low, high, self.observations.shape[1:], np.float32)
-        self.action_space = spaces.Discrete(3)
+        self.action_space = spaces.Discrete(len(CONTROLS))
+        self.controls: tuple[tuple[int, int], ...] = tuple((int(dx), int(dy)) for dx, dy in CONTROLS)
+        """The tracker move ``(dx, dy)`` of each action, in SPEC order."""
         self.optimal_values = dynamic_programming(self.task, self.horizon).values
         kept = np.where(self.task.exists, self.task.probabilities, 0.0)  # transitions at the floor do not exist
         self._next_move = kept / kept.sum(axis=1, keepdims=True)
@@ -158,15 +162,13 @@ class TrackingEnv(gym.Env):
         return self.observations[self._index].copy(), reward, left, truncated, self._info(left=left)
 
     def _info(self, left: bool) -> dict[str, Any]:
-        info = {
+        return {
             "state": self._shown,
             "period": self._period,
             "left_D": left,
             "action_mask": self.task.allowed[self._index].astype(np.int8),
+            "optimal_value": math.nan if left else float(self.optimal_values[self._period, self._index]),
         }
-        if not left:
-            info["optimal_value"] = float(self.optimal_values[self._period, self._index])
-        return info
 
     def render(self) -> np.ndarray | None:
         """An RGB frame: the parent image with the state's patch outlined, the patch itself
