@@ -98,3 +98,21 @@ def test_partial_training_rows_cover_every_state_with_trained(reproduced):
         rows = list(csv.DictReader(file))
     assert len(rows) == 1323 and len({(r["ax"], r["ay"], r["bx"], r["by"]) for r in rows}) == 1323
     assert sum(r["trained"] == "True" for r in rows) == 1031
+
+
+def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
+    """Codes of equal width (raw and whitened: 400) share one dashed line, whose label names both."""
+    from natural_control.experiments import storage
+
+    rows = [
+        {"representation": name, "image": "builtin", "states": n, "features": features, "iterations": n, "stored": True}
+        for name, features in (("raw", 400), ("whitened", 400), ("sparse-x4", 1600))
+        for n in (27, 75)
+    ]
+    settings = {"images": ["builtin"], "radius": [1, 2], "patch": 20}
+    fig = storage.plot(rows, settings, "iterations")
+    ax = fig.axes[0]
+    dashed = sorted(line.get_xdata()[0] for line in ax.get_lines() if line.get_linestyle() == "--")
+    labels = sorted((t.get_position()[0], t.get_text().strip()) for t in ax.texts)
+    assert dashed == [400, 1600]
+    assert labels == [(400, "raw, whitened: 400 features"), (1600, "sparse-x4: 1600 features")]

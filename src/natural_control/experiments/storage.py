@@ -121,17 +121,20 @@ def plot(rows: list[dict], settings: dict, title: str):
 
     fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))
+    sharing: dict[int, list[str]] = {}  # feature count -> the codes that have it, one labelled line each
     for name, (states, iters, stored) in mean_curves(rows).items():
         colour = colours.get(name, "black")
         ax.plot(states[stored], iters[stored], "o-", color=colour, label=f"{name} (stored)")
         if (~stored).any():
             ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
-        features = next(r["features"] for r in rows if r["representation"] == name)
+        sharing.setdefault(next(r["features"] for r in rows if r["representation"] == name), []).append(name)
+    for features, names in sharing.items():
+        colour = colours.get(names[0], "black") if len(names) == 1 else "0.3"
         ax.axvline(features, color=colour, ls="--", lw=0.8)
         ax.text(
             features,
             0.98,
-            f"{name}: {features} features ",
+            f"{', '.join(names)}: {features} features ",
             transform=ax.get_xaxis_transform(),
             rotation=90,
             ha="right",
