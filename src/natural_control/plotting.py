@@ -32,4 +32,7 @@ def figure(ncols: int = 1, width: float = 5.5, height: float = 4.0):
 def legend_outside(fig, ax, **kwargs):
     """The curves of ``ax`` in one legend below the figure's axes, where it covers no data."""
     handles, labels = ax.get_legend_handles_labels()
-    return fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3), **kwargs)
+    unique = dict(zip(labels, handles))  # a label shared by several artists is listed once
+    return fig.legend(
+        list(unique.values()), list(unique), loc="outside lower center", ncols=min(len(unique), 3), **kwargs
+    )
