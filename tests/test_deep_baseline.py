@@ -1,5 +1,6 @@
 """The deep-baseline experiment: exact rows against the solvers; DQN only with the deep extra."""
 
+import csv
 import importlib.util
 import math
 import sys
@@ -9,7 +10,7 @@ import pytest
 
 from natural_control.errors import InputError
 from natural_control.experiments import deep_baseline
-from natural_control.experiments.runner import resolve_settings
+from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from natural_control.task import OUTSIDE_PENALTY, TrackingTask
 
@@ -30,12 +31,128 @@ def test_settings_resolve_and_dqn_units_come_first():
         resolve_settings(deep_baseline, scale)
     settings = small(states=[27, 75])
     units = deep_baseline.units(settings)
-    assert [u["agent"] for u in units[:2]] == ["dqn", "dqn"]
+    assert [u["agent"] for u in units[:6]] == ["dqn"] * 6  # 2 representations x 3 seeds
     assert {(u["states"], u["agent"]) for u in units} == {(n, a) for n in (27, 75) for a in deep_baseline.AGENTS}
     with pytest.raises(InputError):
         small(states=[28])
     with pytest.raises(InputError):
         small(representations=["pixels", "edges"])
+
+
+def test_dqn_trains_once_per_seed_and_the_exact_rows_once():
+    assert resolve_settings(deep_baseline, "quick")["seeds"] == [0, 1, 2]
+    assert resolve_settings(deep_baseline, "paper")["seeds"] == [0, 1, 2, 3, 4]
+    units = deep_baseline.units(small(states=[27, 75], seeds=[4, 7]))
+    dqn = sorted((u["states"], u["representation"], u["seed"]) for u in units if u["agent"] == "dqn")
+    assert dqn == [(n, r, s) for n in (27, 75) for r in ("pixels", "sparse-x4") for s in (4, 7)]
+    others = sorted((u["states"], u["agent"], u["seed"]) for u in units if u["agent"] != "dqn")
+    assert others == [(n, a, None) for n in (27, 75) for a in ("fitted-vi", "greedy", "optimal")]
+    for bad in ([1, 1], [-1], [0.5]):  # a repeated seed would count one run twice in the mean
+        with pytest.raises(InputError, match="seed"):
+            small(seeds=bad)
+
+
+def row(agent, representation, seed, cost, seconds=1.0, steps=0, states=27):
+    return {
+        "agent": agent,
+        "representation": representation,
+        "states": states,
+        "seed": seed,
+        "expected_cost": cost,
+        "optimal": 4.0,
+        "greedy": 16.0,
+        "train_seconds": seconds,
+        "env_steps": steps,
+    }
+
+
+SEEDED = [
+    row("dqn", "pixels", 0, 4.0, 1.0, 2000),
+    row("dqn", "pixels", 1, 5.0, 2.0, 2000),
+    row("dqn", "pixels", 2, 9.0, 6.0, 2000),
+    row("dqn", "sparse-x4", 0, 4.0, 3.0, 2000),
+    row("dqn", "sparse-x4", 1, math.inf, 3.0, 2000),
+    row("dqn", "sparse-x4", 2, 6.0, 3.0, 2000),
+    row("fitted-vi", "sparse-x4", None, 4.5, 0.01),
+    row("optimal", "", None, 4.0, 0.001),
+    row("greedy", "", None, 16.0, 0.0),
+]
+"""Three seeds of DQN per representation (one of them leaves D), fitted VI and the exact rows once."""
+
+
+def test_spread_is_the_mean_and_min_max_over_seeds():
+    got = {(r["agent"], r["representation"]): r for r in deep_baseline.spread(SEEDED)}
+    assert list(got) == [("dqn", "pixels"), ("dqn", "sparse-x4"), ("fitted-vi", "sparse-x4")]
+    pixels = got["dqn", "pixels"]
+    assert (pixels["runs"], pixels["leaving"]) == (3, 0)
+    assert pixels["expected_cost_mean"] == pytest.approx(6.0)  # (4 + 5 + 9) / 3
+    assert (pixels["expected_cost_min"], pixels["expected_cost_max"]) == (4.0, 9.0)
+    assert pixels["train_seconds_mean"] == pytest.approx(3.0)  # (1 + 2 + 6) / 3
+    sparse = got["dqn", "sparse-x4"]
+    assert (sparse["runs"], sparse["leaving"], sparse["expected_cost_min"]) == (3, 1, 4.0)
+    assert sparse["expected_cost_mean"] == sparse["expected_cost_max"] == math.inf
+    fitted = got["fitted-vi", "sparse-x4"]
+    assert (fitted["runs"], fitted["expected_cost_mean"], fitted["expected_cost_max"]) == (1, 4.5, 4.5)
+    assert all(set(r) == set(deep_baseline.SPREAD_COLUMNS) for r in got.values())
+
+
+def test_plot_shows_the_mean_the_min_max_and_every_seed():
+    fig = deep_baseline.plot(SEEDED, small())
+    cost_ax = fig.axes[0]
+    heights = [bar.get_height() for bar in cost_ax.patches]
+    np.testing.assert_allclose(heights, [6.0, np.nan, 4.5])  # no bar for a mean that is inf
+    (whiskers,) = [c for c in cost_ax.containers if type(c).__name__ == "ErrorbarContainer"]
+    (segment,) = whiskers.lines[2][0].get_segments()  # only pixels: sparse-x4's max is inf
+    assert sorted(segment[:, 1]) == [4.0, 9.0]
+    dots = [y for line in cost_ax.lines if line.get_label() == "one seed" for y in line.get_ydata()]
+    assert sorted(dots) == [4.0, 4.0, 5.0, 6.0, 9.0]  # every finite seed
+    assert "1 of 3 seeds leave D" in [t.get_text() for t in cost_ax.texts]
+    assert cost_ax.get_legend() is None and len(fig.legends) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "exact greedy, from ((0,0),(0,0))" in labels and "exact optimal, from ((0,1),(0,0))" in labels
+    assert "DQN (pixels), mean of 3 seeds, from ((0,1),(0,0))" in labels
+    assert labels.count("one seed") == labels.count("min-max over seeds") == 1
+    fig.canvas.draw()
+    box = fig.legends[0].get_window_extent()
+    assert all(not box.overlaps(ax.get_window_extent()) for ax in fig.axes)  # the legend covers no data
+
+
+def test_caption_names_the_starts_the_seeds_and_the_spread():
+    text = deep_baseline.caption({}, small(seeds=[3, 5]))
+    for part in ("((0,1),(0,0))", "((0,0),(0,0))", "2 seeds: 3, 5", "min-max", "not a standard deviation"):
+        assert part in text
+
+
+def test_run_writes_one_row_per_seed_and_the_spread(tmp_path, monkeypatch):
+    """The whole run without torch: DQN's training replaced by a known policy per seed."""
+    policies = {0: [T2.get(s, 2) for s in oracle.states(1)], 1: [2] * 27}
+    monkeypatch.setattr(deep_baseline, "REQUIRES", ())
+    monkeypatch.setattr(deep_baseline, "train_dqn", lambda st, task, rep, seed: (np.array(policies[seed]), 0.5, 9))
+    overrides = {"images": "builtin:brick", "horizon": 10, "states": [27], "seeds": [0, 1]}
+    run_experiment(deep_baseline, tmp_path, "quick", overrides, progress=False)
+    with open(tmp_path / "deep-baseline.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert list(rows[0]) == deep_baseline.COLUMNS and "seed" in rows[0]
+    keys = sorted((r["agent"], r["representation"], r["seed"]) for r in rows)
+    assert keys == [
+        ("dqn", "pixels", "0"),
+        ("dqn", "pixels", "1"),
+        ("dqn", "sparse-x4", "0"),
+        ("dqn", "sparse-x4", "1"),
+        ("fitted-vi", "sparse-x4", ""),
+        ("greedy", "", ""),
+        ("optimal", "", ""),
+    ]
+    want = [exact_cost(policies[seed]) for seed in (0, 1)]
+    for r in rows:
+        if r["agent"] == "dqn":
+            assert float(r["expected_cost"]) == pytest.approx(want[int(r["seed"])], rel=1e-12)
+    with open(tmp_path / f"{deep_baseline.SPREAD}.csv", newline="") as file:
+        spread = {(r["agent"], r["representation"]): r for r in csv.DictReader(file)}
+    assert set(spread) == {("dqn", "pixels"), ("dqn", "sparse-x4"), ("fitted-vi", "sparse-x4")}
+    assert float(spread["dqn", "pixels"]["expected_cost_mean"]) == pytest.approx(sum(want) / 2, rel=1e-12)
+    assert float(spread["dqn", "pixels"]["expected_cost_max"]) == pytest.approx(max(want), rel=1e-12)
+    assert spread["dqn", "pixels"]["runs"] == "2" and spread["fitted-vi", "sparse-x4"]["runs"] == "1"
 
 
 def test_model_rows_match_the_exact_solvers():
@@ -44,7 +161,7 @@ def test_model_rows_match_the_exact_solvers():
     optimal = dynamic_programming(task, 10).values[0, task.index((0, 1), (0, 0))]
     greedy = evaluate_policy(task, greedy_controls(task), 10)[0, task.index((0, 0), (0, 0))]
     rows = {
-        a: deep_baseline.run_unit(settings, 27, a, rep)[0]
+        a: deep_baseline.run_unit(settings, 27, a, rep, None)[0]
         for a, rep in [("optimal", ""), ("greedy", ""), ("fitted-vi", "sparse-x4")]
     }
     assert rows["optimal"]["expected_cost"] == pytest.approx(optimal, rel=1e-12)
@@ -71,31 +188,14 @@ def test_feasible_cost_is_inf_for_a_policy_that_can_leave_D():
 def test_dqn_without_the_extra_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails as if not installed
     with pytest.raises(InputError, match=r"natural-control\[deep\]"):
-        deep_baseline.run_unit(small(), 27, "dqn", "pixels")
+        deep_baseline.run_unit(small(), 27, "dqn", "pixels", 0)
 
 
 def test_plot_marks_policies_that_leave_D():
-    rows = [
-        {
-            "agent": a,
-            "representation": r,
-            "states": 27,
-            "expected_cost": c,
-            "optimal": 4.0,
-            "greedy": 16.0,
-            "train_seconds": s,
-            "env_steps": e,
-        }
-        for a, r, c, s, e in [
-            ("dqn", "pixels", math.inf, 3.0, 2000),
-            ("dqn", "sparse-x4", 4.0, 3.0, 2000),
-            ("fitted-vi", "sparse-x4", 4.0, 0.01, 0),
-            ("optimal", "", 4.0, 0.001, 0),
-            ("greedy", "", 16.0, 0.0, 0),
-        ]
-    ]
-    fig = deep_baseline.plot(rows, small())
-    assert any(t.get_text() == "leaves D" for t in fig.axes[0].texts)
+    rows = [row("dqn", "pixels", 0, math.inf, 3.0, 2000), *SEEDED[3:4], *SEEDED[6:]]
+    rows.append(row("fitted-vi", "sparse-x4", None, math.inf, 0.01, states=75))
+    texts = [t.get_text() for t in deep_baseline.plot(rows, small()).axes[0].texts]
+    assert texts.count("leaves D") == 2  # DQN's one seed at 27 states, fitted VI at 75
 
 
 def exact_cost(controls, radius=1, p=0.75, horizon=10, start=((0, 1), (0, 0))):
@@ -118,8 +218,9 @@ T2 = {((0, 1), 1): 0, ((0, 0), 2): 1, ((0, 0), 0): 1}
 def test_dqn_row_reports_the_exact_constrained_cost_of_the_learned_policy(monkeypatch, name, policy, finite):
     """DQN's training is replaced by a known policy, so the row's cost can be checked against
     the oracle's state-by-state evaluation (reference evaluation would count leaving as free)."""
-    monkeypatch.setattr(deep_baseline, "train_dqn", lambda settings, task, rep: (np.array(policy), 0.5, 7))
-    row = deep_baseline.run_unit(small(p=0.75), 27, "dqn", "pixels")[0]
+    monkeypatch.setattr(deep_baseline, "train_dqn", lambda settings, task, rep, seed: (np.array(policy), 0.5, 7))
+    row = deep_baseline.run_unit(small(p=0.75), 27, "dqn", "pixels", 3)[0]
+    assert row["seed"] == 3
     want = exact_cost(policy)
     assert math.isfinite(want) == finite
     if finite:
@@ -139,7 +240,7 @@ def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatc
     learned = []
     train = deep_baseline.train_dqn
     monkeypatch.setattr(deep_baseline, "train_dqn", lambda *args: learned.append(train(*args)) or learned[-1])
-    row = deep_baseline.run_unit(settings, 27, "dqn", "sparse-x4")[0]
+    row = deep_baseline.run_unit(settings, 27, "dqn", "sparse-x4", 1)[0]
     controls, seconds, steps = learned[0]
     assert row["env_steps"] == steps == 1500 and row["train_seconds"] > 0
     assert controls.shape == (27,) and set(controls.tolist()) <= {0, 1, 2}

@@ -14,6 +14,13 @@ DQN trains on episodes from uniformly drawn starts, with ``leave_cost = 2 R^2 N`
 leaving D (more than staying could ever cost), so that ending an episode early does not pay.
 ``train_seconds`` is wall-clock training time (fitted VI: the fit; exact rows: the solve);
 ``env_steps`` counts environment steps, 0 for the rows that use the known model instead.
+
+DQN trains once per seed of ``seeds`` (its network, exploration, replay sampling and episode
+starts), each one unit of work, and its row carries that ``seed``. The sparse code is drawn
+once, with ``seed``, for DQN's observations and fitted VI alike, so the spread over seeds is
+DQN's own; fitted VI, the exact optimum and greedy draw nothing else, so each has one row per
+state count with an empty ``seed``. ``spread`` gives each learned agent's mean and min-max
+over its rows, for the plot and the derived table ``deep-baseline-spread``.
 """
 
 from __future__ import annotations
@@ -35,7 +42,17 @@ from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states,
 NAME = "deep-baseline"
 PAPER = "not in the paper (a deep-RL baseline)"
 TITLE = "DQN against fitted value iteration and the exact optimum"
-COLUMNS = ["agent", "representation", "states", "expected_cost", "optimal", "greedy", "train_seconds", "env_steps"]
+COLUMNS = [
+    "agent",
+    "representation",
+    "states",
+    "seed",
+    "expected_cost",
+    "optimal",
+    "greedy",
+    "train_seconds",
+    "env_steps",
+]
 _COMMON = {
     "p": 0.75,
     "boundary": "reference",
@@ -58,16 +75,36 @@ _COMMON = {
     "torch_threads": 1,
 }
 SETTINGS = {
-    "quick": {**_COMMON, "images": "builtin", "states": [27, 75], "horizon": 20, "dqn_steps": 20000},
+    "quick": {
+        **_COMMON,
+        "images": "builtin",
+        "states": [27, 75],
+        "horizon": 20,
+        "dqn_steps": 20000,
+        "seeds": [0, 1, 2],
+    },
     "paper": {
         **_COMMON,
         "images": "dead-leaves:2844",
         "states": [27, 75, 147, 243],
         "horizon": 30,
         "dqn_steps": 200000,
+        "seeds": [0, 1, 2, 3, 4],
     },
 }
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
+LEARNED = ("dqn", "fitted-vi")
+SPREAD = "deep-baseline-spread"
+SPREAD_COLUMNS = [
+    "agent",
+    "representation",
+    "states",
+    "runs",
+    "leaving",
+    *(f"{column}_{stat}" for column in ("expected_cost", "train_seconds") for stat in ("mean", "min", "max")),
+    "optimal",
+    "greedy",
+]
 REQUIRES = ("stable_baselines3", "torch")
 """Modules of the optional ``deep`` extra; ``reproduce`` skips this experiment without them."""
 
@@ -76,6 +113,10 @@ def validate(settings: dict) -> None:
     validate_parameters(1, settings["p"], settings["boundary"])
     validate_horizon(settings["horizon"])
     check_seed(settings["seed"])
+    for seed in settings["seeds"]:
+        check_integer("every DQN seed", seed, 0)
+    if len(set(settings["seeds"])) < len(settings["seeds"]):
+        raise InputError(f"--seeds must not repeat a seed, got {echo(settings['seeds'])}.")
     check_source(settings["images"])
     for n in settings["states"]:
         task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
@@ -103,14 +144,19 @@ def validate(settings: dict) -> None:
 
 
 def units(settings: dict) -> list[dict]:
-    """Per state count: DQN on each representation first (so a missing extra fails at once), then the rest."""
+    """Per state count: DQN on each representation with each seed first (so a missing extra fails
+    at once), then fitted VI, optimal and greedy once each (no seed)."""
     out = []
     for n in settings["states"]:
-        out += [{"states": n, "agent": "dqn", "representation": r} for r in settings["representations"]]
         out += [
-            {"states": n, "agent": "fitted-vi", "representation": settings["fvi_representation"]},
-            {"states": n, "agent": "optimal", "representation": ""},
-            {"states": n, "agent": "greedy", "representation": ""},
+            {"states": n, "agent": "dqn", "representation": r, "seed": seed}
+            for r in settings["representations"]
+            for seed in settings["seeds"]
+        ]
+        out += [
+            {"states": n, "agent": "fitted-vi", "representation": settings["fvi_representation"], "seed": None},
+            {"states": n, "agent": "optimal", "representation": "", "seed": None},
+            {"states": n, "agent": "greedy", "representation": "", "seed": None},
         ]
     return out
 
@@ -126,8 +172,8 @@ def feasible_cost(task: TrackingTask, controls: np.ndarray, horizon: int) -> np.
     return evaluate_policy(strict, controls, horizon)[0]
 
 
-def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[np.ndarray, float, int]:
-    """Train DQN on the environment; returns its greedy control at every state, seconds, env steps."""
+def train_dqn(settings: dict, task: TrackingTask, representation: str, seed: int) -> tuple[np.ndarray, float, int]:
+    """Train DQN with ``seed`` on the environment; returns its greedy control at every state, seconds, env steps."""
     try:
         import torch
         from stable_baselines3 import DQN
@@ -151,7 +197,7 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[
     model = DQN(
         "MlpPolicy",
         env,
-        seed=settings["seed"],
+        seed=seed,
         verbose=0,
         device="cpu",
         policy_kwargs={"net_arch": list(settings["net_arch"])},
@@ -177,7 +223,8 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str) -> tuple[
     return np.asarray(controls, dtype=np.intp), seconds, int(model.num_timesteps)
 
 
-def run_unit(settings: dict, states: int, agent: str, representation: str) -> list[dict]:
+def run_unit(settings: dict, states: int, agent: str, representation: str, seed: int | None) -> list[dict]:
+    """One row: ``agent``'s expected cost at ``states`` (DQN trained with ``seed``; the others take None)."""
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     horizon = settings["horizon"]
     start, greedy_start = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
@@ -188,7 +235,7 @@ def run_unit(settings: dict, states: int, agent: str, representation: str) -> li
     optimal = dp.values[0, start]
     steps = 0
     if agent == "dqn":
-        controls, seconds, steps = train_dqn(settings, task, representation)
+        controls, seconds, steps = train_dqn(settings, task, representation, seed)
         cost = feasible_cost(task, controls, horizon)[start]
     elif agent == "fitted-vi":
         phi = design_matrix(settings["images"], representation, states, patch=settings["patch"], seed=settings["seed"])
@@ -207,6 +254,7 @@ def run_unit(settings: dict, states: int, agent: str, representation: str) -> li
             "agent": agent,
             "representation": representation,
             "states": states,
+            "seed": seed,
             "expected_cost": float(cost),
             "optimal": float(optimal),
             "greedy": float(greedy),
@@ -216,39 +264,88 @@ def run_unit(settings: dict, states: int, agent: str, representation: str) -> li
     ]
 
 
+def spread(rows: list[dict]) -> list[dict]:
+    """Per learned agent, representation and state count: the mean, min and max over its rows (one
+    per seed for DQN, one for fitted VI) of the expected cost and the training time; ``runs``
+    counts the rows, ``leaving`` those whose policy can leave D (cost inf, so the mean and max are inf)."""
+    out = []
+    for key in dict.fromkeys((r["agent"], r["representation"], r["states"]) for r in rows if r["agent"] in LEARNED):
+        mine = [r for r in rows if (r["agent"], r["representation"], r["states"]) == key]
+        row = dict(zip(("agent", "representation", "states"), key))
+        row["runs"] = len(mine)
+        row["leaving"] = sum(math.isinf(r["expected_cost"]) for r in mine)
+        for column in ("expected_cost", "train_seconds"):
+            values = np.array([r[column] for r in mine], dtype=float)
+            row.update({f"{column}_{stat}": float(getattr(values, stat)()) for stat in ("mean", "min", "max")})
+        out.append({**row, "optimal": mine[0]["optimal"], "greedy": mine[0]["greedy"]})
+    return out
+
+
+def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
+    """deep-baseline-spread.csv: ``spread`` of the rows."""
+    return {SPREAD: (spread(rows), SPREAD_COLUMNS)}
+
+
+def bars(ax, pos: np.ndarray, width: float, counts: list, rows: list[dict], group: dict, column: str, style: dict):
+    """One agent's bars at the mean of ``column`` over its rows at each state count (none where
+    inf), black whiskers from min to max where it has several rows, a faint dot for each seed's row."""
+    summary = [group.get(n) for n in counts]
+    mean = np.array([s[f"{column}_mean"] if s else math.nan for s in summary])
+    mean[np.isinf(mean)] = math.nan
+    ax.bar(pos, mean, width, alpha=0.8, **style)
+    several = [i for i, s in enumerate(summary) if s and s["runs"] > 1 and math.isfinite(s[f"{column}_max"])]
+    if several:
+        low, high = (np.array([summary[i][f"{column}_{stat}"] for i in several]) for stat in ("min", "max"))
+        centre = mean[several]
+        ax.errorbar(
+            pos[several],
+            centre,
+            [centre - low, high - centre],
+            fmt="none",
+            ecolor="black",
+            capsize=3,
+            label="min-max over seeds",
+        )
+    for i, n in enumerate(counts):
+        seeded = sorted((r["seed"], r[column]) for r in rows if r["states"] == n and r["seed"] is not None)
+        values = np.array([v for _, v in seeded], dtype=float)
+        offsets = width * np.linspace(-0.3, 0.3, len(values)) if len(values) > 1 else np.zeros(len(values))
+        shown = np.isfinite(values)
+        if shown.any():
+            ax.plot(pos[i] + offsets[shown], values[shown], "o", color="black", alpha=0.45, ms=3.5, label="one seed")
+
+
 def plot(rows: list[dict], settings: dict):
-    """Expected cost per agent at each state count (exact optimum and greedy as lines), and training time."""
-    from ..plotting import figure
+    """Expected cost per learned agent at each state count (mean over seeds, min-max, each seed)
+    with the exact optimum and greedy, and training time likewise."""
+    from ..plotting import figure, legend_outside
 
     fig, (cost_ax, time_ax) = figure(ncols=2, width=5.5, height=4.2)
     counts = list(dict.fromkeys(r["states"] for r in rows))
-    learned = [(r["agent"], r["representation"]) for r in rows if r["agent"] in ("dqn", "fitted-vi")]
-    learned = list(dict.fromkeys(learned))
+    summary = spread(rows)
+    learned = list(dict.fromkeys((s["agent"], s["representation"]) for s in summary))
     width = 0.8 / max(len(learned), 1)
     colours = ["tab:orange", "tab:purple", "tab:green", "tab:brown", "tab:pink"]
+    start, greedy_start = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
     x = np.arange(len(counts))
     for j, (agent, rep) in enumerate(learned):
-        mine = {r["states"]: r for r in rows if (r["agent"], r["representation"]) == (agent, rep)}
         pos = x - 0.4 + width * (j + 0.5)
-        label = f"{'DQN' if agent == 'dqn' else 'fitted VI'} ({rep})"
-        costs = [mine[n]["expected_cost"] if n in mine else math.nan for n in counts]
-        finite = [c if math.isfinite(c) else math.nan for c in costs]
-        cost_ax.bar(pos, finite, width, color=colours[j % len(colours)], label=label)
-        for xp, c in zip(pos, costs):
-            if c == math.inf:
-                cost_ax.annotate("leaves D", (xp, 0), rotation=90, ha="center", va="bottom", fontsize=8)
-        time_ax.bar(
-            pos,
-            [mine[n]["train_seconds"] if n in mine else math.nan for n in counts],
-            width,
-            color=colours[j % len(colours)],
-            label=label,
-        )
+        group = {s["states"]: s for s in summary if (s["agent"], s["representation"]) == (agent, rep)}
+        mine = [r for r in rows if (r["agent"], r["representation"]) == (agent, rep)]
+        name = f"DQN ({rep}), mean of {len(settings['seeds'])} seeds" if agent == "dqn" else f"fitted VI ({rep})"
+        style = {"color": colours[j % len(colours)], "label": f"{name}, from {start}"}
+        for ax, column in ((cost_ax, "expected_cost"), (time_ax, "train_seconds")):
+            bars(ax, pos, width, counts, mine, group, column, style)
         for xp, n in zip(pos, counts):
-            if n in mine and mine[n]["env_steps"]:
+            if n in group and group[n]["leaving"]:
+                s = group[n]
+                text = "leaves D" if s["runs"] == 1 else f"{s['leaving']} of {s['runs']} seeds leave D"
+                cost_ax.annotate(text, (xp, 0), rotation=90, ha="center", va="bottom", fontsize=8)
+            steps = sorted({r["env_steps"] for r in mine if r["states"] == n} - {0})
+            if steps:
                 time_ax.annotate(
-                    f"{mine[n]['env_steps'] // 1000}k steps",
-                    (xp, mine[n]["train_seconds"] / 1.5),
+                    "/".join(f"{v // 1000}k" for v in steps) + " steps",
+                    (xp, group[n]["train_seconds_mean"] / 1.5),
                     rotation=90,
                     ha="center",
                     va="top",
@@ -257,26 +354,43 @@ def plot(rows: list[dict], settings: dict):
                 )
     reference = {n: next(r for r in rows if r["states"] == n) for n in counts}
     cost_ax.plot(
-        x, [reference[n]["optimal"] for n in counts], "o", color="black", mfc="none", ms=9, label="exact optimal"
+        x,
+        [reference[n]["optimal"] for n in counts],
+        "o",
+        color="black",
+        mfc="none",
+        ms=9,
+        label=f"exact optimal, from {start}",
     )
-    cost_ax.plot(x, [reference[n]["greedy"] for n in counts], "_", color="tab:red", ms=22, mew=2, label="exact greedy")
+    cost_ax.plot(
+        x,
+        [reference[n]["greedy"] for n in counts],
+        "_",
+        color="tab:red",
+        ms=22,
+        mew=2,
+        label=f"exact greedy, from {greedy_start}",
+    )
     for ax in (cost_ax, time_ax):
         ax.set_xticks(x, [str(n) for n in counts])
         ax.set_xlabel("number of states")
-    cost_ax.set(
-        ylabel="expected total cost from the standard start", title=f"N = {settings['horizon']}, p = {settings['p']:g}"
-    )
+    cost_ax.set(ylabel="expected total cost (exact)", title=f"N = {settings['horizon']}, p = {settings['p']:g}")
     time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (CPU)")
-    cost_ax.legend(loc="upper left", fontsize=8)
+    legend_outside(fig, cost_ax, fontsize=8)
     fig.suptitle(TITLE)
     return fig
 
 
 def caption(tables: dict, settings: dict) -> str:
+    seeds = settings["seeds"]
     return (
         f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}), by exact policy "
-        f"evaluation, of DQN ({settings['dqn_steps']} steps) and fitted VI ({settings['fvi_representation']}) "
+        f"evaluation, of DQN ({settings['dqn_steps']} steps, trained with each of {len(seeds)} seeds: "
+        f"{', '.join(map(str, seeds))}) and fitted VI ({settings['fvi_representation']}, one deterministic fit) "
         f"policies from {state_label(settings['optimal_start'])}, beside the exact optimal policy from the same "
-        f"start and the exact greedy policy from {state_label(settings['greedy_start'])}; right: training time. "
-        "A learned policy that can leave D is marked 'leaves D' (cost inf)."
+        f"start and the exact greedy policy from {state_label(settings['greedy_start'])}. "
+        f"DQN's bars are the mean over its {len(seeds)} seeds, its whiskers the min-max over them (not a standard "
+        f"deviation) and the faint dots each seed; the sparse code is drawn once (seed {settings['seed']}), so the "
+        "spread is DQN's own. Right: training time, shown likewise. A learned policy that can leave D has cost inf "
+        "and is marked 'leaves D' (with several seeds: how many of them); a mean over seeds with one such seed is inf."
     )
