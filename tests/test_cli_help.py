@@ -23,3 +23,9 @@ def test_run_help_lists_only_the_experiments_settings(capfd):
 def test_run_help_without_a_known_name_lists_every_setting(capfd):
     text = help_text(capfd, "run")
     assert "--alpha" in text and "--dqn-steps" in text
+
+
+def test_run_help_describes_deep_baselines_seeds(capfd):
+    text = " ".join(help_text(capfd, "run", "deep-baseline").split())
+    assert "--seeds VALUE DQN seeds, one training run each" in text
+    assert "(quick: 0, 1, 2; paper: 0..4)" in text
