@@ -352,25 +352,12 @@ def plot(rows: list[dict], settings: dict):
                     fontsize=7,
                     color="white",
                 )
-    reference = {n: next(r for r in rows if r["states"] == n) for n in counts}
-    cost_ax.plot(
-        x,
-        [reference[n]["optimal"] for n in counts],
-        "o",
-        color="black",
-        mfc="none",
-        ms=9,
-        label=f"exact optimal, from {start}",
-    )
-    cost_ax.plot(
-        x,
-        [reference[n]["greedy"] for n in counts],
-        "_",
-        color="tab:red",
-        ms=22,
-        mew=2,
-        label=f"exact greedy, from {greedy_start}",
-    )
+    reference = [next(r for r in rows if r["states"] == n) for n in counts]
+    for key, style, label in (
+        ("optimal", {"colors": "black", "linestyles": "--"}, f"exact optimal, from {start}"),
+        ("greedy", {"colors": "tab:red", "linewidths": 2}, f"exact greedy, from {greedy_start}"),
+    ):  # one level across each group of bars, so no marker hides a seed's dot
+        cost_ax.hlines([r[key] for r in reference], x - 0.45, x + 0.45, label=label, **style)
     for ax in (cost_ax, time_ax):
         ax.set_xticks(x, [str(n) for n in counts])
         ax.set_xlabel("number of states")
