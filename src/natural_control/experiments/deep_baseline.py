@@ -362,7 +362,7 @@ def plot(rows: list[dict], settings: dict):
         ax.set_xticks(x, [str(n) for n in counts])
         ax.set_xlabel("number of states")
     cost_ax.set(ylabel="expected total cost (exact)", title=f"N = {settings['horizon']}, p = {settings['p']:g}")
-    time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (wall clock, one thread)")
+    time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (wall clock)")
     legend_outside(fig, cost_ax, fontsize=8)
     fig.suptitle(TITLE)
     return fig
