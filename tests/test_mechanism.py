@@ -10,6 +10,7 @@ from natural_control.errors import InputError
 from natural_control.experiments import mechanism
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.images import load_source
+from natural_control.lsqr import lsqr
 from natural_control.representations import LassoCode, OMPCode, RandomFeatures, design_matrix, get_representation
 from natural_control.representations.base import code_patches
 from natural_control.representations.sparsity import sparsity
@@ -20,7 +21,7 @@ D = 19 * 19
 
 
 def _rank(x):
-    return mechanism.rank_profile(x)["rank"]
+    return mechanism.rank_profile(x, np.ones(len(x)))["rank"]
 
 
 @pytest.mark.parametrize("source", [CAMERA, DEAD_LEAVES], ids=["camera", "dead-leaves"])
@@ -153,7 +154,8 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     manifest = run_experiment(mechanism, tmp_path, "quick", overrides, progress=False)
     header = (tmp_path / "mechanism.csv").read_text().splitlines()[0]
     assert (
-        header == "representation,extraction,image,states,features,rank,condition,iterations,stored,zero_fraction,hoyer"
+        header == "representation,extraction,image,states,features,rank,condition,residual_floor,iterations,stored,"
+        "zero_fraction,hoyer"
     )
     claims = {c["claim"].split(" (")[0]: c for c in manifest["summary"]["claims"]}
     assert claims["aligned linear codes never exceed d = 361"]["holds"] is True
@@ -167,9 +169,38 @@ def test_mechanism_rows_claims_and_files(tmp_path):
 
 def test_rank_uses_one_svd_per_design_matrix(monkeypatch):
     calls = []
-    original = mechanism.scipy.linalg.svdvals
-    monkeypatch.setattr(mechanism.scipy.linalg, "svdvals", lambda a, **k: (calls.append(a.shape), original(a, **k))[1])
+    original = mechanism.scipy.linalg.svd
+    monkeypatch.setattr(mechanism.scipy.linalg, "svd", lambda a, **k: (calls.append(a.shape), original(a, **k))[1])
+    for name in ("svdvals", "qr", "lstsq"):
+        monkeypatch.setattr(mechanism.scipy.linalg, name, lambda *a, **k: pytest.fail("a second factorisation"))
     monkeypatch.setattr(np.linalg, "svd", lambda *a, **k: pytest.fail("a second SVD"))
     monkeypatch.setattr(np.linalg, "matrix_rank", lambda *a, **k: pytest.fail("a second SVD"))
-    profile = mechanism.rank_profile(np.vstack([np.eye(3), np.ones(3)]).T.copy())
+    profile = mechanism.rank_profile(np.vstack([np.eye(3), np.ones(3)]).T.copy(), np.arange(3.0))
     assert calls == [(3, 4)] and profile["rank"] == 3 and set(profile["ranks_at"]) == {"1e-12", "1e-10", "1e-08"}
+
+
+@pytest.mark.parametrize("rows,columns,rank", [(40, 90, 12), (40, 90, 40), (60, 25, 25), (60, 25, 7)])
+def test_residual_floor_is_the_least_squares_residual_within_the_rank(rows, columns, rank):
+    rng = np.random.default_rng(rank)
+    phi = rng.standard_normal((rows, rank)) @ rng.standard_normal((rank, columns))  # rank-deficient unless full
+    g = rng.uniform(0, 50, rows)
+    profile = mechanism.rank_profile(phi, g)
+    x = np.linalg.lstsq(phi, g, rcond=None)[0]  # the same rank rule, by another route
+    assert profile["rank"] == rank
+    assert profile["residual_floor"] == pytest.approx(np.linalg.norm(g - phi @ x) / np.linalg.norm(g), abs=1e-12)
+    if rank < rows:  # and LSQR, run to the end, cannot do better
+        assert profile["residual_floor"] > 0.1
+        assert lsqr(phi, g, tol=1e-6, maxit=5000).relres >= profile["residual_floor"] * (1 - 1e-9)
+
+
+def test_unstorable_targets_skip_lsqr_and_storable_ones_run_it(monkeypatch):
+    """Aligned raw codes (rank <= 361) cannot store 363 values: no LSQR, iterations empty."""
+    settings = resolve_settings(mechanism, "quick", {})
+    runs = []
+    original = mechanism.fitted_value_iteration
+    monkeypatch.setattr(mechanism, "fitted_value_iteration", lambda *a, **k: (runs.append(1), original(*a, **k))[1])
+    (row,) = mechanism.run_unit(settings, "raw", "aligned", "builtin:camera", 363)
+    assert runs == [] and row["iterations"] is None and row["relres"] is None and row["stored"] is False
+    assert row["rank"] == D and row["residual_floor"] > 1e-6
+    (row,) = mechanism.run_unit({**settings, "maxit": 3}, "sparse-x4", "mosaic", "builtin:camera", 27)
+    assert runs == [1] and row["iterations"] == 3 and row["rank"] == 27 and row["residual_floor"] < 1e-12

@@ -74,6 +74,13 @@ def training_indices(training: Sequence[int] | np.ndarray, n_states: int) -> np.
     return train
 
 
+def targets(task: TrackingTask, next_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(beta, expected)``: the targets ``g + min_u |E[J_{k+1}(next)]|`` of every state given the
+    next period's values, and the expected next values per control (leaving-D rules applied)."""
+    expected = task.expected_next(next_values)
+    return task.cost + np.abs(expected).min(axis=1), expected
+
+
 def fitted_value_iteration(
     task: TrackingTask,
     features: np.ndarray | Sequence[np.ndarray],
@@ -109,9 +116,8 @@ def fitted_value_iteration(
     iterations = np.full(horizon, -1)
     relres = np.zeros(horizon)
     for k in range(horizon - 1, -1, -1):
-        expected = task.expected_next(values[k + 1])
+        beta, expected = targets(task, values[k + 1])
         controls[k] = choose(expected)[0]
-        beta = task.cost + np.abs(expected).min(axis=1)
         phi = per_period[k]
         if id(phi) not in solvers:
             if len(train) != n and not isinstance(phi, np.ndarray):

@@ -15,11 +15,22 @@ code (``omp``, ``lasso``, ``random-relu``) may escape it even aligned. The exper
 Where the design matrix has full row rank (rank = states) and every state is trained, fitted
 value iteration fits its targets exactly, so its values are the exact ones and its policy is the
 exact policy up to rounding and ties; the manifest lists those cases (``full_row_rank``).
-At quick scale LSQR stops at 20000 iterations (capacity's 50000 at paper scale), so ``stored``
-there means stored within 20000 iterations; the rank does not depend on it.
-Rank: one SVD (singular values only) per design matrix; rank = number of singular values above
-``max(n, m) * eps * sigma_max`` (NumPy's ``matrix_rank`` rule), with the ranks at other relative
-tolerances taken from the same singular values.
+
+Rank and residual floor: one SVD ``Phi = U S V^T`` per design matrix (not recomputed per
+tolerance). Rank = number of singular values above ``max(n, m) * eps * sigma_max`` (NumPy's
+``matrix_rank`` rule); the ranks at other relative tolerances come from the same singular values.
+``residual_floor`` = ``|g - U_r U_r^T g| / |g|``, ``g`` the first fitted targets (period N - 1's,
+from ``J_N = 0``), ``U_r`` the first ``rank`` left singular vectors: the least relative residual
+of any fit within that rank. ``stored`` is capacity's rule (LSQR's relres <= 1e-6 at every
+period). Where every state is trained and the floor exceeds 1e-6, LSQR is not run: ``stored`` is
+False and ``iterations`` (and ``relres``) are left empty. Why: for any weights ``r``,
+``|g - Phi r| >= floor |g| - sigma_{rank+1} |r|``, so a fit with relres <= 1e-6 needs
+``|r| >= (floor - 1e-6) |g| / sigma_{rank+1}``, with ``sigma_{rank+1}`` below the rank tolerance,
+at the rounding level of ``Phi``'s entries (for an aligned linear code the exact matrix has rank
+<= d, so there the floor is exact). Before this shortcut, LSQR ran on all 16 such units of the
+quick sweep and stored none of them, sparse-x16 and sparse-x4 aligned at 363 states after 16372
+and 14521 iterations. At quick scale LSQR stops at 20000 iterations (capacity's 50000 at paper
+scale), so ``stored`` there means stored within 20000 iterations; the rank does not depend on it.
 """
 
 from __future__ import annotations
@@ -28,7 +39,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import InputError
-from ..fvi import fitted_value_iteration
+from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
 from ..least_squares import check_solver
 from ..plotting import figure
@@ -48,6 +59,7 @@ COLUMNS = [
     "features",
     "rank",
     "condition",
+    "residual_floor",
     "iterations",
     "stored",
     "zero_fraction",
@@ -125,15 +137,20 @@ def units(settings: dict) -> list[dict]:
     ]
 
 
-def rank_profile(phi: np.ndarray) -> dict:
-    """Rank (NumPy's rule), condition number and ranks at :data:`OTHER_RTOLS`, from one SVD."""
-    s = scipy.linalg.svdvals(phi, check_finite=False)
+def rank_profile(phi: np.ndarray, targets: np.ndarray) -> dict:
+    """Rank (NumPy's rule), condition number, ranks at :data:`OTHER_RTOLS` and the residual floor
+    of ``targets`` (their least relative residual within that rank), from one SVD of ``phi``."""
+    u, s, _ = scipy.linalg.svd(phi, full_matrices=False, check_finite=False)
     tolerance = max(phi.shape) * np.finfo(np.float64).eps * s[0]
+    rank = int((s > tolerance).sum())
+    within = u[:, :rank]
+    norm = np.linalg.norm(targets)
     return {
-        "rank": int((s > tolerance).sum()),
+        "rank": rank,
         "rank_tolerance": float(tolerance),
         "condition": float(s[0] / s[-1]) if s[-1] > 0 else float("inf"),
         "ranks_at": {f"{rtol:g}": int((s > rtol * s[0]).sum()) for rtol in OTHER_RTOLS},
+        "residual_floor": float(np.linalg.norm(targets - within @ (within.T @ targets)) / norm) if norm else 0.0,
     }
 
 
@@ -141,10 +158,13 @@ def run_unit(settings: dict, representation: str, extraction: str, image: str, s
     rep = build_representation(representation, settings)
     phi = design_matrix(image, rep, states, patch=settings["patch"], extraction=extraction, seed=settings["seed"])
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    fit = fitted_value_iteration(
-        task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"], maxit=settings["maxit"]
-    )
-    relres = float(fit.relres.max())
+    profile = rank_profile(phi, targets(task, np.zeros(task.n_states))[0])  # the first fitted targets (J_N = 0)
+    fit = None
+    if profile["residual_floor"] <= STORED_RELRES or not task.allowed.any(axis=1).all():  # else: not storable
+        fit = fitted_value_iteration(
+            task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"], maxit=settings["maxit"]
+        )
+    relres = None if fit is None else float(fit.relres.max())
     return [
         {
             "representation": representation,
@@ -152,10 +172,10 @@ def run_unit(settings: dict, representation: str, extraction: str, image: str, s
             "image": image,
             "states": states,
             "features": phi.shape[1],
-            **rank_profile(phi),
-            "iterations": int(fit.iterations.sum()),
+            **profile,
+            "iterations": None if fit is None else int(fit.iterations.sum()),
             "relres": relres,
-            "stored": relres <= STORED_RELRES,
+            "stored": relres is not None and relres <= STORED_RELRES,
             **sparsity(phi),
             "linear": is_linear(rep, representation),
             "pixels": settings["patch"] ** 2,
@@ -220,6 +240,9 @@ def summary(rows: list[dict], settings: dict) -> dict:
             "where rank = states and every state is trained, fitted value iteration interpolates "
             "its targets, so its values and policy equal the exact ones up to rounding and ties"
         ),
+        "lsqr_not_run": [
+            f"{r['representation']} {r['extraction']} n={r['states']}" for r in rows if r["iterations"] is None
+        ],
         "stored_but_not_full_rank": [
             f"{r['representation']} {r['extraction']} n={r['states']}"
             for r in rows
@@ -236,7 +259,10 @@ def caption(tables: dict, settings: dict) -> str:
         f"state's own patch), with the pixel bound d = {d} drawn. An aligned linear code has rank at most d "
         "whatever its overcompleteness; look for which codes pass d, and whether they are linear. Where the "
         "rank equals the number of states and every state is trained, fitted value iteration interpolates its "
-        "targets, so its policy equals the exact one up to rounding and ties."
+        "targets, so its policy equals the exact one up to rounding and ties. Filled markers: stored by LSQR "
+        f"(relres <= {STORED_RELRES:g}, at most {settings['maxit']} iterations). Where the one SVD shows the "
+        f"targets' least residual within the rank (residual_floor) above {STORED_RELRES:g}, they cannot be "
+        "stored and LSQR is not run (iterations empty in mechanism.csv)."
     )
 
 
