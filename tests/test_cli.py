@@ -169,6 +169,11 @@ HUGE = "1" * 120_000
         ),
         (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
         (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
+        (["run", "partial-training", "--fraction", "0"], "training fraction must be a number in (0, 1], got 0"),
+        (["run", "generalisation", "--fractions", "0.5,1.01"], "training fraction must be a number in (0, 1]"),
+        (["run", "mechanism", "--alpha", "0"], "--alpha must be a positive number, not 0"),
+        (["run", "generalisation", "--alpha", "-1"], "--alpha must be a positive number, not -1"),  # no lasso code run
+        (["run", "generalisation", "--nonzeros", "0"], "--nonzeros must be an integer >= 1, got 0"),
         (["run", "capacity", "--maxit", "0"], "maxit must be an integer >= 1, got 0"),
         (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
         (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),

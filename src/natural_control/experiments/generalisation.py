@@ -20,7 +20,7 @@ from ..fvi import check_fraction, partial_training_set
 from ..plotting import figure
 from ..task import TrackingTask, n_states_for_radius, validate_parameters
 from .fitted import FEASIBLE, check_units, costs
-from .mechanism import CODE_PARAMS, build_representation
+from .mechanism import CODE_PARAMS, build_representation, check_code_params
 
 NAME = "generalisation"
 TITLE = "Fitted value iteration on untrained states"
@@ -73,6 +73,7 @@ def validate(settings: dict) -> None:
     for kind in settings["training_sets"]:
         if kind not in TRAINING_SETS:
             raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
+    check_code_params(settings)
     for name in settings["representations"]:
         getattr(build_representation(name, settings), "check", lambda: None)()
 

@@ -38,12 +38,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..errors import InputError
+from ..errors import InputError, check_integer
 from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
 from ..least_squares import check_solver
 from ..plotting import figure
-from ..representations import EXTRACTIONS, design_matrix, get_representation
+from ..representations import EXTRACTIONS, LassoCode, design_matrix, get_representation
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .storage import STORED_RELRES
@@ -110,6 +110,13 @@ def build_representation(name: str, settings: dict):
     )
 
 
+def check_code_params(settings: dict) -> None:
+    """InputError for ``alpha <= 0`` or ``nonzeros < 1``, whether or not a lasso or OMP code is run
+    (each code checks its own upper bound on ``nonzeros`` when built)."""
+    LassoCode(alpha=settings["alpha"]).check()
+    check_integer("--nonzeros", settings["nonzeros"], 1)
+
+
 def is_linear(rep, name: str) -> bool:
     return bool(getattr(rep, "linear", name in LINEAR_BUILTINS))
 
@@ -123,6 +130,7 @@ def validate(settings: dict) -> None:
     for extraction in settings["extractions"]:
         if extraction not in EXTRACTIONS:
             raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
+    check_code_params(settings)
     for name in settings["representations"]:
         getattr(build_representation(name, settings), "check", lambda: None)()
 
