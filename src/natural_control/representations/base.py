@@ -10,6 +10,9 @@ import numpy as np
 
 from ..errors import InputError, check_integer
 
+CHUNK_BYTES = 32 * 2**20
+"""Float64 codes an overcomplete code computes at once (bounds its working memory)."""
+
 
 @runtime_checkable
 class Representation(Protocol):
@@ -57,10 +60,14 @@ class BaseRepresentation:
 
 
 class OvercompleteCode(BaseRepresentation):
-    """A code with ``overcompleteness`` coefficients per pixel of each 12x12 code patch: its
-    representation image is ``scale = sqrt(overcompleteness)`` times the image's side."""
+    """A code with ``overcompleteness`` coefficients per pixel of each ``code_size`` code patch:
+    its representation image is ``scale = sqrt(overcompleteness)`` times the image's side.
+
+    Subclasses define ``encode(patches, out=None)`` (flat ``side x side`` patches to their codes)
+    and may override ``check()`` (InputError for bad parameters) and :meth:`chunk_patches`."""
 
     overcompleteness: int
+    code_size: int
 
     @property
     def scale(self) -> int:
@@ -70,6 +77,33 @@ class OvercompleteCode(BaseRepresentation):
                 f"overcompleteness must be a perfect square (4, 16, 64, ...), not {self.overcompleteness!r}."
             )
         return s
+
+    def check(self) -> None:
+        """InputError for bad parameters (none here)."""
+
+    def chunk_patches(self) -> int:
+        """Code patches ``transform_image`` encodes per call: 32 MiB of float64 codes."""
+        return CHUNK_BYTES // (8 * self.overcompleteness * self.code_size**2)
+
+    def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        raise NotImplementedError
+
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Codes of every code patch, each tiled in place as an ``s c x s c`` block, a band of code rows at a time."""
+        c, s = self.code_size, self.scale
+        self.check()
+        gray = crop_to_codes(gray, c)
+        g = gray.shape[0] // c
+        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
+        rows = max(1, self.chunk_patches() // g)
+        for r in range(0, g, rows):
+            r1 = min(g, r + rows)
+            place_codes(self.encode(code_patches(gray, c, r, r1)), out[r * s * c : r1 * s * c], s * c)
+        return out
+
+    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Codes of ``(n, A, A)`` patches, each on the code built for side ``A``."""
+        return self.encode(np.reshape(patches, (len(patches), -1)), out)
 
 
 def check_seed(seed: int) -> int:

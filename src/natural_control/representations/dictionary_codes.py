@@ -26,7 +26,7 @@ from sklearn.exceptions import ConvergenceWarning
 
 from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import OvercompleteCode, code_patches, crop_to_codes, output_array, place_codes
+from .base import OvercompleteCode, output_array
 from .gabor import gabor_dictionary
 
 _CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
@@ -69,20 +69,8 @@ class _GaborSparseCode(OvercompleteCode):
                 out[k : k + len(x)] = self._encode(x, d, self.grams_[side], side)
         return out
 
-    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        c, s = self.code_size, self.scale
-        self.check()
-        gray = crop_to_codes(gray, c)
-        g = gray.shape[0] // c
-        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
-        rows = max(1, _CHUNK_PATCHES // g)
-        for r in range(0, g, rows):
-            r1 = min(g, r + rows)
-            place_codes(self.encode(code_patches(gray, c, r, r1)), out[r * s * c : r1 * s * c], s * c)
-        return out
-
-    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        return self.encode(np.reshape(patches, (len(patches), -1)), out)
+    def chunk_patches(self) -> int:
+        return _CHUNK_PATCHES
 
 
 class OMPCode(_GaborSparseCode):

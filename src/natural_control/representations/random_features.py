@@ -17,10 +17,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..images import CODE_SIZE
-from .base import OvercompleteCode, code_patches, crop_to_codes, output_array, place_codes
+from .base import CHUNK_BYTES, OvercompleteCode, output_array
 
 ACTIVATIONS = ("linear", "relu")
-_CHUNK_BYTES = 32 * 2**20
 
 
 class RandomFeatures(OvercompleteCode):
@@ -57,23 +56,8 @@ class RandomFeatures(OvercompleteCode):
         patches = np.asarray(patches, dtype=np.float64)
         p = self.projection(math.isqrt(patches.shape[1]))
         out = output_array((len(patches), p.shape[1]), out)
-        step = max(1, _CHUNK_BYTES // (8 * p.shape[1]))
+        step = max(1, CHUNK_BYTES // (8 * p.shape[1]))
         for k in range(0, len(patches), step):
             f = patches[k : k + step] @ p
             out[k : k + step] = f if self.linear else np.maximum(f, 0.0)
         return out
-
-    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        c, s = self.code_size, self.scale
-        self.check()
-        gray = crop_to_codes(gray, c)
-        g = gray.shape[0] // c
-        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
-        rows = max(1, _CHUNK_BYTES // (8 * g * self.overcompleteness * c * c))
-        for r in range(0, g, rows):
-            r1 = min(g, r + rows)
-            place_codes(self.encode(code_patches(gray, c, r, r1)), out[r * s * c : r1 * s * c], s * c)
-        return out
-
-    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        return self.encode(np.reshape(patches, (len(patches), -1)), out)

@@ -8,10 +8,8 @@ import numpy as np
 import scipy.linalg
 
 from ..images import CODE_SIZE
-from .base import OvercompleteCode, check_seed, code_patches, crop_to_codes, output_array, place_codes
+from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
-
-_CHUNK_BYTES = 32 * 2**20  # float64 codes computed at once
 
 
 class SparseCode(OvercompleteCode):
@@ -56,25 +54,10 @@ class SparseCode(OvercompleteCode):
         patches = np.asarray(patches, dtype=np.float64)
         solver = self._solver(math.isqrt(patches.shape[1]))
         out = output_array((len(patches), solver.shape[1]), out)
-        step = max(1, _CHUNK_BYTES // (8 * solver.shape[1]))
+        step = max(1, CHUNK_BYTES // (8 * solver.shape[1]))
         for k in range(0, len(patches), step):
             out[k : k + step] = patches[k : k + step] @ solver
         return out
-
-    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        c, s = self.code_size, self.scale
-        gray = crop_to_codes(gray, c)
-        g = gray.shape[0] // c
-        out = output_array((s * gray.shape[0], s * gray.shape[0]), out)
-        solver = self._solver(c)
-        rows = max(1, _CHUNK_BYTES // (8 * g * solver.shape[1]))
-        for r in range(0, g, rows):
-            r1 = min(g, r + rows)
-            place_codes(code_patches(gray, c, r, r1) @ solver, out[r * s * c : r1 * s * c], s * c)
-        return out
-
-    def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        return self.encode(np.reshape(patches, (len(patches), -1)), out)
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Codes of ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and ``W^+`` transposed."""
