@@ -4,12 +4,20 @@
     PYTHONPATH=src python benchmarks/bench_mechanism.py --only omp --side 1200
 
 ``omp``: the omp-x4 code of a side x side dead-leaves image (2844: 56169 code patches) against
-the minimum-norm sparse-x4 code of the same image; target within 3x. scikit-learn's OMP
-(``sparse_encode(algorithm="omp")`` with the Gram matrix precomputed) still solves one patch at a
-time inside ``orthogonal_mp_gram`` (a Python loop over patches, k Cholesky updates each), while
-the minimum-norm code is one matrix product, so the floor is ``patches x per-patch OMP time``;
-the line printed gives both, per patch, and the CPU time beside the wall time (a loaded
-machine inflates the wall time).
+the minimum-norm sparse-x4 code of the same image; issue 9's target: within 3x, or explain the
+floor. The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
+the minimum-norm code is one GEMM row, ``2 p K`` = 0.17 Mflop. OMP with the Gram matrix
+precomputed needs the same correlations ``D x`` (``2 p K``), then per step j = 1..k an argmax
+over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and triangular solves
+(about ``3 j^2``): 1.0 Mflop in all, 6x the minimum-norm code before any overhead, and in
+level-2 products (matrix-vector, memory-bound) rather than one level-3 GEMM. So 3x is out of
+reach for any OMP. scikit-learn's ``orthogonal_mp_gram`` adds a per-patch Python loop: per patch
+a copy of the 576 x 576 Gram matrix (2.7 MB) and per step about six BLAS/LAPACK calls from
+Python; the output prints the measured ms per patch beside the flop floor. (``n_jobs`` could at
+best halve it on 2 cores; a batched OMP in NumPy was not written.) Measured at 2844 (load average
+5 on 2 cores): min-norm 1.77 s wall, 1.67 s CPU (31.5 us per patch, 5.6 Gflop/s); omp-x4
+130.7 s wall, 124.3 s CPU (2.3 ms per patch, 0.45 Gflop/s): 74x, against the 6x flop floor; the
+remaining 12x is scikit-learn's per-patch loop.
 ``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a cold cache (target:
 under 5 minutes each), with ``partial-training`` at quick scale as the baseline, each in a child
 process. ``mechanism`` computes one SVD per design matrix (one per unit).
@@ -23,6 +31,7 @@ import sys
 import tempfile
 import time
 
+import numpy as np
 from child import run_child
 
 
@@ -44,11 +53,21 @@ def bench_omp(side: int) -> None:
             flush=True,
         )
     (base, base_cpu), (omp, omp_cpu) = results.values()
+    k, atoms, pixels = OMPCode(4).nonzeros, 576, 144
+    floor = omp_flops(k, atoms, pixels) / (2 * pixels * atoms)
     print(
-        f"omp / min-norm: {omp / base:.1f}x wall, {omp_cpu / base_cpu:.1f}x CPU (target 3x; floor: "
-        f"{1e3 * omp_cpu / patches:.2f} ms CPU per patch in scikit-learn's per-patch OMP)",
+        f"omp / min-norm: {omp / base:.1f}x wall, {omp_cpu / base_cpu:.1f}x CPU (target 3x); flop floor "
+        f"{omp_flops(k, atoms, pixels) / 1e6:.2f} Mflop per patch against {2 * pixels * atoms / 1e6:.2f} "
+        f"({floor:.1f}x); scikit-learn's per-patch OMP: {1e3 * omp_cpu / patches:.2f} ms CPU per patch",
         flush=True,
     )
+
+
+def omp_flops(k: int, atoms: int, pixels: int) -> int:
+    """Flops of Gram-precomputed OMP for one patch: correlations, then per step an argmax, the
+    correlation update and the Cholesky and triangular solves."""
+    j = np.arange(1, k + 1)
+    return int(2 * pixels * atoms + (atoms + 2 * atoms * j + 3 * j**2).sum())
 
 
 def bench_experiments() -> None:
