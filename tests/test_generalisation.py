@@ -99,3 +99,29 @@ def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
         resolve_settings(generalisation, "quick", {"training_sets": "ordered,shuffled"})
     with pytest.raises(InputError, match="unknown representation"):
         resolve_settings(generalisation, "quick", {"representations": "fancy-x4"})
+
+
+def test_plot_legend_sits_outside_every_axes():
+    """The untrained shares hug 0 at small fractions: a legend inside the axes covered them."""
+    rows = [
+        {
+            "representation": name,
+            "training_set": kind,
+            "fraction": fraction,
+            "subset": subset,
+            "starts": 10,
+            "fitted_optimal_share": 0.02 * i,
+            "greedy_optimal_share": 0.5,
+        }
+        for i, name in enumerate(("raw", "sparse-x4"))
+        for kind in ("ordered", "random")
+        for fraction in (0.5, 0.7, 0.9)
+        for subset in ("trained", "untrained")
+    ]
+    settings = {"radius": 7, "horizon": 100, "p": 0.4, "images": "builtin"}
+    fig = generalisation.plot(rows, settings)
+    fig.canvas.draw()
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    box = fig.legends[0].get_window_extent()
+    assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)
+    assert len(fig.legends[0].get_texts()) == 5  # 2 codes x 2 training sets, and greedy

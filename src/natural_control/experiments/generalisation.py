@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..fvi import check_fraction, partial_training_set
-from ..plotting import figure
+from ..plotting import figure, legend_outside
 from ..task import TrackingTask, n_states_for_radius, validate_parameters
 from .fitted import FEASIBLE, check_units, costs
 from .mechanism import CODE_PARAMS, build_representation, check_code_params
@@ -255,7 +255,7 @@ def plot(rows: list[dict], settings: dict):
             title=f"{subset} starts",
             ylim=(-0.03, 1.03),
         )
-    axes[1].legend(fontsize=7, loc="lower left")
+    legend_outside(fig, axes[0], fontsize=8)  # below the axes: inside, it covered the untrained curves near 0
     fig.suptitle(
         f"{TITLE}: R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}, {settings['images']}",
         fontsize=10,
