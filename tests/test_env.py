@@ -39,9 +39,11 @@ def episode(env, controls, seed=None, start=None):
     [PIXELS, *(n for n in REPRESENTATIONS if n.endswith("-x4") or n.startswith(("raw", "whitened", "sparse-")))],
 )
 def test_check_env_passes(representation):
+    # check_env compares the infos of two seeded steps with ==, and NaN != NaN: at radius <= 3 its
+    # seed-123 step leaves D (optimal_value NaN in both); at radius 4 it stays inside.
     env = gym.make(
         ENV_ID,
-        radius=1,
+        radius=4,
         horizon=2,
         p=0.5,
         images=IMAGES,
