@@ -36,19 +36,13 @@ import numpy as np
 from gymnasium import spaces
 
 from .errors import InputError
+from .registration import ENV_ID  # noqa: F401  (the id, where the environment is)
 from .task import CONTROLS, MOVES, OUTSIDE, TrackingTask
 
-ENV_ID = "natural_control/Tracking-v0"
 PIXELS = "pixels"
 """Representation name for the raw uint8 patch."""
 RENDER_SIDE = 360
 """Height in pixels of each panel of a rendered frame."""
-
-
-def register() -> None:
-    """Register :data:`ENV_ID` with Gymnasium unless it is registered already."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="natural_control.env:TrackingEnv")
 
 
 class TrackingEnv(gym.Env):
@@ -75,7 +69,7 @@ class TrackingEnv(gym.Env):
         leave_cost: float = 0.0,
         render_mode: str | None = None,
     ):
-        # Imported here so that ``import natural_control`` (which registers the env) stays light.
+        # Imported here: the module Gymnasium imports for the entry point stays light until an environment is made.
         from .images import load_source
         from .representations import REPRESENTATIONS, design_matrix
         from .solvers import dynamic_programming, validate_horizon
