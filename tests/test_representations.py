@@ -232,14 +232,9 @@ def test_design_matrix_refuses_repeated_patches():
 
 
 def test_represent_and_images_commands(tmp_path, capsys):
-    import argparse
+    from natural_control.cli import build_parser
 
-    from natural_control.cli_images import add_images_parser, add_represent_parser
-
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    add_represent_parser(sub)
-    add_images_parser(sub)
+    parser = build_parser()
     out = tmp_path / "x.npy"
     args = parser.parse_args(
         [

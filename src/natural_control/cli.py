@@ -8,17 +8,18 @@ import re
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 
 import numpy as np
 
 from . import __version__
 from .claims import COLUMNS as CLAIM_COLUMNS
-from .cli_images import add_force_argument, add_images_parser, add_represent_parser
+from .cli_images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 from .errors import ECHO_LIMIT, InputError, echo
 from .files import writable_path
 from .resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
-from .results import STATE_COLUMNS, state_rows, write_csv, write_manifest
+from .results import state_columns, write_columns, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from .task import BOUNDARIES, TrackingTask, radius_for_states
 
@@ -33,8 +34,7 @@ class Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see '{self.prog} --help').")
 
 
-def add_values_parser(subparsers) -> None:
-    parser = subparsers.add_parser("values", help="exact optimal and greedy values of every state (CSV)")
+def add_values_arguments(parser: Parser) -> None:
     size = parser.add_mutually_exclusive_group(required=True)
     size.add_argument("--radius", type=int, help="R: positions are {-R..R}^2")
     size.add_argument("--states", type=int, help="number of states n = 3(2R+1)^2, instead of --radius")
@@ -62,7 +62,7 @@ def values_command(args: argparse.Namespace) -> int:
         optimal = dynamic_programming(task, args.horizon).values[0]
         greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
         seconds = time.perf_counter() - started
-    write_csv(out, state_rows(task, optimal=optimal, greedy=greedy), [*STATE_COLUMNS, "optimal", "greedy"])
+    write_columns(out, state_columns(task, optimal=optimal, greedy=greedy))
     write_manifest(
         manifest,
         command="values",
@@ -81,29 +81,28 @@ def values_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_run_parser(subparsers, name: str | None = None) -> None:
-    """The ``run`` parser; for a known experiment ``name`` its own settings only, each with
-    its description and its quick and paper values."""
+def add_run_arguments(parser: Parser, name: str | None = None) -> None:
+    """The ``run`` arguments; for a known experiment ``name`` its own settings only, each with
+    its description and its quick and paper values (only that experiment's module is imported)."""
     from .claims import format_setting
-    from .experiments import EXPERIMENTS
+    from .experiments import EXPERIMENTS, SCALES
     from .experiments.executors import add_cluster_options
-    from .experiments.runner import SCALES
     from .experiments.settings_help import DESCRIPTIONS
 
     module = EXPERIMENTS.get(name)
-    about = f"{module.PAPER}: {module.TITLE}" if module else None
-    parser = subparsers.add_parser("run", help="run one experiment of the paper (CSV, PNG, JSON)", description=about)
+    parser.description = f"{module.PAPER}: {module.TITLE}" if module else None
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_cluster_options(parser)
     add_force_argument(parser)
-    settings = sorted({key for m in EXPERIMENTS.values() for scale in SCALES for key in m.SETTINGS[scale]})
     overrides = parser.add_argument_group(
         "settings", "override a setting (lists comma-separated; states 'ax,ay,bx,by' separated by ';')"
     )
-    for key in settings:  # another experiment's setting stays accepted, so the runner can name the right ones
+    for key in sorted(
+        DESCRIPTIONS
+    ):  # every experiment's settings; another's stays accepted, so the runner can name the right ones
         if module is None:
             text = None
         elif key in module.SETTINGS["quick"]:
@@ -150,11 +149,10 @@ def verdict_counts(claims: list[dict]) -> str:
     return ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in VERDICTS)
 
 
-def add_reproduce_parser(subparsers) -> None:
+def add_reproduce_arguments(parser: Parser) -> None:
+    from .experiments import SCALES
     from .experiments.executors import add_cluster_options
-    from .experiments.runner import SCALES
 
-    parser = subparsers.add_parser("reproduce", help="run every experiment and write an index page")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--images", help="image source for every experiment (default: each experiment's own)")
@@ -205,16 +203,30 @@ def reproduce_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser(experiment: str | None = None) -> Parser:
-    """The command line; ``experiment`` narrows ``run``'s settings to that experiment's."""
+COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
+    "values": ("exact optimal and greedy values of every state (CSV)", add_values_arguments),
+    "run": ("run one experiment of the paper (CSV, PNG, JSON)", add_run_arguments),
+    "reproduce": ("run every experiment and write an index page", add_reproduce_arguments),
+    "represent": (REPRESENT_HELP, add_represent_arguments),
+    "images": (IMAGES_HELP, add_images_arguments),
+}
+"""Sub-command -> (one-line help, function adding its arguments)."""
+
+
+def build_parser(argv: Sequence[str] | None = None) -> Parser:
+    """The command line. Given ``argv``, only the sub-command it names gets its arguments (so
+    that a command imports only what it uses) and ``run NAME`` only NAME's settings; without
+    ``argv``, every sub-command gets all of its arguments."""
     parser = Parser(prog="natural-control", description=__doc__)
     parser.add_argument("--version", action="version", version=f"natural-control {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    add_values_parser(subparsers)
-    add_run_parser(subparsers, experiment)
-    add_reproduce_parser(subparsers)
-    add_represent_parser(subparsers)
-    add_images_parser(subparsers)
+    chosen = argv[0] if argv else None
+    for command, (summary, add_arguments) in COMMANDS.items():
+        if command == "run" and chosen == "run" and len(argv) > 1:
+            add_arguments = partial(add_run_arguments, name=argv[1])
+        sub = subparsers.add_parser(command, help=summary)
+        if argv is None or command == chosen:
+            add_arguments(sub)
     return parser
 
 
@@ -233,7 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, terminate)
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
-        args = build_parser(argv[1] if len(argv) > 1 and argv[0] == "run" else None).parse_args(argv)
+        args = build_parser(argv).parse_args(argv)
         return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)

@@ -7,12 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cache import Cache
 from .errors import InputError, echo
 from .files import replace, reserved_memmap, temporary_path, writable_path
-from .images import load_source
-from .representations import EXTRACTIONS, REPRESENTATIONS, design_matrix, design_needs, get_representation
-from .representations.sparsity import sparsity
 from .resources import Needs, forced
 from .results import write_manifest
 
@@ -34,13 +30,15 @@ def add_force_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+REPRESENT_HELP = "write the design matrix of a representation as .npy"
+IMAGES_HELP = "list what an image source holds"
+
+
+def add_represent_arguments(p: argparse.ArgumentParser) -> None:
     """``represent``: write the design matrix (one row per state, in state order) as ``.npy``."""
-    p = subparsers.add_parser(
-        "represent",
-        help="write the design matrix of a representation as .npy",
-        description="Write the design matrix (one row per state, in state order) as a .npy file.",
-    )
+    from .representations import EXTRACTIONS, REPRESENTATIONS  # the representations import scikit-learn
+
+    p.description = "Write the design matrix (one row per state, in state order) as a .npy file."
     add_images_argument(p)
     p.add_argument(
         "--representation", required=True, choices=REPRESENTATIONS, metavar="NAME", help=", ".join(REPRESENTATIONS)
@@ -63,27 +61,26 @@ def add_represent_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     p.add_argument("--out", required=True, metavar="FILE.npy", help="output file")
     add_force_argument(p)
     p.set_defaults(func=run_represent)
-    return p
 
 
-def add_images_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def add_images_arguments(p: argparse.ArgumentParser) -> None:
     """``images [SRC]``: list a source's images, sizes, patch cells and largest state counts."""
-    p = subparsers.add_parser(
-        "images",
-        help="list what an image source holds",
-        description="List a source's images, their sizes, patch cells and the largest state count per patch size.",
-    )
+    p.description = "List a source's images, their sizes, patch cells and the largest state count per patch size."
     p.add_argument("source", nargs="?", default=None, metavar="SRC", help="image source (default: builtin)")
     add_images_argument(p)
     p.add_argument(
         "--patch", type=int, nargs="+", default=[19, 20], metavar="A", help="patch sides to report (default 19 20)"
     )
     p.set_defaults(func=run_images)
-    return p
 
 
 def run_represent(args: argparse.Namespace) -> int:
     """Handler of ``represent``: the matrix is written straight into the output file."""
+    from .cache import Cache
+    from .images import load_source
+    from .representations import design_matrix, design_needs, get_representation
+    from .representations.sparsity import sparsity
+
     if Path(args.out).suffix != ".npy":
         raise InputError(f"--out must name a .npy file, not {echo(args.out)}.")
     out = writable_path(args.out)
@@ -156,6 +153,8 @@ def run_represent(args: argparse.Namespace) -> int:
 
 def run_images(args: argparse.Namespace) -> int:
     """Handler of ``images``: one line per image, then the source's totals."""
+    from .images import load_source
+
     spec = args.source if args.source is not None else args.images
     source = load_source(spec)
     for a in args.patch:

@@ -2,11 +2,6 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
 STYLE = {
     "font.size": 11,
     "axes.titlesize": 12,
@@ -24,6 +19,11 @@ FITTED = {"color": "black", "marker": "x", "markersize": 5, "linestyle": "none",
 
 def figure(ncols: int = 1, width: float = 5.5, height: float = 4.0):
     """A new figure with ``ncols`` axes in the package style; returns (figure, list of axes)."""
+    import matplotlib  # imported when a figure is made, so that running or listing experiments starts fast
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False, layout="constrained")
     return fig, list(axes.ravel())

@@ -5,8 +5,10 @@ from __future__ import annotations
 import contextvars
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
-from tqdm.auto import tqdm
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 _SHOWN = contextvars.ContextVar("natural_control_progress", default=True)
 
@@ -26,6 +28,8 @@ def bar(
 ) -> tqdm:
     """A tqdm bar saying what it is doing (``initial`` of ``total`` done before), hidden when
     progress is switched off."""
+    from tqdm.auto import tqdm  # imported when a bar opens: tqdm.auto takes longer to import than NumPy
+
     return tqdm(
         iterable,
         total=total,

@@ -32,11 +32,18 @@ def format_value(value: Any) -> Any:
 STATE_COLUMNS = ["ax", "ay", "bx", "by"]
 
 
+def state_columns(task, **columns: Any) -> dict[str, list]:
+    """Columns ``ax,ay,bx,by`` then ``columns`` (one value per state each, in state order), as
+    lists of plain Python numbers."""
+    values = {"ax": task.a[:, 0], "ay": task.a[:, 1], "bx": task.b[:, 0], "by": task.b[:, 1], **columns}
+    return {key: np.asarray(value).tolist() for key, value in values.items()}
+
+
 def state_rows(task, **columns: Any) -> list[dict]:
     """One row per state of ``task`` in state order: ``ax,ay,bx,by`` then ``columns`` (one
     value per state each), as plain Python numbers."""
-    values = {"ax": task.a[:, 0], "ay": task.a[:, 1], "bx": task.b[:, 0], "by": task.b[:, 1], **columns}
-    return [dict(zip(values, row)) for row in zip(*(np.asarray(v).tolist() for v in values.values()))]
+    values = state_columns(task, **columns)
+    return [dict(zip(values, row)) for row in zip(*values.values())]
 
 
 def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> None:
@@ -47,6 +54,19 @@ def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], column
         writer.writeheader()
         for row in rows:
             writer.writerow({key: format_value(row[key]) for key in columns})
+
+    atomic_write(path, write)
+
+
+def write_columns(path: str | os.PathLike, columns: Mapping[str, Sequence[Any]]) -> None:
+    """Write equal-length ``columns`` (name -> values): the bytes :func:`write_csv` writes for
+    the same rows, without a dict per row."""
+    cells = [map(format_value, values) for values in columns.values()]
+
+    def write(file: io.StringIO) -> None:
+        writer = csv.writer(file)
+        writer.writerow(columns)
+        writer.writerows(zip(*cells))
 
     atomic_write(path, write)
 

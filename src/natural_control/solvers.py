@@ -10,8 +10,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import identity
-from scipy.sparse.linalg import spsolve
 
 from .errors import InputError, check_integer, echo
 from .resources import Needs, value_tables
@@ -40,10 +38,16 @@ def validate_horizon(horizon: int) -> None:
 
 
 def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First minimiser over controls of ``scores`` (n, 3) and its value; DEAD where all are inf."""
-    controls = np.argmin(scores, axis=1)
-    best = scores[np.arange(len(scores)), controls]
-    return np.where(np.isinf(best) & (best > 0), DEAD, controls), best
+    """First minimiser over controls of ``scores`` (n, 3) and its value; DEAD where all are inf.
+
+    Three whole-column comparisons (``argmin`` over rows of three runs a loop per state)."""
+    first, second, third = scores.T
+    best = np.minimum(first, second)
+    np.minimum(best, third, out=best)
+    controls = np.where(second == best, 1, 2)
+    controls[first == best] = 0
+    controls[best == np.inf] = DEAD
+    return controls, best
 
 
 def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
@@ -56,7 +60,7 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     controls = np.empty((horizon, task.n_states), dtype=np.int8)
     for k in range(horizon - 1, -1, -1):
         controls[k], best = choose(task.expected_next(values[k + 1]))
-        values[k] = task.cost + best
+        np.add(task.cost, best, out=values[k])
     return DynamicProgram(values, controls)
 
 
@@ -107,8 +111,8 @@ def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndar
     for k in range(horizon - 1, -1, -1):
         if k == horizon - 1 or not np.array_equal(table[k], table[k + 1]):
             transitions, offset = task.policy_operator(np.maximum(table[k], 0))
-        step = offset + transitions @ values[k + 1]
-        values[k] = np.where(table[k] == DEAD, np.inf, task.cost + step)
+            fixed = np.where(table[k] == DEAD, np.inf, task.cost + offset)  # the period's cost, inf where dead
+        np.add(fixed, transitions @ values[k + 1], out=values[k])
     return values
 
 
@@ -118,6 +122,9 @@ def evaluate_discounted(task: TrackingTask, controls: np.ndarray, alpha: float) 
     Leaving-D mass is dropped under reference semantics. Under constrained semantics a state
     whose policy can leave D, is DEAD, or reaches such a state has value inf.
     """
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve  # only this solver needs it; it takes as long to import as scipy.sparse
+
     if not 0.0 < alpha < 1.0:
         raise InputError(f"the discount factor alpha must lie in (0, 1), got {alpha}.")
     controls = np.asarray(controls)

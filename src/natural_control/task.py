@@ -176,7 +176,7 @@ class TrackingTask:
 
     @cached_property
     def _control_operator(self) -> tuple:
-        """Operator and offsets that give ``expected_next`` (the DP and FVI rule)."""
+        """Operator and offsets (3 controls, n) that give ``expected_next`` (the DP and FVI rule)."""
         inside = self.exists[:, None, :] & ~self.leaves
         if self.boundary == "constrained":
             offset = np.where(self.allowed, 0.0, np.inf)
@@ -186,7 +186,7 @@ class TrackingTask:
             last_leave = np.where(self.leaves, j, -1).max(axis=2)
             inside &= j[None, None, :] > last_leave[:, :, None]
             offset = np.where(last_leave >= 0, OUTSIDE_PENALTY, 0.0)
-        return self._operator(np.where(inside, self.probabilities[:, None, :], 0.0)), offset
+        return self._operator(np.where(inside, self.probabilities[:, None, :], 0.0)), np.ascontiguousarray(offset.T)
 
     @cached_property
     def _evaluation_operator(self) -> tuple:
@@ -200,10 +200,12 @@ class TrackingTask:
 
         Reference: successors are added in ``T`` order and one outside ``D`` REPLACES the running
         sum by ``OUTSIDE_PENALTY`` (later ones keep adding). Constrained: a control that can leave
-        ``D`` gets ``inf``. Returns shape (n, 3 controls).
+        ``D`` gets ``inf``. Returns shape (n, 3 controls), a view of a (3, n) array whose rows are the controls.
         """
         operator, offset = self._control_operator
-        return offset + (operator @ np.asarray(values, dtype=float)).reshape(3, -1).T
+        scores = (operator @ np.asarray(values, dtype=float)).reshape(3, -1)
+        scores += offset
+        return scores.T
 
     def policy_operator(self, controls: np.ndarray) -> tuple:
         """Sparse ``P_mu`` (n x n) and offsets (n,) for one control per state (policy evaluation).

@@ -15,10 +15,7 @@ outputs. ``dask.distributed`` is imported only when a cluster is asked for
 
 from __future__ import annotations
 
-import asyncio
 import importlib
-import logging
-import socket
 import time
 from collections.abc import Iterator
 from contextlib import nullcontext
@@ -118,6 +115,8 @@ class DaskExecutor:
         """The client, connecting (or starting the local cluster) on first use."""
         if self.client is not None:
             return self.client
+        import logging  # this and asyncio, socket below: only a cluster needs them (the command line starts faster)
+
         if self.scheduler is not None:
             self.client = self.distributed.Client(self.scheduler, timeout=CONNECT_SECONDS, set_as_default=False)
         else:
@@ -137,6 +136,9 @@ class DaskExecutor:
         """One line (InputError) unless a Dask scheduler answers at ``self.scheduler`` within
         CONNECT_SECONDS; a refused connection is retried for REFUSED_SECONDS only (a scheduler
         that is starting up). A failed ``Client`` would take longer to give up and clean up."""
+        import asyncio
+        import socket
+
         from distributed.comm.addressing import get_address_host_port, parse_address
         from distributed.core import rpc
 

@@ -29,9 +29,8 @@ from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, 
 from ..progress import shown
 from ..resources import forced
 from ..results import save_figure, write_csv, write_manifest
+from . import SCALES
 from .executors import DaskExecutor, SerialExecutor
-
-SCALES = ("quick", "paper")
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:

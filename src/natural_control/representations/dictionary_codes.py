@@ -21,8 +21,6 @@ import math
 import warnings
 
 import numpy as np
-from sklearn.decomposition import sparse_encode
-from sklearn.exceptions import ConvergenceWarning
 
 from ..errors import InputError
 from ..images import CODE_SIZE
@@ -30,6 +28,13 @@ from .base import OvercompleteCode, code_patches, crop_to_codes, output_array, p
 from .gabor import gabor_dictionary
 
 _CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
+
+
+def sparse_encode(x: np.ndarray, d: np.ndarray, **options) -> np.ndarray:
+    """scikit-learn's ``sparse_encode``, imported at the first code (scikit-learn takes about a second to import)."""
+    from sklearn.decomposition import sparse_encode
+
+    return sparse_encode(x, d, **options)
 
 
 class _GaborSparseCode(OvercompleteCode):
@@ -56,6 +61,8 @@ class _GaborSparseCode(OvercompleteCode):
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Codes of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, K side^2)``."""
+        from sklearn.exceptions import ConvergenceWarning
+
         self.check()
         patches = np.asarray(patches, dtype=np.float64)
         side = math.isqrt(patches.shape[1])
