@@ -203,12 +203,36 @@ def reproduce_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_experiments_arguments(parser: Parser) -> None:
+    parser.description = (
+        "One row per experiment: its paper figure, what it measures, and its time, peak memory and disk "
+        "at quick scale (measured by benchmarks/bench_experiments.py) and at paper scale (~ estimates); "
+        "then what quick scale leaves out."
+    )
+    parser.add_argument("--markdown", action="store_true", help="print Markdown (the README's table)")
+    parser.set_defaults(func=experiments_command)
+
+
+def experiments_command(args: argparse.Namespace) -> int:
+    from .experiments import EXPERIMENTS
+    from .experiments.catalog import format_table, leaves_out, load_measured, machine_line, rows
+
+    measured = load_measured()
+    print(f"{machine_line(measured)}\n")
+    print(format_table(rows(measured), markdown=args.markdown))
+    print("\nWhat quick leaves out:\n")
+    for name, module in EXPERIMENTS.items():
+        print(f"- {name}: {leaves_out(module) or 'nothing (quick is paper scale)'}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "values": ("exact optimal and greedy values of every state (CSV)", add_values_arguments),
     "run": ("run one experiment of the paper (CSV, PNG, JSON)", add_run_arguments),
     "reproduce": ("run every experiment and write an index page", add_reproduce_arguments),
     "represent": (REPRESENT_HELP, add_represent_arguments),
     "images": (IMAGES_HELP, add_images_arguments),
+    "experiments": ("list the experiments: paper figure, time, memory and disk per scale", add_experiments_arguments),
 }
 """Sub-command -> (one-line help, function adding its arguments)."""
 

@@ -29,6 +29,7 @@ WORK_BYTES = 1 << 27
 """Working buffers of fixed size (converted blocks, chunks of codes)."""
 
 _FORCED = contextvars.ContextVar("natural_control_forced", default=False)
+_ESTIMATES: contextvars.ContextVar[list | None] = contextvars.ContextVar("natural_control_estimates", default=None)
 
 
 @contextmanager
@@ -39,6 +40,18 @@ def forced(flag: bool = True) -> Iterator[None]:
         yield
     finally:
         _FORCED.reset(token)
+
+
+@contextmanager
+def estimating() -> Iterator[list[Needs]]:
+    """Inside this block nothing is refused: every request checked is appended to the list
+    yielded, so that validating a run's settings gives its estimates without running it."""
+    seen: list[Needs] = []
+    token = _ESTIMATES.set(seen)
+    try:
+        yield seen
+    finally:
+        _ESTIMATES.reset(token)
 
 
 def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
@@ -69,6 +82,10 @@ class Needs:
 
     def check(self, what: str) -> None:
         """InputError naming the estimate and what is free, if memory or a disk falls short."""
+        seen = _ESTIMATES.get()
+        if seen is not None:
+            seen.append(self)
+            return
         if _FORCED.get():
             return
         free = available_memory()

@@ -1,0 +1,147 @@
+"""What each experiment measures and what it costs, for ``natural-control experiments``.
+
+Quick scale: the wall time, peak memory (resident set) and disk written that
+``benchmarks/bench_experiments.py`` measured on one machine, read from ``measured.json``
+(``$NATURAL_CONTROL_MEASURED`` names another file). Paper scale, estimated: memory and disk are
+the package's own estimates (those ``run`` refuses requests by), which the benchmark collected
+by validating the paper settings; the time is the quick time scaled by the ratio of the
+dominant cost, ``sum over units of states x horizon x features`` (features: those of the unit's
+representation; 1 for the exact solvers), so it leaves out image preparation and the growth of
+LSQR iterations with the number of states.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from ..claims import format_setting
+from ..resources import Needs, estimating, human
+from ..task import n_states_for_radius
+from . import EXPERIMENTS, SCALES
+
+MEASURED = Path(__file__).with_name("measured.json")
+COLUMNS = (
+    "experiment",
+    "paper",
+    "measures",
+    "quick time",
+    "quick memory",
+    "quick disk",
+    "paper time",
+    "paper memory",
+    "paper disk",
+)
+
+
+def measured_path() -> Path:
+    """The measurements file: ``$NATURAL_CONTROL_MEASURED`` or the one shipped with the package."""
+    return Path(os.environ.get("NATURAL_CONTROL_MEASURED") or MEASURED)
+
+
+def load_measured() -> dict[str, Any]:
+    """The benchmark's measurements (``machine`` and ``experiments``); empty where there are none."""
+    try:
+        return json.loads(measured_path().read_text())
+    except FileNotFoundError:
+        return {"machine": {}, "experiments": {}}
+
+
+def work(module: ModuleType, scale: str) -> float:
+    """The dominant cost of a run at ``scale``: ``sum over units of states x horizon x features``."""
+    from ..representations import get_representation
+
+    settings = module.SETTINGS[scale]
+    total = 0.0
+    for unit in module.units(settings):
+        merged = {**settings, **unit}
+        states = merged.get("states")
+        if not isinstance(states, int):
+            states = n_states_for_radius(merged["radius"])
+        name = merged.get("representation")
+        features = 1
+        if isinstance(name, str) and merged.get("fitted", True) and name != "pixels":
+            features = (get_representation(name).scale * merged.get("patch", 19)) ** 2
+        total += states * merged.get("horizon", 1) * features
+    return total
+
+
+def estimate(module: ModuleType, scale: str) -> Needs:
+    """The package's estimate for the settings at ``scale``: the largest memory of any request
+    validated, and the disk of all of them."""
+    with estimating() as seen:
+        module.validate(dict(module.SETTINGS[scale]))
+    total = sum(seen, Needs())
+    return Needs(max((needs.memory for needs in seen), default=0), total.disk)
+
+
+def leaves_out(module: ModuleType) -> str:
+    """The settings quick scale changes, with their paper values; empty if it changes none."""
+    quick, paper = (module.SETTINGS[scale] for scale in SCALES)
+    return "; ".join(
+        f"{key.replace('_', '-')} {format_setting(quick[key], key)} (paper {format_setting(paper[key], key)})"
+        for key in paper
+        if quick.get(key) != paper[key]
+    )
+
+
+def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
+    """One row per experiment (COLUMNS), its numbers from ``measured`` (default: the file's)."""
+    measured = load_measured() if measured is None else measured
+    table = []
+    for name, module in EXPERIMENTS.items():
+        entry = measured.get("experiments", {}).get(name, {})
+        row = {"experiment": name, "paper": module.PAPER, "measures": module.TITLE}
+        if "needs" in entry or not entry:
+            missing = f"needs [{entry['needs']}]" if "needs" in entry else "not measured"
+            row.update(dict.fromkeys(("quick time", "quick memory", "quick disk", "paper time"), missing))
+        else:
+            ratio = work(module, "paper") / work(module, "quick")
+            row["quick time"] = duration(entry["seconds"])
+            row["quick memory"] = human(entry["peak_rss_bytes"])
+            row["quick disk"] = human(entry["disk_bytes"])
+            row["paper time"] = f"~{duration(entry['seconds'] * ratio)}"
+        est = entry.get("estimates")
+        if est and "peak_rss_bytes" in entry:  # the quick run's peak, plus what the estimates add at paper scale
+            memory = max(entry["peak_rss_bytes"] + est["paper"]["memory_bytes"] - est["quick"]["memory_bytes"], 0)
+            disk = max(entry["disk_bytes"] + est["paper"]["disk_bytes"] - est["quick"]["disk_bytes"], 0)
+        elif est:
+            memory, disk = est["paper"]["memory_bytes"], est["paper"]["disk_bytes"]
+        row["paper memory"] = f"~{human(memory)}" if est else "not estimated"
+        row["paper disk"] = f"~{human(disk)}" if est else "not estimated"
+        table.append(row)
+    return table
+
+
+def duration(seconds: float) -> str:
+    """Seconds as '4.2 s', '12 min' or '3.5 h'."""
+    for unit, size in (("h", 3600), ("min", 60)):
+        if seconds >= 2 * size:
+            value = seconds / size
+            return f"{value:.2g} {unit}" if value < 10 else f"{value:.0f} {unit}"
+    return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
+
+
+def machine_line(measured: dict[str, Any]) -> str:
+    """Where and when the quick numbers were measured."""
+    machine = measured.get("machine", {})
+    if not machine:
+        return "quick scale: not measured yet (run benchmarks/bench_experiments.py)"
+    memory = human(machine["memory_bytes"])
+    return (
+        f"quick scale measured on {machine['cores']} cores, {memory} of memory, {machine['date']} "
+        f"(natural-control {machine['version']}); paper scale: ~ estimates"
+    )
+
+
+def format_table(table: list[dict[str, str]], markdown: bool = False) -> str:
+    """The rows as a Markdown table or as aligned plain text."""
+    if markdown:
+        lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+        return "\n".join([*lines, *("| " + " | ".join(row[c] for c in COLUMNS) + " |" for row in table)])
+    widths = {c: max(len(c), *(len(row[c]) for row in table)) for c in COLUMNS}
+    lines = ["  ".join(c.ljust(widths[c]) for c in COLUMNS).rstrip()]
+    return "\n".join([*lines, *("  ".join(row[c].ljust(widths[c]) for c in COLUMNS).rstrip() for row in table)])

@@ -1,0 +1,75 @@
+"""``natural-control experiments``: every experiment with its figure, its numbers from the benchmark's JSON."""
+
+import json
+
+import pytest
+
+from natural_control.cli import main
+from natural_control.experiments import EXPERIMENTS
+
+
+def table(capsys, *args) -> dict[str, str]:
+    """The command's output: experiment name -> its row."""
+    assert main(["experiments", *args]) == 0
+    out = capsys.readouterr().out
+    return {line.split()[0]: line for line in out.splitlines() if line.split() and line.split()[0] in EXPERIMENTS}
+
+
+def test_every_registered_experiment_is_listed_with_its_paper_figure(capsys):
+    rows = table(capsys)
+    assert set(rows) == set(EXPERIMENTS)
+    for name, module in EXPERIMENTS.items():
+        assert module.PAPER in rows[name] and module.TITLE in rows[name]
+
+
+def measurements(seconds: float, rss: int) -> dict:
+    entry = {
+        "seconds": seconds,
+        "peak_rss_bytes": rss,
+        "disk_bytes": 5_000_000,
+        "estimates": {scale: {"memory_bytes": 1000, "disk_bytes": 0} for scale in ("quick", "paper")},
+    }
+    machine = {"cores": 3, "memory_bytes": 8 * 10**9, "date": "2000-01-02", "version": "9.9"}
+    return {"machine": machine, "experiments": {"horizon": entry, "deep-baseline": {"needs": "deep"}}}
+
+
+def test_the_numbers_are_those_of_the_measurements_file(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "measured.json"
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
+    path.write_text(json.dumps(measurements(1234.0, 7 * 10**9)))
+    rows = table(capsys)
+    assert "21 min" in rows["horizon"] and "7 GB" in rows["horizon"] and "5 MB" in rows["horizon"]
+    assert "~21 min" in rows["horizon"]  # quick is paper scale: same work, same time
+    assert "needs [deep]" in rows["deep-baseline"] and "not measured" in rows["capacity"]
+    path.write_text(json.dumps(measurements(30.0, 2 * 10**8)))
+    rows = table(capsys)
+    assert "30 s" in rows["horizon"] and "200 MB" in rows["horizon"] and "21 min" not in rows["horizon"]
+
+
+def test_paper_time_scales_the_quick_time_by_the_dominant_cost(tmp_path, monkeypatch, capsys):
+    from natural_control.experiments.catalog import duration, work
+
+    data = measurements(10.0, 10**8)
+    data["experiments"]["capacity"] = data["experiments"].pop("horizon")
+    path = tmp_path / "measured.json"
+    path.write_text(json.dumps(data))
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
+    capacity = EXPERIMENTS["capacity"]
+    ratio = work(capacity, "paper") / work(capacity, "quick")
+    assert ratio > 100  # R up to 42 and sparse-x64 at paper scale
+    assert f"~{duration(10.0 * ratio)}" in table(capsys)["capacity"]
+
+
+def test_markdown_and_what_quick_leaves_out(capsys):
+    assert main(["experiments", "--markdown"]) == 0
+    out = capsys.readouterr().out
+    assert "| experiment | paper | measures |" in out
+    assert "- horizon: nothing (quick is paper scale)" in out
+    assert "- capacity: " in out and "radius 1, 2, 3, 4, 5, 7, 10, 11 (paper 1..42)" in out
+
+
+@pytest.mark.parametrize("args", [["--bogus"], ["extra"]])
+def test_bad_input_exits_2_with_one_line(capsys, args):
+    assert main(["experiments", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("natural-control: error:") and err.count("\n") == 1
