@@ -1,0 +1,94 @@
+"""Time, peak memory and disk of every experiment at quick scale, each run as a child process,
+written to ``src/natural_control/experiments/measured.json`` (what ``natural-control experiments``
+shows), with the package's own memory and disk estimates for the quick and paper settings.
+
+    python benchmarks/bench_experiments.py [--only NAME ...] [--out FILE]
+
+Each run is ``natural-control run NAME --scale quick --no-progress`` into a fresh folder with a
+fresh cache folder (``NATURAL_CONTROL_CACHE``), so it starts cold: the time is its wall time,
+the memory its peak resident set (``wait4``), the disk what it left in both folders. Results
+of experiments not named with ``--only`` are kept from the file. An experiment whose extra is
+not installed is recorded as needing it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from child import run_child_usage
+
+from natural_control import __version__
+from natural_control.experiments import EXPERIMENTS, SCALES
+from natural_control.experiments.catalog import MEASURED, estimate
+from natural_control.experiments.runner import missing_requirements
+from natural_control.resources import available_memory
+
+
+def folder_bytes(folder: Path) -> int:
+    return sum(path.stat().st_size for path in folder.rglob("*") if path.is_file())
+
+
+def measure(name: str) -> dict:
+    """One cold quick run of ``name`` in a child process."""
+    folder = Path(tempfile.mkdtemp(prefix=f"bench-{name}-"))
+    try:
+        command = [sys.executable, "-m", "natural_control.cli", "run", name, "--scale", "quick", "--no-progress"]
+        env = {**os.environ, "NATURAL_CONTROL_CACHE": str(folder / "cache")}
+        started = time.perf_counter()
+        usage = run_child_usage([*command, "--out", str(folder / "out")], env=env, stdout=open(os.devnull, "w"))
+        seconds = time.perf_counter() - started
+        return {
+            "seconds": round(seconds, 2),
+            "peak_rss_bytes": usage.ru_maxrss * 1024,
+            "disk_bytes": folder_bytes(folder),
+        }
+    finally:
+        shutil.rmtree(folder)
+
+
+def machine() -> dict:
+    with open("/proc/meminfo") as file:
+        total = next(int(line.split()[1]) * 1024 for line in file if line.startswith("MemTotal:"))
+    return {
+        "cores": os.cpu_count(),
+        "memory_bytes": total,
+        "available_memory_bytes": available_memory(),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "date": datetime.date.today().isoformat(),
+        "version": __version__,
+        "python": sys.version.split()[0],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=list(EXPERIMENTS), help="experiments to measure (default all)")
+    parser.add_argument("--out", type=Path, default=MEASURED, help=f"JSON file (default {MEASURED})")
+    args = parser.parse_args()
+    try:
+        results = json.loads(args.out.read_text())
+    except FileNotFoundError:
+        results = {"experiments": {}}
+    results["machine"] = machine()
+    for name in args.only or EXPERIMENTS:
+        module = EXPERIMENTS[name]
+        entry = {"needs": "deep"} if missing_requirements(module) else measure(name)
+        entry["estimates"] = {}
+        for scale in SCALES:
+            needs = estimate(module, scale)
+            entry["estimates"][scale] = {"memory_bytes": needs.memory, "disk_bytes": sum(needs.disk.values())}
+        results["experiments"][name] = entry
+        print(f"{name}: {entry}", flush=True)
+        args.out.write_text(json.dumps(results, indent=2) + "\n")  # after each, so an interrupted run keeps its results
+
+
+if __name__ == "__main__":
+    main()
