@@ -6,7 +6,7 @@ shows), with the package's own memory and disk estimates for the quick and paper
 
 Each run is ``natural-control run NAME --scale quick --no-progress`` into a fresh folder with a
 fresh cache folder (``NATURAL_CONTROL_CACHE``), so it starts cold: the time is its wall time,
-the memory its peak resident set (``wait4``), the disk what it left in both folders. Results
+the memory its peak resident set (GNU time), the disk what it left in both folders. Results
 of experiments not named with ``--only`` are kept from the file. An experiment whose extra is
 not installed is recorded as needing it.
 """
@@ -18,18 +18,23 @@ import datetime
 import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from child import run_child_usage
+from child import run_child
 
 from natural_control import __version__
 from natural_control.experiments import EXPERIMENTS, SCALES
 from natural_control.experiments.catalog import MEASURED, estimate
 from natural_control.experiments.runner import missing_requirements
 from natural_control.resources import available_memory
+
+TIME = ["/usr/bin/time", "-f", "%M", "-o"]
+"""GNU time writes its child's peak RSS in KB. It forks from a small process: Linux counts the
+RSS a child had before its exec, so a fork of this (larger) process would report this one's peak."""
 
 
 def folder_bytes(folder: Path) -> int:
@@ -40,16 +45,15 @@ def measure(name: str) -> dict:
     """One cold quick run of ``name`` in a child process."""
     folder = Path(tempfile.mkdtemp(prefix=f"bench-{name}-"))
     try:
-        command = [sys.executable, "-m", "natural_control.cli", "run", name, "--scale", "quick", "--no-progress"]
+        peak = folder / "peak-rss-kb"
+        command = [*TIME, str(peak), sys.executable, "-m", "natural_control.cli", "run", name, "--scale", "quick"]
         env = {**os.environ, "NATURAL_CONTROL_CACHE": str(folder / "cache")}
         started = time.perf_counter()
-        usage = run_child_usage([*command, "--out", str(folder / "out")], env=env, stdout=open(os.devnull, "w"))
+        run_child([*command, "--no-progress", "--out", str(folder / "out")], env=env, stdout=subprocess.DEVNULL)
         seconds = time.perf_counter() - started
-        return {
-            "seconds": round(seconds, 2),
-            "peak_rss_bytes": usage.ru_maxrss * 1024,
-            "disk_bytes": folder_bytes(folder),
-        }
+        rss = int(peak.read_text().split()[-1]) * 1024
+        peak.unlink()
+        return {"seconds": round(seconds, 2), "peak_rss_bytes": rss, "disk_bytes": folder_bytes(folder)}
     finally:
         shutil.rmtree(folder)
 
