@@ -105,13 +105,15 @@ def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
             row["quick disk"] = human(entry["disk_bytes"])
             row["paper time"] = f"~{duration(entry['seconds'] * ratio)}"
         est = entry.get("estimates")
+        if est and not est["paper"]["memory_bytes"]:  # the experiment checks no request: nothing to scale by
+            est = None
         if est and "peak_rss_bytes" in entry:  # the quick run's peak, plus what the estimates add at paper scale
             memory = max(entry["peak_rss_bytes"] + est["paper"]["memory_bytes"] - est["quick"]["memory_bytes"], 0)
             disk = max(entry["disk_bytes"] + est["paper"]["disk_bytes"] - est["quick"]["disk_bytes"], 0)
         elif est:
             memory, disk = est["paper"]["memory_bytes"], est["paper"]["disk_bytes"]
-        row["paper memory"] = f"~{human(memory)}" if est else "not estimated"
-        row["paper disk"] = f"~{human(disk)}" if est else "not estimated"
+        row["paper memory"] = f"~{human(memory)}" if est else "no estimate"
+        row["paper disk"] = f"~{human(disk)}" if est else "no estimate"
         table.append(row)
     return table
 
