@@ -158,7 +158,12 @@ def client_process(cluster: Localhost, out: Path, log: Path) -> subprocess.Popen
         cluster.address,
         *options(SLOW),
     ]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=open(log, "w"), env=ENV)
+    # SIGINT back to its default before exec: a test run started in the background inherits it
+    # ignored, and Python then installs no KeyboardInterrupt handler, so Ctrl-C would do nothing.
+    restore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)
+    return subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=open(log, "w"), env=ENV, preexec_fn=restore_sigint
+    )
 
 
 def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
