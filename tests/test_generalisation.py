@@ -10,6 +10,8 @@ from natural_control.experiments.fitted import FEASIBLE
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.task import TrackingTask
 
+from .plots import assert_one_legend_outside_the_axes
+
 SMALL = {"radius": "3", "horizon": "20", "representations": "sparse-x4,random-relu-x4"}
 
 
@@ -119,9 +121,5 @@ def test_plot_legend_sits_outside_every_axes():
         for subset in ("trained", "untrained")
     ]
     settings = {"radius": 7, "horizon": 100, "p": 0.4, "images": "builtin"}
-    fig = generalisation.plot(rows, settings)
-    fig.canvas.draw()
-    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
-    box = fig.legends[0].get_window_extent()
-    assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)
-    assert len(fig.legends[0].get_texts()) == 5  # 2 codes x 2 training sets, and greedy
+    labels = assert_one_legend_outside_the_axes(generalisation.plot(rows, settings))
+    assert len(labels) == 5  # 2 codes x 2 training sets, and greedy

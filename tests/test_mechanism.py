@@ -15,6 +15,8 @@ from natural_control.representations import LassoCode, OMPCode, RandomFeatures, 
 from natural_control.representations.base import code_patches
 from natural_control.representations.sparsity import sparsity
 
+from .plots import assert_one_legend_outside_the_axes
+
 CAMERA = load_source("builtin:camera")
 DEAD_LEAVES = load_source("dead-leaves:456:3")  # 24 x 24 cells of 19: 576 states
 D = 19 * 19
@@ -204,3 +206,22 @@ def test_unstorable_targets_skip_lsqr_and_storable_ones_run_it(monkeypatch):
     assert row["rank"] == D and row["residual_floor"] > 1e-6
     (row,) = mechanism.run_unit({**settings, "maxit": 3}, "sparse-x4", "mosaic", "builtin:camera", 27)
     assert runs == [1] and row["iterations"] == 3 and row["rank"] == 27 and row["residual_floor"] < 1e-12
+
+
+def test_plot_legend_sits_outside_every_axes():
+    """Eight codes' labels do not fit inside a panel without covering its curves."""
+    rows = [
+        {
+            "representation": name,
+            "extraction": extraction,
+            "states": n,
+            "rank": min(n, 361 if linear else n),
+            "stored": True,
+            "linear": linear,
+        }
+        for name, linear in (("raw", True), ("omp-x4", False))
+        for extraction in ("mosaic", "aligned")
+        for n in (363, 675)
+    ]
+    labels = assert_one_legend_outside_the_axes(mechanism.plot(rows, {"patch": 19, "extractions": ["mosaic"]}))
+    assert "omp-x4 (nonlinear)" in labels and "d = 361 pixels (aligned linear bound)" in labels

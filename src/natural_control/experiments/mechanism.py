@@ -42,7 +42,7 @@ from ..errors import InputError, check_integer
 from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
 from ..least_squares import check_solver
-from ..plotting import figure
+from ..plotting import figure, legend_outside
 from ..representations import EXTRACTIONS, LassoCode, design_matrix, get_representation
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
@@ -315,7 +315,7 @@ def plot(rows: list[dict], settings: dict):
         ax.set(
             xlabel="states n", ylabel="rank of the design matrix (values storable)", title=f"{extraction} extraction"
         )
-    axes[0].legend(fontsize=7, loc="upper left")
+    legend_outside(fig, axes[0], fontsize=8)
     fig.suptitle(
         f"{TITLE}\nfilled: LSQR stores all n values (relres <= {STORED_RELRES:g}); open: not stored; "
         f"on the diagonal FVI with all states trained is exact",
