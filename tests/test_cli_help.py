@@ -29,3 +29,16 @@ def test_run_help_describes_deep_baselines_seeds(capfd):
     text = " ".join(help_text(capfd, "run", "deep-baseline").split())
     assert "--seeds VALUE DQN seeds, one training run each" in text
     assert "(quick: 0, 1, 2; paper: 0..4)" in text
+
+
+def test_every_setting_of_every_experiment_is_described_and_accepted(capfd):
+    """``run`` builds its options from the descriptions alone (importing no experiment), so a
+    setting without one could not be overridden: ``run capacity --operator dense`` was refused."""
+    from natural_control.experiments import EXPERIMENTS
+    from natural_control.experiments.settings_help import DESCRIPTIONS
+
+    for name in EXPERIMENTS:
+        settings = EXPERIMENTS[name].SETTINGS
+        assert set(settings["quick"]) | set(settings["paper"]) <= set(DESCRIPTIONS), name
+    text = " ".join(help_text(capfd, "run", "capacity").split())
+    assert "--operator VALUE LSQR's design operator" in text

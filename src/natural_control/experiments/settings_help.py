@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 DESCRIPTIONS = {
-    "alpha": "discount factors alpha in (0, 1)",
+    "alpha": "discounted: discount factors alpha in (0, 1); mechanism, generalisation: the lasso-xK penalty (> 0)",
     "batch_size": "DQN minibatch size",
     "boundary": "leaving-D rules: reference (the paper's) or constrained",
     "buffer_size": "DQN replay buffer size",
@@ -12,7 +12,9 @@ DESCRIPTIONS = {
     "exact_radius": "radius of a sweep by dynamic programming alone (skipped when it equals radius)",
     "exploration_final_eps": "DQN final exploration rate",
     "exploration_fraction": "DQN share of training spent lowering exploration",
+    "extractions": "state feature extractions compared: mosaic and/or aligned",
     "extraction": "state features: mosaic (the paper's) or aligned",
+    "fractions": "shares of the states in the training set, each in (0, 1]",
     "fraction": "share of states in the partial training set",
     "fvi_representation": "representation of the fitted-VI comparison",
     "gamma": "DQN discount factor",
@@ -23,6 +25,8 @@ DESCRIPTIONS = {
     "learning_starts": "DQN steps before learning starts",
     "maxit": "most LSQR iterations per period",
     "net_arch": "DQN hidden layer sizes",
+    "nonzeros": "nonzeros k per code patch of the omp-xK codes",
+    "operator": "LSQR's design operator: dense, structured (linear codes, no matrix) or auto (the faster)",
     "optimal_start": "start state 'ax,ay,bx,by' of the optimal and fitted policies",
     "p": "target chain parameter(s) in [0, 1]",
     "patch": "state patch side A in pixels",
@@ -39,5 +43,6 @@ DESCRIPTIONS = {
     "target_update_interval": "DQN steps between target-network updates",
     "tol": "LSQR tolerance",
     "torch_threads": "PyTorch threads",
+    "training_sets": "kinds of training set: ordered (SPEC's) and/or random (seeded)",
     "train_freq": "DQN steps between updates",
 }
