@@ -156,3 +156,13 @@ def format_setting(value: Any, key: str = "") -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
+
+
+def setting_changes(settings: dict, paper: dict, label: str = "paper") -> str:
+    """The settings whose values differ from ``paper``'s, each with the paper value:
+    ``'radius 10 (paper 42); images builtin (paper dead-leaves:2844)'``; empty if none differ."""
+    return "; ".join(
+        f"{key.replace('_', '-')} {format_setting(value, key)} ({label} {format_setting(paper[key], key)})"
+        for key, value in settings.items()
+        if key in paper and paper[key] != value
+    )

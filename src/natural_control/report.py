@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import __version__
 from .claims import COLUMNS as CLAIM_COLUMNS
-from .claims import format_setting
+from .claims import format_setting, setting_changes
 from .files import atomic_write
 
 MAX_ROWS = 25
@@ -93,13 +93,9 @@ def reductions(manifests: list[dict]) -> list[str]:
     lines = []
     for m in manifests:
         paper = EXPERIMENTS[m["experiment"]].SETTINGS["paper"] if m["experiment"] in EXPERIMENTS else {}
-        diff = [
-            f"{k.replace('_', '-')} {format_setting(v, k)} (paper scale: {format_setting(paper[k], k)})"
-            for k, v in m["settings"].items()
-            if k in paper and paper[k] != v
-        ]
+        diff = setting_changes(m["settings"], paper, "paper scale:")
         if diff:
-            lines.append(f"<b>{html.escape(m['experiment'])}</b>: {html.escape('; '.join(diff))}")
+            lines.append(f"<b>{html.escape(m['experiment'])}</b>: {html.escape(diff)}")
     return lines
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ..claims import format_setting
+from ..claims import setting_changes
 from ..resources import Needs, estimating, human
 from ..task import n_states_for_radius
 from . import EXPERIMENTS, SCALES
@@ -81,11 +81,7 @@ def estimate(module: ModuleType, scale: str) -> Needs:
 def leaves_out(module: ModuleType) -> str:
     """The settings quick scale changes, with their paper values; empty if it changes none."""
     quick, paper = (module.SETTINGS[scale] for scale in SCALES)
-    return "; ".join(
-        f"{key.replace('_', '-')} {format_setting(quick[key], key)} (paper {format_setting(paper[key], key)})"
-        for key in paper
-        if quick.get(key) != paper[key]
-    )
+    return setting_changes(quick, paper)
 
 
 def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
