@@ -100,14 +100,13 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     overrides = parser.add_argument_group(
         "settings", "override a setting (lists comma-separated; states 'ax,ay,bx,by' separated by ';')"
     )
-    for key in sorted(
-        DESCRIPTIONS
-    ):  # every experiment's settings; another's stays accepted, so the runner can name the right ones
+    # Every experiment's settings: another experiment's stays accepted, so the runner can name the right ones.
+    for key in sorted(DESCRIPTIONS):
         if module is None:
             text = None
         elif key in module.SETTINGS["quick"]:
             values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES)
-            text = f"{DESCRIPTIONS.get(key, key)} ({values})".replace("%", "%%")
+            text = f"{DESCRIPTIONS[key]} ({values})".replace("%", "%%")
         else:
             text = argparse.SUPPRESS
         overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=text)

@@ -99,33 +99,15 @@ def run_represent(args: argparse.Namespace) -> int:
         source = load_source(args.images)
         shape = (args.states, (rep.scale * args.patch) ** 2)
         matrix_bytes = Needs(disk={out.parent: shape[0] * shape[1] * np.dtype(args.dtype).itemsize})
-        (
-            design_needs(
-                source,
-                rep,
-                args.states,
-                patch=args.patch,
-                extraction=args.extraction,
-                dtype=args.dtype,
-                cache=cache,
-                allocate=False,
-            )
-            + matrix_bytes
-        ).check(f"represent with {args.states} states")
+        options = {"patch": args.patch, "extraction": args.extraction, "dtype": args.dtype, "cache": cache}
+        (design_needs(source, rep, args.states, **options, allocate=False) + matrix_bytes).check(
+            f"represent with {args.states} states"
+        )
     tmp = temporary_path(out)
     try:
         matrix = reserved_memmap(tmp, args.dtype, shape)
         with forced():  # checked above, as a whole
-            design_matrix(
-                source,
-                rep,
-                args.states,
-                patch=args.patch,
-                extraction=args.extraction,
-                dtype=args.dtype,
-                cache=cache,
-                out=matrix,
-            )
+            design_matrix(source, rep, args.states, **options, out=matrix)
         matrix.flush()
         del matrix
         replace(tmp, out)
