@@ -11,7 +11,16 @@ from ..claims import Claim, at
 from ..results import STATE_COLUMNS, state_rows
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..task import TrackingTask
-from .fitted import COUNT_COLUMNS, EXTREME_COLUMNS, costs, count_table, extreme_table, plot_starts, validate  # noqa: F401
+from .fitted import (
+    COUNT_COLUMNS,
+    EXTREME_COLUMNS,
+    FIT_DEFAULTS,
+    costs,
+    count_table,
+    extreme_table,
+    plot_starts,
+    validate,  # noqa: F401 (the experiment's validate is fitted's)
+)
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"
@@ -20,13 +29,7 @@ COLUMNS = ["radius", *STATE_COLUMNS, "optimal", "greedy", "fitted"]
 _COMMON = {
     "horizon": 200,
     "p": 0.4,
-    "boundary": "reference",
-    "patch": 19,
-    "extraction": "mosaic",
-    "solver": "direct",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+    **FIT_DEFAULTS,
     "exact_radius": 42,
 }
 SETTINGS = {

@@ -101,6 +101,16 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
     return optimal, greedy, fit.policy_cost(task), fit
 
 
+FIT_DEFAULTS = {
+    "boundary": "reference",
+    "patch": 19,
+    "extraction": "mosaic",
+    "solver": "direct",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+}
+"""Settings every fitted-value-iteration experiment shares: the paper's network and its least-squares solve."""
 FITTED_RTOL = 1e-6
 """The fitted policy counts as optimal from a start when its cost is within this of the optimum."""
 COUNT_COLUMNS = [

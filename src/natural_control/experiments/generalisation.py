@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..fvi import check_fraction, partial_training_set
 from ..plotting import figure, legend_outside
 from ..task import TrackingTask, n_states_for_radius, validate_parameters
-from .fitted import FEASIBLE, check_units, costs
+from .fitted import FEASIBLE, FIT_DEFAULTS, check_units, costs
 from .mechanism import CODE_PARAMS, build_representation, check_code_params
 
 NAME = "generalisation"
@@ -45,13 +45,7 @@ _COMMON = {
     "training_sets": ["ordered", "random"],
     "fractions": [0.5, 0.6, 0.7, 0.78, 0.9, 1.0],
     "p": 0.4,
-    "boundary": "reference",
-    "patch": 19,
-    "extraction": "mosaic",
-    "solver": "direct",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+    **FIT_DEFAULTS,
     "dtype": "float64",
     "nonzeros": 36,
     "alpha": 0.02,

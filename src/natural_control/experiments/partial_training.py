@@ -8,7 +8,7 @@ from ..claims import Claim, at
 from ..fvi import partial_training_set
 from ..results import STATE_COLUMNS, state_rows
 from ..task import TrackingTask
-from .fitted import COUNT_COLUMNS, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
+from .fitted import COUNT_COLUMNS, FIT_DEFAULTS, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
 
 NAME = "partial-training"
 PAPER = "Figure 9"
@@ -18,15 +18,9 @@ _PAPER = {
     "radius": 10,
     "horizon": 400,
     "p": 0.4,
-    "boundary": "reference",
+    **FIT_DEFAULTS,
     "representation": "sparse-x4",
     "images": "builtin",
-    "patch": 19,
-    "extraction": "mosaic",
-    "solver": "direct",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
     "dtype": "float64",
     "fraction": 0.78,
 }

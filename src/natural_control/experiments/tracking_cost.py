@@ -9,7 +9,7 @@ from ..claims import Claim, state_label
 from ..errors import InputError
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from . import fitted
-from .fitted import costs
+from .fitted import FIT_DEFAULTS, costs
 
 NAME = "tracking-cost"
 PAPER = "Figure 7"
@@ -18,13 +18,7 @@ COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
 _COMMON = {
     "horizon": 30,
     "p": 0.75,
-    "boundary": "reference",
-    "patch": 19,
-    "extraction": "mosaic",
-    "solver": "direct",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+    **FIT_DEFAULTS,
     "dtype": "float64",
     "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
     "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
