@@ -4,22 +4,14 @@ from __future__ import annotations
 
 from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import COLUMNS, STORAGE_DEFAULTS, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "capacity"
 PAPER = "Figure 4, Table 1"
 TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
 _COMMON = {
     "patch": 19,
-    "horizon": 1,
-    "p": 0.0,
-    "boundary": "reference",
-    "extraction": "mosaic",
-    "solver": "lsqr",
-    "operator": "auto",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+    **STORAGE_DEFAULTS,
 }
 SETTINGS = {
     "quick": {

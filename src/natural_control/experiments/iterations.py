@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import COLUMNS, STORAGE_DEFAULTS, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "iterations"
 PAPER = "Figure 3"
@@ -12,15 +12,7 @@ TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
 _COMMON = {
     "representations": ["raw", "raw-x4", "whitened", "sparse-x4"],
     "patch": 20,
-    "horizon": 1,
-    "p": 0.0,
-    "boundary": "reference",
-    "extraction": "mosaic",
-    "solver": "lsqr",
-    "operator": "auto",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+    **STORAGE_DEFAULTS,
 }
 SETTINGS = {
     "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10]},

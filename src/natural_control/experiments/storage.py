@@ -15,6 +15,18 @@ from ..task import TrackingTask, n_states_for_radius, radius_for_states, validat
 from .fitted import check_units
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
+STORAGE_DEFAULTS = {
+    "horizon": 1,
+    "p": 0.0,
+    "boundary": "reference",
+    "extraction": "mosaic",
+    "solver": "lsqr",
+    "operator": "auto",
+    "tol": 1e-6,
+    "maxit": 50000,
+    "seed": 0,
+}
+"""Settings of every storage sweep (capacity, iterations): one period of LSQR fits from a zero cost-to-go."""
 STORED_RELRES = 1e-6
 
 
