@@ -2,21 +2,25 @@
 
 A representation with ``linear_code`` codes patches linearly, ``codes = inputs @ matrix``.
 With mosaic extraction its representation image is tiled by the codes of its
-``code_size`` (``c``) code patches, so a state's ``s A x s A`` feature block is cut from the
-codes of the few code patches its window touches ("pieces"). Along each axis a piece is
-identified by its shift ``m = j c - o`` (pixels; window offset ``o`` on the code grid, piece
-``j``): code row ``y`` of the piece is window row ``y + m s``. So for any ``r``::
+``code_size`` (``c``) code patches ("tiles"), so a state's ``s A x s A`` feature block is cut
+from the codes of the few tiles its window touches ("pieces"). A piece is identified by its
+shift ``(my, mx)``, the tile's origin minus the window's in pixels: code row ``y`` of the piece
+is window row ``y + my s``. So for any ``r``::
 
-    (Phi r)_i = sum over the pieces (my, mx) of state i of  inputs[tile] . (matrix @ R[my, mx])
+    (Phi r)_i = sum over the pieces (m, tile) of state i of  inputs[tile] . v[m],
+    v[m] = matrix @ R[m],
 
-where ``R[my, mx]`` is the ``s c x s c`` part of ``r`` (as an image, zero outside) that the
-piece covers. All ``R[my, mx]`` together make one GEMM with ``matrix``, whatever the state
-count; the rest is one small matrix-vector product per offset class (at most ``c^2``
-classes). ``Phi^T y`` is the transpose of the same steps. Aligned extraction is the case
-``c = A``: each state is one piece, the code of its own patch.
+where ``R[m]`` is the ``s c x s c`` part of ``r`` (as an image, zero outside) that a piece of
+shift ``m`` covers. Every ``v[m]`` at once is one FFT correlation (see
+:class:`StructuredDesign`), whatever the state count. The tiles fall into classes by their
+position on the state grid (at most ``A^2`` classes): the tiles of a class are used by their
+states through the same shifts, so ``Phi r`` is one small matrix product per class, reading
+each tile's inputs once, and a scatter-add into the states. ``Phi^T y`` is the transpose of
+the same steps. Aligned extraction is the case ``c = A``: each state is one piece, the code of
+its own patch.
 
-Memory: the inputs gathered per state and piece (``n * pieces * c^2`` floats) instead of
-``n * (s A)^2``.
+Memory: the tiles' inputs (about the image's pixels, ``c^2`` floats a tile) and the code
+matrices' spectra, instead of ``n * (s A)^2`` floats.
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from scipy import fft as sfft
+from scipy import sparse
 from scipy.sparse.linalg import LinearOperator
 
 from ..errors import InputError
@@ -33,12 +38,15 @@ from .base import code_patches
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
 
-FLOPS_PER_BYTE = 3.0
-"""``auto`` cost model: GEMM flops that cost as much as one byte of the dense matrix streamed."""
-INPUT_WEIGHT = 6.0
-"""``auto`` cost model: a byte of the gathered inputs costs this many dense bytes (it is read in
-up to ``c^2`` small products, not one long one). Both constants: fitted to
-``benchmarks/bench_structured.py`` at x64, R = 20 and 42, on this 2-core machine under load."""
+INPUT_WEIGHT = 3.0
+"""``auto`` cost model: a byte of the tiles' inputs costs this many bytes of the dense matrix
+streamed (it is read in many small products, not one long one)."""
+SPECTRUM_WEIGHT = 2.0
+"""``auto`` cost model: the same for a byte of a code matrix's spectrum."""
+OVERHEAD_BYTES = 32.0 * 2**20
+"""``auto`` cost model: a structured product's fixed work (FFTs, Python), in dense bytes. The
+three constants: fitted to ``benchmarks/bench_structured.py`` (sparse-x4, x16 and x64 at R = 6
+to 42) on this 2-core machine."""
 
 
 def check_operator(kind: str) -> None:
@@ -58,77 +66,131 @@ def supports_structured(representation: Any, extraction: str) -> bool:
 class StructuredDesign(LinearOperator):
     """``Phi`` (n states x (s A)^2 features, float64) as ``matvec``/``rmatvec``.
 
-    ``codes``: per distinct code matrix ``(K, (s c)^2)``, its groups ``(rows, inputs, combos)``:
-    the states of one offset class, their gathered inputs ``(n_k, pieces * K)`` and the
-    pieces' flat indices into the ``shifts x shifts`` grid. ``shifts``: the sorted piece
-    shifts in feature pixels (``m s``); ``tile``: ``s c``; ``window``: ``s A``.
+    ``codes``: per distinct code matrix ``(K, (s c)^2)``, its tile classes as padded arrays:
+    ``inputs (classes, tiles, K)`` (zero rows pad), ``states (classes, tiles, slots)`` (the
+    state each tile serves through each of its class's slots; ``n`` where none) and
+    ``combos (classes, slots)`` (each slot's shift, a flat index into the ``shifts x shifts``
+    grid; ``shifts^2`` where none). ``shifts``: the sorted piece shifts in pixels;
+    ``scale``, ``code``, ``patch``: ``s``, ``c`` and ``A``.
+
+    All pieces of ``r`` through a code matrix at once: feature ``(y s + a, x s + b)`` of a
+    block or window is sub-pixel phase ``(a, b)`` of its pixel ``(y, x)``, so a piece's
+    product is a sum over the ``s^2`` phases of a ``c x c`` correlation, over the pixel grid,
+    of the window's phase image with the matrix's. They are done by FFT, on a side ``L``
+    long enough that no shift wraps a piece onto the window.
     """
 
     def __init__(
         self,
-        codes: list[tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]],
+        codes: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
         shifts: np.ndarray,
-        tile: int,
-        window: int,
+        scale: int,
+        code: int,
+        patch: int,
         n_states: int,
     ) -> None:
-        super().__init__(np.float64, (n_states, window * window))
-        self.codes = codes
-        self.tile = tile
-        self.window = window
-        self._starts = shifts + tile  # piece origins in the window padded by one tile each side
+        super().__init__(np.float64, (n_states, (scale * patch) ** 2))
+        self.scale, self.code, self.patch = scale, code, patch
+        self.side = sfft.next_fast_len(max(patch - int(shifts[0]), int(shifts[-1]) + code), real=True)
+        self._at = np.ix_(shifts % self.side, shifts % self.side)
+        self.codes = [
+            (self._spectrum(matrix), inputs, states, self._collect(combos)) for matrix, inputs, states, combos in codes
+        ]
 
-    def _padded(self) -> np.ndarray:
-        side = self.window + 2 * self.tile
-        return np.zeros((side, side))
+    def _collect(self, combos: np.ndarray) -> tuple[np.ndarray, sparse.csr_array]:
+        """``combos`` and the 0/1 matrix that adds the slots of each shift (no-shift last)."""
+        p2 = len(self._at[0]) ** 2
+        flat = combos.ravel()
+        return combos, sparse.csr_array((np.ones(flat.size), (flat, np.arange(flat.size))), shape=(p2 + 1, flat.size))
+
+    def _phases(self, blocks: np.ndarray, side: int) -> np.ndarray:
+        """``(..., side s, side s)`` feature blocks as ``(..., s^2, side, side)`` phase images."""
+        s, lead = self.scale, blocks.shape[:-2]
+        split = blocks.reshape(*lead, side, s, side, s)
+        return np.moveaxis(split, (-3, -1), (-4, -3)).reshape(*lead, s * s, side, side)
+
+    def _spectrum(self, matrix: np.ndarray) -> np.ndarray:
+        """The code matrix's phase images transformed: ``(frequencies, K, s^2)`` complex."""
+        t = self.scale * self.code
+        spectrum = sfft.rfft2(self._phases(matrix.reshape(-1, t, t), self.code), s=(self.side, self.side))
+        return np.ascontiguousarray(spectrum.reshape(*spectrum.shape[:2], -1).transpose(2, 0, 1))
 
     def _matvec(self, r: np.ndarray) -> np.ndarray:
-        t, w, p = self.tile, self.window, len(self._starts)
-        padded = self._padded()
-        padded[t : t + w, t : t + w] = np.reshape(r, (w, w))
-        parts = sliding_window_view(padded, (t, t))[np.ix_(self._starts, self._starts)].reshape(p * p, t * t)
-        y = np.empty(self.shape[0])
-        for matrix, groups in self.codes:
-            v = parts @ matrix.T  # (pieces^2, K): every piece's part of r through the code matrix
-            for rows, inputs, combos in groups:
-                y[rows] = inputs @ v[combos].ravel()
+        a, L, n = self.patch, self.side, self.shape[0]
+        window = np.reshape(r, (self.scale * a, self.scale * a))
+        image = sfft.rfft2(self._phases(window, a), s=(L, L))
+        image = np.conj(image.reshape(len(image), -1).T[:, :, None])  # (frequencies, s^2, 1)
+        y = np.zeros(n)
+        for spectrum, inputs, states, (combos, _) in self.codes:
+            # conj(M) X = conj(M conj(X)): every piece of r through the code matrix, as (K, shifts^2)
+            pieces = np.conj(spectrum @ image)[:, :, 0].T.reshape(-1, L, L // 2 + 1)
+            v = sfft.irfft2(pieces, s=(L, L))[(slice(None), *self._at)].reshape(len(pieces), -1)
+            v = np.concatenate([v, np.zeros((len(v), 1))], axis=1)  # the no-shift slot
+            served = inputs @ v[:, combos].transpose(1, 0, 2)  # (classes, tiles, slots)
+            y += np.bincount(states.ravel(), served.ravel(), n + 1)[:n]
         return y
 
     def _rmatvec(self, y: np.ndarray) -> np.ndarray:
-        t, w, p = self.tile, self.window, len(self._starts)
-        y = np.ravel(y)
-        padded = self._padded()
-        rows_done = np.zeros((p, t, padded.shape[1]))
-        for matrix, groups in self.codes:
-            z = np.zeros((p * p, matrix.shape[0]))
-            for rows, inputs, combos in groups:
-                z[combos] += (y[rows] @ inputs).reshape(len(combos), -1)  # images add up per class
-            parts = (z @ matrix).reshape(p, p, t, t)
-            for j, start in enumerate(self._starts):  # columns first, then rows
-                rows_done[:, :, start : start + t] += parts[:, j]
-        for i, start in enumerate(self._starts):
-            padded[start : start + t] += rows_done[i]
-        return padded[t : t + w, t : t + w].ravel()
+        a, L, p = self.patch, self.side, len(self._at[0])
+        y = np.append(np.ravel(y), 0.0)
+        image = 0
+        for spectrum, inputs, states, (_, collect) in self.codes:
+            z = collect @ (y[states].transpose(0, 2, 1) @ inputs).reshape(collect.shape[1], -1)
+            grid = np.zeros((spectrum.shape[1], L, L))
+            grid[(slice(None), *self._at)] = z[:-1].T.reshape(-1, p, p)
+            pieces = sfft.rfft2(grid).reshape(len(grid), -1).T[:, None, :]  # (frequencies, 1, K)
+            image = image + (pieces @ spectrum)[:, 0, :]
+        phases = sfft.irfft2(image.T.reshape(-1, L, L // 2 + 1), s=(L, L))[:, :a, :a]
+        s = self.scale
+        return phases.reshape(s, s, a, a).transpose(2, 0, 3, 1).ravel()
 
     def dense_cost(self) -> float:
         """Bytes one dense product streams: the whole float64 design matrix."""
         return 8.0 * self.shape[0] * self.shape[1]
 
     def cost(self) -> float:
-        """One structured product in dense-byte equivalents: the gathered inputs streamed
-        (times :data:`INPUT_WEIGHT`), the piece grid written and read, and the GEMM flops
-        over :data:`FLOPS_PER_BYTE`."""
-        grid = (len(self._starts) * self.tile) ** 2
-        total = 0.0
-        for matrix, groups in self.codes:
-            total += INPUT_WEIGHT * 8.0 * sum(inputs.size for _, inputs, _ in groups) + 3 * 8.0 * grid
-            total += 2.0 * grid * matrix.shape[0] / FLOPS_PER_BYTE
-        return total
+        """One structured product in dense-byte equivalents: the tiles' inputs streamed
+        (times :data:`INPUT_WEIGHT`), the code matrices' spectra (times :data:`SPECTRUM_WEIGHT`)
+        and :data:`OVERHEAD_BYTES`."""
+        return OVERHEAD_BYTES + sum(
+            INPUT_WEIGHT * inputs.nbytes + SPECTRUM_WEIGHT * spectrum.nbytes for spectrum, inputs, _, _ in self.codes
+        )
 
 
-def _pieces(patch: int, code: int) -> list[np.ndarray]:
-    """Per offset ``o`` on the code grid, the shifts ``j c - o`` of the pieces its window covers."""
-    return [np.arange((o + patch - 1) // code + 1) * code - o for o in range(code)]
+def _axis_pieces(origins: np.ndarray, patch: int, code: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per window origin (pixels), the tiles its window covers along one axis and their
+    shifts (tile origin minus window origin), padded with tile -1 to the most any covers."""
+    first = origins // code
+    count = (origins + patch - 1) // code - first + 1
+    tiles = first[:, None] + np.arange(count.max())
+    return np.where(np.arange(count.max()) < count[:, None], tiles, -1), tiles * code - origins[:, None]
+
+
+def _pad(parts: list[np.ndarray], fill: float | int) -> np.ndarray:
+    """Arrays of equal rank stacked along a new first axis, each padded with ``fill`` to the largest shape."""
+    shape = np.max([q.shape for q in parts], axis=0)
+    out = np.full((len(parts), *shape), fill, dtype=parts[0].dtype)
+    for i, q in enumerate(parts):
+        out[(i, *(slice(k) for k in q.shape))] = q
+    return out
+
+
+def _classes(
+    inputs: np.ndarray, uses: np.ndarray, n_states: int, no_shift: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The padded ``inputs``, ``states`` and ``combos`` of :class:`StructuredDesign` from the
+    ``uses`` ``(state, tile, combo, class)`` of one code matrix's tiles."""
+    tiles, states, combos = [], [], []
+    for klass in np.unique(uses[:, 3]):
+        state, tile, combo = uses[uses[:, 3] == klass, :3].T
+        mine, row = np.unique(tile, return_inverse=True)
+        slots, col = np.unique(combo, return_inverse=True)
+        served = np.full((len(mine), len(slots)), n_states)
+        served[row, col] = state  # a tile serves each state through a different shift
+        tiles.append(inputs[mine])
+        states.append(served)
+        combos.append(slots)
+    return _pad(tiles, 0.0), _pad(states, n_states), _pad(combos, no_shift)
 
 
 def structured_design(
@@ -139,33 +201,40 @@ def structured_design(
         raise InputError(
             f"{representation!r} has no structured operator for extraction {extraction!r}; use operator 'dense'."
         )
-    s = representation.scale
+    n = len(cells)
     code = patch if extraction == "aligned" else representation.code_size
-    by_shift = _pieces(patch, code)
-    offsets = (cells[:, 1:] * patch) % code if extraction == "mosaic" else np.zeros((len(cells), 2), np.int64)
-    shifts = np.unique(np.concatenate([by_shift[o] for o in np.unique(offsets)]))
-    codes: dict[int, tuple[np.ndarray, list]] = {}  # keyed by the code matrix's identity
+    found: dict[int, list] = {}  # per code matrix (by identity): [matrix, inputs, uses (state, tile, my, mx, class)]
     for i, image in enumerate(source.images):
         sel = np.flatnonzero(cells[:, 0] == i)
         if sel.size == 0:
             continue
-        if extraction == "aligned":  # one "code patch" per state: its own, on a one-column grid
+        if extraction == "aligned":  # one tile per state: its own patch, on a one-column grid
             patches, grid = source.patches(cells[sel], patch), 1
-            top_left = np.column_stack([np.arange(sel.size), np.zeros(sel.size, np.int64)])
+            origins = np.column_stack([np.arange(sel.size), np.zeros(sel.size, np.int64)]) * patch
         else:
             side = image.usable_side - image.usable_side % code
             grid = side // code
             patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
-            top_left = cells[sel, 1:] * patch // code
+            origins = cells[sel, 1:] * patch
         inputs, matrix = representation.linear_code(patches)
-        groups = codes.setdefault(id(matrix), (matrix, []))[1]
-        klass = offsets[sel, 0] * code + offsets[sel, 1]
-        for k in np.unique(klass):
-            mine = np.flatnonzero(klass == k)
-            my, mx = by_shift[k // code], by_shift[k % code]
-            ty = top_left[mine, 0, None] + (my + k // code) // code
-            tx = top_left[mine, 1, None] + (mx + k % code) // code
-            tiles = ty[:, :, None] * grid + tx[:, None, :]
-            combos = (np.searchsorted(shifts, my)[:, None] * len(shifts) + np.searchsorted(shifts, mx)).ravel()
-            groups.append((sel[mine], inputs[tiles].reshape(len(mine), -1), combos))
-    return StructuredDesign(list(codes.values()), shifts * s, s * code, s * patch, len(cells))
+        (ty, my), (tx, mx) = (_axis_pieces(origins[:, k], patch, code) for k in (0, 1))
+        valid = (ty[:, :, None] >= 0) & (tx[:, None, :] >= 0)
+        entry = found.setdefault(id(matrix), [matrix, [], []])
+        columns = [
+            sel[:, None, None],
+            sum(len(q) for q in entry[1]) + ty[:, :, None] * grid + tx[:, None, :],
+            my[:, :, None],
+            mx[:, None, :],
+            (ty[:, :, None] * code % patch) * patch + tx[:, None, :] * code % patch,  # tile position on the state grid
+        ]
+        entry[1].append(inputs)
+        entry[2].append(np.stack([np.broadcast_to(c, valid.shape)[valid] for c in columns], axis=1))
+    shifts = np.unique(np.concatenate([q[:, 2:4] for _, _, parts in found.values() for q in parts]))
+    p = len(shifts)
+    codes = []
+    for matrix, inputs, parts in found.values():
+        uses = np.concatenate(parts)
+        combo = np.searchsorted(shifts, uses[:, 2]) * p + np.searchsorted(shifts, uses[:, 3])
+        uses = np.column_stack([uses[:, :2], combo, uses[:, 4]])
+        codes.append((matrix, *_classes(np.concatenate(inputs), uses, n, p * p)))
+    return StructuredDesign(codes, shifts, representation.scale, code, patch, n)
