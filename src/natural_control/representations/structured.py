@@ -38,12 +38,12 @@ from .base import code_patches
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
 
-INPUT_WEIGHT = 3.0
+INPUT_WEIGHT = 2.5
 """``auto`` cost model: a byte of the tiles' inputs costs this many bytes of the dense matrix
 streamed (it is read in many small products, not one long one)."""
 SPECTRUM_WEIGHT = 2.0
 """``auto`` cost model: the same for a byte of a code matrix's spectrum."""
-OVERHEAD_BYTES = 32.0 * 2**20
+OVERHEAD_BYTES = 48.0 * 2**20
 """``auto`` cost model: a structured product's fixed work (FFTs, Python), in dense bytes. The
 three constants: fitted to ``benchmarks/bench_structured.py`` (sparse-x4, x16 and x64 at R = 6
 to 42) on this 2-core machine."""
