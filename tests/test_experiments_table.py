@@ -73,3 +73,16 @@ def test_bad_input_exits_2_with_one_line(capsys, args):
     assert main(["experiments", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("natural-control: error:") and err.count("\n") == 1
+
+
+def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_path, monkeypatch):
+    from natural_control.experiments.catalog import estimate
+
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))
+    module = EXPERIMENTS["capacity"]
+    settings = {**module.SETTINGS["paper"], "images": ["dead-leaves:600"], "radius": [1, 2, 3]}
+    monkeypatch.setitem(module.SETTINGS, "paper", settings)
+    # one cached float64 representation image per code, (s * 600)^2 pixels, whatever the state count
+    side = 600 - 600 % 12
+    images = sum((s * side) ** 2 * 8 for s in (1, 2, 4, 8))
+    assert sum(estimate(module, "paper").disk.values()) == images
