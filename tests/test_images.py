@@ -1,12 +1,14 @@
 """Image sources, gray conversion, the patch bank and Proposition 1 (SPEC section 2)."""
 
+import hashlib
+
 import numpy as np
 import pytest
 import tifffile
 from PIL import Image
 
 from natural_control.errors import InputError
-from natural_control.images import BUILTIN_IMAGES, GrayImage, ImageSource, load_source, to_gray
+from natural_control.images import BUILTIN_IMAGES, GrayImage, ImageSource, dead_leaves, load_source, to_gray
 
 SPEC_WEIGHTS = np.array([0.2989, 0.5870, 0.1140])  # SPEC section 2, quoted to 4 digits
 
@@ -207,6 +209,22 @@ def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tm
     monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "100")
     with pytest.raises(InputError, match="more than the limit of 100"):
         load_source(_png(tmp_path / "small.png", np.zeros((20, 20), dtype=np.uint8)))
+
+
+# SHA-256 of the pixels of dead-leaves:2844:0 (the paper-scale source, whose results the README
+# reports) and dead-leaves:760:1 as natural-control 0.1.0 drew them (commit 1be4128): a faster
+# generator must draw the very same images, or results at paper scale stop being comparable.
+DEAD_LEAVES_DIGESTS = {
+    (2844, 0): "f0bf4be666ac98102cd0fcb402707d7f55360eda53db705de306268015a8a408",
+    (760, 1): "a990d97c0d1520ebb79db7208520d665b738c9d03a1107e0070025d1df064f4f",
+}
+
+
+@pytest.mark.parametrize("side,seed", DEAD_LEAVES_DIGESTS)
+def test_dead_leaves_draws_the_published_images(side, seed):
+    pixels = dead_leaves(side, seed)
+    assert pixels.dtype == np.float64 and pixels.shape == (side, side)
+    assert hashlib.sha256(pixels.tobytes()).hexdigest() == DEAD_LEAVES_DIGESTS[side, seed]
 
 
 def test_dead_leaves_too_large_for_memory_is_refused_before_drawing():

@@ -376,7 +376,7 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
             k = np.flatnonzero(half == h)
             if h > 16:
                 for j in k:  # few large leaves: one box each
-                    _cover(front, side, centres[j], radii[j], h, np.array([start + j]))
+                    _cover_one(front.reshape(side, side), centres[j], radii[j], h, start + j)
             else:
                 _cover(front, side, centres[k], radii[k], h, start + k)
         if front.max() < np.iinfo(np.int64).max:
@@ -401,6 +401,19 @@ def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray,
     hit &= (ys >= 0) & (ys < side) & (xs >= 0) & (xs < side)
     leaf = np.broadcast_to(np.reshape(index, (-1, 1, 1)), hit.shape)[hit]
     np.minimum.at(front, (np.broadcast_to(ys, hit.shape) * side + np.broadcast_to(xs, hit.shape))[hit], leaf)
+
+
+def _cover_one(front: np.ndarray, centre: np.ndarray, radius: float, h: int, index: int) -> None:
+    """:func:`_cover` for one leaf, its box cut to the image first (the same pixels, tested alike)."""
+    side = front.shape[0]
+    y0, x0 = np.floor(centre).astype(np.int64)
+    ys = np.arange(max(y0 - h, 0), min(y0 + h + 2, side))
+    xs = np.arange(max(x0 - h, 0), min(x0 + h + 2, side))
+    if ys.size == 0 or xs.size == 0:
+        return
+    hit = (ys[:, None] - centre[0]) ** 2 + (xs[None, :] - centre[1]) ** 2 <= radius**2
+    box = front[ys[0] : ys[-1] + 1, xs[0] : xs[-1] + 1]
+    np.minimum(box, index, out=box, where=hit)
 
 
 def _dead_leaves_parameters(spec: str) -> tuple[int, int]:
