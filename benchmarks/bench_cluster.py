@@ -1,11 +1,17 @@
 """A sweep of 8 equal units on a local Dask cluster: 1 worker against 2 workers, same run.
 
 The sweep is `capacity` on eight dead-leaves images of the same size (seeds 1-8), one code
-and one state count, with LSQR held to exactly MAXIT iterations (tol 0), so every unit does
-the same work. The representation images are built into a fresh cache first, so neither
-timed run builds them. Each cluster is started and its workers have imported the package
-before the clock starts; the serial in-process run (one BLAS thread) is printed as well.
-Target: 2 workers at least 1.7x faster than 1 worker on 2 cores.
+and one state count (sparse-x16, 3675 states, on the structured operator `auto` picks: about
+9 s a unit, within the paper-scale sweep's range of 1 s to 5 min), with LSQR held to exactly
+MAXIT iterations (tol 0; checked), so every unit does the same work. Any representation images
+the units need are cached first, so neither timed run builds them. Each cluster is started and
+its workers have imported the package before the clock starts; the serial in-process run (one
+BLAS thread) is printed as well. Target: 2 workers at least 1.7x faster than 1 worker on 2 cores.
+
+Baseline, same run: the same units on 1 and on 2 plain worker processes (a process pool, one
+BLAS thread each, no scheduler). Their ratio is what this machine's two cores give to two
+such units at once (memory bandwidth and shared caches included); the Dask speed-up is
+printed against it.
 
 Run: python benchmarks/bench_cluster.py
 """
@@ -14,15 +20,18 @@ import os
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
+from multiprocessing import get_context
 
 UNITS = 8
 OVERRIDES = {
-    "representations": "sparse-x4",
-    "images": ",".join(f"dead-leaves:600:{seed}" for seed in range(1, UNITS + 1)),
-    "radius": "8",
+    "representations": "sparse-x16",
+    "images": ",".join(f"dead-leaves:1164:{seed}" for seed in range(1, UNITS + 1)),
+    "radius": "17",
     "solver": "lsqr",
     "tol": "0",
-    "maxit": "1500",
+    "maxit": "1000",
 }
 
 
@@ -35,13 +44,44 @@ def timed(executor, out: str) -> float:
     return time.perf_counter() - started
 
 
-def on_cluster(workers: int, out: str) -> float:
+def on_cluster(workers: int, out: str) -> tuple[float, float]:
+    """The whole run's seconds, and those of its unit phase (first unit started to last ended)."""
+    from distributed import get_task_stream
+
     from natural_control.experiments.executors import DaskExecutor
 
     with DaskExecutor(workers=workers) as executor:
         client = executor.connect()
         client.run(lambda: __import__("natural_control.experiments.capacity"))  # warm workers, outside the clock
-        return timed(executor, out)
+        with get_task_stream(client) as stream:
+            seconds = timed(executor, out)
+    spans = [(span["start"], span["stop"]) for task in stream.data for span in task["startstops"]]
+    return seconds, max(stop for _, stop in spans) - min(start for start, _ in spans)
+
+
+def plain_unit(settings: dict, unit: dict) -> list[dict]:
+    from threadpoolctl import threadpool_limits
+
+    from natural_control.experiments import capacity
+
+    with threadpool_limits(limits=1):
+        return capacity.run_unit(settings, **unit)
+
+
+def warm(_: int) -> None:
+    """Import the package in a pool process; the pause makes each process take one."""
+    __import__("natural_control.experiments.capacity")
+    time.sleep(1.0)
+
+
+def on_processes(workers: int, settings: dict) -> float:
+    from natural_control.experiments import capacity
+
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        list(pool.map(warm, range(workers)))
+        started = time.perf_counter()
+        list(pool.map(partial(plain_unit, settings), capacity.units(settings)))
+        return time.perf_counter() - started
 
 
 def main() -> None:
@@ -51,25 +91,28 @@ def main() -> None:
 
     from natural_control.experiments import capacity
     from natural_control.experiments.runner import resolve_settings
-    from natural_control.representations import design_matrix
-    from natural_control.task import n_states_for_radius
+    from natural_control.representations import design_operator
 
     settings = resolve_settings(capacity, "quick", OVERRIDES)
     started = time.perf_counter()
-    for image in settings["images"]:  # build the representation images once, untimed
-        design_matrix(
-            image,
-            "sparse-x4",
-            n_states_for_radius(8),
+    for unit in capacity.units(settings):  # whatever the units' operators read from the cache, untimed
+        design_operator(
+            unit["image"],
+            unit["representation"],
+            unit["states"],
             patch=settings["patch"],
             extraction=settings["extraction"],
             seed=settings["seed"],
         )
-    print(f"cache of {UNITS} sparse-x4 codes built in {time.perf_counter() - started:.1f} s (not timed)")
+    print(f"cache of {UNITS} images prepared in {time.perf_counter() - started:.1f} s (not timed)")
     with threadpool_limits(limits=1):
         serial = timed(None, os.path.join(scratch, "serial"))
-    one = on_cluster(1, os.path.join(scratch, "one"))
-    two = on_cluster(2, os.path.join(scratch, "two"))
+    one, one_units = on_cluster(1, os.path.join(scratch, "one"))
+    two, two_units = on_cluster(2, os.path.join(scratch, "two"))
+    pool_one, pool_two = on_processes(1, settings), on_processes(2, settings)
+    with open(os.path.join(scratch, "serial", "capacity.csv")) as rows:
+        iterations = {line.split(",")[5] for line in list(rows)[1:]}
+    assert iterations == {OVERRIDES["maxit"]}, f"units did unequal work: LSQR iterations {iterations}"
     same = all(
         open(os.path.join(scratch, d, "capacity.csv"), "rb").read()
         == open(os.path.join(scratch, "serial", "capacity.csv"), "rb").read()
@@ -82,6 +125,16 @@ def main() -> None:
     print(
         f"speed-up 2 workers / 1 worker: {one / two:.2f}x (target >= 1.7x); 1 worker / serial: {serial / one:.2f}x; "
         f"outputs identical: {same}"
+    )
+    ceiling = pool_one / pool_two
+    print(
+        f"baseline, plain processes: 1 process {pool_one:.1f} s, 2 processes {pool_two:.1f} s: "
+        f"{ceiling:.2f}x, what two cores give here; the whole Dask run gets {one / two / ceiling:.0%} of it"
+    )
+    print(
+        f"unit phase on Dask (first unit started to last ended): 1 worker {one_units:.1f} s, 2 workers "
+        f"{two_units:.1f} s: {one_units / two_units:.2f}x, {one_units / two_units / ceiling:.0%} of the baseline; "
+        f"the rest of each run ({one - one_units:.1f} s, {two - two_units:.1f} s) is the client's validation and outputs"
     )
 
 

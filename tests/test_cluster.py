@@ -202,6 +202,14 @@ def test_workers_2_outputs_are_byte_identical(reference, tmp_path):
             run_experiment(get_experiment(name), out, "quick", overrides, progress=False, executor=executor)
             assert outputs(out) == reference[name]
         assert len(executor.client.scheduler_info()["workers"]) == 2
+        # glibc's own memory trimming and no statistical profiler (WORKER_CONFIG says why)
+        seen = executor.client.run(
+            lambda: (
+                __import__("os").environ.get("MALLOC_TRIM_THRESHOLD_"),
+                __import__("dask").config.get("distributed.worker.profile.enabled"),
+            )
+        )
+        assert set(seen.values()) == {(None, False)}
     assert executor.cluster is None  # stopped on leaving
 
 

@@ -35,6 +35,16 @@ REFUSED_SECONDS = 1.0
 """How long a refused connection to a ``--scheduler`` is retried (one that is starting up)."""
 BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 INSTALL_HINT = "pip install 'natural-control[cluster]'"
+WORKER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
+"""Dask settings of a local cluster's workers: glibc's own memory trimming (Dask sets
+``MALLOC_TRIM_THRESHOLD_``, which also fixes glibc's mmap threshold, so every NumPy temporary
+over 128 KiB is a fresh mapping, faulted in page by page) and no statistical profiler (it
+samples the task's stack every 10 ms, holding the GIL). With Dask's defaults, drawing a
+600-pixel dead-leaves image took 0.43 s on a worker against 0.20 s in the client; with these,
+0.21 to 0.26 s."""
 
 
 def first_line(error: BaseException) -> str:
@@ -120,15 +130,18 @@ class DaskExecutor:
         if self.scheduler is not None:
             self.client = self.distributed.Client(self.scheduler, timeout=CONNECT_SECONDS, set_as_default=False)
         else:
+            import dask
+
             threads = str(self.blas_threads)
-            self.cluster = self.distributed.LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0",
-                silence_logs=logging.ERROR,
-                env=dict.fromkeys(BLAS_VARIABLES, threads),
-            )
+            with dask.config.set(WORKER_CONFIG):  # the nannies pass their config to the workers they start
+                self.cluster = self.distributed.LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",
+                    silence_logs=logging.ERROR,
+                    env=dict.fromkeys(BLAS_VARIABLES, threads),
+                )
             self.client = self.distributed.Client(self.cluster, set_as_default=False)
         return self.client
 
