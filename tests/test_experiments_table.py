@@ -86,3 +86,6 @@ def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_p
     side = 600 - 600 % 12
     images = sum((s * side) ** 2 * 8 for s in (1, 2, 4, 8))
     assert sum(estimate(module, "paper").disk.values()) == images
+    # two images of one size: two files per code, not one
+    monkeypatch.setitem(module.SETTINGS, "paper", {**settings, "images": ["dead-leaves:600", "dead-leaves:600:1"]})
+    assert sum(estimate(module, "paper").disk.values()) == 2 * images

@@ -74,6 +74,10 @@ class Cache:
     def path(self, key: str) -> Path:
         return self.root / f"{key}.npy"
 
+    def array_path(self, parts: dict[str, Any], shape: tuple[int, ...], dtype: np.dtype) -> Path:
+        """Where :meth:`get_or_build` keeps the array for ``parts`` of this shape and dtype."""
+        return self.path(self.key({**parts, "shape": list(shape), "dtype": np.dtype(dtype).str}))
+
     def prepare(self) -> None:
         """Create the cache folder and sweep what killed runs left in it; InputError if it cannot be written."""
         try:
@@ -123,12 +127,12 @@ class Cache:
         self, parts: dict[str, Any], shape: tuple[int, ...], dtype: np.dtype, build: Callable[[np.ndarray], None]
     ) -> np.ndarray:
         """The array for ``parts``: from disk, or made by ``build(out)`` filling a disk-backed ``out``."""
-        key = self.key({**parts, "shape": list(shape), "dtype": np.dtype(dtype).str})
+        path = self.array_path(parts, shape, dtype)
+        key = path.stem
         self.prepare()
         found = self.load(key)
         if found is not None:
             return found
-        path = self.path(key)
         if file_kind(path) is not None:
             out = np.empty(shape, dtype)
             build(out)

@@ -69,7 +69,7 @@ def gram_bytes(rows: int, features: int, solver: str) -> int:
 
 @dataclass
 class Needs:
-    """Bytes of memory, and of disk per folder, that a request needs."""
+    """Bytes of memory, and of disk per folder or per file to be written, that a request needs."""
 
     memory: int = 0
     disk: dict[Path, int] = field(default_factory=dict)
@@ -124,9 +124,9 @@ def available_memory() -> int:
 
 
 def _existing(folder: Path) -> Path:
-    """``folder`` or its nearest existing parent (where the files will land)."""
+    """``folder`` (or the file to be written there) or its nearest existing parent folder (where the files will land)."""
     folder = Path(folder).expanduser().absolute()
-    while not folder.exists():
+    while not folder.is_dir():
         folder = folder.parent
     return folder
 

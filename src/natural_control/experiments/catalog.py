@@ -71,13 +71,15 @@ def work(module: ModuleType, scale: str) -> float:
 
 def estimate(module: ModuleType, scale: str) -> Needs:
     """The package's estimate for the settings at ``scale``: the largest memory of any request
-    validated, and the disk of all of them, where requests that need the very same disk (the
-    units of one image and code share its cached representation image) count it once."""
+    validated, and the disk of all of them, each file once (the units of one image and code
+    share its cached representation image)."""
     with estimating() as seen:
         module.validate(dict(module.SETTINGS[scale]))
-    distinct = {frozenset(needs.disk.items()): needs.disk for needs in seen}
-    total = sum((Needs(0, disk) for disk in distinct.values()), Needs())
-    return Needs(max((needs.memory for needs in seen), default=0), total.disk)
+    files: dict = {}
+    for needs in seen:
+        for path, size in needs.disk.items():
+            files[path] = max(files.get(path, 0), size)
+    return Needs(max((needs.memory for needs in seen), default=0), files)
 
 
 def leaves_out(module: ModuleType) -> str:

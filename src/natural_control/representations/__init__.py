@@ -156,8 +156,16 @@ def representation_image(
         out = np.empty((side, side), dtype=dtype)
         build(out)
         return out
-    parts = {"image": image.digest(), "representation": type(representation).__qualname__, "params": get_params()}
-    return cache.get_or_build(parts, (side, side), dtype, build)
+    return cache.get_or_build(_image_parts(image, representation), (side, side), dtype, build)
+
+
+def _image_parts(image: GrayImage, representation: Representation) -> dict[str, Any]:
+    """What a cached representation image is keyed by: the pixels, the class and its parameters."""
+    return {
+        "image": image.digest(),
+        "representation": type(representation).__qualname__,
+        "params": representation.get_params(),
+    }
 
 
 def design_needs(
@@ -173,7 +181,8 @@ def design_needs(
 ) -> Needs:
     """Memory and disk that :func:`design_matrix` needs: the matrix (``allocate``: in memory), the
     patch check, and per image used the representation image (in ``cache``, else in memory) and
-    the transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel)."""
+    the transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel). The
+    disk is keyed by cache file, so that requests sharing one can count it once."""
     cells = source.cells(n_states, patch)
     itemsize = check_dtype(dtype).itemsize
     features = (representation.scale * patch) ** 2
@@ -183,10 +192,14 @@ def design_needs(
         return base + Needs(n_states * patch * patch * upscale)
     images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
     pixels = max(image.usable_side**2 for image in images)
-    held = sum(image.usable_side**2 for image in images) * representation.scale**2 * itemsize
+    sides = {image: representation.scale * image.usable_side for image in images}
     if cache is None or getattr(representation, "get_params", None) is None:
-        return base + Needs(held + pixels * upscale)
-    return base + Needs(pixels * upscale, {cache.root: held})
+        return base + Needs(sum(side * side for side in sides.values()) * itemsize + pixels * upscale)
+    files = {
+        cache.array_path(_image_parts(image, representation), (side, side), dtype): side * side * itemsize
+        for image, side in sides.items()
+    }
+    return base + Needs(pixels * upscale, files)
 
 
 def _resolve(representation: str | Representation, seed: int) -> Representation:
