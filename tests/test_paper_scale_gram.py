@@ -18,7 +18,7 @@ CHILD = textwrap.dedent(
     from natural_control import least_squares
 
     faulthandler.enable()
-    n, m = 21675, 64
+    n, m = 21675, 193  # whole-matrix threaded dsyrk survives 64 columns here but not 193
     A = np.random.default_rng(0).standard_normal((n, m), dtype=np.float32)
     S = least_squares._gram(A)
     rows = [0, 1, 9999, 20000, n - 1]
