@@ -165,7 +165,7 @@ HUGE = "1" * 120_000
         (["run", "horizon", "--p="], "--p must be a comma-separated list of one or more floats, got ''"),
         (
             ["represent", "--representation", "raw", "--states", "27", "--images", "dead-leaves:99999999999"],
-            "dead-leaves image needs about",
+            "represent with 27 states needs about 4.0e+08 PB of memory; this machine has",
         ),
         (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
         (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
@@ -214,7 +214,9 @@ def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced
         )
         == 2
     )
-    assert "a 20000 x 20000 dead-leaves image needs about 16 GB of memory" in capsys.readouterr().err
+    assert (
+        "represent with 20000 states needs about 16 GB of memory; this machine has 2 GB free" in capsys.readouterr().err
+    )
     monkeypatch.setattr("natural_control.resources.available_memory", lambda: 10**4)
     small = ["values", "--radius", "3", "--horizon", "3", "--p", "0", "--out", str(tmp_path / "s.csv")]
     assert main(small) == 2 and "needs about" in capsys.readouterr().err

@@ -233,4 +233,50 @@ def test_dead_leaves_too_large_for_memory_is_refused_before_drawing():
         match=r"a 99999999999 x 99999999999 dead-leaves image needs about .* of memory; "
         r"this machine has .* free",
     ):
-        load_source("dead-leaves:99999999999")
+        dead_leaves(99999999999)
+
+
+def _never_drawn(side, seed=0):
+    raise AssertionError(f"dead-leaves:{side}:{seed} was drawn")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["represent", "--representation", "sparse-x64", "--states", "27", "--out", "{tmp}/phi.npy"],
+        ["run", "capacity", "--representations", "sparse-x64", "--radius", "1", "--out", "{tmp}/out"],
+        ["images"],
+    ],
+)
+def test_a_generated_image_is_sized_without_drawing_it(tmp_path, monkeypatch, capsys, args):
+    """What a request on a dead-leaves image needs is known from its side: a request too big is
+    refused before the minutes its drawing takes (20000 px: 8 min, then a refusal for disk)."""
+    from natural_control import images
+    from natural_control.cli import main
+
+    monkeypatch.setattr(images, "dead_leaves", _never_drawn)
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path / "cache"))
+    spec = "dead-leaves:99999999999:7"
+    source = load_source(spec)
+    assert (source.images[0].original_size, source.capacity(19)) == ((99999999999,) * 2, (99999999996 // 19) ** 2)
+    command = [arg.format(tmp=tmp_path) for arg in args] + (["--images", spec] if args != ["images"] else [spec])
+    if args == ["images"]:
+        assert main(command) == 0 and "99999999999 x 99999999999" in capsys.readouterr().out
+        return
+    assert main(command) == 2
+    assert "PB of memory; this machine has" in capsys.readouterr().err
+    assert not any(tmp_path.glob("out/*")) and not (tmp_path / "phi.npy").exists()
+
+
+def test_drawing_a_generated_image_counts_in_a_request_until_it_is_drawn():
+    from natural_control.representations import design_needs, get_representation
+    from natural_control.resources import DEAD_LEAVES_PIXEL_BYTES
+
+    source = load_source("dead-leaves:612:11")
+    image, raw = source.images[0], get_representation("raw")
+    before = design_needs(source, raw, 27, cache=None)
+    assert image.pixels.shape == (612, 612)  # drawn now
+    after = design_needs(source, raw, 27, cache=None)
+    assert (
+        before.memory - after.memory > 0 and before.memory > 612**2 * DEAD_LEAVES_PIXEL_BYTES
+    )  # dead_leaves' own need

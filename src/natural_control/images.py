@@ -24,9 +24,8 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -94,28 +93,53 @@ def to_gray(array: np.ndarray) -> np.ndarray:
     )
 
 
-@dataclass(frozen=True, eq=False)
 class GrayImage:
-    """One gray image: ``pixels`` is float64 ``L x L`` in [0, 1] (top-left square)."""
+    """One gray image: ``pixels`` is float64 ``L x L`` in [0, 1] (top-left square).
 
-    name: str
-    pixels: np.ndarray
-    original_size: tuple[int, int]  # (height, width) before cropping
-    _digest: list = field(default_factory=list, repr=False)
+    Made from pixels at hand (:meth:`from_array`) or from a recipe (:meth:`drawn`): a generated
+    image's size is known before it is drawn, so what a request needs can be checked first, and
+    it is drawn on first use of ``pixels``."""
+
+    def __init__(
+        self,
+        name: str,
+        original_size: tuple[int, int],
+        pixels: np.ndarray | None = None,
+        draw: Callable[[], np.ndarray] | None = None,
+    ) -> None:
+        self.name = name
+        self.original_size = original_size  # (height, width) before cropping
+        self.recipe = None if draw is None else name  # what fixes a drawn image's pixels
+        self._pixels, self._draw, self._digest = pixels, draw, None
 
     @classmethod
     def from_array(cls, name: str, array: np.ndarray) -> GrayImage:
         """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array."""
         gray = to_gray(array)
-        h, w = gray.shape
-        side = min(h, w)
-        pixels = np.ascontiguousarray(gray[:side, :side])
-        pixels.setflags(write=False)  # sources are shared (memoised) and digests memoised
-        return cls(name, pixels, (h, w))
+        return cls(name, gray.shape, _square(gray))
+
+    @classmethod
+    def drawn(cls, name: str, side: int, draw: Callable[[], np.ndarray]) -> GrayImage:
+        """A ``side x side`` image that ``draw()`` makes, deterministically, when first used."""
+        return cls(name, (side, side), draw=draw)
+
+    def __repr__(self) -> str:
+        return f"GrayImage({self.name!r}, {self.original_size[0]} x {self.original_size[1]})"
+
+    @property
+    def pixels(self) -> np.ndarray:
+        if self._pixels is None:
+            self._pixels, self._draw = _square(to_gray(self._draw())), None
+        return self._pixels
+
+    @property
+    def drawing_bytes(self) -> int:
+        """Memory that drawing the pixels takes (0 once they are at hand)."""
+        return 0 if self._pixels is not None else self.side**2 * DEAD_LEAVES_PIXEL_BYTES
 
     @property
     def side(self) -> int:
-        return self.pixels.shape[0]
+        return min(self.original_size)
 
     @property
     def usable_side(self) -> int:
@@ -128,11 +152,19 @@ class GrayImage:
 
     def digest(self) -> str:
         """SHA-256 of the pixel content (shape and float64 bytes), memoised."""
-        if not self._digest:
+        if self._digest is None:
             h = hashlib.sha256(repr(self.pixels.shape).encode())
             h.update(np.ascontiguousarray(self.pixels, dtype=np.float64).tobytes())
-            self._digest.append(h.hexdigest())
-        return self._digest[0]
+            self._digest = h.hexdigest()
+        return self._digest
+
+
+def _square(gray: np.ndarray) -> np.ndarray:
+    """The top-left square of a gray image, read-only (sources are shared, digests memoised)."""
+    side = min(gray.shape)
+    pixels = np.ascontiguousarray(gray[:side, :side])
+    pixels.setflags(write=False)
+    return pixels
 
 
 class ImageSource:
@@ -442,7 +474,7 @@ def _generated_source(spec: str) -> ImageSource:
     if spec.startswith("builtin:"):
         return ImageSource(spec, [_builtin(spec.split(":", 1)[1])])
     side, seed = _dead_leaves_parameters(spec)
-    return ImageSource(spec, [GrayImage.from_array(f"dead-leaves:{side}:{seed}", dead_leaves(side, seed))])
+    return ImageSource(spec, [GrayImage.drawn(f"dead-leaves:{side}:{seed}", side, lambda: dead_leaves(side, seed))])
 
 
 def check_source(spec: str) -> None:

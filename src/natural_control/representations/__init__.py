@@ -159,10 +159,11 @@ def representation_image(
     return cache.get_or_build(_image_parts(image, representation), (side, side), dtype, build)
 
 
-def _image_parts(image: GrayImage, representation: Representation) -> dict[str, Any]:
-    """What a cached representation image is keyed by: the pixels, the class and its parameters."""
+def _image_parts(image: GrayImage, representation: Representation, estimate: bool = False) -> dict[str, Any]:
+    """What a cached representation image is keyed by: the pixels, the class and its parameters
+    (``estimate``: a drawn image by its recipe, a stand-in name for the same file that needs no drawing)."""
     return {
-        "image": image.digest(),
+        "image": image.recipe if estimate and image.recipe else image.digest(),
         "representation": type(representation).__qualname__,
         "params": representation.get_params(),
     }
@@ -181,25 +182,28 @@ def design_needs(
 ) -> Needs:
     """Memory and disk that :func:`design_matrix` needs: the matrix (``allocate``: in memory), the
     patch check, and per image used the representation image (in ``cache``, else in memory) and
-    the transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel). The
-    disk is keyed by cache file, so that requests sharing one can count it once."""
+    the larger of the transform's working arrays (upscaling raw pixels gathers 6 taps per output
+    pixel) and the drawing of a generated image not yet drawn, which comes first. Found from the
+    images' sizes alone, before any is drawn. The disk is keyed by cache file (a drawn image's
+    by its recipe, not its pixels), so that requests sharing one can count it once."""
     cells = source.cells(n_states, patch)
     itemsize = check_dtype(dtype).itemsize
     features = (representation.scale * patch) ** 2
-    base = Needs((n_states * features * itemsize if allocate else 0) + 16 * n_states * patch * patch + WORK_BYTES)
+    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
+    drawing = max(image.drawing_bytes for image in images)
+    base = (n_states * features * itemsize if allocate else 0) + 16 * n_states * patch * patch + WORK_BYTES
     upscale = 48 * representation.scale**2 if isinstance(representation, Raw) and representation.scale > 1 else 32
     if extraction == "aligned":
-        return base + Needs(n_states * patch * patch * upscale)
-    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
-    pixels = max(image.usable_side**2 for image in images)
+        return Needs(base + max(drawing, n_states * patch * patch * upscale))
+    work = base + max(drawing, max(image.usable_side**2 for image in images) * upscale)
     sides = {image: representation.scale * image.usable_side for image in images}
     if cache is None or getattr(representation, "get_params", None) is None:
-        return base + Needs(sum(side * side for side in sides.values()) * itemsize + pixels * upscale)
+        return Needs(work + sum(side * side for side in sides.values()) * itemsize)
     files = {
-        cache.array_path(_image_parts(image, representation), (side, side), dtype): side * side * itemsize
+        cache.array_path(_image_parts(image, representation, estimate=True), (side, side), dtype): side**2 * itemsize
         for image, side in sides.items()
     }
-    return base + Needs(pixels * upscale, files)
+    return Needs(work, files)
 
 
 def _resolve(representation: str | Representation, seed: int) -> Representation:
