@@ -102,3 +102,22 @@ def test_entry_that_is_a_folder_is_left_alone_and_computed_without_the_cache(tmp
         again = cache.get_or_build({"x": 7}, (3, 3), np.float64, _builder(calls))
     assert calls == [1, 1] and path.is_dir() and list(tmp_path.iterdir()) == [path]
     np.testing.assert_array_equal(again, 1.5 + np.arange(9).reshape(3, 3))
+
+
+def test_the_command_line_gives_a_bad_cache_entry_one_warning_line(tmp_path, capsys):
+    from natural_control.cli import main
+
+    args = ["represent", "--images", "builtin:camera", "--representation", "whitened", "--states", "27"]
+    cache = ["--cache-dir", str(tmp_path / "cache")]
+    assert main([*args, *cache, "--out", str(tmp_path / "a.npy")]) == 0
+    (entry,) = (tmp_path / "cache").glob("*.npy")
+    entry.unlink()
+    entry.mkdir()
+    capsys.readouterr()
+    assert main([*args, *cache, "--out", str(tmp_path / "b.npy")]) == 0
+    err = capsys.readouterr().err
+    assert (
+        err
+        == f"natural-control: warning: cache entry {entry} is a folder, not a regular file; computing without the cache (remove it to cache this array again).\n"
+    )
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))

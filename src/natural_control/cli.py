@@ -8,6 +8,7 @@ import re
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from functools import partial
 
@@ -261,11 +262,26 @@ def terminate(signum: int, frame) -> None:
     raise Terminated
 
 
+def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr, without the source line Python prints under it."""
+    print(f"natural-control: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2;
-    Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
+    """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2, a
+    warning one line; Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
     faulthandler.enable(sys.__stderr__)  # a native crash (BLAS, LAPACK) prints the Python stack on fd 2
     previous = signal.signal(signal.SIGTERM, terminate)
+    with warnings.catch_warnings():
+        warnings.showwarning = show_warning
+        try:
+            return dispatch(argv)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def dispatch(argv: Sequence[str] | None) -> int:
+    """Parse ``argv`` and run its sub-command, turning bad input and interruptions into exit statuses."""
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
         args = build_parser(argv).parse_args(argv)
@@ -287,8 +303,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":
