@@ -26,7 +26,7 @@ import math
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from functools import lru_cache
+from functools import lru_cache, partial
 from importlib import resources
 from pathlib import Path
 
@@ -474,7 +474,7 @@ def _generated_source(spec: str) -> ImageSource:
     if spec.startswith("builtin:"):
         return ImageSource(spec, [_builtin(spec.split(":", 1)[1])])
     side, seed = _dead_leaves_parameters(spec)
-    return ImageSource(spec, [GrayImage.drawn(f"dead-leaves:{side}:{seed}", side, lambda: dead_leaves(side, seed))])
+    return ImageSource(spec, [GrayImage.drawn(f"dead-leaves:{side}:{seed}", side, partial(dead_leaves, side, seed))])
 
 
 def check_source(spec: str) -> None:
