@@ -178,6 +178,13 @@ HUGE = "1" * 120_000
         (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
         (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),
         (["run", "tracking-cost", "--horizon", "0"], "horizon must be an integer >= 1, got 0"),
+        (["run", "capacity", "--radius", "1,2,1"], "--radius lists 1 more than once; give each value once"),
+        (
+            ["run", "initial-states", "--starts", "0,1,0,0;3,0,0,0;0,1,0,0"],
+            "--starts lists [[0, 1], [0, 0]] more than once",
+        ),
+        (["run", "tracking-cost", "--states", "243,363,243;1323"], "--states lists 243 more than once"),
+        (["run", "tracking-cost", "--representations", "foo"], "unknown representation 'foo'"),
         (["run", "tracking-cost", "--states", "243;21675"], "holds at most 6082 states"),
         (["run", "horizon", "--radius", HUGE], "(120002 characters)"),
         (["values", "--radius", HUGE, "--horizon", "3", "--p", "0"], "(120002 characters)"),

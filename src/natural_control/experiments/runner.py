@@ -49,6 +49,12 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
             raise InputError(
                 f"--{key.replace('_', '-')} must be {kind(key, module.SETTINGS[scale][key])}, got {echo(value)}."
             )
+        twice = repeated(settings[key])
+        if twice is not None:
+            raise InputError(
+                f"--{key.replace('_', '-')} lists {echo(twice)} more than once; give each value once "
+                "(a sweep runs each unit once)."
+            )
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
@@ -117,6 +123,15 @@ def fits(key: str, value: Any, default: Any) -> bool:
             isinstance(value, list) and len(value) > 0 and (not default or all(fits(key, v, default[0]) for v in value))
         )
     return isinstance(value, type(default))
+
+
+def repeated(value: Any) -> Any | None:
+    """The first item a list setting repeats (within each ';' group of a list of groups), else None."""
+    if not isinstance(value, list) or is_state_value(value):
+        return None
+    if value and isinstance(value[0], list) and not is_state_value(value[0]):  # groups separated by ';'
+        return next((item for item in map(repeated, value) if item is not None), None)
+    return next((item for i, item in enumerate(value) if item in value[:i]), None)
 
 
 def is_state_value(value: Any) -> bool:

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..claims import Claim, state_label
 from ..errors import InputError
+from ..representations import check_representation
 from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
 from . import fitted
 from .fitted import FIT_DEFAULTS, costs
@@ -41,10 +42,12 @@ SETTINGS = {
 
 
 def validate(settings: dict) -> None:
+    for name in settings["representations"]:
+        check_representation(name)
     if len(settings["states"]) != len(settings["representations"]):
         raise InputError(
-            f"give one group of state counts per representation ({len(settings['representations'])} "
-            f"groups separated by ';'), got {len(settings['states'])}."
+            f"give one group of state counts per representation, separated by ';' "
+            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
         )
     for n in {n for counts in settings["states"] for n in counts}:
         task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
