@@ -153,3 +153,10 @@ def test_echoed_values_are_plain_numbers_cut_to_80_characters():
     with pytest.raises(InputError) as error:
         TrackingTask(2, 0.5, "x" * 1000)
     assert len(str(error.value)) < 200
+
+
+def test_integral_radius_and_numpy_numbers_are_stored_as_plain_numbers():
+    """radius=2.0 passed the check but was kept as 2.0, so n_states came out 75.0."""
+    task = TrackingTask(2.0, np.float32(0.5))
+    assert (type(task.radius), type(task.p), type(task.n_states)) == (int, float, int)
+    assert task == TrackingTask(np.int64(2), 0.5) and task.n_states == 75

@@ -79,6 +79,8 @@ class TrackingTask:
 
     def __post_init__(self) -> None:
         validate_parameters(self.radius, self.p, self.boundary)
+        object.__setattr__(self, "radius", int(self.radius))  # 2.0 and np.int64(2) are radius 2
+        object.__setattr__(self, "p", float(self.p))
 
     @property
     def side(self) -> int:
