@@ -269,14 +269,12 @@ def test_a_generated_image_is_sized_without_drawing_it(tmp_path, monkeypatch, ca
 
 
 def test_drawing_a_generated_image_counts_in_a_request_until_it_is_drawn():
+    from natural_control.images import dead_leaves_bytes
     from natural_control.representations import design_needs, get_representation
-    from natural_control.resources import DEAD_LEAVES_PIXEL_BYTES
 
     source = load_source("dead-leaves:612:11")
     image, raw = source.images[0], get_representation("raw")
     before = design_needs(source, raw, 27, cache=None)
     assert image.pixels.shape == (612, 612)  # drawn now
     after = design_needs(source, raw, 27, cache=None)
-    assert (
-        before.memory - after.memory > 0 and before.memory > 612**2 * DEAD_LEAVES_PIXEL_BYTES
-    )  # dead_leaves' own need
+    assert before.memory - after.memory > 0 and before.memory > dead_leaves_bytes(612)  # dead_leaves' own need

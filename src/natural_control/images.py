@@ -106,11 +106,12 @@ class GrayImage:
         original_size: tuple[int, int],
         pixels: np.ndarray | None = None,
         draw: Callable[[], np.ndarray] | None = None,
+        drawing_bytes: int = 0,
     ) -> None:
         self.name = name
         self.original_size = original_size  # (height, width) before cropping
         self.recipe = None if draw is None else name  # what fixes a drawn image's pixels
-        self._pixels, self._draw, self._digest = pixels, draw, None
+        self._pixels, self._draw, self._drawing_bytes, self._digest = pixels, draw, drawing_bytes, None
 
     @classmethod
     def from_array(cls, name: str, array: np.ndarray) -> GrayImage:
@@ -119,9 +120,10 @@ class GrayImage:
         return cls(name, gray.shape, _square(gray))
 
     @classmethod
-    def drawn(cls, name: str, side: int, draw: Callable[[], np.ndarray]) -> GrayImage:
-        """A ``side x side`` image that ``draw()`` makes, deterministically, when first used."""
-        return cls(name, (side, side), draw=draw)
+    def drawn(cls, name: str, side: int, draw: Callable[[], np.ndarray], drawing_bytes: int) -> GrayImage:
+        """A ``side x side`` image that ``draw()`` makes, deterministically, when first used, in
+        ``drawing_bytes`` of memory."""
+        return cls(name, (side, side), draw=draw, drawing_bytes=drawing_bytes)
 
     def __repr__(self) -> str:
         return f"GrayImage({self.name!r}, {self.original_size[0]} x {self.original_size[1]})"
@@ -135,7 +137,7 @@ class GrayImage:
     @property
     def drawing_bytes(self) -> int:
         """Memory that drawing the pixels takes (0 once they are at hand)."""
-        return 0 if self._pixels is not None else self.side**2 * DEAD_LEAVES_PIXEL_BYTES
+        return 0 if self._pixels is not None else self._drawing_bytes
 
     @property
     def side(self) -> int:
@@ -379,6 +381,11 @@ def _builtin(name: str) -> GrayImage:
         return GrayImage.from_array(name, read_image(path))
 
 
+def dead_leaves_bytes(side: int) -> int:
+    """Peak memory of drawing a ``side x side`` dead-leaves image."""
+    return side * side * DEAD_LEAVES_PIXEL_BYTES
+
+
 def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 0.004) -> np.ndarray:
     """A ``side x side`` dead-leaves image in [0, 1]: occluding disks of uniform gray.
 
@@ -390,7 +397,7 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     Deterministic for a seed.
     """
     check_integer("the dead-leaves side", side, CODE_SIZE)
-    Needs(side * side * DEAD_LEAVES_PIXEL_BYTES).check(f"a {side} x {side} dead-leaves image")
+    Needs(dead_leaves_bytes(side)).check(f"a {side} x {side} dead-leaves image")
     rng = np.random.default_rng(check_integer("the dead-leaves seed", seed, 0))
     r_max = side / 2
     n_px = side * side
@@ -474,7 +481,8 @@ def _generated_source(spec: str) -> ImageSource:
     if spec.startswith("builtin:"):
         return ImageSource(spec, [_builtin(spec.split(":", 1)[1])])
     side, seed = _dead_leaves_parameters(spec)
-    return ImageSource(spec, [GrayImage.drawn(f"dead-leaves:{side}:{seed}", side, partial(dead_leaves, side, seed))])
+    draw = partial(dead_leaves, side, seed)
+    return ImageSource(spec, [GrayImage.drawn(f"dead-leaves:{side}:{seed}", side, draw, dead_leaves_bytes(side))])
 
 
 def check_source(spec: str) -> None:
