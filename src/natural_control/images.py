@@ -110,7 +110,6 @@ class GrayImage:
     ) -> None:
         self.name = name
         self.original_size = original_size  # (height, width) before cropping
-        self.recipe = None if draw is None else name  # what fixes a drawn image's pixels
         self._pixels, self._draw, self._drawing_bytes, self._digest = pixels, draw, drawing_bytes, None
 
     @classmethod
@@ -129,9 +128,14 @@ class GrayImage:
         return f"GrayImage({self.name!r}, {self.original_size[0]} x {self.original_size[1]})"
 
     @property
+    def recipe(self) -> str | None:
+        """The name that fixes a drawn image's pixels (None for an image read or given)."""
+        return None if self._draw is None else self.name
+
+    @property
     def pixels(self) -> np.ndarray:
         if self._pixels is None:
-            self._pixels, self._draw = _square(to_gray(self._draw())), None
+            self._pixels = _square(to_gray(self._draw()))
         return self._pixels
 
     @property
