@@ -52,12 +52,13 @@ def test_whitened_code_patches_have_identity_covariance():
     np.testing.assert_allclose(codes.mean(axis=0), 0, atol=1e-10)
 
 
-def _zca_by_hand(rows):
-    """SPEC's whitening written out: rows minus their mean, times C^(-1/2) of the covariance
-    normalised by count - 1. C^(-1/2) comes from a Schur-based matrix power, not an eigh."""
+def _zca_by_hand(rows, of=None):
+    """SPEC's whitening written out: ``of`` (default: the rows) minus the rows' mean, times C^(-1/2)
+    of the rows' covariance normalised by count - 1. C^(-1/2) comes from a Schur-based matrix
+    power, not an eigh."""
     centred = rows - rows.mean(axis=0)
     cov = centred.T @ centred / (len(rows) - 1)
-    return centred @ np.real(scipy.linalg.fractional_matrix_power(cov, -0.5))
+    return ((rows if of is None else of) - rows.mean(axis=0)) @ np.real(scipy.linalg.fractional_matrix_power(cov, -0.5))
 
 
 def test_whitened_code_is_zca_not_just_any_whitening():
@@ -74,10 +75,26 @@ def test_whitened_code_is_zca_not_just_any_whitening():
     assert np.abs(centred @ (u / np.sqrt(w)) - want).max() > 1e3 * 1e-9 * scale
 
 
-def test_whitened_state_patches_are_zca_of_those_patches():
-    patches = np.random.default_rng(4).random((200, 6, 6))
-    got = Whitened().transform_patches(patches)
-    np.testing.assert_allclose(got, _zca_by_hand(patches.reshape(200, 36)), rtol=0, atol=1e-10)
+@pytest.mark.parametrize("states", [243, 675])
+def test_aligned_whitened_codes_are_the_zca_of_every_cell_of_the_image(states):
+    """Aligned: each state's 19 x 19 patch times the ZCA of all 26 x 26 cells of the image, so the
+    code exists at 243 states, fewer than a patch has pixels, where the states' own covariance is singular."""
+    cells = _tiles(CAMERA.images[0].pixels[:494, :494], 19)  # 504 usable pixels hold 26 cells of 19
+    assert len(cells) == 676
+    patches = CAMERA.patches(CAMERA.cells(states, 19), 19).reshape(states, -1)
+    got = design_matrix(CAMERA, "whitened", states, extraction="aligned", cache=None)
+    np.testing.assert_allclose(got, _zca_by_hand(cells, of=patches), rtol=0, atol=1e-9 * np.abs(got).max())
+
+
+def test_aligned_whitened_code_of_an_image_with_too_few_cells_names_the_image():
+    small = ImageSource("small", [GrayImage.from_array("tiny", CAMERA.images[0].pixels[:300, :300])])
+    with pytest.raises(InputError, match="image 'tiny': the 225 cells of 361 pixels have a singular covariance"):
+        design_matrix(small, "whitened", 27, extraction="aligned", cache=None)
+
+
+def test_whitened_patches_without_a_fit_of_their_side_are_refused():
+    with pytest.raises(InputError, match="call fit_cells"):
+        Whitened().fit_cells(np.random.default_rng(4).random((200, 6, 6))).transform_patches(np.ones((3, 7, 7)))
 
 
 def test_gabor_sampler_quantiles_match_pareto_through_gaussian_copula():

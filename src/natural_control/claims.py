@@ -2,7 +2,8 @@
 
 Each experiment lists its claims as data, ``CLAIMS = [Claim(...), ...]``: the sentence, the
 expected value, the tolerance and how to read the measured value from the experiment's
-tables (``{"rows": rows, **tables}``). ``check`` turns them into rows of ``claims.csv``.
+tables (``{"rows": rows, **tables}``). ``check`` turns them into rows of ``claims.csv``; ``failed`` gives the rows of an experiment
+whose run failed.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 COLUMNS = ["claim", "experiment", "paper", "measured", "tolerance", "verdict", "note"]
-VERDICTS = ("match", "differs", "not-run")
+VERDICTS = ("match", "differs", "not-run", "failed")
 PAPER_IMAGES = "the paper averages 48 Geisler-Perry images"
 
 Tables = Mapping[str, list[dict]]
@@ -127,19 +128,32 @@ def check(
             if claim.fitted:
                 images = settings.get("images")
                 notes.append(f"{PAPER_IMAGES}; this run used {format_setting(images)}")
-        notes += [claim.note] if claim.note else []
-        out.append(
-            {
-                "claim": f"Ours: {claim.text}" if claim.ours else claim.text,
-                "experiment": experiment,
-                "paper": format_number(claim.paper),
-                "measured": format_number(measured),
-                "tolerance": tolerance_text(claim),
-                "verdict": verdict,
-                "note": "; ".join(notes),
-            }
-        )
+        out.append(_row(claim, experiment, measured, verdict, notes + ([claim.note] if claim.note else [])))
     return out
+
+
+def verdict_counts(rows: list[dict]) -> str:
+    """``'12 match, 1 differs, 3 not-run'`` for claim rows (``failed`` only where some failed)."""
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in VERDICTS}
+    return ", ".join(f"{n} {v}" for v, n in counts.items() if n or v != "failed")
+
+
+def failed(claims: list[Claim], experiment: str, reason: str) -> list[dict]:
+    """One ``claims.csv`` row per claim of an experiment whose run failed: verdict ``failed``,
+    the reason as the note."""
+    return [_row(claim, experiment, None, "failed", [reason]) for claim in claims]
+
+
+def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: list[str]) -> dict:
+    return {
+        "claim": f"Ours: {claim.text}" if claim.ours else claim.text,
+        "experiment": experiment,
+        "paper": format_number(claim.paper),
+        "measured": format_number(measured),
+        "tolerance": tolerance_text(claim),
+        "verdict": verdict,
+        "note": "; ".join(notes),
+    }
 
 
 def format_setting(value: Any, key: str = "") -> str:

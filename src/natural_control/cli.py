@@ -16,6 +16,7 @@ import numpy as np
 
 from . import __version__
 from .claims import COLUMNS as CLAIM_COLUMNS
+from .claims import verdict_counts
 from .cli_images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 from .errors import ECHO_LIMIT, InputError, echo
 from .files import writable_path
@@ -143,12 +144,6 @@ def report(manifest: dict, out: str) -> None:
         print(f"  claims: {verdict_counts(manifest['claims'])}")
 
 
-def verdict_counts(claims: list[dict]) -> str:
-    from .claims import VERDICTS
-
-    return ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in VERDICTS)
-
-
 def add_reproduce_arguments(parser: Parser) -> None:
     from .experiments import SCALES
     from .experiments.executors import add_cluster_options
@@ -163,9 +158,18 @@ def add_reproduce_arguments(parser: Parser) -> None:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
+    """Every experiment, each checked before the first runs; one that fails midway is reported
+    (its claims ``failed``) and the others still run; exit status 1 if any failed."""
     from .experiments import EXPERIMENTS
     from .experiments.executors import executor_from_args
-    from .experiments.runner import missing_requirements, resolve_settings, run_experiment
+    from .experiments.runner import (
+        check_outputs,
+        failed_manifest,
+        missing_requirements,
+        resolve_settings,
+        run_experiment,
+    )
+    from .files import check_replaceable
     from .report import write_index
 
     started = time.perf_counter()
@@ -182,25 +186,46 @@ def reproduce_command(args: argparse.Namespace) -> int:
         for name, module in experiments.items()
     }
     with forced(args.force):
-        for name, module in experiments.items():  # check every setting before the first long run
-            resolve_settings(module, args.scale, overrides[name])
+        # every setting and unit, the cluster, then every output, checked before the first long run
+        settings = {name: resolve_settings(module, args.scale, overrides[name]) for name, module in experiments.items()}
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
+            out = writable_path(args.out, directory=True)
+            for name in ("claims.csv", "claims.json", "index.html"):
+                check_replaceable(out / name)
+            for module in experiments.values():
+                check_outputs(module, out)
             for name, module in experiments.items():
-                manifests.append(
-                    run_experiment(
-                        module, args.out, args.scale, overrides[name], progress=not args.no_progress, executor=executor
+                try:
+                    manifests.append(
+                        run_experiment(
+                            module, out, args.scale, overrides[name], progress=not args.no_progress, executor=executor
+                        )
                     )
-                )
+                except Exception as error:  # one experiment's failure must not cost the others' report
+                    reason = one_line(error)
+                    manifests.append(failed_manifest(module, args.scale, settings[name], reason))
+                    print(f"natural-control: {name} failed: {reason}", file=sys.stderr)
+                    continue
                 report(manifests[-1], args.out)
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
-    out = writable_path(args.out, directory=True)
     write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
     write_manifest(out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv"], claims=claims)
     index = write_index(out, manifests, scale=args.scale, skipped=skipped, seconds=time.perf_counter() - started)
     print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
-    return 0
+    failures = [m["experiment"] for m in manifests if "failed" in m]
+    if failures:
+        print(f"natural-control: {len(failures)} experiment(s) failed: {', '.join(failures)}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def one_line(error: BaseException) -> str:
+    """An exception as one line: its message (an unexpected one prefixed by its type)."""
+    text = " ".join(str(error).split()) or "no message"
+    if isinstance(error, MemoryError):
+        return "ran out of memory"
+    return text if isinstance(error, InputError) else f"{type(error).__name__}: {text}"
 
 
 def add_experiments_arguments(parser: Parser) -> None:

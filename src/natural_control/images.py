@@ -156,6 +156,15 @@ class GrayImage:
         """Number of patch cells per row and column: ``floor(usable_side / patch)``."""
         return self.usable_side // patch
 
+    def tiles(self, patch: int) -> np.ndarray:
+        """The ``patch x patch`` cells of the usable square as a ``(rows, patch, cols, patch)`` view."""
+        g = self.grid(patch)
+        return self.pixels[: g * patch, : g * patch].reshape(g, patch, g, patch)
+
+    def cells(self, patch: int) -> np.ndarray:
+        """Every ``patch x patch`` cell, ``(grid^2, patch, patch)`` in row-major order of the grid."""
+        return self.tiles(patch).transpose(0, 2, 1, 3).reshape(-1, patch, patch)
+
     def digest(self) -> str:
         """SHA-256 of the pixel content (shape and float64 bytes), memoised."""
         if self._digest is None:
@@ -228,9 +237,7 @@ class ImageSource:
         for i, im in enumerate(self.images):
             sel = np.flatnonzero(cells[:, 0] == i)
             if sel.size:
-                g = im.grid(patch)
-                tiles = im.pixels[: g * patch, : g * patch].reshape(g, patch, g, patch)
-                out[sel] = tiles[cells[sel, 1], :, cells[sel, 2], :]
+                out[sel] = im.tiles(patch)[cells[sel, 1], :, cells[sel, 2], :]
         return out
 
     def state_cells(self, n_states: int, patch: int) -> np.ndarray:

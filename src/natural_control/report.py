@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import __version__
 from .claims import COLUMNS as CLAIM_COLUMNS
-from .claims import format_setting, setting_changes
+from .claims import format_setting, setting_changes, verdict_counts
 from .files import atomic_write
 
 MAX_ROWS = 25
@@ -27,6 +27,7 @@ STYLE = """body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;
 img{max-width:100%}table{border-collapse:collapse;font-size:12px;margin:.5em 0}
 td,th{border:1px solid #ccc;padding:2px 6px}td.n{text-align:right}.note{color:#555;font-size:12px}
 tr.match td.v{background:#c8efc8}tr.differs td.v{background:#f6c6c6}tr.not-run td.v{background:#e4e4e4}
+tr.failed td.v{background:#f0b070}
 p.caption{max-width:900px}"""
 
 
@@ -109,16 +110,26 @@ def machine() -> str:
 
 def section(out_dir: Path, manifest: dict) -> str:
     name = manifest["experiment"]
+    heading = (
+        f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
+        f"<small>({name})</small></h2>"
+    )
+    claims = manifest.get("claims", [])
+    claims_part = f"<h3>Claims</h3>{claims_html(claims)}" if claims else ""
+    settings = f"<h3>Settings</h3>{settings_html(manifest['settings'])}"
+    if "failed" in manifest:
+        return (
+            f"{heading}<p class=failed><b>This experiment failed</b>: {html.escape(manifest['failed'])}. "
+            f"It wrote no figure or table; its claims read <i>failed</i>.</p>{claims_part}{settings}</section>"
+        )
     tables = "".join(
         f"<h4>{html.escape(f)}</h4>{table_html(out_dir / f)}" for f in manifest["files"] if f.endswith(".csv")
     )
-    claims = manifest.get("claims", [])
     return (
-        f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
-        f"<small>({name})</small></h2><p class=caption>{html.escape(manifest.get('caption', ''))}</p>"
+        f"{heading}<p class=caption>{html.escape(manifest.get('caption', ''))}</p>"
         f"<img src='{name}.png' alt='{html.escape(manifest.get('paper', name))}'>"
-        + (f"<h3>Claims</h3>{claims_html(claims)}" if claims else "")
-        + f"<h3>Settings</h3>{settings_html(manifest['settings'])}<p class=note>{manifest['seconds']:.1f} s; "
+        + claims_part
+        + f"{settings}<p class=note>{manifest['seconds']:.1f} s; "
         f"<a href='{name}.json'>manifest</a></p><h3>Data</h3>{tables}</section>"
     )
 
@@ -130,11 +141,12 @@ def write_index(
     skipped: dict[str, str] | None = None,
     seconds: float = math.nan,
 ) -> Path:
-    """Write ``out_dir/index.html`` for the given experiment manifests; returns its path."""
+    """Write ``out_dir/index.html`` for the given experiment manifests (a failed experiment's from
+    :func:`~natural_control.experiments.runner.failed_manifest`); returns its path."""
     out_dir = Path(out_dir)
     manifests = sorted(manifests, key=paper_order)
     claims = [c for m in manifests for c in m.get("claims", [])]
-    counts = ", ".join(f"{sum(c['verdict'] == v for c in claims)} {v}" for v in ("match", "differs", "not-run"))
+    counts = verdict_counts(claims)
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
     reduced = reductions(manifests)
     scale_text = (
@@ -148,11 +160,16 @@ def write_index(
     )
     skipped_html = "".join(
         f"<li><b>{html.escape(k)}</b>: skipped, {html.escape(v)}</li>" for k, v in (skipped or {}).items()
+    ) + "".join(
+        f"<li><b><a href='#{m['experiment']}'>{html.escape(m['experiment'])}</a></b>: failed, "
+        f"{html.escape(m['failed'])}</li>"
+        for m in manifests
+        if "failed" in m
     )
     links = " · ".join(
         f"<a href='#{m['experiment']}'>{html.escape(m.get('paper', m['experiment']))}</a>" for m in manifests
     )
-    own = sum(m["seconds"] for m in manifests)
+    own = sum(m.get("seconds", 0.0) for m in manifests)
     page = f"""<!doctype html><html><head><meta charset=utf-8><title>natural-control reproduction report</title>
 <style>{STYLE}</style></head><body>
 <h1>Reproduction report: {PAPER}</h1>
@@ -166,7 +183,7 @@ def write_index(
 </table>
 <h2>Claims</h2><p>Every number the paper states, checked against this run ({counts}); <i>Ours</i> marks our own
 findings. All in <a href='claims.csv'>claims.csv</a>.</p>{claims_html(claims)}
-{f"<h2>Skipped</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
+{f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
 <p>{links}</p>{"".join(section(out_dir, m) for m in manifests)}</body></html>"""
     path = out_dir / "index.html"
     atomic_write(path, lambda file: file.write(page))

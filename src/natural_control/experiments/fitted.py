@@ -16,6 +16,7 @@ from ..representations import (
     check_dtype,
     check_extraction,
     check_representation,
+    check_states,
     design_matrix,
     design_needs,
     get_representation,
@@ -28,10 +29,18 @@ FEASIBLE = 1e6
 """Starts whose optimal value reaches this leave D under reference semantics: infeasible."""
 
 
-def check_units(settings: dict, units: list[tuple[str, str, int]], fraction: float = 1.0) -> None:
+def check_units(
+    settings: dict,
+    units: list[tuple[str, str, int]],
+    fraction: float = 1.0,
+    work: str = "fitted value iteration",
+    extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
+) -> None:
     """Every setting of a fitted-VI experiment, then each unit ``(image source, representation,
-    states)``: its states against the source (count and Proposition 1) and the memory and disk its
-    design matrix, fit and value tables need; all before the first unit starts."""
+    states)``: its states against the source and the code (:func:`check_states`: count,
+    Proposition 1, an aligned code's image statistics) and the memory and disk its design matrix,
+    fit, value tables and ``extra_bytes(states, features)`` need; all before the first unit starts.
+    ``work`` names what a refusal refuses."""
     validate_horizon(settings["horizon"])
     check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
     check_extraction(settings["extraction"])
@@ -54,11 +63,13 @@ def check_units(settings: dict, units: list[tuple[str, str, int]], fraction: flo
             + value_tables(n, settings["horizon"], 4)
             + n * ROW_BYTES
             + (trained * features * dtype.itemsize if trained < n else 0)
+            + extra_bytes(n, features)
         )
-        (design + fit).check(f"fitted value iteration on {n} states ({name}, {image})")
-        if (image, n) not in checked:
-            source.state_cells(n, settings["patch"])
-            checked.add((image, n))
+        (design + fit).check(f"{work} on {n} states ({name}, {image})")
+        key = (image, n, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
+        if key not in checked:
+            check_states(source, rep, n, patch=settings["patch"], extraction=settings["extraction"])
+            checked.add(key)
 
 
 def validate(settings: dict) -> None:

@@ -46,6 +46,7 @@ from ..plotting import figure, legend_outside
 from ..representations import EXTRACTIONS, LassoCode, design_matrix, get_representation
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from .fitted import check_units
 from .storage import STORED_RELRES
 
 NAME = "mechanism"
@@ -121,7 +122,15 @@ def is_linear(rep, name: str) -> bool:
     return bool(getattr(rep, "linear", name in LINEAR_BUILTINS))
 
 
+def svd_bytes(states: int, features: int) -> int:
+    """Memory of :func:`rank_profile`'s thin SVD: a copy of the matrix, its factors and LAPACK's work."""
+    k = min(states, features)
+    return 8 * (states * features + states * k + k * features + 5 * k * k)
+
+
 def validate(settings: dict) -> None:
+    """Every setting, then every unit (states, Proposition 1, an aligned code's image statistics,
+    memory and disk) before the first unit starts."""
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
     for image in settings["images"]:
@@ -133,6 +142,13 @@ def validate(settings: dict) -> None:
     check_code_params(settings)
     for name in settings["representations"]:
         getattr(build_representation(name, settings), "check", lambda: None)()
+    for extraction in settings["extractions"]:
+        check_units(
+            {**settings, "extraction": extraction},
+            [(u["image"], u["representation"], u["states"]) for u in units(settings) if u["extraction"] == extraction],
+            work=f"a rank profile and least-squares fit ({extraction} extraction)",
+            extra_bytes=svd_bytes,
+        )
 
 
 def units(settings: dict) -> list[dict]:

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..cache import Cache
-from ..claims import check
+from ..claims import check, failed
 from ..errors import InputError, echo
 from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..progress import shown
@@ -212,12 +212,7 @@ def run_experiment(
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
-    out_dir = writable_path(out_dir, directory=True)
-    for name in (
-        f".{module.NAME}.checkpoint.jsonl",
-        *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json")),
-    ):
-        check_replaceable(out_dir / name)
+    out_dir = check_outputs(module, out_dir)
     if "images" in settings:
         Cache().prepare()
     with exclusive_lock(out_dir / f".{module.NAME}.lock"):
@@ -225,6 +220,17 @@ def run_experiment(
         if earlier is not None:
             return {**earlier, "up_to_date": True}
         return run_units(module, out_dir, scale, settings, progress, executor)
+
+
+def check_outputs(module: ModuleType, out_dir: str | os.PathLike) -> Path:
+    """``out_dir`` as a writable folder in which ``module``'s checkpoint and files may be (re)placed."""
+    out_dir = writable_path(out_dir, directory=True)
+    for name in (
+        f".{module.NAME}.checkpoint.jsonl",
+        *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json")),
+    ):
+        check_replaceable(out_dir / name)
+    return out_dir
 
 
 def run_units(
@@ -280,6 +286,21 @@ def run_units(
     write_manifest(stem.with_suffix(".json"), **manifest)
     checkpoint.unlink()
     return manifest
+
+
+def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str) -> dict:
+    """What the report and ``claims.csv`` show of an experiment whose run failed: its settings,
+    the one-line ``reason``, and each of its claims with verdict ``failed``."""
+    return {
+        "experiment": module.NAME,
+        "paper": module.PAPER,
+        "title": module.TITLE,
+        "scale": scale,
+        "settings": settings,
+        "failed": reason,
+        "files": [],
+        "claims": failed(getattr(module, "CLAIMS", []), module.NAME, reason),
+    }
 
 
 def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:

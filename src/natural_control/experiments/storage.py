@@ -36,7 +36,11 @@ def validate(settings: dict) -> None:
     check_operator(settings["operator"])
     if settings["operator"] == "structured" and settings["solver"] != "lsqr":
         raise InputError("the structured operator needs the lsqr solver; use operator 'dense' or 'auto'.")
-    check_units(settings, [(unit["image"], unit["representation"], unit["states"]) for unit in units(settings)])
+    check_units(
+        settings,
+        [(unit["image"], unit["representation"], unit["states"]) for unit in units(settings)],
+        work="least squares of the stored values",
+    )
 
 
 def units(settings: dict) -> list[dict]:

@@ -5,7 +5,8 @@ Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``spars
 OMP and LARS code one patch at a time, which makes x64 impractical at image scale).
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
-Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``).
+Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``; a code
+with image statistics, such as the whitened one, takes them from every ``A x A`` cell of the image).
 Your own representation: any object following :class:`Representation`, e.g.::
 
     import numpy as np
@@ -34,7 +35,7 @@ from ..cache import Cache
 from ..errors import InputError, echo
 from ..images import GrayImage, ImageSource, load_source
 from ..resources import WORK_BYTES, Needs
-from .base import BaseRepresentation, Representation, check_seed
+from .base import BaseRepresentation, Representation, check_seed, fit_to_image
 from .dictionary_codes import LassoCode, OMPCode
 from .random_features import RandomFeatures
 from .raw import Raw
@@ -56,6 +57,7 @@ __all__ = [
     "LassoCode",
     "RandomFeatures",
     "check_representation",
+    "check_states",
     "check_seed",
     "get_representation",
     "representation_image",
@@ -206,6 +208,44 @@ def design_needs(
     return Needs(work, files)
 
 
+def _check_aligned_form(rep: Representation) -> None:
+    if not callable(getattr(rep, "transform_patches", None)):
+        raise InputError(f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'.")
+
+
+def check_states(
+    source: ImageSource, representation: Representation, n_states: int, *, patch: int = 19, extraction: str = "mosaic"
+) -> None:
+    """What a design matrix needs of its states, checked before any representation is computed.
+
+    Parameters
+    ----------
+    source : ImageSource
+        The images the states are cut from.
+    representation : Representation
+        The code; for aligned extraction it must have ``transform_patches``, and the image
+        statistics it fits (``fit_cells``) must exist for every image the states use.
+    n_states : int
+        Number of states (the first ``n_states`` in state order).
+    patch : int
+        Side of a state patch in pixels.
+    extraction : str
+        ``"mosaic"`` or ``"aligned"``.
+
+    Raises
+    ------
+    InputError
+        If the source holds too few states, two patches are equal or one is flat
+        (Proposition 1), or an aligned code cannot be fitted on an image.
+    """
+    check_extraction(extraction)
+    cells = source.state_cells(n_states, patch)
+    if extraction == "aligned":
+        _check_aligned_form(representation)
+        for i in np.unique(cells[:, 0]):
+            fit_to_image(representation, source.images[i], patch)
+
+
 def _resolve(representation: str | Representation, seed: int) -> Representation:
     if isinstance(representation, str):
         return get_representation(representation, random_state=seed)
@@ -311,10 +351,8 @@ def _fill(
             continue
         rows = slice(sel[0], sel[-1] + 1)
         if extraction == "aligned":
-            if not callable(getattr(rep, "transform_patches", None)):
-                raise InputError(
-                    f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'."
-                )
+            _check_aligned_form(rep)
+            fit_to_image(rep, image, patch)
             _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
             continue
         rep_image = representation_image(image, rep, dtype=dtype, cache=cache)

@@ -29,6 +29,10 @@ class Representation(Protocol):
     ``transform_patches(patches)`` (only for ``extraction="aligned"``): ``(n, A, A)`` gray
     patches to ``(n, (s A)^2)`` features, each computed from its own patch.
 
+    ``fit_cells(cells)`` (optional): statistics a code takes from the whole image, such as a
+    whitening; before the aligned codes of an image's ``A x A`` state patches (and before
+    ``linear_code`` of its code patches) it is given every ``A x A`` cell (code patch) of that image.
+
     ``get_params()`` (optional, as in scikit-learn): the constructor arguments; with it the
     representation images are cached on disk, keyed by the class name and these values.
 
@@ -104,6 +108,18 @@ class OvercompleteCode(BaseRepresentation):
     def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Codes of ``(n, A, A)`` patches, each on the code built for side ``A``."""
         return self.encode(np.reshape(patches, (len(patches), -1)), out)
+
+
+def fit_to_image(representation: Any, image: Any, side: int) -> None:
+    """Fit a code that takes statistics from the image (``fit_cells``) on every ``side x side``
+    cell of ``image`` (a :class:`~natural_control.images.GrayImage`); InputError naming the image
+    if they cannot be fitted."""
+    fit = getattr(representation, "fit_cells", None)
+    if callable(fit):
+        try:
+            fit(image.cells(side))
+        except InputError as error:
+            raise InputError(f"image '{image.name}': {error}") from None
 
 
 def check_seed(seed: int) -> int:

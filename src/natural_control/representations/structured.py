@@ -34,7 +34,7 @@ from scipy.sparse.linalg import LinearOperator
 
 from ..errors import InputError
 from ..images import ImageSource
-from .base import code_patches
+from .base import code_patches, fit_to_image
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
 
@@ -216,6 +216,7 @@ def structured_design(
             grid = side // code
             patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
             origins = cells[sel, 1:] * patch
+        fit_to_image(representation, image, code)
         inputs, matrix = representation.linear_code(patches)
         (ty, my), (tx, mx) = (_axis_pieces(origins[:, k], patch, code) for k in (0, 1))
         valid = (ty[:, :, None] >= 0) & (tx[:, None, :] >= 0)

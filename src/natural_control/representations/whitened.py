@@ -1,4 +1,4 @@
-"""Whitened complete code: ZCA whitening of the code patches (SPEC section 3)."""
+"""Whitened complete code: ZCA whitening of an image's own patches (SPEC section 3)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,13 @@ from .base import BaseRepresentation, code_patches, crop_to_codes, output_array,
 
 
 class Whitened(BaseRepresentation):
-    """Code patches minus their mean, times ``U diag(w)^-1/2 U^T`` of their covariance ``U diag(w) U^T``.
+    """Patches minus their mean, times ``U diag(w)^-1/2 U^T`` of their covariance ``U diag(w) U^T``.
 
-    Fitted per image: ``mean_`` and ``whitening_`` hold the last image's statistics.
+    The statistics come from every non-overlapping patch of the image: its ``code_size`` code
+    patches for the representation image (SPEC), its ``A x A`` cells (:meth:`fit_cells`) for the
+    aligned code of ``A x A`` state patches. A state's patch is one of those cells, so the
+    aligned code is one fixed map of the image, defined at every state count, also at fewer
+    than ``A^2 + 1`` states. ``mean_`` and ``whitening_`` hold the last fit.
     """
 
     scale = 1
@@ -20,8 +24,8 @@ class Whitened(BaseRepresentation):
     def __init__(self, code_size: int = CODE_SIZE):
         self.code_size = code_size
 
-    def _fit(self, x: np.ndarray, what: str) -> np.ndarray:
-        """Fit ``mean_`` and ``whitening_`` on the rows of ``x``; return ``x`` centred."""
+    def _fit(self, x: np.ndarray, what: str) -> None:
+        """Fit ``mean_`` and ``whitening_`` on the rows of ``x``."""
         n, d = x.shape
         self.mean_ = x.mean(axis=0)
         xc = x - self.mean_
@@ -32,24 +36,53 @@ class Whitened(BaseRepresentation):
                 f"give a larger, less uniform image (at least {d + 1} patches)."
             )
         self.whitening_ = (u / np.sqrt(w)) @ u.T
-        return xc
 
-    def _fit_transform(self, x: np.ndarray, what: str) -> np.ndarray:
-        return self._fit(x, what) @ self.whitening_
+    def fit_cells(self, cells: np.ndarray) -> Whitened:
+        """Fit the whitening on ``(m, side, side)`` patches: every non-overlapping cell of an image.
+
+        Parameters
+        ----------
+        cells : ndarray of shape (m, side, side)
+            The image's patches the statistics are estimated from.
+
+        Returns
+        -------
+        Whitened
+            ``self``, fitted.
+
+        Raises
+        ------
+        InputError
+            If their covariance is singular (fewer than ``side^2 + 1`` cells, or too uniform ones).
+        """
+        cells = np.asarray(cells, dtype=np.float64)
+        self._fit(cells.reshape(len(cells), -1), "cells")
+        return self
+
+    def _fitted_for(self, patches: np.ndarray) -> np.ndarray:
+        """``patches`` as flat rows, checked against the side of the last fit."""
+        flat = np.asarray(patches, dtype=np.float64).reshape(len(patches), -1)
+        if getattr(self, "mean_", np.empty(0)).shape != flat.shape[1:]:
+            side = np.shape(patches)[1]
+            raise InputError(
+                f"the whitened code of {side} x {side} patches is fitted on an image's own {side} x {side} cells; "
+                "call fit_cells on them first (design_matrix does)."
+            )
+        return flat
 
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         gray = crop_to_codes(gray, self.code_size)
         out = output_array(gray.shape, out)
-        place_codes(self._fit_transform(code_patches(gray, self.code_size), "code patches"), out, self.code_size)
+        patches = code_patches(gray, self.code_size)
+        self._fit(patches, "code patches")
+        place_codes((patches - self.mean_) @ self.whitening_, out, self.code_size)
         return out
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
-        """Whitening fitted on the given patches themselves (the states' own A x A patches)."""
-        return self._fit_transform(np.asarray(patches, dtype=np.float64).reshape(len(patches), -1), "state patches")
+        """Codes of ``(n, A, A)`` patches with the whitening of the last :meth:`fit_cells`."""
+        return (self._fitted_for(patches) - self.mean_) @ self.whitening_
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Codes of ``(n, side, side)`` patches, whitened on themselves, as ``inputs @ matrix``:
-        the centred flat patches and ``whitening_``."""
-        patches = np.asarray(patches, dtype=np.float64)
-        what = "code patches" if patches.shape[1] == self.code_size else "state patches"
-        return self._fit(patches.reshape(len(patches), -1), what), self.whitening_
+        """Codes of ``(n, side, side)`` patches as ``inputs @ matrix`` with the whitening of the
+        last :meth:`fit_cells`: the centred flat patches and ``whitening_``."""
+        return self._fitted_for(patches) - self.mean_, self.whitening_
