@@ -89,3 +89,20 @@ def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_p
     # two images of one size: two files per code, not one
     monkeypatch.setitem(module.SETTINGS, "paper", {**settings, "images": ["dead-leaves:600", "dead-leaves:600:1"]})
     assert sum(estimate(module, "paper").disk.values()) == 2 * images
+
+
+def test_a_measured_paper_run_replaces_the_estimate(tmp_path, monkeypatch, capsys):
+    data = measurements(10.0, 10**8)
+    data["experiments"]["capacity"] = {
+        **data["experiments"]["horizon"],
+        "paper": {"seconds": 2929.0, "peak_rss_bytes": 4.4e9},
+    }
+    data["paper_machine"] = {**data["machine"], "date": "2000-01-03"}
+    path = tmp_path / "measured.json"
+    path.write_text(json.dumps(data))
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
+    rows = table(capsys)
+    assert "49 min" in rows["capacity"] and "~49 min" not in rows["capacity"] and "4.4 GB" in rows["capacity"]
+    assert "~" in rows["horizon"].split("Tables 2 and 3")[1]  # not measured at paper scale: estimated
+    assert main(["experiments"]) == 0
+    assert "paper scale measured on 3 cores" in capsys.readouterr().out

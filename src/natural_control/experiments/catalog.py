@@ -2,12 +2,14 @@
 
 Quick scale: the wall time, peak memory (resident set) and disk written that
 ``benchmarks/bench_experiments.py`` measured on one machine, read from ``measured.json``
-(``$NATURAL_CONTROL_MEASURED`` names another file). Paper scale, estimated: memory and disk are
-the package's own estimates (those ``run`` refuses requests by), which the benchmark collected
-by validating the paper settings; the time is the quick time scaled by the ratio of the
-dominant cost, ``sum over units of states x horizon x features`` (features: those of the unit's
-representation; 1 for the exact solvers), so it leaves out image preparation and the growth of
-LSQR iterations with the number of states.
+(``$NATURAL_CONTROL_MEASURED`` names another file). Paper scale: the wall time and peak memory
+that ``benchmarks/bench_reproduce_paper.py`` measured, where it did; otherwise, marked ``~``,
+estimates: memory and disk are the package's own estimates (those ``run`` refuses requests by),
+which the benchmark collected by validating the paper settings; the time is the quick time
+scaled by the ratio of the dominant cost, ``sum over units of states x horizon x features``
+(features: those of the unit's representation; 1 for the exact solvers), so it leaves out image
+preparation and the growth of LSQR iterations with the number of states. Paper disk is always
+the estimate.
 """
 
 from __future__ import annotations
@@ -104,6 +106,8 @@ def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
             row["quick memory"] = human(entry["peak_rss_bytes"])
             row["quick disk"] = human(entry["disk_bytes"])
             row["paper time"] = f"~{duration(entry['seconds'] * ratio)}"
+        if "paper" in entry:
+            row["paper time"] = duration(entry["paper"]["seconds"])
         est = entry.get("estimates")
         if est and not est["paper"]["memory_bytes"]:  # the experiment checks no request: nothing to scale by
             est = None
@@ -113,6 +117,8 @@ def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
         elif est:
             memory, disk = est["paper"]["memory_bytes"], est["paper"]["disk_bytes"]
         row["paper memory"] = f"~{human(memory)}" if est else "no estimate"
+        if "paper" in entry:
+            row["paper memory"] = human(entry["paper"]["peak_rss_bytes"])
         row["paper disk"] = f"~{human(disk)}" if est else "no estimate"
         table.append(row)
     return table
@@ -128,15 +134,21 @@ def duration(seconds: float) -> str:
 
 
 def machine_line(measured: dict[str, Any]) -> str:
-    """Where and when the quick numbers were measured."""
-    machine = measured.get("machine", {})
-    if not machine:
-        return "quick scale: not measured yet (run benchmarks/bench_experiments.py)"
-    memory = human(machine["memory_bytes"])
-    return (
-        f"quick scale measured on {machine['cores']} cores, {memory} of memory, {machine['date']} "
-        f"(natural-control {machine['version']}); paper scale: ~ estimates"
-    )
+    """Where and when the quick and paper numbers were measured."""
+    lines = []
+    for key, scale, bench in (
+        ("machine", "quick", "bench_experiments"),
+        ("paper_machine", "paper", "bench_reproduce_paper"),
+    ):
+        machine = measured.get(key, {})
+        if not machine:
+            lines.append(f"{scale} scale: not measured yet (run benchmarks/{bench}.py)")
+            continue
+        lines.append(
+            f"{scale} scale measured on {machine['cores']} cores, {human(machine['memory_bytes'])} of memory, "
+            f"{machine['date']} (natural-control {machine['version']})"
+        )
+    return "; ".join(lines) + "; ~ marks an estimate"
 
 
 def format_table(table: list[dict[str, str]], markdown: bool = False) -> str:

@@ -1,0 +1,146 @@
+"""`natural-control reproduce --scale paper` to the end, on a fresh venv with a cold cache.
+
+Targets on the 2-core machine: exit 0, every experiment written, ``claims.csv`` and
+``index.html`` present, peak memory <= 12 GB, and every experiment within 45 minutes in all.
+
+    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--write-measured]
+
+A fresh venv is made in a temporary folder and the checkout installed into it with pip (unless
+``--python`` names an interpreter that has natural-control installed). Each experiment then runs
+as ``natural-control run NAME --scale paper`` in a child process of its own, in the paper's
+order, into one output folder and one fresh cache folder (``NATURAL_CONTROL_CACHE``), as
+``reproduce`` runs them; last, ``reproduce --scale paper`` into the same folder finds every
+experiment up to date and writes ``claims.csv`` and ``index.html``. Each child's wall time, CPU
+time and peak resident set come from GNU time, so every experiment gets its own figures. It
+prints them, the totals and the mean number of busy cores (CPU time over wall time), each
+against its target; ``--write-measured`` stores the per-experiment figures as the paper-scale
+measurements of ``natural-control experiments`` (``measured.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench_experiments import machine
+from child import run_child
+
+from natural_control.experiments.catalog import MEASURED, duration
+
+REPO = Path(__file__).resolve().parent.parent
+TARGET_SECONDS = 45 * 60
+TARGET_PEAK = 12e9
+TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]
+"""GNU time: the child's peak RSS in KB and its user and system CPU seconds."""
+
+
+def fresh_python(scratch: Path) -> str:
+    """A new venv in ``scratch`` with the checkout installed, as a new user installs it."""
+    venv = scratch / "venv"
+    run_child([sys.executable, "-m", "venv", str(venv)])
+    run_child([str(venv / "bin" / "pip"), "install", "--quiet", str(REPO)], stdout=subprocess.DEVNULL)
+    return str(venv / "bin" / "python")
+
+
+def timed(command: list[str], env: dict, log: Path) -> dict:
+    """Run ``command`` under GNU time: its exit status, wall and CPU seconds and peak RSS (the
+    end of its output printed if it failed)."""
+    figures = log.with_suffix(".time")
+    started = time.perf_counter()
+    with open(log, "w") as out:
+        status = subprocess.run(
+            [*TIME, str(figures), *command], env=env, stdout=out, stderr=subprocess.STDOUT
+        ).returncode
+    wall = time.perf_counter() - started
+    if status:
+        print(f"exit status {status}: {' '.join(command)}\n{log.read_text()[-3000:]}", flush=True)
+    kb, user, system = figures.read_text().split()[-3:]
+    return {
+        "status": status,
+        "seconds": round(wall, 1),
+        "cpu_seconds": round(float(user) + float(system), 1),
+        "peak_rss_bytes": int(kb) * 1024,
+    }
+
+
+def experiment_names(python: str) -> tuple[list[str], list[str]]:
+    """The experiments the installed package runs, and those it skips for a missing extra."""
+    code = (
+        "import json; from natural_control.experiments import EXPERIMENTS as E; "
+        "from natural_control.experiments.runner import missing_requirements as m; "
+        "print(json.dumps([[n for n in E if not m(E[n])], [n for n in E if m(E[n])]]))"
+    )
+    runs, skips = json.loads(run_child([python, "-c", code], capture_output=True, text=True).stdout)
+    return runs, skips
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--python", help="an interpreter with natural-control installed (default: a fresh venv)")
+    parser.add_argument("--out", type=Path, help="keep the results here (default: a temporary folder)")
+    parser.add_argument("--write-measured", action="store_true", help=f"store the paper-scale figures in {MEASURED}")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench-reproduce-paper-") as scratch:
+        scratch = Path(scratch)
+        python = args.python or fresh_python(scratch)
+        out = args.out or scratch / "out"
+        out.mkdir(parents=True, exist_ok=True)
+        logs = scratch / "logs"
+        logs.mkdir()
+        env = {**os.environ, "NATURAL_CONTROL_CACHE": str(scratch / "cache")}
+        cli = [python, "-m", "natural_control.cli"]
+        names, skipped = experiment_names(python)
+        print(f"python: {python}; skipped for a missing extra: {', '.join(skipped) or 'none'}", flush=True)
+        figures = {}
+        for name in names:
+            figures[name] = timed(
+                [*cli, "run", name, "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / name
+            )
+            f = figures[name]
+            print(
+                f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
+                flush=True,
+            )
+        final = timed(
+            [*cli, "reproduce", "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / "reproduce"
+        )
+        print((logs / "reproduce").read_text().strip())
+        wall = sum(f["seconds"] for f in figures.values()) + final["seconds"]
+        cpu = sum(f["cpu_seconds"] for f in figures.values()) + final["cpu_seconds"]
+        peak = max(f["peak_rss_bytes"] for f in [*figures.values(), final])
+        written = [name for name in names if (out / f"{name}.json").exists() and (out / f"{name}.csv").exists()]
+        print(
+            f"\nwall {duration(wall)} ({wall / TARGET_SECONDS:.2f} of the 45-minute target); CPU {duration(cpu)}; "
+            f"{cpu / wall:.2f} cores busy on average; peak {peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 12 GB)"
+        )
+        print(
+            f"experiments written: {len(written)} of {len(names)}; claims.csv {(out / 'claims.csv').exists()}; "
+            f"index.html {(out / 'index.html').exists()}"
+        )
+        if args.write_measured:
+            measured = json.loads(MEASURED.read_text())
+            measured["paper_machine"] = machine()
+            for name, f in figures.items():
+                if f["status"] == 0:
+                    measured["experiments"].setdefault(name, {})["paper"] = {
+                        k: v for k, v in f.items() if k != "status"
+                    }
+            MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
+            print(f"wrote the paper-scale figures to {MEASURED}")
+        ok = (
+            final["status"] == 0
+            and len(written) == len(names)
+            and (out / "claims.csv").exists()
+            and (out / "index.html").exists()
+        )
+        sys.exit(0 if ok and peak <= TARGET_PEAK and wall <= TARGET_SECONDS else 1)
+
+
+if __name__ == "__main__":
+    main()
