@@ -30,7 +30,7 @@ from natural_control import __version__
 from natural_control.experiments import EXPERIMENTS, SCALES
 from natural_control.experiments.catalog import MEASURED, estimate
 from natural_control.experiments.runner import missing_requirements
-from natural_control.resources import available_memory
+from natural_control.limits import memory_budget
 
 TIME = ["/usr/bin/time", "-f", "%M", "-o"]
 """GNU time writes its child's peak RSS in KB. It forks from a small process: Linux counts the
@@ -64,7 +64,7 @@ def machine() -> dict:
     return {
         "cores": os.cpu_count(),
         "memory_bytes": total,
-        "available_memory_bytes": available_memory(),
+        "available_memory_bytes": memory_budget().amount,
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "date": datetime.date.today().isoformat(),
         "version": __version__,

@@ -17,6 +17,7 @@ from natural_control.experiments import (
 )
 from natural_control.experiments.fitted import FEASIBLE, greedy_suboptimal
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
+from natural_control.limits import Limit
 
 
 def stored(module, representation, states, **overrides):
@@ -190,9 +191,9 @@ def test_command_line_values_take_the_shape_of_each_setting():
 
 
 def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch):
-    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 22 * 10**9)
+    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
     resolve_settings(all_initial_states, "paper")  # about 10 GB: the Gram matrix of 21675 states and its factor
-    monkeypatch.setattr("natural_control.resources.available_memory", lambda: 8 * 10**9)
+    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
     with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 10 GB of memory"):
         resolve_settings(all_initial_states, "paper")
 

@@ -53,7 +53,7 @@ def test_index_is_a_report(reproduced):
     page = Page()
     page.feed(text)
     assert "claims" in page.classes and "meta" in page.classes
-    for field in ("scale", "a reduced run", "images", "date", "machine", "cores", "GiB memory"):
+    for field in ("scale", "a reduced run", "images", "date", "machine", "usable CPUs", "memory budget"):
         assert field in text
     ran = [name for name, module in EXPERIMENTS.items() if not missing_requirements(module)]
     for name in ran:

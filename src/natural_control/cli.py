@@ -20,6 +20,7 @@ from .claims import verdict_counts
 from .cli_images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 from .errors import ECHO_LIMIT, InputError, echo
 from .files import writable_path
+from .limits import limit_blas_threads
 from .resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
 from .results import state_columns, write_columns, write_csv, write_manifest
 from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
@@ -251,6 +252,26 @@ def experiments_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_info_arguments(parser: Parser) -> None:
+    parser.description = (
+        "What a bug report needs: versions of the package, its dependencies and extras, the BLAS library "
+        "and its threads, the CPUs and memory this process may use and what limits them, free disk, the cache."
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--out", default=".", help="the output folder whose free disk to show (default: here)")
+    parser.set_defaults(func=info_command)
+
+
+def info_command(args: argparse.Namespace) -> int:
+    import json
+
+    from .info import collect, format_text
+
+    facts = collect(args.out)
+    print(json.dumps(facts, indent=2) if args.json else format_text(facts))
+    return 0
+
+
 COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "values": ("exact optimal and greedy values of every state (CSV)", add_values_arguments),
     "run": ("run one experiment of the paper (CSV, PNG, JSON)", add_run_arguments),
@@ -258,6 +279,7 @@ COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "represent": (REPRESENT_HELP, add_represent_arguments),
     "images": (IMAGES_HELP, add_images_arguments),
     "experiments": ("list the experiments: paper figure, time, memory and disk per scale", add_experiments_arguments),
+    "info": ("versions, BLAS, usable CPUs and memory, disk and cache, for bug reports", add_info_arguments),
 }
 """Sub-command -> (one-line help, function adding its arguments)."""
 
@@ -310,7 +332,8 @@ def dispatch(argv: Sequence[str] | None) -> int:
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
         args = build_parser(argv).parse_args(argv)
-        return args.func(args)
+        with limit_blas_threads():  # the CPUs this process may use (affinity, cgroup quota), unless the user chose
+            return args.func(args)
     except InputError as error:
         print(f"natural-control: error: {error}", file=sys.stderr)
         return 2

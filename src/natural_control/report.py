@@ -8,7 +8,6 @@ import datetime
 import html
 import math
 import os
-import platform
 import re
 from pathlib import Path
 
@@ -100,12 +99,11 @@ def reductions(manifests: list[dict]) -> list[str]:
     return lines
 
 
-def machine() -> str:
-    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30 if hasattr(os, "sysconf") else math.nan
-    return (
-        f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, {memory:.0f} GiB memory, "
-        f"Python {platform.python_version()}"
-    )
+def machine(out_dir: Path) -> str:
+    """The machine line: the facts of ``natural-control info``."""
+    from .info import collect, machine_line
+
+    return machine_line(collect(out_dir))
 
 
 def section(out_dir: Path, manifest: dict) -> str:
@@ -179,7 +177,7 @@ def write_index(
 <tr><th>images</th><td>{html.escape("; ".join(images))} (the paper used the 48 Geisler-Perry images of Set 5)</td></tr>
 <tr><th>date</th><td>{datetime.datetime.now().astimezone().isoformat(timespec="minutes")}</td></tr>
 <tr><th>time</th><td>{seconds:.0f} s for this call; the experiments' own runs took {own:.0f} s</td></tr>
-<tr><th>machine</th><td>{html.escape(machine())}</td></tr>
+<tr><th>machine</th><td>{html.escape(machine(out_dir))}</td></tr>
 </table>
 <h2>Claims</h2><p>Every number the paper states, checked against this run ({counts}); <i>Ours</i> marks our own
 findings. All in <a href='claims.csv'>claims.csv</a>.</p>{claims_html(claims)}

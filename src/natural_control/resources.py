@@ -1,6 +1,8 @@
-"""Memory and disk a request needs, estimated from its sizes before any work, against what the
-machine has. The estimates aim at the measured peaks (within a few tens of percent), so that a
-request that fits runs and one that cannot is refused in one line instead of failing midway.
+"""Memory and disk a request needs, estimated from its sizes before any work, against what this
+process may use (:func:`~natural_control.limits.memory_budget`: the host's free memory, a
+cgroup's limit, ``ulimit``). The estimates aim at the measured peaks (within a few tens of
+percent), so that a request that fits runs and one that cannot is refused in one line instead
+of failing midway.
 
 A refusal is an InputError; inside ``with forced():`` (the CLI's ``--force``) nothing is refused.
 """
@@ -8,7 +10,6 @@ A refusal is an InputError; inside ``with forced():`` (the CLI's ``--force``) no
 from __future__ import annotations
 
 import contextvars
-import os
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import InputError
+from .limits import Limit, memory_budget
 
 STATE_BYTES = 640
 """Peak bytes per state of the task's arrays and operators while the exact solvers run."""
@@ -88,11 +90,11 @@ class Needs:
             return
         if _FORCED.get():
             return
-        free = available_memory()
-        if self.memory > free:
+        budget = memory_budget()
+        if self.memory > budget.amount:
             raise InputError(
-                f"{what} needs about {human(self.memory)} of memory; this machine has {human(free)} "
-                "free (ask for less, or use --force to try anyway)."
+                f"{what} needs about {human(self.memory)} of memory; {describe(budget)} "
+                "(ask for less, or use --force to try anyway)."
             )
         per_disk: dict[int, tuple[Path, int]] = {}
         for folder, size in self.disk.items():
@@ -108,19 +110,11 @@ class Needs:
                 )
 
 
-def available_memory() -> int:
-    """Bytes of memory available to a new allocation (MemAvailable, else free pages)."""
-    try:
-        with open("/proc/meminfo") as file:
-            for line in file:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 1 << 62  # unknown: refuse nothing
+def describe(limit: Limit) -> str:
+    """A memory budget in words: 'this machine has 2 GB free', or a limit and what is left of it."""
+    if limit.total is None:
+        return f"this machine has {human(limit.amount)} free"
+    return f"{limit.name} is {human(limit.total)}, with {human(limit.amount)} left"
 
 
 def _existing(folder: Path) -> Path:

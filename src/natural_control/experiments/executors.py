@@ -24,6 +24,7 @@ from typing import Any
 
 from .. import __version__
 from ..errors import InputError
+from ..limits import BLAS_VARIABLES
 from ..progress import bar, shown
 from ..resources import forced
 
@@ -33,7 +34,6 @@ CONNECT_SECONDS = 3
 """How long to try reaching a ``--scheduler`` before giving up with one line."""
 REFUSED_SECONDS = 1.0
 """How long a refused connection to a ``--scheduler`` is retried (one that is starting up)."""
-BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 INSTALL_HINT = "pip install 'natural-control[cluster]'"
 WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,

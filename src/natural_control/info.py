@@ -1,0 +1,129 @@
+"""What a bug report needs to know about this installation and this process's machine, for
+``natural-control info`` and the report's machine line (as ``sklearn.show_versions`` and
+Dask's ``get_versions`` do)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+from importlib.metadata import PackageNotFoundError, version
+from importlib.util import find_spec
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .limits import cpu_budget, memory_budget
+
+DEPENDENCIES = (
+    "numpy",
+    "scipy",
+    "scikit-image",
+    "scikit-learn",
+    "matplotlib",
+    "tqdm",
+    "platformdirs",
+    "gymnasium",
+    "threadpoolctl",
+)
+EXTRAS = {"cluster": ("dask", "distributed"), "deep": ("stable-baselines3", "torch")}
+"""Each optional extra and the distributions it installs."""
+MODULES = {"distributed": "distributed", "dask": "dask", "stable-baselines3": "stable_baselines3", "torch": "torch"}
+
+
+def _version(name: str) -> str | None:
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return None
+
+
+def _free(folder: Path) -> int | None:
+    """Free bytes on the disk that holds ``folder`` (or its nearest existing parent)."""
+    folder = folder.expanduser().absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return shutil.disk_usage(folder).free
+    except OSError:
+        return None
+
+
+def _size(folder: Path) -> int:
+    try:
+        return sum(path.stat().st_size for path in folder.rglob("*") if path.is_file())
+    except OSError:
+        return 0
+
+
+def blas() -> list[dict[str, Any]]:
+    """The BLAS and OpenMP libraries NumPy and SciPy loaded, with their thread counts (threadpoolctl)."""
+    import numpy  # noqa: F401 (threadpoolctl sees only the libraries already loaded)
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
+
+    keys = ("internal_api", "version", "num_threads", "threading_layer", "filepath")
+    return [{k: lib.get(k) for k in keys} for lib in threadpool_info()]
+
+
+def collect(out_dir: str | os.PathLike = ".") -> dict[str, Any]:
+    """Every fact ``natural-control info`` prints, as plain data."""
+    from .cache import default_cache_dir
+
+    cpus, memory = cpu_budget(), memory_budget()
+    cache = default_cache_dir()
+    return {
+        "natural-control": __version__,
+        "python": platform.python_version(),
+        "platform": f"{platform.system()} {platform.release()} {platform.machine()}",
+        "dependencies": {name: _version(name) for name in DEPENDENCIES},
+        "extras": {
+            extra: {name: _version(name) for name in names} | {"installed": all(find_spec(MODULES[n]) for n in names)}
+            for extra, names in EXTRAS.items()
+        },
+        "blas": blas(),
+        "cpus": {"usable": cpus.amount, "set_by": cpus.name, "machine": os.cpu_count()},
+        "memory": {"budget_bytes": memory.amount, "set_by": memory.name, "limit_bytes": memory.total},
+        "disk": {"output_folder": str(Path(out_dir).absolute()), "output_free_bytes": _free(Path(out_dir))},
+        "cache": {"folder": str(cache), "bytes": _size(cache), "free_bytes": _free(cache)},
+    }
+
+
+def machine_line(facts: dict[str, Any]) -> str:
+    """One line for the report: system, usable CPUs and memory budget, BLAS, Python."""
+    from .resources import human
+
+    libs = ", ".join(f"{b['internal_api']} {b['version']} ({b['num_threads']} threads)" for b in facts["blas"])
+    return (
+        f"{facts['platform']}; {facts['cpus']['usable']} usable CPUs ({facts['cpus']['set_by']}; "
+        f"{facts['cpus']['machine']} on the machine); memory budget {human(facts['memory']['budget_bytes'])} "
+        f"({facts['memory']['set_by']}); {libs or 'no BLAS found'}; Python {facts['python']}"
+    )
+
+
+def format_text(facts: dict[str, Any]) -> str:
+    """The facts as the plain text ``natural-control info`` prints."""
+    from .resources import human
+
+    def size(value: int | None) -> str:
+        return "unknown" if value is None else human(value)
+
+    lines = [f"natural-control {facts['natural-control']}", f"python {facts['python']} on {facts['platform']}", ""]
+    lines += ["dependencies:", *(f"  {k}: {v or 'not installed'}" for k, v in facts["dependencies"].items())]
+    lines += ["extras:"]
+    for extra, found in facts["extras"].items():
+        versions = ", ".join(f"{k} {v or '-'}" for k, v in found.items() if k != "installed")
+        lines.append(f"  {extra}: {'installed' if found['installed'] else 'not installed'} ({versions})")
+    lines += ["blas:"]
+    lines += [
+        f"  {b['internal_api']} {b['version']}: {b['num_threads']} threads ({b['filepath']})" for b in facts["blas"]
+    ]
+    memory = facts["memory"]
+    limit = f", limit {human(memory['limit_bytes'])}" if memory["limit_bytes"] is not None else ""
+    lines += [
+        f"cpus: {facts['cpus']['usable']} usable, set by {facts['cpus']['set_by']} ({facts['cpus']['machine']} on the machine)",
+        f"memory: {human(memory['budget_bytes'])} usable, set by {memory['set_by']}{limit}",
+        f"output folder: {facts['disk']['output_folder']} ({size(facts['disk']['output_free_bytes'])} free)",
+        f"cache: {facts['cache']['folder']} ({size(facts['cache']['bytes'])} used, {size(facts['cache']['free_bytes'])} free)",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,194 @@
+"""What this process may really use: memory and CPUs under cgroups (Slurm, Docker, Kubernetes),
+resource limits (``ulimit``) and CPU affinity (``taskset``, Slurm's ``--cpus-per-task``), not
+only what the host has.
+
+Every reader takes ``root`` (default ``/``), the folder that holds ``proc`` and ``sys``, so that
+tests can give it a fake tree; limits it cannot read count as absent.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+"""The usual variables that set BLAS and OpenMP thread counts."""
+UNLIMITED = 1 << 62
+"""Stands for "no limit" (cgroup v1 writes a page-rounded 2^63 - 1 for none)."""
+
+
+@dataclass(frozen=True)
+class Limit:
+    """What is left (bytes, or CPUs), the limit it is left of (None: the host's own), and the
+    words that name that limit."""
+
+    amount: int
+    name: str
+    total: int | None = None
+
+
+def _read(path: Path) -> str | None:
+    try:
+        return path.read_text()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def _number(text: str | None) -> int | None:
+    """An integer file's value; None for none, unreadable or ``max``."""
+    try:
+        value = int(text.split()[0]) if text else None
+    except ValueError:
+        return None
+    return None if value is None or value >= UNLIMITED else value
+
+
+def _stat(text: str | None, key: str) -> int:
+    """``key``'s value in a ``memory.stat`` file (0 if absent)."""
+    for line in (text or "").splitlines():
+        name, _, value = line.partition(" ")
+        if name == key and value.strip().isdigit():
+            return int(value)
+    return 0
+
+
+def _groups(root: Path) -> dict[str, str]:
+    """This process's cgroup path per controller from ``/proc/self/cgroup`` (``""`` for v2)."""
+    groups = {}
+    for line in (_read(root / "proc/self/cgroup") or "").splitlines():
+        parts = line.split(":", 2)
+        if len(parts) == 3:
+            for controller in parts[1].split(",") if parts[1] else [""]:
+                groups[controller] = parts[2].strip() or "/"
+    return groups
+
+
+def _up(base: Path, group: str) -> list[Path]:
+    """The folders of ``group`` under the hierarchy mounted at ``base`` and of each of its parents."""
+    parts = [p for p in group.split("/") if p]
+    return [base.joinpath(*parts[:k]) for k in range(len(parts), -1, -1)]
+
+
+def cgroup_memory(root: Path = Path("/")) -> Limit | None:
+    """Memory this process's cgroup (or a parent's) may still take: its limit minus what it uses,
+    not counting inactive file cache (the kernel reclaims it first); None without a limit."""
+    groups, best = _groups(root), None
+    candidates = []
+    if "" in groups:  # cgroup v2, mounted at /sys/fs/cgroup (or /sys/fs/cgroup/unified beside v1)
+        for base in (root / "sys/fs/cgroup", root / "sys/fs/cgroup/unified"):
+            candidates += [(d, "memory.max", "memory.current", "inactive_file") for d in _up(base, groups[""])]
+    if "memory" in groups:  # cgroup v1
+        base = root / "sys/fs/cgroup/memory"
+        candidates += [
+            (d, "memory.limit_in_bytes", "memory.usage_in_bytes", "total_inactive_file")
+            for d in _up(base, groups["memory"])
+        ]
+    for folder, limit_file, usage_file, inactive in candidates:
+        limit = _number(_read(folder / limit_file))
+        if limit is None:
+            continue
+        used = _number(_read(folder / usage_file)) or 0
+        used -= min(used, _stat(_read(folder / "memory.stat"), inactive))
+        left = max(limit - used, 0)
+        if best is None or left < best.amount:
+            best = Limit(left, "this job's memory limit (cgroup)", limit)
+    return best
+
+
+def rlimit_memory(root: Path = Path("/")) -> Limit | None:
+    """Memory the address-space and data limits (``ulimit -v``, ``ulimit -d``) still allow."""
+    status = _read(root / "proc/self/status") or ""
+    mapped = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in status.splitlines() if line.endswith(" kB")}
+    best = None
+    for kind, field, words in (
+        (resource.RLIMIT_AS, "VmSize", "this process's address-space limit (ulimit -v)"),
+        (resource.RLIMIT_DATA, "VmData", "this process's data limit (ulimit -d)"),
+    ):
+        soft, _ = resource.getrlimit(kind)
+        if soft == resource.RLIM_INFINITY or soft >= UNLIMITED:
+            continue
+        left = max(soft - mapped.get(field, 0), 0)
+        if best is None or left < best.amount:
+            best = Limit(left, words, soft)
+    return best
+
+
+def host_memory(root: Path = Path("/")) -> Limit | None:
+    """The host's available memory (``MemAvailable``; without ``/proc``, the free pages)."""
+    for line in (_read(root / "proc/meminfo") or "").splitlines():
+        if line.startswith("MemAvailable:"):
+            return Limit(int(line.split()[1]) * 1024, "this machine's free memory")
+    try:
+        return Limit(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), "this machine's free memory")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def memory_budget(root: Path = Path("/")) -> Limit:
+    """The least of the host's free memory, the cgroup's and the resource limits' room."""
+    found = [limit for limit in (host_memory(root), cgroup_memory(root), rlimit_memory(root)) if limit is not None]
+    return min(found, key=lambda limit: limit.amount, default=Limit(UNLIMITED, "no readable memory limit"))
+
+
+def cpu_quota(root: Path = Path("/")) -> Limit | None:
+    """CPUs a cgroup CPU quota allows (``cpu.max`` in v2, ``cpu.cfs_quota_us`` / ``cpu.cfs_period_us``
+    in v1), rounded up, the least over the process's group and its parents; None without a quota."""
+    groups, best = _groups(root), None
+    candidates = []
+    if "" in groups:
+        for base in (root / "sys/fs/cgroup", root / "sys/fs/cgroup/unified"):
+            for folder in _up(base, groups[""]):
+                text = (_read(folder / "cpu.max") or "").split()
+                if len(text) == 2 and text[0] != "max":
+                    candidates.append((int(text[0]), int(text[1])))
+    if "cpu" in groups:  # cgroup v1: the cpu controller, mounted alone or with cpuacct
+        for mount in ("cpu", "cpu,cpuacct", "cpuacct,cpu"):
+            for folder in _up(root / "sys/fs/cgroup" / mount, groups["cpu"]):
+                quota = _read(folder / "cpu.cfs_quota_us")
+                period = _read(folder / "cpu.cfs_period_us")
+                if quota and period and int(quota) > 0:
+                    candidates.append((int(quota), int(period)))
+    for quota, period in candidates:
+        cpus = max(1, math.ceil(quota / period))
+        if best is None or cpus < best.amount:
+            best = Limit(cpus, "the cgroup CPU quota", cpus)
+    return best
+
+
+def cpu_budget(root: Path = Path("/")) -> Limit:
+    """CPUs this process may run on: its affinity mask, or a smaller cgroup CPU quota."""
+    try:
+        affinity = Limit(len(os.sched_getaffinity(0)), "the CPU affinity of this process")
+    except (AttributeError, OSError):
+        affinity = Limit(os.cpu_count() or 1, "the CPUs of this machine")
+    quota = cpu_quota(root)
+    return quota if quota is not None and quota.amount < affinity.amount else affinity
+
+
+def _variable(name: str) -> int | None:
+    """A positive integer environment variable's value (None if unset or not one)."""
+    value = os.environ.get(name, "").strip()
+    return int(value) if value.isdigit() and int(value) > 0 else None
+
+
+def blas_threads(root: Path = Path("/")) -> dict[str, int]:
+    """Threads per threadpoolctl API (``blas``, ``openmp``): the CPUs this process may use, unless
+    the user set a BLAS library's variable or ``OMP_NUM_THREADS``, which win (OpenBLAS alone
+    would cap them at the CPUs of the affinity mask)."""
+    cpus, omp = cpu_budget(root).amount, _variable("OMP_NUM_THREADS")
+    own = next(filter(None, map(_variable, ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"))), None)
+    return {"blas": own or omp or cpus, "openmp": omp or cpus}
+
+
+def limit_blas_threads() -> Any:
+    """A threadpoolctl context with :func:`blas_threads` for NumPy's and SciPy's libraries (loaded
+    first: threadpoolctl limits only the libraries already loaded)."""
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=blas_threads())
