@@ -157,28 +157,41 @@ HUGE = "1" * 120_000
 @pytest.mark.parametrize(
     "args,fragment",
     [
-        (["run", "capacity", "--seed", "-1"], "seed (random_state) must be an integer >= 0, got -1"),
+        (["run", "capacity", "--seed", "-1"], "--seed must be an integer >= 0, got -1"),
         (
             ["represent", "--representation", "sparse-x4", "--states", "27", "--seed", "-1"],
             "seed (random_state) must be",
         ),
-        (["run", "tracking-cost", "--dtype", "foo"], "dtype must be float32 or float64, not 'foo'"),
-        (["run", "horizon", "--p="], "--p must be a comma-separated list of one or more floats, got ''"),
+        (["run", "tracking-cost", "--dtype", "foo"], "--dtype must be one of float64, float32, got 'foo'"),
+        (
+            ["run", "horizon", "--p="],
+            "--p must be a comma-separated list of one or more values, each a number in [0, 1], got ''",
+        ),
         (
             ["represent", "--representation", "raw", "--states", "27", "--images", "dead-leaves:99999999999"],
             "represent with 27 states needs about 4.0e+08 PB of memory; this machine has",
         ),
-        (["run", "partial-training", "--fraction", "2"], "training fraction must be a number in (0, 1], got 2"),
-        (["run", "partial-training", "--fraction", "-0.5"], "training fraction must be a number in (0, 1]"),
-        (["run", "partial-training", "--fraction", "0"], "training fraction must be a number in (0, 1], got 0"),
-        (["run", "generalisation", "--fractions", "0.5,1.01"], "training fraction must be a number in (0, 1]"),
-        (["run", "mechanism", "--alpha", "0"], "--alpha must be a positive number, not 0"),
-        (["run", "generalisation", "--alpha", "-1"], "--alpha must be a positive number, not -1"),  # no lasso code run
+        (["run", "partial-training", "--fraction", "2"], "--fraction must be a number in (0, 1], got 2"),
+        (["run", "partial-training", "--fraction", "-0.5"], "--fraction must be a number in (0, 1], got -0.5"),
+        (["run", "partial-training", "--fraction", "0"], "--fraction must be a number in (0, 1], got 0"),
+        (["run", "generalisation", "--fractions", "0.5,1.01"], "each a number in (0, 1], got '0.5,1.01'"),
+        (["run", "mechanism", "--lasso-penalty", "0"], "--lasso-penalty must be a number > 0, got 0"),
+        (
+            ["run", "generalisation", "--lasso-penalty", "-1"],
+            "--lasso-penalty must be a number > 0, got -1",
+        ),  # no lasso code run
+        (
+            ["run", "mechanism", "--alpha", "0.5"],
+            "experiment 'mechanism' has no setting 'alpha'",
+        ),  # the discount factor's name
         (["run", "generalisation", "--nonzeros", "0"], "--nonzeros must be an integer >= 1, got 0"),
-        (["run", "capacity", "--maxit", "0"], "maxit must be an integer >= 1, got 0"),
-        (["run", "initial-states", "--starts", ""], "--starts must be one or more states"),
-        (["run", "tracking-cost", "--extraction", "foo"], "unknown extraction 'foo'"),
-        (["run", "tracking-cost", "--horizon", "0"], "horizon must be an integer >= 1, got 0"),
+        (["run", "capacity", "--maxit", "0"], "--maxit must be an integer >= 1, got 0"),
+        (
+            ["run", "initial-states", "--starts", ""],
+            "--starts must be a list separated by ';' of one or more values, each a state",
+        ),
+        (["run", "tracking-cost", "--extraction", "foo"], "--extraction must be one of mosaic, aligned, got 'foo'"),
+        (["run", "tracking-cost", "--horizon", "0"], "--horizon must be an integer >= 1, got 0"),
         (["run", "capacity", "--radius", "1,2,1"], "--radius lists 1 more than once; give each value once"),
         (
             ["run", "initial-states", "--starts", "0,1,0,0;3,0,0,0;0,1,0,0"],

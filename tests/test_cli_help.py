@@ -20,9 +20,9 @@ def test_run_help_lists_only_the_experiments_settings(capfd):
     assert "--alpha" in text and "discount factors" in text and "--radius" in text and "--solver" not in text
 
 
-def test_run_help_without_a_known_name_lists_every_setting(capfd):
-    text = help_text(capfd, "run")
-    assert "--alpha" in text and "--dqn-steps" in text
+def test_run_help_without_a_known_name_points_to_each_experiments_help(capfd):
+    text = " ".join(help_text(capfd, "run").split())
+    assert "'run NAME --help' lists its settings" in text and "--alpha" not in text
 
 
 def test_run_help_describes_deep_baselines_seeds(capfd):
@@ -31,14 +31,33 @@ def test_run_help_describes_deep_baselines_seeds(capfd):
     assert "(quick: 0, 1, 2; paper: 0..4)" in text
 
 
-def test_every_setting_of_every_experiment_is_described_and_accepted(capfd):
-    """``run`` builds its options from the descriptions alone (importing no experiment), so a
-    setting without one could not be overridden: ``run capacity --operator dense`` was refused."""
+def test_every_declared_value_is_accepted_by_its_own_schema_and_every_setting_is_an_option(capfd):
+    """The schema is the one declaration: SETTINGS are its values, each accepted by its kind, and
+    ``run NAME`` has an option for each (``run capacity --operator dense`` was once refused)."""
     from natural_control.experiments import EXPERIMENTS
-    from natural_control.experiments.settings_help import DESCRIPTIONS
+    from natural_control.experiments.schema import check_schema, scales
 
     for name in EXPERIMENTS:
-        settings = EXPERIMENTS[name].SETTINGS
-        assert set(settings["quick"]) | set(settings["paper"]) <= set(DESCRIPTIONS), name
+        module = EXPERIMENTS[name]
+        check_schema(module.SCHEMA)
+        assert module.SETTINGS == scales(module.SCHEMA), name
+        text = "".join(help_text(capfd, "run", name).split())  # argparse wraps lines, also at hyphens
+        for key, setting in module.SCHEMA.items():
+            assert "".join(f"--{key.replace('_', '-')} VALUE {setting.help}".split()) in text, (name, key)
     text = " ".join(help_text(capfd, "run", "capacity").split())
-    assert "--operator VALUE LSQR's design operator" in text
+    assert "--operator VALUE LSQR's design operator" in text and "one of dense, structured, auto" in text
+
+
+def test_no_setting_name_has_two_meanings():
+    """A name shared by experiments has one help text and one kind wherever it appears."""
+    from natural_control.experiments import EXPERIMENTS
+    from natural_control.experiments.schema import ListOf
+
+    seen: dict = {}
+    for name in EXPERIMENTS:
+        for key, setting in EXPERIMENTS[name].SCHEMA.items():
+            kind = setting.kind
+            while isinstance(kind, ListOf):  # one value or a sweep (or groups) of them: the same meaning
+                kind = kind.item
+            seen.setdefault(key, set()).add((type(kind).__name__, setting.help.split(";")[0][:12]))
+    assert "lasso_penalty" in seen and all(len(kinds) == 1 for kinds in seen.values()), seen

@@ -170,7 +170,7 @@ def test_unknown_override_names_the_settings():
         resolve_settings(capacity, "quick", {"alpha": "0.5"})
     with pytest.raises(InputError, match="unknown representation"):
         resolve_settings(capacity, "quick", {"representations": "raw,fancy"})
-    with pytest.raises(InputError, match="unknown least-squares solver"):
+    with pytest.raises(InputError, match="--solver must be one of lsqr, direct, got 'qr'"):
         resolve_settings(all_initial_states, "quick", {"solver": "qr"})
 
 
@@ -199,7 +199,10 @@ def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monke
 
 
 def test_api_overrides_of_the_wrong_type_are_refused():
-    with pytest.raises(InputError, match="--radius must be an integer, got True"):
+    with pytest.raises(InputError, match="--radius must be an integer >= 1, got True"):
         resolve_settings(horizon, "quick", {"radius": True})
-    with pytest.raises(InputError, match="--p must be a comma-separated list of one or more floats, got"):
+    with pytest.raises(
+        InputError,
+        match=r"--p must be a comma-separated list of one or more values, each a number in \[0, 1\], got \[\]",
+    ):
         resolve_settings(horizon, "quick", {"p": []})

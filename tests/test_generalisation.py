@@ -97,7 +97,10 @@ def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
             resolve_settings(generalisation, "quick", {"fractions": bad})
         assert main(["run", "generalisation", "--out", str(tmp_path / "bad"), "--fractions", bad]) == 2
         assert capfd.readouterr().err.count("\n") == 1
-    with pytest.raises(InputError, match="training set"):
+    with pytest.raises(
+        InputError,
+        match="--training-sets must be a comma-separated list of one or more values, each one of ordered, random",
+    ):
         resolve_settings(generalisation, "quick", {"training_sets": "ordered,shuffled"})
     with pytest.raises(InputError, match="unknown representation"):
         resolve_settings(generalisation, "quick", {"representations": "fancy-x4"})

@@ -120,10 +120,10 @@ def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
     bad = [
         ["--representation", "omp-x4", "--nonzeros", "0"],
         ["--representation", "omp-x4", "--nonzeros", "577"],
-        ["--representation", "lasso-x4", "--alpha", "0"],
-        ["--representation", "lasso-x4", "--alpha", "-1"],
+        ["--representation", "lasso-x4", "--lasso-penalty", "0"],
+        ["--representation", "lasso-x4", "--lasso-penalty", "-1"],
         ["--representation", "fancy-x4"],
-        ["--representation", "raw", "--alpha", "1"],
+        ["--representation", "raw", "--lasso-penalty", "1"],
     ]
     for args in bad:
         assert (
@@ -143,12 +143,12 @@ def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
             == 2
         ), args
         err = capfd.readouterr().err
-        assert err.count("\n") == 1 and "error" in err, args
+        assert err.count("\n") == 1 and "error" in err and "unrecognized" not in err, args
     assert not (tmp_path / "y.npy").exists()
     with pytest.raises(InputError, match="nonzeros"):
         resolve_settings(mechanism, "quick", {"nonzeros": "600"})
-    with pytest.raises(InputError, match="alpha"):
-        resolve_settings(mechanism, "quick", {"alpha": "0"})
+    with pytest.raises(InputError, match="--lasso-penalty must be a number > 0, got 0"):
+        resolve_settings(mechanism, "quick", {"lasso_penalty": "0"})
 
 
 def test_mechanism_rows_claims_and_files(tmp_path):

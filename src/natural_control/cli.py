@@ -85,35 +85,34 @@ def values_command(args: argparse.Namespace) -> int:
 
 
 def add_run_arguments(parser: Parser, name: str | None = None) -> None:
-    """The ``run`` arguments; for a known experiment ``name`` its own settings only, each with
-    its description and its quick and paper values (only that experiment's module is imported)."""
-    from .claims import format_setting
+    """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
+    its quick and paper values from the experiment's schema (only that module is imported)."""
     from .experiments import EXPERIMENTS, SCALES
     from .experiments.executors import add_cluster_options
-    from .experiments.settings_help import DESCRIPTIONS
 
     module = EXPERIMENTS.get(name)
-    parser.description = f"{module.PAPER}: {module.TITLE}" if module else None
+    parser.description = (
+        f"{module.PAPER}: {module.TITLE}" if module else "Run one experiment; 'run NAME --help' lists its settings."
+    )
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_cluster_options(parser)
     add_force_argument(parser)
+    parser.set_defaults(func=run_command)
+    if module is None:
+        return
     overrides = parser.add_argument_group(
         "settings", "override a setting (lists comma-separated; states 'ax,ay,bx,by' separated by ';')"
     )
-    # Every experiment's settings: another experiment's stays accepted, so the runner can name the right ones.
-    for key in sorted(DESCRIPTIONS):
-        if module is None:
-            text = None
-        elif key in module.SETTINGS["quick"]:
-            values = "; ".join(f"{scale}: {format_setting(module.SETTINGS[scale][key], key)}" for scale in SCALES)
-            text = f"{DESCRIPTIONS[key]} ({values})".replace("%", "%%")
-        else:
-            text = argparse.SUPPRESS
-        overrides.add_argument(f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=text)
-    parser.set_defaults(func=run_command)
+    for key, setting in module.SCHEMA.items():
+        overrides.add_argument(
+            f"--{key.replace('_', '-')}",
+            dest=f"set_{key}",
+            metavar="VALUE",
+            help=setting.describe(key).replace("%", "%%"),
+        )
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -327,11 +326,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> str:
+    """The message for arguments no option takes: for ``run NAME``, the setting NAME lacks."""
+    from .experiments import EXPERIMENTS
+
+    option = next((word for word in extra if word.startswith("--")), None)
+    if getattr(args, "command", None) == "run" and args.name in EXPERIMENTS and option is not None:
+        from .experiments.runner import no_setting
+
+        return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
+    return f"unrecognized arguments: {' '.join(echo(word) for word in extra)} (see '{parser.prog} --help')."
+
+
 def dispatch(argv: Sequence[str] | None) -> int:
     """Parse ``argv`` and run its sub-command, turning bad input and interruptions into exit statuses."""
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
-        args = build_parser(argv).parse_args(argv)
+        parser = build_parser(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            raise InputError(unrecognised(parser, args, extra))
         with limit_blas_threads():  # the CPUs this process may use (affinity, cgroup quota), unless the user chose
             return args.func(args)
     except InputError as error:

@@ -52,7 +52,9 @@ def add_represent_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--nonzeros", type=int, default=None, metavar="K", help="omp-x*: atoms per 12x12 code patch (default 36)"
     )
-    p.add_argument("--alpha", type=float, default=None, help="lasso-x*: the L1 penalty (default 0.02)")
+    p.add_argument(
+        "--lasso-penalty", type=float, default=None, help="lasso-x*: the L1 penalty, scikit-learn's alpha (default 0.02)"
+    )
     p.add_argument("--dtype", default="float64", choices=("float64", "float32"))
     p.add_argument(
         "--cache-dir", default=None, help="cache folder (default: $NATURAL_CONTROL_CACHE or the user cache folder)"
@@ -87,7 +89,7 @@ def run_represent(args: argparse.Namespace) -> int:
     manifest = writable_path(out.with_suffix(".json"))
     given = {
         k: v
-        for k, v in (("nonzeros", getattr(args, "nonzeros", None)), ("alpha", getattr(args, "alpha", None)))
+        for k, v in (("nonzeros", getattr(args, "nonzeros", None)), ("alpha", getattr(args, "lasso_penalty", None)))
         if v is not None
     }
     rep = get_representation(args.representation, random_state=args.seed, **given)

@@ -44,13 +44,22 @@ def check_integer(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
-def check_number(name: str, value: Any, low: float, high: float, *, open_low: bool = False) -> float:
-    """``value`` as a float if it is a real number in ``[low, high]`` (``(low, high]`` with ``open_low``), else InputError."""
+def check_number(
+    name: str, value: Any, low: float, high: float, *, open_low: bool = False, open_high: bool = False
+) -> float:
+    """``value`` as a float if it is a real number in ``[low, high]`` (open at an end with
+    ``open_low`` / ``open_high``), else InputError."""
     if (
         isinstance(value, (bool, np.bool_))
         or not isinstance(value, Real)
-        or not ((low < value if open_low else low <= value) and value <= high)
+        or not ((low < value if open_low else low <= value) and (value < high if open_high else value <= high))
     ):
-        interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
-        raise InputError(f"{name} must be a number in {interval}, got {echo(value)}.")
+        raise InputError(f"{name} must be {interval(low, high, open_low, open_high)}, got {echo(value)}.")
     return float(value)
+
+
+def interval(low: float, high: float, open_low: bool = False, open_high: bool = False) -> str:
+    """The words for numbers between ``low`` and ``high``: 'a number in (0, 1]', 'a number > 0'."""
+    if math.isinf(high):
+        return f"a number {'>' if open_low else '>='} {low:g}"
+    return f"a number in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"

@@ -83,3 +83,8 @@ def save_figure(figure, path: str | os.PathLike) -> None:
 
     atomic_write(path, lambda file: figure.savefig(file, format="png", dpi=150, bbox_inches="tight"), binary=True)
     plt.close(figure)
+
+
+def plain(row: dict) -> dict:
+    """A row with NumPy scalars turned into Python ones, so it survives JSON unchanged."""
+    return {key: value.item() if hasattr(value, "item") else value for key, value in row.items()}

@@ -14,34 +14,32 @@ from ..task import TrackingTask
 from .fitted import (
     COUNT_COLUMNS,
     EXTREME_COLUMNS,
-    FIT_DEFAULTS,
+    FIT_SCHEMA,
     costs,
     count_table,
     extreme_table,
     plot_starts,
     validate,  # noqa: F401 (the experiment's validate is fitted's)
 )
+from .schema import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P, Setting, scales
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"
 TITLE = "Expected total cost from every start with a suboptimal greedy policy"
 COLUMNS = ["radius", *STATE_COLUMNS, "optimal", "greedy", "fitted"]
-_COMMON = {
-    "horizon": 200,
-    "p": 0.4,
-    **FIT_DEFAULTS,
-    "exact_radius": 42,
+SCHEMA = {
+    "horizon": HORIZON.at(200),
+    "p": P.at(0.4),
+    **FIT_SCHEMA,
+    "exact_radius": Setting(
+        RADIUS.kind, "radius of a sweep by dynamic programming alone (skipped when it equals radius)"
+    ).at(42),
+    "radius": RADIUS.at(10, 42),
+    "representation": CODE.at("sparse-x4", "sparse-x64"),
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    "dtype": DTYPE.at("float64", "float32"),
 }
-SETTINGS = {
-    "quick": {**_COMMON, "radius": 10, "representation": "sparse-x4", "images": "builtin", "dtype": "float64"},
-    "paper": {
-        **_COMMON,
-        "radius": 42,
-        "representation": "sparse-x64",
-        "images": "dead-leaves:2844",
-        "dtype": "float32",
-    },
-}
+SETTINGS = scales(SCHEMA)
 
 
 def units(settings: dict) -> list[dict]:

@@ -4,29 +4,22 @@ from __future__ import annotations
 
 from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, STORAGE_DEFAULTS, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .schema import CODES, IMAGES, PATCH, RADIUS, scales
+from .storage import COLUMNS, STORAGE_SCHEMA, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "capacity"
 PAPER = "Figure 4, Table 1"
 TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
-_COMMON = {
-    "patch": 19,
-    **STORAGE_DEFAULTS,
+SCHEMA = {
+    "patch": PATCH.at(19),
+    **STORAGE_SCHEMA,
+    "representations": CODES.at(
+        ["whitened", "sparse-x4", "sparse-x16"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]
+    ),
+    "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),
+    "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10, 11], list(range(1, 43))),
 }
-SETTINGS = {
-    "quick": {
-        **_COMMON,
-        "representations": ["whitened", "sparse-x4", "sparse-x16"],
-        "images": ["builtin"],
-        "radius": [1, 2, 3, 4, 5, 7, 10, 11],
-    },
-    "paper": {
-        **_COMMON,
-        "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
-        "images": ["dead-leaves:2844"],
-        "radius": list(range(1, 43)),
-    },
-}
+SETTINGS = scales(SCHEMA)
 TABLE_COLUMNS = ["representation", "iterations", "states"]
 
 

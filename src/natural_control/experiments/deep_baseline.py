@@ -32,12 +32,29 @@ import numpy as np
 
 from ..claims import state_label
 from ..env import PIXELS, TrackingEnv
-from ..errors import InputError, check_integer, check_number, echo
+from ..errors import InputError, echo
 from ..fvi import fitted_value_iteration
 from ..images import check_source, load_source
-from ..representations import REPRESENTATIONS, check_seed, design_matrix
+from ..representations import REPRESENTATIONS, design_matrix
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states, validate_parameters
+from ..task import TrackingTask, radius_for_states, validate_parameters
+from .schema import (
+    BOUNDARY,
+    CODE,
+    CODES,
+    GREEDY_START,
+    HORIZON,
+    IMAGES,
+    OPTIMAL_START,
+    PATCH,
+    SEED,
+    Integer,
+    ListOf,
+    Number,
+    P,
+    Setting,
+    scales,
+)
 
 NAME = "deep-baseline"
 PAPER = "not in the paper (a deep-RL baseline)"
@@ -53,45 +70,35 @@ COLUMNS = [
     "train_seconds",
     "env_steps",
 ]
-_COMMON = {
-    "p": 0.75,
-    "boundary": "reference",
-    "patch": 19,
-    "seed": 0,
-    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
-    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
-    "representations": [PIXELS, "sparse-x4"],
-    "fvi_representation": "sparse-x4",
-    "learning_rate": 1e-3,
-    "gamma": 0.95,
-    "buffer_size": 50000,
-    "learning_starts": 1000,
-    "batch_size": 64,
-    "train_freq": 4,
-    "target_update_interval": 500,
-    "exploration_fraction": 0.3,
-    "exploration_final_eps": 0.05,
-    "net_arch": [64, 64],
-    "torch_threads": 1,
+SCHEMA = {
+    "p": P.at(0.75),
+    "boundary": BOUNDARY.at("reference"),
+    "patch": PATCH.at(19),
+    "seed": SEED.at(0),
+    "optimal_start": OPTIMAL_START,
+    "greedy_start": GREEDY_START,
+    "representations": CODES.at([PIXELS, "sparse-x4"]),
+    "fvi_representation": Setting(CODE.kind, "representation of the fitted-VI comparison").at("sparse-x4"),
+    "learning_rate": Setting(Number(0, open_low=True), "DQN learning rate").at(1e-3),
+    "gamma": Setting(Number(0, 1, open_low=True), "DQN discount factor").at(0.95),
+    "buffer_size": Setting(Integer(1), "DQN replay buffer size").at(50000),
+    "learning_starts": Setting(Integer(0), "DQN steps before learning starts").at(1000),
+    "batch_size": Setting(Integer(1), "DQN minibatch size").at(64),
+    "train_freq": Setting(Integer(1), "DQN steps between updates").at(4),
+    "target_update_interval": Setting(Integer(1), "DQN steps between target-network updates").at(500),
+    "exploration_fraction": Setting(Number(0, 1), "DQN share of training spent lowering exploration").at(0.3),
+    "exploration_final_eps": Setting(Number(0, 1), "DQN final exploration rate").at(0.05),
+    "net_arch": Setting(ListOf(Integer(1), unique=False), "DQN hidden layer sizes").at([64, 64]),
+    "torch_threads": Setting(Integer(1), "PyTorch threads").at(1),
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    "states": Setting(ListOf(Integer(1)), "state counts n = 3(2R+1)^2").at([27, 75], [27, 75, 147, 243]),
+    "horizon": HORIZON.at(20, 30),
+    "dqn_steps": Setting(Integer(1), "DQN environment steps").at(20000, 200000),
+    "seeds": Setting(
+        ListOf(Integer(0)), "DQN seeds, one training run each (network, exploration, replay, episode starts)"
+    ).at([0, 1, 2], [0, 1, 2, 3, 4]),
 }
-SETTINGS = {
-    "quick": {
-        **_COMMON,
-        "images": "builtin",
-        "states": [27, 75],
-        "horizon": 20,
-        "dqn_steps": 20000,
-        "seeds": [0, 1, 2],
-    },
-    "paper": {
-        **_COMMON,
-        "images": "dead-leaves:2844",
-        "states": [27, 75, 147, 243],
-        "horizon": 30,
-        "dqn_steps": 200000,
-        "seeds": [0, 1, 2, 3, 4],
-    },
-}
+SETTINGS = scales(SCHEMA)
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
 LEARNED = ("dqn", "fitted-vi")
 SPREAD = "deep-baseline-spread"
@@ -112,11 +119,6 @@ REQUIRES = ("stable_baselines3", "torch")
 def validate(settings: dict) -> None:
     validate_parameters(1, settings["p"], settings["boundary"])
     validate_horizon(settings["horizon"])
-    check_seed(settings["seed"])
-    for seed in settings["seeds"]:
-        check_integer("every DQN seed", seed, 0)
-    if len(set(settings["seeds"])) < len(settings["seeds"]):
-        raise InputError(f"--seeds must not repeat a seed, got {echo(settings['seeds'])}.")
     check_source(settings["images"])
     for n in settings["states"]:
         task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
@@ -132,15 +134,6 @@ def validate(settings: dict) -> None:
         raise InputError(
             f"unknown fvi-representation {echo(settings['fvi_representation'])}; choose from {', '.join(REPRESENTATIONS)}."
         )
-    for key in ("dqn_steps", "torch_threads", "batch_size", "buffer_size", "train_freq", "target_update_interval"):
-        check_integer(key.replace("_", "-"), settings[key], 1)
-    for width in settings["net_arch"]:
-        check_integer("every net-arch width", width, 1)
-    check_integer("learning-starts", settings["learning_starts"], 0)
-    check_number("learning-rate", settings["learning_rate"], 0.0, math.inf, open_low=True)
-    check_number("gamma", settings["gamma"], 0.0, 1.0, open_low=True)
-    for key in ("exploration_fraction", "exploration_final_eps"):
-        check_number(key.replace("_", "-"), settings[key], 0.0, 1.0)
 
 
 def units(settings: dict) -> list[dict]:

@@ -5,34 +5,34 @@ from __future__ import annotations
 import numpy as np
 
 from ..claims import Claim, state_label
-from ..errors import InputError, echo
 from ..plotting import figure, legend_outside
 from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask
+from ..task import TrackingTask
 from . import horizon
+from .schema import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, Integer, ListOf, Number, P, Setting, scales
 
 NAME = "discounted"
 PAPER = "Appendix A3"
 TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
 COLUMNS = ["p", "alpha", "optimal", "greedy", "ratio", "closed_form", "limit"]
-_PAPER = {
-    "radius": 4,
-    "p": [0.0, 0.25, 0.5, 0.75, 0.9],
-    "alpha": [round(float(a), 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99, 0.9999],
-    "policy_horizon": 300,
-    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
-    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
-    "boundary": "reference",
+SCHEMA = {
+    "radius": RADIUS.at(4),
+    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 0.9]),
+    "alpha": Setting(ListOf(Number(0, 1, open_low=True, open_high=True)), "discount factors alpha").at(
+        [round(float(a), 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99, 0.9999]
+    ),
+    "policy_horizon": Setting(Integer(1), "horizon whose period-0 DP policy is the stationary optimal policy").at(300),
+    "optimal_start": OPTIMAL_START,
+    "greedy_start": GREEDY_START,
+    "boundary": BOUNDARY.at("reference"),
 }
-SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
     horizon.check_task(
         settings, settings["p"], settings["policy_horizon"], [settings["optimal_start"], settings["greedy_start"]]
     )
-    if any(not 0 < a < 1 for a in settings["alpha"]):
-        raise InputError(f"every discount factor alpha must lie in (0, 1), got {echo(settings['alpha'])}.")
 
 
 def units(settings: dict) -> list[dict]:

@@ -27,6 +27,7 @@ from ..errors import InputError
 from ..limits import BLAS_VARIABLES
 from ..progress import bar, shown
 from ..resources import forced
+from ..results import plain
 
 TOPIC = "natural-control-unit-started"
 """Dask event topic on which a worker announces the unit it starts (for the progress bar)."""
@@ -268,7 +269,6 @@ def run_unit_task(module_name: str, settings: dict, unit: dict, blas_threads: in
             "install the same version everywhere."
         )
     announce()
-    from .runner import plain
 
     module = importlib.import_module(module_name)
     with blas_limit(blas_threads), shown(False), forced():  # the client checked the unit's memory and disk

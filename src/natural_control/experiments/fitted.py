@@ -24,6 +24,7 @@ from ..representations import (
 from ..resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
 FEASIBLE = 1e6
 """Starts whose optimal value reaches this leave D under reference semantics: infeasible."""
@@ -112,14 +113,14 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
     return optimal, greedy, fit.policy_cost(task), fit
 
 
-FIT_DEFAULTS = {
-    "boundary": "reference",
-    "patch": 19,
-    "extraction": "mosaic",
-    "solver": "direct",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+FIT_SCHEMA = {
+    "boundary": BOUNDARY.at("reference"),
+    "patch": PATCH.at(19),
+    "extraction": EXTRACTION.at("mosaic"),
+    "solver": SOLVER.at("direct"),
+    "tol": TOL.at(1e-6),
+    "maxit": MAXIT.at(50000),
+    "seed": SEED.at(0),
 }
 """Settings every fitted-value-iteration experiment shares: the paper's network and its least-squares solve."""
 FITTED_RTOL = 1e-6

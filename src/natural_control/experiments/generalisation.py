@@ -19,8 +19,23 @@ from ..errors import InputError
 from ..fvi import check_fraction, partial_training_set
 from ..plotting import figure, legend_outside
 from ..task import TrackingTask, n_states_for_radius, validate_parameters
-from .fitted import FEASIBLE, FIT_DEFAULTS, check_units, costs
-from .mechanism import CODE_PARAMS, build_representation, check_code_params
+from .fitted import FEASIBLE, FIT_SCHEMA, check_units, costs
+from .mechanism import CODE_PARAMS, build_representation
+from .schema import (
+    CODES,
+    DTYPE,
+    FRACTION,
+    HORIZON,
+    IMAGES,
+    LASSO_PENALTY,
+    NONZEROS,
+    RADIUS,
+    Choice,
+    ListOf,
+    P,
+    Setting,
+    scales,
+)
 
 NAME = "generalisation"
 TITLE = "Fitted value iteration on untrained states"
@@ -40,34 +55,30 @@ TRAINING_SETS = ("ordered", "random")
 SUBSETS = ("trained", "untrained", "all")
 OPTIMAL_RTOL = 1e-6
 
-_COMMON = {
-    "representations": ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"],
-    "training_sets": ["ordered", "random"],
-    "fractions": [0.5, 0.6, 0.7, 0.78, 0.9, 1.0],
-    "p": 0.4,
-    **FIT_DEFAULTS,
-    "dtype": "float64",
-    "nonzeros": 36,
-    "alpha": 0.02,
+SCHEMA = {
+    "representations": CODES.at(["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"]),
+    "training_sets": Setting(
+        ListOf(Choice(TRAINING_SETS)), "kinds of training set: ordered (SPEC's) and/or random (seeded)"
+    ).at(["ordered", "random"]),
+    "fractions": FRACTION.many("shares of the states in the training set").at([0.5, 0.6, 0.7, 0.78, 0.9, 1.0]),
+    "p": P.at(0.4),
+    **FIT_SCHEMA,
+    "dtype": DTYPE.at("float64"),
+    "nonzeros": NONZEROS.at(36),
+    "lasso_penalty": LASSO_PENALTY.at(0.02),
+    "radius": RADIUS.at(7, 10),
+    "horizon": HORIZON.at(100, 400),
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
 }
-SETTINGS = {
-    "quick": {**_COMMON, "radius": 7, "horizon": 100, "images": "builtin"},
-    "paper": {**_COMMON, "radius": 10, "horizon": 400, "images": "dead-leaves:2844"},
-}
+SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
-    for fraction in settings["fractions"]:
-        check_fraction(fraction)
     n = n_states_for_radius(settings["radius"])
     check_units(
         settings, [(settings["images"], name, n) for name in settings["representations"]], min(settings["fractions"])
     )
-    for kind in settings["training_sets"]:
-        if kind not in TRAINING_SETS:
-            raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
-    check_code_params(settings)
     for name in settings["representations"]:
         getattr(build_representation(name, settings), "check", lambda: None)()
 

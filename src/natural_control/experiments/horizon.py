@@ -10,22 +10,23 @@ from ..errors import echo
 from ..plotting import GREEDY, OPTIMAL, figure, legend_outside
 from ..resources import Needs, value_tables
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores, validate_horizon
-from ..task import CONTROLS, GREEDY_START, OPTIMAL_START, TrackingTask
+from ..task import CONTROLS, TrackingTask
+from .schema import BOUNDARY, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P, Setting, scales
 
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
 TITLE = "Optimal and greedy expected total cost versus horizon"
 COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start"]
-_PAPER = {
-    "radius": 4,
-    "p": [0.0, 1.0],
-    "horizon": 30,
-    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
-    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
-    "boundary": "reference",
-    "policy_p": 0.0,
+SCHEMA = {
+    "radius": RADIUS.at(4),
+    "p": P.many("target chain parameters p").at([0.0, 1.0]),
+    "horizon": HORIZON.at(30),
+    "optimal_start": OPTIMAL_START,
+    "greedy_start": GREEDY_START,
+    "boundary": BOUNDARY.at("reference"),
+    "policy_p": Setting(P.kind, "p of the stationary policies of tables 2 and 3").at(0.0),
 }
-SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+SETTINGS = scales(SCHEMA)
 OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
 GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
 TABLE_COLUMNS = ["state", "control", "cost"]

@@ -6,19 +6,22 @@ from ..claims import Claim, state_label
 from ..plotting import figure, legend_outside
 from ..task import TrackingTask
 from .horizon import check_task, horizon_curves
+from .schema import BOUNDARY, HORIZON, RADIUS, ListOf, P, Setting, State, scales
 
 NAME = "initial-states"
 PAPER = "Figure 6"
 TITLE = "Expected total cost versus horizon from different initial states"
 COLUMNS = ["start", "ax", "ay", "bx", "by", "horizon", "optimal", "greedy"]
-_PAPER = {
-    "radius": 4,
-    "p": 0.0,
-    "horizon": 30,
-    "starts": [[[0, 1], [0, 0]], [[3, 0], [0, 0]], [[4, 0], [0, 0]]],
-    "boundary": "reference",
+SCHEMA = {
+    "radius": RADIUS.at(4),
+    "p": P.at(0.0),
+    "horizon": HORIZON.at(30),
+    "starts": Setting(ListOf(State(), sep=";"), "start states 'ax,ay,bx,by' separated by ';'").at(
+        [[[0, 1], [0, 0]], [[3, 0], [0, 0]], [[4, 0], [0, 0]]]
+    ),
+    "boundary": BOUNDARY.at("reference"),
 }
-SETTINGS = {"quick": _PAPER, "paper": _PAPER}
+SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:

@@ -4,20 +4,20 @@ from __future__ import annotations
 
 from ..claims import Claim
 from . import storage
-from .storage import COLUMNS, STORAGE_DEFAULTS, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .schema import CODES, IMAGES, PATCH, RADIUS, scales
+from .storage import COLUMNS, STORAGE_SCHEMA, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
 
 NAME = "iterations"
 PAPER = "Figure 3"
 TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
-_COMMON = {
-    "representations": ["raw", "raw-x4", "whitened", "sparse-x4"],
-    "patch": 20,
-    **STORAGE_DEFAULTS,
+SCHEMA = {
+    "representations": CODES.at(["raw", "raw-x4", "whitened", "sparse-x4"]),
+    "patch": PATCH.at(20),
+    **STORAGE_SCHEMA,
+    "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),
+    "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10], list(range(1, 17))),
 }
-SETTINGS = {
-    "quick": {**_COMMON, "images": ["builtin"], "radius": [1, 2, 3, 4, 5, 7, 10]},
-    "paper": {**_COMMON, "images": ["dead-leaves:2844"], "radius": list(range(1, 17))},
-}
+SETTINGS = scales(SCHEMA)
 
 
 def plot(rows: list[dict], settings: dict):

@@ -38,15 +38,30 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..errors import InputError, check_integer
 from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
-from ..least_squares import check_solver
 from ..plotting import figure, legend_outside
-from ..representations import EXTRACTIONS, LassoCode, design_matrix, get_representation
+from ..representations import design_matrix, get_representation
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .fitted import check_units
+from .schema import (
+    BOUNDARY,
+    CODES,
+    EXTRACTION,
+    HORIZON,
+    IMAGES,
+    LASSO_PENALTY,
+    MAXIT,
+    NONZEROS,
+    PATCH,
+    RADIUS,
+    SEED,
+    SOLVER,
+    TOL,
+    P,
+    scales,
+)
 from .storage import STORED_RELRES
 
 NAME = "mechanism"
@@ -69,53 +84,40 @@ COLUMNS = [
 RANK_RULE = "singular values > max(n, m) * eps(float64) * sigma_max (numpy.linalg.matrix_rank's default)"
 OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
 """Relative tolerances (times sigma_max) at which the rank is also reported, from the same SVD."""
-CODE_PARAMS = ("nonzeros", "alpha")
-"""Settings passed to the representations that take them (omp: nonzeros; lasso: alpha)."""
+CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
+"""Settings passed to the representations that take them, and their parameter names there."""
 LINEAR_BUILTINS = {"raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "sparse-x64"}
 """Registered representations without a ``linear`` attribute that are linear (whitened: affine) in the patch."""
 
-_COMMON = {
-    "extractions": ["mosaic", "aligned"],
-    "patch": 19,
-    "horizon": 1,
-    "p": 0.0,
-    "boundary": "reference",
-    "solver": "lsqr",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
-    "nonzeros": 36,
-    "alpha": 0.02,
-    "representations": [
-        "raw",
-        "whitened",
-        "sparse-x4",
-        "sparse-x16",
-        "omp-x4",
-        "lasso-x4",
-        "random-linear-x4",
-        "random-relu-x4",
-    ],
+SCHEMA = {
+    "extractions": EXTRACTION.many("state feature extractions compared: mosaic and/or aligned").at(
+        ["mosaic", "aligned"]
+    ),
+    "patch": PATCH.at(19),
+    "horizon": HORIZON.at(1),
+    "p": P.at(0.0),
+    "boundary": BOUNDARY.at("reference"),
+    "solver": SOLVER.at("lsqr"),
+    "tol": TOL.at(1e-6),
+    "maxit": MAXIT.at(20000, 50000),
+    "seed": SEED.at(0),
+    "nonzeros": NONZEROS.at(36),
+    "lasso_penalty": LASSO_PENALTY.at(0.02),
+    "representations": CODES.at(
+        ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "lasso-x4", "random-linear-x4", "random-relu-x4"]
+    ),
+    "images": IMAGES.many("image sources, one trial each").at(["builtin:camera"], ["dead-leaves:2844"]),
+    "radius": RADIUS.many().at([5, 7], [4, 5, 7, 10, 15, 20]),  # quick: 363, 675 states
 }
-SETTINGS = {
-    "quick": {**_COMMON, "images": ["builtin:camera"], "radius": [5, 7], "maxit": 20000},  # 363, 675 states
-    "paper": {**_COMMON, "images": ["dead-leaves:2844"], "radius": [4, 5, 7, 10, 15, 20]},
-}
+SETTINGS = scales(SCHEMA)
 
 
 def build_representation(name: str, settings: dict):
-    """The representation object for ``name`` with the experiment's seed, nonzeros and alpha."""
+    """The representation object for ``name`` with the experiment's seed, nonzeros and lasso penalty."""
     accepted = get_representation(name).get_params()
     return get_representation(
-        name, random_state=settings["seed"], **{k: settings[k] for k in CODE_PARAMS if k in accepted}
+        name, random_state=settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items() if p in accepted}
     )
-
-
-def check_code_params(settings: dict) -> None:
-    """InputError for ``alpha <= 0`` or ``nonzeros < 1``, whether or not a lasso or OMP code is run
-    (each code checks its own upper bound on ``nonzeros`` when built)."""
-    LassoCode(alpha=settings["alpha"]).check()
-    check_integer("--nonzeros", settings["nonzeros"], 1)
 
 
 def is_linear(rep, name: str) -> bool:
@@ -135,11 +137,6 @@ def validate(settings: dict) -> None:
         validate_parameters(radius, settings["p"], settings["boundary"])
     for image in settings["images"]:
         check_source(image)
-    check_solver(settings["solver"])
-    for extraction in settings["extractions"]:
-        if extraction not in EXTRACTIONS:
-            raise InputError(f"unknown extraction '{extraction}'; choose one of {', '.join(EXTRACTIONS)}.")
-    check_code_params(settings)
     for name in settings["representations"]:
         getattr(build_representation(name, settings), "check", lambda: None)()
     for extraction in settings["extractions"]:

@@ -8,23 +8,24 @@ from ..claims import Claim, at
 from ..fvi import partial_training_set
 from ..results import STATE_COLUMNS, state_rows
 from ..task import TrackingTask
-from .fitted import COUNT_COLUMNS, FIT_DEFAULTS, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
+from .fitted import COUNT_COLUMNS, FIT_SCHEMA, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
+from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
 
 NAME = "partial-training"
 PAPER = "Figure 9"
 TITLE = "Fitted value iteration trained on the partial training set"
 COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained"]
-_PAPER = {
-    "radius": 10,
-    "horizon": 400,
-    "p": 0.4,
-    **FIT_DEFAULTS,
-    "representation": "sparse-x4",
-    "images": "builtin",
-    "dtype": "float64",
-    "fraction": 0.78,
+SCHEMA = {
+    "radius": RADIUS.at(10),
+    "horizon": HORIZON.at(400),
+    "p": P.at(0.4),
+    **FIT_SCHEMA,
+    "representation": CODE.at("sparse-x4"),
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    "dtype": DTYPE.at("float64"),
+    "fraction": FRACTION.at(0.78),
 }
-SETTINGS = {"quick": _PAPER, "paper": {**_PAPER, "images": "dead-leaves:2844"}}
+SETTINGS = scales(SCHEMA)
 COUNTS = f"{NAME}-counts"
 GROUPS = {
     "every start": lambda r: True,

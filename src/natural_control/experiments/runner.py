@@ -1,7 +1,7 @@
 """Run an experiment: resolve its settings, do its units with progress, write its files.
 
-An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SETTINGS`` (one plain
-dict per scale), ``units(settings)`` (the sweep, a list of keyword dicts),
+An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SCHEMA`` (its settings, see
+``schema``) and ``SETTINGS`` (one plain dict per scale, derived from it), ``units(settings)`` (the sweep, a list of keyword dicts),
 ``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``; optionally
 ``tables(rows, settings)`` (derived tables) and ``CLAIMS`` (see ``claims``). Finished
 units are appended to a checkpoint file, so an interrupted run continues where it stopped;
@@ -19,8 +19,6 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-import numpy as np
-
 from .. import __version__
 from ..cache import Cache
 from ..claims import check, failed
@@ -28,134 +26,38 @@ from ..errors import InputError, echo
 from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..progress import shown
 from ..resources import forced
-from ..results import save_figure, write_csv, write_manifest
+from ..results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
 from .executors import DaskExecutor, SerialExecutor
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
-    """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere)."""
+    """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere),
+    each read and checked by its declaration in the module's ``SCHEMA``, then the experiment's
+    own ``validate`` (checks that join settings, and every unit's needs)."""
     if scale not in SCALES:
         raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
     settings = dict(module.SETTINGS[scale])
     for key, value in (overrides or {}).items():
-        if key not in settings:
-            raise InputError(
-                f"experiment {module.NAME!r} has no setting {echo(str(key).replace('_', '-'))}; "
-                f"its settings are {', '.join(k.replace('_', '-') for k in settings)}."
-            )
-        settings[key] = coerce(key, value, settings[key])
-        if not fits(key, settings[key], module.SETTINGS[scale][key]):
-            raise InputError(
-                f"--{key.replace('_', '-')} must be {kind(key, module.SETTINGS[scale][key])}, got {echo(value)}."
-            )
-        twice = repeated(settings[key])
-        if twice is not None:
-            raise InputError(
-                f"--{key.replace('_', '-')} lists {echo(twice)} more than once; give each value once "
-                "(a sweep runs each unit once)."
-            )
+        if key not in module.SCHEMA:
+            raise InputError(no_setting(module, key))
+        settings[key] = module.SCHEMA[key].read(key, value)
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
 
 
+def no_setting(module: ModuleType, key: str) -> str:
+    """The message for a setting ``key`` the experiment does not have, naming those it has."""
+    return (
+        f"experiment {module.NAME!r} has no setting {echo(str(key).replace('_', '-'))}; "
+        f"its settings are {', '.join(k.replace('_', '-') for k in module.SCHEMA)}."
+    )
+
+
 def missing_requirements(module: ModuleType) -> list[str]:
     """Optional modules an experiment needs (its ``REQUIRES``) that are not installed."""
     return [name for name in getattr(module, "REQUIRES", ()) if find_spec(name) is None]
-
-
-def coerce(key: str, value: Any, default: Any) -> Any:
-    """Convert a command-line string to the type of the setting's default (lists: comma-separated)."""
-    if not isinstance(value, str):
-        return value
-    try:
-        if is_state(key):
-            return parse_state(value)
-        if key == "starts":
-            return [parse_state(part) for part in value.split(";") if part.strip()]
-        if isinstance(default, list) and default and isinstance(default[0], list):  # groups separated by ';'
-            return [coerce(key, part, default[0]) for part in value.split(";") if part.strip()]
-        if isinstance(default, list):
-            item = default[0] if default else ""
-            return [coerce(key, part.strip(), item) for part in value.split(",") if part.strip()]
-        if isinstance(default, bool):
-            if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError
-            return value.lower() in ("true", "1", "yes")
-        if isinstance(default, int):
-            return int(value)
-        if isinstance(default, float):
-            return float(value)
-    except ValueError:
-        raise InputError(f"--{key.replace('_', '-')} must be {kind(key, default)}, got {echo(value)}.") from None
-    return value
-
-
-def kind(key: str, default: Any) -> str:
-    """What a setting holds, in the words of its error messages."""
-    if is_state(key):
-        return "a state 'ax,ay,bx,by'"
-    if key == "starts":
-        return "one or more states 'ax,ay,bx,by' separated by ';'"
-    if isinstance(default, list) and default and isinstance(default[0], list):
-        return "one or more comma-separated lists separated by ';'"
-    if isinstance(default, list):
-        return f"a comma-separated list of one or more {type(default[0]).__name__ if default else 'value'}s"
-    return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}.get(
-        type(default).__name__, type(default).__name__
-    )
-
-
-def fits(key: str, value: Any, default: Any) -> bool:
-    """Whether ``value`` has the type and nesting of the setting's default (lists not empty)."""
-    if is_state(key):
-        return is_state_value(value)
-    if key == "starts":
-        return isinstance(value, list) and len(value) > 0 and all(is_state_value(v) for v in value)
-    if isinstance(default, bool):
-        return isinstance(value, bool)
-    if isinstance(default, (int, float)):
-        number = (int, np.integer) if isinstance(default, int) else (int, float, np.integer, np.floating)
-        return isinstance(value, number) and not isinstance(value, (bool, np.bool_))
-    if isinstance(default, list):
-        return (
-            isinstance(value, list) and len(value) > 0 and (not default or all(fits(key, v, default[0]) for v in value))
-        )
-    return isinstance(value, type(default))
-
-
-def repeated(value: Any) -> Any | None:
-    """The first item a list setting repeats (within each ';' group of a list of groups), else None."""
-    if not isinstance(value, list) or is_state_value(value):
-        return None
-    if value and isinstance(value[0], list) and not is_state_value(value[0]):  # groups separated by ';'
-        return next((item for item in map(repeated, value) if item is not None), None)
-    return next((item for i, item in enumerate(value) if item in value[:i]), None)
-
-
-def is_state_value(value: Any) -> bool:
-    """Whether ``value`` is a state ``[[ax, ay], [bx, by]]`` of integers."""
-    pairs = value if isinstance(value, (list, tuple)) and len(value) == 2 else [None]
-    return all(
-        isinstance(pair, (list, tuple))
-        and len(pair) == 2
-        and all(isinstance(c, (int, np.integer)) and not isinstance(c, (bool, np.bool_)) for c in pair)
-        for pair in pairs
-    )
-
-
-def is_state(key: str) -> bool:
-    """Settings named ``*_start`` hold one state ``[[ax, ay], [bx, by]]``."""
-    return key.endswith("_start")
-
-
-def parse_state(text: str) -> list[list[int]]:
-    """``'ax,ay,bx,by'`` (brackets allowed) as ``[[ax, ay], [bx, by]]``."""
-    numbers = [int(part) for part in text.replace("(", " ").replace(")", " ").replace(",", " ").split()]
-    if len(numbers) != 4:
-        raise ValueError(text)
-    return [numbers[:2], numbers[2:]]
 
 
 def unit_key(unit: dict) -> str:
@@ -315,8 +217,3 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
-
-
-def plain(row: dict) -> dict:
-    """A row with NumPy scalars turned into Python ones, so it survives JSON unchanged."""
-    return {key: value.item() if hasattr(value, "item") else value for key, value in row.items()}

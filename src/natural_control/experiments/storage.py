@@ -10,21 +10,24 @@ from ..claims import format_setting
 from ..errors import InputError
 from ..fvi import fitted_value_iteration
 from ..plotting import figure
-from ..representations import REPRESENTATIONS, check_operator, design_operator
+from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .fitted import check_units
+from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, P, Setting
 
 COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
-STORAGE_DEFAULTS = {
-    "horizon": 1,
-    "p": 0.0,
-    "boundary": "reference",
-    "extraction": "mosaic",
-    "solver": "lsqr",
-    "operator": "auto",
-    "tol": 1e-6,
-    "maxit": 50000,
-    "seed": 0,
+STORAGE_SCHEMA = {
+    "horizon": HORIZON.at(1),
+    "p": P.at(0.0),
+    "boundary": BOUNDARY.at("reference"),
+    "extraction": EXTRACTION.at("mosaic"),
+    "solver": SOLVER.at("lsqr"),
+    "operator": Setting(
+        Choice(OPERATORS), "LSQR's design operator: dense, structured (linear codes, no matrix) or auto (the faster)"
+    ).at("auto"),
+    "tol": TOL.at(1e-6),
+    "maxit": MAXIT.at(50000),
+    "seed": SEED.at(0),
 }
 """Settings of every storage sweep (capacity, iterations): one period of LSQR fits from a zero cost-to-go."""
 STORED_RELRES = 1e-6

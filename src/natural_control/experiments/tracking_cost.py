@@ -8,37 +8,42 @@ import numpy as np
 from ..claims import Claim, state_label
 from ..errors import InputError
 from ..representations import check_representation
-from ..task import GREEDY_START, OPTIMAL_START, TrackingTask, radius_for_states
+from ..task import TrackingTask, radius_for_states
 from . import fitted
-from .fitted import FIT_DEFAULTS, costs
+from .fitted import FIT_SCHEMA, costs
+from .schema import (
+    CODES,
+    DTYPE,
+    GREEDY_START,
+    HORIZON,
+    IMAGES,
+    OPTIMAL_START,
+    Integer,
+    ListOf,
+    P,
+    Setting,
+    scales,
+)
 
 NAME = "tracking-cost"
 PAPER = "Figure 7"
 TITLE = "Expected total cost of tracking versus number of states"
 COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
-_COMMON = {
-    "horizon": 30,
-    "p": 0.75,
-    **FIT_DEFAULTS,
-    "dtype": "float64",
-    "optimal_start": [list(OPTIMAL_START[0]), list(OPTIMAL_START[1])],
-    "greedy_start": [list(GREEDY_START[0]), list(GREEDY_START[1])],
+SCHEMA = {
+    "horizon": HORIZON.at(30),
+    "p": P.at(0.75),
+    **FIT_SCHEMA,
+    "dtype": DTYPE.at("float64", "float32"),
+    "optimal_start": OPTIMAL_START,
+    "greedy_start": GREEDY_START,
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
+    "states": Setting(
+        ListOf(ListOf(Integer(1)), sep=";"),
+        "state counts, one comma-separated group per representation, groups separated by ';'",
+    ).at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5547, 6075], [21675]]),
 }
-SETTINGS = {
-    "quick": {
-        **_COMMON,
-        "images": "builtin",
-        "representations": ["whitened", "sparse-x4"],
-        "states": [[243, 363], [1323, 1587]],
-    },
-    "paper": {
-        **_COMMON,
-        "images": "dead-leaves:2844",
-        "dtype": "float32",
-        "representations": ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"],
-        "states": [[243, 363], [1323, 1587], [5547, 6075], [21675]],
-    },
-}
+SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:

@@ -147,7 +147,7 @@ class LassoCode(_GaborSparseCode):
             or not self.alpha > 0
             or not math.isfinite(self.alpha)
         ):
-            raise InputError(f"--alpha must be a positive number, not {self.alpha!r}.")
+            raise InputError(f"the lasso penalty (alpha) must be a positive number, not {self.alpha!r}.")
 
     def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
         return sparse_encode(

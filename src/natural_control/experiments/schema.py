@@ -1,0 +1,245 @@
+"""Experiment settings as a declared schema (as scikit-learn's ``_parameter_constraints``).
+
+Each experiment declares ``SCHEMA``: one :class:`Setting` per name, with its kind (type and
+allowed range or choices), its help text, and its quick and paper values. Everything else is
+derived from it: the plain ``SETTINGS`` per scale (:func:`scales`), reading and checking an
+override (:meth:`Setting.read`, from a command-line string or a Python value), the options of
+``run NAME`` and their help, the report's "what quick leaves out" and the catalog. Checks that
+join several settings stay in the experiment's ``validate``.
+
+A setting has one meaning everywhere: those shared by several experiments are defined once
+below and given each experiment's values with :meth:`Setting.at`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from .. import task
+from ..claims import format_setting
+from ..errors import InputError, check_integer, check_number, echo, interval
+
+SAME = object()
+"""A paper value equal to the quick one."""
+
+
+class Kind:
+    """How a setting's value is written on the command line and what values it accepts."""
+
+    words: str
+    """What it holds, in the words of an error message ('an integer >= 1')."""
+
+    def parse(self, text: str) -> Any:
+        """The value a command-line string stands for; ValueError if it stands for none."""
+        raise NotImplementedError
+
+    def accepts(self, value: Any) -> bool:
+        raise NotImplementedError
+
+    def repeated(self, value: Any) -> Any | None:
+        """A value a list repeats (None: none, or not a list)."""
+        return None
+
+
+@dataclass(frozen=True)
+class Integer(Kind):
+    low: int = 0
+
+    @property
+    def words(self) -> str:
+        return f"an integer >= {self.low}"
+
+    def parse(self, text: str) -> int:
+        return int(text)
+
+    def accepts(self, value: Any) -> bool:
+        try:
+            check_integer("", value, self.low)
+        except InputError:
+            return False
+        return isinstance(value, int) or hasattr(value, "dtype")
+
+
+@dataclass(frozen=True)
+class Number(Kind):
+    low: float = float("-inf")
+    high: float = float("inf")
+    open_low: bool = False
+    open_high: bool = False
+
+    @property
+    def words(self) -> str:
+        return interval(self.low, self.high, self.open_low, self.open_high)
+
+    def parse(self, text: str) -> float:
+        return float(text)
+
+    def accepts(self, value: Any) -> bool:
+        try:
+            check_number("", value, self.low, self.high, open_low=self.open_low, open_high=self.open_high)
+        except InputError:
+            return False
+        return True
+
+
+@dataclass(frozen=True)
+class Choice(Kind):
+    options: tuple[str, ...]
+
+    @property
+    def words(self) -> str:
+        return f"one of {', '.join(self.options)}"
+
+    def parse(self, text: str) -> str:
+        return text
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, str) and value in self.options
+
+
+@dataclass(frozen=True)
+class Text(Kind):
+    what: str = "a string"
+
+    @property
+    def words(self) -> str:
+        return self.what
+
+    def parse(self, text: str) -> str:
+        return text
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, str) and bool(value)
+
+
+@dataclass(frozen=True)
+class State(Kind):
+    """A state ``[[ax, ay], [bx, by]]``, written ``ax,ay,bx,by`` (brackets allowed)."""
+
+    words = "a state 'ax,ay,bx,by'"
+
+    def parse(self, text: str) -> list[list[int]]:
+        numbers = [int(part) for part in text.replace("(", " ").replace(")", " ").replace(",", " ").split()]
+        if len(numbers) != 4:
+            raise ValueError(text)
+        return [numbers[:2], numbers[2:]]
+
+    def accepts(self, value: Any) -> bool:
+        pairs = value if isinstance(value, (list, tuple)) and len(value) == 2 else [None]
+        return all(
+            isinstance(pair, (list, tuple)) and len(pair) == 2 and all(Integer(-(2**62)).accepts(c) for c in pair)
+            for pair in pairs
+        )
+
+
+@dataclass(frozen=True)
+class ListOf(Kind):
+    """One or more values of ``item``, separated by ``sep``; with ``unique``, none given twice
+    (a sweep runs each unit once)."""
+
+    item: Kind
+    sep: str = ","
+    unique: bool = True
+
+    @property
+    def words(self) -> str:
+        how = "a comma-separated list" if self.sep == "," else f"a list separated by '{self.sep}'"
+        return f"{how} of one or more values, each {self.item.words}"
+
+    def parse(self, text: str) -> list:
+        return [self.item.parse(part.strip()) for part in text.split(self.sep) if part.strip()]
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, list) and len(value) > 0 and all(self.item.accepts(v) for v in value)
+
+    def repeated(self, value: Any) -> Any | None:
+        if not self.unique:
+            return None
+        inner = (self.item.repeated(v) for v in value)
+        found = next((item for item in inner if item is not None), None)
+        return found if found is not None else next((v for i, v in enumerate(value) if v in value[:i]), None)
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting: its kind, help text, and its values at quick and paper scale."""
+
+    kind: Kind
+    help: str
+    quick: Any = None
+    paper: Any = SAME
+
+    def at(self, quick: Any, paper: Any = SAME) -> Setting:
+        """This setting with an experiment's values (``paper`` defaults to ``quick``)."""
+        return replace(self, quick=quick, paper=quick if paper is SAME else paper)
+
+    def many(self, help: str | None = None) -> Setting:
+        """The comma-separated list of this setting's values (a sweep over them)."""
+        return replace(self, kind=ListOf(self.kind), help=help or self.help)
+
+    def read(self, key: str, value: Any) -> Any:
+        """``value`` (a command-line string or a Python value) checked against the kind; InputError
+        naming the option ``--key`` and what it must be otherwise."""
+        option = f"--{key.replace('_', '-')}"
+        given = value
+        if isinstance(value, str) and not isinstance(self.kind, (Text, Choice)):
+            try:
+                value = self.kind.parse(value)
+            except ValueError:
+                raise InputError(f"{option} must be {self.kind.words}, got {echo(given)}.") from None
+        if not self.kind.accepts(value):
+            shown = given if isinstance(value, list) else value  # a list as written, a number as read
+            raise InputError(f"{option} must be {self.kind.words}, got {echo(shown)}.")
+        twice = self.kind.repeated(value)
+        if twice is not None:
+            raise InputError(
+                f"{option} lists {echo(twice)} more than once; give each value once (a sweep runs each unit once)."
+            )
+        return value
+
+    def describe(self, key: str) -> str:
+        """The help line of ``--key``: what it is, what it takes, and its quick and paper values."""
+        values = f"quick: {format_setting(self.quick, key)}; paper: {format_setting(self.paper, key)}"
+        return f"{self.help}; {self.kind.words} ({values})"
+
+
+Schema = dict[str, Setting]
+
+
+def scales(schema: Schema) -> dict[str, dict[str, Any]]:
+    """The plain settings of each scale: ``{"quick": {name: value}, "paper": {name: value}}``."""
+    return {scale: {name: getattr(setting, scale) for name, setting in schema.items()} for scale in ("quick", "paper")}
+
+
+def check_schema(schema: Schema) -> None:
+    """InputError unless every declared value is accepted by its own kind (a test calls it)."""
+    for name, setting in schema.items():
+        for scale in ("quick", "paper"):
+            setting.read(name, getattr(setting, scale))
+
+
+# Settings with one meaning wherever they appear.
+RADIUS = Setting(Integer(1), "R: positions {-R..R}^2, n = 3(2R+1)^2 states")
+P = Setting(Number(0, 1), "target chain parameter p")
+HORIZON = Setting(Integer(1), "number of periods N")
+BOUNDARY = Setting(Choice(("reference", "constrained")), "leaving-D rules: reference (the paper's) or constrained")
+PATCH = Setting(Integer(1), "state patch side A in pixels")
+SEED = Setting(Integer(0), "seed of random codes (the Gabor dictionary) and random training sets")
+IMAGES = Setting(Text("a source spec"), "image source: builtin, a file or folder, dead-leaves:SIDE")
+CODE = Setting(Text("a representation name"), "image representation of the fitted network")
+CODES = Setting(ListOf(Text("a representation name")), "image representations compared")
+EXTRACTION = Setting(Choice(("mosaic", "aligned")), "state features: mosaic (the paper's) or aligned")
+SOLVER = Setting(Choice(("lsqr", "direct")), "least-squares solver: lsqr or direct")
+TOL = Setting(Number(0, 1), "LSQR tolerance")
+MAXIT = Setting(Integer(1), "most LSQR iterations per period")
+DTYPE = Setting(Choice(("float64", "float32")), "floating type of the design matrix")
+OPTIMAL_START = Setting(State(), "start state 'ax,ay,bx,by' of the optimal and fitted policies").at(
+    [list(task.OPTIMAL_START[0]), list(task.OPTIMAL_START[1])]
+)
+GREEDY_START = Setting(State(), "start state 'ax,ay,bx,by' of the greedy policy").at(
+    [list(task.GREEDY_START[0]), list(task.GREEDY_START[1])]
+)
+FRACTION = Setting(Number(0, 1, open_low=True), "share of the states in the training set")
+NONZEROS = Setting(Integer(1), "nonzeros k per code patch of the omp-xK codes")
+LASSO_PENALTY = Setting(Number(0, open_low=True), "penalty of the lasso-xK codes (scikit-learn's alpha)")
