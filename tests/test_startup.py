@@ -45,15 +45,14 @@ def test_run_name_help_imports_only_that_experiment():
     assert not modules & {"gymnasium", "matplotlib", "sklearn", "tqdm"}
 
 
-@pytest.mark.parametrize("gymnasium_first", [False, True])
-def test_import_natural_control_registers_the_environment_without_importing_gymnasium(gymnasium_first):
+def test_import_natural_control_does_not_import_gymnasium_and_the_module_form_registers_the_environment():
     code = (
-        ("import gymnasium\n" if gymnasium_first else "")
-        + "import sys, natural_control\n"
+        "import sys, natural_control\n"
         + "print('gymnasium' in sys.modules)\n"
         + "import gymnasium\n"
-        + "env = gymnasium.make('natural_control/Tracking-v0', radius=1, horizon=2, p=0.5, images='builtin:brick', representation='raw')\n"
-        + "print(env.reset(seed=0)[1]['period'])"
+        + "env = gymnasium.make('natural_control.env:natural_control/Tracking-v0', radius=1, horizon=2, p=0.5, "
+        + "images='builtin:brick', representation='raw')\n"
+        + "print(env.reset(seed=0)[1]['period'], 'natural_control/Tracking-v0' in gymnasium.registry)"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.split() == [str(gymnasium_first), "0"]
+    assert result.stdout.split() == ["False", "0", "True"]

@@ -1,7 +1,8 @@
-"""The tracking benchmark as a Gymnasium environment, ``natural_control/Tracking-v0``.
+"""The tracking benchmark as a Gymnasium environment, registered as ``natural_control/Tracking-v0``
+when this module is imported (Gymnasium's ``"module:id"`` form imports it for you).
 
->>> import gymnasium, natural_control
->>> env = gymnasium.make("natural_control/Tracking-v0", radius=2, horizon=20, p=0.75)
+>>> import gymnasium
+>>> env = gymnasium.make("natural_control.env:natural_control/Tracking-v0", radius=2, horizon=20, p=0.75)
 >>> obs, info = env.reset(seed=0)
 >>> obs, reward, terminated, truncated, info = env.step(0)
 
@@ -38,8 +39,9 @@ import numpy as np
 from gymnasium import spaces
 
 from .errors import InputError
-from .registration import ENV_ID  # noqa: F401  (the id, where the environment is)
 from .task import CONTROLS, MOVES, OUTSIDE, TrackingTask
+
+ENV_ID = "natural_control/Tracking-v0"
 
 PIXELS = "pixels"
 """Representation name for the raw uint8 patch."""
@@ -214,3 +216,7 @@ class TrackingEnv(gym.Env):
             fill=(0, 0, 0),
         )
         return np.asarray(frame)
+
+
+if ENV_ID not in gym.registry:  # a reload must not register twice
+    gym.register(id=ENV_ID, entry_point="natural_control.env:TrackingEnv")
