@@ -15,9 +15,10 @@ from natural_control.experiments import (
     partial_training,
     tracking_cost,
 )
-from natural_control.experiments.fitted import FEASIBLE, greedy_suboptimal
+from natural_control.experiments.fitted import greedy_suboptimal
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
 from natural_control.limits import Limit
+from natural_control.task import OUTSIDE_PENALTY
 
 
 def stored(module, representation, states, **overrides):
@@ -63,7 +64,7 @@ def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
         "sparse-x4",
     )
     rows = all_initial_states.run_unit(settings, radius=10, fitted=True)
-    feasible = [r for r in rows if r["optimal"] < FEASIBLE]
+    feasible = [r for r in rows if r["optimal"] < OUTSIDE_PENALTY]
     assert len(rows) == 1323 and len(feasible) == 1322
     np.testing.assert_allclose([r["fitted"] for r in feasible], [r["optimal"] for r in feasible], rtol=1e-6)
     assert len(greedy_suboptimal(rows)) == 672

@@ -51,7 +51,7 @@ def test_direct_and_lsqr_choose_the_same_policy(features):
         compared += clear.sum()
     assert compared > task.n_states
     np.testing.assert_allclose(lsqr.policy_cost(task), direct.policy_cost(task), rtol=1e-9)
-    assert (lsqr.iterations > 0).all() and (direct.iterations == -1).all()
+    assert (lsqr.iterations > 0).all() and direct.iterations is None
     np.testing.assert_allclose(lsqr.relres, direct.relres, rtol=1e-3, atol=1e-9)
 
 

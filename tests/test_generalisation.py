@@ -6,9 +6,8 @@ import pytest
 from natural_control.cli import main
 from natural_control.errors import InputError
 from natural_control.experiments import all_initial_states, generalisation
-from natural_control.experiments.fitted import FEASIBLE
 from natural_control.experiments.runner import resolve_settings, run_experiment
-from natural_control.task import TrackingTask
+from natural_control.task import OUTSIDE_PENALTY, TrackingTask
 
 from .plots import assert_one_legend_outside_the_axes
 
@@ -51,7 +50,7 @@ def test_fraction_one_equals_all_initial_states():
     optimal = np.array([r["optimal"] for r in reference])
     fitted = np.array([r["fitted"] for r in reference])
     greedy = np.array([r["greedy"] for r in reference])
-    feasible = optimal < FEASIBLE
+    feasible = optimal < OUTSIDE_PENALTY
     ratio = fitted[feasible] / optimal[feasible]
     expected = {
         "starts": int(feasible.sum()),

@@ -53,7 +53,10 @@ def add_represent_arguments(p: argparse.ArgumentParser) -> None:
         "--nonzeros", type=int, default=None, metavar="K", help="omp-x*: atoms per 12x12 code patch (default 36)"
     )
     p.add_argument(
-        "--lasso-penalty", type=float, default=None, help="lasso-x*: the L1 penalty, scikit-learn's alpha (default 0.02)"
+        "--lasso-penalty",
+        type=float,
+        default=None,
+        help="lasso-x*: the L1 penalty, scikit-learn's alpha (default 0.02)",
     )
     p.add_argument("--dtype", default="float64", choices=("float64", "float32"))
     p.add_argument(

@@ -27,16 +27,22 @@ class FittedValues:
 
     ``controls[k]``: fitted policy at period k (control indices, all states);
     ``values[k]``: the network's cost-to-go ``Phi_k r_k`` at every state (``values[N] = 0``);
-    ``iterations[k]``: LSQR iterations at period k (-1 for the direct solver);
+    ``iterations[k]``: LSQR iterations at period k (None for the direct solver, which has none, as
+    the least-squares fit says);
     ``relres[k]``: ``|beta - Phi r| / |beta|`` on the training states;
     ``training``: indices of the training states.
     """
 
     controls: np.ndarray
     values: np.ndarray
-    iterations: np.ndarray
+    iterations: np.ndarray | None
     relres: np.ndarray
     training: np.ndarray
+
+    @property
+    def total_iterations(self) -> int | None:
+        """LSQR iterations over every period (None for the direct solver)."""
+        return None if self.iterations is None else int(self.iterations.sum())
 
     def policy_cost(self, task: TrackingTask) -> np.ndarray:
         """Expected total cost of the fitted policy from every start, by exact policy evaluation."""
@@ -113,7 +119,7 @@ def fitted_value_iteration(
     n = task.n_states
     controls = np.empty((horizon, n), dtype=np.int8)
     values = np.zeros((horizon + 1, n))
-    iterations = np.full(horizon, -1)
+    iterations = np.zeros(horizon, dtype=np.int64)
     relres = np.zeros(horizon)
     for k in range(horizon - 1, -1, -1):
         beta, expected = targets(task, values[k + 1])
@@ -126,8 +132,8 @@ def fitted_value_iteration(
             solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
         result = solvers[id(phi)].solve(beta[train])
         values[k] = result.predictions if len(train) == n else matvec(phi, result.x)
-        iterations[k] = -1 if result.iterations is None else result.iterations
+        iterations[k] = result.iterations or 0
         relres[k] = result.relres
         if progress is not None:
             progress(1)
-    return FittedValues(controls, values, iterations, relres, train)
+    return FittedValues(controls, values, iterations if solver == "lsqr" else None, relres, train)

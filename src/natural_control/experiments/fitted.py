@@ -23,11 +23,8 @@ from ..representations import (
 )
 from ..resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
-
-FEASIBLE = 1e6
-"""Starts whose optimal value reaches this leave D under reference semantics: infeasible."""
 
 
 def check_units(
@@ -140,7 +137,7 @@ EXTREME_COLUMNS = ["group", "extreme", "state", "optimal", "greedy", "fitted"]
 
 
 def is_greedy_suboptimal(row: dict) -> bool:
-    return row["optimal"] < FEASIBLE and not np.isclose(row["greedy"], row["optimal"], rtol=1e-9, atol=0)
+    return row["optimal"] < OUTSIDE_PENALTY and not np.isclose(row["greedy"], row["optimal"], rtol=1e-9, atol=0)
 
 
 def greedy_suboptimal(rows: list[dict]) -> list[dict]:
@@ -154,7 +151,7 @@ def count_table(rows: list[dict], groups: dict[str, Callable[[dict], bool]]) -> 
     table = []
     for name, member in groups.items():
         mine = [r for r in rows if member(r)]
-        feasible = np.array([r["optimal"] < FEASIBLE for r in mine], dtype=bool)
+        feasible = np.array([r["optimal"] < OUTSIDE_PENALTY for r in mine], dtype=bool)
         suboptimal = np.array([is_greedy_suboptimal(r) for r in mine], dtype=bool)
         optimal = np.array([r["optimal"] for r in mine])[feasible]
         fitted = np.array([r.get("fitted", np.nan) for r in mine], dtype=float)[feasible]
@@ -183,7 +180,7 @@ def extreme_table(rows: list[dict], group: str) -> list[dict]:
     table = []
     for kind, member in (
         ("greedy suboptimal", is_greedy_suboptimal),
-        ("greedy optimal", lambda r: r["optimal"] < FEASIBLE and not is_greedy_suboptimal(r)),
+        ("greedy optimal", lambda r: r["optimal"] < OUTSIDE_PENALTY and not is_greedy_suboptimal(r)),
     ):
         mine = [r for r in rows if member(r)]
         for extreme, pick in (("lowest", min), ("highest", max)):
@@ -233,7 +230,7 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
     legend = legend_outside(fig, ax, markerscale=2)
     if every_start:
         every = axes[2]
-        feasible = [r for r in rows if r["optimal"] < FEASIBLE]
+        feasible = [r for r in rows if r["optimal"] < OUTSIDE_PENALTY]
         for trained, style in (
             (True, {"color": "tab:green", "marker": "o", "label": "trained start"}),
             (False, {"color": "tab:purple", "marker": "s", "label": "untrained start"}),

@@ -18,8 +18,8 @@ import numpy as np
 from ..errors import InputError
 from ..fvi import check_fraction, partial_training_set
 from ..plotting import figure, legend_outside
-from ..task import TrackingTask, n_states_for_radius, validate_parameters
-from .fitted import FEASIBLE, FIT_SCHEMA, check_units, costs
+from ..task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
+from .fitted import FIT_SCHEMA, check_units, costs
 from .mechanism import CODE_PARAMS, build_representation
 from .schema import (
     CODES,
@@ -135,7 +135,7 @@ def run_unit(settings: dict, representation: str, training_set: str, fraction: f
     training = choose_training_set(task, training_set, fraction, settings["seed"])
     rep = build_representation(representation, settings)
     optimal, greedy, fitted, _ = costs(settings, task, rep, training)
-    feasible = optimal < FEASIBLE
+    feasible = optimal < OUTSIDE_PENALTY
     trained = np.zeros(task.n_states, dtype=bool)
     trained[training] = True
     greedy_bad = feasible & ~is_optimal(greedy, optimal)

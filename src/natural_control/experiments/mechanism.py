@@ -41,7 +41,7 @@ import scipy.linalg
 from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
 from ..plotting import figure, legend_outside
-from ..representations import design_matrix, get_representation
+from ..representations import code_with, design_matrix, is_linear
 from ..representations.sparsity import sparsity
 from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .fitted import check_units
@@ -86,8 +86,6 @@ OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
 """Relative tolerances (times sigma_max) at which the rank is also reported, from the same SVD."""
 CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
 """Settings passed to the representations that take them, and their parameter names there."""
-LINEAR_BUILTINS = {"raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "sparse-x64"}
-"""Registered representations without a ``linear`` attribute that are linear (whitened: affine) in the patch."""
 
 SCHEMA = {
     "extractions": EXTRACTION.many("state feature extractions compared: mosaic and/or aligned").at(
@@ -114,14 +112,7 @@ SETTINGS = scales(SCHEMA)
 
 def build_representation(name: str, settings: dict):
     """The representation object for ``name`` with the experiment's seed, nonzeros and lasso penalty."""
-    accepted = get_representation(name).get_params()
-    return get_representation(
-        name, random_state=settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items() if p in accepted}
-    )
-
-
-def is_linear(rep, name: str) -> bool:
-    return bool(getattr(rep, "linear", name in LINEAR_BUILTINS))
+    return code_with(name, settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items()})
 
 
 def svd_bytes(states: int, features: int) -> int:
@@ -194,11 +185,11 @@ def run_unit(settings: dict, representation: str, extraction: str, image: str, s
             "states": states,
             "features": phi.shape[1],
             **profile,
-            "iterations": None if fit is None else int(fit.iterations.sum()),
+            "iterations": None if fit is None else fit.total_iterations,
             "relres": relres,
             "stored": relres is not None and relres <= STORED_RELRES,
             **sparsity(phi),
-            "linear": is_linear(rep, representation),
+            "linear": is_linear(rep),
             "pixels": settings["patch"] ** 2,
         }
     ]

@@ -78,7 +78,7 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
             "patch": settings["patch"],
             "states": states,
             "features": phi.shape[1],
-            "iterations": int(fit.iterations.sum()),
+            "iterations": fit.total_iterations,
             "relres": relres,
             "stored": relres <= STORED_RELRES,
         }
@@ -91,7 +91,12 @@ def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.
     for name in dict.fromkeys(r["representation"] for r in rows):
         mine = [r for r in rows if r["representation"] == name]
         states = np.array(sorted({r["states"] for r in mine}))
-        iters = np.array([np.mean([r["iterations"] for r in mine if r["states"] == n]) for n in states])
+        iters = np.array(  # the direct solver has no iterations: NaN, not drawn
+            [
+                np.mean([np.nan if r["iterations"] is None else r["iterations"] for r in mine if r["states"] == n])
+                for n in states
+            ]
+        )
         stored = np.array([all(r["stored"] for r in mine if r["states"] == n) for n in states])
         curves[name] = (states, iters, stored)
     return curves
@@ -161,9 +166,10 @@ def plot(rows: list[dict], settings: dict, title: str):
             fontsize=7,
             color=colour,
         )
+    counted = any(r["iterations"] is not None for r in rows)  # none with the direct solver
     ax.set(
         xscale="log",
-        yscale="log",
+        yscale="log" if counted else "linear",
         xlabel="number of stored cost-to-go values (states n)",
         ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
         title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "

@@ -58,6 +58,8 @@ __all__ = [
     "RandomFeatures",
     "check_representation",
     "check_states",
+    "code_with",
+    "is_linear",
     "check_seed",
     "get_representation",
     "representation_image",
@@ -131,6 +133,18 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
             f"representation '{name}' takes no parameter {', '.join(unknown)}; it takes {', '.join(p for p in accepted if p not in fixed)}."
         )
     return cls(**fixed, **params)
+
+
+def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
+    """The registered representation ``name`` with the seed and those of ``params`` it takes (an
+    experiment's code settings, such as the nonzeros of OMP, apply to the codes that have them)."""
+    accepted = get_representation(name).get_params()
+    return get_representation(name, random_state=seed, **{k: v for k, v in params.items() if k in accepted})
+
+
+def is_linear(representation: Any) -> bool:
+    """Whether a code declares itself linear (or affine) in the patch (``linear``)."""
+    return bool(getattr(representation, "linear", False))
 
 
 def _call(method: Any, arg: np.ndarray, out: np.ndarray) -> None:

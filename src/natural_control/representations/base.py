@@ -36,6 +36,9 @@ class Representation(Protocol):
     ``get_params()`` (optional, as in scikit-learn): the constructor arguments; with it the
     representation images are cached on disk, keyed by the class name and these values.
 
+    ``linear`` (optional): True if the code is linear (or affine) in the patch; without it a code
+    counts as nonlinear.
+
     ``linear_code(patches)`` and ``code_size`` (optional, for ``operator="structured"``):
     ``(inputs, matrix)`` with ``inputs @ matrix`` the codes of ``(n, side, side)`` patches;
     ``transform_image`` tiles the codes of its ``code_size`` patches (None: it does not).

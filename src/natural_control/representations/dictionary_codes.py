@@ -42,7 +42,7 @@ class _GaborSparseCode(OvercompleteCode):
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
     extractions. Subclasses define ``_encode(patches, dictionary, gram, side)`` and ``check()``."""
 
-    linear = False
+    linear = False  # the atoms used depend on the patch
 
     def atoms(self, side: int | None = None) -> int:
         """Number of atoms for ``side x side`` patches (default: the code patch)."""

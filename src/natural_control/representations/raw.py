@@ -43,6 +43,8 @@ def imresize_bicubic(image: np.ndarray, scale: int) -> np.ndarray:
 class Raw(BaseRepresentation):
     """Gray pixels, upscaled ``upscale`` times per side (``upscale=2`` is the paper's raw x4)."""
 
+    linear = True
+
     def __init__(self, upscale: int = 1):
         self.upscale = upscale
 

@@ -24,6 +24,8 @@ class SparseCode(OvercompleteCode):
     memoise them per side.
     """
 
+    linear = True
+
     def __init__(self, overcompleteness: int = 4, code_size: int = CODE_SIZE, random_state: int = 0):
         self.overcompleteness = overcompleteness
         self.code_size = code_size

@@ -20,6 +20,7 @@ class Whitened(BaseRepresentation):
     """
 
     scale = 1
+    linear = True  # affine: the mean is subtracted
 
     def __init__(self, code_size: int = CODE_SIZE):
         self.code_size = code_size
