@@ -19,9 +19,9 @@ import distributed  # the test extra installs it: CI runs these tests
 import pytest
 from threadpoolctl import threadpool_limits
 
-from natural_control.cli import build_parser, main
+from natural_control.cli import build_parser, executor_from_args, main
 from natural_control.experiments import capacity, get_experiment
-from natural_control.experiments.executors import BLAS_VARIABLES, executor_from_args, status
+from natural_control.experiments.executors import BLAS_VARIABLES, status
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
 
 DASK = str(Path(sys.executable).with_name("dask"))

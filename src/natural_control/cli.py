@@ -84,11 +84,41 @@ def values_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_cluster_options(parser: Parser) -> None:
+    """``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
+    from .experiments.executors import INSTALL_HINT
+
+    group = parser.add_argument_group(
+        "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
+    )
+    where = group.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="use the running Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
+    )
+    group.add_argument(
+        "--threads-per-worker",
+        type=int,
+        metavar="T",
+        help="BLAS threads per worker (default 1 with --workers; the worker's own with --scheduler)",
+    )
+
+
+def executor_from_args(args: argparse.Namespace):
+    """The executor the cluster options ask for."""
+    from .experiments.executors import make_executor
+
+    return make_executor(
+        getattr(args, "workers", None), getattr(args, "scheduler", None), getattr(args, "threads_per_worker", None)
+    )
+
+
 def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
     its quick and paper values from the experiment's schema (only that module is imported)."""
     from .experiments import EXPERIMENTS, SCALES
-    from .experiments.executors import add_cluster_options
 
     module = EXPERIMENTS.get(name)
     parser.description = (
@@ -117,7 +147,6 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     from .experiments import get_experiment
-    from .experiments.executors import executor_from_args
     from .experiments.runner import run_experiment
 
     module = get_experiment(args.name)
@@ -146,7 +175,6 @@ def report(manifest: dict, out: str) -> None:
 
 def add_reproduce_arguments(parser: Parser) -> None:
     from .experiments import SCALES
-    from .experiments.executors import add_cluster_options
 
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
@@ -161,7 +189,6 @@ def reproduce_command(args: argparse.Namespace) -> int:
     """Every experiment, each checked before the first runs; one that fails midway is reported
     (its claims ``failed``) and the others still run; exit status 1 if any failed."""
     from .experiments import EXPERIMENTS
-    from .experiments.executors import executor_from_args
     from .experiments.runner import (
         check_outputs,
         failed_manifest,

@@ -20,7 +20,6 @@ import time
 from collections.abc import Iterator
 from contextlib import nullcontext
 from types import ModuleType
-from typing import Any
 
 from .. import __version__
 from ..errors import InputError
@@ -295,35 +294,16 @@ def blas_limit(threads: int | None):
     return threadpool_limits(limits=threads)
 
 
-def add_cluster_options(parser) -> None:
-    """``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    group = parser.add_argument_group(
-        "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
-    )
-    where = group.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
-    where.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="use the running Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
-    )
-    group.add_argument(
-        "--threads-per-worker",
-        type=int,
-        metavar="T",
-        help="BLAS threads per worker (default 1 with --workers; the worker's own with --scheduler)",
-    )
-
-
-def executor_from_args(args: Any) -> SerialExecutor | DaskExecutor:
-    """The executor the options ask for (nothing starts until the first unit is due)."""
-    workers, scheduler = getattr(args, "workers", None), getattr(args, "scheduler", None)
-    threads = getattr(args, "threads_per_worker", None)
+def make_executor(
+    workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None
+) -> SerialExecutor | DaskExecutor:
+    """The executor asked for: serial without ``workers`` or ``scheduler`` (nothing starts until the
+    first unit is due)."""
     if workers is None and scheduler is None:
-        if threads is not None:
+        if threads_per_worker is not None:
             raise InputError("--threads-per-worker needs --workers N or --scheduler ADDRESS.")
         return SerialExecutor()
-    return DaskExecutor(workers=workers, scheduler=scheduler, threads_per_worker=threads)
+    return DaskExecutor(workers=workers, scheduler=scheduler, threads_per_worker=threads_per_worker)
 
 
-__all__ = ["SerialExecutor", "DaskExecutor", "executor_from_args", "add_cluster_options", "run_unit_task"]
+__all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "run_unit_task"]
