@@ -16,7 +16,7 @@ import scipy.linalg
 from scipy.linalg.blas import dsyrk
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from natural_control import least_squares
+from natural_control import tiled
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--order", type=int, default=21675)
@@ -40,12 +40,12 @@ def one_thread_syrk():
         return dsyrk(1.0, np.asfortranarray(A, dtype=np.float64))
 
 
-G, tiled_gram = timed(lambda: least_squares._gram(A))
+G, tiled_gram = timed(lambda: tiled.gram(A))
 reference, serial_gram = timed(one_thread_syrk)
 assert np.allclose(np.triu(G[:500, :500]), np.triu(reference[:500, :500]))
 del reference
 G[np.diag_indices(n)] += q
-(U, info), tiled_cholesky = timed(lambda: least_squares._cholesky(G))
+(U, info), tiled_cholesky = timed(lambda: tiled.cholesky(G))
 assert info == 0
 del U
 

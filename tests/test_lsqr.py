@@ -9,7 +9,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.linalg import lsqr as scipy_lsqr
 
-from natural_control import least_squares
+from natural_control import tiled
 from natural_control.errors import InputError
 from natural_control.least_squares import DirectSolver, make_solver
 from natural_control.lsqr import LsqrFlag, lsqr
@@ -256,13 +256,32 @@ def test_direct_solve_matches_pinv(n, m, rank, seed):
     np.testing.assert_allclose(solver.train_predictions(beta), Phi @ expected, atol=loss * (1 + np.linalg.norm(beta)))
 
 
-def test_gram_blocks_accumulate(monkeypatch):
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_tiled_gram_and_cholesky_match_numpy_with_tiny_tiles_and_blocks(monkeypatch, dtype):
+    """Tiles of order 3 and column blocks of 4 columns on a 20 x 45 matrix: every tile, panel,
+    trailing update and block accumulation runs, against NumPy's whole-matrix results."""
     rng = np.random.default_rng(12)
-    Phi = rng.standard_normal((20, 45)).astype(np.float32)
-    monkeypatch.setattr(least_squares, "_BLOCK_BYTES", 8 * 20 * 4)  # 4-column blocks
-    beta = rng.standard_normal(20)
-    res = DirectSolver(Phi).solve(beta)
-    np.testing.assert_allclose(res.x, np.linalg.pinv(Phi.astype(np.float64)) @ beta, atol=1e-6)
+    A = rng.standard_normal((20, 45)).astype(dtype)
+    monkeypatch.setattr(tiled, "TILE", 3)
+    monkeypatch.setattr(tiled, "GRAM_BLOCK_BYTES", 8 * 20 * 4)
+    A64 = A.astype(np.float64)
+    want = A64 @ A64.T
+    G = tiled.gram(A)
+    np.testing.assert_allclose(np.triu(G), np.triu(want), rtol=0, atol=1e-12 * np.abs(want).max())
+    U, info = tiled.cholesky(G + 45 * np.eye(20))
+    assert info == 0
+    np.testing.assert_allclose(np.triu(U), np.linalg.cholesky(want + 45 * np.eye(20)).T, rtol=0, atol=1e-12 * 45)
+    not_definite = -np.eye(20)
+    not_definite[:5, :5] = np.eye(5)
+    assert tiled.cholesky(not_definite)[1] == 6  # LAPACK's info: the leading minor of order 6
+
+
+def test_float32_products_accumulate_in_float64_bands(monkeypatch):
+    rng = np.random.default_rng(14)
+    M = rng.standard_normal((50, 30)).astype(np.float32)
+    w = rng.standard_normal(30)
+    monkeypatch.setattr(tiled, "BLOCK_BYTES", 8 * 30 * 7)  # 7-row bands
+    np.testing.assert_allclose(tiled.matvec(M, w), M.astype(np.float64) @ w, rtol=1e-14, atol=1e-13)
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])

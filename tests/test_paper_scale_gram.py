@@ -15,12 +15,12 @@ CHILD = textwrap.dedent(
     import faulthandler
     import numpy as np
     import scipy.linalg
-    from natural_control import least_squares
+    from natural_control import least_squares, tiled
 
     faulthandler.enable()
     n, m = 21675, 193  # whole-matrix threaded dsyrk survives 64 columns here but not 193
     A = np.random.default_rng(0).standard_normal((n, m), dtype=np.float32)
-    S = least_squares._gram(A)
+    S = tiled.gram(A)
     rows = [0, 1, 9999, 20000, n - 1]
     A64 = A.astype(np.float64)
     for i in rows:

@@ -9,11 +9,7 @@ The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n 
 by Cholesky when it is well conditioned (the fast path at paper scale), else by a
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 
-We own the tiling of the Gram product and of the Cholesky factorisation rather than calling
-``dsyrk``/``dpotrf`` on the whole matrix: OpenBLAS's threaded ``syrk`` (which its ``potrf``
-calls) segfaults at orders above about 20000 (0.3.30 and 0.3.31, the wheels numpy 2.4 and
-scipy 1.17 ship), and the paper's run has order 21675.  Here every symmetric level-3 call
-has order at most :data:`_TILE`; the bulk of the work is ``gemm``, threaded and safe.
+The Gram product and the Cholesky factorisation are tiled (:mod:`natural_control.tiled`).
 """
 
 from __future__ import annotations
@@ -27,17 +23,7 @@ from scipy.sparse.linalg import LinearOperator
 
 from .errors import InputError
 from .lsqr import lsqr
-
-_BLOCK_BYTES = 1 << 26
-"""Size of the float64 band of rows converted at a time in a product with a float32 matrix."""
-
-_GRAM_BLOCK_BYTES = 1 << 29
-"""Size of the float64 column block converted at a time while forming a Gram matrix: each
-block costs one pass over the Gram matrix, so blocks are large."""
-
-_TILE = 2048
-"""Order of the diagonal tiles of the Gram product and of the blocked Cholesky
-factorisation, well below the orders where threaded OpenBLAS ``syrk`` crashes."""
+from .tiled import BLOCK_BYTES, cholesky, gram, matvec
 
 
 class Fit:
@@ -81,63 +67,6 @@ def _float_matrix(Phi: np.ndarray) -> np.ndarray:
     return Phi if Phi.dtype in (np.float32, np.float64) else Phi.astype(np.float64)
 
 
-def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``M @ w`` in float64 for a float32 or float64 matrix (a transposed view too), a band of
-    rows converted at a time: float32 accumulation would lose the accuracy the fit needs."""
-    w = np.asarray(w, dtype=np.float64)
-    if M.dtype == np.float64:
-        return M @ w
-    out = np.empty(M.shape[0])
-    band = max(1, _BLOCK_BYTES // (8 * M.shape[1]))
-    for i in range(0, M.shape[0], band):
-        out[i : i + band] = M[i : i + band].astype(np.float64) @ w
-    return out
-
-
-def _gram(A: np.ndarray) -> np.ndarray:
-    """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
-    :data:`_TILE` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
-    float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
-    stays zero."""
-    p, q = A.shape
-    G = np.zeros((p, p), order="F")
-    cols = max(1, _GRAM_BLOCK_BYTES // (8 * p))
-    for j in range(0, q, cols):
-        block = np.asarray(A[:, j : j + cols], dtype=np.float64)
-        for i in range(0, p, _TILE):
-            panel = G[: i + _TILE, i : i + _TILE]
-            product = block[: i + _TILE] @ block[i : i + _TILE].T
-            if j:
-                panel += product
-            else:
-                panel[...] = product
-    return G
-
-
-def _cholesky(S: np.ndarray) -> tuple[np.ndarray, int]:
-    """Upper Cholesky factor of the symmetric matrix whose upper triangle is ``S`` (left
-    intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order :data:`_TILE`,
-    ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
-    with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
-    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read."""
-    n = S.shape[0]
-    U = np.array(S, order="F")
-    for k in range(0, n, _TILE):
-        e = min(k + _TILE, n)
-        tile, info = scipy.linalg.lapack.dpotrf(U[k:e, k:e], lower=False, clean=True)
-        if info:
-            return U, k + info if info > 0 else info
-        U[k:e, k:e] = tile
-        if e == n:
-            break
-        panel = scipy.linalg.blas.dtrsm(1.0, tile, U[k:e, e:], side=0, lower=0, trans_a=1)
-        U[k:e, e:] = panel
-        for j in range(e, n, _TILE):
-            f = min(j + _TILE, n)
-            U[e:f, j:f] -= panel[:, : f - e].T @ panel[:, j - e : f - e]
-    return U, 0
-
-
 class DirectSolver:
     """Minimum-norm least squares ``x = Phi^+ beta`` for many ``beta``, one factorisation.
 
@@ -165,7 +94,7 @@ class DirectSolver:
         self.Phi = _float_matrix(Phi)
         n, m = self.Phi.shape
         self._rows_side = n <= m
-        S = _gram(self.Phi if self._rows_side else self.Phi.T)
+        S = gram(self.Phi if self._rows_side else self.Phi.T)
         if not np.isfinite(np.diag(S)).all():
             raise InputError("the design matrix must be finite.")
         if rtol is None:
@@ -230,7 +159,7 @@ def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> np.ndarray | 
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
     ``S`` is left intact for the fallback."""
-    factor, info = _cholesky(S)
+    factor, info = cholesky(S)
     if info != 0:
         return None
     rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")
@@ -241,7 +170,7 @@ def _symmetric_norm1(S: np.ndarray) -> float:
     """1-norm of the symmetric matrix whose upper triangle is ``S``, a band of rows at a time."""
     n = S.shape[0]
     columns, rows = np.zeros(n), np.zeros(n)
-    band = max(1, _BLOCK_BYTES // (8 * n))
+    band = max(1, BLOCK_BYTES // (8 * n))
     for i in range(0, n, band):
         block = np.abs(np.triu(S[i : i + band], k=i))
         columns += block.sum(axis=0)  # entries above the diagonal of each column

@@ -1,0 +1,82 @@
+"""Level-3 BLAS kernels tiled so that no symmetric call is large: the Gram product ``A A^T`` and
+a blocked Cholesky factorisation, and products with float32 matrices accumulated in float64.
+
+We own the tiling rather than calling ``dsyrk``/``dpotrf`` on the whole matrix: OpenBLAS's
+threaded ``syrk`` (which its ``potrf`` calls) segfaults at orders above about 20000 (0.3.30 and
+0.3.31, the wheels numpy 2.4 and scipy 1.17 ship), and the paper's run has order 21675. Here
+every symmetric level-3 call has order at most :data:`TILE`; the bulk of the work is ``gemm``,
+threaded and safe.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+BLOCK_BYTES = 1 << 26
+"""Size of the float64 band of rows converted at a time in a product with a float32 matrix."""
+
+GRAM_BLOCK_BYTES = 1 << 29
+"""Size of the float64 column block converted at a time while forming a Gram matrix: each
+block costs one pass over the Gram matrix, so blocks are large."""
+
+TILE = 2048
+"""Order of the diagonal tiles of the Gram product and of the blocked Cholesky
+factorisation, well below the orders where threaded OpenBLAS ``syrk`` crashes."""
+
+
+def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``M @ w`` in float64 for a float32 or float64 matrix (a transposed view too), a band of
+    rows converted at a time: float32 accumulation would lose the accuracy the fit needs."""
+    w = np.asarray(w, dtype=np.float64)
+    if M.dtype == np.float64:
+        return M @ w
+    out = np.empty(M.shape[0])
+    band = max(1, BLOCK_BYTES // (8 * M.shape[1]))
+    for i in range(0, M.shape[0], band):
+        out[i : i + band] = M[i : i + band].astype(np.float64) @ w
+    return out
+
+
+def gram(A: np.ndarray) -> np.ndarray:
+    """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
+    :data:`TILE` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
+    float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
+    stays zero."""
+    p, q = A.shape
+    G = np.zeros((p, p), order="F")
+    cols = max(1, GRAM_BLOCK_BYTES // (8 * p))
+    for j in range(0, q, cols):
+        block = np.asarray(A[:, j : j + cols], dtype=np.float64)
+        for i in range(0, p, TILE):
+            panel = G[: i + TILE, i : i + TILE]
+            product = block[: i + TILE] @ block[i : i + TILE].T
+            if j:
+                panel += product
+            else:
+                panel[...] = product
+    return G
+
+
+def cholesky(S: np.ndarray) -> tuple[np.ndarray, int]:
+    """Upper Cholesky factor of the symmetric matrix whose upper triangle is ``S`` (left
+    intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order :data:`TILE`,
+    ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
+    with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
+    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read."""
+    n = S.shape[0]
+    U = np.array(S, order="F")
+    for k in range(0, n, TILE):
+        e = min(k + TILE, n)
+        tile, info = scipy.linalg.lapack.dpotrf(U[k:e, k:e], lower=False, clean=True)
+        if info:
+            return U, k + info if info > 0 else info
+        U[k:e, k:e] = tile
+        if e == n:
+            break
+        panel = scipy.linalg.blas.dtrsm(1.0, tile, U[k:e, e:], side=0, lower=0, trans_a=1)
+        U[k:e, e:] = panel
+        for j in range(e, n, TILE):
+            f = min(j + TILE, n)
+            U[e:f, j:f] -= panel[:, : f - e].T @ panel[:, j - e : f - e]
+    return U, 0
