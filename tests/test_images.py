@@ -196,16 +196,23 @@ def _png_header(path, width, height):
 
 
 def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tmp_path, monkeypatch):
-    big = _png_header(tmp_path / "big.png", 14000, 14000)
+    from PIL import Image
+
+    mid = _png_header(tmp_path / "mid.png", 10000, 10000)  # over Pillow's limit, under twice it: Pillow warns
     with pytest.raises(
         InputError,
-        match=r"14000 x 14000 = 196,000,000 pixels, more than the limit of 89,478,485; "
-        r"set NATURAL_CONTROL_MAX_PIXELS=196000000",
+        match=r"10000 x 10000 = 100,000,000 pixels, more than the limit of 89,478,485; "
+        r"set NATURAL_CONTROL_MAX_PIXELS=100000000",
     ):
+        load_source(mid)
+    big = _png_header(tmp_path / "big.png", 14000, 14000)  # over twice Pillow's limit: Pillow refuses to open it
+    with pytest.raises(InputError, match=r"more pixels than Pillow opens \(Image size \(196000000 pixels\)"):
         load_source(big)
     monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "196000000")
-    with pytest.raises(InputError, match="could not be read"):  # past the limit: read, and found truncated
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", None)  # the user's choice for Pillow is honoured, never changed
+    with pytest.raises(InputError, match="could not be read"):  # past both limits: read, and found truncated
         load_source(big)
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 89_478_485)
     monkeypatch.setenv("NATURAL_CONTROL_MAX_PIXELS", "100")
     with pytest.raises(InputError, match="more than the limit of 100"):
         load_source(_png(tmp_path / "small.png", np.zeros((20, 20), dtype=np.uint8)))
@@ -251,10 +258,10 @@ def _never_drawn(side, seed=0):
 def test_a_generated_image_is_sized_without_drawing_it(tmp_path, monkeypatch, capsys, args):
     """What a request on a dead-leaves image needs is known from its side: a request too big is
     refused before the minutes its drawing takes (20000 px: 8 min, then a refusal for disk)."""
-    from natural_control import images
     from natural_control.cli import main
+    from natural_control.images import sources
 
-    monkeypatch.setattr(images, "dead_leaves", _never_drawn)
+    monkeypatch.setattr(sources, "dead_leaves", _never_drawn)
     monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path / "cache"))
     spec = "dead-leaves:99999999999:7"
     source = load_source(spec)

@@ -340,6 +340,12 @@ def show_warning(message, category, filename, lineno, file=None, line=None) -> N
     print(f"natural-control: warning: {message}", file=sys.stderr)
 
 
+def _bomb_warning() -> type[Warning]:
+    from PIL.Image import DecompressionBombWarning
+
+    return DecompressionBombWarning
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2, a
     warning one line; Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
@@ -347,6 +353,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, terminate)
     with warnings.catch_warnings():
         warnings.showwarning = show_warning
+        # an image over Pillow's limit gets check_pixels' one line (what it is, how to read it), not Pillow's warning too
+        warnings.simplefilter("ignore", _bomb_warning())
         try:
             return dispatch(argv)
         finally:
