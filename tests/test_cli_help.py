@@ -33,7 +33,7 @@ def test_run_help_describes_deep_baselines_seeds(capfd):
 
 def test_every_declared_value_is_accepted_by_its_own_schema_and_every_setting_is_an_option(capfd):
     """The schema is the one declaration: SETTINGS are its values, each accepted by its kind, and
-    ``run NAME`` has an option for each (``run capacity --operator dense`` was once refused)."""
+    ``run NAME`` has an option for each, with its help."""
     from natural_control.experiments import EXPERIMENTS
     from natural_control.experiments.schema import check_schema, scales
 

@@ -1,4 +1,4 @@
-"""Sweeps on Dask (issue 10), with real processes on localhost: one `dask scheduler` and two
+"""Sweeps on Dask, with real processes on localhost: one `dask scheduler` and two
 `dask worker` processes started here on free ports and stopped at the end.
 
 Outputs are compared byte for byte (CSV, PNG) with a serial run's; manifests are compared

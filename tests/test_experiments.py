@@ -1,4 +1,4 @@
-"""What the paper's results must show, checked on the builtin images (issue: FVI experiments)."""
+"""What the paper's results must show, checked on the builtin images."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Issue 9: fitted value iteration on untrained states (experiment `generalisation`)."""
+"""Fitted value iteration on untrained states (experiment `generalisation`)."""
 
 import numpy as np
 import pytest
@@ -68,7 +68,7 @@ def test_fraction_one_equals_all_initial_states():
 
 
 def test_sparse_x4_at_r10_with_the_78_percent_set():
-    """Issue 9: optimal on all 672 greedy-suboptimal starts, worse than optimal on 567 others."""
+    """Optimal on all 672 greedy-suboptimal starts, worse than optimal on 567 others."""
     settings = resolve_settings(generalisation, "quick", {"radius": "10", "horizon": "400"})
     row = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", "ordered", 0.78)}["all"]
     assert row["greedy_suboptimal_starts"] == 672

@@ -219,7 +219,7 @@ def test_an_image_over_the_pixel_limit_names_its_size_and_the_way_to_raise_it(tm
 
 
 # SHA-256 of the pixels of dead-leaves:2844:0 (the paper-scale source, whose results the README
-# reports) and dead-leaves:760:1 as natural-control 0.1.0 drew them (commit 1be4128): a faster
+# reports) and dead-leaves:760:1 as natural-control 0.1.0 draws them: a faster
 # generator must draw the very same images, or results at paper scale stop being comparable.
 DEAD_LEAVES_DIGESTS = {
     (2844, 0): "f0bf4be666ac98102cd0fcb402707d7f55360eda53db705de306268015a8a408",
@@ -257,7 +257,7 @@ def _never_drawn(side, seed=0):
 )
 def test_a_generated_image_is_sized_without_drawing_it(tmp_path, monkeypatch, capsys, args):
     """What a request on a dead-leaves image needs is known from its side: a request too big is
-    refused before the minutes its drawing takes (20000 px: 8 min, then a refusal for disk)."""
+    refused before the minutes its drawing would take."""
     from natural_control.cli import main
     from natural_control.images import sources
 

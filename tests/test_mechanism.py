@@ -1,4 +1,4 @@
-"""Issue 9: sparse codes, random features, and what stores the values (experiment `mechanism`)."""
+"""Sparse codes, random features, and what stores the values (experiment `mechanism`)."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""The structured design operator (issue 10): products, LSQR on it, and the choice of operator."""
+"""The structured design operator: products, LSQR on it, and the choice of operator."""
 
 import numpy as np
 import pytest

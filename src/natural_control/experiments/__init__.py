@@ -22,8 +22,8 @@ MODULES = {  # CLI name -> module of this package, in the order of the paper
     "tracking-cost": "tracking_cost",
     "all-initial-states": "all_initial_states",
     "partial-training": "partial_training",
-    "mechanism": "mechanism",  # issue 9
-    "generalisation": "generalisation",  # issue 9
+    "mechanism": "mechanism",
+    "generalisation": "generalisation",
     "deep-baseline": "deep_baseline",
 }
 

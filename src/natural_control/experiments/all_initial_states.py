@@ -1,7 +1,7 @@
 """Figure 'result7' (Figure 8): optimal, greedy and fitted cost from every initial state.
 
 Beside the fitted sweep, a sweep by dynamic programming alone at ``exact_radius`` (cheap:
-0.2 s at R = 42) checks the paper's exact counts and extremes at any scale."""
+a fraction of a second at R = 42) checks the paper's exact counts and extremes at any scale."""
 
 from __future__ import annotations
 

@@ -42,9 +42,8 @@ WORKER_CONFIG = {
 """Dask settings of a local cluster's workers: glibc's own memory trimming (Dask sets
 ``MALLOC_TRIM_THRESHOLD_``, which also fixes glibc's mmap threshold, so every NumPy temporary
 over 128 KiB is a fresh mapping, faulted in page by page) and no statistical profiler (it
-samples the task's stack every 10 ms, holding the GIL). With Dask's defaults, drawing a
-600-pixel dead-leaves image took 0.43 s on a worker against 0.20 s in the client; with these,
-0.21 to 0.26 s."""
+samples the task's stack every 10 ms, holding the GIL); with Dask's defaults a worker ran a
+dead-leaves draw about twice as slowly as the client (``benchmarks/bench_cluster.py``)."""
 
 
 def first_line(error: BaseException) -> str:

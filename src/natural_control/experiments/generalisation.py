@@ -1,4 +1,4 @@
-"""Control on untrained states (issue 9): does storage capacity bring optimal control on states
+"""Control on untrained states: does storage capacity bring optimal control on states
 the network was not trained on?
 
 Fitted value iteration is trained on a fraction of the states, either SPEC's ordered set (the

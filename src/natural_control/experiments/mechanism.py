@@ -1,4 +1,4 @@
-"""Capacity by cause (issue 9): what lets a linear network store more values than a patch has pixels.
+"""Capacity by cause: what lets a linear network store more values than a patch has pixels.
 
 For each representation, extraction (``mosaic``: the paper's block of the stitched representation
 image; ``aligned``: the code of the state's own patch) and state count: the numerical rank of the
@@ -27,9 +27,7 @@ False and ``iterations`` (and ``relres``) are left empty. Why: for any weights `
 ``|g - Phi r| >= floor |g| - sigma_{rank+1} |r|``, so a fit with relres <= 1e-6 needs
 ``|r| >= (floor - 1e-6) |g| / sigma_{rank+1}``, with ``sigma_{rank+1}`` below the rank tolerance,
 at the rounding level of ``Phi``'s entries (for an aligned linear code the exact matrix has rank
-<= d, so there the floor is exact). Before this shortcut, LSQR ran on all 16 such units of the
-quick sweep and stored none of them, sparse-x16 and sparse-x4 aligned at 363 states after 16372
-and 14521 iterations. At quick scale LSQR stops at 20000 iterations (capacity's 50000 at paper
+<= d, so there the floor is exact), and LSQR would only spend its iteration limit on them. At quick scale LSQR stops at 20000 iterations (capacity's 50000 at paper
 scale), so ``stored`` there means stored within 20000 iterations; the rank does not depend on it.
 """
 

@@ -88,7 +88,7 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
             ("random-relu", RandomFeatures, {"activation": "relu"}),
         )
         for k in (4, 16)
-    },  # issue 9
+    },
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")

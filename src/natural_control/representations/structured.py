@@ -46,7 +46,7 @@ SPECTRUM_WEIGHT = 2.0
 OVERHEAD_BYTES = 48.0 * 2**20
 """``auto`` cost model: a structured product's fixed work (FFTs, Python), in dense bytes. The
 three constants: fitted to ``benchmarks/bench_structured.py`` (sparse-x4, x16 and x64 at R = 6
-to 42) on this 2-core machine."""
+to 42) on a 2-core machine."""
 
 
 def check_operator(kind: str) -> None:
