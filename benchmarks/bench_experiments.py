@@ -30,7 +30,7 @@ from natural_control import __version__
 from natural_control.experiments import EXPERIMENTS, SCALES
 from natural_control.experiments.catalog import MEASURED, estimate
 from natural_control.experiments.runner import missing_requirements
-from natural_control.limits import memory_budget
+from natural_control.infra.limits import memory_budget
 
 TIME = ["/usr/bin/time", "-f", "%M", "-o"]
 """GNU time writes its child's peak RSS in KB. It forks from a small process: Linux counts the

@@ -16,7 +16,7 @@ import scipy.linalg
 from scipy.linalg.blas import dsyrk
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from natural_control import tiled
+from natural_control.learning import tiled
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--order", type=int, default=21675)

@@ -14,8 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from natural_control.least_squares import DirectSolver
-from natural_control.lsqr import LsqrFlag, lsqr
+from natural_control.learning.least_squares import DirectSolver
+from natural_control.learning.lsqr import LsqrFlag, lsqr
 
 TARGET_RATIO = 1.15
 

@@ -46,7 +46,7 @@ def _child(task: str, side: int, dtype: str, work: str) -> dict:
     else:
         from PIL import Image
 
-        from natural_control import cli_images
+        from natural_control.cli import images as cli_images
 
         path = f"{work}/dl.png"
         Image.fromarray(np.round(gray * 65535).astype(np.uint16)).save(path)

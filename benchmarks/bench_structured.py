@@ -19,10 +19,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from natural_control.cache import Cache
-from natural_control.lsqr import LsqrFlag, lsqr
+from natural_control.infra.cache import Cache
+from natural_control.learning.lsqr import LsqrFlag, lsqr
+from natural_control.model.task import n_states_for_radius
 from natural_control.representations import design_operator
-from natural_control.task import n_states_for_radius
 
 TARGET_SPEED = 2.5
 TARGET_MEMORY = 1 / 8

@@ -7,8 +7,8 @@ Run: python benchmarks/bench_values.py
 
 import time
 
-from natural_control.solvers import dynamic_programming, evaluate_policy, greedy_controls
-from natural_control.task import TrackingTask
+from natural_control.model.solvers import dynamic_programming, evaluate_policy, greedy_controls
+from natural_control.model.task import TrackingTask
 
 RADIUS, HORIZON, P, REPEATS = 42, 200, 0.4, 5
 

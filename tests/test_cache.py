@@ -5,8 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from natural_control.cache import Cache, CorruptCacheWarning
 from natural_control.images import load_source
+from natural_control.infra.cache import Cache, CorruptCacheWarning
 from natural_control.representations import design_matrix
 
 

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from natural_control.claims import COLUMNS, Claim, at, check, format_setting
 from natural_control.experiments import EXPERIMENTS
+from natural_control.reporting.claims import COLUMNS, Claim, at, check, format_setting
 
 TABLES = {"rows": [{"p": 0.0, "horizon": 30, "optimal": 10.0, "control": "(1,0) or (0,1)", "fit": math.nan}]}
 

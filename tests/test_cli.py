@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
-from natural_control.limits import Limit
+from natural_control.infra.limits import Limit
 
 
 def read_csv(path):
@@ -213,7 +213,7 @@ def test_bad_settings_are_refused_in_one_short_line_before_any_output(tmp_path, 
 
 
 def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(2 * 10**9, "free"))
+    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(2 * 10**9, "free"))
     assert main(["values", "--radius", "1200", "--horizon", "30", "--p", "0", "--out", str(tmp_path / "v.csv")]) == 2
     assert (
         "values on 17294403 states over 30 periods needs about 24 GB of memory; this machine has 2 GB free"
@@ -238,7 +238,7 @@ def test_requests_beyond_free_memory_are_refused_with_the_estimate_unless_forced
     assert (
         "represent with 20000 states needs about 16 GB of memory; this machine has 2 GB free" in capsys.readouterr().err
     )
-    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(10**4, "free"))
+    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(10**4, "free"))
     small = ["values", "--radius", "3", "--horizon", "3", "--p", "0", "--out", str(tmp_path / "s.csv")]
     assert main(small) == 2 and "needs about" in capsys.readouterr().err
     assert main([*small, "--force"]) == 0 and (tmp_path / "s.csv").exists()

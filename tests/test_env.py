@@ -7,11 +7,11 @@ from gymnasium.utils.env_checker import check_env
 
 import natural_control  # noqa: F401  (registers the environment)
 from natural_control.env import ENV_ID, PIXELS, TrackingEnv
-from natural_control.errors import InputError
 from natural_control.images import load_source
+from natural_control.infra.errors import InputError
+from natural_control.model.solvers import dynamic_programming, evaluate_policy
+from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
 from natural_control.representations import REPRESENTATIONS, design_matrix
-from natural_control.solvers import dynamic_programming, evaluate_policy
-from natural_control.task import OUTSIDE_PENALTY, TrackingTask
 
 IMAGES = "builtin:brick"  # one image loads fast and holds every state count used here
 TRACKER_BLUE = (30, 80, 220)

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from natural_control.errors import InputError
 from natural_control.experiments import (
     all_initial_states,
     capacity,
@@ -17,8 +16,9 @@ from natural_control.experiments import (
 )
 from natural_control.experiments.fitted import greedy_suboptimal
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
-from natural_control.limits import Limit
-from natural_control.task import OUTSIDE_PENALTY
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import Limit
+from natural_control.model.task import OUTSIDE_PENALTY
 
 
 def stored(module, representation, states, **overrides):
@@ -192,9 +192,9 @@ def test_command_line_values_take_the_shape_of_each_setting():
 
 
 def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch):
-    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
+    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
     resolve_settings(all_initial_states, "paper")  # about 10 GB: the Gram matrix of 21675 states and its factor
-    monkeypatch.setattr("natural_control.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
+    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
     with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 10 GB of memory"):
         resolve_settings(all_initial_states, "paper")
 

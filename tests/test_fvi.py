@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from natural_control.errors import InputError
-from natural_control.fvi import fitted_value_iteration, partial_training_set
-from natural_control.solvers import dynamic_programming
-from natural_control.task import TrackingTask
+from natural_control.infra.errors import InputError
+from natural_control.learning.fvi import fitted_value_iteration, partial_training_set
+from natural_control.model.solvers import dynamic_programming
+from natural_control.model.task import TrackingTask
 
 from . import oracle
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
-from natural_control.errors import InputError
 from natural_control.experiments import all_initial_states, generalisation
 from natural_control.experiments.runner import resolve_settings, run_experiment
-from natural_control.task import OUTSIDE_PENALTY, TrackingTask
+from natural_control.infra.errors import InputError
+from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
 
 from .plots import assert_one_legend_outside_the_axes
 

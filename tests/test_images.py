@@ -7,8 +7,8 @@ import pytest
 import tifffile
 from PIL import Image
 
-from natural_control.errors import InputError
 from natural_control.images import BUILTIN_IMAGES, GrayImage, ImageSource, dead_leaves, load_source, to_gray
+from natural_control.infra.errors import InputError
 
 SPEC_WEIGHTS = np.array([0.2989, 0.5870, 0.1140])  # SPEC section 2, quoted to 4 digits
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from natural_control import limits
-from natural_control.errors import InputError
-from natural_control.limits import Limit, cgroup_memory, cpu_budget, cpu_quota, memory_budget
-from natural_control.resources import Needs
+from natural_control.infra import limits
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import Limit, cgroup_memory, cpu_budget, cpu_quota, memory_budget
+from natural_control.infra.resources import Needs
 
 GB = 10**9
 
@@ -95,7 +95,7 @@ def test_cgroup_v2_cpu_max_limits_the_cpus_below_the_affinity(tmp_path, monkeypa
 
 def test_the_refusal_names_the_cgroup_limit(tmp_path, monkeypatch):
     v2(tmp_path)
-    monkeypatch.setattr("natural_control.resources.memory_budget", lambda: memory_budget(tmp_path))
+    monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: memory_budget(tmp_path))
     with pytest.raises(InputError) as error:
         Needs(int(9.9 * GB)).check("a run")
     assert str(error.value) == (
@@ -167,8 +167,8 @@ def test_info_text_and_json_say_the_same(tmp_path):
 
 
 def test_the_report_machine_line_is_made_of_the_info_facts(tmp_path):
-    from natural_control.info import collect, machine_line
-    from natural_control.report import machine
+    from natural_control.infra.info import collect, machine_line
+    from natural_control.reporting.report import machine
 
     facts = collect(tmp_path)
     line = machine(tmp_path)

@@ -9,10 +9,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.linalg import lsqr as scipy_lsqr
 
-from natural_control import tiled
-from natural_control.errors import InputError
-from natural_control.least_squares import DirectSolver, make_solver
-from natural_control.lsqr import LsqrFlag, lsqr
+from natural_control.infra.errors import InputError
+from natural_control.learning import tiled
+from natural_control.learning.least_squares import DirectSolver, make_solver
+from natural_control.learning.lsqr import LsqrFlag, lsqr
 
 
 def krylov_reference(A: np.ndarray, b: np.ndarray, kmax: int) -> list[dict]:

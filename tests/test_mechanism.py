@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
-from natural_control.errors import InputError
 from natural_control.experiments import mechanism
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.images import load_source
-from natural_control.lsqr import lsqr
+from natural_control.infra.errors import InputError
+from natural_control.learning.lsqr import lsqr
 from natural_control.representations import LassoCode, OMPCode, RandomFeatures, design_matrix, get_representation
 from natural_control.representations.base import code_patches
 from natural_control.representations.sparsity import sparsity

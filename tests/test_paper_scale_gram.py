@@ -15,7 +15,7 @@ CHILD = textwrap.dedent(
     import faulthandler
     import numpy as np
     import scipy.linalg
-    from natural_control import least_squares, tiled
+    from natural_control.learning import least_squares, tiled
 
     faulthandler.enable()
     n, m = 21675, 193  # whole-matrix threaded dsyrk survives 64 columns here but not 193

@@ -4,9 +4,9 @@ import csv
 import re
 from html.parser import HTMLParser
 
-from natural_control.claims import format_setting
 from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.runner import missing_requirements
+from natural_control.reporting.claims import format_setting
 
 REPR = re.compile(r"np\.\w+\(|array\(|PosixPath\(|<object |\bdtype\(")
 

@@ -9,8 +9,8 @@ import scipy.linalg
 from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
 
-from natural_control.errors import InputError
 from natural_control.images import GrayImage, ImageSource, load_source
+from natural_control.infra.errors import InputError
 from natural_control.representations import (
     REPRESENTATIONS,
     SparseCode,

@@ -6,8 +6,8 @@ import csv
 import pytest
 
 from natural_control.cli import main
-from natural_control.errors import InputError
 from natural_control.experiments import EXPERIMENTS
+from natural_control.infra.errors import InputError
 
 from .conftest import SMALL
 

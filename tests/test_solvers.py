@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from natural_control.errors import InputError
-from natural_control.solvers import (
+from natural_control.infra.errors import InputError
+from natural_control.model.solvers import (
     DEAD,
     discounted_ratio,
     dynamic_programming,
@@ -12,7 +12,7 @@ from natural_control.solvers import (
     evaluate_policy,
     greedy_controls,
 )
-from natural_control.task import CONTROLS, TrackingTask
+from natural_control.model.task import CONTROLS, TrackingTask
 
 from . import oracle
 

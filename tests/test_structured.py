@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 from scipy.sparse.linalg import aslinearoperator
 
-from natural_control.errors import InputError
 from natural_control.experiments import capacity, iterations
 from natural_control.experiments.runner import resolve_settings
-from natural_control.fvi import fitted_value_iteration
-from natural_control.lsqr import lsqr
+from natural_control.infra.errors import InputError
+from natural_control.learning.fvi import fitted_value_iteration
+from natural_control.learning.lsqr import lsqr
+from natural_control.model.task import TrackingTask
 from natural_control.representations import (
     StructuredDesign,
     design_matrix,
@@ -16,7 +17,6 @@ from natural_control.representations import (
     get_representation,
     supports_structured,
 )
-from natural_control.task import TrackingTask
 
 # builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
 # enough in each to whiten the state patches themselves (aligned whitened).
@@ -107,7 +107,7 @@ def test_storage_verdicts_and_iterations_match_dense(module, name, states):
 
 
 def test_operator_setting_is_checked():
-    with pytest.raises(InputError, match="unknown operator"):
+    with pytest.raises(InputError, match="--operator must be one of dense, structured, auto, got .fast."):
         resolve_settings(capacity, "quick", {"operator": "fast"})
     with pytest.raises(InputError, match="needs the lsqr solver"):
         resolve_settings(iterations, "quick", {"operator": "structured", "solver": "direct"})

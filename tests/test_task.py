@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from natural_control.errors import InputError
-from natural_control.solvers import dynamic_programming
-from natural_control.task import CONTROLS, MOVES, TrackingTask, n_states_for_radius, radius_for_states
+from natural_control.infra.errors import InputError
+from natural_control.model.solvers import dynamic_programming
+from natural_control.model.task import CONTROLS, MOVES, TrackingTask, n_states_for_radius, radius_for_states
 
 from . import oracle
 

@@ -15,7 +15,7 @@ Leaving D. A move that takes the tracker outside ``D`` ends the episode (``termi
 ``info["left_D"] = True``, ``info["state"]`` the off-grid ``(a, b)`` and the observation of the
 last state inside D. Nothing more is charged (unless ``leave_cost`` is set), which is what the
 model's policy evaluation does: under ``reference`` semantics a successor outside D contributes
-nothing, so the expected return of any policy is minus :func:`~natural_control.solvers.evaluate_policy`.
+nothing, so the expected return of any policy is minus :func:`~natural_control.model.solvers.evaluate_policy`.
 Under ``constrained`` semantics leaving D is a violation (the model's value is inf); the episode
 ends the same way and ``info["action_mask"]`` says which controls cannot leave D.
 Because rewards are costs, ending early is attractive to a learning agent: give ``leave_cost``
@@ -38,8 +38,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .errors import InputError
-from .task import CONTROLS, MOVES, OUTSIDE, TrackingTask
+from .infra.errors import InputError
+from .model.task import CONTROLS, MOVES, OUTSIDE, TrackingTask
 
 ENV_ID = "natural_control/Tracking-v0"
 
@@ -75,8 +75,8 @@ class TrackingEnv(gym.Env):
     ):
         # Imported here: the module Gymnasium imports for the entry point stays light until an environment is made.
         from .images import load_source
+        from .model.solvers import dynamic_programming, validate_horizon
         from .representations import REPRESENTATIONS, design_matrix
-        from .solvers import dynamic_programming, validate_horizon
 
         self.task = TrackingTask(radius, p, boundary)
         validate_horizon(horizon)

@@ -10,7 +10,7 @@ from collections.abc import Iterator, Mapping
 from importlib import import_module
 from types import ModuleType
 
-from ..errors import InputError
+from ..infra.errors import InputError
 
 SCALES = ("quick", "paper")
 MODULES = {  # CLI name -> module of this package, in the order of the paper

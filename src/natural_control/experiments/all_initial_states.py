@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import math
 
-from ..claims import Claim, at
-from ..results import STATE_COLUMNS, state_rows
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..task import TrackingTask
+from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls
+from ..model.task import TrackingTask
+from ..reporting.claims import Claim, at
+from ..reporting.results import STATE_COLUMNS, state_rows
 from .fitted import (
     COUNT_COLUMNS,
     EXTREME_COLUMNS,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..claims import Claim
+from ..reporting.claims import Claim
 from . import storage
 from .schema import CODES, IMAGES, PATCH, RADIUS, scales
 from .storage import COLUMNS, STORAGE_SCHEMA, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)

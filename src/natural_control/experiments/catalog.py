@@ -20,9 +20,9 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ..claims import setting_changes
-from ..resources import Needs, estimating, human
-from ..task import n_states_for_radius
+from ..infra.resources import Needs, estimating, human
+from ..model.task import n_states_for_radius
+from ..reporting.claims import setting_changes
 from . import EXPERIMENTS, SCALES
 
 MEASURED = Path(__file__).with_name("measured.json")

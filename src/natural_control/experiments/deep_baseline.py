@@ -30,14 +30,14 @@ import time
 
 import numpy as np
 
-from ..claims import state_label
 from ..env import PIXELS, TrackingEnv
-from ..errors import InputError, echo
-from ..fvi import fitted_value_iteration
 from ..images import check_source, load_source
+from ..infra.errors import InputError, echo
+from ..learning.fvi import fitted_value_iteration
+from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..model.task import TrackingTask, radius_for_states, validate_parameters
+from ..reporting.claims import state_label
 from ..representations import REPRESENTATIONS, design_matrix
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..task import TrackingTask, radius_for_states, validate_parameters
 from .schema import (
     BOUNDARY,
     CODE,
@@ -311,7 +311,7 @@ def bars(ax, pos: np.ndarray, width: float, counts: list, rows: list[dict], grou
 def plot(rows: list[dict], settings: dict):
     """Expected cost per learned agent at each state count (mean over seeds, min-max, each seed)
     with the exact optimum and greedy, and training time likewise."""
-    from ..plotting import figure, legend_outside
+    from ..reporting.plotting import figure, legend_outside
 
     fig, (cost_ax, time_ax) = figure(ncols=2, width=5.5, height=4.2)
     counts = list(dict.fromkeys(r["states"] for r in rows))

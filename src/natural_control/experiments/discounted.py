@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..claims import Claim, state_label
-from ..plotting import figure, legend_outside
-from ..solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
-from ..task import TrackingTask
+from ..model.solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
+from ..model.task import TrackingTask
+from ..reporting.claims import Claim, state_label
+from ..reporting.plotting import figure, legend_outside
 from . import horizon
 from .schema import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, Integer, ListOf, Number, P, Setting, scales
 

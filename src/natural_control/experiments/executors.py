@@ -22,11 +22,11 @@ from contextlib import nullcontext
 from types import ModuleType
 
 from .. import __version__
-from ..errors import InputError
-from ..limits import BLAS_VARIABLES
-from ..progress import bar, shown
-from ..resources import forced
-from ..results import plain
+from ..infra.errors import InputError
+from ..infra.limits import BLAS_VARIABLES
+from ..infra.progress import bar, shown
+from ..infra.resources import forced
+from ..reporting.results import plain
 
 TOPIC = "natural-control-unit-started"
 """Dask event topic on which a worker announces the unit it starts (for the progress bar)."""

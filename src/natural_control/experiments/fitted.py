@@ -7,11 +7,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..cache import Cache
-from ..claims import state_label
-from ..fvi import check_fit_options, check_fraction, fitted_value_iteration
 from ..images import check_source, load_source
-from ..progress import bar
+from ..infra.cache import Cache
+from ..infra.progress import bar
+from ..infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
+from ..learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
+from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..reporting.claims import state_label
 from ..representations import (
     check_dtype,
     check_extraction,
@@ -21,9 +24,6 @@ from ..representations import (
     design_needs,
     get_representation,
 )
-from ..resources import ROW_BYTES, Needs, gram_bytes, value_tables
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
 
@@ -203,7 +203,7 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
     cost from every feasible start, trained and untrained marked apart."""
     from matplotlib.ticker import FuncFormatter
 
-    from ..plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
+    from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 
     starts = greedy_suboptimal(rows)
     index = np.arange(1, len(starts) + 1)

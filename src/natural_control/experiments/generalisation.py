@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..fvi import check_fraction, partial_training_set
-from ..plotting import figure, legend_outside
-from ..task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
+from ..infra.errors import InputError
+from ..learning.fvi import check_fraction, partial_training_set
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
+from ..reporting.plotting import figure, legend_outside
 from .fitted import FIT_SCHEMA, check_units, costs
 from .mechanism import CODE_PARAMS, build_representation
 from .schema import (

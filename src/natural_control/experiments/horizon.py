@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..claims import Claim, at, state_label
-from ..errors import echo
-from ..plotting import GREEDY, OPTIMAL, figure, legend_outside
-from ..resources import Needs, value_tables
-from ..solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores, validate_horizon
-from ..task import CONTROLS, TrackingTask
+from ..infra.errors import echo
+from ..infra.resources import Needs, value_tables
+from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores, validate_horizon
+from ..model.task import CONTROLS, TrackingTask
+from ..reporting.claims import Claim, at, state_label
+from ..reporting.plotting import GREEDY, OPTIMAL, figure, legend_outside
 from .schema import BOUNDARY, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P, Setting, scales
 
 NAME = "horizon"

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..claims import Claim, state_label
-from ..plotting import figure, legend_outside
-from ..task import TrackingTask
+from ..model.task import TrackingTask
+from ..reporting.claims import Claim, state_label
+from ..reporting.plotting import figure, legend_outside
 from .horizon import check_task, horizon_curves
 from .schema import BOUNDARY, HORIZON, RADIUS, ListOf, P, Setting, State, scales
 

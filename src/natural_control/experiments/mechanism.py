@@ -36,12 +36,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..fvi import fitted_value_iteration, targets
 from ..images import check_source
-from ..plotting import figure, legend_outside
+from ..learning.fvi import fitted_value_iteration, targets
+from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..reporting.plotting import figure, legend_outside
 from ..representations import code_with, design_matrix, is_linear
 from ..representations.sparsity import sparsity
-from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .fitted import check_units
 from .schema import (
     BOUNDARY,

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..claims import Claim, at
-from ..fvi import partial_training_set
-from ..results import STATE_COLUMNS, state_rows
-from ..task import TrackingTask
+from ..learning.fvi import partial_training_set
+from ..model.task import TrackingTask
+from ..reporting.claims import Claim, at
+from ..reporting.results import STATE_COLUMNS, state_rows
 from .fitted import COUNT_COLUMNS, FIT_SCHEMA, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
 from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
 

@@ -20,13 +20,13 @@ from types import ModuleType
 from typing import Any
 
 from .. import __version__
-from ..cache import Cache
-from ..claims import check, failed
-from ..errors import InputError, echo
-from ..files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
-from ..progress import shown
-from ..resources import forced
-from ..results import plain, save_figure, write_csv, write_manifest
+from ..infra.cache import Cache
+from ..infra.errors import InputError, echo
+from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
+from ..infra.progress import shown
+from ..infra.resources import forced
+from ..reporting.claims import check, failed
+from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
 from .executors import DaskExecutor, SerialExecutor
 

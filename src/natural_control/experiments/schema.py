@@ -16,9 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from .. import task
-from ..claims import format_setting
-from ..errors import InputError, check_integer, check_number, echo, interval
+from ..infra.errors import InputError, check_integer, check_number, echo, interval
+from ..model import task
+from ..reporting.claims import format_setting
 
 SAME = object()
 """A paper value equal to the quick one."""

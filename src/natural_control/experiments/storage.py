@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..claims import format_setting
-from ..errors import InputError
-from ..fvi import fitted_value_iteration
-from ..plotting import figure
+from ..infra.errors import InputError
+from ..learning.fvi import fitted_value_iteration
+from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..reporting.claims import format_setting
+from ..reporting.plotting import figure
 from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
-from ..task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from .fitted import check_units
 from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, P, Setting
 
@@ -141,7 +141,7 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
 def plot(rows: list[dict], settings: dict, title: str):
     from matplotlib.ticker import FuncFormatter, NullFormatter
 
-    from ..plotting import legend_outside
+    from ..reporting.plotting import legend_outside
 
     fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..claims import Claim, state_label
-from ..errors import InputError
+from ..infra.errors import InputError
+from ..model.task import TrackingTask, radius_for_states
+from ..reporting.claims import Claim, state_label
 from ..representations import check_representation
-from ..task import TrackingTask, radius_for_states
 from . import fitted
 from .fitted import FIT_SCHEMA, costs
 from .schema import (
@@ -87,7 +87,7 @@ def run_unit(settings: dict, representation: str, states: int) -> list[dict]:
 
 
 def plot(rows: list[dict], settings: dict):
-    from ..plotting import figure
+    from ..reporting.plotting import figure
 
     fig, (ax,) = figure(width=7.0, height=4.5)
     names = list(dict.fromkeys(r["representation"] for r in rows))

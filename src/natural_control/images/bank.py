@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import InputError, echo
+from ..infra.errors import InputError, echo
 from .gray import to_gray
 
 CODE_SIZE = 12

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import check_integer
-from ..resources import DEAD_LEAVES_PIXEL_BYTES, Needs
+from ..infra.errors import check_integer
+from ..infra.resources import DEAD_LEAVES_PIXEL_BYTES, Needs
 from .bank import CODE_SIZE
 
 

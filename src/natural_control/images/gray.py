@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..infra.errors import InputError
 
 # MATLAB's rgb2gray weights: the first row of inv(NTSC matrix); SPEC quotes them to 4 digits.
 _RGB2GRAY = np.linalg.inv(np.array([[1.0, 0.956, 0.621], [1.0, -0.272, -0.647], [1.0, -1.106, 1.703]]))[0]

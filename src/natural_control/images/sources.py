@@ -7,7 +7,7 @@ from functools import lru_cache, partial
 from importlib import resources
 from pathlib import Path
 
-from ..errors import InputError, echo
+from ..infra.errors import InputError, echo
 from .bank import CODE_SIZE, GrayImage, ImageSource
 from .dead_leaves import dead_leaves, dead_leaves_bytes
 from .reading import IMAGE_SUFFIXES, read_image

@@ -31,10 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from ..cache import Cache
-from ..errors import InputError, echo
 from ..images import GrayImage, ImageSource, load_source
-from ..resources import WORK_BYTES, Needs
+from ..infra.cache import Cache
+from ..infra.errors import InputError, echo
+from ..infra.resources import WORK_BYTES, Needs
 from .base import BaseRepresentation, Representation, check_seed, fit_to_image
 from .dictionary_codes import LassoCode, OMPCode
 from .random_features import RandomFeatures

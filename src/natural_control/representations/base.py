@@ -8,7 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import InputError, check_integer
+from ..infra.errors import InputError, check_integer
 
 CHUNK_BYTES = 32 * 2**20
 """Float64 codes an overcomplete code computes at once (bounds its working memory)."""

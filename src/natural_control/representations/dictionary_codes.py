@@ -22,8 +22,8 @@ import warnings
 
 import numpy as np
 
-from ..errors import InputError
 from ..images import CODE_SIZE
+from ..infra.errors import InputError
 from .base import OvercompleteCode, output_array
 from .gabor import gabor_dictionary
 

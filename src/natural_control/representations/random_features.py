@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
 from ..images import CODE_SIZE
+from ..infra.errors import InputError
 from .base import CHUNK_BYTES, OvercompleteCode, output_array
 
 ACTIVATIONS = ("linear", "relu")

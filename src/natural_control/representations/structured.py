@@ -32,8 +32,8 @@ from scipy import fft as sfft
 from scipy import sparse
 from scipy.sparse.linalg import LinearOperator
 
-from ..errors import InputError
 from ..images import ImageSource
+from ..infra.errors import InputError
 from .base import code_patches, fit_to_image
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
 from ..images import CODE_SIZE
+from ..infra.errors import InputError
 from .base import BaseRepresentation, code_patches, crop_to_codes, output_array, place_codes
 
 

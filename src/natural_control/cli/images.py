@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, echo
-from .files import replace, reserved_memmap, temporary_path, writable_path
-from .resources import Needs, forced
-from .results import write_manifest
+from ..infra.errors import InputError, echo
+from ..infra.files import replace, reserved_memmap, temporary_path, writable_path
+from ..infra.resources import Needs, forced
+from ..reporting.results import write_manifest
 
 
 def add_images_argument(parser: argparse.ArgumentParser) -> None:
@@ -36,7 +36,7 @@ IMAGES_HELP = "list what an image source holds"
 
 def add_represent_arguments(p: argparse.ArgumentParser) -> None:
     """``represent``: write the design matrix (one row per state, in state order) as ``.npy``."""
-    from .representations import EXTRACTIONS, REPRESENTATIONS  # the representations import scikit-learn
+    from ..representations import EXTRACTIONS, REPRESENTATIONS  # the representations import scikit-learn
 
     p.description = "Write the design matrix (one row per state, in state order) as a .npy file."
     add_images_argument(p)
@@ -81,10 +81,10 @@ def add_images_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_represent(args: argparse.Namespace) -> int:
     """Handler of ``represent``: the matrix is written straight into the output file."""
-    from .cache import Cache
-    from .images import load_source
-    from .representations import design_matrix, design_needs, get_representation
-    from .representations.sparsity import sparsity
+    from ..images import load_source
+    from ..infra.cache import Cache
+    from ..representations import design_matrix, design_needs, get_representation
+    from ..representations.sparsity import sparsity
 
     if Path(args.out).suffix != ".npy":
         raise InputError(f"--out must name a .npy file, not {echo(args.out)}.")
@@ -140,7 +140,7 @@ def run_represent(args: argparse.Namespace) -> int:
 
 def run_images(args: argparse.Namespace) -> int:
     """Handler of ``images``: one line per image, then the source's totals."""
-    from .images import load_source
+    from ..images import load_source
 
     spec = args.source if args.source is not None else args.images
     source = load_source(spec)

@@ -14,17 +14,17 @@ from functools import partial
 
 import numpy as np
 
-from . import __version__
-from .claims import COLUMNS as CLAIM_COLUMNS
-from .claims import verdict_counts
-from .cli_images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
-from .errors import ECHO_LIMIT, InputError, echo
-from .files import writable_path
-from .limits import limit_blas_threads
-from .resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
-from .results import state_columns, write_columns, write_csv, write_manifest
-from .solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from .task import BOUNDARIES, TrackingTask, radius_for_states
+from .. import __version__
+from ..infra.errors import ECHO_LIMIT, InputError, echo
+from ..infra.files import writable_path
+from ..infra.limits import limit_blas_threads
+from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
+from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
+from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
+from ..reporting.claims import verdict_counts
+from ..reporting.results import state_columns, write_columns, write_csv, write_manifest
+from .images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 
 
 class Parser(argparse.ArgumentParser):
@@ -86,7 +86,7 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_cluster_options(parser: Parser) -> None:
     """``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    from .experiments.executors import INSTALL_HINT
+    from ..experiments.executors import INSTALL_HINT
 
     group = parser.add_argument_group(
         "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
@@ -108,7 +108,7 @@ def add_cluster_options(parser: Parser) -> None:
 
 def executor_from_args(args: argparse.Namespace):
     """The executor the cluster options ask for."""
-    from .experiments.executors import make_executor
+    from ..experiments.executors import make_executor
 
     return make_executor(
         getattr(args, "workers", None), getattr(args, "scheduler", None), getattr(args, "threads_per_worker", None)
@@ -118,7 +118,7 @@ def executor_from_args(args: argparse.Namespace):
 def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
     its quick and paper values from the experiment's schema (only that module is imported)."""
-    from .experiments import EXPERIMENTS, SCALES
+    from ..experiments import EXPERIMENTS, SCALES
 
     module = EXPERIMENTS.get(name)
     parser.description = (
@@ -146,8 +146,8 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    from .experiments import get_experiment
-    from .experiments.runner import run_experiment
+    from ..experiments import get_experiment
+    from ..experiments.runner import run_experiment
 
     module = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
@@ -174,7 +174,7 @@ def report(manifest: dict, out: str) -> None:
 
 
 def add_reproduce_arguments(parser: Parser) -> None:
-    from .experiments import SCALES
+    from ..experiments import SCALES
 
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
@@ -188,16 +188,16 @@ def add_reproduce_arguments(parser: Parser) -> None:
 def reproduce_command(args: argparse.Namespace) -> int:
     """Every experiment, each checked before the first runs; one that fails midway is reported
     (its claims ``failed``) and the others still run; exit status 1 if any failed."""
-    from .experiments import EXPERIMENTS
-    from .experiments.runner import (
+    from ..experiments import EXPERIMENTS
+    from ..experiments.runner import (
         check_outputs,
         failed_manifest,
         missing_requirements,
         resolve_settings,
         run_experiment,
     )
-    from .files import check_replaceable
-    from .report import write_index
+    from ..infra.files import check_replaceable
+    from ..reporting.report import write_index
 
     started = time.perf_counter()
     experiments, skipped = {}, {}
@@ -238,7 +238,14 @@ def reproduce_command(args: argparse.Namespace) -> int:
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
     write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
     write_manifest(out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv"], claims=claims)
-    index = write_index(out, manifests, scale=args.scale, skipped=skipped, seconds=time.perf_counter() - started)
+    index = write_index(
+        out,
+        manifests,
+        scale=args.scale,
+        skipped=skipped,
+        paper_settings={name: module.SETTINGS["paper"] for name, module in experiments.items()},
+        seconds=time.perf_counter() - started,
+    )
     print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
     failures = [m["experiment"] for m in manifests if "failed" in m]
@@ -266,8 +273,8 @@ def add_experiments_arguments(parser: Parser) -> None:
 
 
 def experiments_command(args: argparse.Namespace) -> int:
-    from .experiments import EXPERIMENTS
-    from .experiments.catalog import format_table, leaves_out, load_measured, machine_line, rows
+    from ..experiments import EXPERIMENTS
+    from ..experiments.catalog import format_table, leaves_out, load_measured, machine_line, rows
 
     measured = load_measured()
     print(f"{machine_line(measured)}\n")
@@ -291,7 +298,7 @@ def add_info_arguments(parser: Parser) -> None:
 def info_command(args: argparse.Namespace) -> int:
     import json
 
-    from .info import collect, format_text
+    from ..infra.info import collect, format_text
 
     facts = collect(args.out)
     print(json.dumps(facts, indent=2) if args.json else format_text(facts))
@@ -340,12 +347,6 @@ def show_warning(message, category, filename, lineno, file=None, line=None) -> N
     print(f"natural-control: warning: {message}", file=sys.stderr)
 
 
-def _bomb_warning() -> type[Warning]:
-    from PIL.Image import DecompressionBombWarning
-
-    return DecompressionBombWarning
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2, a
     warning one line; Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
@@ -354,7 +355,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = show_warning
         # an image over Pillow's limit gets check_pixels' one line (what it is, how to read it), not Pillow's warning too
-        warnings.simplefilter("ignore", _bomb_warning())
+        warnings.filterwarnings(
+            "ignore", message=r"Image size \(\d+ pixels\) exceeds limit"
+        )  # Pillow's, not imported here
         try:
             return dispatch(argv)
         finally:
@@ -363,11 +366,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> str:
     """The message for arguments no option takes: for ``run NAME``, the setting NAME lacks."""
-    from .experiments import EXPERIMENTS
+    from ..experiments import EXPERIMENTS
 
     option = next((word for word in extra if word.startswith("--")), None)
     if getattr(args, "command", None) == "run" and args.name in EXPERIMENTS and option is not None:
-        from .experiments.runner import no_setting
+        from ..experiments.runner import no_setting
 
         return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
     return f"unrecognized arguments: {' '.join(echo(word) for word in extra)} (see '{parser.prog} --help')."
@@ -400,7 +403,3 @@ def dispatch(argv: Sequence[str] | None) -> int:
             file=sys.stderr,
         )
         return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -9,7 +9,7 @@ The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n 
 by Cholesky when it is well conditioned (the fast path at paper scale), else by a
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 
-The Gram product and the Cholesky factorisation are tiled (:mod:`natural_control.tiled`).
+The Gram product and the Cholesky factorisation are tiled (:mod:`natural_control.learning.tiled`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 import scipy.linalg
 from scipy.sparse.linalg import LinearOperator
 
-from .errors import InputError
+from ..infra.errors import InputError
 from .lsqr import lsqr
 from .tiled import BLOCK_BYTES, cholesky, gram, matvec
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, check_integer, check_number, echo
+from ..infra.errors import InputError, check_integer, check_number, echo
+from ..model.solvers import choose, evaluate_policy, validate_horizon
+from ..model.task import TrackingTask
 from .least_squares import check_solver, make_solver
-from .solvers import choose, evaluate_policy, validate_horizon
-from .task import TrackingTask
 from .tiled import matvec
 
 PARTIAL_FRACTION = 0.78

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import InputError, check_integer, check_number, echo
+from ..infra.errors import InputError, check_integer, check_number, echo
 
 MOVES = np.array([(0, 1), (0, 0), (1, 1)])
 """Target moves ``T = [r, s, d]`` in SPEC order."""

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..infra.errors import InputError
 
 STAGNATION_STEPS = 3
 """Consecutive negligible steps after which LSQR stops (MATLAB's ``maxstagsteps``)."""

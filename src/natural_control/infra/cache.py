@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
 from .errors import InputError
 from .files import file_kind, replace, reserved_memmap, temporary_path, writable_path
 

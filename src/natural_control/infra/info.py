@@ -12,7 +12,7 @@ from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from .. import __version__
 from .limits import cpu_budget, memory_budget
 
 DEPENDENCIES = (

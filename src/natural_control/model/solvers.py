@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, check_integer, echo
-from .resources import Needs, value_tables
+from ..infra.errors import InputError, check_integer, echo
+from ..infra.resources import Needs, value_tables
 from .task import CONTROLS, MOVES, TrackingTask
 
 DEAD = -1

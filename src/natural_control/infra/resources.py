@@ -1,5 +1,5 @@
 """Memory and disk a request needs, estimated from its sizes before any work, against what this
-process may use (:func:`~natural_control.limits.memory_budget`: the host's free memory, a
+process may use (:func:`~natural_control.infra.limits.memory_budget`: the host's free memory, a
 cgroup's limit, ``ulimit``). The estimates aim at the measured peaks (within a few tens of
 percent), so that a request that fits runs and one that cannot is refused in one line instead
 of failing midway.

@@ -11,10 +11,10 @@ import os
 import re
 from pathlib import Path
 
-from . import __version__
+from .. import __version__
+from ..infra.files import atomic_write
 from .claims import COLUMNS as CLAIM_COLUMNS
 from .claims import format_setting, setting_changes, verdict_counts
-from .files import atomic_write
 
 MAX_ROWS = 25
 """Rows of a long table shown on the page; the CSV beside it holds them all."""
@@ -86,14 +86,11 @@ def settings_html(settings: dict) -> str:
     return f"<table class=settings>{items}</table>"
 
 
-def reductions(manifests: list[dict]) -> list[str]:
-    """Per experiment, the settings that differ from ``--scale paper``, as sentences."""
-    from .experiments import EXPERIMENTS
-
+def reductions(manifests: list[dict], paper_settings: dict[str, dict]) -> list[str]:
+    """Per experiment, the settings that differ from its ``--scale paper`` ones, as sentences."""
     lines = []
     for m in manifests:
-        paper = EXPERIMENTS[m["experiment"]].SETTINGS["paper"] if m["experiment"] in EXPERIMENTS else {}
-        diff = setting_changes(m["settings"], paper, "paper scale:")
+        diff = setting_changes(m["settings"], paper_settings.get(m["experiment"], {}), "paper scale:")
         if diff:
             lines.append(f"<b>{html.escape(m['experiment'])}</b>: {html.escape(diff)}")
     return lines
@@ -101,7 +98,7 @@ def reductions(manifests: list[dict]) -> list[str]:
 
 def machine(out_dir: Path) -> str:
     """The machine line: the facts of ``natural-control info``."""
-    from .info import collect, machine_line
+    from ..infra.info import collect, machine_line
 
     return machine_line(collect(out_dir))
 
@@ -137,16 +134,18 @@ def write_index(
     manifests: list[dict],
     scale: str = "quick",
     skipped: dict[str, str] | None = None,
+    paper_settings: dict[str, dict] | None = None,
     seconds: float = math.nan,
 ) -> Path:
     """Write ``out_dir/index.html`` for the given experiment manifests (a failed experiment's from
-    :func:`~natural_control.experiments.runner.failed_manifest`); returns its path."""
+    :func:`~natural_control.experiments.runner.failed_manifest`); ``paper_settings`` (per experiment)
+    show what a reduced run leaves out. Returns the page's path."""
     out_dir = Path(out_dir)
     manifests = sorted(manifests, key=paper_order)
     claims = [c for m in manifests for c in m.get("claims", [])]
     counts = verdict_counts(claims)
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
-    reduced = reductions(manifests)
+    reduced = reductions(manifests, paper_settings or {})
     scale_text = (
         (
             f"<b>{scale}</b>: a reduced run; it differs from <code>--scale paper</code> in<ul>"

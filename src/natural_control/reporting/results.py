@@ -1,6 +1,6 @@
 """Writing results: atomic CSV, PNG and JSON manifest files.
 
-Every file is written by :func:`natural_control.files.atomic_write` to a temporary name in
+Every file is written by :func:`natural_control.infra.files.atomic_write` to a temporary name in
 its own folder and moved into place, so an interrupted run never leaves a half-written file
 under the final name.
 """
@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .files import atomic_write
+from .. import __version__
+from ..infra.files import atomic_write
 
 
 def format_value(value: Any) -> Any:
