@@ -1,0 +1,104 @@
+"""MkDocs hook: pages whose tables come from the package and from a run's files, never typed.
+
+A page marks a place with ``<!-- generated: NAME -->``; NAME is one of :data:`MAKERS`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    cell = lambda text: str(text).replace("|", "\\|").replace("\n", " ")  # noqa: E731
+    lines = ["| " + " | ".join(map(cell, header)) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(map(cell, row)) + " |" for row in rows])
+
+
+def settings() -> str:
+    """Every experiment's settings from its schema: option, what it takes, help, quick and paper values."""
+    from natural_control.experiments import EXPERIMENTS
+    from natural_control.reporting.claims import format_setting
+
+    parts = []
+    for name in EXPERIMENTS:
+        module = EXPERIMENTS[name]
+        rows = [
+            [
+                f"`--{key.replace('_', '-')}`",
+                setting.kind.words,
+                setting.help,
+                f"`{format_setting(setting.quick, key)}`",
+                f"`{format_setting(setting.paper, key)}`",
+            ]
+            for key, setting in module.SCHEMA.items()
+        ]
+        parts.append(
+            f"## {name}\n\n{module.PAPER}: {module.TITLE}. `natural-control run {name} --out DIR [--scale quick|paper]`\n\n"
+            + _table(["option", "takes", "what", "quick", "paper"], rows)
+        )
+    return "\n\n".join(parts)
+
+
+def commands() -> str:
+    """Each sub-command with its one-line help and its usage line, from the parser itself."""
+    from natural_control.cli import COMMANDS, build_parser
+
+    parts = []
+    for name, (text, _) in COMMANDS.items():
+        parser = build_parser([name])
+        sub = next(action for action in parser._actions if action.dest == "command").choices[name]
+        usage = " ".join(sub.format_usage().split()).removeprefix("usage: ")
+        parts.append(f"## {name}\n\n{text}.\n\n```text\n{usage}\n```")
+    return "\n\n".join(parts)
+
+
+def catalog() -> str:
+    """``natural-control experiments --markdown``: measured times and peaks per experiment."""
+    from natural_control.experiments.catalog import format_table, load_measured, machine_line, rows
+
+    measured = load_measured()
+    return f"{machine_line(measured)}\n\n{format_table(rows(measured), markdown=True)}"
+
+
+def _csv(name: str) -> tuple[list[str], list[list[str]]]:
+    with open(RESULTS / name, newline="") as file:
+        rows = list(csv.reader(file))
+    return rows[0], rows[1:]
+
+
+def run_note() -> str:
+    """Where the files of the results page come from (their manifest)."""
+    manifest = json.loads((RESULTS / "claims.json").read_text())
+    return f"`natural-control reproduce --scale {manifest.get('scale', '?')}`, files in `docs/results/`."
+
+
+def table1() -> str:
+    header, rows = _csv("table1.csv")
+    return _table(header, rows)
+
+
+def claims() -> str:
+    header, rows = _csv("claims.csv")
+    return _table(header, rows)
+
+
+MAKERS = {
+    "settings": settings,
+    "commands": commands,
+    "catalog": catalog,
+    "run-note": run_note,
+    "table1": table1,
+    "claims": claims,
+}
+
+
+def on_page_markdown(markdown: str, **_: object) -> str:
+    for name, make in MAKERS.items():
+        marker = f"<!-- generated: {name} -->"
+        if marker in markdown:
+            markdown = markdown.replace(marker, make())
+    return markdown
