@@ -155,3 +155,12 @@ def test_bad_fit_options_name_the_argument(keywords, fragment):
 def test_training_fraction_must_lie_in_0_1(fraction):
     with pytest.raises(InputError, match=r"training fraction must be a number in \(0, 1\]"):
         partial_training_set(TrackingTask(2, 0.5), fraction)
+
+
+def test_a_design_matrix_with_nan_is_named_as_such():
+    task = TrackingTask(1, 0.5)
+    phi = np.random.default_rng(3).random((task.n_states, 40))
+    phi[5, 7] = np.nan
+    for solver in ("lsqr", "direct"):
+        with pytest.raises(InputError, match=r"the design matrix has entries that are not finite \(NaN or inf\)"):
+            fitted_value_iteration(task, phi, 3, solver=solver)

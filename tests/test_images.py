@@ -285,3 +285,18 @@ def test_drawing_a_generated_image_counts_in_a_request_until_it_is_drawn():
     assert image.pixels.shape == (612, 612)  # drawn now
     after = design_needs(source, raw, 27, cache=None)
     assert before.memory - after.memory > 0 and before.memory > dead_leaves_bytes(612)  # dead_leaves' own need
+
+
+def test_the_images_table_keeps_its_columns_apart_and_notes_an_image_over_the_pixel_limit(capsys):
+    from natural_control.cli import main
+
+    assert main(["images", "dead-leaves:99999999999"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header, row = lines[1], lines[2]
+    assert header.split("  ")[0] == "image" and len(row.split()) == len(header.split()) - 1  # "used side" is two words
+    for column in ("height x width", "used side", "cells@19", "cells@20"):
+        end = header.index(column) + len(column)  # right-aligned numbers end where their heading ends
+        assert row[end - 1] != " " and (end == len(row) or row[end] == " "), column
+    assert any(
+        line.startswith("note: dead-leaves:99999999999:0 has 9,999,999,999,800,000,000,001 pixels") for line in lines
+    )

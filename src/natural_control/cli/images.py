@@ -140,20 +140,39 @@ def run_represent(args: argparse.Namespace) -> int:
 
 def run_images(args: argparse.Namespace) -> int:
     """Handler of ``images``: one line per image, then the source's totals."""
-    from ..images import load_source
+    from ..images import MAX_PIXELS_VARIABLE, load_source, max_pixels
 
     spec = args.source if args.source is not None else args.images
     source = load_source(spec)
     for a in args.patch:
         if a < 1:
             raise InputError(f"--patch must be positive, not {echo(a)}.")
-    head = "".join(f"  cells@{a:<4}" for a in args.patch)
+    header = ["image", "height x width", "used side", *(f"cells@{a}" for a in args.patch)]
+    rows = [
+        [
+            im.name,
+            f"{im.original_size[0]} x {im.original_size[1]}",
+            str(im.usable_side),
+            *(str(im.grid(a) ** 2) for a in args.patch),
+        ]
+        for im in source.images
+    ]
+    widths = [max(len(row[k]) for row in [header, *rows]) for k in range(len(header))]
     print(f"source {source.name}: {len(source.images)} image(s)")
-    print(f"{'image':<24}{'height x width':>16}{'used side':>11}{head}")
+    for row in [header, *rows]:  # columns as wide as their longest entry, so that none runs into the next
+        print(
+            "  ".join(
+                cell.ljust(width) if k == 0 else cell.rjust(width) for k, (cell, width) in enumerate(zip(row, widths))
+            )
+        )
+    limit = max_pixels()
     for im in source.images:
-        h, w = im.original_size
-        cells = "".join(f"  {im.grid(a) ** 2:<10}" for a in args.patch)
-        print(f"{im.name:<24}{f'{h} x {w}':>16}{im.usable_side:>11}{cells}")
+        pixels = im.original_size[0] * im.original_size[1]
+        if pixels > limit:
+            print(
+                f"note: {im.name} has {pixels:,} pixels, more than the limit of {limit:,} that image files are held "
+                f"to ({MAX_PIXELS_VARIABLE}); a run that draws it is refused with its memory estimate"
+            )
     for a in args.patch:
         print(f"largest state count with {a} x {a} patches: {source.capacity(a)}")
     return 0

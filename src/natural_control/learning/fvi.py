@@ -17,7 +17,7 @@ from ..infra.errors import InputError, check_integer, check_number, echo
 from ..model.solvers import choose, evaluate_policy, validate_horizon
 from ..model.task import TrackingTask
 from .least_squares import check_solver, make_solver
-from .tiled import matvec
+from .tiled import all_finite, matvec
 
 PARTIAL_FRACTION = 0.78
 
@@ -114,6 +114,8 @@ def fitted_value_iteration(
     for phi in per_period:
         if phi.ndim != 2 or phi.shape[0] != task.n_states:
             raise InputError(f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}.")
+        if isinstance(phi, np.ndarray) and not all_finite(phi):
+            raise InputError("the design matrix has entries that are not finite (NaN or inf); give finite features.")
     train = np.arange(task.n_states) if training is None else training_indices(training, task.n_states)
     train = train[task.allowed[train].any(axis=1)]
     solvers: dict[int, object] = {}

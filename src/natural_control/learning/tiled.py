@@ -38,6 +38,12 @@ def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
     return out
 
 
+def all_finite(M: np.ndarray) -> bool:
+    """Whether every entry of ``M`` is finite, a band of rows at a time (no matrix-sized temporary)."""
+    band = max(1, BLOCK_BYTES // max(1, M.itemsize * M.shape[1]))
+    return all(np.isfinite(M[i : i + band]).all() for i in range(0, M.shape[0], band))
+
+
 def gram(A: np.ndarray) -> np.ndarray:
     """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
     :data:`TILE` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
