@@ -247,7 +247,7 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference
     checkpoint = out / ".capacity.checkpoint.jsonl"
     run = client_process(cluster, out, log)
     deadline = time.monotonic() + 60
-    while not checkpoint.exists() or len(checkpoint.read_text().splitlines()) < 2:  # one unit written
+    while not checkpoint.exists() or '"rows"' not in checkpoint.read_text():  # one finished unit written
         assert run.poll() is None and time.monotonic() < deadline, log.read_text()
         time.sleep(0.01)
     running = [k for keys in cluster.client.processing().values() for k in keys if str(k).startswith("capacity-")]

@@ -207,3 +207,32 @@ def test_api_overrides_of_the_wrong_type_are_refused():
         match=r"--p must be a comma-separated list of one or more values, each a number in \[0, 1\], got \[\]",
     ):
         resolve_settings(horizon, "quick", {"p": []})
+
+
+def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
+    """SIGKILL (the OOM killer) lets a run print nothing; the next run of the same command says
+    which unit the killed one was in, once, then resumes and finishes."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal\n"
+        "from natural_control.experiments import horizon\n"
+        "original = horizon.run_unit\n"
+        "def killed(settings, **unit):\n"
+        "    if unit['p'] == 1.0:\n"
+        "        os.kill(os.getpid(), signal.SIGKILL)\n"
+        "    return original(settings, **unit)\n"
+        "horizon.run_unit = killed\n"
+        f"from natural_control.cli import main\nmain(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress'])\n"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == -9
+    from natural_control.cli import main
+
+    assert main(["run", "horizon", "--out", str(tmp_path), "--no-progress"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "natural-control: warning: the previous run of horizon stopped during unit p=1.0; if it was killed for "
+        "memory (exit status 137, no message), ask for less or run where more memory is free. Resuming."
+    ]
+    assert (tmp_path / "horizon.csv").exists() and not (tmp_path / ".horizon.checkpoint.jsonl").exists()

@@ -1,7 +1,7 @@
 """Where an experiment's units run: serially in this process (the default) or on a Dask cluster.
 
-An executor's ``run(module, settings, units, total)`` yields ``(unit, rows)`` as units finish,
-in any order. The runner writes each finished unit to the checkpoint as it comes and
+An executor's ``run(module, settings, units, total, begin)`` calls ``begin(unit)`` as a unit
+starts and yields ``(unit, rows)`` as units finish, in any order. The runner writes each finished unit to the checkpoint as it comes and
 assembles the outputs in unit order, so a distributed run writes the same files as a serial
 one and an interrupted one resumes like any other.
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import nullcontext
 from types import ModuleType
 
@@ -66,10 +66,18 @@ class SerialExecutor:
     def close(self) -> None:
         pass
 
-    def run(self, module: ModuleType, settings: dict, units: list[dict], total: int) -> Iterator[tuple[dict, list]]:
+    def run(
+        self,
+        module: ModuleType,
+        settings: dict,
+        units: list[dict],
+        total: int,
+        begin: Callable[[dict], None] = lambda unit: None,
+    ) -> Iterator[tuple[dict, list]]:
         with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
             for unit in units:
                 units_bar.set_postfix_str(describe(unit), refresh=True)
+                begin(unit)
                 rows = module.run_unit(settings, **unit)
                 units_bar.update()
                 yield unit, rows
@@ -188,7 +196,14 @@ class DaskExecutor:
         if not isinstance(info, dict) or info.get("type") != "Scheduler":
             raise InputError(f"{self.scheduler!r} answers but is not a Dask scheduler; check the address.")
 
-    def run(self, module: ModuleType, settings: dict, units: list[dict], total: int) -> Iterator[tuple[dict, list]]:
+    def run(
+        self,
+        module: ModuleType,
+        settings: dict,
+        units: list[dict],
+        total: int,
+        begin: Callable[[dict], None] = lambda unit: None,
+    ) -> Iterator[tuple[dict, list]]:
         if not units:
             return
         client = self.connect()
@@ -202,6 +217,8 @@ class DaskExecutor:
             )
             futures[future] = unit
         labels = {future.key: describe(unit) for future, unit in futures.items()}
+        of_key = {future.key: unit for future, unit in futures.items()}
+        begun: set[str] = set()
         running: dict[str, str] = {}  # key -> worker address, as workers announce what they start
 
         def started(event: tuple[float, dict]) -> None:
@@ -216,6 +233,10 @@ class DaskExecutor:
         try:
             with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
                 while left:
+                    for key in list(running):  # workers announce on another thread; only this one writes
+                        if key not in begun:
+                            begun.add(key)
+                            begin(of_key[key])
                     batch = finished.next_batch(block=False)
                     if not batch:
                         if time.monotonic() - checked_at >= 1.0:

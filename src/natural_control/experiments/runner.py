@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from importlib.util import find_spec
 from pathlib import Path
 from types import ModuleType
@@ -28,7 +29,7 @@ from ..infra.resources import forced
 from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
-from .executors import DaskExecutor, SerialExecutor
+from .executors import DaskExecutor, SerialExecutor, describe
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
@@ -69,8 +70,9 @@ def stamp(settings: dict) -> dict:
     return {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
 
 
-def read_checkpoint(path: Path, settings: dict) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings and version (else nothing).
+def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None) -> dict[str, list[dict]]:
+    """Rows of finished units from an earlier run with the same settings and version (else nothing);
+    the keys of the units it started are added to ``started`` when given.
 
     A last line cut short by an interruption is cut off the file, so that the records
     appended next start on a line of their own."""
@@ -90,7 +92,11 @@ def read_checkpoint(path: Path, settings: dict) -> dict[str, list[dict]]:
             record = json.loads(line)
         except json.JSONDecodeError:  # a line cut short by an interruption: redo that unit
             break
-        done[record["unit"]] = record["rows"]
+        if "started" in record:
+            if started is not None:
+                started.add(record["started"])
+        else:
+            done[record["unit"]] = record["rows"]
         end += len(line) + 1
     if end < len(data):
         os.truncate(path, end)
@@ -145,7 +151,14 @@ def run_units(
 ) -> dict:
     """Do the units not in the checkpoint, then write the files; returns the manifest."""
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
-    done = read_checkpoint(checkpoint, settings)
+    begun: set[str] = set()
+    done = read_checkpoint(checkpoint, settings, begun)
+    for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
+        warnings.warn(
+            f"the previous run of {module.NAME} stopped during unit {describe(json.loads(key))}; if it was killed "
+            "for memory (exit status 137, no message), ask for less or run where more memory is free. Resuming.",
+            stacklevel=2,
+        )
     if not done:
         atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings)) + "\n"))
     started = time.perf_counter()
@@ -153,14 +166,21 @@ def run_units(
     pending = [unit for unit in units if unit_key(unit) not in done]
     # validate() checked the memory and disk of every unit, so the units are not refused midway
     with forced(), shown(progress), open(checkpoint, "a") as log:
-        for unit, unit_rows in (executor or SerialExecutor()).run(module, settings, pending, len(units)):
-            key = unit_key(unit)  # units arrive as they finish; only this process writes
-            done[key] = [plain(row) for row in unit_rows]
-            record = json.dumps({"unit": key, "rows": done[key]}) + "\n"
-            with space_for(checkpoint, len(record)):
-                log.write(record)
+
+        def write(record: dict) -> None:
+            line = json.dumps(record) + "\n"
+            with space_for(checkpoint, len(line)):
+                log.write(line)
                 log.flush()
                 os.fsync(log.fileno())
+
+        def begin(unit: dict) -> None:
+            write({"started": unit_key(unit)})
+
+        for unit, unit_rows in (executor or SerialExecutor()).run(module, settings, pending, len(units), begin):
+            key = unit_key(unit)  # units arrive as they finish; only this process writes
+            done[key] = [plain(row) for row in unit_rows]
+            write({"unit": key, "rows": done[key]})
     rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {
