@@ -181,6 +181,7 @@ def test_blas_threads_follow_the_budget_and_the_users_variables_win(monkeypatch)
     for name in limits.BLAS_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     assert limits.blas_threads() == {"blas": 3, "openmp": 3}
+    assert limits.blas_threads(current={"blas": 1}) == {"blas": 1, "openmp": 3}  # a caller's limit stays
     monkeypatch.setenv("OMP_NUM_THREADS", "5")
     assert limits.blas_threads() == {"blas": 5, "openmp": 5}
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")

@@ -175,13 +175,15 @@ def _variable(name: str) -> int | None:
     return int(value) if value.isdigit() and int(value) > 0 else None
 
 
-def blas_threads(root: Path = Path("/")) -> dict[str, int]:
-    """Threads per threadpoolctl API (``blas``, ``openmp``): the CPUs this process may use, unless
-    the user set a BLAS library's variable or ``OMP_NUM_THREADS``, which win (OpenBLAS alone
-    would cap them at the CPUs of the affinity mask)."""
+def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) -> dict[str, int]:
+    """Threads per threadpoolctl API (``blas``, ``openmp``): the CPUs this process may use, or the
+    ``current`` count where that is fewer (a limit the caller set already stays), unless the user
+    set a BLAS library's variable or ``OMP_NUM_THREADS``, which win (OpenBLAS alone would cap them
+    at the CPUs of the affinity mask)."""
     cpus, omp = cpu_budget(root).amount, _variable("OMP_NUM_THREADS")
     own = next(filter(None, map(_variable, ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"))), None)
-    return {"blas": own or omp or cpus, "openmp": omp or cpus}
+    fewer = {api: min(cpus, (current or {}).get(api, cpus)) for api in ("blas", "openmp")}
+    return {"blas": own or omp or fewer["blas"], "openmp": omp or fewer["openmp"]}
 
 
 def limit_blas_threads() -> Any:
@@ -189,6 +191,9 @@ def limit_blas_threads() -> Any:
     first: threadpoolctl limits only the libraries already loaded)."""
     import numpy  # noqa: F401
     import scipy.linalg  # noqa: F401
-    from threadpoolctl import threadpool_limits
+    from threadpoolctl import threadpool_info, threadpool_limits
 
-    return threadpool_limits(limits=blas_threads())
+    current: dict[str, int] = {}
+    for lib in threadpool_info():
+        current[lib["user_api"]] = min(current.get(lib["user_api"], lib["num_threads"]), lib["num_threads"])
+    return threadpool_limits(limits=blas_threads(current=current))
