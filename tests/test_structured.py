@@ -88,8 +88,8 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
     [
         (capacity, "whitened", 243),
         (capacity, "whitened", 363),
-        (capacity, "sparse-x4", 1323),
-        (capacity, "sparse-x16", 1587),
+        (capacity, "sparse-x4", 675),
+        (capacity, "sparse-x16", 507),
         (iterations, "raw", 147),
         (iterations, "sparse-x4", 243),
     ],
