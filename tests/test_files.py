@@ -172,25 +172,29 @@ def test_writing_to_a_full_disk_is_one_line(small_disk, capsys, args):
     assert [p.name for p in small_disk.iterdir()] == ["filler"]
 
 
+REPRESENT = ["represent", "--images", "builtin:camera", "--representation", "sparse-x4", "--states", "675"]
+
+BLOCKED = """
+import sys, time
+from pathlib import Path
+from natural_control.representations.base import OvercompleteCode
+
+def blocked(self, gray, out=None):  # both temporary files exist now: say so, then wait to be killed
+    Path(sys.argv[1]).write_text("writing")
+    time.sleep(3600)
+
+OvercompleteCode.transform_image = blocked
+from natural_control.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def represent_arguments(tmp_path):
+    return [*REPRESENT, "--out", str(tmp_path / "out" / "phi.npy"), "--cache-dir", str(tmp_path / "cache")]
+
+
 def start_represent(tmp_path):
-    return subprocess.Popen(
-        [
-            *CLI,
-            "represent",
-            "--images",
-            "builtin:camera",
-            "--representation",
-            "sparse-x4",
-            "--states",
-            "675",
-            "--out",
-            str(tmp_path / "out" / "phi.npy"),
-            "--cache-dir",
-            str(tmp_path / "cache"),
-        ],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    return subprocess.Popen([*CLI, *represent_arguments(tmp_path)], stderr=subprocess.PIPE, text=True)
 
 
 def temporaries(tmp_path):
@@ -198,14 +202,18 @@ def temporaries(tmp_path):
 
 
 def kill_while_writing(tmp_path, signum):
-    """Start ``represent``, send ``signum`` once it is writing the output and the cache."""
-    child = start_represent(tmp_path)
+    """Start ``represent`` held inside the code's transform, where its output and cache files are
+    both open under temporary names, and send ``signum`` once it says it is there."""
+    marker = tmp_path / "writing"
+    marker.unlink(missing_ok=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", BLOCKED, str(marker), *represent_arguments(tmp_path)], stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 120
-    while not all(
-        list((tmp_path / folder).glob(f".*.natural-control-{child.pid}-*.tmp")) for folder in ("out", "cache")
-    ):
-        assert child.poll() is None and time.monotonic() < deadline, "represent ended before it could be killed"
+    while not marker.exists():
+        assert child.poll() is None and time.monotonic() < deadline, child.stderr.read()
         time.sleep(0.05)
+    assert all(list((tmp_path / f).glob(f".*.natural-control-{child.pid}-*.tmp")) for f in ("out", "cache"))
     child.send_signal(signum)
     _, err = child.communicate(timeout=60)
     return child, err
