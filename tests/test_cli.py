@@ -1,5 +1,6 @@
 import csv
 import json
+import signal
 import subprocess
 import sys
 
@@ -263,3 +264,13 @@ def test_reproduce_checks_every_experiment_before_running_any(tmp_path, capsys):
     assert main(["reproduce", "--images", str(tmp_path / "flat.png"), "--out", str(out), "--no-progress"]) == 2
     assert "flat (constant)" in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """``natural-control experiments | head -1``: no traceback when the pipe closes."""
+    child = subprocess.Popen(
+        [sys.executable, "-m", "natural_control.cli", "experiments"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    child.stdout.close()  # the reader goes away before the first line is written
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=60) == 128 + signal.SIGPIPE and "Traceback" not in err, err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import faulthandler
+import os
 import re
 import signal
 import sys
@@ -396,6 +397,9 @@ def dispatch(argv: Sequence[str] | None) -> int:
             file=sys.stderr,
         )
         return 2
+    except BrokenPipeError:  # the reader went away (natural-control experiments | head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's recipe: no error at exit
+        return 128 + signal.SIGPIPE
     except KeyboardInterrupt as interrupt:
         terminated = isinstance(interrupt, Terminated)
         print(
