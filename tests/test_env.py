@@ -151,7 +151,7 @@ def test_leaving_D_under_reference_drops_the_rest_as_policy_evaluation_does():
     assert abs(returns.mean() + expected) < 4 * returns.std(ddof=1) / np.sqrt(len(returns))
     _, infos = runs[int(np.flatnonzero(left)[0])]
     (ax, ay), _ = infos[-1]["state"]
-    assert max(abs(ax), abs(ay)) > 1 and np.isnan(infos[-1]["optimal_value"])
+    assert max(abs(ax), abs(ay)) > 1 and infos[-1]["optimal_value"] == 0.0  # nothing more is charged
     assert all(info.keys() == infos[0].keys() for _, run in runs for info in run)
 
 
@@ -208,3 +208,21 @@ def test_bad_input_raises_input_error(kwargs, call):
     with pytest.raises(InputError):
         env = make(**kwargs)
         call(env)
+
+
+@pytest.mark.parametrize("boundary", ["reference", "constrained"])
+@pytest.mark.parametrize("radius", [1, 2, 3, 4, 5])
+def test_check_env_passes_at_every_radius_and_boundary(radius, boundary):
+    """Gymnasium's checker compares two seeded steps' infos with ==: at small radii its step leaves
+    D, where the info must still compare equal to itself (NaN did not)."""
+    env = gym.make(
+        ENV_ID,
+        radius=radius,
+        horizon=3,
+        p=0.5,
+        images=IMAGES,
+        representation="raw",
+        boundary=boundary,
+        disable_env_checker=True,
+    ).unwrapped
+    check_env(env, skip_render_check=True)

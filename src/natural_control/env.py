@@ -24,8 +24,9 @@ Because rewards are costs, ending early is attractive to a learning agent: give 
 ``env.unwrapped.controls[i]`` is the tracker move ``(dx, dy)`` of action ``i``. ``info`` has the
 same keys at every step: ``state`` ``((ax, ay), (bx, by))``, ``period``, ``left_D``,
 ``action_mask`` (int8, the controls the task allows here) and ``optimal_value``, the exact
-optimal cost-to-go from this state and period (dynamic programming), NaN once the tracker has
-left D. The optimal policy is
+optimal cost-to-go from this state and period (dynamic programming); once the tracker has left D,
+what the model charges for the rest: 0 under ``reference`` semantics (a successor outside D
+contributes nothing) and inf under ``constrained`` (leaving D is a violation). The optimal policy is
 time-varying; the period is in ``info``, not in the observation.
 """
 
@@ -79,6 +80,7 @@ class TrackingEnv(gym.Env):
         from .representations import REPRESENTATIONS, design_matrix
 
         self.task = TrackingTask(radius, p, boundary)
+        self._after_leaving = 0.0 if boundary == "reference" else math.inf  # comparable with ==, unlike NaN
         validate_horizon(horizon)
         if representation not in (*REPRESENTATIONS, PIXELS):
             raise InputError(
@@ -163,7 +165,7 @@ class TrackingEnv(gym.Env):
             "period": self._period,
             "left_D": left,
             "action_mask": self.task.allowed[self._index].astype(np.int8),
-            "optimal_value": math.nan if left else float(self.optimal_values[self._period, self._index]),
+            "optimal_value": self._after_leaving if left else float(self.optimal_values[self._period, self._index]),
         }
 
     def render(self) -> np.ndarray | None:
