@@ -1,6 +1,8 @@
 site_name: natural-control
 site_description: Optimal control with natural images, the tracking benchmark of Loxley's paper
 strict: true
+exclude_docs: |
+  hooks.py
 theme:
   name: material
   features:
