@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
 from ..reporting.claims import format_setting
@@ -58,7 +60,7 @@ class Integer(Kind):
             check_integer("", value, self.low)
         except InputError:
             return False
-        return isinstance(value, int) or hasattr(value, "dtype")
+        return isinstance(value, (int, np.integer))  # check_integer also takes an integral float
 
 
 @dataclass(frozen=True)
