@@ -33,9 +33,31 @@ from .executors import DaskExecutor, SerialExecutor, describe
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
-    """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere),
-    each read and checked by its declaration in the module's ``SCHEMA``, then the experiment's
-    own ``validate`` (checks that join settings, and every unit's needs)."""
+    """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere).
+
+    Each override is read and checked by its declaration in the module's ``SCHEMA``, then the
+    experiment's own ``validate`` runs (checks that join settings, and every unit's needs).
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    scale : {"quick", "paper"}
+        The scale whose ``SETTINGS`` the overrides start from.
+    overrides : dict of str to Any, optional
+        Setting name (with underscores) to value: a command-line string or a Python value.
+
+    Returns
+    -------
+    dict
+        Every setting's name to its value.
+
+    Raises
+    ------
+    InputError
+        For an unknown scale or setting, a value its declaration does not accept, or settings the
+        experiment's ``validate`` refuses.
+    """
     if scale not in SCALES:
         raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
     settings = dict(module.SETTINGS[scale])
@@ -49,7 +71,20 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
 
 
 def no_setting(module: ModuleType, key: str) -> str:
-    """The message for a setting ``key`` the experiment does not have, naming those it has."""
+    """The message for a setting ``key`` the experiment does not have, naming those it has.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    key : str
+        The setting asked for.
+
+    Returns
+    -------
+    str
+        One sentence, with settings written as their command-line options are (hyphens for underscores).
+    """
     return (
         f"experiment {module.NAME!r} has no setting {echo(str(key).replace('_', '-'))}; "
         f"its settings are {', '.join(k.replace('_', '-') for k in module.SCHEMA)}."
@@ -57,25 +92,75 @@ def no_setting(module: ModuleType, key: str) -> str:
 
 
 def missing_requirements(module: ModuleType) -> list[str]:
-    """Optional modules an experiment needs (its ``REQUIRES``) that are not installed."""
+    """Optional modules an experiment needs (its ``REQUIRES``) that are not installed.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+
+    Returns
+    -------
+    list of str
+        The names in ``REQUIRES`` that cannot be found, in order; empty when all are installed.
+    """
     return [name for name in getattr(module, "REQUIRES", ()) if find_spec(name) is None]
 
 
 def unit_key(unit: dict) -> str:
+    """The key of a unit in the checkpoint: its keyword arguments as JSON with sorted keys.
+
+    Parameters
+    ----------
+    unit : dict
+        One unit of the sweep, as the module's ``units(settings)`` gives it.
+
+    Returns
+    -------
+    str
+        The JSON text; values JSON cannot hold are written as their ``str``.
+    """
     return json.dumps(unit, sort_keys=True, default=str)
 
 
 def stamp(settings: dict) -> dict:
-    """What identifies a run's results: its settings (as JSON reads them back) and the package version."""
+    """What identifies a run's results: its settings (as JSON reads them back) and the package version.
+
+    Parameters
+    ----------
+    settings : dict
+        The run's resolved settings.
+
+    Returns
+    -------
+    dict
+        ``{"settings": ..., "version": ...}``: the checkpoint's first line, and what the manifest of an
+        earlier run must match for that run to count as finished.
+    """
     return {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
 
 
 def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings and version (else nothing);
-    the keys of the units it started are added to ``started`` when given.
+    """Rows of finished units from an earlier run with the same settings and version (else nothing).
 
     A last line cut short by an interruption is cut off the file, so that the records
-    appended next start on a line of their own."""
+    appended next start on a line of their own.
+
+    Parameters
+    ----------
+    path : Path
+        The checkpoint file, ``.NAME.checkpoint.jsonl``.
+    settings : dict
+        This run's settings, which the checkpoint's first line must match (see :func:`stamp`).
+    started : set of str, optional
+        When given, the keys of the units the earlier run started are added to it.
+
+    Returns
+    -------
+    dict of str to list of dict
+        Unit key (see :func:`unit_key`) to that unit's rows; empty when there is no checkpoint, or it
+        is of other settings or another version.
+    """
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -111,11 +196,37 @@ def run_experiment(
     progress: bool = True,
     executor: SerialExecutor | DaskExecutor | None = None,
 ) -> dict:
-    """Run ``module`` into ``out_dir``: NAME.csv, NAME.png, NAME.json. Returns the manifest.
+    """Run ``module`` into ``out_dir``, writing NAME.csv, NAME.png and NAME.json.
 
     A finished run with the same settings is not repeated; an interrupted one continues
     from its checkpoint; a run of the same experiment into the same folder is waited for.
-    ``executor`` runs the units (default: serially in this process)."""
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    out_dir : str or PathLike
+        The output folder, made if missing.
+    scale : {"quick", "paper"}, default "quick"
+        The scale of the settings.
+    overrides : dict of str to Any, optional
+        Settings that replace the scale's (see :func:`resolve_settings`).
+    progress : bool, default True
+        Whether to show progress.
+    executor : SerialExecutor or DaskExecutor, optional
+        Runs the units (default: serially in this process).
+
+    Returns
+    -------
+    dict
+        The run's manifest; for a finished earlier run, that run's manifest with ``"up_to_date": True``.
+
+    Raises
+    ------
+    InputError
+        If the experiment needs optional modules that are not installed, a setting is invalid, or
+        ``out_dir`` or one of the files cannot be written.
+    """
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
@@ -131,7 +242,25 @@ def run_experiment(
 
 
 def check_outputs(module: ModuleType, out_dir: str | os.PathLike) -> Path:
-    """``out_dir`` as a writable folder in which ``module``'s checkpoint and files may be (re)placed."""
+    """``out_dir`` as a writable folder in which ``module``'s checkpoint and files may be (re)placed.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module, whose ``NAME`` names the files.
+    out_dir : str or PathLike
+        The output folder, made with its parents if missing.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    InputError
+        If the folder cannot be written, or a path of the checkpoint or a file is not a regular file.
+    """
     out_dir = writable_path(out_dir, directory=True)
     for name in (
         f".{module.NAME}.checkpoint.jsonl",
@@ -149,7 +278,38 @@ def run_units(
     progress: bool,
     executor: SerialExecutor | DaskExecutor | None = None,
 ) -> dict:
-    """Do the units not in the checkpoint, then write the files; returns the manifest."""
+    """Do the units not in the checkpoint, then write the files; returns the manifest.
+
+    Every unit is recorded in the checkpoint when it starts and, with its rows, when it finishes.
+    Derived tables are written beside NAME.csv, NAME.png and NAME.json, and the checkpoint is
+    removed at the end.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    out_dir : Path
+        The output folder, already checked (see :func:`check_outputs`).
+    scale : str
+        The scale the settings come from, recorded in the manifest.
+    settings : dict
+        The resolved settings (see :func:`resolve_settings`).
+    progress : bool
+        Whether to show progress.
+    executor : SerialExecutor or DaskExecutor, optional
+        Runs the pending units (default: serially in this process).
+
+    Returns
+    -------
+    dict
+        The manifest: experiment, scale, settings, seconds, files, caption, claims and any summary.
+
+    Warns
+    -----
+    UserWarning
+        For each unit the previous run started but did not finish (a run killed for memory leaves
+        no other message).
+    """
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     begun: set[str] = set()
     done = read_checkpoint(checkpoint, settings, begun)
@@ -211,8 +371,25 @@ def run_units(
 
 
 def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str) -> dict:
-    """What the report and ``claims.csv`` show of an experiment whose run failed: its settings,
-    the one-line ``reason``, and each of its claims with verdict ``failed``."""
+    """What the report and ``claims.csv`` show of an experiment whose run failed.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    scale : str
+        The scale of the run.
+    settings : dict
+        The run's settings.
+    reason : str
+        One line saying why the run failed.
+
+    Returns
+    -------
+    dict
+        A manifest with the settings, ``"failed": reason``, no files, and each of the experiment's
+        claims with verdict ``failed``.
+    """
     return {
         "experiment": module.NAME,
         "paper": module.PAPER,
@@ -226,8 +403,25 @@ def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str)
 
 
 def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
-    """The manifest of a finished earlier run with the same settings and package version, if
-    all its files exist."""
+    """The manifest of a finished earlier run with the same settings and package version.
+
+    Only a run all of whose files exist counts as finished.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    out_dir : Path
+        The output folder.
+    settings : dict
+        The settings of the run asked for.
+
+    Returns
+    -------
+    dict or None
+        The manifest read from NAME.json; None if it is missing or unreadable, of other settings or
+        another version, or a file it lists is missing.
+    """
     path = out_dir / f"{module.NAME}.json"
     try:
         manifest = json.loads(path.read_text())

@@ -33,19 +33,73 @@ class Kind:
     """What it holds, in the words of an error message ('an integer >= 1')."""
 
     def parse(self, text: str) -> Any:
-        """The value a command-line string stands for; ValueError if it stands for none."""
+        """The value a command-line string stands for, before :meth:`accepts` checks it.
+
+        Parameters
+        ----------
+        text : str
+            The option's value as written on the command line.
+
+        Returns
+        -------
+        Any
+            The value.
+
+        Raises
+        ------
+        ValueError
+            If ``text`` stands for no value of this kind.
+        NotImplementedError
+            In this base class; each kind defines it.
+        """
         raise NotImplementedError
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a value of this kind, within its range or among its choices.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+
+        Raises
+        ------
+        NotImplementedError
+            In this base class; each kind defines it.
+        """
         raise NotImplementedError
 
     def repeated(self, value: Any) -> Any | None:
-        """A value a list repeats (None: none, or not a list)."""
+        """A value a list repeats, which would make a sweep run a unit twice.
+
+        Parameters
+        ----------
+        value : Any
+            An accepted value.
+
+        Returns
+        -------
+        Any or None
+            The value given twice; None when none is, or the kind is not a list.
+        """
         return None
 
 
 @dataclass(frozen=True)
 class Integer(Kind):
+    """A whole number of at least ``low``.
+
+    Attributes
+    ----------
+    low : int, default 0
+        The least value accepted.
+    """
+
     low: int = 0
 
     @property
@@ -53,9 +107,38 @@ class Integer(Kind):
         return f"an integer >= {self.low}"
 
     def parse(self, text: str) -> int:
+        """The integer a command-line string is written as.
+
+        Parameters
+        ----------
+        text : str
+            A decimal integer, such as ``"12"``.
+
+        Returns
+        -------
+        int
+            The integer, not yet checked against ``low``.
+
+        Raises
+        ------
+        ValueError
+            If ``text`` is not an integer.
+        """
         return int(text)
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a Python or NumPy integer (not a bool, not an integral float) >= ``low``.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         try:
             check_integer("", value, self.low)
         except InputError:
@@ -65,6 +148,20 @@ class Integer(Kind):
 
 @dataclass(frozen=True)
 class Number(Kind):
+    """A real number in the interval from ``low`` to ``high``.
+
+    Attributes
+    ----------
+    low : float, default -inf
+        The interval's lower end.
+    high : float, default inf
+        The interval's upper end.
+    open_low : bool, default False
+        Whether ``low`` itself is refused.
+    open_high : bool, default False
+        Whether ``high`` itself is refused.
+    """
+
     low: float = float("-inf")
     high: float = float("inf")
     open_low: bool = False
@@ -75,9 +172,38 @@ class Number(Kind):
         return interval(self.low, self.high, self.open_low, self.open_high)
 
     def parse(self, text: str) -> float:
+        """The number a command-line string is written as.
+
+        Parameters
+        ----------
+        text : str
+            A decimal or scientific number, such as ``"0.5"`` or ``"1e-6"``.
+
+        Returns
+        -------
+        float
+            The number, not yet checked against the interval.
+
+        Raises
+        ------
+        ValueError
+            If ``text`` is not a number.
+        """
         return float(text)
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a real number (not a bool) in the interval.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         try:
             check_number("", value, self.low, self.high, open_low=self.open_low, open_high=self.open_high)
         except InputError:
@@ -87,6 +213,14 @@ class Number(Kind):
 
 @dataclass(frozen=True)
 class Choice(Kind):
+    """One of a fixed set of names.
+
+    Attributes
+    ----------
+    options : tuple of str
+        The names accepted.
+    """
+
     options: tuple[str, ...]
 
     @property
@@ -94,14 +228,46 @@ class Choice(Kind):
         return f"one of {', '.join(self.options)}"
 
     def parse(self, text: str) -> str:
+        """The name as written: a choice needs no parsing.
+
+        Parameters
+        ----------
+        text : str
+            The option's value as written on the command line.
+
+        Returns
+        -------
+        str
+            ``text`` unchanged.
+        """
         return text
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a string among ``options``.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         return isinstance(value, str) and value in self.options
 
 
 @dataclass(frozen=True)
 class Text(Kind):
+    """A non-empty string, such as an image source or a representation name.
+
+    Attributes
+    ----------
+    what : str, default "a string"
+        What the string holds, in the words of an error message.
+    """
+
     what: str = "a string"
 
     @property
@@ -109,9 +275,33 @@ class Text(Kind):
         return self.what
 
     def parse(self, text: str) -> str:
+        """The string as written.
+
+        Parameters
+        ----------
+        text : str
+            The option's value as written on the command line.
+
+        Returns
+        -------
+        str
+            ``text`` unchanged.
+        """
         return text
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a non-empty string.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         return isinstance(value, str) and bool(value)
 
 
@@ -122,12 +312,43 @@ class State(Kind):
     words = "a state 'ax,ay,bx,by'"
 
     def parse(self, text: str) -> list[list[int]]:
+        """The state that ``ax,ay,bx,by`` (commas, spaces or parentheses between the numbers) stands for.
+
+        Parameters
+        ----------
+        text : str
+            Four integers, such as ``"0,1,0,0"`` or ``"(0, 1), (0, 0)"``.
+
+        Returns
+        -------
+        list of list of int
+            ``[[ax, ay], [bx, by]]``: position and the target's previous move.
+
+        Raises
+        ------
+        ValueError
+            If ``text`` does not hold exactly four integers.
+        """
         numbers = [int(part) for part in text.replace("(", " ").replace(")", " ").replace(",", " ").split()]
         if len(numbers) != 4:
             raise ValueError(text)
         return [numbers[:2], numbers[2:]]
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a pair of pairs of integers (lists or tuples).
+
+        Whether the state lies in the task is checked by the experiment, which knows the radius.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         pairs = value if isinstance(value, (list, tuple)) and len(value) == 2 else [None]
         return all(
             isinstance(pair, (list, tuple)) and len(pair) == 2 and all(Integer(-(2**62)).accepts(c) for c in pair)
@@ -138,7 +359,17 @@ class State(Kind):
 @dataclass(frozen=True)
 class ListOf(Kind):
     """One or more values of ``item``, separated by ``sep``; with ``unique``, none given twice
-    (a sweep runs each unit once)."""
+    (a sweep runs each unit once).
+
+    Attributes
+    ----------
+    item : Kind
+        The kind of every value.
+    sep : str, default ","
+        What separates the values on the command line.
+    unique : bool, default True
+        Whether a value given twice is refused (see :meth:`repeated`).
+    """
 
     item: Kind
     sep: str = ","
@@ -150,12 +381,53 @@ class ListOf(Kind):
         return f"{how} of one or more values, each {self.item.words}"
 
     def parse(self, text: str) -> list:
+        """The values of a ``sep``-separated command-line string, each parsed by ``item``.
+
+        Parameters
+        ----------
+        text : str
+            The values, such as ``"1,2,3"``; empty parts are skipped.
+
+        Returns
+        -------
+        list
+            The parsed values, in order.
+
+        Raises
+        ------
+        ValueError
+            If a part stands for no value of ``item``.
+        """
         return [self.item.parse(part.strip()) for part in text.split(self.sep) if part.strip()]
 
     def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a non-empty list whose every entry ``item`` accepts.
+
+        Parameters
+        ----------
+        value : Any
+            A Python value, or one :meth:`parse` gave.
+
+        Returns
+        -------
+        bool
+            Whether the setting may take ``value``.
+        """
         return isinstance(value, list) and len(value) > 0 and all(self.item.accepts(v) for v in value)
 
     def repeated(self, value: Any) -> Any | None:
+        """The first value a list repeats (or that a value in it repeats, for a list of lists).
+
+        Parameters
+        ----------
+        value : list
+            An accepted list.
+
+        Returns
+        -------
+        Any or None
+            The value given twice; None when none is, or when ``unique`` is false.
+        """
         if not self.unique:
             return None
         inner = (self.item.repeated(v) for v in value)
@@ -165,7 +437,20 @@ class ListOf(Kind):
 
 @dataclass(frozen=True)
 class Setting:
-    """One setting: its kind, help text, and its values at quick and paper scale."""
+    """One setting: its kind, help text, and its values at quick and paper scale.
+
+    Attributes
+    ----------
+    kind : Kind
+        Its type and allowed range or choices.
+    help : str
+        What it is, for the option's help line.
+    quick : Any, default None
+        Its value at quick scale.
+    paper : Any, default SAME
+        Its value at paper scale. Values are given with :meth:`at`, which turns ``SAME`` into the
+        quick value.
+    """
 
     kind: Kind
     help: str
@@ -173,16 +458,60 @@ class Setting:
     paper: Any = SAME
 
     def at(self, quick: Any, paper: Any = SAME) -> Setting:
-        """This setting with an experiment's values (``paper`` defaults to ``quick``)."""
+        """This setting with an experiment's values (``paper`` defaults to ``quick``).
+
+        Parameters
+        ----------
+        quick : Any
+            The value at quick scale.
+        paper : Any, default SAME
+            The value at paper scale; ``SAME`` for ``quick``.
+
+        Returns
+        -------
+        Setting
+            A copy with those values.
+        """
         return replace(self, quick=quick, paper=quick if paper is SAME else paper)
 
     def many(self, help: str | None = None) -> Setting:
-        """The comma-separated list of this setting's values (a sweep over them)."""
+        """The comma-separated list of this setting's values (a sweep over them).
+
+        Parameters
+        ----------
+        help : str, optional
+            Help text of the list; default this setting's.
+
+        Returns
+        -------
+        Setting
+            A copy whose kind is a :class:`ListOf` this setting's kind.
+        """
         return replace(self, kind=ListOf(self.kind), help=help or self.help)
 
     def read(self, key: str, value: Any) -> Any:
-        """``value`` (a command-line string or a Python value) checked against the kind; InputError
-        naming the option ``--key`` and what it must be otherwise."""
+        """``value`` (a command-line string or a Python value) checked against the kind.
+
+        A string is parsed first, unless the kind is :class:`Text` or :class:`Choice`.
+
+        Parameters
+        ----------
+        key : str
+            The setting's name, with underscores; messages name the option ``--key``.
+        value : Any
+            A command-line string or a Python value.
+
+        Returns
+        -------
+        Any
+            The value, parsed where it was a string.
+
+        Raises
+        ------
+        InputError
+            Naming the option ``--key`` and what it must be, if the value cannot be parsed, is not
+            accepted, or is a list that gives a value twice.
+        """
         option = f"--{key.replace('_', '-')}"
         given = value
         if isinstance(value, str) and not isinstance(self.kind, (Text, Choice)):
@@ -201,7 +530,19 @@ class Setting:
         return value
 
     def describe(self, key: str) -> str:
-        """The help line of ``--key``: what it is, what it takes, and its quick and paper values."""
+        """The help line of ``--key``: what it is, what it takes, and its quick and paper values.
+
+        Parameters
+        ----------
+        key : str
+            The setting's name, with underscores; states are shown as the paper writes them for
+            names ending in ``_start``.
+
+        Returns
+        -------
+        str
+            One line of help.
+        """
         values = f"quick: {format_setting(self.quick, key)}; paper: {format_setting(self.paper, key)}"
         return f"{self.help}; {self.kind.words} ({values})"
 
@@ -210,12 +551,34 @@ Schema = dict[str, Setting]
 
 
 def scales(schema: Schema) -> dict[str, dict[str, Any]]:
-    """The plain settings of each scale: ``{"quick": {name: value}, "paper": {name: value}}``."""
+    """The plain settings of each scale: ``{"quick": {name: value}, "paper": {name: value}}``.
+
+    Parameters
+    ----------
+    schema : Schema
+        Setting name to declaration.
+
+    Returns
+    -------
+    dict of str to dict
+        The values of each scale by setting name, the experiment's ``SETTINGS``.
+    """
     return {scale: {name: getattr(setting, scale) for name, setting in schema.items()} for scale in ("quick", "paper")}
 
 
 def check_schema(schema: Schema) -> None:
-    """InputError unless every declared value is accepted by its own kind (a test calls it)."""
+    """Check that every declared value is accepted by its own kind (a test calls it).
+
+    Parameters
+    ----------
+    schema : Schema
+        Setting name to declaration.
+
+    Raises
+    ------
+    InputError
+        For the first quick or paper value its setting's kind does not accept.
+    """
     for name, setting in schema.items():
         for scale in ("quick", "paper"):
             setting.read(name, getattr(setting, scale))

@@ -23,8 +23,17 @@ UNLIMITED = 1 << 62
 
 @dataclass(frozen=True)
 class Limit:
-    """What is left (bytes, or CPUs), the limit it is left of (None: the host's own), and the
-    words that name that limit."""
+    """A resource limit: what is left of it and the words that name it.
+
+    Attributes
+    ----------
+    amount : int
+        What is left: bytes of memory, or a number of CPUs.
+    name : str
+        The words that name the limit in a message ("this job's memory limit (cgroup)").
+    total : int or None, default None
+        The limit that ``amount`` is left of; None where the limit is the host's own.
+    """
 
     amount: int
     name: str
@@ -74,8 +83,21 @@ def _up(base: Path, group: str) -> list[Path]:
 
 
 def cgroup_memory(root: Path = Path("/")) -> Limit | None:
-    """Memory this process's cgroup (or a parent's) may still take: its limit minus what it uses,
-    not counting inactive file cache (the kernel reclaims it first); None without a limit."""
+    """Memory this process's cgroup (or a parent's) may still take, under cgroup v2 or v1.
+
+    A group's room is its limit minus what it uses, not counting inactive file cache (the kernel
+    reclaims it first); the least room over the group and its parents is the one given.
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc`` and ``sys``.
+
+    Returns
+    -------
+    Limit or None
+        Bytes left and the cgroup's limit in ``total``; None without a readable limit.
+    """
     groups, best = _groups(root), None
     candidates = []
     if "" in groups:  # cgroup v2, mounted at /sys/fs/cgroup (or /sys/fs/cgroup/unified beside v1)
@@ -100,7 +122,21 @@ def cgroup_memory(root: Path = Path("/")) -> Limit | None:
 
 
 def rlimit_memory(root: Path = Path("/")) -> Limit | None:
-    """Memory the address-space and data limits (``ulimit -v``, ``ulimit -d``) still allow."""
+    """Memory the address-space and data limits (``ulimit -v``, ``ulimit -d``) still allow.
+
+    Each limit's room is its soft limit minus the process's mapped size (``VmSize``) or data
+    size (``VmData``) from ``proc/self/status``.
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc``.
+
+    Returns
+    -------
+    Limit or None
+        The tighter of the two, bytes left and the soft limit in ``total``; None if neither is set.
+    """
     status = _read(root / "proc/self/status") or ""
     mapped = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in status.splitlines() if line.endswith(" kB")}
     best = None
@@ -118,7 +154,18 @@ def rlimit_memory(root: Path = Path("/")) -> Limit | None:
 
 
 def host_memory(root: Path = Path("/")) -> Limit | None:
-    """The host's available memory (``MemAvailable``; without ``/proc``, the free pages)."""
+    """The host's available memory (``MemAvailable``; without ``/proc``, the free pages).
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc``.
+
+    Returns
+    -------
+    Limit or None
+        Bytes available, ``total`` None; None if neither source can be read.
+    """
     for line in (_read(root / "proc/meminfo") or "").splitlines():
         if line.startswith("MemAvailable:"):
             return Limit(int(line.split()[1]) * 1024, "this machine's free memory")
@@ -129,14 +176,37 @@ def host_memory(root: Path = Path("/")) -> Limit | None:
 
 
 def memory_budget(root: Path = Path("/")) -> Limit:
-    """The least of the host's free memory, the cgroup's and the resource limits' room."""
+    """The least of the host's free memory, the cgroup's and the resource limits' room.
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc`` and ``sys``.
+
+    Returns
+    -------
+    Limit
+        The tightest limit found, or ``UNLIMITED`` bytes when none can be read.
+    """
     found = [limit for limit in (host_memory(root), cgroup_memory(root), rlimit_memory(root)) if limit is not None]
     return min(found, key=lambda limit: limit.amount, default=Limit(UNLIMITED, "no readable memory limit"))
 
 
 def cpu_quota(root: Path = Path("/")) -> Limit | None:
-    """CPUs a cgroup CPU quota allows (``cpu.max`` in v2, ``cpu.cfs_quota_us`` / ``cpu.cfs_period_us``
-    in v1), rounded up, the least over the process's group and its parents; None without a quota."""
+    """CPUs a cgroup CPU quota allows, rounded up, the least over the process's group and its parents.
+
+    The quota is ``cpu.max`` in cgroup v2, ``cpu.cfs_quota_us / cpu.cfs_period_us`` in v1.
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc`` and ``sys``.
+
+    Returns
+    -------
+    Limit or None
+        The number of CPUs (at least 1), also in ``total``; None without a quota.
+    """
     groups, best = _groups(root), None
     candidates = []
     if "" in groups:
@@ -160,7 +230,20 @@ def cpu_quota(root: Path = Path("/")) -> Limit | None:
 
 
 def cpu_budget(root: Path = Path("/")) -> Limit:
-    """CPUs this process may run on: its affinity mask, or a smaller cgroup CPU quota."""
+    """CPUs this process may run on: its affinity mask, or a smaller cgroup CPU quota.
+
+    Where the affinity mask cannot be read, the host's CPU count stands for it.
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc`` and ``sys``.
+
+    Returns
+    -------
+    Limit
+        The number of CPUs and the words naming what sets it.
+    """
     try:
         affinity = Limit(len(os.sched_getaffinity(0)), "the CPU affinity of this process")
     except (AttributeError, OSError):
@@ -176,10 +259,24 @@ def _variable(name: str) -> int | None:
 
 
 def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) -> dict[str, int]:
-    """Threads per threadpoolctl API (``blas``, ``openmp``): the CPUs this process may use, or the
-    ``current`` count where that is fewer (a limit the caller set already stays), unless the user
-    set a BLAS library's variable or ``OMP_NUM_THREADS``, which win (OpenBLAS alone would cap them
-    at the CPUs of the affinity mask)."""
+    """Threads per threadpoolctl API (``blas``, ``openmp``) for the CPUs this process may use.
+
+    Each API gets the CPUs of :func:`cpu_budget`, or the ``current`` count where that is fewer
+    (a limit the caller set already stays), unless the user set a BLAS library's variable or
+    ``OMP_NUM_THREADS``, which win (OpenBLAS alone would cap them at the CPUs of the affinity mask).
+
+    Parameters
+    ----------
+    root : Path, default Path("/")
+        The folder that holds ``proc`` and ``sys``.
+    current : dict of str to int, optional
+        Threads each API uses now, by API name.
+
+    Returns
+    -------
+    dict of str to int
+        ``{"blas": threads, "openmp": threads}``.
+    """
     cpus, omp = cpu_budget(root).amount, _variable("OMP_NUM_THREADS")
     own = next(filter(None, map(_variable, ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"))), None)
     fewer = {api: min(cpus, (current or {}).get(api, cpus)) for api in ("blas", "openmp")}
@@ -187,8 +284,16 @@ def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) 
 
 
 def limit_blas_threads() -> Any:
-    """A threadpoolctl context with :func:`blas_threads` for NumPy's and SciPy's libraries (loaded
-    first: threadpoolctl limits only the libraries already loaded)."""
+    """A threadpoolctl context with :func:`blas_threads` for NumPy's and SciPy's libraries.
+
+    The libraries are loaded first, since threadpoolctl limits only those already loaded; the
+    threads each uses now are passed as ``current``.
+
+    Returns
+    -------
+    threadpoolctl.threadpool_limits
+        The limits, already in force; use it in a ``with`` block to restore the previous counts after.
+    """
     import numpy  # noqa: F401
     import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_info, threadpool_limits

@@ -36,7 +36,17 @@ _ESTIMATES: contextvars.ContextVar[list | None] = contextvars.ContextVar("natura
 
 @contextmanager
 def forced(flag: bool = True) -> Iterator[None]:
-    """Inside this block requests are not refused for lack of memory or disk (``--force``)."""
+    """Inside this block requests are not refused for lack of memory or disk (``--force``).
+
+    Parameters
+    ----------
+    flag : bool, default True
+        Whether to stop refusing; ``False`` restores the checks inside an enclosing ``forced()``.
+
+    Yields
+    ------
+    None
+    """
     token = _FORCED.set(flag)
     try:
         yield
@@ -46,8 +56,15 @@ def forced(flag: bool = True) -> Iterator[None]:
 
 @contextmanager
 def estimating() -> Iterator[list[Needs]]:
-    """Inside this block nothing is refused: every request checked is appended to the list
-    yielded, so that validating a run's settings gives its estimates without running it."""
+    """Inside this block nothing is refused: every request checked is recorded instead.
+
+    Validating a run's settings inside it gives the run's estimates without running it.
+
+    Yields
+    ------
+    list of Needs
+        The requests checked so far, in the order checked; it grows while the block runs.
+    """
     seen: list[Needs] = []
     token = _ESTIMATES.set(seen)
     try:
@@ -57,13 +74,45 @@ def estimating() -> Iterator[list[Needs]]:
 
 
 def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
-    """Bytes of ``tables`` float64 value tables of ``horizon + 1`` periods, plus the task itself."""
+    """Bytes of ``tables`` float64 value tables of ``horizon + 1`` periods, plus the task itself.
+
+    Parameters
+    ----------
+    n_states : int
+        Number of states of the task.
+    horizon : int
+        Number of periods ``N``.
+    tables : int, default 1
+        Number of value tables of shape (N + 1, n) held at once.
+
+    Returns
+    -------
+    int
+        Estimated peak bytes.
+    """
     return n_states * (STATE_BYTES + 8 * (horizon + 1) * tables)
 
 
 def gram_bytes(rows: int, features: int, solver: str) -> int:
-    """Extra bytes of a least-squares solver on a ``rows x features`` design matrix: the direct
-    solver's float64 Gram matrix of the smaller side and its factor, LSQR's vectors."""
+    """Extra bytes of a least-squares solver on a ``rows x features`` design matrix.
+
+    The direct solver holds the float64 Gram matrix of the smaller side and its factor; LSQR a
+    few vectors. Both add fixed working buffers.
+
+    Parameters
+    ----------
+    rows : int
+        Rows of the design matrix (training states).
+    features : int
+        Columns of the design matrix.
+    solver : str
+        ``"direct"``; any other name is costed as LSQR.
+
+    Returns
+    -------
+    int
+        Estimated bytes beyond the design matrix.
+    """
     if solver == "direct":
         return 16 * min(rows, features) ** 2 + WORK_BYTES
     return 8 * 4 * (rows + features) + WORK_BYTES
@@ -71,7 +120,17 @@ def gram_bytes(rows: int, features: int, solver: str) -> int:
 
 @dataclass
 class Needs:
-    """Bytes of memory, and of disk per folder or per file to be written, that a request needs."""
+    """Bytes of memory, and of disk per folder or per file to be written, that a request needs.
+
+    Two requests add with ``+`` (memory summed, disk summed per path).
+
+    Attributes
+    ----------
+    memory : int, default 0
+        Bytes of memory.
+    disk : dict of Path to int
+        Bytes of disk per folder, or per file to be written; empty by default.
+    """
 
     memory: int = 0
     disk: dict[Path, int] = field(default_factory=dict)
@@ -83,7 +142,22 @@ class Needs:
         return Needs(self.memory + other.memory, disk)
 
     def check(self, what: str) -> None:
-        """InputError naming the estimate and what is free, if memory or a disk falls short."""
+        """Refuse the request if memory or a disk falls short.
+
+        Inside :func:`estimating` the request is recorded instead, and inside :func:`forced`
+        nothing is checked. Disk needs are summed per file system (the nearest existing folder's
+        device) before they are compared with its free space.
+
+        Parameters
+        ----------
+        what : str
+            The request in words, the start of the refusal's message ("dynamic programming on 75 states").
+
+        Raises
+        ------
+        InputError
+            Naming the estimate and what is free, if memory or a disk falls short.
+        """
         seen = _ESTIMATES.get()
         if seen is not None:
             seen.append(self)
@@ -111,7 +185,19 @@ class Needs:
 
 
 def describe(limit: Limit) -> str:
-    """A memory budget in words: 'this machine has 2 GB free', or a limit and what is left of it."""
+    """A memory budget in words: the host's free memory, or a limit and what is left of it.
+
+    Parameters
+    ----------
+    limit : Limit
+        The budget, as :func:`~natural_control.infra.limits.memory_budget` gives it.
+
+    Returns
+    -------
+    str
+        "<name> is 8 GB, with 2 GB left" for a limit with a ``total``; for the host's own, how much
+        it has free ("... has 2 GB free").
+    """
     if limit.total is None:
         return f"this machine has {human(limit.amount)} free"
     return f"{limit.name} is {human(limit.total)}, with {human(limit.amount)} left"
@@ -126,7 +212,19 @@ def _existing(folder: Path) -> Path:
 
 
 def human(size: int) -> str:
-    """Bytes in the largest unit that keeps the number >= 1: '41 GB', '2.5 MB'."""
+    """Bytes in the largest unit that keeps the number >= 1: '41 GB', '2.5 MB'.
+
+    Parameters
+    ----------
+    size : int
+        A number of bytes.
+
+    Returns
+    -------
+    str
+        At most two significant digits below 10 units, a whole number from 10; units are powers of
+        1000 (KB, MB, GB, TB, PB).
+    """
     value = float(size)
     for unit in ("bytes", "KB", "MB", "GB", "TB"):  # noqa: B007 (the unit the loop stops at is the answer)
         if value < 1000:

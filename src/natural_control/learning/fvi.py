@@ -24,14 +24,21 @@ PARTIAL_FRACTION = 0.78
 
 @dataclass(frozen=True)
 class FittedValues:
-    """Result of fitted value iteration.
+    """Result of fitted value iteration over ``N`` periods.
 
-    ``controls[k]``: fitted policy at period k (control indices, all states);
-    ``values[k]``: the network's cost-to-go ``Phi_k r_k`` at every state (``values[N] = 0``);
-    ``iterations[k]``: LSQR iterations at period k (None for the direct solver, which has none, as
-    the least-squares fit says);
-    ``relres[k]``: ``|beta - Phi r| / |beta|`` on the training states;
-    ``training``: indices of the training states.
+    Attributes
+    ----------
+    controls : ndarray of int8, shape (N, n)
+        ``controls[k]``: the fitted policy at period k (control indices, all states).
+    values : ndarray of shape (N + 1, n)
+        ``values[k]``: the network's cost-to-go ``Phi_k r_k`` at every state (``values[N] = 0``).
+    iterations : ndarray of int64, shape (N,), or None
+        ``iterations[k]``: LSQR iterations at period k (None for the direct solver, which has none, as
+        the least-squares fit says).
+    relres : ndarray of shape (N,)
+        ``relres[k]``: ``|beta - Phi r| / |beta|`` on the training states.
+    training : ndarray of int
+        Sorted indices of the training states.
     """
 
     controls: np.ndarray
@@ -46,25 +53,87 @@ class FittedValues:
         return None if self.iterations is None else int(self.iterations.sum())
 
     def policy_cost(self, task: TrackingTask) -> np.ndarray:
-        """Expected total cost of the fitted policy from every start, by exact policy evaluation."""
+        """Expected total cost of the fitted policy from every start, by exact policy evaluation.
+
+        Parameters
+        ----------
+        task : TrackingTask
+            The task the policy was fitted on.
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            Expected cost over all ``N`` periods of every start state at period 0.
+        """
         return evaluate_policy(task, self.controls, len(self.controls))[0]
 
 
 def check_fraction(fraction: float) -> float:
-    """InputError unless the training fraction is a number in (0, 1]."""
+    """Check the share of the states that a training set takes.
+
+    Parameters
+    ----------
+    fraction : float
+        The training fraction.
+
+    Returns
+    -------
+    float
+        ``fraction`` as a Python float.
+
+    Raises
+    ------
+    InputError
+        Unless ``fraction`` is a number in (0, 1].
+    """
     return check_number("the training fraction", fraction, 0.0, 1.0, open_low=True)
 
 
 def check_fit_options(solver: str, tol: float, maxit: int) -> None:
-    """InputError for an unknown solver, ``tol`` outside [0, 1] or ``maxit`` below 1."""
+    """Check the least-squares options of fitted value iteration.
+
+    Parameters
+    ----------
+    solver : str
+        Name of the least-squares solver, ``"lsqr"`` or ``"direct"``.
+    tol : float
+        LSQR tolerance.
+    maxit : int
+        Most LSQR iterations per period.
+
+    Raises
+    ------
+    InputError
+        For an unknown solver, ``tol`` outside [0, 1] or ``maxit`` below 1.
+    """
     check_solver(solver)
     check_number("tol", tol, 0.0, 1.0)
     check_integer("maxit", maxit, 1)
 
 
 def partial_training_set(task: TrackingTask, fraction: float = PARTIAL_FRACTION) -> np.ndarray:
-    """SPEC's partial training set: the first ``floor(fraction n)`` states in state order among
-    those with ``a_x >= 0 or a_y >= 0``, topped up in state order from the others."""
+    """SPEC's partial training set of ``floor(fraction n)`` states.
+
+    The first such states in state order among those with ``a_x >= 0 or a_y >= 0``, topped up in
+    state order from the others.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task whose states are chosen.
+    fraction : float, default 0.78
+        Share of the ``n`` states to take, in (0, 1].
+
+    Returns
+    -------
+    ndarray of int, shape (floor(fraction n),)
+        The chosen state indices, sorted.
+
+    Raises
+    ------
+    InputError
+        If ``fraction`` is not a number in (0, 1].
+    """
     size = int(np.floor(check_fraction(fraction) * task.n_states))
     ahead = (task.a >= 0).any(axis=1)
     order = np.concatenate([np.flatnonzero(ahead), np.flatnonzero(~ahead)])
@@ -72,7 +141,25 @@ def partial_training_set(task: TrackingTask, fraction: float = PARTIAL_FRACTION)
 
 
 def training_indices(training: Sequence[int] | np.ndarray, n_states: int) -> np.ndarray:
-    """Sorted unique state indices of ``training``; InputError unless they are integers in [0, n)."""
+    """The training states as sorted unique state indices.
+
+    Parameters
+    ----------
+    training : sequence of int or ndarray of int
+        State indices, in any order, repeats allowed.
+    n_states : int
+        Number of states ``n`` of the task.
+
+    Returns
+    -------
+    ndarray of int
+        The indices, sorted, each once.
+
+    Raises
+    ------
+    InputError
+        If ``training`` is empty or holds anything but integers in [0, n).
+    """
     train = np.unique(np.asarray(training))
     if train.size == 0 or not np.issubdtype(train.dtype, np.integer) or train[0] < 0 or train[-1] >= n_states:
         raise InputError(
@@ -82,8 +169,22 @@ def training_indices(training: Sequence[int] | np.ndarray, n_states: int) -> np.
 
 
 def targets(task: TrackingTask, next_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(beta, expected)``: the targets ``g + min_u |E[J_{k+1}(next)]|`` of every state given the
-    next period's values, and the expected next values per control (leaving-D rules applied)."""
+    """The regression targets of one period of fitted value iteration, and the scores of its controls.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+    next_values : ndarray of shape (n,)
+        The network's cost-to-go ``J_{k+1}`` of every state at the next period.
+
+    Returns
+    -------
+    beta : ndarray of shape (n,)
+        The targets ``g + min_u |E[J_{k+1}(next)]|`` of every state.
+    expected : ndarray of shape (n, 3)
+        ``E[J_{k+1}(next)]`` per state and control, leaving-D rules applied (the fitted policy takes its argmin).
+    """
     expected = task.expected_next(next_values)
     return task.cost + np.abs(expected).min(axis=1), expected
 
@@ -99,12 +200,41 @@ def fitted_value_iteration(
     maxit: int = 50000,
     progress: Callable[[int], None] | None = None,
 ) -> FittedValues:
-    """Run fitted value iteration over ``horizon`` periods.
+    """Run fitted value iteration over ``horizon`` periods, backwards from ``r_N = 0``.
 
-    ``features`` is the design matrix of all states (n x m, state order), or a sequence of
-    ``horizon`` of them, one image per period (``features[k]`` represents period k).
-    ``training`` lists the states whose targets are fitted (default: all; under constrained
-    semantics dead states are always left out). ``progress(1)`` is called after each period.
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+    features : ndarray of shape (n, m), or sequence of them
+        The design matrix of all states (one row of m features per state, in state order), or a
+        sequence of ``horizon`` of them, one image per period (``features[k]`` represents period k).
+        With every state trained on and ``solver="lsqr"``, a float64 linear operator may stand for a matrix.
+    horizon : int
+        Number of periods ``N`` >= 1.
+    solver : {"lsqr", "direct"}, default "lsqr"
+        Least-squares solver of every period's fit: the paper's LSQR, or the factorise-once direct solver.
+    training : sequence of int or ndarray of int, optional
+        The states whose targets are fitted (default: all; under constrained semantics dead states are
+        always left out).
+    tol : float, default 1e-6
+        LSQR tolerance, in [0, 1].
+    maxit : int, default 50000
+        Most LSQR iterations per period.
+    progress : callable, optional
+        Called as ``progress(1)`` after each period.
+
+    Returns
+    -------
+    FittedValues
+        The fitted policy, the network's cost-to-go, and the iterations and residuals of every period.
+
+    Raises
+    ------
+    InputError
+        For an invalid horizon or option, a number of design matrices other than ``horizon``, a design
+        matrix without one row per state or with entries that are not finite, invalid training indices,
+        or a design operator with training states that are not all the states.
     """
     validate_horizon(horizon)
     check_fit_options(solver, tol, maxit)

@@ -27,10 +27,24 @@ from .tiled import BLOCK_BYTES, cholesky, gram, matvec
 
 
 class Fit:
-    """A least-squares fit: the solution ``x``, ``relres = |beta - Phi x| / |beta|``, the
-    iterations LSQR took (None for the direct solver), ``predictions = Phi x`` (float64) and
-    the numerical rank used (None for LSQR). ``x`` may be given as a function that computes it
-    on first use: fitted value iteration on all states needs only the predictions."""
+    """A least-squares fit of ``Phi x ~ beta``.
+
+    ``x`` may be given as a function that computes it on first use: fitted value iteration on all
+    states needs only the predictions.
+
+    Parameters
+    ----------
+    x : ndarray of shape (m,), or callable
+        The solution, or a function of no arguments that returns it.
+    relres : float
+        ``|beta - Phi x| / |beta|`` (0 when ``beta = 0``).
+    iterations : int or None
+        The iterations LSQR took; None for the direct solver.
+    predictions : ndarray of shape (n,)
+        ``Phi x`` in float64.
+    rank : int or None, default None
+        The numerical rank of ``Phi`` the direct solver used; None for LSQR.
+    """
 
     def __init__(
         self,
@@ -48,6 +62,7 @@ class Fit:
 
     @property
     def x(self) -> np.ndarray:
+        """The solution, computed on first access when it was given as a function."""
         if callable(self._x):
             self._x = self._x()
         return self._x
@@ -56,7 +71,20 @@ class Fit:
 class LeastSquaresSolver(Protocol):
     """A solver bound to one design matrix, solving ``min |Phi x - beta|`` per call."""
 
-    def solve(self, beta: np.ndarray) -> Fit: ...
+    def solve(self, beta: np.ndarray) -> Fit:
+        """Least-squares fit of one right-hand side.
+
+        Parameters
+        ----------
+        beta : ndarray of shape (n,)
+            Targets, one per row of the design matrix.
+
+        Returns
+        -------
+        Fit
+            The solution, its relative residual and the predictions ``Phi x``.
+        """
+        ...
 
 
 def _float_matrix(Phi: np.ndarray) -> np.ndarray:
@@ -88,6 +116,24 @@ class DirectSolver:
     Memory beyond ``Phi`` is two float64 matrices of the smaller side's size: ``S`` and its
     Cholesky factor, or ``S`` and its eigenvectors during factorisation and then the
     ``rank`` kept eigenvectors.
+
+    Parameters
+    ----------
+    Phi : ndarray of shape (n, m)
+        The design matrix: n training states by m features, float32 or float64 (other types are
+        converted to float64).
+    rtol : float, optional
+        Relative cutoff of the singular values kept; default ``sqrt(max(n, m, 32) * eps)``.
+
+    Attributes
+    ----------
+    rank : int
+        The numerical rank kept: ``min(n, m)`` when the Cholesky path is taken.
+
+    Raises
+    ------
+    InputError
+        If ``Phi`` is not 2-D and non-empty, or has entries that are not finite.
     """
 
     def __init__(self, Phi: np.ndarray, *, rtol: float | None = None) -> None:
@@ -120,8 +166,25 @@ class DirectSolver:
         return beta
 
     def train_predictions(self, beta: np.ndarray) -> np.ndarray:
-        """``Phi @ x`` for the minimum-norm solution ``x``: the projection of ``beta`` on the
-        range of ``Phi`` (no pass over ``Phi`` when ``n <= m``)."""
+        """``Phi @ x`` for the minimum-norm solution ``x``: the projection of ``beta`` on the range of ``Phi``.
+
+        No pass over ``Phi`` is made when ``n <= m``.
+
+        Parameters
+        ----------
+        beta : ndarray of shape (n,)
+            Targets, one per row of ``Phi``.
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            The fitted values, float64.
+
+        Raises
+        ------
+        InputError
+            If ``beta`` does not have shape (n,).
+        """
         return self.solve(beta).predictions
 
     def solve(self, beta: np.ndarray) -> Fit:
@@ -129,6 +192,21 @@ class DirectSolver:
 
         With ``n <= m`` the predictions come from the Gram matrix alone and ``x = Phi^T c``
         is formed only when asked for; with ``n > m``, ``x = H^+ Phi^T beta``.
+
+        Parameters
+        ----------
+        beta : ndarray of shape (n,)
+            Targets, one per row of ``Phi``.
+
+        Returns
+        -------
+        Fit
+            ``x``, ``relres``, the predictions ``Phi x`` and the rank used; ``iterations`` is None.
+
+        Raises
+        ------
+        InputError
+            If ``beta`` does not have shape (n,).
         """
         beta = self._check(beta)
         if self._rows_side:
@@ -179,7 +257,23 @@ def _symmetric_norm1(S: np.ndarray) -> float:
 
 
 class LsqrSolver:
-    """``lsqr`` bound to one design matrix (or float64 linear operator) and its tolerance and iteration limit."""
+    """``lsqr`` bound to one design matrix (or float64 linear operator) and its tolerance and iteration limit.
+
+    Parameters
+    ----------
+    Phi : ndarray of shape (n, m), or LinearOperator
+        The design matrix, float32 or float64 (other types are converted to float64), or a float64
+        linear operator.
+    tol : float, default 1e-6
+        Tolerance of LSQR's stopping rules.
+    maxit : int, default 50000
+        Most iterations per solve.
+
+    Raises
+    ------
+    InputError
+        If ``Phi`` is an array that is not 2-D and non-empty.
+    """
 
     def __init__(self, Phi: np.ndarray | LinearOperator, *, tol: float = 1e-6, maxit: int = 50000) -> None:
         self.Phi = Phi if isinstance(Phi, LinearOperator) else _float_matrix(Phi)
@@ -187,7 +281,23 @@ class LsqrSolver:
         self.maxit = maxit
 
     def solve(self, beta: np.ndarray) -> Fit:
-        """LSQR from zero with MATLAB's stopping rules."""
+        """LSQR from zero with MATLAB's stopping rules.
+
+        Parameters
+        ----------
+        beta : ndarray of shape (n,)
+            Targets, one per row of ``Phi``.
+
+        Returns
+        -------
+        Fit
+            The iterate, its relres (from the recurrences), the iterations taken and ``Phi x``; ``rank`` is None.
+
+        Raises
+        ------
+        InputError
+            If ``beta`` does not have shape (n,) or is not finite, or ``tol`` or ``maxit`` is invalid.
+        """
         result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
         return Fit(result.x, result.relres, result.iterations, matvec(self.Phi, result.x))
 
@@ -196,13 +306,46 @@ SOLVER_KINDS = ("lsqr", "direct")
 
 
 def check_solver(kind: str) -> None:
-    """InputError unless ``kind`` is one of :data:`SOLVER_KINDS`."""
+    """Check the name of a least-squares solver.
+
+    Parameters
+    ----------
+    kind : str
+        The name.
+
+    Raises
+    ------
+    InputError
+        Unless ``kind`` is one of :data:`SOLVER_KINDS`.
+    """
     if kind not in SOLVER_KINDS:
         raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
 
 
 def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LeastSquaresSolver:
-    """The solver FVI asks for: ``"lsqr"`` (tol and maxit apply) or ``"direct"`` (exact
-    minimum-norm solution; tol and maxit do not apply)."""
+    """The solver FVI asks for, bound to one design matrix (the direct solver factorises it here, once).
+
+    Parameters
+    ----------
+    kind : {"lsqr", "direct"}
+        ``"lsqr"`` (tol and maxit apply) or ``"direct"`` (exact minimum-norm solution; tol and maxit
+        do not apply).
+    Phi : ndarray of shape (n, m)
+        The design matrix of the training states (for ``"lsqr"``, a float64 linear operator too).
+    tol : float, default 1e-6
+        LSQR tolerance.
+    maxit : int, default 50000
+        Most LSQR iterations per solve.
+
+    Returns
+    -------
+    LeastSquaresSolver
+        A :class:`LsqrSolver` or a :class:`DirectSolver`.
+
+    Raises
+    ------
+    InputError
+        For an unknown ``kind``, or a design matrix the solver cannot take.
+    """
     check_solver(kind)
     return LsqrSolver(Phi, tol=tol, maxit=maxit) if kind == "lsqr" else DirectSolver(Phi)

@@ -67,8 +67,21 @@ class LsqrFlag(IntEnum):
 
 @dataclass(frozen=True)
 class LsqrResult:
-    """The iterate LSQR returned, its iteration count, ``relres = |b - Ax| / |b|`` and
-    ``normar = |A^T (b - Ax)|`` (both from the recurrences), and why it stopped."""
+    """What LSQR returned.
+
+    Attributes
+    ----------
+    x : ndarray of shape (n,)
+        The iterate returned, float64.
+    iterations : int
+        Its iteration count, as MATLAB counts (see the module docstring).
+    relres : float
+        ``|b - Ax| / |b|``, from the recurrences.
+    flag : LsqrFlag
+        Why it stopped.
+    normar : float
+        ``|A^T (b - Ax)|``, from the recurrences.
+    """
 
     x: np.ndarray
     iterations: int
@@ -97,12 +110,32 @@ def _products(A: Any) -> tuple[Any, Any, np.dtype, tuple[int, int]]:
 
 
 def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LsqrResult:
-    """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's
-    ``lsqr`` does (see the module docstring for the exact rules and iteration count).
+    """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's ``lsqr`` does.
 
-    ``A`` is an ``(m, n)`` float32 or float64 array (used without copying) or a linear
-    operator with ``shape``, ``dtype``, ``matvec`` and ``rmatvec``; ``b`` an ``(m,)`` vector;
-    ``tol >= 0`` and ``maxit >= 0``.
+    See the module docstring for the exact rules and iteration count.
+
+    Parameters
+    ----------
+    A : ndarray of shape (m, n), or linear operator
+        A float32 or float64 array (used without copying; another type is converted to float64), or a
+        float32 or float64 linear operator with ``shape``, ``dtype``, ``matvec`` and ``rmatvec``.
+    b : ndarray of shape (m,)
+        The right-hand side.
+    tol : float, default 1e-6
+        Tolerance of both stopping rules, >= 0.
+    maxit : int, default 50000
+        Most iterations, a whole number >= 0.
+
+    Returns
+    -------
+    LsqrResult
+        The iterate, its iteration count, ``relres``, ``normar`` and why LSQR stopped.
+
+    Raises
+    ------
+    InputError
+        If ``A`` is not 2-D (or an operator is not float32 or float64), ``b`` does not have shape (m,)
+        or is not finite, ``tol`` is not a number >= 0 or ``maxit`` is not a whole number >= 0.
     """
     product, transposed, dtype, (m, n) = _products(A)
     b = np.asarray(b, dtype=np.float64)

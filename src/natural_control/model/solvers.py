@@ -25,22 +25,55 @@ function of the period returning ``(n,)``."""
 
 @dataclass(frozen=True)
 class DynamicProgram:
-    """Finite-horizon optimum: ``values[k]`` is the cost-to-go at period k (``values[N] = 0``)
-    and ``controls[k]`` the optimal control index at period k (``DEAD`` where none is allowed)."""
+    """Finite-horizon optimum found by backward induction.
+
+    Attributes
+    ----------
+    values : ndarray of shape (N + 1, n)
+        ``values[k]`` is the optimal cost-to-go of every state from period k on (``values[N] = 0``);
+        inf where no control is allowed (constrained mode).
+    controls : ndarray of int8, shape (N, n)
+        ``controls[k]`` is the optimal control index at period k (``DEAD`` where none is allowed).
+    """
 
     values: np.ndarray
     controls: np.ndarray
 
 
 def validate_horizon(horizon: int) -> None:
-    """InputError unless ``horizon`` is an integer >= 1."""
+    """Check a number of periods.
+
+    Parameters
+    ----------
+    horizon : int
+        Number of periods ``N``.
+
+    Raises
+    ------
+    InputError
+        If ``horizon`` is not an integer >= 1.
+    """
     check_integer("horizon", horizon, 1)
 
 
 def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First minimiser over controls of ``scores`` (n, 3) and its value; DEAD where all are inf.
+    """First minimiser over the controls of every state, and its value.
 
-    Three whole-column comparisons (``argmin`` over rows of three runs a loop per state)."""
+    Ties go to the first control in ``CONTROLS`` order. Three whole-column comparisons
+    (``argmin`` over rows of three runs a loop per state).
+
+    Parameters
+    ----------
+    scores : ndarray of shape (n, 3)
+        A score (expected cost-to-go) per state and control; inf for a control that is not allowed.
+
+    Returns
+    -------
+    controls : ndarray of int, shape (n,)
+        Index of the minimising control, ``DEAD`` where every score is inf.
+    best : ndarray of shape (n,)
+        The least score of each state.
+    """
     first, second, third = scores.T
     best = np.minimum(first, second)
     np.minimum(best, third, out=best)
@@ -51,7 +84,26 @@ def choose(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
-    """Backward induction over ``horizon`` periods with terminal cost 0."""
+    """Optimal policy and cost-to-go by backward induction over ``horizon`` periods, terminal cost 0.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task; its boundary mode sets the leaving-D rules (see :meth:`TrackingTask.expected_next`).
+    horizon : int
+        Number of periods ``N`` >= 1.
+
+    Returns
+    -------
+    DynamicProgram
+        Cost-to-go ``values`` of shape (N + 1, n) and optimal ``controls`` of shape (N, n).
+
+    Raises
+    ------
+    InputError
+        If ``horizon`` is not an integer >= 1, or the value tables need more memory than is free
+        (outside :func:`~natural_control.infra.resources.forced`).
+    """
     validate_horizon(horizon)
     Needs(value_tables(task.n_states, horizon)).check(
         f"dynamic programming on {echo(task.n_states)} states over {horizon} periods"
@@ -65,21 +117,63 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
 
 
 def greedy_scores(task: TrackingTask) -> np.ndarray:
-    """The expected next-period cost ``E|a + u - b2|^2`` of every state and control, shape (n, 3)."""
+    """The expected next-period cost ``E|a + u - b2|^2`` of every state and control.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task; ``D`` plays no part (a successor outside it is scored like any other).
+
+    Returns
+    -------
+    ndarray of shape (n, 3)
+        One column per control in ``CONTROLS`` order.
+    """
     nxt = task.a[:, None, None, :] + CONTROLS[None, :, None, :] - MOVES[None, None, :, :]
     return (task.probabilities[:, None, :] * (nxt**2).sum(axis=-1)).sum(axis=2)
 
 
 def greedy_controls(task: TrackingTask) -> np.ndarray:
-    """The greedy policy: minimise ``greedy_scores``.
+    """The greedy policy: at every state, the control that minimises :func:`greedy_scores`.
 
     Reference semantics ignore D altogether; constrained mode chooses among allowed controls.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        Control index per state (ties to the first in ``CONTROLS`` order); ``DEAD`` where none is allowed.
     """
     return choose(np.where(task.allowed, greedy_scores(task), np.inf))[0]
 
 
 def policy_table(policy: Policy, horizon: int, n_states: int) -> np.ndarray:
-    """Controls per period and state, shape (horizon, n), from any accepted policy form."""
+    """Controls per period and state from any accepted policy form.
+
+    Parameters
+    ----------
+    policy : Policy
+        Controls per state ``(n,)`` (stationary), per period and state ``(N, n)``, or a function of
+        the period ``k`` returning ``(n,)``.
+    horizon : int
+        Number of periods ``N``.
+    n_states : int
+        Number of states ``n``.
+
+    Returns
+    -------
+    ndarray of shape (N, n)
+        ``table[k, i]``, the control index at period k in state i (a read-only view for a stationary policy).
+
+    Raises
+    ------
+    InputError
+        If the table does not have shape (N, n), or holds a control other than 0, 1, 2 or ``DEAD``.
+    """
     if callable(policy):
         table = np.stack([np.asarray(policy(k)) for k in range(horizon)])
     else:
@@ -97,10 +191,29 @@ def policy_table(policy: Policy, horizon: int, n_states: int) -> np.ndarray:
 
 
 def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndarray:
-    """Expected total cost of a policy: ``values[k]`` from period k on, shape (N+1, n).
+    """Expected total cost of a policy over ``horizon`` periods, by backward recursion.
 
     A successor outside D contributes nothing under reference semantics and makes the value
     inf under constrained semantics; so does a DEAD control.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+    policy : Policy
+        The controls, in any form :func:`policy_table` accepts.
+    horizon : int
+        Number of periods ``N`` >= 1.
+
+    Returns
+    -------
+    ndarray of shape (N + 1, n)
+        ``values[k]``, the expected cost of every state from period k on (``values[N] = 0``).
+
+    Raises
+    ------
+    InputError
+        If ``horizon`` or ``policy`` is invalid, or the value tables need more memory than is free.
     """
     validate_horizon(horizon)
     Needs(value_tables(task.n_states, horizon)).check(
@@ -117,10 +230,29 @@ def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndar
 
 
 def evaluate_discounted(task: TrackingTask, controls: np.ndarray, alpha: float) -> np.ndarray:
-    """Discounted infinite-horizon cost of a stationary policy: solve ``(I - alpha P_mu) J = g``.
+    """Discounted infinite-horizon cost of a stationary policy: the solution of ``(I - alpha P_mu) J = g``.
 
     Leaving-D mass is dropped under reference semantics. Under constrained semantics a state
     whose policy can leave D, is DEAD, or reaches such a state has value inf.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+    controls : ndarray of shape (n,)
+        Control index of every state (``DEAD`` allowed).
+    alpha : float
+        Discount factor in (0, 1).
+
+    Returns
+    -------
+    ndarray of shape (n,)
+        ``J``, the discounted cost from every start state.
+
+    Raises
+    ------
+    InputError
+        If ``alpha`` is not in (0, 1).
     """
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve  # only this solver needs it; it takes as long to import as scipy.sparse
@@ -143,5 +275,18 @@ def evaluate_discounted(task: TrackingTask, controls: np.ndarray, alpha: float) 
 
 
 def discounted_ratio(p: float, alpha: float) -> float:
-    """Appendix A3: greedy over optimal discounted cost, ``alpha + alpha^2 / (1 - alpha p)``."""
+    """The greedy policy's discounted cost over the optimal one, in Appendix A3's closed form.
+
+    Parameters
+    ----------
+    p : float
+        Chain parameter of the task.
+    alpha : float
+        Discount factor in (0, 1).
+
+    Returns
+    -------
+    float
+        ``alpha + alpha^2 / (1 - alpha p)``.
+    """
     return alpha + alpha**2 / (1.0 - alpha * p)

@@ -33,17 +33,55 @@ OUTSIDE = -1
 
 
 def chain_matrix(p: float) -> np.ndarray:
-    """Target chain ``P[b, b2]`` over ``T``: r->r p, r->s 1-p, s->d 1, d->r 1."""
+    """The target's Markov chain over its moves ``T = [r, s, d]``: r->r p, r->s 1-p, s->d 1, d->r 1.
+
+    Parameters
+    ----------
+    p : float
+        Chain parameter in [0, 1]: the probability that move r is followed by r again.
+
+    Returns
+    -------
+    ndarray of shape (3, 3)
+        ``P[b, b2]``, the probability that move ``b2`` follows move ``b`` (indices in ``MOVES`` order).
+    """
     return np.array([[p, 1.0 - p, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 def n_states_for_radius(radius: int) -> int:
-    """``n = 3 (2R+1)^2``."""
+    """Number of states of the task of radius ``R``: ``n = 3 (2R+1)^2``.
+
+    Parameters
+    ----------
+    radius : int
+        ``R``: positions ``a`` range over ``D = {-R..R}^2``.
+
+    Returns
+    -------
+    int
+        The ``(2R+1)^2`` positions times the three previous target moves.
+    """
     return 3 * (2 * radius + 1) ** 2
 
 
 def radius_for_states(n_states: int) -> int:
-    """The radius whose task has exactly ``n_states`` states, or an InputError naming neighbours."""
+    """The radius whose task has exactly ``n_states`` states.
+
+    Parameters
+    ----------
+    n_states : int
+        A state count ``3 (2R+1)^2`` with ``R >= 1`` (27, 75, 147, ...).
+
+    Returns
+    -------
+    int
+        The radius ``R``.
+
+    Raises
+    ------
+    InputError
+        If ``n_states`` is not an integer >= 1 or not such a count; the message names the nearest valid counts.
+    """
     n_states = check_integer("the number of states", n_states, 1)
     radius = max(0, (math.isqrt(n_states // 3) - 1) // 2)  # exact for integers of any size
     if radius >= 1 and n_states_for_radius(radius) == n_states:
@@ -57,8 +95,22 @@ def radius_for_states(n_states: int) -> int:
 
 
 def validate_parameters(radius: int, p: float, boundary: str = "reference") -> None:
-    """Raise InputError for a radius that is not an integer >= 1, ``p`` that is not a number in
-    [0, 1] or an unknown boundary."""
+    """Check the parameters of a :class:`TrackingTask`.
+
+    Parameters
+    ----------
+    radius : int
+        Must be an integer >= 1 (an integral float is accepted).
+    p : float
+        Must be a real number in [0, 1].
+    boundary : str, default "reference"
+        Must be one of ``BOUNDARIES``.
+
+    Raises
+    ------
+    InputError
+        Naming the first parameter that is not as required.
+    """
     check_integer("radius", radius, 1)
     check_number("p", p, 0.0, 1.0)
     if boundary not in BOUNDARIES:
@@ -71,6 +123,21 @@ class TrackingTask:
 
     ``boundary="reference"`` reproduces the published code (SPEC "Leaving D");
     ``"constrained"`` allows a control only if every successor stays in ``D``.
+    The per-state arrays (``a``, ``cost``, ``successors``, ...) are computed on first use and kept.
+
+    Attributes
+    ----------
+    radius : int
+        ``R``: positions ``a`` (tracker minus target) range over ``D = {-R..R}^2``; an integer >= 1.
+    p : float
+        Chain parameter in [0, 1]: the probability that target move r is followed by r again.
+    boundary : {"reference", "constrained"}, default "reference"
+        What a successor that leaves ``D`` does (see :meth:`expected_next`).
+
+    Raises
+    ------
+    InputError
+        On construction, if a parameter is invalid (see :func:`validate_parameters`).
     """
 
     radius: int
@@ -84,10 +151,12 @@ class TrackingTask:
 
     @property
     def side(self) -> int:
+        """Positions per axis of ``D``: ``2R + 1``."""
         return 2 * self.radius + 1
 
     @property
     def n_states(self) -> int:
+        """Number of states ``n = 3 (2R+1)^2``."""
         return n_states_for_radius(self.radius)
 
     @cached_property
@@ -152,7 +221,25 @@ class TrackingTask:
         return ~self.leaves.any(axis=2)
 
     def index(self, a: tuple[int, int], b: tuple[int, int]) -> int:
-        """State index of ``(a, b)``; InputError if ``a`` is outside D or ``b`` is not a move."""
+        """Index of the state ``(a, b)``, the inverse of :meth:`state`.
+
+        Parameters
+        ----------
+        a : tuple of (int, int)
+            Position ``(a_x, a_y)``, tracker minus target, in ``D``.
+        b : tuple of (int, int)
+            The target's previous move, one of ``MOVES``.
+
+        Returns
+        -------
+        int
+            ``3 * position + move``: the position's index in :attr:`positions`, the move's in ``MOVES``.
+
+        Raises
+        ------
+        InputError
+            If ``b`` is not a target move or ``a`` lies outside ``D``.
+        """
         matches = np.flatnonzero((MOVES == np.asarray(b)).all(axis=1))
         if len(matches) == 0:
             raise InputError(f"{echo(tuple(np.asarray(b).tolist()))} is not a target move; moves are {MOVES.tolist()}.")
@@ -164,7 +251,20 @@ class TrackingTask:
         return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + int(matches[0]))
 
     def state(self, index: int) -> tuple[tuple[int, int], tuple[int, int]]:
-        """The ``(a, b)`` pair of a state index."""
+        """The ``(a, b)`` pair of a state index, the inverse of :meth:`index`.
+
+        Parameters
+        ----------
+        index : int
+            State index in ``[0, n)``.
+
+        Returns
+        -------
+        a : tuple of (int, int)
+            Position, tracker minus target.
+        b : tuple of (int, int)
+            The target's previous move.
+        """
         return tuple(int(v) for v in self.a[index]), tuple(int(v) for v in self.b[index])
 
     def _operator(self, weights: np.ndarray):
@@ -198,11 +298,21 @@ class TrackingTask:
         return self._operator(np.where(inside, self.probabilities[:, None, :], 0.0)), offset
 
     def expected_next(self, values: np.ndarray) -> np.ndarray:
-        """Per control, the expectation of ``values`` over the next state, with the leaving-D rules.
+        """Per state and control, the expectation of ``values`` over the next state, with the leaving-D rules.
 
         Reference: successors are added in ``T`` order and one outside ``D`` REPLACES the running
         sum by ``OUTSIDE_PENALTY`` (later ones keep adding). Constrained: a control that can leave
-        ``D`` gets ``inf``. Returns shape (n, 3 controls), a view of a (3, n) array whose rows are the controls.
+        ``D`` gets ``inf``. Dynamic programming and fitted value iteration both score controls so.
+
+        Parameters
+        ----------
+        values : ndarray of shape (n,)
+            Cost-to-go of every state at the next period.
+
+        Returns
+        -------
+        ndarray of shape (n, 3)
+            One column per control in ``CONTROLS`` order: a view of a (3, n) array whose rows are the controls.
         """
         operator, offset = self._control_operator
         scores = (operator @ np.asarray(values, dtype=float)).reshape(3, -1)
@@ -210,10 +320,22 @@ class TrackingTask:
         return scores.T
 
     def policy_operator(self, controls: np.ndarray) -> tuple:
-        """Sparse ``P_mu`` (n x n) and offsets (n,) for one control per state (policy evaluation).
+        """Transition matrix ``P_mu`` and offsets of a policy with one control per state (policy evaluation).
 
         A successor outside D contributes nothing under reference semantics; under constrained
         semantics the offset is inf where the control can leave D.
+
+        Parameters
+        ----------
+        controls : ndarray of shape (n,)
+            Control index (0, 1 or 2, into ``CONTROLS``) of every state.
+
+        Returns
+        -------
+        transitions : scipy.sparse.csr_matrix of shape (n, n)
+            ``P_mu[i, j]``, the probability of moving from state i to state j under the policy.
+        offset : ndarray of shape (n,)
+            Added to each state's expected next value: 0, or inf where the control can leave D (constrained).
         """
         operator, offset = self._evaluation_operator
         rows = np.arange(self.n_states)
