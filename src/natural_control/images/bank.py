@@ -21,7 +21,22 @@ class GrayImage:
 
     Made from pixels at hand (:meth:`from_array`) or from a recipe (:meth:`drawn`): a generated
     image's size is known before it is drawn, so what a request needs can be checked first, and
-    it is drawn on first use of ``pixels``."""
+    it is drawn on first use of ``pixels``.
+
+    Parameters
+    ----------
+    name : str
+        The image's name in messages (a file name, a builtin name or a dead-leaves recipe).
+    original_size : tuple of (int, int)
+        ``(height, width)`` before cropping to the top-left square.
+    pixels : ndarray of shape (L, L), optional
+        The gray float64 square, read-only; None for an image still to be drawn.
+    draw : callable, optional
+        Makes the image's pixel array, deterministically, on first use of ``pixels`` (when
+        ``pixels`` is None).
+    drawing_bytes : int, default 0
+        Peak memory that ``draw()`` takes.
+    """
 
     def __init__(
         self,
@@ -37,14 +52,44 @@ class GrayImage:
 
     @classmethod
     def from_array(cls, name: str, array: np.ndarray) -> GrayImage:
-        """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array."""
+        """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array.
+
+        Parameters
+        ----------
+        name : str
+            The image's name in messages.
+        array : ndarray of shape (H, W) or (H, W, channels)
+            Pixels as stored (see :func:`to_gray` for the types and channels taken).
+
+        Returns
+        -------
+        GrayImage
+            The image, its pixels at hand.
+        """
         gray = to_gray(array)
         return cls(name, gray.shape, _square(gray))
 
     @classmethod
     def drawn(cls, name: str, side: int, draw: Callable[[], np.ndarray], drawing_bytes: int) -> GrayImage:
         """A ``side x side`` image that ``draw()`` makes, deterministically, when first used, in
-        ``drawing_bytes`` of memory."""
+        ``drawing_bytes`` of memory.
+
+        Parameters
+        ----------
+        name : str
+            The recipe that fixes the pixels (such as ``dead-leaves:2844:0``).
+        side : int
+            Side of the image ``draw()`` makes, in pixels.
+        draw : callable
+            Takes no argument and returns the ``(side, side)`` pixel array.
+        drawing_bytes : int
+            Peak memory of one call of ``draw()``.
+
+        Returns
+        -------
+        GrayImage
+            The image, not drawn yet.
+        """
         return cls(name, (side, side), draw=draw, drawing_bytes=drawing_bytes)
 
     def __repr__(self) -> str:
@@ -57,6 +102,7 @@ class GrayImage:
 
     @property
     def pixels(self) -> np.ndarray:
+        """The gray float64 ``L x L`` square in [0, 1], read-only (drawn on first use)."""
         if self._pixels is None:
             self._pixels = _square(to_gray(self._draw()))
         return self._pixels
@@ -68,6 +114,7 @@ class GrayImage:
 
     @property
     def side(self) -> int:
+        """Side ``L`` of the top-left square: the smaller of height and width."""
         return min(self.original_size)
 
     @property
@@ -76,20 +123,63 @@ class GrayImage:
         return self.side - self.side % CODE_SIZE
 
     def grid(self, patch: int) -> int:
-        """Number of patch cells per row and column: ``floor(usable_side / patch)``."""
+        """Number of patch cells per row and column: ``floor(usable_side / patch)``.
+
+        Parameters
+        ----------
+        patch : int
+            Side of a cell in pixels.
+
+        Returns
+        -------
+        int
+            Cells per row (and per column) of the usable square.
+        """
         return self.usable_side // patch
 
     def tiles(self, patch: int) -> np.ndarray:
-        """The ``patch x patch`` cells of the usable square as a ``(rows, patch, cols, patch)`` view."""
+        """The ``patch x patch`` cells of the usable square as a ``(rows, patch, cols, patch)`` view.
+
+        Parameters
+        ----------
+        patch : int
+            Side of a cell in pixels.
+
+        Returns
+        -------
+        ndarray of shape (g, patch, g, patch)
+            A view of ``pixels``, ``g = grid(patch)``: element ``[r, :, c, :]`` is
+            the cell at row ``r``, column ``c``.
+        """
         g = self.grid(patch)
         return self.pixels[: g * patch, : g * patch].reshape(g, patch, g, patch)
 
     def cells(self, patch: int) -> np.ndarray:
-        """Every ``patch x patch`` cell, ``(grid^2, patch, patch)`` in row-major order of the grid."""
+        """Every ``patch x patch`` cell, in row-major order of the grid.
+
+        Parameters
+        ----------
+        patch : int
+            Side of a cell in pixels.
+
+        Returns
+        -------
+        ndarray of shape (g * g, patch, patch)
+            The cells' gray pixels, ``g = grid(patch)``; cell ``(r, c)`` is entry ``r g + c``.
+        """
         return self.tiles(patch).transpose(0, 2, 1, 3).reshape(-1, patch, patch)
 
     def digest(self) -> str:
-        """SHA-256 of the pixel content (shape and float64 bytes), memoised."""
+        """SHA-256 of the pixel content (shape and float64 bytes), memoised.
+
+        It keys the cached representation images, so equal pixels share a cache file
+        whatever the image's name.
+
+        Returns
+        -------
+        str
+            The hexadecimal digest.
+        """
         if self._digest is None:
             h = hashlib.sha256(repr(self.pixels.shape).encode())
             h.update(np.ascontiguousarray(self.pixels, dtype=np.float64).tobytes())
@@ -106,7 +196,18 @@ def _square(gray: np.ndarray) -> np.ndarray:
 
 
 class ImageSource:
-    """The images a source spec names, and the patch bank built on them."""
+    """The images a source spec names, and the patch bank built on them.
+
+    A state's cell is ``(image_index, row, col)`` on the grid of ``patch x patch`` cells of its
+    image's usable square; the layout is in the package docstring.
+
+    Parameters
+    ----------
+    name : str
+        The source spec (such as ``builtin`` or a folder's path), used in messages.
+    images : list of GrayImage
+        The images, in the order states fill them.
+    """
 
     def __init__(self, name: str, images: list[GrayImage]):
         self.name = name
@@ -116,12 +217,48 @@ class ImageSource:
         return f"ImageSource({self.name!r}, {len(self.images)} images)"
 
     def capacity(self, patch: int) -> int:
-        """Most states the source can hold with ``patch x patch`` state patches."""
+        """Most states the source can hold with ``patch x patch`` state patches.
+
+        Parameters
+        ----------
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Returns
+        -------
+        int
+            The number of cells of all images together, ``sum(grid(patch)^2)``.
+
+        Raises
+        ------
+        InputError
+            If ``patch`` is not a positive integer.
+        """
         _check_patch(patch)
         return sum(im.grid(patch) ** 2 for im in self.images)
 
     def cells(self, n_states: int, patch: int) -> np.ndarray:
-        """``(n_states, 3)`` int array of ``(image_index, row, col)`` in state order."""
+        """The cells of the first ``n_states`` states, in state order.
+
+        Parameters
+        ----------
+        n_states : int
+            Number of states.
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Returns
+        -------
+        ndarray of shape (n_states, 3)
+            int64 ``(image_index, row, col)`` of each state's cell.
+
+        Raises
+        ------
+        InputError
+            If ``n_states`` or ``patch`` is not a positive integer, or the source holds fewer
+            than ``n_states`` cells (one image: ``ceil(sqrt(n_states)) * patch`` exceeds its
+            usable side).
+        """
         _check_patch(patch)
         if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
             raise InputError(f"the number of states must be a positive integer, not {echo(n_states)}.")
@@ -155,7 +292,20 @@ class ImageSource:
         return np.concatenate(parts)
 
     def patches(self, cells: np.ndarray, patch: int) -> np.ndarray:
-        """Gray ``patch x patch`` pixels of the given cells, shape ``(n, patch, patch)``."""
+        """Gray pixels of the given cells.
+
+        Parameters
+        ----------
+        cells : ndarray of shape (n, 3)
+            ``(image_index, row, col)`` rows, as :meth:`cells` gives them.
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Returns
+        -------
+        ndarray of shape (n, patch, patch)
+            The state patches, float64 in [0, 1], in the order of ``cells``.
+        """
         out = np.empty((len(cells), patch, patch))
         for i, im in enumerate(self.images):
             sel = np.flatnonzero(cells[:, 0] == i)
@@ -164,13 +314,47 @@ class ImageSource:
         return out
 
     def state_cells(self, n_states: int, patch: int) -> np.ndarray:
-        """:meth:`cells` of the first ``n_states`` states, checked against Proposition 1."""
+        """:meth:`cells` of the first ``n_states`` states, checked against Proposition 1.
+
+        Parameters
+        ----------
+        n_states : int
+            Number of states.
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Returns
+        -------
+        ndarray of shape (n_states, 3)
+            int64 ``(image_index, row, col)`` of each state's cell.
+
+        Raises
+        ------
+        InputError
+            As :meth:`cells` and :meth:`check_distinct` do.
+        """
         cells = self.cells(n_states, patch)
         self.check_distinct(cells, patch)
         return cells
 
     def check_distinct(self, cells: np.ndarray, patch: int) -> None:
-        """Proposition 1: every state's patch is non-flat and no two are equal, else InputError."""
+        """Proposition 1: every state's patch is non-flat and no two are equal.
+
+        Proposition 1 needs unique patches so that a state's patch identifies the state.
+
+        Parameters
+        ----------
+        cells : ndarray of shape (n, 3)
+            ``(image_index, row, col)`` of the states' cells.
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Raises
+        ------
+        InputError
+            If a patch is constant or two patches are identical; the message names the first
+            such cell (and its twin).
+        """
         flat = self.patches(cells, patch).reshape(len(cells), -1)
         constant = np.flatnonzero(flat.max(axis=1) == flat.min(axis=1))
         if constant.size:

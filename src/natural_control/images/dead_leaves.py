@@ -11,7 +11,18 @@ from .bank import CODE_SIZE
 
 
 def dead_leaves_bytes(side: int) -> int:
-    """Peak memory of drawing a ``side x side`` dead-leaves image."""
+    """Peak memory of drawing a ``side x side`` dead-leaves image.
+
+    Parameters
+    ----------
+    side : int
+        Side of the image in pixels.
+
+    Returns
+    -------
+    int
+        Bytes, so that a request can be checked against free memory before drawing.
+    """
     return side * side * DEAD_LEAVES_PIXEL_BYTES
 
 
@@ -24,6 +35,28 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     budget gets its own gray, a leaf smaller than a pixel). Faint Gaussian sensor noise (std
     ``noise``) keeps leaf interiors from being exactly flat, as in a photograph.
     Deterministic for a seed.
+
+    Parameters
+    ----------
+    side : int
+        Side of the image in pixels, at least :data:`CODE_SIZE`.
+    seed : int, default 0
+        Seed of the generator (>= 0); the same seed gives the same image.
+    r_min : float, default 1.0
+        Smallest leaf radius in pixels.
+    noise : float, default 0.004
+        Standard deviation of the Gaussian sensor noise added to every pixel.
+
+    Returns
+    -------
+    ndarray of shape (side, side)
+        float64 gray values, clipped to [0, 1].
+
+    Raises
+    ------
+    InputError
+        If ``side`` is not an integer >= :data:`CODE_SIZE`, ``seed`` is not an integer >= 0,
+        or drawing needs more memory than is free (see :func:`dead_leaves_bytes`).
     """
     check_integer("the dead-leaves side", side, CODE_SIZE)
     Needs(dead_leaves_bytes(side)).check(f"a {side} x {side} dead-leaves image")

@@ -16,6 +16,23 @@ def to_gray(array: np.ndarray) -> np.ndarray:
     Integers are scaled by their type's range (uint8 by 255, uint16 by 65535), floats are
     kept, booleans become 0/1; RGB and RGBA use the luma weights (alpha is dropped), gray
     with alpha keeps the gray channel.
+
+    Parameters
+    ----------
+    array : ndarray of shape (H, W) or (H, W, channels)
+        Pixels with 1 (gray), 2 (gray and alpha), 3 (RGB) or 4 (RGBA) channels, of an
+        integer, float or boolean dtype.
+
+    Returns
+    -------
+    ndarray of shape (H, W)
+        float64 gray values; in [0, 1] for integer, boolean and colour input (gray floats are
+        kept as given).
+
+    Raises
+    ------
+    InputError
+        If the dtype is not integer, float or boolean, or the shape is neither gray nor colour.
     """
     a = np.asarray(array)
     if a.dtype == bool:

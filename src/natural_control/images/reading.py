@@ -58,7 +58,18 @@ DEFAULT_MAX_PIXELS = 89_478_485
 
 
 def max_pixels() -> int:
-    """The most pixels an image file may have: ``$NATURAL_CONTROL_MAX_PIXELS``, else :data:`DEFAULT_MAX_PIXELS`."""
+    """The most pixels an image file may have: ``$NATURAL_CONTROL_MAX_PIXELS``, else :data:`DEFAULT_MAX_PIXELS`.
+
+    Returns
+    -------
+    int
+        The limit, at least 1.
+
+    Raises
+    ------
+    InputError
+        If the environment variable is set but is not a whole number >= 1.
+    """
     text = os.environ.get(MAX_PIXELS_VARIABLE)
     if text is None:
         return DEFAULT_MAX_PIXELS
@@ -69,7 +80,20 @@ def max_pixels() -> int:
 
 
 def check_pixels(path: Path, height: int, width: int) -> None:
-    """InputError if an image of ``height x width`` has more pixels than :func:`max_pixels`."""
+    """Refuse an image file before it is decoded if it has more pixels than :func:`max_pixels`.
+
+    Parameters
+    ----------
+    path : Path
+        The file, named in the message.
+    height, width : int
+        The image's size in pixels, from its header.
+
+    Raises
+    ------
+    InputError
+        If ``height * width`` exceeds the limit; the message says how to raise it.
+    """
     limit = max_pixels()
     if height * width > limit:
         raise InputError(
@@ -79,7 +103,25 @@ def check_pixels(path: Path, height: int, width: int) -> None:
 
 
 def read_image(path: str | Path) -> np.ndarray:
-    """Pixel array of an image file (first frame), as stored (uint8, uint16, float or bool)."""
+    """Pixel array of an image file (first frame), as stored (uint8, uint16, float or bool).
+
+    Parameters
+    ----------
+    path : str or Path
+        The image file: PNG, JPEG, TIFF, PPM/PGM (8 or 16 bit), BMP or GIF.
+
+    Returns
+    -------
+    ndarray of shape (H, W) or (H, W, channels)
+        The pixels, gray, gray and alpha, RGB or RGBA (palette images are expanded to RGB or
+        RGBA; CMYK, YCbCr, LAB and HSV are converted to RGB).
+
+    Raises
+    ------
+    InputError
+        If the file has more pixels than :func:`max_pixels` (or than Pillow opens), is not
+        an image, or cannot be read (truncated or corrupt).
+    """
     path = Path(path)
     try:
         if path.suffix.lower() in (".ppm", ".pgm", ".pnm"):

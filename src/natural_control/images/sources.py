@@ -68,7 +68,20 @@ def _generated_source(spec: str) -> ImageSource:
 
 
 def check_source(spec: str) -> None:
-    """Raise InputError if ``spec`` cannot name a source, without reading or drawing images."""
+    """Check that ``spec`` can name a source, without reading or drawing images.
+
+    Parameters
+    ----------
+    spec : str
+        A path to an image file or folder, ``builtin``, ``builtin:NAME`` or
+        ``dead-leaves:SIDE[:SEED]``.
+
+    Raises
+    ------
+    InputError
+        If ``spec`` is not a non-empty string, names no builtin image, is a malformed
+        dead-leaves spec, or is a path that does not exist.
+    """
     if not isinstance(spec, str) or not spec:
         raise InputError(
             f"an image source must be a non-empty string (a path, builtin[:NAME] or dead-leaves:SIDE[:SEED]), not {echo(spec)}."
@@ -93,7 +106,28 @@ def _exists(spec: str) -> bool:
 
 
 def load_source(spec: str) -> ImageSource:
-    """The :class:`ImageSource` a spec string names (see the module docstring)."""
+    """The :class:`ImageSource` a spec string names (see the package docstring).
+
+    Builtin and dead-leaves sources are built once per process and shared; a dead-leaves
+    image is drawn on first use of its pixels.
+
+    Parameters
+    ----------
+    spec : str
+        A path to an image file or folder (its image files in name order), ``builtin``,
+        ``builtin:NAME`` or ``dead-leaves:SIDE[:SEED]``.
+
+    Returns
+    -------
+    ImageSource
+        The source, its images converted to gray and cropped to their top-left squares.
+
+    Raises
+    ------
+    InputError
+        If ``spec`` names no source (see :func:`check_source`), a folder holds no image
+        files, or an image cannot be read (see :func:`read_image`).
+    """
     check_source(spec)
     if spec == "builtin" or spec.startswith(("builtin:", "dead-leaves:")):
         return _generated_source(spec)

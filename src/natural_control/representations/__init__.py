@@ -91,25 +91,65 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
     },
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
+"""The registered representation names, which :func:`get_representation` takes."""
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
+"""How a state's features are cut: from the representation image, or by coding its own patch."""
 
 _DEFAULT = object()  # "use the default disk cache"
 
 
 def check_representation(name: str) -> None:
-    """InputError unless ``name`` is a registered representation."""
+    """Check that ``name`` is a registered representation.
+
+    Parameters
+    ----------
+    name : str
+        A representation name.
+
+    Raises
+    ------
+    InputError
+        Unless ``name`` is one of :data:`REPRESENTATIONS`.
+    """
     if not isinstance(name, str) or name not in _REGISTRY:
         raise InputError(f"unknown representation {echo(name)}; choose one of {', '.join(REPRESENTATIONS)}.")
 
 
 def check_extraction(extraction: str) -> None:
-    """InputError unless ``extraction`` is one of :data:`EXTRACTIONS`."""
+    """Check that ``extraction`` names an extraction.
+
+    Parameters
+    ----------
+    extraction : str
+        An extraction name.
+
+    Raises
+    ------
+    InputError
+        Unless ``extraction`` is one of :data:`EXTRACTIONS`.
+    """
     if not isinstance(extraction, str) or extraction not in EXTRACTIONS:
         raise InputError(f"unknown extraction {echo(extraction)}; choose one of {', '.join(EXTRACTIONS)}.")
 
 
 def check_dtype(dtype: Any) -> np.dtype:
-    """The NumPy dtype of a design matrix; InputError unless it is float32 or float64."""
+    """The NumPy dtype of a design matrix.
+
+    Parameters
+    ----------
+    dtype : dtype-like
+        Anything :class:`numpy.dtype` takes, such as ``"float32"`` or ``np.float64``.
+
+    Returns
+    -------
+    numpy.dtype
+        float32 or float64.
+
+    Raises
+    ------
+    InputError
+        Unless ``dtype`` is float32 or float64.
+    """
     try:
         resolved = np.dtype(dtype)
     except (TypeError, ValueError):
@@ -120,8 +160,28 @@ def check_dtype(dtype: Any) -> np.dtype:
 
 
 def get_representation(name: str, **params: Any) -> BaseRepresentation:
-    """A new representation object for a registered name; ``params`` go to its constructor
-    (``random_state`` is accepted, and ignored, by representations that are not random)."""
+    """A new representation object for a registered name; ``params`` go to its constructor.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`REPRESENTATIONS`.
+    **params : Any
+        Constructor arguments other than those the name fixes (such as ``overcompleteness``
+        for ``sparse-x4``). ``random_state`` is accepted, checked and ignored by
+        representations that are not random.
+
+    Returns
+    -------
+    BaseRepresentation
+        The representation.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is unknown, a parameter is one the representation does not take or one
+        its name fixes, or an ignored ``random_state`` is not an integer >= 0.
+    """
     check_representation(name)
     cls, fixed = _REGISTRY[name]
     accepted = inspect.signature(cls).parameters
@@ -136,14 +196,47 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
 
 
 def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
-    """The registered representation ``name`` with the seed and those of ``params`` it takes (an
-    experiment's code settings, such as the nonzeros of OMP, apply to the codes that have them)."""
+    """The registered representation ``name`` with the seed and those of ``params`` it takes.
+
+    An experiment's code settings, such as the nonzeros of OMP, apply to the codes that have
+    them and are left out for the others.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`REPRESENTATIONS`.
+    seed : int
+        The ``random_state``.
+    **params : Any
+        Code settings; those the representation does not take are dropped.
+
+    Returns
+    -------
+    BaseRepresentation
+        The representation.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is unknown or the representation refuses ``seed``.
+    """
     accepted = get_representation(name).get_params()
     return get_representation(name, random_state=seed, **{k: v for k, v in params.items() if k in accepted})
 
 
 def is_linear(representation: Any) -> bool:
-    """Whether a code declares itself linear (or affine) in the patch (``linear``)."""
+    """Whether a code declares itself linear (or affine) in the patch (``linear``).
+
+    Parameters
+    ----------
+    representation : Representation
+        Any representation; one without a ``linear`` attribute counts as nonlinear.
+
+    Returns
+    -------
+    bool
+        The truth of its ``linear`` attribute, False without one.
+    """
     return bool(getattr(representation, "linear", False))
 
 
@@ -163,6 +256,22 @@ def representation_image(
     """The representation image of ``image`` (its usable square), from ``cache`` when given.
 
     With a cache it is a read-only memory map of the cached file (no copy in memory).
+
+    Parameters
+    ----------
+    image : GrayImage
+        The image; its usable square (side ``L``, a multiple of 12) is transformed.
+    representation : Representation
+        The code; without ``get_params`` it is not cached.
+    dtype : float32 or float64, default float64
+        Type of the representation image.
+    cache : Cache, optional
+        Disk cache to read the representation image from, or to build it in.
+
+    Returns
+    -------
+    ndarray of shape (s L, s L)
+        The representation image, ``s`` the representation's scale.
     """
     gray = image.pixels[: image.usable_side, : image.usable_side]
     side = representation.scale * image.usable_side
@@ -196,12 +305,45 @@ def design_needs(
     cache: Cache | None = None,
     allocate: bool = True,
 ) -> Needs:
-    """Memory and disk that :func:`design_matrix` needs: the matrix (``allocate``: in memory), the
-    patch check, and per image used the representation image (in ``cache``, else in memory) and
-    the larger of the transform's working arrays (upscaling raw pixels gathers 6 taps per output
-    pixel) and the drawing of a generated image not yet drawn, which comes first. Found from the
-    images' sizes alone, before any is drawn. The disk is keyed by cache file (a drawn image's
-    by its recipe, not its pixels), so that requests sharing one can count it once."""
+    """Memory and disk that :func:`design_matrix` needs, found before any image is drawn.
+
+    The estimate counts the matrix (``allocate``: in memory), the patch check, and per image
+    used the representation image (in ``cache``, else in memory) and the larger of the
+    transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel) and the
+    drawing of a generated image not yet drawn, which comes first. It is found from the
+    images' sizes alone. The disk is keyed by cache file (a drawn image's by its recipe, not
+    its pixels), so that requests sharing one can count it once.
+
+    Parameters
+    ----------
+    source : ImageSource
+        The images the states are cut from.
+    representation : Representation
+        The code.
+    n_states : int
+        Number of states.
+    patch : int, default 19
+        Side ``A`` of a state patch in pixels.
+    extraction : {"mosaic", "aligned"}, default "mosaic"
+        How the features are cut (aligned builds no representation image).
+    dtype : float32 or float64, default float64
+        Type of the design matrix.
+    cache : Cache, optional
+        The disk cache the representation images go to; None: they are held in memory.
+    allocate : bool, default True
+        Whether the matrix itself is allocated in memory (False when an ``out`` is filled).
+
+    Returns
+    -------
+    Needs
+        Bytes of memory, and bytes of disk per cache file.
+
+    Raises
+    ------
+    InputError
+        If the source holds fewer than ``n_states`` states of that patch side, or ``dtype``
+        is neither float32 nor float64.
+    """
     cells = source.cells(n_states, patch)
     itemsize = check_dtype(dtype).itemsize
     features = (representation.scale * patch) ** 2
@@ -299,12 +441,44 @@ def design_matrix(
 ) -> np.ndarray:
     """Features of the first ``n_states`` states, one row per state in state order.
 
-    ``source``: a spec string (see :func:`natural_control.images.load_source`) or an
-    ImageSource; ``representation``: a registered name or a :class:`Representation`;
-    ``seed``: the random_state of random representations; ``cache``: a :class:`Cache`, None
-    for none, or by default the user cache folder; ``out``: an optional
-    ``(n_states, (s*patch)^2)`` array (e.g. a memory-mapped ``.npy``) to fill.
-    Checks Proposition 1 (distinct, non-flat patches) on the states used.
+    Checks Proposition 1 (distinct, non-flat patches) on the states used, and the memory and
+    disk it needs (:func:`design_needs`) before computing anything.
+
+    Parameters
+    ----------
+    source : str or ImageSource
+        A spec string (see :func:`natural_control.images.load_source`) or an ImageSource.
+    representation : str or Representation
+        A registered name (:data:`REPRESENTATIONS`) or an object following
+        :class:`Representation`.
+    n_states : int
+        Number of states (the first ``n_states`` in state order).
+    patch : int, default 19
+        Side ``A`` of a state patch in pixels.
+    extraction : {"mosaic", "aligned"}, default "mosaic"
+        ``"mosaic"``: a state's ``s A x s A`` block of its image's representation image;
+        ``"aligned"``: the code of the state's own ``A x A`` patch.
+    seed : int, default 0
+        The ``random_state`` of a representation given by name (it seeds the Gabor
+        dictionaries and random projections).
+    dtype : float32 or float64, default float64
+        Type of the matrix and of the representation images.
+    cache : Cache or None, optional
+        Disk cache of representation images; None for none; by default the user cache folder.
+    out : ndarray of shape (n_states, (s A)^2), optional
+        Array to fill (e.g. a memory-mapped ``.npy``).
+
+    Returns
+    -------
+    ndarray of shape (n_states, (s A)^2)
+        The design matrix: row ``i`` holds state ``i``'s features, ``s`` the representation's
+        scale (``out`` when given).
+
+    Raises
+    ------
+    InputError
+        If an argument is bad, the source holds too few states, two state patches are equal
+        or one is flat, ``out`` has the wrong shape, or memory or disk falls short.
     """
     dtype = check_dtype(dtype)
     src, rep = _resolve_inputs(source, representation, extraction, seed)
@@ -322,10 +496,42 @@ def design_operator(
     operator: str = "auto",
     cache: Cache | None | object = _DEFAULT,
 ) -> np.ndarray | StructuredDesign:
-    """The float64 design matrix (``operator="dense"``), its :class:`StructuredDesign`
-    (``"structured"``, for representations with ``linear_code``; no representation image is
-    built), or (``"auto"``) the structured one where supported and its cost model says it is
-    faster. Other arguments as :func:`design_matrix`.
+    """The design matrix, dense or as a structured operator, for LSQR.
+
+    ``operator="dense"``: the float64 design matrix; ``"structured"``: its
+    :class:`StructuredDesign` (for representations with ``linear_code``; no representation
+    image is built); ``"auto"``: the structured one where supported and its cost model says it
+    is faster, else the dense one.
+
+    Parameters
+    ----------
+    source : str or ImageSource
+        A spec string or an ImageSource, as in :func:`design_matrix`.
+    representation : str or Representation
+        A registered name or a representation object.
+    n_states : int
+        Number of states (the first ``n_states`` in state order).
+    patch : int, default 19
+        Side ``A`` of a state patch in pixels.
+    extraction : {"mosaic", "aligned"}, default "mosaic"
+        How the features are cut, as in :func:`design_matrix`.
+    seed : int, default 0
+        The ``random_state`` of a representation given by name.
+    operator : {"dense", "structured", "auto"}, default "auto"
+        Which form to return.
+    cache : Cache or None, optional
+        Disk cache of representation images for the dense form, as in :func:`design_matrix`.
+
+    Returns
+    -------
+    ndarray of shape (n_states, (s A)^2) or StructuredDesign
+        The design matrix (rows = states) or an operator with the same products.
+
+    Raises
+    ------
+    InputError
+        If ``operator`` is unknown, ``"structured"`` is asked of a representation that has
+        no structured form, or as :func:`design_matrix`.
     """
     check_operator(operator)
     src, rep = _resolve_inputs(source, representation, extraction, seed)

@@ -46,15 +46,45 @@ class Representation(Protocol):
 
     scale: int
 
-    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray: ...
+    def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The representation image of a gray image, which ``extraction="mosaic"`` cuts states from.
+
+        Parameters
+        ----------
+        gray : ndarray of shape (L, L)
+            Gray float64 pixels in [0, 1] (an image's usable square: ``L`` is a multiple of
+            the code-patch side 12).
+        out : ndarray of shape (s L, s L), optional
+            A float32 or float64 array, possibly a memory map, to write into. Accepting
+            ``out`` is optional: without it, the result is copied into the caller's array.
+
+        Returns
+        -------
+        ndarray of shape (s L, s L)
+            The representation image (``out`` when given); state ``k`` at grid cell
+            ``(row, col)`` gets the ``s A x s A`` block at rows ``[row s A, (row+1) s A)`` and
+            the same columns.
+        """
+        ...
 
 
 class BaseRepresentation:
-    """Constructor arguments are stored as given; ``get_params`` lists them (scikit-learn style)."""
+    """Constructor arguments are stored as given; ``get_params`` lists them (scikit-learn style).
+
+    The built-in representations derive from it; a representation of your own need not (see
+    :class:`Representation`).
+    """
 
     scale: int
 
     def get_params(self) -> dict[str, Any]:
+        """The constructor arguments, which key the disk cache of representation images.
+
+        Returns
+        -------
+        dict of str to Any
+            Each constructor parameter's name and the value stored under it.
+        """
         names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
         return {name: getattr(self, name) for name in names}
 
@@ -63,6 +93,23 @@ class BaseRepresentation:
         return f"{type(self).__name__}({args})"
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
+        """The aligned codes of state patches; a representation with no aligned form refuses.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, A, A)
+            Gray state patches.
+
+        Returns
+        -------
+        ndarray of shape (n, (s A)^2)
+            One row of features per patch, in a subclass that has an aligned form.
+
+        Raises
+        ------
+        InputError
+            Always, here: subclasses with an aligned form override this method.
+        """
         raise InputError(f"{type(self).__name__} has no aligned form; use extraction 'mosaic'.")
 
 
@@ -86,17 +133,55 @@ class OvercompleteCode(BaseRepresentation):
         return s
 
     def check(self) -> None:
-        """InputError for bad parameters (none here)."""
+        """Check the parameters before coding; subclasses raise InputError for bad ones (none here)."""
 
     def chunk_patches(self) -> int:
-        """Code patches ``transform_image`` encodes per call: 32 MiB of float64 codes."""
+        """Code patches ``transform_image`` encodes per call: 32 MiB of float64 codes.
+
+        Returns
+        -------
+        int
+            Patches per :meth:`encode` call, which bounds the working memory.
+        """
         return CHUNK_BYTES // (8 * self.overcompleteness * self.code_size**2)
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Codes of flattened ``side x side`` patches; subclasses define it.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side^2)
+            Flat gray patches, one per row.
+        out : ndarray of shape (n, K side^2), optional
+            Array to write the codes into.
+
+        Returns
+        -------
+        ndarray of shape (n, K side^2)
+            One code per patch, ``K`` the overcompleteness (``out`` when given).
+
+        Raises
+        ------
+        NotImplementedError
+            Always, here.
+        """
         raise NotImplementedError
 
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Codes of every code patch, each tiled in place as an ``s c x s c`` block, a band of code rows at a time."""
+        """Codes of every code patch, each tiled in place as an ``s c x s c`` block, a band of code rows at a time.
+
+        Parameters
+        ----------
+        gray : ndarray of shape (L, L)
+            Gray image, cropped to a multiple of ``code_size`` first.
+        out : ndarray of shape (s L, s L), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (s L, s L)
+            The representation image (``out`` when given).
+        """
         c, s = self.code_size, self.scale
         self.check()
         gray = crop_to_codes(gray, c)
@@ -109,7 +194,20 @@ class OvercompleteCode(BaseRepresentation):
         return out
 
     def transform_patches(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Codes of ``(n, A, A)`` patches, each on the code built for side ``A``."""
+        """Codes of ``(n, A, A)`` patches, each on the code built for side ``A``.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, A, A)
+            Gray state patches.
+        out : ndarray of shape (n, K A^2), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (n, K A^2)
+            One code per patch (``out`` when given).
+        """
         return self.encode(np.reshape(patches, (len(patches), -1)), out)
 
 
@@ -126,7 +224,23 @@ def fit_to_image(representation: Any, image: Any, side: int) -> None:
 
 
 def check_seed(seed: int) -> int:
-    """InputError unless the seed of a random representation is an integer >= 0."""
+    """The seed of a random representation, checked.
+
+    Parameters
+    ----------
+    seed : int
+        The ``random_state``.
+
+    Returns
+    -------
+    int
+        ``seed`` as an int.
+
+    Raises
+    ------
+    InputError
+        If ``seed`` is not an integer >= 0.
+    """
     return check_integer("the seed (random_state)", seed, 0)
 
 

@@ -45,12 +45,34 @@ class _GaborSparseCode(OvercompleteCode):
     linear = False  # the atoms used depend on the patch
 
     def atoms(self, side: int | None = None) -> int:
-        """Number of atoms for ``side x side`` patches (default: the code patch)."""
+        """Number of atoms for ``side x side`` patches (default: the code patch).
+
+        Parameters
+        ----------
+        side : int, optional
+            Side of the patches in pixels; ``code_size`` when None.
+
+        Returns
+        -------
+        int
+            ``K side^2``.
+        """
         side = self.code_size if side is None else side
         return self.overcompleteness * side * side
 
     def dictionary(self, side: int) -> np.ndarray:
-        """Unit-norm atoms as rows, ``(K side^2, side^2)``: the ``sparse-xK`` dictionary's columns, normalised."""
+        """Unit-norm atoms as rows, ``(K side^2, side^2)``: the ``sparse-xK`` dictionary's columns, normalised.
+
+        Parameters
+        ----------
+        side : int
+            Side of the patches in pixels.
+
+        Returns
+        -------
+        ndarray of shape (K side^2, side^2)
+            The atoms, memoised with their Gram matrix.
+        """
         cache = self.__dict__.setdefault("dictionaries_", {})
         if side not in cache:
             w = gabor_dictionary(side, self.atoms(side), self.random_state)
@@ -60,7 +82,25 @@ class _GaborSparseCode(OvercompleteCode):
         return cache[side]
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Codes of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, K side^2)``."""
+        """Sparse codes of flattened ``side x side`` patches on the unit-norm atoms.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side^2)
+            Flat gray patches, one per row.
+        out : ndarray of shape (n, K side^2), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (n, K side^2)
+            One code per patch (``out`` when given).
+
+        Raises
+        ------
+        InputError
+            If the parameters are bad (see ``check``).
+        """
         from sklearn.exceptions import ConvergenceWarning
 
         self.check()
@@ -77,6 +117,13 @@ class _GaborSparseCode(OvercompleteCode):
         return out
 
     def chunk_patches(self) -> int:
+        """Code patches per :meth:`encode` call in ``transform_image``.
+
+        Returns
+        -------
+        int
+            4096, as many as one ``sparse_encode`` call codes.
+        """
         return _CHUNK_PATCHES
 
 
@@ -90,6 +137,17 @@ class OMPCode(_GaborSparseCode):
     ``A x A`` patch keeps the same density: ``round(nonzeros A^2 / 144)`` atoms (90 for A = 19),
     see :meth:`nonzeros_for`. The coefficients of the chosen atoms are the least-squares fit of
     the patch on them, so the residual is orthogonal to every chosen atom.
+
+    Parameters
+    ----------
+    overcompleteness : int, default 4
+        Atoms per pixel, ``K``: a perfect square, ``scale = sqrt(K)``.
+    nonzeros : int, default 36
+        Most atoms per code patch, from 1 to its ``K c^2`` atoms.
+    code_size : int, default 12
+        Side ``c`` of the code patches of the representation image.
+    random_state : int, default 0
+        Seed of the Gabor dictionary.
     """
 
     def __init__(
@@ -101,7 +159,13 @@ class OMPCode(_GaborSparseCode):
         self.random_state = random_state
 
     def check(self) -> None:
-        """InputError unless ``1 <= nonzeros <= atoms`` of the code patch."""
+        """Check ``nonzeros`` before coding.
+
+        Raises
+        ------
+        InputError
+            Unless ``nonzeros`` is an integer from 1 to the code patch's atoms.
+        """
         atoms = self.atoms()
         if (
             isinstance(self.nonzeros, bool)
@@ -113,7 +177,18 @@ class OMPCode(_GaborSparseCode):
             )
 
     def nonzeros_for(self, side: int) -> int:
-        """Atoms per ``side x side`` patch: ``nonzeros`` scaled by the patch's area, at least 1."""
+        """Atoms per ``side x side`` patch: ``nonzeros`` scaled by the patch's area, at least 1.
+
+        Parameters
+        ----------
+        side : int
+            Side of the patches in pixels.
+
+        Returns
+        -------
+        int
+            ``round(nonzeros side^2 / c^2)``, from 1 to the ``K side^2`` atoms.
+        """
         return int(min(self.atoms(side), max(1, round(self.nonzeros * side * side / self.code_size**2))))
 
     def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
@@ -129,6 +204,17 @@ class LassoCode(_GaborSparseCode):
     ``omp-x4``'s 36, with a median relative reconstruction error of about 2.6 % (worst 34 %); ``alpha`` trades reconstruction for
     sparsity (0.01: about 56 nonzeros, 0.8 %; 0.05: about 27, 2.6 %). The penalty does not depend
     on the patch size, so aligned patches use the same ``alpha``.
+
+    Parameters
+    ----------
+    overcompleteness : int, default 4
+        Atoms per pixel, ``K``: a perfect square, ``scale = sqrt(K)``.
+    alpha : float, default 0.02
+        The L1 penalty, > 0.
+    code_size : int, default 12
+        Side ``c`` of the code patches of the representation image.
+    random_state : int, default 0
+        Seed of the Gabor dictionary.
     """
 
     def __init__(
@@ -140,7 +226,13 @@ class LassoCode(_GaborSparseCode):
         self.random_state = random_state
 
     def check(self) -> None:
-        """InputError unless ``alpha > 0``."""
+        """Check ``alpha`` before coding.
+
+        Raises
+        ------
+        InputError
+            Unless ``alpha`` is a finite number > 0.
+        """
         if (
             isinstance(self.alpha, bool)
             or not isinstance(self.alpha, (int, float, np.number))

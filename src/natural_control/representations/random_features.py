@@ -23,7 +23,19 @@ ACTIVATIONS = ("linear", "relu")
 
 
 class RandomFeatures(OvercompleteCode):
-    """Seeded Gaussian projections of each patch onto ``overcompleteness * side^2`` features."""
+    """Seeded Gaussian projections of each patch onto ``overcompleteness * side^2`` features.
+
+    Parameters
+    ----------
+    overcompleteness : int, default 4
+        Features per pixel, ``K``: a perfect square, ``scale = sqrt(K)``.
+    activation : {"linear", "relu"}, default "linear"
+        Applied to each projection: none, or ``max(0, .)``.
+    code_size : int, default 12
+        Side ``c`` of the code patches of the representation image.
+    random_state : int, default 0
+        Seed of the projections.
+    """
 
     def __init__(
         self, overcompleteness: int = 4, activation: str = "linear", code_size: int = CODE_SIZE, random_state: int = 0
@@ -35,14 +47,33 @@ class RandomFeatures(OvercompleteCode):
 
     @property
     def linear(self) -> bool:
+        """Whether the features are linear in the patch (no ReLU)."""
         return self.activation == "linear"
 
     def check(self) -> None:
+        """Check ``activation`` before coding.
+
+        Raises
+        ------
+        InputError
+            Unless ``activation`` is one of ``"linear"`` and ``"relu"``.
+        """
         if self.activation not in ACTIVATIONS:
             raise InputError(f"unknown activation {self.activation!r}; choose one of {', '.join(ACTIVATIONS)}.")
 
     def projection(self, side: int) -> np.ndarray:
-        """The ``(side^2, K side^2)`` Gaussian projection for ``side x side`` patches."""
+        """The Gaussian projection ``P`` for ``side x side`` patches, memoised.
+
+        Parameters
+        ----------
+        side : int
+            Side of the patches in pixels.
+
+        Returns
+        -------
+        ndarray of shape (side^2, K side^2)
+            Independent ``N(0, 1/side^2)`` entries, drawn from ``random_state`` alone.
+        """
         cache = self.__dict__.setdefault("projections_", {})
         if side not in cache:
             rng = np.random.default_rng(self.random_state)
@@ -51,7 +82,25 @@ class RandomFeatures(OvercompleteCode):
         return cache[side]
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Features of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, K side^2)``."""
+        """Features ``p P`` (or ``max(0, p P)``) of flattened ``side x side`` patches.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side^2)
+            Flat gray patches, one per row.
+        out : ndarray of shape (n, K side^2), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (n, K side^2)
+            One feature vector per patch (``out`` when given).
+
+        Raises
+        ------
+        InputError
+            If ``activation`` is unknown.
+        """
         self.check()
         patches = np.asarray(patches, dtype=np.float64)
         p = self.projection(math.isqrt(patches.shape[1]))

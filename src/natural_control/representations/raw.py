@@ -41,7 +41,15 @@ def imresize_bicubic(image: np.ndarray, scale: int) -> np.ndarray:
 
 
 class Raw(BaseRepresentation):
-    """Gray pixels, upscaled ``upscale`` times per side (``upscale=2`` is the paper's raw x4)."""
+    """Gray pixels, upscaled ``upscale`` times per side (``upscale=2`` is the paper's raw x4).
+
+    Upscaling is bicubic as MATLAB's ``imresize``; the code is linear in the pixels.
+
+    Parameters
+    ----------
+    upscale : int, default 1
+        Upscaling factor per side, the representation's ``scale``.
+    """
 
     linear = True
 
@@ -50,6 +58,7 @@ class Raw(BaseRepresentation):
 
     @property
     def scale(self) -> int:
+        """The representation image's side over the image's: ``upscale``."""
         return self.upscale
 
     @property
@@ -58,19 +67,57 @@ class Raw(BaseRepresentation):
         return CODE_SIZE if self.upscale == 1 else None
 
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The gray image, upscaled as a whole.
+
+        Parameters
+        ----------
+        gray : ndarray of shape (L, L)
+            Gray image.
+        out : ndarray of shape (s L, s L), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (s L, s L)
+            The (upscaled) pixels, ``out`` when given.
+        """
         side = np.shape(gray)[0]
         out = output_array((self.upscale * side, self.upscale * side), out)
         out[...] = gray if self.upscale == 1 else imresize_bicubic(gray, self.upscale)
         return out
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
-        """Each patch on its own (upscaled alone, with MATLAB's edge handling)."""
+        """Each patch on its own (upscaled alone, with MATLAB's edge handling).
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, A, A)
+            Gray state patches.
+
+        Returns
+        -------
+        ndarray of shape (n, (s A)^2)
+            The flat (upscaled) pixels of each patch, float64.
+        """
         up = patches if self.upscale == 1 else imresize_bicubic(patches, self.upscale)
         return np.asarray(up, dtype=np.float64).reshape(len(patches), -1)
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Upscaled ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and
-        the upscaling of each pixel's unit patch."""
+        the upscaling of each pixel's unit patch.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side, side)
+            Gray patches.
+
+        Returns
+        -------
+        inputs : ndarray of shape (n, side^2)
+            The flat patches.
+        matrix : ndarray of shape (side^2, (s side)^2)
+            Row ``j``: the upscaled patch that is 1 at pixel ``j`` and 0 elsewhere.
+        """
         patches = np.asarray(patches, dtype=np.float64)
         side = patches.shape[1]
         return patches.reshape(len(patches), -1), self.transform_patches(np.eye(side * side).reshape(-1, side, side))

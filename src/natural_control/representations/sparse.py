@@ -22,6 +22,20 @@ class SparseCode(OvercompleteCode):
     patch on a dictionary built for the patch's own side. Dictionaries are seeded by
     ``random_state`` alone (one fresh generator per side); ``dictionaries_`` and ``solvers_``
     memoise them per side.
+
+    Parameters
+    ----------
+    overcompleteness : int, default 4
+        Coefficients per pixel, ``K``: a perfect square (4, 16, 64), ``scale = sqrt(K)``.
+    code_size : int, default 12
+        Side ``c`` of the code patches of the representation image.
+    random_state : int, default 0
+        Seed of the Gabor dictionaries (>= 0).
+
+    Raises
+    ------
+    InputError
+        If ``random_state`` is not an integer >= 0.
     """
 
     linear = True
@@ -32,7 +46,18 @@ class SparseCode(OvercompleteCode):
         self.random_state = check_seed(random_state)
 
     def dictionary(self, side: int) -> np.ndarray:
-        """The ``(side^2, overcompleteness * side^2)`` Gabor dictionary for ``side x side`` patches."""
+        """The Gabor dictionary ``W`` for ``side x side`` patches, memoised.
+
+        Parameters
+        ----------
+        side : int
+            Side of the patches in pixels.
+
+        Returns
+        -------
+        ndarray of shape (side^2, K side^2)
+            One Gabor function per column, pixel ``(i, j)`` at row ``i side + j``.
+        """
         cache = self.__dict__.setdefault("dictionaries_", {})
         if side not in cache:
             cache[side] = gabor_dictionary(side, self.overcompleteness * side * side, self.random_state)
@@ -52,7 +77,20 @@ class SparseCode(OvercompleteCode):
         return cache[side]
 
     def encode(self, patches: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Codes of flattened ``side x side`` patches ``(n, side^2)`` -> ``(n, overcompleteness side^2)``."""
+        """Minimum-norm codes ``W^+ p`` of flattened ``side x side`` patches.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side^2)
+            Flat gray patches, one per row.
+        out : ndarray of shape (n, K side^2), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (n, K side^2)
+            One code per patch (``out`` when given).
+        """
         patches = np.asarray(patches, dtype=np.float64)
         solver = self._solver(math.isqrt(patches.shape[1]))
         out = output_array((len(patches), solver.shape[1]), out)
@@ -62,6 +100,19 @@ class SparseCode(OvercompleteCode):
         return out
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Codes of ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and ``W^+`` transposed."""
+        """Codes of ``(n, side, side)`` patches as ``inputs @ matrix``: the flat patches and ``W^+`` transposed.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side, side)
+            Gray patches.
+
+        Returns
+        -------
+        inputs : ndarray of shape (n, side^2)
+            The flat patches.
+        matrix : ndarray of shape (side^2, K side^2)
+            ``W^+`` transposed.
+        """
         patches = np.asarray(patches, dtype=np.float64)
         return patches.reshape(len(patches), -1), self._solver(patches.shape[1])

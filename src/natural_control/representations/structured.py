@@ -37,6 +37,7 @@ from ..infra.errors import InputError
 from .base import code_patches, fit_to_image
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
+"""The forms :func:`design_operator` gives the design matrix in."""
 
 INPUT_WEIGHT = 2.5
 """``auto`` cost model: a byte of the tiles' inputs costs this many bytes of the dense matrix
@@ -50,14 +51,38 @@ to 42) on a 2-core machine."""
 
 
 def check_operator(kind: str) -> None:
-    """InputError unless ``kind`` is one of :data:`OPERATORS`."""
+    """Check that ``kind`` names an operator form.
+
+    Parameters
+    ----------
+    kind : str
+        An operator name.
+
+    Raises
+    ------
+    InputError
+        Unless ``kind`` is one of :data:`OPERATORS`.
+    """
     if kind not in OPERATORS:
         raise InputError(f"unknown operator {kind!r}; choose one of {', '.join(OPERATORS)}.")
 
 
 def supports_structured(representation: Any, extraction: str) -> bool:
     """Whether ``representation`` codes patches linearly (``linear_code``) and, for mosaic,
-    tiles its representation image by codes of ``code_size`` patches."""
+    tiles its representation image by codes of ``code_size`` patches.
+
+    Parameters
+    ----------
+    representation : Representation
+        Any representation.
+    extraction : {"mosaic", "aligned"}
+        How the features are cut.
+
+    Returns
+    -------
+    bool
+        Whether a :class:`StructuredDesign` can be built for it.
+    """
     if not callable(getattr(representation, "linear_code", None)):
         return False
     return extraction == "aligned" or getattr(representation, "code_size", None) is not None
@@ -66,18 +91,30 @@ def supports_structured(representation: Any, extraction: str) -> bool:
 class StructuredDesign(LinearOperator):
     """``Phi`` (n states x (s A)^2 features, float64) as ``matvec``/``rmatvec``.
 
-    ``codes``: per distinct code matrix ``(K, (s c)^2)``, its tile classes as padded arrays:
-    ``inputs (classes, tiles, K)`` (zero rows pad), ``states (classes, tiles, slots)`` (the
-    state each tile serves through each of its class's slots; ``n`` where none) and
-    ``combos (classes, slots)`` (each slot's shift, a flat index into the ``shifts x shifts``
-    grid; ``shifts^2`` where none). ``shifts``: the sorted piece shifts in pixels;
-    ``scale``, ``code``, ``patch``: ``s``, ``c`` and ``A``.
-
     All pieces of ``r`` through a code matrix at once: feature ``(y s + a, x s + b)`` of a
     block or window is sub-pixel phase ``(a, b)`` of its pixel ``(y, x)``, so a piece's
     product is a sum over the ``s^2`` phases of a ``c x c`` correlation, over the pixel grid,
     of the window's phase image with the matrix's. They are done by FFT, on a side ``L``
     long enough that no shift wraps a piece onto the window.
+
+    Parameters
+    ----------
+    codes : list of tuple of (matrix, inputs, states, combos)
+        Per distinct code matrix, ``matrix`` of shape ``(K, (s c)^2)`` and its tile classes as
+        padded arrays: ``inputs (classes, tiles, K)`` (zero rows pad), ``states (classes,
+        tiles, slots)`` (the state each tile serves through each of its class's slots;
+        ``n_states`` where none) and ``combos (classes, slots)`` (each slot's shift, a flat
+        index into the ``shifts x shifts`` grid; ``len(shifts)^2`` where none).
+    shifts : ndarray of int
+        The sorted piece shifts in pixels.
+    scale : int
+        ``s``, the representation's scale.
+    code : int
+        ``c``, the side of a tile (the code patch; ``A`` for aligned extraction).
+    patch : int
+        ``A``, the side of a state patch.
+    n_states : int
+        ``n``, the number of states (rows).
     """
 
     def __init__(
@@ -145,13 +182,25 @@ class StructuredDesign(LinearOperator):
         return phases.reshape(s, s, a, a).transpose(2, 0, 3, 1).ravel()
 
     def dense_cost(self) -> float:
-        """Bytes one dense product streams: the whole float64 design matrix."""
+        """Bytes one dense product streams: the whole float64 design matrix.
+
+        Returns
+        -------
+        float
+            ``8 n (s A)^2``.
+        """
         return 8.0 * self.shape[0] * self.shape[1]
 
     def cost(self) -> float:
         """One structured product in dense-byte equivalents: the tiles' inputs streamed
         (times :data:`INPUT_WEIGHT`), the code matrices' spectra (times :data:`SPECTRUM_WEIGHT`)
-        and :data:`OVERHEAD_BYTES`."""
+        and :data:`OVERHEAD_BYTES`.
+
+        Returns
+        -------
+        float
+            The cost, compared with :meth:`dense_cost` by ``operator="auto"``.
+        """
         return OVERHEAD_BYTES + sum(
             INPUT_WEIGHT * inputs.nbytes + SPECTRUM_WEIGHT * spectrum.nbytes for spectrum, inputs, _, _ in self.codes
         )

@@ -17,6 +17,11 @@ class Whitened(BaseRepresentation):
     aligned code of ``A x A`` state patches. A state's patch is one of those cells, so the
     aligned code is one fixed map of the image, defined at every state count, also at fewer
     than ``A^2 + 1`` states. ``mean_`` and ``whitening_`` hold the last fit.
+
+    Parameters
+    ----------
+    code_size : int, default 12
+        Side ``c`` of the code patches the representation image is whitened on.
     """
 
     scale = 1
@@ -72,6 +77,27 @@ class Whitened(BaseRepresentation):
         return flat
 
     def transform_image(self, gray: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Whiten every code patch on the statistics of the image's own code patches, in place.
+
+        Parameters
+        ----------
+        gray : ndarray of shape (L, L)
+            Gray image, cropped to a multiple of ``code_size`` first.
+        out : ndarray of shape (L, L), optional
+            Array to write into.
+
+        Returns
+        -------
+        ndarray of shape (L, L)
+            The representation image (``out`` when given); it also leaves ``mean_`` and
+            ``whitening_`` fitted on the code patches.
+
+        Raises
+        ------
+        InputError
+            If the image is not square or smaller than one code patch, or its code patches'
+            covariance is singular.
+        """
         gray = crop_to_codes(gray, self.code_size)
         out = output_array(gray.shape, out)
         patches = code_patches(gray, self.code_size)
@@ -80,10 +106,44 @@ class Whitened(BaseRepresentation):
         return out
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
-        """Codes of ``(n, A, A)`` patches with the whitening of the last :meth:`fit_cells`."""
+        """Codes of ``(n, A, A)`` patches with the whitening of the last :meth:`fit_cells`.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, A, A)
+            Gray state patches of the image the whitening was fitted on.
+
+        Returns
+        -------
+        ndarray of shape (n, A^2)
+            The whitened patches, one per row.
+
+        Raises
+        ------
+        InputError
+            If the whitening was not last fitted on ``A x A`` patches.
+        """
         return (self._fitted_for(patches) - self.mean_) @ self.whitening_
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Codes of ``(n, side, side)`` patches as ``inputs @ matrix`` with the whitening of the
-        last :meth:`fit_cells`: the centred flat patches and ``whitening_``."""
+        last :meth:`fit_cells`: the centred flat patches and ``whitening_``.
+
+        Parameters
+        ----------
+        patches : ndarray of shape (n, side, side)
+            Gray patches.
+
+        Returns
+        -------
+        inputs : ndarray of shape (n, side^2)
+            The flat patches minus ``mean_``.
+        matrix : ndarray of shape (side^2, side^2)
+            ``whitening_``.
+
+        Raises
+        ------
+        InputError
+            If the whitening was not last fitted on ``side x side`` patches.
+        """
         return self._fitted_for(patches) - self.mean_, self.whitening_
