@@ -1,6 +1,6 @@
 """MkDocs hook: pages whose tables come from the package and from a run's files, never typed.
 
-A page marks a place with ``<!-- generated: NAME -->``; NAME is one of :data:`MAKERS`.
+A page marks a place with ``<!-- generated: NAME -->``; NAME is one of ``MAKERS``.
 """
 
 from __future__ import annotations

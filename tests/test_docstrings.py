@@ -77,7 +77,7 @@ def problems(qualified: str, value) -> list[str]:
     if not doc:
         return ["no docstring"]
     found = sections(doc)
-    out = []
+    out = [f"Sphinx role {role} (MkDocs prints it as text)" for role in re.findall(r":[a-z]+:`", doc)]
     if inspect.isclass(value):
         if "__init__" not in vars(value) and not dataclasses.is_dataclass(value):
             return []
@@ -125,7 +125,7 @@ def test_the_checker_sees_a_missing_parameter_return_and_raise():
         return width * height
 
     def documented(width: int, *, height: int = 1) -> int:
-        """Area.
+        """Area, the ``width`` times the ``height``.
 
         Parameters
         ----------
@@ -151,3 +151,5 @@ def test_the_checker_sees_a_missing_parameter_return_and_raise():
         "parameters not documented: width, height",
     ]
     assert problems("documented", documented) == []
+    documented.__doc__ = documented.__doc__.replace("``width``", ":data:`width`")
+    assert problems("documented", documented) == ["Sphinx role :data:` (MkDocs prints it as text)"]

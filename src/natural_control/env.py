@@ -15,7 +15,7 @@ Leaving D. A move that takes the tracker outside ``D`` ends the episode (``termi
 ``info["left_D"] = True``, ``info["state"]`` the off-grid ``(a, b)`` and the observation of the
 last state inside D. Nothing more is charged (unless ``leave_cost`` is set), which is what the
 model's policy evaluation does: under ``reference`` semantics a successor outside D contributes
-nothing, so the expected return of any policy is minus :func:`~natural_control.model.solvers.evaluate_policy`.
+nothing, so the expected return of any policy is minus ``natural_control.model.solvers.evaluate_policy``.
 Under ``constrained`` semantics leaving D is a violation (the model's value is inf); the episode
 ends the same way and ``info["action_mask"]`` says which controls cannot leave D.
 Because rewards are costs, ending early is attractive to a learning agent: give ``leave_cost``
@@ -54,7 +54,7 @@ class TrackingEnv(gym.Env):
     """The tracking task driven one period at a time (see the module docstring).
 
     ``images``: an image source spec; ``representation``: a name from
-    :data:`natural_control.representations.REPRESENTATIONS` or ``"pixels"``; ``patch``: the
+    ``natural_control.representations.REPRESENTATIONS`` or ``"pixels"``; ``patch``: the
     state patch side ``A``; ``code_seed``: the seed of random codes (the Gabor dictionary).
     """
 

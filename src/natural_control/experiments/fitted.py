@@ -35,7 +35,7 @@ def check_units(
     extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
 ) -> None:
     """Every setting of a fitted-VI experiment, then each unit ``(image source, representation,
-    states)``: its states against the source and the code (:func:`check_states`: count,
+    states)``: its states against the source and the code (``check_states``: count,
     Proposition 1, an aligned code's image statistics) and the memory and disk its design matrix,
     fit, value tables and ``extra_bytes(states, features)`` need; all before the first unit starts.
     ``work`` names what a refusal refuses."""

@@ -114,7 +114,7 @@ def build_representation(name: str, settings: dict):
 
 
 def svd_bytes(states: int, features: int) -> int:
-    """Memory of :func:`rank_profile`'s thin SVD: a copy of the matrix, its factors and LAPACK's work."""
+    """Memory of ``rank_profile``'s thin SVD: a copy of the matrix, its factors and LAPACK's work."""
     k = min(states, features)
     return 8 * (states * features + states * k + k * features + 5 * k * k)
 
@@ -148,7 +148,7 @@ def units(settings: dict) -> list[dict]:
 
 
 def rank_profile(phi: np.ndarray, targets: np.ndarray) -> dict:
-    """Rank (NumPy's rule), condition number, ranks at :data:`OTHER_RTOLS` and the residual floor
+    """Rank (NumPy's rule), condition number, ranks at ``OTHER_RTOLS`` and the residual floor
     of ``targets`` (their least relative residual within that rank), from one SVD of ``phi``."""
     u, s, _ = scipy.linalg.svd(phi, full_matrices=False, check_finite=False)
     tolerance = max(phi.shape) * np.finfo(np.float64).eps * s[0]

@@ -151,14 +151,14 @@ def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None)
     path : Path
         The checkpoint file, ``.NAME.checkpoint.jsonl``.
     settings : dict
-        This run's settings, which the checkpoint's first line must match (see :func:`stamp`).
+        This run's settings, which the checkpoint's first line must match (see ``stamp``).
     started : set of str, optional
         When given, the keys of the units the earlier run started are added to it.
 
     Returns
     -------
     dict of str to list of dict
-        Unit key (see :func:`unit_key`) to that unit's rows; empty when there is no checkpoint, or it
+        Unit key (see ``unit_key``) to that unit's rows; empty when there is no checkpoint, or it
         is of other settings or another version.
     """
     try:
@@ -210,7 +210,7 @@ def run_experiment(
     scale : {"quick", "paper"}, default "quick"
         The scale of the settings.
     overrides : dict of str to Any, optional
-        Settings that replace the scale's (see :func:`resolve_settings`).
+        Settings that replace the scale's (see ``resolve_settings``).
     progress : bool, default True
         Whether to show progress.
     executor : SerialExecutor or DaskExecutor, optional
@@ -289,11 +289,11 @@ def run_units(
     module : ModuleType
         The experiment module.
     out_dir : Path
-        The output folder, already checked (see :func:`check_outputs`).
+        The output folder, already checked (see ``check_outputs``).
     scale : str
         The scale the settings come from, recorded in the manifest.
     settings : dict
-        The resolved settings (see :func:`resolve_settings`).
+        The resolved settings (see ``resolve_settings``).
     progress : bool
         Whether to show progress.
     executor : SerialExecutor or DaskExecutor, optional

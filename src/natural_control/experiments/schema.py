@@ -1,14 +1,14 @@
 """Experiment settings as a declared schema (as scikit-learn's ``_parameter_constraints``).
 
-Each experiment declares ``SCHEMA``: one :class:`Setting` per name, with its kind (type and
+Each experiment declares ``SCHEMA``: one ``Setting`` per name, with its kind (type and
 allowed range or choices), its help text, and its quick and paper values. Everything else is
-derived from it: the plain ``SETTINGS`` per scale (:func:`scales`), reading and checking an
-override (:meth:`Setting.read`, from a command-line string or a Python value), the options of
+derived from it: the plain ``SETTINGS`` per scale (``scales``), reading and checking an
+override (``Setting.read``, from a command-line string or a Python value), the options of
 ``run NAME`` and their help, the report's "what quick leaves out" and the catalog. Checks that
 join several settings stay in the experiment's ``validate``.
 
 A setting has one meaning everywhere: those shared by several experiments are defined once
-below and given each experiment's values with :meth:`Setting.at`.
+below and given each experiment's values with ``Setting.at``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ class Kind:
     """What it holds, in the words of an error message ('an integer >= 1')."""
 
     def parse(self, text: str) -> Any:
-        """The value a command-line string stands for, before :meth:`accepts` checks it.
+        """The value a command-line string stands for, before ``accepts`` checks it.
 
         Parameters
         ----------
@@ -60,7 +60,7 @@ class Kind:
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -132,7 +132,7 @@ class Integer(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -197,7 +197,7 @@ class Number(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -248,7 +248,7 @@ class Choice(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -295,7 +295,7 @@ class Text(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -342,7 +342,7 @@ class State(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -368,7 +368,7 @@ class ListOf(Kind):
     sep : str, default ","
         What separates the values on the command line.
     unique : bool, default True
-        Whether a value given twice is refused (see :meth:`repeated`).
+        Whether a value given twice is refused (see ``repeated``).
     """
 
     item: Kind
@@ -406,7 +406,7 @@ class ListOf(Kind):
         Parameters
         ----------
         value : Any
-            A Python value, or one :meth:`parse` gave.
+            A Python value, or one ``parse`` gave.
 
         Returns
         -------
@@ -448,7 +448,7 @@ class Setting:
     quick : Any, default None
         Its value at quick scale.
     paper : Any, default SAME
-        Its value at paper scale. Values are given with :meth:`at`, which turns ``SAME`` into the
+        Its value at paper scale. Values are given with ``at``, which turns ``SAME`` into the
         quick value.
     """
 
@@ -485,14 +485,14 @@ class Setting:
         Returns
         -------
         Setting
-            A copy whose kind is a :class:`ListOf` this setting's kind.
+            A copy whose kind is a ``ListOf`` this setting's kind.
         """
         return replace(self, kind=ListOf(self.kind), help=help or self.help)
 
     def read(self, key: str, value: Any) -> Any:
         """``value`` (a command-line string or a Python value) checked against the kind.
 
-        A string is parsed first, unless the kind is :class:`Text` or :class:`Choice`.
+        A string is parsed first, unless the kind is ``Text`` or ``Choice``.
 
         Parameters
         ----------

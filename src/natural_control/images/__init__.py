@@ -5,11 +5,11 @@ A source is named by one string (the CLI's ``--images SRC``):
 - a path to an image file (PNG, JPEG, TIFF, PPM/PGM, 8 or 16 bit; gray, RGB, RGBA, palette)
   or to a folder of them (taken in name order);
 - ``builtin`` (natural photographs bundled with scikit-image and scikit-learn, pooled) or
-  ``builtin:NAME`` for one of them (see :data:`BUILTIN_IMAGES`);
+  ``builtin:NAME`` for one of them (see ``BUILTIN_IMAGES``);
 - ``dead-leaves:SIDE[:SEED]``, a synthetic image from the dead-leaves occlusion model.
 
 Every image is converted to gray and cropped to its top-left ``L x L`` square. The usable part
-for states is further cropped to a multiple of the code-patch side :data:`CODE_SIZE`, so that
+for states is further cropped to a multiple of the code-patch side ``CODE_SIZE``, so that
 every representation sees the same pixels for the same state.
 
 State layout. A source holding ONE image uses SPEC's layout exactly: with ``n`` states and

@@ -19,7 +19,7 @@ CODE_SIZE = 12
 class GrayImage:
     """One gray image: ``pixels`` is float64 ``L x L`` in [0, 1] (top-left square).
 
-    Made from pixels at hand (:meth:`from_array`) or from a recipe (:meth:`drawn`): a generated
+    Made from pixels at hand (``from_array``) or from a recipe (``drawn``): a generated
     image's size is known before it is drawn, so what a request needs can be checked first, and
     it is drawn on first use of ``pixels``.
 
@@ -52,14 +52,14 @@ class GrayImage:
 
     @classmethod
     def from_array(cls, name: str, array: np.ndarray) -> GrayImage:
-        """Gray conversion (:func:`to_gray`) and top-left square crop of a pixel array.
+        """Gray conversion (``to_gray``) and top-left square crop of a pixel array.
 
         Parameters
         ----------
         name : str
             The image's name in messages.
         array : ndarray of shape (H, W) or (H, W, channels)
-            Pixels as stored (see :func:`to_gray` for the types and channels taken).
+            Pixels as stored (see ``to_gray`` for the types and channels taken).
 
         Returns
         -------
@@ -119,7 +119,7 @@ class GrayImage:
 
     @property
     def usable_side(self) -> int:
-        """Side cropped to a multiple of :data:`CODE_SIZE` (what every representation sees)."""
+        """Side cropped to a multiple of ``CODE_SIZE`` (what every representation sees)."""
         return self.side - self.side % CODE_SIZE
 
     def grid(self, patch: int) -> int:
@@ -297,7 +297,7 @@ class ImageSource:
         Parameters
         ----------
         cells : ndarray of shape (n, 3)
-            ``(image_index, row, col)`` rows, as :meth:`cells` gives them.
+            ``(image_index, row, col)`` rows, as ``cells`` gives them.
         patch : int
             Side ``A`` of a state patch in pixels.
 
@@ -314,7 +314,7 @@ class ImageSource:
         return out
 
     def state_cells(self, n_states: int, patch: int) -> np.ndarray:
-        """:meth:`cells` of the first ``n_states`` states, checked against Proposition 1.
+        """``cells`` of the first ``n_states`` states, checked against Proposition 1.
 
         Parameters
         ----------
@@ -331,7 +331,7 @@ class ImageSource:
         Raises
         ------
         InputError
-            As :meth:`cells` and :meth:`check_distinct` do.
+            As ``cells`` and ``check_distinct`` do.
         """
         cells = self.cells(n_states, patch)
         self.check_distinct(cells, patch)

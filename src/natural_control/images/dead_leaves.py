@@ -39,7 +39,7 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     Parameters
     ----------
     side : int
-        Side of the image in pixels, at least :data:`CODE_SIZE`.
+        Side of the image in pixels, at least ``CODE_SIZE``.
     seed : int, default 0
         Seed of the generator (>= 0); the same seed gives the same image.
     r_min : float, default 1.0
@@ -55,8 +55,8 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     Raises
     ------
     InputError
-        If ``side`` is not an integer >= :data:`CODE_SIZE`, ``seed`` is not an integer >= 0,
-        or drawing needs more memory than is free (see :func:`dead_leaves_bytes`).
+        If ``side`` is not an integer >= ``CODE_SIZE``, ``seed`` is not an integer >= 0,
+        or drawing needs more memory than is free (see ``dead_leaves_bytes``).
     """
     check_integer("the dead-leaves side", side, CODE_SIZE)
     Needs(dead_leaves_bytes(side)).check(f"a {side} x {side} dead-leaves image")
@@ -105,7 +105,7 @@ def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray,
 
 
 def _cover_one(front: np.ndarray, centre: np.ndarray, radius: float, h: int, index: int) -> None:
-    """:func:`_cover` for one leaf, its box cut to the image first (the same pixels, tested alike)."""
+    """``_cover`` for one leaf, its box cut to the image first (the same pixels, tested alike)."""
     side = front.shape[0]
     y0, x0 = np.floor(centre).astype(np.int64)
     ys = np.arange(max(y0 - h, 0), min(y0 + h + 2, side))

@@ -1,6 +1,6 @@
 """Image files to pixel arrays: Pillow for most formats, tifffile for TIFF, and our own reader
 for 16-bit binary PGM/PPM (Pillow reads those at 8-bit precision). Every read is first held
-against a pixel limit (:func:`max_pixels`)."""
+against a pixel limit (``max_pixels``)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ DEFAULT_MAX_PIXELS = 89_478_485
 
 
 def max_pixels() -> int:
-    """The most pixels an image file may have: ``$NATURAL_CONTROL_MAX_PIXELS``, else :data:`DEFAULT_MAX_PIXELS`.
+    """The most pixels an image file may have: ``$NATURAL_CONTROL_MAX_PIXELS``, else ``DEFAULT_MAX_PIXELS``.
 
     Returns
     -------
@@ -80,7 +80,7 @@ def max_pixels() -> int:
 
 
 def check_pixels(path: Path, height: int, width: int) -> None:
-    """Refuse an image file before it is decoded if it has more pixels than :func:`max_pixels`.
+    """Refuse an image file before it is decoded if it has more pixels than ``max_pixels``.
 
     Parameters
     ----------
@@ -119,7 +119,7 @@ def read_image(path: str | Path) -> np.ndarray:
     Raises
     ------
     InputError
-        If the file has more pixels than :func:`max_pixels` (or than Pillow opens), is not
+        If the file has more pixels than ``max_pixels`` (or than Pillow opens), is not
         an image, or cannot be read (truncated or corrupt).
     """
     path = Path(path)

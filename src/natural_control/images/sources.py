@@ -1,5 +1,5 @@
 """Source specs (``--images SRC``): a file or folder, ``builtin[:NAME]`` or
-``dead-leaves:SIDE[:SEED]``, to an :class:`~natural_control.images.bank.ImageSource`."""
+``dead-leaves:SIDE[:SEED]``, to an ``natural_control.images.bank.ImageSource``."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ def _exists(spec: str) -> bool:
 
 
 def load_source(spec: str) -> ImageSource:
-    """The :class:`ImageSource` a spec string names (see the package docstring).
+    """The ``ImageSource`` a spec string names (see the package docstring).
 
     Builtin and dead-leaves sources are built once per process and shared; a dead-leaves
     image is drawn on first use of its pixels.
@@ -125,8 +125,8 @@ def load_source(spec: str) -> ImageSource:
     Raises
     ------
     InputError
-        If ``spec`` names no source (see :func:`check_source`), a folder holds no image
-        files, or an image cannot be read (see :func:`read_image`).
+        If ``spec`` names no source (see ``check_source``), a folder holds no image
+        files, or an image cannot be read (see ``read_image``).
     """
     check_source(spec)
     if spec == "builtin" or spec.startswith(("builtin:", "dead-leaves:")):

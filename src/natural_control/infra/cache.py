@@ -75,7 +75,7 @@ class Cache:
         return self.root / f"{key}.npy"
 
     def array_path(self, parts: dict[str, Any], shape: tuple[int, ...], dtype: np.dtype) -> Path:
-        """Where :meth:`get_or_build` keeps the array for ``parts`` of this shape and dtype."""
+        """Where ``get_or_build`` keeps the array for ``parts`` of this shape and dtype."""
         return self.path(self.key({**parts, "shape": list(shape), "dtype": np.dtype(dtype).str}))
 
     def prepare(self) -> None:
@@ -91,7 +91,7 @@ class Cache:
         """The cached array (read-only memory map) if present and intact, else None.
 
         A corrupt file is removed, and an entry that is not a regular file left alone, with a
-        :class:`CorruptCacheWarning`.
+        ``CorruptCacheWarning``.
         """
         path = self.path(key)
         kind = file_kind(path)

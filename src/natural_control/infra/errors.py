@@ -1,7 +1,7 @@
 """The one exception type for bad user input, and the checks that raise it.
 
 The CLI prints an InputError's message and exits 2. Every message that echoes a value the user
-gave shows it through :func:`echo`, so NumPy scalars read as plain numbers and a huge value is cut.
+gave shows it through ``echo``, so NumPy scalars read as plain numbers and a huge value is cut.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ class InputError(ValueError):
 
 def echo(value: Any) -> str:
     """``value`` as a message shows it: strings quoted, NumPy scalars as Python ones, at most
-    :data:`ECHO_LIMIT` characters (a longer one is cut and its length given)."""
+    ``ECHO_LIMIT`` characters (a longer one is cut and its length given)."""
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, int) and value.bit_length() > 4 * ECHO_LIMIT:  # str() of a huge int is slow or refused

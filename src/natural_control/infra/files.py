@@ -2,7 +2,7 @@
 PID (so a later run can sweep what a killed one left), disk space is reserved before data is
 written, and an exclusive lock keeps two runs from sharing one output.
 
-Every temporary file of the package is named by :func:`temporary_path`:
+Every temporary file of the package is named by ``temporary_path``:
 ``.NAME.natural-control-PID-RANDOM.tmp`` beside the file ``NAME`` it will become.
 """
 

@@ -261,7 +261,7 @@ def _variable(name: str) -> int | None:
 def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) -> dict[str, int]:
     """Threads per threadpoolctl API (``blas``, ``openmp``) for the CPUs this process may use.
 
-    Each API gets the CPUs of :func:`cpu_budget`, or the ``current`` count where that is fewer
+    Each API gets the CPUs of ``cpu_budget``, or the ``current`` count where that is fewer
     (a limit the caller set already stays), unless the user set a BLAS library's variable or
     ``OMP_NUM_THREADS``, which win (OpenBLAS alone would cap them at the CPUs of the affinity mask).
 
@@ -284,7 +284,7 @@ def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) 
 
 
 def limit_blas_threads() -> Any:
-    """A threadpoolctl context with :func:`blas_threads` for NumPy's and SciPy's libraries.
+    """A threadpoolctl context with ``blas_threads`` for NumPy's and SciPy's libraries.
 
     The libraries are loaded first, since threadpoolctl limits only those already loaded; the
     threads each uses now are passed as ``current``.

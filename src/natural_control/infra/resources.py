@@ -1,5 +1,5 @@
 """Memory and disk a request needs, estimated from its sizes before any work, against what this
-process may use (:func:`~natural_control.infra.limits.memory_budget`: the host's free memory, a
+process may use (``natural_control.infra.limits.memory_budget``: the host's free memory, a
 cgroup's limit, ``ulimit``). The estimates aim at the measured peaks (within a few tens of
 percent), so that a request that fits runs and one that cannot is refused in one line instead
 of failing midway.
@@ -144,7 +144,7 @@ class Needs:
     def check(self, what: str) -> None:
         """Refuse the request if memory or a disk falls short.
 
-        Inside :func:`estimating` the request is recorded instead, and inside :func:`forced`
+        Inside ``estimating`` the request is recorded instead, and inside ``forced``
         nothing is checked. Disk needs are summed per file system (the nearest existing folder's
         device) before they are compared with its free space.
 
@@ -190,7 +190,7 @@ def describe(limit: Limit) -> str:
     Parameters
     ----------
     limit : Limit
-        The budget, as :func:`~natural_control.infra.limits.memory_budget` gives it.
+        The budget, as ``natural_control.infra.limits.memory_budget`` gives it.
 
     Returns
     -------

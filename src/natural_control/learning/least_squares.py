@@ -9,7 +9,7 @@ The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n 
 by Cholesky when it is well conditioned (the fast path at paper scale), else by a
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 
-The Gram product and the Cholesky factorisation are tiled (:mod:`natural_control.learning.tiled`).
+The Gram product and the Cholesky factorisation are tiled (``natural_control.learning.tiled``).
 """
 
 from __future__ import annotations
@@ -316,7 +316,7 @@ def check_solver(kind: str) -> None:
     Raises
     ------
     InputError
-        Unless ``kind`` is one of :data:`SOLVER_KINDS`.
+        Unless ``kind`` is one of ``SOLVER_KINDS``.
     """
     if kind not in SOLVER_KINDS:
         raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
@@ -340,7 +340,7 @@ def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 5
     Returns
     -------
     LeastSquaresSolver
-        A :class:`LsqrSolver` or a :class:`DirectSolver`.
+        A ``LsqrSolver`` or a ``DirectSolver``.
 
     Raises
     ------

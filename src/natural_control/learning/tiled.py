@@ -4,7 +4,7 @@ a blocked Cholesky factorisation, and products with float32 matrices accumulated
 We own the tiling rather than calling ``dsyrk``/``dpotrf`` on the whole matrix: OpenBLAS's
 threaded ``syrk`` (which its ``potrf`` calls) segfaults at orders above about 20000 (0.3.30 and
 0.3.31, the wheels numpy 2.4 and scipy 1.17 ship), and the paper's run has order 21675. Here
-every symmetric level-3 call has order at most :data:`TILE`; the bulk of the work is ``gemm``,
+every symmetric level-3 call has order at most ``TILE``; the bulk of the work is ``gemm``,
 threaded and safe.
 """
 
@@ -46,7 +46,7 @@ def all_finite(M: np.ndarray) -> bool:
 
 def gram(A: np.ndarray) -> np.ndarray:
     """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
-    :data:`TILE` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
+    ``TILE`` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
     float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
     stays zero."""
     p, q = A.shape
@@ -66,7 +66,7 @@ def gram(A: np.ndarray) -> np.ndarray:
 
 def cholesky(S: np.ndarray) -> tuple[np.ndarray, int]:
     """Upper Cholesky factor of the symmetric matrix whose upper triangle is ``S`` (left
-    intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order :data:`TILE`,
+    intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order ``TILE``,
     ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
     with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
     Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read."""

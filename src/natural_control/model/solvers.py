@@ -89,7 +89,7 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     Parameters
     ----------
     task : TrackingTask
-        The task; its boundary mode sets the leaving-D rules (see :meth:`TrackingTask.expected_next`).
+        The task; its boundary mode sets the leaving-D rules (see ``TrackingTask.expected_next``).
     horizon : int
         Number of periods ``N`` >= 1.
 
@@ -102,7 +102,7 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     ------
     InputError
         If ``horizon`` is not an integer >= 1, or the value tables need more memory than is free
-        (outside :func:`~natural_control.infra.resources.forced`).
+        (outside ``natural_control.infra.resources.forced``).
     """
     validate_horizon(horizon)
     Needs(value_tables(task.n_states, horizon)).check(
@@ -134,7 +134,7 @@ def greedy_scores(task: TrackingTask) -> np.ndarray:
 
 
 def greedy_controls(task: TrackingTask) -> np.ndarray:
-    """The greedy policy: at every state, the control that minimises :func:`greedy_scores`.
+    """The greedy policy: at every state, the control that minimises ``greedy_scores``.
 
     Reference semantics ignore D altogether; constrained mode chooses among allowed controls.
 
@@ -201,7 +201,7 @@ def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndar
     task : TrackingTask
         The task.
     policy : Policy
-        The controls, in any form :func:`policy_table` accepts.
+        The controls, in any form ``policy_table`` accepts.
     horizon : int
         Number of periods ``N`` >= 1.
 

@@ -95,7 +95,7 @@ def radius_for_states(n_states: int) -> int:
 
 
 def validate_parameters(radius: int, p: float, boundary: str = "reference") -> None:
-    """Check the parameters of a :class:`TrackingTask`.
+    """Check the parameters of a ``TrackingTask``.
 
     Parameters
     ----------
@@ -132,12 +132,12 @@ class TrackingTask:
     p : float
         Chain parameter in [0, 1]: the probability that target move r is followed by r again.
     boundary : {"reference", "constrained"}, default "reference"
-        What a successor that leaves ``D`` does (see :meth:`expected_next`).
+        What a successor that leaves ``D`` does (see ``expected_next``).
 
     Raises
     ------
     InputError
-        On construction, if a parameter is invalid (see :func:`validate_parameters`).
+        On construction, if a parameter is invalid (see ``validate_parameters``).
     """
 
     radius: int
@@ -221,7 +221,7 @@ class TrackingTask:
         return ~self.leaves.any(axis=2)
 
     def index(self, a: tuple[int, int], b: tuple[int, int]) -> int:
-        """Index of the state ``(a, b)``, the inverse of :meth:`state`.
+        """Index of the state ``(a, b)``, the inverse of ``state``.
 
         Parameters
         ----------
@@ -233,7 +233,7 @@ class TrackingTask:
         Returns
         -------
         int
-            ``3 * position + move``: the position's index in :attr:`positions`, the move's in ``MOVES``.
+            ``3 * position + move``: the position's index in ``positions``, the move's in ``MOVES``.
 
         Raises
         ------
@@ -251,7 +251,7 @@ class TrackingTask:
         return int(((ax + self.radius) * self.side + (ay + self.radius)) * 3 + int(matches[0]))
 
     def state(self, index: int) -> tuple[tuple[int, int], tuple[int, int]]:
-        """The ``(a, b)`` pair of a state index, the inverse of :meth:`index`.
+        """The ``(a, b)`` pair of a state index, the inverse of ``index``.
 
         Parameters
         ----------

@@ -138,7 +138,7 @@ def write_index(
     seconds: float = math.nan,
 ) -> Path:
     """Write ``out_dir/index.html`` for the given experiment manifests (a failed experiment's from
-    :func:`~natural_control.experiments.runner.failed_manifest`); ``paper_settings`` (per experiment)
+    ``natural_control.experiments.runner.failed_manifest``); ``paper_settings`` (per experiment)
     show what a reduced run leaves out. Returns the page's path."""
     out_dir = Path(out_dir)
     manifests = sorted(manifests, key=paper_order)

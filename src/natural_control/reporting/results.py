@@ -1,6 +1,6 @@
 """Writing results: atomic CSV, PNG and JSON manifest files.
 
-Every file is written by :func:`natural_control.infra.files.atomic_write` to a temporary name in
+Every file is written by ``natural_control.infra.files.atomic_write`` to a temporary name in
 its own folder and moved into place, so an interrupted run never leaves a half-written file
 under the final name.
 """
@@ -59,7 +59,7 @@ def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], column
 
 
 def write_columns(path: str | os.PathLike, columns: Mapping[str, Sequence[Any]]) -> None:
-    """Write equal-length ``columns`` (name -> values): the bytes :func:`write_csv` writes for
+    """Write equal-length ``columns`` (name -> values): the bytes ``write_csv`` writes for
     the same rows, without a dict per row."""
     cells = [map(format_value, values) for values in columns.values()]
 

@@ -7,7 +7,7 @@ Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``; a code
 with image statistics, such as the whitened one, takes them from every ``A x A`` cell of the image).
-Your own representation: any object following :class:`Representation`, e.g.::
+Your own representation: any object following ``Representation``, e.g.::
 
     import numpy as np
     from natural_control.representations import design_matrix
@@ -91,7 +91,7 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
     },
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
-"""The registered representation names, which :func:`get_representation` takes."""
+"""The registered representation names, which ``get_representation`` takes."""
 EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
 """How a state's features are cut: from the representation image, or by coding its own patch."""
 
@@ -109,7 +109,7 @@ def check_representation(name: str) -> None:
     Raises
     ------
     InputError
-        Unless ``name`` is one of :data:`REPRESENTATIONS`.
+        Unless ``name`` is one of ``REPRESENTATIONS``.
     """
     if not isinstance(name, str) or name not in _REGISTRY:
         raise InputError(f"unknown representation {echo(name)}; choose one of {', '.join(REPRESENTATIONS)}.")
@@ -126,7 +126,7 @@ def check_extraction(extraction: str) -> None:
     Raises
     ------
     InputError
-        Unless ``extraction`` is one of :data:`EXTRACTIONS`.
+        Unless ``extraction`` is one of ``EXTRACTIONS``.
     """
     if not isinstance(extraction, str) or extraction not in EXTRACTIONS:
         raise InputError(f"unknown extraction {echo(extraction)}; choose one of {', '.join(EXTRACTIONS)}.")
@@ -138,7 +138,7 @@ def check_dtype(dtype: Any) -> np.dtype:
     Parameters
     ----------
     dtype : dtype-like
-        Anything :class:`numpy.dtype` takes, such as ``"float32"`` or ``np.float64``.
+        Anything ``numpy.dtype`` takes, such as ``"float32"`` or ``np.float64``.
 
     Returns
     -------
@@ -165,7 +165,7 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
     Parameters
     ----------
     name : str
-        One of :data:`REPRESENTATIONS`.
+        One of ``REPRESENTATIONS``.
     **params : Any
         Constructor arguments other than those the name fixes (such as ``overcompleteness``
         for ``sparse-x4``). ``random_state`` is accepted, checked and ignored by
@@ -204,7 +204,7 @@ def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
     Parameters
     ----------
     name : str
-        One of :data:`REPRESENTATIONS`.
+        One of ``REPRESENTATIONS``.
     seed : int
         The ``random_state``.
     **params : Any
@@ -305,7 +305,7 @@ def design_needs(
     cache: Cache | None = None,
     allocate: bool = True,
 ) -> Needs:
-    """Memory and disk that :func:`design_matrix` needs, found before any image is drawn.
+    """Memory and disk that ``design_matrix`` needs, found before any image is drawn.
 
     The estimate counts the matrix (``allocate``: in memory), the patch check, and per image
     used the representation image (in ``cache``, else in memory) and the larger of the
@@ -442,15 +442,15 @@ def design_matrix(
     """Features of the first ``n_states`` states, one row per state in state order.
 
     Checks Proposition 1 (distinct, non-flat patches) on the states used, and the memory and
-    disk it needs (:func:`design_needs`) before computing anything.
+    disk it needs (``design_needs``) before computing anything.
 
     Parameters
     ----------
     source : str or ImageSource
-        A spec string (see :func:`natural_control.images.load_source`) or an ImageSource.
+        A spec string (see ``natural_control.images.load_source``) or an ImageSource.
     representation : str or Representation
-        A registered name (:data:`REPRESENTATIONS`) or an object following
-        :class:`Representation`.
+        A registered name (``REPRESENTATIONS``) or an object following
+        ``Representation``.
     n_states : int
         Number of states (the first ``n_states`` in state order).
     patch : int, default 19
@@ -499,14 +499,14 @@ def design_operator(
     """The design matrix, dense or as a structured operator, for LSQR.
 
     ``operator="dense"``: the float64 design matrix; ``"structured"``: its
-    :class:`StructuredDesign` (for representations with ``linear_code``; no representation
+    ``StructuredDesign`` (for representations with ``linear_code``; no representation
     image is built); ``"auto"``: the structured one where supported and its cost model says it
     is faster, else the dense one.
 
     Parameters
     ----------
     source : str or ImageSource
-        A spec string or an ImageSource, as in :func:`design_matrix`.
+        A spec string or an ImageSource, as in ``design_matrix``.
     representation : str or Representation
         A registered name or a representation object.
     n_states : int
@@ -514,13 +514,13 @@ def design_operator(
     patch : int, default 19
         Side ``A`` of a state patch in pixels.
     extraction : {"mosaic", "aligned"}, default "mosaic"
-        How the features are cut, as in :func:`design_matrix`.
+        How the features are cut, as in ``design_matrix``.
     seed : int, default 0
         The ``random_state`` of a representation given by name.
     operator : {"dense", "structured", "auto"}, default "auto"
         Which form to return.
     cache : Cache or None, optional
-        Disk cache of representation images for the dense form, as in :func:`design_matrix`.
+        Disk cache of representation images for the dense form, as in ``design_matrix``.
 
     Returns
     -------
@@ -531,7 +531,7 @@ def design_operator(
     ------
     InputError
         If ``operator`` is unknown, ``"structured"`` is asked of a representation that has
-        no structured form, or as :func:`design_matrix`.
+        no structured form, or as ``design_matrix``.
     """
     check_operator(operator)
     src, rep = _resolve_inputs(source, representation, extraction, seed)

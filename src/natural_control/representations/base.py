@@ -72,7 +72,7 @@ class BaseRepresentation:
     """Constructor arguments are stored as given; ``get_params`` lists them (scikit-learn style).
 
     The built-in representations derive from it; a representation of your own need not (see
-    :class:`Representation`).
+    ``Representation``).
     """
 
     scale: int
@@ -118,7 +118,7 @@ class OvercompleteCode(BaseRepresentation):
     its representation image is ``scale = sqrt(overcompleteness)`` times the image's side.
 
     Subclasses define ``encode(patches, out=None)`` (flat ``side x side`` patches to their codes)
-    and may override ``check()`` (InputError for bad parameters) and :meth:`chunk_patches`."""
+    and may override ``check()`` (InputError for bad parameters) and ``chunk_patches``."""
 
     overcompleteness: int
     code_size: int
@@ -141,7 +141,7 @@ class OvercompleteCode(BaseRepresentation):
         Returns
         -------
         int
-            Patches per :meth:`encode` call, which bounds the working memory.
+            Patches per ``encode`` call, which bounds the working memory.
         """
         return CHUNK_BYTES // (8 * self.overcompleteness * self.code_size**2)
 
@@ -213,7 +213,7 @@ class OvercompleteCode(BaseRepresentation):
 
 def fit_to_image(representation: Any, image: Any, side: int) -> None:
     """Fit a code that takes statistics from the image (``fit_cells``) on every ``side x side``
-    cell of ``image`` (a :class:`~natural_control.images.GrayImage`); InputError naming the image
+    cell of ``image`` (a ``natural_control.images.GrayImage``); InputError naming the image
     if they cannot be fitted."""
     fit = getattr(representation, "fit_cells", None)
     if callable(fit):

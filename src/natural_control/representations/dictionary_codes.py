@@ -1,8 +1,8 @@
 """True sparse codes on the Gabor dictionary of ``sparse-xK``: orthogonal matching pursuit
-(``omp-xK``) and the lasso (``lasso-xK``), by scikit-learn's :func:`~sklearn.decomposition.sparse_encode`
+(``omp-xK``) and the lasso (``lasso-xK``), by scikit-learn's ``sklearn.decomposition.sparse_encode``
 with the dictionary's Gram matrix precomputed.
 
-Unlike the minimum-norm code ``W^+ p`` of :class:`~natural_control.representations.SparseCode`,
+Unlike the minimum-norm code ``W^+ p`` of ``natural_control.representations.SparseCode``,
 these codes are nonlinear in the patch ``p``: which atoms are used depends on the patch. The
 dictionary is the same seeded Gabor dictionary (``gabor_dictionary(side, K side^2, random_state)``),
 with each atom scaled to unit norm, as OMP and the lasso assume; a code's coefficients are those of
@@ -38,7 +38,7 @@ def sparse_encode(x: np.ndarray, d: np.ndarray, **options) -> np.ndarray:
 
 
 class _GaborSparseCode(OvercompleteCode):
-    """Shared by :class:`OMPCode` and :class:`LassoCode`: the unit-norm Gabor dictionary per
+    """Shared by ``OMPCode`` and ``LassoCode``: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
     extractions. Subclasses define ``_encode(patches, dictionary, gram, side)`` and ``check()``."""
 
@@ -117,7 +117,7 @@ class _GaborSparseCode(OvercompleteCode):
         return out
 
     def chunk_patches(self) -> int:
-        """Code patches per :meth:`encode` call in ``transform_image``.
+        """Code patches per ``encode`` call in ``transform_image``.
 
         Returns
         -------
@@ -135,7 +135,7 @@ class OMPCode(_GaborSparseCode):
     error (95th percentile 7 %, worst 11 %), so the code keeps the patch while being 16 times sparser
     than the dictionary; with ``nonzeros >= 144`` the reconstruction is exact. An aligned
     ``A x A`` patch keeps the same density: ``round(nonzeros A^2 / 144)`` atoms (90 for A = 19),
-    see :meth:`nonzeros_for`. The coefficients of the chosen atoms are the least-squares fit of
+    see ``nonzeros_for``. The coefficients of the chosen atoms are the least-squares fit of
     the patch on them, so the residual is orthogonal to every chosen atom.
 
     Parameters

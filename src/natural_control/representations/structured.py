@@ -12,7 +12,7 @@ is window row ``y + my s``. So for any ``r``::
 
 where ``R[m]`` is the ``s c x s c`` part of ``r`` (as an image, zero outside) that a piece of
 shift ``m`` covers. Every ``v[m]`` at once is one FFT correlation (see
-:class:`StructuredDesign`), whatever the state count. The tiles fall into classes by their
+``StructuredDesign``), whatever the state count. The tiles fall into classes by their
 position on the state grid (at most ``A^2`` classes): the tiles of a class are used by their
 states through the same shifts, so ``Phi r`` is one small matrix product per class, reading
 each tile's inputs once, and a scatter-add into the states. ``Phi^T y`` is the transpose of
@@ -37,7 +37,7 @@ from ..infra.errors import InputError
 from .base import code_patches, fit_to_image
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
-"""The forms :func:`design_operator` gives the design matrix in."""
+"""The forms ``design_operator`` gives the design matrix in."""
 
 INPUT_WEIGHT = 2.5
 """``auto`` cost model: a byte of the tiles' inputs costs this many bytes of the dense matrix
@@ -61,7 +61,7 @@ def check_operator(kind: str) -> None:
     Raises
     ------
     InputError
-        Unless ``kind`` is one of :data:`OPERATORS`.
+        Unless ``kind`` is one of ``OPERATORS``.
     """
     if kind not in OPERATORS:
         raise InputError(f"unknown operator {kind!r}; choose one of {', '.join(OPERATORS)}.")
@@ -81,7 +81,7 @@ def supports_structured(representation: Any, extraction: str) -> bool:
     Returns
     -------
     bool
-        Whether a :class:`StructuredDesign` can be built for it.
+        Whether a ``StructuredDesign`` can be built for it.
     """
     if not callable(getattr(representation, "linear_code", None)):
         return False
@@ -193,13 +193,13 @@ class StructuredDesign(LinearOperator):
 
     def cost(self) -> float:
         """One structured product in dense-byte equivalents: the tiles' inputs streamed
-        (times :data:`INPUT_WEIGHT`), the code matrices' spectra (times :data:`SPECTRUM_WEIGHT`)
-        and :data:`OVERHEAD_BYTES`.
+        (times ``INPUT_WEIGHT``), the code matrices' spectra (times ``SPECTRUM_WEIGHT``)
+        and ``OVERHEAD_BYTES``.
 
         Returns
         -------
         float
-            The cost, compared with :meth:`dense_cost` by ``operator="auto"``.
+            The cost, compared with ``dense_cost`` by ``operator="auto"``.
         """
         return OVERHEAD_BYTES + sum(
             INPUT_WEIGHT * inputs.nbytes + SPECTRUM_WEIGHT * spectrum.nbytes for spectrum, inputs, _, _ in self.codes
@@ -227,7 +227,7 @@ def _pad(parts: list[np.ndarray], fill: float | int) -> np.ndarray:
 def _classes(
     inputs: np.ndarray, uses: np.ndarray, n_states: int, no_shift: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The padded ``inputs``, ``states`` and ``combos`` of :class:`StructuredDesign` from the
+    """The padded ``inputs``, ``states`` and ``combos`` of ``StructuredDesign`` from the
     ``uses`` ``(state, tile, combo, class)`` of one code matrix's tiles."""
     tiles, states, combos = [], [], []
     for klass in np.unique(uses[:, 3]):
@@ -245,7 +245,7 @@ def _classes(
 def structured_design(
     source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
 ) -> StructuredDesign:
-    """The :class:`StructuredDesign` of the states at ``cells`` (``ImageSource.cells`` order)."""
+    """The ``StructuredDesign`` of the states at ``cells`` (``ImageSource.cells`` order)."""
     if not supports_structured(representation, extraction):
         raise InputError(
             f"{representation!r} has no structured operator for extraction {extraction!r}; use operator 'dense'."

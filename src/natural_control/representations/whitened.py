@@ -13,7 +13,7 @@ class Whitened(BaseRepresentation):
     """Patches minus their mean, times ``U diag(w)^-1/2 U^T`` of their covariance ``U diag(w) U^T``.
 
     The statistics come from every non-overlapping patch of the image: its ``code_size`` code
-    patches for the representation image (SPEC), its ``A x A`` cells (:meth:`fit_cells`) for the
+    patches for the representation image (SPEC), its ``A x A`` cells (``fit_cells``) for the
     aligned code of ``A x A`` state patches. A state's patch is one of those cells, so the
     aligned code is one fixed map of the image, defined at every state count, also at fewer
     than ``A^2 + 1`` states. ``mean_`` and ``whitening_`` hold the last fit.
@@ -106,7 +106,7 @@ class Whitened(BaseRepresentation):
         return out
 
     def transform_patches(self, patches: np.ndarray) -> np.ndarray:
-        """Codes of ``(n, A, A)`` patches with the whitening of the last :meth:`fit_cells`.
+        """Codes of ``(n, A, A)`` patches with the whitening of the last ``fit_cells``.
 
         Parameters
         ----------
@@ -127,7 +127,7 @@ class Whitened(BaseRepresentation):
 
     def linear_code(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Codes of ``(n, side, side)`` patches as ``inputs @ matrix`` with the whitening of the
-        last :meth:`fit_cells`: the centred flat patches and ``whitening_``.
+        last ``fit_cells``: the centred flat patches and ``whitening_``.
 
         Parameters
         ----------
