@@ -15,6 +15,7 @@ from natural_control.representations import (
     REPRESENTATIONS,
     SparseCode,
     Whitened,
+    code_with,
     design_matrix,
     get_representation,
 )
@@ -284,9 +285,16 @@ def test_represent_and_images_commands(tmp_path, capsys):
         bad.func(bad)
 
 
+@pytest.mark.parametrize("name", ["sparse-x4", "omp-x4", "lasso-x4", "random-linear-x4", "random-relu-x4"])
+def test_a_code_with_a_bad_seed_is_stored_as_given_and_refused_when_it_draws(name):
+    for seed in (-1, "1"):
+        code = code_with(name, seed)
+        assert code.random_state is seed
+        with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0"):
+            code.transform_image(np.zeros((24, 24)))
+
+
 def test_negative_seed_and_unknown_dtype_are_refused_in_the_api():
-    with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0, got -1"):
-        SparseCode(random_state=-1)
     with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0, got -1"):
         design_matrix("builtin:camera", "raw", 27, seed=-1, cache=None)
     with pytest.raises(InputError, match="dtype must be float32 or float64, not 'foo'"):

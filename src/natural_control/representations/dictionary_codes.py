@@ -24,7 +24,7 @@ import numpy as np
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError
-from .base import OvercompleteCode, output_array
+from .base import OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
 
 _CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
@@ -75,7 +75,7 @@ class _GaborSparseCode(OvercompleteCode):
         """
         cache = self.__dict__.setdefault("dictionaries_", {})
         if side not in cache:
-            w = gabor_dictionary(side, self.atoms(side), self.random_state)
+            w = gabor_dictionary(side, self.atoms(side), check_seed(self.random_state))
             norms = np.linalg.norm(w, axis=0)
             cache[side] = np.ascontiguousarray((w / np.where(norms > 0, norms, 1.0)).T)
             self.__dict__.setdefault("grams_", {})[side] = cache[side] @ cache[side].T

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError
-from .base import CHUNK_BYTES, OvercompleteCode, output_array
+from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 
 ACTIVATIONS = ("linear", "relu")
 
@@ -76,7 +76,7 @@ class RandomFeatures(OvercompleteCode):
         """
         cache = self.__dict__.setdefault("projections_", {})
         if side not in cache:
-            rng = np.random.default_rng(self.random_state)
+            rng = np.random.default_rng(check_seed(self.random_state))
             d = side * side
             cache[side] = rng.standard_normal((d, self.overcompleteness * d)) / side
         return cache[side]

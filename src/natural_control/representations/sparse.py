@@ -43,7 +43,7 @@ class SparseCode(OvercompleteCode):
     def __init__(self, overcompleteness: int = 4, code_size: int = CODE_SIZE, random_state: int = 0):
         self.overcompleteness = overcompleteness
         self.code_size = code_size
-        self.random_state = check_seed(random_state)
+        self.random_state = random_state
 
     def dictionary(self, side: int) -> np.ndarray:
         """The Gabor dictionary ``W`` for ``side x side`` patches, memoised.
@@ -60,7 +60,7 @@ class SparseCode(OvercompleteCode):
         """
         cache = self.__dict__.setdefault("dictionaries_", {})
         if side not in cache:
-            cache[side] = gabor_dictionary(side, self.overcompleteness * side * side, self.random_state)
+            cache[side] = gabor_dictionary(side, self.overcompleteness * side * side, check_seed(self.random_state))
         return cache[side]
 
     def _solver(self, side: int) -> np.ndarray:
