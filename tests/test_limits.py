@@ -93,6 +93,21 @@ def test_cgroup_v2_cpu_max_limits_the_cpus_below_the_affinity(tmp_path, monkeypa
     assert cpu_budget(tmp_path) == Limit(4, "the CPU affinity of this process")
 
 
+@pytest.mark.parametrize(
+    "files",
+    [
+        {"sys/fs/cgroup/slurm/job_1/cpu.max": "lots 100000\n"},
+        {"sys/fs/cgroup/slurm/job_1/cpu.max": "100000 0\n"},
+        {"sys/fs/cgroup/cpu,cpuacct/docker/abc/cpu.cfs_quota_us": "-1\n"},
+        {"sys/fs/cgroup/cpu,cpuacct/docker/abc/cpu.cfs_quota_us": "\x00\x01\n"},
+    ],
+)
+def test_an_unreadable_or_absent_cpu_quota_counts_as_none(tmp_path, files):
+    v1(tmp_path) if "cpuacct" in next(iter(files)) else v2(tmp_path)
+    tree(tmp_path, files)
+    assert cpu_quota(tmp_path) is None
+
+
 def test_the_refusal_names_the_cgroup_limit(tmp_path, monkeypatch):
     v2(tmp_path)
     monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: memory_budget(tmp_path))

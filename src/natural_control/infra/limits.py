@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+LIBRARY_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+"""The variables with which a user sets one BLAS library's thread count."""
+BLAS_VARIABLES = ("OMP_NUM_THREADS", *LIBRARY_VARIABLES)
 """The usual variables that set BLAS and OpenMP thread counts."""
 UNLIMITED = 1 << 62
 """Stands for "no limit" (cgroup v1 writes a page-rounded 2^63 - 1 for none)."""
@@ -213,16 +215,17 @@ def cpu_quota(root: Path = Path("/")) -> Limit | None:
         for base in (root / "sys/fs/cgroup", root / "sys/fs/cgroup/unified"):
             for folder in _up(base, groups[""]):
                 text = (_read(folder / "cpu.max") or "").split()
-                if len(text) == 2 and text[0] != "max":
-                    candidates.append((int(text[0]), int(text[1])))
+                if len(text) == 2:
+                    candidates.append((_number(text[0]), _number(text[1])))
     if "cpu" in groups:  # cgroup v1: the cpu controller, mounted alone or with cpuacct
         for mount in ("cpu", "cpu,cpuacct", "cpuacct,cpu"):
             for folder in _up(root / "sys/fs/cgroup" / mount, groups["cpu"]):
-                quota = _read(folder / "cpu.cfs_quota_us")
-                period = _read(folder / "cpu.cfs_period_us")
-                if quota and period and int(quota) > 0:
-                    candidates.append((int(quota), int(period)))
+                candidates.append(
+                    (_number(_read(folder / "cpu.cfs_quota_us")), _number(_read(folder / "cpu.cfs_period_us")))
+                )
     for quota, period in candidates:
+        if not quota or not period or quota < 0 or period < 0:  # none, unreadable, max or v1's -1
+            continue
         cpus = max(1, math.ceil(quota / period))
         if best is None or cpus < best.amount:
             best = Limit(cpus, "the cgroup CPU quota", cpus)
@@ -278,7 +281,7 @@ def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) 
         ``{"blas": threads, "openmp": threads}``.
     """
     cpus, omp = cpu_budget(root).amount, _variable("OMP_NUM_THREADS")
-    own = next(filter(None, map(_variable, ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"))), None)
+    own = next(filter(None, map(_variable, LIBRARY_VARIABLES)), None)
     fewer = {api: min(cpus, (current or {}).get(api, cpus)) for api in ("blas", "openmp")}
     return {"blas": own or omp or fewer["blas"], "openmp": omp or fewer["openmp"]}
 
