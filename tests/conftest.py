@@ -19,6 +19,14 @@ SMALL = {  # quick settings trimmed where no exact claim depends on them, so the
 
 
 @pytest.fixture(scope="session")
+def paper_image():
+    """``dead-leaves:2844``, the paper-scale source, drawn once per test run (five seconds a draw)."""
+    from natural_control.images import load_source
+
+    return load_source("dead-leaves:2844")
+
+
+@pytest.fixture(scope="session")
 def reproduced(tmp_path_factory):
     """The output folder of one ``reproduce --scale quick`` with the sweeps of ``SMALL`` trimmed
     (every exact claim, partial-training and the R=42 sweep at quick scale)."""

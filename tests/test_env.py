@@ -14,6 +14,7 @@ from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
 from natural_control.representations import REPRESENTATIONS, design_matrix
 
 IMAGES = "builtin:brick"  # one image loads fast and holds every state count used here
+CHECK_IMAGES = "dead-leaves:156"  # radius 1 and 169 code patches: enough to whiten, quick to code
 TRACKER_BLUE = (30, 80, 220)
 
 
@@ -39,14 +40,12 @@ def episode(env, controls, seed=None, start=None):
     [PIXELS, *(n for n in REPRESENTATIONS if n.endswith("-x4") or n.startswith(("raw", "whitened", "sparse-")))],
 )
 def test_check_env_passes(representation):
-    # check_env compares the infos of two seeded steps with ==, and NaN != NaN: at radius <= 3 its
-    # seed-123 step leaves D (optimal_value NaN in both); at radius 4 it stays inside.
     env = gym.make(
         ENV_ID,
-        radius=4,
+        radius=1,
         horizon=2,
         p=0.5,
-        images=IMAGES,
+        images=CHECK_IMAGES,
         representation=representation,
         render_mode="rgb_array",
         disable_env_checker=True,

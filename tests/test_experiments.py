@@ -1,5 +1,6 @@
 """What the paper's results must show, checked on the builtin images."""
 
+import csv
 import json
 
 import numpy as np
@@ -70,7 +71,8 @@ def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
     assert len(greedy_suboptimal(rows)) == 672
 
 
-def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts():
+def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts(reproduced):
+    """The quick settings are the paper's Figure 9; the rows are those of the shared quick reproduction."""
     settings = resolve_settings(partial_training, "quick")
     assert (
         settings["radius"],
@@ -79,7 +81,11 @@ def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts():
         settings["representation"],
         settings["fraction"],
     ) == (10, 400, 0.4, "sparse-x4", 0.78)
-    rows = partial_training.run_unit(settings, radius=10)
+    with open(reproduced / "partial-training.csv", newline="") as file:
+        rows = [
+            {**r, **{key: float(r[key]) for key in ("optimal", "greedy", "fitted")}, "trained": r["trained"] == "True"}
+            for r in csv.DictReader(file)
+        ]
     assert sum(r["trained"] for r in rows) == 1031
     starts = greedy_suboptimal(rows)
     assert len(starts) == 672

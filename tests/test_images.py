@@ -228,8 +228,11 @@ DEAD_LEAVES_DIGESTS = {
 
 
 @pytest.mark.parametrize("side,seed", DEAD_LEAVES_DIGESTS)
-def test_dead_leaves_draws_the_published_images(side, seed):
-    pixels = dead_leaves(side, seed)
+def test_dead_leaves_draws_the_published_images(side, seed, request):
+    if (side, seed) == (2844, 0):
+        pixels = request.getfixturevalue("paper_image").images[0].pixels
+    else:
+        pixels = load_source(f"dead-leaves:{side}:{seed}").images[0].pixels
     assert pixels.dtype == np.float64 and pixels.shape == (side, side)
     assert hashlib.sha256(pixels.tobytes()).hexdigest() == DEAD_LEAVES_DIGESTS[side, seed]
 

@@ -67,10 +67,10 @@ def test_representations_without_a_tiled_linear_code_fall_back_to_dense():
         design_operator("builtin", "raw", 50, operator="sparse")
 
 
-def test_auto_picks_dense_for_few_states_and_structured_for_many():
+def test_auto_picks_dense_for_few_states_and_structured_for_many(paper_image):
     assert isinstance(design_operator("builtin", "sparse-x64", 300), np.ndarray)
     assert isinstance(design_operator("builtin", "whitened", 3000), np.ndarray)  # 361 features: dense is small
-    assert isinstance(design_operator("dead-leaves:2844", "sparse-x64", 12000), StructuredDesign)
+    assert isinstance(design_operator(paper_image, "sparse-x64", 12000), StructuredDesign)
 
 
 def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
@@ -111,7 +111,7 @@ def test_operator_setting_is_checked():
         resolve_settings(capacity, "quick", {"operator": "fast"})
     with pytest.raises(InputError, match="needs the lsqr solver"):
         resolve_settings(iterations, "quick", {"operator": "structured", "solver": "direct"})
-    assert resolve_settings(capacity, "paper", {"operator": "dense"})["operator"] == "dense"
+    assert resolve_settings(capacity, "quick", {"operator": "dense"})["operator"] == "dense"
 
 
 def test_fvi_refuses_to_restrict_an_operator_to_training_states():
