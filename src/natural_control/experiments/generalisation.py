@@ -20,8 +20,8 @@ from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
 from ..reporting.plotting import figure, legend_outside
 from .fitted import FIT_SCHEMA, check_units, costs
-from .mechanism import CODE_PARAMS, build_representation
 from .schema import (
+    CODE_PARAMS,
     CODES,
     DTYPE,
     FRACTION,
@@ -34,6 +34,7 @@ from .schema import (
     ListOf,
     P,
     Setting,
+    code_for,
     scales,
 )
 
@@ -80,7 +81,7 @@ def validate(settings: dict) -> None:
         settings, [(settings["images"], name, n) for name in settings["representations"]], min(settings["fractions"])
     )
     for name in settings["representations"]:
-        getattr(build_representation(name, settings), "check", lambda: None)()
+        code_for(name, settings)
 
 
 def units(settings: dict) -> list[dict]:
@@ -133,7 +134,7 @@ def subset_row(optimal: np.ndarray, greedy: np.ndarray, fitted: np.ndarray, star
 def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:
     task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
     training = choose_training_set(task, training_set, fraction, settings["seed"])
-    rep = build_representation(representation, settings)
+    rep = code_for(representation, settings)
     optimal, greedy, fitted, _ = costs(settings, task, rep, training)
     feasible = optimal < OUTSIDE_PENALTY
     trained = np.zeros(task.n_states, dtype=bool)

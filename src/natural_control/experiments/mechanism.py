@@ -40,7 +40,7 @@ from ..images import check_source
 from ..learning.fvi import fitted_value_iteration, targets
 from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.plotting import figure, legend_outside
-from ..representations import code_with, design_matrix, is_linear
+from ..representations import design_matrix, is_linear
 from ..representations.sparsity import sparsity
 from .fitted import check_units
 from .schema import (
@@ -58,6 +58,7 @@ from .schema import (
     SOLVER,
     TOL,
     P,
+    code_for,
     scales,
 )
 from .storage import STORED_RELRES
@@ -82,8 +83,6 @@ COLUMNS = [
 RANK_RULE = "singular values > max(n, m) * eps(float64) * sigma_max (numpy.linalg.matrix_rank's default)"
 OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
 """Relative tolerances (times sigma_max) at which the rank is also reported, from the same SVD."""
-CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
-"""Settings passed to the representations that take them, and their parameter names there."""
 
 SCHEMA = {
     "extractions": EXTRACTION.many("state feature extractions compared: mosaic and/or aligned").at(
@@ -108,11 +107,6 @@ SCHEMA = {
 SETTINGS = scales(SCHEMA)
 
 
-def build_representation(name: str, settings: dict):
-    """The representation object for ``name`` with the experiment's seed, nonzeros and lasso penalty."""
-    return code_with(name, settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items()})
-
-
 def svd_bytes(states: int, features: int) -> int:
     """Memory of ``rank_profile``'s thin SVD: a copy of the matrix, its factors and LAPACK's work."""
     k = min(states, features)
@@ -127,7 +121,7 @@ def validate(settings: dict) -> None:
     for image in settings["images"]:
         check_source(image)
     for name in settings["representations"]:
-        getattr(build_representation(name, settings), "check", lambda: None)()
+        code_for(name, settings)
     for extraction in settings["extractions"]:
         check_units(
             {**settings, "extraction": extraction},
@@ -165,7 +159,7 @@ def rank_profile(phi: np.ndarray, targets: np.ndarray) -> dict:
 
 
 def run_unit(settings: dict, representation: str, extraction: str, image: str, states: int) -> list[dict]:
-    rep = build_representation(representation, settings)
+    rep = code_for(representation, settings)
     phi = design_matrix(image, rep, states, patch=settings["patch"], extraction=extraction, seed=settings["seed"])
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     profile = rank_profile(phi, targets(task, np.zeros(task.n_states))[0])  # the first fitted targets (J_N = 0)

@@ -21,6 +21,7 @@ import numpy as np
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
 from ..reporting.claims import format_setting
+from ..representations import BaseRepresentation, code_with
 
 SAME = object()
 """A paper value equal to the quick one."""
@@ -608,3 +609,30 @@ GREEDY_START = Setting(State(), "start state 'ax,ay,bx,by' of the greedy policy"
 FRACTION = Setting(Number(0, 1, open_low=True), "share of the states in the training set")
 NONZEROS = Setting(Integer(1), "nonzeros k per code patch of the omp-xK codes")
 LASSO_PENALTY = Setting(Number(0, open_low=True), "penalty of the lasso-xK codes (scikit-learn's alpha)")
+CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
+"""Settings passed to the representations that take them, and their parameter names there."""
+
+
+def code_for(name: str, settings: dict) -> BaseRepresentation:
+    """The representation ``name`` with an experiment's seed, nonzeros and lasso penalty, checked.
+
+    Parameters
+    ----------
+    name : str
+        A registered representation name, such as ``omp-x4``.
+    settings : dict
+        Resolved settings holding ``seed`` and the keys of ``CODE_PARAMS``.
+
+    Returns
+    -------
+    BaseRepresentation
+        The code, its parameters checked (``check``) where it has any to check.
+
+    Raises
+    ------
+    InputError
+        If a parameter is out of the code's range.
+    """
+    code = code_with(name, settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items()})
+    getattr(code, "check", lambda: None)()
+    return code
