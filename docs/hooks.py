@@ -21,7 +21,6 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def settings() -> str:
     """Every experiment's settings from its schema: option, what it takes, help, quick and paper values."""
     from natural_control.experiments import EXPERIMENTS
-    from natural_control.reporting.claims import format_setting
 
     parts = []
     for name in EXPERIMENTS:
@@ -31,8 +30,8 @@ def settings() -> str:
                 f"`--{key.replace('_', '-')}`",
                 setting.kind.words,
                 setting.help,
-                f"`{format_setting(setting.quick, key)}`",
-                f"`{format_setting(setting.paper, key)}`",
+                f"`{setting.kind.text(setting.quick)}`",
+                f"`{setting.kind.text(setting.paper)}`",
             ]
             for key, setting in module.SCHEMA.items()
         ]

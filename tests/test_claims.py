@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from natural_control.experiments import EXPERIMENTS
+from natural_control.experiments import EXPERIMENTS, horizon, initial_states
+from natural_control.experiments.schema import Integer, Setting, setting_text
 from natural_control.reporting.claims import COLUMNS, Claim, at, check, format_setting
 
 TABLES = {"rows": [{"p": 0.0, "horizon": 30, "optimal": 10.0, "control": "(1,0) or (0,1)", "fit": math.nan}]}
@@ -48,9 +49,13 @@ def test_notes_say_why():
 
 def test_settings_read_as_the_paper_writes_them():
     assert format_setting(list(range(1, 43))) == "1..42"
-    assert format_setting([[0, 1], [0, 0]], "optimal_start") == "((0,1),(0,0))"
     assert format_setting([[243, 363], [1323, 1587]]) == "243, 363; 1323, 1587"
     assert format_setting([0.05, 0.1]) == "0.05, 0.1"
+    assert setting_text(horizon.SCHEMA)("optimal_start", [[0, 1], [0, 0]]) == "((0,1),(0,0))"
+    text = setting_text(initial_states.SCHEMA)  # states by their kind, whatever their name
+    assert text("starts", [[[0, 1], [0, 0]], [[1, 1], [0, 0]]]) == "((0,1),(0,0)); ((1,1),(0,0))"
+    assert text("radius", 10) == "10"
+    assert setting_text({"start_here": Setting(Integer(0), "not a state")})("start_here", [1, 2]) == "1, 2"
 
 
 def exact_claims():

@@ -6,7 +6,7 @@ from html.parser import HTMLParser
 
 from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.runner import missing_requirements
-from natural_control.reporting.claims import format_setting
+from natural_control.experiments.schema import State
 
 REPR = re.compile(r"np\.\w+\(|array\(|PosixPath\(|<object |\bdtype\(")
 
@@ -61,9 +61,10 @@ def test_index_is_a_report(reproduced):
         paper = EXPERIMENTS[name].PAPER
         assert section["h2"].startswith(paper), (name, section["h2"])
         assert len(section["caption"].split(". ")) >= 2, name
-        settings = EXPERIMENTS[name].SETTINGS["quick"]
-        for key in [k for k in settings if k.endswith("_start")]:  # captions name every start state
-            assert format_setting(settings[key], key) in section["caption"], (name, key)
+        settings, schema = EXPERIMENTS[name].SETTINGS["quick"], EXPERIMENTS[name].SCHEMA
+        for key in [k for k in settings if isinstance(schema[k].kind, State)]:  # captions name every start state
+            assert schema[key].kind.text(settings[key]) in section["caption"], (name, key)
+            assert f"<th>{key.replace('_', '-')}</th><td>{schema[key].kind.text(settings[key])}</td>" in text
         assert section["tables"] >= 2 and f"{name}.png" in section["img"]  # settings and data
         assert f"href='{name}.csv'" in text
     for name in set(EXPERIMENTS) - set(ran):

@@ -142,7 +142,7 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
             f"--{key.replace('_', '-')}",
             dest=f"set_{key}",
             metavar="VALUE",
-            help=setting.describe(key).replace("%", "%%"),
+            help=setting.describe().replace("%", "%%"),
         )
 
 
@@ -197,6 +197,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         resolve_settings,
         run_experiment,
     )
+    from ..experiments.schema import setting_text
     from ..infra.files import check_replaceable
     from ..reporting.report import write_index
 
@@ -246,6 +247,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         skipped=skipped,
         paper_settings={name: module.SETTINGS["paper"] for name, module in experiments.items()},
         seconds=time.perf_counter() - started,
+        texts={name: setting_text(module.SCHEMA) for name, module in experiments.items()},
     )
     print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")

@@ -24,6 +24,7 @@ from ..infra.resources import Needs, estimating, human
 from ..model.task import n_states_for_radius
 from ..reporting.claims import setting_changes
 from . import EXPERIMENTS, SCALES
+from .schema import setting_text
 
 MEASURED = Path(__file__).with_name("measured.json")
 COLUMNS = (
@@ -87,7 +88,7 @@ def estimate(module: ModuleType, scale: str) -> Needs:
 def leaves_out(module: ModuleType) -> str:
     """The settings quick scale changes, with their paper values; empty if it changes none."""
     quick, paper = (module.SETTINGS[scale] for scale in SCALES)
-    return setting_changes(quick, paper)
+    return setting_changes(quick, paper, text=setting_text(module.SCHEMA))
 
 
 def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:

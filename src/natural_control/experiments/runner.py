@@ -30,6 +30,7 @@ from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
 from .executors import DaskExecutor, SerialExecutor, describe
+from .schema import setting_text
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
@@ -361,7 +362,14 @@ def run_units(
         manifest["files"].append(f"{name}.csv")
     tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
     manifest["caption"] = module.caption(tables, settings)
-    manifest["claims"] = check(getattr(module, "CLAIMS", []), module.NAME, tables, settings, module.SETTINGS["paper"])
+    manifest["claims"] = check(
+        getattr(module, "CLAIMS", []),
+        module.NAME,
+        tables,
+        settings,
+        module.SETTINGS["paper"],
+        setting_text(module.SCHEMA),
+    )
     stem = out_dir / module.NAME
     write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
     save_figure(module.plot(rows, settings), stem.with_suffix(".png"))

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
-from ..reporting.claims import format_setting
+from ..reporting.claims import SettingText, format_setting, state_label
 from ..representations import BaseRepresentation, code_with
 
 SAME = object()
@@ -74,6 +74,21 @@ class Kind:
             In this base class; each kind defines it.
         """
         raise NotImplementedError
+
+    def text(self, value: Any) -> str:
+        """``value`` as the report, the help and the notes write it.
+
+        Parameters
+        ----------
+        value : Any
+            An accepted value.
+
+        Returns
+        -------
+        str
+            Plain text (``format_setting``'s unless the kind writes its values its own way).
+        """
+        return format_setting(value)
 
     def repeated(self, value: Any) -> Any | None:
         """A value a list repeats, which would make a sweep run a unit twice.
@@ -308,9 +323,23 @@ class Text(Kind):
 
 @dataclass(frozen=True)
 class State(Kind):
-    """A state ``[[ax, ay], [bx, by]]``, written ``ax,ay,bx,by`` (brackets allowed)."""
+    """A state ``[[ax, ay], [bx, by]]``, written ``ax,ay,bx,by`` (parentheses allowed)."""
 
     words = "a state 'ax,ay,bx,by'"
+
+    def text(self, value: Any) -> str:
+        """The state as the paper writes it, ``((ax,ay),(bx,by))``.
+
+        Parameters
+        ----------
+        value : list of two [x, y] pairs
+            An accepted state.
+
+        Returns
+        -------
+        str
+        """
+        return state_label(value)
 
     def parse(self, text: str) -> list[list[int]]:
         """The state that ``ax,ay,bx,by`` (commas, spaces or parentheses between the numbers) stands for.
@@ -380,6 +409,22 @@ class ListOf(Kind):
     def words(self) -> str:
         how = "a comma-separated list" if self.sep == "," else f"a list separated by '{self.sep}'"
         return f"{how} of one or more values, each {self.item.words}"
+
+    def text(self, value: Any) -> str:
+        """The values, each as ``item`` writes it: ``'; '`` between states, else ``format_setting``'s list.
+
+        Parameters
+        ----------
+        value : list
+            An accepted list.
+
+        Returns
+        -------
+        str
+        """
+        if isinstance(self.item, State):
+            return "; ".join(self.item.text(v) for v in value)
+        return format_setting(value)
 
     def parse(self, text: str) -> list:
         """The values of a ``sep``-separated command-line string, each parsed by ``item``.
@@ -530,21 +575,15 @@ class Setting:
             )
         return value
 
-    def describe(self, key: str) -> str:
-        """The help line of ``--key``: what it is, what it takes, and its quick and paper values.
-
-        Parameters
-        ----------
-        key : str
-            The setting's name, with underscores; states are shown as the paper writes them for
-            names ending in ``_start``.
+    def describe(self) -> str:
+        """The help line of the setting's option: what it is, what it takes, and its quick and paper values.
 
         Returns
         -------
         str
             One line of help.
         """
-        values = f"quick: {format_setting(self.quick, key)}; paper: {format_setting(self.paper, key)}"
+        values = f"quick: {self.kind.text(self.quick)}; paper: {self.kind.text(self.paper)}"
         return f"{self.help}; {self.kind.words} ({values})"
 
 
@@ -636,3 +675,19 @@ def code_for(name: str, settings: dict) -> BaseRepresentation:
     code = code_with(name, settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items()})
     getattr(code, "check", lambda: None)()
     return code
+
+
+def setting_text(schema: Schema) -> SettingText:
+    """``text(key, value)`` for the report and the claims: each setting as its kind writes it.
+
+    Parameters
+    ----------
+    schema : Schema
+        An experiment's declared settings.
+
+    Returns
+    -------
+    SettingText
+        Writes a declared setting by its kind, any other key as ``format_setting`` does.
+    """
+    return lambda key, value: schema[key].kind.text(value) if key in schema else format_setting(value)

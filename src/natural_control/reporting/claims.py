@@ -76,6 +76,27 @@ def format_number(value: Value) -> str:
     return f"{value:.6g}"
 
 
+def format_setting(value: Any) -> str:
+    """A setting's value as plain text: lists comma-separated (groups by ';'), runs of consecutive
+    integers as ``a..b``, numbers without trailing zeros (a schema's kind may write its own)."""
+    if isinstance(value, list):
+        if len(value) > 3 and all(type(v) is int for v in value) and value == list(range(value[0], value[-1] + 1)):
+            return f"{value[0]}..{value[-1]}"
+        return ("; " if any(isinstance(v, list) for v in value) else ", ").join(format_setting(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+SettingText = Callable[[str, Any], str]
+"""``text(key, value)``: a setting's value as its experiment's schema writes it."""
+
+
+def plain_text(key: str, value: Any) -> str:
+    """``format_setting(value)`` for any key: the text of a setting no schema describes."""
+    return format_setting(value)
+
+
 def tolerance_text(claim: Claim) -> str:
     if claim.compare != "=":
         return f"{'above' if claim.compare == '>' else 'below'} {format_number(claim.paper)}"
@@ -107,15 +128,21 @@ def satisfied(requires: dict[str, Any], settings: Mapping[str, Any]) -> bool:
 
 
 def check(
-    claims: list[Claim], experiment: str, tables: Tables, settings: Mapping[str, Any], paper_settings: Mapping[str, Any]
+    claims: list[Claim],
+    experiment: str,
+    tables: Tables,
+    settings: Mapping[str, Any],
+    paper_settings: Mapping[str, Any],
+    text: SettingText = plain_text,
 ) -> list[dict]:
-    """One ``claims.csv`` row per claim for a run of ``experiment`` with ``settings``."""
+    """One ``claims.csv`` row per claim for a run of ``experiment`` with ``settings`` (whose
+    values ``text`` writes)."""
     out = []
     for claim in claims:
         notes = ["our finding, not the paper's"] if claim.ours else []
         if not satisfied(claim.requires, settings):
             measured, verdict = None, "not-run"
-            needs = ", ".join(f"{k.replace('_', '-')} {format_setting(v, k)}" for k, v in claim.requires.items())
+            needs = ", ".join(f"{k.replace('_', '-')} {text(k, v)}" for k, v in claim.requires.items())
             notes.append("needs --scale paper" if satisfied(claim.requires, paper_settings) else f"needs {needs}")
         else:
             measured = claim.read(tables)
@@ -127,7 +154,7 @@ def check(
                 notes.append(f"not in this run's sweep{wider}")
             if claim.fitted:
                 images = settings.get("images")
-                notes.append(f"{PAPER_IMAGES}; this run used {format_setting(images)}")
+                notes.append(f"{PAPER_IMAGES}; this run used {text('images', images)}")
         out.append(_row(claim, experiment, measured, verdict, notes + ([claim.note] if claim.note else [])))
     return out
 
@@ -156,27 +183,11 @@ def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: li
     }
 
 
-def format_setting(value: Any, key: str = "") -> str:
-    """A setting as plain text: states as the paper writes them (keys ``*_start`` and ``starts``),
-    lists comma-separated (groups by ';'), runs of consecutive integers as ``a..b``."""
-    if key.endswith("_start"):
-        return state_label(value)
-    if key == "starts":
-        return "; ".join(state_label(v) for v in value)
-    if isinstance(value, list):
-        if len(value) > 3 and all(type(v) is int for v in value) and value == list(range(value[0], value[-1] + 1)):
-            return f"{value[0]}..{value[-1]}"
-        return ("; " if any(isinstance(v, list) for v in value) else ", ").join(format_setting(v) for v in value)
-    if isinstance(value, float):
-        return f"{value:g}"
-    return str(value)
-
-
-def setting_changes(settings: dict, paper: dict, label: str = "paper") -> str:
+def setting_changes(settings: dict, paper: dict, label: str = "paper", text: SettingText = plain_text) -> str:
     """The settings whose values differ from ``paper``'s, each with the paper value:
     ``'radius 10 (paper 42); images builtin (paper dead-leaves:2844)'``; empty if none differ."""
     return "; ".join(
-        f"{key.replace('_', '-')} {format_setting(value, key)} ({label} {format_setting(paper[key], key)})"
+        f"{key.replace('_', '-')} {text(key, value)} ({label} {text(key, paper[key])})"
         for key, value in settings.items()
         if key in paper and paper[key] != value
     )

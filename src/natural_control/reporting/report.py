@@ -9,12 +9,13 @@ import html
 import math
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 from .. import __version__
 from ..infra.files import atomic_write
 from .claims import COLUMNS as CLAIM_COLUMNS
-from .claims import format_setting, setting_changes, verdict_counts
+from .claims import SettingText, format_setting, plain_text, setting_changes, verdict_counts
 
 MAX_ROWS = 25
 """Rows of a long table shown on the page; the CSV beside it holds them all."""
@@ -78,19 +79,22 @@ def claims_html(claims: list[dict]) -> str:
     return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
 
 
-def settings_html(settings: dict) -> str:
+def settings_html(settings: dict, text: SettingText = plain_text) -> str:
     items = "".join(
-        f"<tr><th>{html.escape(k.replace('_', '-'))}</th><td>{html.escape(format_setting(v, k))}</td></tr>"
+        f"<tr><th>{html.escape(k.replace('_', '-'))}</th><td>{html.escape(text(k, v))}</td></tr>"
         for k, v in settings.items()
     )
     return f"<table class=settings>{items}</table>"
 
 
-def reductions(manifests: list[dict], paper_settings: dict[str, dict]) -> list[str]:
+def reductions(
+    manifests: list[dict], paper_settings: dict[str, dict], texts: Mapping[str, SettingText] | None = None
+) -> list[str]:
     """Per experiment, the settings that differ from its ``--scale paper`` ones, as sentences."""
     lines = []
     for m in manifests:
-        diff = setting_changes(m["settings"], paper_settings.get(m["experiment"], {}), "paper scale:")
+        text = (texts or {}).get(m["experiment"], plain_text)
+        diff = setting_changes(m["settings"], paper_settings.get(m["experiment"], {}), "paper scale:", text)
         if diff:
             lines.append(f"<b>{html.escape(m['experiment'])}</b>: {html.escape(diff)}")
     return lines
@@ -103,7 +107,7 @@ def machine(out_dir: Path) -> str:
     return machine_line(collect(out_dir))
 
 
-def section(out_dir: Path, manifest: dict) -> str:
+def section(out_dir: Path, manifest: dict, text: SettingText = plain_text) -> str:
     name = manifest["experiment"]
     heading = (
         f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
@@ -111,7 +115,7 @@ def section(out_dir: Path, manifest: dict) -> str:
     )
     claims = manifest.get("claims", [])
     claims_part = f"<h3>Claims</h3>{claims_html(claims)}" if claims else ""
-    settings = f"<h3>Settings</h3>{settings_html(manifest['settings'])}"
+    settings = f"<h3>Settings</h3>{settings_html(manifest['settings'], text)}"
     if "failed" in manifest:
         return (
             f"{heading}<p class=failed><b>This experiment failed</b>: {html.escape(manifest['failed'])}. "
@@ -136,16 +140,18 @@ def write_index(
     skipped: dict[str, str] | None = None,
     paper_settings: dict[str, dict] | None = None,
     seconds: float = math.nan,
+    texts: Mapping[str, SettingText] | None = None,
 ) -> Path:
     """Write ``out_dir/index.html`` for the given experiment manifests (a failed experiment's from
     ``natural_control.experiments.runner.failed_manifest``); ``paper_settings`` (per experiment)
-    show what a reduced run leaves out. Returns the page's path."""
+    show what a reduced run leaves out; ``texts`` (per experiment) write its settings as its schema
+    does. Returns the page's path."""
     out_dir = Path(out_dir)
     manifests = sorted(manifests, key=paper_order)
     claims = [c for m in manifests for c in m.get("claims", [])]
     counts = verdict_counts(claims)
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
-    reduced = reductions(manifests, paper_settings or {})
+    reduced = reductions(manifests, paper_settings or {}, texts)
     scale_text = (
         (
             f"<b>{scale}</b>: a reduced run; it differs from <code>--scale paper</code> in<ul>"
@@ -181,7 +187,7 @@ def write_index(
 <h2>Claims</h2><p>Every number the paper states, checked against this run ({counts}); <i>Ours</i> marks our own
 findings. All in <a href='claims.csv'>claims.csv</a>.</p>{claims_html(claims)}
 {f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
-<p>{links}</p>{"".join(section(out_dir, m) for m in manifests)}</body></html>"""
+<p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}</body></html>"""
     path = out_dir / "index.html"
     atomic_write(path, lambda file: file.write(page))
     return path
