@@ -141,11 +141,13 @@ def test_a_paper_run_under_an_address_space_limit_is_refused_in_one_line(tmp_pat
     assert not out.exists() or not any(out.iterdir())
 
 
-def test_the_readers_of_this_process_agree_with_the_kernel():
+def test_the_readers_of_this_process_agree_with_the_kernel(monkeypatch):
     soft = resource.getrlimit(resource.RLIMIT_AS)[0]
     rlimit = limits.rlimit_memory()
     assert (rlimit is None) == (soft == resource.RLIM_INFINITY)
-    assert memory_budget().amount <= limits.host_memory().amount
+    host = limits.host_memory()  # one reading: free memory moves between two
+    monkeypatch.setattr(limits, "host_memory", lambda root: host)
+    assert memory_budget().amount <= host.amount
 
 
 def info(*args: str, env: dict | None = None, prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
