@@ -1,11 +1,10 @@
-"""Issue 9's speed targets, each with its baseline measured in the same run.
+"""Speed of the mechanism experiment's codes, each against a baseline measured in the same run.
 
     PYTHONPATH=src python benchmarks/bench_mechanism.py                  # all
     PYTHONPATH=src python benchmarks/bench_mechanism.py --only omp --side 1200
 
 ``omp``: the omp-x4 code of a side x side dead-leaves image (2844: 56169 code patches) against
-the minimum-norm sparse-x4 code of the same image; issue 9's target: within 3x, or explain the
-floor. The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
+the minimum-norm sparse-x4 code of the same image; the target: within 3x, or the floor explained. The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
 the minimum-norm code is one GEMM row, ``2 p K`` = 0.17 Mflop. OMP with the Gram matrix
 precomputed needs the same correlations ``D x`` (``2 p K``), then per step j = 1..k an argmax
 over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and triangular solves
@@ -13,11 +12,8 @@ over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and tria
 level-2 products (matrix-vector, memory-bound) rather than one level-3 GEMM. So 3x is out of
 reach for any OMP. scikit-learn's ``orthogonal_mp_gram`` adds a per-patch Python loop: per patch
 a copy of the 576 x 576 Gram matrix (2.7 MB) and per step about six BLAS/LAPACK calls from
-Python; the output prints the measured ms per patch beside the flop floor. (``n_jobs`` could at
-best halve it on 2 cores; a batched OMP in NumPy was not written.) Measured at 2844 (load average
-5 on 2 cores): min-norm 1.77 s wall, 1.67 s CPU (31.5 us per patch, 5.6 Gflop/s); omp-x4
-130.7 s wall, 124.3 s CPU (2.3 ms per patch, 0.45 Gflop/s): 74x, against the 6x flop floor; the
-remaining 12x is scikit-learn's per-patch loop.
+Python; the output prints the measured ms per patch beside the flop floor, so the share of the
+time that is scikit-learn's per-patch loop rather than arithmetic can be read off each run.
 ``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a cold cache (target:
 under 5 minutes each), with ``partial-training`` at quick scale as the baseline, each in a child
 process. ``mechanism`` computes one SVD per design matrix (one per unit).
