@@ -12,17 +12,32 @@ import signal
 import socket
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import distributed  # the test extra installs it: CI runs these tests
 import pytest
 from threadpoolctl import threadpool_limits
 
+from natural_control import __version__
 from natural_control.cli import build_parser, executor_from_args, main
-from natural_control.experiments import capacity, get_experiment
-from natural_control.experiments.executors import BLAS_VARIABLES, status
+from natural_control.experiments import capacity, get_experiment, horizon, tracking_cost
+from natural_control.experiments import executors as executors_module
+from natural_control.experiments.executors import (
+    BLAS_VARIABLES,
+    culprit,
+    killed_message,
+    run_unit_task,
+    status,
+    unit_memory,
+)
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import Limit
+from natural_control.infra.resources import estimating
+from natural_control.model.task import radius_for_states
 
 DASK = str(Path(sys.executable).with_name("dask"))
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
@@ -32,6 +47,7 @@ QUICK = {  # reduced sweeps; the biggest unit first, so that units finish out of
 }
 SLOW = {"representations": "sparse-x4", "radius": "11,10,9,8,7,6", "solver": "direct"}  # ~1 s a unit
 SLOW_UNITS = 6
+GB = 10**9
 
 
 def options(overrides: dict) -> list[str]:
@@ -193,15 +209,17 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
     assert len(sizes) == units and max(sizes) < 4096  # one task a unit; no design matrix goes through the scheduler
 
 
-def test_workers_2_outputs_are_byte_identical(reference, tmp_path):
+def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memory(reference, tmp_path, monkeypatch):
+    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(4 * GB, "this machine's free memory"))
     executor = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "2"]))
-    assert (executor.workers, executor.blas_threads) == (2, 1)
+    assert (executor.workers, executor.blas_threads, executor.force) == (2, 1, False)
     with executor:  # one local cluster for both sweeps, as reproduce does
         for name, overrides in QUICK.items():
             out = tmp_path / name
             run_experiment(get_experiment(name), out, "quick", overrides, progress=False, executor=executor)
             assert outputs(out) == reference[name]
-        assert len(executor.client.scheduler_info()["workers"]) == 2
+        workers = executor.client.scheduler_info()["workers"].values()
+        assert [worker["memory_limit"] for worker in workers] == [2 * GB, 2 * GB]  # not half the host's memory
         # glibc's own memory trimming and no statistical profiler (WORKER_CONFIG says why)
         seen = executor.client.run(
             lambda: (
@@ -358,4 +376,132 @@ def test_progress_names_the_worker_of_each_running_unit():
     assert status({"k1": "tcp://127.0.0.1:4001", "k2": "tcp://10.0.0.2:4002"}, labels) == (
         "2 running: 127.0.0.1:4001: representation=sparse-x4, states=75; "
         "10.0.0.2:4002: representation=whitened, states=27"
+    )
+
+
+def test_workers_alone_starts_one_worker_per_usable_cpu(monkeypatch, capsys):
+    monkeypatch.setattr("natural_control.cli.cpu_budget", lambda: Limit(3, "the CPU affinity of this process"))
+    for command in (["run", "capacity"], ["reproduce"]):
+        parser = build_parser(command)
+        assert parser.parse_args([*command, "--out", "x", "--workers"]).workers == 3
+        assert parser.parse_args([*command, "--out", "x", "--workers", "2"]).workers == 2
+        assert parser.parse_args([*command, "--out", "x"]).workers is None  # serial
+        with pytest.raises(SystemExit):
+            parser.parse_args([*command, "--help"])
+        shown = " ".join(capsys.readouterr().out.split())
+        assert "--workers [N]" in shown and "(affinity, cgroup quota: 3 here)" in shown
+    forced = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "--force"]))
+    assert (forced.workers, forced.force) == (3, True)
+
+
+def test_a_units_memory_is_the_experiments_estimate_for_that_unit_alone():
+    settings = resolve_settings(capacity, "quick", {"representations": "whitened,sparse-x4", "radius": "7,1"})
+    found = {}
+    for unit in capacity.units(settings):
+        alone = {"representations": unit["representation"], "radius": str(radius_for_states(unit["states"]))}
+        with estimating() as seen:
+            capacity.validate(resolve_settings(capacity, "quick", alone))
+        found[unit["states"], unit["representation"]] = unit_memory(capacity, settings, unit)
+        assert found[unit["states"], unit["representation"]] == max(needs.memory for needs in seen)
+    assert found[27, "sparse-x4"] < found[675, "sparse-x4"]
+    # settings that do not narrow (one group of state counts per representation) count whole
+    whole = resolve_settings(tracking_cost, "quick")
+    with estimating() as seen:
+        tracking_cost.validate(whole)
+    assert {unit_memory(tracking_cost, whole, u) for u in tracking_cost.units(whole)} == {max(n.memory for n in seen)}
+
+
+def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_forced(monkeypatch):
+    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(10**5, "this machine's free memory"))
+    settings = resolve_settings(horizon, "quick")
+    unit = horizon.units(settings)[0]
+    started = []
+    monkeypatch.setattr(executors_module, "announce", lambda: started.append(unit))
+    with pytest.raises(InputError) as error:
+        run_unit_task(horizon.__name__, settings, unit, 1, __version__)
+    assert str(error.value).startswith(
+        f"this process may use 100 KB (this machine has 100 KB free), but unit p={unit['p']} of horizon needs about "
+    )
+    assert not started  # refused before the client heard it started (no 'stopped during unit' warning on a rerun)
+    assert run_unit_task(horizon.__name__, settings, unit, 1, __version__, force=True) and started
+
+
+def test_a_worker_refuses_a_unit_over_its_memory_limit_in_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(8 * 10**8, "this machine's free memory"))
+    big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # about 1.6 GB
+    started = time.monotonic()
+    assert main(["run", "capacity", "--out", str(tmp_path), "--workers", "1", "--no-progress", *options(big)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1, err
+    assert "natural-control: error: worker tcp://127.0.0.1:" in err
+    assert "may use " in err and "(its --memory-limit of 800 MB, less the " in err
+    assert "but unit representation=sparse-x64, image=builtin, states=5043 of capacity needs about 1.6 GB" in err
+    assert time.monotonic() - started < 120  # refused, not rerun
+
+
+KILLER = """
+import os
+import signal
+
+NAME = PAPER = TITLE = "killer"
+SCHEMA = {}
+SETTINGS = {"quick": {}, "paper": {}}
+
+
+def units(settings):
+    return [{"radius": 42}]
+
+
+def run_unit(settings, radius):
+    os.kill(os.getpid(), signal.SIGKILL)  # what the OOM killer does
+"""
+KILLER_RUN = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, sys.argv[1])  # the workers' processes start with this path
+    import killer_unit
+    from natural_control.cli import main
+    from natural_control.experiments import MODULES
+    sys.modules["natural_control.experiments.killer"] = killer_unit
+    MODULES["killer"] = "killer"
+    sys.exit(main(["run", "killer", "--out", sys.argv[2], "--workers", "1", "--no-progress"]))
+    """
+)
+
+
+def test_a_unit_that_kills_its_worker_twice_stops_the_run_in_one_line(tmp_path):
+    (tmp_path / "killer_unit.py").write_text(KILLER)
+    run = subprocess.Popen(
+        [sys.executable, "-c", KILLER_RUN, str(tmp_path), str(tmp_path / "out")],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        start_new_session=True,
+    )
+    try:
+        _, err = run.communicate(timeout=120)  # Dask's nanny restarts the worker once, then gives up
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+            run.wait()
+    assert run.returncode == 2, err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(
+        "natural-control: error: unit radius=42 of killer killed its Dask worker twice (worker memory limit "
+    )
+
+
+def test_the_unit_blamed_for_killed_workers_is_the_one_the_last_worker_ran():
+    worker = SimpleNamespace(address="tcp://10.0.0.2:4002", executing={}, memory_limit=2 * GB)
+    error = distributed.KilledWorker("queued", worker, 1)  # Dask names any task the dead worker held
+    assert culprit(error, {worker.address: "running"}, {"queued", "running"}) == "running"
+    assert culprit(error, {worker.address: "finished"}, {"queued"}) == "queued"
+    worker.executing = {"executing": 3.0}  # its last heartbeat
+    assert culprit(error, {}, {"queued", "executing"}) == "executing"
+    assert killed_message("capacity", {"representation": "whitened", "states": 27}, error) == (
+        "unit representation=whitened, states=27 of capacity killed its Dask worker twice (worker memory limit 2 GB); "
+        "if it was killed for memory, give each worker more (fewer --workers, a larger --memory-limit) or ask for less."
+    )
+    assert "killed its Dask worker 4 times (no worker memory limit)" in killed_message(
+        "capacity", {}, distributed.KilledWorker("queued", SimpleNamespace(address="?", memory_limit=None), 3)
     )

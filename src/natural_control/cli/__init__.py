@@ -18,7 +18,7 @@ import numpy as np
 from .. import __version__
 from ..infra.errors import ECHO_LIMIT, InputError, echo
 from ..infra.files import writable_path
-from ..infra.limits import limit_blas_threads
+from ..infra.limits import cpu_budget, limit_blas_threads
 from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
@@ -93,7 +93,15 @@ def add_cluster_options(parser: Parser) -> None:
         "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
     )
     where = group.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+    where.add_argument(
+        "--workers",
+        type=int,
+        nargs="?",
+        const=cpu_budget().amount,
+        metavar="N",
+        help="start a local Dask cluster of N worker processes, each with 1/N of the memory this process may use; "
+        "--workers alone: one per CPU this process may run on (affinity, cgroup quota: %(const)s here)",
+    )
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -112,7 +120,10 @@ def executor_from_args(args: argparse.Namespace):
     from ..experiments.executors import make_executor
 
     return make_executor(
-        getattr(args, "workers", None), getattr(args, "scheduler", None), getattr(args, "threads_per_worker", None)
+        getattr(args, "workers", None),
+        getattr(args, "scheduler", None),
+        getattr(args, "threads_per_worker", None),
+        force=getattr(args, "force", False),
     )
 
 

@@ -11,6 +11,13 @@ own design matrices from the image source (through its own representation cache)
 large array goes through the scheduler; only the client writes the checkpoint and the
 outputs. ``dask.distributed`` is imported only when a cluster is asked for
 (``--workers`` / ``--scheduler``).
+
+Memory is checked where the unit runs: before a unit starts, its worker compares the
+experiment's own estimate for that unit with what the worker may still use (its
+``--memory-limit`` less what it holds, its cgroup, its machine's free memory) and refuses it
+in one line. A unit that kills its worker anyway (the OOM killer, the nanny's memory limit)
+is rerun elsewhere by Dask; when that keeps happening Dask gives up (``KilledWorker``: on a
+local cluster at the second death) and the run stops with one line naming the unit.
 """
 
 from __future__ import annotations
@@ -23,9 +30,10 @@ from types import ModuleType
 
 from .. import __version__
 from ..infra.errors import InputError
-from ..infra.limits import BLAS_VARIABLES
+from ..infra.limits import BLAS_VARIABLES, UNLIMITED, Limit, memory_budget
 from ..infra.progress import bar, shown
-from ..infra.resources import forced
+from ..infra.resources import describe as budget_words
+from ..infra.resources import estimating, forced, human
 from ..reporting.results import plain
 
 TOPIC = "natural-control-unit-started"
@@ -44,6 +52,9 @@ WORKER_CONFIG = {
 over 128 KiB is a fresh mapping, faulted in page by page) and no statistical profiler (it
 samples the task's stack every 10 ms, holding the GIL); with Dask's defaults a worker ran a
 dead-leaves draw about twice as slowly as the client (``benchmarks/bench_cluster.py``)."""
+SCHEDULER_CONFIG = {"distributed.scheduler.allowed-failures": 1}
+"""Dask settings of a local cluster's scheduler: a task whose worker dies a second time fails
+(``KilledWorker``) instead of being rerun on more workers (Dask allows three deaths)."""
 
 
 def first_line(error: BaseException) -> str:
@@ -92,12 +103,20 @@ def import_distributed(option: str) -> ModuleType:
 
 
 class DaskExecutor:
-    """Units as tasks on a Dask cluster: a local one of ``workers`` processes, or the one whose
-    scheduler is at ``scheduler``. Entering checks that the scheduler answers; the local
-    cluster is started, and the client connected, when the first unit is due; ``close``
-    stops the local cluster (an existing one is left running)."""
+    """Units as tasks on a Dask cluster: a local one of ``workers`` processes, each with an equal
+    share of the memory this process may use as its memory limit, or the one whose scheduler
+    is at ``scheduler``. Entering checks that the scheduler answers; the local cluster is
+    started, and the client connected, when the first unit is due; ``close`` stops the local
+    cluster (an existing one is left running). Unless ``force``, each worker refuses a unit
+    its memory cannot hold (:func:`check_worker_memory`)."""
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None):
+    def __init__(
+        self,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        threads_per_worker: int | None = None,
+        force: bool = False,
+    ):
         if (workers is None) == (scheduler is None):
             raise InputError("give one of --workers N or --scheduler ADDRESS.")
         if workers is not None and workers < 1:
@@ -109,6 +128,7 @@ class DaskExecutor:
         # a local cluster's workers get one BLAS thread each unless told otherwise; the workers of
         # an existing cluster keep their own setting (Dask's nanny sets 1) unless told otherwise
         self.blas_threads = threads_per_worker if threads_per_worker is not None else (1 if workers else None)
+        self.force = force  # --force: workers do not refuse units for memory either
         self.cluster = None
         self.client = None
 
@@ -140,13 +160,17 @@ class DaskExecutor:
             import dask
 
             threads = str(self.blas_threads)
-            with dask.config.set(WORKER_CONFIG):  # the nannies pass their config to the workers they start
+            budget = memory_budget()  # Dask's default would split the host's memory, whatever a cgroup allows
+            share = budget.amount // self.workers if budget.amount < UNLIMITED else "auto"
+            # the nannies pass their config to the workers they start; the scheduler reads its own
+            with dask.config.set({**WORKER_CONFIG, **SCHEDULER_CONFIG}):
                 self.cluster = self.distributed.LocalCluster(
                     n_workers=self.workers,
                     threads_per_worker=1,
                     processes=True,
+                    memory_limit=share,
                     dashboard_address=":0",
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,  # a failure reaches the user as one line, not also as a log
                     env=dict.fromkeys(BLAS_VARIABLES, threads),
                 )
             self.client = self.distributed.Client(self.cluster, set_as_default=False)
@@ -211,20 +235,22 @@ class DaskExecutor:
 
         futures = {}
         for unit in units:  # plain arguments only: names, settings, one unit (a few hundred bytes)
-            key = f"{module.NAME}-{tokenize(module.__name__, settings, unit, self.blas_threads, __version__)}"
-            future = client.submit(
-                run_unit_task, module.__name__, settings, unit, self.blas_threads, __version__, key=key
-            )
+            arguments = (module.__name__, settings, unit, self.blas_threads, __version__, self.force)
+            key = f"{module.NAME}-{tokenize(*arguments)}"
+            future = client.submit(run_unit_task, *arguments, key=key)
             futures[future] = unit
         labels = {future.key: describe(unit) for future, unit in futures.items()}
         of_key = {future.key: unit for future, unit in futures.items()}
         begun: set[str] = set()
+        done: set[str] = set()
         running: dict[str, str] = {}  # key -> worker address, as workers announce what they start
+        last_started: dict[str, str] = {}  # worker address -> key of the unit it started last
 
         def started(event: tuple[float, dict]) -> None:
             message = event[1]
             if isinstance(message, dict) and message.get("key") in labels:
-                running[message["key"]] = message.get("worker", "?")
+                worker = message.get("worker", "?")
+                running[message["key"]], last_started[worker] = worker, message["key"]
 
         client.subscribe_topic(TOPIC, started)
         finished = self.distributed.as_completed(list(futures), loop=client.loop)
@@ -246,7 +272,12 @@ class DaskExecutor:
                         time.sleep(0.05)
                         continue
                     for future in batch:
-                        rows = future.result()  # a unit's error is raised here, as in a serial run
+                        try:
+                            rows = future.result()  # a unit's error is raised here, as in a serial run
+                        except self.distributed.KilledWorker as error:  # Dask gave up rerunning a unit
+                            key = culprit(error, last_started, set(of_key) - done)
+                            raise InputError(killed_message(module.NAME, of_key[key], error)) from None
+                        done.add(future.key)
                         running.pop(future.key, None)
                         left -= 1
                         units_bar.set_postfix_str(status(running, labels), refresh=False)
@@ -277,20 +308,211 @@ def status(running: dict[str, str], labels: dict[str, str]) -> str:
     return f"{len(running)} running: {units}"
 
 
-def run_unit_task(module_name: str, settings: dict, unit: dict, blas_threads: int | None, version: str) -> list[dict]:
+def culprit(error: Exception, last_started: dict[str, str], unfinished: set[str]) -> str:
+    """The key of the unit that most likely killed the worker of a ``KilledWorker`` ``error``.
+
+    Dask counts a death against every task the worker held, queued ones too, so the one it
+    names may be a bystander: a unit of ``unfinished`` that the worker was executing (its
+    last heartbeat) or had started last (``last_started``: worker address -> key) comes first.
+
+    Parameters
+    ----------
+    error : distributed.KilledWorker
+        What Dask raised for a task.
+    last_started : dict
+        Worker address -> key of the unit it announced it started last.
+    unfinished : set of str
+        Keys of this run's units that have not finished.
+
+    Returns
+    -------
+    str
+        The key of the unit to blame.
+    """
+    worker = error.last_worker
+    for key in [*getattr(worker, "executing", {}), last_started.get(getattr(worker, "address", None))]:
+        if key in unfinished:
+            return key
+    return error.task
+
+
+def killed_message(name: str, unit: dict, error: Exception) -> str:
+    """The one line for a unit of experiment ``name`` whose workers kept dying (``KilledWorker``).
+
+    Parameters
+    ----------
+    name : str
+        The experiment's name.
+    unit : dict
+        The unit to blame (:func:`culprit`).
+    error : distributed.KilledWorker
+        What Dask raised: how many deaths it allowed, and the last worker.
+
+    Returns
+    -------
+    str
+        One sentence naming the unit, the deaths and the last worker's memory limit.
+    """
+    deaths = error.allowed_failures + 1
+    times = "twice" if deaths == 2 else f"{deaths} times"
+    limit = getattr(error.last_worker, "memory_limit", None)
+    memory = f"worker memory limit {human(limit)}" if limit else "no worker memory limit"
+    return (
+        f"unit {describe(unit)} of {name} killed its Dask worker {times} ({memory}); if it was killed for memory, "
+        "give each worker more (fewer --workers, a larger --memory-limit) or ask for less."
+    )
+
+
+def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
+    """Bytes of memory ``unit`` needs by the experiment's own estimate: the largest request its
+    ``validate`` checks (the estimates the client checked) for the settings narrowed to that
+    unit, each list setting the sweep runs over cut to the one value that keeps the unit.
+
+    Settings that cannot be narrowed so (``validate`` refuses them) count whole: the largest
+    unit's estimate, an over-estimate for the others.
+
+    Parameters
+    ----------
+    module : module
+        The experiment module.
+    settings : dict
+        The run's resolved settings.
+    unit : dict
+        One of ``module.units(settings)``.
+
+    Returns
+    -------
+    int
+        Bytes; 0 for an experiment without ``validate``.
+    """
+    if not hasattr(module, "validate"):
+        return 0
+    narrowed, count = dict(settings), len(module.units(settings))
+    for key, values in settings.items():
+        if not isinstance(values, list) or len(values) < 2:
+            continue
+        for value in values:
+            trial = {**narrowed, key: [value]}
+            try:
+                found = module.units(trial)
+            except Exception:  # a setting that does not take one value: keep it whole
+                continue
+            if unit in found and len(found) < count:
+                narrowed, count = trial, len(found)
+                break
+
+    def largest(chosen: dict) -> int:
+        with estimating() as seen:
+            module.validate(chosen)
+        return max((needs.memory for needs in seen), default=0)
+
+    try:
+        return largest(narrowed)
+    except InputError:
+        return largest(settings)
+
+
+def worker_budget() -> tuple[str, Limit, str]:
+    """Where this task runs, the memory it may still take there and what sets that: the least of
+    this process's budget (cgroup, ``ulimit``, the machine's free memory) and, on a Dask worker
+    with a memory limit, that limit less what the worker process holds.
+
+    Returns
+    -------
+    tuple of (str, Limit, str)
+        'worker ADDRESS' (or 'this process' off a worker), the budget, and the budget in words.
+    """
+    own = memory_budget()
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):  # not on a Dask worker
+        return "this process", own, budget_words(own)
+    limit = worker.memory_manager.memory_limit
+    if limit:
+        held = worker.monitor.get_process_memory()
+        if limit - held < own.amount:
+            words = f"its --memory-limit of {human(limit)}, less the {human(held)} it holds"
+            return f"worker {worker.address}", Limit(max(limit - held, 0), "its --memory-limit", limit), words
+    return f"worker {worker.address}", own, budget_words(own)
+
+
+def check_worker_memory(module: ModuleType, settings: dict, unit: dict) -> None:
+    """Refuse ``unit`` unless its estimate (:func:`unit_memory`) fits what this worker may still
+    use (:func:`worker_budget`).
+
+    Parameters
+    ----------
+    module : module
+        The experiment module.
+    settings : dict
+        The run's resolved settings.
+    unit : dict
+        The unit about to start.
+
+    Raises
+    ------
+    InputError
+        One sentence naming the worker, its limit, the unit and its estimate.
+    """
+    need = unit_memory(module, settings, unit)
+    where, budget, words = worker_budget()
+    if need > budget.amount:
+        raise InputError(
+            f"{where} may use {human(budget.amount)} ({words}), but unit {describe(unit)} of {module.NAME} needs "
+            f"about {human(need)}; give each worker more memory (fewer --workers, a larger --memory-limit), "
+            "ask for less, or use --force to try anyway."
+        )
+
+
+def run_unit_task(
+    module_name: str, settings: dict, unit: dict, blas_threads: int | None, version: str, force: bool = False
+) -> list[dict]:
     """One unit on a Dask worker: the rows ``run_unit`` returns, as plain Python values.
 
     Everything it needs is computed here (task, images, design matrix); only names, numbers
-    and the rows travel."""
+    and the rows travel. Unless ``force``, the unit is first checked against this worker's
+    memory (:func:`check_worker_memory`); a refusal is an error of the task, which Dask does
+    not retry.
+
+    Parameters
+    ----------
+    module_name : str
+        The experiment module's import name.
+    settings : dict
+        The run's resolved settings.
+    unit : dict
+        One of the experiment's units.
+    blas_threads : int or None
+        BLAS threads for the unit (None: the worker's own).
+    version : str
+        The client's natural-control version, which must be this worker's.
+    force : bool
+        Skip the memory check (``--force``).
+
+    Returns
+    -------
+    list of dict
+        The unit's rows.
+
+    Raises
+    ------
+    InputError
+        The unit needs more memory than this worker may use.
+    RuntimeError
+        The worker's natural-control version differs from the client's.
+    """
     if version != __version__:
         raise RuntimeError(
             f"this Dask worker has natural-control {__version__} but the client has {version}; "
             "install the same version everywhere."
         )
-    announce()
-
     module = importlib.import_module(module_name)
-    with blas_limit(blas_threads), shown(False), forced():  # the client checked the unit's memory and disk
+    if not force:
+        check_worker_memory(module, settings, unit)  # before the announcement: a refused unit never started
+    announce()
+    with blas_limit(blas_threads), shown(False), forced():  # memory checked above; the client checked the disk
         return [plain(row) for row in module.run_unit(settings, **unit)]
 
 
@@ -315,15 +537,15 @@ def blas_limit(threads: int | None):
 
 
 def make_executor(
-    workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None
+    workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None, force: bool = False
 ) -> SerialExecutor | DaskExecutor:
     """The executor asked for: serial without ``workers`` or ``scheduler`` (nothing starts until the
-    first unit is due)."""
+    first unit is due); ``force`` (``--force``) keeps workers from refusing units for memory."""
     if workers is None and scheduler is None:
         if threads_per_worker is not None:
             raise InputError("--threads-per-worker needs --workers N or --scheduler ADDRESS.")
         return SerialExecutor()
-    return DaskExecutor(workers=workers, scheduler=scheduler, threads_per_worker=threads_per_worker)
+    return DaskExecutor(workers=workers, scheduler=scheduler, threads_per_worker=threads_per_worker, force=force)
 
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "run_unit_task"]
