@@ -225,9 +225,10 @@ def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memor
             lambda: (
                 __import__("os").environ.get("MALLOC_TRIM_THRESHOLD_"),
                 __import__("dask").config.get("distributed.worker.profile.enabled"),
+                __import__("dask").config.get("distributed.worker.memory.pause"),  # the check refuses instead
             )
         )
-        assert set(seen.values()) == {(None, False)}
+        assert set(seen.values()) == {(None, False, False)}
     assert executor.cluster is None  # stopped on leaving
 
 
@@ -392,6 +393,14 @@ def test_workers_alone_starts_one_worker_per_usable_cpu(monkeypatch, capsys):
         assert "--workers [N]" in shown and "(affinity, cgroup quota: 3 here)" in shown
     forced = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "--force"]))
     assert (forced.workers, forced.force) == (3, True)
+
+
+def test_workers_that_would_get_too_little_memory_are_refused_in_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(GB, "this machine's free memory"))
+    assert main(["run", "horizon", "--out", str(tmp_path / "out"), "--workers", "8"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--workers 8 would give each worker 125 MB of memory, less than the " in err
+    assert "(this machine has 1 GB free); use fewer workers." in err and not (tmp_path / "out").exists()
 
 
 def test_a_units_memory_is_the_experiments_estimate_for_that_unit_alone():

@@ -46,12 +46,18 @@ INSTALL_HINT = "pip install 'natural-control[cluster]'"
 WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.pause": False,
 }
 """Dask settings of a local cluster's workers: glibc's own memory trimming (Dask sets
 ``MALLOC_TRIM_THRESHOLD_``, which also fixes glibc's mmap threshold, so every NumPy temporary
 over 128 KiB is a fresh mapping, faulted in page by page) and no statistical profiler (it
 samples the task's stack every 10 ms, holding the GIL); with Dask's defaults a worker ran a
-dead-leaves draw about twice as slowly as the client (``benchmarks/bench_cluster.py``)."""
+dead-leaves draw about twice as slowly as the client (``benchmarks/bench_cluster.py``). No
+pausing at 80% of the memory limit either: a worker that keeps what it holds would wait
+forever, while the check before each unit refuses what no longer fits, in one line."""
+MIN_WORKER_MEMORY = 1 << 28
+"""Least memory limit a local cluster's worker is given (256 MiB): a started worker holds about
+200 MB, and one over 95% of its limit is restarted by its nanny, again and again."""
 SCHEDULER_CONFIG = {"distributed.scheduler.allowed-failures": 1}
 """Dask settings of a local cluster's scheduler: a task whose worker dies a second time fails
 (``KilledWorker``) instead of being rerun on more workers (Dask allows three deaths)."""
@@ -129,6 +135,15 @@ class DaskExecutor:
         # an existing cluster keep their own setting (Dask's nanny sets 1) unless told otherwise
         self.blas_threads = threads_per_worker if threads_per_worker is not None else (1 if workers else None)
         self.force = force  # --force: workers do not refuse units for memory either
+        self.memory_limit: int | str = "auto"  # each local worker's: Dask's would split the host's memory
+        budget = memory_budget() if workers is not None else Limit(UNLIMITED, "no local cluster")
+        if budget.amount < UNLIMITED:
+            self.memory_limit = budget.amount // workers
+            if self.memory_limit < MIN_WORKER_MEMORY:
+                raise InputError(
+                    f"--workers {workers} would give each worker {human(self.memory_limit)} of memory, less than the "
+                    f"{human(MIN_WORKER_MEMORY)} a worker needs ({budget_words(budget)}); use fewer workers."
+                )
         self.cluster = None
         self.client = None
 
@@ -160,15 +175,13 @@ class DaskExecutor:
             import dask
 
             threads = str(self.blas_threads)
-            budget = memory_budget()  # Dask's default would split the host's memory, whatever a cgroup allows
-            share = budget.amount // self.workers if budget.amount < UNLIMITED else "auto"
             # the nannies pass their config to the workers they start; the scheduler reads its own
             with dask.config.set({**WORKER_CONFIG, **SCHEDULER_CONFIG}):
                 self.cluster = self.distributed.LocalCluster(
                     n_workers=self.workers,
                     threads_per_worker=1,
                     processes=True,
-                    memory_limit=share,
+                    memory_limit=self.memory_limit,
                     dashboard_address=":0",
                     silence_logs=logging.CRITICAL,  # a failure reaches the user as one line, not also as a log
                     env=dict.fromkeys(BLAS_VARIABLES, threads),
