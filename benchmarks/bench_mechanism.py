@@ -4,7 +4,8 @@
     PYTHONPATH=src python benchmarks/bench_mechanism.py --only omp --side 1200
 
 ``omp``: the omp-x4 code of a side x side dead-leaves image (2844: 56169 code patches) against
-the minimum-norm sparse-x4 code of the same image; the target: within 3x, or the floor explained. The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
+the minimum-norm sparse-x4 code of the same image; the target: within 3x, or the floor explained.
+The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
 the minimum-norm code is one GEMM row, ``2 p K`` = 0.17 Mflop. OMP with the Gram matrix
 precomputed needs the same correlations ``D x`` (``2 p K``), then per step j = 1..k an argmax
 over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and triangular solves

@@ -114,7 +114,7 @@ class DaskExecutor:
     is at ``scheduler``. Entering checks that the scheduler answers; the local cluster is
     started, and the client connected, when the first unit is due; ``close`` stops the local
     cluster (an existing one is left running). Unless ``force``, each worker refuses a unit
-    its memory cannot hold (:func:`check_worker_memory`)."""
+    its memory cannot hold (``check_worker_memory``)."""
 
     def __init__(
         self,
@@ -357,7 +357,7 @@ def killed_message(name: str, unit: dict, error: Exception) -> str:
     name : str
         The experiment's name.
     unit : dict
-        The unit to blame (:func:`culprit`).
+        The unit to blame (``culprit``).
     error : distributed.KilledWorker
         What Dask raised: how many deaths it allowed, and the last worker.
 
@@ -452,8 +452,8 @@ def worker_budget() -> tuple[str, Limit, str]:
 
 
 def check_worker_memory(module: ModuleType, settings: dict, unit: dict) -> None:
-    """Refuse ``unit`` unless its estimate (:func:`unit_memory`) fits what this worker may still
-    use (:func:`worker_budget`).
+    """Refuse ``unit`` unless its estimate (``unit_memory``) fits what this worker may still
+    use (``worker_budget``).
 
     Parameters
     ----------
@@ -486,7 +486,7 @@ def run_unit_task(
 
     Everything it needs is computed here (task, images, design matrix); only names, numbers
     and the rows travel. Unless ``force``, the unit is first checked against this worker's
-    memory (:func:`check_worker_memory`); a refusal is an error of the task, which Dask does
+    memory (``check_worker_memory``); a refusal is an error of the task, which Dask does
     not retry.
 
     Parameters
