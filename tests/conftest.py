@@ -7,6 +7,37 @@ os.environ.setdefault("NATURAL_CONTROL_CACHE", tempfile.mkdtemp(prefix="natural-
 
 import pytest
 
+SHARED = ("reproduced", "paper_image")
+"""Session fixtures worth building once: under pytest-xdist their tests share one worker."""
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per CPU this process may use (affinity, cgroup quota), as the package counts them."""
+    from natural_control.infra.limits import cpu_budget
+
+    return cpu_budget().amount
+
+
+def pytest_configure(config):
+    """Under pytest-xdist, each worker gets its share of the CPUs as BLAS threads, not all of them."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        import numpy  # noqa: F401  (threadpoolctl limits the libraries already loaded)
+        import scipy.linalg  # noqa: F401
+        from threadpoolctl import threadpool_limits
+
+        from natural_control.infra.limits import cpu_budget
+
+        config._blas_limit = threadpool_limits(max(1, cpu_budget().amount // workers))
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        shared = [name for name in SHARED if name in getattr(item, "fixturenames", ())]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(shared[0]))
+
+
 SMALL = {  # quick settings trimmed where no exact claim depends on them, so the suite stays in minutes
     "iterations": {"radius": [1, 2], "representations": ["whitened", "sparse-x4"]},
     "capacity": {"radius": [4, 5], "representations": ["whitened"]},
