@@ -22,11 +22,18 @@ Your own representation: any object following ``Representation``, e.g.::
             return {}
 
     X = design_matrix("builtin:camera", Contrast(), 675)   # (675, 19 * 19)
+
+By name, from anywhere: ``"module:attribute"`` (a class or factory Python can import, such as
+``"mycode:Contrast"`` with ``mycode.py`` on ``PYTHONPATH``) or the name an installed distribution
+gives it in the entry-point group ``natural_control.representations`` (see ``plugins``); each is
+probed on a small synthetic image before it is used. ``describe_representations`` lists them all.
 """
 
 from __future__ import annotations
 
 import inspect
+import warnings
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -35,8 +42,10 @@ from ..images import GrayImage, ImageSource, load_source
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
 from ..infra.resources import WORK_BYTES, Needs
+from . import plugins
 from .base import BaseRepresentation, Representation, check_seed, fit_to_image
 from .dictionary_codes import LassoCode, OMPCode
+from .plugins import GROUP, Origin, PluginWarning
 from .random_features import RandomFeatures
 from .raw import Raw
 from .sparse import SparseCode
@@ -57,6 +66,11 @@ __all__ = [
     "LassoCode",
     "RandomFeatures",
     "check_representation",
+    "describe_representations",
+    "representation_origin",
+    "GROUP",
+    "Origin",
+    "PluginWarning",
     "check_states",
     "code_with",
     "is_linear",
@@ -98,21 +112,125 @@ EXTRACTIONS: tuple[str, ...] = ("mosaic", "aligned")
 _DEFAULT = object()  # "use the default disk cache"
 
 
-def check_representation(name: str) -> None:
-    """Check that ``name`` is a registered representation.
+def check_representation(name: str, *, others: Sequence[str] = ()) -> None:
+    """Check that ``name`` is a representation that can be used.
+
+    A built-in name passes; a plug-in (``module:attribute``, or an installed entry point's name)
+    is imported and probed on a small synthetic image (``plugins.probe``), once per process.
 
     Parameters
     ----------
     name : str
-        A representation name.
+        A built-in name, ``module:attribute`` or an entry point's name.
+    others : sequence of str, optional
+        Further names the caller takes (such as the environment's ``pixels``), listed in the
+        message for an unknown name; the caller checks them before calling this.
 
     Raises
     ------
     InputError
-        Unless ``name`` is one of ``REPRESENTATIONS``.
+        If ``name`` is none of these, or the plug-in it names cannot be imported or made, or
+        breaks the protocol.
     """
-    if not isinstance(name, str) or name not in _REGISTRY:
-        raise InputError(f"unknown representation {echo(name)}; choose one of {', '.join(REPRESENTATIONS)}.")
+    _plugin(name, others)
+
+
+def _plugin(name: str, others: Sequence[str] = (), probed: bool = True) -> plugins.Plugin | None:
+    """The plug-in ``name`` stands for, probed with its defaults unless ``probed`` is false;
+    None for a built-in name (InputError for an unknown one)."""
+    if not isinstance(name, str) or not name:
+        raise InputError(_unknown(name, others))
+    installed = plugins.entry_points(_REGISTRY)  # a clash with a built-in name is reported, whatever name is used
+    if name in _REGISTRY:
+        return None
+    plugin = plugins.find_plugin(name, _REGISTRY) if plugins.is_import_path(name) or name in installed else None
+    if plugin is None:
+        raise InputError(_unknown(name, others))
+    if probed:
+        plugins.probe(plugin, {})
+    return plugin
+
+
+def _unknown(name: Any, others: Sequence[str]) -> str:
+    installed = list(plugins.entry_points(_REGISTRY))
+    named = f"an installed plug-in ({', '.join(installed)})" if installed else "an installed plug-in's name"
+    return (
+        f"unknown representation {echo(name)}; choose one of {', '.join((*REPRESENTATIONS, *others))}, "
+        f"{named} or module:attribute for a code of your own (natural-control representations lists them)."
+    )
+
+
+def representation_origin(name: str) -> Origin:
+    """Where a representation name comes from: built-in, an entry point, or an import path.
+
+    Parameters
+    ----------
+    name : str
+        A name ``check_representation`` accepts.
+
+    Returns
+    -------
+    Origin
+        Its kind, the import path it is loaded from, and the distribution and version
+        that provide it.
+
+    Raises
+    ------
+    InputError
+        As ``check_representation``.
+    """
+    plugin = _plugin(name)
+    return Origin("built-in") if plugin is None else plugin.origin
+
+
+def describe_representations(names: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """What every usable representation is: the built-in ones, the installed plug-ins and ``names``.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Further names to describe, such as ``module:attribute`` codes of your own.
+
+    Returns
+    -------
+    list of dict
+        One per representation, built-in ones first: ``name``, ``origin`` (an ``Origin``),
+        ``scale``, ``linear``, ``structured`` (the extractions with a structured operator),
+        ``params`` (``get_params()``, None without it) and ``error``: None, or for an installed
+        plug-in that cannot be used, why (its other fields None).
+
+    Raises
+    ------
+    InputError
+        If one of ``names`` is unknown, cannot be imported or made, or breaks the protocol.
+    """
+    installed = plugins.entry_points(_REGISTRY)
+    rows = []
+    for name in dict.fromkeys((*REPRESENTATIONS, *installed, *names)):
+        try:
+            origin = representation_origin(name)
+            rep = get_representation(name)
+        except InputError as error:
+            if name in names:
+                raise
+            rows.append({"name": name, "origin": plugins.entry_origin(installed[name]), "error": str(error)})
+            continue
+        get_params = getattr(rep, "get_params", None)
+        rows.append(
+            {
+                "name": name,
+                "origin": origin,
+                "scale": int(rep.scale),
+                "linear": is_linear(rep),
+                "structured": [extraction for extraction in EXTRACTIONS if supports_structured(rep, extraction)],
+                "params": get_params() if callable(get_params) else None,
+                "error": None,
+            }
+        )
+    for row in rows:
+        for key in ("scale", "linear", "structured", "params"):
+            row.setdefault(key, None)
+    return rows
 
 
 def check_extraction(extraction: str) -> None:
@@ -159,13 +277,14 @@ def check_dtype(dtype: Any) -> np.dtype:
     return resolved
 
 
-def get_representation(name: str, **params: Any) -> BaseRepresentation:
-    """A new representation object for a registered name; ``params`` go to its constructor.
+def get_representation(name: str, **params: Any) -> Representation:
+    """A new representation object for a name; ``params`` go to its constructor.
 
     Parameters
     ----------
     name : str
-        One of ``REPRESENTATIONS``.
+        One of ``REPRESENTATIONS``, ``module:attribute`` or an installed entry point's name
+        (a plug-in, probed with ``params`` first: see ``check_representation``).
     **params : Any
         Constructor arguments other than those the name fixes (such as ``overcompleteness``
         for ``sparse-x4``). ``random_state`` is accepted, checked and ignored by
@@ -173,16 +292,19 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
 
     Returns
     -------
-    BaseRepresentation
-        The representation.
+    Representation
+        The representation (a ``BaseRepresentation`` for a built-in name).
 
     Raises
     ------
     InputError
         If ``name`` is unknown, a parameter is one the representation does not take or one
-        its name fixes, or an ignored ``random_state`` is not an integer >= 0.
+        its name fixes, an ignored ``random_state`` is not an integer >= 0, or a plug-in cannot
+        be imported or made or breaks the protocol.
     """
-    check_representation(name)
+    plugin = _plugin(name, probed=False)  # probed below, with the parameters it is made with
+    if plugin is not None:
+        return _make_plugin(plugin, params)
     cls, fixed = _REGISTRY[name]
     accepted = inspect.signature(cls).parameters
     if "random_state" not in accepted and "random_state" in params:
@@ -195,7 +317,20 @@ def get_representation(name: str, **params: Any) -> BaseRepresentation:
     return cls(**fixed, **params)
 
 
-def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
+def _make_plugin(plugin: plugins.Plugin, params: dict[str, Any]) -> Any:
+    """A new object of a plug-in, made with those of ``params`` it takes, probed with them first."""
+    accepted = plugin.parameters()
+    if "random_state" not in accepted and "random_state" in params:
+        check_seed(params.pop("random_state"))
+    unknown = sorted(set(params) - set(accepted))
+    if unknown:
+        takes = f"it takes {', '.join(accepted)}" if accepted else "it takes none"
+        raise InputError(f"{plugin.label} takes no parameter {', '.join(unknown)}; {takes}.")
+    plugins.probe(plugin, params)
+    return plugin.make(**params)
+
+
+def code_with(name: str, seed: int, **params: Any) -> Representation:
     """The registered representation ``name`` with the seed and those of ``params`` it takes.
 
     An experiment's code settings, such as the nonzeros of OMP, apply to the codes that have
@@ -204,15 +339,15 @@ def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
     Parameters
     ----------
     name : str
-        One of ``REPRESENTATIONS``.
+        A name ``get_representation`` takes.
     seed : int
-        The ``random_state``.
+        The ``random_state`` (for a plug-in, only if its factory takes one).
     **params : Any
         Code settings; those the representation does not take are dropped.
 
     Returns
     -------
-    BaseRepresentation
+    Representation
         The representation.
 
     Raises
@@ -220,7 +355,8 @@ def code_with(name: str, seed: int, **params: Any) -> BaseRepresentation:
     InputError
         If ``name`` is unknown or the representation refuses ``seed``.
     """
-    accepted = get_representation(name).get_params()
+    plugin = _plugin(name, probed=False)
+    accepted = get_representation(name).get_params() if plugin is None else plugin.parameters()
     return get_representation(name, random_state=seed, **{k: v for k, v in params.items() if k in accepted})
 
 
@@ -276,8 +412,7 @@ def representation_image(
     gray = image.pixels[: image.usable_side, : image.usable_side]
     side = representation.scale * image.usable_side
     build = lambda out: _call(representation.transform_image, gray, out)  # noqa: E731
-    get_params = getattr(representation, "get_params", None)
-    if cache is None or get_params is None:
+    if not _cached(representation, cache):
         out = np.empty((side, side), dtype=dtype)
         build(out)
         return out
@@ -285,13 +420,37 @@ def representation_image(
 
 
 def _image_parts(image: GrayImage, representation: Representation, estimate: bool = False) -> dict[str, Any]:
-    """What a cached representation image is keyed by: the pixels, the class and its parameters
+    """What a cached representation image is keyed by: the pixels, the class and its parameters,
+    and for a class from outside the package its import path and its distribution's version
     (``estimate``: a drawn image by its recipe, a stand-in name for the same file that needs no drawing)."""
+    own = type(representation).__module__.split(".")[0] == __name__.split(".")[0]
     return {
         "image": image.recipe if estimate and image.recipe else image.digest(),
-        "representation": type(representation).__qualname__,
+        **({"representation": type(representation).__qualname__} if own else plugins.cache_identity(representation)),
         "params": representation.get_params(),
     }
+
+
+_UNCACHED: set[str] = set()  # classes already said to have no get_params in this process
+
+
+def _cached(representation: Representation, cache: Cache | None) -> bool:
+    """Whether representation images go to ``cache``: not without one, nor for a code without
+    ``get_params``, which is said once per class with a ``PluginWarning``."""
+    if cache is None:
+        return False
+    if callable(getattr(representation, "get_params", None)):
+        return True
+    path = plugins.import_path(representation)
+    if path not in _UNCACHED:
+        _UNCACHED.add(path)
+        warnings.warn(
+            f"{path} has no get_params(), so its representation images are not cached on disk and are computed "
+            "again in every run; give it a get_params() that returns its constructor arguments to cache them.",
+            PluginWarning,
+            stacklevel=3,
+        )
+    return False
 
 
 def design_needs(
@@ -355,7 +514,7 @@ def design_needs(
         return Needs(base + max(drawing, n_states * patch * patch * upscale))
     work = base + max(drawing, max(image.usable_side**2 for image in images) * upscale)
     sides = {image: representation.scale * image.usable_side for image in images}
-    if cache is None or getattr(representation, "get_params", None) is None:
+    if not _cached(representation, cache):
         return Needs(work + sum(side * side for side in sides.values()) * itemsize)
     files = {
         cache.array_path(_image_parts(image, representation, estimate=True), (side, side), dtype): side**2 * itemsize
@@ -408,8 +567,9 @@ def _resolve(representation: str | Representation, seed: int) -> Representation:
     if not isinstance(getattr(representation, "scale", None), (int, np.integer)) or not callable(
         getattr(representation, "transform_image", None)
     ):
+        names = ", ".join(REPRESENTATIONS)
         raise InputError(
-            f"{echo(representation)} is not a representation; give a name ({', '.join(REPRESENTATIONS)}) or an object with an integer scale and transform_image(gray)."
+            f"{echo(representation)} is not a representation; give a name ({names}, or module:attribute) or an object with an integer scale and transform_image(gray)."
         )
     return representation
 
@@ -449,8 +609,8 @@ def design_matrix(
     source : str or ImageSource
         A spec string (see ``natural_control.images.load_source``) or an ImageSource.
     representation : str or Representation
-        A registered name (``REPRESENTATIONS``) or an object following
-        ``Representation``.
+        A name (``REPRESENTATIONS``, ``module:attribute`` or an installed plug-in's, see
+        ``get_representation``) or an object following ``Representation``.
     n_states : int
         Number of states (the first ``n_states`` in state order).
     patch : int, default 19
@@ -508,7 +668,7 @@ def design_operator(
     source : str or ImageSource
         A spec string or an ImageSource, as in ``design_matrix``.
     representation : str or Representation
-        A registered name or a representation object.
+        A name (as in ``design_matrix``) or a representation object.
     n_states : int
         Number of states (the first ``n_states`` in state order).
     patch : int, default 19

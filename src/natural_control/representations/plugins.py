@@ -1,0 +1,472 @@
+"""Representations from outside the package: by import path or by an installed entry point.
+
+A name with a colon, ``module:attribute``, names a class or a factory function in any module
+Python can import (a folder on ``PYTHONPATH``, or an installed package). An installed
+distribution can give its codes short names with an entry point in the group ``GROUP``, which
+``importlib.metadata`` finds (as pytest, Dask and Gymnasium find their plug-ins); a built-in
+name always wins over an entry point, and the clash is reported once, as a ``PluginWarning``.
+
+Before a plug-in is used, a probe codes a small synthetic image with it (``probe``), so that
+a code that breaks the protocol is refused in one sentence before any work. The disk cache
+keys a plug-in's representation images by its class's import path, its ``get_params()`` and
+its distribution's version (``cache_identity``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import re
+import sys
+import warnings
+from collections.abc import Callable, Collection
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..infra.errors import InputError, echo
+
+GROUP = "natural_control.representations"
+"""The entry-point group in which an installed distribution registers its representations."""
+PROBE_SIDE = 48
+"""Side of the synthetic gray image a plug-in is probed on (a multiple of the code-patch side 12)."""
+
+_IDENTIFIER = r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*"
+_IMPORT_PATH = re.compile(rf"({_IDENTIFIER}):({_IDENTIFIER})")
+_REPORTED: set[tuple[str, ...]] = set()  # clashes already warned about in this process
+_PLUGINS: dict[tuple[str, tuple[str, ...]], Plugin] = {}
+_FOUND: dict[tuple, dict[str, Any]] = {}
+_PROBED: set[tuple[str, int, str]] = set()
+
+
+class PluginWarning(UserWarning):
+    """A plug-in's entry point is shadowed by another name, or its images cannot be cached."""
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a representation comes from.
+
+    Attributes
+    ----------
+    kind : {"built-in", "entry point", "import path"}
+        How its name was found.
+    target : str
+        The ``module:attribute`` it is loaded from (empty for a built-in).
+    distribution : str or None
+        The installed distribution that provides it, when one does.
+    version : str or None
+        That distribution's version.
+    """
+
+    kind: str
+    target: str = ""
+    distribution: str | None = None
+    version: str | None = None
+
+    def describe(self) -> str:
+        """Where it comes from, in words: ``built-in``, ``entry point of DIST VERSION (TARGET)``, ...
+
+        Returns
+        -------
+        str
+            One short phrase.
+        """
+        package = f"{self.distribution} {self.version}" if self.distribution else None
+        if self.kind == "entry point":
+            return f"entry point of {package} ({self.target})"
+        if self.kind == "import path":
+            return f"import path, {package}" if package else "import path"
+        return self.kind
+
+
+@dataclass(frozen=True)
+class Plugin:
+    """A representation found by name outside the built-in registry.
+
+    Attributes
+    ----------
+    name : str
+        The name it was asked for (``module:attribute`` or an entry point's name).
+    origin : Origin
+        Where it comes from.
+    factory : callable
+        The class or function that makes the representation.
+    """
+
+    name: str
+    origin: Origin
+    factory: Callable[..., Any]
+
+    @property
+    def label(self) -> str:
+        """The plug-in as messages name it: its name, and an entry point's distribution."""
+        if self.origin.kind == "entry point":
+            return f"representation {echo(self.name)} ({self.origin.describe()})"
+        return f"representation {echo(self.name)}"
+
+    def parameters(self) -> tuple[str, ...]:
+        """The keyword parameters its factory takes by name (none if they cannot be read).
+
+        Returns
+        -------
+        tuple of str
+            Parameter names, in order, without ``*args`` and ``**kwargs``.
+        """
+        try:
+            signature = inspect.signature(self.factory)
+        except (TypeError, ValueError):
+            return ()
+        kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        return tuple(name for name, p in signature.parameters.items() if p.kind in kinds)
+
+    def make(self, **params: Any) -> Any:
+        """A new representation from the factory, called with ``params``.
+
+        Parameters
+        ----------
+        **params : Any
+            Keyword arguments of the factory.
+
+        Returns
+        -------
+        Any
+            What the factory returns (``probe`` checks it follows the protocol).
+
+        Raises
+        ------
+        InputError
+            Naming the plug-in, if the factory raises.
+        """
+        try:
+            return self.factory(**params)
+        except InputError as error:
+            raise InputError(f"{self.label}: {error}") from None
+        except Exception as error:
+            call = f"{self.origin.target or self.name}({', '.join(f'{k}={v!r}' for k, v in params.items())})"
+            raise InputError(
+                f"{self.label} cannot be made: {call} raised {_one_line(error)}; a plug-in must be callable with keyword arguments only (its defaults)."
+            ) from None
+
+
+def is_import_path(name: Any) -> bool:
+    """Whether ``name`` is written as an import path ``module:attribute`` (it holds a colon).
+
+    Parameters
+    ----------
+    name : Any
+        A representation name.
+
+    Returns
+    -------
+    bool
+        True for a string with a colon; whether it imports is for ``find_plugin`` to say.
+    """
+    return isinstance(name, str) and ":" in name
+
+
+def _one_line(error: BaseException) -> str:
+    """An exception as it reads in a one-line message: its type and its first 200 characters."""
+    text = " ".join(str(error).split()) or "no message"
+    return f"{type(error).__name__}: {text[:200]}{'...' if len(text) > 200 else ''}"
+
+
+def _import(target: str, label: str) -> Callable[..., Any]:
+    """The class or factory at ``module:attribute``; InputError naming ``label`` if it cannot be imported."""
+    import importlib
+
+    match = _IMPORT_PATH.fullmatch(target)
+    if match is None:
+        raise InputError(
+            f"{label}: {echo(target)} is not an import path; write module:attribute (dotted names, such as mycode:Code or mypackage.codes:make_code)."
+        )
+    module_name, attribute = match.groups()
+    try:
+        value: Any = importlib.import_module(module_name)
+    except ModuleNotFoundError as error:
+        missing = error.name or module_name
+        where = "" if module_name.split(".")[0] == missing.split(".")[0] else f" (which {module_name} imports)"
+        raise InputError(
+            f"{label}: module {missing!r}{where} is not found; put the folder that holds it on PYTHONPATH or install its package."
+        ) from None
+    except BaseException as error:  # the plug-in's own code: any failure is its fault, not ours
+        if isinstance(error, KeyboardInterrupt):
+            raise
+        raise InputError(f"{label}: importing {module_name} raised {_one_line(error)}; fix the module.") from None
+    for part in attribute.split("."):
+        if not hasattr(value, part):
+            raise InputError(
+                f"{label}: {module_name} has no attribute {attribute!r}; name a class or factory function it defines."
+            )
+        value = getattr(value, part)
+    if not callable(value):
+        raise InputError(
+            f"{label}: {target} is of type {type(value).__name__}, not a class or function; name a class or a factory function that returns a representation."
+        )
+    return value
+
+
+def entry_points(builtin: Collection[str]) -> dict[str, Any]:
+    """The installed entry points of ``GROUP`` by name, without those a built-in name shadows.
+
+    A name registered by a built-in, or by two distributions, is reported once per process
+    with a ``PluginWarning``; the built-in (or the first distribution found) wins.
+
+    Parameters
+    ----------
+    builtin : collection of str
+        The built-in representation names.
+
+    Returns
+    -------
+    dict of str to importlib.metadata.EntryPoint
+        Entry-point name to entry point, in the order ``importlib.metadata`` finds them.
+    """
+    from importlib.metadata import entry_points as installed
+
+    key = (tuple(sys.path), tuple(builtin))
+    if key in _FOUND:  # entry points change with the folders on sys.path
+        return _FOUND[key]
+    found: dict[str, Any] = {}
+    for point in installed(group=GROUP):
+        where = _distribution_words(point)
+        if point.name in builtin:
+            _warn_once(
+                ("built-in", point.name, where),
+                f"{where} registers the representation {point.name!r} ({point.value}), a built-in name; "
+                f"the built-in is used (the distribution should rename its entry point, or use {point.value}).",
+            )
+        elif point.name in found:
+            first = _distribution_words(found[point.name])
+            _warn_once(
+                ("twice", point.name, where, first),
+                f"{where} and {first} both register the representation {point.name!r}; {first}'s is used "
+                f"(name the other by its import path, {point.value}).",
+            )
+        else:
+            found[point.name] = point
+    _FOUND.clear()
+    _FOUND[key] = found
+    return found
+
+
+def _distribution_words(point: Any) -> str:
+    dist = getattr(point, "dist", None)
+    return f"distribution {dist.name} {dist.version}" if dist is not None else "a distribution"
+
+
+def _warn_once(key: tuple[str, ...], message: str) -> None:
+    if key not in _REPORTED:
+        _REPORTED.add(key)
+        warnings.warn(message, PluginWarning, stacklevel=4)
+
+
+def find_plugin(name: str, builtin: Collection[str]) -> Plugin | None:
+    """The plug-in ``name`` stands for: an import path, or an installed entry point's name.
+
+    Parameters
+    ----------
+    name : str
+        ``module:attribute``, or the name of an entry point of ``GROUP``.
+    builtin : collection of str
+        The built-in names, which an entry point cannot take.
+
+    Returns
+    -------
+    Plugin or None
+        The plug-in, its factory imported; None when ``name`` is neither an import path nor an
+        installed entry point's name.
+
+    Raises
+    ------
+    InputError
+        Naming the plug-in, if its module cannot be imported, lacks the attribute, or the
+        attribute is neither a class nor a function.
+    """
+    key = (name, tuple(sys.path))  # an entry point's name means what the folders on sys.path install
+    if key in _PLUGINS:
+        return _PLUGINS[key]
+    if is_import_path(name):
+        factory = _import(name, f"representation {echo(name)}")
+        dist = _distribution_of(name.split(":")[0].split(".")[0])
+        plugin = Plugin(name, Origin("import path", name, *(dist or (None, None))), factory)
+    else:
+        point = entry_points(builtin).get(name)
+        if point is None:
+            return None
+        origin = entry_origin(point)
+        label = Plugin(name, origin, object).label
+        plugin = Plugin(name, origin, _import(f"{point.module}:{point.attr}", label))
+    _PLUGINS[key] = plugin
+    return plugin
+
+
+def entry_origin(point: Any) -> Origin:
+    """The origin of an installed entry point: its value and its distribution.
+
+    Parameters
+    ----------
+    point : importlib.metadata.EntryPoint
+        An entry point of ``GROUP``.
+
+    Returns
+    -------
+    Origin
+        Of kind ``"entry point"``.
+    """
+    dist = getattr(point, "dist", None)
+    return Origin("entry point", point.value, dist.name if dist else None, dist.version if dist else None)
+
+
+def probe(plugin: Plugin, params: dict[str, Any]) -> None:
+    """Check that the plug-in follows the protocol on a small synthetic image, once per parameters.
+
+    A fresh object from ``plugin.make(**params)`` must have an integer ``scale`` >= 1, a
+    ``transform_image`` that turns a ``PROBE_SIDE x PROBE_SIDE`` gray image into a finite
+    ``s L x s L`` array, and, if it has ``get_params``, one that returns a dict. The object
+    probed is not the one used, so a code that learns from the images it sees starts afresh.
+
+    Parameters
+    ----------
+    plugin : Plugin
+        The plug-in.
+    params : dict of str to Any
+        The factory's keyword arguments.
+
+    Raises
+    ------
+    InputError
+        One sentence naming the plug-in and what was wrong, if it breaks the protocol.
+    """
+    key = (plugin.name, id(plugin.factory), repr(sorted(params.items())))
+    if key in _PROBED:
+        return
+    rep = plugin.make(**params)
+    what = _protocol_problem(rep)
+    if what:
+        raise InputError(f"{plugin.label} does not follow the representation protocol: {what}.")
+    _PROBED.add(key)
+
+
+def _protocol_problem(rep: Any) -> str | None:
+    """What ``rep`` does wrong on the probe image, as the end of a sentence; None if nothing."""
+    scale = getattr(rep, "scale", None)
+    if scale is None:
+        return f"the {type(rep).__name__} it returns has no scale; give it an integer scale s >= 1 (its representation image is s L x s L)"
+    if isinstance(scale, (bool, np.bool_)) or not isinstance(scale, (int, np.integer)) or scale < 1:
+        return f"its scale is {echo(scale)}, not an integer >= 1"
+    if not callable(getattr(rep, "transform_image", None)):
+        return f"the {type(rep).__name__} it returns has no transform_image(gray) method; give it one that returns the s L x s L representation image"
+    side, want = PROBE_SIDE, int(scale) * PROBE_SIDE
+    rows = np.linspace(0.0, 1.0, side)
+    gray = 0.25 * np.add.outer(rows, rows**2) + 0.5 * np.random.default_rng(0).random((side, side))  # in [0, 1]
+    right = f"an s L x s L = {want} x {want} array (scale {int(scale)} times the side {side})"
+    try:
+        with warnings.catch_warnings():  # the probe's verdict is the one line; the real work warns again
+            warnings.simplefilter("ignore")
+            result = rep.transform_image(gray)
+    except Exception as error:
+        return f"transform_image of a {side} x {side} test image raised {_one_line(error)}"
+    try:
+        image = np.asarray(result, dtype=np.float64)
+    except (TypeError, ValueError):
+        return f"transform_image of a {side} x {side} test image returned a {type(result).__name__}, not {right} of numbers"
+    if image.ndim != 2:
+        return f"transform_image of a {side} x {side} test image returned an array of shape {image.shape}, not {right}"
+    if image.shape != (want, want):
+        return (
+            f"transform_image of a {side} x {side} test image returned {image.shape[0]} x {image.shape[1]}, not {right}"
+        )
+    bad = int((~np.isfinite(image)).sum())
+    if bad:
+        return f"transform_image of a {side} x {side} test image returned {bad} NaN or infinite values of {image.size}; a representation image must be finite"
+    get_params = getattr(rep, "get_params", None)
+    if callable(get_params):
+        try:
+            params = get_params()
+        except Exception as error:
+            return f"get_params() raised {_one_line(error)}"
+        if not isinstance(params, dict):
+            return f"get_params() returned a {type(params).__name__}, not a dict of its constructor arguments"
+    return None
+
+
+def import_path(rep: Any) -> str:
+    """``module:qualname`` of a representation's class.
+
+    Parameters
+    ----------
+    rep : Representation
+        Any object.
+
+    Returns
+    -------
+    str
+        Where its class is defined, as an import path.
+    """
+    cls = type(rep)
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def cache_identity(rep: Any) -> dict[str, Any]:
+    """What keys a representation of your own in the disk cache, beside its ``get_params()``.
+
+    Its class's import path, and the name and version of the installed distribution its
+    top-level package belongs to; a module that belongs to none (a file on ``PYTHONPATH``) is
+    keyed by the SHA-256 of its source file instead, so that editing it computes afresh.
+
+    Parameters
+    ----------
+    rep : Representation
+        A representation whose class is not one of the package's.
+
+    Returns
+    -------
+    dict of str to Any
+        ``{"representation": "module:Class", "package": "dist version"}``, or with ``"source"``
+        (the file's digest, None without a file) in place of ``"package"``.
+    """
+    module = type(rep).__module__
+    dist = _distribution_of(module.split(".")[0])
+    if dist is not None:
+        return {"representation": import_path(rep), "package": f"{dist[0]} {dist[1]}"}
+    file = getattr(sys.modules.get(module), "__file__", None)
+    try:
+        with open(file, "rb") as handle:  # type: ignore[arg-type]
+            digest: str | None = hashlib.sha256(handle.read()).hexdigest()[:32]
+    except (OSError, TypeError):
+        digest = None
+    return {"representation": import_path(rep), "source": digest}
+
+
+def _distribution_of(top: str) -> tuple[str, str] | None:
+    """(name, version) of the installed distribution that provides the top-level package ``top``."""
+    from importlib import metadata
+
+    try:  # most distributions are named as their package; checking that is fast
+        dist = metadata.distribution(top)
+        if top in _top_levels(dist):
+            return dist.name, dist.version
+    except metadata.PackageNotFoundError:
+        pass
+    key = tuple(sys.path)
+    if _PACKAGES.get("path") != key:
+        _PACKAGES.clear()
+        _PACKAGES.update(path=key, found=metadata.packages_distributions())
+    names = _PACKAGES["found"].get(top)
+    if not names:
+        return None
+    dist = metadata.distribution(names[0])
+    return dist.name, dist.version
+
+
+_PACKAGES: dict[str, Any] = {}
+
+
+def _top_levels(dist: Any) -> set[str]:
+    """The top-level packages a distribution installs (its top_level.txt, else its files)."""
+    text = dist.read_text("top_level.txt")
+    if text:
+        return set(text.split())
+    return {str(file).split("/")[0].removesuffix(".py") for file in dist.files or ()}
