@@ -143,7 +143,7 @@ def test_represent_and_images_commands(tmp_path, capsys):
     assert main(["images", "builtin:camera"]) == 0
     assert "676" in capsys.readouterr().out  # 26 x 26 cells of 19 pixels in the 504-pixel usable square
     assert main(["represent", "--representation", "fancy", "--states", "75", "--out", str(out)]) == 2
-    assert "invalid choice" in capsys.readouterr().err
+    assert "unknown representation 'fancy'; choose one of raw" in capsys.readouterr().err
 
 
 def test_bad_image_source_is_refused_before_any_work(tmp_path, capsys):

@@ -54,7 +54,8 @@ class TrackingEnv(gym.Env):
     """The tracking task driven one period at a time (see the module docstring).
 
     ``images``: an image source spec; ``representation``: a name from
-    ``natural_control.representations.REPRESENTATIONS`` or ``"pixels"``; ``patch``: the
+    ``natural_control.representations.REPRESENTATIONS``, an installed plug-in's name,
+    ``"module:attribute"`` for a code of your own, or ``"pixels"``; ``patch``: the
     state patch side ``A``; ``code_seed``: the seed of random codes (the Gabor dictionary).
     """
 
@@ -77,15 +78,13 @@ class TrackingEnv(gym.Env):
         # Imported here: the module Gymnasium imports for the entry point stays light until an environment is made.
         from .images import load_source
         from .model.solvers import dynamic_programming, validate_horizon
-        from .representations import REPRESENTATIONS, design_matrix
+        from .representations import check_representation, design_matrix
 
         self.task = TrackingTask(radius, p, boundary)
         self._after_leaving = 0.0 if boundary == "reference" else math.inf  # comparable with ==, unlike NaN
         validate_horizon(horizon)
-        if representation not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(
-                f"unknown representation {representation!r}; choose one of {', '.join((*REPRESENTATIONS, PIXELS))}."
-            )
+        if representation != PIXELS:  # a plug-in is imported and probed here, before any state is coded
+            check_representation(representation, others=(PIXELS,))
         if not (math.isfinite(leave_cost) and leave_cost >= 0):
             raise InputError(f"leave_cost must be a finite number >= 0, got {leave_cost}.")
         if render_mode not in (None, *self.metadata["render_modes"]):

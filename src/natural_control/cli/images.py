@@ -41,7 +41,11 @@ def add_represent_arguments(p: argparse.ArgumentParser) -> None:
     p.description = "Write the design matrix (one row per state, in state order) as a .npy file."
     add_images_argument(p)
     p.add_argument(
-        "--representation", required=True, choices=REPRESENTATIONS, metavar="NAME", help=", ".join(REPRESENTATIONS)
+        "--representation",
+        required=True,
+        metavar="NAME",
+        help=f"{', '.join(REPRESENTATIONS)}, an installed plug-in's name, or module:attribute for a code of your own "
+        "(a class or factory on PYTHONPATH); 'natural-control representations' lists them",
     )
     p.add_argument(
         "--extraction", default="mosaic", choices=EXTRACTIONS, help="mosaic (the paper's, default) or aligned"
@@ -129,7 +133,7 @@ def run_represent(args: argparse.Namespace) -> int:
         images=[image.name for image in source.images],
         shape=list(shape),
         files=[out.name],
-        params=rep.get_params() if hasattr(rep, "get_params") else {},
+        params=rep.get_params() if callable(getattr(rep, "get_params", None)) else {},
         sparsity=sparsity(np.load(out, mmap_mode="r")),
     )
     print(

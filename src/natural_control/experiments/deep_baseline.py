@@ -32,12 +32,12 @@ import numpy as np
 
 from ..env import PIXELS, TrackingEnv
 from ..images import check_source, load_source
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError
 from ..learning.fvi import fitted_value_iteration
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import TrackingTask, radius_for_states, validate_parameters
 from ..reporting.claims import state_label
-from ..representations import REPRESENTATIONS, design_matrix
+from ..representations import check_representation, design_matrix
 from .schema import (
     BOUNDARY,
     CODE,
@@ -126,14 +126,9 @@ def validate(settings: dict) -> None:
         task.index(*settings["greedy_start"])
         load_source(settings["images"]).state_cells(n, settings["patch"])
     for name in settings["representations"]:
-        if name not in (*REPRESENTATIONS, PIXELS):
-            raise InputError(
-                f"unknown representation {echo(name)} for DQN; choose from {', '.join((*REPRESENTATIONS, PIXELS))}."
-            )
-    if settings["fvi_representation"] not in REPRESENTATIONS:
-        raise InputError(
-            f"unknown fvi-representation {echo(settings['fvi_representation'])}; choose from {', '.join(REPRESENTATIONS)}."
-        )
+        if name != PIXELS:
+            check_representation(name, others=(PIXELS,))
+    check_representation(settings["fvi_representation"])
 
 
 def units(settings: dict) -> list[dict]:

@@ -21,7 +21,7 @@ import numpy as np
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
 from ..reporting.claims import SettingText, format_setting, state_label
-from ..representations import BaseRepresentation, code_with
+from ..representations import Representation, code_with
 
 SAME = object()
 """A paper value equal to the quick one."""
@@ -632,8 +632,8 @@ BOUNDARY = Setting(Choice(("reference", "constrained")), "leaving-D rules: refer
 PATCH = Setting(Integer(1), "state patch side A in pixels")
 SEED = Setting(Integer(0), "seed of random codes (the Gabor dictionary) and random training sets")
 IMAGES = Setting(Text("a source spec"), "image source: builtin, a file or folder, dead-leaves:SIDE")
-CODE = Setting(Text("a representation name"), "image representation of the fitted network")
-CODES = Setting(ListOf(Text("a representation name")), "image representations compared")
+CODE = Setting(Text("a representation name or module:attribute"), "image representation of the fitted network")
+CODES = Setting(ListOf(Text("a representation name or module:attribute")), "image representations compared")
 EXTRACTION = Setting(Choice(("mosaic", "aligned")), "state features: mosaic (the paper's) or aligned")
 SOLVER = Setting(Choice(("lsqr", "direct")), "least-squares solver: lsqr or direct")
 TOL = Setting(Number(0, 1), "LSQR tolerance")
@@ -652,19 +652,20 @@ CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
 """Settings passed to the representations that take them, and their parameter names there."""
 
 
-def code_for(name: str, settings: dict) -> BaseRepresentation:
+def code_for(name: str, settings: dict) -> Representation:
     """The representation ``name`` with an experiment's seed, nonzeros and lasso penalty, checked.
 
     Parameters
     ----------
     name : str
-        A registered representation name, such as ``omp-x4``.
+        A representation name, such as ``omp-x4``, or ``module:attribute`` (a plug-in gets
+        those settings its factory takes).
     settings : dict
         Resolved settings holding ``seed`` and the keys of ``CODE_PARAMS``.
 
     Returns
     -------
-    BaseRepresentation
+    Representation
         The code, its parameters checked (``check``) where it has any to check.
 
     Raises
