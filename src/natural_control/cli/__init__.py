@@ -308,12 +308,68 @@ def info_command(args: argparse.Namespace) -> int:
     return 0
 
 
+REPRESENTATIONS_HELP = "list every representation it can use: built-in, installed plug-ins and your own"
+
+
+def add_representations_arguments(parser: Parser) -> None:
+    from ..representations import GROUP
+
+    parser.description = (
+        "One row per representation it can use: its name, where it comes from (built-in, an installed "
+        f"distribution's entry point in the group {GROUP}, or an import path), its scale, whether it is linear, "
+        "the extractions with a structured operator, and its parameters (get_params()). An installed "
+        "plug-in that cannot be used is listed after the table, with the reason."
+    )
+    parser.add_argument(
+        "names", nargs="*", metavar="MODULE:ATTRIBUTE", help="codes of your own to describe too (probed first)"
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.set_defaults(func=representations_command)
+
+
+def representations_command(args: argparse.Namespace) -> int:
+    import json
+    from dataclasses import asdict
+
+    from ..representations import describe_representations
+
+    rows = describe_representations(args.names)
+    if args.json:
+        print(json.dumps([{**row, "origin": asdict(row["origin"])} for row in rows], indent=2, default=str))
+        return 0
+    header = ["name", "from", "scale", "linear", "structured", "parameters"]
+    table = [
+        [
+            row["name"],
+            row["origin"].describe(),
+            str(row["scale"]),
+            "yes" if row["linear"] else "no",
+            ", ".join(row["structured"]) or "no",
+            "no get_params (not cached)"
+            if row["params"] is None
+            else ", ".join(f"{k}={v!r}" for k, v in row["params"].items()) or "none",
+        ]
+        for row in rows
+        if row["error"] is None
+    ]
+    widths = [max(len(line[k]) for line in [header, *table]) for k in range(len(header) - 1)]
+    for line in [header, *table]:
+        print("  ".join([*(cell.ljust(width) for cell, width in zip(line, widths)), line[-1]]))
+    broken = [row for row in rows if row["error"] is not None]
+    if broken:
+        print("\nInstalled but not usable:")
+        for row in broken:
+            print(f"  {row['name']}: {row['error']}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "values": ("exact optimal and greedy values of every state (CSV)", add_values_arguments),
     "run": ("run one experiment of the paper (CSV, PNG, JSON)", add_run_arguments),
     "reproduce": ("run every experiment and write an index page", add_reproduce_arguments),
     "represent": (REPRESENT_HELP, add_represent_arguments),
     "images": (IMAGES_HELP, add_images_arguments),
+    "representations": (REPRESENTATIONS_HELP, add_representations_arguments),
     "experiments": ("list the experiments: paper figure, time, memory and disk per scale", add_experiments_arguments),
     "info": ("versions, BLAS, usable CPUs and memory, disk and cache, for bug reports", add_info_arguments),
 }
