@@ -1,0 +1,414 @@
+"""Representations by name from outside the package: ``module:attribute`` and installed entry points.
+
+Plug-in modules are written into ``tmp_path`` and imported from there; an installed distribution
+is a minimal ``*.dist-info`` folder beside them, which ``importlib.metadata`` finds on ``sys.path``.
+Every module gets a name of its own, since Python keeps imported modules for the whole run.
+"""
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import natural_control.env  # noqa: F401  (registers the environment)
+from natural_control.cli import main
+from natural_control.images import load_source
+from natural_control.infra.cache import Cache
+from natural_control.infra.errors import InputError
+from natural_control.representations import (
+    GROUP,
+    PluginWarning,
+    check_representation,
+    code_with,
+    describe_representations,
+    design_matrix,
+    get_representation,
+    representation_origin,
+)
+
+CAMERA = "builtin:camera"
+ENV = "natural_control/Tracking-v0"
+
+CODE = """
+import numpy as np
+
+CALLS = []
+
+
+class Code:
+    \"\"\"Twice the image minus its mean, upsampled by ``scale`` (a linear code).\"\"\"
+
+    linear = True
+
+    def __init__(self, gain=2.0, scale=1):
+        self.gain, self.scale = gain, scale
+
+    def transform_image(self, gray):
+        CALLS.append(gray.shape)
+        return np.kron(self.gain * (gray - gray.mean()), np.ones((self.scale, self.scale)))
+
+    def get_params(self):
+        return {"gain": self.gain, "scale": self.scale}
+
+
+class Uncached:
+    \"\"\"``Code`` without get_params.\"\"\"
+
+    scale = 1
+
+    def transform_image(self, gray):
+        return 2.0 * (gray - gray.mean())
+
+
+def make_code(gain=3.0, random_state=0, nonzeros=1):
+    code = Code(gain=gain + random_state + 10 * nonzeros)
+    code.seen = {"random_state": random_state, "nonzeros": nonzeros}
+    return code
+"""
+
+
+@pytest.fixture
+def plugin(tmp_path, monkeypatch):
+    """``write(source) -> module name``: a module of its own in ``tmp_path``, importable from ``sys.path``."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    written = []
+
+    def write(source: str = CODE, name: str | None = None) -> str:
+        name = name or f"plug_{tmp_path.name}_{len(written)}"
+        (tmp_path / f"{name}.py").write_text(textwrap.dedent(source))
+        written.append(name)
+        return name
+
+    return write
+
+
+def install(folder, distribution: str, version: str, entries: dict[str, str], top_level: str | None = None):
+    """A minimal installed distribution in ``folder``: metadata, its package and its entry points."""
+    info = folder / f"{distribution}-{version}.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {distribution}\nVersion: {version}\n")
+    (info / "top_level.txt").write_text(f"{top_level or distribution}\n")
+    lines = "".join(f"{name} = {target}\n" for name, target in entries.items())
+    (info / "entry_points.txt").write_text(f"[{GROUP}]\n{lines}")
+    return info
+
+
+def expected(gain: float, scale: int = 1, states: int = 30) -> np.ndarray:
+    """The design matrix of ``Code(gain, scale)``: raw's, less the mean of the square every code sees."""
+    raw = design_matrix(CAMERA, "raw", states, cache=None)
+    (image,) = load_source(CAMERA).images
+    mean = image.pixels[: image.usable_side, : image.usable_side].mean()
+    if scale == 1:
+        return gain * (raw - mean)
+    blocks = raw.reshape(states, 19, 19)
+    return np.kron(gain * (blocks - mean), np.ones((scale, scale))).reshape(states, -1)
+
+
+def test_a_class_by_import_path_gives_the_design_matrix_its_objects_give(plugin):
+    module = plugin()
+    np.testing.assert_allclose(design_matrix(CAMERA, f"{module}:Code", 30, cache=None), expected(2.0))
+    np.testing.assert_allclose(
+        design_matrix(CAMERA, f"{module}:Code", 30, cache=None),
+        design_matrix(CAMERA, get_representation(f"{module}:Code"), 30, cache=None),
+    )
+    assert representation_origin(f"{module}:Code").describe() == "import path"
+    assert get_representation(f"{module}:Code", gain=5.0, scale=2).get_params() == {"gain": 5.0, "scale": 2}
+    np.testing.assert_allclose(
+        design_matrix(CAMERA, get_representation(f"{module}:Code", scale=2), 30, cache=None), expected(2.0, 2)
+    )
+
+
+def test_a_factory_gets_the_seed_and_those_settings_it_takes(plugin):
+    module = plugin()
+    code = code_with(f"{module}:make_code", 3, nonzeros=2, alpha=0.5)  # alpha: not its parameter, left out
+    assert code.seen == {"random_state": 3, "nonzeros": 2} and code.gain == 3.0 + 3 + 20
+    plain = code_with(f"{module}:Code", 7, nonzeros=2)  # takes neither: both left out
+    assert plain.get_params() == {"gain": 2.0, "scale": 1}
+    np.testing.assert_allclose(design_matrix(CAMERA, f"{module}:make_code", 30, seed=1, cache=None), expected(14.0))
+    with pytest.raises(InputError, match=rf"'{module}:Code' takes no parameter alpha; it takes gain, scale\."):
+        get_representation(f"{module}:Code", alpha=1)
+    with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0"):
+        get_representation(f"{module}:Code", random_state=-1)
+
+
+def test_run_capacity_with_a_plugin_beside_a_builtin(plugin, tmp_path, capsys):
+    module = plugin()
+    out = tmp_path / "out"
+    args = ["run", "capacity", "--representations", f"{module}:Code,whitened", "--radius", "1,2"]
+    assert main([*args, "--images", CAMERA, "--out", str(out), "--no-progress"]) == 0
+    rows = (out / "capacity.csv").read_text().splitlines()
+    names = [row.split(",")[0] for row in rows[1:]]
+    assert names == [f"{module}:Code"] * 2 + ["whitened"] * 2
+    assert all(row.split(",")[-1] == "True" for row in rows[1:])  # 27 and 75 states stored by both
+    assert f"{module}:Code" in (out / "table1.csv").read_text()
+    assert "error" not in capsys.readouterr().err
+
+
+def test_the_environment_takes_a_plugin_by_name(plugin):
+    module = plugin()
+    env = gym.make(ENV, radius=1, horizon=3, images=CAMERA, representation=f"{module}:Code")
+    obs, info = env.reset(seed=0)
+    task = env.unwrapped.task
+    np.testing.assert_allclose(obs, expected(2.0, states=task.n_states)[task.index(*info["state"])], rtol=1e-6)
+    with pytest.raises(InputError, match="pixels, an installed plug-in's name or module:attribute"):
+        gym.make(ENV, radius=1, representation="pca")
+
+
+BROKEN = {
+    "flat output": (
+        "class Code:\n    scale = 1\n    def transform_image(self, gray):\n        return gray.ravel()\n",
+        "Code",
+        "returned an array of shape (2304,), not an s L x s L = 48 x 48 array",
+    ),
+    "not s L x s L": (
+        "class Code:\n    scale = 2\n    def transform_image(self, gray):\n        return gray\n",
+        "Code",
+        "returned 48 x 48, not an s L x s L = 96 x 96 array (scale 2 times the side 48)",
+    ),
+    "NaN": (
+        "class Code:\n    scale = 1\n    def transform_image(self, gray):\n        return gray / 0.0\n",
+        "Code",
+        "returned 2304 NaN or infinite values of 2304; a representation image must be finite",
+    ),
+    "raises": (
+        "class Code:\n    scale = 1\n    def transform_image(self, gray):\n        raise RuntimeError('no GPU')\n",
+        "Code",
+        "raised RuntimeError: no GPU",
+    ),
+    "no scale": (
+        "class Code:\n    def transform_image(self, gray):\n        return gray\n",
+        "Code",
+        "has no scale; give it an integer scale s >= 1",
+    ),
+    "fractional scale": (
+        "class Code:\n    scale = 1.5\n    def transform_image(self, gray):\n        return gray\n",
+        "Code",
+        "its scale is 1.5, not an integer >= 1",
+    ),
+    "no transform": ("class Code:\n    scale = 1\n", "Code", "has no transform_image(gray) method"),
+    "bad get_params": (
+        "class Code:\n    scale = 1\n    def transform_image(self, gray):\n        return gray\n    def get_params(self):\n        return [1]\n",
+        "Code",
+        "get_params() returned a list, not a dict",
+    ),
+    "import error": (
+        "import no_such_dependency\n",
+        "Code",
+        "module 'no_such_dependency' (which {module} imports) is not found",
+    ),
+    "error at import": (
+        "raise ValueError('configure me first')\n",
+        "Code",
+        "importing {module} raised ValueError: configure me first; fix the module",
+    ),
+    "missing attribute": (
+        "class Other:\n    pass\n",
+        "Code",
+        "{module} has no attribute 'Code'; name a class or factory function it defines",
+    ),
+    "not callable": ("Code = 3\n", "Code", "{module}:Code is of type int, not a class or function"),
+    "needs an argument": (
+        "class Code:\n    scale = 1\n    def __init__(self, size):\n        pass\n",
+        "Code",
+        "cannot be made: {module}:Code() raised TypeError",
+    ),
+    "bad path": ("", "Code.", "is not an import path; write module:attribute"),
+}
+
+
+@pytest.mark.parametrize("kind", BROKEN)
+def test_a_broken_plugin_is_refused_in_one_line_naming_it_before_any_work(plugin, tmp_path, capsys, kind):
+    source, attribute, fragment = BROKEN[kind]
+    module = plugin(source)
+    name = f"{module}:{attribute}"
+    out = tmp_path / "out"
+    assert main(["run", "capacity", "--representations", f"whitened,{name}", "--radius", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"natural-control: error: representation '{name}'") and err.count("\n") == 1
+    assert fragment.format(module=module) in err and "Traceback" not in err
+    assert not out.exists()  # refused while the settings were checked: no folder, no checkpoint
+    with pytest.raises(InputError, match="representation"):
+        design_matrix(CAMERA, name, 27, cache=None)
+
+
+def test_a_missing_module_is_refused_by_every_command_and_the_environment(tmp_path, capsys):
+    fragment = "representation 'not_on_the_path:Code': module 'not_on_the_path' is not found; put the folder"
+    for args in (
+        ["represent", "--representation", "not_on_the_path:Code", "--states", "27", "--out", str(tmp_path / "x.npy")],
+        ["run", "tracking-cost", "--representations", "not_on_the_path:Code", "--states", "27", "--out", str(tmp_path)],
+        ["run", "partial-training", "--representation", "not_on_the_path:Code", "--out", str(tmp_path)],
+        ["representations", "not_on_the_path:Code"],
+    ):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert fragment in err and err.count("\n") == 1, args
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(InputError, match=fragment):
+        gym.make(ENV, radius=1, representation="not_on_the_path:Code")
+
+
+def test_an_entry_point_registers_a_code_by_name_with_its_distribution(plugin, tmp_path, capsys):
+    module = plugin()
+    install(tmp_path, f"{module}_dist", "1.4", {f"{module}-double": f"{module}:Code"}, top_level=module)
+    name = f"{module}-double"
+    np.testing.assert_allclose(design_matrix(CAMERA, name, 30, cache=None), expected(2.0))
+    origin = representation_origin(name)
+    assert (origin.kind, origin.distribution, origin.version) == ("entry point", f"{module}_dist", "1.4")
+    assert origin.describe() == f"entry point of {module}_dist 1.4 ({module}:Code)"
+    assert main(["representations"]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith(name))
+    assert line.split() == [
+        name,
+        "entry",
+        "point",
+        "of",
+        f"{module}_dist",
+        "1.4",
+        f"({module}:Code)",
+        "1",
+        "yes",
+        "no",
+        "gain=2.0,",
+        "scale=1",
+    ]
+
+
+def test_a_broken_entry_point_is_listed_as_not_usable_and_refused_when_used(plugin, tmp_path, capsys):
+    module = plugin(BROKEN["NaN"][0])
+    install(tmp_path, f"{module}_dist", "0.1", {f"{module}-nan": f"{module}:Code"}, top_level=module)
+    assert main(["representations"]) == 0
+    out = capsys.readouterr().out
+    assert (
+        f"Installed but not usable:\n  {module}-nan: representation '{module}-nan' (entry point of {module}_dist 0.1 ({module}:Code)) does not follow"
+        in out
+    )
+    assert (
+        main(["represent", "--representation", f"{module}-nan", "--states", "27", "--out", str(tmp_path / "x.npy")])
+        == 2
+    )
+    assert "NaN or infinite values" in capsys.readouterr().err and not (tmp_path / "x.npy").exists()
+
+
+def test_a_builtin_name_wins_over_an_entry_point_and_the_clash_is_one_warning_line(
+    plugin, tmp_path, capsys, monkeypatch
+):
+    module = plugin()
+    install(tmp_path, f"{module}_dist", "2.0", {"whitened": f"{module}:Code"}, top_level=module)
+    args = ["represent", "--images", CAMERA, "--representation", "whitened", "--states", "27", "--no-cache"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # the once is the package's own, not the warnings registry's
+        assert main([*args, "--out", str(tmp_path / "a.npy")]) == 0
+        err = capsys.readouterr().err
+        assert err == (
+            f"natural-control: warning: distribution {module}_dist 2.0 registers the representation 'whitened' "
+            f"({module}:Code), a built-in name; the built-in is used (the distribution should rename its entry "
+            f"point, or use {module}:Code).\n"
+        )
+        monkeypatch.syspath_prepend(str(tmp_path / "elsewhere"))  # the entry points are looked for again
+        assert main([*args, "--out", str(tmp_path / "b.npy")]) == 0
+        assert capsys.readouterr().err == ""  # but the clash is said once per process
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), design_matrix(CAMERA, "whitened", 27, cache=None))
+
+
+def test_two_distributions_registering_one_name_are_reported_and_the_first_is_used(plugin, tmp_path):
+    module = plugin()
+    for dist in ("first", "second"):
+        install(tmp_path, f"{module}_{dist}", "1.0", {f"{module}-code": f"{module}:Code"}, top_level=module)
+    with pytest.warns(PluginWarning, match=f"both register the representation '{module}-code'"):
+        check_representation(f"{module}-code")
+
+
+def test_the_cache_keys_a_plugin_by_its_import_path_params_and_version(plugin, tmp_path):
+    module = plugin(name=f"versioned_{tmp_path.name}")
+    info = install(tmp_path, f"{module}_dist", "1.0", {}, top_level=module)
+    cache = Cache(tmp_path / "cache")
+    calls = importlib.import_module(module).CALLS
+
+    def files() -> int:
+        return len(list((tmp_path / "cache").glob("*.npy")))
+
+    first = design_matrix(CAMERA, f"{module}:Code", 30, cache=cache)
+    assert files() == 1 and len(calls) == 2  # the probe's image, then the camera's
+    np.testing.assert_array_equal(design_matrix(CAMERA, f"{module}:Code", 30, cache=cache), first)
+    assert files() == 1 and len(calls) == 2  # a hit: not coded again
+    design_matrix(CAMERA, get_representation(f"{module}:Code", gain=3.0), 30, cache=cache)
+    assert files() == 2  # other params
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}_dist\nVersion: 1.1\n")
+    design_matrix(CAMERA, f"{module}:Code", 30, cache=cache)
+    assert files() == 3  # another version of its distribution
+
+
+def test_a_module_of_no_distribution_is_keyed_by_its_source(plugin, tmp_path):
+    module = plugin()
+    cache = Cache(tmp_path / "cache")
+    design_matrix(CAMERA, f"{module}:Code", 30, cache=cache)
+    design_matrix(CAMERA, f"{module}:Code", 30, cache=cache)
+    assert len(list((tmp_path / "cache").glob("*.npy"))) == 1
+    with open(tmp_path / f"{module}.py", "a") as file:
+        file.write("\n# edited\n")
+    design_matrix(CAMERA, f"{module}:Code", 30, cache=cache)
+    assert len(list((tmp_path / "cache").glob("*.npy"))) == 2
+
+
+def test_a_code_without_get_params_is_not_cached_and_says_so_once(plugin, tmp_path, capsys):
+    module = plugin()
+    cache = tmp_path / "cache"
+    args = ["represent", "--images", CAMERA, "--representation", f"{module}:Uncached", "--states", "27"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        for out in ("a.npy", "b.npy"):
+            assert main([*args, "--cache-dir", str(cache), "--out", str(tmp_path / out)]) == 0
+        err = capsys.readouterr().err
+    assert err == (
+        f"natural-control: warning: {module}:Uncached has no get_params(), so its representation images are not "
+        "cached on disk and are computed again in every run; give it a get_params() that returns its constructor "
+        "arguments to cache them.\n"
+    )
+    assert not list(cache.glob("*.npy"))
+    np.testing.assert_allclose(np.load(tmp_path / "a.npy"), expected(2.0, states=27))
+
+
+def test_representations_lists_the_builtin_codes_and_your_own(plugin, capsys):
+    module = plugin()
+    assert main(["representations", f"{module}:Code", f"{module}:Uncached"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["name", "from", "scale", "linear", "structured", "parameters"]
+    rows = {line.split()[0]: line.split() for line in lines[1:]}
+    assert rows["whitened"] == ["whitened", "built-in", "1", "yes", "mosaic,", "aligned", "code_size=12"]
+    assert rows["raw-x4"][:5] == ["raw-x4", "built-in", "2", "yes", "aligned"]
+    assert rows["omp-x4"][:5] == ["omp-x4", "built-in", "2", "no", "no"]
+    assert rows[f"{module}:Code"] == [f"{module}:Code", "import", "path", "1", "yes", "no", "gain=2.0,", "scale=1"]
+    assert " ".join(rows[f"{module}:Uncached"][6:]) == "no get_params (not cached)"
+    assert main(["representations", "--json", f"{module}:Code"]) == 0
+    listed = {row["name"]: row for row in json.loads(capsys.readouterr().out)}
+    assert listed["sparse-x16"]["scale"] == 4 and listed["sparse-x16"]["structured"] == ["mosaic", "aligned"]
+    assert listed[f"{module}:Code"]["origin"] == {
+        "kind": "import path",
+        "target": f"{module}:Code",
+        "distribution": None,
+        "version": None,
+    }
+    assert [row["name"] for row in describe_representations()][:3] == ["raw", "raw-x4", "whitened"]
+
+
+def test_a_plugin_on_pythonpath_works_from_the_command_line(plugin, tmp_path):
+    module = plugin()
+    plugin(BROKEN["not s L x s L"][0], name=f"{module}_broken")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    command = [sys.executable, "-m", "natural_control.cli", "representations"]
+    listed = subprocess.run([*command, f"{module}:Code"], capture_output=True, text=True, env=env)
+    assert listed.returncode == 0 and f"{module}:Code" in listed.stdout and listed.stderr == ""
+    broken = subprocess.run([*command, f"{module}_broken:Code"], capture_output=True, text=True, env=env)
+    assert broken.returncode == 2 and broken.stdout == ""
+    assert broken.stderr == (
+        f"natural-control: error: representation '{module}_broken:Code' does not follow the representation protocol: "
+        "transform_image of a 48 x 48 test image returned 48 x 48, not an s L x s L = 96 x 96 array "
+        "(scale 2 times the side 48).\n"
+    )
