@@ -8,6 +8,7 @@ Every module gets a name of its own, since Python keeps imported modules for the
 import importlib
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -67,6 +68,14 @@ class Uncached:
         return 2.0 * (gray - gray.mean())
 
 
+class Learner(Code):
+    \"\"\"Takes the mean it subtracts from the first image it codes, and keeps it.\"\"\"
+
+    def transform_image(self, gray):
+        self.mean = getattr(self, "mean", gray.mean())
+        return self.gain * (gray - self.mean)
+
+
 def make_code(gain=3.0, random_state=0, nonzeros=1):
     code = Code(gain=gain + random_state + 10 * nonzeros)
     code.seen = {"random_state": random_state, "nonzeros": nonzeros}
@@ -123,6 +132,19 @@ def test_a_class_by_import_path_gives_the_design_matrix_its_objects_give(plugin)
     np.testing.assert_allclose(
         design_matrix(CAMERA, get_representation(f"{module}:Code", scale=2), 30, cache=None), expected(2.0, 2)
     )
+
+
+def test_the_probe_codes_its_image_with_an_object_of_its_own(plugin):
+    module = plugin()
+    np.testing.assert_allclose(design_matrix(CAMERA, f"{module}:Learner", 30, cache=None), expected(2.0))
+
+
+def test_an_entry_point_that_names_a_module_alone_is_refused(plugin, tmp_path):
+    module = plugin()
+    install(tmp_path, f"{module}_dist", "1.0", {f"{module}-module": module}, top_level=module)
+    message = f"representation '{module}-module' (entry point of {module}_dist 1.0 ({module})): '{module}' is not an import path"
+    with pytest.raises(InputError, match=re.escape(message)):
+        check_representation(f"{module}-module")
 
 
 def test_a_factory_gets_the_seed_and_those_settings_it_takes(plugin):
@@ -389,6 +411,7 @@ def test_representations_lists_the_builtin_codes_and_your_own(plugin, capsys):
     assert main(["representations", "--json", f"{module}:Code"]) == 0
     listed = {row["name"]: row for row in json.loads(capsys.readouterr().out)}
     assert listed["sparse-x16"]["scale"] == 4 and listed["sparse-x16"]["structured"] == ["mosaic", "aligned"]
+    assert listed["raw"]["from"] == "built-in" and listed[f"{module}:Code"]["from"] == "import path"
     assert listed[f"{module}:Code"]["origin"] == {
         "kind": "import path",
         "target": f"{module}:Code",

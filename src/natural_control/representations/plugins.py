@@ -297,7 +297,8 @@ def find_plugin(name: str, builtin: Collection[str]) -> Plugin | None:
             return None
         origin = entry_origin(point)
         label = Plugin(name, origin, object).label
-        plugin = Plugin(name, origin, _import(f"{point.module}:{point.attr}", label))
+        target = f"{point.module}:{point.attr}" if point.attr else point.module  # a module alone is refused
+        plugin = Plugin(name, origin, _import(target, label))
     _PLUGINS[key] = plugin
     return plugin
 
