@@ -335,7 +335,13 @@ def representations_command(args: argparse.Namespace) -> int:
 
     rows = describe_representations(args.names)
     if args.json:
-        print(json.dumps([{**row, "origin": asdict(row["origin"])} for row in rows], indent=2, default=str))
+        print(
+            json.dumps(
+                [{**row, "origin": asdict(row["origin"]), "from": row["origin"].describe()} for row in rows],
+                indent=2,
+                default=str,
+            )
+        )
         return 0
     header = ["name", "from", "scale", "linear", "structured", "parameters"]
     table = [
