@@ -173,6 +173,22 @@ def test_run_capacity_with_a_plugin_beside_a_builtin(plugin, tmp_path, capsys):
     assert "error" not in capsys.readouterr().err
 
 
+def test_a_run_with_a_plugin_edited_since_is_not_taken_as_up_to_date(plugin, tmp_path, capsys):
+    module = plugin()
+    out = tmp_path / "out"
+    args = ["run", "capacity", "--representations", f"{module}:Code", "--radius", "1", "--images", CAMERA]
+    assert main([*args, "--out", str(out), "--no-progress"]) == 0
+    first = json.loads((out / "capacity.json").read_text())["codes"][f"{module}:Code"]
+    assert first["params"] == {"gain": 2.0, "scale": 1} and first["source"]
+    with open(tmp_path / f"{module}.py", "a") as file:
+        file.write("\n# edited\n")
+    capsys.readouterr()
+    assert main([*args, "--out", str(out), "--no-progress"]) == 0
+    assert "up to date" not in capsys.readouterr().out
+    second = json.loads((out / "capacity.json").read_text())["codes"][f"{module}:Code"]
+    assert second["source"] != first["source"] and second["params"] == first["params"]
+
+
 def test_the_environment_takes_a_plugin_by_name(plugin):
     module = plugin()
     env = gym.make(ENV, radius=1, horizon=3, images=CAMERA, representation=f"{module}:Code")

@@ -30,7 +30,7 @@ from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
 from .executors import DaskExecutor, SerialExecutor, describe
-from .schema import setting_text
+from .schema import code_identities, setting_text
 
 
 def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
@@ -124,24 +124,30 @@ def unit_key(unit: dict) -> str:
     return json.dumps(unit, sort_keys=True, default=str)
 
 
-def stamp(settings: dict) -> dict:
-    """What identifies a run's results: its settings (as JSON reads them back) and the package version.
+def stamp(settings: dict, codes: dict | None = None) -> dict:
+    """What identifies a run's results: its settings (as JSON reads them back), the package
+    version, and the identity of every code of one's own the settings name.
 
     Parameters
     ----------
     settings : dict
         The run's resolved settings.
+    codes : dict, optional
+        ``code_identities`` of those settings; a run of the package's codes only has none.
 
     Returns
     -------
     dict
-        ``{"settings": ..., "version": ...}``: the checkpoint's first line, and what the manifest of an
-        earlier run must match for that run to count as finished.
+        ``{"settings": ..., "version": ...}`` (and ``"codes"``): the checkpoint's first line, and
+        what the manifest of an earlier run must match for that run to count as finished.
     """
-    return {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
+    identity = {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
+    return {**identity, "codes": json.loads(json.dumps(codes, default=str))} if codes else identity
 
 
-def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None) -> dict[str, list[dict]]:
+def read_checkpoint(
+    path: Path, settings: dict, started: set[str] | None = None, codes: dict | None = None
+) -> dict[str, list[dict]]:
     """Rows of finished units from an earlier run with the same settings and version (else nothing).
 
     A last line cut short by an interruption is cut off the file, so that the records
@@ -155,6 +161,8 @@ def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None)
         This run's settings, which the checkpoint's first line must match (see ``stamp``).
     started : set of str, optional
         When given, the keys of the units the earlier run started are added to it.
+    codes : dict, optional
+        ``code_identities`` of this run's settings, which the checkpoint must match too.
 
     Returns
     -------
@@ -168,7 +176,7 @@ def read_checkpoint(path: Path, settings: dict, started: set[str] | None = None)
         return {}
     lines = data.split(b"\n")[:-1]  # what follows the last newline is a torn line, or nothing
     try:
-        if not lines or json.loads(lines[0]) != stamp(settings):
+        if not lines or json.loads(lines[0]) != stamp(settings, codes):
             return {}
     except json.JSONDecodeError:
         return {}
@@ -313,7 +321,8 @@ def run_units(
     """
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     begun: set[str] = set()
-    done = read_checkpoint(checkpoint, settings, begun)
+    codes = code_identities(module.SCHEMA, settings)
+    done = read_checkpoint(checkpoint, settings, begun, codes)
     for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
         warnings.warn(
             f"the previous run of {module.NAME} stopped during unit {describe(json.loads(key))}; if it was killed "
@@ -321,7 +330,7 @@ def run_units(
             stacklevel=2,
         )
     if not done:
-        atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings)) + "\n"))
+        atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings, codes)) + "\n"))
     started = time.perf_counter()
     units = module.units(settings)
     pending = [unit for unit in units if unit_key(unit) not in done]
@@ -352,6 +361,7 @@ def run_units(
         "settings": settings,
         "seconds": round(seconds, 3),
         "files": [f"{module.NAME}.csv", f"{module.NAME}.png"],
+        **({"codes": codes} if codes else {}),
     }
     if hasattr(module, "summary"):  # claims and notes computed from the rows
         manifest["summary"] = module.summary(rows, settings)
@@ -435,7 +445,9 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    same = {key: manifest.get(key) for key in ("settings", "version")} == stamp(settings)
+    expected = stamp(settings, code_identities(module.SCHEMA, settings))
+    same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
+    same = same == expected
     if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None

@@ -21,7 +21,7 @@ import numpy as np
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
 from ..reporting.claims import SettingText, format_setting, state_label
-from ..representations import Representation, code_with
+from ..representations import Representation, code_identity, code_with
 
 SAME = object()
 """A paper value equal to the quick one."""
@@ -319,6 +319,19 @@ class Text(Kind):
             Whether the setting may take ``value``.
         """
         return isinstance(value, str) and bool(value)
+
+
+@dataclass(frozen=True)
+class CodeName(Text):
+    """A representation: a built-in or entry-point name, or ``module:attribute``.
+
+    Attributes
+    ----------
+    what : str, default "a representation name or module:attribute"
+        What the string holds, in the words of an error message.
+    """
+
+    what: str = "a representation name or module:attribute"
 
 
 @dataclass(frozen=True)
@@ -632,8 +645,8 @@ BOUNDARY = Setting(Choice(("reference", "constrained")), "leaving-D rules: refer
 PATCH = Setting(Integer(1), "state patch side A in pixels")
 SEED = Setting(Integer(0), "seed of random codes (the Gabor dictionary) and random training sets")
 IMAGES = Setting(Text("a source spec"), "image source: builtin, a file or folder, dead-leaves:SIDE")
-CODE = Setting(Text("a representation name or module:attribute"), "image representation of the fitted network")
-CODES = Setting(ListOf(Text("a representation name or module:attribute")), "image representations compared")
+CODE = Setting(CodeName(), "image representation of the fitted network")
+CODES = Setting(ListOf(CodeName()), "image representations compared")
 EXTRACTION = Setting(Choice(("mosaic", "aligned")), "state features: mosaic (the paper's) or aligned")
 SOLVER = Setting(Choice(("lsqr", "direct")), "least-squares solver: lsqr or direct")
 TOL = Setting(Number(0, 1), "LSQR tolerance")
@@ -692,3 +705,28 @@ def setting_text(schema: Schema) -> SettingText:
         Writes a declared setting by its kind, any other key as ``format_setting`` does.
     """
     return lambda key, value: schema[key].kind.text(value) if key in schema else format_setting(value)
+
+
+def code_identities(schema: Schema, settings: dict) -> dict[str, Any]:
+    """The identities (``code_identity``) of the codes of one's own that ``settings`` name.
+
+    Parameters
+    ----------
+    schema : Schema
+        An experiment's declared settings; those of kind ``CodeName`` (or lists of it) name codes.
+    settings : dict
+        Its resolved settings.
+
+    Returns
+    -------
+    dict of str to dict
+        Code name to identity, for the codes that are not the package's; empty when all are.
+    """
+    names = []
+    for key, setting in schema.items():
+        kind = setting.kind.item if isinstance(setting.kind, ListOf) else setting.kind
+        if isinstance(kind, CodeName) and key in settings:
+            names += settings[key] if isinstance(settings[key], list) else [settings[key]]
+    params = {p: settings[k] for k, p in CODE_PARAMS.items() if k in settings}
+    found = {name: code_identity(code_with(name, settings.get("seed", 0), **params)) for name in dict.fromkeys(names)}
+    return {name: identity for name, identity in found.items() if identity is not None}

@@ -66,6 +66,7 @@ __all__ = [
     "LassoCode",
     "RandomFeatures",
     "check_representation",
+    "code_identity",
     "describe_representations",
     "representation_origin",
     "GROUP",
@@ -358,6 +359,30 @@ def code_with(name: str, seed: int, **params: Any) -> Representation:
     plugin = _plugin(name, probed=False)
     accepted = get_representation(name).get_params() if plugin is None else plugin.parameters()
     return get_representation(name, random_state=seed, **{k: v for k, v in params.items() if k in accepted})
+
+
+def code_identity(representation: Representation) -> dict[str, Any] | None:
+    """What a result computed with a code of your own depends on beyond the code's name.
+
+    A run's checkpoint and manifest carry it, so that a plug-in edited, upgraded or given other
+    parameters is not taken for the one an earlier run used.
+
+    Parameters
+    ----------
+    representation : Representation
+        A representation object.
+
+    Returns
+    -------
+    dict or None
+        None for one of the package's codes (its name and the package version say it all); for
+        another, its import path, its distribution's version (or its source file's digest) and
+        its ``get_params()`` (None without one).
+    """
+    if type(representation).__module__.split(".")[0] == __name__.split(".")[0]:
+        return None
+    params = representation.get_params() if hasattr(representation, "get_params") else None
+    return {**plugins.cache_identity(representation), "params": params}
 
 
 def is_linear(representation: Any) -> bool:
