@@ -7,7 +7,7 @@ import pytest
 
 from natural_control.experiments import EXPERIMENTS, horizon, initial_states
 from natural_control.experiments.schema import Integer, Setting, setting_text
-from natural_control.reporting.claims import COLUMNS, Claim, at, check, format_setting
+from natural_control.reporting.claims import COLUMNS, KINDS, Claim, at, check, format_setting, kind_counts
 
 TABLES = {"rows": [{"p": 0.0, "horizon": 30, "optimal": 10.0, "control": "(1,0) or (0,1)", "fit": math.nan}]}
 
@@ -47,6 +47,63 @@ def test_notes_say_why():
     assert "48 Geisler-Perry images; this run used builtin" in fitted["note"] and "our finding" in fitted["note"]
 
 
+def test_kind_is_a_column_measured_unless_said():
+    assert verdict(Claim("exact", 10, at("optimal", p=0.0)))["kind"] == "measured"
+    assert verdict(Claim("rank", 10, at("optimal", p=0.0), kind="by-rank"))["kind"] == "by-rank"
+    assert COLUMNS.index("kind") == COLUMNS.index("experiment") + 1
+    with pytest.raises(ValueError, match="kind 'guessed' is not one of measured, by-construction, by-rank, derived"):
+        Claim("x", 1, at("optimal"), kind="guessed")
+
+
+def test_verdicts_are_counted_per_kind_measured_first():
+    rows = [
+        {"kind": kind, "verdict": v}
+        for kind, v in [("derived", "match"), ("measured", "match"), ("measured", "differs"), ("by-rank", "match")]
+    ]
+    assert kind_counts(rows) == (
+        "measured: 1 match, 1 differs, 0 not-run; by-rank: 1 match, 0 differs, 0 not-run; "
+        "derived: 1 match, 0 differs, 0 not-run"
+    )
+
+
+def kinds() -> dict[tuple[str, str], str]:
+    return {(name, c.text): c.kind for name, module in EXPERIMENTS.items() for c in getattr(module, "CLAIMS", [])}
+
+
+def test_claims_that_cannot_come_out_otherwise_say_so():
+    """The count the code selects, the arithmetic of two counts, and what rank alone decides."""
+    by = kinds()
+    assert set(by.values()) == set(KINDS)
+    assert by["partial-training", "1031 of 1323 states form the 78% training set (R=10, N=400, p=0.4)"] == (
+        "by-construction"
+    )
+    assert by["all-initial-states", "greedy is optimal from the remaining 10795 starts (R=42, N=200, p=0.4)"] == (
+        "derived"
+    )
+    assert by["capacity", "whitened (361 features) cannot store 363 cost-to-go values"] == "by-rank"
+    assert by["iterations", "raw-x4 stores fewer than 400 cost-to-go values"] == "by-rank"
+    assert by[
+        "all-initial-states", "fitted VI (sparse-x64) is optimal from every feasible start (R=42, N=200, p=0.4)"
+    ] == ("by-rank")
+    assert by["tracking-cost", "fitted VI with sparse-x4 is optimal at 1323 states (N=30, p=0.75)"] == "by-rank"
+    assert by["tracking-cost", "fitted VI with sparse-x4 costs more than greedy at 1587 states"] == "measured"
+    assert by["capacity", "Table 1: sparse-x4 stores 1323 values in 2963 least-squares iterations"] == "measured"
+
+
+def test_raw_x4_cannot_store_any_count_the_grid_has_from_400_up():
+    """Why "raw-x4 stores fewer than 400" is by-rank: the state counts 3 (2R + 1)^2 go from 363 to 507, and
+    the raw-x4 mosaic design matrix (400-pixel patches) has rank below 507 at 507 and at 675 states."""
+    import numpy as np
+
+    from natural_control.model.task import n_states_for_radius
+    from natural_control.representations import design_matrix
+
+    assert [n_states_for_radius(r) for r in (5, 6)] == [363, 507]
+    for n in (507, 675):
+        phi = design_matrix("builtin", "raw-x4", n, patch=20, cache=None)
+        assert phi.shape == (n, 1600) and np.linalg.matrix_rank(phi) < 507, n
+
+
 def test_settings_read_as_the_paper_writes_them():
     assert format_setting(list(range(1, 43))) == "1..42"
     assert format_setting([[243, 363], [1323, 1587]]) == "243, 363; 1323, 1587"
@@ -83,6 +140,7 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
         reader = csv.DictReader(file)
         rows = list(reader)
     assert reader.fieldnames == COLUMNS
+    assert {(r["experiment"], r["claim"].removeprefix("Ours: ")): r["kind"] for r in rows} == kinds()
     by = {(r["experiment"], r["claim"]): r for r in rows}
     wanted = exact_claims()
     assert all(key in by for key in wanted)

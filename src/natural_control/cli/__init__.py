@@ -23,7 +23,7 @@ from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tab
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
-from ..reporting.claims import verdict_counts
+from ..reporting.claims import kind_counts
 from ..reporting.results import state_columns, write_columns, write_csv, write_manifest
 from .images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 
@@ -171,7 +171,7 @@ def report(manifest: dict, out: str) -> None:
             measured = claim["measured"] or "-"
             print(f"  {claim['verdict']}: {claim['claim']} (paper {claim['paper']}, measured {measured})")
     if manifest.get("claims"):
-        print(f"  claims: {verdict_counts(manifest['claims'])}")
+        print(f"  claims: {kind_counts(manifest['claims'])}")
 
 
 def add_reproduce_arguments(parser: Parser) -> None:
@@ -249,7 +249,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         seconds=time.perf_counter() - started,
         texts={name: setting_text(module.SCHEMA) for name, module in experiments.items()},
     )
-    print(f"claims: {verdict_counts(claims)} in {out / 'claims.csv'}")
+    print(f"claims: {kind_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
     failures = [m["experiment"] for m in manifests if "failed" in m]
     if failures:

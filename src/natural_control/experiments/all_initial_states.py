@@ -15,6 +15,7 @@ from .fitted import (
     COUNT_COLUMNS,
     EXTREME_COLUMNS,
     FIT_SCHEMA,
+    INTERPOLATES,
     costs,
     count_table,
     extreme_table,
@@ -89,7 +90,13 @@ CLAIMS = [
     Claim(
         f"greedy is suboptimal from 10880 of 21675 starts {_R42}", 10880, at("greedy_suboptimal", COUNTS, group="R=42")
     ),
-    Claim(f"greedy is optimal from the remaining 10795 starts {_R42}", 10795, _greedy_optimal_all),
+    Claim(
+        f"greedy is optimal from the remaining 10795 starts {_R42}",
+        10795,
+        _greedy_optimal_all,
+        kind="derived",
+        note="the starts less the greedy-suboptimal ones",
+    ),
     Claim(
         f"greedy is optimal from 10794 feasible starts; one start is infeasible (optimal value >= 1e6) {_R42}",
         10794,
@@ -159,7 +166,8 @@ CLAIMS = [
         at("fitted_optimal", COUNTS, group="R=42"),
         requires={"radius": 42, "representation": "sparse-x64"},
         fitted=True,
-        note="21674 feasible starts",
+        kind="by-rank",
+        note=f"21674 feasible starts; {INTERPOLATES}",
     ),
 ]
 

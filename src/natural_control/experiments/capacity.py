@@ -69,6 +69,8 @@ CLAIMS = [
         "whitened (361 features) cannot store 363 cost-to-go values",
         False,
         at_count("whitened", 363, "stored"),
+        kind="by-rank",
+        note="361 features give a design matrix of rank at most 361 < 363",
     ),
     *_table1("sparse-x4", 1323, 2963),
     *_table1("sparse-x16", 5043, 4527),

@@ -110,6 +110,12 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
     return optimal, greedy, fit.policy_cost(task), fit
 
 
+INTERPOLATES = (
+    "every state is trained on no more states than features: where the design matrix has full row rank the "
+    "fit interpolates its targets, so the fitted policy is the exact one up to rounding and ties"
+)
+"""Why a claim that fitted VI is optimal with every state trained is ``by-rank``."""
+
 FIT_SCHEMA = {
     "boundary": BOUNDARY.at("reference"),
     "patch": PATCH.at(19),

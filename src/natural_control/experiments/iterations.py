@@ -46,6 +46,11 @@ CLAIMS = [
         compare="<",
         requires={"representations": ["raw-x4"], "radius": [5, 7]},
         fitted=True,
+        kind="by-rank",
+        note=(
+            "raw-x4's mosaic design matrix has lower rank than every state count 3(2R+1)^2 from 400 up "
+            "(R = 6: 507), so none of them can be stored whatever the solver"
+        ),
     ),
 ]
 

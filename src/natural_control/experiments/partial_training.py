@@ -63,7 +63,13 @@ def _fitted_worse_outside(tables) -> int | None:
 
 _SET = "(R=10, N=400, p=0.4)"
 CLAIMS = [
-    Claim(f"1031 of 1323 states form the 78% training set {_SET}", 1031, at("starts", COUNTS, group="trained")),
+    Claim(
+        f"1031 of 1323 states form the 78% training set {_SET}",
+        1031,
+        at("starts", COUNTS, group="trained"),
+        kind="by-construction",
+        note="the training set is the published code's rule (SPEC), so its size is what the rule selects",
+    ),
     Claim(f"greedy is suboptimal from 672 starts {_SET}", 672, at("greedy_suboptimal", COUNTS, group="every start")),
     Claim(
         f"fitted VI (sparse-x4, partial training) is optimal from all 672 greedy-suboptimal starts {_SET}",

@@ -10,7 +10,7 @@ from ..model.task import TrackingTask, radius_for_states
 from ..reporting.claims import Claim, state_label
 from ..representations import check_representation
 from . import fitted
-from .fitted import FIT_SCHEMA, costs
+from .fitted import FIT_SCHEMA, INTERPOLATES, costs
 from .schema import (
     CODES,
     DTYPE,
@@ -130,6 +130,8 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
             tolerance=1e-6,
             relative=True,
             fitted=True,
+            kind="by-rank",
+            note=INTERPOLATES,
         )
     ]
     if beyond:

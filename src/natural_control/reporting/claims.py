@@ -13,9 +13,19 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-COLUMNS = ["claim", "experiment", "paper", "measured", "tolerance", "verdict", "note"]
+COLUMNS = ["claim", "experiment", "kind", "paper", "measured", "tolerance", "verdict", "note"]
 VERDICTS = ("match", "differs", "not-run", "failed")
+KINDS = {
+    "measured": "evidence about the statement: the run could have found it false",
+    "by-construction": "true because the code builds it so (a set the code selects, a theorem about a code)",
+    "by-rank": "follows from the design matrix's rank alone (more states than its rank cannot all be stored; "
+    "at full row rank with every state trained the fit interpolates its targets)",
+    "derived": "arithmetic of other claims' values",
+}
+"""What kind of evidence a claim is, and what each kind means."""
 PAPER_IMAGES = "the paper averages 48 Geisler-Perry images"
+OURS = "Ours: "
+"""How ``claims.csv`` begins the text of a claim that is our finding rather than the paper's."""
 
 Tables = Mapping[str, list[dict]]
 Value = float | int | str | None
@@ -31,7 +41,8 @@ class Claim:
     separated by ``" or "`` (tied controls). ``requires`` names settings the claim needs
     (a list setting must contain the values, any other must equal it); ``fitted`` marks a
     claim about a fitted network, whose result depends on the images; ``ours`` a finding of
-    this package rather than the paper's.
+    this package rather than the paper's. ``kind`` says what kind of evidence it is (one of
+    ``KINDS``): only a ``measured`` claim could have come out otherwise in a correct run.
     """
 
     text: str
@@ -43,7 +54,12 @@ class Claim:
     requires: dict[str, Any] = field(default_factory=dict)
     fitted: bool = False
     ours: bool = False
+    kind: str = "measured"
     note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"claim {self.text!r}: kind {self.kind!r} is not one of {', '.join(KINDS)}")
 
 
 def at(column: str, table: str = "rows", **where: Any) -> Callable[[Tables], Value]:
@@ -165,6 +181,14 @@ def verdict_counts(rows: list[dict]) -> str:
     return ", ".join(f"{n} {v}" for v, n in counts.items() if n or v != "failed")
 
 
+def kind_counts(rows: list[dict]) -> str:
+    """The verdicts of claim rows counted per kind, in the order of ``KINDS``, kinds without claims
+    left out: ``'measured: 12 match, 1 differs, 3 not-run; by-rank: 2 match, 0 differs, 0 not-run'``."""
+    return "; ".join(
+        f"{kind}: {verdict_counts(mine)}" for kind in KINDS if (mine := [r for r in rows if r["kind"] == kind])
+    )
+
+
 def failed(claims: list[Claim], experiment: str, reason: str) -> list[dict]:
     """One ``claims.csv`` row per claim of an experiment whose run failed: verdict ``failed``,
     the reason as the note."""
@@ -173,8 +197,9 @@ def failed(claims: list[Claim], experiment: str, reason: str) -> list[dict]:
 
 def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: list[str]) -> dict:
     return {
-        "claim": f"Ours: {claim.text}" if claim.ours else claim.text,
+        "claim": f"{OURS}{claim.text}" if claim.ours else claim.text,
         "experiment": experiment,
+        "kind": claim.kind,
         "paper": format_number(claim.paper),
         "measured": format_number(measured),
         "tolerance": tolerance_text(claim),
