@@ -8,8 +8,9 @@ from natural_control.experiments import all_initial_states, generalisation
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.infra.errors import InputError
 from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
+from natural_control.reporting.claims import check
 
-from .plots import assert_one_legend_outside_the_axes
+from .plots import assert_one_legend_outside_the_axes, assert_texts_apart
 
 SMALL = {"radius": "3", "horizon": "20", "representations": "sparse-x4,random-relu-x4"}
 
@@ -91,6 +92,10 @@ def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
     )
     assert len(lines) == 1 + 2 * 2 * 3
     assert {u["fraction"] for u in manifest["summary"]["units"]} == {0.7, 1.0}
+    untrained, all_trained = manifest["claims"]  # read from these rows
+    assert untrained["kind"] == "measured" and all_trained["kind"] == "by-rank"
+    assert all_trained["measured"] == "1" and all_trained["verdict"] == "match"
+    assert 0 <= float(untrained["measured"]) <= 1 and "remain optimal under the proposed training" in untrained["note"]
     for bad in ("0", "1.5", "-0.2", "0.5,2"):
         with pytest.raises(InputError, match=r"\(0, 1\]"):
             resolve_settings(generalisation, "quick", {"fractions": bad})
@@ -123,5 +128,56 @@ def test_plot_legend_sits_outside_every_axes():
         for subset in ("trained", "untrained")
     ]
     settings = {"radius": 7, "horizon": 100, "p": 0.4, "images": "builtin"}
-    labels = assert_one_legend_outside_the_axes(generalisation.plot(rows, settings))
+    fig = generalisation.plot(rows, settings)
+    labels = assert_one_legend_outside_the_axes(fig)
     assert len(labels) == 5  # 2 codes x 2 training sets, and greedy
+    assert_texts_apart(fig)  # the y label, beside the left panel only, reaches into neither panel nor the title
+
+
+def unit_rows(name, kind, fraction, untrained_share, all_share, features=1444, states=675):
+    """The rows ``run_unit`` gives for one unit, with the shares the claims read."""
+    trained = int(fraction * states)
+    return [
+        {
+            "representation": name,
+            "training_set": kind,
+            "fraction": fraction,
+            "subset": subset,
+            "starts": starts,
+            "fitted_optimal_share": share,
+            "training_states": trained,
+            "states": states,
+            "features": features,
+        }
+        for subset, starts, share in (
+            ("trained", trained, all_share),
+            ("untrained", states - trained, untrained_share),
+            ("all", states, all_share),
+        )
+    ]
+
+
+def quick_shaped() -> list[dict]:
+    """Shaped as the quick run: few untrained starts optimal, every start optimal with all trained,
+    except for a code with fewer features than states."""
+    return [
+        *unit_rows("sparse-x4", "ordered", 0.9, 0.13, 0.67),
+        *unit_rows("sparse-x4", "random", 0.9, 0.04, 0.19),
+        *unit_rows("sparse-x4", "ordered", 1.0, float("nan"), 1.0),
+        *unit_rows("whitened", "ordered", 1.0, float("nan"), 0.01, features=361),
+    ]
+
+
+def verdicts(rows):
+    settings = generalisation.SETTINGS["quick"]
+    checked = check(generalisation.CLAIMS, "generalisation", {"rows": rows}, settings, generalisation.SETTINGS["paper"])
+    return [r["verdict"] for r in checked]
+
+
+def test_findings_read_the_rows_and_can_fail():
+    assert verdicts(quick_shaped()) == ["match", "match"]
+    generalises = [{**r, "fitted_optimal_share": 0.6} if r["subset"] == "untrained" else r for r in quick_shaped()]
+    assert verdicts(generalises) == ["differs", "match"]
+    worse = [{**r, "fitted_optimal_share": 0.99} if r["fraction"] == 1.0 else r for r in quick_shaped()]
+    assert verdicts(worse) == ["match", "differs"]  # whitened (361 features) is left out, sparse-x4 is not
+    assert verdicts([r for r in quick_shaped() if r["representation"] == "whitened"]) == ["not-run", "not-run"]

@@ -11,11 +11,12 @@ from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.images import load_source
 from natural_control.infra.errors import InputError
 from natural_control.learning.lsqr import lsqr
+from natural_control.reporting.claims import check
 from natural_control.representations import LassoCode, OMPCode, RandomFeatures, design_matrix, get_representation
 from natural_control.representations.base import code_patches
 from natural_control.representations.sparsity import sparsity
 
-from .plots import assert_one_legend_outside_the_axes
+from .plots import assert_one_legend_outside_the_axes, assert_texts_apart
 
 CAMERA = load_source("builtin:camera")
 DEAD_LEAVES = load_source("dead-leaves:456:3")  # 24 x 24 cells of 19: 576 states
@@ -167,6 +168,13 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     assert "sparse-x4 aligned builtin:camera n=363" not in manifest["summary"]["full_row_rank"]
     assert manifest["summary"]["rank_rule"].startswith("singular values > max(n, m)")
     assert (tmp_path / "mechanism.png").stat().st_size > 0
+    findings = {c["claim"]: c for c in manifest["claims"]}  # every finding, read from these rows
+    assert len(findings) == len(mechanism.CLAIMS) and all(c["verdict"] == "match" for c in findings.values())
+    rank, sparse, mosaic, random, nonlinear, iterations = (findings[f"Ours: {c.text}"] for c in mechanism.CLAIMS)
+    assert (rank["measured"], sparse["measured"], mosaic["measured"], random["measured"]) == ("361", "0", "363", "1")
+    assert nonlinear["measured"] == "363" and float(iterations["measured"]) > 1
+    assert [c["kind"] for c in (rank, sparse, mosaic)] == ["by-construction", "by-rank", "measured"]
+    assert "overcomplete and sparse to increase the storage capacity" in sparse["note"]
 
 
 def test_rank_uses_one_svd_per_design_matrix(monkeypatch):
@@ -208,20 +216,91 @@ def test_unstorable_targets_skip_lsqr_and_storable_ones_run_it(monkeypatch):
     assert runs == [1] and row["iterations"] == 3 and row["rank"] == 27 and row["residual_floor"] < 1e-12
 
 
-def test_plot_legend_sits_outside_every_axes():
-    """Eight codes' labels do not fit inside a panel without covering its curves."""
-    rows = [
-        {
-            "representation": name,
-            "extraction": extraction,
-            "states": n,
-            "rank": min(n, 361 if linear else n),
-            "stored": True,
-            "linear": linear,
-        }
-        for name, linear in (("raw", True), ("omp-x4", False))
-        for extraction in ("mosaic", "aligned")
-        for n in (363, 675)
+def row(name, extraction, states, rank, stored, linear=True, iterations=100):
+    """A row of ``run_unit`` as the claims, tables and plot read it (1444 features, 361 pixels)."""
+    return {
+        "representation": name,
+        "extraction": extraction,
+        "image": "builtin:camera",
+        "states": states,
+        "features": 361 if name in ("raw", "whitened") else 1444,
+        "rank": rank,
+        "iterations": iterations if stored else None,
+        "stored": stored,
+        "linear": linear,
+        "pixels": D,
+    }
+
+
+def quick_rows() -> list[dict]:
+    """Rows shaped as the quick run's (builtin:camera, 363 and 675 states): aligned linear codes reach
+    rank d and store neither count, mosaic overcomplete codes and aligned omp-x4 store both."""
+    rows = []
+    for n in (363, 675):
+        rows += [row("raw", e, n, D, False) for e in ("mosaic", "aligned")]
+        for name in ("sparse-x4", "random-linear-x4"):
+            iterations = n * (3 if name.startswith("random") else 1)
+            rows += [row(name, "mosaic", n, n, True, iterations=iterations), row(name, "aligned", n, D, False)]
+        rows += [row("omp-x4", e, n, n, True, linear=False) for e in ("mosaic", "aligned")]
+    return rows
+
+
+def findings(rows, settings=None) -> dict[str, dict]:
+    settings = settings or mechanism.SETTINGS["quick"]
+    checked = check(mechanism.CLAIMS, "mechanism", {"rows": rows}, settings, mechanism.SETTINGS["paper"])
+    return {c.text: r for c, r in zip(mechanism.CLAIMS, checked)}
+
+
+def test_findings_match_on_rows_shaped_as_the_quick_run():
+    assert {text: r["verdict"] for text, r in findings(quick_rows()).items()} == dict.fromkeys(
+        (c.text for c in mechanism.CLAIMS), "match"
+    )
+
+
+def _set(rows, name, extraction, **values):
+    return [{**r, **values} if (r["representation"], r["extraction"]) == (name, extraction) else r for r in rows]
+
+
+BREAKS = [  # (claim index, what breaks it): each finding reads differs when its rule fails in the rows
+    (0, lambda rows: _set(rows, "sparse-x4", "aligned", rank=D + 2)),  # an aligned linear code above d
+    (1, lambda rows: _set(rows, "sparse-x4", "aligned", stored=True, iterations=5)),  # sparsity stores aligned
+    (2, lambda rows: _set(rows, "random-linear-x4", "mosaic", stored=False)),  # a mosaic linear code stores none
+    (3, lambda rows: [r for r in rows if not (r["representation"] == "random-linear-x4" and r["states"] == 675)]),
+    (4, lambda rows: _set(rows, "omp-x4", "aligned", stored=False)),  # nonlinearity does not escape d
+    (5, lambda rows: _set(rows, "random-linear-x4", "mosaic", iterations=50)),  # random fits in fewer iterations
+]
+
+
+@pytest.mark.parametrize("index,breaks", BREAKS, ids=[str(i) for i, _ in BREAKS])
+def test_each_finding_reads_differs_when_its_rule_breaks(index, breaks):
+    claim = mechanism.CLAIMS[index]
+    assert findings(quick_rows())[claim.text]["verdict"] == "match"
+    assert findings(breaks(quick_rows()))[claim.text]["verdict"] == "differs"
+
+
+def test_findings_without_their_rows_are_not_run():
+    mosaic_omp = [r for r in quick_rows() if (r["representation"], r["extraction"]) == ("omp-x4", "mosaic")]
+    shown = findings(mosaic_omp, {**mechanism.SETTINGS["quick"], "representations": ["omp-x4"]})
+    assert {r["verdict"] for r in shown.values()} == {"not-run"}
+    assert "needs --scale paper" in shown[mechanism.CLAIMS[3].text]["note"]
+    assert "not in this run's sweep" in shown[mechanism.CLAIMS[0].text]["note"]
+
+
+def test_plot_shows_rank_and_largest_stored_per_code_and_extraction():
+    """Grouped bars, one per code and extraction, so that codes of equal rank do not hide each other."""
+    rows = quick_rows()
+    fig = mechanism.plot(rows, {"patch": 19, "extractions": ["mosaic", "aligned"]})
+    labels = assert_one_legend_outside_the_axes(fig)
+    assert "d = 361 pixels (aligned linear bound)" in labels and "mosaic extraction" in labels
+    assert_texts_apart(fig)
+    rank_ax, stored_ax = fig.axes
+    assert [t.get_text() for t in rank_ax.get_yticklabels()] == [
+        "raw",
+        "sparse-x4",
+        "random-linear-x4",
+        "omp-x4 (nonlinear)",
     ]
-    labels = assert_one_legend_outside_the_axes(mechanism.plot(rows, {"patch": 19, "extractions": ["mosaic"]}))
-    assert "omp-x4 (nonlinear)" in labels and "d = 361 pixels (aligned linear bound)" in labels
+    widths = lambda ax: [round(bar.get_width()) for bar in ax.patches]  # noqa: E731  (mosaic bars, then aligned)
+    assert widths(rank_ax) == [361, 675, 675, 675, 361, 361, 361, 675]
+    assert widths(stored_ax) == [0, 675, 675, 675, 0, 0, 0, 675]
+    assert [t.get_text() for t in stored_ax.texts] == ["none"] * 4

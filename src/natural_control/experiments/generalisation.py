@@ -18,8 +18,9 @@ import numpy as np
 from ..infra.errors import InputError
 from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
+from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
-from .fitted import FIT_SCHEMA, check_units, costs
+from .fitted import FIT_SCHEMA, INTERPOLATES, check_units, costs
 from .schema import (
     CODE_PARAMS,
     CODES,
@@ -144,6 +145,7 @@ def run_unit(settings: dict, representation: str, training_set: str, fraction: f
     extra = {
         "training_states": int(trained.sum()),
         "states": task.n_states,
+        "features": (rep.scale * settings["patch"]) ** 2,
         "greedy_suboptimal_starts": int(greedy_bad.sum()),
         "fitted_optimal_on_greedy_suboptimal": int((greedy_bad & fitted_ok).sum()),
         "fitted_worse_on_other_starts": int((feasible & ~greedy_bad & (fitted > optimal) & ~fitted_ok).sum()),
@@ -201,6 +203,57 @@ def summary(rows: list[dict], settings: dict) -> dict:
     }
 
 
+def _best_untrained_share(tables) -> float | None:
+    """The largest share of untrained starts where fitted VI is optimal, over every code, training
+    set and fraction that leaves some feasible start untrained."""
+    found = [r["fitted_optimal_share"] for r in tables["rows"] if r["subset"] == "untrained" and r["starts"] > 0]
+    return max(found) if found else None
+
+
+def _least_share_all_trained(tables) -> float | None:
+    """The least share of feasible starts where fitted VI is optimal, over the codes with at least
+    as many features as states, each trained on every state."""
+    found = [
+        r["fitted_optimal_share"]
+        for r in tables["rows"]
+        if r["subset"] == "all" and r["training_states"] == r["states"] and r["features"] >= r["states"]
+    ]
+    return min(found) if found else None
+
+
+_REMAINS = (
+    'the paper, on Figure 9: "Figure 9 shows these policies remain optimal under the proposed training strategy. '
+    "However, further decreasing the size of the training set rapidly degrades performance as states from the "
+    'relevant partition start to be left out of the training set."'
+)
+_STORES = (
+    'the paper, on Figure 7: "a x4 sparse code can solve the benchmark optimally for 1323 states, but not for 1587 '
+    '(>1444) states"'
+)
+CLAIMS = [
+    Claim(
+        "fitted VI does not carry optimal control to untrained states: over every code, training set and fraction "
+        "below 1 it is optimal from fewer than half of the untrained starts (the largest share)",
+        0.5,
+        _best_untrained_share,
+        compare="<",
+        fitted=True,
+        ours=True,
+        note=f"storage capacity is no generalisation: the untrained states' values are never fitted; {_REMAINS}",
+    ),
+    Claim(
+        "with every state trained, fitted VI with a code of at least as many features as states is optimal from "
+        "every feasible start (the least share)",
+        1,
+        _least_share_all_trained,
+        fitted=True,
+        ours=True,
+        kind="by-rank",
+        note=f"the contrast to the untrained starts; {INTERPOLATES}; {_STORES}",
+    ),
+]
+
+
 def caption(tables: dict, settings: dict) -> str:
     return (
         f"Share of starts from which the fitted policy is optimal (relative {OPTIMAL_RTOL:g}) against the "
@@ -255,12 +308,9 @@ def plot(rows: list[dict], settings: dict):
                 lw=1,
                 label="greedy (ordered set's starts)",
             )
-        ax.set(
-            xlabel="training fraction",
-            ylabel=f"share of {subset} starts where fitted VI is optimal",
-            title=f"{subset} starts",
-            ylim=(-0.03, 1.03),
-        )
+        ax.set(xlabel="training fraction", title=f"{subset} starts", ylim=(-0.03, 1.03))
+    # one label for both panels, shorter than the axes: a label per panel, longer, reaches into the left panel
+    axes[0].set_ylabel("share of starts where fitted VI is optimal")
     legend_outside(fig, axes[0], fontsize=8)  # below the axes: inside, it covered the untrained curves near 0
     fig.suptitle(
         f"{TITLE}: R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}, {settings['images']}",

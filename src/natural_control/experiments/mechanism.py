@@ -39,6 +39,7 @@ import scipy.linalg
 from ..images import check_source
 from ..learning.fvi import fitted_value_iteration, targets
 from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
 from ..representations import design_matrix, is_linear
 from ..representations.sparsity import sparsity
@@ -255,66 +256,227 @@ def summary(rows: list[dict], settings: dict) -> dict:
     }
 
 
+def largest_stored(rows: list[dict], representation: str, extraction: str) -> int | None:
+    """The largest state count ``representation`` stores with ``extraction`` on every image of the
+    run (0 if it stores none); None if the run has no such rows."""
+    mine = [r for r in rows if (r["representation"], r["extraction"]) == (representation, extraction)]
+    if not mine:
+        return None
+    return max(
+        (n for n in {r["states"] for r in mine} if all(r["stored"] for r in mine if r["states"] == n)), default=0
+    )
+
+
+def _above_pixels(rows: list[dict], linear: bool, extraction: str) -> list[dict]:
+    """The rows of linear (or nonlinear) codes with ``extraction`` at more states than pixels."""
+    return [r for r in rows if r["linear"] == linear and r["extraction"] == extraction and r["states"] > r["pixels"]]
+
+
+def _aligned_linear_rank(tables) -> int | None:
+    """The largest rank of an aligned linear code's design matrix at more states than pixels."""
+    found = _above_pixels(tables["rows"], True, "aligned")
+    return max(r["rank"] for r in found) if found else None
+
+
+def _aligned_sparse_stored(tables) -> int | None:
+    """How many of the (sparse-xK code, state count above the pixels) units of aligned extraction
+    store their values on every image."""
+    found = [r for r in _above_pixels(tables["rows"], True, "aligned") if r["representation"].startswith("sparse-")]
+    units = {(r["representation"], r["states"]) for r in found}
+    stored = [all(r["stored"] for r in found if (r["representation"], r["states"]) == unit) for unit in units]
+    return sum(stored) if found else None
+
+
+def _least_mosaic_overcomplete_linear(tables) -> int | None:
+    """The least, over the overcomplete linear codes, of the largest count each stores with mosaic extraction."""
+    rows = tables["rows"]
+    names = {r["representation"] for r in rows if r["linear"] and r["features"] > r["pixels"]}
+    counts = [largest_stored(rows, name, "mosaic") for name in names]
+    counts = [c for c in counts if c is not None]
+    return min(counts) if counts else None
+
+
+def _aligned_nonlinear_stored(tables) -> int | None:
+    """The largest count a nonlinear code stores with aligned extraction."""
+    rows = tables["rows"]
+    names = {r["representation"] for r in rows if not r["linear"] and r["extraction"] == "aligned"}
+    return max((largest_stored(rows, name, "aligned") for name in names), default=None)
+
+
+def _random_over_sparse(what: str):
+    """Reader, random-linear-x4 over sparse-x4 with mosaic extraction: ``"stored"``, the ratio of
+    their largest stored counts; ``"iterations"``, of their mean LSQR iterations at the largest
+    count both store (None where either is missing or neither stores a count)."""
+
+    def read(tables) -> float | None:
+        rows = tables["rows"]
+        random, sparse = (largest_stored(rows, name, "mosaic") for name in ("random-linear-x4", "sparse-x4"))
+        if random is None or sparse is None or not sparse:
+            return None
+        if what == "stored":
+            return random / sparse
+        both = min(random, sparse)
+        if not both:
+            return None
+        mean = [
+            np.mean([r["iterations"] for r in rows if (r["representation"], r["extraction"], r["states"]) == key])
+            for key in (("random-linear-x4", "mosaic", both), ("sparse-x4", "mosaic", both))
+        ]
+        return float(mean[0] / mean[1])
+
+    return read
+
+
+_BOTH = (
+    'the paper, after Figure 3: "These results confirm that computationally efficient image representations '
+    'must be both overcomplete and sparse to increase the storage capacity of a linear network."'
+)
+_RANK = (
+    'the paper, after Figure 3: "The key role of sparsity is discussed in [loxley2], where it is shown how a '
+    "sparse code decorrelates neighbouring pixels in an image and leads to an increase in the column-space "
+    'dimension (rank) of the design matrix for the associated least squares problem."'
+)
+_GABOR = (
+    'the paper, caption of Figure 1: "The network storage capacity has increased from d to (close to) m by '
+    'using an overcomplete sparse code."; the code is made "using an overcomplete basis of Gabor functions '
+    'adapted to natural image statistics"'
+)
+_MINIMUM = (
+    'the paper, Conclusion and Discussion: "Decorrelation techniques do not usually generalize to overcomplete '
+    'representations, so sparsity and overcompleteness seem to be minimum requirements to achieve this effect."'
+)
+_HESSIAN = (
+    'the paper, after Figure 3: "A sparse code also leads to a well-conditioned Hessian matrix, reducing the '
+    'number of least squares iterations required for convergence."'
+)
+_D19 = {"patch": 19}
+CLAIMS = [
+    Claim(
+        "with aligned extraction no linear code's design matrix has rank above d = 361, however overcomplete "
+        "(raw, whitened, sparse-xK, random-linear-xK): the largest such rank",
+        361,
+        _aligned_linear_rank,
+        requires=_D19,
+        fitted=True,
+        ours=True,
+        kind="by-construction",
+        note=f"a theorem: the design matrix is the n x d patches times a fixed matrix; {_RANK}",
+    ),
+    Claim(
+        "sparsity and overcompleteness alone add no capacity: with aligned extraction the sparse codes store none "
+        "of the counts above d = 361 (pairs of code and count stored)",
+        0,
+        _aligned_sparse_stored,
+        requires=_D19,
+        fitted=True,
+        ours=True,
+        kind="by-rank",
+        note=f"their rank is at most d; {_BOTH}",
+    ),
+    Claim(
+        "the capacity comes from the mosaic extraction: with it every overcomplete linear code stores more than "
+        "d = 361 values (the least of their largest stored counts)",
+        361,
+        _least_mosaic_overcomplete_linear,
+        compare=">",
+        requires=_D19,
+        fitted=True,
+        ours=True,
+        note=f"a state's mosaic block holds parts of neighbouring patches' codes; {_BOTH}",
+    ),
+    Claim(
+        "Gabor functions add no capacity: with mosaic extraction random-linear-x4 stores as many values as "
+        "sparse-x4 (ratio of their largest stored counts)",
+        1,
+        _random_over_sparse("stored"),
+        requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
+        fitted=True,
+        ours=True,
+        note=f"random-linear-x4 is a Gaussian random projection, neither sparse nor Gabor; {_GABOR}",
+    ),
+    Claim(
+        "nonlinearity escapes the pixel bound: with aligned extraction a nonlinear code (omp, lasso, random-relu) "
+        "stores more than d = 361 values (the largest count one stores)",
+        361,
+        _aligned_nonlinear_stored,
+        compare=">",
+        requires=_D19,
+        fitted=True,
+        ours=True,
+        note=f"a nonlinear code is no fixed matrix times the patch; {_MINIMUM}",
+    ),
+    Claim(
+        "the Gabor sparse code needs fewer iterations: at the largest count both store with mosaic extraction, "
+        "random-linear-x4 takes more LSQR iterations than sparse-x4 (ratio)",
+        1,
+        _random_over_sparse("iterations"),
+        compare=">",
+        requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
+        fitted=True,
+        ours=True,
+        note=f"this supports the paper: {_HESSIAN}",
+    ),
+]
+
+
 def caption(tables: dict, settings: dict) -> str:
     d = settings["patch"] ** 2
+    rows = tables["rows"]
+    largest = max(r["states"] for r in rows)
+    counts = ", ".join(str(n) for n in sorted({r["states"] for r in rows}))
+    images = sorted({r["image"] for r in rows})
     return (
-        f"Numerical rank of the design matrix against the number of states, per code, for mosaic extraction "
-        f"(a state's block of the stitched representation image) and aligned extraction (the code of the "
-        f"state's own patch), with the pixel bound d = {d} drawn. An aligned linear code has rank at most d "
-        "whatever its overcompleteness; look for which codes pass d, and whether they are linear. Where the "
-        "rank equals the number of states and every state is trained, fitted value iteration interpolates its "
-        "targets, so its policy equals the exact one up to rounding and ties. Filled markers: stored by LSQR "
-        f"(relres <= {STORED_RELRES:g}, at most {settings['maxit']} iterations). Where the one SVD shows the "
-        f"targets' least residual within the rank (residual_floor) above {STORED_RELRES:g}, they cannot be "
-        "stored and LSQR is not run (iterations empty in mechanism.csv)."
+        f"Per code, for mosaic extraction (a state's block of the stitched representation image) and aligned "
+        f"extraction (the code of the state's own patch): left, the numerical rank of the design matrix at the "
+        f"largest state count run (n = {largest}), beside the pixel bound d = {d} and n itself; right, the "
+        f"largest state count whose N = 1 values LSQR stores (relres <= {STORED_RELRES:g}, at most "
+        f"{settings['maxit']} iterations) among those run ({counts}){' by every image' if len(images) > 1 else ''}. "
+        "An aligned linear code has rank at most d whatever its overcompleteness, so the bars to compare are "
+        "each linear code's mosaic bar against its aligned one, and the nonlinear codes' aligned bars against d. "
+        "Where the rank equals the number of states and every state is trained, fitted value iteration "
+        "interpolates its targets, so its policy equals the exact one up to rounding and ties. Where the one SVD "
+        f"shows the targets' least residual within the rank (residual_floor) above {STORED_RELRES:g}, they cannot "
+        "be stored and LSQR is not run (iterations empty in mechanism.csv)."
     )
+
+
+EXTRACTION_COLOURS = {"mosaic": "tab:blue", "aligned": "tab:orange"}
 
 
 def plot(rows: list[dict], settings: dict):
+    """Grouped horizontal bars, one group per code: the rank at the largest state count (left) and the
+    largest stored count (right), one bar per extraction."""
     d = settings["patch"] ** 2
     extractions = list(dict.fromkeys(r["extraction"] for r in rows)) or settings["extractions"]
-    fig, axes = figure(ncols=len(extractions), width=5.2, height=4.6)
     names = list(dict.fromkeys(r["representation"] for r in rows))
-    colours = dict(zip(names, [f"C{i}" for i in range(len(names))]))
-    states = sorted({r["states"] for r in rows})
-    for ax, extraction in zip(axes, extractions):
-        ax.plot(states, states, ":", color="0.5", lw=1, label="rank = states (all storable)")
-        ax.axhline(d, color="black", ls="--", lw=1, label=f"d = {d} pixels (aligned linear bound)")
+    largest = max(r["states"] for r in rows)
+    fig, axes = figure(ncols=2, width=5.0, height=1.9 + 0.45 * len(names))
+    y = np.arange(len(names))
+    height = 0.8 / len(extractions)
+    for j, extraction in enumerate(extractions):
+        offset = (j - (len(extractions) - 1) / 2) * height
+        ranks, stored = [], []
         for name in names:
-            mine = sorted(
-                (r for r in rows if r["representation"] == name and r["extraction"] == extraction),
-                key=lambda r: r["states"],
-            )
-            if not mine:
-                continue
-            x, y = [r["states"] for r in mine], [r["rank"] for r in mine]
-            style = "-" if mine[0]["linear"] else "--"
-            ax.plot(
-                x, y, style, color=colours[name], lw=1.2, label=f"{name}{'' if mine[0]['linear'] else ' (nonlinear)'}"
-            )
-            stored = [r["stored"] for r in mine]
-            ax.scatter(
-                [a for a, s in zip(x, stored) if s],
-                [b for b, s in zip(y, stored) if s],
-                color=colours[name],
-                s=28,
-                zorder=3,
-            )
-            ax.scatter(
-                [a for a, s in zip(x, stored) if not s],
-                [b for b, s in zip(y, stored) if not s],
-                facecolors="none",
-                edgecolors=colours[name],
-                s=28,
-                zorder=3,
-            )
-        ax.set(
-            xlabel="states n", ylabel="rank of the design matrix (values storable)", title=f"{extraction} extraction"
-        )
+            mine = [r for r in rows if (r["representation"], r["extraction"]) == (name, extraction)]
+            ranks.append(min((r["rank"] for r in mine if r["states"] == largest), default=0))
+            stored.append(largest_stored(rows, name, extraction) or 0)
+        colour = EXTRACTION_COLOURS.get(extraction, f"C{j + 2}")
+        axes[0].barh(y + offset, ranks, height, color=colour, label=f"{extraction} extraction")
+        axes[1].barh(y + offset, stored, height, color=colour)
+        for k, count in enumerate(stored):
+            if not count:  # no bar: say so
+                axes[1].text(8, y[k] + offset, "none", va="center", fontsize=8, color=colour)
+    for ax in axes:
+        ax.axvline(d, color="black", ls="--", lw=1, label=f"d = {d} pixels (aligned linear bound)")
+    axes[0].axvline(largest, color="0.4", ls=":", lw=1.2, label=f"n = {largest} states (rank n: every value storable)")
+    linear = {r["representation"]: r["linear"] for r in rows}
+    axes[0].set_yticks(y, [f"{name}{'' if linear[name] else ' (nonlinear)'}" for name in names])
+    axes[1].set_yticks(y, [""] * len(names))
+    for ax in axes:
+        ax.invert_yaxis()
+        ax.grid(axis="y", visible=False)
+    axes[0].set(xlabel=f"rank of the design matrix at n = {largest}", title="rank: how many values can be stored")
+    axes[1].set(xlabel="largest state count stored (LSQR)", title="largest count stored")
     legend_outside(fig, axes[0], fontsize=8)
-    fig.suptitle(
-        f"{TITLE}\nfilled: LSQR stores all n values (relres <= {STORED_RELRES:g}); open: not stored; "
-        f"on the diagonal FVI with all states trained is exact",
-        fontsize=10,
-    )
+    fig.suptitle(f"{TITLE}: {', '.join(sorted({r['image'] for r in rows}))}", fontsize=10)
     return fig
