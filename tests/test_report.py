@@ -1,12 +1,15 @@
 """index.html as a reproduction report, parsed as a reader's browser would."""
 
 import csv
+import html
 import re
 from html.parser import HTMLParser
 
 from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.runner import missing_requirements
 from natural_control.experiments.schema import State
+from natural_control.reporting.claims import COLUMNS, KINDS
+from natural_control.reporting.report import findings_html
 
 REPR = re.compile(r"np\.\w+\(|array\(|PosixPath\(|<object |\bdtype\(")
 
@@ -86,6 +89,27 @@ def test_index_is_a_report(reproduced):
     assert not REPR.search(text), REPR.search(text)
 
 
+def test_report_opens_with_the_findings_and_counts_measured_claims_apart(reproduced):
+    text = (reproduced / "index.html").read_text()
+    with open(reproduced / "claims.csv", newline="") as file:
+        claims = list(csv.DictReader(file))
+    start, end = text.index("<section id='findings'>"), text.index("</section>")
+    assert start < text.index("<table class=meta>") < text.index("<h2>Claims</h2>")
+    assert end < min(text.index(f"<section id='{name}'>") for name in ("horizon", "mechanism"))
+    findings = text[start:end]
+    beyond = [c for c in claims if c["experiment"] in ("mechanism", "generalisation")]
+    assert {c["experiment"] for c in beyond} == {"mechanism", "generalisation"}
+    assert all(c["claim"].startswith("Ours: ") for c in beyond)
+    for c in beyond:
+        assert f"<span class=v>{c['verdict']}</span> {html.escape(c['claim'][6:])}" in findings
+    assert findings.count("<li ") == len(beyond)  # the paper's experiments' Ours claims are in the table only
+    measured = [c["verdict"] for c in claims if c["kind"] == "measured"]
+    counts = f"measured: {measured.count('match')} match, {measured.count('differs')} differs"
+    assert re.search(rf"\({counts}, \d+ not-run; by-construction: ", text)
+    assert {c["kind"] for c in claims} == set(KINDS)
+    assert "<th>kind</th>" in text and COLUMNS.index("kind") < COLUMNS.index("verdict")
+
+
 def test_claims_table_is_coloured_by_verdict(reproduced):
     text = (reproduced / "index.html").read_text()
     with open(reproduced / "claims.csv", newline="") as file:
@@ -117,3 +141,27 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
     labels = sorted((t.get_position()[0], t.get_text().strip()) for t in ax.texts)
     assert dashed == [400, 1600]
     assert labels == [(400, "raw, whitened: 400 features"), (1600, "sparse-x4: 1600 features")]
+
+
+def test_findings_section_lists_the_ours_claims_beyond_the_paper():
+    claim = {"paper": "1", "measured": "2", "tolerance": "exact", "note": 'the paper: "so"', "kind": "measured"}
+    manifests = [
+        {
+            "experiment": "horizon",
+            "paper": "Figure 5",
+            "claims": [{**claim, "claim": "Ours: a tie", "verdict": "match"}],
+        },
+        {
+            "experiment": "mechanism",
+            "paper": "Beyond the paper",
+            "claims": [
+                {**claim, "claim": "Ours: mosaic stores more", "verdict": "differs"},
+                {**claim, "claim": "a statement of the paper's", "verdict": "match"},
+            ],
+        },
+    ]
+    page = findings_html(manifests)
+    assert page.startswith("<section id='findings'><h2>What this reproduction found</h2>")
+    assert "<li class='differs'><span class=v>differs</span> mosaic stores more" in page
+    assert "a tie" not in page and "a statement of the paper's" not in page
+    assert findings_html(manifests[:1]) == ""

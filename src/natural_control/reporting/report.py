@@ -1,5 +1,6 @@
-"""The reproduction report, ``index.html``: what was run, which claims hold, and one section
-per experiment in the paper's order (figure, caption, settings, tables)."""
+"""The reproduction report, ``index.html``: what this reproduction found (the *Ours* claims of the
+experiments beyond the paper), what was run, which claims hold, and one section per experiment in
+the paper's order (figure, caption, settings, tables)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..infra.files import atomic_write
 from .claims import COLUMNS as CLAIM_COLUMNS
-from .claims import SettingText, format_setting, plain_text, setting_changes, verdict_counts
+from .claims import KINDS, OURS, SettingText, format_setting, kind_counts, plain_text, setting_changes
 
 MAX_ROWS = 25
 """Rows of a long table shown on the page; the CSV beside it holds them all."""
@@ -28,14 +29,21 @@ img{max-width:100%}table{border-collapse:collapse;font-size:12px;margin:.5em 0}
 td,th{border:1px solid #ccc;padding:2px 6px}td.n{text-align:right}.note{color:#555;font-size:12px}
 tr.match td.v{background:#c8efc8}tr.differs td.v{background:#f6c6c6}tr.not-run td.v{background:#e4e4e4}
 tr.failed td.v{background:#f0b070}
+ul.findings li{margin:.3em 0}span.v{padding:0 4px}li.match span.v{background:#c8efc8}
+li.differs span.v{background:#f6c6c6}li.not-run span.v{background:#e4e4e4}li.failed span.v{background:#f0b070}
 p.caption{max-width:900px}"""
+
+
+BEYOND = 200
+"""``paper_order``'s rank of an experiment that is none of the paper's figures, tables or appendix."""
 
 
 def paper_order(manifest: dict) -> tuple[int, str]:
     """Figures by number, then the appendix, then anything not in the paper."""
     text = manifest.get("paper", "")
     number = re.match(r"(?:Figure|Table) (\d+)", text)
-    return (int(number.group(1)) if number else 100 if text.startswith("Appendix") else 200), manifest["experiment"]
+    rank = int(number.group(1)) if number else 100 if text.startswith("Appendix") else BEYOND
+    return rank, manifest["experiment"]
 
 
 def cell(text: str) -> str:
@@ -65,6 +73,11 @@ def table_html(path: Path, max_rows: int = MAX_ROWS) -> str:
     )
 
 
+def kinds_html() -> str:
+    """What each kind of claim means, one line."""
+    return "; ".join(f"<b>{html.escape(k)}</b>: {html.escape(v)}" for k, v in KINDS.items())
+
+
 def claims_html(claims: list[dict]) -> str:
     head = "".join(f"<th>{c}</th>" for c in CLAIM_COLUMNS)
     rows = "".join(
@@ -77,6 +90,45 @@ def claims_html(claims: list[dict]) -> str:
         for c in claims
     )
     return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+
+
+def beyond_the_paper(manifest: dict) -> bool:
+    """Whether an experiment is none of the paper's figures, tables or appendix (``paper_order`` puts it last)."""
+    return paper_order(manifest)[0] == BEYOND
+
+
+def claimed(row: dict) -> str:
+    """What a claim row states: ``'below 0.5'``, ``'1 (exact)'``, ``'10 (±1)'``."""
+    bound = row["tolerance"].startswith(("above ", "below "))
+    return row["tolerance"] if bound else f"{row['paper']} ({row['tolerance']})"
+
+
+def findings_html(manifests: list[dict]) -> str:
+    """The section "What this reproduction found": each *Ours* claim of the experiments beyond the
+    paper, with its verdict, what it measured against what it states, and its note (which sentence
+    of the paper it bears on); empty if no such experiment has one."""
+    findings = [
+        (m["experiment"], c)
+        for m in manifests
+        if beyond_the_paper(m)
+        for c in m.get("claims", [])
+        if c["claim"].startswith(OURS)
+    ]
+    if not findings:
+        return ""
+    items = "".join(
+        f"<li class='{c['verdict']}'><span class=v>{html.escape(c['verdict'])}</span> "
+        f"{html.escape(c['claim'].removeprefix(OURS))} "
+        f"<small>(<a href='#{name}'>{html.escape(name)}</a>; {html.escape(c['kind'])}; this run "
+        f"{html.escape(c['measured'] or '-')}, claimed {html.escape(claimed(c))})</small>"
+        f"<br><span class=note>{html.escape(c['note'])}</span></li>"
+        for name, c in findings
+    )
+    return (
+        "<section id='findings'><h2>What this reproduction found</h2><p>Our findings beyond the paper, each "
+        "a claim checked against this run's rows like the paper's own (verdict first); the claims table below "
+        f"holds them all.</p><ul class=findings>{items}</ul></section>"
+    )
 
 
 def settings_html(settings: dict, text: SettingText = plain_text) -> str:
@@ -147,9 +199,10 @@ def write_index(
     show what a reduced run leaves out; ``texts`` (per experiment) write its settings as its schema
     does. Returns the page's path."""
     out_dir = Path(out_dir)
+    findings = findings_html(manifests)  # in the order the experiments ran
     manifests = sorted(manifests, key=paper_order)
     claims = [c for m in manifests for c in m.get("claims", [])]
-    counts = verdict_counts(claims)
+    counts = kind_counts(claims)
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
     reduced = reductions(manifests, paper_settings or {}, texts)
     scale_text = (
@@ -176,6 +229,7 @@ def write_index(
     page = f"""<!doctype html><html><head><meta charset=utf-8><title>natural-control reproduction report</title>
 <style>{STYLE}</style></head><body>
 <h1>Reproduction report: {PAPER}</h1>
+{findings}
 <table class=meta>
 <tr><th>package</th><td>natural-control {html.escape(__version__)}</td></tr>
 <tr><th>scale</th><td>{scale_text}</td></tr>
@@ -184,8 +238,9 @@ def write_index(
 <tr><th>time</th><td>{seconds:.0f} s for this call; the experiments' own runs took {own:.0f} s</td></tr>
 <tr><th>machine</th><td>{html.escape(machine(out_dir))}</td></tr>
 </table>
-<h2>Claims</h2><p>Every number the paper states, checked against this run ({counts}); <i>Ours</i> marks our own
-findings. All in <a href='claims.csv'>claims.csv</a>.</p>{claims_html(claims)}
+<h2>Claims</h2><p>Every number the paper states, checked against this run, counted by kind of evidence
+({html.escape(counts)}); <i>Ours</i> marks our own findings. All in <a href='claims.csv'>claims.csv</a>.</p>
+<p class=note>{kinds_html()}</p>{claims_html(claims)}
 {f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
 <p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}</body></html>"""
     path = out_dir / "index.html"
