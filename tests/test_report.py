@@ -11,6 +11,8 @@ from natural_control.experiments.schema import State
 from natural_control.reporting.claims import COLUMNS, KINDS
 from natural_control.reporting.report import findings_html
 
+from .plots import assert_texts_apart, assert_texts_clear_of_lines
+
 REPR = re.compile(r"np\.\w+\(|array\(|PosixPath\(|<object |\bdtype\(")
 
 
@@ -138,9 +140,33 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
     fig = storage.plot(rows, settings, "iterations")
     ax = fig.axes[0]
     dashed = sorted(line.get_xdata()[0] for line in ax.get_lines() if line.get_linestyle() == "--")
-    labels = sorted((t.get_position()[0], t.get_text().strip()) for t in ax.texts)
+    (top,) = ax.child_axes
+    labels = sorted(zip(top.get_xticks(), (t.get_text() for t in top.get_xticklabels())))
     assert dashed == [400, 1600]
     assert labels == [(400, "raw, whitened: 400 features"), (1600, "sparse-x4: 1600 features")]
+
+
+def test_feature_count_labels_cover_no_curve():
+    """Each code's iterations rise steeply just below its feature count, where a label inside the axes sat on
+    the x64 curve: the labels cover no curve and no other text."""
+    from natural_control.experiments import storage
+
+    curves = {  # the shape of the paper's Figure 4
+        "whitened": (361, [27, 75, 147, 243, 363], [19, 35, 58, 110, 900]),
+        "sparse-x4": (1444, [27, 243, 675, 1323, 1587], [22, 105, 820, 2963, 2800]),
+        "sparse-x16": (5776, [27, 243, 1323, 5043, 5547, 6075], [20, 80, 1200, 4527, 6000, 300]),
+        "sparse-x64": (23104, [27, 1323, 5043, 10443, 19683, 21675], [20, 600, 2000, 5000, 9679, 20009]),
+    }
+    rows = [
+        {"representation": name, "image": "x", "states": n, "features": m, "iterations": i, "stored": n < m}
+        for name, (m, counts, iterations) in curves.items()
+        for n, i in zip(counts, iterations)
+    ]
+    fig = storage.plot(rows, {"images": ["x"], "radius": list(range(1, 43)), "patch": 19}, "capacity")
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.child_axes[0].get_xticklabels()][-1] == "sparse-x64: 23104 features"
+    assert_texts_clear_of_lines(ax, [line for line in ax.get_lines() if line.get_linestyle() != "--"])
+    assert_texts_apart(fig)
 
 
 def test_findings_section_lists_the_ours_claims_beyond_the_paper():

@@ -139,7 +139,7 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
 
 
 def plot(rows: list[dict], settings: dict, title: str):
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
 
     from ..reporting.plotting import legend_outside
 
@@ -152,20 +152,9 @@ def plot(rows: list[dict], settings: dict, title: str):
         if (~stored).any():
             ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
         sharing.setdefault(next(r["features"] for r in rows if r["representation"] == name), []).append(name)
-    for features, names in sharing.items():
-        colour = colours.get(names[0], "black") if len(names) == 1 else "0.3"
+    line_colours = {f: colours.get(names[0], "black") if len(names) == 1 else "0.3" for f, names in sharing.items()}
+    for features, colour in line_colours.items():
         ax.axvline(features, color=colour, ls="--", lw=0.8)
-        ax.text(
-            features,
-            0.98,
-            f"{', '.join(names)}: {features} features ",
-            transform=ax.get_xaxis_transform(),
-            rotation=90,
-            ha="right",
-            va="top",
-            fontsize=7,
-            color=colour,
-        )
     counted = any(r["iterations"] is not None for r in rows)  # none with the direct solver
     ax.set(
         xscale="log",
@@ -175,6 +164,12 @@ def plot(rows: list[dict], settings: dict, title: str):
         title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
         f"stored: relres <= {STORED_RELRES:g}",
     )
+    top = ax.secondary_xaxis("top")  # the feature counts label their lines above the axes, where no curve runs
+    top.set_ticks(list(sharing), [f"{', '.join(names)}: {features} features" for features, names in sharing.items()])
+    top.xaxis.set_minor_locator(NullLocator())  # after the scale is set, which resets the secondary axis's ticks
+    top.tick_params(axis="x", length=0, labelsize=7, labelrotation=90)
+    for label, colour in zip(top.get_xticklabels(), line_colours.values()):
+        label.set_color(colour)
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)
