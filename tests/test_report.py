@@ -147,8 +147,8 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
 
 
 def test_feature_count_labels_cover_no_curve():
-    """Each code's iterations rise steeply just below its feature count, where a label inside the axes sat on
-    the x64 curve: the labels cover no curve and no other text."""
+    """Each code's iterations rise steeply just below its feature count, where a label inside the axes, beside
+    its line, would cover the curve: the labels cover no curve and no other text."""
     from natural_control.experiments import storage
 
     curves = {  # the shape of the paper's Figure 4
