@@ -16,6 +16,11 @@ Where the design matrix has full row rank (rank = states) and every state is tra
 value iteration fits its targets exactly, so its values are the exact ones and its policy is the
 exact policy up to rounding and ties; the manifest lists those cases (``full_row_rank``).
 
+``CLAIMS`` states the findings as *Ours* claims read from the rows, each quoting the sentence of
+the paper it bears on: aligned linear codes stay at rank <= d and store nothing above d, mosaic
+extraction and nonlinearity pass d, and a random linear projection stores as many values as the
+Gabor sparse code (which needs fewer LSQR iterations).
+
 Rank and residual floor: one SVD ``Phi = U S V^T`` per design matrix (not recomputed per
 tolerance). Rank = number of singular values above ``max(n, m) * eps * sigma_max`` (NumPy's
 ``matrix_rank`` rule); the ranks at other relative tolerances come from the same singular values.
