@@ -139,6 +139,12 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
     before = len(calls)
     run_experiment(module, tmp_path, progress=False)
     assert len(calls) == before  # finished with the same settings: nothing is redone
+    manifest = json.loads((tmp_path / "horizon.json").read_text())
+    for claim in manifest["claims"]:
+        del claim["kind"]  # a run whose claims lack a column of claims.csv is done again
+    (tmp_path / "horizon.json").write_text(json.dumps(manifest))
+    assert "kind" in run_experiment(module, tmp_path, progress=False)["claims"][0]
+    assert len(calls) == before + 2
 
 
 def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):

@@ -26,6 +26,7 @@ from ..infra.errors import InputError, echo
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..infra.progress import shown
 from ..infra.resources import forced
+from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
@@ -438,7 +439,7 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     -------
     dict or None
         The manifest read from NAME.json; None if it is missing or unreadable, of other settings or
-        another version, or a file it lists is missing.
+        another version, of claims in another form than claims.csv has, or a file it lists is missing.
     """
     path = out_dir / f"{module.NAME}.json"
     try:
@@ -448,6 +449,7 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     expected = stamp(settings, code_identities(module.SCHEMA, settings))
     same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
     same = same == expected
-    if same and all((out_dir / name).exists() for name in manifest.get("files", [])):
+    current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", []))  # claims of today's form
+    if same and current and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
