@@ -55,6 +55,31 @@ def test_direct_and_lsqr_choose_the_same_policy(features):
     np.testing.assert_allclose(lsqr.relres, direct.relres, rtol=1e-3, atol=1e-9)
 
 
+@pytest.mark.parametrize("solver", ["lsqr", "direct"])
+def test_feasible_targets_get_their_own_fit_and_the_cost_to_go_stays_the_papers(solver):
+    """At N = 1 the targets are |a|^2 and one leaving-D penalty: the fit to the feasible targets alone
+    reaches 1e-6 on them (LSQR: in more iterations); the cost-to-go is that of the plain run."""
+    task = TrackingTask(3, 0.0)
+    phi = random_features(task, 200, seed=2)
+    plain = fitted_value_iteration(task, phi, 3, solver=solver)
+    fit = fitted_value_iteration(task, phi, 3, solver=solver, feasible=True)
+    np.testing.assert_array_equal(fit.values, plain.values)
+    np.testing.assert_array_equal(fit.controls, plain.controls)
+    assert plain.relres_feasible is None and plain.iterations_feasible is None
+    beta = task.cost + np.abs(task.expected_next(np.zeros(task.n_states))).min(axis=1)
+    feasible = beta < 1e6
+    assert (~feasible).sum() == 1
+    on_feasible = np.linalg.norm((beta - plain.values[2])[feasible]) / np.linalg.norm(beta[feasible])
+    assert (fit.relres_feasible <= 1e-6).all()
+    if solver == "lsqr":
+        assert on_feasible > 1e-5  # the paper's fit: within 1e-6 over all targets only
+        assert (fit.iterations_feasible > fit.iterations).all()
+        assert fit.total_iterations_feasible == fit.iterations_feasible.sum()
+    else:
+        assert fit.iterations_feasible is None and fit.total_iterations_feasible is None
+        assert fit.relres_feasible[2] == pytest.approx(on_feasible, rel=1e-6, abs=1e-14)
+
+
 def test_too_few_features_leave_a_residual():
     task = TrackingTask(3, 0.0)
     fit = fitted_value_iteration(task, random_features(task, 30), 1, solver="lsqr")

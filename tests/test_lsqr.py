@@ -331,3 +331,122 @@ def test_direct_solver_takes_cholesky_only_when_well_conditioned(shape, rank, fa
     fit = solver.solve(beta)
     np.testing.assert_allclose(fit.x, np.linalg.pinv(Phi) @ beta, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(fit.predictions, Phi @ fit.x, rtol=1e-8, atol=1e-8)
+
+
+def stops(relres: np.ndarray, tol: float) -> int | None:
+    """The first iterate whose relative residual is within ``tol`` (None if none is)."""
+    within = np.flatnonzero(relres <= tol)
+    return int(within[0]) if within.size else None
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("dominant", [False, True])
+def test_rows_rule_stops_where_the_reference_does_and_leaves_matlabs_result_as_it_was(seed, dominant):
+    """A square system whose first target dominates the others: the rule on the other rows stops after
+    the full rule, the rule on the dominant row before it. Each stops at the first Krylov iterate whose
+    residual on its rows is within tol, and the full rule's result is that of LSQR without rows."""
+    rng = np.random.default_rng(20 + seed)
+    n = 30
+    A = np.eye(n) + 0.5 * rng.standard_normal((n, n)) / np.sqrt(n)
+    b = rng.uniform(0, 1, n)
+    b[0] = 100
+    rows = (np.arange(n) == 0) if dominant else (np.arange(n) > 0)
+    steps = krylov_reference(A, b, 14)
+    relres = np.array([s["normr"] for s in steps]) / np.linalg.norm(b)
+    on_rows = np.array([np.linalg.norm((b - A @ s["x"])[rows]) for s in steps]) / np.linalg.norm(b[rows])
+    ratio = matlab_ratios(steps)
+    checked = 0
+    for tol in np.geomspace(0.3, 1e-3, 30):
+        full, restricted = stops(relres, tol), stops(on_rows, tol)
+        if full is None or restricted is None or full == restricted or ratio[: max(full, restricted) + 1].min() <= tol:
+            continue  # a rule that does not stop in the reference, a tie, or the normal-equations rule first
+        res = lsqr(A, b, tol=tol, rows=rows)
+        plain = lsqr(A, b, tol=tol)
+        assert (res.iterations, res.flag) == (plain.iterations, plain.flag) == (full, LsqrFlag.RESIDUAL)
+        assert res.relres == plain.relres and plain.restricted is None
+        np.testing.assert_array_equal(res.x, plain.x)
+        assert (res.restricted.iterations, res.restricted.flag) == (restricted, LsqrFlag.RESIDUAL)
+        assert res.restricted.relres == pytest.approx(on_rows[restricted], rel=1e-8)
+        np.testing.assert_allclose(res.restricted.x, steps[restricted]["x"], rtol=1e-8, atol=1e-10)
+        assert (restricted < full) == dominant
+        checked += 1
+    assert checked >= 3
+
+
+def test_rows_rule_on_targets_below_a_dominant_penalty():
+    """One target of 1e6 among small ones, as in the storage sweeps: LSQR's own rule stops while the
+    small targets' relative residual is still far above tol; the rule on their rows goes on until it is
+    within tol, measured on the returned iterate."""
+    rng = np.random.default_rng(21)
+    m, n = 120, 200
+    A = rng.standard_normal((m, n))
+    b = rng.uniform(0, 50, m)
+    b[7] = 1e6
+    feasible = b < 1e6
+    res = lsqr(A, b, tol=1e-6, rows=feasible)
+
+    def on_rows(x):
+        return np.linalg.norm((b - A @ x)[feasible]) / np.linalg.norm(b[feasible])
+
+    assert res.flag == LsqrFlag.RESIDUAL and res.relres <= 1e-6
+    assert on_rows(res.x) > 100 * 1e-6
+    assert res.restricted.flag == LsqrFlag.RESIDUAL and res.restricted.iterations > res.iterations
+    assert on_rows(res.restricted.x) <= 1e-6
+    assert res.restricted.relres == pytest.approx(on_rows(res.restricted.x), rel=1e-6)
+
+
+def test_rows_rule_shares_the_normal_equations_stagnation_and_maxit_rules():
+    A, b = inconsistent_system(22)
+    rows = np.arange(40) < 20
+    plain = lsqr(A, b, tol=1e-6)
+    res = lsqr(A, b, tol=1e-6, rows=rows)
+    assert plain.flag == res.restricted.flag == LsqrFlag.NORMAL_EQUATIONS  # a least-squares solution is reached
+    assert res.restricted.iterations == res.iterations == plain.iterations
+    capped = lsqr(A, b, tol=1e-6, maxit=3, rows=rows)
+    assert (capped.flag, capped.restricted.flag, capped.restricted.iterations) == (LsqrFlag.MAXIT, LsqrFlag.MAXIT, 3)
+    rng = np.random.default_rng(9)
+    A = rng.standard_normal((30, 10))
+    res = lsqr(A, A @ rng.standard_normal(10), tol=0, maxit=10_000, rows=np.arange(30) < 5)
+    assert res.flag == res.restricted.flag == LsqrFlag.STAGNATION
+
+
+def test_rows_rule_before_any_iteration():
+    zero = lsqr(np.ones((4, 3)), np.zeros(4), rows=np.array([True, False, True, False]))
+    assert (zero.restricted.iterations, zero.restricted.relres, zero.restricted.flag) == (0, 0.0, LsqrFlag.RESIDUAL)
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    orthogonal = lsqr(A, np.array([0.0, 0.0, 2.0]), rows=np.array([False, True, True]))
+    assert (orthogonal.restricted.relres, orthogonal.restricted.flag) == (1.0, LsqrFlag.NORMAL_EQUATIONS)
+
+
+@pytest.mark.parametrize("rows", [np.ones(3, dtype=bool), np.array([0, 4]), np.array([[0, 1]]), np.array([0.5])])
+def test_bad_rows_are_an_input_error(rows):
+    with pytest.raises(InputError, match="rows|mask"):
+        lsqr(np.ones((4, 3)), np.ones(4), rows=rows)
+
+
+@pytest.mark.parametrize("kind", ["lsqr", "direct"])
+@pytest.mark.parametrize("shape", [(40, 100), (100, 40)])
+def test_solvers_report_the_fit_of_the_rows(kind, shape):
+    """Full row rank (the rows' values stored, LSQR going on past its own rule) and tall (a
+    least-squares residual on the rows, the same for both solvers)."""
+    rng = np.random.default_rng(23)
+    Phi = rng.standard_normal(shape)
+    beta = rng.uniform(0, 10, shape[0])
+    beta[3] = 1e6
+    rows = beta < 1e6
+    solver = make_solver(kind, Phi)
+    fit, plain = solver.solve(beta, rows), solver.solve(beta)
+    np.testing.assert_array_equal(fit.x, plain.x)
+    assert (plain.rows_relres, plain.rows_iterations) == (None, None)
+    if shape[0] < shape[1]:
+        assert fit.rows_relres <= 1e-6
+    else:
+        x = np.linalg.lstsq(Phi, beta, rcond=None)[0]
+        least = np.linalg.norm((beta - Phi @ x)[rows]) / np.linalg.norm(beta[rows])
+        assert least > 0.1 and fit.rows_relres == pytest.approx(least, rel=1e-6)
+    if kind == "lsqr":
+        assert fit.rows_iterations > fit.iterations or shape[0] > shape[1]
+    else:
+        assert fit.rows_iterations is None
+    with pytest.raises(InputError, match="mask"):
+        solver.solve(beta, rows[:-1])

@@ -4,6 +4,12 @@ Backwards from ``r_N = 0``: the targets are ``beta_i = g(i) + min_u |E[J_{k+1}(p
 (the published code's absolute value, with the task's leaving-D rules), and ``r_k`` is the
 least-squares fit of the training states' targets. The fitted policy takes
 ``argmin_u E[J_{k+1}(phi(next))]`` (no absolute value) at every state.
+
+A target of ``OUTSIDE_PENALTY`` or more (a state whose every control can leave D) dominates the
+norm of the targets, and with it the relative residual the fit is judged by. With
+``feasible=True`` every period also reports the fit of its feasible targets (those below
+``OUTSIDE_PENALTY``) alone: their relative residual and, for LSQR, the iterations until it is
+within ``tol``, run on in the same pass as the period's fit (which stays the paper's).
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ import numpy as np
 
 from ..infra.errors import InputError, check_integer, check_number, echo
 from ..model.solvers import choose, evaluate_policy, validate_horizon
-from ..model.task import TrackingTask
+from ..model.task import OUTSIDE_PENALTY, TrackingTask
 from .least_squares import check_solver, make_solver
 from .tiled import all_finite, matvec
 
@@ -39,6 +45,13 @@ class FittedValues:
         ``relres[k]``: ``|beta - Phi r| / |beta|`` on the training states.
     training : ndarray of int
         Sorted indices of the training states.
+    relres_feasible : ndarray of shape (N,), or None
+        With ``feasible``: ``relres_feasible[k]``, the relative residual on the training states' feasible
+        targets (below ``OUTSIDE_PENALTY``) of the fit to them (LSQR: stopped by its residual rule on
+        those targets); None without.
+    iterations_feasible : ndarray of int64, shape (N,), or None
+        With ``feasible`` and LSQR: ``iterations_feasible[k]``, the LSQR iterations of that fit; None
+        for the direct solver or without ``feasible``.
     """
 
     controls: np.ndarray
@@ -46,11 +59,19 @@ class FittedValues:
     iterations: np.ndarray | None
     relres: np.ndarray
     training: np.ndarray
+    relres_feasible: np.ndarray | None = None
+    iterations_feasible: np.ndarray | None = None
 
     @property
     def total_iterations(self) -> int | None:
         """LSQR iterations over every period (None for the direct solver)."""
         return None if self.iterations is None else int(self.iterations.sum())
+
+    @property
+    def total_iterations_feasible(self) -> int | None:
+        """LSQR iterations over every period of the fits to the feasible targets (None for the direct
+        solver or without ``feasible``)."""
+        return None if self.iterations_feasible is None else int(self.iterations_feasible.sum())
 
     def policy_cost(self, task: TrackingTask) -> np.ndarray:
         """Expected total cost of the fitted policy from every start, by exact policy evaluation.
@@ -199,6 +220,7 @@ def fitted_value_iteration(
     tol: float = 1e-6,
     maxit: int = 50000,
     progress: Callable[[int], None] | None = None,
+    feasible: bool = False,
 ) -> FittedValues:
     """Run fitted value iteration over ``horizon`` periods, backwards from ``r_N = 0``.
 
@@ -223,6 +245,10 @@ def fitted_value_iteration(
         Most LSQR iterations per period.
     progress : callable, optional
         Called as ``progress(1)`` after each period.
+    feasible : bool, default False
+        Also fit each period's feasible targets (below ``OUTSIDE_PENALTY``) to ``tol`` and report
+        ``relres_feasible`` (and ``iterations_feasible`` for LSQR, which runs on in the same pass);
+        the fit that sets the cost-to-go is the same either way.
 
     Returns
     -------
@@ -254,6 +280,8 @@ def fitted_value_iteration(
     values = np.zeros((horizon + 1, n))
     iterations = np.zeros(horizon, dtype=np.int64)
     relres = np.zeros(horizon)
+    relres_feasible = np.zeros(horizon) if feasible else None
+    iterations_feasible = np.zeros(horizon, dtype=np.int64) if feasible else None
     for k in range(horizon - 1, -1, -1):
         beta, expected = targets(task, values[k + 1])
         controls[k] = choose(expected)[0]
@@ -263,10 +291,22 @@ def fitted_value_iteration(
                 raise InputError("a design operator cannot be restricted to training states; use operator 'dense'.")
             rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
             solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
-        result = solvers[id(phi)].solve(beta[train])
+        result = solvers[id(phi)].solve(beta[train], beta[train] < OUTSIDE_PENALTY if feasible else None)
         values[k] = result.predictions if len(train) == n else matvec(phi, result.x)
         iterations[k] = result.iterations or 0
         relres[k] = result.relres
+        if feasible:
+            relres_feasible[k] = result.rows_relres
+            iterations_feasible[k] = result.rows_iterations or 0
         if progress is not None:
             progress(1)
-    return FittedValues(controls, values, iterations if solver == "lsqr" else None, relres, train)
+    lsqr_counts = solver == "lsqr"
+    return FittedValues(
+        controls,
+        values,
+        iterations if lsqr_counts else None,
+        relres,
+        train,
+        relres_feasible,
+        iterations_feasible if lsqr_counts else None,
+    )

@@ -3,6 +3,9 @@
 FVI solves ``r_k = argmin_r |Phi r - beta_k|`` for every period with the same training
 design matrix ``Phi`` (n states x m features).  ``make_solver`` gives either solver behind
 one ``.solve(beta)`` call, so FVI can use the paper's LSQR or the direct solver alike.
+``.solve(beta, rows)`` also reports the fit of a second residual rule, on the rows given: the
+direct solver's one fit measured there, or LSQR run on in the same pass until the residual of
+those rows is within its tolerance.
 
 The direct solver factorises the smaller Gram matrix once: ``G = Phi Phi^T`` (n x n) when
 ``n <= m``, else ``H = Phi^T Phi`` (m x m), computed in float64 even for float32 ``Phi``:
@@ -44,6 +47,12 @@ class Fit:
         ``Phi x`` in float64.
     rank : int or None, default None
         The numerical rank of ``Phi`` the direct solver used; None for LSQR.
+    rows_relres : float or None, default None
+        With rows given to ``solve``: ``|beta_rows - (Phi x')_rows| / |beta_rows|`` (0 when
+        ``beta_rows = 0``) of the fit ``x'`` made to the rows' residual rule (the direct solver's
+        ``x'`` is ``x``); None without rows.
+    rows_iterations : int or None, default None
+        The LSQR iterations of ``x'``; None for the direct solver or without rows.
     """
 
     def __init__(
@@ -53,12 +62,16 @@ class Fit:
         iterations: int | None,
         predictions: np.ndarray,
         rank: int | None = None,
+        rows_relres: float | None = None,
+        rows_iterations: int | None = None,
     ) -> None:
         self._x = x
         self.relres = relres
         self.iterations = iterations
         self.predictions = predictions
         self.rank = rank
+        self.rows_relres = rows_relres
+        self.rows_iterations = rows_iterations
 
     @property
     def x(self) -> np.ndarray:
@@ -71,13 +84,15 @@ class Fit:
 class LeastSquaresSolver(Protocol):
     """A solver bound to one design matrix, solving ``min |Phi x - beta|`` per call."""
 
-    def solve(self, beta: np.ndarray) -> Fit:
+    def solve(self, beta: np.ndarray, rows: np.ndarray | None = None) -> Fit:
         """Least-squares fit of one right-hand side.
 
         Parameters
         ----------
         beta : ndarray of shape (n,)
             Targets, one per row of the design matrix.
+        rows : ndarray of bool, shape (n,), optional
+            Rows whose residual gives a second criterion (the fit's ``rows_relres``).
 
         Returns
         -------
@@ -158,11 +173,12 @@ class DirectSolver:
         self._lam = lam[first:]
         self._Q = np.ascontiguousarray(Q[:, first:]) if first else Q
 
-    def _check(self, beta: np.ndarray) -> np.ndarray:
+    def _check(self, beta: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         beta = np.asarray(beta, dtype=np.float64)
         n = self.Phi.shape[0]
         if beta.shape != (n,):
             raise InputError(f"beta must have shape ({n},) to match the design matrix, got {beta.shape}.")
+        _check_rows(rows, n)
         return beta
 
     def train_predictions(self, beta: np.ndarray) -> np.ndarray:
@@ -187,7 +203,7 @@ class DirectSolver:
         """
         return self.solve(beta).predictions
 
-    def solve(self, beta: np.ndarray) -> Fit:
+    def solve(self, beta: np.ndarray, rows: np.ndarray | None = None) -> Fit:
         """Minimum-norm least-squares solution of ``Phi x ~ beta``, all in float64.
 
         With ``n <= m`` the predictions come from the Gram matrix alone and ``x = Phi^T c``
@@ -197,18 +213,21 @@ class DirectSolver:
         ----------
         beta : ndarray of shape (n,)
             Targets, one per row of ``Phi``.
+        rows : ndarray of bool, shape (n,), optional
+            Rows whose relative residual the fit also reports (``rows_relres``; the solution is the same).
 
         Returns
         -------
         Fit
-            ``x``, ``relres``, the predictions ``Phi x`` and the rank used; ``iterations`` is None.
+            ``x``, ``relres``, the predictions ``Phi x`` and the rank used; ``iterations`` and
+            ``rows_iterations`` are None.
 
         Raises
         ------
         InputError
-            If ``beta`` does not have shape (n,).
+            If ``beta`` does not have shape (n,), or ``rows`` not (n,).
         """
-        beta = self._check(beta)
+        beta = self._check(beta, rows)
         if self._rows_side:
             if self._cholesky is not None:
                 c, _ = scipy.linalg.lapack.dpotrs(self._cholesky, beta, lower=False)
@@ -216,19 +235,28 @@ class DirectSolver:
             else:  # c = Q lam^-1 Q^T beta, Phi x = Q Q^T beta
                 w = self._Q.T @ beta
                 c, p = self._Q @ (w / self._lam), self._Q @ w
-            return Fit(lambda: matvec(self.Phi.T, c), _relres(beta, p), None, p, self.rank)
+            return Fit(lambda: matvec(self.Phi.T, c), _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
         rhs = matvec(self.Phi.T, beta)
         if self._cholesky is not None:
             x, _ = scipy.linalg.lapack.dpotrs(self._cholesky, rhs, lower=False)
         else:
             x = self._Q @ ((self._Q.T @ rhs) / self._lam)
         p = matvec(self.Phi, x)
-        return Fit(x, _relres(beta, p), None, p, self.rank)
+        return Fit(x, _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
 
 
 def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
     norm = float(np.linalg.norm(beta))
     return float(np.linalg.norm(beta - predictions)) / norm if norm else 0.0
+
+
+def _check_rows(rows: np.ndarray | None, n: int) -> None:
+    if rows is not None and (np.shape(rows) != (n,) or np.asarray(rows).dtype != bool):
+        raise InputError(f"rows must be a boolean mask of shape ({n},), one per row of the design matrix.")
+
+
+def _rows_relres(beta: np.ndarray, predictions: np.ndarray, rows: np.ndarray | None) -> float | None:
+    return None if rows is None else _relres(beta[rows], predictions[rows])
 
 
 def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> np.ndarray | None:
@@ -280,13 +308,16 @@ class LsqrSolver:
         self.tol = tol
         self.maxit = maxit
 
-    def solve(self, beta: np.ndarray) -> Fit:
+    def solve(self, beta: np.ndarray, rows: np.ndarray | None = None) -> Fit:
         """LSQR from zero with MATLAB's stopping rules.
 
         Parameters
         ----------
         beta : ndarray of shape (n,)
             Targets, one per row of ``Phi``.
+        rows : ndarray of bool, shape (n,), optional
+            Rows whose residual gives LSQR a second residual rule in the same pass (``lsqr``'s ``rows``):
+            the fit's ``rows_relres`` and ``rows_iterations`` are those of the iterate it stops.
 
         Returns
         -------
@@ -296,10 +327,20 @@ class LsqrSolver:
         Raises
         ------
         InputError
-            If ``beta`` does not have shape (n,) or is not finite, or ``tol`` or ``maxit`` is invalid.
+            If ``beta`` does not have shape (n,) or is not finite, ``rows`` is not a mask of shape (n,), or
+            ``tol`` or ``maxit`` is invalid.
         """
-        result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit)
-        return Fit(result.x, result.relres, result.iterations, matvec(self.Phi, result.x))
+        _check_rows(rows, self.Phi.shape[0])
+        result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit, rows=rows)
+        restricted = result.restricted
+        return Fit(
+            result.x,
+            result.relres,
+            result.iterations,
+            matvec(self.Phi, result.x),
+            rows_relres=None if restricted is None else restricted.relres,
+            rows_iterations=None if restricted is None else restricted.iterations,
+        )
 
 
 SOLVER_KINDS = ("lsqr", "direct")

@@ -31,6 +31,15 @@ preconditioner) so that iteration counts and relative residuals match the publis
 ``relres = normr / |b|`` is the recurrence estimate, as MATLAB returns; it agrees with the
 true residual of ``x`` to rounding in double precision.
 
+A second residual rule on a subset of the rows (``rows``) can run in the same pass: the
+iterate is tested with ``|b_rows - A_rows x| <= tol |b_rows|`` in place of the residual rule
+(the normal-equations and stagnation rules stay), and LSQR goes on until both rules have
+stopped, so the MATLAB result is exactly the one without ``rows``. The recurrences carry no
+residual vector, so the restricted residual is updated alongside ``x``: with ``w = A d``
+(``A v`` is the product each step already forms, ``A v_i = beta_{i+1} u_{i+1} + alpha_i
+u_i``) the update ``x += phi d`` gives ``r_rows -= phi w_rows``, O(rows) work per
+iteration and no extra product with ``A``.
+
 Each iteration costs one ``A @ v``, one ``A.T @ u`` and O(m + n) vector work; there is no
 reorthogonalisation. ``A`` may also be a linear operator (``shape``, ``dtype``, ``matvec``
 and ``rmatvec``, e.g. a ``scipy.sparse.linalg.LinearOperator``), whose two products are used.  ``u`` and ``v`` stay in ``A``'s dtype (so float32 matrices are never
@@ -81,6 +90,10 @@ class LsqrResult:
         Why it stopped.
     normar : float
         ``|A^T (b - Ax)|``, from the recurrences.
+    restricted : LsqrResult or None
+        With ``rows``: the iterate where the residual rule on those rows (or the normal-equations,
+        stagnation or ``maxit`` rule) stopped, from the same pass; its ``relres`` is
+        ``|b_rows - A_rows x| / |b_rows|`` (0 when ``b_rows = 0``). None without ``rows``.
     """
 
     x: np.ndarray
@@ -88,6 +101,7 @@ class LsqrResult:
     relres: float
     flag: LsqrFlag
     normar: float
+    restricted: LsqrResult | None = None
 
 
 def _norm(w: np.ndarray) -> float:
@@ -109,10 +123,24 @@ def _products(A: Any) -> tuple[Any, Any, np.dtype, tuple[int, int]]:
     return A.dot, A.T.dot, A.dtype, A.shape
 
 
-def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LsqrResult:
+def _row_indices(rows: Any, m: int) -> np.ndarray:
+    """``rows`` (a boolean mask of shape (m,) or indices into m rows) as sorted unique indices."""
+    rows = np.asarray(rows)
+    if rows.dtype == bool:
+        if rows.shape != (m,):
+            raise InputError(f"a mask of rows must have shape ({m},) to match A, got {rows.shape}.")
+        return np.flatnonzero(rows)
+    if rows.ndim != 1 or (
+        rows.size and (not np.issubdtype(rows.dtype, np.integer) or rows.min() < 0 or rows.max() >= m)
+    ):
+        raise InputError(f"rows must be a boolean mask or indices in [0, {m}).")
+    return np.unique(rows)
+
+
+def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: np.ndarray | None = None) -> LsqrResult:
     """Least-squares solution of ``A x ~ b`` by LSQR from ``x = 0``, stopping as MATLAB's ``lsqr`` does.
 
-    See the module docstring for the exact rules and iteration count.
+    See the module docstring for the exact rules and iteration count, and for ``rows``.
 
     Parameters
     ----------
@@ -124,18 +152,23 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> Lsq
     tol : float, default 1e-6
         Tolerance of both stopping rules, >= 0.
     maxit : int, default 50000
-        Most iterations, a whole number >= 0.
+        Most iterations, a whole number >= 0 (of the one pass, for both rules).
+    rows : ndarray of bool, shape (m,), or ndarray of int, optional
+        Rows whose residual gives a second residual rule, ``|b_rows - A_rows x| <= tol |b_rows|``,
+        tested in the same pass (its result is ``restricted``).
 
     Returns
     -------
     LsqrResult
-        The iterate, its iteration count, ``relres``, ``normar`` and why LSQR stopped.
+        The iterate, its iteration count, ``relres``, ``normar`` and why LSQR stopped, and with ``rows``
+        the ``restricted`` result.
 
     Raises
     ------
     InputError
         If ``A`` is not 2-D (or an operator is not float32 or float64), ``b`` does not have shape (m,)
-        or is not finite, ``tol`` is not a number >= 0 or ``maxit`` is not a whole number >= 0.
+        or is not finite, ``tol`` is not a number >= 0, ``maxit`` is not a whole number >= 0, or
+        ``rows`` is neither a mask of shape (m,) nor indices in [0, m).
     """
     product, transposed, dtype, (m, n) = _products(A)
     b = np.asarray(b, dtype=np.float64)
@@ -148,17 +181,18 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> Lsq
     if int(maxit) != maxit or maxit < 0:
         raise InputError(f"maxit must be a whole number >= 0, got {maxit}.")
     eps = float(np.finfo(dtype).eps)
+    index = None if rows is None else _row_indices(rows, m)
 
     x = np.zeros(n)
     n2b = _norm(b)
     if n2b == 0:
-        return LsqrResult(x, 0, 0.0, LsqrFlag.RESIDUAL, 0.0)
+        return _before_iterating(LsqrResult(x, 0, 0.0, LsqrFlag.RESIDUAL, 0.0), b, index)
     beta = n2b
     u = (b / beta).astype(dtype)
     v = transposed(u)
     alpha = _norm(v)
     if alpha == 0:
-        return LsqrResult(x, 0, 1.0, LsqrFlag.NORMAL_EQUATIONS, 0.0)
+        return _before_iterating(LsqrResult(x, 0, 1.0, LsqrFlag.NORMAL_EQUATIONS, 0.0), b, index)
     v /= alpha
 
     tolb = tol * n2b
@@ -168,23 +202,54 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> Lsq
     c, s, phibar = 1.0, 0.0, beta
     d = np.zeros(n)
     stag = 0
+    full: LsqrResult | None = None  # MATLAB's result, once its rules have stopped
+    restricted: LsqrResult | None = None
+    if index is not None:
+        r_rows = b[index].copy()  # b_rows - A_rows x, updated with x
+        w_rows = np.zeros(index.size)  # (A d)_rows
+        n2b_rows = _norm(r_rows)
 
-    def converged() -> LsqrFlag | None:
-        if normr <= tolb:
+    def converged(residual_met: bool) -> LsqrFlag | None:
+        if residual_met:
             return LsqrFlag.RESIDUAL
         if normar <= tol * norma * normr:
             return LsqrFlag.NORMAL_EQUATIONS
         return None
 
+    def stop(flag: LsqrFlag | None, iterations: int, *, final: bool = False) -> LsqrResult | None:
+        """The result once both rules have stopped (None while one goes on); a ``flag`` given stops
+        every rule still going (stagnation), ``final`` marks the test after ``maxit``."""
+        nonlocal full, restricted
+        if full is None:
+            reason = converged(normr <= tolb) if flag is None else flag
+            if reason is None and final:
+                reason = LsqrFlag.MAXIT
+            if reason is not None:
+                full = LsqrResult(x if index is None else x.copy(), iterations, normr / n2b, reason, normar)
+        if index is None:
+            return full
+        if restricted is None:
+            normr_rows = _norm(r_rows)
+            reason = converged(normr_rows <= tol * n2b_rows) if flag is None else flag
+            if reason is None and final:
+                reason = LsqrFlag.MAXIT
+            if reason is not None:
+                relres_rows = normr_rows / n2b_rows if n2b_rows else 0.0
+                restricted = LsqrResult(x.copy(), iterations, relres_rows, reason, normar)
+        if full is None or restricted is None:
+            return None
+        return LsqrResult(full.x, full.iterations, full.relres, full.flag, full.normar, restricted)
+
     for i in range(1, int(maxit) + 1):
-        u = product(v) - alpha * u
+        product_v = product(v)
+        u = product_v - alpha * u
         beta = _norm(u)
         if beta != 0:
             u /= beta
         norma = math.hypot(norma, alpha, beta)
-        flag = converged()
-        if flag is not None:
-            return LsqrResult(x, i - 1, normr / n2b, flag, normar)
+        result = stop(None, i - 1)
+        if result is not None:
+            return result
 
         thet = -s * alpha
         rhot = c * alpha
@@ -196,9 +261,12 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> Lsq
         d = (v - thet * d) / rho
         stag = stag + 1 if abs(phi) * _norm(d) < eps * _norm(x) else 0
         if stag >= STAGNATION_STEPS:
-            return LsqrResult(x, i - 1, normr / n2b, LsqrFlag.STAGNATION, normar)
+            return stop(LsqrFlag.STAGNATION, i - 1)
 
         x += phi * d
+        if index is not None:
+            w_rows = (product_v[index] - thet * w_rows) / rho
+            r_rows -= phi * w_rows
         normr *= abs(s)
         v = transposed(u) - beta * v
         alpha = _norm(v)
@@ -206,5 +274,13 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> Lsq
             v /= alpha
         normar = alpha * abs(s * phi)
 
-    flag = converged()
-    return LsqrResult(x, int(maxit), normr / n2b, LsqrFlag.MAXIT if flag is None else flag, normar)
+    return stop(None, int(maxit), final=True)
+
+
+def _before_iterating(result: LsqrResult, b: np.ndarray, index: np.ndarray | None) -> LsqrResult:
+    """``result`` (``x = 0``, stopped before any iteration), with ``x = 0`` as its restricted result too
+    when rows are given: relres 1 on the rows, or 0 where ``b_rows = 0``."""
+    if index is None:
+        return result
+    restricted = LsqrResult(result.x.copy(), 0, float(b[index].any()), result.flag, result.normar)
+    return LsqrResult(result.x, 0, result.relres, result.flag, result.normar, restricted)
