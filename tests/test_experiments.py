@@ -13,13 +13,16 @@ from natural_control.experiments import (
     horizon,
     iterations,
     partial_training,
+    storage,
     tracking_cost,
 )
 from natural_control.experiments.fitted import greedy_suboptimal
 from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
-from natural_control.model.task import OUTSIDE_PENALTY
+from natural_control.learning.fvi import targets
+from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
+from natural_control.reporting.claims import check
 
 
 def stored(module, representation, states, **overrides):
@@ -37,6 +40,102 @@ def test_sparse_x4_stores_1323_but_not_1587():
     assert stored(capacity, "sparse-x4", 1323)["stored"]
     row = stored(capacity, "sparse-x4", 1587, solver="direct")  # LSQR cannot beat the least-squares optimum
     assert not row["stored"] and row["features"] == 1444
+
+
+@pytest.mark.parametrize("radius,allowed", [(4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6)])
+def test_the_papers_criterion_allows_far_more_than_1e6_on_the_feasible_targets(radius, allowed):
+    """At N = 1 the targets are |a|^2, and 1e6 more at the one state whose every control can leave D:
+    relres 1e-6 of the whole target vector is, relative to the feasible targets' norm, the bound."""
+    task = TrackingTask(radius, 0.0)
+    beta = targets(task, np.zeros(task.n_states))[0]
+    feasible = beta < OUTSIDE_PENALTY
+    assert (~feasible).sum() == 1
+    np.testing.assert_array_equal(beta[feasible], task.cost[feasible])
+    bound = 1e-6 * np.linalg.norm(beta) / np.linalg.norm(beta[feasible])
+    assert float(f"{bound:.0e}") == allowed  # to one significant figure
+    assert storage.feasible_tolerance(radius) == pytest.approx(bound, rel=1e-12)
+    assert storage.feasible_tolerance(radius, boundary="constrained") == 1e-6  # no penalty target there
+
+
+def test_capacity_rows_hold_both_criteria():
+    """Whitened stores 243 values by both criteria (LSQR goes on for the feasible targets) and 363 by
+    neither; with maxit between the two stops, by the paper's only; the direct solver has no
+    iterations but measures the feasible targets all the same."""
+    row = stored(capacity, "whitened", 243)
+    assert row["stored"] and row["stored_feasible"] and row["relres_feasible"] <= 1e-6
+    assert row["iterations_feasible"] > row["iterations"]
+    between = (row["iterations"] + row["iterations_feasible"]) // 2
+    capped = stored(capacity, "whitened", 243, maxit=between)
+    assert capped["stored"] and capped["iterations"] == row["iterations"]
+    assert not capped["stored_feasible"] and capped["relres_feasible"] > 1e-6
+    assert capped["iterations_feasible"] == between
+    row = stored(capacity, "whitened", 363)
+    assert not row["stored"] and not row["stored_feasible"] and row["relres_feasible"] > 1
+    row = stored(capacity, "whitened", 243, solver="direct")
+    assert row["stored_feasible"] and row["iterations"] is None and row["iterations_feasible"] is None
+
+
+def storage_row(name, states, stored_paper, stored_feasible, iterations=100):
+    return {
+        "representation": name,
+        "image": "builtin",
+        "patch": 19,
+        "states": states,
+        "features": 361,
+        "iterations": iterations,
+        "relres": 1e-7 if stored_paper else 0.1,
+        "stored": stored_paper,
+        "iterations_feasible": 2 * iterations,
+        "relres_feasible": 1e-7 if stored_feasible else 1e-3,
+        "stored_feasible": stored_feasible,
+    }
+
+
+def verdicts(module, rows, settings):
+    """The claims.csv rows of ``module`` for ``rows``, by the start of the claim's text."""
+    extra = module.tables(rows, settings) if hasattr(module, "tables") else {}
+    tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
+    found = check(module.CLAIMS, module.NAME, tables, settings, settings)
+    return lambda start: next(r for r in found if r["claim"].startswith(start))
+
+
+def test_table1_and_the_ours_claims_follow_the_uniform_criterion():
+    """Rows where whitened's 243 values are stored by the paper's criterion only: table1.csv's
+    feasible row drops to 147, and the claims about the uniform criterion read differs."""
+    settings = resolve_settings(capacity, "quick", {"representations": "whitened", "radius": "3,4,5"})
+    agree = [storage_row("whitened", 147, True, True), storage_row("whitened", 243, True, True)]
+    agree.append(storage_row("whitened", 363, False, False))
+    disagree = [*agree[:1], storage_row("whitened", 243, True, False), agree[2]]
+    table = capacity.tables(disagree, settings)["table1"][0]
+    assert [(r["criterion"], r["states"], r["iterations"]) for r in table] == [
+        ("paper", 243, 100),
+        ("feasible", 147, 200),
+    ]
+    uniform = "Ours: Table 1: whitened stores 243 cost-to-go values under the uniform criterion too"
+    ratio = "Ours: Table 1: storing whitened's 243 values to the uniform criterion takes more LSQR iterations"
+    changes = "Ours: the uniform criterion changes no code's largest stored count"
+    for rows, verdict, measured in ((agree, "match", "none"), (disagree, "differs", "whitened 243 -> 147")):
+        pick = verdicts(capacity, rows, settings)
+        assert pick(uniform)["verdict"] == verdict
+        assert (pick(changes)["verdict"], pick(changes)["measured"]) == (verdict, measured)
+        assert pick(ratio)["measured"] == "2" and pick(ratio)["verdict"] == "match"
+    fewer = [{**r, "iterations_feasible": r["iterations"]} for r in agree]
+    assert verdicts(capacity, fewer, settings)(ratio)["verdict"] == "differs"
+
+
+def test_figure3_claims_follow_the_uniform_criterion():
+    """raw-x4's 675 values stored over the feasible targets but not over all (as can happen where the
+    penalty target is not fitted), sparse-x4's 1323 over all targets only: the paper's claims hold, ours
+    read differs."""
+    settings = resolve_settings(iterations, "quick", {"representations": "raw-x4,sparse-x4", "radius": "5,7,10"})
+    rows = [storage_row("raw-x4", 363, True, True), storage_row("raw-x4", 675, False, True)]
+    rows += [storage_row("sparse-x4", 1323, True, stored_feasible=False)]
+    pick = verdicts(iterations, rows, settings)
+    assert pick("raw-x4 stores fewer than 400")["verdict"] == pick("sparse-x4 stores 1323")["verdict"] == "match"
+    fewer = pick("Ours: raw-x4 stores fewer than 400 cost-to-go values under the uniform")
+    uniform, changes = pick("Ours: sparse-x4 stores 1323"), pick("Ours: the uniform criterion changes")
+    assert fewer["verdict"] == uniform["verdict"] == changes["verdict"] == "differs"
+    assert changes["measured"] == "raw-x4 363 -> 675; sparse-x4 1323 -> 0"
 
 
 def test_raw_needs_several_times_more_iterations_than_whitened():
@@ -98,12 +197,18 @@ def test_capacity_writes_table1(tmp_path):
     )
     assert "table1.csv" in manifest["files"]
     lines = (tmp_path / "table1.csv").read_text().splitlines()
-    assert lines[0] == "representation,iterations,states"
-    table = {line.split(",")[0]: line.split(",") for line in lines[1:]}
-    assert table["whitened"][2] == "243" and table["sparse-x4"][2] == "363"
+    assert lines[0] == "representation,iterations,states,criterion"
+    table = {(line.split(",")[0], line.split(",")[3]): line.split(",") for line in lines[1:]}
+    assert len(lines) == 5 and [line.split(",")[3] for line in lines[1:3]] == ["paper", "feasible"]
+    for criterion in ("paper", "feasible"):
+        assert table["whitened", criterion][2] == "243" and table["sparse-x4", criterion][2] == "363"
+    assert int(table["whitened", "feasible"][1]) > int(table["whitened", "paper"][1])
     assert json.loads((tmp_path / "table1.json").read_text())["derived_from"] == "capacity"
     header = (tmp_path / "capacity.csv").read_text().splitlines()[0]
-    assert header == "representation,image,patch,states,features,iterations,relres,stored"
+    assert header == (
+        "representation,image,patch,states,features,iterations,relres,stored,"
+        "iterations_feasible,relres_feasible,stored_feasible"
+    )
 
 
 def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):

@@ -39,8 +39,9 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
         assert float(r["ratio"]) == pytest.approx(a + a**2 / (1 - a * p), rel=1e-10)  # appendix A3
         assert float(r["limit"]) == pytest.approx(1 + 1 / (1 - p), rel=1e-12)
 
-    stored = {r["representation"]: int(r["states"]) for r in csv_rows(out / "table1.csv")}
-    assert stored["whitened"] == 243  # table t1: whitened stores 243 (not 363)
+    stored = {(r["representation"], r["criterion"]): int(r["states"]) for r in csv_rows(out / "table1.csv")}
+    assert stored["whitened", "paper"] == 243  # table t1: whitened stores 243 (not 363)
+    assert stored["whitened", "feasible"] == 243  # and so over the feasible targets alone
 
     settings = json.loads((out / "all-initial-states.json").read_text())["settings"]
     radius, horizon, p = settings["radius"], settings["horizon"], settings["p"]

@@ -79,6 +79,13 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
     on_matrix, on_operator = lsqr(dense, b), lsqr(aslinearoperator(dense), b)
     assert on_operator.iterations == on_matrix.iterations > 10
     np.testing.assert_allclose(on_operator.x, on_matrix.x, rtol=1e-12, atol=1e-12)
+    rows = np.arange(300) % 3 == 0  # the rule on a subset of the rows, from the operator's products alone
+    on_matrix, on_operator = (
+        lsqr(dense, b, rows=rows).restricted,
+        lsqr(aslinearoperator(dense), b, rows=rows).restricted,
+    )
+    assert on_operator.iterations == on_matrix.iterations > 10
+    assert on_operator.relres == pytest.approx(on_matrix.relres, rel=1e-9)
     with pytest.raises(InputError, match="2-D float32 or float64 operator"):
         lsqr(aslinearoperator(dense.astype(np.complex128)), b)
 
@@ -103,7 +110,9 @@ def test_storage_verdicts_and_iterations_match_dense(module, name, states):
     ]
     dense, structured = rows
     assert structured["stored"] == dense["stored"] and structured["features"] == dense["features"]
-    assert abs(structured["iterations"] - dense["iterations"]) <= max(1, 0.02 * dense["iterations"])
+    assert structured["stored_feasible"] == dense["stored_feasible"]
+    for column in ("iterations", "iterations_feasible"):
+        assert abs(structured[column] - dense[column]) <= max(1, 0.02 * dense[column])
 
 
 def test_operator_setting_is_checked():

@@ -2,10 +2,23 @@
 
 from __future__ import annotations
 
+import math
+
 from ..reporting.claims import Claim
 from . import storage
 from .schema import CODES, IMAGES, PATCH, RADIUS, scales
-from .storage import COLUMNS, STORAGE_SCHEMA, at_count, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import (  # noqa: F401  (the experiment interface)
+    COLUMNS,
+    CRITERIA,
+    STORAGE_SCHEMA,
+    at_count,
+    criterion_changes,
+    feasible_tolerance,
+    iterations_ratio,
+    run_unit,
+    units,
+    validate,
+)
 
 NAME = "capacity"
 PAPER = "Figure 4, Table 1"
@@ -20,7 +33,7 @@ SCHEMA = {
     "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10, 11], list(range(1, 43))),
 }
 SETTINGS = scales(SCHEMA)
-TABLE_COLUMNS = ["representation", "iterations", "states"]
+TABLE_COLUMNS = ["representation", "iterations", "states", "criterion"]
 
 
 def plot(rows: list[dict], settings: dict):
@@ -28,23 +41,32 @@ def plot(rows: list[dict], settings: dict):
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
-    """table1.csv: per representation the largest count stored by every image, and its mean
-    iterations (none stored: states 0)."""
+    """table1.csv: per representation and criterion (the paper's, then the uniform one over the
+    feasible targets) the largest count stored by every image, and its mean iterations (none
+    stored: states 0)."""
+    curves = {criterion: storage.mean_curves(rows, criterion) for criterion in CRITERIA}
     table = []
-    for name, (states, iters, stored) in storage.mean_curves(rows).items():
-        best = states[stored].max() if stored.any() else 0
-        table.append(
-            {
-                "representation": name,
-                "states": int(best),
-                "iterations": float(iters[states == best][0]) if stored.any() else float("nan"),
-            }
-        )
+    for name in curves["paper"]:
+        for criterion, by_name in curves.items():
+            states, iters, stored = by_name[name]
+            best = states[stored].max() if stored.any() else 0
+            table.append(
+                {
+                    "representation": name,
+                    "states": int(best),
+                    "iterations": float(iters[states == best][0]) if stored.any() else float("nan"),
+                    "criterion": criterion,
+                }
+            )
     return {"table1": (table, TABLE_COLUMNS)}
 
 
+UNIFORM = "relres <= 1e-6 over the feasible targets"
+
+
 def _table1(name: str, states: int, iterations: int) -> list[Claim]:
-    """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``."""
+    """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``; and ours:
+    whether it does under the uniform criterion, and in how many more iterations."""
     return [
         Claim(
             f"Table 1: {name} stores {states} cost-to-go values (361-pixel patches)",
@@ -60,7 +82,37 @@ def _table1(name: str, states: int, iterations: int) -> list[Claim]:
             relative=True,
             fitted=True,
         ),
+        Claim(
+            f"Table 1: {name} stores {states} cost-to-go values under the uniform criterion too ({UNIFORM})",
+            True,
+            at_count(name, states, "stored", "feasible"),
+            fitted=True,
+            ours=True,
+        ),
+        Claim(
+            f"Table 1: storing {name}'s {states} values to the uniform criterion takes more LSQR iterations "
+            "than to the paper's (ratio)",
+            1,
+            iterations_ratio(name, states),
+            compare=">",
+            fitted=True,
+            ours=True,
+        ),
     ]
+
+
+def _allowed(radius: int, paper: float) -> Claim:
+    """Ours: the relative residual on the feasible targets that the paper's criterion allows at
+    ``radius``, to one significant figure."""
+    return Claim(
+        f"the paper's criterion (relres <= 1e-6 over all targets, one of them the 1e6 leaving-D penalty) allows "
+        f"relres {paper:g} on the feasible targets at R = {radius} (N = 1, p = 0)",
+        paper,
+        lambda tables: feasible_tolerance(radius),
+        tolerance=0.5 * 10 ** math.floor(math.log10(paper)),
+        ours=True,
+        note="tol |beta| / |beta_feasible| of the N = 1 targets",
+    )
 
 
 CLAIMS = [
@@ -74,8 +126,23 @@ CLAIMS = [
     *_table1("sparse-x16", 5043, 4527),
     *_table1("sparse-x64", 19683, 9679),
     *_table1("sparse-x64", 21675, 20009),
+    Claim(
+        "whitened (361 features) cannot store 363 cost-to-go values under the uniform criterion either",
+        False,
+        at_count("whitened", 363, "stored", "feasible"),
+        ours=True,
+    ),
+    Claim(
+        "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",
+        "none",
+        criterion_changes,
+        fitted=True,
+        ours=True,
+        note=f"table1.csv lists both criteria; uniform: {UNIFORM}",
+    ),
+    *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return storage.caption(tables, settings, "Table 1 lists the largest count each code stores.")
+    return storage.caption(tables, settings, "Table 1 lists the largest count each code stores, by each criterion.")

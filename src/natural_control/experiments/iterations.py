@@ -5,7 +5,17 @@ from __future__ import annotations
 from ..reporting.claims import Claim
 from . import storage
 from .schema import CODES, IMAGES, PATCH, RADIUS, scales
-from .storage import COLUMNS, STORAGE_SCHEMA, at_count, best_stored, run_unit, units, validate  # noqa: F401  (the experiment interface)
+from .storage import (  # noqa: F401  (the experiment interface)
+    COLUMNS,
+    STORAGE_SCHEMA,
+    at_count,
+    best_stored,
+    criterion_changes,
+    iterations_ratio,
+    run_unit,
+    units,
+    validate,
+)
 
 NAME = "iterations"
 PAPER = "Figure 3"
@@ -46,6 +56,39 @@ CLAIMS = [
         compare="<",
         requires={"representations": ["raw-x4"], "radius": [5, 7]},
         fitted=True,
+    ),
+    Claim(
+        "sparse-x4 stores 1323 cost-to-go values with 400-pixel patches under the uniform criterion too "
+        "(relres <= 1e-6 over the feasible targets)",
+        True,
+        at_count("sparse-x4", 1323, "stored", "feasible"),
+        fitted=True,
+        ours=True,
+    ),
+    Claim(
+        "storing sparse-x4's 1323 values to the uniform criterion takes more LSQR iterations than to the paper's "
+        "(ratio)",
+        1,
+        iterations_ratio("sparse-x4", 1323),
+        compare=">",
+        fitted=True,
+        ours=True,
+    ),
+    Claim(
+        "raw-x4 stores fewer than 400 cost-to-go values under the uniform criterion too",
+        400,
+        best_stored("raw-x4", "feasible"),
+        compare="<",
+        requires={"representations": ["raw-x4"], "radius": [5, 7]},
+        fitted=True,
+        ours=True,
+    ),
+    Claim(
+        "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",
+        "none",
+        criterion_changes,
+        fitted=True,
+        ours=True,
     ),
 ]
 

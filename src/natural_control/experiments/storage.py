@@ -1,21 +1,41 @@
 """Shared by `iterations` (figure result1) and `capacity` (figure result2, table t1): how many
 least-squares iterations a linear network needs to store n cost-to-go values (N = 1, p = 0),
-for each representation, image source and state count."""
+for each representation, image source and state count.
+
+Two criteria of "stored". The paper's (the published code's): relative residual <= 1e-6 over
+all targets. One state's target is the leaving-D penalty 1e6 (every control of it can leave D),
+and it dominates their norm, so on the other, feasible targets the paper's criterion allows a
+relative residual of ``feasible_tolerance`` (4e-3 at R = 4, 5e-6 at R = 42). The uniform
+criterion asks for <= 1e-6 on the feasible targets: LSQR runs on, in the same pass, until their
+residual is within tol (``iterations_feasible``, ``relres_feasible``, ``stored_feasible``).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..infra.errors import InputError
-from ..learning.fvi import fitted_value_iteration
-from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ..learning.fvi import fitted_value_iteration, targets
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import format_setting
 from ..reporting.plotting import figure
 from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
 from .fitted import check_units
 from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, P, Setting
 
-COLUMNS = ["representation", "image", "patch", "states", "features", "iterations", "relres", "stored"]
+COLUMNS = [
+    "representation",
+    "image",
+    "patch",
+    "states",
+    "features",
+    "iterations",
+    "relres",
+    "stored",
+    "iterations_feasible",
+    "relres_feasible",
+    "stored_feasible",
+]
 STORAGE_SCHEMA = {
     "horizon": HORIZON.at(1),
     "p": P.at(0.0),
@@ -31,6 +51,44 @@ STORAGE_SCHEMA = {
 }
 """Settings of every storage sweep (capacity, iterations): one period of LSQR fits from a zero cost-to-go."""
 STORED_RELRES = 1e-6
+CRITERIA = {"paper": ("iterations", "stored"), "feasible": ("iterations_feasible", "stored_feasible")}
+"""The columns of each criterion's iterations and verdict: the paper's (relres <= 1e-6 over all
+targets) and the uniform one (relres <= 1e-6 over the feasible targets, those below 1e6)."""
+CRITERION_WORDS = {"paper": "over all targets (the paper's criterion)", "feasible": "over the feasible targets"}
+
+
+def feasible_tolerance(radius: int, p: float = 0.0, boundary: str = "reference", tol: float = STORED_RELRES) -> float:
+    """The relative residual on the feasible targets that relres <= ``tol`` over all targets allows.
+
+    The targets are those of the last period, ``g + min_u |E[J_N]|`` with ``J_N = 0`` (all of them
+    at N = 1), on the states fitted value iteration trains; feasible are those below
+    ``OUTSIDE_PENALTY``. Since ``|r_F| <= |r| <= tol |beta|``, the bound is ``tol |beta| / |beta_F|``.
+
+    Parameters
+    ----------
+    radius : int
+        ``R``, the task's radius.
+    p : float, default 0.0
+        The target chain's parameter.
+    boundary : {"reference", "constrained"}, default "reference"
+        The leaving-D semantics.
+    tol : float, default 1e-6
+        The criterion over all targets.
+
+    Returns
+    -------
+    float
+        ``tol |beta| / |beta_F|`` (``tol`` where every target is feasible; inf where none is).
+
+    Raises
+    ------
+    InputError
+        For a radius, p or boundary the task does not take.
+    """
+    task = TrackingTask(radius, p, boundary)
+    beta = targets(task, np.zeros(task.n_states))[0][task.allowed.any(axis=1)]
+    feasible = np.linalg.norm(beta[beta < OUTSIDE_PENALTY])
+    return tol * float(np.linalg.norm(beta)) / float(feasible) if feasible else float("inf")
 
 
 def validate(settings: dict) -> None:
@@ -68,9 +126,16 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
         operator=operator,
     )
     fit = fitted_value_iteration(
-        task, phi, settings["horizon"], solver=settings["solver"], tol=settings["tol"], maxit=settings["maxit"]
+        task,
+        phi,
+        settings["horizon"],
+        solver=settings["solver"],
+        tol=settings["tol"],
+        maxit=settings["maxit"],
+        feasible=True,
     )
     relres = float(fit.relres.max())
+    relres_feasible = float(fit.relres_feasible.max())
     return [
         {
             "representation": representation,
@@ -81,32 +146,38 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
             "iterations": fit.total_iterations,
             "relres": relres,
             "stored": relres <= STORED_RELRES,
+            "iterations_feasible": fit.total_iterations_feasible,
+            "relres_feasible": relres_feasible,
+            "stored_feasible": relres_feasible <= STORED_RELRES,
         }
     ]
 
 
-def mean_curves(rows: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per representation: state counts, iterations averaged over images, stored by all images."""
+def mean_curves(rows: list[dict], criterion: str = "paper") -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per representation: state counts, iterations averaged over images, stored by all images,
+    under ``criterion`` (a key of ``CRITERIA``)."""
+    iterations, verdict = CRITERIA[criterion]
     curves = {}
     for name in dict.fromkeys(r["representation"] for r in rows):
         mine = [r for r in rows if r["representation"] == name]
         states = np.array(sorted({r["states"] for r in mine}))
         iters = np.array(  # the direct solver has no iterations: NaN, not drawn
             [
-                np.mean([np.nan if r["iterations"] is None else r["iterations"] for r in mine if r["states"] == n])
+                np.mean([np.nan if r[iterations] is None else r[iterations] for r in mine if r["states"] == n])
                 for n in states
             ]
         )
-        stored = np.array([all(r["stored"] for r in mine if r["states"] == n) for n in states])
+        stored = np.array([all(r[verdict] for r in mine if r["states"] == n) for n in states])
         curves[name] = (states, iters, stored)
     return curves
 
 
-def at_count(name: str, states: int, what: str):
-    """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``."""
+def at_count(name: str, states: int, what: str, criterion: str = "paper"):
+    """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``,
+    under ``criterion``."""
 
     def read(tables):
-        curve = mean_curves(tables["rows"]).get(name)
+        curve = mean_curves(tables["rows"], criterion).get(name)
         if curve is None or states not in curve[0]:
             return None
         j = list(curve[0]).index(states)
@@ -115,12 +186,40 @@ def at_count(name: str, states: int, what: str):
     return read
 
 
-def best_stored(name: str):
-    """Reader: the largest count ``name`` stores by every image in the sweep (0 if none)."""
+def best_stored(name: str, criterion: str = "paper"):
+    """Reader: the largest count ``name`` stores by every image in the sweep (0 if none), under ``criterion``."""
 
     def read(tables):
-        curve = mean_curves(tables["rows"]).get(name)
+        curve = mean_curves(tables["rows"], criterion).get(name)
         return None if curve is None else int(curve[0][curve[2]].max(initial=0))
+
+    return read
+
+
+def criterion_changes(tables) -> str | None:
+    """Reader: the codes whose largest stored count differs under the uniform criterion,
+    ``"sparse-x16 5547 -> 5043"`` (``"; "`` between codes), ``"none"`` if none (None without rows)."""
+    rows = tables["rows"]
+    if not rows:
+        return None
+    changes = [
+        f"{name} {paper} -> {feasible}"
+        for name in dict.fromkeys(r["representation"] for r in rows)
+        if (paper := best_stored(name)(tables)) != (feasible := best_stored(name, "feasible")(tables))
+    ]
+    return "; ".join(changes) or "none"
+
+
+def iterations_ratio(name: str, states: int):
+    """Reader: mean LSQR iterations of ``name`` at ``states`` under the uniform criterion over those
+    under the paper's (None where either is missing, or with the direct solver)."""
+
+    def read(tables):
+        paper = at_count(name, states, "iterations")(tables)
+        feasible = at_count(name, states, "iterations", "feasible")(tables)
+        if paper is None or feasible is None or not np.isfinite([paper, feasible]).all() or paper == 0:
+            return None
+        return feasible / paper
 
     return read
 
@@ -128,13 +227,27 @@ def best_stored(name: str):
 def caption(tables: dict, settings: dict, extra: str) -> str:
     images = settings["images"]
     source = f"averaged over {len(images)} image sources" if len(images) > 1 else f"on {images[0]}"
+    allowed = " and ".join(
+        f"{feasible_tolerance(r, settings['p'], settings['boundary'], STORED_RELRES):.1g} at R = {r}"
+        for r in dict.fromkeys((min(settings["radius"]), max(settings["radius"])))
+    )
+    penalty = f"{OUTSIDE_PENALTY:.0e}".replace("e+0", "e")
+    dominated = (
+        f"The one target of {penalty} (the leaving-D penalty) dominates their norm, so on the feasible targets "
+        f"that allows a relative residual up to {allowed}. "
+        if settings["boundary"] == "reference"
+        else "With constrained semantics every target is feasible. "
+    )
     return (
         f"Least-squares (LSQR) iterations for a linear network to store n cost-to-go values (N = 1, p = "
         f"{settings['p']:g}), one curve per representation of {settings['patch']}x{settings['patch']}-pixel "
         f"patches, {source}"
         f"; run: {', '.join(settings['representations'])} at R = {format_setting(settings['radius'])}. "
-        f"Stored means relative residual <= {STORED_RELRES:g}; the dashed lines mark each code's number of "
-        f"features, the most values it can store. {extra}"
+        f"Stored means relative residual <= {STORED_RELRES:g} over all targets, the paper's criterion; the "
+        f"dashed lines mark each code's number of features, the most values it can store. {dominated}"
+        f"Dotted: the iterations to <= {STORED_RELRES:g} over the feasible targets (below {penalty}), the "
+        f"uniform criterion (columns *_feasible); codes whose largest stored count it changes: "
+        f"{criterion_changes(tables)}. {extra}"
     )
 
 
@@ -146,11 +259,26 @@ def plot(rows: list[dict], settings: dict, title: str):
     fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))
     sharing: dict[int, list[str]] = {}  # feature count -> the codes that have it, one labelled line each
+    uniform = mean_curves(rows, "feasible")
     for name, (states, iters, stored) in mean_curves(rows).items():
         colour = colours.get(name, "black")
         ax.plot(states[stored], iters[stored], "o-", color=colour, label=f"{name} (stored)")
         if (~stored).any():
             ax.plot(states[~stored], iters[~stored], "x", color=colour, ms=8, label=f"{name} (not stored)")
+        _, iters_f, stored_f = uniform[name]
+        ax.plot(
+            states[stored_f], iters_f[stored_f], ":", color=colour, lw=1.2, label=f"{name} (stored, feasible targets)"
+        )
+        if (stored & ~stored_f).any():
+            ax.plot(
+                states[stored & ~stored_f],
+                iters[stored & ~stored_f],
+                "o",
+                mfc="none",
+                ms=11,
+                color=colour,
+                label=f"{name} (stored by the paper's criterion only)",
+            )
         sharing.setdefault(next(r["features"] for r in rows if r["representation"] == name), []).append(name)
     for features, names in sharing.items():
         colour = colours.get(names[0], "black") if len(names) == 1 else "0.3"
@@ -173,7 +301,7 @@ def plot(rows: list[dict], settings: dict, title: str):
         xlabel="number of stored cost-to-go values (states n)",
         ylabel="least-squares iterations" + (" (mean over images)" if len(settings["images"]) > 1 else ""),
         title=f"{title}\nrun: R = {format_setting(settings['radius'])} on {format_setting(settings['images'])}; "
-        f"stored: relres <= {STORED_RELRES:g}",
+        f"stored: relres <= {STORED_RELRES:g} over all targets; dotted: over the feasible targets",
     )
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     for axis in (ax.xaxis, ax.yaxis):
