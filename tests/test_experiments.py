@@ -250,6 +250,10 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
     (tmp_path / "horizon.json").write_text(json.dumps(manifest))
     assert "kind" in run_experiment(module, tmp_path, progress=False)["claims"][0]
     assert len(calls) == before + 2
+    rows = (tmp_path / "horizon.csv").read_text().splitlines()
+    (tmp_path / "horizon.csv").write_text("\n".join([rows[0].rsplit(",", 1)[0], *rows[1:]]) + "\n")  # a column fewer
+    run_experiment(module, tmp_path, progress=False)
+    assert len(calls) == before + 4 and (tmp_path / "horizon.csv").read_text().splitlines() == rows
 
 
 def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):

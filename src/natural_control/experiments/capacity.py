@@ -110,8 +110,9 @@ def _allowed(radius: int, paper: float) -> Claim:
         paper,
         lambda tables: feasible_tolerance(radius),
         tolerance=0.5 * 10 ** math.floor(math.log10(paper)),
+        kind="derived",
         ours=True,
-        note="tol |beta| / |beta_feasible| of the N = 1 targets",
+        note="tol |beta| / |beta_feasible| of the N = 1 targets, computed from the task alone",
     )
 
 
@@ -132,7 +133,9 @@ CLAIMS = [
         "whitened (361 features) cannot store 363 cost-to-go values under the uniform criterion either",
         False,
         at_count("whitened", 363, "stored", "feasible"),
+        kind="by-rank",
         ours=True,
+        note="361 features give a design matrix of rank at most 361 < 363",
     ),
     Claim(
         "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",

@@ -86,6 +86,7 @@ CLAIMS = [
         compare="<",
         requires={"representations": ["raw-x4"], "radius": [5, 7]},
         fitted=True,
+        kind="by-rank",
         ours=True,
     ),
     Claim(

@@ -421,6 +421,15 @@ def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str)
     }
 
 
+def _header(path: Path) -> str | None:
+    """The first line of a CSV file (None if it cannot be read)."""
+    try:
+        with open(path, newline="") as file:
+            return file.readline().rstrip("\r\n")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     """The manifest of a finished earlier run with the same settings and package version.
 
@@ -439,7 +448,8 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     -------
     dict or None
         The manifest read from NAME.json; None if it is missing or unreadable, of other settings or
-        another version, of claims in another form than claims.csv has, or a file it lists is missing.
+        another version, of claims or rows in another form than this version writes, or a file it lists is
+        missing.
     """
     path = out_dir / f"{module.NAME}.json"
     try:
@@ -449,7 +459,9 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
     expected = stamp(settings, code_identities(module.SCHEMA, settings))
     same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
     same = same == expected
-    current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", []))  # claims of today's form
+    current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", [])) and _header(
+        out_dir / f"{module.NAME}.csv"
+    ) == ",".join(module.COLUMNS)  # claims and rows of today's form
     if same and current and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None
