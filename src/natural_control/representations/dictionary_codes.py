@@ -24,17 +24,22 @@ import numpy as np
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError
-from .base import OvercompleteCode, check_seed, output_array
+from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
+from .sparse_coding import omp_gram, omp_gram_bytes
 
-_CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
+_LASSO_BATCH = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
 
 
 def sparse_encode(x: np.ndarray, d: np.ndarray, **options) -> np.ndarray:
     """scikit-learn's ``sparse_encode``, imported at the first code (scikit-learn takes about a second to import)."""
     from sklearn.decomposition import sparse_encode
+    from sklearn.exceptions import ConvergenceWarning
 
-    return sparse_encode(x, d, **options)
+    with warnings.catch_warnings():  # LARS stops early once a patch is reconstructed exactly
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return sparse_encode(x, d, **options)
 
 
 class _GaborSparseCode(OvercompleteCode):
@@ -101,30 +106,20 @@ class _GaborSparseCode(OvercompleteCode):
         InputError
             If the parameters are bad (see ``check``).
         """
-        from sklearn.exceptions import ConvergenceWarning
-
         self.check()
         patches = np.asarray(patches, dtype=np.float64)
         side = math.isqrt(patches.shape[1])
         d = self.dictionary(side)
         out = output_array((len(patches), d.shape[0]), out)
-        for k in range(0, len(patches), _CHUNK_PATCHES):
-            x = patches[k : k + _CHUNK_PATCHES]
-            with warnings.catch_warnings():  # OMP stops early once a patch is reconstructed exactly
-                warnings.simplefilter("ignore", RuntimeWarning)
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                out[k : k + len(x)] = self._encode(x, d, self.grams_[side], side)
+        step = self._batch(side)
+        for k in range(0, len(patches), step):
+            x = patches[k : k + step]
+            self._encode(x, d, self.grams_[side], side, out[k : k + len(x)])
         return out
 
-    def chunk_patches(self) -> int:
-        """Code patches per ``encode`` call in ``transform_image``.
-
-        Returns
-        -------
-        int
-            4096, as many as one ``sparse_encode`` call codes.
-        """
-        return _CHUNK_PATCHES
+    def _batch(self, side: int) -> int:
+        """Patches coded per batch for ``side x side`` patches (bounds the working memory)."""
+        return _LASSO_BATCH
 
 
 class OMPCode(_GaborSparseCode):
@@ -191,8 +186,13 @@ class OMPCode(_GaborSparseCode):
         """
         return int(min(self.atoms(side), max(1, round(self.nonzeros * side * side / self.code_size**2))))
 
-    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
-        return sparse_encode(x, d, gram=gram, cov=d @ x.T, algorithm="omp", n_nonzero_coefs=self.nonzeros_for(side))
+    def _batch(self, side: int) -> int:
+        atoms = self.atoms(side)
+        per_patch = omp_gram_bytes(atoms, self.nonzeros_for(side), side * side) + 8 * atoms  # and the correlations
+        return max(1, CHUNK_BYTES // per_patch)
+
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        omp_gram(gram, (d @ x.T).T, self.nonzeros_for(side), out=out)
 
 
 class LassoCode(_GaborSparseCode):
@@ -241,7 +241,7 @@ class LassoCode(_GaborSparseCode):
         ):
             raise InputError(f"the lasso penalty (alpha) must be a positive number, not {self.alpha!r}.")
 
-    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
-        return sparse_encode(
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        out[...] = sparse_encode(
             x, d, gram=gram, cov=d @ x.T, algorithm="lasso_lars", alpha=float(self.alpha), max_iter=2000
         )

@@ -1,0 +1,250 @@
+"""Sparse coding of many signals at once on a precomputed Gram matrix.
+
+``omp_gram`` is orthogonal matching pursuit over a batch of signals (Batch-OMP: Rubinstein,
+Zibulevsky and Elad 2008, "Efficient implementation of the K-SVD algorithm using batch orthogonal
+matching pursuit"), vectorised across the signals: each step is one argmax per signal, one
+sparse-times-dense product for the correlation update of all signals, and small triangular
+updates of each signal's Cholesky factor. It reproduces scikit-learn's
+``orthogonal_mp_gram``: the same atom at every step (the same argmax, ties broken in the same
+order), the same stopping rules, and the coefficients of the same Cholesky solve, up to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+
+_EPS = float(np.finfo(np.float64).eps)  # scikit-learn's ``min_float`` for float64
+_FIRST_CAPACITY = 64  # steps with room in a batch's factors before they grow
+
+
+def omp_gram_bytes(atoms: int, nonzeros: int, pixels: int) -> int:
+    """Working memory of ``omp_gram`` per signal, in bytes.
+
+    Parameters
+    ----------
+    atoms : int
+        Atoms in the dictionary.
+    nonzeros : int
+        Most atoms per signal.
+    pixels : int
+        Length of a signal: no more than ``pixels + 1`` steps run on a dictionary of full rank.
+
+    Returns
+    -------
+    int
+        Bytes per signal: the correlations, their update, the active mask and the factors.
+    """
+    steps = min(nonzeros, atoms, pixels + 1)
+    return 8 * (4 * atoms + steps * steps + 3 * steps) + atoms
+
+
+def omp_gram(gram: np.ndarray, cov: np.ndarray, nonzeros: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Orthogonal matching pursuit of many signals on a precomputed Gram matrix.
+
+    Parameters
+    ----------
+    gram : ndarray of shape (K, K)
+        Gram matrix of the atoms, ``D D^T`` for atoms as the rows of ``D``.
+    cov : ndarray of shape (n, K)
+        Correlations of each signal with the atoms, ``x D^T`` (one signal per row).
+    nonzeros : int
+        Most atoms per signal, from 1 to ``K``.
+    out : ndarray of shape (n, K), optional
+        Array to write the codes into.
+
+    Returns
+    -------
+    ndarray of shape (n, K)
+        One code per signal (``out`` when given): the coefficients that
+        ``sklearn.linear_model.orthogonal_mp_gram(gram, cov.T, n_nonzero_coefs=nonzeros).T``
+        gives, to rounding. A signal stops early, as there, when its largest remaining
+        correlation squared is below the float64 epsilon, when that atom is already chosen,
+        or when it depends on the chosen atoms.
+
+    Raises
+    ------
+    ValueError
+        If the shapes do not match or ``nonzeros`` is not from 1 to ``K``.
+    """
+    gram = np.asarray(gram, dtype=np.float64)
+    cov = np.asarray(cov, dtype=np.float64)
+    n, atoms = cov.shape
+    if gram.shape != (atoms, atoms):
+        raise ValueError(f"the Gram matrix is {gram.shape}, not ({atoms}, {atoms}) for correlations of shape {cov.shape}.")
+    if not 1 <= nonzeros <= atoms:
+        raise ValueError(f"nonzeros must be from 1 to the {atoms} atoms, not {nonzeros}.")
+    if out is None:
+        out = np.zeros((n, atoms))
+    else:
+        out[...] = 0.0
+    if n == 0:
+        return out
+    _Batch(gram, cov, nonzeros).run(out)
+    return out
+
+
+class _Batch:
+    """The state of the signals still being coded: one row each, or one column in the factors.
+
+    ``factor_inverse[:t, :t, i]`` is the inverse of signal ``i``'s Cholesky factor ``L`` of the
+    Gram matrix of its chosen atoms ``support[i, :t]``; ``forward[:t, i]`` solves
+    ``L forward = cov[i, support[i, :t]]``, so the coefficients are ``L^-T forward``.
+    ``residual`` holds ``G_S gamma - cov``, the correlations with the residual negated, from one
+    sparse product with ``stack = [G; cov]``: each signal's row of the sparse factor holds its
+    coefficients and a -1 at its own row of ``cov`` (last, so the product is rounded as
+    ``cov - G_S gamma`` is).
+    """
+
+    def __init__(self, gram: np.ndarray, cov: np.ndarray, nonzeros: int):
+        n, atoms = cov.shape
+        self.nonzeros, self.atoms = nonzeros, atoms
+        self.diagonal = np.ascontiguousarray(np.diagonal(gram))
+        self.gram = gram
+        self.stack = np.concatenate([gram, cov])
+        self.cov = self.stack[atoms:]
+        capacity = min(nonzeros, _FIRST_CAPACITY)
+        self.rows = np.arange(n)
+        self.residual = self.cov
+        self.low = np.zeros((n, min(nonzeros, atoms)), dtype=bool)  # chosen atoms of index < nonzeros
+        self.support = np.empty((n, capacity + 1), dtype=np.int32)  # one more column for the -1's place
+        self.factor_inverse = np.zeros((capacity, capacity, n))
+        self.forward = np.empty((capacity, n))
+        self.coefficients = np.empty((0, n))
+
+    def run(self, out: np.ndarray) -> None:
+        """Code every signal and write the codes into ``out`` (zeros beforehand)."""
+        for t in range(self.nonzeros):
+            chosen, best = self.choose()
+            stop = best * best < _EPS
+            row = None
+            if t > 0:
+                stop |= self.ties_a_chosen_atom(t, best)
+                chosen, stop = self.break_ties(t, chosen, best, stop)
+                column = self.gram[chosen[None, :], self.support[:, :t].T]  # G[chosen, support], a column each
+                row = np.einsum("ijn,jn->in", self.factor_inverse[:t, :t], column)
+                pivot = self.diagonal[chosen] - np.einsum("in,in->n", row, row)
+                stop |= pivot <= _EPS
+            else:
+                pivot = self.diagonal[chosen]
+            if stop.any():
+                self.finish(np.flatnonzero(stop), t, out)
+                keep = ~stop
+                self.keep(keep)
+                if len(self.rows) == 0:
+                    return
+                chosen, pivot = chosen[keep], pivot[keep]
+                row = None if row is None else row[:, keep]
+            self.add(t, chosen, row, np.sqrt(pivot))
+            if t + 1 == self.nonzeros:
+                break
+            self.update_residual(t + 1)
+        self.finish(np.arange(len(self.rows)), self.coefficients.shape[0], out)
+
+    def choose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The atom of largest correlation magnitude of each signal (the first by index among equals).
+
+        The largest and the smallest correlation, each with its first index, give it without an
+        array of magnitudes."""
+        residual = self.residual
+        high, low = residual.argmax(axis=1), residual.argmin(axis=1)
+        r = np.arange(len(high))
+        top, bottom = residual[r, high], -residual[r, low]
+        chosen = np.where(top > bottom, high, np.where(bottom > top, low, np.minimum(high, low)))
+        return chosen, np.maximum(top, bottom)
+
+    def ties_a_chosen_atom(self, t: int, best: np.ndarray) -> np.ndarray:
+        """Signals whose largest correlation magnitude is also that of a chosen atom.
+
+        scikit-learn keeps the chosen atoms first, so it picks one of them and stops there."""
+        chosen_magnitudes = np.abs(np.take_along_axis(self.residual, self.support[:, :t], axis=1))
+        return (chosen_magnitudes == best[:, None]).any(axis=1)
+
+    def break_ties(
+        self, t: int, chosen: np.ndarray, best: np.ndarray, stop: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The atom scikit-learn chooses among equal magnitudes, where it differs from the first by index.
+
+        scikit-learn swaps each chosen atom into the next leading slot of its arrays, so its
+        argmax takes the first of equal magnitudes in that swapped order. After ``t`` steps, that
+        order differs from the atoms' own only for the chosen atoms (first) and for the atoms of
+        index below ``t`` that were swapped out of the leading slots: only where one of those
+        ties the largest magnitude is the swapped order replayed."""
+        width = min(t, self.low.shape[1])
+        displaced = (np.abs(self.residual[:, :width]) == best[:, None]) & ~self.low[:, :width]
+        suspects = np.flatnonzero(displaced.any(axis=1) & ~stop)
+        if len(suspects) == 0:
+            return chosen, stop
+        tied = np.abs(self.residual[suspects]) == best[suspects, None]
+        several = tied.sum(axis=1) > 1
+        suspects, tied = suspects[several], tied[several]
+        if len(suspects) == 0:
+            return chosen, stop
+        order = np.tile(np.arange(self.atoms), (len(suspects), 1))  # order[i, slot]: the atom there
+        slot = order.copy()  # slot[i, atom]: where that atom is
+        r = np.arange(len(suspects))
+        for i in range(t):
+            atom = self.support[suspects, i].astype(np.intp)
+            leaving, target = order[r, i], slot[r, atom]
+            order[r, i], order[r, target] = atom, leaving
+            slot[r, atom], slot[r, leaving] = i, target
+        first = np.where(tied, slot, self.atoms).argmin(axis=1)  # first slot of an equal magnitude
+        chosen, stop = chosen.copy(), stop.copy()
+        chosen[suspects] = order[r, first]
+        stop[suspects] |= first < t
+        return chosen, stop
+
+    def add(self, t: int, chosen: np.ndarray, row: np.ndarray | None, pivot: np.ndarray) -> None:
+        """Append atom ``chosen`` to each signal: the factor's new row and the coefficients."""
+        if t == self.factor_inverse.shape[0]:
+            self.grow()
+        inverse, r = self.factor_inverse, np.arange(len(chosen))
+        if row is None:
+            inverse[0, 0] = 1.0 / pivot
+            self.forward[0] = self.cov[self.rows, chosen] / pivot
+        else:
+            inverse[t, :t] = -np.einsum("in,ijn->jn", row, inverse[:t, :t]) / pivot
+            inverse[t, t] = 1.0 / pivot
+            residual = self.cov[self.rows, chosen] - np.einsum("in,in->n", row, self.forward[:t])
+            self.forward[t] = residual / pivot
+        self.support[:, t] = chosen
+        low = chosen < self.low.shape[1]
+        self.low[r[low], chosen[low]] = True
+        self.coefficients = np.einsum("ijn,in->jn", inverse[: t + 1, : t + 1], self.forward[: t + 1])
+
+    def update_residual(self, size: int) -> None:
+        """``G_S gamma - cov`` for every signal: one sparse (signals x (atoms + signals)) product with ``[G; cov]``."""
+        n = len(self.rows)
+        self.support[:, size] = self.atoms + self.rows
+        data = np.empty((n, size + 1))
+        data[:, :size] = self.coefficients.T
+        data[:, size] = -1.0
+        factor = scipy.sparse.csr_array(
+            (data.ravel(), self.support[:, : size + 1].ravel(), np.arange(0, n * (size + 1) + 1, size + 1)),
+            shape=(n, len(self.stack)),
+        )
+        self.residual = factor @ self.stack
+
+    def grow(self) -> None:
+        """Room for twice as many steps (at most ``nonzeros``)."""
+        old = self.factor_inverse.shape[0]
+        capacity = min(self.nonzeros, 2 * old)
+        n = len(self.rows)
+        support = np.empty((n, capacity + 1), dtype=np.int32)
+        support[:, : old + 1] = self.support
+        inverse = np.zeros((capacity, capacity, n))
+        inverse[:old, :old] = self.factor_inverse
+        forward = np.empty((capacity, n))
+        forward[:old] = self.forward
+        self.support, self.factor_inverse, self.forward = support, inverse, forward
+
+    def finish(self, which: np.ndarray, t: int, out: np.ndarray) -> None:
+        """Write the codes of signals ``which`` (``t`` atoms each) into ``out``."""
+        if t > 0 and len(which):
+            out[self.rows[which, None], self.support[which, :t]] = self.coefficients[:, which].T
+
+    def keep(self, keep: np.ndarray) -> None:
+        """Drop the signals that stopped."""
+        self.rows, self.residual, self.low, self.support = (a[keep] for a in (self.rows, self.residual, self.low, self.support))
+        self.factor_inverse, self.forward = self.factor_inverse[..., keep], self.forward[:, keep]
+        self.coefficients = self.coefficients[:, keep]
