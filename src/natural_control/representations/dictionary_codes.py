@@ -111,10 +111,9 @@ class _GaborSparseCode(OvercompleteCode):
         side = math.isqrt(patches.shape[1])
         d = self.dictionary(side)
         out = output_array((len(patches), d.shape[0]), out)
-        step = self._batch(side)
+        step, gram = self._batch(side), self.grams_[side]
         for k in range(0, len(patches), step):
-            x = patches[k : k + step]
-            self._encode(x, d, self.grams_[side], side, out[k : k + len(x)])
+            self._encode(patches[k : k + step], d, gram, side, out[k : k + step])
         return out
 
     def _batch(self, side: int) -> int:
