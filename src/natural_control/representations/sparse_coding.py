@@ -293,3 +293,316 @@ def break_ties(
     chosen[suspects] = first
     stop[suspects] |= slot[r, first] < t
     return chosen, stop
+
+
+_TINY32 = float(np.finfo(np.float32).tiny)  # scikit-learn's guard against division by zero
+_EQUALITY = float(np.finfo(np.float32).eps)  # scikit-learn's tolerance on the final penalty
+_DEGENERATE = 1e-7  # scikit-learn's smallest Cholesky pivot of an atom it adds
+
+
+def lasso_lars_gram_bytes(atoms: int, pixels: int) -> int:
+    """Working memory of ``lasso_lars_gram`` per signal, in bytes, at most.
+
+    Parameters
+    ----------
+    atoms : int
+        Atoms in the dictionary.
+    pixels : int
+        Length of a signal: the active set stays below ``pixels + 1`` atoms on a dictionary of full rank.
+
+    Returns
+    -------
+    int
+        Bytes per signal: its correlations, their update, two codes, and the inverse Gram matrix of its atoms.
+    """
+    steps = min(atoms, pixels + 1, _FIRST_CAPACITY)
+    return 8 * (8 * atoms + steps * steps + 4 * steps)
+
+
+def lasso_lars_gram(
+    gram: np.ndarray,
+    cov: np.ndarray,
+    alpha: float,
+    n_samples: int,
+    max_iter: int = 500,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """The lasso of many signals by LARS on a precomputed Gram matrix, all signals a step at a time.
+
+    Each signal follows scikit-learn's LARS path (``lars_path_gram`` with ``method="lasso"``): the
+    same atom enters or leaves at each step, with the same step length and the same stopping
+    rules, including the interpolation to ``alpha`` at the end. The inverse of the Gram matrix of
+    each signal's atoms replaces scikit-learn's Cholesky factor. The few signals where the path
+    needs scikit-learn's rarer rules (equal correlations, a degenerate direction, two atoms leaving
+    at once, ``max_iter``) are coded by scikit-learn itself.
+
+    Parameters
+    ----------
+    gram : ndarray of shape (K, K)
+        Gram matrix of the atoms, ``D D^T`` for atoms as the rows of ``D``.
+    cov : ndarray of shape (n, K)
+        Correlations of each signal with the atoms, ``x D^T`` (one signal per row).
+    alpha : float
+        The penalty of ``(1 / (2 n_samples)) |x - a D|^2 + alpha |a|_1``, > 0.
+    n_samples : int
+        Length of a signal.
+    max_iter : int, default 500
+        Most steps per signal.
+    out : ndarray of shape (n, K), optional
+        Array to write the codes into.
+
+    Returns
+    -------
+    ndarray of shape (n, K)
+        One code per signal (``out`` when given): the coefficients of
+        ``lars_path_gram(Xy=cov[i], Gram=gram, n_samples=n_samples, alpha_min=alpha,
+        method="lasso", max_iter=max_iter, return_path=False)``, to rounding.
+
+    Raises
+    ------
+    ValueError
+        If the shapes do not match or ``alpha`` is not > 0.
+    """
+    gram = np.asarray(gram, dtype=np.float64)
+    cov = np.asarray(cov, dtype=np.float64)
+    n, atoms = cov.shape
+    if gram.shape != (atoms, atoms):
+        raise ValueError(
+            f"the Gram matrix is {gram.shape}, not ({atoms}, {atoms}) for correlations of shape {cov.shape}."
+        )
+    if not alpha > 0:
+        raise ValueError(f"alpha must be > 0, not {alpha}.")
+    out = np.zeros((n, atoms)) if out is None else out
+    if n:
+        _Lars(gram, cov, float(alpha), n_samples, max_iter).run(out)
+    return out
+
+
+def _min_positive(x: np.ndarray) -> np.ndarray:
+    """scikit-learn's ``min_pos`` of each row: the smallest value > 0, or the largest float if none."""
+    return np.where(x > 0, x, np.inf).min(axis=1, initial=np.inf).clip(max=np.finfo(np.float64).max)
+
+
+class _Lars:
+    """The LARS state of the signals still on their path, one row each (``inverse``: one column each).
+
+    ``support[i, :size[i]]`` are signal ``i``'s active atoms in scikit-learn's order, ``signs`` their
+    signs, ``inverse[:size, :size, i]`` the inverse of their Gram matrix, ``coef`` and ``previous``
+    the dense codes of this and the previous step, and ``correlations`` the correlations of the
+    inactive atoms with the residual (0 for the active ones), as scikit-learn's ``Cov``. Signals
+    whose codes are written stay in the arrays (``alive`` False) until a quarter of them are done.
+    """
+
+    def __init__(self, gram: np.ndarray, cov: np.ndarray, alpha: float, n_samples: int, max_iter: int):
+        n, atoms = cov.shape
+        self.gram, self.cov, self.alpha, self.n_samples, self.max_iter = gram, cov, alpha, n_samples, max_iter
+        self.diagonal = np.ascontiguousarray(np.diagonal(gram))
+        self.atoms = atoms
+        capacity = min(atoms, _FIRST_CAPACITY)
+        self.rows = np.arange(n)
+        self.alive = np.ones(n, dtype=bool)
+        self.correlations = cov.copy()
+        self.coef, self.previous = np.zeros((n, atoms)), np.zeros((n, atoms))
+        self.support = np.zeros((n, capacity), dtype=np.int32)
+        self.signs = np.zeros((n, capacity))
+        self.size = np.zeros(n, dtype=np.intp)
+        self.inverse = np.zeros((capacity + 1, capacity + 1, n))  # one more slot for an atom being added
+        self.dropped = np.zeros(n, dtype=bool)  # an atom left at the last step, so none enters at this one
+        self.previous_alpha = np.zeros(n)
+        self.steps = np.zeros(n, dtype=np.intp)
+
+    def run(self, out: np.ndarray) -> None:
+        """Follow every signal's path to ``alpha`` and write the codes into ``out``."""
+        while self.alive.any():
+            if 4 * np.count_nonzero(self.alive) <= 3 * len(self.alive):
+                self.keep(self.alive)
+            chosen, largest, signed = _choose_signed(self.correlations)
+            alpha = largest / self.n_samples
+            done = self.alive & (alpha <= self.alpha + _EQUALITY)
+            self.finish(done, alpha, out)
+            ties = (np.abs(self.correlations) == largest[:, None]).sum(axis=1) > 1
+            self.hand_over(self.alive & (ties | (self.steps >= self.max_iter)), out)
+            moving = self.add(chosen, signed)  # False where the atom was degenerate: that signal waits
+            early = moving & (self.steps > 0) & (self.previous_alpha < alpha)  # scikit-learn stops there
+            if early.any():
+                out[self.rows[early]] = self.coef[early]
+                self.alive &= ~early
+                moving &= ~early
+            if moving.any():
+                self.step(largest, alpha, moving, out)
+
+    def add(self, chosen: np.ndarray, signed: np.ndarray) -> np.ndarray:
+        """Add atom ``chosen`` to the live signals that dropped none at the last step (scikit-learn's
+        Cholesky update, as a block update of the inverse).
+
+        Returns the signals that move on: not those whose atom's pivot is below scikit-learn's
+        1e-7, whose correlation is then set to 0, as there, to choose again at the next step."""
+        adding = self.alive & ~self.dropped
+        moving = self.alive.copy()
+        if not adding.any():
+            return moving
+        if int(self.size[adding].max()) == self.support.shape[1]:
+            self.grow()
+        top = int(self.size.max())
+        size = self.size
+        valid = (np.arange(top) < size[:, None]) & adding[:, None]
+        column = np.where(valid, self.gram[chosen[:, None], self.support[:, :top]], 0.0).T  # (top, n)
+        inverse = self.inverse[:top, :top]
+        v = np.einsum("ijn,jn->in", inverse, column)
+        pivot = np.maximum(np.sqrt(np.abs(self.diagonal[chosen] - np.einsum("in,in->n", column, v))), _EPS)
+        degenerate = adding & (pivot < _DEGENERATE)
+        if degenerate.any():
+            which = np.flatnonzero(degenerate)
+            self.correlations[which, chosen[which]] = 0.0
+            moving[which] = False
+            adding &= ~degenerate
+            v[:, which] = 0.0
+        s = np.where(adding, pivot * pivot, 1.0)
+        inverse += np.einsum("in,jn->ijn", v, v / s)
+        a = np.flatnonzero(adding)
+        sa = size[a]
+        block = self.inverse[: top + 1, : top + 1]
+        block[sa, :top, a] = -(v[:, a] / s[a]).T
+        block[:top, sa, a] = -v[:, a] / s[a]
+        block[sa, sa, a] = 1.0 / s[a]
+        self.support[a, sa] = chosen[a]
+        self.signs[a, sa] = np.sign(signed[a])
+        self.size[a] += 1
+        self.correlations[a, chosen[a]] = 0.0
+        return moving
+
+    def step(self, largest: np.ndarray, alpha: np.ndarray, moving: np.ndarray, out: np.ndarray) -> None:
+        """Move the signals ``moving`` along their equiangular directions to their next events."""
+        top = int(self.size.max())
+        n = len(self.rows)
+        valid = (np.arange(top) < self.size[:, None]) & moving[:, None]
+        signs = np.where(valid, self.signs[:, :top], 0.0)
+        direction = np.einsum("ijn,jn->in", self.inverse[:top, :top], signs.T)  # (top, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            aa = 1.0 / np.sqrt(np.einsum("in,in->n", direction, signs.T))
+        bad = moving & ~np.isfinite(aa)
+        if bad.any():  # scikit-learn regularises the factor here: leave these signals to it
+            self.hand_over(bad, out)
+            moving = moving & ~bad
+            valid &= ~bad[:, None]
+        aa = np.where(moving, aa, 1.0)
+        direction = np.where(valid, (direction * aa).T, 0.0)  # (n, top)
+        rows_valid, slots_valid = np.nonzero(valid)
+        atoms_valid = self.support[rows_valid, slots_valid]
+        counts = np.count_nonzero(valid, axis=1)
+        factor = scipy.sparse.csr_array(
+            (direction[rows_valid, slots_valid], atoms_valid, np.concatenate([[0], np.cumsum(counts)])),
+            shape=(n, self.atoms),
+        )
+        equiangular = factor @ self.gram
+        np.around(equiangular, decimals=np.finfo(np.float64).precision, out=equiangular)
+        equiangular[rows_valid, atoms_valid] = np.inf  # the active atoms take no part in the minima
+        c, aa_ = largest[:, None], aa[:, None]
+        g1 = _min_positive((c - self.correlations) / (aa_ - equiangular + _TINY32))
+        g2 = _min_positive((c + self.correlations) / (aa_ + equiangular + _TINY32))
+        gamma = np.minimum(np.minimum(g1, g2), largest / aa)
+        coef_active = np.where(valid, self.coef[np.arange(n)[:, None], self.support[:, :top]], 0.0)
+        z = -coef_active / (direction + _TINY32)
+        z_min = _min_positive(z)
+        dropping = moving & (z_min < gamma)
+        several = dropping & ((z == z_min[:, None]).sum(axis=1) > 1)
+        gamma = np.where(dropping, z_min, gamma)
+        # scikit-learn's coef[active] = prev_coef[active] + gamma_ * least_squares
+        m = np.flatnonzero(moving)
+        self.previous[m] = self.coef[m]
+        self.previous_alpha[m] = alpha[m]
+        self.steps[m] += 1
+        self.coef[m] = 0.0
+        self.coef[rows_valid, atoms_valid] = (
+            self.previous[rows_valid, atoms_valid] + gamma[rows_valid] * direction[rows_valid, slots_valid]
+        )
+        equiangular[rows_valid, atoms_valid] = 0.0
+        self.correlations[m] -= gamma[m, None] * equiangular[m]
+        self.dropped[m] = False
+        if several.any():
+            self.hand_over(several, out)
+            dropping &= ~several
+        which = np.flatnonzero(dropping)
+        if len(which):
+            self.drop(which, (z[which] == z_min[which, None]).argmax(axis=1))
+
+    def drop(self, which: np.ndarray, slot: np.ndarray) -> None:
+        """Remove the atom in ``slot`` of signals ``which``: its correlation comes back from the
+        code, as scikit-learn's ``Cov_copy[drop] - Gram_copy[drop] @ coef``."""
+        atom = self.support[which, slot]
+        self.correlations[which, atom] = self.cov[self.rows[which], atom] - np.einsum(
+            "nk,nk->n", self.gram[atom], self.coef[which]
+        )
+        top = int(self.size[which].max())
+        slots = np.arange(top)
+        index = np.minimum(slots[None, :] + (slots[None, :] >= slot[:, None]), top - 1)  # (m, top)
+        self.support[which, :top] = np.take_along_axis(self.support[which, :top], index, axis=1)
+        self.size[which] -= 1
+        valid = slots[None, :] < self.size[which, None]
+        self.signs[which, :top] = np.where(valid, np.take_along_axis(self.signs[which, :top], index, axis=1), 0.0)
+        inverse = self.inverse[:top, :top, which]
+        r = np.arange(len(which))
+        column = inverse[:, slot, r]  # (top, m)
+        inverse -= np.einsum("in,jn->ijn", column, column / inverse[slot, slot, r])
+        inverse = inverse[index.T[:, None, :], index.T[None, :, :], r[None, None, :]]
+        self.inverse[:top, :top, which] = inverse * (valid.T[:, None, :] & valid.T[None, :, :])
+        self.dropped[which] = True
+
+    def finish(self, done: np.ndarray, alpha: np.ndarray, out: np.ndarray) -> None:
+        """Write the codes of the signals whose penalty reached ``alpha``, interpolated to it as scikit-learn does."""
+        which = np.flatnonzero(done)
+        if len(which) == 0:
+            return
+        coef = self.coef[which]
+        interpolate = (np.abs(alpha[which] - self.alpha) > _EQUALITY) & (self.steps[which] > 0)
+        if interpolate.any():
+            i = which[interpolate]
+            previous, prev_alpha = self.previous[i], self.previous_alpha[i]
+            ss = (prev_alpha - self.alpha) / (prev_alpha - alpha[i])
+            coef[interpolate] = previous + ss[:, None] * (self.coef[i] - previous)
+        out[self.rows[which]] = coef
+        self.alive[which] = False
+
+    def hand_over(self, which: np.ndarray, out: np.ndarray) -> None:
+        """Code the signals ``which`` with scikit-learn's own path (its rarer rules)."""
+        if not which.any():
+            return
+        from sklearn.linear_model import lars_path_gram
+
+        for i in np.flatnonzero(which):
+            out[self.rows[i]] = lars_path_gram(
+                Xy=self.cov[self.rows[i]],
+                Gram=self.gram,
+                n_samples=self.n_samples,
+                alpha_min=self.alpha,
+                method="lasso",
+                max_iter=self.max_iter,
+                return_path=False,
+            )[2]
+        self.alive &= ~which
+
+    def grow(self) -> None:
+        """Room for twice as many active atoms."""
+        old = self.support.shape[1]
+        capacity = min(self.atoms, 2 * old)
+        n = len(self.rows)
+        support = np.zeros((n, capacity), dtype=np.int32)
+        support[:, :old] = self.support
+        signs = np.zeros((n, capacity))
+        signs[:, :old] = self.signs
+        inverse = np.zeros((capacity + 1, capacity + 1, n))  # one more slot for an atom being added
+        inverse[:old, :old] = self.inverse[:old, :old]
+        self.support, self.signs, self.inverse = support, signs, inverse
+
+    def keep(self, keep: np.ndarray) -> None:
+        """Drop the signals whose codes are written."""
+        for name in ("rows", "alive", "correlations", "coef", "previous", "support", "signs", "size", "dropped"):
+            setattr(self, name, getattr(self, name)[keep])
+        self.previous_alpha, self.steps = self.previous_alpha[keep], self.steps[keep]
+        self.inverse = self.inverse[:, :, keep]
+
+
+def _choose_signed(correlations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``choose`` with the signed correlation of the chosen atom."""
+    chosen, largest = choose(correlations)
+    return chosen, largest, correlations[np.arange(len(chosen)), chosen]
