@@ -1,6 +1,8 @@
 """True sparse codes on the Gabor dictionary of ``sparse-xK``: orthogonal matching pursuit
-(``omp-xK``) and the lasso (``lasso-xK``), by scikit-learn's ``sklearn.decomposition.sparse_encode``
-with the dictionary's Gram matrix precomputed.
+(``omp-xK``) and the lasso (``lasso-xK``), on the dictionary's precomputed Gram matrix, a batch of
+patches at a time (``natural_control.representations.sparse_coding``): the codes of
+scikit-learn's ``orthogonal_mp_gram`` and of its LARS lasso path, to rounding, without a Python
+loop over the patches.
 
 Unlike the minimum-norm code ``W^+ p`` of ``natural_control.representations.SparseCode``,
 these codes are nonlinear in the patch ``p``: which atoms are used depends on the patch. The
@@ -18,7 +20,6 @@ and its code is tiled in place as an ``s 12 x s 12`` block, as ``sparse-xK`` doe
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
@@ -26,26 +27,14 @@ from ..images import CODE_SIZE
 from ..infra.errors import InputError
 from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
-from .sparse_coding import omp_gram, omp_gram_bytes
-
-_LASSO_BATCH = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
-
-
-def sparse_encode(x: np.ndarray, d: np.ndarray, **options) -> np.ndarray:
-    """scikit-learn's ``sparse_encode``, imported at the first code (scikit-learn takes about a second to import)."""
-    from sklearn.decomposition import sparse_encode
-    from sklearn.exceptions import ConvergenceWarning
-
-    with warnings.catch_warnings():  # LARS stops early once a patch is reconstructed exactly
-        warnings.simplefilter("ignore", RuntimeWarning)
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        return sparse_encode(x, d, **options)
+from .sparse_coding import lasso_lars_gram, lasso_lars_gram_bytes, omp_gram, omp_gram_bytes
 
 
 class _GaborSparseCode(OvercompleteCode):
     """Shared by ``OMPCode`` and ``LassoCode``: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
-    extractions. Subclasses define ``_encode(patches, dictionary, gram, side)`` and ``check()``."""
+    extractions. Subclasses define ``_batch(side)``, ``_encode(patches, dictionary, gram, side, out)``
+    and ``check()``."""
 
     linear = False  # the atoms used depend on the patch
 
@@ -118,7 +107,11 @@ class _GaborSparseCode(OvercompleteCode):
 
     def _batch(self, side: int) -> int:
         """Patches coded per batch for ``side x side`` patches (bounds the working memory)."""
-        return _LASSO_BATCH
+        raise NotImplementedError
+
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        """Write the codes of patches ``x`` on atoms ``d`` (Gram matrix ``gram``) into ``out``."""
+        raise NotImplementedError
 
 
 class OMPCode(_GaborSparseCode):
@@ -240,7 +233,11 @@ class LassoCode(_GaborSparseCode):
         ):
             raise InputError(f"the lasso penalty (alpha) must be a positive number, not {self.alpha!r}.")
 
+    def _batch(self, side: int) -> int:
+        atoms = self.atoms(side)
+        return max(1, CHUNK_BYTES // lasso_lars_gram_bytes(atoms, side * side))
+
     def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
-        out[...] = sparse_encode(
-            x, d, gram=gram, cov=d @ x.T, algorithm="lasso_lars", alpha=float(self.alpha), max_iter=2000
-        )
+        # scikit-learn's sparse_encode divides alpha by the pixels, its LARS's samples
+        pixels = side * side
+        lasso_lars_gram(gram, (d @ x.T).T, float(self.alpha) / pixels, pixels, max_iter=2000, out=out)

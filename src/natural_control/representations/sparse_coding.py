@@ -13,6 +13,8 @@ signals whose two largest correlations are too close for float32 are recomputed 
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.sparse
 
@@ -298,6 +300,8 @@ def break_ties(
 _TINY32 = float(np.finfo(np.float32).tiny)  # scikit-learn's guard against division by zero
 _EQUALITY = float(np.finfo(np.float32).eps)  # scikit-learn's tolerance on the final penalty
 _DEGENERATE = 1e-7  # scikit-learn's smallest Cholesky pivot of an atom it adds
+_BLOCK = 64  # signals whose factors are updated together, up to the most atoms among them
+_RESORT = 16  # steps between sorts of the signals by their number of atoms
 
 
 def lasso_lars_gram_bytes(atoms: int, pixels: int) -> int:
@@ -315,7 +319,7 @@ def lasso_lars_gram_bytes(atoms: int, pixels: int) -> int:
     int
         Bytes per signal: its correlations, their update, two codes, and the inverse Gram matrix of its atoms.
     """
-    steps = min(atoms, pixels + 1, _FIRST_CAPACITY)
+    steps = min(atoms, pixels + 1) + 1
     return 8 * (8 * atoms + steps * steps + 4 * steps)
 
 
@@ -380,17 +384,21 @@ def lasso_lars_gram(
 
 def _min_positive(x: np.ndarray) -> np.ndarray:
     """scikit-learn's ``min_pos`` of each row: the smallest value > 0, or the largest float if none."""
-    return np.where(x > 0, x, np.inf).min(axis=1, initial=np.inf).clip(max=np.finfo(np.float64).max)
+    return np.min(x, axis=1, where=x > 0, initial=np.finfo(np.float64).max)
 
 
 class _Lars:
     """The LARS state of the signals still on their path, one row each (``inverse``: one column each).
 
-    ``support[i, :size[i]]`` are signal ``i``'s active atoms in scikit-learn's order, ``signs`` their
-    signs, ``inverse[:size, :size, i]`` the inverse of their Gram matrix, ``coef`` and ``previous``
-    the dense codes of this and the previous step, and ``correlations`` the correlations of the
-    inactive atoms with the residual (0 for the active ones), as scikit-learn's ``Cov``. Signals
-    whose codes are written stay in the arrays (``alive`` False) until a quarter of them are done.
+    Signal ``i``'s active atoms sit in the slots ``occupied[i]`` of ``support`` (a slot freed by
+    an atom that leaves takes the next atom that enters; the order of the active set changes
+    only the rounding), with their signs in ``signs`` (0 in free slots) and the inverse of their
+    Gram matrix in ``inverse[:, :, i]`` (0 in free slots' rows and columns). ``coef`` and
+    ``previous`` are the dense codes of this and the previous step, ``correlations`` the
+    correlations of the inactive atoms with the residual (0 for the active ones), as
+    scikit-learn's ``Cov``. Signals whose codes are written stay in the arrays (``alive`` False)
+    until a quarter of them are done; the signals are sorted by their number of slots in use, so
+    that a block of them shares the size of its factors.
     """
 
     def __init__(self, gram: np.ndarray, cov: np.ndarray, alpha: float, n_samples: int, max_iter: int):
@@ -398,24 +406,29 @@ class _Lars:
         self.gram, self.cov, self.alpha, self.n_samples, self.max_iter = gram, cov, alpha, n_samples, max_iter
         self.diagonal = np.ascontiguousarray(np.diagonal(gram))
         self.atoms = atoms
-        capacity = min(atoms, _FIRST_CAPACITY)
+        capacity = min(atoms, _FIRST_CAPACITY, n_samples + 1)
         self.rows = np.arange(n)
         self.alive = np.ones(n, dtype=bool)
         self.correlations = cov.copy()
         self.coef, self.previous = np.zeros((n, atoms)), np.zeros((n, atoms))
         self.support = np.zeros((n, capacity), dtype=np.int32)
+        self.occupied = np.zeros((n, capacity + 1), dtype=bool)  # one more slot, always free
         self.signs = np.zeros((n, capacity))
-        self.size = np.zeros(n, dtype=np.intp)
-        self.inverse = np.zeros((capacity + 1, capacity + 1, n))  # one more slot for an atom being added
+        self.extent = np.zeros(n, dtype=np.intp)  # one past the last slot in use
+        self.inverse = np.zeros((capacity + 1, capacity + 1, n))
         self.dropped = np.zeros(n, dtype=bool)  # an atom left at the last step, so none enters at this one
         self.previous_alpha = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.intp)
 
     def run(self, out: np.ndarray) -> None:
         """Follow every signal's path to ``alpha`` and write the codes into ``out``."""
+        self.out = out
+        step = 0
         while self.alive.any():
-            if 4 * np.count_nonzero(self.alive) <= 3 * len(self.alive):
-                self.keep(self.alive)
+            if 4 * np.count_nonzero(self.alive) <= 3 * len(self.alive) or step % _RESORT == 0:
+                live = np.flatnonzero(self.alive)
+                self.keep(live[np.argsort(self.extent[live], kind="stable")])
+            step += 1
             chosen, largest, signed = _choose_signed(self.correlations)
             alpha = largest / self.n_samples
             done = self.alive & (alpha <= self.alpha + _EQUALITY)
@@ -431,6 +444,12 @@ class _Lars:
             if moving.any():
                 self.step(largest, alpha, moving, out)
 
+    def blocks(self):
+        """Contiguous blocks of ``_BLOCK`` signals, each with one past its last slot in use."""
+        for start in range(0, len(self.rows), _BLOCK):
+            rows = slice(start, min(len(self.rows), start + _BLOCK))
+            yield rows, int(self.extent[rows].max())
+
     def add(self, chosen: np.ndarray, signed: np.ndarray) -> np.ndarray:
         """Add atom ``chosen`` to the live signals that dropped none at the last step (scikit-learn's
         Cholesky update, as a block update of the inverse).
@@ -441,52 +460,77 @@ class _Lars:
         moving = self.alive.copy()
         if not adding.any():
             return moving
-        if int(self.size[adding].max()) == self.support.shape[1]:
-            self.grow()
-        top = int(self.size.max())
-        size = self.size
-        valid = (np.arange(top) < size[:, None]) & adding[:, None]
-        column = np.where(valid, self.gram[chosen[:, None], self.support[:, :top]], 0.0).T  # (top, n)
-        inverse = self.inverse[:top, :top]
-        v = np.einsum("ijn,jn->in", inverse, column)
-        pivot = np.maximum(np.sqrt(np.abs(self.diagonal[chosen] - np.einsum("in,in->n", column, v))), _EPS)
-        degenerate = adding & (pivot < _DEGENERATE)
-        if degenerate.any():
-            which = np.flatnonzero(degenerate)
-            self.correlations[which, chosen[which]] = 0.0
-            moving[which] = False
-            adding &= ~degenerate
-            v[:, which] = 0.0
-        s = np.where(adding, pivot * pivot, 1.0)
-        inverse += np.einsum("in,jn->ijn", v, v / s)
-        a = np.flatnonzero(adding)
-        sa = size[a]
-        block = self.inverse[: top + 1, : top + 1]
-        block[sa, :top, a] = -(v[:, a] / s[a]).T
-        block[:top, sa, a] = -v[:, a] / s[a]
-        block[sa, sa, a] = 1.0 / s[a]
-        self.support[a, sa] = chosen[a]
-        self.signs[a, sa] = np.sign(signed[a])
-        self.size[a] += 1
-        self.correlations[a, chosen[a]] = 0.0
+        capacity = self.support.shape[1]
+        if int(self.extent[adding].max()) == capacity:
+            if capacity < min(self.atoms, self.n_samples + 1):
+                self.grow()
+            else:  # no free slot: more atoms than scikit-learn could keep independent; leave these to it
+                full = adding & self.occupied[:, :capacity].all(axis=1)
+                self.hand_over(full, self.out)
+                adding &= ~full
+                moving &= ~full
+        for rows, top in self.blocks():
+            self.add_block(rows, top, chosen[rows], signed[rows], adding[rows], moving[rows])
         return moving
 
+    def add_block(
+        self, rows: slice, top: int, chosen: np.ndarray, signed: np.ndarray, adding: np.ndarray, moving: np.ndarray
+    ) -> None:
+        """``add`` for the signals ``rows`` (no slot in use from ``top``); ``moving`` is updated in place."""
+        valid = self.occupied[rows, :top] & adding[:, None]
+        column = np.where(valid, self.gram[chosen[:, None], self.support[rows, :top]], 0.0).T  # (top, m)
+        inverse = self.inverse[: top + 1, : top + 1, rows]
+        v = np.einsum("ijn,jn->in", inverse[:top, :top], column)
+        pivot = np.maximum(np.sqrt(np.abs(self.diagonal[chosen] - np.einsum("in,in->n", column, v))), _EPS)
+        degenerate = adding & (pivot < _DEGENERATE)
+        start = rows.start
+        if degenerate.any():
+            which = np.flatnonzero(degenerate)
+            self.correlations[start + which, chosen[which]] = 0.0
+            moving[which] = False
+            adding = adding & ~degenerate
+            v[:, which] = 0.0
+        s = np.where(adding, pivot * pivot, 1.0)
+        inverse[:top, :top] += np.einsum("in,jn->ijn", v, v / s)
+        a = np.flatnonzero(adding)
+        slot = np.argmin(self.occupied[start + a, : top + 1], axis=1)  # the first free slot
+        inverse[slot, :top, a] = -(v[:, a] / s[a]).T
+        inverse[:top, slot, a] = -v[:, a] / s[a]
+        inverse[slot, slot, a] = 1.0 / s[a]
+        rows_a = start + a
+        self.support[rows_a, slot] = chosen[a]
+        self.signs[rows_a, slot] = np.sign(signed[a])
+        self.occupied[rows_a, slot] = True
+        self.extent[rows_a] = np.maximum(self.extent[rows_a], slot + 1)
+        self.correlations[rows_a, chosen[a]] = 0.0
+
     def step(self, largest: np.ndarray, alpha: np.ndarray, moving: np.ndarray, out: np.ndarray) -> None:
-        """Move the signals ``moving`` along their equiangular directions to their next events."""
-        top = int(self.size.max())
+        """Move the signals ``moving`` along their equiangular directions to their next events.
+
+        Every row is computed (those done hold values nobody reads); the few live signals that
+        wait (a degenerate atom) get their state back afterwards."""
+        waiting = np.flatnonzero(self.alive & ~moving)
+        saved = [(a, a[waiting].copy()) for a in (self.coef, self.previous, self.correlations)]
+        saved_alpha, saved_steps, saved_dropped = (
+            self.previous_alpha[waiting],
+            self.steps[waiting],
+            self.dropped[waiting],
+        )
+        top = int(self.extent.max())
         n = len(self.rows)
-        valid = (np.arange(top) < self.size[:, None]) & moving[:, None]
-        signs = np.where(valid, self.signs[:, :top], 0.0)
-        direction = np.einsum("ijn,jn->in", self.inverse[:top, :top], signs.T)  # (top, n)
+        valid = self.occupied[:, :top]
+        signs = self.signs[:, :top]
+        direction = np.zeros((top, n))
+        for rows, block_top in self.blocks():
+            direction[:block_top, rows] = np.einsum(
+                "ijn,jn->in", self.inverse[:block_top, :block_top, rows], signs[rows, :block_top].T
+            )
         with np.errstate(divide="ignore", invalid="ignore"):
             aa = 1.0 / np.sqrt(np.einsum("in,in->n", direction, signs.T))
         bad = moving & ~np.isfinite(aa)
         if bad.any():  # scikit-learn regularises the factor here: leave these signals to it
             self.hand_over(bad, out)
-            moving = moving & ~bad
-            valid &= ~bad[:, None]
-        aa = np.where(moving, aa, 1.0)
-        direction = np.where(valid, (direction * aa).T, 0.0)  # (n, top)
+        direction = direction.T * aa[:, None]  # (n, top), 0 in free slots
         rows_valid, slots_valid = np.nonzero(valid)
         atoms_valid = self.support[rows_valid, slots_valid]
         counts = np.count_nonzero(valid, axis=1)
@@ -498,27 +542,37 @@ class _Lars:
         np.around(equiangular, decimals=np.finfo(np.float64).precision, out=equiangular)
         equiangular[rows_valid, atoms_valid] = np.inf  # the active atoms take no part in the minima
         c, aa_ = largest[:, None], aa[:, None]
-        g1 = _min_positive((c - self.correlations) / (aa_ - equiangular + _TINY32))
-        g2 = _min_positive((c + self.correlations) / (aa_ + equiangular + _TINY32))
-        gamma = np.minimum(np.minimum(g1, g2), largest / aa)
-        coef_active = np.where(valid, self.coef[np.arange(n)[:, None], self.support[:, :top]], 0.0)
-        z = -coef_active / (direction + _TINY32)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            g1 = _min_positive((c - self.correlations) / (aa_ - equiangular + _TINY32))
+            g2 = _min_positive((c + self.correlations) / (aa_ + equiangular + _TINY32))
+            gamma = np.minimum(np.minimum(g1, g2), largest / aa)
+            coef_active = np.where(valid, self.coef[np.arange(n)[:, None], self.support[:, :top]], 0.0)
+            z = -coef_active / (direction + _TINY32)
         z_min = _min_positive(z)
-        dropping = moving & (z_min < gamma)
+        dropping = self.alive & moving & (z_min < gamma)
         several = dropping & ((z == z_min[:, None]).sum(axis=1) > 1)
         gamma = np.where(dropping, z_min, gamma)
         # scikit-learn's coef[active] = prev_coef[active] + gamma_ * least_squares
-        m = np.flatnonzero(moving)
-        self.previous[m] = self.coef[m]
-        self.previous_alpha[m] = alpha[m]
-        self.steps[m] += 1
-        self.coef[m] = 0.0
+        self.previous, self.coef = self.coef, self.previous
+        self.coef[...] = 0.0
+        self.previous_alpha[...] = alpha
+        self.steps += 1
         self.coef[rows_valid, atoms_valid] = (
             self.previous[rows_valid, atoms_valid] + gamma[rows_valid] * direction[rows_valid, slots_valid]
         )
         equiangular[rows_valid, atoms_valid] = 0.0
-        self.correlations[m] -= gamma[m, None] * equiangular[m]
-        self.dropped[m] = False
+        with np.errstate(invalid="ignore", over="ignore"):
+            np.multiply(equiangular, gamma[:, None], out=equiangular)
+        self.correlations -= equiangular
+        self.dropped[...] = False
+        for old, values in saved:
+            new = self.coef if old is self.previous else self.previous if old is self.coef else old
+            new[waiting] = values
+        self.previous_alpha[waiting], self.steps[waiting], self.dropped[waiting] = (
+            saved_alpha,
+            saved_steps,
+            saved_dropped,
+        )
         if several.any():
             self.hand_over(several, out)
             dropping &= ~several
@@ -528,24 +582,25 @@ class _Lars:
 
     def drop(self, which: np.ndarray, slot: np.ndarray) -> None:
         """Remove the atom in ``slot`` of signals ``which``: its correlation comes back from the
-        code, as scikit-learn's ``Cov_copy[drop] - Gram_copy[drop] @ coef``."""
+        code, as scikit-learn's ``Cov_copy[drop] - Gram_copy[drop] @ coef``, and the inverse loses
+        it by a Schur downdate."""
         atom = self.support[which, slot]
         self.correlations[which, atom] = self.cov[self.rows[which], atom] - np.einsum(
             "nk,nk->n", self.gram[atom], self.coef[which]
         )
-        top = int(self.size[which].max())
-        slots = np.arange(top)
-        index = np.minimum(slots[None, :] + (slots[None, :] >= slot[:, None]), top - 1)  # (m, top)
-        self.support[which, :top] = np.take_along_axis(self.support[which, :top], index, axis=1)
-        self.size[which] -= 1
-        valid = slots[None, :] < self.size[which, None]
-        self.signs[which, :top] = np.where(valid, np.take_along_axis(self.signs[which, :top], index, axis=1), 0.0)
-        inverse = self.inverse[:top, :top, which]
-        r = np.arange(len(which))
-        column = inverse[:, slot, r]  # (top, m)
-        inverse -= np.einsum("in,jn->ijn", column, column / inverse[slot, slot, r])
-        inverse = inverse[index.T[:, None, :], index.T[None, :, :], r[None, None, :]]
-        self.inverse[:top, :top, which] = inverse * (valid.T[:, None, :] & valid.T[None, :, :])
+        blocks = which // _BLOCK
+        for block in np.unique(blocks):
+            rows, slots = which[blocks == block], slot[blocks == block]
+            top = int(self.extent[rows].max())
+            inverse = self.inverse[:top, :top, rows]
+            r = np.arange(len(rows))
+            column = inverse[:, slots, r]  # (top, m)
+            inverse -= np.einsum("in,jn->ijn", column, column / inverse[slots, slots, r])
+            inverse[slots, :, r] = 0.0
+            inverse[:, slots, r] = 0.0
+            self.inverse[:top, :top, rows] = inverse
+        self.occupied[which, slot] = False
+        self.signs[which, slot] = 0.0
         self.dropped[which] = True
 
     def finish(self, done: np.ndarray, alpha: np.ndarray, out: np.ndarray) -> None:
@@ -567,38 +622,45 @@ class _Lars:
         """Code the signals ``which`` with scikit-learn's own path (its rarer rules)."""
         if not which.any():
             return
+        from sklearn.exceptions import ConvergenceWarning
         from sklearn.linear_model import lars_path_gram
 
         for i in np.flatnonzero(which):
-            out[self.rows[i]] = lars_path_gram(
-                Xy=self.cov[self.rows[i]],
-                Gram=self.gram,
-                n_samples=self.n_samples,
-                alpha_min=self.alpha,
-                method="lasso",
-                max_iter=self.max_iter,
-                return_path=False,
-            )[2]
+            with warnings.catch_warnings(), np.errstate(all="ignore"):  # as scikit-learn's LassoLars
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                out[self.rows[i]] = lars_path_gram(
+                    Xy=self.cov[self.rows[i]],
+                    Gram=self.gram,
+                    n_samples=self.n_samples,
+                    alpha_min=self.alpha,
+                    method="lasso",
+                    max_iter=self.max_iter,
+                    return_path=False,
+                )[2]
         self.alive &= ~which
 
     def grow(self) -> None:
-        """Room for twice as many active atoms."""
+        """Room for twice as many active atoms, up to one more than the samples (the most that
+        are independent, and one that is not)."""
         old = self.support.shape[1]
-        capacity = min(self.atoms, 2 * old)
+        capacity = min(self.atoms, 2 * old, self.n_samples + 1)
         n = len(self.rows)
         support = np.zeros((n, capacity), dtype=np.int32)
         support[:, :old] = self.support
+        occupied = np.zeros((n, capacity + 1), dtype=bool)
+        occupied[:, :old] = self.occupied[:, :old]
         signs = np.zeros((n, capacity))
         signs[:, :old] = self.signs
-        inverse = np.zeros((capacity + 1, capacity + 1, n))  # one more slot for an atom being added
+        inverse = np.zeros((capacity + 1, capacity + 1, n))
         inverse[:old, :old] = self.inverse[:old, :old]
-        self.support, self.signs, self.inverse = support, signs, inverse
+        self.support, self.occupied, self.signs, self.inverse = support, occupied, signs, inverse
 
     def keep(self, keep: np.ndarray) -> None:
-        """Drop the signals whose codes are written."""
-        for name in ("rows", "alive", "correlations", "coef", "previous", "support", "signs", "size", "dropped"):
+        """Keep the signals ``keep`` (an index or a mask), in that order."""
+        for name in ("rows", "alive", "correlations", "coef", "previous", "support", "occupied", "signs"):
             setattr(self, name, getattr(self, name)[keep])
-        self.previous_alpha, self.steps = self.previous_alpha[keep], self.steps[keep]
+        for name in ("extent", "dropped", "previous_alpha", "steps"):
+            setattr(self, name, getattr(self, name)[keep])
         self.inverse = self.inverse[:, :, keep]
 
 
