@@ -1,15 +1,18 @@
-"""Batch OMP (``omp_gram``, behind ``omp-xK``) against scikit-learn's per-signal ``orthogonal_mp_gram``."""
+"""Batch OMP and LARS lasso (``omp_gram`` and ``lasso_lars_gram``, behind ``omp-xK`` and ``lasso-xK``)
+against scikit-learn's per-signal ``orthogonal_mp_gram`` and ``lars_path_gram``."""
 
 import warnings
 
 import numpy as np
 import pytest
-from sklearn.linear_model import orthogonal_mp_gram
+from sklearn.decomposition import sparse_encode
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.linear_model import lars_path_gram, orthogonal_mp_gram
 
 from natural_control.images import load_source
-from natural_control.representations import OMPCode
+from natural_control.representations import LassoCode, OMPCode, sparse_coding
 from natural_control.representations.base import code_patches
-from natural_control.representations.sparse_coding import omp_gram
+from natural_control.representations.sparse_coding import lasso_lars_gram, omp_gram
 
 CAMERA = load_source("builtin:camera")
 TOLERANCE = 1e-10
@@ -121,3 +124,103 @@ def test_a_dependent_atom_stops_the_code_as_in_scikit_learn():
     ours, theirs = omp_gram(atoms @ atoms.T, cov, 3), scikit_learn(atoms @ atoms.T, cov, 3)
     assert_same_codes(ours, theirs)
     assert ((ours != 0).sum(axis=1) == 2).all()
+
+
+def lasso_scikit_learn(gram, cov, alpha, n_samples=144):
+    """scikit-learn's lasso codes by LARS, one signal at a time (as ``sparse_encode`` runs it)."""
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return np.array(
+            [
+                lars_path_gram(
+                    Xy=c,
+                    Gram=gram,
+                    n_samples=n_samples,
+                    alpha_min=alpha,
+                    method="lasso",
+                    max_iter=2000,
+                    return_path=False,
+                )[2]
+                for c in cov
+            ]
+        ).reshape(cov.shape)
+
+
+def assert_close_codes(ours, theirs):
+    """Coefficients within ``TOLERANCE`` of each code's largest (an atom that left the path may keep
+    a rounding-sized coefficient in one code and not the other)."""
+    scale = np.maximum(np.abs(theirs).max(axis=1, keepdims=True), np.finfo(float).tiny)
+    assert (np.abs(ours - theirs) / scale).max() <= TOLERANCE
+
+
+def test_lasso_codes_of_camera_patches_are_scikit_learns():
+    rep = LassoCode(4)
+    patches = camera_patches(12, 200)
+    d = rep.dictionary(12)
+    ours = rep.encode(patches)
+    theirs = sparse_encode(patches, d, gram=rep.grams_[12], algorithm="lasso_lars", alpha=rep.alpha, max_iter=2000)
+    assert_close_codes(ours, theirs)
+    assert np.median((ours != 0).sum(axis=1)) > 20  # a path of many steps, with atoms leaving it
+
+
+def test_aligned_lasso_codes_are_scikit_learns():
+    rep = LassoCode(4, alpha=0.05)
+    patches = camera_patches(19, 10)
+    d = rep.dictionary(19)
+    assert_close_codes(rep.encode(patches), lasso_scikit_learn(rep.grams_[19], patches @ d.T, 0.05 / 361, 361))
+
+
+def test_lasso_edge_cases_are_scikit_learns():
+    """A zero patch, an atom, a patch whose largest correlation is just the penalty, a flat patch,
+    and penalties from tiny (a long path) to above every correlation (an empty code)."""
+    rep = LassoCode(4)
+    d, gram = rep.dictionary(12), rep.grams_[12]
+    patch = camera_patches(12, 3)[1]
+    edge = np.abs(d @ patch).max() / 144
+    patches = np.stack([np.zeros(144), 3.0 * d[17], patch, np.full(144, 0.5)])
+    for alpha in (1e-6, 0.02 / 144, edge, 10.0):
+        cov = patches @ d.T
+        ours = lasso_lars_gram(gram, cov, alpha, 144, max_iter=2000)
+        assert_close_codes(ours, lasso_scikit_learn(gram, cov, alpha))
+        assert not ours[0].any()
+    assert not lasso_lars_gram(gram, patches @ d.T, 10.0, 144).any()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_lasso_of_random_signals_on_random_atoms_is_scikit_learns(seed):
+    """Many atoms leave and rejoin the path of signals on a small, coherent dictionary."""
+    rng = np.random.default_rng(seed)
+    atoms = rng.standard_normal((40, 12)) + 2.0 * rng.standard_normal(12)
+    atoms /= np.linalg.norm(atoms, axis=1, keepdims=True)
+    cov = rng.standard_normal((60, 12)) @ atoms.T
+    for alpha in (1e-4, 1e-2):
+        assert_close_codes(
+            lasso_lars_gram(atoms @ atoms.T, cov, alpha, 12, max_iter=500),
+            lasso_scikit_learn(atoms @ atoms.T, cov, alpha, 12),
+        )
+
+
+def test_lasso_lars_gram_refuses_bad_input():
+    rep = LassoCode(4)
+    cov = camera_patches(12, 2) @ rep.dictionary(12).T
+    with pytest.raises(ValueError, match="alpha"):
+        lasso_lars_gram(rep.grams_[12], cov, 0.0, 144)
+    with pytest.raises(ValueError, match="Gram"):
+        lasso_lars_gram(rep.grams_[12][:10, :10], cov, 0.1, 144)
+
+
+def test_lasso_signals_with_equal_correlations_are_handed_to_scikit_learn(monkeypatch):
+    """Repeated axis atoms tie exactly; those signals follow scikit-learn's own path."""
+    rng = np.random.default_rng(0)
+    axes = np.eye(6)[rng.integers(0, 6, 24)] * rng.choice([-1.0, 1.0], (24, 1))
+    cov = rng.integers(-3, 4, (30, 6)).astype(float) @ axes.T
+    handed = []
+    hand_over = sparse_coding._Lars.hand_over
+    monkeypatch.setattr(
+        sparse_coding._Lars,
+        "hand_over",
+        lambda self, which, out: (handed.append(which.sum()), hand_over(self, which, out)),
+    )
+    ours = lasso_lars_gram(axes @ axes.T, cov, 0.01, 6)
+    np.testing.assert_array_equal(ours, lasso_scikit_learn(axes @ axes.T, cov, 0.01, 6))
+    assert sum(handed) > 0

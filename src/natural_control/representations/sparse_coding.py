@@ -530,7 +530,8 @@ class _Lars:
         bad = moving & ~np.isfinite(aa)
         if bad.any():  # scikit-learn regularises the factor here: leave these signals to it
             self.hand_over(bad, out)
-        direction = direction.T * aa[:, None]  # (n, top), 0 in free slots
+        with np.errstate(invalid="ignore"):  # signals already done may have no atoms
+            direction = direction.T * aa[:, None]  # (n, top), 0 in free slots
         rows_valid, slots_valid = np.nonzero(valid)
         atoms_valid = self.support[rows_valid, slots_valid]
         counts = np.count_nonzero(valid, axis=1)
