@@ -2,22 +2,26 @@
 
     PYTHONPATH=src python benchmarks/bench_mechanism.py                  # all
     PYTHONPATH=src python benchmarks/bench_mechanism.py --only omp --side 1200
+    PYTHONPATH=src python benchmarks/bench_mechanism.py --only lasso --side 600 --check 200
 
-``omp``: the omp-x4 code of a side x side dead-leaves image (2844: 56169 code patches) against
-the minimum-norm sparse-x4 code of the same image; the target: within 3x, or the floor explained.
-The floor, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
+``omp`` and ``lasso``: the omp-x4 (k = 36) and lasso-x4 (alpha = 0.02) codes of a side x side
+dead-leaves image (2844: 56169 code patches) against the minimum-norm sparse-x4 code of the same
+image, timed in the same run (target: within 10x); then the largest difference of the codes of
+``--check`` code patches (spread over the image; 0: all) from scikit-learn's, one patch at a time
+(``orthogonal_mp_gram``, ``lars_path_gram`` as ``sparse_encode`` runs them), relative to each
+code's largest coefficient (target: 1e-10), and scikit-learn's time per patch.
+The floor of OMP, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
 the minimum-norm code is one GEMM row, ``2 p K`` = 0.17 Mflop. OMP with the Gram matrix
 precomputed needs the same correlations ``D x`` (``2 p K``), then per step j = 1..k an argmax
 over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and triangular solves
-(about ``3 j^2``): 1.0 Mflop in all, 6x the minimum-norm code before any overhead, and in
-level-2 products (matrix-vector, memory-bound) rather than one level-3 GEMM. So 3x is out of
-reach for any OMP. scikit-learn's ``orthogonal_mp_gram`` adds a per-patch Python loop: per patch
-a copy of the 576 x 576 Gram matrix (2.7 MB) and per step about six BLAS/LAPACK calls from
-Python; the output prints the measured ms per patch beside the flop floor, so the share of the
-time that is scikit-learn's per-patch loop rather than arithmetic can be read off each run.
-``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a cold cache (target:
-under 5 minutes each), with ``partial-training`` at quick scale as the baseline, each in a child
-process. ``mechanism`` computes one SVD per design matrix (one per unit).
+(about ``3 j^2``): 1.0 Mflop in all, 6x the minimum-norm code, and in a sparse-times-dense
+product (each patch its own atoms) rather than one GEMM. The batch OMP runs that product in
+float32 (checked against its rounding bound), so its floor is about half that in time. The
+lasso's LARS path takes a step per atom that enters or leaves (about 50 on camera patches, 150
+on dead leaves), each with a correlation update ``2 K j`` over its active atoms, so its floor is
+several times OMP's. ``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a
+cold cache (target: under 5 minutes each), with ``partial-training`` at quick scale as the
+baseline, each in a child process. ``mechanism`` computes one SVD per design matrix (one per unit).
 """
 
 from __future__ import annotations
@@ -27,37 +31,90 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 
 import numpy as np
 from child import run_child
 
 
-def bench_omp(side: int) -> None:
+def timed(call) -> tuple[float, float]:
+    """Wall and CPU seconds of ``call()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    call()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def bench_code(name: str, side: int, check: int) -> None:
+    """One of omp-x4 and lasso-x4 against the minimum-norm code, then its codes against scikit-learn's."""
     from natural_control.images import dead_leaves
-    from natural_control.representations import OMPCode, SparseCode
+    from natural_control.representations import LassoCode, OMPCode, SparseCode
+    from natural_control.representations.base import code_patches
 
     gray = dead_leaves(side, 0)
     patches = (side // 12) ** 2
+    code = OMPCode(4) if name == "omp" else LassoCode(4)
+    label = f"omp-x4 (k={code.nonzeros})" if name == "omp" else f"lasso-x4 (alpha={code.alpha})"
     results = {}
-    for name, rep in (("sparse-x4 (min-norm)", SparseCode(4)), ("omp-x4 (k=36)", OMPCode(4))):
+    for what, rep in (("sparse-x4 (min-norm)", SparseCode(4)), (label, code)):
         getattr(rep, "_solver", rep.dictionary)(12)  # dictionary set-up is not timed
-        wall, cpu = time.perf_counter(), time.process_time()
-        rep.transform_image(gray)
-        results[name] = (time.perf_counter() - wall, time.process_time() - cpu)
+        results[what] = timed(lambda rep=rep: rep.transform_image(gray))
+        wall, cpu = results[what]
         print(
-            f"{name}: {results[name][0]:.2f} s wall, {results[name][1]:.2f} s CPU, "
-            f"{1e6 * results[name][0] / patches:.1f} us per code patch ({patches} patches, side {side})",
+            f"{what}: {wall:.2f} s wall, {cpu:.2f} s CPU, {1e6 * wall / patches:.1f} us per code patch "
+            f"({patches} patches, side {side})",
             flush=True,
         )
-    (base, base_cpu), (omp, omp_cpu) = results.values()
-    k, atoms, pixels = OMPCode(4).nonzeros, 576, 144
-    floor = omp_flops(k, atoms, pixels) / (2 * pixels * atoms)
+    (base, base_cpu), (ours, ours_cpu) = results.values()
+    print(f"{name} / min-norm: {ours / base:.1f}x wall, {ours_cpu / base_cpu:.1f}x CPU (target 10x)", flush=True)
+    if name == "omp":
+        k, atoms, pixels = code.nonzeros, 576, 144
+        print(
+            f"OMP flop floor {omp_flops(k, atoms, pixels) / 1e6:.2f} Mflop per patch against "
+            f"{2 * pixels * atoms / 1e6:.2f} ({omp_flops(k, atoms, pixels) / (2 * pixels * atoms):.1f}x)",
+            flush=True,
+        )
+    x = code_patches(gray, 12)
+    if check:
+        x = x[np.linspace(0, len(x) - 1, min(check, len(x))).astype(int)]
+    ours_codes = code.encode(x)
+    d, gram = code.dictionary(12), code.grams_[12]
+    wall, cpu = timed(lambda: reference.append(scikit_learn(name, code, x, d, gram)))
+    theirs = reference.pop()
+    scale = np.maximum(np.abs(theirs).max(axis=1), np.finfo(float).tiny)
+    difference = (np.abs(ours_codes - theirs).max(axis=1) / scale).max()
+    support = ((ours_codes != 0) != (theirs != 0)).any(axis=1).sum()
     print(
-        f"omp / min-norm: {omp / base:.1f}x wall, {omp_cpu / base_cpu:.1f}x CPU (target 3x); flop floor "
-        f"{omp_flops(k, atoms, pixels) / 1e6:.2f} Mflop per patch against {2 * pixels * atoms / 1e6:.2f} "
-        f"({floor:.1f}x); scikit-learn's per-patch OMP: {1e3 * omp_cpu / patches:.2f} ms CPU per patch",
+        f"{name} codes of {len(x)} code patches against scikit-learn's, patch by patch: largest relative "
+        f"difference {difference:.1e} (target 1e-10), {support} with a different set of atoms; "
+        f"scikit-learn: {1e3 * cpu / len(x):.2f} ms CPU per patch, so {cpu / len(x) * patches:.0f} s CPU for "
+        f"the image ({cpu / len(x) * patches / ours_cpu:.1f}x the batch code's)",
         flush=True,
     )
+
+
+reference: list[np.ndarray] = []
+
+
+def scikit_learn(name: str, code, x: np.ndarray, d: np.ndarray, gram: np.ndarray) -> np.ndarray:
+    """scikit-learn's codes of patches ``x``, one at a time."""
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.linear_model import lars_path_gram, orthogonal_mp_gram
+
+    cov = x @ d.T
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        if name == "omp":
+            return np.array([orthogonal_mp_gram(gram, c, n_nonzero_coefs=code.nonzeros) for c in cov])
+        alpha = code.alpha / 144
+        return np.array(
+            [
+                lars_path_gram(
+                    Xy=c, Gram=gram, n_samples=144, alpha_min=alpha, method="lasso", max_iter=2000, return_path=False
+                )[2]
+                for c in cov
+            ]
+        )
 
 
 def omp_flops(k: int, atoms: int, pixels: int) -> int:
@@ -99,10 +156,17 @@ def bench_experiments() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--side", type=int, default=2844)
-    parser.add_argument("--only", choices=("omp", "experiments"))
+    parser.add_argument("--only", choices=("omp", "lasso", "experiments"))
+    parser.add_argument(
+        "--check",
+        type=int,
+        default=None,
+        help="code patches checked against scikit-learn (0: all; 2000 omp, 300 lasso)",
+    )
     a = parser.parse_args()
-    if a.only in (None, "omp"):
-        bench_omp(a.side)
+    for name, default in (("omp", 2000), ("lasso", 300)):
+        if a.only in (None, name):
+            bench_code(name, a.side, default if a.check is None else a.check)
     if a.only in (None, "experiments"):
         bench_experiments()
 
