@@ -209,7 +209,11 @@ class _Batch:
         self.support[:, t] = chosen
         low = chosen < self.low.shape[1]
         self.low[r[low], chosen[low]] = True
-        self.coefficients = np.einsum("ijn,in->jn", inverse[: t + 1, : t + 1], self.forward[: t + 1])
+        # gamma = L^-T forward; the new row of L^-1 adds forward[t] times itself to it
+        coefficients = np.empty((t + 1, len(chosen)))
+        coefficients[:t] = self.coefficients + self.forward[t] * inverse[t, :t]
+        coefficients[t] = self.forward[t] * inverse[t, t]
+        self.coefficients = coefficients
 
     def grow(self) -> None:
         """Room for twice as many steps (at most ``nonzeros``)."""
