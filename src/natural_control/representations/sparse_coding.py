@@ -20,7 +20,12 @@ import scipy.sparse
 
 _EPS = float(np.finfo(np.float64).eps)  # scikit-learn's ``min_float`` for float64
 _EPS32 = float(np.finfo(np.float32).eps)  # twice the float32 unit roundoff
-_FIRST_CAPACITY = 64  # steps with room in a batch's factors before they grow
+_FIRST_CAPACITY = 64  # steps (OMP) or active atoms (LARS) with room in a batch's factors before they grow
+_TINY32 = float(np.finfo(np.float32).tiny)  # scikit-learn's guard against division by zero
+_EQUALITY = float(np.finfo(np.float32).eps)  # scikit-learn's tolerance on the final penalty
+_DEGENERATE = 1e-7  # scikit-learn's smallest Cholesky pivot of an atom it adds
+_BLOCK = 64  # signals whose factors are updated together, up to the most atoms among them
+_RESORT = 16  # steps between sorts of the signals by their number of atoms
 
 
 def omp_gram_bytes(atoms: int, nonzeros: int, pixels: int) -> int:
@@ -115,7 +120,7 @@ class _Batch:
         self.stack = np.concatenate([gram, cov])
         self.stack32 = self.stack.astype(np.float32)
         self.cov = self.stack[atoms:]
-        # the float32 product's error is below bound * (sum |gamma| + 1) for each signal
+        # a correlation's float32 error is below a multiple of scale * (sum |gamma| + cov_max)
         self.scale = max(float(np.abs(gram).max()), 1e-300)
         self.cov_max = np.abs(self.cov).max(axis=1) / self.scale
         capacity = min(nonzeros, _FIRST_CAPACITY)
@@ -130,7 +135,7 @@ class _Batch:
         """Code every signal and write the codes into ``out`` (zeros beforehand)."""
         for t in range(self.nonzeros):
             if t == 0:
-                chosen, best = choose(self.cov)
+                chosen, best = _choose(self.cov)
                 stop = best * best < _EPS
                 pivot, row = self.diagonal[chosen], None
             else:
@@ -184,11 +189,11 @@ class _Batch:
         unclear = np.flatnonzero(first - second <= 2 * bound)
         if len(unclear):
             residual = self.factor(t, unclear) @ self.stack
-            exact, exact_best = choose(residual)
+            exact, exact_best = _choose(residual)
             exact_stop = exact_best * exact_best < _EPS
             support, low = self.support[unclear, :t], self.low[unclear]
-            exact_stop |= ties_a_chosen_atom(residual, support, exact_best)
-            exact, exact_stop = break_ties(residual, support, low, t, exact, exact_best, exact_stop)
+            exact_stop |= _ties_a_chosen_atom(residual, support, exact_best)
+            exact, exact_stop = _break_ties(residual, support, low, t, exact, exact_best, exact_stop)
             chosen[unclear], stop[unclear] = exact, exact_stop
             column[:, unclear] = self.gram[exact[None, :], support.T]
         return chosen, column, stop
@@ -240,7 +245,7 @@ class _Batch:
         self.coefficients = self.coefficients[:, keep]
 
 
-def choose(residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _choose(residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The atom of largest correlation magnitude of each signal (the first by index among equals).
 
     The largest and the smallest correlation, each with its first index, give it without an
@@ -252,14 +257,14 @@ def choose(residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return chosen, np.maximum(top, bottom)
 
 
-def ties_a_chosen_atom(residual: np.ndarray, support: np.ndarray, best: np.ndarray) -> np.ndarray:
+def _ties_a_chosen_atom(residual: np.ndarray, support: np.ndarray, best: np.ndarray) -> np.ndarray:
     """Signals whose largest correlation magnitude is also that of a chosen atom.
 
     scikit-learn keeps the chosen atoms first, so it picks one of them and stops there."""
     return (np.abs(np.take_along_axis(residual, support, axis=1)) == best[:, None]).any(axis=1)
 
 
-def break_ties(
+def _break_ties(
     residual: np.ndarray,
     support: np.ndarray,
     low: np.ndarray,
@@ -301,13 +306,6 @@ def break_ties(
     return chosen, stop
 
 
-_TINY32 = float(np.finfo(np.float32).tiny)  # scikit-learn's guard against division by zero
-_EQUALITY = float(np.finfo(np.float32).eps)  # scikit-learn's tolerance on the final penalty
-_DEGENERATE = 1e-7  # scikit-learn's smallest Cholesky pivot of an atom it adds
-_BLOCK = 64  # signals whose factors are updated together, up to the most atoms among them
-_RESORT = 16  # steps between sorts of the signals by their number of atoms
-
-
 def lasso_lars_gram_bytes(atoms: int, pixels: int) -> int:
     """Working memory of ``lasso_lars_gram`` per signal, in bytes, at most.
 
@@ -341,8 +339,8 @@ def lasso_lars_gram(
     same atom enters or leaves at each step, with the same step length and the same stopping
     rules, including the interpolation to ``alpha`` at the end. The inverse of the Gram matrix of
     each signal's atoms replaces scikit-learn's Cholesky factor. The few signals where the path
-    needs scikit-learn's rarer rules (equal correlations, a degenerate direction, two atoms leaving
-    at once, ``max_iter``) are coded by scikit-learn itself.
+    needs scikit-learn's rarer rules (equal correlations, two atoms leaving at once, a direction it
+    must regularise, more active atoms than samples, ``max_iter``) are coded by scikit-learn itself.
 
     Parameters
     ----------
@@ -671,5 +669,5 @@ class _Lars:
 
 def _choose_signed(correlations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``choose`` with the signed correlation of the chosen atom."""
-    chosen, largest = choose(correlations)
+    chosen, largest = _choose(correlations)
     return chosen, largest, correlations[np.arange(len(chosen)), chosen]
