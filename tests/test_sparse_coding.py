@@ -224,3 +224,11 @@ def test_lasso_signals_with_equal_correlations_are_handed_to_scikit_learn(monkey
     ours = lasso_lars_gram(axes @ axes.T, cov, 0.01, 6)
     np.testing.assert_array_equal(ours, lasso_scikit_learn(axes @ axes.T, cov, 0.01, 6))
     assert sum(handed) > 0
+
+
+def test_omp_of_signals_beyond_float32_is_scikit_learns():
+    """Correlations too large for float32 are chosen among in float64."""
+    rep = OMPCode(4)
+    d = rep.dictionary(12)
+    cov = (camera_patches(12, 20) * 1e40) @ d.T
+    assert_same_codes(omp_gram(rep.grams_[12], cov, 36), scikit_learn(rep.grams_[12], cov, 36))

@@ -118,7 +118,8 @@ class _Batch:
         self.gram = gram
         self.diagonal = np.ascontiguousarray(np.diagonal(gram))
         self.stack = np.concatenate([gram, cov])
-        self.stack32 = self.stack.astype(np.float32)
+        with np.errstate(over="ignore"):  # beyond float32: inf, and those signals are chosen in float64
+            self.stack32 = self.stack.astype(np.float32)
         self.cov = self.stack[atoms:]
         # a correlation's float32 error is below a multiple of scale * (sum |gamma| + cov_max)
         self.scale = max(float(np.abs(gram).max()), 1e-300)
@@ -174,7 +175,8 @@ class _Batch:
     def choose_next(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The next atom of each signal, its Gram entries with the chosen atoms (one signal a
         column), and whether the signal stops there."""
-        magnitude = self.factor(t, dtype=np.float32) @ self.stack32
+        with np.errstate(over="ignore", invalid="ignore"):
+            magnitude = self.factor(t, dtype=np.float32) @ self.stack32
         np.abs(magnitude, out=magnitude)
         r = np.arange(len(magnitude))
         chosen = magnitude.argmax(axis=1)
@@ -186,7 +188,8 @@ class _Batch:
         column = self.gram[chosen[None, :], self.support[:, :t].T]
         best = np.abs(self.cov[self.rows, chosen] - np.einsum("in,in->n", self.coefficients, column))
         stop = (best * best < _EPS) | (self.support[:, :t] == chosen[:, None]).any(axis=1)
-        unclear = np.flatnonzero(first - second <= 2 * bound)
+        with np.errstate(invalid="ignore"):
+            unclear = np.flatnonzero(~(first - second > 2 * bound))  # and where float32 overflowed (NaN)
         if len(unclear):
             residual = self.factor(t, unclear) @ self.stack
             exact, exact_best = _choose(residual)
