@@ -1,6 +1,8 @@
 """True sparse codes on the Gabor dictionary of ``sparse-xK``: orthogonal matching pursuit
-(``omp-xK``) and the lasso (``lasso-xK``), by scikit-learn's ``sklearn.decomposition.sparse_encode``
-with the dictionary's Gram matrix precomputed.
+(``omp-xK``) and the lasso (``lasso-xK``), on the dictionary's precomputed Gram matrix, a batch of
+patches at a time (``natural_control.representations.sparse_coding``): the codes of
+scikit-learn's ``orthogonal_mp_gram`` and of its LARS lasso path, to rounding, without a Python
+loop over the patches.
 
 Unlike the minimum-norm code ``W^+ p`` of ``natural_control.representations.SparseCode``,
 these codes are nonlinear in the patch ``p``: which atoms are used depends on the patch. The
@@ -18,29 +20,21 @@ and its code is tiled in place as an ``s 12 x s 12`` block, as ``sparse-xK`` doe
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError
-from .base import OvercompleteCode, check_seed, output_array
+from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
-
-_CHUNK_PATCHES = 4096  # patches coded per sparse_encode call (bounds the covariance's memory)
-
-
-def sparse_encode(x: np.ndarray, d: np.ndarray, **options) -> np.ndarray:
-    """scikit-learn's ``sparse_encode``, imported at the first code (scikit-learn takes about a second to import)."""
-    from sklearn.decomposition import sparse_encode
-
-    return sparse_encode(x, d, **options)
+from .sparse_coding import lasso_lars_gram, lasso_lars_gram_bytes, omp_gram, omp_gram_bytes
 
 
 class _GaborSparseCode(OvercompleteCode):
     """Shared by ``OMPCode`` and ``LassoCode``: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
-    extractions. Subclasses define ``_encode(patches, dictionary, gram, side)`` and ``check()``."""
+    extractions. Subclasses define ``_batch(side)``, ``_encode(patches, dictionary, gram, side, out)``
+    and ``check()``."""
 
     linear = False  # the atoms used depend on the patch
 
@@ -101,30 +95,23 @@ class _GaborSparseCode(OvercompleteCode):
         InputError
             If the parameters are bad (see ``check``).
         """
-        from sklearn.exceptions import ConvergenceWarning
-
         self.check()
         patches = np.asarray(patches, dtype=np.float64)
         side = math.isqrt(patches.shape[1])
         d = self.dictionary(side)
         out = output_array((len(patches), d.shape[0]), out)
-        for k in range(0, len(patches), _CHUNK_PATCHES):
-            x = patches[k : k + _CHUNK_PATCHES]
-            with warnings.catch_warnings():  # OMP stops early once a patch is reconstructed exactly
-                warnings.simplefilter("ignore", RuntimeWarning)
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                out[k : k + len(x)] = self._encode(x, d, self.grams_[side], side)
+        step, gram = self._batch(side), self.grams_[side]
+        for k in range(0, len(patches), step):
+            self._encode(patches[k : k + step], d, gram, side, out[k : k + step])
         return out
 
-    def chunk_patches(self) -> int:
-        """Code patches per ``encode`` call in ``transform_image``.
+    def _batch(self, side: int) -> int:
+        """Patches coded per batch for ``side x side`` patches (bounds the working memory)."""
+        raise NotImplementedError
 
-        Returns
-        -------
-        int
-            4096, as many as one ``sparse_encode`` call codes.
-        """
-        return _CHUNK_PATCHES
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        """Write the codes of patches ``x`` on atoms ``d`` (Gram matrix ``gram``) into ``out``."""
+        raise NotImplementedError
 
 
 class OMPCode(_GaborSparseCode):
@@ -191,8 +178,13 @@ class OMPCode(_GaborSparseCode):
         """
         return int(min(self.atoms(side), max(1, round(self.nonzeros * side * side / self.code_size**2))))
 
-    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
-        return sparse_encode(x, d, gram=gram, cov=d @ x.T, algorithm="omp", n_nonzero_coefs=self.nonzeros_for(side))
+    def _batch(self, side: int) -> int:
+        atoms = self.atoms(side)
+        per_patch = omp_gram_bytes(atoms, self.nonzeros_for(side), side * side) + 8 * atoms  # and the correlations
+        return max(1, CHUNK_BYTES // per_patch)
+
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        omp_gram(gram, (d @ x.T).T, self.nonzeros_for(side), out=out)
 
 
 class LassoCode(_GaborSparseCode):
@@ -241,7 +233,11 @@ class LassoCode(_GaborSparseCode):
         ):
             raise InputError(f"the lasso penalty (alpha) must be a positive number, not {self.alpha!r}.")
 
-    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int) -> np.ndarray:
-        return sparse_encode(
-            x, d, gram=gram, cov=d @ x.T, algorithm="lasso_lars", alpha=float(self.alpha), max_iter=2000
-        )
+    def _batch(self, side: int) -> int:
+        atoms = self.atoms(side)
+        return max(1, CHUNK_BYTES // lasso_lars_gram_bytes(atoms, side * side))
+
+    def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
+        # scikit-learn's sparse_encode divides alpha by the pixels, its LARS's samples
+        pixels = side * side
+        lasso_lars_gram(gram, (d @ x.T).T, float(self.alpha) / pixels, pixels, max_iter=2000, out=out)
