@@ -58,6 +58,43 @@ def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]], column
     atomic_write(path, write)
 
 
+def read_csv(path: str | os.PathLike, text: Sequence[str] = ()) -> list[dict]:
+    """The rows ``write_csv`` wrote, each value read back as the type it was written from.
+
+    An empty cell is None, ``True``/``False`` a bool, a number an int or a float (``nan`` and
+    ``inf`` included); anything else, and every value of the ``text`` columns, stays a string.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A CSV file with a header line.
+    text : sequence of str, optional
+        Columns whose values are always strings (names, which could read as numbers).
+
+    Returns
+    -------
+    list of dict
+        One dict per row, keyed by the header's column names.
+    """
+
+    def value(cell: str) -> Any:
+        if cell == "":
+            return None
+        if cell in ("True", "False"):
+            return cell == "True"
+        for kind in (int, float):
+            try:
+                return kind(cell)
+            except ValueError:
+                pass
+        return cell
+
+    with open(path, newline="") as file:
+        return [
+            {key: cell if key in text else value(cell) for key, cell in row.items()} for row in csv.DictReader(file)
+        ]
+
+
 def write_columns(path: str | os.PathLike, columns: Mapping[str, Sequence[Any]]) -> None:
     """Write equal-length ``columns`` (name -> values): the bytes ``write_csv`` writes for
     the same rows, without a dict per row."""
