@@ -53,11 +53,12 @@ def load_measured() -> dict[str, Any]:
         return {"machine": {}, "experiments": {}}
 
 
-def work(module: ModuleType, scale: str) -> float:
-    """The dominant cost of a run at ``scale``: ``sum over units of states x horizon x features``."""
+def work(module: ModuleType, scale: str | dict) -> float:
+    """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
+    ``sum over units of states x horizon x features``."""
     from ..representations import get_representation
 
-    settings = module.SETTINGS[scale]
+    settings = module.SETTINGS[scale] if isinstance(scale, str) else scale
     total = 0.0
     for unit in module.units(settings):
         merged = {**settings, **unit}
@@ -72,12 +73,18 @@ def work(module: ModuleType, scale: str) -> float:
     return total
 
 
-def estimate(module: ModuleType, scale: str) -> Needs:
-    """The package's estimate for the settings at ``scale``: the largest memory of any request
-    validated, and the disk of all of them, each file once (the units of one image and code
-    share its cached representation image)."""
+def estimate(module: ModuleType, scale: str | dict) -> Needs:
+    """The package's estimate for the settings at ``scale`` (or for the resolved settings
+    ``scale``): the largest memory of any request validated, and the disk of all of them, each
+    file once (the units of one image and code share its cached representation image)."""
     with estimating() as seen:
-        module.validate(dict(module.SETTINGS[scale]))
+        module.validate(dict(module.SETTINGS[scale] if isinstance(scale, str) else scale))
+    return combined(seen)
+
+
+def combined(seen: list[Needs]) -> Needs:
+    """The needs of a run whose requests are ``seen``: the largest memory of any, and the disk of
+    all of them, each file once."""
     files: dict = {}
     for needs in seen:
         for path, size in needs.disk.items():

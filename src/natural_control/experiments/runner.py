@@ -240,7 +240,42 @@ def run_experiment(
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
-    out_dir = check_outputs(module, out_dir)
+    return run_resolved(module, check_outputs(module, out_dir), scale, settings, progress, executor)
+
+
+def run_resolved(
+    module: ModuleType,
+    out_dir: Path,
+    scale: str,
+    settings: dict,
+    progress: bool = True,
+    executor: SerialExecutor | DaskExecutor | None = None,
+) -> dict:
+    """``run_experiment`` for settings already resolved and checked, into a folder already checked.
+
+    A caller that checks several runs before the first starts (the scorecard) runs each with it,
+    so that their settings are not checked twice.
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    out_dir : Path
+        The output folder, checked by ``check_outputs``.
+    scale : str
+        The scale the settings come from, recorded in the manifest.
+    settings : dict
+        The settings, as ``resolve_settings`` gave them.
+    progress : bool, default True
+        Whether to show progress.
+    executor : SerialExecutor or DaskExecutor, optional
+        Runs the units (default: serially in this process).
+
+    Returns
+    -------
+    dict
+        As ``run_experiment``.
+    """
     if "images" in settings:
         Cache().prepare()
     with exclusive_lock(out_dir / f".{module.NAME}.lock"):

@@ -32,6 +32,7 @@ WORK_BYTES = 1 << 27
 
 _FORCED = contextvars.ContextVar("natural_control_forced", default=False)
 _ESTIMATES: contextvars.ContextVar[list | None] = contextvars.ContextVar("natural_control_estimates", default=None)
+_RECORDED: contextvars.ContextVar[list | None] = contextvars.ContextVar("natural_control_recorded", default=None)
 
 
 @contextmanager
@@ -71,6 +72,25 @@ def estimating() -> Iterator[list[Needs]]:
         yield seen
     finally:
         _ESTIMATES.reset(token)
+
+
+@contextmanager
+def recorded() -> Iterator[list[Needs]]:
+    """Inside this block every request checked is also recorded (and still refused if it does not fit).
+
+    Validating a run's settings inside it checks them and gives the run's estimates in one pass.
+
+    Yields
+    ------
+    list of Needs
+        The requests checked so far, in the order checked; it grows while the block runs.
+    """
+    seen: list[Needs] = []
+    token = _RECORDED.set(seen)
+    try:
+        yield seen
+    finally:
+        _RECORDED.reset(token)
 
 
 def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
@@ -144,8 +164,8 @@ class Needs:
     def check(self, what: str) -> None:
         """Refuse the request if memory or a disk falls short.
 
-        Inside ``estimating`` the request is recorded instead, and inside ``forced``
-        nothing is checked. Disk needs are summed per file system (the nearest existing folder's
+        Inside ``estimating`` the request is recorded instead, inside ``recorded`` it is
+        recorded too, and inside ``forced`` nothing is checked. Disk needs are summed per file system (the nearest existing folder's
         device) before they are compared with its free space.
 
         Parameters
@@ -162,6 +182,9 @@ class Needs:
         if seen is not None:
             seen.append(self)
             return
+        kept = _RECORDED.get()
+        if kept is not None:
+            kept.append(self)
         if _FORCED.get():
             return
         budget = memory_budget()
