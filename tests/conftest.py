@@ -7,7 +7,7 @@ os.environ.setdefault("NATURAL_CONTROL_CACHE", tempfile.mkdtemp(prefix="natural-
 
 import pytest
 
-SHARED = ("reproduced", "paper_image")
+SHARED = ("reproduced", "paper_image", "scorecard_run")
 """Session fixtures worth building once: under pytest-xdist their tests share one worker."""
 
 

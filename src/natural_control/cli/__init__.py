@@ -25,6 +25,7 @@ from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import verdict_counts
 from ..reporting.results import state_columns, write_columns, write_csv, write_manifest
+from .benchmark import BENCHMARK_HELP, add_benchmark_arguments
 from .images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 
 
@@ -387,6 +388,7 @@ COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "represent": (REPRESENT_HELP, add_represent_arguments),
     "images": (IMAGES_HELP, add_images_arguments),
     "representations": (REPRESENTATIONS_HELP, add_representations_arguments),
+    "benchmark": (BENCHMARK_HELP, add_benchmark_arguments),
     "experiments": ("list the experiments: paper figure, time, memory and disk per scale", add_experiments_arguments),
     "info": ("versions, BLAS, usable CPUs and memory, disk and cache, for bug reports", add_info_arguments),
 }
@@ -441,7 +443,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> str:
-    """The message for arguments no option takes: for ``run NAME``, the setting NAME lacks."""
+    """The message for arguments no option takes: for ``run NAME`` and ``benchmark``, the setting they lack."""
     from ..experiments import EXPERIMENTS
 
     option = next((word for word in extra if word.startswith("--")), None)
@@ -449,6 +451,10 @@ def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> 
         from ..experiments.runner import no_setting
 
         return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
+    if getattr(args, "command", None) == "benchmark" and option is not None:
+        from ..experiments.scorecard import no_setting as no_scorecard_setting
+
+        return no_scorecard_setting(option[2:].split("=")[0])
     return f"unrecognized arguments: {' '.join(echo(word) for word in extra)} (see '{parser.prog} --help')."
 
 

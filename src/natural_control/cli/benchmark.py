@@ -1,0 +1,66 @@
+"""The ``benchmark`` sub-command: the scorecard of one code beside the reference codes."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..infra.resources import forced
+
+BENCHMARK_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
+
+
+def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
+    """``benchmark``: its options, and one per scorecard setting with its quick and paper values."""
+    from ..experiments import SCALES
+    from ..experiments.scorecard import SCHEMA
+    from . import add_cluster_options
+    from .images import add_force_argument
+
+    parser.description = (
+        "The paper's protocol for one code, with reference codes measured in the same run on the same "
+        "images: capacity (largest count stored, Table 1's iterations), the mechanism row (rank and condition), "
+        "control (fitted value iteration at Figure 7's settings, partial training, untrained starts) and the "
+        "time and peak memory of one transform. Writes scorecard.csv, scorecard.png, scorecard.json and "
+        "scorecard.html to --out; each part's own files go to --out/EXPERIMENT/CODE/, where a rerun finds "
+        "them up to date."
+    )
+    parser.add_argument(
+        "--representation",
+        required=True,
+        metavar="NAME",
+        help="the code under test: a built-in name, an installed plug-in's name, or module:attribute "
+        "('natural-control representations' lists them)",
+    )
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    add_cluster_options(parser)
+    add_force_argument(parser)
+    group = parser.add_argument_group("settings", "override a setting (lists comma-separated)")
+    for key, setting in SCHEMA.items():
+        group.add_argument(
+            f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=setting.describe().replace("%", "%%")
+        )
+    parser.set_defaults(func=benchmark_command)
+
+
+def benchmark_command(args: argparse.Namespace) -> int:
+    """Check everything, say what the run will cost, run it and say where the card is.
+
+    Exit status 0, or 1 when a part failed midway (its cells are empty, the others filled).
+    """
+    from ..experiments.scorecard import prepare, run_plan
+    from . import executor_from_args
+
+    overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}
+    with forced(args.force), executor_from_args(args) as executor:
+        plan = prepare(args.representation, args.out, args.scale, overrides)
+        for note in plan.notes:
+            print(f"note: {note}")
+        print(plan.estimate(), flush=True)
+        manifest = run_plan(plan, progress=not args.no_progress, executor=executor)
+    print(
+        f"benchmark: wrote {', '.join(manifest['files'])} and scorecard.json to {plan.out} "
+        f"({manifest['seconds']:.1f} s); the card is {plan.out / 'scorecard.html'}"
+    )
+    return 1 if manifest["failed"] else 0

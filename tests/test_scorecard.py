@@ -1,0 +1,326 @@
+"""``natural-control benchmark``: the scorecard of a code of one's own beside the reference codes.
+
+The code under test is a throwaway module in a temporary folder on ``sys.path`` (as in
+``test_plugins``); the scorecard runs at tiny settings on one photograph, once for the tests that
+read its files (``scorecard_run``, on one worker under pytest-xdist).
+"""
+
+import csv
+import json
+import re
+import shutil
+import textwrap
+
+import numpy as np
+import pytest
+
+from natural_control.cli import main
+from natural_control.experiments import capacity, scorecard
+from natural_control.experiments.schema import check_schema, scales
+from natural_control.infra.errors import InputError
+from natural_control.reporting.results import read_csv, write_csv
+
+from .plots import assert_one_legend_outside_the_axes
+from .test_plugins import BROKEN
+
+CODE = """
+import numpy as np
+
+
+class Code:
+    \"\"\"The gray image times a gain, less its mean: linear, without an aligned form.\"\"\"
+
+    linear = True
+    scale = 1
+
+    def __init__(self, gain=2.0):
+        self.gain = gain
+
+    def transform_image(self, gray):
+        return self.gain * (gray - gray.mean())
+
+    def get_params(self):
+        return {"gain": self.gain}
+
+
+class Fails(Code):
+    \"\"\"Passes the 48 x 48 probe, fails on a real image.\"\"\"
+
+    def transform_image(self, gray):
+        if gray.shape[0] > 48:
+            raise RuntimeError("out of GPU memory")
+        return super().transform_image(gray)
+"""
+TINY = [
+    "--images",
+    "builtin:camera",
+    "--references",
+    "raw",
+    "--capacity-radius",
+    "1,2",
+    "--mechanism-radius",
+    "1,2",
+    "--partial-radius",
+    "2",
+    "--partial-horizon",
+    "8",
+    "--generalisation-radius",
+    "2",
+    "--generalisation-horizon",
+    "8",
+]
+FIXED = [  # the columns every scorecard has, in order (the per-count ones sit between them)
+    "representation",
+    "under_test",
+    "origin",
+    "linear",
+    "features",
+    "stored_states",
+    "stored_iterations",
+    "tracking_states",
+    "tracking_optimal",
+    "tracking_next_states",
+    "tracking_next_cost",
+    "tracking_next_vs_greedy",
+    "partial_optimal_greedy_suboptimal",
+    "partial_optimal_all",
+    "untrained_optimal_share",
+    "transform_seconds",
+    "transform_peak_mib",
+]
+
+
+def write_module(folder, source: str = CODE, name: str = "score_code") -> str:
+    (folder / f"{name}.py").write_text(textwrap.dedent(source))
+    return name
+
+
+@pytest.fixture(scope="module")
+def scorecard_run(tmp_path_factory):
+    """The output folder, exit status and code folder of one tiny benchmark of ``score_code:Code`` beside raw."""
+    folder = tmp_path_factory.mktemp("scorecard-code")
+    write_module(folder)
+    out = tmp_path_factory.mktemp("scorecard") / "card"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(folder))
+        status = main(["benchmark", "--representation", "score_code:Code", *TINY, "--out", str(out), "--no-progress"])
+    return out, status, folder
+
+
+def rows(out):
+    with open(out / "scorecard.csv", newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def test_the_scorecard_has_one_row_per_code_the_code_under_test_first_and_flagged(scorecard_run):
+    out, status, _ = scorecard_run
+    assert status == 0
+    table = rows(out)
+    assert [r["representation"] for r in table] == ["score_code:Code", "raw"]
+    assert [r["under_test"] for r in table] == ["True", "False"]
+    header = list(table[0])
+    assert [c for c in header if c in FIXED] == FIXED
+    per_count = [c for c in header if c not in FIXED]
+    assert per_count == [f"{q}_{e}_{n}" for e in ("mosaic", "aligned") for n in (27, 75) for q in ("rank", "condition")]
+    assert table[0]["origin"] == "import path" and table[1]["origin"] == "built-in"
+
+
+def test_the_capacity_and_tracking_columns_are_those_of_the_parts_files(scorecard_run):
+    out, _, _ = scorecard_run
+    for row in rows(out):
+        folder = out / "capacity" / scorecard.slug(row["representation"])
+        curve = read_csv(folder / "capacity.csv", text=("representation", "image"))
+        stored = [r for r in curve if r["stored"]]
+        assert int(row["stored_states"]) == max(r["states"] for r in stored)
+        assert float(row["stored_iterations"]) == next(r["iterations"] for r in curve if r["states"] == 75)
+        tracked = read_csv(out / "tracking-cost" / folder.name / "tracking-cost.csv", text=("representation",))
+        assert [r["states"] for r in tracked] == [int(row["tracking_states"])] == [75]
+        assert row["tracking_optimal"] == str(bool(np.isclose(tracked[0]["fitted"], tracked[0]["optimal"], rtol=1e-6)))
+        assert row["tracking_next_states"] == ""  # 75 is the sweep's last count
+        assert 1 <= int(row["rank_mosaic_27"]) <= 27 and float(row["transform_seconds"]) > 0
+        assert 0 <= float(row["partial_optimal_all"]) <= 1 and 0 <= float(row["untrained_optimal_share"]) <= 1
+    mine, raw = rows(out)
+    assert mine["rank_aligned_27"] == "" and raw["rank_aligned_27"] != ""  # no transform_patches: no aligned form
+
+
+def test_every_csv_and_png_has_a_manifest_and_the_scorecards_says_what_it_ran(scorecard_run):
+    out, _, _ = scorecard_run
+    for path in [*out.rglob("*.csv"), *out.rglob("*.png")]:
+        assert path.with_suffix(".json").exists(), path
+    manifest = json.loads((out / "scorecard.json").read_text())
+    assert manifest["representation"] == "score_code:Code" and manifest["scale"] == "quick"
+    assert manifest["settings"]["capacity_radius"] == [1, 2] and manifest["settings"]["images"] == "builtin:camera"
+    assert manifest["images"]["images"][0]["name"] == "camera" and len(manifest["images"]["images"][0]["sha256"]) == 64
+    assert {"natural-control", "numpy", "scipy", "scikit-learn", "python"} <= set(manifest["versions"])
+    code = manifest["codes"]["score_code:Code"]
+    assert code["under_test"] and code["identity"]["params"] == {"gain": 2.0} and code["identity"]["source"]
+    assert manifest["codes"]["raw"]["identity"] is None
+    assert list(manifest["columns"]) == list(rows(out)[0]) and manifest["failed"] == []
+    assert set(manifest["files"]) == {"scorecard.csv", "scorecard.png", "scorecard.html"}
+    parts = manifest["parts"]["raw"]
+    assert set(parts) == set(scorecard.PARTS) and all((out / p["folder"]).is_dir() for p in parts.values())
+
+
+def test_the_card_highlights_the_code_under_test(scorecard_run):
+    out, _, _ = scorecard_run
+    page = (out / "scorecard.html").read_text()
+    assert "<th class='under-test'>score_code:Code (under test)</th>" in page and "<th>raw</th>" in page
+    assert '<img src="scorecard.png"' in page
+    for line in re.findall(r"<tr><td>\w+</td>.*?</tr>", page):
+        classes = re.findall(r"<td(?: class='([^']*)')?>", line)[2:]  # after the measure and its words
+        assert len(classes) == 2 and "under-test" in classes[0] and "under-test" not in classes[1], line
+    assert page.count("<tr><td>") == len(rows(out)[0]) - 2  # every column but the name and the flag
+
+
+def test_a_rerun_reuses_every_part_and_another_code_reuses_the_references(scorecard_run, tmp_path, capsys):
+    out, _, folder = scorecard_run
+    copy = tmp_path / "card"
+    shutil.copytree(out, copy)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(folder))
+        assert main(["benchmark", "--representation", "score_code:Code", *TINY, "--out", str(copy)]) == 0
+        printed = capsys.readouterr()
+        assert "every part is up to date" in printed.out
+        assert "benchmark: raw, mechanism" in printed.err  # the progress bar names the code and the part
+        assert main(["benchmark", "--representation", "raw-x4", *TINY, "--out", str(copy), "--no-progress"]) == 0
+    assert "6 parts to run (6 up to date)" in capsys.readouterr().out
+    manifest = json.loads((copy / "scorecard.json").read_text())
+    assert all(part["up_to_date"] for part in manifest["parts"]["raw"].values())
+    assert not any(part["up_to_date"] for part in manifest["parts"]["raw-x4"].values())
+    assert [r["representation"] for r in rows(copy)] == ["raw-x4", "raw"]
+
+
+def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    write_module(tmp_path, name="score_fails")
+    out = tmp_path / "card"
+    args = ["--references", "raw", "--capacity-radius", "1", "--mechanism-radius", "1", "--partial-radius", "1"]
+    args += ["--generalisation-radius", "1", "--partial-horizon", "4", "--generalisation-horizon", "4"]
+    command = ["benchmark", "--representation", "score_fails:Fails", "--images", "builtin:camera", *args]
+    assert main([*command, "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "natural-control: benchmark: capacity of score_fails:Fails failed: RuntimeError: out of GPU memory" in err
+    mine, raw = rows(out)
+    assert mine["stored_states"] == "" and mine["tracking_states"] == "" and raw["stored_states"] == "27"
+    manifest = json.loads((out / "scorecard.json").read_text())
+    assert "score_fails:Fails capacity" in manifest["failed"] and "raw capacity" not in manifest["failed"]
+    assert manifest["parts"]["score_fails:Fails"]["tracking-cost"] == {"skipped": "capacity did not run"}
+
+
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["--representation", "nosuch"], "unknown representation 'nosuch'"),
+        (["--representation", "score_bad:Code"], "does not follow the representation protocol"),
+        (["--representation", "whitened", "--images", "/no/such/folder"], "image source '/no/such/folder' is neither"),
+        (["--representation", "whitened", "--images", "builtin:nosuch"], "there is no builtin image 'nosuch'"),
+        (["--representation", "whitened", "--references", "whitened,nosuch"], "unknown representation 'nosuch'"),
+        (["--representation", "whitened", "--scale", "huge"], "unknown scale 'huge'"),
+        (["--representation", "whitened", "--capacity-radius", "0"], "--capacity-radius must be a comma-separated"),
+        (["--representation", "whitened", "--generalisation-fraction", "2"], "--generalisation-fraction must be"),
+        (
+            ["--representation", "raw", "--references", "raw", "--partial-radius", "10", "--images", "builtin:camera"],
+            "at most",
+        ),
+        (["--representation", "whitened", "--radius", "3"], "benchmark has no setting '--radius'; its settings are"),
+    ],
+)
+def test_bad_input_is_one_line_and_status_2_before_any_work(tmp_path, capsys, monkeypatch, args, fragment):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    write_module(tmp_path, BROKEN["not s L x s L"][0], name="score_bad")
+    out = tmp_path / "out"
+    assert main(["benchmark", *args, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("natural-control: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert fragment in err, err
+    assert not out.exists()
+
+
+def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path):
+    settings, notes = scorecard.resolve("whitened", "quick", {"images": "builtin:camera"})
+    assert settings["capacity_radius"] == [1, 2, 3, 4, 5, 7]  # camera holds 676 states: R = 10 needs 1323
+    assert settings["partial_radius"] == 7 and settings["mechanism_radius"] == [5, 7]
+    assert any("R = 7 (675 states) instead of R = 10" in note for note in notes) and len(notes) == 2
+    untouched, none = scorecard.resolve("whitened", "quick", {})  # builtin holds 6082 states
+    assert untouched["capacity_radius"] == capacity.SETTINGS["quick"]["radius"] and none == []
+    given, kept = scorecard.resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
+    assert given["partial_radius"] == 10 and len(kept) == 1  # a value given is not cut: the experiment refuses it
+    with pytest.raises(InputError, match="holds at most 676 states"):
+        scorecard.prepare(
+            "raw", tmp_path / "out", "quick", {"images": "builtin:camera", "partial_radius": 10, "references": "raw"}
+        )
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_settings_are_a_schema_and_the_table1_counts_are_the_capacity_claims():
+    check_schema(scorecard.SCHEMA)
+    assert scorecard.SETTINGS == scales(scorecard.SCHEMA)
+    claimed = {int(n) for claim in capacity.CLAIMS for n in re.findall(r"^Table 1: \S+ stores (\d+) ", claim.text)}
+    assert set(scorecard.TABLE1_STATES) == claimed
+
+
+def capacity_rows(name, points, feasible=None):
+    """Capacity rows of one code and two images: ``(states, iterations, stored)`` per count."""
+    out = []
+    for image, shift in (("a", 0), ("b", 10)):
+        for n, iterations, stored in points:
+            row = {"representation": name, "image": image, "states": n, "iterations": iterations + shift}
+            row["stored"] = stored if image == "a" or n != 363 else False
+            if feasible:
+                row.update(iterations_feasible=2 * iterations, stored_feasible=n < feasible)
+            out.append(row)
+    return out
+
+
+def test_table_1_semantics_largest_count_stored_by_every_image_and_its_mean_iterations():
+    points = [(27, 10, True), (243, 100, True), (363, 400, True), (675, 900, False)]
+    columns = scorecard.capacity_columns(capacity_rows("x", points))
+    assert columns == {"stored_states": 243, "stored_iterations": 105.0, "iterations_243": 105.0}
+    assert scorecard.capacity_columns([]) == {"stored_states": 0, "stored_iterations": None}
+    none = scorecard.capacity_columns(capacity_rows("x", [(243, 50, False)]))
+    assert none == {"stored_states": 0, "stored_iterations": None, "iterations_243": None}
+
+
+def test_each_stored_criterion_the_capacity_rows_carry_gets_its_columns(monkeypatch):
+    both = {"paper": ("iterations", "stored"), "feasible": ("iterations_feasible", "stored_feasible")}
+    monkeypatch.setattr(scorecard.storage, "CRITERIA", both, raising=False)
+    columns = scorecard.capacity_columns(capacity_rows("x", [(27, 10, True), (243, 100, True)], feasible=100))
+    assert columns["stored_states"] == 243 and columns["iterations_243"] == 105.0
+    assert columns["stored_states_feasible"] == 27 and columns["stored_iterations_feasible"] == 20.0
+    assert columns["iterations_feasible_243"] is None
+
+
+def test_tracking_verdicts_optimal_at_the_stored_count_and_cost_at_the_next():
+    rows = [
+        {"states": 363, "fitted": 30.0, "optimal": 10.0, "greedy": 20.0},
+        {"states": 243, "fitted": 10.0 + 1e-9, "optimal": 10.0, "greedy": 20.0},
+    ]
+    assert scorecard.tracking_columns(rows) == {
+        "tracking_states": 243,
+        "tracking_optimal": True,
+        "tracking_next_states": 363,
+        "tracking_next_cost": 30.0,
+        "tracking_next_vs_greedy": 1.5,
+    }
+    assert scorecard.tracking_columns(rows[:1])["tracking_optimal"] is False
+    assert set(scorecard.tracking_columns([]).values()) == {None}
+
+
+def test_the_cards_figure_shows_every_code_with_its_legend_outside(scorecard_run, tmp_path):
+    out, _, folder = scorecard_run
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(folder))
+        overrides = {key[2:].replace("-", "_"): value for key, value in zip(TINY[::2], TINY[1::2])}
+        plan = scorecard.prepare("score_code:Code", tmp_path / "plan", "quick", overrides)
+    curves = {
+        code: read_csv(out / "capacity" / scorecard.slug(code) / "capacity.csv", text=("representation", "image"))
+        for code in plan.codes
+    }
+    labels = assert_one_legend_outside_the_axes(scorecard.plot(curves, plan))
+    assert labels == ["score_code:Code (under test), 361 features", "raw, 361 features", "stored", "not stored"]
+
+
+def test_read_csv_gives_back_what_write_csv_wrote(tmp_path):
+    rows = [{"name": "1", "n": 3, "x": 0.1, "ok": True, "none": None, "inf": float("inf")}]
+    write_csv(tmp_path / "t.csv", rows, list(rows[0]))
+    assert read_csv(tmp_path / "t.csv", text=("name",)) == rows
