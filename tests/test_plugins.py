@@ -195,8 +195,8 @@ def test_the_environment_takes_a_plugin_by_name(plugin):
     obs, info = env.reset(seed=0)
     task = env.unwrapped.task
     np.testing.assert_allclose(obs, expected(2.0, states=task.n_states)[task.index(*info["state"])], rtol=1e-6)
-    with pytest.raises(InputError, match="pixels, an installed plug-in's name or module:attribute"):
-        gym.make(ENV, radius=1, representation="pca")
+    with pytest.raises(InputError, match=r"pixels, an installed plug-in(?:'s name| \([^)]*\)) or module:attribute"):
+        gym.make(ENV, radius=1, representation="no-such-code")  # whatever plug-ins are installed
 
 
 BROKEN = {
