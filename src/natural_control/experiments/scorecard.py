@@ -901,8 +901,8 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
     track = tracking_cost.SETTINGS[scale]
     part = partial_training.SETTINGS[scale]
     crit = {
-        "": "relres <= 1e-6 over all targets (the paper's)",
-        **{f"_{c}": f"criterion {c}" for c in criteria() if c != "paper"},
+        "": "relres <= 1e-6 over all targets, the paper's criterion",
+        **{f"_{c}": f"the capacity experiment's criterion {c!r}" for c in criteria() if c != "paper"},
     }
     words: dict[str, str] = {
         "representation": "the code",
@@ -912,7 +912,7 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
         "features": "features per state, (scale x patch side)^2",
     }
     for suffix, rule in crit.items():
-        words[f"stored_states{suffix}"] = f"largest count of the capacity sweep stored, {rule} (N = 1, p = 0; 0: none)"
+        words[f"stored_states{suffix}"] = f"largest count of the capacity sweep stored ({rule}; N = 1, p = 0; 0: none)"
         words[f"stored_iterations{suffix}"] = "mean LSQR iterations to store that count (Table 1)"
         for n in TABLE1_STATES:
             key = f"iterations{suffix}_{n}"
@@ -931,9 +931,10 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
     )
     for extraction in ("mosaic", "aligned"):
         for n in mechanism_counts(plan):
+            bound = f"pixel bound d = {capacity.SETTINGS[scale]['patch'] ** 2}"
             words[f"rank_{extraction}_{n}"] = (
-                f"numerical rank of the {n}-state design matrix, {extraction} extraction "
-                f"(pixel bound d = {capacity.SETTINGS[scale]['patch'] ** 2}; empty: no {extraction} form)"
+                f"numerical rank of the {n}-state design matrix, {extraction} extraction"
+                + (f" ({bound}; empty: the code has no transform_patches)" if extraction == "aligned" else "")
             )
             words[f"condition_{extraction}_{n}"] = f"its condition number ({extraction} extraction)"
     words.update(
@@ -1049,8 +1050,9 @@ def caption(plan: Plan) -> str:
         f"LSQR iterations for a linear network to store n cost-to-go values (N = 1, p = 0) against n, for the code "
         f"under test, {plan.representation} (thick line), and the reference codes {', '.join(others) or 'none'}, "
         f"all on {s['images']} at R = {', '.join(map(str, s['capacity_radius']))} ({plan.scale} scale). Filled "
-        f"circles: stored (relres <= {storage.STORED_RELRES:g}); crosses: not stored; dashed lines: each code's "
-        "number of features. The table compares the same codes on every part of the paper's protocol."
+        f"circles on each code's line: stored (relres <= {storage.STORED_RELRES:g}); crosses: not stored, at the "
+        "iterations where LSQR stopped; dashed lines: each code's number of features (grey where codes share it). "
+        "The table compares the same codes on every part of the paper's protocol."
     )
 
 
@@ -1083,9 +1085,9 @@ def plot(curves: dict[str, list[dict]], plan: Plan):
         states = np.array([p[0] for p in points], dtype=float)
         iters = np.array([p[1] for p in points], dtype=float)
         ok = np.array([p[2] for p in points], dtype=bool)
-        ax.plot(states, iters, "-", color=colour, lw=2.8 if mine else 1.2, label=label, zorder=3 if mine else 2)
-        ax.plot(states[ok], iters[ok], "o", color=colour, ms=5)
-        ax.plot(states[~ok], iters[~ok], "x", color=colour, ms=8, mew=2)
+        width, order = (2.8, 3) if mine else (1.2, 2)
+        ax.plot(states[ok], iters[ok], "o-", color=colour, lw=width, ms=5, label=label, zorder=order)
+        ax.plot(states[~ok], iters[~ok], "x", color=colour, ms=8, mew=2, zorder=order)
         sharing.setdefault(features(code, patch), []).append(colour)
         drawn = drawn or bool(np.isfinite(iters).any())
     for count, colours in sharing.items():  # one line per feature count, grey where codes share it
