@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..infra.resources import forced
 
@@ -63,4 +64,10 @@ def benchmark_command(args: argparse.Namespace) -> int:
         f"benchmark: wrote {', '.join(manifest['files'])} and scorecard.json to {plan.out} "
         f"({manifest['seconds']:.1f} s); the card is {plan.out / 'scorecard.html'}"
     )
+    if manifest["failed"]:
+        print(
+            f"natural-control: benchmark: {len(manifest['failed'])} part(s) failed, their cells left empty: "
+            f"{', '.join(manifest['failed'])}",
+            file=sys.stderr,
+        )
     return 1 if manifest["failed"] else 0
