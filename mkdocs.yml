@@ -14,6 +14,7 @@ nav:
       - The task: guide/task.md
       - Codes and extraction: guide/codes.md
       - Experiments: guide/experiments.md
+      - Scoring a code: guide/benchmark.md
       - Claims and the report: guide/claims.md
       - Gymnasium: guide/gymnasium.md
   - Running at paper scale and on a cluster: paper-scale.md

@@ -85,7 +85,59 @@ def claims() -> str:
     return _table(header, rows)
 
 
+def benchmark_settings() -> str:
+    """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
+    from natural_control.experiments.scorecard import SCHEMA
+
+    rows = [
+        [
+            f"`--{key.replace('_', '-')}`",
+            setting.kind.words,
+            setting.help,
+            f"`{setting.kind.text(setting.quick)}`",
+            f"`{setting.kind.text(setting.paper)}`",
+        ]
+        for key, setting in SCHEMA.items()
+    ]
+    return _table(["option", "takes", "what", "quick", "paper"], rows)
+
+
+def scorecard() -> str:
+    """The example card: one line per column of ``scorecard.csv``, one column per code, with the
+    column's words from ``scorecard.json``, and how it was made."""
+    folder = RESULTS / "scorecard"
+    header, rows = _csv("scorecard/scorecard.csv")
+    manifest = json.loads((folder / "scorecard.json").read_text())
+    names = [f"**{row[0]}** (under test)" if row[1] == "True" else row[0] for row in rows]
+    lines = [
+        [f"`{column}`", manifest["columns"][column], *(_number(row[k]) for row in rows)]
+        for k, column in enumerate(header)
+        if column not in ("representation", "under_test")
+    ]
+    parts = [part for code in manifest["parts"].values() for part in code.values() if "seconds" in part]
+    versions = ", ".join(f"{name} {version}" for name, version in manifest["versions"].items() if name != "platform")
+    note = (
+        f"`natural-control benchmark --representation {manifest['representation']} --scale {manifest['scale']}` "
+        f"with the example plug-in installed, on `{manifest['settings']['images']}`; its {len(parts)} parts computed "
+        f"in {sum(part['seconds'] for part in parts):.0f} s; {versions}. Files in `docs/results/scorecard/`."
+    )
+    return f"{note}\n\n{_table(['column', 'what', *names], lines)}"
+
+
+def _number(text: str) -> str:
+    """A CSV cell as the card shows it: integers whole, other numbers to four significant digits."""
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    if value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:.4g}"
+
+
 MAKERS = {
+    "benchmark-settings": benchmark_settings,
+    "scorecard": scorecard,
     "settings": settings,
     "commands": commands,
     "catalog": catalog,
