@@ -324,3 +324,12 @@ def test_read_csv_gives_back_what_write_csv_wrote(tmp_path):
     rows = [{"name": "1", "n": 3, "x": 0.1, "ok": True, "none": None, "inf": float("inf")}]
     write_csv(tmp_path / "t.csv", rows, list(rows[0]))
     assert read_csv(tmp_path / "t.csv", text=("name",)) == rows
+
+
+def test_tracking_runs_at_the_largest_count_stored_and_the_next_count_of_the_sweep():
+    settings = {"capacity_radius": [1, 2, 4, 3]}  # 27, 75, 243, 147
+    assert scorecard.tracking_states(settings, 75, 19, "whitened") == [75, 147]
+    assert scorecard.tracking_states(settings, 243, 19, "whitened") == [243]  # the sweep's last count
+    assert scorecard.tracking_states(settings, 0, 19, "whitened") == []  # stores none: not run
+    assert scorecard.tracking_states(settings, None, 19, "whitened") == [243]  # before capacity: up to 361 features
+    assert scorecard.tracking_states({"capacity_radius": [5, 7]}, None, 19, "whitened") == [363, 675]
