@@ -132,7 +132,13 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
     from natural_control.experiments import storage
 
     rows = [
-        {"representation": name, "image": "builtin", "states": n, "features": features, "iterations": n, "stored": True}
+        {
+            "representation": name,
+            "image": "builtin",
+            "states": n,
+            "features": features,
+            **{"iterations": n, "stored": True, "iterations_feasible": n, "stored_feasible": True},
+        }
         for name, features in (("raw", 400), ("whitened", 400), ("sparse-x4", 1600))
         for n in (27, 75)
     ]
@@ -158,7 +164,13 @@ def test_feature_count_labels_cover_no_curve():
         "sparse-x64": (23104, [27, 1323, 5043, 10443, 19683, 21675], [20, 600, 2000, 5000, 9679, 20009]),
     }
     rows = [
-        {"representation": name, "image": "x", "states": n, "features": m, "iterations": i, "stored": n < m}
+        {
+            "representation": name,
+            "image": "x",
+            "states": n,
+            "features": m,
+            **{"iterations": i, "stored": n < m, "iterations_feasible": i, "stored_feasible": n < m},
+        }
         for name, (m, counts, iterations) in curves.items()
         for n, i in zip(counts, iterations)
     ]

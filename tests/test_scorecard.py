@@ -77,6 +77,8 @@ FIXED = [  # the columns every scorecard has, in order (the per-count ones sit b
     "features",
     "stored_states",
     "stored_iterations",
+    "stored_states_feasible",
+    "stored_iterations_feasible",
     "tracking_states",
     "tracking_optimal",
     "tracking_next_states",
@@ -274,16 +276,18 @@ def capacity_rows(name, points, feasible=None):
 
 def test_table_1_semantics_largest_count_stored_by_every_image_and_its_mean_iterations():
     points = [(27, 10, True), (243, 100, True), (363, 400, True), (675, 900, False)]
-    columns = scorecard.capacity_columns(capacity_rows("x", points))
-    assert columns == {"stored_states": 243, "stored_iterations": 105.0, "iterations_243": 105.0}
-    assert scorecard.capacity_columns([]) == {"stored_states": 0, "stored_iterations": None}
-    none = scorecard.capacity_columns(capacity_rows("x", [(243, 50, False)]))
-    assert none == {"stored_states": 0, "stored_iterations": None, "iterations_243": None}
+    paper = ("stored_states", "stored_iterations", "iterations_243")
+    columns = scorecard.capacity_columns(capacity_rows("x", points, feasible=1000))
+    assert {k: columns[k] for k in paper} == {"stored_states": 243, "stored_iterations": 105.0, "iterations_243": 105.0}
+    assert {k: v for k, v in scorecard.capacity_columns([]).items() if k in paper} == {
+        "stored_states": 0,
+        "stored_iterations": None,
+    }
+    none = scorecard.capacity_columns(capacity_rows("x", [(243, 50, False)], feasible=1000))
+    assert {k: none[k] for k in paper} == {"stored_states": 0, "stored_iterations": None, "iterations_243": None}
 
 
 def test_each_stored_criterion_the_capacity_rows_carry_gets_its_columns(monkeypatch):
-    both = {"paper": ("iterations", "stored"), "feasible": ("iterations_feasible", "stored_feasible")}
-    monkeypatch.setattr(scorecard.storage, "CRITERIA", both, raising=False)
     columns = scorecard.capacity_columns(capacity_rows("x", [(27, 10, True), (243, 100, True)], feasible=100))
     assert columns["stored_states"] == 243 and columns["iterations_243"] == 105.0
     assert columns["stored_states_feasible"] == 27 and columns["stored_iterations_feasible"] == 20.0

@@ -21,7 +21,7 @@ import numpy as np
 from ..infra.errors import InputError, check_integer, check_number, echo, interval
 from ..model import task
 from ..reporting.claims import SettingText, format_setting, state_label
-from ..representations import Representation, code_identity, code_with
+from ..representations import REPRESENTATIONS, Representation, code_identity, code_with
 
 SAME = object()
 """A paper value equal to the quick one."""
@@ -728,5 +728,12 @@ def code_identities(schema: Schema, settings: dict) -> dict[str, Any]:
         if isinstance(kind, CodeName) and key in settings:
             names += settings[key] if isinstance(settings[key], list) else [settings[key]]
     params = {p: settings[k] for k, p in CODE_PARAMS.items() if k in settings}
-    found = {name: code_identity(code_with(name, settings.get("seed", 0), **params)) for name in dict.fromkeys(names)}
+    found = {}
+    for name in dict.fromkeys(names):
+        if name in REPRESENTATIONS:
+            continue
+        try:
+            found[name] = code_identity(code_with(name, settings.get("seed", 0), **params))
+        except InputError:  # a name the experiment itself stands for (deep-baseline's pixels), not a code
+            continue
     return {name: identity for name, identity in found.items() if identity is not None}

@@ -123,10 +123,9 @@ def criteria() -> dict[str, tuple[str, str]]:
     Returns
     -------
     dict of str to tuple of str
-        ``storage.CRITERIA`` where the capacity experiment judges stored by more than one
-        criterion; else the paper's alone, ``{"paper": ("iterations", "stored")}``.
+        ``storage.CRITERIA``: the paper's criterion and the uniform one over the feasible targets.
     """
-    return dict(getattr(storage, "CRITERIA", {"paper": ("iterations", "stored")}))
+    return dict(storage.CRITERIA)
 
 
 def slug(name: str) -> str:
