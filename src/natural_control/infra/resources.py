@@ -55,6 +55,16 @@ def forced(flag: bool = True) -> Iterator[None]:
         _FORCED.reset(token)
 
 
+def _collecting(target: contextvars.ContextVar) -> Iterator[list[Needs]]:
+    """Set ``target`` to a new list of requests for the generator's life, and yield the list."""
+    seen: list[Needs] = []
+    token = target.set(seen)
+    try:
+        yield seen
+    finally:
+        target.reset(token)
+
+
 @contextmanager
 def estimating() -> Iterator[list[Needs]]:
     """Inside this block nothing is refused: every request checked is recorded instead.
@@ -66,12 +76,7 @@ def estimating() -> Iterator[list[Needs]]:
     list of Needs
         The requests checked so far, in the order checked; it grows while the block runs.
     """
-    seen: list[Needs] = []
-    token = _ESTIMATES.set(seen)
-    try:
-        yield seen
-    finally:
-        _ESTIMATES.reset(token)
+    yield from _collecting(_ESTIMATES)
 
 
 @contextmanager
@@ -85,12 +90,7 @@ def recorded() -> Iterator[list[Needs]]:
     list of Needs
         The requests checked so far, in the order checked; it grows while the block runs.
     """
-    seen: list[Needs] = []
-    token = _RECORDED.set(seen)
-    try:
-        yield seen
-    finally:
-        _RECORDED.reset(token)
+    yield from _collecting(_RECORDED)
 
 
 def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
