@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse
 
 _EPS = float(np.finfo(np.float64).eps)  # scikit-learn's ``min_float`` for float64
-_EPS32 = float(np.finfo(np.float32).eps)  # twice the float32 unit roundoff
+_ROUNDOFF32 = float(np.finfo(np.float32).eps) / 2  # float32's unit roundoff
 _FIRST_CAPACITY = 64  # steps (OMP) or active atoms (LARS) with room in a batch's factors before they grow
 _TINY32 = float(np.finfo(np.float32).tiny)  # scikit-learn's guard against division by zero
 _EQUALITY = float(np.finfo(np.float32).eps)  # scikit-learn's tolerance on the final penalty
@@ -116,6 +116,7 @@ class _Batch:
         n, atoms = cov.shape
         self.nonzeros, self.atoms = nonzeros, atoms
         self.gram = gram
+        self.flat_gram = np.ascontiguousarray(gram).ravel()
         self.diagonal = np.ascontiguousarray(np.diagonal(gram))
         self.stack = np.concatenate([gram, cov])
         with np.errstate(over="ignore"):  # beyond float32: inf, and those signals are chosen in float64
@@ -183,9 +184,10 @@ class _Batch:
         first = magnitude[r, chosen].astype(np.float64)
         magnitude[r, chosen] = -1.0
         second = magnitude[r, magnitude.argmax(axis=1)].astype(np.float64)
-        terms = t + 1  # each correlation sums t products and -cov
-        bound = (terms + 4) * _EPS32 * self.scale * (np.abs(self.coefficients).sum(axis=0) + self.cov_max[self.rows])
-        column = self.gram[chosen[None, :], self.support[:, :t].T]
+        # each correlation sums t + 1 float32 products (gamma_i G, and -cov) of rounded inputs: its
+        # error from the float64 one is below (t + 4) u (scale sum |gamma| + max |cov|), u the roundoff
+        bound = (t + 5) * _ROUNDOFF32 * self.scale * (np.abs(self.coefficients).sum(axis=0) + self.cov_max[self.rows])
+        column = self.flat_gram.take(self.support[:, :t].T + (chosen * self.atoms)[None, :])  # G[chosen, support]
         best = np.abs(self.cov[self.rows, chosen] - np.einsum("in,in->n", self.coefficients, column))
         stop = (best * best < _EPS) | (self.support[:, :t] == chosen[:, None]).any(axis=1)
         with np.errstate(invalid="ignore"):
@@ -198,7 +200,7 @@ class _Batch:
             exact_stop |= _ties_a_chosen_atom(residual, support, exact_best)
             exact, exact_stop = _break_ties(residual, support, low, t, exact, exact_best, exact_stop)
             chosen[unclear], stop[unclear] = exact, exact_stop
-            column[:, unclear] = self.gram[exact[None, :], support.T]
+            column[:, unclear] = self.flat_gram.take(support.T + (exact * self.atoms)[None, :])
         return chosen, column, stop
 
     def add(self, t: int, chosen: np.ndarray, row: np.ndarray | None, pivot: np.ndarray) -> None:
