@@ -212,6 +212,7 @@ class ImageSource:
     def __init__(self, name: str, images: list[GrayImage]):
         self.name = name
         self.images = images
+        self._distinct: set[tuple[int, int]] = set()  # (states, patch) whose states passed check_distinct
 
     def __repr__(self) -> str:
         return f"ImageSource({self.name!r}, {len(self.images)} images)"
@@ -314,7 +315,8 @@ class ImageSource:
         return out
 
     def state_cells(self, n_states: int, patch: int) -> np.ndarray:
-        """``cells`` of the first ``n_states`` states, checked against Proposition 1.
+        """``cells`` of the first ``n_states`` states, checked against Proposition 1 (once per
+        count and patch side for this source).
 
         Parameters
         ----------
@@ -334,7 +336,9 @@ class ImageSource:
             As ``cells`` and ``check_distinct`` do.
         """
         cells = self.cells(n_states, patch)
-        self.check_distinct(cells, patch)
+        if (len(cells), patch) not in self._distinct:  # the pixels never change: once per count and side
+            self.check_distinct(cells, patch)
+            self._distinct.add((len(cells), patch))
         return cells
 
     def check_distinct(self, cells: np.ndarray, patch: int) -> None:
