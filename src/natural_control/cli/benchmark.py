@@ -55,7 +55,8 @@ def benchmark_command(args: argparse.Namespace) -> int:
 
     overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}
     with forced(args.force), executor_from_args(args) as executor:
-        plan = prepare(args.representation, args.out, args.scale, overrides)
+        announce = (lambda text: print(text, flush=True)) if args.scale == "paper" else None  # minutes of checks
+        plan = prepare(args.representation, args.out, args.scale, overrides, announce)
         for note in plan.notes:
             print(f"note: {note}")
         print(plan.estimate(), flush=True)

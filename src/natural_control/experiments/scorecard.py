@@ -36,6 +36,7 @@ import platform
 import re
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -463,7 +464,13 @@ def overrides_for(part: str, code: str, settings: dict, tracking: list[int] | No
     return {"representations": [code], "images": images, "seed": seed}
 
 
-def prepare(representation: str, out_dir: str | Path, scale: str = "quick", overrides: dict | None = None) -> Plan:
+def prepare(
+    representation: str,
+    out_dir: str | Path,
+    scale: str = "quick",
+    overrides: dict | None = None,
+    announce: Callable[[str], None] | None = None,
+) -> Plan:
     """Check everything a scorecard run needs, before any part runs.
 
     The settings and codes (``resolve``), every part's settings as its experiment checks them
@@ -480,6 +487,9 @@ def prepare(representation: str, out_dir: str | Path, scale: str = "quick", over
         The scale of every part.
     overrides : dict, optional
         Scorecard settings to replace the scale's.
+    announce : callable, optional
+        Given one sentence when the settings and codes have passed and the parts' checks begin
+        (at paper scale they draw the images and fit the codes that take image statistics).
 
     Returns
     -------
@@ -493,6 +503,8 @@ def prepare(representation: str, out_dir: str | Path, scale: str = "quick", over
     """
     settings, notes = resolve(representation, scale, overrides)
     codes = list(dict.fromkeys([representation, *settings["references"]]))
+    if announce is not None:
+        announce(f"benchmark: checking the settings of {len(codes) * len(PARTS)} parts ({len(codes)} codes) first.")
     plan = Plan(representation, scale, settings, notes, codes, Path(out_dir).expanduser())
     patch = capacity.SETTINGS[scale]["patch"]
     for code in codes:
