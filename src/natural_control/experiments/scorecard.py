@@ -593,7 +593,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: SerialExecutor | DaskE
                         continue
                     part.overrides = overrides_for(part.name, code, settings, counts)
                 try:
-                    if part.name == "tracking-cost":  # at the counts capacity found: checked now
+                    if part.name == "tracking-cost":  # at the counts capacity found, checked here
                         part.settings = resolve_settings(module, scale, part.overrides)
                     manifest = run_resolved(module, part.folder, scale, part.settings, progress, executor)
                     results[code][part.name] = read_csv(part.folder / f"{module.NAME}.csv", text=TEXT_COLUMNS)
