@@ -18,6 +18,20 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(map(cell, row)) + " |" for row in rows])
 
 
+def schema_rows(schema: dict) -> list[list[str]]:
+    """One table row per declared setting: option, what it takes, help, quick and paper values."""
+    return [
+        [
+            f"`--{key.replace('_', '-')}`",
+            setting.kind.words,
+            setting.help,
+            f"`{setting.kind.text(setting.quick)}`",
+            f"`{setting.kind.text(setting.paper)}`",
+        ]
+        for key, setting in schema.items()
+    ]
+
+
 def settings() -> str:
     """Every experiment's settings from its schema: option, what it takes, help, quick and paper values."""
     from natural_control.experiments import EXPERIMENTS
@@ -25,16 +39,7 @@ def settings() -> str:
     parts = []
     for name in EXPERIMENTS:
         module = EXPERIMENTS[name]
-        rows = [
-            [
-                f"`--{key.replace('_', '-')}`",
-                setting.kind.words,
-                setting.help,
-                f"`{setting.kind.text(setting.quick)}`",
-                f"`{setting.kind.text(setting.paper)}`",
-            ]
-            for key, setting in module.SCHEMA.items()
-        ]
+        rows = schema_rows(module.SCHEMA)
         parts.append(
             f"## {name}\n\n{module.PAPER}: {module.TITLE}. `natural-control run {name} --out DIR [--scale quick|paper]`\n\n"
             + _table(["option", "takes", "what", "quick", "paper"], rows)
@@ -89,16 +94,7 @@ def benchmark_settings() -> str:
     """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
     from natural_control.experiments.scorecard import SCHEMA
 
-    rows = [
-        [
-            f"`--{key.replace('_', '-')}`",
-            setting.kind.words,
-            setting.help,
-            f"`{setting.kind.text(setting.quick)}`",
-            f"`{setting.kind.text(setting.paper)}`",
-        ]
-        for key, setting in SCHEMA.items()
-    ]
+    rows = schema_rows(SCHEMA)
     return _table(["option", "takes", "what", "quick", "paper"], rows)
 
 
