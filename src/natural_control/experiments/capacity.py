@@ -12,7 +12,7 @@ from .storage import (  # noqa: F401  (the experiment interface)
     CRITERIA,
     STORAGE_SCHEMA,
     at_count,
-    criterion_changes,
+    criterion_changes_claim,
     feasible_tolerance,
     iterations_ratio,
     run_unit,
@@ -137,14 +137,7 @@ CLAIMS = [
         ours=True,
         note="361 features give a design matrix of rank at most 361 < 363",
     ),
-    Claim(
-        "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",
-        "none",
-        criterion_changes,
-        fitted=True,
-        ours=True,
-        note=f"table1.csv lists both criteria; uniform: {UNIFORM}",
-    ),
+    criterion_changes_claim(f"table1.csv lists both criteria; uniform: {UNIFORM}"),
     *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],
 ]
 

@@ -10,7 +10,7 @@ from .storage import (  # noqa: F401  (the experiment interface)
     STORAGE_SCHEMA,
     at_count,
     best_stored,
-    criterion_changes,
+    criterion_changes_claim,
     iterations_ratio,
     run_unit,
     units,
@@ -89,13 +89,7 @@ CLAIMS = [
         kind="by-rank",
         ours=True,
     ),
-    Claim(
-        "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",
-        "none",
-        criterion_changes,
-        fitted=True,
-        ours=True,
-    ),
+    criterion_changes_claim(),
 ]
 
 

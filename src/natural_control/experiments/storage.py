@@ -17,7 +17,7 @@ import numpy as np
 from ..infra.errors import InputError
 from ..learning.fvi import fitted_value_iteration, targets
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
-from ..reporting.claims import format_setting
+from ..reporting.claims import Claim, format_setting
 from ..reporting.plotting import figure
 from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
 from .fitted import check_units
@@ -208,6 +208,18 @@ def criterion_changes(tables) -> str | None:
         if (paper := best_stored(name)(tables)) != (feasible := best_stored(name, "feasible")(tables))
     ]
     return "; ".join(changes) or "none"
+
+
+def criterion_changes_claim(note: str = "") -> Claim:
+    """Ours: the uniform criterion changes no code's largest stored count (``criterion_changes``)."""
+    return Claim(
+        "the uniform criterion changes no code's largest stored count (codes whose count changes: paper -> uniform)",
+        "none",
+        criterion_changes,
+        fitted=True,
+        ours=True,
+        note=note,
+    )
 
 
 def iterations_ratio(name: str, states: int):
