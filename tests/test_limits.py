@@ -183,10 +183,13 @@ def test_info_text_and_json_say_the_same(tmp_path):
     assert set(facts["extras"]) == {"cluster", "deep"} and facts["dependencies"]["numpy"]
 
 
-def test_the_report_machine_line_is_made_of_the_info_facts(tmp_path):
+def test_the_report_machine_line_is_made_of_the_info_facts(tmp_path, monkeypatch):
+    from natural_control.infra import info
     from natural_control.infra.info import collect, machine_line
     from natural_control.reporting.report import machine
 
+    budget = memory_budget()  # one reading: free memory moves between the two collections
+    monkeypatch.setattr(info, "memory_budget", lambda: budget)
     facts = collect(tmp_path)
     line = machine(tmp_path)
     assert line == machine_line(facts)
