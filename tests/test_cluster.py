@@ -6,6 +6,7 @@ without their one timing field, ``seconds``. Floating-point results depend on th
 BLAS threads, so the serial reference runs with one, as every worker does."""
 
 import json
+import logging
 import os
 import pickle
 import signal
@@ -27,6 +28,7 @@ from natural_control.experiments import capacity, get_experiment, horizon, track
 from natural_control.experiments import executors as executors_module
 from natural_control.experiments.executors import (
     BLAS_VARIABLES,
+    DaskExecutor,
     culprit,
     killed_message,
     run_unit_task,
@@ -498,6 +500,18 @@ def test_a_unit_that_kills_its_worker_twice_stops_the_run_in_one_line(tmp_path):
     assert err.startswith(
         "natural-control: error: unit radius=42 of killer killed its Dask worker twice (worker memory limit "
     )
+
+
+def test_dask_logs_nothing_in_either_process_of_a_local_cluster_and_the_client_gets_its_level_back():
+    """Dask's ``silence_logs`` quiets a log handler only while a worker runs: a worker restarted as
+    the cluster closed wrote an INFO line beside the one line of the test above."""
+    log = logging.getLogger("distributed")
+    before = log.level
+    with DaskExecutor(workers=1) as executor:
+        client = executor.connect()
+        (worker_level,) = client.run(lambda: logging.getLogger("distributed.core").getEffectiveLevel()).values()
+        assert (worker_level, logging.getLogger("distributed.core").getEffectiveLevel()) == (logging.CRITICAL,) * 2
+    assert log.level == before
 
 
 def test_the_unit_blamed_for_killed_workers_is_the_one_the_last_worker_ran():

@@ -47,6 +47,7 @@ WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
     "distributed.worker.memory.pause": False,
+    "distributed.nanny.pre-spawn-environ.DASK_LOGGING__DISTRIBUTED": "critical",
 }
 """Dask settings of a local cluster's workers: glibc's own memory trimming (Dask sets
 ``MALLOC_TRIM_THRESHOLD_``, which also fixes glibc's mmap threshold, so every NumPy temporary
@@ -54,7 +55,14 @@ over 128 KiB is a fresh mapping, faulted in page by page) and no statistical pro
 samples the task's stack every 10 ms, holding the GIL); with Dask's defaults a worker ran a
 dead-leaves draw about twice as slowly as the client (``benchmarks/bench_cluster.py``). No
 pausing at 80% of the memory limit either: a worker that keeps what it holds would wait
-forever, while the check before each unit refuses what no longer fits, in one line."""
+forever, while the check before each unit refuses what no longer fits, in one line. And quiet
+logs from the moment a worker process imports Dask: ``silence_logs`` quiets the log handler only
+while a worker runs, and a worker that the nanny restarts as the cluster closes logged an INFO
+line to the user's terminal."""
+QUIET = "CRITICAL"
+"""Level of Dask's ``distributed`` logger while a local cluster runs: a failure reaches the user
+as one line, not also as a log. Set on the logger, since ``silence_logs`` sets the handler's level
+and gives it back when the cluster closes, while the cluster's last messages are still logged."""
 MIN_WORKER_MEMORY = 1 << 28
 """Least memory limit a local cluster's worker is given (256 MiB): a started worker holds about
 200 MB, and one over 95% of its limit is restarted by its nanny, again and again."""
@@ -146,6 +154,7 @@ class DaskExecutor:
                 )
         self.cluster = None
         self.client = None
+        self.log_level = 0  # the client process's level of Dask's logger before the cluster, given back on close
 
     def __enter__(self) -> DaskExecutor:
         if self.scheduler is not None:  # a wrong address is told before any work
@@ -162,6 +171,9 @@ class DaskExecutor:
         if self.cluster is not None:
             self.cluster.close()
             self.cluster = None
+            import logging
+
+            logging.getLogger("distributed").setLevel(self.log_level)
 
     def connect(self):
         """The client, connecting (or starting the local cluster) on first use."""
@@ -175,6 +187,9 @@ class DaskExecutor:
             import dask
 
             threads = str(self.blas_threads)
+            log = logging.getLogger("distributed")
+            self.log_level = log.level
+            log.setLevel(QUIET)
             # the nannies pass their config to the workers they start; the scheduler reads its own
             with dask.config.set({**WORKER_CONFIG, **SCHEDULER_CONFIG}):
                 self.cluster = self.distributed.LocalCluster(
@@ -183,7 +198,7 @@ class DaskExecutor:
                     processes=True,
                     memory_limit=self.memory_limit,
                     dashboard_address=":0",
-                    silence_logs=logging.CRITICAL,  # a failure reaches the user as one line, not also as a log
+                    silence_logs=QUIET,
                     env=dict.fromkeys(BLAS_VARIABLES, threads),
                 )
             self.client = self.distributed.Client(self.cluster, set_as_default=False)
