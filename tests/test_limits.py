@@ -167,6 +167,7 @@ def test_info_under_taskset_sees_one_cpu_and_blas_follows_unless_the_user_set_it
     one = json.loads(info("--json", prefix=("taskset", "-c", "0")).stdout)
     assert one["cpus"]["usable"] == 1 and one["cpus"]["set_by"] == "the CPU affinity of this process"
     assert blas_counts(one) == {1}
+    assert ": 1 thread (" in info(prefix=("taskset", "-c", "0")).stdout
     chosen = json.loads(info("--json", env={"OPENBLAS_NUM_THREADS": "2"}, prefix=("taskset", "-c", "0")).stdout)
     assert blas_counts(chosen) == {2}
 

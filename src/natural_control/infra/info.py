@@ -116,7 +116,8 @@ def format_text(facts: dict[str, Any]) -> str:
         lines.append(f"  {extra}: {'installed' if found['installed'] else 'not installed'} ({versions})")
     lines += ["blas:"]
     lines += [
-        f"  {b['internal_api']} {b['version']}: {b['num_threads']} threads ({b['filepath']})" for b in facts["blas"]
+        f"  {b['internal_api']} {b['version']}: {b['num_threads']} thread{'s' * (b['num_threads'] != 1)} ({b['filepath']})"
+        for b in facts["blas"]
     ]
     memory = facts["memory"]
     limit = f", limit {human(memory['limit_bytes'])}" if memory["limit_bytes"] is not None else ""
