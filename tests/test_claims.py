@@ -135,6 +135,12 @@ def test_every_experiment_of_the_paper_states_claims():
     }
 
 
+BAND = "for 0 < p < 1 the optimal cost lies between its curves for p = 0 and p = 1 (p = {}: the horizons N where it does not)"
+FALSE_IN_THE_PAPER = {("horizon", BAND.format(0.25)): "4, 7, 10, 13", ("horizon", BAND.format(0.5)): "4, 7"}
+"""The paper's exact statements that are false, and the values that show it: the optimal curve for
+0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show these curves)."""
+
+
 def test_reproduce_quick_matches_every_exact_claim(reproduced):
     with open(reproduced / "claims.csv", newline="") as file:
         reader = csv.DictReader(file)
@@ -144,7 +150,8 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     by = {(r["experiment"], r["claim"]): r for r in rows}
     wanted = exact_claims()
     assert all(key in by for key in wanted)
-    assert [(key, by[key]["verdict"]) for key in wanted if by[key]["verdict"] != "match"] == []
+    assert {key: by[key]["measured"] for key in wanted if by[key]["verdict"] != "match"} == FALSE_IN_THE_PAPER
+    assert all(by[key]["verdict"] == "differs" for key in FALSE_IN_THE_PAPER)
     assert by["partial-training", "greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"
     assert (
         by["all-initial-states", "greedy is suboptimal from 10880 of 21675 starts (R=42, N=200, p=0.4)"]["measured"]

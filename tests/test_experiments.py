@@ -235,7 +235,8 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
         module, "run_unit", lambda settings, **unit: (calls.append(unit), original(settings, **unit))[1]
     )
     run_experiment(module, tmp_path, progress=False)
-    assert calls == [{"p": 0.0}, {"p": 1.0}, {"p": 1.0}]  # p = 0 was not redone
+    units = [{"p": p} for p in settings["p"]]
+    assert calls == [units[0], units[1], *units[1:]]  # p = 0 was not redone
     resumed = (tmp_path / "horizon.csv").read_text()
     fresh = tmp_path / "fresh"
     run_experiment(horizon, fresh, progress=False)
@@ -249,11 +250,11 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
         del claim["kind"]  # a run whose claims lack a column of claims.csv is done again
     (tmp_path / "horizon.json").write_text(json.dumps(manifest))
     assert "kind" in run_experiment(module, tmp_path, progress=False)["claims"][0]
-    assert len(calls) == before + 2
+    assert len(calls) == before + len(units)
     rows = (tmp_path / "horizon.csv").read_text().splitlines()
     (tmp_path / "horizon.csv").write_text("\n".join([rows[0].rsplit(",", 1)[0], *rows[1:]]) + "\n")  # a column fewer
     run_experiment(module, tmp_path, progress=False)
-    assert len(calls) == before + 4 and (tmp_path / "horizon.csv").read_text().splitlines() == rows
+    assert len(calls) == before + 2 * len(units) and (tmp_path / "horizon.csv").read_text().splitlines() == rows
 
 
 def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
@@ -273,9 +274,10 @@ def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
         file.write('{"unit": "{\\"p\\": 1.0}", "rows": [{"p"')  # killed while writing the next record
     monkeypatch.setattr(module, "run_unit", original)
     monkeypatch.setattr(module, "plot", lambda rows, settings: (_ for _ in ()).throw(KeyboardInterrupt))
-    with pytest.raises(KeyboardInterrupt):  # both units done, killed before the files are written
+    with pytest.raises(KeyboardInterrupt):  # every unit done, killed before the files are written
         run_experiment(module, tmp_path, progress=False)
-    assert len(read_checkpoint(checkpoint, resolve_settings(module, "quick"))) == 2
+    settings = resolve_settings(module, "quick")
+    assert len(read_checkpoint(checkpoint, settings)) == len(settings["p"])
 
 
 def test_checkpoint_of_other_settings_is_not_reused(tmp_path):

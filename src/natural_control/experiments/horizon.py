@@ -9,9 +9,9 @@ from ..infra.errors import echo
 from ..infra.resources import Needs, value_tables
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores, validate_horizon
 from ..model.task import CONTROLS, TrackingTask
-from ..reporting.claims import Claim, at, state_label
+from ..reporting.claims import Claim, at, format_number, state_label
 from ..reporting.plotting import GREEDY, OPTIMAL, figure, legend_outside
-from .schema import BOUNDARY, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P, Setting, scales
+from .schema import BOUNDARY, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P, scales
 
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
@@ -19,17 +19,17 @@ TITLE = "Optimal and greedy expected total cost versus horizon"
 COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start"]
 SCHEMA = {
     "radius": RADIUS.at(4),
-    "p": P.many("target chain parameters p").at([0.0, 1.0]),
+    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 1.0]),
     "horizon": HORIZON.at(30),
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
     "boundary": BOUNDARY.at("reference"),
-    "policy_p": Setting(P.kind, "p of the stationary policies of tables 2 and 3").at(0.0),
+    "policy_p": P.many("p of the stationary policies of tables 2 and 3").at([0.0, 1.0]),
 }
 SETTINGS = scales(SCHEMA)
 OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
 GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
-TABLE_COLUMNS = ["state", "control", "cost"]
+TABLE_COLUMNS = ["p", "state", "control", "cost"]
 
 
 def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> None:
@@ -48,7 +48,7 @@ def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> N
 def validate(settings: dict) -> None:
     check_task(
         settings,
-        [*settings["p"], settings.get("policy_p", 0.0)],
+        [*settings["p"], *settings["policy_p"]],
         settings["horizon"],
         [settings["optimal_start"], settings["greedy_start"]],
     )
@@ -100,14 +100,14 @@ def policy_table(task: TrackingTask, scores: np.ndarray, cycle) -> list[dict]:
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """table2.csv and table3.csv: the optimal (period 0 of an N-period problem) and greedy
-    policy on their cycles, with every tied control."""
-    task = TrackingTask(settings["radius"], settings["policy_p"], settings["boundary"])
-    values = dynamic_programming(task, settings["horizon"]).values
-    optimal = task.expected_next(values[1])
-    return {
-        "table2": (policy_table(task, optimal, OPTIMAL_CYCLE), TABLE_COLUMNS),
-        "table3": (policy_table(task, greedy_scores(task), GREEDY_CYCLE), TABLE_COLUMNS),
-    }
+    policy on their cycles, with every tied control, for each p of ``policy_p``."""
+    optimal, greedy = [], []
+    for p in settings["policy_p"]:
+        task = TrackingTask(settings["radius"], p, settings["boundary"])
+        values = dynamic_programming(task, settings["horizon"]).values
+        optimal += [{"p": p, **row} for row in policy_table(task, task.expected_next(values[1]), OPTIMAL_CYCLE)]
+        greedy += [{"p": p, **row} for row in policy_table(task, greedy_scores(task), GREEDY_CYCLE)]
+    return {"table2": (optimal, TABLE_COLUMNS), "table3": (greedy, TABLE_COLUMNS)}
 
 
 def _ratio_gap(tables) -> float | None:
@@ -126,6 +126,31 @@ def _step(column: str, p: float, n: int):
     return read
 
 
+def _outside_band(column: str, p: float):
+    """Reader: the horizons N at which ``column`` at ``p`` lies outside the band between its values
+    at p = 0 and p = 1, joined by ', ' ('none' if it never leaves; None without the three curves)."""
+
+    def read(tables):
+        curves = [{r["horizon"]: r[column] for r in tables["rows"] if r["p"] == q} for q in (0.0, p, 1.0)]
+        if not all(curves):
+            return None
+        low, mid, high = curves
+        outside = [n for n in mid if not min(low[n], high[n]) - 1e-9 <= mid[n] <= max(low[n], high[n]) + 1e-9]
+        return ", ".join(map(str, outside)) or "none"
+
+    return read
+
+
+def _control_and_cost(table: str, p: float, state: str):
+    """Reader: ``'CONTROL, cost G'`` of one state of a policy table at ``p``."""
+
+    def read(tables):
+        control, cost = at("control", table, p=p, state=state)(tables), at("cost", table, p=p, state=state)(tables)
+        return None if control is None else f"{control}, cost {format_number(cost)}"
+
+    return read
+
+
 CLAIMS = [
     Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, at("optimal", p=0.0, horizon=30)),
     Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, at("greedy", p=0.0, horizon=30)),
@@ -134,6 +159,21 @@ CLAIMS = [
     Claim("at p=0 the optimal cost grows by one every three periods (N=27 to 30)", 1, _step("optimal", 0.0, 30)),
     Claim("at p=0 the greedy cost grows by two every three periods (N=27 to 30)", 2, _step("greedy", 0.0, 30)),
     Claim("at p=1 greedy costs N-1 times optimal for N=1..30 (largest gap)", 0, _ratio_gap),
+    *[
+        Claim(
+            f"for 0 < p < 1 the {policy} cost lies between its curves for p = 0 and p = 1 "
+            f"(p = {p:g}: the horizons N where it does not)",
+            "none",
+            _outside_band(policy, p),
+            requires={"p": [0.0, p, 1.0]},
+            note=note,
+        )
+        for policy, note in (
+            ("optimal", "the paper's curves are 'not shown'; the optimal cost leaves the band"),
+            ("greedy", "the paper's curves are 'not shown'"),
+        )
+        for p in (0.25, 0.5)
+    ],
     Claim(
         "from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0",
         20,
@@ -152,37 +192,65 @@ CLAIMS = [
         Claim(
             f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}",
             u,
-            at("control", "table2", state=state_label(s)),
+            at("control", "table2", p=0.0, state=state_label(s)),
+            requires={"policy_p": [0.0]},
         )
         for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))
     ],
     *[
-        Claim(f"Table 2: the cost per period at {state_label(s)} is {g}", g, at("cost", "table2", state=state_label(s)))
+        Claim(
+            f"Table 2: the cost per period at {state_label(s)} is {g}",
+            g,
+            at("cost", "table2", p=0.0, state=state_label(s)),
+            requires={"policy_p": [0.0]},
+        )
         for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))
     ],
     Claim(
         "Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
         "(1,0) or (0,1)",
-        at("control", "table2", state="((0,0),(0,1))"),
+        at("control", "table2", p=0.0, state="((0,0),(0,1))"),
+        requires={"policy_p": [0.0]},
         ours=True,
         note="the paper lists (0,1); both attain the minimum",
     ),
     *[
         Claim(
-            f"Table 3: the greedy control at {state_label(s)} is {u}", u, at("control", "table3", state=state_label(s))
+            f"Table 3: the greedy control at {state_label(s)} is {u}",
+            u,
+            at("control", "table3", p=0.0, state=state_label(s)),
+            requires={"policy_p": [0.0]},
         )
         for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))
     ],
     Claim(
         "Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
         "(1,0) or (0,1)",
-        at("control", "table3", state="((0,0),(0,0))"),
+        at("control", "table3", p=0.0, state="((0,0),(0,0))"),
+        requires={"policy_p": [0.0]},
         ours=True,
         note="both reach distance 1 after the diagonal move",
     ),
     *[
-        Claim(f"Table 3: the cost per period at {state_label(s)} is {g}", g, at("cost", "table3", state=state_label(s)))
+        Claim(
+            f"Table 3: the cost per period at {state_label(s)} is {g}",
+            g,
+            at("cost", "table3", p=0.0, state=state_label(s)),
+            requires={"policy_p": [0.0]},
+        )
         for s, g in zip(GREEDY_CYCLE, (0, 1, 1))
+    ],
+    *[
+        Claim(
+            f"Table {table[-1]} at p=1: the {policy} control at {state} is (0,1), cost {g}",
+            f"(0,1), cost {g}",
+            _control_and_cost(table, 1.0, state),
+            requires={"policy_p": [1.0]},
+        )
+        for table, policy, state, g in (
+            ("table2", "optimal", "((0,0),(0,1))", 0),
+            ("table3", "greedy", "((0,-1),(0,1))", 1),
+        )
     ],
 ]
 
@@ -194,17 +262,25 @@ def caption(tables: dict, settings: dict) -> str:
         f"policy from {o} (circles), the greedy policy from {g} (pluses), as in the paper, and the optimal "
         f"policy from the greedy start {g} (line). The two starts are the first states of the stationary "
         f"cycles of Tables 2 and 3; from {g} greedy is optimal at p = 0 and p = 1, so the gap between circles "
-        "and pluses is a difference of starts, not of policies. Tables 2 and 3 list every tied control."
+        "and pluses is a difference of starts, not of policies. Shaded, where 0 < p < 1: the band between the "
+        "optimal costs at p = 0 and p = 1, inside which the paper says the curve lies. Tables 2 and 3 list every "
+        "tied control."
     )
 
 
 def plot(rows: list[dict], settings: dict):
     ps = settings["p"]
     o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
-    fig, axes = figure(len(ps), width=4.2)
+    fig, axes = figure(len(ps), width=4.2 if len(ps) < 3 else 3.6)
+    ends = {q: [r["optimal"] for r in rows if r["p"] == q] for q in (0.0, 1.0)}
+    banded = []
     for ax, p in zip(axes, ps):
         mine = [row for row in rows if row["p"] == p]
         h = [r["horizon"] for r in mine]
+        if 0 < p < 1 and all(len(ends[q]) == len(mine) for q in ends):
+            low, high = np.minimum(*ends.values()), np.maximum(*ends.values())
+            ax.fill_between(h, low, high, color="tab:blue", alpha=0.15, lw=0, label="optimal cost between p = 0 and 1")
+            banded.append(ax)
         ax.plot(
             h,
             [r["optimal_at_greedy_start"] for r in mine],
@@ -217,6 +293,6 @@ def plot(rows: list[dict], settings: dict):
         ax.plot(h, [r["optimal"] for r in mine], **{**OPTIMAL, "label": f"optimal from {o}"})
         ax.plot(h, [r["greedy"] for r in mine], **{**GREEDY, "label": f"greedy from {g}"})
         ax.set(title=f"p = {p:g}", xlabel="horizon N (time periods)", ylabel="expected total cost")
-    legend_outside(fig, axes[0], title=f"R = {settings['radius']}")
+    legend_outside(fig, (banded or axes)[0], title=f"R = {settings['radius']}")
     fig.suptitle(TITLE)
     return fig
