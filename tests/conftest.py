@@ -32,6 +32,10 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
+    """Long tests first, so that under pytest-xdist one worker runs each while the others run the
+    rest, instead of a long test starting late and running alone; the tests of a shared session
+    fixture as one group on one worker."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)  # stable: the rest keep their order
     for item in items:
         shared = [name for name in SHARED if name in getattr(item, "fixturenames", ())]
         if shared:

@@ -10,6 +10,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 CHILD = textwrap.dedent(
     """
     import faulthandler
@@ -41,6 +43,7 @@ CHILD = textwrap.dedent(
 )
 
 
+@pytest.mark.long
 def test_gram_and_cholesky_at_order_21675_float32():
     result = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=900)
     if result.returncode < 0:
