@@ -136,9 +136,16 @@ def test_every_experiment_of_the_paper_states_claims():
 
 
 BAND = "for 0 < p < 1 the optimal cost lies between its curves for p = 0 and p = 1 (p = {}: the horizons N where it does not)"
-FALSE_IN_THE_PAPER = {("horizon", BAND.format(0.25)): "4, 7, 10, 13", ("horizon", BAND.format(0.5)): "4, 7"}
+RATIO = "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)"
+FALSE_IN_THE_PAPER = {
+    ("horizon", BAND.format(0.25)): "4, 7, 10, 13",
+    ("horizon", BAND.format(0.5)): "4, 7",
+    ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
+}
 """The paper's exact statements that are false, and the values that show it: the optimal curve for
-0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show these curves)."""
+0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show these curves), and
+Figure 7's exact costs over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the
+infinite-horizon 5."""
 
 
 def test_reproduce_quick_matches_every_exact_claim(reproduced):
@@ -150,7 +157,10 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     by = {(r["experiment"], r["claim"]): r for r in rows}
     wanted = exact_claims()
     assert all(key in by for key in wanted)
-    assert {key: by[key]["measured"] for key in wanted if by[key]["verdict"] != "match"} == FALSE_IN_THE_PAPER
+    measured = {key: by[key]["measured"] for key in wanted if by[key]["verdict"] != "match"}
+    assert {
+        key: float(v) if key == ("tracking-cost", RATIO) else v for key, v in measured.items()
+    } == FALSE_IN_THE_PAPER
     assert all(by[key]["verdict"] == "differs" for key in FALSE_IN_THE_PAPER)
     assert by["partial-training", "greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"
     assert (

@@ -147,7 +147,23 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
     return claims
 
 
+def _exact_ratio(tables) -> float | None:
+    """Reader: the exact greedy over optimal cost of the run's largest count (the same at every count
+    whose region holds both starts' 30 periods)."""
+    rows = tables["rows"]
+    row = max(rows, key=lambda r: r["states"]) if rows else None
+    return None if row is None else row["greedy"] / row["optimal"]
+
+
 CLAIMS = [
+    Claim(
+        "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)",
+        5,
+        _exact_ratio,
+        requires={"p": 0.75, "horizon": 30},
+        note="5 is the infinite-horizon ratio 1 + 1/(1 - p) of Appendix A3 (the discounted experiment checks it); "
+        "over N = 30 periods the exact costs give a lower ratio",
+    ),
     *_optimal_until("whitened", 243, 363),
     *_optimal_until("sparse-x4", 1323, 1587),
     *_optimal_until("sparse-x16", 5547, 6075),
