@@ -9,7 +9,7 @@ import math
 
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..model.task import TrackingTask
-from ..reporting.claims import Claim, at
+from ..reporting.claims import Claim, at, state_label
 from ..reporting.results import STATE_COLUMNS, state_rows
 from .fitted import (
     COUNT_COLUMNS,
@@ -67,14 +67,34 @@ def radii(settings: dict) -> list[int]:
     return list(dict.fromkeys([settings["radius"], settings["exact_radius"]]))
 
 
+BOUND_START = ((0, 0), (1, 1))
+"""The lowest-cost greedy-suboptimal start of the paper, on the stationary cycle of Table 2."""
+BOUND_COLUMNS = ["radius", "p", "horizon", "state", "optimal"]
+
+
+def bound_table(settings: dict) -> list[dict]:
+    """The paper's bound for Figure 8: the optimal cost from BOUND_START at p = 0 over the horizon,
+    by dynamic programming at ``exact_radius`` (a fraction of a second at R = 42)."""
+    radius = settings["exact_radius"]
+    task = TrackingTask(radius, 0.0, settings["boundary"])
+    (optimal,) = dynamic_programming(task, settings["horizon"]).values[0][[task.index(*BOUND_START)]]
+    label = state_label(BOUND_START)
+    return [{"radius": radius, "p": 0.0, "horizon": settings["horizon"], "state": label, "optimal": float(optimal)}]
+
+
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
-    """Counts of starts (greedy and fitted against optimal) and the extreme starts, per radius."""
+    """Counts of starts (greedy and fitted against optimal) and the extreme starts, per radius, and
+    the p = 0 bound of the lowest-cost start."""
     counts = count_table(rows, {f"R={r}": (lambda row, r=r: row["radius"] == r) for r in radii(settings)})
     extremes = [e for r in radii(settings) for e in extreme_table([x for x in rows if x["radius"] == r], f"R={r}")]
-    return {f"{NAME}-counts": (counts, COUNT_COLUMNS), f"{NAME}-extremes": (extremes, EXTREME_COLUMNS)}
+    return {
+        f"{NAME}-counts": (counts, COUNT_COLUMNS),
+        f"{NAME}-extremes": (extremes, EXTREME_COLUMNS),
+        f"{NAME}-bound": (bound_table(settings), BOUND_COLUMNS),
+    }
 
 
-COUNTS, EXTREMES = f"{NAME}-counts", f"{NAME}-extremes"
+COUNTS, EXTREMES, BOUND = f"{NAME}-counts", f"{NAME}-extremes", f"{NAME}-bound"
 LOW_SUB, HIGH_SUB = "lowest optimal cost, greedy suboptimal", "highest optimal cost, greedy suboptimal"
 LOW_OPT, HIGH_OPT = "lowest optimal cost, greedy optimal", "highest optimal cost, greedy optimal"
 
@@ -83,6 +103,13 @@ def _greedy_optimal_all(tables) -> int | None:
     """The paper's count: every start that is not greedy-suboptimal, infeasible ones included."""
     row = next((r for r in tables.get(COUNTS, []) if r["group"] == "R=42"), None)
     return None if row is None else row["starts"] - row["greedy_suboptimal"]
+
+
+def _predicted_greedy(tables) -> float | None:
+    """The paper's prediction of the greedy cost from the lowest-cost greedy-suboptimal start:
+    Appendix A3's ratio 1 + 1/(1 - p) at p = 0.4 times that start's optimal cost."""
+    optimal = at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB)(tables)
+    return None if optimal is None else (1 + 1 / (1 - 0.4)) * optimal
 
 
 _R42 = "(R=42, N=200, p=0.4)"
@@ -120,6 +147,28 @@ CLAIMS = [
         144,
         at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
+    ),
+    Claim(
+        "for p = 0 the cost from ((0,0),(1,1)) over 200 periods is (200 - 2)/3 = 66 (R=42)",
+        66,
+        at("optimal", BOUND, state="((0,0),(1,1))"),
+        requires={"horizon": 200, "exact_radius": 42},
+    ),
+    Claim(
+        "the optimal cost 54 from ((0,0),(1,1)) at p = 0.4 is below that bound, 66 (R=42, N=200)",
+        66,
+        at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
+        compare="<",
+        requires={"horizon": 200, "p": 0.4},
+        note="the bound is the p = 0 claim's value; Figure 5 shows the optimal cost lower for 0 < p",
+    ),
+    Claim(
+        "(1 + 1/(1-p)) x 54 = 144 predicts the greedy cost from ((0,0),(1,1)) (R=42, N=200, p=0.4)",
+        144,
+        _predicted_greedy,
+        tolerance=0.5,
+        kind="derived",
+        note="Appendix A3's infinite-horizon ratio times the optimal cost; the greedy cost itself is claimed above",
     ),
     Claim(
         f"the highest optimal cost among greedy-suboptimal starts is at ((42,-42),(1,1)) {_R42}",
