@@ -169,3 +169,26 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     )
     assert {r["verdict"] for r in rows} <= {"match", "differs", "not-run"}
     assert all(r["note"] for r in rows if r["verdict"] == "not-run")
+
+
+def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_next():
+    """A Table 1 row says its count is the code's largest: sparse-x16 storing 5547 too differs."""
+    from natural_control.experiments import capacity
+    from natural_control.experiments.runner import resolve_settings
+
+    claims = [c for c in capacity.CLAIMS if c.text.startswith("Table 1: the largest count")]
+    largest = {"whitened": 243, "sparse-x4": 1323, "sparse-x16": 5547, "sparse-x64": 21675}
+    tables = {
+        "rows": [],
+        "table1": [{"representation": n, "states": s, "criterion": "paper"} for n, s in largest.items()],
+    }
+    paper, quick = resolve_settings(capacity, "paper"), resolve_settings(capacity, "quick")
+    verdicts = {r["claim"].split(" stores")[0]: r["verdict"] for r in check(claims, "capacity", tables, paper, paper)}
+    assert verdicts == {
+        "Table 1: the largest count whitened": "match",
+        "Table 1: the largest count sparse-x4": "match",
+        "Table 1: the largest count sparse-x16": "differs",
+        "Table 1: the largest count sparse-x64": "match",
+    }
+    quick_rows = check(claims, "capacity", tables, quick, paper)
+    assert [r["verdict"] for r in quick_rows if "x16" in r["claim"] or "x64" in r["claim"]] == ["not-run"] * 2

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 
-from ..reporting.claims import Claim
+from ..model.task import radius_for_states
+from ..reporting.claims import Claim, at
 from . import storage
 from .schema import CODES, IMAGES, PATCH, RADIUS, scales
 from .storage import (  # noqa: F401  (the experiment interface)
@@ -33,6 +34,7 @@ SCHEMA = {
     "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10, 11], list(range(1, 43))),
 }
 SETTINGS = scales(SCHEMA)
+MAX_RADIUS = max(SETTINGS["paper"]["radius"])
 TABLE_COLUMNS = ["representation", "iterations", "states", "criterion"]
 
 
@@ -64,10 +66,24 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
 UNIFORM = "relres <= 1e-6 over the feasible targets"
 
 
-def _table1(name: str, states: int, iterations: int) -> list[Claim]:
-    """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``; and ours:
-    whether it does under the uniform criterion, and in how many more iterations."""
+def _table1(name: str, states: int, iterations: int, largest: bool = True, note: str = "") -> list[Claim]:
+    """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``, and (for
+    the code's last row) that is the largest count it stores: checked only where the sweep holds the
+    next count, or ``states`` is the sweep's end; and ours: whether it stores them under the uniform
+    criterion, and in how many more iterations."""
+    radius = radius_for_states(states)
+    last = [
+        Claim(
+            f"Table 1: the largest count {name} stores is {states} (361-pixel patches)",
+            states,
+            at("states", "table1", representation=name, criterion="paper"),
+            requires={"radius": [radius] if radius == MAX_RADIUS else [radius, radius + 1]},
+            fitted=True,
+            note=note,
+        )
+    ]
     return [
+        *(last if largest else []),
         Claim(
             f"Table 1: {name} stores {states} cost-to-go values (361-pixel patches)",
             True,
@@ -126,8 +142,8 @@ CLAIMS = [
         note="361 features give a design matrix of rank at most 361 < 363",
     ),
     *_table1("sparse-x4", 1323, 2963),
-    *_table1("sparse-x16", 5043, 4527),
-    *_table1("sparse-x64", 19683, 9679),
+    *_table1("sparse-x16", 5043, 4527, note="the paper's Figure 7 text also uses 5547 states for sparse-x16"),
+    *_table1("sparse-x64", 19683, 9679, largest=False),
     *_table1("sparse-x64", 21675, 20009),
     Claim(
         "whitened (361 features) cannot store 363 cost-to-go values under the uniform criterion either",
