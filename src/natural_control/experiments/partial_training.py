@@ -61,6 +61,17 @@ def _fitted_worse_outside(tables) -> int | None:
     return by["every start"]["fitted_worse"] - by["greedy suboptimal"]["fitted_worse"] if by else None
 
 
+def _described(trained_too: bool):
+    """Reader: the states the paper's words describe, at least one non-negative coordinate of
+    c - t (of those, the ones in the trained set, with ``trained_too``)."""
+
+    def read(tables):
+        rows = [r for r in tables["rows"] if (r["ax"] >= 0 or r["ay"] >= 0) and (r["trained"] or not trained_too)]
+        return len(rows) if tables["rows"] else None
+
+    return read
+
+
 _SET = "(R=10, N=400, p=0.4)"
 CLAIMS = [
     Claim(
@@ -69,6 +80,25 @@ CLAIMS = [
         at("starts", COUNTS, group="trained"),
         kind="by-construction",
         note="the training set is the published code's rule (SPEC), so its size is what the rule selects",
+    ),
+    Claim(
+        "the paper's description of the training set, at least one non-negative coordinate of c - t, "
+        "gives 1023 of 1323 states, not 1031 (R=10)",
+        1023,
+        _described(False),
+        requires={"radius": 10},
+        kind="by-construction",
+        ours=True,
+        note="3 x (21^2 - 10^2) states: a count of the task's states",
+    ),
+    Claim(
+        "the published code's 1031-state training set holds those 1023 states and 8 more (R=10)",
+        1023,
+        _described(True),
+        requires={"radius": 10},
+        kind="by-construction",
+        ours=True,
+        note="the training set is the published code's rule (SPEC); the paper's words describe 1023 of its states",
     ),
     Claim(f"greedy is suboptimal from 672 starts {_SET}", 672, at("greedy_suboptimal", COUNTS, group="every start")),
     Claim(
