@@ -19,6 +19,7 @@ from .fitted import (
     costs,
     count_table,
     extreme_table,
+    is_greedy_suboptimal,
     plot_starts,
     validate,  # noqa: F401 (the experiment's validate is fitted's)
 )
@@ -112,6 +113,17 @@ def _predicted_greedy(tables) -> float | None:
     return None if optimal is None else (1 + 1 / (1 - 0.4)) * optimal
 
 
+def _suboptimal_where(member):
+    """Reader: (greedy-suboptimal starts, starts) among the R = 42 starts whose c - t = (ax, ay)
+    satisfies ``member``, as 'K of M' (None without the R = 42 sweep)."""
+
+    def read(tables):
+        mine = [r for r in tables["rows"] if r["radius"] == 42 and member(r["ax"], r["ay"])]
+        return f"{sum(map(is_greedy_suboptimal, mine))} of {len(mine)}" if mine else None
+
+    return read
+
+
 _R42 = "(R=42, N=200, p=0.4)"
 CLAIMS = [
     Claim(
@@ -147,6 +159,19 @@ CLAIMS = [
         144,
         at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
+    ),
+    Claim(
+        f"from starts with both coordinates of c - t negative greedy is optimal: suboptimal from 0 of 5292 {_R42}",
+        "0 of 5292",
+        _suboptimal_where(lambda ax, ay: ax < 0 and ay < 0),
+        note="Figure 6's discussion: the tracker starts behind and to the left of the target and never catches up",
+    ),
+    Claim(
+        "from starts with one coordinate of c - t positive and the other non-negative greedy is suboptimal: "
+        f"from 5544 of 5544 {_R42}",
+        "5544 of 5544",
+        _suboptimal_where(lambda ax, ay: min(ax, ay) >= 0 and max(ax, ay) > 0),
+        note="Figure 6's discussion: these starts reach the stationary policies, where greedy is not optimal",
     ),
     Claim(
         "for p = 0 the cost from ((0,0),(1,1)) over 200 periods is (200 - 2)/3 = 66 (R=42)",
