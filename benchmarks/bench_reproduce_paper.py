@@ -3,7 +3,7 @@
 Targets on the 2-core machine: exit 0, every experiment written, ``claims.csv`` and
 ``index.html`` present, peak memory <= 12 GB, and every experiment within 45 minutes in all.
 
-    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--write-measured]
+    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--write-measured]
 
 A fresh venv is made in a temporary folder and the checkout installed into it with pip (unless
 ``--python`` names an interpreter that has natural-control installed). Each experiment then runs
@@ -14,7 +14,9 @@ experiment up to date and writes ``claims.csv`` and ``index.html``. Each child's
 time and peak resident set come from GNU time, so every experiment gets its own figures. It
 prints them, the totals and the mean number of busy cores (CPU time over wall time), each
 against its target; ``--write-measured`` stores the per-experiment figures as the paper-scale
-measurements of ``natural-control experiments`` (``measured.json``).
+measurements of ``natural-control experiments`` (``measured.json``). ``--only`` runs the experiments
+named, in the paper's order, and leaves out the final ``reproduce`` unless every experiment is named;
+its targets are then not judged.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 from bench_experiments import machine
 from child import run_child
 
+from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.catalog import MEASURED, duration
 
 REPO = Path(__file__).resolve().parent.parent
@@ -84,8 +87,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--python", help="an interpreter with natural-control installed (default: a fresh venv)")
     parser.add_argument("--out", type=Path, help="keep the results here (default: a temporary folder)")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run these experiments alone (default every one)")
     parser.add_argument("--write-measured", action="store_true", help=f"store the paper-scale figures in {MEASURED}")
     args = parser.parse_args()
+    if set(args.only or []) - set(EXPERIMENTS):  # before the venv is made
+        parser.error(f"--only: choose from {', '.join(EXPERIMENTS)}")
     with tempfile.TemporaryDirectory(prefix="bench-reproduce-paper-") as scratch:
         scratch = Path(scratch)
         python = args.python or fresh_python(scratch)
@@ -96,6 +102,11 @@ def main() -> None:
         env = {**os.environ, "NATURAL_CONTROL_CACHE": str(scratch / "cache")}
         cli = [python, "-m", "natural_control.cli"]
         names, skipped = experiment_names(python)
+        unknown = sorted(set(args.only or []) - set(names))
+        if unknown:
+            parser.error(f"--only: no runnable experiment {', '.join(unknown)}; choose from {', '.join(names)}")
+        whole = not args.only or set(args.only) == set(names)
+        names = [name for name in names if not args.only or name in args.only]
         print(f"python: {python}; skipped for a missing extra: {', '.join(skipped) or 'none'}", flush=True)
         figures = {}
         for name in names:
@@ -107,6 +118,14 @@ def main() -> None:
                 f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
                 flush=True,
             )
+            if args.write_measured and f["status"] == 0:
+                write_measured(name, f)
+        if not whole:
+            failed = [name for name, f in figures.items() if f["status"]]
+            print(
+                f"\nran {', '.join(names)} alone (no reproduce, targets not judged); failed: {', '.join(failed) or 'none'}"
+            )
+            sys.exit(1 if failed else 0)
         final = timed(
             [*cli, "reproduce", "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / "reproduce"
         )
@@ -123,16 +142,6 @@ def main() -> None:
             f"experiments written: {len(written)} of {len(names)}; claims.csv {(out / 'claims.csv').exists()}; "
             f"index.html {(out / 'index.html').exists()}"
         )
-        if args.write_measured:
-            measured = json.loads(MEASURED.read_text())
-            measured["paper_machine"] = machine()
-            for name, f in figures.items():
-                if f["status"] == 0:
-                    measured["experiments"].setdefault(name, {})["paper"] = {
-                        k: v for k, v in f.items() if k != "status"
-                    }
-            MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
-            print(f"wrote the paper-scale figures to {MEASURED}")
         ok = (
             final["status"] == 0
             and len(written) == len(names)
@@ -140,6 +149,16 @@ def main() -> None:
             and (out / "index.html").exists()
         )
         sys.exit(0 if ok and peak <= TARGET_PEAK and wall <= TARGET_SECONDS else 1)
+
+
+def write_measured(name: str, figures: dict) -> None:
+    """Store one experiment's paper-scale figures in ``MEASURED`` (after each experiment, so that
+    an interrupted benchmark keeps what it measured)."""
+    measured = json.loads(MEASURED.read_text())
+    measured["paper_machine"] = machine()
+    measured["experiments"].setdefault(name, {})["paper"] = {k: v for k, v in figures.items() if k != "status"}
+    MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
+    print(f"wrote {name}'s paper-scale figures to {MEASURED}", flush=True)
 
 
 if __name__ == "__main__":
