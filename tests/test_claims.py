@@ -192,3 +192,30 @@ def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_ne
     }
     quick_rows = check(claims, "capacity", tables, quick, paper)
     assert [r["verdict"] for r in quick_rows if "x16" in r["claim"] or "x64" in r["claim"]] == ["not-run"] * 2
+
+
+def test_figure_3s_statements_read_the_curves_of_each_code():
+    """Raw and whitened reach 363 (the grid's last count below 400), whitened needs an order of
+    magnitude fewer iterations, raw-x4's best costs about as many as sparse-x4's best, 1323."""
+    from natural_control.experiments import iterations
+    from natural_control.experiments.runner import resolve_settings
+
+    def curve(name, counts):  # counts: {states: (iterations, stored)}
+        return [
+            {"representation": name, "image": "x", "states": n, "iterations": i, "stored": ok}
+            for n, (i, ok) in counts.items()
+        ]
+
+    def verdicts(whitened_iterations):
+        rows = [
+            *curve("raw", {243: (900, True), 363: (3000, True), 507: (400, False)}),
+            *curve("whitened", {243: (90, True), 363: (whitened_iterations, True), 507: (40, False)}),
+            *curve("raw-x4", {363: (2000, True), 507: (900, False)}),
+            *curve("sparse-x4", {1323: (2500, True), 1587: (900, False)}),
+        ]
+        paper = resolve_settings(iterations, "paper")
+        claims = iterations.CLAIMS[:5]
+        return [r["verdict"] for r in check(claims, "iterations", {"rows": rows}, paper, paper)]
+
+    assert verdicts(300) == ["match"] * 5
+    assert verdicts(3000) == ["match", "match", "differs", "match", "match"]  # no faster than raw

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ..reporting.claims import Claim
 from . import storage
 from .schema import CODES, IMAGES, PATCH, RADIUS, scales
@@ -34,7 +36,65 @@ def plot(rows: list[dict], settings: dict):
     return storage.plot(rows, settings, TITLE)
 
 
+def _log_ratio(numerator, denominator):
+    """Reader: log10 of one reader's value over another's (None where either is missing or not positive)."""
+
+    def read(tables):
+        a, b = numerator(tables), denominator(tables)
+        return math.log10(a / b) if a and b and a > 0 and b > 0 else None
+
+    return read
+
+
+def _best_iterations(name: str):
+    """Reader: the mean LSQR iterations of ``name``'s best result, the largest count it stores."""
+
+    def read(tables):
+        best = best_stored(name)(tables)
+        return at_count(name, best, "iterations")(tables) if best else None
+
+    return read
+
+
 CLAIMS = [
+    *[
+        Claim(
+            f"{name} (400 features) gets close to 400 stored values: its largest stored count is 363",
+            363,
+            best_stored(name),
+            requires={"representations": [name], "radius": [5]},
+            fitted=True,
+            note="363 (R = 5) is the largest count of the grid 3(2R+1)^2 below 400; the next is 507",
+        )
+        for name in ("raw", "whitened")
+    ],
+    Claim(
+        "whitened takes an order of magnitude fewer LSQR iterations than raw to store the same count "
+        "(log10 of raw over whitened at 363)",
+        1,
+        _log_ratio(at_count("raw", 363, "iterations"), at_count("whitened", 363, "iterations")),
+        tolerance=0.5,
+        requires={"representations": ["raw", "whitened"], "radius": [5]},
+        fitted=True,
+        note="an order of magnitude: a ratio within a factor sqrt(10) of 10",
+    ),
+    Claim(
+        "raw-x4's best result takes about as many LSQR iterations as sparse-x4's best "
+        "(log10 of their iterations' ratio, within a factor 2)",
+        0,
+        _log_ratio(_best_iterations("raw-x4"), _best_iterations("sparse-x4")),
+        tolerance=math.log10(2),
+        requires={"representations": ["raw-x4", "sparse-x4"]},
+        fitted=True,
+        note="each code's best result is the largest count it stores",
+    ),
+    Claim(
+        "sparse-x4's best result is 1323 stored values: 1587 is not stored (1600 features)",
+        1323,
+        best_stored("sparse-x4"),
+        requires={"representations": ["sparse-x4"], "radius": [10, 11]},
+        fitted=True,
+    ),
     Claim(
         "sparse-x4 stores 1323 cost-to-go values with 400-pixel patches",
         True,
