@@ -1,5 +1,7 @@
 """Experiment rows against the paper's numbers (SPEC) and against independent computation."""
 
+import math
+
 import pytest
 
 from natural_control.experiments import discounted, initial_states
@@ -52,7 +54,7 @@ def test_discounted_rows_are_appendix_a3():
         assert r["greedy"] == pytest.approx((a + a**2 * (1 - p)) / det, rel=1e-10)
         assert r["ratio"] == pytest.approx(a + a**2 / (1 - a * p), rel=1e-10)
         assert r["closed_form"] == pytest.approx(r["ratio"], rel=1e-10)
-        assert r["limit"] == pytest.approx(1 + 1 / (1 - p), rel=1e-12)
+        assert r["limit"] == (pytest.approx(1 + 1 / (1 - p), rel=1e-12) if p < 1 else math.inf)  # p = 1 diverges
     # the paper's limits: 2 at p = 0 and 5 at p = 0.75 (ratio -> limit as alpha -> 1)
     limit = {r["p"]: r["limit"] for r in rows}
     assert limit[0.0] == 2 and limit[0.75] == 5

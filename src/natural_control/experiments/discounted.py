@@ -17,7 +17,7 @@ TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
 COLUMNS = ["p", "alpha", "optimal", "greedy", "ratio", "closed_form", "limit"]
 SCHEMA = {
     "radius": RADIUS.at(4),
-    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 0.9]),
+    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 0.9, 0.99, 1.0]),
     "alpha": Setting(ListOf(Number(0, 1, open_low=True, open_high=True)), "discount factors alpha").at(
         [round(float(a), 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99, 0.9999]
     ),
@@ -64,9 +64,12 @@ def run_unit(settings: dict, p: float) -> list[dict]:
 
 
 def plot(rows: list[dict], settings: dict):
+    import matplotlib
+
     fig, (ax,) = figure(width=6.0, height=4.5)
     fine = np.linspace(min(settings["alpha"]), max(settings["alpha"]), 200)
-    for colour, p in zip(["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"] * 10, settings["p"]):
+    colours = matplotlib.colormaps["tab10"](np.arange(len(settings["p"])) % 10)
+    for colour, p in zip(colours, settings["p"]):
         mine = [r for r in rows if r["p"] == p]
         ax.plot(fine, [discounted_ratio(p, a) for a in fine], "-", color=colour, lw=1.2)
         ax.plot(
@@ -78,7 +81,12 @@ def plot(rows: list[dict], settings: dict):
         f"greedy from $i^G_1$ = {state_label(settings['greedy_start'])} / "
         f"optimal from $i^*_1$ = {state_label(settings['optimal_start'])}"
     )
-    ax.set(title=f"{TITLE}\n{starts}", xlabel=r"discount factor $\alpha$", ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$")
+    ax.set(
+        title=f"{TITLE}\n{starts}",
+        xlabel=r"discount factor $\alpha$",
+        ylabel=r"$J^G(i^G_1)\,/\,J^*(i^*_1)$ (log scale)",
+        yscale="log",
+    )
     legend_outside(fig, ax)
     return fig
 
@@ -86,6 +94,16 @@ def plot(rows: list[dict], settings: dict):
 def _worst_gap(tables) -> float | None:
     """Largest relative gap between policy evaluation and the closed form over all p and alpha."""
     return max((abs(r["ratio"] / r["closed_form"] - 1) for r in tables["rows"]), default=None)
+
+
+def _scaled(read, factor: float):
+    """Reader: another reader's value times ``factor`` (None where it has none)."""
+
+    def scaled(tables):
+        value = read(tables)
+        return None if value is None else value * factor
+
+    return scaled
 
 
 def _near_one(p: float):
@@ -120,6 +138,23 @@ CLAIMS = [
         tolerance=1e-3,
         relative=True,
     ),
+    Claim(
+        "as p -> 1 the alpha -> 1 ratio tends to 1/(1-p): (1-p) x the ratio is 1 at p = 0.99 (alpha = 0.9999)",
+        1,
+        _scaled(_near_one(0.99), 1 - 0.99),
+        tolerance=0.02,
+        relative=True,
+        note="1 + 1/(1-p) is 1/(1-p) to within 1 - p",
+    ),
+    Claim(
+        "at p = 1 the ratio diverges as 1/(1-alpha): (1-alpha) x the ratio is 1 at alpha = 0.9999",
+        1,
+        _scaled(_near_one(1.0), 1 - 0.9999),
+        tolerance=1e-3,
+        relative=True,
+        requires={"alpha": [0.9999]},
+        note="the closed form at p = 1 is alpha/(1 - alpha)",
+    ),
 ]
 
 
@@ -129,5 +164,6 @@ def caption(tables: dict, settings: dict) -> str:
         f"{state_label(settings['greedy_start'])} over that of the stationary optimal policy from "
         f"{state_label(settings['optimal_start'])} (R = {settings['radius']}), as in the appendix: circles by "
         "exact policy evaluation, lines the closed form. The circles should lie on the lines and approach "
-        "1 + 1/(1-p) as alpha -> 1."
+        "1 + 1/(1-p) as alpha -> 1 for p < 1; at p = 1 the ratio is alpha/(1 - alpha), which diverges "
+        "(log scale)."
     )
