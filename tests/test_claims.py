@@ -174,7 +174,6 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
 def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_next():
     """A Table 1 row says its count is the code's largest: sparse-x16 storing 5547 too differs."""
     from natural_control.experiments import capacity
-    from natural_control.experiments.runner import resolve_settings
 
     claims = [c for c in capacity.CLAIMS if c.text.startswith("Table 1: the largest count")]
     largest = {"whitened": 243, "sparse-x4": 1323, "sparse-x16": 5547, "sparse-x64": 21675}
@@ -182,7 +181,7 @@ def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_ne
         "rows": [],
         "table1": [{"representation": n, "states": s, "criterion": "paper"} for n, s in largest.items()],
     }
-    paper, quick = resolve_settings(capacity, "paper"), resolve_settings(capacity, "quick")
+    paper, quick = capacity.SETTINGS["paper"], capacity.SETTINGS["quick"]
     verdicts = {r["claim"].split(" stores")[0]: r["verdict"] for r in check(claims, "capacity", tables, paper, paper)}
     assert verdicts == {
         "Table 1: the largest count whitened": "match",
@@ -198,7 +197,6 @@ def test_figure_3s_statements_read_the_curves_of_each_code():
     """Raw and whitened reach 363 (the grid's last count below 400), whitened needs an order of
     magnitude fewer iterations, raw-x4's best costs about as many as sparse-x4's best, 1323."""
     from natural_control.experiments import iterations
-    from natural_control.experiments.runner import resolve_settings
 
     def curve(name, counts):  # counts: {states: (iterations, stored)}
         return [
@@ -213,7 +211,7 @@ def test_figure_3s_statements_read_the_curves_of_each_code():
             *curve("raw-x4", {363: (2000, True), 507: (900, False)}),
             *curve("sparse-x4", {1323: (2500, True), 1587: (900, False)}),
         ]
-        paper = resolve_settings(iterations, "paper")
+        paper = iterations.SETTINGS["paper"]
         claims = iterations.CLAIMS[:5]
         return [r["verdict"] for r in check(claims, "iterations", {"rows": rows}, paper, paper)]
 

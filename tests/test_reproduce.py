@@ -37,7 +37,7 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
     for r in shown:
         a, p = float(r["alpha"]), float(r["p"])
         assert float(r["ratio"]) == pytest.approx(a + a**2 / (1 - a * p), rel=1e-10)  # appendix A3
-        assert float(r["limit"]) == pytest.approx(1 + 1 / (1 - p), rel=1e-12)
+        assert float(r["limit"]) == (pytest.approx(1 + 1 / (1 - p), rel=1e-12) if p < 1 else math.inf)
 
     stored = {(r["representation"], r["criterion"]): int(r["states"]) for r in csv_rows(out / "table1.csv")}
     assert stored["whitened", "paper"] == 243  # table t1: whitened stores 243 (not 363)
