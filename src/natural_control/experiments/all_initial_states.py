@@ -23,6 +23,7 @@ from .fitted import (
     plot_starts,
     validate,  # noqa: F401 (the experiment's validate is fitted's)
 )
+from .horizon import OPTIMAL_CYCLE
 from .schema import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P, Setting, scales
 
 NAME = "all-initial-states"
@@ -68,19 +69,38 @@ def radii(settings: dict) -> list[int]:
     return list(dict.fromkeys([settings["radius"], settings["exact_radius"]]))
 
 
-BOUND_START = ((0, 0), (1, 1))
-"""The lowest-cost greedy-suboptimal start of the paper, on the stationary cycle of Table 2."""
-BOUND_COLUMNS = ["radius", "p", "horizon", "state", "optimal"]
+BOUND_COLUMNS = ["radius", "p", "horizon", "state", "optimal", "periods_to_cycle"]
 
 
 def bound_table(settings: dict) -> list[dict]:
-    """The paper's bound for Figure 8: the optimal cost from BOUND_START at p = 0 over the horizon,
-    by dynamic programming at ``exact_radius`` (a fraction of a second at R = 42)."""
-    radius = settings["exact_radius"]
+    """The paper's reasoning on Figure 8 at p = 0, by dynamic programming at ``exact_radius`` (a
+    fraction of a second at R = 42): from its lowest-cost start ((0,0),(1,1)) and its highest-cost
+    start ((R,-R),(1,1)), the optimal cost over the horizon and the periods the optimal policy takes
+    to reach the stationary cycle of Table 2 (None if it does not within the horizon)."""
+    radius, horizon = settings["exact_radius"], settings["horizon"]
     task = TrackingTask(radius, 0.0, settings["boundary"])
-    (optimal,) = dynamic_programming(task, settings["horizon"]).values[0][[task.index(*BOUND_START)]]
-    label = state_label(BOUND_START)
-    return [{"radius": radius, "p": 0.0, "horizon": settings["horizon"], "state": label, "optimal": float(optimal)}]
+    solution = dynamic_programming(task, horizon)
+    cycle = {task.index(*state) for state in OPTIMAL_CYCLE}
+    table = []
+    for start in (((0, 0), (1, 1)), ((radius, -radius), (1, 1))):
+        i = first = task.index(*start)
+        periods = None
+        for k in range(horizon):  # p = 0: each state has one next move
+            if i in cycle:
+                periods = k
+                break
+            i = task.successors[i, solution.controls[k][i], int(task.probabilities[i].argmax())]
+        table.append(
+            {
+                "radius": radius,
+                "p": 0.0,
+                "horizon": horizon,
+                "state": state_label(start),
+                "optimal": float(solution.values[0][first]),
+                "periods_to_cycle": periods,
+            }
+        )
+    return table
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
@@ -178,6 +198,14 @@ CLAIMS = [
         66,
         at("optimal", BOUND, state="((0,0),(1,1))"),
         requires={"horizon": 200, "exact_radius": 42},
+    ),
+    Claim(
+        "for p = 0 the optimal policy from ((42,-42),(1,1)) reaches the target within 42 x 3 = 126 periods "
+        "(periods to the stationary cycle of Table 2, R=42)",
+        126,
+        at("periods_to_cycle", BOUND, state="((42,-42),(1,1))"),
+        requires={"horizon": 200, "exact_radius": 42},
+        note="moving up three times in three periods gains one on the target in each coordinate",
     ),
     Claim(
         "the optimal cost 54 from ((0,0),(1,1)) at p = 0.4 is below that bound, 66 (R=42, N=200)",
