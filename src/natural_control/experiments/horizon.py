@@ -126,16 +126,23 @@ def _step(column: str, p: float, n: int):
     return read
 
 
+def band(rows: list[dict], column: str) -> dict[int, tuple[float, float]]:
+    """Per horizon N, the least and greatest of ``column`` at p = 0 and p = 1: the band in which the
+    paper says the curves for 0 < p < 1 lie (empty without both curves)."""
+    ends = [{r["horizon"]: r[column] for r in rows if r["p"] == q} for q in (0.0, 1.0)]
+    return {n: (min(ends[0][n], ends[1][n]), max(ends[0][n], ends[1][n])) for n in ends[0] if n in ends[1]}
+
+
 def _outside_band(column: str, p: float):
-    """Reader: the horizons N at which ``column`` at ``p`` lies outside the band between its values
-    at p = 0 and p = 1, joined by ', ' ('none' if it never leaves; None without the three curves)."""
+    """Reader: the horizons N at which ``column`` at ``p`` lies outside ``band``, joined by ', '
+    ('none' if it never leaves; None without the three curves)."""
 
     def read(tables):
-        curves = [{r["horizon"]: r[column] for r in tables["rows"] if r["p"] == q} for q in (0.0, p, 1.0)]
-        if not all(curves):
+        limits = band(tables["rows"], column)
+        mid = {r["horizon"]: r[column] for r in tables["rows"] if r["p"] == p}
+        if not limits or not mid:
             return None
-        low, mid, high = curves
-        outside = [n for n in mid if not min(low[n], high[n]) - 1e-9 <= mid[n] <= max(low[n], high[n]) + 1e-9]
+        outside = [n for n, v in mid.items() if not limits[n][0] - 1e-9 <= v <= limits[n][1] + 1e-9]
         return ", ".join(map(str, outside)) or "none"
 
     return read
@@ -272,13 +279,13 @@ def plot(rows: list[dict], settings: dict):
     ps = settings["p"]
     o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
     fig, axes = figure(len(ps), width=4.2 if len(ps) < 3 else 3.6)
-    ends = {q: [r["optimal"] for r in rows if r["p"] == q] for q in (0.0, 1.0)}
+    limits = band(rows, "optimal")
     banded = []
     for ax, p in zip(axes, ps):
         mine = [row for row in rows if row["p"] == p]
         h = [r["horizon"] for r in mine]
-        if 0 < p < 1 and all(len(ends[q]) == len(mine) for q in ends):
-            low, high = np.minimum(*ends.values()), np.maximum(*ends.values())
+        if 0 < p < 1 and all(n in limits for n in h):
+            low, high = zip(*(limits[n] for n in h))
             ax.fill_between(h, low, high, color="tab:blue", alpha=0.15, lw=0, label="optimal cost between p = 0 and 1")
             banded.append(ax)
         ax.plot(
