@@ -1,5 +1,6 @@
-"""Sweeps on Dask, with real processes on localhost: one `dask scheduler` and two
-`dask worker` processes started here on free ports and stopped at the end.
+"""Sweeps on Dask: on real processes on localhost (one `dask scheduler` and two `dask worker`
+processes started here on free ports and stopped at the end, and the local clusters of
+``--workers``) where processes are the point, and on an in-process cluster elsewhere.
 
 Outputs are compared byte for byte (CSV, PNG) with a serial run's; manifests are compared
 without their one timing field, ``seconds``. Floating-point results depend on the number of
@@ -45,7 +46,8 @@ DASK = str(Path(sys.executable).with_name("dask"))
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
 QUICK = {  # reduced sweeps; the biggest unit first, so that units finish out of order on two workers
     "capacity": {"representations": "whitened,sparse-x4", "radius": "7,1,2,3"},
-    "all-initial-states": {"radius": "5", "horizon": "30"},
+    "all-initial-states": {"radius": "3", "horizon": "20"},
+    "horizon": {},
 }
 SLOW = {"representations": "sparse-x4", "radius": "11,10,9,8,7,6", "solver": "direct"}  # ~1 s a unit
 SLOW_UNITS = 6
@@ -141,16 +143,12 @@ class Localhost:
         return next(a for a, w in self.client.scheduler_info()["workers"].items() if w["name"] == process.name)
 
     def stop(self) -> None:
+        """Kill every process: they hold nothing to save, and a scheduler given SIGTERM waits for its workers."""
         self.client.close()
-        for process in reversed(self.processes):
-            if process.poll() is None:
-                os.killpg(process.pid, signal.SIGTERM)
         for process in self.processes:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
+            if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
+            process.wait()
 
 
 @pytest.fixture(scope="module")
@@ -196,30 +194,38 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
         return submit(self, function, *args, **kwargs)
 
     monkeypatch.setattr(distributed.Client, "submit", recording)
-    for name, overrides in QUICK.items():
-        out = tmp_path / name
-        assert (
-            main(["run", name, "--out", str(out), "--scheduler", cluster.address, "--no-progress", *options(overrides)])
-            == 0
+    out, overrides = tmp_path / "capacity", QUICK["capacity"]
+    assert (
+        main(
+            ["run", "capacity", "--out", str(out), "--scheduler", cluster.address, "--no-progress", *options(overrides)]
         )
-        assert outputs(out) == reference[name]
-        assert not (out / f".{name}.checkpoint.jsonl").exists()
-    units = sum(
-        len(get_experiment(name).units(resolve_settings(get_experiment(name), "quick", overrides)))
-        for name, overrides in QUICK.items()
+        == 0
     )
+    assert outputs(out) == reference["capacity"]
+    assert not (out / ".capacity.checkpoint.jsonl").exists()
+    units = len(capacity.units(resolve_settings(capacity, "quick", overrides)))
     assert len(sizes) == units and max(sizes) < 4096  # one task a unit; no design matrix goes through the scheduler
+
+
+def test_outputs_through_an_in_process_cluster_are_byte_identical(reference, tmp_path):
+    """The sweeps the real processes above do not run, on two worker threads of this process."""
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0", silence_logs=logging.CRITICAL
+    ) as local:
+        with DaskExecutor(scheduler=local.scheduler_address) as executor:  # one client for both, as reproduce does
+            for name in ("all-initial-states", "horizon"):
+                out = tmp_path / name
+                run_experiment(get_experiment(name), out, "quick", QUICK[name], progress=False, executor=executor)
+                assert outputs(out) == reference[name]
 
 
 def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memory(reference, tmp_path, monkeypatch):
     monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(4 * GB, "this machine's free memory"))
     executor = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "2"]))
     assert (executor.workers, executor.blas_threads, executor.force) == (2, 1, False)
-    with executor:  # one local cluster for both sweeps, as reproduce does
-        for name, overrides in QUICK.items():
-            out = tmp_path / name
-            run_experiment(get_experiment(name), out, "quick", overrides, progress=False, executor=executor)
-            assert outputs(out) == reference[name]
+    with executor:
+        run_experiment(horizon, tmp_path / "horizon", "quick", {}, progress=False, executor=executor)
+        assert outputs(tmp_path / "horizon") == reference["horizon"]
         workers = executor.client.scheduler_info()["workers"].values()
         assert [worker["memory_limit"] for worker in workers] == [2 * GB, 2 * GB]  # not half the host's memory
         # glibc's own memory trimming and no statistical profiler (WORKER_CONFIG says why)

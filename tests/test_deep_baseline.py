@@ -26,7 +26,7 @@ def small(**overrides) -> dict:
     return resolve_settings(deep_baseline, "quick", {"images": "builtin:brick", "horizon": 10, **overrides})
 
 
-def test_settings_resolve_and_dqn_units_come_first():
+def test_settings_resolve_and_dqn_units_come_first(paper_image):  # paper settings read its pixels
     for scale in ("quick", "paper"):
         resolve_settings(deep_baseline, scale)
     settings = small(states=[27, 75])
@@ -39,7 +39,7 @@ def test_settings_resolve_and_dqn_units_come_first():
         small(representations=["pixels", "edges"])
 
 
-def test_dqn_trains_once_per_seed_and_the_exact_rows_once():
+def test_dqn_trains_once_per_seed_and_the_exact_rows_once(paper_image):
     assert resolve_settings(deep_baseline, "quick")["seeds"] == [0, 1, 2]
     assert resolve_settings(deep_baseline, "paper")["seeds"] == [0, 1, 2, 3, 4]
     units = deep_baseline.units(small(states=[27, 75], seeds=[4, 7]))

@@ -25,9 +25,9 @@ from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
 from natural_control.reporting.claims import check
 
 
-def stored(module, representation, states, **overrides):
-    settings = resolve_settings(module, "quick", overrides)
-    return module.run_unit(settings, representation=representation, image="builtin", states=states)[0]
+def stored(module, representation, states, image="builtin", **overrides):
+    settings = resolve_settings(module, "quick", {"images": [image], **overrides})
+    return module.run_unit(settings, representation=representation, image=image, states=states)[0]
 
 
 def test_whitened_stores_243_cost_to_go_values_but_not_363():
@@ -37,8 +37,11 @@ def test_whitened_stores_243_cost_to_go_values_but_not_363():
 
 
 def test_sparse_x4_stores_1323_but_not_1587():
-    assert stored(capacity, "sparse-x4", 1323)["stored"]
-    row = stored(capacity, "sparse-x4", 1587, solver="direct")  # LSQR cannot beat the least-squares optimum
+    """On a dead-leaves image LSQR needs a tenth of the builtin photographs' iterations."""
+    assert stored(capacity, "sparse-x4", 1323, image="dead-leaves:1200")["stored"]
+    row = stored(
+        capacity, "sparse-x4", 1587, image="dead-leaves:1200", solver="direct"
+    )  # LSQR cannot beat this optimum
     assert not row["stored"] and row["features"] == 1444
 
 
@@ -314,7 +317,7 @@ def test_command_line_values_take_the_shape_of_each_setting():
         resolve_settings(horizon, "quick", {"optimal_start": "1,2"})
 
 
-def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch):
+def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch, paper_image):
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
     resolve_settings(all_initial_states, "paper")  # about 10 GB: the Gram matrix of 21675 states and its factor
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))

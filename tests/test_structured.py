@@ -91,20 +91,23 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
 
 
 @pytest.mark.parametrize(
-    "module,name,states",
-    [
-        (capacity, "whitened", 243),
-        (capacity, "whitened", 363),
-        (capacity, "sparse-x4", 675),
-        (capacity, "sparse-x16", 507),
-        (iterations, "raw", 147),
-        (iterations, "sparse-x4", 243),
+    "module,name,states,image",
+    [  # dead-leaves needs fewer iterations than the photographs; raw's few there drift apart by more than 2%
+        (capacity, "whitened", 243, "dead-leaves:1200"),
+        (capacity, "whitened", 363, "dead-leaves:1200"),
+        (capacity, "sparse-x4", 675, "dead-leaves:1200"),
+        (capacity, "sparse-x16", 507, "dead-leaves:1200"),
+        (iterations, "raw", 147, "builtin"),
+        (iterations, "sparse-x4", 243, "dead-leaves:1200"),
     ],
 )
-def test_storage_verdicts_and_iterations_match_dense(module, name, states):
+def test_storage_verdicts_and_iterations_match_dense(module, name, states, image):
     rows = [
         module.run_unit(
-            resolve_settings(module, "quick", {"operator": kind}), representation=name, image="builtin", states=states
+            resolve_settings(module, "quick", {"operator": kind, "images": [image]}),
+            representation=name,
+            image=image,
+            states=states,
         )[0]
         for kind in ("dense", "structured")
     ]
