@@ -303,3 +303,10 @@ def test_the_images_table_keeps_its_columns_apart_and_notes_an_image_over_the_pi
     assert any(
         line.startswith("note: dead-leaves:99999999999:0 has 9,999,999,999,800,000,000,001 pixels") for line in lines
     )
+
+
+def test_a_generated_source_still_held_is_not_drawn_again_however_many_others_came_since():
+    held = load_source("dead-leaves:300:7")
+    for side in range(301, 311):  # more sources than the few kept unheld
+        load_source(f"dead-leaves:{side}")
+    assert load_source("dead-leaves:300:7") is held

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import weakref
 from functools import lru_cache, partial
 from importlib import resources
 from pathlib import Path
@@ -55,9 +56,21 @@ def _dead_leaves_parameters(spec: str) -> tuple[int, int]:
     return side, seed
 
 
-@lru_cache(maxsize=4)
+_HELD: weakref.WeakValueDictionary[str, ImageSource] = weakref.WeakValueDictionary()
+"""Generated sources still referenced somewhere, beyond the few ``_generated_source`` keeps."""
+
+
 def _generated_source(spec: str) -> ImageSource:
-    """Builtin and dead-leaves sources never change, so a process builds each once."""
+    """Builtin and dead-leaves sources never change, so a process builds each once while it holds
+    it, and keeps the last few built (a dead-leaves draw takes seconds)."""
+    source = _HELD.get(spec)
+    if source is None:
+        source = _HELD[spec] = _recent_source(spec)
+    return source
+
+
+@lru_cache(maxsize=4)
+def _recent_source(spec: str) -> ImageSource:
     if spec == "builtin":
         return ImageSource(spec, [_builtin(name) for name in BUILTIN_IMAGES])
     if spec.startswith("builtin:"):
