@@ -171,6 +171,16 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     assert all(r["note"] for r in rows if r["verdict"] == "not-run")
 
 
+def test_fitted_vi_gives_the_dynamic_programming_curves_of_figures_5_and_6(reproduced):
+    """The paper: both 'yielding identical results'; sparse-x4's 1444 features interpolate R = 4's 243 states."""
+    with open(reproduced / "claims.csv", newline="") as file:
+        by = {(r["experiment"], r["claim"][:8]): r for r in csv.DictReader(file)}
+    for experiment, figure in (("horizon", "Figure 5"), ("initial-states", "Figure 6")):
+        row = by[experiment, figure]
+        assert "fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N" in row["claim"]
+        assert (row["verdict"], row["measured"], row["kind"]) == ("match", "none", "by-rank")
+
+
 def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_next():
     """A Table 1 row says its count is the code's largest: sparse-x16 storing 5547 too differs."""
     from natural_control.experiments import capacity

@@ -259,7 +259,7 @@ def test_represent_refuses_a_matrix_larger_than_the_free_disk(tmp_path, capsys, 
 def test_reproduce_checks_every_experiment_before_running_any(tmp_path, capsys):
     from PIL import Image
 
-    Image.fromarray(np.full((300, 300), 7, dtype=np.uint8)).save(tmp_path / "flat.png")
+    Image.fromarray(np.full((400, 400), 7, dtype=np.uint8)).save(tmp_path / "flat.png")
     out = tmp_path / "out"
     assert main(["reproduce", "--images", str(tmp_path / "flat.png"), "--out", str(out), "--no-progress"]) == 2
     assert "flat (constant)" in capsys.readouterr().err

@@ -64,7 +64,8 @@ def test_markdown_and_what_quick_leaves_out(capsys):
     assert main(["experiments", "--markdown"]) == 0
     out = capsys.readouterr().out
     assert "| experiment | paper | measures |" in out
-    assert "- horizon: nothing (quick is paper scale)" in out
+    assert "- discounted: nothing (quick is paper scale)" in out
+    assert "- horizon: images builtin (paper dead-leaves:2844)" in out
     assert "- capacity: " in out and "radius 1, 2, 3, 4, 5, 7, 10, 11 (paper 1..42)" in out
 
 

@@ -227,14 +227,17 @@ DEAD_LEAVES_DIGESTS = {
 }
 
 
-@pytest.mark.parametrize("side,seed", DEAD_LEAVES_DIGESTS)
-def test_dead_leaves_draws_the_published_images(side, seed, request):
-    if (side, seed) == (2844, 0):
-        pixels = request.getfixturevalue("paper_image").images[0].pixels
-    else:
-        pixels = load_source(f"dead-leaves:{side}:{seed}").images[0].pixels
+def assert_published(pixels: np.ndarray, side: int, seed: int) -> None:
     assert pixels.dtype == np.float64 and pixels.shape == (side, side)
     assert hashlib.sha256(pixels.tobytes()).hexdigest() == DEAD_LEAVES_DIGESTS[side, seed]
+
+
+def test_dead_leaves_draws_the_published_paper_image(paper_image):  # the shared draw of the test run
+    assert_published(paper_image.images[0].pixels, 2844, 0)
+
+
+def test_dead_leaves_draws_the_published_small_image():
+    assert_published(load_source("dead-leaves:760:1").images[0].pixels, 760, 1)
 
 
 def test_dead_leaves_too_large_for_memory_is_refused_before_drawing():

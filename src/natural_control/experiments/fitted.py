@@ -79,8 +79,9 @@ def validate(settings: dict) -> None:
     )
 
 
-def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
-    """Expected total cost from every start of the optimal, greedy and fitted policies."""
+def fit_policy(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
+    """Fitted value iteration over ``settings["horizon"]`` periods with the design matrix of
+    ``representation`` on ``settings["images"]``, trained on ``training`` (every state if None)."""
     horizon = settings["horizon"]
     phi = design_matrix(
         settings["images"],
@@ -104,9 +105,14 @@ def costs(settings: dict, task: TrackingTask, representation: str, training: np.
             maxit=settings["maxit"],
             progress=periods.update,
         )
-    del phi
-    optimal = dynamic_programming(task, horizon).values[0]
-    greedy = evaluate_policy(task, greedy_controls(task), horizon)[0]
+    return fit
+
+
+def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
+    """Expected total cost from every start of the optimal, greedy and fitted policies, and the fit."""
+    fit = fit_policy(settings, task, representation, training)
+    optimal = dynamic_programming(task, settings["horizon"]).values[0]
+    greedy = evaluate_policy(task, greedy_controls(task), settings["horizon"])[0]
     return optimal, greedy, fit.policy_cost(task), fit
 
 

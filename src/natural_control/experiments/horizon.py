@@ -8,23 +8,31 @@ import numpy as np
 from ..infra.errors import echo
 from ..infra.resources import Needs, value_tables
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, greedy_scores, validate_horizon
-from ..model.task import CONTROLS, TrackingTask
+from ..model.task import CONTROLS, TrackingTask, n_states_for_radius
 from ..reporting.claims import Claim, at, format_number, state_label
-from ..reporting.plotting import GREEDY, OPTIMAL, figure, legend_outside
-from .schema import BOUNDARY, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P, scales
+from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
+from . import fitted
+from .schema import CODE, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, RADIUS, P, scales
 
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
 TITLE = "Optimal and greedy expected total cost versus horizon"
-COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start"]
+COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start", "fitted"]
+FITTED_SCHEMA = {
+    "representation": CODE.at("sparse-x4"),
+    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    **fitted.FIT_SCHEMA,
+    "dtype": DTYPE.at("float64"),
+}
+"""The network of the paper's check that fitted value iteration gives the exact optimal curves."""
 SCHEMA = {
     "radius": RADIUS.at(4),
     "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 1.0]),
     "horizon": HORIZON.at(30),
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
-    "boundary": BOUNDARY.at("reference"),
     "policy_p": P.many("p of the stationary policies of tables 2 and 3").at([0.0, 1.0]),
+    **FITTED_SCHEMA,
 }
 SETTINGS = scales(SCHEMA)
 OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
@@ -45,6 +53,13 @@ def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> N
     )
 
 
+def check_fitted(settings: dict, p: float) -> None:
+    """The fitted network's one unit on the task at ``radius`` (``fitted.check_units``; ``p`` changes
+    nothing it checks but the task's parameters)."""
+    n = n_states_for_radius(settings["radius"])
+    fitted.check_units({**settings, "p": p}, [(settings["images"], settings["representation"], n)])
+
+
 def validate(settings: dict) -> None:
     check_task(
         settings,
@@ -52,6 +67,7 @@ def validate(settings: dict) -> None:
         settings["horizon"],
         [settings["optimal_start"], settings["greedy_start"]],
     )
+    check_fitted(settings, settings["p"][0])
 
 
 def units(settings: dict) -> list[dict]:
@@ -67,14 +83,24 @@ def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[floa
     return [tuple(float(c[horizon - h]) for c in columns) for h in range(1, horizon + 1)]
 
 
+def fitted_curves(settings: dict, task: TrackingTask, *starts) -> list[tuple[float, ...]]:
+    """The fitted-VI policy's expected total cost from each of ``starts`` for every horizon 1..N,
+    from one fit over N periods: as in ``horizon_curves``, its last h periods are an h-period fit."""
+    horizon = settings["horizon"]
+    fit = fitted.fit_policy(settings, task, settings["representation"])
+    values = evaluate_policy(task, fit.controls, horizon)
+    return [tuple(float(values[horizon - h, task.index(*start)]) for start in starts) for h in range(1, horizon + 1)]
+
+
 def run_unit(settings: dict, p: float) -> list[dict]:
     task = TrackingTask(settings["radius"], p, settings["boundary"])
     curves = horizon_curves(
         task, settings["horizon"], settings["optimal_start"], settings["greedy_start"], settings["greedy_start"]
     )
+    fits = fitted_curves(settings, task, settings["optimal_start"])
     return [
-        {"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og}
-        for h, (o, g, og) in enumerate(curves, start=1)
+        {"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og, "fitted": f}
+        for h, ((o, g, og), (f,)) in enumerate(zip(curves, fits), start=1)
     ]
 
 
@@ -148,6 +174,29 @@ def _outside_band(column: str, p: float):
     return read
 
 
+def fitted_differs(tables) -> str | None:
+    """Reader: the curves (``p`` or ``start``, then N) at which the fitted policy's cost differs from
+    the optimal one (relative ``fitted.FITTED_RTOL``), joined by ', '; 'none' where it never does."""
+    rows = tables["rows"]
+    if not rows:
+        return None
+    curve = "p" if "p" in rows[0] else "start"
+    differs = [
+        f"{curve} {format_number(r[curve])} N={r['horizon']}"
+        for r in rows
+        if not np.isclose(r["fitted"], r["optimal"], rtol=fitted.FITTED_RTOL, atol=1e-9)
+    ]
+    shown = differs[:5] + ([f"{len(differs) - 5} more"] if len(differs) > 5 else [])
+    return ", ".join(shown) or "none"
+
+
+FITTED_NOTE = (
+    f"the paper: 'found using both fitted value iteration and the dynamic programming algorithm, with both "
+    f"approaches yielding identical results'; {fitted.INTERPOLATES}"
+)
+"""Why fitted VI matches dynamic programming on Figures 5 and 6 (kind ``by-rank`` with sparse-x4)."""
+
+
 def _control_and_cost(table: str, p: float, state: str):
     """Reader: ``'CONTROL, cost G'`` of one state of a policy table at ``p``."""
 
@@ -159,6 +208,16 @@ def _control_and_cost(table: str, p: float, state: str):
 
 
 CLAIMS = [
+    Claim(
+        "Figure 5: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N and p "
+        "(the curves and horizons where they differ)",
+        "none",
+        fitted_differs,
+        requires={"representation": "sparse-x4", "radius": 4},
+        fitted=True,
+        kind="by-rank",
+        note=FITTED_NOTE,
+    ),
     Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, at("optimal", p=0.0, horizon=30)),
     Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, at("greedy", p=0.0, horizon=30)),
     Claim("optimal cost 1 at N=30, p=1 (R=4, from ((0,1),(0,0)))", 1, at("optimal", p=1.0, horizon=30)),
@@ -266,7 +325,9 @@ def caption(tables: dict, settings: dict) -> str:
     o, g = state_label(settings["optimal_start"]), state_label(settings["greedy_start"])
     return (
         f"Expected total cost over N = 1..{settings['horizon']} periods (R = {settings['radius']}): the optimal "
-        f"policy from {o} (circles), the greedy policy from {g} (pluses), as in the paper, and the optimal "
+        f"policy from {o} (circles) and the fitted-VI policy of {settings['representation']} on "
+        f"{settings['images']} from the same start (crosses), the greedy policy from {g} (pluses), as in the "
+        "paper, and the optimal "
         f"policy from the greedy start {g} (line). The two starts are the first states of the stationary "
         f"cycles of Tables 2 and 3; from {g} greedy is optimal at p = 0 and p = 1, so the gap between circles "
         "and pluses is a difference of starts, not of policies. Shaded, where 0 < p < 1: the band between the "
@@ -298,6 +359,9 @@ def plot(rows: list[dict], settings: dict):
             label=f"optimal from {g}",
         )
         ax.plot(h, [r["optimal"] for r in mine], **{**OPTIMAL, "label": f"optimal from {o}"})
+        ax.plot(
+            h, [r["fitted"] for r in mine], **{**FITTED, "label": f"fitted VI ({settings['representation']}) from {o}"}
+        )
         ax.plot(h, [r["greedy"] for r in mine], **{**GREEDY, "label": f"greedy from {g}"})
         ax.set(title=f"p = {p:g}", xlabel="horizon N (time periods)", ylabel="expected total cost")
     legend_outside(fig, (banded or axes)[0], title=f"R = {settings['radius']}")

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
-from ..reporting.plotting import figure, legend_outside
-from .horizon import check_task, horizon_curves
-from .schema import BOUNDARY, HORIZON, RADIUS, ListOf, P, Setting, State, scales
+from ..reporting.plotting import FITTED, figure, legend_outside
+from .horizon import FITTED_NOTE, FITTED_SCHEMA, check_fitted, check_task, fitted_curves, fitted_differs, horizon_curves
+from .schema import HORIZON, RADIUS, ListOf, P, Setting, State, scales
 
 NAME = "initial-states"
 PAPER = "Figure 6"
 TITLE = "Expected total cost versus horizon from different initial states"
-COLUMNS = ["start", "ax", "ay", "bx", "by", "horizon", "optimal", "greedy"]
+COLUMNS = ["start", "ax", "ay", "bx", "by", "horizon", "optimal", "greedy", "fitted"]
 SCHEMA = {
     "radius": RADIUS.at(4),
     "p": P.at(0.0),
@@ -19,13 +19,14 @@ SCHEMA = {
     "starts": Setting(ListOf(State(), sep=";"), "start states 'ax,ay,bx,by' separated by ';'").at(
         [[[0, 1], [0, 0]], [[3, 0], [0, 0]], [[4, 0], [0, 0]]]
     ),
-    "boundary": BOUNDARY.at("reference"),
+    **FITTED_SCHEMA,
 }
 SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
     check_task(settings, [settings["p"]], settings["horizon"], settings["starts"])
+    check_fitted(settings, settings["p"])
 
 
 def units(settings: dict) -> list[dict]:
@@ -36,9 +37,10 @@ def run_unit(settings: dict, start: str) -> list[dict]:
     task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
     (ax, ay), (bx, by) = state = next(s for s in settings["starts"] if state_label(s) == start)
     curves = horizon_curves(task, settings["horizon"], state, state)
+    fits = fitted_curves(settings, task, state)
     return [
-        {"start": start, "ax": ax, "ay": ay, "bx": bx, "by": by, "horizon": h, "optimal": o, "greedy": g}
-        for h, (o, g) in enumerate(curves, start=1)
+        {"start": start, "ax": ax, "ay": ay, "bx": bx, "by": by, "horizon": h, "optimal": o, "greedy": g, "fitted": f}
+        for h, ((o, g), (f,)) in enumerate(zip(curves, fits), start=1)
     ]
 
 
@@ -50,6 +52,7 @@ def plot(rows: list[dict], settings: dict):
         h = [r["horizon"] for r in mine]
         ax.plot(h, [r["optimal"] for r in mine], "o-", color=colour, mfc="none", ms=4, label=f"optimal {start}")
         ax.plot(h, [r["greedy"] for r in mine], "+--", color=colour, ms=6, label=f"greedy {start}")
+        ax.plot(h, [r["fitted"] for r in mine], **{**FITTED, "color": colour, "label": f"fitted VI {start}"})
     ax.set(
         title=f"{TITLE}\n(p = {settings['p']:g}, R = {settings['radius']})",
         xlabel="horizon N (time periods)",
@@ -72,6 +75,16 @@ def greedy_optimal_until(start: str):
 
 CLAIMS = [
     Claim(
+        "Figure 6: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N from every "
+        "start (the starts and horizons where they differ)",
+        "none",
+        fitted_differs,
+        requires={"representation": "sparse-x4", "radius": 4},
+        fitted=True,
+        kind="by-rank",
+        note=FITTED_NOTE,
+    ),
+    Claim(
         "from ((4,0),(0,0)) (top pair, p=0) the policies reach the stationary cycle around N=14: greedy is "
         "optimal up to that horizon",
         14,
@@ -85,8 +98,9 @@ CLAIMS = [
 def caption(tables: dict, settings: dict) -> str:
     starts = ", ".join(state_label(s) for s in settings["starts"])
     return (
-        f"Expected total cost of the optimal (circles, solid) and greedy (pluses, dashed) policies over "
-        f"N = 1..{settings['horizon']} at p = {settings['p']:g}, both from the same start, one colour per start: "
+        f"Expected total cost of the optimal (circles, solid), greedy (pluses, dashed) and fitted-VI "
+        f"({settings['representation']} on {settings['images']}; crosses) policies over "
+        f"N = 1..{settings['horizon']} at p = {settings['p']:g}, all from the same start, one colour per start: "
         f"{starts}. Far from the target greedy is optimal; the curves part once the tracker reaches "
         "the stationary cycle of Tables 2 and 3, later for starts further away."
     )
