@@ -92,7 +92,7 @@ def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
     )
     assert len(lines) == 1 + 2 * 2 * 3
     assert {u["fraction"] for u in manifest["summary"]["units"]} == {0.7, 1.0}
-    untrained, all_trained = manifest["claims"]  # read from these rows
+    *_, untrained, all_trained = manifest["claims"]  # read from these rows
     assert untrained["kind"] == "measured" and all_trained["kind"] == "by-rank"
     assert all_trained["measured"] == "1" and all_trained["verdict"] == "match"
     assert 0 <= float(untrained["measured"]) <= 1 and "remain optimal under the proposed training" in untrained["note"]
@@ -134,11 +134,14 @@ def test_plot_legend_sits_outside_every_axes():
     assert_texts_apart(fig)  # the y label, beside the left panel only, reaches into neither panel nor the title
 
 
-def unit_rows(name, kind, fraction, untrained_share, all_share, features=1444, states=675):
-    """The rows ``run_unit`` gives for one unit, with the shares the claims read."""
+def unit_rows(name, kind, fraction, untrained_share, all_share, features=1444, states=675, rescued=345):
+    """The rows ``run_unit`` gives for one unit, with the shares and counts the claims read: fitted VI
+    optimal from ``rescued`` of the 345 greedy-suboptimal starts of R = 7."""
     trained = int(fraction * states)
     return [
         {
+            "greedy_suboptimal_starts": 345,
+            "fitted_optimal_on_greedy_suboptimal": rescued,
             "representation": name,
             "training_set": kind,
             "fraction": fraction,
@@ -161,6 +164,9 @@ def quick_shaped() -> list[dict]:
     """Shaped as the quick run: few untrained starts optimal, every start optimal with all trained,
     except for a code with fewer features than states."""
     return [
+        *unit_rows(
+            "sparse-x4", "ordered", 0.78, 0.0, 0.01, rescued=0
+        ),  # 526 states: 2 of the 528 with a c - t >= 0 out
         *unit_rows("sparse-x4", "ordered", 0.9, 0.13, 0.67),
         *unit_rows("sparse-x4", "random", 0.9, 0.04, 0.19),
         *unit_rows("sparse-x4", "ordered", 1.0, float("nan"), 1.0),
@@ -175,9 +181,24 @@ def verdicts(rows):
 
 
 def test_findings_read_the_rows_and_can_fail():
-    assert verdicts(quick_shaped()) == ["match", "match"]
+    assert verdicts(quick_shaped())[2:] == ["match", "match"]
     generalises = [{**r, "fitted_optimal_share": 0.6} if r["subset"] == "untrained" else r for r in quick_shaped()]
-    assert verdicts(generalises) == ["differs", "match"]
+    assert verdicts(generalises)[2:] == ["differs", "match"]
     worse = [{**r, "fitted_optimal_share": 0.99} if r["fraction"] == 1.0 else r for r in quick_shaped()]
-    assert verdicts(worse) == ["match", "differs"]  # whitened (361 features) is left out, sparse-x4 is not
-    assert verdicts([r for r in quick_shaped() if r["representation"] == "whitened"]) == ["not-run", "not-run"]
+    assert verdicts(worse)[2:] == ["match", "differs"]  # whitened (361 features) is left out, sparse-x4 is not
+    assert verdicts([r for r in quick_shaped() if r["representation"] == "whitened"]) == ["not-run"] * 4
+
+
+def test_figure_9_claims_split_the_ordered_sets_at_the_relevant_partition_and_can_fail():
+    """R = 7: 528 of the 675 states have a non-negative coordinate; the ordered set of 0.78 holds 526 of them."""
+    assert verdicts(quick_shaped())[:2] == ["match", "match"]
+    whole_fails = [
+        {**r, "fitted_optimal_on_greedy_suboptimal": 344} if r["fraction"] == 0.9 else r for r in quick_shaped()
+    ]
+    assert verdicts(whole_fails)[:2] == ["differs", "match"]
+    part_holds = [
+        {**r, "fitted_optimal_on_greedy_suboptimal": 345} if r["fraction"] == 0.78 else r for r in quick_shaped()
+    ]
+    assert verdicts(part_holds)[:2] == ["match", "differs"]
+    random_only = [r for r in quick_shaped() if r["training_set"] == "random"]
+    assert verdicts(random_only)[:2] == ["not-run", "not-run"]

@@ -134,6 +134,35 @@ FIT_SCHEMA = {
 """Settings every fitted-value-iteration experiment shares: the paper's network and its least-squares solve."""
 FITTED_RTOL = 1e-6
 """The fitted policy counts as optimal from a start when its cost is within this of the optimum."""
+
+
+def is_optimal(cost: np.ndarray, optimal: np.ndarray) -> np.ndarray:
+    """Where ``cost`` is the optimal one, to ``FITTED_RTOL``."""
+    return np.isclose(cost, optimal, rtol=FITTED_RTOL, atol=0)
+
+
+def subset_row(optimal: np.ndarray, greedy: np.ndarray, fitted: np.ndarray, starts: np.ndarray) -> dict:
+    """The measures over the starts selected by the boolean mask ``starts`` (NaN where empty)."""
+    o, g, f = optimal[starts], greedy[starts], fitted[starts]
+    if o.size == 0:
+        nan = float("nan")
+        return {
+            "starts": 0,
+            "fitted_optimal_share": nan,
+            "median_ratio": nan,
+            "worst_ratio": nan,
+            "greedy_optimal_share": nan,
+        }
+    ratio = f / o
+    return {
+        "starts": int(o.size),
+        "fitted_optimal_share": float(is_optimal(f, o).mean()),
+        "median_ratio": float(np.median(ratio)),
+        "worst_ratio": float(ratio.max()),
+        "greedy_optimal_share": float(is_optimal(g, o).mean()),
+    }
+
+
 COUNT_COLUMNS = [
     "group",
     "starts",
@@ -167,7 +196,7 @@ def count_table(rows: list[dict], groups: dict[str, Callable[[dict], bool]]) -> 
         suboptimal = np.array([is_greedy_suboptimal(r) for r in mine], dtype=bool)
         optimal = np.array([r["optimal"] for r in mine])[feasible]
         fitted = np.array([r.get("fitted", np.nan) for r in mine], dtype=float)[feasible]
-        worse = ~np.isclose(fitted, optimal, rtol=FITTED_RTOL, atol=0)
+        worse = ~is_optimal(fitted, optimal)
         ratio = fitted[worse] / optimal[worse]
         has_fit = bool(len(fitted)) and not np.isnan(fitted).all()
         table.append(

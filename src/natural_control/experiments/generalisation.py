@@ -17,10 +17,10 @@ import numpy as np
 
 from ..infra.errors import InputError
 from ..learning.fvi import check_fraction, partial_training_set
-from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, validate_parameters
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
-from .fitted import FIT_SCHEMA, INTERPOLATES, check_units, costs
+from .fitted import FIT_SCHEMA, FITTED_RTOL, INTERPOLATES, check_units, costs, is_optimal, subset_row
 from .schema import (
     CODE_PARAMS,
     CODES,
@@ -55,7 +55,6 @@ COLUMNS = [
 ]
 TRAINING_SETS = ("ordered", "random")
 SUBSETS = ("trained", "untrained", "all")
-OPTIMAL_RTOL = 1e-6
 
 SCHEMA = {
     "representations": CODES.at(["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"]),
@@ -104,32 +103,6 @@ def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: in
         size = int(np.floor(fraction * task.n_states))
         return np.sort(np.random.default_rng(seed).choice(task.n_states, size, replace=False))
     raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
-
-
-def is_optimal(cost: np.ndarray, optimal: np.ndarray) -> np.ndarray:
-    return np.isclose(cost, optimal, rtol=OPTIMAL_RTOL, atol=0)
-
-
-def subset_row(optimal: np.ndarray, greedy: np.ndarray, fitted: np.ndarray, starts: np.ndarray) -> dict:
-    """The measures over the starts selected by the boolean mask ``starts`` (NaN where empty)."""
-    o, g, f = optimal[starts], greedy[starts], fitted[starts]
-    if o.size == 0:
-        nan = float("nan")
-        return {
-            "starts": 0,
-            "fitted_optimal_share": nan,
-            "median_ratio": nan,
-            "worst_ratio": nan,
-            "greedy_optimal_share": nan,
-        }
-    ratio = f / o
-    return {
-        "starts": int(o.size),
-        "fitted_optimal_share": float(is_optimal(f, o).mean()),
-        "median_ratio": float(np.median(ratio)),
-        "worst_ratio": float(ratio.max()),
-        "greedy_optimal_share": float(is_optimal(g, o).mean()),
-    }
 
 
 def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:
@@ -195,7 +168,7 @@ def summary(rows: list[dict], settings: dict) -> dict:
         key = r["representation"]
         best[key] = max(best.get(key, 0.0), r["fitted_optimal_share"])
     return {
-        "optimal_rtol": OPTIMAL_RTOL,
+        "optimal_rtol": FITTED_RTOL,
         "optimal_on_every_untrained_start": always,
         "best_untrained_optimal_share": best,
         "units": units,
@@ -221,6 +194,25 @@ def _least_share_all_trained(tables) -> float | None:
     return min(found) if found else None
 
 
+def _partition_share(representation: str, whole: bool):
+    """Reader: over the ordered training sets of ``representation`` that hold the whole relevant
+    partition (the states with a non-negative coordinate of c - t, which the ordered set takes first)
+    if ``whole``, or leave part of it out if not, the least (whole) or greatest (not) share of
+    greedy-suboptimal starts where fitted VI is optimal."""
+
+    def read(tables) -> float | None:
+        shares = [
+            r["fitted_optimal_on_greedy_suboptimal"] / r["greedy_suboptimal_starts"]
+            for r in tables["rows"]
+            if (r["representation"], r["training_set"], r["subset"]) == (representation, "ordered", "all")
+            and r["greedy_suboptimal_starts"] > 0
+            and (r["training_states"] >= r["states"] - 3 * radius_for_states(r["states"]) ** 2) == whole
+        ]
+        return (min if whole else max)(shares) if shares else None
+
+    return read
+
+
 _REMAINS = (
     'the paper, on Figure 9: "Figure 9 shows these policies remain optimal under the proposed training strategy. '
     "However, further decreasing the size of the training set rapidly degrades performance as states from the "
@@ -231,6 +223,25 @@ _STORES = (
     '(>1444) states"'
 )
 CLAIMS = [
+    Claim(
+        "Figure 9: with sparse-x4 on an ordered training set that holds every state with a non-negative coordinate, "
+        "fitted VI is optimal from every greedy-suboptimal start (the least share over such fractions)",
+        1,
+        _partition_share("sparse-x4", whole=True),
+        requires={"representations": ["sparse-x4"], "training_sets": ["ordered"]},
+        fitted=True,
+        note=f"at R = 10 the 78% set holds them all (see partial-training); {_REMAINS}",
+    ),
+    Claim(
+        "Figure 9: a smaller training set degrades the fitted policy: once the ordered set leaves out states with a "
+        "non-negative coordinate, the share of greedy-suboptimal starts where fitted VI (sparse-x4) is optimal",
+        1,
+        _partition_share("sparse-x4", whole=False),
+        compare="<",
+        requires={"representations": ["sparse-x4"], "training_sets": ["ordered"]},
+        fitted=True,
+        note=f"'rapidly' is not defined: the claim checks that the greatest share over such fractions is below 1; {_REMAINS}",
+    ),
     Claim(
         "fitted VI does not carry optimal control to untrained states: over every code, training set and fraction "
         "below 1 it is optimal from fewer than half of the untrained starts (the largest share)",
@@ -256,7 +267,7 @@ CLAIMS = [
 
 def caption(tables: dict, settings: dict) -> str:
     return (
-        f"Share of starts from which the fitted policy is optimal (relative {OPTIMAL_RTOL:g}) against the "
+        f"Share of starts from which the fitted policy is optimal (relative {FITTED_RTOL:g}) against the "
         f"fraction of states it was trained on, one line per code, trained and untrained starts apart "
         f"(R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']}); the ordered training "
         "set is SPEC's, the random one is drawn with the seed. The question is whether any code gives "

@@ -184,7 +184,7 @@ def fitted_differs(tables) -> str | None:
     differs = [
         f"{curve} {format_number(r[curve])} N={r['horizon']}"
         for r in rows
-        if not np.isclose(r["fitted"], r["optimal"], rtol=fitted.FITTED_RTOL, atol=1e-9)
+        if not fitted.is_optimal(r["fitted"], r["optimal"])
     ]
     shown = differs[:5] + ([f"{len(differs) - 5} more"] if len(differs) > 5 else [])
     return ", ".join(shown) or "none"
