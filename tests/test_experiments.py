@@ -155,7 +155,26 @@ def test_tracking_cost_is_optimal_where_stored_and_above_greedy_beyond():
     for name, (stored_count, next_count) in zip(settings["representations"], settings["states"]):
         assert by[name, stored_count]["fitted"] == pytest.approx(by[name, stored_count]["optimal"], rel=1e-9)
         assert by[name, next_count]["fitted"] > by[name, next_count]["greedy"]
+        assert by[name, stored_count]["fitted_optimal_share"] == 1 > by[name, next_count]["fitted_optimal_share"]
+        assert by[name, next_count]["worst_ratio"] >= by[name, next_count]["median_ratio"] > 1
     assert by["whitened", 243]["optimal"] < by["whitened", 243]["greedy"]
+    assert {r["greedy_optimal_share"] for r in rows} == {1.0}  # p = 0.75: greedy optimal from every start
+    assert by["whitened", 243]["starts"] == 242  # the one start whose every control leaves D is infeasible
+
+    def verdicts(rows):
+        found = check(tracking_cost.CLAIMS, tracking_cost.NAME, {"rows": rows}, settings, settings)
+        return {r["claim"]: r["verdict"] for r in found if "share" in r["claim"]}
+
+    assert set(verdicts(rows).values()) <= {"match", "not-run"} and "match" in verdicts(rows).values()
+    for key, value, claim in (
+        (("whitened", 243), {"fitted_optimal_share": 0.5}, "optimal from every feasible start at 243 states"),
+        (("sparse-x4", 1587), {"fitted_optimal_share": 1.0}, "not optimal from every feasible start at 1587"),
+        (("sparse-x4", 1323), {"greedy_optimal_share": 0.9}, "greedy policy is optimal from every feasible start"),
+    ):
+        broken = [{**r, **value} if (r["representation"], r["states"]) == key else r for r in rows]
+        assert [c for c, v in verdicts(broken).items() if v == "differs"] == [
+            c for c in verdicts(rows) if claim in c
+        ], claim
 
 
 def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..infra.errors import InputError
-from ..model.task import TrackingTask, radius_for_states
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, state_label
 from ..representations import check_representation
 from . import fitted
-from .fitted import FIT_SCHEMA, INTERPOLATES, costs
+from .fitted import FIT_SCHEMA, INTERPOLATES, costs, subset_row
 from .schema import (
     CODES,
     DTYPE,
@@ -28,7 +28,20 @@ from .schema import (
 NAME = "tracking-cost"
 PAPER = "Figure 7"
 TITLE = "Expected total cost of tracking versus number of states"
-COLUMNS = ["representation", "states", "fitted", "optimal", "greedy"]
+COLUMNS = [
+    "representation",
+    "states",
+    "fitted",
+    "optimal",
+    "greedy",
+    "starts",
+    "fitted_optimal_share",
+    "median_ratio",
+    "worst_ratio",
+    "greedy_optimal_share",
+]
+"""A unit's costs from the paper's starts, then, over every feasible start (``starts`` of them), the
+share where the fitted (greedy) policy is optimal and the median and worst fitted/optimal ratio."""
 SCHEMA = {
     "horizon": HORIZON.at(30),
     "p": P.at(0.75),
@@ -73,15 +86,16 @@ def units(settings: dict) -> list[dict]:
 
 def run_unit(settings: dict, representation: str, states: int) -> list[dict]:
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    optimal, greedy, fitted, _ = costs(settings, task, representation)
+    optimal, greedy, fitted_cost, _ = costs(settings, task, representation)
     i_opt, i_greedy = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
     return [
         {
             "representation": representation,
             "states": states,
-            "fitted": float(fitted[i_opt]),
+            "fitted": float(fitted_cost[i_opt]),
             "optimal": float(optimal[i_opt]),
             "greedy": float(greedy[i_greedy]),
+            **subset_row(optimal, greedy, fitted_cost, optimal < OUTSIDE_PENALTY),
         }
     ]
 
@@ -94,7 +108,8 @@ def plot(rows: list[dict], settings: dict):
     labels = [f"{r['representation']}\n{r['states']}" for r in rows]
     x = np.arange(len(rows))
     colours = dict(zip(names, ["tab:blue", "tab:orange", "tab:green", "tab:red"] * 3))
-    ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows], label="fitted VI")
+    bars = ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows], label="fitted VI")
+    ax.bar_label(bars, [f"{r['fitted_optimal_share']:.0%}" for r in rows], padding=2, fontsize=8)
     ax.plot(x, [r["optimal"] for r in rows], "o", color="black", mfc="none", label="exact optimal")
     ax.plot(x, [r["greedy"] for r in rows], "_", color="tab:red", ms=18, mew=2, label="exact greedy")
     ax.set_xticks(x, labels, fontsize=8)
@@ -111,12 +126,26 @@ def plot(rows: list[dict], settings: dict):
     return fig
 
 
+def _row(tables, representation: str, states: int) -> dict | None:
+    return next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
+
+
 def ratio(column: str, representation: str, states: int):
     """Reader: fitted cost over ``column`` (optimal or greedy) at one representation and state count."""
 
     def read(tables):
-        row = next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
+        row = _row(tables, representation, states)
         return None if row is None else row["fitted"] / row[column]
+
+    return read
+
+
+def share(representation: str, states: int):
+    """Reader: the share of feasible starts where fitted VI is optimal, at one representation and count."""
+
+    def read(tables):
+        row = _row(tables, representation, states)
+        return None if row is None else row["fitted_optimal_share"]
 
     return read
 
@@ -132,18 +161,36 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
             fitted=True,
             kind="by-rank",
             note=INTERPOLATES,
-        )
+        ),
+        Claim(
+            f"fitted VI with {name} is optimal from every feasible start at {stored} states (the share)",
+            1,
+            share(name, stored),
+            fitted=True,
+            kind="by-rank",
+            note=INTERPOLATES,
+        ),
     ]
     if beyond:
-        claims.append(
+        claims += [
             Claim(
                 f"fitted VI with {name} costs more than greedy at {beyond} states",
                 1,
                 ratio("greedy", name, beyond),
                 compare=">",
                 fitted=True,
-            )
-        )
+            ),
+            Claim(
+                f"fitted VI with {name} is not optimal from every feasible start at {beyond} states (the share "
+                "where it is)",
+                1,
+                share(name, beyond),
+                compare="<",
+                fitted=True,
+                note="the paper's statement, that the code cannot solve the benchmark optimally at this count, "
+                "read over every start instead of the one above (worst and median cost ratios in the CSV)",
+            ),
+        ]
     return claims
 
 
@@ -155,7 +202,24 @@ def _exact_ratio(tables) -> float | None:
     return None if row is None else row["greedy"] / row["optimal"]
 
 
+def _least_greedy_share(tables) -> float | None:
+    """Reader: the least share of feasible starts where the greedy policy is optimal, over the run's counts."""
+    found = [r["greedy_optimal_share"] for r in tables["rows"]]
+    return min(found) if found else None
+
+
 CLAIMS = [
+    Claim(
+        "at p = 0.75 the greedy policy is optimal from every feasible start (N = 30), so Figure 7's exact optimal "
+        "and greedy columns differ by their starts, not by their policies (the least share over the counts run)",
+        1,
+        _least_greedy_share,
+        requires={"p": 0.75, "horizon": 30},
+        ours=True,
+        note="the paper compares the optimal policy from ((0,1),(0,0)) with the greedy policy from ((0,0),(0,0)), "
+        "the first states of the cycles of Tables 2 and 3; at p = 0 and 1 the horizon experiment finds Figure 5's gap "
+        "a difference of starts too, though there greedy is not optimal from every start",
+    ),
     Claim(
         "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)",
         5,
@@ -177,5 +241,6 @@ def caption(tables: dict, settings: dict) -> str:
         f"policy (bars) and the exact optimal policy (circles), both from {state_label(settings['optimal_start'])}"
         f", and of the exact greedy policy from {state_label(settings['greedy_start'])} (dashes), as in the paper. "
         "Each code is run at the largest state count it stores and the next one: a bar on the circle is optimal, "
-        f"a bar above the dash is worse than greedy. Codes run: {', '.join(settings['representations'])}."
+        "a bar above the dash is worse than greedy. Above each bar: the share of all feasible starts from which "
+        f"the fitted policy is optimal. Codes run: {', '.join(settings['representations'])}."
     )
