@@ -90,6 +90,11 @@ def claims() -> str:
     return _table(header, rows)
 
 
+def unchecked() -> str:
+    header, rows = _csv("unchecked.csv")
+    return _table(header, rows)
+
+
 def benchmark_settings() -> str:
     """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
     from natural_control.experiments.scorecard import SCHEMA
@@ -140,6 +145,7 @@ MAKERS = {
     "run-note": run_note,
     "table1": table1,
     "claims": claims,
+    "unchecked": unchecked,
 }
 
 

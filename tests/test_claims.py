@@ -227,3 +227,17 @@ def test_figure_3s_statements_read_the_curves_of_each_code():
 
     assert verdicts(300) == ["match"] * 5
     assert verdicts(3000) == ["match", "match", "differs", "match", "match"]  # no faster than raw
+
+
+def test_reproduce_lists_the_statements_no_claim_checks_each_with_its_reason(reproduced):
+    import html
+    import json
+
+    with open(reproduced / "unchecked.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert rows and all(r["where"] and r["statement"] and r["reason"] for r in rows)
+    assert any(r["where"] == "Sec. 3, Proposition 1" for r in rows)  # a proposition: no measurement checks it
+    assert "unchecked.csv" in json.loads((reproduced / "claims.json").read_text())["files"]
+    page = (reproduced / "index.html").read_text()
+    assert "<h2>Statements not checked</h2>" in page
+    assert all(html.escape(r["statement"]) in page and html.escape(r["reason"]) in page for r in rows)

@@ -211,6 +211,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
     )
     from ..experiments.schema import setting_text
     from ..infra.files import check_replaceable
+    from ..reporting import unchecked
     from ..reporting.report import write_index
 
     started = time.perf_counter()
@@ -232,7 +233,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
             out = writable_path(args.out, directory=True)
-            for name in ("claims.csv", "claims.json", "index.html"):
+            for name in ("claims.csv", "unchecked.csv", "claims.json", "index.html"):
                 check_replaceable(out / name)
             for module in experiments.values():
                 check_outputs(module, out)
@@ -251,7 +252,10 @@ def reproduce_command(args: argparse.Namespace) -> int:
                 report(manifests[-1], args.out)
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
     write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
-    write_manifest(out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv"], claims=claims)
+    write_csv(out / "unchecked.csv", unchecked.rows(), unchecked.COLUMNS)
+    write_manifest(
+        out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv", "unchecked.csv"], claims=claims
+    )
     index = write_index(
         out,
         manifests,

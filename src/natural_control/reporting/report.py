@@ -17,6 +17,8 @@ from .. import __version__
 from ..infra.files import atomic_write
 from .claims import COLUMNS as CLAIM_COLUMNS
 from .claims import KINDS, OURS, SettingText, format_setting, kind_counts, plain_text, setting_changes
+from .unchecked import COLUMNS as UNCHECKED_COLUMNS
+from .unchecked import rows as unchecked_rows
 
 MAX_ROWS = 25
 """Rows of a long table shown on the page; the CSV beside it holds them all."""
@@ -88,6 +90,15 @@ def claims_html(claims: list[dict]) -> str:
         )
         + "</tr>"
         for c in claims
+    )
+    return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+
+
+def unchecked_html() -> str:
+    """The paper's statements no claim checks, with the reason, as a table."""
+    head = "".join(f"<th>{c}</th>" for c in UNCHECKED_COLUMNS)
+    rows = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(r[c])}</td>" for c in UNCHECKED_COLUMNS) + "</tr>" for r in unchecked_rows()
     )
     return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
 
@@ -241,6 +252,9 @@ def write_index(
 <h2>Claims</h2><p>Every number the paper states, checked against this run, counted by kind of evidence
 ({html.escape(counts)}); <i>Ours</i> marks our own findings. All in <a href='claims.csv'>claims.csv</a>.</p>
 <p class=note>{kinds_html()}</p>{claims_html(claims)}
+<h2>Statements not checked</h2><p>The paper's other checkable statements, each with the reason no claim
+checks it, so that with the claims every statement is accounted for. Also in
+<a href='unchecked.csv'>unchecked.csv</a>.</p>{unchecked_html()}
 {f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
 <p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}</body></html>"""
     path = out_dir / "index.html"
