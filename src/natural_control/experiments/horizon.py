@@ -190,11 +190,20 @@ def fitted_differs(tables) -> str | None:
     return ", ".join(shown) or "none"
 
 
-FITTED_NOTE = (
-    f"the paper: 'found using both fitted value iteration and the dynamic programming algorithm, with both "
-    f"approaches yielding identical results'; {fitted.INTERPOLATES}"
-)
-"""Why fitted VI matches dynamic programming on Figures 5 and 6 (kind ``by-rank`` with sparse-x4)."""
+def fitted_claim(figure: str, curves: str) -> Claim:
+    """The paper's statement that fitted VI and dynamic programming give identical curves on ``figure``
+    (one curve per ``curves``), by-rank with sparse-x4: its 1444 features interpolate R = 4's 243 states."""
+    return Claim(
+        f"{figure}: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N {curves} "
+        "(where they differ)",
+        "none",
+        fitted_differs,
+        requires={"representation": "sparse-x4", "radius": 4},
+        fitted=True,
+        kind="by-rank",
+        note=f"the paper: 'found using both fitted value iteration and the dynamic programming algorithm, with both "
+        f"approaches yielding identical results'; {fitted.INTERPOLATES}",
+    )
 
 
 def _control_and_cost(table: str, p: float, state: str):
@@ -208,16 +217,7 @@ def _control_and_cost(table: str, p: float, state: str):
 
 
 CLAIMS = [
-    Claim(
-        "Figure 5: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N and p "
-        "(the curves and horizons where they differ)",
-        "none",
-        fitted_differs,
-        requires={"representation": "sparse-x4", "radius": 4},
-        fitted=True,
-        kind="by-rank",
-        note=FITTED_NOTE,
-    ),
+    fitted_claim("Figure 5", "and p"),
     Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, at("optimal", p=0.0, horizon=30)),
     Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, at("greedy", p=0.0, horizon=30)),
     Claim("optimal cost 1 at N=30, p=1 (R=4, from ((0,1),(0,0)))", 1, at("optimal", p=1.0, horizon=30)),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import FITTED, figure, legend_outside
-from .horizon import FITTED_NOTE, FITTED_SCHEMA, check_fitted, check_task, fitted_curves, fitted_differs, horizon_curves
+from .horizon import FITTED_SCHEMA, check_fitted, check_task, fitted_claim, fitted_curves, horizon_curves
 from .schema import HORIZON, RADIUS, ListOf, P, Setting, State, scales
 
 NAME = "initial-states"
@@ -74,16 +74,7 @@ def greedy_optimal_until(start: str):
 
 
 CLAIMS = [
-    Claim(
-        "Figure 6: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N from every "
-        "start (the starts and horizons where they differ)",
-        "none",
-        fitted_differs,
-        requires={"representation": "sparse-x4", "radius": 4},
-        fitted=True,
-        kind="by-rank",
-        note=FITTED_NOTE,
-    ),
+    fitted_claim("Figure 6", "from every start"),
     Claim(
         "from ((4,0),(0,0)) (top pair, p=0) the policies reach the stationary cycle around N=14: greedy is "
         "optimal up to that horizon",
