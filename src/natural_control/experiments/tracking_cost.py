@@ -100,21 +100,25 @@ def run_unit(settings: dict, representation: str, states: int) -> list[dict]:
     ]
 
 
+def percent(share: float) -> str:
+    """A share as a percentage to two significant figures ('100%', '1.8%', '0.33%')."""
+    return f"{float(f'{100 * share:.2g}'):g}%"
+
+
 def plot(rows: list[dict], settings: dict):
     from ..reporting.plotting import figure
 
     fig, (ax,) = figure(width=7.0, height=4.5)
     names = list(dict.fromkeys(r["representation"] for r in rows))
-    labels = [f"{r['representation']}\n{r['states']}" for r in rows]
+    labels = [f"{r['representation']}\n{r['states']}\n{percent(r['fitted_optimal_share'])}" for r in rows]
     x = np.arange(len(rows))
     colours = dict(zip(names, ["tab:blue", "tab:orange", "tab:green", "tab:red"] * 3))
-    bars = ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows], label="fitted VI")
-    ax.bar_label(bars, [f"{r['fitted_optimal_share']:.0%}" for r in rows], padding=2, fontsize=8)
+    ax.bar(x, [r["fitted"] for r in rows], color=[colours[r["representation"]] for r in rows], label="fitted VI")
     ax.plot(x, [r["optimal"] for r in rows], "o", color="black", mfc="none", label="exact optimal")
     ax.plot(x, [r["greedy"] for r in rows], "_", color="tab:red", ms=18, mew=2, label="exact greedy")
     ax.set_xticks(x, labels, fontsize=8)
     ax.set(
-        xlabel="representation and number of states",
+        xlabel="representation, number of states, share of feasible starts where fitted VI is optimal",
         ylabel="expected total cost",
         title=f"{TITLE}\nN = {settings['horizon']}, p = {settings['p']:g}",
     )
@@ -241,6 +245,6 @@ def caption(tables: dict, settings: dict) -> str:
         f"policy (bars) and the exact optimal policy (circles), both from {state_label(settings['optimal_start'])}"
         f", and of the exact greedy policy from {state_label(settings['greedy_start'])} (dashes), as in the paper. "
         "Each code is run at the largest state count it stores and the next one: a bar on the circle is optimal, "
-        "a bar above the dash is worse than greedy. Above each bar: the share of all feasible starts from which "
+        "a bar above the dash is worse than greedy. Under each bar: the share of all feasible starts from which "
         f"the fitted policy is optimal. Codes run: {', '.join(settings['representations'])}."
     )
