@@ -89,6 +89,8 @@ def main() -> None:
         for scale in SCALES:
             needs = estimate(module, scale)
             entry["estimates"][scale] = {"memory_bytes": needs.memory, "disk_bytes": sum(needs.disk.values())}
+        if "paper" in results["experiments"].get(name, {}):  # bench_reproduce_paper.py's figures stay
+            entry["paper"] = results["experiments"][name]["paper"]
         results["experiments"][name] = entry
         print(f"{name}: {entry}", flush=True)
         args.out.write_text(json.dumps(results, indent=2) + "\n")  # after each, so an interrupted run keeps its results
