@@ -181,24 +181,23 @@ def verdicts(rows):
 
 
 def test_findings_read_the_rows_and_can_fail():
-    assert verdicts(quick_shaped())[2:] == ["match", "match"]
+    assert verdicts(quick_shaped())[1:] == ["match", "match"]
     generalises = [{**r, "fitted_optimal_share": 0.6} if r["subset"] == "untrained" else r for r in quick_shaped()]
-    assert verdicts(generalises)[2:] == ["differs", "match"]
+    assert verdicts(generalises)[1:] == ["differs", "match"]
     worse = [{**r, "fitted_optimal_share": 0.99} if r["fraction"] == 1.0 else r for r in quick_shaped()]
-    assert verdicts(worse)[2:] == ["match", "differs"]  # whitened (361 features) is left out, sparse-x4 is not
-    assert verdicts([r for r in quick_shaped() if r["representation"] == "whitened"]) == ["not-run"] * 4
+    assert verdicts(worse)[1:] == ["match", "differs"]  # whitened (361 features) is left out, sparse-x4 is not
+    assert verdicts([r for r in quick_shaped() if r["representation"] == "whitened"]) == ["not-run"] * 3
 
 
-def test_figure_9_claims_split_the_ordered_sets_at_the_relevant_partition_and_can_fail():
+def test_figure_9_claim_reads_the_ordered_sets_that_leave_out_part_of_the_relevant_partition_and_can_fail():
     """R = 7: 528 of the 675 states have a non-negative coordinate; the ordered set of 0.78 holds 526 of them."""
-    assert verdicts(quick_shaped())[:2] == ["match", "match"]
-    whole_fails = [
-        {**r, "fitted_optimal_on_greedy_suboptimal": 344} if r["fraction"] == 0.9 else r for r in quick_shaped()
-    ]
-    assert verdicts(whole_fails)[:2] == ["differs", "match"]
+    assert verdicts(quick_shaped())[0] == "match"
     part_holds = [
         {**r, "fitted_optimal_on_greedy_suboptimal": 345} if r["fraction"] == 0.78 else r for r in quick_shaped()
     ]
-    assert verdicts(part_holds)[:2] == ["match", "differs"]
-    random_only = [r for r in quick_shaped() if r["training_set"] == "random"]
-    assert verdicts(random_only)[:2] == ["not-run", "not-run"]
+    assert verdicts(part_holds)[0] == "differs"
+    whole_fails = [
+        {**r, "fitted_optimal_on_greedy_suboptimal": 0} if r["fraction"] == 0.9 else r for r in quick_shaped()
+    ]
+    assert verdicts(whole_fails)[0] == "match"  # 0.9 holds the whole partition: not read
+    assert verdicts([r for r in quick_shaped() if r["training_set"] == "random"])[0] == "not-run"

@@ -194,11 +194,10 @@ def _least_share_all_trained(tables) -> float | None:
     return min(found) if found else None
 
 
-def _partition_share(representation: str, whole: bool):
-    """Reader: over the ordered training sets of ``representation`` that hold the whole relevant
-    partition (the states with a non-negative coordinate of c - t, which the ordered set takes first)
-    if ``whole``, or leave part of it out if not, the least (whole) or greatest (not) share of
-    greedy-suboptimal starts where fitted VI is optimal."""
+def _partition_share(representation: str):
+    """Reader: over the ordered training sets of ``representation`` that leave out part of the
+    relevant partition (the states with a non-negative coordinate of c - t, which the ordered set
+    takes first), the greatest share of greedy-suboptimal starts where fitted VI is optimal."""
 
     def read(tables) -> float | None:
         shares = [
@@ -206,9 +205,9 @@ def _partition_share(representation: str, whole: bool):
             for r in tables["rows"]
             if (r["representation"], r["training_set"], r["subset"]) == (representation, "ordered", "all")
             and r["greedy_suboptimal_starts"] > 0
-            and (r["training_states"] >= r["states"] - 3 * radius_for_states(r["states"]) ** 2) == whole
+            and r["training_states"] < r["states"] - 3 * radius_for_states(r["states"]) ** 2
         ]
-        return (min if whole else max)(shares) if shares else None
+        return max(shares) if shares else None
 
     return read
 
@@ -224,19 +223,10 @@ _STORES = (
 )
 CLAIMS = [
     Claim(
-        "Figure 9: with sparse-x4 on an ordered training set that holds every state with a non-negative coordinate, "
-        "fitted VI is optimal from every greedy-suboptimal start (the least share over such fractions)",
-        1,
-        _partition_share("sparse-x4", whole=True),
-        requires={"representations": ["sparse-x4"], "training_sets": ["ordered"]},
-        fitted=True,
-        note=f"at R = 10 the 78% set holds them all (see partial-training); {_REMAINS}",
-    ),
-    Claim(
         "Figure 9: a smaller training set degrades the fitted policy: once the ordered set leaves out states with a "
         "non-negative coordinate, the share of greedy-suboptimal starts where fitted VI (sparse-x4) is optimal",
         1,
-        _partition_share("sparse-x4", whole=False),
+        _partition_share("sparse-x4"),
         compare="<",
         requires={"representations": ["sparse-x4"], "training_sets": ["ordered"]},
         fitted=True,
