@@ -99,9 +99,10 @@ def test_report_opens_with_the_findings_and_counts_measured_claims_apart(reprodu
     assert start < text.index("<table class=meta>") < text.index("<h2>Claims</h2>")
     assert end < min(text.index(f"<section id='{name}'>") for name in ("horizon", "mechanism"))
     findings = text[start:end]
-    beyond = [c for c in claims if c["experiment"] in ("mechanism", "generalisation")]
+    ran = [c for c in claims if c["experiment"] in ("mechanism", "generalisation")]
+    beyond = [c for c in ran if c["claim"].startswith("Ours: ")]
     assert {c["experiment"] for c in beyond} == {"mechanism", "generalisation"}
-    assert all(c["claim"].startswith("Ours: ") for c in beyond)
+    assert all(html.escape(c["claim"]) not in findings for c in ran if c not in beyond)  # the paper's, e.g. Figure 9
     for c in beyond:
         assert f"<span class=v>{c['verdict']}</span> {html.escape(c['claim'][6:])}" in findings
     assert findings.count("<li ") == len(beyond)  # the paper's experiments' Ours claims are in the table only
