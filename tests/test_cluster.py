@@ -534,3 +534,24 @@ def test_the_unit_blamed_for_killed_workers_is_the_one_the_last_worker_ran():
     assert "killed its Dask worker 4 times (no worker memory limit)" in killed_message(
         "capacity", {}, distributed.KilledWorker("queued", SimpleNamespace(address="?", memory_limit=None), 3)
     )
+
+
+def test_closing_a_local_cluster_first_waits_for_its_nanny_to_restart_a_killed_worker():
+    """A worker process still starting as the cluster closes prints a traceback to our stderr."""
+    with DaskExecutor(workers=1) as executor:
+        client = executor.connect()
+        (pid,) = client.run(os.getpid).values()
+        os.kill(pid, signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while client.scheduler_info()["workers"]:  # until the scheduler has seen it die
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        seen = []
+
+        def close():  # what the scheduler has when the executor closes its client
+            seen.append(len(client.scheduler_info()["workers"]))
+            del client.close  # the class's own again, for the actual close and for __del__
+            client.close()
+
+        client.close = close
+    assert seen == [1]

@@ -42,6 +42,8 @@ CONNECT_SECONDS = 3
 """How long to try reaching a ``--scheduler`` before giving up with one line."""
 REFUSED_SECONDS = 1.0
 """How long a refused connection to a ``--scheduler`` is retried (one that is starting up)."""
+RESTART_SECONDS = 30
+"""How long closing a local cluster waits for its nannies to finish restarting killed workers."""
 INSTALL_HINT = "pip install 'natural-control[cluster]'"
 WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
@@ -166,6 +168,8 @@ class DaskExecutor:
 
     def close(self) -> None:
         if self.client is not None:
+            if self.cluster is not None:
+                self.settle()
             self.client.close()
             self.client = None
         if self.cluster is not None:
@@ -174,6 +178,15 @@ class DaskExecutor:
             import logging
 
             logging.getLogger("distributed").setLevel(self.log_level)
+
+    def settle(self) -> None:
+        """Wait until every local worker runs again: a nanny restarts a killed worker, and one
+        still starting as the cluster closes prints a traceback (``ConnectionPool is closed``) to
+        this process's stderr. A worker that does not come back within RESTART_SECONDS is left."""
+        try:
+            self.client.wait_for_workers(self.workers, timeout=RESTART_SECONDS)
+        except TimeoutError:
+            pass
 
     def connect(self):
         """The client, connecting (or starting the local cluster) on first use."""
