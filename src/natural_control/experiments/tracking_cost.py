@@ -7,7 +7,7 @@ import numpy as np
 
 from ..infra.errors import InputError
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
-from ..reporting.claims import Claim, state_label
+from ..reporting.claims import Claim, at, state_label
 from ..representations import check_representation
 from . import fitted
 from .fitted import FIT_SCHEMA, INTERPOLATES, costs, subset_row
@@ -130,15 +130,11 @@ def plot(rows: list[dict], settings: dict):
     return fig
 
 
-def _row(tables, representation: str, states: int) -> dict | None:
-    return next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
-
-
 def ratio(column: str, representation: str, states: int):
     """Reader: fitted cost over ``column`` (optimal or greedy) at one representation and state count."""
 
     def read(tables):
-        row = _row(tables, representation, states)
+        row = next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
         return None if row is None else row["fitted"] / row[column]
 
     return read
@@ -146,12 +142,7 @@ def ratio(column: str, representation: str, states: int):
 
 def share(representation: str, states: int):
     """Reader: the share of feasible starts where fitted VI is optimal, at one representation and count."""
-
-    def read(tables):
-        row = _row(tables, representation, states)
-        return None if row is None else row["fitted_optimal_share"]
-
-    return read
+    return at("fitted_optimal_share", representation=representation, states=states)
 
 
 def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
