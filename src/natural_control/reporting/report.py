@@ -80,27 +80,31 @@ def kinds_html() -> str:
     return "; ".join(f"<b>{html.escape(k)}</b>: {html.escape(v)}" for k, v in KINDS.items())
 
 
-def claims_html(claims: list[dict]) -> str:
-    head = "".join(f"<th>{c}</th>" for c in CLAIM_COLUMNS)
-    rows = "".join(
-        f"<tr class='{c['verdict']}'>"
+def styled_table_html(columns: list[str], rows: list[dict], verdicts: bool = False) -> str:
+    """``rows`` as a table of the claims' style, every row whole; with ``verdicts``, each row and
+    its verdict cell classed by the row's verdict (the colours)."""
+    head = "".join(f"<th>{c}</th>" for c in columns)
+    body = "".join(
+        (f"<tr class='{r['verdict']}'>" if verdicts else "<tr>")
         + "".join(
-            f"<td class=v>{html.escape(c[k])}</td>" if k == "verdict" else f"<td>{html.escape(str(c[k]))}</td>"
-            for k in CLAIM_COLUMNS
+            f"<td class=v>{html.escape(r[k])}</td>"
+            if verdicts and k == "verdict"
+            else f"<td>{html.escape(str(r[k]))}</td>"
+            for k in columns
         )
         + "</tr>"
-        for c in claims
+        for r in rows
     )
-    return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+    return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def claims_html(claims: list[dict]) -> str:
+    return styled_table_html(CLAIM_COLUMNS, claims, verdicts=True)
 
 
 def unchecked_html() -> str:
     """The paper's statements no claim checks, with the reason, as a table."""
-    head = "".join(f"<th>{c}</th>" for c in UNCHECKED_COLUMNS)
-    rows = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(r[c])}</td>" for c in UNCHECKED_COLUMNS) + "</tr>" for r in unchecked_rows()
-    )
-    return f"<table class=claims><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+    return styled_table_html(UNCHECKED_COLUMNS, unchecked_rows())
 
 
 def beyond_the_paper(manifest: dict) -> bool:
