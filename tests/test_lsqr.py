@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.linalg import lsqr as scipy_lsqr
@@ -268,8 +269,11 @@ def test_tiled_gram_and_cholesky_match_numpy_with_tiny_tiles_and_blocks(monkeypa
     want = A64 @ A64.T
     G = tiled.gram(A)
     np.testing.assert_allclose(np.triu(G), np.triu(want), rtol=0, atol=1e-12 * np.abs(want).max())
+    orders, dpotrf = [], scipy.linalg.lapack.dpotrf
+    monkeypatch.setattr(scipy.linalg.lapack, "dpotrf", lambda a, **kw: (orders.append(len(a)), dpotrf(a, **kw))[1])
     U, info = tiled.cholesky(G + 45 * np.eye(20))
     assert info == 0
+    assert orders == [3] * 6 + [2]  # one factorisation a diagonal tile, none of the whole matrix
     np.testing.assert_allclose(np.triu(U), np.linalg.cholesky(want + 45 * np.eye(20)).T, rtol=0, atol=1e-12 * 45)
     not_definite = -np.eye(20)
     not_definite[:5, :5] = np.eye(5)

@@ -1,8 +1,10 @@
-"""The direct solver's Gram product and Cholesky factorisation at the paper's order, 21675.
+"""The direct solver's Gram product at the paper's order, 21675, with threaded BLAS.
 
 OpenBLAS's threaded ``dsyrk`` (and ``dpotrf``, which calls it) segfaults at orders above about
 20000, so this runs in a child process: a crash fails the test with the signal's name instead
-of killing the test session.  About 8 GB of memory and a minute on two cores.
+of killing the test session.  About 4 GB of memory and seconds. The blocked Cholesky factor
+keeps every ``dpotrf`` within a tile (``test_lsqr``, with tiny tiles); at the paper's order it
+runs in ``benchmarks/bench_gram.py`` (two CPU minutes, too long for the suite).
 """
 
 import signal
@@ -16,8 +18,7 @@ CHILD = textwrap.dedent(
     """
     import faulthandler
     import numpy as np
-    import scipy.linalg
-    from natural_control.learning import least_squares, tiled
+    from natural_control.learning import tiled
 
     faulthandler.enable()
     n, m = 21675, 193  # whole-matrix threaded dsyrk survives 64 columns here but not 193
@@ -29,22 +30,13 @@ CHILD = textwrap.dedent(
         for j in rows:
             if i <= j:
                 assert abs(S[i, j] - A64[i] @ A64[j]) <= 1e-12 * m, (i, j)
-    S[np.diag_indices(n)] += m  # A A^T + m I: positive definite, condition about 400
-    U = least_squares._well_conditioned_cholesky(S, 1e-12)
-    assert U is not None, "the shifted Gram matrix is well conditioned"
-    x_true = np.random.default_rng(1).standard_normal(n)
-    b = A64 @ (A64.T @ x_true) + m * x_true
-    x, info = scipy.linalg.lapack.dpotrs(U, b, lower=False)
-    assert info == 0
-    error = np.abs(x - x_true).max()
-    assert error < 1e-9, error
-    print("ok", error)
+    print("ok")
     """
 )
 
 
 @pytest.mark.long
-def test_gram_and_cholesky_at_order_21675_float32():
+def test_gram_at_order_21675_float32():
     result = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=900)
     if result.returncode < 0:
         raise AssertionError(
