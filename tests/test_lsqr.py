@@ -454,3 +454,19 @@ def test_solvers_report_the_fit_of_the_rows(kind, shape):
         assert fit.rows_iterations is None
     with pytest.raises(InputError, match="mask"):
         solver.solve(beta, rows[:-1])
+
+
+@pytest.mark.parametrize("steps", [1, 5, 15])
+def test_acond_is_scipys_running_condition_estimate(steps):
+    """After the same steps on a well-conditioned matrix, acond is SciPy's, and it stays below the
+    Frobenius-norm condition number |A|_F |A^+|_F that it estimates."""
+    rng = np.random.default_rng(15)
+    A = rng.standard_normal((60, 40)) @ np.diag(np.linspace(1, 5, 40))
+    b = rng.standard_normal(60)
+    ours = lsqr(A, b, tol=0, maxit=steps)
+    theirs = scipy_lsqr(A, b, atol=0, btol=0, conlim=0, iter_lim=steps)
+    assert ours.iterations == theirs[2] == steps
+    assert ours.acond == pytest.approx(theirs[6], rel=1e-12)
+    assert ours.acond <= np.linalg.norm(A) * np.linalg.norm(np.linalg.pinv(A))
+    with_rows = lsqr(A, b, tol=0, maxit=steps, rows=np.arange(10))
+    assert with_rows.acond == ours.acond and with_rows.restricted.acond == ours.acond

@@ -52,6 +52,9 @@ class FittedValues:
     iterations_feasible : ndarray of int64, shape (N,), or None
         With ``feasible`` and LSQR: ``iterations_feasible[k]``, the LSQR iterations of that fit; None
         for the direct solver or without ``feasible``.
+    acond : ndarray of shape (N,), or None
+        With LSQR: ``acond[k]``, LSQR's running estimate of the condition number of that period's
+        design matrix on the training states (Frobenius norms, from below); None for the direct solver.
     """
 
     controls: np.ndarray
@@ -61,6 +64,7 @@ class FittedValues:
     training: np.ndarray
     relres_feasible: np.ndarray | None = None
     iterations_feasible: np.ndarray | None = None
+    acond: np.ndarray | None = None
 
     @property
     def total_iterations(self) -> int | None:
@@ -279,6 +283,7 @@ def fitted_value_iteration(
     controls = np.empty((horizon, n), dtype=np.int8)
     values = np.zeros((horizon + 1, n))
     iterations = np.zeros(horizon, dtype=np.int64)
+    acond = np.zeros(horizon)
     relres = np.zeros(horizon)
     relres_feasible = np.zeros(horizon) if feasible else None
     iterations_feasible = np.zeros(horizon, dtype=np.int64) if feasible else None
@@ -294,6 +299,7 @@ def fitted_value_iteration(
         result = solvers[id(phi)].solve(beta[train], beta[train] < OUTSIDE_PENALTY if feasible else None)
         values[k] = result.predictions if len(train) == n else matvec(phi, result.x)
         iterations[k] = result.iterations or 0
+        acond[k] = result.acond or 0.0
         relres[k] = result.relres
         if feasible:
             relres_feasible[k] = result.rows_relres
@@ -309,4 +315,5 @@ def fitted_value_iteration(
         train,
         relres_feasible,
         iterations_feasible if lsqr_counts else None,
+        acond if lsqr_counts else None,
     )

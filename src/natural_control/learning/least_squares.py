@@ -53,6 +53,9 @@ class Fit:
         ``x'`` is ``x``); None without rows.
     rows_iterations : int or None, default None
         The LSQR iterations of ``x'``; None for the direct solver or without rows.
+    acond : float or None, default None
+        LSQR's running estimate of the condition number ``|Phi|_F |Phi^+|_F`` (from below); None
+        for the direct solver.
     """
 
     def __init__(
@@ -64,6 +67,7 @@ class Fit:
         rank: int | None = None,
         rows_relres: float | None = None,
         rows_iterations: int | None = None,
+        acond: float | None = None,
     ) -> None:
         self._x = x
         self.relres = relres
@@ -72,6 +76,7 @@ class Fit:
         self.rank = rank
         self.rows_relres = rows_relres
         self.rows_iterations = rows_iterations
+        self.acond = acond
 
     @property
     def x(self) -> np.ndarray:
@@ -340,6 +345,7 @@ class LsqrSolver:
             matvec(self.Phi, result.x),
             rows_relres=None if restricted is None else restricted.relres,
             rows_iterations=None if restricted is None else restricted.iterations,
+            acond=result.acond,
         )
 
 

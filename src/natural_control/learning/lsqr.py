@@ -29,7 +29,11 @@ preconditioner) so that iteration counts and relative residuals match the publis
   flag is ``MAXIT`` (MATLAB's flag 1).
 
 ``relres = normr / |b|`` is the recurrence estimate, as MATLAB returns; it agrees with the
-true residual of ``x`` to rounding in double precision.
+true residual of ``x`` to rounding in double precision. ``acond`` is the running estimate of
+the condition number of ``A`` that SciPy's ``lsqr`` returns, ``normA * sqrt(sum_j |d_j|^2)``
+over the steps taken (``d_j`` the search directions): it grows towards the Frobenius-norm
+condition number ``|A|_F |A^+|_F`` from below and costs nothing beyond the step norms the
+stagnation rule already forms.
 
 A second residual rule on a subset of the rows (``rows``) can run in the same pass: the
 iterate is tested with ``|b_rows - A_rows x| <= tol |b_rows|`` in place of the residual rule
@@ -90,6 +94,8 @@ class LsqrResult:
         Why it stopped.
     normar : float
         ``|A^T (b - Ax)|``, from the recurrences.
+    acond : float
+        The running estimate of ``|A|_F |A^+|_F`` at the iterate returned (0 before any step).
     restricted : LsqrResult or None
         With ``rows``: the iterate where the residual rule on those rows (or the normal-equations,
         stagnation or ``maxit`` rule) stopped, from the same pass; its ``relres`` is
@@ -101,6 +107,7 @@ class LsqrResult:
     relres: float
     flag: LsqrFlag
     normar: float
+    acond: float = 0.0
     restricted: LsqrResult | None = None
 
 
@@ -201,6 +208,7 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
     norma = 0.0
     c, s, phibar = 1.0, 0.0, beta
     d = np.zeros(n)
+    ddnorm = 0.0  # sum of |d_j|^2 over the steps taken, for acond
     stag = 0
     full: LsqrResult | None = None  # MATLAB's result, once its rules have stopped
     restricted: LsqrResult | None = None
@@ -208,6 +216,9 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
         r_rows = b[index].copy()  # b_rows - A_rows x, updated with x
         w_rows = np.zeros(index.size)  # (A d)_rows
         n2b_rows = _norm(r_rows)
+
+    def acond() -> float:
+        return norma * math.sqrt(ddnorm)
 
     def converged(residual_met: bool) -> LsqrFlag | None:
         if residual_met:
@@ -225,7 +236,7 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
             if reason is None and final:
                 reason = LsqrFlag.MAXIT
             if reason is not None:
-                full = LsqrResult(x if index is None else x.copy(), iterations, normr / n2b, reason, normar)
+                full = LsqrResult(x if index is None else x.copy(), iterations, normr / n2b, reason, normar, acond())
         if index is None:
             return full
         if restricted is None:
@@ -235,10 +246,10 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
                 reason = LsqrFlag.MAXIT
             if reason is not None:
                 relres_rows = normr_rows / n2b_rows if n2b_rows else 0.0
-                restricted = LsqrResult(x.copy(), iterations, relres_rows, reason, normar)
+                restricted = LsqrResult(x.copy(), iterations, relres_rows, reason, normar, acond())
         if full is None or restricted is None:
             return None
-        return LsqrResult(full.x, full.iterations, full.relres, full.flag, full.normar, restricted)
+        return LsqrResult(full.x, full.iterations, full.relres, full.flag, full.normar, full.acond, restricted)
 
     for i in range(1, int(maxit) + 1):
         product_v = product(v)
@@ -259,11 +270,13 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
         phi = c * phibar
         phibar = s * phibar
         d = (v - thet * d) / rho
-        stag = stag + 1 if abs(phi) * _norm(d) < eps * _norm(x) else 0
+        norm_d = _norm(d)
+        stag = stag + 1 if abs(phi) * norm_d < eps * _norm(x) else 0
         if stag >= STAGNATION_STEPS:
             return stop(LsqrFlag.STAGNATION, i - 1)
 
         x += phi * d
+        ddnorm += norm_d**2
         if index is not None:
             w_rows = (product_v[index] - thet * w_rows) / rho
             r_rows -= phi * w_rows
@@ -283,4 +296,4 @@ def _before_iterating(result: LsqrResult, b: np.ndarray, index: np.ndarray | Non
     if index is None:
         return result
     restricted = LsqrResult(result.x.copy(), 0, float(b[index].any()), result.flag, result.normar)
-    return LsqrResult(result.x, 0, result.relres, result.flag, result.normar, restricted)
+    return LsqrResult(result.x, 0, result.relres, result.flag, result.normar, restricted=restricted)
