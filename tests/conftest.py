@@ -45,6 +45,11 @@ def pytest_collection_modifyitems(config, items):
 SMALL = {  # quick settings trimmed where no exact claim depends on them, so the suite stays in minutes
     "iterations": {"radius": [1, 2], "representations": ["whitened", "sparse-x4"]},
     "capacity": {"radius": [4, 5], "representations": ["whitened"]},
+    "table1-images": {
+        "representations": ["whitened"],
+        "states": [[243, 363]],
+        "images": ["builtin", "dead-leaves:800:1"],
+    },
     "tracking-cost": {"representations": ["whitened"], "states": [[27, 75]]},
     "all-initial-states": {"radius": 2},
     "mechanism": {"radius": [5], "representations": ["whitened", "omp-x4"]},  # two findings; test_mechanism: all

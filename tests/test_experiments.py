@@ -91,6 +91,7 @@ def storage_row(name, states, stored_paper, stored_feasible, iterations=100):
         "iterations_feasible": 2 * iterations,
         "relres_feasible": 1e-7 if stored_feasible else 1e-3,
         "stored_feasible": stored_feasible,
+        "acond": 10.0 * iterations,
     }
 
 
@@ -110,7 +111,7 @@ def test_table1_and_the_ours_claims_follow_the_uniform_criterion():
     agree.append(storage_row("whitened", 363, False, False))
     disagree = [*agree[:1], storage_row("whitened", 243, True, False), agree[2]]
     table = capacity.tables(disagree, settings)["table1"][0]
-    assert [(r["criterion"], r["states"], r["iterations"]) for r in table] == [
+    assert [(r["criterion"], r["states"], r["iterations_mean"]) for r in table] == [
         ("paper", 243, 100),
         ("feasible", 147, 200),
     ]
@@ -219,18 +220,41 @@ def test_capacity_writes_table1(tmp_path):
     )
     assert "table1.csv" in manifest["files"]
     lines = (tmp_path / "table1.csv").read_text().splitlines()
-    assert lines[0] == "representation,iterations,states,criterion"
-    table = {(line.split(",")[0], line.split(",")[3]): line.split(",") for line in lines[1:]}
-    assert len(lines) == 5 and [line.split(",")[3] for line in lines[1:3]] == ["paper", "feasible"]
+    assert lines[0] == "representation,states,criterion,images,iterations_mean,iterations_min,iterations_max"
+    table = {(line.split(",")[0], line.split(",")[2]): line.split(",") for line in lines[1:]}
+    assert len(lines) == 5 and [line.split(",")[2] for line in lines[1:3]] == ["paper", "feasible"]
     for criterion in ("paper", "feasible"):
-        assert table["whitened", criterion][2] == "243" and table["sparse-x4", criterion][2] == "363"
-    assert int(table["whitened", "feasible"][1]) > int(table["whitened", "paper"][1])
+        assert table["whitened", criterion][1] == "243" and table["sparse-x4", criterion][1] == "363"
+        assert table["whitened", criterion][3] == "1"  # one image: mean, min and max are its count
+        assert len(set(table["whitened", criterion][4:])) == 1
+    assert int(table["whitened", "feasible"][4]) > int(table["whitened", "paper"][4])
     assert json.loads((tmp_path / "table1.json").read_text())["derived_from"] == "capacity"
     header = (tmp_path / "capacity.csv").read_text().splitlines()[0]
     assert header == (
         "representation,image,patch,states,features,iterations,relres,stored,"
-        "iterations_feasible,relres_feasible,stored_feasible"
+        "iterations_feasible,relres_feasible,stored_feasible,acond"
     )
+
+
+def test_capacity_over_two_images_gives_the_mean_least_and_most_iterations():
+    """table1.csv over builtin and a dead-leaves image: the mean, min and max of the two trials' rows."""
+    rows = [
+        storage_row("whitened", 243, True, True, iterations=100),
+        {**storage_row("whitened", 243, True, True, iterations=300), "image": "dead-leaves:800"},
+        storage_row("whitened", 363, False, False),
+        {**storage_row("whitened", 363, False, False), "image": "dead-leaves:800"},
+    ]
+    settings = resolve_settings(capacity, "quick", {"representations": "whitened", "images": "builtin,dead-leaves:800"})
+    paper = capacity.tables(rows, settings)["table1"][0][0]
+    assert paper == {
+        "representation": "whitened",
+        "states": 243,
+        "criterion": "paper",
+        "images": 2,
+        "iterations_mean": 200.0,
+        "iterations_min": 100,
+        "iterations_max": 300,
+    }
 
 
 def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):

@@ -5,6 +5,7 @@ is a minimal ``*.dist-info`` folder beside them, which ``importlib.metadata`` fi
 Every module gets a name of its own, since Python keeps imported modules for the whole run.
 """
 
+import csv
 import importlib
 import json
 import os
@@ -165,10 +166,10 @@ def test_run_capacity_with_a_plugin_beside_a_builtin(plugin, tmp_path, capsys):
     out = tmp_path / "out"
     args = ["run", "capacity", "--representations", f"{module}:Code,whitened", "--radius", "1,2"]
     assert main([*args, "--images", CAMERA, "--out", str(out), "--no-progress"]) == 0
-    rows = (out / "capacity.csv").read_text().splitlines()
-    names = [row.split(",")[0] for row in rows[1:]]
-    assert names == [f"{module}:Code"] * 2 + ["whitened"] * 2
-    assert all(row.split(",")[-1] == "True" for row in rows[1:])  # 27 and 75 states stored by both
+    with open(out / "capacity.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert [row["representation"] for row in rows] == [f"{module}:Code"] * 2 + ["whitened"] * 2
+    assert all(row["stored_feasible"] == "True" for row in rows)  # 27 and 75 states stored by both
     assert f"{module}:Code" in (out / "table1.csv").read_text()
     assert "error" not in capsys.readouterr().err
 

@@ -19,6 +19,7 @@ MODULES = {  # CLI name -> module of this package, in the order of the paper
     "discounted": "discounted",
     "iterations": "iterations",
     "capacity": "capacity",
+    "table1-images": "table1_images",
     "tracking-cost": "tracking_cost",
     "all-initial-states": "all_initial_states",
     "partial-training": "partial_training",

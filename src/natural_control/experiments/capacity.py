@@ -17,6 +17,7 @@ from .storage import (  # noqa: F401  (the experiment interface)
     feasible_tolerance,
     iterations_ratio,
     run_unit,
+    table1_rows,
     units,
     validate,
 )
@@ -35,7 +36,15 @@ SCHEMA = {
 }
 SETTINGS = scales(SCHEMA)
 MAX_RADIUS = max(SETTINGS["paper"]["radius"])
-TABLE_COLUMNS = ["representation", "iterations", "states", "criterion"]
+TABLE_COLUMNS = [
+    "representation",
+    "states",
+    "criterion",
+    "images",
+    "iterations_mean",
+    "iterations_min",
+    "iterations_max",
+]
 
 
 def plot(rows: list[dict], settings: dict):
@@ -44,20 +53,23 @@ def plot(rows: list[dict], settings: dict):
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """table1.csv: per representation and criterion (the paper's, then the uniform one over the
-    feasible targets) the largest count stored by every image, and its mean iterations (none
-    stored: states 0)."""
+    feasible targets) the largest count stored by every image, and the mean, least and most
+    iterations there over the images (none stored: states 0, no iterations)."""
     curves = {criterion: storage.mean_curves(rows, criterion) for criterion in CRITERIA}
     table = []
     for name in curves["paper"]:
         for criterion, by_name in curves.items():
-            states, iters, stored = by_name[name]
-            best = states[stored].max() if stored.any() else 0
+            states, _, stored = by_name[name]
+            best = int(states[stored].max()) if stored.any() else 0
+            iterations = CRITERIA[criterion][0]
+            trials = [r for r in rows if (r["representation"], r["states"]) == (name, best)]
             table.append(
                 {
                     "representation": name,
-                    "states": int(best),
-                    "iterations": float(iters[states == best][0]) if stored.any() else float("nan"),
+                    "states": best,
                     "criterion": criterion,
+                    "images": len(trials),
+                    **storage.spread([r[iterations] for r in trials if r[iterations] is not None]),
                 }
             )
     return {"table1": (table, TABLE_COLUMNS)}
@@ -133,7 +145,17 @@ def _allowed(radius: int, paper: float) -> Claim:
 
 
 CLAIMS = [
-    *_table1("whitened", 243, 177),
+    *(
+        claim
+        for name, states, iterations, largest in table1_rows()
+        for claim in _table1(
+            name,
+            states,
+            iterations,
+            largest=largest,
+            note="the paper's Figure 7 text also uses 5547 states for sparse-x16" if name == "sparse-x16" else "",
+        )
+    ),
     Claim(
         "whitened (361 features) cannot store 363 cost-to-go values",
         False,
@@ -141,10 +163,6 @@ CLAIMS = [
         kind="by-rank",
         note="361 features give a design matrix of rank at most 361 < 363",
     ),
-    *_table1("sparse-x4", 1323, 2963),
-    *_table1("sparse-x16", 5043, 4527, note="the paper's Figure 7 text also uses 5547 states for sparse-x16"),
-    *_table1("sparse-x64", 19683, 9679, largest=False),
-    *_table1("sparse-x64", 21675, 20009),
     Claim(
         "whitened (361 features) cannot store 363 cost-to-go values under the uniform criterion either",
         False,

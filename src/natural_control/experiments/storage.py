@@ -35,7 +35,10 @@ COLUMNS = [
     "iterations_feasible",
     "relres_feasible",
     "stored_feasible",
+    "acond",
 ]
+"""A unit's row; ``acond`` is LSQR's running estimate of the design matrix's condition number at the
+paper's stop (empty for the direct solver), the quantity that predicts its iterations."""
 STORAGE_SCHEMA = {
     "horizon": HORIZON.at(1),
     "p": P.at(0.0),
@@ -54,6 +57,25 @@ STORED_RELRES = 1e-6
 CRITERIA = {"paper": ("iterations", "stored"), "feasible": ("iterations_feasible", "stored_feasible")}
 """The columns of each criterion's iterations and verdict: the paper's (relres <= 1e-6 over all
 targets) and the uniform one (relres <= 1e-6 over the feasible targets, those below 1e6)."""
+TABLE1 = (
+    ("whitened", 243, 177),
+    ("sparse-x4", 1323, 2963),
+    ("sparse-x16", 5043, 4527),
+    ("sparse-x64", 19683, 9679),
+    ("sparse-x64", 21675, 20009),
+)
+"""The paper's Table 1: code, a count it stores, and the mean LSQR iterations (48 images); each
+code's last row is the largest count it stores."""
+
+
+def table1_rows() -> list[tuple[str, int, int, bool]]:
+    """``TABLE1``'s rows with a last field: whether the row is its code's largest count."""
+    return [
+        (name, states, iterations, k + 1 == len(TABLE1) or TABLE1[k + 1][0] != name)
+        for k, (name, states, iterations) in enumerate(TABLE1)
+    ]
+
+
 CRITERION_WORDS = {"paper": "over all targets (the paper's criterion)", "feasible": "over the feasible targets"}
 
 
@@ -91,15 +113,17 @@ def feasible_tolerance(radius: int, p: float = 0.0, boundary: str = "reference",
     return tol * float(np.linalg.norm(beta)) / float(feasible) if feasible else float("inf")
 
 
-def validate(settings: dict) -> None:
-    for radius in settings["radius"]:
+def validate(settings: dict, swept: list[dict] | None = None) -> None:
+    """Every setting, then every unit of ``swept`` (default: ``units(settings)``), before any work."""
+    for radius in settings["radius"] if swept is None else sorted({radius_for_states(u["states"]) for u in swept}):
         validate_parameters(radius, settings["p"], settings["boundary"])
+    swept = units(settings) if swept is None else swept
     check_operator(settings["operator"])
     if settings["operator"] == "structured" and settings["solver"] != "lsqr":
         raise InputError("the structured operator needs the lsqr solver; use operator 'dense' or 'auto'.")
     check_units(
         settings,
-        [(unit["image"], unit["representation"], unit["states"]) for unit in units(settings)],
+        [(unit["image"], unit["representation"], unit["states"]) for unit in swept],
         work="least squares of the stored values",
     )
 
@@ -149,8 +173,20 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
             "iterations_feasible": fit.total_iterations_feasible,
             "relres_feasible": relres_feasible,
             "stored_feasible": relres_feasible <= STORED_RELRES,
+            "acond": None if fit.acond is None else float(fit.acond.max()),
         }
     ]
+
+
+def spread(counts: list[int]) -> dict[str, float | None]:
+    """Mean, least and most of the iterations of several trials (None without any: the direct solver)."""
+    if not counts:
+        return {"iterations_mean": None, "iterations_min": None, "iterations_max": None}
+    return {
+        "iterations_mean": float(np.mean(counts)),
+        "iterations_min": int(min(counts)),
+        "iterations_max": int(max(counts)),
+    }
 
 
 def mean_curves(rows: list[dict], criterion: str = "paper") -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -314,6 +314,34 @@ class ImageSource:
                 out[sel] = im.tiles(patch)[cells[sel, 1], :, cells[sel, 2], :]
         return out
 
+    def low_contrast(self, n_states: int, patch: int) -> float:
+        """How flat the flattest states' patches are: the 5th percentile of the states' patch
+        contrasts (pixel standard deviations) over their median.
+
+        Near-flat patches make nearly dependent rows of a design matrix, so this is one image
+        statistic that can move the condition of a least-squares fit on the states.
+
+        Parameters
+        ----------
+        n_states : int
+            Number of states (the first ``n_states`` in state order).
+        patch : int
+            Side ``A`` of a state patch in pixels.
+
+        Returns
+        -------
+        float
+            ``percentile(contrast, 5) / median(contrast)`` (0 where the median is 0).
+
+        Raises
+        ------
+        InputError
+            As ``cells`` does.
+        """
+        contrast = self.patches(self.cells(n_states, patch), patch).reshape(n_states, -1).std(axis=1)
+        median = float(np.median(contrast))
+        return float(np.percentile(contrast, 5)) / median if median else 0.0
+
     def state_cells(self, n_states: int, patch: int) -> np.ndarray:
         """``cells`` of the first ``n_states`` states, checked against Proposition 1 (once per
         count and patch side for this source).

@@ -1,0 +1,306 @@
+"""Table 1 (t1) over many images: each code's count of the paper's table and the next one, one LSQR
+trial per image source that holds the count; mean, min and max iterations over the trials, and
+LSQR's condition estimate beside them, the quantity that sets the count.
+
+The paper's iterations are means over 48 images, and one image cannot check a mean: the counts
+depend on the image by a factor of about 8. This experiment runs only the counts the table needs,
+so that many images fit in the time capacity's whole sweep takes on one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..images import load_source
+from ..infra.errors import InputError
+from ..reporting.claims import Claim, format_setting
+from ..reporting.plotting import figure, legend_outside
+from ..representations import check_representation
+from . import storage
+from .schema import CODES, IMAGES, PATCH, Integer, ListOf, Setting, scales
+from .storage import STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
+
+NAME = "table1-images"
+PAPER = "Table 1"
+TITLE = "Table 1 over many images: LSQR iterations to store each code's count"
+PAPER_IMAGES = ["builtin", *(f"dead-leaves:2844:{seed}" for seed in range(8))]
+SCHEMA = {
+    "patch": PATCH.at(19),
+    **STORAGE_SCHEMA,
+    "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
+    "states": Setting(
+        ListOf(ListOf(Integer(1)), sep=";"),
+        "state counts, one comma-separated group per representation, groups separated by ';'",
+    ).at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5043, 5547], [19683, 21675]]),
+    "images": IMAGES.many("image sources, one trial each at every count it holds").at(
+        ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"], PAPER_IMAGES
+    ),
+}
+SETTINGS = scales(SCHEMA)
+COLUMNS = [*storage.COLUMNS, "low_contrast"]
+"""A trial's row: capacity's, and an image statistic of its states (``ImageSource.low_contrast``)."""
+TABLE_COLUMNS = [
+    "representation",
+    "states",
+    "criterion",
+    "images",
+    "stored_by",
+    "iterations_mean",
+    "iterations_min",
+    "iterations_max",
+    "acond_mean",
+]
+"""``table1-images-summary.csv``: per code, count and criterion, the trials (``images``), how many of
+them store the values, and the iterations and condition estimate over the trials."""
+
+
+def holds(image: str, states: int, patch: int) -> bool:
+    """Whether the source ``image`` has room for ``states`` state patches (geometry only, no pixels)."""
+    try:
+        load_source(image).cells(states, patch)
+    except InputError:
+        return False
+    return True
+
+
+def units(settings: dict) -> list[dict]:
+    return [
+        {"representation": name, "image": image, "states": n}
+        for name, counts in zip(settings["representations"], settings["states"])
+        for n in counts
+        for image in settings["images"]
+        if holds(image, n, settings["patch"])
+    ]
+
+
+def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
+    (row,) = storage.run_unit(settings, representation, image, states)
+    return [{**row, "low_contrast": load_source(image).low_contrast(states, settings["patch"])}]
+
+
+def validate(settings: dict) -> None:
+    for name in settings["representations"]:
+        check_representation(name)
+    if len(settings["states"]) != len(settings["representations"]):
+        raise InputError(
+            f"give one group of state counts per representation, separated by ';' "
+            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
+        )
+    for image in settings["images"]:
+        load_source(image)
+    for counts in settings["states"]:
+        for n in counts:
+            if not any(holds(image, n, settings["patch"]) for image in settings["images"]):
+                raise InputError(
+                    f"no image source of {format_setting(settings['images'])} holds {n} states of "
+                    f"{settings['patch']} x {settings['patch']} pixels; add a larger image or ask for fewer states."
+                )
+    storage.validate(settings, units(settings))
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """``TABLE_COLUMNS`` per code, count and criterion, in the order of the rows."""
+    table = []
+    for name, n in dict.fromkeys((r["representation"], r["states"]) for r in rows):
+        mine = [r for r in rows if (r["representation"], r["states"]) == (name, n)]
+        acond = [r["acond"] for r in mine if r["acond"] is not None]
+        for criterion, (iterations, verdict) in storage.CRITERIA.items():
+            counts = [r[iterations] for r in mine if r[iterations] is not None]
+            table.append(
+                {
+                    "representation": name,
+                    "states": n,
+                    "criterion": criterion,
+                    "images": len(mine),
+                    "stored_by": sum(bool(r[verdict]) for r in mine),
+                    **storage.spread(counts),
+                    "acond_mean": float(np.mean(acond)) if acond else None,
+                }
+            )
+    return table
+
+
+def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
+    return {"table1-images-summary": (summary_rows(rows), TABLE_COLUMNS)}
+
+
+def rank_correlation(rows: list[dict], x: str = "acond", y: str = "iterations") -> float | None:
+    """Spearman's rank correlation of ``x`` and ``y`` over the trials that store their values and have
+    both (None below three): the iterations of the others end at LSQR's normal-equations rule."""
+    pairs = np.array([(r[x], r[y]) for r in rows if r["stored"] and r[x] is not None and r[y] is not None], dtype=float)
+    if len(pairs) < 3:
+        return None
+    ranks = pairs.argsort(axis=0).argsort(axis=0).astype(float)
+    if (ranks.std(axis=0) == 0).any():
+        return None
+    return float(np.corrcoef(ranks.T)[0, 1])
+
+
+def within_range(name: str, states: int, iterations: int):
+    """Reader: whether the paper's mean ``iterations`` lies between the least and the most iterations over
+    the trials of ``name`` at ``states`` (None with fewer than two trials)."""
+
+    def read(tables):
+        counts = [
+            r["iterations"]
+            for r in tables["rows"]
+            if (r["representation"], r["states"]) == (name, states) and r["iterations"] is not None
+        ]
+        return min(counts) <= iterations <= max(counts) if len(counts) > 1 else None
+
+    return read
+
+
+def _correlation(tables) -> float | None:
+    return rank_correlation(tables["rows"])
+
+
+def group_correlations(rows: list[dict], x: str) -> str:
+    """Per code and stored count with three trials or more: Spearman's correlation of the iterations with ``x``."""
+    parts = []
+    for name, n in dict.fromkeys((r["representation"], r["states"]) for r in rows):
+        rho = rank_correlation([r for r in rows if (r["representation"], r["states"]) == (name, n)], x)
+        if rho is not None:
+            parts.append(f"{name} at {n}: {rho:.2f}")
+    return ", ".join(parts) or "no count with three stored trials"
+
+
+def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Claim]:
+    needs = {"representations": [name]}
+    return [
+        *(
+            [
+                Claim(
+                    f"Table 1 over images: the largest count {name} stores by every image is {states}",
+                    states,
+                    best_stored(name),
+                    requires=needs,
+                    fitted=True,
+                    note="among the counts run: this one and the next",
+                )
+            ]
+            if largest
+            else []
+        ),
+        Claim(
+            f"Table 1 over images: {name} stores {states} values in {iterations} LSQR iterations (mean over images)",
+            iterations,
+            at_count(name, states, "iterations"),
+            tolerance=0.25,
+            relative=True,
+            requires=needs,
+            fitted=True,
+        ),
+        Claim(
+            f"Table 1 over images: the paper's mean of {iterations} iterations for {name} at {states} lies within "
+            "the range over images",
+            True,
+            within_range(name, states, iterations),
+            requires=needs,
+            fitted=True,
+            ours=True,
+        ),
+    ]
+
+
+CLAIMS = [
+    *(
+        claim
+        for name, states, iterations, largest in table1_rows()
+        for claim in _claims(name, states, iterations, largest)
+    ),
+    Claim(
+        "LSQR's iterations rise with its condition estimate of the design matrix (Spearman rank correlation over "
+        "every stored trial of every code and count, at least 0.8)",
+        0.8,
+        _correlation,
+        compare=">",
+        fitted=True,
+        ours=True,
+        note="acond is LSQR's running estimate of |A|_F |A^+|_F, as SciPy's lsqr returns it",
+    ),
+]
+
+
+def caption(tables: dict, settings: dict) -> str:
+    rows = tables["rows"]
+    trials = {
+        f"{r['representation']} at {r['states']}": sorted({u["image"] for u in rows if u["states"] == r["states"]})
+        for r in rows
+    }
+    fewer = [f"{key} ({len(images)})" for key, images in trials.items() if len(images) < len(settings["images"])]
+    rho = rank_correlation(rows)
+    return (
+        f"LSQR iterations to store n cost-to-go values (N = 1, p = {settings['p']:g}, relres <= "
+        f"{storage.STORED_RELRES:g} over all targets, the paper's criterion) of {settings['patch']}x"
+        f"{settings['patch']}-pixel patches, one trial per image source: {format_setting(settings['images'])}. "
+        "Left: every trial's iterations at each code's count of Table 1 and the next (open markers: not stored), "
+        "the mean over trials as a bar and the paper's mean over 48 images as a star. Right: the same trials' "
+        "iterations against LSQR's running estimate of the design matrix's condition number (acond), "
+        f"Spearman's rank correlation over the stored trials {'n/a' if rho is None else f'{rho:.2f}'}; within "
+        f"each code and count: {group_correlations(rows, 'acond')}. Of the image statistics, the flatness of the "
+        "flattest states' patches (low_contrast: the 5th percentile of patch contrast over its median, low where "
+        f"patches are nearly flat) gives within each code and count: {group_correlations(rows, 'low_contrast')} "
+        "(a negative value: flatter patches, more iterations). "
+        + (
+            f"Counts not every source holds (trials): {', '.join(fewer)}. "
+            if fewer
+            else "Every source holds every count. "
+        )
+        + "table1-images-summary.csv gives mean, min and max over the trials by each criterion."
+    )
+
+
+def plot(rows: list[dict], settings: dict):
+    fig, (left, right) = figure(ncols=2, width=10.0, height=4.6)
+    images = list(dict.fromkeys(r["image"] for r in rows))
+    markers = dict(zip(images, "osD^v<>ph*"))
+    colours = {name: f"C{k}" for k, name in enumerate(dict.fromkeys(r["representation"] for r in rows))}
+    groups = list(dict.fromkeys((r["representation"], r["states"]) for r in rows))
+    paper = {(name, n): iterations for name, n, iterations in TABLE1}
+    for x, (name, n) in enumerate(groups):
+        mine = [r for r in rows if (r["representation"], r["states"]) == (name, n)]
+        counts = [r["iterations"] for r in mine if r["iterations"] is not None]
+        if counts:
+            left.bar(x, np.mean(counts), 0.7, color=colours[name], alpha=0.3)
+        for j, r in enumerate(mine):
+            if r["iterations"] is None:
+                continue
+            left.plot(
+                x + 0.5 * (j / max(1, len(mine) - 1) - 0.5) * 0.6,
+                r["iterations"],
+                markers[r["image"]],
+                color=colours[name],
+                mfc=colours[name] if r["stored"] else "none",
+                ms=6,
+            )
+        if (name, n) in paper:
+            left.plot(x, paper[name, n], "*", color="black", ms=12)
+    left.set_xticks(range(len(groups)), [f"{name}\n{n}" for name, n in groups], fontsize=8)
+    left.set(yscale="log", ylabel="LSQR iterations", title="per trial; bar: mean; star: the paper's mean")
+    for name in colours:
+        mine = [r for r in rows if r["representation"] == name and r["acond"] is not None and r["iterations"]]
+        right.plot([], [], "o", color=colours[name], label=name)
+        for r in mine:
+            right.plot(
+                r["acond"],
+                r["iterations"],
+                markers[r["image"]],
+                color=colours[name],
+                mfc=colours[name] if r["stored"] else "none",
+                ms=6,
+            )
+    for image in images:
+        right.plot([], [], markers[image], color="0.5", label=image)
+    right.plot([], [], "o", color="0.5", mfc="none", label="open: not stored")
+    right.plot([], [], "*", color="black", ms=10, label="the paper's mean (48 images)")
+    right.set(
+        xscale="log",
+        yscale="log",
+        xlabel="LSQR's condition estimate acond",
+        ylabel="LSQR iterations",
+        title="iterations against the condition estimate",
+    )
+    legend_outside(fig, right, fontsize=8)
+    fig.suptitle(f"{TITLE}\n{settings['patch']}x{settings['patch']}-pixel patches, N = 1, p = {settings['p']:g}")
+    return fig

@@ -1,0 +1,108 @@
+"""Table 1 over many images: trials only where a source holds the count, mean, min and max over
+the trials, and the claims about the paper's means and LSQR's condition estimate."""
+
+import csv
+import json
+
+import pytest
+
+from natural_control.cli import main
+from natural_control.experiments import table1_images
+from natural_control.experiments.runner import resolve_settings
+from natural_control.reporting.claims import check
+
+
+def trial(image, states, iterations, stored=True, acond=None, name="whitened"):
+    return {
+        "representation": name,
+        "image": image,
+        "states": states,
+        "iterations": iterations,
+        "stored": stored,
+        "iterations_feasible": 2 * iterations,
+        "stored_feasible": stored,
+        "acond": 10.0 * iterations if acond is None else acond,
+        "low_contrast": 0.1,
+    }
+
+
+def claims(rows, settings):
+    tables = {"rows": rows, **{name: table for name, (table, _) in table1_images.tables(rows, settings).items()}}
+    found = check(table1_images.CLAIMS, table1_images.NAME, tables, settings, settings)
+    return lambda start: next(r for r in found if r["claim"].startswith(start))
+
+
+def test_a_source_too_small_for_a_count_is_left_out_of_that_count_only():
+    settings = resolve_settings(
+        table1_images,
+        "quick",
+        {"representations": "whitened", "states": "243,1323", "images": "builtin:camera,builtin"},
+    )
+    units = table1_images.units(settings)
+    assert [(u["image"], u["states"]) for u in units] == [("builtin:camera", 243), ("builtin", 243), ("builtin", 1323)]
+
+
+def test_a_count_no_source_holds_is_refused_in_one_line(tmp_path, capsys):
+    code = main(
+        ["run", "table1-images", "--out", str(tmp_path / "out"), "--representations", "whitened", "--states", "243,1323",
+         "--images", "builtin:camera"]
+    )  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "no image source of builtin:camera holds 1323 states" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_summary_has_mean_least_and_most_over_the_trials_by_each_criterion():
+    rows = [trial("a", 243, 100), trial("b", 243, 300, acond=5.0), trial("c", 243, 200, stored=False)]
+    summary = table1_images.summary_rows(rows)
+    assert [r["criterion"] for r in summary] == ["paper", "feasible"]
+    assert {
+        k: summary[0][k] for k in ("images", "stored_by", "iterations_mean", "iterations_min", "iterations_max")
+    } == {
+        "images": 3,
+        "stored_by": 2,
+        "iterations_mean": 200.0,
+        "iterations_min": 100,
+        "iterations_max": 300,
+    }
+    assert summary[1]["iterations_mean"] == 400.0 and summary[0]["acond_mean"] == pytest.approx((1000 + 5 + 2000) / 3)
+
+
+def test_the_papers_mean_inside_or_outside_the_range_over_images():
+    settings = resolve_settings(table1_images, "quick", {"representations": "whitened", "states": "243,363"})
+    inside = [trial("a", 243, 100), trial("b", 243, 300), trial("a", 363, 900, False), trial("b", 363, 800, False)]
+    outside = [{**r, "iterations": r["iterations"] + 150} if r["states"] == 243 else r for r in inside]
+    text = "Ours: Table 1 over images: the paper's mean of 177 iterations for whitened at 243 lies within"
+    assert claims(inside, settings)(text)["verdict"] == "match"
+    assert claims(outside, settings)(text)["verdict"] == "differs"
+    largest = "Table 1 over images: the largest count whitened stores by every image is 243"
+    assert claims(inside, settings)(largest)["verdict"] == "match"
+    one_stores_more = [r if r["states"] == 243 else {**r, "stored": True} for r in inside]
+    assert claims(one_stores_more, settings)(largest)["measured"] == "363"
+
+
+def test_the_condition_claim_reads_the_rank_correlation_of_the_stored_trials():
+    settings = resolve_settings(table1_images, "quick", {"representations": "whitened", "states": "243,363"})
+    rising = [trial(image, 243, 100 * (k + 1), acond=10.0 * (k + 1)) for k, image in enumerate("abcd")]
+    falling = [{**r, "acond": 100.0 - r["acond"]} for r in rising]
+    unstored = [trial("e", 363, 1, stored=False, acond=1e9)]  # would break the ranks if it counted
+    text = "Ours: LSQR's iterations rise with its condition estimate"
+    assert claims(rising + unstored, settings)(text)["measured"] == "1"
+    assert claims(falling, settings)(text)["verdict"] == "differs"
+
+
+def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
+    with open(reproduced / "table1-images-summary.csv", newline="") as file:
+        summary = list(csv.DictReader(file))
+    assert {(r["representation"], r["states"], r["criterion"]) for r in summary} == {
+        ("whitened", n, c) for n in ("243", "363") for c in ("paper", "feasible")
+    }
+    assert all(r["images"] == "2" for r in summary)
+    manifest = json.loads((reproduced / "table1-images.json").read_text())
+    verdicts = {c["claim"]: c["verdict"] for c in manifest["claims"]}
+    assert verdicts["Table 1 over images: the largest count whitened stores by every image is 243"] == "match"
+    assert "Spearman's rank correlation" in manifest["caption"]
+    with open(reproduced / "table1-images.csv", newline="") as file:
+        trials = list(csv.DictReader(file))
+    assert all(float(r["acond"]) > 1 and 0 < float(r["low_contrast"]) < 1 for r in trials)
