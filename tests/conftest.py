@@ -52,6 +52,7 @@ SMALL = {  # quick settings trimmed where no exact claim depends on them, so the
     },
     "tracking-cost": {"representations": ["whitened"], "states": [[27, 75]]},
     "all-initial-states": {"radius": 2},
+    "paper-solver": {"representations": ["whitened"], "states": [[243]], "partial_radius": 4, "partial_horizon": 30},
     "mechanism": {"radius": [5], "representations": ["whitened", "omp-x4"]},  # two findings; test_mechanism: all
     "generalisation": {"radius": 2, "horizon": 20, "representations": ["sparse-x4"], "fractions": [0.78, 1.0]},
     "deep-baseline": {"states": [27], "dqn_steps": 2000, "learning_starts": 200, "seeds": [0, 1]},  # deep extra only

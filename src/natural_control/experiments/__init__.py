@@ -23,6 +23,7 @@ MODULES = {  # CLI name -> module of this package, in the order of the paper
     "tracking-cost": "tracking_cost",
     "all-initial-states": "all_initial_states",
     "partial-training": "partial_training",
+    "paper-solver": "paper_solver",
     "mechanism": "mechanism",
     "generalisation": "generalisation",
     "deep-baseline": "deep_baseline",
