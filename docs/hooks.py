@@ -85,6 +85,11 @@ def table1() -> str:
     return _table(header, rows)
 
 
+def table1_images() -> str:
+    header, rows = _csv("table1-images-summary.csv")
+    return _table(header, [[_number(cell) for cell in row] for row in rows])
+
+
 def claims() -> str:
     header, rows = _csv("claims.csv")
     return _table(header, rows)
@@ -144,6 +149,7 @@ MAKERS = {
     "catalog": catalog,
     "run-note": run_note,
     "table1": table1,
+    "table1-images": table1_images,
     "claims": claims,
     "unchecked": unchecked,
 }

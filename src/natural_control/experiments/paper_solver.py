@@ -189,6 +189,8 @@ CLAIMS = [
         at("suboptimal_optimal_share", figure="9"),
         requires={"partial_radius": 10, "partial_horizon": 400, "partial_p": 0.4, "fraction": 0.78},
         fitted=True,
+        note="whether the 78% set suffices depends on the image even for the exact fit: direct_optimal_share in "
+        "paper-solver.csv is the direct solver's share on the same design matrix",
     ),
     Claim(
         "LSQR at the paper's tolerance loses no start the direct solver's exact fit makes optimal (the largest "
