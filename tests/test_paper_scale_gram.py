@@ -2,9 +2,9 @@
 
 OpenBLAS's threaded ``dsyrk`` (and ``dpotrf``, which calls it) segfaults at orders above about
 20000, so this runs in a child process: a crash fails the test with the signal's name instead
-of killing the test session.  About 4 GB of memory and seconds. The blocked Cholesky factor
-keeps every ``dpotrf`` within a tile (``test_lsqr``, with tiny tiles); at the paper's order it
-runs in ``benchmarks/bench_gram.py`` (two CPU minutes, too long for the suite).
+of killing the test session.  About 4 GB of memory. The blocked Cholesky factor keeps every
+``dpotrf`` within a tile (``test_lsqr``, with tiny tiles); at the paper's order, n^3/3 flops,
+it runs in ``benchmarks/bench_gram.py``.
 """
 
 import signal

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..images import check_source, load_source
 from ..infra.cache import Cache
+from ..infra.errors import InputError
 from ..infra.progress import bar
 from ..infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
@@ -68,6 +69,17 @@ def check_units(
         if key not in checked:
             check_states(source, rep, n, patch=settings["patch"], extraction=settings["extraction"])
             checked.add(key)
+
+
+def check_state_groups(settings: dict) -> None:
+    """Every code of ``settings["representations"]`` exists and has its group of ``settings["states"]``."""
+    for name in settings["representations"]:
+        check_representation(name)
+    if len(settings["states"]) != len(settings["representations"]):
+        raise InputError(
+            f"give one group of state counts per representation, separated by ';' "
+            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
+        )
 
 
 def validate(settings: dict) -> None:

@@ -13,11 +13,9 @@ import math
 
 import numpy as np
 
-from ..infra.errors import InputError
 from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
 from ..reporting.claims import Claim, at, state_label
-from ..representations import check_representation
 from . import fitted
 from .fitted import FIT_SCHEMA, costs, is_optimal
 from .schema import (
@@ -30,8 +28,8 @@ from .schema import (
     OPTIMAL_START,
     RADIUS,
     SOLVER,
+    STATE_GROUPS,
     Integer,
-    ListOf,
     P,
     Setting,
     scales,
@@ -63,12 +61,9 @@ SCHEMA = {
     **FIT_SCHEMA,
     "solver": SOLVER.at("lsqr"),
     "dtype": DTYPE.at("float64"),
-    "images": IMAGES.at("dead-leaves:800:1", "dead-leaves:2844"),  # quick: builtin needs 9700 iterations a period
+    "images": IMAGES.at("dead-leaves:800:1", "dead-leaves:2844"),  # quick: few LSQR iterations a period
     "representations": CODES.at(["whitened", "sparse-x4"]),
-    "states": Setting(
-        ListOf(ListOf(Integer(1)), sep=";"),
-        "Figure 7's state counts, one comma-separated group per representation, groups separated by ';'",
-    ).at([[243], [1323]]),
+    "states": STATE_GROUPS.at([[243], [1323]]),
     "horizon": HORIZON.at(30),
     "p": P.at(0.75),
     "optimal_start": OPTIMAL_START,
@@ -104,13 +99,7 @@ def units(settings: dict) -> list[dict]:
 
 
 def validate(settings: dict) -> None:
-    for name in settings["representations"]:
-        check_representation(name)
-    if len(settings["states"]) != len(settings["representations"]):
-        raise InputError(
-            f"give one group of state counts per representation, separated by ';' "
-            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
-        )
+    fitted.check_state_groups(settings)
     for unit in units(settings):
         figure_settings = _figure_settings(settings, unit["figure"])
         fraction = settings["fraction"] if unit["figure"] == "9" else 1.0

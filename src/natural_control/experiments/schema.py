@@ -658,6 +658,10 @@ OPTIMAL_START = Setting(State(), "start state 'ax,ay,bx,by' of the optimal and f
 GREEDY_START = Setting(State(), "start state 'ax,ay,bx,by' of the greedy policy").at(
     [list(task.GREEDY_START[0]), list(task.GREEDY_START[1])]
 )
+STATE_GROUPS = Setting(
+    ListOf(ListOf(Integer(1)), sep=";"),
+    "state counts, one comma-separated group per representation, groups separated by ';'",
+)
 FRACTION = Setting(Number(0, 1, open_low=True), "share of the states in the training set")
 NONZEROS = Setting(Integer(1), "nonzeros k per code patch of the omp-xK codes")
 LASSO_PENALTY = Setting(Number(0, open_low=True), "penalty of the lasso-xK codes (scikit-learn's alpha)")

@@ -15,9 +15,8 @@ from ..images import load_source
 from ..infra.errors import InputError
 from ..reporting.claims import Claim, format_setting
 from ..reporting.plotting import figure, legend_outside
-from ..representations import check_representation
-from . import storage
-from .schema import CODES, IMAGES, PATCH, Integer, ListOf, Setting, scales
+from . import fitted, storage
+from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
 from .storage import STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 
 NAME = "table1-images"
@@ -28,10 +27,7 @@ SCHEMA = {
     "patch": PATCH.at(19),
     **STORAGE_SCHEMA,
     "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
-    "states": Setting(
-        ListOf(ListOf(Integer(1)), sep=";"),
-        "state counts, one comma-separated group per representation, groups separated by ';'",
-    ).at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5043, 5547], [19683, 21675]]),
+    "states": STATE_GROUPS.at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5043, 5547], [19683, 21675]]),
     "images": IMAGES.many("image sources, one trial each at every count it holds").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"], PAPER_IMAGES
     ),
@@ -79,13 +75,7 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
 
 
 def validate(settings: dict) -> None:
-    for name in settings["representations"]:
-        check_representation(name)
-    if len(settings["states"]) != len(settings["representations"]):
-        raise InputError(
-            f"give one group of state counts per representation, separated by ';' "
-            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
-        )
+    fitted.check_state_groups(settings)
     for image in settings["images"]:
         load_source(image)
     for counts in settings["states"]:

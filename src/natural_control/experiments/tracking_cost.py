@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..infra.errors import InputError
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, at, state_label
-from ..representations import check_representation
 from . import fitted
 from .fitted import FIT_SCHEMA, INTERPOLATES, costs, subset_row
 from .schema import (
@@ -18,10 +16,8 @@ from .schema import (
     HORIZON,
     IMAGES,
     OPTIMAL_START,
-    Integer,
-    ListOf,
+    STATE_GROUPS,
     P,
-    Setting,
     scales,
 )
 
@@ -51,22 +47,13 @@ SCHEMA = {
     "greedy_start": GREEDY_START,
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
     "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
-    "states": Setting(
-        ListOf(ListOf(Integer(1)), sep=";"),
-        "state counts, one comma-separated group per representation, groups separated by ';'",
-    ).at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5547, 6075], [21675]]),
+    "states": STATE_GROUPS.at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5547, 6075], [21675]]),
 }
 SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
-    for name in settings["representations"]:
-        check_representation(name)
-    if len(settings["states"]) != len(settings["representations"]):
-        raise InputError(
-            f"give one group of state counts per representation, separated by ';' "
-            f"({len(settings['representations'])} representations), got {len(settings['states'])} groups."
-        )
+    fitted.check_state_groups(settings)
     for n in {n for counts in settings["states"] for n in counts}:
         task = TrackingTask(radius_for_states(n), settings["p"], settings["boundary"])
         task.index(*settings["optimal_start"])
