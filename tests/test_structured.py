@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from scipy.sparse.linalg import aslinearoperator
+from threadpoolctl import threadpool_limits
 
 from natural_control.experiments import capacity, iterations
 from natural_control.experiments.runner import resolve_settings
@@ -17,6 +18,7 @@ from natural_control.representations import (
     get_representation,
     supports_structured,
 )
+from natural_control.representations.structured import stacked_matmul
 
 # builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
 # enough in each to whiten the state patches themselves (aligned whitened).
@@ -131,3 +133,28 @@ def test_fvi_refuses_to_restrict_an_operator_to_training_states():
     op = design_operator("builtin", "whitened", task.n_states, operator="structured")
     with pytest.raises(InputError, match="cannot be restricted"):
         fitted_value_iteration(task, op, 1, training=np.arange(5))
+
+
+@pytest.mark.parametrize("name", ["sparse-x4", "sparse-x64"])
+def test_products_split_over_threads_are_the_same_bytes(name):
+    """An operator takes one worker per BLAS thread it was built with, and its products split
+    over 1, 2 or 3 threads are the same bytes (building under other BLAS threads may change the
+    operator itself in its last bits, as any BLAS work does, so one operator serves all three)."""
+    with threadpool_limits(2):
+        operator = design_operator("builtin", name, 1076, patch=19, operator="structured")
+    assert operator.workers == 2
+    rng = np.random.default_rng(7)
+    r, y = rng.standard_normal(operator.shape[1]), rng.standard_normal(operator.shape[0])
+    products = {}
+    with threadpool_limits(2):  # BLAS threaded around the products, as outside a test worker
+        for workers in (1, 2, 3):
+            operator.workers = workers
+            products[workers] = (operator.matvec(r).tobytes(), operator.rmatvec(y).tobytes())
+    assert products[1] == products[2] == products[3]
+
+
+def test_a_stack_split_in_parts_is_the_whole_product():
+    rng = np.random.default_rng(8)
+    a, b = rng.standard_normal((7, 3, 4)), rng.standard_normal((7, 4, 2))
+    with threadpool_limits(1):
+        assert stacked_matmul(a, b, 3).tobytes() == (a @ b).tobytes()

@@ -8,6 +8,7 @@ tests can give it a fake tree; limits it cannot read count as absent.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import resource
@@ -305,3 +306,33 @@ def limit_blas_threads() -> Any:
     for lib in threadpool_info():
         current[lib["user_api"]] = min(current.get(lib["user_api"], lib["num_threads"]), lib["num_threads"])
     return threadpool_limits(limits=blas_threads(current=current))
+
+
+@functools.cache
+def _controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def blas_threads_now() -> int:
+    """The BLAS threads this process has now (at least 1): its share of the CPUs, as
+    ``threadpoolctl`` limits and a Dask worker's settings leave it.
+
+    Returns
+    -------
+    int
+        The most threads of any BLAS library loaded, at least 1.
+    """
+    return max([1, *(pool.num_threads for pool in _controller().select(user_api="blas").lib_controllers)])
+
+
+def blas_held_to_one():
+    """A context in which every BLAS library runs one thread (cheap: the libraries are found once).
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        ``threadpoolctl``'s limit, restored on leaving.
+    """
+    return _controller().limit(limits=1, user_api="blas")

@@ -45,7 +45,10 @@ u_i``) the update ``x += phi d`` gives ``r_rows -= phi w_rows``, O(rows) work pe
 iteration and no extra product with ``A``.
 
 Each iteration costs one ``A @ v``, one ``A.T @ u`` and O(m + n) vector work; there is no
-reorthogonalisation. ``A`` may also be a linear operator (``shape``, ``dtype``, ``matvec``
+reorthogonalisation. An operator with a ``workers`` attribute runs its products on threads of
+its own (``StructuredDesign``): while LSQR iterates on it, BLAS is held to one thread, so that
+BLAS's threads, which wait spinning after each vector operation, do not take the cores from
+the operator's. ``A`` may also be a linear operator (``shape``, ``dtype``, ``matvec``
 and ``rmatvec``, e.g. a ``scipy.sparse.linalg.LinearOperator``), whose two products are used.  ``u`` and ``v`` stay in ``A``'s dtype (so float32 matrices are never
 converted); ``x`` and the search direction are accumulated in float64.
 """
@@ -53,6 +56,7 @@ converted); ``x`` and the search direction are accumulated in float64.
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -60,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from ..infra.errors import InputError
+from ..infra.limits import blas_held_to_one
 
 STAGNATION_STEPS = 3
 """Consecutive negligible steps after which LSQR stops (MATLAB's ``maxstagsteps``)."""
@@ -177,6 +182,11 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
         or is not finite, ``tol`` is not a number >= 0, ``maxit`` is not a whole number >= 0, or
         ``rows`` is neither a mask of shape (m,) nor indices in [0, m).
     """
+    with blas_held_to_one() if hasattr(A, "workers") else nullcontext():
+        return _lsqr(A, b, tol, maxit, rows)
+
+
+def _lsqr(A: Any, b: np.ndarray, tol: float, maxit: int, rows: np.ndarray | None) -> LsqrResult:
     product, transposed, dtype, (m, n) = _products(A)
     b = np.asarray(b, dtype=np.float64)
     if b.shape != (m,):

@@ -21,10 +21,20 @@ its own patch.
 
 Memory: the tiles' inputs (about the image's pixels, ``c^2`` floats a tile) and the code
 matrices' spectra, instead of ``n * (s A)^2`` floats.
+
+Threads: the products are stacks of small matrix products (one per frequency or tile class)
+and batches of FFTs. NumPy runs a stack one product after another, so an operator splits each
+stack into contiguous parts, one per BLAS thread the process had when the operator was built
+(its share of the CPUs: ``threadpoolctl`` limits and a Dask worker's are followed), and gives
+the FFTs as many workers. Each part is the same small products, so the results are the same
+bytes for any number of parts. Inside a product, and while LSQR iterates on the operator, BLAS
+is held to one thread, so that BLAS's own threads do not compete with the parts for the cores.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -34,6 +44,7 @@ from scipy.sparse.linalg import LinearOperator
 
 from ..images import ImageSource
 from ..infra.errors import InputError
+from ..infra.limits import blas_held_to_one, blas_threads_now
 from .base import code_patches, fit_to_image
 
 OPERATORS: tuple[str, ...] = ("dense", "structured", "auto")
@@ -48,6 +59,36 @@ OVERHEAD_BYTES = 48.0 * 2**20
 """``auto`` cost model: a structured product's fixed work (FFTs, Python), in dense bytes. The
 three constants: fitted to ``benchmarks/bench_structured.py`` (sparse-x4, x16 and x64 at R = 6
 to 42) on a 2-core machine."""
+
+
+@cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(workers, thread_name_prefix="structured")
+
+
+def stacked_matmul(a: np.ndarray, b: np.ndarray, workers: int) -> np.ndarray:
+    """``a @ b`` for stacks of the same length, in ``workers`` contiguous parts computed by threads.
+
+    Parameters
+    ----------
+    a, b : ndarray of shape (k, p, q) and (k, q, r)
+        The stacks.
+    workers : int
+        Threads; 1 computes ``a @ b`` in this thread.
+
+    Returns
+    -------
+    ndarray of shape (k, p, r)
+        ``a @ b``; with BLAS held to one thread, the same bytes for any ``workers``.
+    """
+    k = a.shape[0]
+    if workers <= 1 or k < 2 * workers:
+        return a @ b
+    out = np.empty((k, a.shape[1], b.shape[2]), dtype=np.result_type(a, b))
+    bounds = np.linspace(0, k, workers + 1).astype(int)
+    parts = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    list(_pool(workers).map(lambda part: np.matmul(a[part], b[part], out=out[part]), parts))
+    return out
 
 
 def check_operator(kind: str) -> None:
@@ -128,6 +169,7 @@ class StructuredDesign(LinearOperator):
     ) -> None:
         super().__init__(np.float64, (n_states, (scale * patch) ** 2))
         self.scale, self.code, self.patch = scale, code, patch
+        self.workers = blas_threads_now()
         self.side = sfft.next_fast_len(max(patch - int(shifts[0]), int(shifts[-1]) + code), real=True)
         self._at = np.ix_(shifts % self.side, shifts % self.side)
         self.codes = [
@@ -153,31 +195,39 @@ class StructuredDesign(LinearOperator):
         return np.ascontiguousarray(spectrum.reshape(*spectrum.shape[:2], -1).transpose(2, 0, 1))
 
     def _matvec(self, r: np.ndarray) -> np.ndarray:
-        a, L, n = self.patch, self.side, self.shape[0]
+        with blas_held_to_one():
+            return self._product(r)
+
+    def _rmatvec(self, y: np.ndarray) -> np.ndarray:
+        with blas_held_to_one():
+            return self._transposed(y)
+
+    def _product(self, r: np.ndarray) -> np.ndarray:
+        a, L, n, w = self.patch, self.side, self.shape[0], self.workers
         window = np.reshape(r, (self.scale * a, self.scale * a))
-        image = sfft.rfft2(self._phases(window, a), s=(L, L))
+        image = sfft.rfft2(self._phases(window, a), s=(L, L), workers=w)
         image = np.conj(image.reshape(len(image), -1).T[:, :, None])  # (frequencies, s^2, 1)
         y = np.zeros(n)
         for spectrum, inputs, states, (combos, _) in self.codes:
             # conj(M) X = conj(M conj(X)): every piece of r through the code matrix, as (K, shifts^2)
-            pieces = np.conj(spectrum @ image)[:, :, 0].T.reshape(-1, L, L // 2 + 1)
-            v = sfft.irfft2(pieces, s=(L, L))[(slice(None), *self._at)].reshape(len(pieces), -1)
+            pieces = np.conj(stacked_matmul(spectrum, image, w))[:, :, 0].T.reshape(-1, L, L // 2 + 1)
+            v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *self._at)].reshape(len(pieces), -1)
             v = np.concatenate([v, np.zeros((len(v), 1))], axis=1)  # the no-shift slot
-            served = inputs @ v[:, combos].transpose(1, 0, 2)  # (classes, tiles, slots)
+            served = stacked_matmul(inputs, v[:, combos].transpose(1, 0, 2), w)  # (classes, tiles, slots)
             y += np.bincount(states.ravel(), served.ravel(), n + 1)[:n]
         return y
 
-    def _rmatvec(self, y: np.ndarray) -> np.ndarray:
-        a, L, p = self.patch, self.side, len(self._at[0])
+    def _transposed(self, y: np.ndarray) -> np.ndarray:
+        a, L, p, w = self.patch, self.side, len(self._at[0]), self.workers
         y = np.append(np.ravel(y), 0.0)
         image = 0
         for spectrum, inputs, states, (_, collect) in self.codes:
-            z = collect @ (y[states].transpose(0, 2, 1) @ inputs).reshape(collect.shape[1], -1)
+            z = collect @ stacked_matmul(y[states].transpose(0, 2, 1), inputs, w).reshape(collect.shape[1], -1)
             grid = np.zeros((spectrum.shape[1], L, L))
             grid[(slice(None), *self._at)] = z[:-1].T.reshape(-1, p, p)
-            pieces = sfft.rfft2(grid).reshape(len(grid), -1).T[:, None, :]  # (frequencies, 1, K)
-            image = image + (pieces @ spectrum)[:, 0, :]
-        phases = sfft.irfft2(image.T.reshape(-1, L, L // 2 + 1), s=(L, L))[:, :a, :a]
+            pieces = sfft.rfft2(grid, workers=w).reshape(len(grid), -1).T[:, None, :]  # (frequencies, 1, K)
+            image = image + stacked_matmul(pieces, spectrum, w)[:, 0, :]
+        phases = sfft.irfft2(image.T.reshape(-1, L, L // 2 + 1), s=(L, L), workers=w)[:, :a, :a]
         s = self.scale
         return phases.reshape(s, s, a, a).transpose(2, 0, 3, 1).ravel()
 
