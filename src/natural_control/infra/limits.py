@@ -290,29 +290,41 @@ def blas_threads(root: Path = Path("/"), current: dict[str, int] | None = None) 
 def limit_blas_threads() -> Any:
     """A threadpoolctl context with ``blas_threads`` for NumPy's and SciPy's libraries.
 
-    The libraries are loaded first, since threadpoolctl limits only those already loaded; the
-    threads each uses now are passed as ``current``.
+    The threads each API uses now (``current_threads``) are passed as ``current``.
 
     Returns
     -------
     threadpoolctl.threadpool_limits
         The limits, already in force; use it in a ``with`` block to restore the previous counts after.
     """
-    import numpy  # noqa: F401
-    import scipy.linalg  # noqa: F401
-    from threadpoolctl import threadpool_info, threadpool_limits
+    from threadpoolctl import threadpool_limits
 
-    current: dict[str, int] = {}
-    for lib in threadpool_info():
-        current[lib["user_api"]] = min(current.get(lib["user_api"], lib["num_threads"]), lib["num_threads"])
-    return threadpool_limits(limits=blas_threads(current=current))
+    return threadpool_limits(limits=blas_threads(current=current_threads()))
 
 
 @functools.cache
 def _controller():
+    """threadpoolctl's controller of the libraries NumPy and SciPy load, loaded first: it sees
+    only the libraries already loaded when it is made."""
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
+
+
+def current_threads() -> dict[str, int]:
+    """Threads per threadpoolctl API (``blas``, ``openmp``) now: the fewest of its libraries'.
+
+    Returns
+    -------
+    dict of str to int
+        API name to threads, for the APIs of the libraries loaded.
+    """
+    current: dict[str, int] = {}
+    for lib in _controller().lib_controllers:
+        current[lib.user_api] = min(current.get(lib.user_api, lib.num_threads), lib.num_threads)
+    return current
 
 
 def blas_threads_now() -> int:
@@ -322,9 +334,9 @@ def blas_threads_now() -> int:
     Returns
     -------
     int
-        The most threads of any BLAS library loaded, at least 1.
+        ``current_threads()["blas"]``, 1 where no BLAS is loaded.
     """
-    return max([1, *(pool.num_threads for pool in _controller().select(user_api="blas").lib_controllers)])
+    return max(1, current_threads().get("blas", 1))
 
 
 def blas_held_to_one():
