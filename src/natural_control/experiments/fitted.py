@@ -189,8 +189,13 @@ COUNT_COLUMNS = [
 EXTREME_COLUMNS = ["group", "extreme", "state", "optimal", "greedy", "fitted"]
 
 
+def greedy_suboptimal_mask(optimal: np.ndarray, greedy: np.ndarray) -> np.ndarray:
+    """Where a start is feasible and the greedy policy costs more than the optimal one."""
+    return (optimal < OUTSIDE_PENALTY) & ~np.isclose(greedy, optimal, rtol=1e-9, atol=0)
+
+
 def is_greedy_suboptimal(row: dict) -> bool:
-    return row["optimal"] < OUTSIDE_PENALTY and not np.isclose(row["greedy"], row["optimal"], rtol=1e-9, atol=0)
+    return bool(greedy_suboptimal_mask(row["optimal"], row["greedy"]))
 
 
 def greedy_suboptimal(rows: list[dict]) -> list[dict]:

@@ -9,15 +9,13 @@ are compared from every start.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from . import fitted
-from .fitted import FIT_SCHEMA, costs, is_optimal
+from .fitted import FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
 from .schema import (
     CODE,
     CODES,
@@ -115,10 +113,13 @@ def run_unit(settings: dict, figure: str, representation: str, states: int) -> l
     task = TrackingTask(radius_for_states(states), figure_settings["p"], settings["boundary"])
     training = partial_training_set(task, settings["fraction"]) if figure == "9" else None
     optimal, greedy, cost, fit = costs(figure_settings, task, representation, training)
-    direct = costs({**figure_settings, "solver": "direct"}, task, representation, training)[2]
+    direct = fit_policy({**figure_settings, "solver": "direct"}, task, representation, training).policy_cost(task)
     feasible = optimal < OUTSIDE_PENALTY
-    suboptimal = feasible & ~np.isclose(greedy, optimal, rtol=1e-9, atol=0)
     start = task.index(*settings["optimal_start"]) if figure == "7" else None
+
+    def share(policy: np.ndarray, starts: np.ndarray) -> float:
+        return subset_row(optimal, greedy, policy, starts)["fitted_optimal_share"]
+
     return [
         {
             "figure": figure,
@@ -128,11 +129,9 @@ def run_unit(settings: dict, figure: str, representation: str, states: int) -> l
             "horizon": figure_settings["horizon"],
             "p": figure_settings["p"],
             "start_optimal": None if start is None else bool(is_optimal(cost[start], optimal[start])),
-            "fitted_optimal_share": float(is_optimal(cost[feasible], optimal[feasible]).mean()),
-            "suboptimal_optimal_share": float(is_optimal(cost[suboptimal], optimal[suboptimal]).mean())
-            if suboptimal.any()
-            else math.nan,
-            "direct_optimal_share": float(is_optimal(direct[feasible], optimal[feasible]).mean()),
+            "fitted_optimal_share": share(cost, feasible),
+            "suboptimal_optimal_share": share(cost, greedy_suboptimal_mask(optimal, greedy)),
+            "direct_optimal_share": share(direct, feasible),
             "same_cost_share": float(is_optimal(cost[feasible], direct[feasible]).mean()),
             "iterations_mean": float(fit.iterations.mean()),
             "iterations_max": int(fit.iterations.max()),
