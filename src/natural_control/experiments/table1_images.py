@@ -10,10 +10,11 @@ so that many images fit in the time capacity's whole sweep takes on one.
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from ..images import load_source
 from ..infra.errors import InputError
-from ..reporting.claims import Claim, format_setting
+from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
 from . import fitted, storage
 from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
@@ -35,6 +36,7 @@ SCHEMA = {
 SETTINGS = scales(SCHEMA)
 COLUMNS = [*storage.COLUMNS, "low_contrast"]
 """A trial's row: capacity's, and an image statistic of its states (``ImageSource.low_contrast``)."""
+SUMMARY = f"{NAME}-summary"
 TABLE_COLUMNS = [
     "representation",
     "states",
@@ -111,32 +113,29 @@ def summary_rows(rows: list[dict]) -> list[dict]:
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
-    return {"table1-images-summary": (summary_rows(rows), TABLE_COLUMNS)}
+    return {SUMMARY: (summary_rows(rows), TABLE_COLUMNS)}
 
 
 def rank_correlation(rows: list[dict], x: str = "acond", y: str = "iterations") -> float | None:
     """Spearman's rank correlation of ``x`` and ``y`` over the trials that store their values and have
-    both (None below three): the iterations of the others end at LSQR's normal-equations rule."""
+    both (None below three, or where either is constant): the iterations of the others end at
+    LSQR's normal-equations rule."""
     pairs = np.array([(r[x], r[y]) for r in rows if r["stored"] and r[x] is not None and r[y] is not None], dtype=float)
-    if len(pairs) < 3:
+    if len(pairs) < 3 or (pairs.min(axis=0) == pairs.max(axis=0)).any():
         return None
-    ranks = pairs.argsort(axis=0).argsort(axis=0).astype(float)
-    if (ranks.std(axis=0) == 0).any():
-        return None
-    return float(np.corrcoef(ranks.T)[0, 1])
+    return float(spearmanr(pairs[:, 0], pairs[:, 1]).statistic)
 
 
 def within_range(name: str, states: int, iterations: int):
     """Reader: whether the paper's mean ``iterations`` lies between the least and the most iterations over
-    the trials of ``name`` at ``states`` (None with fewer than two trials)."""
+    the trials of ``name`` at ``states`` (the summary's paper-criterion row; None with fewer than two trials)."""
+    where = {"representation": name, "states": states, "criterion": "paper"}
+    trials, least, most = (at(column, SUMMARY, **where) for column in ("images", "iterations_min", "iterations_max"))
 
     def read(tables):
-        counts = [
-            r["iterations"]
-            for r in tables["rows"]
-            if (r["representation"], r["states"]) == (name, states) and r["iterations"] is not None
-        ]
-        return min(counts) <= iterations <= max(counts) if len(counts) > 1 else None
+        if (trials(tables) or 0) < 2 or least(tables) is None:
+            return None
+        return least(tables) <= iterations <= most(tables)
 
     return read
 
