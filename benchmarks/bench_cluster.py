@@ -1,4 +1,4 @@
-"""A sweep of 8 equal units on a local Dask cluster: 1 worker against 2 workers, same run.
+"""A sweep of 8 equal units: threads against processes, and a Dask cluster against a process pool.
 
 The sweep is `capacity` on eight dead-leaves images of the same size (seeds 1-8), one code
 and one state count (sparse-x16, 3675 states, on the structured operator `auto` picks: about
@@ -7,6 +7,13 @@ MAXIT iterations (tol 0; checked), so every unit does the same work. Any represe
 the units need are cached first, so neither timed run builds them. Each cluster is started and
 its workers have imported the package before the clock starts; the serial in-process run (one
 BLAS thread) is printed as well. Target: 2 workers at least 1.7x faster than 1 worker on 2 cores.
+
+Threads against processes (which the command line's default keeps): the same run serially in this
+process on as many BLAS threads as it may use, against the default ``PoolExecutor`` (one worker
+per CPU, one BLAS thread each), whose outputs must equal the one-thread serial run's.
+
+Per unit: the mean seconds of a unit on a Dask worker (its task's compute span) against those of
+the same unit in a plain process of the pool below (target: within 1.15x).
 
 Baseline, same run: the same units on 1 and on 2 plain worker processes (a process pool, one
 BLAS thread each, no scheduler). Their ratio is what this machine's two cores give to two
@@ -44,8 +51,9 @@ def timed(executor, out: str) -> float:
     return time.perf_counter() - started
 
 
-def on_cluster(workers: int, out: str) -> tuple[float, float]:
-    """The whole run's seconds, and those of its unit phase (first unit started to last ended)."""
+def on_cluster(workers: int, out: str) -> tuple[float, float, float]:
+    """The whole run's seconds, those of its unit phase (first unit started to last ended) and
+    the mean seconds of a unit's compute."""
     from distributed import get_task_stream
 
     from natural_control.experiments.executors import DaskExecutor
@@ -56,16 +64,25 @@ def on_cluster(workers: int, out: str) -> tuple[float, float]:
         with get_task_stream(client) as stream:
             seconds = timed(executor, out)
     spans = [(span["start"], span["stop"]) for task in stream.data for span in task["startstops"]]
-    return seconds, max(stop for _, stop in spans) - min(start for start, _ in spans)
+    computes = [
+        span["stop"] - span["start"]
+        for task in stream.data
+        for span in task["startstops"]
+        if span["action"] == "compute"
+    ]
+    return seconds, max(stop for _, stop in spans) - min(start for start, _ in spans), sum(computes) / len(computes)
 
 
-def plain_unit(settings: dict, unit: dict) -> list[dict]:
+def plain_unit(settings: dict, unit: dict) -> float:
+    """Seconds of one unit in this process, on one BLAS thread."""
     from threadpoolctl import threadpool_limits
 
     from natural_control.experiments import capacity
 
     with threadpool_limits(limits=1):
-        return capacity.run_unit(settings, **unit)
+        started = time.perf_counter()
+        capacity.run_unit(settings, **unit)
+        return time.perf_counter() - started
 
 
 def warm(_: int) -> None:
@@ -74,14 +91,15 @@ def warm(_: int) -> None:
     time.sleep(1.0)
 
 
-def on_processes(workers: int, settings: dict) -> float:
+def on_processes(workers: int, settings: dict) -> tuple[float, float]:
+    """Seconds of the units on a pool of ``workers`` plain processes, and the mean seconds of a unit."""
     from natural_control.experiments import capacity
 
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         list(pool.map(warm, range(workers)))
         started = time.perf_counter()
-        list(pool.map(partial(plain_unit, settings), capacity.units(settings)))
-        return time.perf_counter() - started
+        each = list(pool.map(partial(plain_unit, settings), capacity.units(settings)))
+        return time.perf_counter() - started, sum(each) / len(each)
 
 
 def main() -> None:
@@ -90,7 +108,9 @@ def main() -> None:
     from threadpoolctl import threadpool_limits
 
     from natural_control.experiments import capacity
+    from natural_control.experiments.executors import PoolExecutor
     from natural_control.experiments.runner import resolve_settings
+    from natural_control.infra.limits import cpu_budget
     from natural_control.representations import design_operator
 
     settings = resolve_settings(capacity, "quick", OVERRIDES)
@@ -107,16 +127,18 @@ def main() -> None:
     print(f"cache of {UNITS} images prepared in {time.perf_counter() - started:.1f} s (not timed)")
     with threadpool_limits(limits=1):
         serial = timed(None, os.path.join(scratch, "serial"))
-    one, one_units = on_cluster(1, os.path.join(scratch, "one"))
-    two, two_units = on_cluster(2, os.path.join(scratch, "two"))
-    pool_one, pool_two = on_processes(1, settings), on_processes(2, settings)
+    threads = timed(None, os.path.join(scratch, "threads"))
+    processes = timed(PoolExecutor(), os.path.join(scratch, "processes"))
+    one, one_units, on_worker = on_cluster(1, os.path.join(scratch, "one"))
+    two, two_units, _ = on_cluster(2, os.path.join(scratch, "two"))
+    (pool_one, in_process), (pool_two, _) = on_processes(1, settings), on_processes(2, settings)
     with open(os.path.join(scratch, "serial", "capacity.csv")) as rows:
         iterations = {line.split(",")[5] for line in list(rows)[1:]}
     assert iterations == {OVERRIDES["maxit"]}, f"units did unequal work: LSQR iterations {iterations}"
     same = all(
         open(os.path.join(scratch, d, "capacity.csv"), "rb").read()
         == open(os.path.join(scratch, "serial", "capacity.csv"), "rb").read()
-        for d in ("one", "two")
+        for d in ("one", "two", "processes")
     )
     print(
         f"{UNITS} equal units: serial {serial:.1f} s, 1 worker {one:.1f} s, 2 workers {two:.1f} s "
@@ -125,6 +147,15 @@ def main() -> None:
     print(
         f"speed-up 2 workers / 1 worker: {one / two:.2f}x (target >= 1.7x); 1 worker / serial: {serial / one:.2f}x; "
         f"outputs identical: {same}"
+    )
+    cpus = cpu_budget().amount
+    print(
+        f"threads against processes on {cpus} CPUs: serial on {cpus} BLAS threads {threads:.1f} s, the default pool "
+        f"({cpus} processes, 1 thread each) {processes:.1f} s: processes {threads / processes:.2f}x faster"
+    )
+    print(
+        f"per unit: {on_worker:.2f} s on a Dask worker, {in_process:.2f} s in a plain process: "
+        f"{on_worker / in_process:.2f}x (target <= 1.15x)"
     )
     ceiling = pool_one / pool_two
     print(

@@ -294,7 +294,9 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference
             capacity, "run_unit", lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1]
         )
         with threadpool_limits(limits=1):
-            assert main(["run", "capacity", "--out", str(out), "--no-progress", *options(SLOW)]) == 0
+            assert (
+                main(["run", "capacity", "--out", str(out), "--no-progress", "--processes", "1", *options(SLOW)]) == 0
+            )
     else:
         submit = distributed.Client.submit
         monkeypatch.setattr(
@@ -349,7 +351,10 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_2_within_10_seconds(tmp_p
 @pytest.mark.parametrize(
     "args,fragment",
     [
-        (["--threads-per-worker", "2"], "--threads-per-worker needs --workers N or --scheduler ADDRESS"),
+        (
+            ["--processes", "1", "--threads-per-worker", "2"],
+            "--threads-per-worker needs --processes N (N > 1), --workers N or --scheduler ADDRESS",
+        ),
         (["--workers", "0"], "--workers must be at least 1"),
         (["--workers", "2", "--threads-per-worker", "0"], "--threads-per-worker must be at least 1"),
         (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not allowed with argument"),
@@ -433,7 +438,7 @@ def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_fo
     settings = resolve_settings(horizon, "quick")
     unit = horizon.units(settings)[0]
     started = []
-    monkeypatch.setattr(executors_module, "announce", lambda: started.append(unit))
+    monkeypatch.setattr(executors_module, "announce", lambda announced: started.append(announced))
     with pytest.raises(InputError) as error:
         run_unit_task(horizon.__name__, settings, unit, 1, __version__)
     assert str(error.value).startswith(

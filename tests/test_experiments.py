@@ -393,7 +393,7 @@ def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
         "        os.kill(os.getpid(), signal.SIGKILL)\n"
         "    return original(settings, **unit)\n"
         "horizon.run_unit = killed\n"
-        f"from natural_control.cli import main\nmain(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress'])\n"
+        f"from natural_control.cli import main\nmain(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress', '--processes', '1'])\n"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == -9
     from natural_control.cli import main

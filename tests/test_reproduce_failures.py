@@ -49,7 +49,7 @@ def three_experiments(monkeypatch):
 
 def test_an_experiment_that_fails_midway_leaves_the_report_of_the_others(tmp_path, capsys, three_experiments):
     out = tmp_path / "out"
-    assert main(["reproduce", "--out", str(out), "--no-progress"]) == 1
+    assert main(["reproduce", "--out", str(out), "--no-progress", "--processes", "1"]) == 1  # the broken unit here
     err = capsys.readouterr().err
     assert "natural-control: initial-states failed: a unit broke over two lines" in err
     assert "1 experiment(s) failed: initial-states" in err

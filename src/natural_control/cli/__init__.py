@@ -87,37 +87,46 @@ def values_command(args: argparse.Namespace) -> int:
 
 
 def add_cluster_options(parser: Parser) -> None:
-    """``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
+    """``--processes``, ``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
     from ..experiments.executors import INSTALL_HINT
 
     group = parser.add_argument_group(
-        "cluster", f"run the units on Dask (needs {INSTALL_HINT}); default: serially in this process"
+        "parallel",
+        "where the units run; default: as many at once on local worker processes as the CPUs this process may use "
+        f"(affinity, cgroup quota: {cpu_budget().amount} here) and its memory allow",
     )
     where = group.add_mutually_exclusive_group()
+    where.add_argument(
+        "--processes",
+        type=int,
+        metavar="N",
+        help="at most N units at once on local worker processes; 1: one after another in this process",
+    )
     where.add_argument(
         "--workers",
         type=int,
         nargs="?",
         const=cpu_budget().amount,
         metavar="N",
-        help="start a local Dask cluster of N worker processes, each with 1/N of the memory this process may use; "
-        "--workers alone: one per CPU this process may run on (affinity, cgroup quota: %(const)s here)",
+        help=f"start a local Dask cluster ({INSTALL_HINT}) of N worker processes, each with 1/N of the memory this "
+        "process may use; --workers alone: one per CPU this process may run on (%(const)s here)",
     )
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="use the running Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
+        help=f"use the running Dask cluster ({INSTALL_HINT}) whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
     )
     group.add_argument(
         "--threads-per-worker",
         type=int,
         metavar="T",
-        help="BLAS threads per worker (default 1 with --workers; the worker's own with --scheduler)",
+        help="BLAS threads per worker (default: the CPUs shared among local workers, 1 with --workers; "
+        "the worker's own with --scheduler)",
     )
 
 
 def executor_from_args(args: argparse.Namespace):
-    """The executor the cluster options ask for."""
+    """The executor the parallel options ask for."""
     from ..experiments.executors import make_executor
 
     return make_executor(
@@ -125,6 +134,7 @@ def executor_from_args(args: argparse.Namespace):
         getattr(args, "scheduler", None),
         getattr(args, "threads_per_worker", None),
         force=getattr(args, "force", False),
+        processes=getattr(args, "processes", None),
     )
 
 
@@ -232,6 +242,8 @@ def reproduce_command(args: argparse.Namespace) -> int:
         settings = {name: resolve_settings(module, args.scale, overrides[name]) for name, module in experiments.items()}
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
+            for name, module in experiments.items():
+                executor.check(module, settings[name])
             out = writable_path(args.out, directory=True)
             for name in ("claims.csv", "unchecked.csv", "claims.json", "index.html"):
                 check_replaceable(out / name)

@@ -15,6 +15,7 @@ the estimate.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from types import ModuleType
@@ -55,22 +56,37 @@ def load_measured() -> dict[str, Any]:
 
 def work(module: ModuleType, scale: str | dict) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
-    ``sum over units of states x horizon x features``."""
+    the sum of ``unit_work`` over its units."""
+    settings = module.SETTINGS[scale] if isinstance(scale, str) else scale
+    return sum(unit_work(settings, unit) for unit in module.units(settings))
+
+
+def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | None = None) -> float:
+    """Seconds a serial run of ``units`` (default: all of them) with ``settings`` is expected to
+    take: the experiment's quick-scale time measured by ``benchmarks/bench_experiments.py``,
+    scaled by the ratio of their work (``unit_work``) to the quick run's; ``inf`` where the
+    experiment was never measured."""
+    entry = load_measured().get("experiments", {}).get(module.NAME, {})
+    if "seconds" not in entry:
+        return math.inf
+    quick = work(module, "quick")
+    units = module.units(settings) if units is None else units
+    return entry["seconds"] * (sum(unit_work(settings, unit) for unit in units) / quick if quick else 1.0)
+
+
+def unit_work(settings: dict, unit: dict) -> float:
+    """The dominant cost of one unit of a run with ``settings``: ``states x horizon x features``."""
     from ..representations import get_representation
 
-    settings = module.SETTINGS[scale] if isinstance(scale, str) else scale
-    total = 0.0
-    for unit in module.units(settings):
-        merged = {**settings, **unit}
-        states = merged.get("states")
-        if not isinstance(states, int):
-            states = n_states_for_radius(merged["radius"])
-        name = merged.get("representation")
-        features = 1
-        if isinstance(name, str) and merged.get("fitted", True) and name != "pixels":
-            features = (get_representation(name).scale * merged.get("patch", 19)) ** 2
-        total += states * merged.get("horizon", 1) * features
-    return total
+    merged = {**settings, **unit}
+    states = merged.get("states")
+    if not isinstance(states, int):
+        states = n_states_for_radius(merged["radius"])
+    name = merged.get("representation")
+    features = 1
+    if isinstance(name, str) and merged.get("fitted", True) and name != "pixels":
+        features = (get_representation(name).scale * merged.get("patch", 19)) ** 2
+    return states * merged.get("horizon", 1) * features
 
 
 def estimate(module: ModuleType, scale: str | dict) -> Needs:

@@ -1,36 +1,54 @@
-"""Where an experiment's units run: serially in this process (the default) or on a Dask cluster.
+"""Where an experiment's units run: serially in this process, on local worker processes (the
+command line's default) or on a Dask cluster.
 
 An executor's ``run(module, settings, units, total, begin)`` calls ``begin(unit)`` as a unit
 starts and yields ``(unit, rows)`` as units finish, in any order. The runner writes each finished unit to the checkpoint as it comes and
-assembles the outputs in unit order, so a distributed run writes the same files as a serial
-one and an interrupted one resumes like any other.
+assembles the outputs in unit order, so a parallel or distributed run writes the same files as a
+serial one and an interrupted one resumes like any other.
 
-The Dask executor follows Dask's own examples: the client submits a plain function of plain
-arguments (the experiment module's name, its settings, one unit); each worker computes its
-own design matrices from the image source (through its own representation cache), so no
-large array goes through the scheduler; only the client writes the checkpoint and the
-outputs. ``dask.distributed`` is imported only when a cluster is asked for
-(``--workers`` / ``--scheduler``).
+The pool and Dask executors follow Dask's own examples: the client submits a plain function of
+plain arguments (the experiment module's name, its settings, one unit); each worker computes its
+own design matrices from the image source (through the representation cache, which builds each
+entry once), so no large array goes between processes; only the client writes the checkpoint
+and the outputs, and re-issues the warnings each unit gave. ``dask.distributed`` is imported
+only when a cluster is asked for (``--workers`` / ``--scheduler``).
+
+The pool runs as many units at once as the CPUs this process may use and its memory allow (each
+unit by its experiment's estimate, plus what a worker process holds), each on an equal share of
+the CPUs as BLAS threads: on two cores two capacity units of the structured operator ran
+1.5x faster so than one after another on two threads each, and dense ones as fast
+(``benchmarks/bench_cluster.py``). Where fewer than two units would run at once it runs them
+serially in this process.
 
 Memory is checked where the unit runs: before a unit starts, its worker compares the
 experiment's own estimate for that unit with what the worker may still use (its
 ``--memory-limit`` less what it holds, its cgroup, its machine's free memory) and refuses it
 in one line. A unit that kills its worker anyway (the OOM killer, the nanny's memory limit)
-is rerun elsewhere by Dask; when that keeps happening Dask gives up (``KilledWorker``: on a
-local cluster at the second death) and the run stops with one line naming the unit.
+stops a pool run with one line naming the units that were running; on Dask it is rerun
+elsewhere, and when that keeps happening Dask gives up (``KilledWorker``: on a local cluster at
+the second death) and the run stops with one line naming the unit.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
+import multiprocessing
+import os
+import queue
+import signal
+import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import nullcontext
 from types import ModuleType
 
 from .. import __version__
 from ..infra.errors import InputError
-from ..infra.limits import BLAS_VARIABLES, UNLIMITED, Limit, memory_budget
+from ..infra.limits import BLAS_VARIABLES, UNLIMITED, Limit, cpu_budget, memory_budget
 from ..infra.progress import bar, shown
 from ..infra.resources import describe as budget_words
 from ..infra.resources import estimating, forced, human
@@ -65,6 +83,10 @@ QUIET = "CRITICAL"
 """Level of Dask's ``distributed`` logger while a local cluster runs: a failure reaches the user
 as one line, not also as a log. Set on the logger, since ``silence_logs`` sets the handler's level
 and gives it back when the cluster closes, while the cluster's last messages are still logged."""
+POOL_MIN_SECONDS = 20.0
+"""A run expected to take less (``catalog.expected_seconds``) runs in this process unless
+``--processes`` is given: starting two workers and importing the package takes about 1.3 s on
+two cores, and each worker loads again what its units share (images, dynamic programmes)."""
 MIN_WORKER_MEMORY = 1 << 28
 """Least memory limit a local cluster's worker is given (256 MiB): a started worker holds about
 200 MB, and one over 95% of its limit is restarted by its nanny, again and again."""
@@ -93,6 +115,9 @@ class SerialExecutor:
     def close(self) -> None:
         pass
 
+    def check(self, module: ModuleType, settings: dict) -> None:
+        """Nothing to check: a unit that fits this process was checked by the experiment's ``validate``."""
+
     def run(
         self,
         module: ModuleType,
@@ -108,6 +133,204 @@ class SerialExecutor:
                 rows = module.run_unit(settings, **unit)
                 units_bar.update()
                 yield unit, rows
+
+
+class PoolExecutor:
+    """Units on local worker processes at once, as many as the CPUs this process may use and its
+    memory allow, or ``processes``; serially in this process where fewer than two would run, or,
+    unless ``processes`` is given, where the run is expected to take under POOL_MIN_SECONDS.
+
+    The workers start when the first parallel run is due and serve every run until ``close``
+    (``reproduce``'s experiments share them). Each unit gets ``threads_per_worker`` BLAS threads
+    (default: its share of the CPUs among the units running at once). Ctrl-C, SIGTERM or an error
+    stops the workers (each removes its temporary files as it stops) and leaves the checkpoint
+    of the units that finished; a worker whose parent dies stops too. Unless ``force``, each
+    worker refuses a unit its memory cannot hold (``check_worker_memory``), and ``processes``
+    that the memory cannot hold at once are refused by ``check`` before any work."""
+
+    def __init__(self, processes: int | None = None, threads_per_worker: int | None = None, force: bool = False):
+        if processes is not None and processes < 1:
+            raise InputError(f"--processes must be at least 1, got {processes}.")
+        if threads_per_worker is not None and threads_per_worker < 1:
+            raise InputError(f"--threads-per-worker must be at least 1, got {threads_per_worker}.")
+        self.processes, self.threads_per_worker, self.force = processes, threads_per_worker, force
+        self.pool: ProcessPoolExecutor | None = None
+        self.started = None  # the queue on which workers announce the units they start
+        self.others: set = set()  # this process's children that are not the pool's
+
+    def __enter__(self) -> PoolExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.stop(graceful=True)
+
+    def stop(self, graceful: bool) -> None:
+        """Shut the workers down: after their units (``graceful``), or now, by SIGTERM."""
+        if self.pool is None:
+            return
+        self.pool.shutdown(wait=graceful, cancel_futures=True)
+        if not graceful:
+            for process in set(multiprocessing.active_children()) - self.others:
+                process.terminate()
+            self.pool.shutdown(wait=True)
+        self.started.close()
+        self.started.join_thread()
+        self.pool = None
+
+    def workers(self) -> ProcessPoolExecutor:
+        """The pool, started on first use with one worker per CPU (or ``processes``)."""
+        if self.pool is None:
+            context = multiprocessing.get_context("spawn")  # no fork of a process that runs BLAS threads
+            self.started = context.Queue()
+            self.others = set(multiprocessing.active_children())
+            self.pool = ProcessPoolExecutor(
+                self.processes or cpu_budget().amount,
+                mp_context=context,
+                initializer=start_worker,
+                initargs=(self.started, os.getpid()),
+            )
+        return self.pool
+
+    def size(self, module: ModuleType, settings: dict, units: list[dict]) -> int:
+        """How many of ``units`` run at once (1: in this process, one after another).
+
+        Raises
+        ------
+        InputError
+            ``processes`` were asked for that the memory this process may use cannot hold at once.
+        """
+        from .catalog import expected_seconds  # the catalog's imports are not for --help
+
+        count = min(self.processes or cpu_budget().amount, len(units))
+        if count < 2:
+            return count
+        if self.processes is None and expected_seconds(module, settings, units) < POOL_MIN_SECONDS:
+            return 1
+        if self.force:
+            return count
+        each = largest_request(module, settings) + MIN_WORKER_MEMORY
+        budget = memory_budget()
+        fits = max(1, budget.amount // each)
+        if self.processes is not None and fits < count:
+            raise InputError(
+                f"--processes {count} would need about {human(count * each)} at once ({human(each)} per process: "
+                f"its largest unit of {module.NAME} and the process itself), but this process may use "
+                f"{human(budget.amount)} ({budget_words(budget)}); use --processes {fits} or ask for less."
+            )
+        return min(count, fits)
+
+    def check(self, module: ModuleType, settings: dict) -> None:
+        """Refuse, before any work, ``processes`` the memory cannot hold at once (see ``size``)."""
+        if self.processes is not None:
+            self.size(module, settings, module.units(settings))
+
+    def run(
+        self,
+        module: ModuleType,
+        settings: dict,
+        units: list[dict],
+        total: int,
+        begin: Callable[[dict], None] = lambda unit: None,
+    ) -> Iterator[tuple[dict, list]]:
+        from .catalog import unit_work
+
+        count = self.size(module, settings, units)
+        if count < 2:
+            yield from SerialExecutor().run(module, settings, units, total, begin)
+            return
+        threads = self.threads_per_worker or max(1, cpu_budget().amount // count)
+        pool = self.workers()
+        # the largest first, so that the last to finish are small ones (outputs are in unit order)
+        waiting = sorted(range(len(units)), key=lambda i: -unit_work(settings, units[i]))[::-1]
+        position = {json.dumps(unit, sort_keys=True): i for i, unit in enumerate(units)}
+        labels = {i: describe(unit) for i, unit in enumerate(units)}
+        futures: dict = {}  # at most ``count`` at once
+        running: dict[int, str] = {}  # unit index -> 'process PID', as workers announce what they start
+        begun: set[int] = set()
+
+        def starts(i: int) -> None:
+            if i not in begun:
+                begun.add(i)
+                begin(units[i])
+
+        try:
+            with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
+                while waiting or futures:
+                    while waiting and len(futures) < count:
+                        i = waiting.pop()
+                        arguments = (module.__name__, settings, units[i], threads, __version__, self.force)
+                        futures[pool.submit(pool_task, *arguments)] = i
+                    done, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
+                    while True:  # the announcements so far (another pipe than the results')
+                        try:
+                            pid, text = self.started.get_nowait()
+                        except queue.Empty:
+                            break
+                        if text in position:  # not a unit of an earlier run that was stopped
+                            running[position[text]] = f"process {pid}"
+                            starts(position[text])
+                    for future in sorted(done, key=futures.__getitem__):
+                        i = futures.pop(future)
+                        starts(i)
+                        try:
+                            result = future.result()  # a unit's error is raised here, as in a serial run
+                        except BrokenProcessPool:
+                            raise InputError(broken_message(module.NAME, [units[j] for j in running])) from None
+                        running.pop(i, None)
+                        units_bar.update()
+                        yield units[i], unpack(result)
+                    units_bar.set_postfix_str(status(running, labels), refresh=True)
+        except BaseException:  # Ctrl-C, an error, a killed worker: stop the others where they are
+            self.stop(graceful=False)
+            raise
+
+
+def broken_message(name: str, running: list[dict]) -> str:
+    """The one line for a pool run of experiment ``name`` whose worker process died."""
+    units = "; ".join(describe(unit) for unit in running) or "one of its units"
+    return (
+        f"a worker process of {name} died during {units} (killed from outside, perhaps for memory); "
+        "rerun the same command to continue, with fewer --processes or asking for less if it was memory."
+    )
+
+
+_started = None
+"""In a pool worker: the queue on which it announces each unit it starts (``start_worker``)."""
+
+
+def start_worker(started, parent: int) -> None:
+    """Set up a pool worker: its announcement queue; Ctrl-C left to the parent, which stops its
+    workers by SIGTERM, raised as ``SystemExit`` so that the unit's temporary files are removed;
+    and a watch that stops this worker when its parent ``parent`` dies."""
+    global _started
+    _started = started
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, stop_worker)
+    threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
+
+
+def stop_worker(signum: int, frame) -> None:
+    raise SystemExit(128 + signum)
+
+
+def pool_task(*arguments) -> dict:
+    """``run_unit_task`` on a pool worker, which ends the process once a SIGTERM has unwound
+    the unit (its temporary files removed): the pool would otherwise send the ``SystemExit``
+    back as the unit's error and wait for the next unit."""
+    try:
+        return run_unit_task(*arguments)
+    except SystemExit:
+        os._exit(1)
+
+
+def watch_parent(parent: int) -> None:
+    """SIGTERM to this process once its parent is gone (it is then adopted by another)."""
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def import_distributed(option: str) -> ModuleType:
@@ -178,6 +401,9 @@ class DaskExecutor:
             import logging
 
             logging.getLogger("distributed").setLevel(self.log_level)
+
+    def check(self, module: ModuleType, settings: dict) -> None:
+        """Nothing to check before the work: each worker checks each unit against its own memory."""
 
     def settle(self) -> None:
         """Wait until every local worker runs again: a nanny restarts a killed worker, and one
@@ -314,7 +540,7 @@ class DaskExecutor:
                         continue
                     for future in batch:
                         try:
-                            rows = future.result()  # a unit's error is raised here, as in a serial run
+                            result = future.result()  # a unit's error is raised here, as in a serial run
                         except self.distributed.KilledWorker as error:  # Dask gave up rerunning a unit
                             key = culprit(error, last_started, set(of_key) - done)
                             raise InputError(killed_message(module.NAME, of_key[key], error)) from None
@@ -323,7 +549,7 @@ class DaskExecutor:
                         left -= 1
                         units_bar.set_postfix_str(status(running, labels), refresh=False)
                         units_bar.update()
-                        yield futures[future], rows
+                        yield futures[future], unpack(result)
                         future.release()
         finally:
             client.unsubscribe_topic(TOPIC)
@@ -442,15 +668,19 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
                 narrowed, count = trial, len(found)
                 break
 
-    def largest(chosen: dict) -> int:
-        with estimating() as seen:
-            module.validate(chosen)
-        return max((needs.memory for needs in seen), default=0)
-
     try:
-        return largest(narrowed)
+        return largest_request(module, narrowed)
     except InputError:
-        return largest(settings)
+        return largest_request(module, settings)
+
+
+def largest_request(module: ModuleType, settings: dict) -> int:
+    """Bytes of the largest memory request ``module.validate`` checks for ``settings`` (0 without one)."""
+    if not hasattr(module, "validate"):
+        return 0
+    with estimating() as seen:
+        module.validate(settings)
+    return max((needs.memory for needs in seen), default=0)
 
 
 def worker_budget() -> tuple[str, Limit, str]:
@@ -534,8 +764,9 @@ def run_unit_task(
 
     Returns
     -------
-    list of dict
-        The unit's rows.
+    dict
+        ``rows``: the unit's rows; ``warnings``: ``(category, message)`` of each warning it gave,
+        for the client to re-issue (``unpack``).
 
     Raises
     ------
@@ -552,13 +783,26 @@ def run_unit_task(
     module = importlib.import_module(module_name)
     if not force:
         check_worker_memory(module, settings, unit)  # before the announcement: a refused unit never started
-    announce()
-    with blas_limit(blas_threads), shown(False), forced():  # memory checked above; the client checked the disk
-        return [plain(row) for row in module.run_unit(settings, **unit)]
+    announce(unit)
+    with blas_limit(blas_threads), shown(False), forced(), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # the client's filters decide
+        rows = [plain(row) for row in module.run_unit(settings, **unit)]  # memory checked above, the disk by the client
+    return {"rows": rows, "warnings": [(warning.category, str(warning.message)) for warning in caught]}
 
 
-def announce() -> None:
-    """Tell the client which worker starts which task (an event; nothing waits for it)."""
+def unpack(result: dict) -> list[dict]:
+    """The rows of a ``run_unit_task`` result, re-issuing here the warnings the unit gave there."""
+    for category, message in result["warnings"]:
+        warnings.warn(message, category, stacklevel=2)
+    return result["rows"]
+
+
+def announce(unit: dict) -> None:
+    """Tell the client which worker starts ``unit`` (an event, or a message on a pool's queue;
+    nothing waits for it)."""
+    if _started is not None:
+        _started.put((os.getpid(), json.dumps(unit, sort_keys=True)))
+        return
     try:
         from distributed import get_worker
 
@@ -577,16 +821,29 @@ def blas_limit(threads: int | None):
     return threadpool_limits(limits=threads)
 
 
+Executor = SerialExecutor | PoolExecutor | DaskExecutor
+
+
 def make_executor(
-    workers: int | None = None, scheduler: str | None = None, threads_per_worker: int | None = None, force: bool = False
-) -> SerialExecutor | DaskExecutor:
-    """The executor asked for: serial without ``workers`` or ``scheduler`` (nothing starts until the
-    first unit is due); ``force`` (``--force``) keeps workers from refusing units for memory."""
+    workers: int | None = None,
+    scheduler: str | None = None,
+    threads_per_worker: int | None = None,
+    force: bool = False,
+    processes: int | None = None,
+) -> Executor:
+    """The executor asked for: a Dask one with ``workers`` or ``scheduler``, else a pool of
+    ``processes`` local workers (None: as many as the CPUs and memory allow; 1: serially in this
+    process). Nothing starts until the first unit is due; ``force`` (``--force``) keeps workers
+    from refusing units for memory."""
     if workers is None and scheduler is None:
-        if threads_per_worker is not None:
-            raise InputError("--threads-per-worker needs --workers N or --scheduler ADDRESS.")
-        return SerialExecutor()
+        if processes == 1:
+            if threads_per_worker is not None:
+                raise InputError(
+                    "--threads-per-worker needs --processes N (N > 1), --workers N or --scheduler ADDRESS."
+                )
+            return SerialExecutor()
+        return PoolExecutor(processes, threads_per_worker=threads_per_worker, force=force)
     return DaskExecutor(workers=workers, scheduler=scheduler, threads_per_worker=threads_per_worker, force=force)
 
 
-__all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "run_unit_task"]
+__all__ = ["Executor", "SerialExecutor", "PoolExecutor", "DaskExecutor", "make_executor", "run_unit_task"]

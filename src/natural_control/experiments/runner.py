@@ -30,7 +30,7 @@ from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
-from .executors import DaskExecutor, SerialExecutor, describe
+from .executors import Executor, SerialExecutor, describe
 from .schema import code_identities, setting_text
 
 
@@ -204,7 +204,7 @@ def run_experiment(
     scale: str = "quick",
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
-    executor: SerialExecutor | DaskExecutor | None = None,
+    executor: Executor | None = None,
 ) -> dict:
     """Run ``module`` into ``out_dir``, writing NAME.csv, NAME.png and NAME.json.
 
@@ -223,7 +223,7 @@ def run_experiment(
         Settings that replace the scale's (see ``resolve_settings``).
     progress : bool, default True
         Whether to show progress.
-    executor : SerialExecutor or DaskExecutor, optional
+    executor : SerialExecutor, PoolExecutor or DaskExecutor, optional
         Runs the units (default: serially in this process).
 
     Returns
@@ -241,6 +241,7 @@ def run_experiment(
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
     settings = resolve_settings(module, scale, overrides)
+    (executor or SerialExecutor()).check(module, settings)
     return run_resolved(module, check_outputs(module, out_dir), scale, settings, progress, executor)
 
 
@@ -250,7 +251,7 @@ def run_resolved(
     scale: str,
     settings: dict,
     progress: bool = True,
-    executor: SerialExecutor | DaskExecutor | None = None,
+    executor: Executor | None = None,
 ) -> dict:
     """``run_experiment`` for settings already resolved and checked, into a folder already checked.
 
@@ -269,7 +270,7 @@ def run_resolved(
         The settings, as ``resolve_settings`` gave them.
     progress : bool, default True
         Whether to show progress.
-    executor : SerialExecutor or DaskExecutor, optional
+    executor : SerialExecutor, PoolExecutor or DaskExecutor, optional
         Runs the units (default: serially in this process).
 
     Returns
@@ -321,7 +322,7 @@ def run_units(
     scale: str,
     settings: dict,
     progress: bool,
-    executor: SerialExecutor | DaskExecutor | None = None,
+    executor: Executor | None = None,
 ) -> dict:
     """Do the units not in the checkpoint, then write the files; returns the manifest.
 
@@ -341,7 +342,7 @@ def run_units(
         The resolved settings (see ``resolve_settings``).
     progress : bool
         Whether to show progress.
-    executor : SerialExecutor or DaskExecutor, optional
+    executor : SerialExecutor, PoolExecutor or DaskExecutor, optional
         Runs the pending units (default: serially in this process).
 
     Returns

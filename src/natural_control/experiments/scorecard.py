@@ -62,8 +62,8 @@ from ..representations import (
     representation_origin,
 )
 from . import SCALES, capacity, code_cost, generalisation, mechanism, partial_training, storage, tracking_cost
-from .catalog import combined, duration, load_measured, work
-from .executors import DaskExecutor, SerialExecutor
+from .catalog import combined, duration, expected_seconds, load_measured
+from .executors import Executor
 from .fitted import FITTED_RTOL
 from .generalisation import TRAINING_SETS
 from .runner import check_outputs, finished, resolve_settings, run_resolved
@@ -227,7 +227,7 @@ class Plan:
 
         Time: each pending part's experiment's quick-scale time measured by
         ``benchmarks/bench_experiments.py`` (``natural-control experiments``), scaled by the
-        ratio of its work (``catalog.work``) to the quick run's; memory and disk: the package's
+        ratio of its work to the quick run's (``catalog.expected_seconds``); memory and disk: the package's
         own estimates (``catalog.estimate``). Tracking cost is counted as if each code stored as
         many values as the sweep holds up to its number of features; the time of one
         ``transform_image`` per code is not counted.
@@ -243,10 +243,9 @@ class Plan:
         measured = load_measured()
         seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
         for part in pending:
-            entry = measured.get("experiments", {}).get(part.module.NAME, {})
-            if "seconds" in entry:
-                quick = work(part.module, "quick")
-                seconds += entry["seconds"] * (work(part.module, part.settings) / quick if quick else 1.0)
+            expected = expected_seconds(part.module, part.settings)
+            if math.isfinite(expected):
+                seconds += expected
             else:
                 unmeasured.add(part.module.NAME)
             memory = max(memory, part.needs.memory)
@@ -546,7 +545,7 @@ def stored_earlier(part: Part) -> int | None:
     return capacity_columns(read_csv(part.folder / f"{part.module.NAME}.csv", text=TEXT_COLUMNS))["stored_states"]
 
 
-def run_plan(plan: Plan, progress: bool = True, executor: SerialExecutor | DaskExecutor | None = None) -> dict:
+def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None) -> dict:
     """Run every part of a checked plan and write the scorecard's files.
 
     A part that fails is reported on stderr in one line, its cells left empty, and the others
@@ -559,7 +558,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: SerialExecutor | DaskE
         What ``prepare`` checked.
     progress : bool, default True
         Whether to show progress: which code and which part, and the part's own units.
-    executor : SerialExecutor or DaskExecutor, optional
+    executor : SerialExecutor, PoolExecutor or DaskExecutor, optional
         Runs the units of every part (default: serially in this process).
 
     Returns
@@ -661,7 +660,7 @@ def run_scorecard(
     scale: str = "quick",
     overrides: dict | None = None,
     progress: bool = True,
-    executor: SerialExecutor | DaskExecutor | None = None,
+    executor: Executor | None = None,
 ) -> dict:
     """The scorecard of ``representation``: ``prepare`` then ``run_plan``.
 
@@ -677,7 +676,7 @@ def run_scorecard(
         Scorecard settings to replace the scale's.
     progress : bool, default True
         Whether to show progress.
-    executor : SerialExecutor or DaskExecutor, optional
+    executor : SerialExecutor, PoolExecutor or DaskExecutor, optional
         Runs the units of every part.
 
     Returns

@@ -6,6 +6,8 @@ entry copied under another key fails its check. Files are written to a temporary
 cache folder (space reserved first) and renamed into place, so a crash never leaves a half
 file under a real name; a file whose checksum does not match is reported with a warning and
 rebuilt, and an entry that is not a regular file is left alone and computed without the cache.
+Processes that need the same missing entry at once (a run's parallel units, Dask workers on a
+shared cache) build it once: the others wait on a lock beside it and read what it wrote.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from .. import __version__
 from .errors import InputError
-from .files import file_kind, replace, reserved_memmap, temporary_path, writable_path
+from .files import exclusive_lock, file_kind, replace, reserved_memmap, temporary_path, writable_path
 
 MAGIC = b"NCSHA256"
 _TRAILER = len(MAGIC) + 32
@@ -137,6 +139,15 @@ class Cache:
             out = np.empty(shape, dtype)
             build(out)
             return out
+        with exclusive_lock(path.with_name(f".{key}.lock"), quiet=True):
+            found = self.load(key)  # built by the process this one waited for
+            return found if found is not None else self._build(path, shape, dtype, build)
+
+    def _build(
+        self, path: Path, shape: tuple[int, ...], dtype: np.dtype, build: Callable[[np.ndarray], None]
+    ) -> np.ndarray:
+        """Build the array into a temporary file and move it to ``path`` with its checksum."""
+        key = path.stem
         tmp = temporary_path(path)
         try:
             out = reserved_memmap(tmp, dtype, shape, extra=_TRAILER)

@@ -177,9 +177,9 @@ def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int =
 
 
 @contextmanager
-def exclusive_lock(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on the file ``path`` (made for it, removed after), waiting with a
-    message while another process holds it."""
+def exclusive_lock(path: Path, quiet: bool = False) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``path`` (made for it, removed after), waiting while
+    another process holds it, with a message unless ``quiet``."""
     check_replaceable(path)
     waiting = False
     while True:
@@ -188,7 +188,7 @@ def exclusive_lock(path: Path) -> Iterator[None]:
             try:
                 fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                if not waiting:
+                if not waiting and not quiet:
                     print(
                         f"natural-control: another run is writing {path.parent} ({path.name}); "
                         "waiting for it to finish.",

@@ -1,0 +1,289 @@
+"""Units on local worker processes, the command line's default: outputs, progress, Ctrl-C, a
+killed worker, a dead parent, memory, warnings, and the cache entry two workers need at once.
+
+Outputs are compared byte for byte (CSV, PNG) with a serial run on one BLAS thread, as each of
+two workers on two CPUs has; manifests without their one timing field, ``seconds``."""
+
+import json
+import multiprocessing
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_limits
+
+from natural_control.cli import main
+from natural_control.experiments import capacity, catalog, executors
+from natural_control.experiments.executors import PoolExecutor, make_executor
+from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.infra.cache import Cache
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import BLAS_VARIABLES, Limit
+
+ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
+QUICK = {"representations": "whitened,sparse-x4", "radius": "1,2,3,7"}  # the largest unit starts first
+SLOW = {"representations": "sparse-x4", "radius": "6,7,8,9,10,11", "solver": "direct"}  # ~1 s a unit
+SLOW_UNITS = 6
+GB = 10**9
+
+
+def options(overrides: dict) -> list[str]:
+    return [part for key, value in overrides.items() for part in (f"--{key}", value)]
+
+
+def outputs(folder: Path) -> dict:
+    """Every output file: bytes, or for a manifest its JSON without the timing."""
+    found = {}
+    for path in sorted(folder.iterdir()):
+        if path.name.startswith("."):
+            continue
+        if path.suffix == ".json":
+            found[path.name] = {k: v for k, v in json.loads(path.read_text()).items() if k != "seconds"}
+        else:
+            found[path.name] = path.read_bytes()
+    return found
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Serial outputs on one BLAS thread of the quick sweep and of the slow one."""
+    folder = tmp_path_factory.mktemp("serial")
+    with threadpool_limits(limits=1):
+        for name, overrides in (("quick", QUICK), ("slow", SLOW)):
+            run_experiment(capacity, folder / name, "quick", overrides, progress=False)
+    return {name: outputs(folder / name) for name in ("quick", "slow")}
+
+
+def test_two_processes_write_the_one_thread_serial_bytes(reference, tmp_path):
+    assert main(["run", "capacity", "--out", str(tmp_path), "--processes", "2", "--no-progress", *options(QUICK)]) == 0
+    assert outputs(tmp_path) == reference["quick"]
+
+
+def test_the_default_runs_as_many_processes_as_cpus_and_memory_allow_where_the_run_is_long_enough(monkeypatch):
+    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [1, 2, 3, 7]})
+    units = capacity.units(settings)
+    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
+    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
+    pool = make_executor()
+    assert isinstance(pool, PoolExecutor)
+    expected = catalog.expected_seconds(capacity, settings, units)
+    assert expected < executors.POOL_MIN_SECONDS  # a small run: starting workers would cost more
+    assert pool.size(capacity, settings, units) == 1
+    assert PoolExecutor(processes=8).size(capacity, settings, units) == 4  # asked for: one per unit
+    monkeypatch.setattr(executors, "POOL_MIN_SECONDS", expected / 2)
+    assert pool.size(capacity, settings, units) == 4
+    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    assert pool.size(capacity, settings, units) == 3
+    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(1, "the CPU affinity of this process"))
+    assert pool.size(capacity, settings, units) == 1  # serially, in this process
+
+
+def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    settings = resolve_settings(capacity, "quick", {})
+    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    out = tmp_path / "out"
+    assert main(["run", "capacity", "--out", str(out), "--processes", "4"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("natural-control: error: --processes 4 would need about ") and "--processes 3" in err
+    assert len(err.splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_processes_1_runs_in_this_process():
+    assert type(make_executor(processes=1)).__name__ == "SerialExecutor"
+    with pytest.raises(InputError, match="--processes must be at least 1"):
+        make_executor(processes=0)
+
+
+def child_pids(pid: int) -> list[int]:
+    return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+
+
+def gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].startswith("Z")  # a zombie has stopped
+    except FileNotFoundError:
+        return True
+
+
+def start(out: Path, log: Path) -> subprocess.Popen:
+    command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
+    command += options(SLOW)
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=ENV)
+
+
+def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() or '"rows"' not in checkpoint.read_text():
+        assert run.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.01)
+
+
+def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(reference, tmp_path, monkeypatch):
+    out, log = tmp_path / "out", tmp_path / "run.log"
+    checkpoint = out / ".capacity.checkpoint.jsonl"
+    run = start(out, log)
+    wait_for_a_finished_unit(run, checkpoint, log)
+    workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(workers) == 2
+    shown = re.compile(r"running: .*process (\d+): representation=sparse-x4, image=builtin, states=1587")
+    deadline = time.monotonic() + 60
+    while not shown.search(log.read_text()):  # who runs what, the largest unit first
+        assert run.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.01)
+    assert int(shown.search(log.read_text())[1]) in workers
+    run.send_signal(signal.SIGINT)
+    assert run.wait(timeout=60) == 130, log.read_text()
+    assert "interrupted; rerun the same command to continue" in log.read_text()
+    assert all(gone(pid) for pid in workers)
+    for line in checkpoint.read_text().splitlines():
+        json.loads(line)  # every line whole
+    done = read_checkpoint(checkpoint, resolve_settings(capacity, "quick", SLOW))
+    assert 1 <= len(done) < SLOW_UNITS and not (out / "capacity.csv").exists()
+    computed = []
+    original = capacity.run_unit
+    monkeypatch.setattr(
+        capacity, "run_unit", lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1]
+    )
+    with threadpool_limits(limits=1):
+        assert main(["run", "capacity", "--out", str(out), "--no-progress", "--processes", "1", *options(SLOW)]) == 0
+    assert len(computed) == SLOW_UNITS - len(done)  # finished units are not redone
+    assert outputs(out) == reference["slow"]
+
+
+def test_workers_stop_when_their_parent_is_killed(tmp_path):
+    out, log = tmp_path / "out", tmp_path / "run.log"
+    run = start(out, log)
+    wait_for_a_finished_unit(run, out / ".capacity.checkpoint.jsonl", log)
+    workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert workers
+    run.kill()
+    run.wait()
+    deadline = time.monotonic() + 60
+    while not all(gone(pid) for pid in workers):
+        assert time.monotonic() < deadline, "a worker outlived its parent"
+        time.sleep(0.1)
+
+
+PLUGIN = """
+import os
+import re
+import signal
+import warnings
+
+from matplotlib.figure import Figure
+
+NAME = PAPER = TITLE = "{name}"
+SCHEMA = {{}}
+SETTINGS = {{"quick": {{}}, "paper": {{}}}}
+COLUMNS = ["radius"]
+
+
+def plot(rows, settings):
+    return Figure()
+
+
+def caption(tables, settings):
+    return ""
+
+
+def units(settings):
+    return [{{"radius": 1}}, {{"radius": 2}}]
+
+
+def run_unit(settings, radius):
+    {body}
+"""
+RUN = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, sys.argv[1])  # the workers start with this path
+    import {name}
+    from natural_control.cli import main
+    from natural_control.experiments import MODULES
+    sys.modules["natural_control.experiments.{name}"] = {name}
+    MODULES["{name}"] = "{name}"
+    sys.exit(main(["run", "{name}", "--out", sys.argv[2], "--no-progress", "--processes", "2"]))
+    """
+)
+
+
+def run_plugin(folder: Path, name: str, body: str) -> subprocess.CompletedProcess:
+    (folder / f"{name}.py").write_text(PLUGIN.format(name=name, body=body))
+    command = [sys.executable, "-c", RUN.format(name=name), str(folder), str(folder / "out")]
+    return subprocess.run(command, capture_output=True, text=True, env=ENV, timeout=120)
+
+
+def test_a_killed_worker_stops_the_run_in_one_line_naming_its_units(tmp_path):
+    done = run_plugin(tmp_path, "killer", "os.kill(os.getpid(), signal.SIGKILL)  # what the OOM killer does")
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.splitlines()) == 1, done.stderr
+    assert done.stderr.startswith("natural-control: error: a worker process of killer died during radius=")
+
+
+def test_a_workers_warnings_reach_the_command_line_as_one_line_each(tmp_path):
+    body = 'warnings.warn(f"unit {radius} of " + str(os.getpid()), UserWarning)\n    return [{"radius": radius}]'
+    done = run_plugin(tmp_path, "warner", body)
+    assert done.returncode == 0, done.stderr
+    lines = sorted(line for line in done.stderr.splitlines() if "warning" in line)
+    assert [line.split(" of ")[0] for line in lines] == [
+        "natural-control: warning: unit 1",
+        "natural-control: warning: unit 2",
+    ]
+    assert str(os.getpid()) not in done.stderr  # raised in the workers, told by the client
+
+
+def build_slowly(root: str, building, release, log: str) -> None:
+    def build(out: np.ndarray) -> None:
+        with open(log, "a") as file:
+            file.write("built\n")
+        building.set()
+        assert release.wait(60)
+        out[:] = 7
+
+    Cache(root).get_or_build({"what": "test"}, (3,), np.float64, build)
+
+
+def waits_for_a_lock(pid: int) -> bool:
+    """Whether process ``pid`` is blocked on a file lock (a ``->`` line of ``/proc/locks``)."""
+    return any(line.split()[1:2] == ["->"] and line.split()[5:6] == [str(pid)] for line in open("/proc/locks"))
+
+
+def test_processes_that_need_one_missing_entry_at_once_build_it_once(tmp_path):
+    context = multiprocessing.get_context("spawn")
+    building, release = context.Event(), context.Event()
+    log = tmp_path / "log"
+    first = context.Process(target=build_slowly, args=(str(tmp_path / "cache"), building, release, str(log)))
+    first.start()
+    assert building.wait(60)
+    second = context.Process(target=build_slowly, args=(str(tmp_path / "cache"), building, release, str(log)))
+    second.start()
+    deadline = time.monotonic() + 60
+    while not (waits_for_a_lock(second.pid) or log.read_text().count("built") > 1):  # where each would be
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    release.set()
+    first.join(60)
+    second.join(60)
+    assert first.exitcode == second.exitcode == 0
+    assert log.read_text() == "built\n"
+    assert np.array_equal(Cache(tmp_path / "cache").get_or_build({"what": "test"}, (3,), np.float64, None), [7, 7, 7])
+
+
+def test_the_workers_serve_every_run_until_the_executor_closes(reference, tmp_path):
+    with PoolExecutor(processes=2) as pool:
+        run_experiment(capacity, tmp_path / "first", "quick", QUICK, progress=False, executor=pool)
+        workers = set(multiprocessing.active_children())
+        run_experiment(capacity, tmp_path / "second", "quick", QUICK, progress=False, executor=pool)
+        assert set(multiprocessing.active_children()) == workers and len(workers) >= 2
+    assert not any(process.is_alive() for process in workers)
+    assert outputs(tmp_path / "first") == outputs(tmp_path / "second") == reference["quick"]
