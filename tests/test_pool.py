@@ -165,12 +165,38 @@ def test_workers_stop_when_their_parent_is_killed(tmp_path):
     run = start(out, log)
     wait_for_a_finished_unit(run, out / ".capacity.checkpoint.jsonl", log)
     workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
-    assert workers
+    assert len(workers) == 2
     run.kill()
     run.wait()
     deadline = time.monotonic() + 60
     while not all(gone(pid) for pid in workers):
         assert time.monotonic() < deadline, "a worker outlived its parent"
+        time.sleep(0.1)
+
+
+IDLE = textwrap.dedent(
+    """
+    import multiprocessing, os, signal, sys
+    from natural_control.experiments import capacity
+    from natural_control.experiments.executors import PoolExecutor
+    from natural_control.experiments.runner import run_experiment
+    pool = PoolExecutor(processes=2)
+    overrides = {"representations": "sparse-x4", "radius": "1,2"}
+    run_experiment(capacity, sys.argv[1], "quick", overrides, progress=False, executor=pool)
+    print(" ".join(str(process.pid) for process in multiprocessing.active_children()), flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+    """
+)
+
+
+def test_idle_workers_stop_when_their_parent_is_killed(tmp_path):
+    done = subprocess.run([sys.executable, "-c", IDLE, str(tmp_path)], capture_output=True, text=True, env=ENV)
+    assert done.returncode == -signal.SIGKILL, done.stderr
+    workers = [int(pid) for pid in done.stdout.split()]
+    assert len(workers) == 2
+    deadline = time.monotonic() + 60
+    while not all(gone(pid) for pid in workers):  # each waited for its next unit
+        assert time.monotonic() < deadline, "an idle worker outlived its parent"
         time.sleep(0.1)
 
 

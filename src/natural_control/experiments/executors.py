@@ -327,10 +327,13 @@ def pool_task(*arguments) -> dict:
 
 
 def watch_parent(parent: int) -> None:
-    """SIGTERM to this process once its parent is gone (it is then adopted by another)."""
+    """SIGTERM to this process's main thread once its parent is gone (it is then adopted by
+    another). Sent to that thread, and blocked in this one, so that it interrupts the main
+    thread's wait for a unit: a signal taken by this thread would leave that wait blocked."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
     while os.getppid() == parent:
         time.sleep(1.0)
-    os.kill(os.getpid(), signal.SIGTERM)
+    signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
 
 
 def import_distributed(option: str) -> ModuleType:
