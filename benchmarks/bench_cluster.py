@@ -2,7 +2,7 @@
 
 The sweep is `capacity` on eight dead-leaves images of the same size (seeds 1-8), one code
 and one state count (sparse-x16, 3675 states, on the structured operator `auto` picks: about
-9 s a unit, within the paper-scale sweep's range of 1 s to 5 min), with LSQR held to exactly
+9 to 17 s a unit, within the paper-scale sweep's range of 1 s to 5 min), with LSQR held to exactly
 MAXIT iterations (tol 0; checked), so every unit does the same work. Any representation images
 the units need are cached first, so neither timed run builds them. Each cluster is started and
 its workers have imported the package before the clock starts; the serial in-process run (one

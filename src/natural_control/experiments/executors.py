@@ -15,10 +15,10 @@ only when a cluster is asked for (``--workers`` / ``--scheduler``).
 
 The pool runs as many units at once as the CPUs this process may use and its memory allow (each
 unit by its experiment's estimate, plus what a worker process holds), each on an equal share of
-the CPUs as BLAS threads: on two cores two capacity units of the structured operator ran
-1.5x faster so than one after another on two threads each, and dense ones as fast
-(``benchmarks/bench_cluster.py``). Where fewer than two units would run at once it runs them
-serially in this process.
+the CPUs as BLAS threads: on two cores, eight capacity units on the structured operator ran
+1.29x faster so than one after another on two threads (``benchmarks/bench_cluster.py``), and
+two dense ones as fast. Where fewer than two units would run at once, or the run is short, it
+runs them serially in this process.
 
 Memory is checked where the unit runs: before a unit starts, its worker compares the
 experiment's own estimate for that unit with what the worker may still use (its
