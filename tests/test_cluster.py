@@ -42,6 +42,8 @@ from natural_control.infra.limits import Limit
 from natural_control.infra.resources import estimating
 from natural_control.model.task import radius_for_states
 
+from .runs import options, outputs
+
 DASK = str(Path(sys.executable).with_name("dask"))
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
 QUICK = {  # reduced sweeps; the biggest unit first, so that units finish out of order on two workers
@@ -52,23 +54,6 @@ QUICK = {  # reduced sweeps; the biggest unit first, so that units finish out of
 SLOW = {"representations": "sparse-x4", "radius": "11,10,9,8,7,6", "solver": "direct"}  # ~1 s a unit
 SLOW_UNITS = 6
 GB = 10**9
-
-
-def options(overrides: dict) -> list[str]:
-    return [part for key, value in overrides.items() for part in (f"--{key}", value)]
-
-
-def outputs(folder: Path) -> dict:
-    """Every output file: bytes, or for a manifest its JSON without the timing."""
-    found = {}
-    for path in sorted(folder.iterdir()):
-        if path.name.startswith("."):
-            continue
-        if path.suffix == ".json":
-            found[path.name] = {k: v for k, v in json.loads(path.read_text()).items() if k != "seconds"}
-        else:
-            found[path.name] = path.read_bytes()
-    return found
 
 
 def serial(name: str, overrides: dict, folder: Path) -> dict:

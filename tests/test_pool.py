@@ -27,28 +27,13 @@ from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import BLAS_VARIABLES, Limit
 
+from .runs import options, outputs
+
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
 QUICK = {"representations": "whitened,sparse-x4", "radius": "1,2,3,7"}  # the largest unit starts first
 SLOW = {"representations": "sparse-x4", "radius": "6,7,8,9,10,11", "solver": "direct"}  # ~1 s a unit
 SLOW_UNITS = 6
 GB = 10**9
-
-
-def options(overrides: dict) -> list[str]:
-    return [part for key, value in overrides.items() for part in (f"--{key}", value)]
-
-
-def outputs(folder: Path) -> dict:
-    """Every output file: bytes, or for a manifest its JSON without the timing."""
-    found = {}
-    for path in sorted(folder.iterdir()):
-        if path.name.startswith("."):
-            continue
-        if path.suffix == ".json":
-            found[path.name] = {k: v for k, v in json.loads(path.read_text()).items() if k != "seconds"}
-        else:
-            found[path.name] = path.read_bytes()
-    return found
 
 
 @pytest.fixture(scope="module")

@@ -103,20 +103,36 @@ def describe(unit: dict) -> str:
     return ", ".join(f"{key}={value}" for key, value in unit.items())
 
 
-class SerialExecutor:
-    """Every unit in this process, one after another (the default)."""
+class Executor:
+    """Where units run: a context manager whose ``close`` gives back what it started, whose
+    ``check`` refuses, before any work, what it could not run, and whose ``run`` yields each
+    unit with its rows as it finishes."""
 
-    def __enter__(self) -> SerialExecutor:
+    def __enter__(self) -> Executor:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
     def close(self) -> None:
-        pass
+        """Nothing started, nothing to give back."""
 
     def check(self, module: ModuleType, settings: dict) -> None:
-        """Nothing to check: a unit that fits this process was checked by the experiment's ``validate``."""
+        """Nothing to check beyond the experiment's ``validate``, which checked every unit."""
+
+    def run(
+        self,
+        module: ModuleType,
+        settings: dict,
+        units: list[dict],
+        total: int,
+        begin: Callable[[dict], None] = lambda unit: None,
+    ) -> Iterator[tuple[dict, list]]:
+        raise NotImplementedError
+
+
+class SerialExecutor(Executor):
+    """Every unit in this process, one after another (the Python API's default)."""
 
     def run(
         self,
@@ -135,7 +151,7 @@ class SerialExecutor:
                 yield unit, rows
 
 
-class PoolExecutor:
+class PoolExecutor(Executor):
     """Units on local worker processes at once, as many as the CPUs this process may use and its
     memory allow, or ``processes``; serially in this process where fewer than two would run, or,
     unless ``processes`` is given, where the run is expected to take under POOL_MIN_SECONDS.
@@ -157,12 +173,6 @@ class PoolExecutor:
         self.pool: ProcessPoolExecutor | None = None
         self.started = None  # the queue on which workers announce the units they start
         self.others: set = set()  # this process's children that are not the pool's
-
-    def __enter__(self) -> PoolExecutor:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def close(self) -> None:
         self.stop(graceful=True)
@@ -344,7 +354,7 @@ def import_distributed(option: str) -> ModuleType:
         raise InputError(f"{option} needs Dask (dask.distributed), which is not installed: {INSTALL_HINT}.") from None
 
 
-class DaskExecutor:
+class DaskExecutor(Executor):
     """Units as tasks on a Dask cluster: a local one of ``workers`` processes, each with an equal
     share of the memory this process may use as its memory limit, or the one whose scheduler
     is at ``scheduler``. Entering checks that the scheduler answers; the local cluster is
@@ -389,9 +399,6 @@ class DaskExecutor:
             self.check_scheduler()
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     def close(self) -> None:
         if self.client is not None:
             if self.cluster is not None:
@@ -404,9 +411,6 @@ class DaskExecutor:
             import logging
 
             logging.getLogger("distributed").setLevel(self.log_level)
-
-    def check(self, module: ModuleType, settings: dict) -> None:
-        """Nothing to check before the work: each worker checks each unit against its own memory."""
 
     def settle(self) -> None:
         """Wait until every local worker runs again: a nanny restarts a killed worker, and one
@@ -822,9 +826,6 @@ def blas_limit(threads: int | None):
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=threads)
-
-
-Executor = SerialExecutor | PoolExecutor | DaskExecutor
 
 
 def make_executor(
