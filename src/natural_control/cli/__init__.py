@@ -88,12 +88,13 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_cluster_options(parser: Parser) -> None:
     """``--processes``, ``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    from ..experiments.executors import INSTALL_HINT
+    from ..experiments.executors import INSTALL_HINT, POOL_MIN_SECONDS
 
     group = parser.add_argument_group(
         "parallel",
         "where the units run; default: as many at once on local worker processes as the CPUs this process may use "
-        f"(affinity, cgroup quota: {cpu_budget().amount} here) and its memory allow",
+        f"(affinity, cgroup quota: {cpu_budget().amount} here) and its memory allow, or in this process for a run "
+        f"expected to take under {POOL_MIN_SECONDS:.0f} s",
     )
     where = group.add_mutually_exclusive_group()
     where.add_argument(
