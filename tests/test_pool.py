@@ -52,8 +52,9 @@ def test_two_processes_write_the_one_thread_serial_bytes(reference, tmp_path):
 
 
 def test_the_default_runs_as_many_processes_as_cpus_and_memory_allow_where_the_run_is_long_enough(monkeypatch):
-    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [1, 2, 3, 7]})
-    units = capacity.units(settings)
+    images = [f"dead-leaves:300:{seed}" for seed in range(1, 5)]
+    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [3], "images": images})
+    units = capacity.units(settings)  # four equal units
     monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
     pool = make_executor()
@@ -69,6 +70,17 @@ def test_the_default_runs_as_many_processes_as_cpus_and_memory_allow_where_the_r
     assert pool.size(capacity, settings, units) == 3
     monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(1, "the CPU affinity of this process"))
     assert pool.size(capacity, settings, units) == 1  # serially, in this process
+
+
+def test_no_more_run_at_once_than_keeps_the_largest_unit_within_an_equal_share_of_the_work(monkeypatch):
+    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
+    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
+    monkeypatch.setattr(executors, "POOL_MIN_SECONDS", 0.0)
+    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [5, 6, 7]})
+    units = [*capacity.units(settings), capacity.units(settings)[1]]  # 363, 507, 675 and 507 states again
+    assert make_executor().size(capacity, settings, units) == 3  # 2052 states / 675 = 3.04
+    assert make_executor().size(capacity, settings, units[1:3]) == 1  # 675 of 1182: one unit is most of it
+    assert PoolExecutor(processes=4).size(capacity, settings, units) == 4  # asked for
 
 
 def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
@@ -238,7 +250,9 @@ def test_a_killed_worker_stops_the_run_in_one_line_naming_its_units(tmp_path):
     done = run_plugin(tmp_path, "killer", "os.kill(os.getpid(), signal.SIGKILL)  # what the OOM killer does")
     assert done.returncode == 2, done.stderr
     assert len(done.stderr.splitlines()) == 1, done.stderr
-    assert done.stderr.startswith("natural-control: error: a worker process of killer died during radius=")
+    assert done.stderr.startswith(
+        "natural-control: error: a worker process of killer died while it ran one of radius=1; radius=2 "
+    )
 
 
 def test_a_workers_warnings_reach_the_command_line_as_one_line_each(tmp_path):

@@ -212,13 +212,21 @@ class PoolExecutor(Executor):
         InputError
             ``processes`` were asked for that the memory this process may use cannot hold at once.
         """
-        from .catalog import expected_seconds  # the catalog's imports are not for --help
+        from .catalog import expected_seconds, unit_work  # the catalog's imports are not for --help
 
         count = min(self.processes or cpu_budget().amount, len(units))
         if count < 2:
             return count
-        if self.processes is None and expected_seconds(module, settings, units) < POOL_MIN_SECONDS:
-            return 1
+        if self.processes is None:
+            if expected_seconds(module, settings, units) < POOL_MIN_SECONDS:
+                return 1
+            # no more at once than keeps the largest unit within an equal share of the work: it runs
+            # on its share of the CPUs from start to end (paper-scale tracking-cost's largest unit,
+            # 87% of its work, ran 1.4x slower so on one of two threads than serially on both)
+            work = [unit_work(settings, unit) for unit in units]
+            count = min(count, max(1, int(sum(work) // max(work)))) if max(work) > 0 else count
+            if count < 2:
+                return 1
         if self.force:
             return count
         each = largest_request(module, settings) + MIN_WORKER_MEMORY
@@ -287,8 +295,9 @@ class PoolExecutor(Executor):
                         starts(i)
                         try:
                             result = future.result()  # a unit's error is raised here, as in a serial run
-                        except BrokenProcessPool:
-                            raise InputError(broken_message(module.NAME, [units[j] for j in running])) from None
+                        except BrokenProcessPool:  # the units in flight: a killed worker may not have announced its own
+                            flight = sorted([i, *futures.values()])
+                            raise InputError(broken_message(module.NAME, [units[j] for j in flight])) from None
                         running.pop(i, None)
                         units_bar.update()
                         yield units[i], unpack(result)
@@ -299,10 +308,11 @@ class PoolExecutor(Executor):
 
 
 def broken_message(name: str, running: list[dict]) -> str:
-    """The one line for a pool run of experiment ``name`` whose worker process died."""
-    units = "; ".join(describe(unit) for unit in running) or "one of its units"
+    """The one line for a pool run of experiment ``name`` whose worker process died while the
+    units ``running`` were on the workers."""
+    units = "; ".join(describe(unit) for unit in running)
     return (
-        f"a worker process of {name} died during {units} (killed from outside, perhaps for memory); "
+        f"a worker process of {name} died while it ran one of {units} (killed from outside, perhaps for memory); "
         "rerun the same command to continue, with fewer --processes or asking for less if it was memory."
     )
 
