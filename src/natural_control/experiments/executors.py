@@ -155,6 +155,8 @@ class PoolExecutor(Executor):
     """Units on local worker processes at once, as many as the CPUs this process may use and its
     memory allow, or ``processes``; serially in this process where fewer than two would run, or,
     unless ``processes`` is given, where the run is expected to take under POOL_MIN_SECONDS.
+    Unless ``processes`` is given, no more run at once than keeps the largest unit within an
+    equal share of the work (``catalog.unit_work``).
 
     The workers start when the first parallel run is due and serve every run until ``close``
     (``reproduce``'s experiments share them). Each unit gets ``threads_per_worker`` BLAS threads
@@ -222,7 +224,7 @@ class PoolExecutor(Executor):
                 return 1
             # no more at once than keeps the largest unit within an equal share of the work: it runs
             # on its share of the CPUs from start to end (paper-scale tracking-cost's largest unit,
-            # 87% of its work, ran 1.4x slower so on one of two threads than serially on both)
+            # 87% of its work, ran 1.2x slower so on one of two threads than serially on both)
             work = [unit_work(settings, unit) for unit in units]
             count = min(count, max(1, int(sum(work) // max(work)))) if max(work) > 0 else count
             if count < 2:
