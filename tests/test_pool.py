@@ -187,9 +187,11 @@ IDLE = textwrap.dedent(
 
 
 def test_idle_workers_stop_when_their_parent_is_killed(tmp_path):
-    done = subprocess.run([sys.executable, "-c", IDLE, str(tmp_path)], capture_output=True, text=True, env=ENV)
-    assert done.returncode == -signal.SIGKILL, done.stderr
-    workers = [int(pid) for pid in done.stdout.split()]
+    log = tmp_path / "pids"
+    with log.open("w") as out:  # a file, not a pipe: a worker that outlives its parent would hold a pipe open
+        done = subprocess.run([sys.executable, "-c", IDLE, str(tmp_path)], stdout=out, env=ENV, timeout=120)
+    assert done.returncode == -signal.SIGKILL
+    workers = [int(pid) for pid in log.read_text().split()]
     assert len(workers) == 2
     deadline = time.monotonic() + 60
     while not all(gone(pid) for pid in workers):  # each waited for its next unit
