@@ -24,7 +24,7 @@ Memory is checked where the unit runs: before a unit starts, its worker compares
 experiment's own estimate for that unit with what the worker may still use (its
 ``--memory-limit`` less what it holds, its cgroup, its machine's free memory) and refuses it
 in one line. A unit that kills its worker anyway (the OOM killer, the nanny's memory limit)
-stops a pool run with one line naming the units that were running; on Dask it is rerun
+stops a pool run with one line naming the units in flight; on Dask it is rerun
 elsewhere, and when that keeps happening Dask gives up (``KilledWorker``: on a local cluster at
 the second death) and the run stops with one line naming the unit.
 """
@@ -51,7 +51,7 @@ from ..infra.errors import InputError
 from ..infra.limits import BLAS_VARIABLES, UNLIMITED, Limit, cpu_budget, memory_budget
 from ..infra.progress import bar, shown
 from ..infra.resources import describe as budget_words
-from ..infra.resources import estimating, forced, human
+from ..infra.resources import forced, human
 from ..reporting.results import plain
 
 TOPIC = "natural-control-unit-started"
@@ -695,11 +695,9 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
 
 def largest_request(module: ModuleType, settings: dict) -> int:
     """Bytes of the largest memory request ``module.validate`` checks for ``settings`` (0 without one)."""
-    if not hasattr(module, "validate"):
-        return 0
-    with estimating() as seen:
-        module.validate(settings)
-    return max((needs.memory for needs in seen), default=0)
+    from .catalog import estimate  # the catalog's imports are not for --help
+
+    return estimate(module, settings).memory if hasattr(module, "validate") else 0
 
 
 def worker_budget() -> tuple[str, Limit, str]:
