@@ -6,10 +6,13 @@
 
 ``omp`` and ``lasso``: the omp-x4 (k = 36) and lasso-x4 (alpha = 0.02) codes of a side x side
 dead-leaves image (2844: 56169 code patches) against the minimum-norm sparse-x4 code of the same
-image, timed in the same run (target: within 10x); then the largest difference of the codes of
-``--check`` code patches (spread over the image; 0: all) from scikit-learn's, one patch at a time
-(``orthogonal_mp_gram``, ``lars_path_gram`` as ``sparse_encode`` runs them), relative to each
-code's largest coefficient (target: 1e-10), and scikit-learn's time per patch.
+image, timed in the same run (target: within 10x); then ``--check`` code patches (spread over the
+image; 0: all) against scikit-learn's codes, one patch at a time (``orthogonal_mp_gram``,
+``lars_path_gram`` as ``sparse_encode`` runs them), and scikit-learn's time per patch. OMP: the
+largest difference of the codes, relative to each code's largest coefficient (target: 1e-10).
+The lasso (SPAMS): the largest violation of the lasso's optimality conditions by ours and by
+scikit-learn's LARS, which stops early on some patches (target for ours: 1e-9 alpha), and the
+difference of the codes where scikit-learn's are optimal (target: 1e-10).
 The floor of OMP, in flops per 12 x 12 code patch (p = 144 pixels, K = 576 atoms, k = 36):
 the minimum-norm code is one GEMM row, ``2 p K`` = 0.17 Mflop. OMP with the Gram matrix
 precomputed needs the same correlations ``D x`` (``2 p K``), then per step j = 1..k an argmax
@@ -18,8 +21,9 @@ over K, a correlation update ``G[:, S] gamma`` (``2 K j``) and Cholesky and tria
 product (each patch its own atoms) rather than one GEMM. The batch OMP runs that product in
 float32 (checked against its rounding bound), so its floor is about half that in time. The
 lasso's LARS path takes a step per atom that enters or leaves (about 50 on camera patches, 150
-on dead leaves), each with a correlation update ``2 K j`` over its active atoms, so its floor is
-several times OMP's. ``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a
+on dead leaves), each with a correlation update ``2 K j`` over its active atoms and a solve with
+the active atoms' Gram matrix, so its floor is several times OMP's: about ``K j^2`` summed over
+the ~115 atoms a dead-leaves code ends with, some 50 to 80x the minimum-norm code. ``experiments``: ``mechanism`` and ``generalisation`` at quick scale from a
 cold cache (target: under 5 minutes each), with ``partial-training`` at quick scale as the
 baseline, each in a child process. ``mechanism`` computes one SVD per design matrix (one per unit).
 """
@@ -81,15 +85,42 @@ def bench_code(name: str, side: int, check: int) -> None:
     wall, cpu = timed(lambda: reference.append(scikit_learn(name, code, x, d, gram)))
     theirs = reference.pop()
     scale = np.maximum(np.abs(theirs).max(axis=1), np.finfo(float).tiny)
-    difference = (np.abs(ours_codes - theirs).max(axis=1) / scale).max()
-    support = ((ours_codes != 0) != (theirs != 0)).any(axis=1).sum()
-    print(
-        f"{name} codes of {len(x)} code patches against scikit-learn's, patch by patch: largest relative "
-        f"difference {difference:.1e} (target 1e-10), {support} with a different set of atoms; "
+    difference = np.abs(ours_codes - theirs).max(axis=1) / scale
+    support = ((ours_codes != 0) != (theirs != 0)).any(axis=1)
+    sklearn = (
         f"scikit-learn: {1e3 * cpu / len(x):.2f} ms CPU per patch, so {cpu / len(x) * patches:.0f} s CPU for "
-        f"the image ({cpu / len(x) * patches / ours_cpu:.1f}x the batch code's)",
+        f"the image ({cpu / len(x) * patches / ours_cpu:.1f}x the batch code's)"
+    )
+    if name == "omp":
+        print(
+            f"omp codes of {len(x)} code patches against scikit-learn's, patch by patch: largest relative "
+            f"difference {difference.max():.1e} (target 1e-10), {support.sum()} with a different set of atoms; {sklearn}",
+            flush=True,
+        )
+        return
+    gap = {who: optimality_gap(x, d, codes, code.alpha) for who, codes in (("ours", ours_codes), ("theirs", theirs))}
+    optimal = gap["theirs"] <= 1e-9 * code.alpha
+    objective = lasso_objective(x, d, theirs, code.alpha) - lasso_objective(x, d, ours_codes, code.alpha)
+    print(
+        f"lasso codes of {len(x)} code patches: largest optimality gap (a correlation with the residual beyond "
+        f"alpha = {code.alpha}) ours {gap['ours'].max():.1e} (target {1e-9 * code.alpha:.0e}), scikit-learn's LARS "
+        f"{gap['theirs'].max():.1e}; scikit-learn's is not the minimiser on {(~optimal).sum()} patches "
+        f"(objective higher by up to {objective.max():.1e}; ours never higher by more than {max(0.0, -objective.min()):.0e}); "
+        f"where it is, the codes differ by {difference[optimal].max():.1e} relative (target 1e-10), "
+        f"{support[optimal].sum()} with a different set of atoms; {sklearn}",
         flush=True,
     )
+
+
+def lasso_objective(x: np.ndarray, d: np.ndarray, codes: np.ndarray, alpha: float) -> np.ndarray:
+    return 0.5 * ((x - codes @ d) ** 2).sum(axis=1) + alpha * np.abs(codes).sum(axis=1)
+
+
+def optimality_gap(x: np.ndarray, d: np.ndarray, codes: np.ndarray, alpha: float) -> np.ndarray:
+    """Per code, the largest violation of the lasso's optimality conditions: an atom's correlation
+    with the residual is ``alpha sign(a)`` where it is used, at most ``alpha`` in magnitude where not."""
+    correlations = (x - codes @ d) @ d.T
+    return np.where(codes != 0, np.abs(correlations - alpha * np.sign(codes)), np.abs(correlations) - alpha).max(axis=1)
 
 
 reference: list[np.ndarray] = []

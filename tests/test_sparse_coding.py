@@ -1,18 +1,20 @@
-"""Batch OMP and LARS lasso (``omp_gram`` and ``lasso_lars_gram``, behind ``omp-xK`` and ``lasso-xK``)
-against scikit-learn's per-signal ``orthogonal_mp_gram`` and ``lars_path_gram``."""
+"""Batch OMP (``omp_gram``, behind ``omp-xK``) against scikit-learn's per-signal ``orthogonal_mp_gram``,
+and the lasso codes of ``lasso-xK`` against the lasso's optimality conditions and scikit-learn's LARS."""
 
+import math
 import warnings
 
 import numpy as np
 import pytest
-from sklearn.decomposition import sparse_encode
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import lars_path_gram, orthogonal_mp_gram
+from threadpoolctl import threadpool_limits
 
-from natural_control.images import load_source
-from natural_control.representations import LassoCode, OMPCode, sparse_coding
+from natural_control.images import dead_leaves, load_source
+from natural_control.infra.limits import blas_threads_now
+from natural_control.representations import LassoCode, OMPCode
 from natural_control.representations.base import code_patches
-from natural_control.representations.sparse_coding import lasso_lars_gram, omp_gram
+from natural_control.representations.sparse_coding import omp_gram
 
 CAMERA = load_source("builtin:camera")
 TOLERANCE = 1e-10
@@ -146,84 +148,68 @@ def lasso_scikit_learn(gram, cov, alpha, n_samples=144):
         ).reshape(cov.shape)
 
 
-def assert_close_codes(ours, theirs):
-    """Coefficients within ``TOLERANCE`` of each code's largest (an atom that left the path may keep
-    a rounding-sized coefficient in one code and not the other)."""
-    scale = np.maximum(np.abs(theirs).max(axis=1, keepdims=True), np.finfo(float).tiny)
-    assert (np.abs(ours - theirs) / scale).max() <= TOLERANCE
+def lasso_objective(patches, atoms, codes, alpha):
+    return 0.5 * ((patches - codes @ atoms) ** 2).sum(axis=1) + alpha * np.abs(codes).sum(axis=1)
 
 
-def test_lasso_codes_of_camera_patches_are_scikit_learns():
+def optimality_gap(patches, atoms, codes, alpha):
+    """Per code, the largest violation of the lasso's optimality conditions: each atom's correlation
+    with the residual is ``alpha sign(a)`` where its coefficient ``a`` is nonzero and at most ``alpha``
+    in magnitude where it is zero."""
+    correlations = (patches - codes @ atoms) @ atoms.T
+    used = codes != 0
+    return np.where(used, np.abs(correlations - alpha * np.sign(codes)), np.abs(correlations) - alpha).max(axis=1)
+
+
+def dead_leaves_patches(side, count):
+    return code_patches(dead_leaves((math.isqrt(count) + 1) * side, 0), side)[:count]
+
+
+@pytest.mark.parametrize("side, alpha", [(12, 0.02), (12, 0.005), (19, 0.02)])
+def test_lasso_codes_are_the_lasso_minimisers(side, alpha):
+    """Camera and dead-leaves patches, mosaic (12 x 12) and aligned (19 x 19), at the default penalty and a smaller one."""
+    rep = LassoCode(4, alpha=alpha)
+    patches = np.concatenate([camera_patches(side, 40), dead_leaves_patches(side, 40)])
+    codes = rep.encode(patches)
+    assert optimality_gap(patches, rep.dictionary(side), codes, alpha).max() <= 1e-9 * alpha
+    assert np.median((codes != 0).sum(axis=1)) > 20  # a path of many steps
+
+
+def test_lasso_codes_are_never_worse_than_scikit_learns_and_better_where_it_stops_early():
     rep = LassoCode(4)
-    patches = camera_patches(12, 200)
-    d = rep.dictionary(12)
-    ours = rep.encode(patches)
-    theirs = sparse_encode(patches, d, gram=rep.grams_[12], algorithm="lasso_lars", alpha=rep.alpha, max_iter=2000)
-    assert_close_codes(ours, theirs)
-    assert np.median((ours != 0).sum(axis=1)) > 20  # a path of many steps, with atoms leaving it
-
-
-def test_aligned_lasso_codes_are_scikit_learns():
-    rep = LassoCode(4, alpha=0.05)
-    patches = camera_patches(19, 10)
-    d = rep.dictionary(19)
-    assert_close_codes(rep.encode(patches), lasso_scikit_learn(rep.grams_[19], patches @ d.T, 0.05 / 361, 361))
-
-
-def test_lasso_edge_cases_are_scikit_learns():
-    """A zero patch, an atom, a patch whose largest correlation is just the penalty, a flat patch,
-    and penalties from tiny (a long path) to above every correlation (an empty code)."""
-    rep = LassoCode(4)
+    patches = dead_leaves_patches(12, 300)
     d, gram = rep.dictionary(12), rep.grams_[12]
-    patch = camera_patches(12, 3)[1]
-    edge = np.abs(d @ patch).max() / 144
-    patches = np.stack([np.zeros(144), 3.0 * d[17], patch, np.full(144, 0.5)])
-    for alpha in (1e-6, 0.02 / 144, edge, 10.0):
-        cov = patches @ d.T
-        ours = lasso_lars_gram(gram, cov, alpha, 144, max_iter=2000)
-        assert_close_codes(ours, lasso_scikit_learn(gram, cov, alpha))
-        assert not ours[0].any()
-    assert not lasso_lars_gram(gram, patches @ d.T, 10.0, 144).any()
+    ours, theirs = rep.encode(patches), lasso_scikit_learn(gram, patches @ d.T, rep.alpha / 144)
+    gain = lasso_objective(patches, d, theirs, rep.alpha) - lasso_objective(patches, d, ours, rep.alpha)
+    assert gain.min() >= -1e-12
+    stopped_early = optimality_gap(patches, d, theirs, rep.alpha) > 1e-6 * rep.alpha
+    assert stopped_early.sum() >= 3 and gain[stopped_early].max() > 1e-9
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_lasso_of_random_signals_on_random_atoms_is_scikit_learns(seed):
-    """Many atoms leave and rejoin the path of signals on a small, coherent dictionary."""
-    rng = np.random.default_rng(seed)
-    atoms = rng.standard_normal((40, 12)) + 2.0 * rng.standard_normal(12)
-    atoms /= np.linalg.norm(atoms, axis=1, keepdims=True)
-    cov = rng.standard_normal((60, 12)) @ atoms.T
-    for alpha in (1e-4, 1e-2):
-        assert_close_codes(
-            lasso_lars_gram(atoms @ atoms.T, cov, alpha, 12, max_iter=500),
-            lasso_scikit_learn(atoms @ atoms.T, cov, alpha, 12),
-        )
+def test_lasso_edge_cases():
+    """A zero patch codes to zero; an atom scaled by 3 to that atom alone, shrunk by ``alpha``
+    (every other unit-norm atom's correlation with the residual ``alpha d_k`` is below ``alpha``);
+    a penalty above every correlation gives empty codes."""
+    rep = LassoCode(4, alpha=0.1)
+    d = rep.dictionary(12)
+    patches = np.stack([np.zeros(144), 3.0 * d[17], camera_patches(12, 3)[1]])
+    codes = rep.encode(patches)
+    assert not codes[0].any()
+    expected = np.zeros(len(d))
+    expected[17] = 3.0 - rep.alpha
+    np.testing.assert_allclose(codes[1], expected, rtol=0, atol=1e-12)
+    rep.alpha = float(np.abs(patches @ d.T).max()) * 1.01
+    assert not rep.encode(patches).any()
 
 
-def test_lasso_lars_gram_refuses_bad_input():
+def test_lasso_codes_do_not_depend_on_the_threads():
     rep = LassoCode(4)
-    cov = camera_patches(12, 2) @ rep.dictionary(12).T
-    with pytest.raises(ValueError, match="alpha"):
-        lasso_lars_gram(rep.grams_[12], cov, 0.0, 144)
-    with pytest.raises(ValueError, match="Gram"):
-        lasso_lars_gram(rep.grams_[12][:10, :10], cov, 0.1, 144)
-
-
-def test_lasso_signals_with_equal_correlations_are_handed_to_scikit_learn(monkeypatch):
-    """Repeated axis atoms tie exactly; those signals follow scikit-learn's own path."""
-    rng = np.random.default_rng(0)
-    axes = np.eye(6)[rng.integers(0, 6, 24)] * rng.choice([-1.0, 1.0], (24, 1))
-    cov = rng.integers(-3, 4, (30, 6)).astype(float) @ axes.T
-    handed = []
-    hand_over = sparse_coding._Lars.hand_over
-    monkeypatch.setattr(
-        sparse_coding._Lars,
-        "hand_over",
-        lambda self, which, out: (handed.append(which.sum()), hand_over(self, which, out)),
-    )
-    ours = lasso_lars_gram(axes @ axes.T, cov, 0.01, 6)
-    np.testing.assert_array_equal(ours, lasso_scikit_learn(axes @ axes.T, cov, 0.01, 6))
-    assert sum(handed) > 0
+    patches = dead_leaves_patches(12, 200)
+    with threadpool_limits(1, user_api="blas"):
+        one = rep.encode(patches)
+    with threadpool_limits(2, user_api="blas"):
+        assert blas_threads_now() == 2
+        np.testing.assert_array_equal(rep.encode(patches), one)
 
 
 def test_omp_of_signals_beyond_float32_is_scikit_learns():

@@ -1,8 +1,7 @@
 """Image representations and the design matrix built from them (SPEC sections 2 and 3).
 
 Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``; and
-``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16 (scikit-learn's
-OMP and LARS code one patch at a time, which makes x64 impractical at image scale).
+``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16.
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``; a code
@@ -446,12 +445,16 @@ def representation_image(
 
 def _image_parts(image: GrayImage, representation: Representation, estimate: bool = False) -> dict[str, Any]:
     """What a cached representation image is keyed by: the pixels, the class and its parameters,
-    and for a class from outside the package its import path and its distribution's version
-    (``estimate``: a drawn image by its recipe, a stand-in name for the same file that needs no drawing)."""
+    for a class of the package the distributions of the packages it computes with (its
+    ``solvers``) and their versions, and for a class from outside the package its import path and its distribution's
+    version (``estimate``: a drawn image by its recipe, a stand-in name for the same file that
+    needs no drawing)."""
     own = type(representation).__module__.split(".")[0] == __name__.split(".")[0]
+    solvers = {top: plugins.distribution_of(top) for top in getattr(representation, "solvers", ())} if own else {}
     return {
         "image": image.recipe if estimate and image.recipe else image.digest(),
         **({"representation": type(representation).__qualname__} if own else plugins.cache_identity(representation)),
+        **({"solvers": solvers} if solvers else {}),
         "params": representation.get_params(),
     }
 

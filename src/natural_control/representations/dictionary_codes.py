@@ -1,8 +1,8 @@
 """True sparse codes on the Gabor dictionary of ``sparse-xK``: orthogonal matching pursuit
 (``omp-xK``) and the lasso (``lasso-xK``), on the dictionary's precomputed Gram matrix, a batch of
-patches at a time (``natural_control.representations.sparse_coding``): the codes of
-scikit-learn's ``orthogonal_mp_gram`` and of its LARS lasso path, to rounding, without a Python
-loop over the patches.
+patches at a time, without a Python loop over the patches. OMP's codes are scikit-learn's
+``orthogonal_mp_gram``'s, to rounding (``natural_control.representations.sparse_coding``); the
+lasso's are SPAMS's LARS homotopy (``spams.lasso``), the lasso's minimisers to rounding.
 
 Unlike the minimum-norm code ``W^+ p`` of ``natural_control.representations.SparseCode``,
 these codes are nonlinear in the patch ``p``: which atoms are used depends on the patch. The
@@ -25,9 +25,10 @@ import numpy as np
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError
+from ..infra.limits import blas_threads_now
 from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 from .gabor import gabor_dictionary
-from .sparse_coding import lasso_lars_gram, lasso_lars_gram_bytes, omp_gram, omp_gram_bytes
+from .sparse_coding import omp_gram, omp_gram_bytes
 
 
 class _GaborSparseCode(OvercompleteCode):
@@ -187,9 +188,18 @@ class OMPCode(_GaborSparseCode):
         omp_gram(gram, (d @ x.T).T, self.nonzeros_for(side), out=out)
 
 
+LASSO_PATH_STEPS = 2000
+"""The most steps of a patch's LARS path (SPAMS's default, four per pixel, is 576 for a 12 x 12 patch)."""
+
+
 class LassoCode(_GaborSparseCode):
-    """The lasso: ``argmin_a 0.5 |p - a D|^2 + alpha |a|_1`` per patch, by LARS (exact; scikit-learn's
-    coordinate descent runs into its iteration limit on these correlated atoms).
+    """The lasso: ``argmin_a 0.5 |p - a D|^2 + alpha |a|_1`` per patch, exact, by SPAMS's LARS
+    homotopy on the Gram matrix (``spams.lasso``, Mairal et al.), on the threads BLAS may use.
+
+    Its codes meet the lasso's optimality conditions to rounding. scikit-learn's LARS does not
+    always: on patches with near-degenerate active atoms it drops one and stops early, leaving
+    correlations up to twice ``alpha`` (one dead-leaves patch in ten to twenty at x4); its coordinate
+    descent runs into its iteration limit on these correlated atoms.
 
     Default ``alpha = 0.02`` (pixels in [0, 1], unit-norm atoms): on the builtin photographs it
     gives a median of about 43 nonzeros of 576 per code patch at x4 on builtin:camera, close to
@@ -208,6 +218,8 @@ class LassoCode(_GaborSparseCode):
     random_state : int, default 0
         Seed of the Gabor dictionary.
     """
+
+    solvers = ("spams",)  # its version keys the cached codes
 
     def __init__(
         self, overcompleteness: int = 4, alpha: float = 0.02, code_size: int = CODE_SIZE, random_state: int = 0
@@ -234,10 +246,21 @@ class LassoCode(_GaborSparseCode):
             raise InputError(f"the lasso penalty (alpha) must be a positive number, not {self.alpha!r}.")
 
     def _batch(self, side: int) -> int:
-        atoms = self.atoms(side)
-        return max(1, CHUNK_BYTES // lasso_lars_gram_bytes(atoms, side * side))
+        pixels, atoms = side * side, self.atoms(side)
+        return max(
+            1, CHUNK_BYTES // (8 * (pixels + 3 * atoms))
+        )  # the patches, the correlations, and the codes twice (sparse, then dense)
 
     def _encode(self, x: np.ndarray, d: np.ndarray, gram: np.ndarray, side: int, out: np.ndarray) -> None:
-        # scikit-learn's sparse_encode divides alpha by the pixels, its LARS's samples
-        pixels = side * side
-        lasso_lars_gram(gram, (d @ x.T).T, float(self.alpha) / pixels, pixels, max_iter=2000, out=out)
+        import spams  # half a second to load, so only when a lasso code is computed
+
+        codes = spams.lasso(
+            np.asfortranarray(x.T),
+            Q=np.asfortranarray(gram),
+            q=(x @ d.T).T,  # Fortran order, as SPAMS reads it
+            lambda1=float(self.alpha),
+            mode=2,  # 0.5 |p - a D|^2 + lambda1 |a|_1
+            max_length_path=LASSO_PATH_STEPS,
+            numThreads=blas_threads_now(),
+        )
+        out[...] = codes.T.toarray()

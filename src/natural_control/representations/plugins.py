@@ -289,7 +289,7 @@ def find_plugin(name: str, builtin: Collection[str]) -> Plugin | None:
         return _PLUGINS[key]
     if is_import_path(name):
         factory = _import(name, f"representation {echo(name)}")
-        dist = _distribution_of(name.split(":")[0].split(".")[0])
+        dist = distribution_of(name.split(":")[0].split(".")[0])
         plugin = Plugin(name, Origin("import path", name, *(dist or (None, None))), factory)
     else:
         point = entry_points(builtin).get(name)
@@ -429,7 +429,7 @@ def cache_identity(rep: Any) -> dict[str, Any]:
         (the file's digest, None without a file) in place of ``"package"``.
     """
     module = type(rep).__module__
-    dist = _distribution_of(module.split(".")[0])
+    dist = distribution_of(module.split(".")[0])
     if dist is not None:
         return {"representation": import_path(rep), "package": f"{dist[0]} {dist[1]}"}
     file = getattr(sys.modules.get(module), "__file__", None)
@@ -441,7 +441,7 @@ def cache_identity(rep: Any) -> dict[str, Any]:
     return {"representation": import_path(rep), "source": digest}
 
 
-def _distribution_of(top: str) -> tuple[str, str] | None:
+def distribution_of(top: str) -> tuple[str, str] | None:
     """(name, version) of the installed distribution that provides the top-level package ``top``."""
     from importlib import metadata
 
