@@ -1,12 +1,17 @@
 """The structured design operator: products, LSQR on it, and the choice of operator."""
 
+import tracemalloc
+
 import numpy as np
 import pytest
 from scipy.sparse.linalg import aslinearoperator
 from threadpoolctl import threadpool_limits
 
+from natural_control import representations
 from natural_control.experiments import capacity, iterations
 from natural_control.experiments.runner import resolve_settings
+from natural_control.images import load_source
+from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.learning.fvi import fitted_value_iteration
 from natural_control.learning.lsqr import lsqr
@@ -14,11 +19,13 @@ from natural_control.model.task import TrackingTask
 from natural_control.representations import (
     StructuredDesign,
     design_matrix,
+    design_needs,
     design_operator,
     get_representation,
+    operator_needs,
     supports_structured,
 )
-from natural_control.representations.structured import stacked_matmul
+from natural_control.representations.structured import stacked_matmul, structured_design, structured_shape
 
 # builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
 # enough in each to whiten the state patches themselves (aligned whitened).
@@ -75,6 +82,66 @@ def test_auto_picks_dense_for_few_states_and_structured_for_many(paper_image):
     assert isinstance(design_operator(paper_image, "sparse-x64", 12000), StructuredDesign)
 
 
+@pytest.mark.parametrize(
+    "source, name, states, extraction",
+    [
+        ("builtin", "sparse-x4", 1076, "mosaic"),  # two images, one code matrix
+        ("builtin", "raw", 1076, "aligned"),
+        ("builtin", "whitened", 1076, "mosaic"),  # two images, a whitening each
+        ("builtin", "whitened", 1076, "aligned"),
+        ("dead-leaves:500", "sparse-x64", 300, "mosaic"),
+        ("dead-leaves:500", "sparse-x16", 420, "aligned"),
+    ],
+)
+def test_the_shape_found_from_the_cells_is_the_built_operators(source, name, states, extraction):
+    src, rep = load_source(source), get_representation(name)
+    shape = structured_shape(src, rep, src.cells(states, 19), 19, extraction)
+    built = structured_design(src, rep, src.state_cells(states, 19), 19, extraction)
+    assert shape.cost() == built.cost() and shape.dense_cost() == built.dense_cost()
+    assert shape.input_bytes == sum(inputs.nbytes for _, inputs, _, _ in built.codes)
+    assert shape.state_bytes == sum(states.nbytes for _, _, states, _ in built.codes)
+    assert shape.spectrum_bytes == sum(spectrum.nbytes for spectrum, _, _, _ in built.codes)
+
+
+def test_auto_builds_only_the_form_it_gives(monkeypatch):
+    """Few x64 states: the dense matrix, and no structured operator built to find that out."""
+
+    def refused(*args, **kwargs):
+        raise AssertionError("built the structured operator")
+
+    monkeypatch.setattr(representations, "structured_design", refused)
+    assert isinstance(design_operator("dead-leaves:500", "sparse-x64", 75), np.ndarray)
+    with pytest.raises(AssertionError, match="built the structured"):
+        design_operator("dead-leaves:500", "sparse-x64", 75, operator="structured")
+
+
+def test_estimates_follow_the_operator_that_will_run(paper_image):
+    """x64 at R = 42: the structured operator, with no 4 GB representation image on disk and a
+    fraction of the dense matrix's memory; R = 2: the dense one, as ``design_needs`` says."""
+    rep = get_representation("sparse-x64")
+    dense = design_needs(paper_image, rep, 21675, cache=Cache())
+    auto = operator_needs(paper_image, rep, 21675, cache=Cache())
+    assert sum(dense.disk.values()) > 4e9 and not auto.disk
+    assert auto.memory < dense.memory / 4
+    assert operator_needs(paper_image, rep, 75, cache=Cache()) == design_needs(paper_image, rep, 75, cache=Cache())
+    assert operator_needs(paper_image, rep, 75, operator="structured", cache=Cache()).disk == {}
+
+
+@pytest.mark.parametrize("name, states", [("sparse-x64", 1587), ("sparse-x16", 5043), ("whitened", 1323)])
+def test_the_structured_memory_estimate_bounds_the_build_and_a_product(name, states):
+    src, rep = load_source("dead-leaves:1400"), get_representation(name)
+    assert src.images[0].pixels.size  # drawn before: the estimate counts the drawing apart
+    shape = structured_shape(src, rep, src.cells(states, 19), 19, "mosaic")
+    tracemalloc.start()
+    try:
+        op = structured_design(src, rep, src.state_cells(states, 19), 19, "mosaic")
+        op.rmatvec(op.matvec(np.ones(op.shape[1])))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= shape.memory_bytes() <= 2 * peak
+
+
 def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
     dense = design_matrix("builtin", "sparse-x4", 300)
     b = np.random.default_rng(3).standard_normal(300)
@@ -106,7 +173,7 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
 def test_storage_verdicts_and_iterations_match_dense(module, name, states, image):
     rows = [
         module.run_unit(
-            resolve_settings(module, "quick", {"operator": kind, "images": [image]}),
+            resolve_settings(module, "quick", {"operator": kind, "images": [image], "representations": [name]}),
             representation=name,
             image=image,
             states=states,
@@ -126,6 +193,8 @@ def test_operator_setting_is_checked():
     with pytest.raises(InputError, match="needs the lsqr solver"):
         resolve_settings(iterations, "quick", {"operator": "structured", "solver": "direct"})
     assert resolve_settings(capacity, "quick", {"operator": "dense"})["operator"] == "dense"
+    with pytest.raises(InputError, match=r"Raw\(upscale=2\) has no structured operator for extraction 'mosaic'"):
+        resolve_settings(iterations, "quick", {"operator": "structured"})  # raw-x4 is swept: refused before any unit
 
 
 def test_fvi_refuses_to_restrict_an_operator_to_training_states():

@@ -125,7 +125,13 @@ def validate(settings: dict, swept: list[dict] | None = None) -> None:
         settings,
         [(unit["image"], unit["representation"], unit["states"]) for unit in swept],
         work="least squares of the stored values",
+        operator=unit_operator(settings),
     )
+
+
+def unit_operator(settings: dict) -> str:
+    """The design operator a unit asks for: the ``operator`` setting for LSQR, the dense matrix for the direct solver."""
+    return settings["operator"] if settings["solver"] == "lsqr" else "dense"
 
 
 def units(settings: dict) -> list[dict]:
@@ -139,7 +145,6 @@ def units(settings: dict) -> list[dict]:
 
 def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    operator = settings["operator"] if settings["solver"] == "lsqr" else "dense"
     phi = design_operator(
         image,
         representation,
@@ -147,7 +152,7 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
         patch=settings["patch"],
         extraction=settings["extraction"],
         seed=settings["seed"],
-        operator=operator,
+        operator=unit_operator(settings),
     )
     fit = fitted_value_iteration(
         task,

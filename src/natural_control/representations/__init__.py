@@ -48,7 +48,15 @@ from .plugins import GROUP, Origin, PluginWarning
 from .random_features import RandomFeatures
 from .raw import Raw
 from .sparse import SparseCode
-from .structured import OPERATORS, StructuredDesign, check_operator, structured_design, supports_structured
+from .structured import (
+    OPERATORS,
+    StructuredDesign,
+    StructuredShape,
+    check_operator,
+    structured_design,
+    structured_shape,
+    supports_structured,
+)
 from .whitened import Whitened
 
 __all__ = [
@@ -83,6 +91,7 @@ __all__ = [
     "StructuredDesign",
     "check_operator",
     "design_operator",
+    "operator_needs",
     "supports_structured",
 ]
 
@@ -551,6 +560,71 @@ def design_needs(
     return Needs(work, files)
 
 
+def _structured_shape(
+    source: ImageSource, representation: Representation, n_states: int, patch: int, extraction: str, operator: str
+) -> StructuredShape | None:
+    """The shape of the structured operator ``operator`` asks for (``auto``: where it is supported
+    and its cost is below the dense matrix's), None for the dense matrix; from the cells alone."""
+    check_operator(operator)
+    if operator == "dense" or operator == "auto" and not supports_structured(representation, extraction):
+        return None
+    shape = structured_shape(source, representation, source.cells(n_states, patch), patch, extraction)
+    return shape if operator == "structured" or shape.cost() < shape.dense_cost() else None
+
+
+def operator_needs(
+    source: ImageSource,
+    representation: Representation,
+    n_states: int,
+    *,
+    patch: int = 19,
+    extraction: str = "mosaic",
+    operator: str = "auto",
+    cache: Cache | None = None,
+) -> Needs:
+    """Memory and disk that ``design_operator`` needs, for the form it will give, found before
+    any image is drawn: ``design_needs`` of the float64 matrix where that is the dense one; for
+    the structured operator, no disk, and in memory its ``StructuredShape.memory_bytes``, the
+    pixels of the largest image used (or its drawing, which comes first) and the patch check.
+
+    Parameters
+    ----------
+    source : ImageSource
+        The images the states are cut from.
+    representation : Representation
+        The code.
+    n_states : int
+        Number of states.
+    patch : int, default 19
+        Side ``A`` of a state patch in pixels.
+    extraction : {"mosaic", "aligned"}, default "mosaic"
+        How the features are cut.
+    operator : {"dense", "structured", "auto"}, default "auto"
+        The form asked for, as in ``design_operator``.
+    cache : Cache, optional
+        The disk cache of the dense form's representation images.
+
+    Returns
+    -------
+    Needs
+        Bytes of memory, and bytes of disk per cache file.
+
+    Raises
+    ------
+    InputError
+        As ``design_needs``, for an unknown ``operator``, or for ``"structured"`` of a code
+        that has no structured form.
+    """
+    shape = _structured_shape(source, representation, n_states, patch, extraction, operator)
+    if shape is None:
+        return design_needs(source, representation, n_states, patch=patch, extraction=extraction, cache=cache)
+    cells = source.cells(n_states, patch)
+    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
+    pixels = 8 * max(image.usable_side**2 for image in images)
+    drawing = max(image.drawing_bytes for image in images)
+    return Needs(16 * n_states * patch * patch + WORK_BYTES + max(drawing, pixels + shape.memory_bytes()))
+
+
 def _check_aligned_form(rep: Representation) -> None:
     if not callable(getattr(rep, "transform_patches", None)):
         raise InputError(f"{rep!r} has no transform_patches, so it has no aligned form; use extraction 'mosaic'.")
@@ -689,7 +763,8 @@ def design_operator(
     ``operator="dense"``: the float64 design matrix; ``"structured"``: its
     ``StructuredDesign`` (for representations with ``linear_code``; no representation
     image is built); ``"auto"``: the structured one where supported and its cost model says it
-    is faster, else the dense one.
+    is faster, else the dense one, decided from the states' cells before either is built
+    (``StructuredShape``).
 
     Parameters
     ----------
@@ -723,10 +798,8 @@ def design_operator(
     """
     check_operator(operator)
     src, rep = _resolve_inputs(source, representation, extraction, seed)
-    if operator == "structured" or operator == "auto" and supports_structured(rep, extraction):
-        structured = structured_design(src, rep, src.state_cells(n_states, patch), patch, extraction)
-        if operator == "structured" or structured.cost() < structured.dense_cost():
-            return structured
+    if _structured_shape(src, rep, n_states, patch, extraction, operator) is not None:
+        return structured_design(src, rep, src.state_cells(n_states, patch), patch, extraction)
     return _fill(src, rep, n_states, patch, extraction, np.dtype(np.float64), cache, None)
 
 

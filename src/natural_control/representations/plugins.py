@@ -442,7 +442,18 @@ def cache_identity(rep: Any) -> dict[str, Any]:
 
 
 def distribution_of(top: str) -> tuple[str, str] | None:
-    """(name, version) of the installed distribution that provides the top-level package ``top``."""
+    """The installed distribution that provides a top-level package.
+
+    Parameters
+    ----------
+    top : str
+        A top-level package name, such as ``"spams"``.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+        Its distribution's name and version, None if no installed distribution provides it.
+    """
     from importlib import metadata
 
     try:  # most distributions are named as their package; checking that is fast

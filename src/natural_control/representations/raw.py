@@ -116,8 +116,12 @@ class Raw(BaseRepresentation):
         inputs : ndarray of shape (n, side^2)
             The flat patches.
         matrix : ndarray of shape (side^2, (s side)^2)
-            Row ``j``: the upscaled patch that is 1 at pixel ``j`` and 0 elsewhere.
+            Row ``j``: the upscaled patch that is 1 at pixel ``j`` and 0 elsewhere (memoised per
+            side in ``matrices_``, so that the images of a source share one).
         """
         patches = np.asarray(patches, dtype=np.float64)
         side = patches.shape[1]
-        return patches.reshape(len(patches), -1), self.transform_patches(np.eye(side * side).reshape(-1, side, side))
+        cache = self.__dict__.setdefault("matrices_", {})
+        if side not in cache:
+            cache[side] = self.transform_patches(np.eye(side * side).reshape(-1, side, side))
+        return patches.reshape(len(patches), -1), cache[side]

@@ -34,6 +34,7 @@ is held to one thread, so that BLAS's own threads do not compete with the parts 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
@@ -170,7 +171,7 @@ class StructuredDesign(LinearOperator):
         super().__init__(np.float64, (n_states, (scale * patch) ** 2))
         self.scale, self.code, self.patch = scale, code, patch
         self.workers = blas_threads_now()
-        self.side = sfft.next_fast_len(max(patch - int(shifts[0]), int(shifts[-1]) + code), real=True)
+        self.side = _fft_side(patch, code, shifts)
         self._at = np.ix_(shifts % self.side, shifts % self.side)
         self.codes = [
             (self._spectrum(matrix), inputs, states, self._collect(combos)) for matrix, inputs, states, combos in codes
@@ -251,8 +252,9 @@ class StructuredDesign(LinearOperator):
         float
             The cost, compared with ``dense_cost`` by ``operator="auto"``.
         """
-        return OVERHEAD_BYTES + sum(
-            INPUT_WEIGHT * inputs.nbytes + SPECTRUM_WEIGHT * spectrum.nbytes for spectrum, inputs, _, _ in self.codes
+        return _cost(
+            sum(inputs.nbytes for _, inputs, _, _ in self.codes),
+            sum(spectrum.nbytes for spectrum, _, _, _ in self.codes),
         )
 
 
@@ -292,49 +294,176 @@ def _classes(
     return _pad(tiles, 0.0), _pad(states, n_states), _pad(combos, no_shift)
 
 
-def structured_design(
-    source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
-) -> StructuredDesign:
-    """The ``StructuredDesign`` of the states at ``cells`` (``ImageSource.cells`` order)."""
+def _check_supported(representation: Any, extraction: str) -> None:
     if not supports_structured(representation, extraction):
         raise InputError(
             f"{representation!r} has no structured operator for extraction {extraction!r}; use operator 'dense'."
         )
-    n = len(cells)
-    code = patch if extraction == "aligned" else representation.code_size
-    found: dict[int, list] = {}  # per code matrix (by identity): [matrix, inputs, uses (state, tile, my, mx, class)]
+
+
+def _uses(source: ImageSource, cells: np.ndarray, patch: int, code: int, extraction: str):
+    """Per image with states, from the cells alone: its index, its states' rows, its tiles, and
+    the uses ``(state, tile, my, mx, class)`` of its tiles (tiles numbered within the image)."""
     for i, image in enumerate(source.images):
         sel = np.flatnonzero(cells[:, 0] == i)
         if sel.size == 0:
             continue
         if extraction == "aligned":  # one tile per state: its own patch, on a one-column grid
-            patches, grid = source.patches(cells[sel], patch), 1
+            grid, tiles = 1, sel.size
             origins = np.column_stack([np.arange(sel.size), np.zeros(sel.size, np.int64)]) * patch
         else:
-            side = image.usable_side - image.usable_side % code
-            grid = side // code
-            patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
-            origins = cells[sel, 1:] * patch
-        fit_to_image(representation, image, code)
-        inputs, matrix = representation.linear_code(patches)
+            grid = image.usable_side // code
+            tiles, origins = grid * grid, cells[sel, 1:] * patch
         (ty, my), (tx, mx) = (_axis_pieces(origins[:, k], patch, code) for k in (0, 1))
         valid = (ty[:, :, None] >= 0) & (tx[:, None, :] >= 0)
-        entry = found.setdefault(id(matrix), [matrix, [], []])
         columns = [
             sel[:, None, None],
-            sum(len(q) for q in entry[1]) + ty[:, :, None] * grid + tx[:, None, :],
+            ty[:, :, None] * grid + tx[:, None, :],
             my[:, :, None],
             mx[:, None, :],
             (ty[:, :, None] * code % patch) * patch + tx[:, None, :] * code % patch,  # tile position on the state grid
         ]
-        entry[1].append(inputs)
-        entry[2].append(np.stack([np.broadcast_to(c, valid.shape)[valid] for c in columns], axis=1))
-    shifts = np.unique(np.concatenate([q[:, 2:4] for _, _, parts in found.values() for q in parts]))
-    p = len(shifts)
-    codes = []
-    for matrix, inputs, parts in found.values():
+        yield i, sel, tiles, np.stack([np.broadcast_to(c, valid.shape)[valid] for c in columns], axis=1)
+
+
+def _combos(groups: list[list[np.ndarray]]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The sorted shifts, and per code matrix its uses ``(state, tile, combo, class)``, ``combo``
+    the flat index of the piece's shift pair."""
+    shifts = np.unique(np.concatenate([q[:, 2:4] for parts in groups for q in parts]))
+    p, out = len(shifts), []
+    for parts in groups:
         uses = np.concatenate(parts)
         combo = np.searchsorted(shifts, uses[:, 2]) * p + np.searchsorted(shifts, uses[:, 3])
-        uses = np.column_stack([uses[:, :2], combo, uses[:, 4]])
-        codes.append((matrix, *_classes(np.concatenate(inputs), uses, n, p * p)))
+        out.append(np.column_stack([uses[:, :2], combo, uses[:, 4]]))
+    return shifts, out
+
+
+def _fft_side(patch: int, code: int, shifts: np.ndarray) -> int:
+    """``L``: the FFT side on which no shift wraps a piece onto the window."""
+    return sfft.next_fast_len(max(patch - int(shifts[0]), int(shifts[-1]) + code), real=True)
+
+
+def _cost(input_bytes: float, spectrum_bytes: float) -> float:
+    return OVERHEAD_BYTES + INPUT_WEIGHT * input_bytes + SPECTRUM_WEIGHT * spectrum_bytes
+
+
+@dataclass(frozen=True)
+class StructuredShape:
+    """The sizes of the ``StructuredDesign`` of some states, found from their cells alone: what
+    ``operator="auto"`` chooses by and what the memory estimates count, before anything is built.
+
+    A linear code's inputs are taken to be its patch's pixels (as every code of the package's),
+    and a code without image statistics (``fit_cells``) to use one matrix for every image.
+
+    Attributes
+    ----------
+    n_states, features : int
+        The design matrix's shape.
+    input_bytes, state_bytes, spectrum_bytes : int
+        The padded tile inputs (float64), the states each tile serves (int64) and the code
+        matrices' spectra (complex128), over the code matrices.
+    matrix_bytes : int
+        The code matrices, twice (a code keeps the dictionary it inverts beside them).
+    tile_bytes : int
+        The inputs of every tile of the largest image, as ``linear_code`` returns them.
+    fit_bytes : int
+        A code with image statistics: its fit's copies of the largest image's cells (two).
+    product_bytes : int
+        The temporaries of one product: the pieces through each code matrix, in and out of the FFT.
+    """
+
+    n_states: int
+    features: int
+    input_bytes: int
+    state_bytes: int
+    spectrum_bytes: int
+    matrix_bytes: int
+    tile_bytes: int
+    fit_bytes: int
+    product_bytes: int
+
+    def cost(self) -> float:
+        """``StructuredDesign.cost`` of the operator these states will have."""
+        return _cost(self.input_bytes, self.spectrum_bytes)
+
+    def dense_cost(self) -> float:
+        """``StructuredDesign.dense_cost``: the bytes of the dense design matrix."""
+        return 8.0 * self.n_states * self.features
+
+    def memory_bytes(self) -> int:
+        """Memory to build the operator and run its products, at most: what it holds with the
+        code matrices, and the larger of one product's temporaries and the build's (the tile
+        inputs before their classes are padded, the spectra once more while they are made, the
+        largest image's patches and tile inputs, and a fit's copies of its cells)."""
+        held = self.input_bytes + self.state_bytes + self.spectrum_bytes + self.matrix_bytes
+        build = self.input_bytes + self.spectrum_bytes + 2 * self.tile_bytes + self.fit_bytes
+        return held + max(build, self.product_bytes)
+
+
+def _most_per_class(classes: np.ndarray, values: np.ndarray) -> int:
+    """The most distinct ``values`` any class has."""
+    span = int(values.max()) + 1
+    return int(np.bincount(np.unique(classes * span + values) // span).max())
+
+
+def structured_shape(
+    source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
+) -> StructuredShape:
+    """The ``StructuredShape`` of the states at ``cells`` (``ImageSource.cells`` order): no image
+    is drawn or coded."""
+    _check_supported(representation, extraction)
+    code = patch if extraction == "aligned" else representation.code_size
+    shared = not callable(getattr(representation, "fit_cells", None))
+    groups: dict[int, list] = {}  # per code matrix: [tiles so far, uses]
+    largest = 0
+    for i, _, tiles, uses in _uses(source, cells, patch, code, extraction):
+        entry = groups.setdefault(0 if shared else i, [0, []])
+        uses[:, 1] += entry[0]
+        entry[0] += tiles
+        entry[1].append(uses)
+        largest = max(largest, tiles)
+    shifts, per_matrix = _combos([parts for _, parts in groups.values()])
+    side, width, s = _fft_side(patch, code, shifts), code * code, representation.scale
+    frequencies = side * (side // 2 + 1)
+    inputs = states = 0
+    for uses in per_matrix:
+        classes = len(np.unique(uses[:, 3]))
+        tiles, slots = (_most_per_class(uses[:, 3], uses[:, k]) for k in (1, 2))
+        inputs += 8 * classes * tiles * width
+        states += 8 * classes * tiles * slots
+    spectrum = 16 * frequencies * width * s * s * len(per_matrix)
+    matrices = 2 * 8 * width * (s * code) ** 2 * len(per_matrix)
+    fit = 0 if shared else 2 * 8 * max(image.usable_side**2 for image in source.images)
+    product = 16 * frequencies * (width + s * s) * 3 + 8 * side * side * width + states
+    return StructuredShape(
+        len(cells), (s * patch) ** 2, inputs, states, spectrum, matrices, 8 * largest * width, fit, product
+    )
+
+
+def structured_design(
+    source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
+) -> StructuredDesign:
+    """The ``StructuredDesign`` of the states at ``cells`` (``ImageSource.cells`` order)."""
+    _check_supported(representation, extraction)
+    n = len(cells)
+    code = patch if extraction == "aligned" else representation.code_size
+    found: dict[int, list] = {}  # per code matrix (by identity): [matrix, inputs, uses (state, tile, my, mx, class)]
+    for i, sel, _, uses in _uses(source, cells, patch, code, extraction):
+        image = source.images[i]
+        if extraction == "aligned":
+            patches = source.patches(cells[sel], patch)
+        else:
+            side = image.usable_side - image.usable_side % code
+            patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
+        fit_to_image(representation, image, code)
+        inputs, matrix = representation.linear_code(patches)
+        entry = found.setdefault(id(matrix), [matrix, [], []])
+        uses[:, 1] += sum(len(q) for q in entry[1])
+        entry[1].append(inputs)
+        entry[2].append(uses)
+    shifts, per_matrix = _combos([parts for _, _, parts in found.values()])
+    codes = [
+        (matrix, *_classes(np.concatenate(inputs), uses, n, len(shifts) ** 2))
+        for (matrix, inputs, _), uses in zip(found.values(), per_matrix)
+    ]
     return StructuredDesign(codes, shifts, representation.scale, code, patch, n)
