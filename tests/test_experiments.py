@@ -405,3 +405,25 @@ def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
         "memory (exit status 137, no message), ask for less or run where more memory is free. Resuming."
     ]
     assert (tmp_path / "horizon.csv").exists() and not (tmp_path / ".horizon.checkpoint.jsonl").exists()
+
+
+def test_a_sweep_checks_the_states_of_each_image_once_at_its_largest_count(monkeypatch):
+    """The first n states of a source are those of any larger count, so one check of the largest
+    holds for the rest (each check draws the image: five seconds at 2844 x 2844)."""
+    from natural_control.experiments import fitted
+
+    checked = []
+    check_states = fitted.check_states
+    monkeypatch.setattr(
+        fitted, "check_states", lambda source, rep, n, **kw: (checked.append(n), check_states(source, rep, n, **kw))
+    )
+    resolve_settings(
+        capacity,
+        "quick",
+        {
+            "images": ["dead-leaves:400:0", "dead-leaves:400:1"],
+            "radius": [1, 3, 2],
+            "representations": ["whitened", "sparse-x4"],
+        },
+    )
+    assert checked == [147, 147]

@@ -24,6 +24,7 @@ from ..representations import (
     design_matrix,
     design_needs,
     get_representation,
+    operator_needs,
 )
 from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
@@ -34,12 +35,14 @@ def check_units(
     fraction: float = 1.0,
     work: str = "fitted value iteration",
     extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
+    operator: str = "dense",
 ) -> None:
     """Every setting of a fitted-VI experiment, then each unit ``(image source, representation,
     states)``: its states against the source and the code (``check_states``: count,
-    Proposition 1, an aligned code's image statistics) and the memory and disk its design matrix,
-    fit, value tables and ``extra_bytes(states, features)`` need; all before the first unit starts.
-    ``work`` names what a refusal refuses."""
+    Proposition 1, an aligned code's image statistics) and the memory and disk its design matrix
+    (in the form ``operator`` gives, as ``design_operator``), fit, value tables and
+    ``extra_bytes(states, features)`` need; all before the first unit starts. ``work`` names
+    what a refusal refuses."""
     validate_horizon(settings["horizon"])
     check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
     check_extraction(settings["extraction"])
@@ -48,14 +51,25 @@ def check_units(
         check_source(image)
         check_representation(name)
         validate_parameters(radius_for_states(n), settings["p"], settings["boundary"])
-    cache, checked = Cache(), set()
+    cache, sources, largest = Cache(), {}, {}
     cache.prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
     for image, name, n in units:
-        source = load_source(image)
+        source = sources[image] = sources.get(image) or load_source(image)
         rep = get_representation(name, random_state=settings["seed"])
-        design = design_needs(
-            source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
-        )
+        if operator == "dense":
+            design = design_needs(
+                source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
+            )
+        else:  # LSQR's float64 operator
+            design = operator_needs(
+                source,
+                rep,
+                n,
+                patch=settings["patch"],
+                extraction=settings["extraction"],
+                operator=operator,
+                cache=cache,
+            )
         features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
         fit = Needs(
             gram_bytes(trained, features, settings["solver"])
@@ -65,10 +79,12 @@ def check_units(
             + extra_bytes(n, features)
         )
         (design + fit).check(f"{work} on {n} states ({name}, {image})")
-        key = (image, n, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
-        if key not in checked:
-            check_states(source, rep, n, patch=settings["patch"], extraction=settings["extraction"])
-            checked.add(key)
+        key = (image, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
+        largest[key] = max(largest.get(key, (0, name)), (n, name))
+    # the first n states of a source are those of any larger count: the largest count checks every other
+    for (image, _), (n, name) in largest.items():
+        rep = get_representation(name, random_state=settings["seed"])
+        check_states(sources[image], rep, n, patch=settings["patch"], extraction=settings["extraction"])
 
 
 def check_state_groups(settings: dict) -> None:
