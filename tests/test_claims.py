@@ -241,3 +241,15 @@ def test_reproduce_lists_the_statements_no_claim_checks_each_with_its_reason(rep
     page = (reproduced / "index.html").read_text()
     assert "<h2>Statements not checked</h2>" in page
     assert all(html.escape(r["statement"]) in page and html.escape(r["reason"]) in page for r in rows)
+
+
+@pytest.mark.parametrize("name", ["tracking-cost", "paper-solver"])
+@pytest.mark.parametrize("change", [{"p": 0.5}, {"horizon": 20}])
+def test_figure_7_claims_are_not_run_at_another_horizon_or_p(name, change):
+    """Figure 7's claims are about N = 30 and p = 0.75: a run at other values does not check them."""
+    module = EXPERIMENTS[name]
+    figure7 = [c for c in module.CLAIMS if name == "tracking-cost" or "Figure 7" in c.text]  # all of tracking-cost
+    assert figure7
+    rows = check(figure7, name, {"rows": []}, {**module.SETTINGS["quick"], **change}, module.SETTINGS["paper"])
+    assert {row["verdict"] for row in rows} == {"not-run"}
+    assert all("needs --scale paper" in row["note"] for row in rows)  # its requires, not an empty sweep

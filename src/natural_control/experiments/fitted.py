@@ -28,6 +28,9 @@ from ..representations import (
 )
 from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
+FIGURE7 = {"horizon": 30, "p": 0.75}
+"""The settings Figure 7's claims are about (the paper's N and p): other values leave them not run."""
+
 
 def check_units(
     settings: dict,

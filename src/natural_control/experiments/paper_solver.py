@@ -15,7 +15,7 @@ from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from . import fitted
-from .fitted import FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
+from .fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
 from .schema import (
     CODE,
     CODES,
@@ -154,7 +154,7 @@ CLAIMS = [
             f"from {state_label(SETTINGS['quick']['optimal_start'])} (N=30, p=0.75)",
             True,
             at("start_optimal", figure="7", representation=name, states=n),
-            requires={"representations": [name]},
+            requires={"representations": [name], **FIGURE7},
             fitted=True,
         )
         for name, n in (("whitened", 243), ("sparse-x4", 1323))
@@ -165,7 +165,7 @@ CLAIMS = [
             f"feasible start at {n} states (the share)",
             1,
             at("fitted_optimal_share", figure="7", representation=name, states=n),
-            requires={"representations": [name]},
+            requires={"representations": [name], **FIGURE7},
             fitted=True,
         )
         for name, n in (("whitened", 243), ("sparse-x4", 1323))

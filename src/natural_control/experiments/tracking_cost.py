@@ -8,7 +8,7 @@ import numpy as np
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from . import fitted
-from .fitted import FIT_SCHEMA, INTERPOLATES, costs, subset_row
+from .fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
 from .schema import (
     CODES,
     DTYPE,
@@ -140,6 +140,7 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
             ratio("optimal", name, stored),
             tolerance=1e-6,
             relative=True,
+            requires=FIGURE7,
             fitted=True,
             kind="by-rank",
             note=INTERPOLATES,
@@ -148,6 +149,7 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
             f"fitted VI with {name} is optimal from every feasible start at {stored} states (the share)",
             1,
             share(name, stored),
+            requires=FIGURE7,
             fitted=True,
             kind="by-rank",
             note=INTERPOLATES,
@@ -160,6 +162,7 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
                 1,
                 ratio("greedy", name, beyond),
                 compare=">",
+                requires=FIGURE7,
                 fitted=True,
             ),
             Claim(
@@ -168,6 +171,7 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
                 1,
                 share(name, beyond),
                 compare="<",
+                requires=FIGURE7,
                 fitted=True,
                 note="the paper's statement, that the code cannot solve the benchmark optimally at this count, "
                 "read over every start instead of the one above (worst and median cost ratios in the CSV)",
@@ -196,7 +200,7 @@ CLAIMS = [
         "and greedy columns differ by their starts, not by their policies (the least share over the counts run)",
         1,
         _least_greedy_share,
-        requires={"p": 0.75, "horizon": 30},
+        requires=FIGURE7,
         ours=True,
         note="the paper compares the optimal policy from ((0,1),(0,0)) with the greedy policy from ((0,0),(0,0)), "
         "the first states of the cycles of Tables 2 and 3; at p = 0 and 1 the horizon experiment finds Figure 5's gap "
@@ -206,7 +210,7 @@ CLAIMS = [
         "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)",
         5,
         _exact_ratio,
-        requires={"p": 0.75, "horizon": 30},
+        requires=FIGURE7,
         note="5 is the infinite-horizon ratio 1 + 1/(1 - p) of Appendix A3 (the discounted experiment checks it); "
         "over N = 30 periods the exact costs give a lower ratio",
     ),
