@@ -407,23 +407,16 @@ def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
     assert (tmp_path / "horizon.csv").exists() and not (tmp_path / ".horizon.checkpoint.jsonl").exists()
 
 
-def test_a_sweep_checks_the_states_of_each_image_once_at_its_largest_count(monkeypatch):
-    """The first n states of a source are those of any larger count, so one check of the largest
-    holds for the rest (each check draws the image: five seconds at 2844 x 2844)."""
+def test_a_sweep_loads_each_image_source_once_for_its_checks(monkeypatch):
+    """Each load draws a generated image anew (five seconds at 2844 x 2844): the checks of every
+    unit on an image share one load."""
     from natural_control.experiments import fitted
 
-    checked = []
-    check_states = fitted.check_states
-    monkeypatch.setattr(
-        fitted, "check_states", lambda source, rep, n, **kw: (checked.append(n), check_states(source, rep, n, **kw))
-    )
+    loaded = []
+    load_source = fitted.load_source
+    monkeypatch.setattr(fitted, "load_source", lambda spec: (loaded.append(spec), load_source(spec))[1])
+    images = ["dead-leaves:400:0", "dead-leaves:400:1"]
     resolve_settings(
-        capacity,
-        "quick",
-        {
-            "images": ["dead-leaves:400:0", "dead-leaves:400:1"],
-            "radius": [1, 3, 2],
-            "representations": ["whitened", "sparse-x4"],
-        },
+        capacity, "quick", {"images": images, "radius": [1, 3, 2], "representations": ["whitened", "sparse-x4"]}
     )
-    assert checked == [147, 147]
+    assert sorted(loaded) == images

@@ -83,9 +83,11 @@ def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_p
     module = EXPERIMENTS["capacity"]
     settings = {**module.SETTINGS["paper"], "images": ["dead-leaves:600"], "radius": [1, 2, 3]}
     monkeypatch.setitem(module.SETTINGS, "paper", settings)
-    # one cached float64 representation image per code, (s * 600)^2 pixels, whatever the state count
+    # cached float64 representation images, (s * square)^2 pixels: whitened's of the whole usable
+    # square (image statistics); the sparse codes' of the top-left squares their states need,
+    # 12 * 2^k pixels: 27 and 75 states (6 and 9 cells of 19 a side) share one of 192, 147 (13) one of 384
     side = 600 - 600 % 12
-    images = sum((s * side) ** 2 * 8 for s in (1, 2, 4, 8))
+    images = side**2 * 8 + sum((s * square) ** 2 * 8 for s in (2, 4, 8) for square in (192, 384))
     assert sum(estimate(module, "paper").disk.values()) == images
     # two images of one size: two files per code, not one
     monkeypatch.setitem(module.SETTINGS, "paper", {**settings, "images": ["dead-leaves:600", "dead-leaves:600:1"]})

@@ -9,14 +9,18 @@ import scipy.linalg
 from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
 
+from natural_control import representations
 from natural_control.images import GrayImage, ImageSource, load_source
+from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
+from natural_control.model.task import n_states_for_radius
 from natural_control.representations import (
     REPRESENTATIONS,
     SparseCode,
     Whitened,
     code_with,
     design_matrix,
+    design_needs,
     get_representation,
 )
 from natural_control.representations.gabor import gabor_functions, sample_gabor_parameters
@@ -299,3 +303,33 @@ def test_negative_seed_and_unknown_dtype_are_refused_in_the_api():
         design_matrix("builtin:camera", "raw", 27, seed=-1, cache=None)
     with pytest.raises(InputError, match="dtype must be float32 or float64, not 'foo'"):
         design_matrix("builtin:camera", "raw", 27, dtype="foo", cache=None)
+
+
+@pytest.mark.parametrize("name", ["raw", "sparse-x4", "sparse-x64", "whitened"])
+def test_few_states_are_cut_from_a_square_of_the_image_with_the_same_values(name, tmp_path, monkeypatch):
+    """A code that codes each code patch alone is computed on the top-left square its states
+    need: the rows cut from the whole image's representation, to rounding (BLAS may sum a
+    code's products in another order for another number of patches)."""
+    src = load_source("dead-leaves:500")
+    counts = (3, 27, 75, 147)
+    cache = Cache(tmp_path)
+    squares = {n: design_matrix(src, name, n, cache=cache) for n in counts}
+    files = sorted(p.stat().st_size for p in tmp_path.glob("*.npy"))
+    with monkeypatch.context() as patched:
+        patched.setattr(representations, "_square", lambda image, *args: image.usable_side)
+        for n in counts:
+            np.testing.assert_allclose(squares[n], design_matrix(src, name, n, cache=None), rtol=0, atol=1e-13)
+    full = (get_representation(name).scale * src.images[0].usable_side) ** 2 * 8
+    if name == "whitened":  # image statistics: the whole image, always
+        assert len(files) == 1 and files[0] > full
+    else:  # squares of 48, 192 and 384 of the 492 usable pixels
+        assert len(files) == 3 and sum(files) < full
+
+
+def test_a_paper_sweeps_small_x64_states_need_a_fraction_of_the_whole_representation_image(paper_image):
+    rep = get_representation("sparse-x64")
+    files = {}
+    for radius in range(1, 9):  # the counts the dense matrix serves (auto)
+        files.update(design_needs(paper_image, rep, n_states_for_radius(radius), cache=Cache()).disk)
+    whole = (8 * paper_image.images[0].usable_side) ** 2 * 8
+    assert sum(files.values()) < whole / 8

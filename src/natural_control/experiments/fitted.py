@@ -54,7 +54,7 @@ def check_units(
         check_source(image)
         check_representation(name)
         validate_parameters(radius_for_states(n), settings["p"], settings["boundary"])
-    cache, sources, largest = Cache(), {}, {}
+    cache, sources = Cache(), {}
     cache.prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
     for image, name, n in units:
         source = sources[image] = sources.get(image) or load_source(image)
@@ -82,12 +82,13 @@ def check_units(
             + extra_bytes(n, features)
         )
         (design + fit).check(f"{work} on {n} states ({name}, {image})")
-        key = (image, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
-        largest[key] = max(largest.get(key, (0, name)), (n, name))
-    # the first n states of a source are those of any larger count: the largest count checks every other
-    for (image, _), (n, name) in largest.items():
-        rep = get_representation(name, random_state=settings["seed"])
-        check_states(sources[image], rep, n, patch=settings["patch"], extraction=settings["extraction"])
+    checked = set()
+    for image, name, n in units:  # after every memory check: these draw the images (once, the sources are kept)
+        key = (image, n, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
+        if key not in checked:
+            rep = get_representation(name, random_state=settings["seed"])
+            check_states(sources[image], rep, n, patch=settings["patch"], extraction=settings["extraction"])
+            checked.add(key)
 
 
 def check_state_groups(settings: dict) -> None:

@@ -31,13 +31,14 @@ probed on a small synthetic image before it is used. ``describe_representations`
 from __future__ import annotations
 
 import inspect
+import math
 import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from ..images import GrayImage, ImageSource, load_source
+from ..images import CODE_SIZE, GrayImage, ImageSource, load_source
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
 from ..infra.resources import WORK_BYTES, Needs
@@ -420,7 +421,12 @@ def _call(method: Any, arg: np.ndarray, out: np.ndarray) -> None:
 
 
 def representation_image(
-    image: GrayImage, representation: Representation, *, dtype: Any = np.float64, cache: Cache | None = None
+    image: GrayImage,
+    representation: Representation,
+    *,
+    dtype: Any = np.float64,
+    cache: Cache | None = None,
+    square: int | None = None,
 ) -> np.ndarray:
     """The representation image of ``image`` (its usable square), from ``cache`` when given.
 
@@ -436,20 +442,41 @@ def representation_image(
         Type of the representation image.
     cache : Cache, optional
         Disk cache to read the representation image from, or to build it in.
+    square : int, optional
+        Transform only the top-left ``square x square`` pixels (a multiple of 12, at most ``L``;
+        cached apart from the whole): for a code that codes each code patch alone, the top-left
+        block of the whole image's representation. Default ``L``.
 
     Returns
     -------
     ndarray of shape (s L, s L)
-        The representation image, ``s`` the representation's scale.
+        The representation image, ``s`` the representation's scale (``s square`` on a side with ``square``).
     """
-    gray = image.pixels[: image.usable_side, : image.usable_side]
-    side = representation.scale * image.usable_side
+    square = image.usable_side if square is None else square
+    gray = image.pixels[:square, :square]
+    side = representation.scale * square
     build = lambda out: _call(representation.transform_image, gray, out)  # noqa: E731
     if not _cached(representation, cache):
         out = np.empty((side, side), dtype=dtype)
         build(out)
         return out
     return cache.get_or_build(_image_parts(image, representation), (side, side), dtype, build)
+
+
+def _square(image: GrayImage, representation: Representation, cells: np.ndarray, patch: int) -> int:
+    """The side of the top-left square of ``image`` whose representation image the states at
+    ``cells`` (this image's) are cut from. For a code that codes each code patch alone
+    (``code_size``, no image statistics), the smallest ``m 2^k`` that holds them, ``m`` the
+    least common multiple of its code size and 12; else, and where that is not smaller, the whole
+    usable square. Powers of two, so that the units of a sweep share a few cached squares, at
+    most 4/3 of the whole one's disk."""
+    code = getattr(representation, "code_size", None)
+    if code is None or callable(getattr(representation, "fit_cells", None)) or not len(cells):
+        return image.usable_side
+    need, side = (int(cells[:, 1:].max()) + 1) * patch, math.lcm(code, CODE_SIZE)
+    while side < need:
+        side *= 2
+    return min(side, image.usable_side)
 
 
 def _image_parts(image: GrayImage, representation: Representation, estimate: bool = False) -> dict[str, Any]:
@@ -504,7 +531,9 @@ def design_needs(
     """Memory and disk that ``design_matrix`` needs, found before any image is drawn.
 
     The estimate counts the matrix (``allocate``: in memory), the patch check, and per image
-    used the representation image (in ``cache``, else in memory) and the larger of the
+    used the representation image of the square its states are cut from (in ``cache``, else in
+    memory; a code that codes each code patch alone needs only the top-left square that holds
+    its states, rounded up to a power of two times its code size) and the larger of the
     transform's working arrays (upscaling raw pixels gathers 6 taps per output pixel) and the
     drawing of a generated image not yet drawn, which comes first. It is found from the
     images' sizes alone. The disk is keyed by cache file (a drawn image's by its recipe, not
@@ -549,8 +578,13 @@ def design_needs(
     upscale = 48 * representation.scale**2 if isinstance(representation, Raw) and representation.scale > 1 else 32
     if extraction == "aligned":
         return Needs(base + max(drawing, n_states * patch * patch * upscale))
-    work = base + max(drawing, max(image.usable_side**2 for image in images) * upscale)
-    sides = {image: representation.scale * image.usable_side for image in images}
+    squares = {
+        image: _square(image, representation, cells[cells[:, 0] == i], patch)
+        for i, image in enumerate(source.images)
+        if image in images
+    }
+    work = base + max(drawing, max(square**2 for square in squares.values()) * upscale)
+    sides = {image: representation.scale * square for image, square in squares.items()}
     if not _cached(representation, cache):
         return Needs(work + sum(side * side for side in sides.values()) * itemsize)
     files = {
@@ -836,7 +870,9 @@ def _fill(
             fit_to_image(rep, image, patch)
             _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
             continue
-        rep_image = representation_image(image, rep, dtype=dtype, cache=cache)
+        rep_image = representation_image(
+            image, rep, dtype=dtype, cache=cache, square=_square(image, rep, cells[rows], patch)
+        )
         g = rep_image.shape[0] // block
         tiles = rep_image[: g * block, : g * block].reshape(g, block, g, block)
         for r in np.unique(cells[rows, 1]):  # one band of the representation image at a time
