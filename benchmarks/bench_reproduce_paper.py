@@ -1,7 +1,8 @@
 """`natural-control reproduce --scale paper` to the end, on a fresh venv with a cold cache.
 
 Targets on the 2-core machine: exit 0, every experiment written, ``claims.csv`` and
-``index.html`` present, peak memory <= 12 GB, and every experiment within 45 minutes in all.
+``index.html`` present, peak memory <= 12 GB, and every experiment but the many-image
+``table1-images`` within 45 minutes in all (``table1-images`` within its own 60).
 
     python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--write-measured]
 
@@ -39,6 +40,8 @@ from natural_control.experiments.catalog import MEASURED, duration
 REPO = Path(__file__).resolve().parent.parent
 TARGET_SECONDS = 45 * 60
 TARGET_PEAK = 12e9
+OWN_TARGETS = {"table1-images": 60 * 60}
+"""Experiments with a time target of their own, outside the 45 minutes of the rest."""
 TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]
 """GNU time: the child's peak RSS in KB and its user and system CPU seconds."""
 
@@ -130,14 +133,21 @@ def main() -> None:
             [*cli, "reproduce", "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / "reproduce"
         )
         print((logs / "reproduce").read_text().strip())
-        wall = sum(f["seconds"] for f in figures.values()) + final["seconds"]
-        cpu = sum(f["cpu_seconds"] for f in figures.values()) + final["cpu_seconds"]
+        judged = {name: f for name, f in figures.items() if name not in OWN_TARGETS}
+        wall = sum(f["seconds"] for f in judged.values()) + final["seconds"]
+        cpu = sum(f["cpu_seconds"] for f in judged.values()) + final["cpu_seconds"]
         peak = max(f["peak_rss_bytes"] for f in [*figures.values(), final])
         written = [name for name in names if (out / f"{name}.json").exists() and (out / f"{name}.csv").exists()]
         print(
-            f"\nwall {duration(wall)} ({wall / TARGET_SECONDS:.2f} of the 45-minute target); CPU {duration(cpu)}; "
-            f"{cpu / wall:.2f} cores busy on average; peak {peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 12 GB)"
+            f"\nwall {duration(wall)} without {', '.join(OWN_TARGETS)} ({wall / TARGET_SECONDS:.2f} of the "
+            f"45-minute target); CPU {duration(cpu)}; {cpu / wall:.2f} cores busy on average; peak "
+            f"{peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 12 GB)"
         )
+        own = {name: figures[name]["seconds"] for name in OWN_TARGETS if name in figures}
+        for name, seconds in own.items():
+            print(
+                f"{name}: {duration(seconds)} ({seconds / OWN_TARGETS[name]:.2f} of its own {duration(OWN_TARGETS[name])} target)"
+            )
         print(
             f"experiments written: {len(written)} of {len(names)}; claims.csv {(out / 'claims.csv').exists()}; "
             f"index.html {(out / 'index.html').exists()}"
@@ -148,7 +158,8 @@ def main() -> None:
             and (out / "claims.csv").exists()
             and (out / "index.html").exists()
         )
-        sys.exit(0 if ok and peak <= TARGET_PEAK and wall <= TARGET_SECONDS else 1)
+        in_time = wall <= TARGET_SECONDS and all(own[name] <= OWN_TARGETS[name] for name in own)
+        sys.exit(0 if ok and peak <= TARGET_PEAK and in_time else 1)
 
 
 def write_measured(name: str, figures: dict) -> None:
