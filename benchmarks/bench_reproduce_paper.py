@@ -14,7 +14,8 @@ order, into one output folder and one fresh cache folder (``NATURAL_CONTROL_CACH
 experiment up to date and writes ``claims.csv`` and ``index.html``. Each child's wall time, CPU
 time and peak resident set come from GNU time, so every experiment gets its own figures. It
 prints them, the totals and the mean number of busy cores (CPU time over wall time), each
-against its target; ``--write-measured`` stores the per-experiment figures as the paper-scale
+against its target, with each experiment's three slowest units (its manifest's
+``unit_seconds``); ``--write-measured`` stores the per-experiment figures as the paper-scale
 measurements of ``natural-control experiments`` (``measured.json``). ``--only`` runs the experiments
 named, in the paper's order, and leaves out the final ``reproduce`` unless every experiment is named;
 its targets are then not judged.
@@ -121,6 +122,7 @@ def main() -> None:
                 f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
                 flush=True,
             )
+            slowest(out / f"{name}.json")
             if args.write_measured and f["status"] == 0:
                 write_measured(name, f)
         if not whole:
@@ -160,6 +162,15 @@ def main() -> None:
         )
         in_time = wall <= TARGET_SECONDS and all(own[name] <= OWN_TARGETS[name] for name in own)
         sys.exit(0 if ok and peak <= TARGET_PEAK and in_time else 1)
+
+
+def slowest(manifest: Path, count: int = 3) -> None:
+    """The ``count`` units of an experiment that took longest (its manifest's ``unit_seconds``)."""
+    if manifest.exists():
+        units = sorted(json.loads(manifest.read_text()).get("unit_seconds", []), key=lambda u: -u["seconds"])
+        for unit in units[:count]:
+            where = ", ".join(f"{k}={v}" for k, v in unit.items() if k != "seconds")
+            print(f"    {duration(unit['seconds'])}: {where}", flush=True)
 
 
 def write_measured(name: str, figures: dict) -> None:

@@ -16,7 +16,9 @@ def outputs(folder: Path) -> dict:
         if path.name.startswith("."):
             continue
         if path.suffix == ".json":
-            found[path.name] = {k: v for k, v in json.loads(path.read_text()).items() if k != "seconds"}
+            found[path.name] = {
+                k: v for k, v in json.loads(path.read_text()).items() if k not in ("seconds", "unit_seconds")
+            }
         else:
             found[path.name] = path.read_bytes()
     return found

@@ -420,3 +420,30 @@ def test_a_sweep_loads_each_image_source_once_for_its_checks(monkeypatch):
         capacity, "quick", {"images": images, "radius": [1, 3, 2], "representations": ["whitened", "sparse-x4"]}
     )
     assert sorted(loaded) == images
+
+
+def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_earlier_ones(tmp_path, monkeypatch):
+    import time
+
+    module = get_experiment("horizon")
+    original, calls = module.run_unit, []
+
+    def slow_first_then_interrupted(settings, **unit):
+        calls.append(unit)
+        if len(calls) == 1:
+            time.sleep(0.2)  # at least this long: its recorded time can only be longer
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return original(settings, **unit)
+
+    monkeypatch.setattr(module, "run_unit", slow_first_then_interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(module, tmp_path, progress=False)
+    monkeypatch.setattr(module, "run_unit", original)
+    with pytest.warns(UserWarning, match="stopped during unit"):
+        manifest = run_experiment(module, tmp_path, progress=False)
+    units = [{"p": p} for p in resolve_settings(module, "quick")["p"]]
+    assert [{"p": u["p"]} for u in manifest["unit_seconds"]] == units
+    first, *rest = (u["seconds"] for u in manifest["unit_seconds"])
+    assert first >= 0.2 and all(s > 0 for s in rest)
+    assert json.loads((tmp_path / "horizon.json").read_text())["unit_seconds"] == manifest["unit_seconds"]

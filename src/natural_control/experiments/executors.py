@@ -2,7 +2,8 @@
 command line's default) or on a Dask cluster.
 
 An executor's ``run(module, settings, units, total, begin)`` calls ``begin(unit)`` as a unit
-starts and yields ``(unit, rows)`` as units finish, in any order. The runner writes each finished unit to the checkpoint as it comes and
+starts and yields ``(unit, rows, seconds)`` (the unit's wall time where it ran) as units finish,
+in any order. The runner writes each finished unit to the checkpoint as it comes and
 assembles the outputs in unit order, so a parallel or distributed run writes the same files as a
 serial one and an interrupted one resumes like any other.
 
@@ -106,7 +107,7 @@ def describe(unit: dict) -> str:
 class Executor:
     """Where units run: a context manager whose ``close`` gives back what it started, whose
     ``check`` refuses, before any work, what it could not run, and whose ``run`` yields each
-    unit with its rows as it finishes."""
+    unit with its rows and wall seconds as it finishes."""
 
     def __enter__(self) -> Executor:
         return self
@@ -127,7 +128,7 @@ class Executor:
         units: list[dict],
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
-    ) -> Iterator[tuple[dict, list]]:
+    ) -> Iterator[tuple[dict, list, float]]:
         raise NotImplementedError
 
 
@@ -141,14 +142,15 @@ class SerialExecutor(Executor):
         units: list[dict],
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
-    ) -> Iterator[tuple[dict, list]]:
+    ) -> Iterator[tuple[dict, list, float]]:
         with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
             for unit in units:
                 units_bar.set_postfix_str(describe(unit), refresh=True)
                 begin(unit)
+                started = time.perf_counter()
                 rows = module.run_unit(settings, **unit)
                 units_bar.update()
-                yield unit, rows
+                yield unit, rows, time.perf_counter() - started
 
 
 class PoolExecutor(Executor):
@@ -254,7 +256,7 @@ class PoolExecutor(Executor):
         units: list[dict],
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
-    ) -> Iterator[tuple[dict, list]]:
+    ) -> Iterator[tuple[dict, list, float]]:
         from .catalog import unit_work
 
         count = self.size(module, settings, units)
@@ -302,7 +304,7 @@ class PoolExecutor(Executor):
                             raise InputError(broken_message(module.NAME, [units[j] for j in flight])) from None
                         running.pop(i, None)
                         units_bar.update()
-                        yield units[i], unpack(result)
+                        yield units[i], unpack(result), result["seconds"]
                     units_bar.set_postfix_str(status(running, labels), refresh=True)
         except BaseException:  # Ctrl-C, an error, a killed worker: stop the others where they are
             self.stop(graceful=False)
@@ -513,7 +515,7 @@ class DaskExecutor(Executor):
         units: list[dict],
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
-    ) -> Iterator[tuple[dict, list]]:
+    ) -> Iterator[tuple[dict, list, float]]:
         if not units:
             return
         client = self.connect()
@@ -568,7 +570,7 @@ class DaskExecutor(Executor):
                         left -= 1
                         units_bar.set_postfix_str(status(running, labels), refresh=False)
                         units_bar.update()
-                        yield futures[future], unpack(result)
+                        yield futures[future], unpack(result), result["seconds"]
                         future.release()
         finally:
             client.unsubscribe_topic(TOPIC)
@@ -783,7 +785,7 @@ def run_unit_task(
     -------
     dict
         ``rows``: the unit's rows; ``warnings``: ``(category, message)`` of each warning it gave,
-        for the client to re-issue (``unpack``).
+        for the client to re-issue (``unpack``); ``seconds``: the wall time of ``run_unit``.
 
     Raises
     ------
@@ -803,8 +805,14 @@ def run_unit_task(
     announce(unit)
     with blas_limit(blas_threads), shown(False), forced(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")  # the client's filters decide
+        started = time.perf_counter()
         rows = [plain(row) for row in module.run_unit(settings, **unit)]  # memory checked above, the disk by the client
-    return {"rows": rows, "warnings": [(warning.category, str(warning.message)) for warning in caught]}
+        seconds = time.perf_counter() - started
+    return {
+        "rows": rows,
+        "warnings": [(warning.category, str(warning.message)) for warning in caught],
+        "seconds": seconds,
+    }
 
 
 def unpack(result: dict) -> list[dict]:

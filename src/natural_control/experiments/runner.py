@@ -147,7 +147,11 @@ def stamp(settings: dict, codes: dict | None = None) -> dict:
 
 
 def read_checkpoint(
-    path: Path, settings: dict, started: set[str] | None = None, codes: dict | None = None
+    path: Path,
+    settings: dict,
+    started: set[str] | None = None,
+    codes: dict | None = None,
+    seconds: dict[str, float] | None = None,
 ) -> dict[str, list[dict]]:
     """Rows of finished units from an earlier run with the same settings and version (else nothing).
 
@@ -164,6 +168,8 @@ def read_checkpoint(
         When given, the keys of the units the earlier run started are added to it.
     codes : dict, optional
         ``code_identities`` of this run's settings, which the checkpoint must match too.
+    seconds : dict of str to float, optional
+        When given, each finished unit's wall seconds, by key, are added to it.
 
     Returns
     -------
@@ -192,6 +198,8 @@ def read_checkpoint(
                 started.add(record["started"])
         else:
             done[record["unit"]] = record["rows"]
+            if seconds is not None and "seconds" in record:
+                seconds[record["unit"]] = record["seconds"]
         end += len(line) + 1
     if end < len(data):
         os.truncate(path, end)
@@ -348,7 +356,8 @@ def run_units(
     Returns
     -------
     dict
-        The manifest: experiment, scale, settings, seconds, files, caption, claims and any summary.
+        The manifest: experiment, scale, settings, seconds, files, each unit's wall seconds
+        (``unit_seconds``), caption, claims and any summary.
 
     Warns
     -----
@@ -359,7 +368,8 @@ def run_units(
     checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
     begun: set[str] = set()
     codes = code_identities(module.SCHEMA, settings)
-    done = read_checkpoint(checkpoint, settings, begun, codes)
+    took: dict[str, float] = {}  # each finished unit's wall seconds, this run's and the checkpoint's
+    done = read_checkpoint(checkpoint, settings, begun, codes, took)
     for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
         warnings.warn(
             f"the previous run of {module.NAME} stopped during unit {describe(json.loads(key))}; if it was killed "
@@ -384,10 +394,12 @@ def run_units(
         def begin(unit: dict) -> None:
             write({"started": unit_key(unit)})
 
-        for unit, unit_rows in (executor or SerialExecutor()).run(module, settings, pending, len(units), begin):
+        for unit, unit_rows, unit_seconds in (executor or SerialExecutor()).run(
+            module, settings, pending, len(units), begin
+        ):
             key = unit_key(unit)  # units arrive as they finish; only this process writes
-            done[key] = [plain(row) for row in unit_rows]
-            write({"unit": key, "rows": done[key]})
+            done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
+            write({"unit": key, "rows": done[key], "seconds": took[key]})
     rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {
@@ -407,6 +419,9 @@ def run_units(
         write_csv(out_dir / f"{name}.csv", table, columns)
         write_manifest(out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": module.NAME})
         manifest["files"].append(f"{name}.csv")
+    manifest["unit_seconds"] = [
+        {**unit, "seconds": took[unit_key(unit)]} for unit in units if unit_key(unit) in took
+    ]  # where the time went: each unit's wall time where it ran
     tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
     manifest["caption"] = module.caption(tables, settings)
     manifest["claims"] = check(
