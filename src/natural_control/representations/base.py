@@ -41,7 +41,10 @@ class Representation(Protocol):
 
     ``linear_code(patches)`` and ``code_size`` (optional, for ``operator="structured"``):
     ``(inputs, matrix)`` with ``inputs @ matrix`` the codes of ``(n, side, side)`` patches;
-    ``transform_image`` tiles the codes of its ``code_size`` patches (None: it does not).
+    ``transform_image`` tiles the codes of its ``code_size`` patches (None: it does not), each
+    patch's code depending on that patch alone and on what ``fit_cells`` took from the image.
+    With ``code_size`` and no ``fit_cells``, a design matrix of few states is cut from the
+    representation image of the top-left square of the image that holds them.
     """
 
     scale: int
