@@ -57,7 +57,9 @@ def check_units(
     cache, sources = Cache(), {}
     cache.prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
     for image, name, n in units:
-        source = sources[image] = sources.get(image) or load_source(image)
+        if image not in sources:
+            sources[image] = load_source(image)
+        source = sources[image]
         rep = get_representation(name, random_state=settings["seed"])
         if operator == "dense":
             design = design_needs(
