@@ -9,6 +9,8 @@ from natural_control.experiments import EXPERIMENTS, horizon, initial_states
 from natural_control.experiments.schema import Integer, Setting, setting_text
 from natural_control.reporting.claims import COLUMNS, KINDS, Claim, at, check, format_setting, kind_counts
 
+from . import oracle
+
 TABLES = {"rows": [{"p": 0.0, "horizon": 30, "optimal": 10.0, "control": "(1,0) or (0,1)", "fit": math.nan}]}
 
 
@@ -142,10 +144,39 @@ FALSE_IN_THE_PAPER = {
     ("horizon", BAND.format(0.5)): "4, 7",
     ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
 }
-"""The paper's exact statements that are false, and the values that show it: the optimal curve for
+"""The paper's exact statements that are false, and the values that show it (beside Section 4.6's
+partition, whose counts ``partition_crossings`` finds): the optimal curve for
 0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show these curves), and
 Figure 7's exact costs over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the
 infinite-horizon 5."""
+
+
+PARTITION = (
+    "the states with at least one non-negative coordinate of c - t are independent of those where the tracker is "
+    "both behind and to the left of the target: the optimal policy never moves one into the other (R=10, N=400, p=0.4)",
+    "where the tracker is both behind and to the left of the target it never reaches the other states (the paper: "
+    "it never reaches the target) (R=10, N=400, p=0.4)",
+)
+
+
+def partition_crossings() -> tuple[str, str]:
+    """Section 4.6's partition, transition by transition in plain Python: the starts of each side
+    (a non-negative coordinate of c - t; both negative) that the exact optimal policy of some
+    period moves to the other side."""
+    radius, p, horizon = 10, 0.4, 400
+    _, controls = oracle.dynamic_programming(radius, p, horizon)
+    states = oracle.states(radius)
+    ahead = [a[0] >= 0 or a[1] >= 0 for a, _ in states]
+    counts = [0, 0]
+    for i, (a, m) in enumerate(states):
+        moved = any(
+            j is not None and ahead[j] != ahead[i]
+            for period in controls
+            if period[i] >= 0
+            for _, j in oracle.successors(radius, p, a, m, period[i])
+        )
+        counts[0 if ahead[i] else 1] += moved
+    return str(counts[0]), str(counts[1])
 
 
 def test_reproduce_quick_matches_every_exact_claim(reproduced):
@@ -158,10 +189,9 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     wanted = exact_claims()
     assert all(key in by for key in wanted)
     measured = {key: by[key]["measured"] for key in wanted if by[key]["verdict"] != "match"}
-    assert {
-        key: float(v) if key == ("tracking-cost", RATIO) else v for key, v in measured.items()
-    } == FALSE_IN_THE_PAPER
-    assert all(by[key]["verdict"] == "differs" for key in FALSE_IN_THE_PAPER)
+    false = {**FALSE_IN_THE_PAPER, **{("partial-training", c): n for c, n in zip(PARTITION, partition_crossings())}}
+    assert {key: float(v) if key == ("tracking-cost", RATIO) else v for key, v in measured.items()} == false
+    assert all(by[key]["verdict"] == "differs" for key in false)
     assert by["partial-training", "greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"
     assert (
         by["all-initial-states", "greedy is suboptimal from 10880 of 21675 starts (R=42, N=200, p=0.4)"]["measured"]

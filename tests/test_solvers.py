@@ -6,6 +6,7 @@ from hypothesis import strategies as st
 from natural_control.infra.errors import InputError
 from natural_control.model.solvers import (
     DEAD,
+    crosses,
     discounted_ratio,
     dynamic_programming,
     evaluate_discounted,
@@ -224,3 +225,24 @@ def test_discounted_inf_spreads_to_every_state_that_can_reach_a_dead_one(p, seed
             system[k, where[j]] -= alpha * prob
     cost = [states[i][0][0] ** 2 + states[i][0][1] ** 2 for i in good]
     np.testing.assert_allclose(values[good], np.linalg.solve(system, cost), rtol=1e-10)
+
+
+@pytest.mark.parametrize("p", [0.0, 0.4, 1.0])
+def test_crosses_agrees_with_the_state_by_state_oracle(p):
+    """Random controls per period (some DEAD), a region of states: which starts a control moves
+    across its border, found transition by transition."""
+    radius, horizon = 2, 4
+    rng = np.random.default_rng(int(10 * p))
+    task = TrackingTask(radius, p, "reference")
+    controls = rng.integers(-1, 3, (horizon, task.n_states))
+    region = rng.random(task.n_states) < 0.5
+    expected = np.zeros(task.n_states, dtype=bool)
+    for i, (a, m) in enumerate(oracle.states(radius)):
+        for k in range(horizon):
+            u = int(controls[k, i])
+            if u >= 0:
+                expected[i] |= any(
+                    j is not None and region[j] != region[i] for _, j in oracle.successors(radius, p, a, m, u)
+                )
+    np.testing.assert_array_equal(crosses(task, controls, region), expected)
+    assert expected.any() and not expected.all()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..learning.fvi import partial_training_set
+from ..model.solvers import crosses, dynamic_programming
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
@@ -14,7 +15,9 @@ from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
 NAME = "partial-training"
 PAPER = "Figure 9"
 TITLE = "Fitted value iteration trained on the partial training set"
-COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained"]
+COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained", "crosses"]
+"""``crosses``: whether the optimal policy can move the start, in some period, across the border
+between the states with a non-negative coordinate of ``c - t`` and those with both negative."""
 SCHEMA = {
     "radius": RADIUS.at(10),
     "horizon": HORIZON.at(400),
@@ -47,7 +50,8 @@ def run_unit(settings: dict, radius: int) -> list[dict]:
     optimal, greedy, fitted, _ = costs(settings, task, settings["representation"], training)
     trained = np.zeros(task.n_states, dtype=bool)
     trained[training] = True
-    return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted, trained=trained)
+    across = crosses(task, dynamic_programming(task, settings["horizon"]).controls, (task.a >= 0).any(axis=1))
+    return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted, trained=trained, crosses=across)
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
@@ -72,8 +76,39 @@ def _described(trained_too: bool):
     return read
 
 
+def _crossing(ahead: bool):
+    """Reader: the starts of one side of the paper's partition (a non-negative coordinate of
+    c - t, or both negative) from which the optimal policy can cross to the other side."""
+
+    def read(tables):
+        rows = [r for r in tables["rows"] if (r["ax"] >= 0 or r["ay"] >= 0) == ahead]
+        return sum(bool(r["crosses"]) for r in rows) if tables["rows"] else None
+
+    return read
+
+
 _SET = "(R=10, N=400, p=0.4)"
+_PARTITION = (
+    "the exact optimal policy of every period, from every start (crosses in partial-training.csv); the paper's "
+    "'independent' read as: no move of positive probability from one set into the other"
+)
 CLAIMS = [
+    Claim(
+        "the states with at least one non-negative coordinate of c - t are independent of those where the tracker "
+        f"is both behind and to the left of the target: the optimal policy never moves one into the other {_SET}",
+        0,
+        _crossing(True),
+        requires={"radius": 10, "horizon": 400, "p": 0.4},
+        note=_PARTITION,
+    ),
+    Claim(
+        "where the tracker is both behind and to the left of the target it never reaches the other states "
+        f"(the paper: it never reaches the target) {_SET}",
+        0,
+        _crossing(False),
+        requires={"radius": 10, "horizon": 400, "p": 0.4},
+        note=_PARTITION,
+    ),
     Claim(
         f"1031 of 1323 states form the 78% training set {_SET}",
         1031,

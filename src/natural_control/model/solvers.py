@@ -13,7 +13,7 @@ import numpy as np
 
 from ..infra.errors import InputError, check_integer, echo
 from ..infra.resources import Needs, value_tables
-from .task import CONTROLS, MOVES, TrackingTask
+from .task import CONTROLS, MOVES, OUTSIDE, TrackingTask
 
 DEAD = -1
 """Control recorded for a state with no allowed control (constrained mode); its value is inf."""
@@ -188,6 +188,32 @@ def policy_table(policy: Policy, horizon: int, n_states: int) -> np.ndarray:
     if table.size and (table.min() < DEAD or table.max() > 2):
         raise InputError("policy controls must be indices 0, 1, 2 into the control list (or -1 for dead).")
     return table
+
+
+def crosses(task: TrackingTask, controls: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """Which states a policy can move across the border of ``region`` in one period.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The task.
+    controls : ndarray of int, shape (N, n)
+        Control index per period and state (``DynamicProgram.controls``, or ``policy_table``'s).
+    region : ndarray of bool, shape (n,)
+        A set of states.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        True where, in some period, the state's control has a target move of positive
+        probability to a state of D on the other side (a state in ``region`` to one outside it,
+        or one outside to one in it). Leaving D does not count.
+    """
+    n = task.n_states
+    after = task.successors[np.arange(n)[None, :], np.where(controls < 0, 0, controls)]  # (N, n, moves)
+    possible = task.exists[None, :, :] & (after != OUTSIDE) & (controls >= 0)[:, :, None]
+    other = region[np.where(after == OUTSIDE, 0, after)] != region[None, :, None]
+    return (possible & other).any(axis=(0, 2))
 
 
 def evaluate_policy(task: TrackingTask, policy: Policy, horizon: int) -> np.ndarray:
