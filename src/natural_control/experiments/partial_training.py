@@ -93,21 +93,21 @@ _PARTITION = (
     "'independent' read as: no move of positive probability from one set into the other"
 )
 CLAIMS = [
-    Claim(
-        "the states with at least one non-negative coordinate of c - t are independent of those where the tracker "
-        f"is both behind and to the left of the target: the optimal policy never moves one into the other {_SET}",
-        0,
-        _crossing(True),
-        requires={"radius": 10, "horizon": 400, "p": 0.4},
-        note=_PARTITION,
-    ),
-    Claim(
-        "where the tracker is both behind and to the left of the target it never reaches the other states "
-        f"(the paper: it never reaches the target) {_SET}",
-        0,
-        _crossing(False),
-        requires={"radius": 10, "horizon": 400, "p": 0.4},
-        note=_PARTITION,
+    *(
+        Claim(text, 0, _crossing(ahead), requires={"radius": 10, "horizon": 400, "p": 0.4}, note=_PARTITION)
+        for text, ahead in (
+            (
+                "the states with at least one non-negative coordinate of c - t are independent of those where the "
+                f"tracker is both behind and to the left of the target: the optimal policy never moves one into the "
+                f"other {_SET}",
+                True,
+            ),
+            (
+                "where the tracker is both behind and to the left of the target it never reaches the other states "
+                f"(the paper: it never reaches the target) {_SET}",
+                False,
+            ),
+        )
     ),
     Claim(
         f"1031 of 1323 states form the 78% training set {_SET}",
