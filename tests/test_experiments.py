@@ -257,20 +257,30 @@ def test_capacity_over_two_images_gives_the_mean_least_and_most_iterations():
     }
 
 
-def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
-    module = get_experiment("horizon")
-    calls = []
-    original = module.run_unit
+def interrupted_at_the_second_unit(module, out, monkeypatch, first=lambda: None) -> list[dict]:
+    """Run ``module`` into ``out`` with Ctrl-C in its second unit (``first()`` runs inside the
+    first); its ``run_unit`` is restored after. The units called, in order."""
+    original, calls = module.run_unit, []
 
-    def failing(settings, **unit):
+    def interrupted(settings, **unit):
         calls.append(unit)
+        if len(calls) == 1:
+            first()
         if len(calls) == 2:
             raise KeyboardInterrupt
         return original(settings, **unit)
 
-    monkeypatch.setattr(module, "run_unit", failing)
+    monkeypatch.setattr(module, "run_unit", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        run_experiment(module, tmp_path, progress=False)
+        run_experiment(module, out, progress=False)
+    monkeypatch.setattr(module, "run_unit", original)
+    return calls
+
+
+def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
+    module = get_experiment("horizon")
+    original = module.run_unit
+    calls = interrupted_at_the_second_unit(module, tmp_path, monkeypatch)
     assert not (tmp_path / "horizon.csv").exists()
     checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
     settings = resolve_settings(module, "quick")
@@ -305,20 +315,10 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
 
 def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
     module = get_experiment("horizon")
-    original = module.run_unit
-
-    def interrupted_after_one(settings, **unit):
-        if unit["p"] != 0.0:
-            raise KeyboardInterrupt
-        return original(settings, **unit)
-
-    monkeypatch.setattr(module, "run_unit", interrupted_after_one)
-    with pytest.raises(KeyboardInterrupt):
-        run_experiment(module, tmp_path, progress=False)
+    interrupted_at_the_second_unit(module, tmp_path, monkeypatch)
     checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
     with open(checkpoint, "a") as file:
         file.write('{"unit": "{\\"p\\": 1.0}", "rows": [{"p"')  # killed while writing the next record
-    monkeypatch.setattr(module, "run_unit", original)
     monkeypatch.setattr(module, "plot", lambda rows, settings: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):  # every unit done, killed before the files are written
         run_experiment(module, tmp_path, progress=False)
@@ -426,20 +426,8 @@ def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_ear
     import time
 
     module = get_experiment("horizon")
-    original, calls = module.run_unit, []
-
-    def slow_first_then_interrupted(settings, **unit):
-        calls.append(unit)
-        if len(calls) == 1:
-            time.sleep(0.2)  # at least this long: its recorded time can only be longer
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return original(settings, **unit)
-
-    monkeypatch.setattr(module, "run_unit", slow_first_then_interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        run_experiment(module, tmp_path, progress=False)
-    monkeypatch.setattr(module, "run_unit", original)
+    # the first unit takes at least 0.2 s, so its recorded time can only be longer
+    interrupted_at_the_second_unit(module, tmp_path, monkeypatch, first=lambda: time.sleep(0.2))
     with pytest.warns(UserWarning, match="stopped during unit"):
         manifest = run_experiment(module, tmp_path, progress=False)
     units = [{"p": p} for p in resolve_settings(module, "quick")["p"]]
