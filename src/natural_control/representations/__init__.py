@@ -572,17 +572,12 @@ def design_needs(
     cells = source.cells(n_states, patch)
     itemsize = check_dtype(dtype).itemsize
     features = (representation.scale * patch) ** 2
-    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
-    drawing = max(image.drawing_bytes for image in images)
-    base = (n_states * features * itemsize if allocate else 0) + 16 * n_states * patch * patch + WORK_BYTES
+    used, drawing = _images_used(source, cells)
+    base = (n_states * features * itemsize if allocate else 0) + _patch_check_bytes(n_states, patch)
     upscale = 48 * representation.scale**2 if isinstance(representation, Raw) and representation.scale > 1 else 32
     if extraction == "aligned":
         return Needs(base + max(drawing, n_states * patch * patch * upscale))
-    squares = {
-        image: _square(image, representation, cells[cells[:, 0] == i], patch)
-        for i, image in enumerate(source.images)
-        if image in images
-    }
+    squares = {image: _square(image, representation, cells[cells[:, 0] == i], patch) for i, image in used.items()}
     work = base + max(drawing, max(square**2 for square in squares.values()) * upscale)
     sides = {image: representation.scale * square for image, square in squares.items()}
     if not _cached(representation, cache):
@@ -594,15 +589,27 @@ def design_needs(
     return Needs(work, files)
 
 
+def _images_used(source: ImageSource, cells: np.ndarray) -> tuple[dict[int, GrayImage], int]:
+    """The images that hold states at ``cells``, by index, and the memory the largest drawing
+    among them takes (0 for those drawn already)."""
+    used = {i: image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()}
+    return used, max(image.drawing_bytes for image in used.values())
+
+
+def _patch_check_bytes(n_states: int, patch: int) -> int:
+    """The patch check's working memory (Proposition 1), with the fixed allowance ``WORK_BYTES``."""
+    return 16 * n_states * patch * patch + WORK_BYTES
+
+
 def _structured_shape(
-    source: ImageSource, representation: Representation, n_states: int, patch: int, extraction: str, operator: str
+    source: ImageSource, representation: Representation, cells: np.ndarray, patch: int, extraction: str, operator: str
 ) -> StructuredShape | None:
     """The shape of the structured operator ``operator`` asks for (``auto``: where it is supported
     and its cost is below the dense matrix's), None for the dense matrix; from the cells alone."""
     check_operator(operator)
     if operator == "dense" or operator == "auto" and not supports_structured(representation, extraction):
         return None
-    shape = structured_shape(source, representation, source.cells(n_states, patch), patch, extraction)
+    shape = structured_shape(source, representation, cells, patch, extraction)
     return shape if operator == "structured" or shape.cost() < shape.dense_cost() else None
 
 
@@ -649,14 +656,13 @@ def operator_needs(
         As ``design_needs``, for an unknown ``operator``, or for ``"structured"`` of a code
         that has no structured form.
     """
-    shape = _structured_shape(source, representation, n_states, patch, extraction, operator)
+    cells = source.cells(n_states, patch)
+    shape = _structured_shape(source, representation, cells, patch, extraction, operator)
     if shape is None:
         return design_needs(source, representation, n_states, patch=patch, extraction=extraction, cache=cache)
-    cells = source.cells(n_states, patch)
-    images = [image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()]
-    pixels = 8 * max(image.usable_side**2 for image in images)
-    drawing = max(image.drawing_bytes for image in images)
-    return Needs(16 * n_states * patch * patch + WORK_BYTES + max(drawing, pixels + shape.memory_bytes()))
+    used, drawing = _images_used(source, cells)
+    pixels = 8 * max(image.usable_side**2 for image in used.values())
+    return Needs(_patch_check_bytes(n_states, patch) + max(drawing, pixels + shape.memory_bytes()))
 
 
 def _check_aligned_form(rep: Representation) -> None:
@@ -832,7 +838,7 @@ def design_operator(
     """
     check_operator(operator)
     src, rep = _resolve_inputs(source, representation, extraction, seed)
-    if _structured_shape(src, rep, n_states, patch, extraction, operator) is not None:
+    if _structured_shape(src, rep, src.cells(n_states, patch), patch, extraction, operator) is not None:
         return structured_design(src, rep, src.state_cells(n_states, patch), patch, extraction)
     return _fill(src, rep, n_states, patch, extraction, np.dtype(np.float64), cache, None)
 
