@@ -13,7 +13,7 @@ from ..infra.errors import InputError
 from ..infra.progress import bar
 from ..infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
-from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ..model.solvers import DynamicProgram, dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import state_label
 from ..representations import (
@@ -142,10 +142,18 @@ def fit_policy(settings: dict, task: TrackingTask, representation: str, training
     return fit
 
 
-def costs(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
-    """Expected total cost from every start of the optimal, greedy and fitted policies, and the fit."""
+def costs(
+    settings: dict,
+    task: TrackingTask,
+    representation: str,
+    training: np.ndarray | None = None,
+    program: DynamicProgram | None = None,
+):
+    """Expected total cost from every start of the optimal, greedy and fitted policies, and the
+    fit; the optimal ones from ``program`` when the caller has solved the task already."""
     fit = fit_policy(settings, task, representation, training)
-    optimal = dynamic_programming(task, settings["horizon"]).values[0]
+    program = dynamic_programming(task, settings["horizon"]) if program is None else program
+    optimal = program.values[0]
     greedy = evaluate_policy(task, greedy_controls(task), settings["horizon"])[0]
     return optimal, greedy, fit.policy_cost(task), fit
 

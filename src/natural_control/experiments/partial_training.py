@@ -47,10 +47,11 @@ def units(settings: dict) -> list[dict]:
 def run_unit(settings: dict, radius: int) -> list[dict]:
     task = TrackingTask(radius, settings["p"], settings["boundary"])
     training = partial_training_set(task, settings["fraction"])
-    optimal, greedy, fitted, _ = costs(settings, task, settings["representation"], training)
+    program = dynamic_programming(task, settings["horizon"])
+    optimal, greedy, fitted, _ = costs(settings, task, settings["representation"], training, program)
     trained = np.zeros(task.n_states, dtype=bool)
     trained[training] = True
-    across = crosses(task, dynamic_programming(task, settings["horizon"]).controls, (task.a >= 0).any(axis=1))
+    across = crosses(task, program.controls, (task.a >= 0).any(axis=1))
     return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted, trained=trained, crosses=across)
 
 
