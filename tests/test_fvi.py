@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from natural_control.infra.errors import InputError
+from natural_control.learning import fvi
 from natural_control.learning.fvi import fitted_value_iteration, partial_training_set
 from natural_control.model.solvers import dynamic_programming
 from natural_control.model.task import TrackingTask
@@ -180,6 +181,18 @@ def test_bad_fit_options_name_the_argument(keywords, fragment):
 def test_training_fraction_must_lie_in_0_1(fraction):
     with pytest.raises(InputError, match=r"training fraction must be a number in \(0, 1\]"):
         partial_training_set(TrackingTask(2, 0.5), fraction)
+
+
+def test_a_design_matrix_shared_by_every_period_is_checked_once(monkeypatch):
+    """The finiteness check reads the whole matrix: 200 periods of one matrix read it once, not 200 times."""
+    task = TrackingTask(1, 0.5)
+    phi = np.random.default_rng(3).random((task.n_states, 40))
+    checked = []
+    monkeypatch.setattr(fvi, "all_finite", lambda M: checked.append(M) or True)
+    fitted_value_iteration(task, phi, 6, solver="direct")
+    other = phi.copy()
+    fitted_value_iteration(task, [phi, other, phi, other], 4, solver="direct")
+    assert [id(M) for M in checked] == [id(phi), id(phi), id(other)]
 
 
 def test_a_design_matrix_with_nan_is_named_as_such():

@@ -271,7 +271,7 @@ def fitted_value_iteration(
     per_period = features if isinstance(features, Sequence) else [features] * horizon
     if len(per_period) != horizon:
         raise InputError(f"give one design matrix per period ({horizon}), got {len(per_period)}.")
-    for phi in per_period:
+    for phi in {id(phi): phi for phi in per_period}.values():  # each distinct matrix once
         if phi.ndim != 2 or phi.shape[0] != task.n_states:
             raise InputError(f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}.")
         if isinstance(phi, np.ndarray) and not all_finite(phi):
