@@ -10,8 +10,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.linalg import lsqr as scipy_lsqr
 
+from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
-from natural_control.learning import tiled
+from natural_control.learning import least_squares, tiled
 from natural_control.learning.least_squares import DirectSolver, make_solver
 from natural_control.learning.lsqr import LsqrFlag, lsqr
 
@@ -470,3 +471,32 @@ def test_acond_is_scipys_running_condition_estimate(steps):
     assert ours.acond <= np.linalg.norm(A) * np.linalg.norm(np.linalg.pinv(A))
     with_rows = lsqr(A, b, tol=0, maxit=steps, rows=np.arange(10))
     assert with_rows.acond == ours.acond and with_rows.restricted.acond == ours.acond
+
+
+@pytest.mark.parametrize("shape,dtype", [((30, 80), np.float32), ((80, 30), np.float64), ((30, 80), np.float64)])
+def test_a_large_gram_matrix_is_cached_under_its_design_matrix(tmp_path, monkeypatch, shape, dtype):
+    """Above CACHED_GRAM_MACS the direct solver stores its Gram matrix: a second solver of an equal
+    matrix (another array) reads it and solves to the same bytes; a matrix one entry apart does not.
+    Tiles of order 7, so the stored triangle is not the whole matrix."""
+    monkeypatch.setattr(tiled, "TILE", 7)
+    rng = np.random.default_rng(5)
+    Phi = rng.standard_normal(shape).astype(dtype)
+    beta = rng.standard_normal(shape[0])
+    cache = Cache(tmp_path)
+    plain = DirectSolver(Phi).solve(beta)
+    assert not any(tmp_path.iterdir())  # nothing stored below the threshold
+    monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1000.0)
+    first = DirectSolver(Phi, cache=cache).solve(beta)
+    (entry,) = tmp_path.glob("*.npy")
+    assert entry.stat().st_size <= least_squares.cached_gram_bytes(*shape)
+    assert entry.stat().st_size >= 8 * min(shape) ** 2
+    computed = []
+    monkeypatch.setattr(least_squares, "gram", lambda A, out=None: computed.append(A) or tiled.gram(A, out))
+    again = DirectSolver(Phi.copy(), cache=cache).solve(beta)
+    assert computed == []
+    for fit in (first, again):
+        assert fit.x.tobytes() == plain.x.tobytes() and fit.predictions.tobytes() == plain.predictions.tobytes()
+    other = Phi.copy()
+    other[3, 4] += 1
+    DirectSolver(other, cache=cache)
+    assert len(computed) == 1 and len(list(tmp_path.glob("*.npy"))) == 2

@@ -13,6 +13,7 @@ from ..infra.errors import InputError
 from ..infra.progress import bar
 from ..infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
 from ..learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
+from ..learning.least_squares import cached_gram_bytes
 from ..model.solvers import DynamicProgram, dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import state_label
@@ -81,7 +82,8 @@ def check_units(
             + value_tables(n, settings["horizon"], 4)
             + n * ROW_BYTES
             + (trained * features * dtype.itemsize if trained < n else 0)
-            + extra_bytes(n, features)
+            + extra_bytes(n, features),
+            {cache.root: cached_gram_bytes(trained, features)} if settings["solver"] == "direct" else {},
         )
         (design + fit).check(f"{work} on {n} states ({name}, {image})")
     checked = set()
@@ -138,6 +140,7 @@ def fit_policy(settings: dict, task: TrackingTask, representation: str, training
             tol=settings["tol"],
             maxit=settings["maxit"],
             progress=periods.update,
+            cache=Cache(),
         )
     return fit
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..infra.cache import Cache
 from ..infra.errors import InputError, check_integer, check_number, echo
 from ..model.solvers import choose, evaluate_policy, validate_horizon
 from ..model.task import OUTSIDE_PENALTY, TrackingTask
@@ -225,6 +226,7 @@ def fitted_value_iteration(
     maxit: int = 50000,
     progress: Callable[[int], None] | None = None,
     feasible: bool = False,
+    cache: Cache | None = None,
 ) -> FittedValues:
     """Run fitted value iteration over ``horizon`` periods, backwards from ``r_N = 0``.
 
@@ -253,6 +255,9 @@ def fitted_value_iteration(
         Also fit each period's feasible targets (below ``OUTSIDE_PENALTY``) to ``tol`` and report
         ``relres_feasible`` (and ``iterations_feasible`` for LSQR, which runs on in the same pass);
         the fit that sets the cost-to-go is the same either way.
+    cache : Cache, optional
+        Where the direct solver keeps a large Gram matrix, for the next fit of the same design
+        matrix (``least_squares.cached_gram``); None: nothing is stored.
 
     Returns
     -------
@@ -295,7 +300,7 @@ def fitted_value_iteration(
             if len(train) != n and not isinstance(phi, np.ndarray):
                 raise InputError("a design operator cannot be restricted to training states; use operator 'dense'.")
             rows = phi if len(train) == n else phi[train]  # no copy of a full design matrix
-            solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit)
+            solvers[id(phi)] = make_solver(solver, rows, tol=tol, maxit=maxit, cache=cache)
         result = solvers[id(phi)].solve(beta[train], beta[train] < OUTSIDE_PENALTY if feasible else None)
         values[k] = result.predictions if len(train) == n else matvec(phi, result.x)
         iterations[k] = result.iterations or 0

@@ -13,10 +13,14 @@ by Cholesky when it is well conditioned (the fast path at paper scale), else by 
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 
 The Gram product and the Cholesky factorisation are tiled (``natural_control.learning.tiled``).
+A large Gram matrix is kept in a disk cache when the solver is given one, under the SHA-256 of
+the design matrix's bytes: paper-scale tracking-cost and all-initial-states fit the same 2 GB
+x64 design matrix, whose Gram product took 200 s of each.
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from typing import Protocol
 
@@ -24,9 +28,14 @@ import numpy as np
 import scipy.linalg
 from scipy.sparse.linalg import LinearOperator
 
+from ..infra.cache import Cache
 from ..infra.errors import InputError
 from .lsqr import lsqr
 from .tiled import BLOCK_BYTES, cholesky, gram, matvec
+
+CACHED_GRAM_MACS = 1e12
+"""A Gram product of at least this many multiply-adds (half a minute or more on two cores) is
+kept in the cache a ``DirectSolver`` is given; smaller ones are cheaper to redo than to store."""
 
 
 class Fit:
@@ -144,6 +153,9 @@ class DirectSolver:
         converted to float64).
     rtol : float, optional
         Relative cutoff of the singular values kept; default ``sqrt(max(n, m, 32) * eps)``.
+    cache : Cache, optional
+        Where a Gram matrix of at least ``CACHED_GRAM_MACS`` multiply-adds is read from, or
+        written to once made (``cached_gram``); None: always computed, never stored.
 
     Attributes
     ----------
@@ -156,11 +168,11 @@ class DirectSolver:
         If ``Phi`` is not 2-D and non-empty, or has entries that are not finite.
     """
 
-    def __init__(self, Phi: np.ndarray, *, rtol: float | None = None) -> None:
+    def __init__(self, Phi: np.ndarray, *, rtol: float | None = None, cache: Cache | None = None) -> None:
         self.Phi = _float_matrix(Phi)
         n, m = self.Phi.shape
         self._rows_side = n <= m
-        S = gram(self.Phi if self._rows_side else self.Phi.T)
+        S = cached_gram(self.Phi if self._rows_side else self.Phi.T, cache)
         if not np.isfinite(np.diag(S)).all():
             raise InputError("the design matrix must be finite.")
         if rtol is None:
@@ -235,7 +247,7 @@ class DirectSolver:
         beta = self._check(beta, rows)
         if self._rows_side:
             if self._cholesky is not None:
-                c, _ = scipy.linalg.lapack.dpotrs(self._cholesky, beta, lower=False)
+                c = _cholesky_solve(self._cholesky, beta)
                 p = scipy.linalg.blas.dsymv(1.0, self._gram_matrix, c, lower=0)
             else:  # c = Q lam^-1 Q^T beta, Phi x = Q Q^T beta
                 w = self._Q.T @ beta
@@ -243,11 +255,66 @@ class DirectSolver:
             return Fit(lambda: matvec(self.Phi.T, c), _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
         rhs = matvec(self.Phi.T, beta)
         if self._cholesky is not None:
-            x, _ = scipy.linalg.lapack.dpotrs(self._cholesky, rhs, lower=False)
+            x = _cholesky_solve(self._cholesky, rhs)
         else:
             x = self._Q @ ((self._Q.T @ rhs) / self._lam)
         p = matvec(self.Phi, x)
         return Fit(x, _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
+
+
+def cached_gram(A: np.ndarray, cache: Cache | None) -> np.ndarray:
+    """``gram(A)``, kept in ``cache`` when it takes at least ``CACHED_GRAM_MACS`` multiply-adds.
+
+    The entry's key is the SHA-256 of ``A``'s bytes (in row order, with its shape and dtype), so
+    it is found again for the same matrix however it was made, and never for another.
+
+    Parameters
+    ----------
+    A : ndarray of shape (p, q)
+        float32 or float64.
+    cache : Cache or None
+        None: computed, not stored.
+
+    Returns
+    -------
+    ndarray of shape (p, p)
+        The upper triangle of ``A A^T`` in float64, Fortran order; read-only when cached.
+    """
+    p, q = A.shape
+    if cache is None or not cached_gram_bytes(p, q):
+        return gram(A)
+    digest = hashlib.sha256()
+    band = max(1, BLOCK_BYTES // (A.itemsize * q))
+    for i in range(0, p, band):
+        digest.update(np.ascontiguousarray(A[i : i + band]).data)
+    parts = {"gram-of": digest.hexdigest(), "rows": p, "columns": q, "of-dtype": A.dtype.str}
+    # stored in C order: the transpose of the Fortran-order upper triangle is that array's lower one
+    return cache.get_or_build(parts, (p, p), np.float64, lambda out: gram(A, out=out.T)).T
+
+
+def cached_gram_bytes(rows: int, features: int) -> int:
+    """Disk the direct solver's cache entry for a design matrix takes (``cached_gram``).
+
+    Parameters
+    ----------
+    rows, features : int
+        The design matrix's shape.
+
+    Returns
+    -------
+    int
+        The float64 Gram matrix of the smaller side with the file's header and trailer, or 0 if
+        it is below ``CACHED_GRAM_MACS`` and not kept.
+    """
+    p, q = sorted((rows, features))
+    return 8 * p * p + 4096 if float(p) * p * q >= CACHED_GRAM_MACS else 0
+
+
+def _cholesky_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(U^T U)^-1 b`` for the upper factor ``U``: two triangular solves (``dtrsv``), 2.5x faster
+    than ``dpotrs`` with one right-hand side at order 21675 (0.28 s against 0.69 s)."""
+    w = scipy.linalg.blas.dtrsv(U, b, lower=0, trans=1)
+    return scipy.linalg.blas.dtrsv(U, w, lower=0, trans=0)
 
 
 def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
@@ -369,7 +436,9 @@ def check_solver(kind: str) -> None:
         raise InputError(f"unknown least-squares solver {kind!r}; choose one of {', '.join(SOLVER_KINDS)}.")
 
 
-def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000) -> LeastSquaresSolver:
+def make_solver(
+    kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, cache: Cache | None = None
+) -> LeastSquaresSolver:
     """The solver FVI asks for, bound to one design matrix (the direct solver factorises it here, once).
 
     Parameters
@@ -383,6 +452,8 @@ def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 5
         LSQR tolerance.
     maxit : int, default 50000
         Most LSQR iterations per solve.
+    cache : Cache, optional
+        Where the direct solver keeps a large Gram matrix (``cached_gram``).
 
     Returns
     -------
@@ -395,4 +466,4 @@ def make_solver(kind: str, Phi: np.ndarray, *, tol: float = 1e-6, maxit: int = 5
         For an unknown ``kind``, or a design matrix the solver cannot take.
     """
     check_solver(kind)
-    return LsqrSolver(Phi, tol=tol, maxit=maxit) if kind == "lsqr" else DirectSolver(Phi)
+    return LsqrSolver(Phi, tol=tol, maxit=maxit) if kind == "lsqr" else DirectSolver(Phi, cache=cache)

@@ -44,13 +44,13 @@ def all_finite(M: np.ndarray) -> bool:
     return all(np.isfinite(M[i : i + band]).all() for i in range(0, M.shape[0], band))
 
 
-def gram(A: np.ndarray) -> np.ndarray:
+def gram(A: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
     ``TILE`` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
     float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
-    stays zero."""
+    stays zero (or, in ``out``, as it was); ``out``: a Fortran-order float64 array to fill."""
     p, q = A.shape
-    G = np.zeros((p, p), order="F")
+    G = np.zeros((p, p), order="F") if out is None else out
     cols = max(1, GRAM_BLOCK_BYTES // (8 * p))
     for j in range(0, q, cols):
         block = np.asarray(A[:, j : j + cols], dtype=np.float64)
