@@ -474,10 +474,10 @@ def test_acond_is_scipys_running_condition_estimate(steps):
 
 
 @pytest.mark.parametrize("shape,dtype", [((30, 80), np.float32), ((80, 30), np.float64), ((30, 80), np.float64)])
-def test_a_large_gram_matrix_is_cached_under_its_design_matrix(tmp_path, monkeypatch, shape, dtype):
-    """Above CACHED_GRAM_MACS the direct solver stores its Gram matrix: a second solver of an equal
-    matrix (another array) reads it and solves to the same bytes; a matrix one entry apart does not.
-    Tiles of order 7, so the stored triangle is not the whole matrix."""
+def test_a_large_gram_matrix_and_its_factor_are_cached_under_their_design_matrix(tmp_path, monkeypatch, shape, dtype):
+    """Above CACHED_GRAM_MACS the direct solver stores its Gram matrix and Cholesky factor: a
+    second solver of an equal matrix (another array) reads both and solves to the same bytes; a
+    matrix one entry apart does not. Tiles of order 7, so the stored triangles are not whole."""
     monkeypatch.setattr(tiled, "TILE", 7)
     rng = np.random.default_rng(5)
     Phi = rng.standard_normal(shape).astype(dtype)
@@ -487,11 +487,15 @@ def test_a_large_gram_matrix_is_cached_under_its_design_matrix(tmp_path, monkeyp
     assert not any(tmp_path.iterdir())  # nothing stored below the threshold
     monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1000.0)
     first = DirectSolver(Phi, cache=cache).solve(beta)
-    (entry,) = tmp_path.glob("*.npy")
-    assert entry.stat().st_size <= least_squares.cached_gram_bytes(*shape)
-    assert entry.stat().st_size >= 8 * min(shape) ** 2
+    entries = list(tmp_path.glob("*.npy"))
+    assert len(entries) == 2
+    assert sum(e.stat().st_size for e in entries) <= least_squares.cached_gram_bytes(*shape)
+    assert all(e.stat().st_size >= 8 * min(shape) ** 2 for e in entries)
     computed = []
-    monkeypatch.setattr(least_squares, "gram", lambda A, out=None: computed.append(A) or tiled.gram(A, out))
+    monkeypatch.setattr(least_squares, "gram", lambda A, out=None: computed.append("gram") or tiled.gram(A, out))
+    monkeypatch.setattr(
+        least_squares, "cholesky", lambda S, out=None: computed.append("cholesky") or tiled.cholesky(S, out)
+    )
     again = DirectSolver(Phi.copy(), cache=cache).solve(beta)
     assert computed == []
     for fit in (first, again):
@@ -499,4 +503,18 @@ def test_a_large_gram_matrix_is_cached_under_its_design_matrix(tmp_path, monkeyp
     other = Phi.copy()
     other[3, 4] += 1
     DirectSolver(other, cache=cache)
-    assert len(computed) == 1 and len(list(tmp_path.glob("*.npy"))) == 2
+    assert computed == ["gram", "cholesky"] and len(list(tmp_path.glob("*.npy"))) == 4
+
+
+def test_a_factor_refused_for_its_condition_is_not_cached(tmp_path, monkeypatch):
+    """A rank-deficient Gram matrix is stored, its failed factor not: the next solver factorises
+    again (and falls back to the eigendecomposition) with the same solution."""
+    monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1000.0)
+    rng = np.random.default_rng(6)
+    Phi = rng.standard_normal((30, 8)) @ rng.standard_normal((8, 80))
+    beta = rng.standard_normal(30)
+    first = DirectSolver(Phi, cache=Cache(tmp_path))
+    assert first._cholesky is None and first.rank == 8
+    assert len(list(tmp_path.glob("*.npy"))) == 1 and not list(tmp_path.glob("*.tmp"))
+    again = DirectSolver(Phi, cache=Cache(tmp_path))
+    assert again.solve(beta).x.tobytes() == first.solve(beta).x.tobytes()

@@ -256,8 +256,8 @@ def fitted_value_iteration(
         ``relres_feasible`` (and ``iterations_feasible`` for LSQR, which runs on in the same pass);
         the fit that sets the cost-to-go is the same either way.
     cache : Cache, optional
-        Where the direct solver keeps a large Gram matrix, for the next fit of the same design
-        matrix (``least_squares.cached_gram``); None: nothing is stored.
+        Where the direct solver keeps a large Gram matrix and its factor, for the next fit of the same design
+        matrix (``least_squares.gram_and_factor``); None: nothing is stored.
 
     Returns
     -------

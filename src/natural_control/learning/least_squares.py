@@ -13,9 +13,9 @@ by Cholesky when it is well conditioned (the fast path at paper scale), else by 
 symmetric eigendecomposition with a rank cutoff.  Each solve is then O(n m) at most.
 
 The Gram product and the Cholesky factorisation are tiled (``natural_control.learning.tiled``).
-A large Gram matrix is kept in a disk cache when the solver is given one, under the SHA-256 of
-the design matrix's bytes: paper-scale tracking-cost and all-initial-states fit the same 2 GB
-x64 design matrix, whose Gram product took 200 s of each.
+A large Gram matrix and its factor are kept in a disk cache when the solver is given one, under
+the SHA-256 of the design matrix's bytes: paper-scale tracking-cost and all-initial-states fit
+the same 2 GB x64 design matrix, whose Gram product and factorisation took 270 s of each.
 """
 
 from __future__ import annotations
@@ -154,8 +154,8 @@ class DirectSolver:
     rtol : float, optional
         Relative cutoff of the singular values kept; default ``sqrt(max(n, m, 32) * eps)``.
     cache : Cache, optional
-        Where a Gram matrix of at least ``CACHED_GRAM_MACS`` multiply-adds is read from, or
-        written to once made (``cached_gram``); None: always computed, never stored.
+        Where a Gram matrix of at least ``CACHED_GRAM_MACS`` multiply-adds and its factor are
+        read from, or written to once made (``gram_and_factor``); None: always computed, never stored.
 
     Attributes
     ----------
@@ -172,18 +172,15 @@ class DirectSolver:
         self.Phi = _float_matrix(Phi)
         n, m = self.Phi.shape
         self._rows_side = n <= m
-        S = cached_gram(self.Phi if self._rows_side else self.Phi.T, cache)
-        if not np.isfinite(np.diag(S)).all():
-            raise InputError("the design matrix must be finite.")
         if rtol is None:
             rtol = float(np.sqrt(max(n, m, 32) * np.finfo(np.float64).eps))
-        self._cholesky = _well_conditioned_cholesky(S, rtol**2)
+        S, self._cholesky = gram_and_factor(self.Phi if self._rows_side else self.Phi.T, rtol**2, cache)
         if self._cholesky is not None:
             self.rank = S.shape[0]
             if self._rows_side:  # kept for accurate predictions G c (Phi x = beta in exact arithmetic)
                 self._gram_matrix = S
             return
-        lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=True, check_finite=False)
+        lam, Q = scipy.linalg.eigh(S, lower=False, overwrite_a=S.flags.writeable, check_finite=False)
         del S
         first = int(np.searchsorted(lam, rtol**2 * max(lam[-1], 0.0), side="right"))
         self.rank = lam.size - first
@@ -262,38 +259,75 @@ class DirectSolver:
         return Fit(x, _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
 
 
-def cached_gram(A: np.ndarray, cache: Cache | None) -> np.ndarray:
-    """``gram(A)``, kept in ``cache`` when it takes at least ``CACHED_GRAM_MACS`` multiply-adds.
+def gram_and_factor(
+    A: np.ndarray, min_rcond: float, cache: Cache | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """``S = gram(A)`` and its upper Cholesky factor when ``S`` is well conditioned, both kept in
+    ``cache`` when the Gram product takes at least ``CACHED_GRAM_MACS`` multiply-adds.
 
-    The entry's key is the SHA-256 of ``A``'s bytes (in row order, with its shape and dtype), so
-    it is found again for the same matrix however it was made, and never for another.
+    The entries' key is the SHA-256 of ``A``'s bytes (in row order, with its shape and dtype), so
+    they are found again for the same matrix however it was made, and never for another. A
+    factor refused for its condition is not stored (the eigendecomposition that follows costs
+    far more than factorising again).
 
     Parameters
     ----------
     A : ndarray of shape (p, q)
         float32 or float64.
-    cache : Cache or None
+    min_rcond : float
+        The least reciprocal condition number (LAPACK's estimate) the factor is kept at.
+    cache : Cache, optional
         None: computed, not stored.
 
     Returns
     -------
-    ndarray of shape (p, p)
+    S : ndarray of shape (p, p)
         The upper triangle of ``A A^T`` in float64, Fortran order; read-only when cached.
+    U : ndarray of shape (p, p) or None
+        Its upper Cholesky factor, Fortran order; None if ``S`` is not positive definite with
+        reciprocal condition number above ``min_rcond``.
+
+    Raises
+    ------
+    InputError
+        If ``A`` has entries that are not finite.
     """
     p, q = A.shape
     if cache is None or not cached_gram_bytes(p, q):
-        return gram(A)
+        S = gram(A)
+        _check_finite_gram(S)
+        return S, _well_conditioned_cholesky(S, min_rcond)
     digest = hashlib.sha256()
     band = max(1, BLOCK_BYTES // (A.itemsize * q))
     for i in range(0, p, band):
         digest.update(np.ascontiguousarray(A[i : i + band]).data)
     parts = {"gram-of": digest.hexdigest(), "rows": p, "columns": q, "of-dtype": A.dtype.str}
-    # stored in C order: the transpose of the Fortran-order upper triangle is that array's lower one
-    return cache.get_or_build(parts, (p, p), np.float64, lambda out: gram(A, out=out.T)).T
+    # each stored in C order: the transpose of a Fortran-order upper triangle is that array's lower one
+    S = cache.get_or_build(parts, (p, p), np.float64, lambda out: gram(A, out=out.T)).T
+    _check_finite_gram(S)
+
+    def factorise(out: np.ndarray) -> None:
+        if _well_conditioned_cholesky(S, min_rcond, out=out.T) is None:
+            raise _NotKept
+
+    try:
+        factor = cache.get_or_build({**parts, "cholesky-min-rcond": min_rcond}, (p, p), np.float64, factorise)
+    except _NotKept:
+        return S, None
+    return S, factor.T
+
+
+class _NotKept(Exception):
+    """A Cholesky factor refused for its condition: its cache entry is not written."""
+
+
+def _check_finite_gram(S: np.ndarray) -> None:
+    if not np.isfinite(np.diag(S)).all():
+        raise InputError("the design matrix must be finite.")
 
 
 def cached_gram_bytes(rows: int, features: int) -> int:
-    """Disk the direct solver's cache entry for a design matrix takes (``cached_gram``).
+    """Disk the direct solver's cache entries for a design matrix take (``gram_and_factor``).
 
     Parameters
     ----------
@@ -303,11 +337,11 @@ def cached_gram_bytes(rows: int, features: int) -> int:
     Returns
     -------
     int
-        The float64 Gram matrix of the smaller side with the file's header and trailer, or 0 if
-        it is below ``CACHED_GRAM_MACS`` and not kept.
+        The float64 Gram matrix of the smaller side and its Cholesky factor, with their files'
+        headers and trailers, or 0 if the Gram product is below ``CACHED_GRAM_MACS`` and not kept.
     """
     p, q = sorted((rows, features))
-    return 8 * p * p + 4096 if float(p) * p * q >= CACHED_GRAM_MACS else 0
+    return 2 * (8 * p * p + 4096) if float(p) * p * q >= CACHED_GRAM_MACS else 0
 
 
 def _cholesky_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -331,13 +365,13 @@ def _rows_relres(beta: np.ndarray, predictions: np.ndarray, rows: np.ndarray | N
     return None if rows is None else _relres(beta[rows], predictions[rows])
 
 
-def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float) -> np.ndarray | None:
+def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray | None = None) -> np.ndarray | None:
     """Upper Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
     definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
-    ``S`` is left intact for the fallback."""
-    factor, info = cholesky(S)
+    ``S`` is left intact for the fallback; ``out``: where the factor is written."""
+    factor, info = cholesky(S, out=out)
     if info != 0:
         return None
     rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")
@@ -453,7 +487,7 @@ def make_solver(
     maxit : int, default 50000
         Most LSQR iterations per solve.
     cache : Cache, optional
-        Where the direct solver keeps a large Gram matrix (``cached_gram``).
+        Where the direct solver keeps a large Gram matrix and its factor (``gram_and_factor``).
 
     Returns
     -------

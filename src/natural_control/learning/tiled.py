@@ -64,14 +64,19 @@ def gram(A: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return G
 
 
-def cholesky(S: np.ndarray) -> tuple[np.ndarray, int]:
+def cholesky(S: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Upper Cholesky factor of the symmetric matrix whose upper triangle is ``S`` (left
     intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order ``TILE``,
     ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
     with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
-    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read."""
+    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read.
+    ``out``: a Fortran-order float64 array that becomes ``U``."""
     n = S.shape[0]
-    U = np.array(S, order="F")
+    if out is None:
+        U = np.array(S, order="F")
+    else:
+        U = out
+        U[...] = S
     for k in range(0, n, TILE):
         e = min(k + TILE, n)
         tile, info = scipy.linalg.lapack.dpotrf(U[k:e, k:e], lower=False, clean=True)
