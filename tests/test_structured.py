@@ -98,9 +98,10 @@ def test_the_shape_found_from_the_cells_is_the_built_operators(source, name, sta
     shape = structured_shape(src, rep, src.cells(states, 19), 19, extraction)
     built = structured_design(src, rep, src.state_cells(states, 19), 19, extraction)
     assert shape.cost() == built.cost() and shape.dense_cost() == built.dense_cost()
-    assert shape.input_bytes == sum(inputs.nbytes for _, inputs, _, _ in built.codes)
-    assert shape.state_bytes == sum(states.nbytes for _, _, states, _ in built.codes)
-    assert shape.spectrum_bytes == sum(spectrum.nbytes for spectrum, _, _, _ in built.codes)
+    assert shape.input_bytes == sum(inputs.nbytes for _, inputs, _, _, _ in built.codes)
+    assert shape.input_bytes == sum(inputs_t.nbytes for _, _, inputs_t, _, _ in built.codes)
+    assert shape.state_bytes == sum(states.nbytes for _, _, _, states, _ in built.codes)
+    assert shape.spectrum_bytes == sum(spectrum.nbytes for spectrum, _, _, _, _ in built.codes)
 
 
 def test_auto_builds_only_the_form_it_gives(monkeypatch):

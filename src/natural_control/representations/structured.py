@@ -19,8 +19,8 @@ each tile's inputs once, and a scatter-add into the states. ``Phi^T y`` is the t
 the same steps. Aligned extraction is the case ``c = A``: each state is one piece, the code of
 its own patch.
 
-Memory: the tiles' inputs (about the image's pixels, ``c^2`` floats a tile) and the code
-matrices' spectra, instead of ``n * (s A)^2`` floats.
+Memory: the tiles' inputs (about the image's pixels, ``c^2`` floats a tile, held in two layouts,
+one for each product) and the code matrices' spectra, instead of ``n * (s A)^2`` floats.
 
 Threads: the products are stacks of small matrix products (one per frequency or tile class)
 and batches of FFTs. NumPy runs a stack one product after another, so an operator splits each
@@ -174,7 +174,8 @@ class StructuredDesign(LinearOperator):
         self.side = _fft_side(patch, code, shifts)
         self._at = np.ix_(shifts % self.side, shifts % self.side)
         self.codes = [
-            (self._spectrum(matrix), inputs, states, self._collect(combos)) for matrix, inputs, states, combos in codes
+            (self._spectrum(matrix), inputs, _transposed_stack(inputs), states, self._collect(combos))
+            for matrix, inputs, states, combos in codes
         ]
 
     def _collect(self, combos: np.ndarray) -> tuple[np.ndarray, sparse.csr_array]:
@@ -209,12 +210,12 @@ class StructuredDesign(LinearOperator):
         image = sfft.rfft2(self._phases(window, a), s=(L, L), workers=w)
         image = np.conj(image.reshape(len(image), -1).T[:, :, None])  # (frequencies, s^2, 1)
         y = np.zeros(n)
-        for spectrum, inputs, states, (combos, _) in self.codes:
+        for spectrum, _, inputs_t, states, (combos, _) in self.codes:
             # conj(M) X = conj(M conj(X)): every piece of r through the code matrix, as (K, shifts^2)
             pieces = np.conj(stacked_matmul(spectrum, image, w))[:, :, 0].T.reshape(-1, L, L // 2 + 1)
             v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *self._at)].reshape(len(pieces), -1)
             v = np.concatenate([v, np.zeros((len(v), 1))], axis=1)  # the no-shift slot
-            served = stacked_matmul(inputs, v[:, combos].transpose(1, 0, 2), w)  # (classes, tiles, slots)
+            served = stacked_matmul(v.T[combos], inputs_t, w).transpose(0, 2, 1)  # (classes, tiles, slots)
             y += np.bincount(states.ravel(), served.ravel(), n + 1)[:n]
         return y
 
@@ -222,7 +223,7 @@ class StructuredDesign(LinearOperator):
         a, L, p, w = self.patch, self.side, len(self._at[0]), self.workers
         y = np.append(np.ravel(y), 0.0)
         image = 0
-        for spectrum, inputs, states, (_, collect) in self.codes:
+        for spectrum, inputs, _, states, (_, collect) in self.codes:
             z = collect @ stacked_matmul(y[states].transpose(0, 2, 1), inputs, w).reshape(collect.shape[1], -1)
             grid = np.zeros((spectrum.shape[1], L, L))
             grid[(slice(None), *self._at)] = z[:-1].T.reshape(-1, p, p)
@@ -253,9 +254,17 @@ class StructuredDesign(LinearOperator):
             The cost, compared with ``dense_cost`` by ``operator="auto"``.
         """
         return _cost(
-            sum(inputs.nbytes for _, inputs, _, _ in self.codes),
-            sum(spectrum.nbytes for spectrum, _, _, _ in self.codes),
+            sum(inputs.nbytes for _, inputs, _, _, _ in self.codes),
+            sum(spectrum.nbytes for spectrum, _, _, _, _ in self.codes),
         )
+
+
+def _transposed_stack(inputs: np.ndarray) -> np.ndarray:
+    """The tiles' inputs as ``(classes, K, tiles)``: ``Phi r`` reads them so, as ``(slots, K) @ (K,
+    tiles)`` per class; OpenBLAS took 11.6 ms for the ``(tiles, K) @ (K, slots)`` form of the x64
+    R = 42 operator against 8.8 ms (one thread, medians of 30 turns each), and ``Phi^T y`` keeps
+    the other layout, where it is the faster one."""
+    return np.ascontiguousarray(inputs.transpose(0, 2, 1))
 
 
 def _axis_pieces(origins: np.ndarray, patch: int, code: int) -> tuple[np.ndarray, np.ndarray]:
@@ -395,7 +404,7 @@ class StructuredShape:
         code matrices, and the larger of one product's temporaries and the build's (the tile
         inputs before their classes are padded, the spectra once more while they are made, the
         largest image's patches and tile inputs, and a fit's copies of its cells)."""
-        held = self.input_bytes + self.state_bytes + self.spectrum_bytes + self.matrix_bytes
+        held = 2 * self.input_bytes + self.state_bytes + self.spectrum_bytes + self.matrix_bytes  # both layouts
         build = self.input_bytes + self.spectrum_bytes + 2 * self.tile_bytes + self.fit_bytes
         return held + max(build, self.product_bytes)
 
