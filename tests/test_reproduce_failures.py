@@ -64,3 +64,19 @@ def test_an_experiment_that_fails_midway_leaves_the_report_of_the_others(tmp_pat
     assert "This experiment failed</b>: a unit broke over two lines" in page
     assert (out / "horizon.png").exists() and (out / "discounted.csv").exists()
     assert not (out / "initial-states.csv").exists()
+
+
+@pytest.mark.parametrize("options,checks", [([], 1), (["--processes", "2"], 2)])
+def test_reproduce_checks_each_experiment_once_before_the_first_runs(tmp_path, monkeypatch, options, checks):
+    """Every experiment is validated as reproduce resolves its settings, not again as it runs; with
+    --processes, once more for the pool's memory check, which its run shares."""
+    from natural_control import experiments
+
+    names = ("horizon", "initial-states", "discounted")
+    monkeypatch.setattr(experiments, "MODULES", {k: experiments.MODULES[k] for k in names})
+    calls = []
+    for name in names:
+        module = EXPERIMENTS[name]
+        monkeypatch.setattr(module, "validate", lambda s, v=module.validate, n=name: (calls.append(n), v(s))[1])
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--no-progress", *options]) == 0
+    assert sorted(calls) == sorted(names * checks)

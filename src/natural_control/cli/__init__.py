@@ -218,7 +218,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         failed_manifest,
         missing_requirements,
         resolve_settings,
-        run_experiment,
+        run_resolved,
     )
     from ..experiments.schema import setting_text
     from ..infra.files import check_replaceable
@@ -251,10 +251,10 @@ def reproduce_command(args: argparse.Namespace) -> int:
             for module in experiments.values():
                 check_outputs(module, out)
             for name, module in experiments.items():
-                try:
+                try:  # settings, units and outputs were checked above: not again
                     manifests.append(
-                        run_experiment(
-                            module, out, args.scale, overrides[name], progress=not args.no_progress, executor=executor
+                        run_resolved(
+                            module, out, args.scale, settings[name], progress=not args.no_progress, executor=executor
                         )
                     )
                 except Exception as error:  # one experiment's failure must not cost the others' report

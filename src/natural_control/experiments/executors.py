@@ -177,6 +177,7 @@ class PoolExecutor(Executor):
         self.pool: ProcessPoolExecutor | None = None
         self.started = None  # the queue on which workers announce the units they start
         self.others: set = set()  # this process's children that are not the pool's
+        self.requests: dict[str, int] = {}  # largest_request per experiment and settings: check and run share it
 
     def close(self) -> None:
         self.stop(graceful=True)
@@ -233,7 +234,10 @@ class PoolExecutor(Executor):
                 return 1
         if self.force:
             return count
-        each = largest_request(module, settings) + MIN_WORKER_MEMORY
+        key = json.dumps([module.NAME, settings], sort_keys=True, default=str)
+        if key not in self.requests:  # validate() again: seconds at paper scale, a minute for table1-images
+            self.requests[key] = largest_request(module, settings)
+        each = self.requests[key] + MIN_WORKER_MEMORY
         budget = memory_budget()
         fits = max(1, budget.amount // each)
         if self.processes is not None and fits < count:
