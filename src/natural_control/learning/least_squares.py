@@ -293,37 +293,39 @@ def gram_and_factor(
         If ``A`` has entries that are not finite.
     """
     p, q = A.shape
-    if cache is None or not cached_gram_bytes(p, q):
-        S = gram(A)
-        _check_finite_gram(S)
-        return S, _well_conditioned_cholesky(S, min_rcond)
-    digest = hashlib.sha256()
-    band = max(1, BLOCK_BYTES // (A.itemsize * q))
-    for i in range(0, p, band):
-        digest.update(np.ascontiguousarray(A[i : i + band]).data)
-    parts = {"gram-of": digest.hexdigest(), "rows": p, "columns": q, "of-dtype": A.dtype.str}
-    # each stored in C order: the transpose of a Fortran-order upper triangle is that array's lower one
-    S = cache.get_or_build(parts, (p, p), np.float64, lambda out: gram(A, out=out.T)).T
-    _check_finite_gram(S)
+    parts = None
+    if cache is not None and cached_gram_bytes(p, q):
+        digest = hashlib.sha256()
+        band = max(1, BLOCK_BYTES // (A.itemsize * q))
+        for i in range(0, p, band):
+            digest.update(np.ascontiguousarray(A[i : i + band]).data)
+        parts = {"gram-of": digest.hexdigest(), "rows": p, "columns": q, "of-dtype": A.dtype.str}
+
+    def kept(key: dict, build: Callable[[np.ndarray], None]) -> np.ndarray:
+        """A (p, p) Fortran-order array that ``build`` fills: in memory, or the cache's entry."""
+        if parts is None:
+            out = np.zeros((p, p), order="F")
+            build(out)
+            return out
+        # stored in C order: the transpose of a Fortran-order upper triangle is that array's lower one
+        return cache.get_or_build({**parts, **key}, (p, p), np.float64, lambda out: build(out.T)).T
+
+    S = kept({}, lambda out: gram(A, out=out))
+    if not np.isfinite(np.diag(S)).all():
+        raise InputError("the design matrix must be finite.")
 
     def factorise(out: np.ndarray) -> None:
-        if _well_conditioned_cholesky(S, min_rcond, out=out.T) is None:
+        if _well_conditioned_cholesky(S, min_rcond, out) is None:
             raise _NotKept
 
     try:
-        factor = cache.get_or_build({**parts, "cholesky-min-rcond": min_rcond}, (p, p), np.float64, factorise)
+        return S, kept({"cholesky-min-rcond": min_rcond}, factorise)
     except _NotKept:
         return S, None
-    return S, factor.T
 
 
 class _NotKept(Exception):
     """A Cholesky factor refused for its condition: its cache entry is not written."""
-
-
-def _check_finite_gram(S: np.ndarray) -> None:
-    if not np.isfinite(np.diag(S)).all():
-        raise InputError("the design matrix must be finite.")
 
 
 def cached_gram_bytes(rows: int, features: int) -> int:
@@ -365,12 +367,12 @@ def _rows_relres(beta: np.ndarray, predictions: np.ndarray, rows: np.ndarray | N
     return None if rows is None else _relres(beta[rows], predictions[rows])
 
 
-def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray | None = None) -> np.ndarray | None:
+def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray) -> np.ndarray | None:
     """Upper Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
     definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
-    ``S`` is left intact for the fallback; ``out``: where the factor is written."""
+    ``S`` is left intact for the fallback; ``out``: the Fortran-order array the factor is written to."""
     factor, info = cholesky(S, out=out)
     if info != 0:
         return None
