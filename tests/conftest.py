@@ -52,6 +52,7 @@ SMALL = {  # quick settings trimmed where no exact claim depends on them, so the
     },
     "tracking-cost": {"representations": ["whitened"], "states": [[27, 75]]},
     "all-initial-states": {"radius": 2},
+    "partial-training": {"images": ["builtin", "dead-leaves:800:1"]},  # Figure 9 on the figure's image and a trial
     "paper-solver": {"representations": ["whitened"], "states": [[243]], "partial_radius": 4, "partial_horizon": 30},
     "mechanism": {"radius": [5], "representations": ["whitened", "omp-x4"]},  # two findings; test_mechanism: all
     "generalisation": {"radius": 2, "horizon": 20, "representations": ["sparse-x4"], "fractions": [0.78, 1.0]},

@@ -207,6 +207,7 @@ def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts(reprodu
         rows = [
             {**r, **{key: float(r[key]) for key in ("optimal", "greedy", "fitted")}, "trained": r["trained"] == "True"}
             for r in csv.DictReader(file)
+            if r["image"] == settings["images"][0]
         ]
     assert sum(r["trained"] for r in rows) == 1031
     starts = greedy_suboptimal(rows)

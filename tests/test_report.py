@@ -121,11 +121,14 @@ def test_claims_table_is_coloured_by_verdict(reproduced):
     assert "tr.match td.v{background" in text
 
 
-def test_partial_training_rows_cover_every_state_with_trained(reproduced):
+def test_partial_training_rows_cover_every_state_with_trained_on_each_image(reproduced):
     with open(reproduced / "partial-training.csv", newline="") as file:
         rows = list(csv.DictReader(file))
-    assert len(rows) == 1323 and len({(r["ax"], r["ay"], r["bx"], r["by"]) for r in rows}) == 1323
-    assert sum(r["trained"] == "True" for r in rows) == 1031
+    for image in ("builtin", "dead-leaves:800:1"):
+        mine = [r for r in rows if r["image"] == image]
+        assert len(mine) == 1323 and len({(r["ax"], r["ay"], r["bx"], r["by"]) for r in mine}) == 1323
+        assert sum(r["trained"] == "True" for r in mine) == 1031
+    assert len(rows) == 2 * 1323
 
 
 def test_every_feature_count_line_is_labelled_once_with_all_its_codes():

@@ -107,7 +107,7 @@ def check_state_groups(settings: dict) -> None:
 
 
 def validate(settings: dict) -> None:
-    """all-initial-states and partial-training: one unit on the task of ``radius``."""
+    """all-initial-states: one unit on the task of ``radius``."""
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     fraction = check_fraction(settings["fraction"]) if "fraction" in settings else 1.0
     check_units(

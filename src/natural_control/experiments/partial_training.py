@@ -1,4 +1,8 @@
-"""Figure 'result9' (Figure 9): fitted value iteration trained on 78% of the states."""
+"""Figure 'result9' (Figure 9): fitted value iteration trained on 78% of the states.
+
+The figure is drawn on the first image source; every further source is a trial of the same fit,
+so that the counts of Figure 9 can be compared across images (``partial-training-images.csv``).
+"""
 
 from __future__ import annotations
 
@@ -6,30 +10,48 @@ import numpy as np
 
 from ..learning.fvi import partial_training_set
 from ..model.solvers import crosses, dynamic_programming
-from ..model.task import TrackingTask
+from ..model.task import TrackingTask, n_states_for_radius, validate_parameters
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
-from .fitted import COUNT_COLUMNS, FIT_SCHEMA, costs, count_table, is_greedy_suboptimal, plot_starts, validate  # noqa: F401
+from .fitted import COUNT_COLUMNS, FIT_SCHEMA, check_units, costs, count_table, is_greedy_suboptimal, plot_starts
 from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
 
 NAME = "partial-training"
 PAPER = "Figure 9"
 TITLE = "Fitted value iteration trained on the partial training set"
-COLUMNS = [*STATE_COLUMNS, "optimal", "greedy", "fitted", "trained", "crosses"]
-"""``crosses``: whether the optimal policy can move the start, in some period, across the border
-between the states with a non-negative coordinate of ``c - t`` and those with both negative."""
+COLUMNS = [*STATE_COLUMNS, "image", "optimal", "greedy", "fitted", "trained", "crosses", "relres_max"]
+"""One row per state and image source. ``crosses``: whether the optimal policy can move the start, in
+some period, across the border between the states with a non-negative coordinate of ``c - t`` and
+those with both negative. ``relres_max``: the largest relative residual of the fit on the trained
+states over the periods (the image's, on each of its rows)."""
 SCHEMA = {
     "radius": RADIUS.at(10),
     "horizon": HORIZON.at(400),
     "p": P.at(0.4),
     **FIT_SCHEMA,
     "representation": CODE.at("sparse-x4"),
-    "images": IMAGES.at("builtin", "dead-leaves:2844"),
+    "images": IMAGES.many("image sources: the figure's first, each a trial of the same fit").at(
+        ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"],
+        ["dead-leaves:2844", "builtin", *(f"dead-leaves:2844:{seed}" for seed in range(1, 6))],
+    ),
     "dtype": DTYPE.at("float64"),
     "fraction": FRACTION.at(0.78),
 }
 SETTINGS = scales(SCHEMA)
 COUNTS = f"{NAME}-counts"
+IMAGES_TABLE = f"{NAME}-images"
+IMAGE_COLUMNS = [
+    "image",
+    "figure",
+    "feasible",
+    "fitted_optimal",
+    "greedy_suboptimal",
+    "fitted_optimal_greedy_suboptimal",
+    "relres_max",
+]
+"""``partial-training-images.csv``: per image source, whether the figure is drawn on it, its feasible
+starts and those where the fitted policy is optimal, the greedy-suboptimal starts and those where it
+is optimal, and the fit's largest relative residual on the trained states."""
 GROUPS = {
     "every start": lambda r: True,
     "trained": lambda r: r["trained"],
@@ -41,23 +63,75 @@ GROUPS = {
 
 
 def units(settings: dict) -> list[dict]:
-    return [{"radius": settings["radius"]}]
+    return [{"image": image} for image in settings["images"]]
 
 
-def run_unit(settings: dict, radius: int) -> list[dict]:
-    task = TrackingTask(radius, settings["p"], settings["boundary"])
+def validate(settings: dict) -> None:
+    validate_parameters(settings["radius"], settings["p"], settings["boundary"])
+    n = n_states_for_radius(settings["radius"])
+    check_units(
+        settings, [(image, settings["representation"], n) for image in settings["images"]], settings["fraction"]
+    )
+
+
+def run_unit(settings: dict, image: str) -> list[dict]:
+    task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
     training = partial_training_set(task, settings["fraction"])
     program = dynamic_programming(task, settings["horizon"])
-    optimal, greedy, fitted, _ = costs(settings, task, settings["representation"], training, program)
+    optimal, greedy, fitted, fit = costs(
+        {**settings, "images": image}, task, settings["representation"], training, program
+    )
     trained = np.zeros(task.n_states, dtype=bool)
     trained[training] = True
     across = crosses(task, program.controls, (task.a >= 0).any(axis=1))
-    return state_rows(task, optimal=optimal, greedy=greedy, fitted=fitted, trained=trained, crosses=across)
+    return state_rows(
+        task,
+        image=[image] * task.n_states,
+        optimal=optimal,
+        greedy=greedy,
+        fitted=fitted,
+        trained=trained,
+        crosses=across,
+        relres_max=np.full(task.n_states, fit.relres.max()),
+    )
+
+
+def figure_rows(rows: list[dict], settings: dict) -> list[dict]:
+    """The rows of the image source the figure is drawn on (the first)."""
+    return [r for r in rows if r["image"] == settings["images"][0]]
+
+
+def image_rows(rows: list[dict], settings: dict) -> list[dict]:
+    """``IMAGE_COLUMNS`` per image source, in the settings' order (those with rows)."""
+    table = []
+    for image in settings["images"]:
+        mine = [r for r in rows if r["image"] == image]
+        if not mine:
+            continue
+        every, suboptimal = count_table(
+            mine, {"every start": GROUPS["every start"], "greedy suboptimal": is_greedy_suboptimal}
+        )
+        table.append(
+            {
+                "image": image,
+                "figure": image == settings["images"][0],
+                "feasible": every["starts"] - every["infeasible"],
+                "fitted_optimal": every["fitted_optimal"],
+                "greedy_suboptimal": suboptimal["starts"],
+                "fitted_optimal_greedy_suboptimal": suboptimal["fitted_optimal"],
+                "relres_max": mine[0]["relres_max"],
+            }
+        )
+    return table
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
-    """How often the fitted policy is optimal, on every start and on the trained and untrained ones."""
-    return {COUNTS: (count_table(rows, GROUPS), COUNT_COLUMNS)}
+    """How often the fitted policy is optimal on the figure's image, on every start and on the trained
+    and untrained ones; and per image source."""
+    return {
+        COUNTS: (count_table(figure_rows(rows, settings), GROUPS), COUNT_COLUMNS),
+        IMAGES_TABLE: (image_rows(rows, settings), IMAGE_COLUMNS),
+    }
 
 
 def _fitted_worse_outside(tables) -> int | None:
@@ -66,13 +140,19 @@ def _fitted_worse_outside(tables) -> int | None:
     return by["every start"]["fitted_worse"] - by["greedy suboptimal"]["fitted_worse"] if by else None
 
 
+def _task_rows(tables) -> list[dict]:
+    """The rows of one image source: the task's own columns are the same on every image's."""
+    first = tables["rows"][0]["image"] if tables["rows"] else None
+    return [r for r in tables["rows"] if r["image"] == first]
+
+
 def _described(trained_too: bool):
     """Reader: the states the paper's words describe, at least one non-negative coordinate of
     c - t (of those, the ones in the trained set, with ``trained_too``)."""
 
     def read(tables):
-        rows = [r for r in tables["rows"] if (r["ax"] >= 0 or r["ay"] >= 0) and (r["trained"] or not trained_too)]
-        return len(rows) if tables["rows"] else None
+        rows = _task_rows(tables)
+        return sum((r["ax"] >= 0 or r["ay"] >= 0) and (r["trained"] or not trained_too) for r in rows) if rows else None
 
     return read
 
@@ -82,10 +162,24 @@ def _crossing(ahead: bool):
     c - t, or both negative) from which the optimal policy can cross to the other side."""
 
     def read(tables):
-        rows = [r for r in tables["rows"] if (r["ax"] >= 0 or r["ay"] >= 0) == ahead]
-        return sum(bool(r["crosses"]) for r in rows) if tables["rows"] else None
+        rows = _task_rows(tables)
+        return sum(bool(r["crosses"]) for r in rows if (r["ax"] >= 0 or r["ay"] >= 0) == ahead) if rows else None
 
     return read
+
+
+def _over_images(count):
+    """Reader: ``count(table)`` of the per-image table, None with fewer than two image sources."""
+
+    def read(tables):
+        table = tables.get(IMAGES_TABLE, [])
+        return count(table) if len(table) >= 2 else None
+
+    return read
+
+
+def _missing(r: dict) -> int:
+    return r["greedy_suboptimal"] - r["fitted_optimal_greedy_suboptimal"]
 
 
 _SET = "(R=10, N=400, p=0.4)"
@@ -153,11 +247,45 @@ CLAIMS = [
         ours=True,
         note="counts by trained and untrained start in the partial-training section",
     ),
+    Claim(
+        f"Figure 9's result depends on the image: on some image sources fitted VI (sparse-x4, partial training) "
+        f"is not optimal from every greedy-suboptimal start {_SET}",
+        0,
+        _over_images(lambda table: sum(_missing(r) > 0 for r in table)),
+        compare=">",
+        requires={"radius": 10, "horizon": 400, "p": 0.4},
+        fitted=True,
+        ours=True,
+        note="the image sources where it is not; every source's counts in partial-training-images.csv",
+    ),
+    Claim(
+        f"it is all or nothing: on each image source, fitted VI (partial training) is optimal from every "
+        f"greedy-suboptimal start or from none {_SET}",
+        0,
+        _over_images(lambda table: sum(0 < _missing(r) < r["greedy_suboptimal"] for r in table)),
+        requires={"radius": 10, "horizon": 400, "p": 0.4},
+        fitted=True,
+        ours=True,
+        note="the image sources where it is optimal from some of those starts but not all",
+    ),
+    Claim(
+        "on every image source the fit interpolates its trained targets (largest relative residual below 1e-9 "
+        "in every period), where its policy is optimal and where it is not: what differs between the images "
+        "is the values it extrapolates to the untrained states (R=10)",
+        1e-9,
+        _over_images(lambda table: max(r["relres_max"] for r in table)),
+        compare="<",
+        requires={"radius": 10},
+        fitted=True,
+        ours=True,
+        note="the largest relres_max of partial-training-images.csv",
+    ),
 ]
 
 
 def caption(tables: dict, settings: dict) -> str:
     by = {r["group"]: r for r in tables[COUNTS]}
+    trials = tables[IMAGES_TABLE]
 
     def share(group: str) -> str:
         r = by[group]
@@ -172,11 +300,18 @@ def caption(tables: dict, settings: dict) -> str:
         f"fitted over optimal cost from every feasible start, trained and untrained apart. Fitted VI is optimal "
         f"from {share('trained')} and {share('untrained')} starts, and from {share('greedy suboptimal')} "
         f"starts; where it is worse, the median excess is {every['median_excess_percent']:.0f}% and the largest "
-        f"ratio {every['max_ratio']:.2g}."
+        f"ratio {every['max_ratio']:.2g}. Drawn on {settings['images'][0]}"
+        + (
+            f"; on the {len(trials)} image sources of partial-training-images.csv, fitted VI is optimal from every "
+            f"greedy-suboptimal start on {sum(_missing(r) == 0 for r in trials)}."
+            if len(trials) > 1
+            else "."
+        )
     )
 
 
 def plot(rows: list[dict], settings: dict):
+    rows = figure_rows(rows, settings)
     trained = sum(r["trained"] for r in rows)
     title = (
         f"{TITLE} ({trained} of {len(rows)} states)\n{settings['representation']}, "

@@ -444,7 +444,7 @@ def overrides_for(part: str, code: str, settings: dict, tracking: list[int] | No
     if part == "partial-training":
         return {
             "representation": code,
-            "images": images,
+            "images": [images],
             "radius": settings["partial_radius"],
             "horizon": settings["partial_horizon"],
             "seed": seed,
