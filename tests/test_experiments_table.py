@@ -109,3 +109,18 @@ def test_a_measured_paper_run_replaces_the_estimate(tmp_path, monkeypatch, capsy
     assert "~" in rows["horizon"].split("Tables 2 and 3")[1]  # not measured at paper scale: estimated
     assert main(["experiments"]) == 0
     assert "paper scale measured on 3 cores" in capsys.readouterr().out
+
+
+def test_each_design_matrix_cached_gram_matrix_and_factor_count_in_the_disk_estimate(tmp_path, monkeypatch):
+    """tracking-cost's two direct-solver units fit two design matrices, each stored with its factor."""
+    from natural_control.experiments.catalog import estimate
+    from natural_control.learning import least_squares
+
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))
+    monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1.0)  # every matrix's entries kept
+    module = EXPERIMENTS["tracking-cost"]
+    settings = {**module.SETTINGS["quick"], "representations": ["whitened"], "states": [[27, 75]]}
+    monkeypatch.setitem(module.SETTINGS, "quick", settings)
+    disk = estimate(module, "quick").disk
+    grams = {path: size for path, size in disk.items() if path.parent == tmp_path and path.name.startswith("gram-")}
+    assert sorted(grams.values()) == [2 * (8 * n * n + 4096) for n in (27, 75)]  # float64 Gram matrix and factor

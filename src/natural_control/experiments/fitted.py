@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Callable
 
@@ -83,7 +85,7 @@ def check_units(
             + n * ROW_BYTES
             + (trained * features * dtype.itemsize if trained < n else 0)
             + extra_bytes(n, features),
-            {cache.root: cached_gram_bytes(trained, features)} if settings["solver"] == "direct" else {},
+            gram_files(cache, settings, (image, name, n, str(dtype)), trained, features),
         )
         (design + fit).check(f"{work} on {n} states ({name}, {image})")
     checked = set()
@@ -93,6 +95,19 @@ def check_units(
             rep = get_representation(name, random_state=settings["seed"])
             check_states(sources[image], rep, n, patch=settings["patch"], extraction=settings["extraction"])
             checked.add(key)
+
+
+def gram_files(cache: Cache, settings: dict, matrix: tuple, trained: int, features: int) -> dict:
+    """The disk of the direct solver's cached Gram matrix and factor for one unit, keyed by its
+    design matrix's recipe (``matrix``: image source, code, states, dtype; with the trained rows and
+    the settings that shape it). The entry's own key, its bytes' SHA-256, is known only once the
+    matrix is built; this one makes two matrices' entries add up and one matrix's count once, as
+    ``catalog.combined`` keeps each file once."""
+    size = cached_gram_bytes(trained, features) if settings["solver"] == "direct" else 0
+    if not size:
+        return {}
+    recipe = [*matrix, trained, settings["extraction"], settings["patch"], settings["seed"]]
+    return {cache.root / f"gram-{hashlib.sha256(json.dumps(recipe).encode()).hexdigest()[:16]}": size}
 
 
 def check_state_groups(settings: dict) -> None:
