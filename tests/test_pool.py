@@ -269,6 +269,22 @@ def test_a_workers_warnings_reach_the_command_line_as_one_line_each(tmp_path):
     assert str(os.getpid()) not in done.stderr  # raised in the workers, told by the client
 
 
+def test_a_failed_units_warnings_reach_the_command_line_before_its_error(tmp_path):
+    body = (
+        "from natural_control.infra.errors import InputError\n"
+        '    warnings.warn(f"unit {radius} warned", UserWarning)\n'
+        "    if radius == 2:\n"
+        '        raise InputError("unit 2 failed.")\n'
+        '    return [{"radius": radius}]'
+    )
+    done = run_plugin(tmp_path, "failer", body)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert "natural-control: warning: unit 2 warned" in lines
+    assert lines[-1] == "natural-control: error: unit 2 failed."
+    assert lines.index("natural-control: warning: unit 2 warned") < len(lines) - 1
+
+
 def build_slowly(root: str, building, release, log: str) -> None:
     def build(out: np.ndarray) -> None:
         with open(log, "a") as file:

@@ -302,7 +302,9 @@ class PoolExecutor(Executor):
                         i = futures.pop(future)
                         starts(i)
                         try:
-                            result = future.result()  # a unit's error is raised here, as in a serial run
+                            result = result_of(
+                                future
+                            )  # a unit's warnings and error are raised here, as in a serial run
                         except BrokenProcessPool:  # the units in flight: a killed worker may not have announced its own
                             flight = sorted([i, *futures.values()])
                             raise InputError(broken_message(module.NAME, [units[j] for j in flight])) from None
@@ -565,7 +567,9 @@ class DaskExecutor(Executor):
                         continue
                     for future in batch:
                         try:
-                            result = future.result()  # a unit's error is raised here, as in a serial run
+                            result = result_of(
+                                future
+                            )  # a unit's warnings and error are raised here, as in a serial run
                         except self.distributed.KilledWorker as error:  # Dask gave up rerunning a unit
                             key = culprit(error, last_started, set(of_key) - done)
                             raise InputError(killed_message(module.NAME, of_key[key], error)) from None
@@ -810,19 +814,43 @@ def run_unit_task(
     with blas_limit(blas_threads), shown(False), forced(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")  # the client's filters decide
         started = time.perf_counter()
-        rows = [plain(row) for row in module.run_unit(settings, **unit)]  # memory checked above, the disk by the client
+        try:
+            rows = [plain(row) for row in module.run_unit(settings, **unit)]  # memory checked above, disk by the client
+        except Exception as error:  # the warnings travel with the error (``result_of``)
+            error.unit_warnings = told(caught)
+            raise
         seconds = time.perf_counter() - started
     return {
         "rows": rows,
-        "warnings": [(warning.category, str(warning.message)) for warning in caught],
+        "warnings": told(caught),
         "seconds": seconds,
     }
 
 
+def told(caught: list[warnings.WarningMessage]) -> list[tuple[type[Warning], str]]:
+    """The warnings caught on a worker as ``(category, message)``, for the client to re-issue."""
+    return [(warning.category, str(warning.message)) for warning in caught]
+
+
+def reissue(given: list[tuple[type[Warning], str]]) -> None:
+    """Issue here the warnings ``(category, message)`` a unit gave on a worker."""
+    for category, message in given:
+        warnings.warn(message, category, stacklevel=3)
+
+
+def result_of(future) -> dict:
+    """A ``run_unit_task`` future's result; if the unit failed, its warnings are issued here before
+    its error is raised, as in a serial run."""
+    try:
+        return future.result()
+    except Exception as error:
+        reissue(getattr(error, "unit_warnings", []))
+        raise
+
+
 def unpack(result: dict) -> list[dict]:
     """The rows of a ``run_unit_task`` result, re-issuing here the warnings the unit gave there."""
-    for category, message in result["warnings"]:
-        warnings.warn(message, category, stacklevel=2)
+    reissue(result["warnings"])
     return result["rows"]
 
 
