@@ -9,6 +9,8 @@ import pytest
 from natural_control.experiments import partial_training
 from natural_control.reporting.claims import check
 
+from .plots import assert_texts_apart
+
 ONE_IMAGE = {"rows": [], partial_training.IMAGES_TABLE: []}
 
 
@@ -38,6 +40,34 @@ def test_each_image_source_gets_its_counts_and_the_figure_those_of_the_first(rep
     assert [int(r["fitted_optimal_greedy_suboptimal"]) for r in table] == [672, 0]
     counts = {r["group"]: r for r in read_rows(reproduced, "partial-training-counts.csv")}
     assert counts["every start"]["fitted_optimal"] == table[0]["fitted_optimal"]
+
+
+def test_the_figure_draws_the_first_source_and_a_panel_of_every_source(reproduced):
+    rows = [
+        {
+            **r,
+            **{k: float(r[k]) for k in ("optimal", "greedy", "fitted", "relres_max")},
+            **{k: int(r[k]) for k in ("ax", "ay", "bx", "by")},
+            "trained": r["trained"] == "True",
+        }
+        for r in read_rows(reproduced, "partial-training.csv")
+    ]
+    settings = {
+        "representation": "sparse-x4",
+        "radius": 10,
+        "horizon": 400,
+        "p": 0.4,
+        "images": ["builtin", "dead-leaves:800:1"],
+    }
+    fig = partial_training.plot(rows, settings)
+    assert len(fig.axes) == 4
+    every = fig.axes[2]  # the figure's own image: 1322 feasible starts, not both images' 2644
+    assert sum(len(line.get_xdata()) for line in every.get_lines() if line.get_linestyle() == "None") == 1322
+    sources = fig.axes[3]
+    at = {t.get_text(): y for t, y in zip(sources.get_yticklabels(), sources.get_yticks())}
+    assert at == {"builtin": 1, "dead-leaves:800:1": 0}  # the figure's source on top
+    assert [round(bar.get_width(), 6) for bar in sources.patches] == [1.0, 0.0]
+    assert_texts_apart(fig)
 
 
 def test_the_image_claims_read_match_in_the_quick_run(reproduced):

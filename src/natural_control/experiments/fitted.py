@@ -303,17 +303,18 @@ def extreme_table(rows: list[dict], group: str) -> list[dict]:
     return table
 
 
-def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_start: bool = False):
+def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_start: bool = False, panels: int = 0):
     """Optimal, greedy and fitted cost for each start with a suboptimal greedy policy (the
     paper's view, with a close-up); with ``every_start``, a third panel of fitted over optimal
-    cost from every feasible start, trained and untrained marked apart."""
+    cost from every feasible start, trained and untrained marked apart; ``panels`` empty axes
+    after those, for the caller (the figure's last axes)."""
     from matplotlib.ticker import FuncFormatter
 
     from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 
     starts = greedy_suboptimal(rows)
     index = np.arange(1, len(starts) + 1)
-    fig, axes = figure(ncols=3 if every_start else 2, width=4.6, height=4.2)
+    fig, axes = figure(ncols=(3 if every_start else 2) + panels, width=4.6, height=4.2)
     ax, zoom = axes[:2]
     series = [("optimal", OPTIMAL), ("greedy", GREEDY), ("fitted", FITTED)]
     lo, hi = window if window[1] <= len(starts) else (max(1, len(starts) // 2 - 25), len(starts) // 2 + 25)

@@ -295,26 +295,42 @@ def caption(tables: dict, settings: dict) -> str:
     return (
         f"Expected total cost over N = {settings['horizon']} periods (p = {settings['p']:g}, R = "
         f"{settings['radius']}) of the optimal, greedy and fitted-VI ({settings['representation']}) policies, each "
-        f"from the same start, with fitting on {by['trained']['starts']} of {every['starts']} states. Left and "
-        f"middle, as in the paper: the {every['greedy_suboptimal']} starts where greedy is suboptimal; right: "
-        f"fitted over optimal cost from every feasible start, trained and untrained apart. Fitted VI is optimal "
-        f"from {share('trained')} and {share('untrained')} starts, and from {share('greedy suboptimal')} "
-        f"starts; where it is worse, the median excess is {every['median_excess_percent']:.0f}% and the largest "
-        f"ratio {every['max_ratio']:.2g}. Drawn on {settings['images'][0]}"
+        f"from the same start, with fitting on {by['trained']['starts']} of {every['starts']} states, on "
+        f"{settings['images'][0]}. First and second panels, as in the paper: the {every['greedy_suboptimal']} starts "
+        f"where greedy is suboptimal; third: fitted over optimal cost from every feasible start, trained and untrained "
+        f"apart. Fitted VI is optimal from {share('trained')} and {share('untrained')} starts, and from "
+        f"{share('greedy suboptimal')} starts; where it is worse, the median excess is "
+        f"{every['median_excess_percent']:.0f}% and the largest ratio {every['max_ratio']:.2g}."
         + (
-            f"; on the {len(trials)} image sources of partial-training-images.csv, fitted VI is optimal from every "
-            f"greedy-suboptimal start on {sum(_missing(r) == 0 for r in trials)}."
+            f" Fourth: the same fit on each of the {len(trials)} image sources (partial-training-images.csv), the "
+            f"share of its greedy-suboptimal starts where fitted VI is optimal: all of them on "
+            f"{sum(_missing(r) == 0 for r in trials)}, none on {sum(r['fitted_optimal_greedy_suboptimal'] == 0 for r in trials)}."
             if len(trials) > 1
-            else "."
+            else ""
         )
     )
 
 
 def plot(rows: list[dict], settings: dict):
-    rows = figure_rows(rows, settings)
-    trained = sum(r["trained"] for r in rows)
+    figure_only = figure_rows(rows, settings)
+    trained = sum(r["trained"] for r in figure_only)
     title = (
-        f"{TITLE} ({trained} of {len(rows)} states)\n{settings['representation']}, "
-        f"R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}"
+        f"{TITLE} ({trained} of {len(figure_only)} states)\n{settings['representation']}, "
+        f"R = {settings['radius']}, N = {settings['horizon']}, p = {settings['p']:g}; drawn on {settings['images'][0]}"
     )
-    return plot_starts(rows, title, (300, 350), every_start=True)
+    trials = image_rows(rows, settings)
+    fig = plot_starts(figure_only, title, (300, 350), every_start=True, panels=1 if len(trials) > 1 else 0)
+    if len(trials) > 1:
+        ax = fig.axes[3]
+        share = [r["fitted_optimal_greedy_suboptimal"] / r["greedy_suboptimal"] for r in trials]
+        at = np.arange(len(trials))[::-1]
+        ax.barh(at, share, color=["tab:blue" if r["figure"] else "0.6" for r in trials])
+        for y, r in zip(at, trials):
+            ax.text(0.02, y, f"{r['fitted_optimal_greedy_suboptimal']} of {r['greedy_suboptimal']}", va="center")
+        ax.set_yticks(at, [r["image"] for r in trials])
+        ax.set(
+            xlim=(0, 1),
+            xlabel="share of greedy-suboptimal starts\nwhere fitted VI is optimal",
+            title=f"every image source ({len(trials)}; blue: the figure's)",
+        )
+    return fig
