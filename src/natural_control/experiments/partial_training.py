@@ -32,8 +32,8 @@ SCHEMA = {
     "representation": CODE.at("sparse-x4"),
     "images": IMAGES.many("image sources: the figure's first, each a trial of the same fit").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"],
-        ["dead-leaves:2844", "builtin", *(f"dead-leaves:2844:{seed}" for seed in range(1, 6))],
-    ),
+        ["dead-leaves:2844", "builtin", *(f"dead-leaves:800:{seed}" for seed in range(1, 6))],
+    ),  # 1323 states take the top-left 703 pixels of a source: 800 a side holds them, and draws in a second
     "dtype": DTYPE.at("float64"),
     "fraction": FRACTION.at(0.78),
 }
