@@ -18,7 +18,10 @@ against its target, with each experiment's three slowest units (its manifest's
 ``unit_seconds``); ``--write-measured`` stores the per-experiment figures as the paper-scale
 measurements of ``natural-control experiments`` (``measured.json``). ``--only`` runs the experiments
 named, in the paper's order, and leaves out the final ``reproduce`` unless every experiment is named;
-its targets are then not judged.
+its targets are then not judged. An experiment already finished in ``--out`` (same settings and
+version: ``run`` finds it up to date) is not timed again: the totals take the wall time its
+manifest recorded, say so, and ``--write-measured`` leaves its figures as they are; so a benchmark
+split over two sittings into one ``--out`` still ends with the final ``reproduce``.
 """
 
 from __future__ import annotations
@@ -118,6 +121,10 @@ def main() -> None:
                 [*cli, "run", name, "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / name
             )
             f = figures[name]
+            if "up to date in" in (logs / name).read_text():  # finished in --out by an earlier run
+                f["earlier"] = json.loads((out / f"{name}.json").read_text())["seconds"]
+                print(f"{name}: finished in {out} by an earlier run, which took {duration(f['earlier'])}", flush=True)
+                continue
             print(
                 f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
                 flush=True,
@@ -136,7 +143,12 @@ def main() -> None:
         )
         print((logs / "reproduce").read_text().strip())
         judged = {name: f for name, f in figures.items() if name not in OWN_TARGETS}
-        wall = sum(f["seconds"] for f in judged.values()) + final["seconds"]
+        earlier = [name for name, f in figures.items() if "earlier" in f]
+        if earlier:
+            print(
+                f"finished by an earlier run (their wall time from their manifests, no CPU or peak): {', '.join(earlier)}"
+            )
+        wall = sum(f.get("earlier", f["seconds"]) for f in judged.values()) + final["seconds"]
         cpu = sum(f["cpu_seconds"] for f in judged.values()) + final["cpu_seconds"]
         peak = max(f["peak_rss_bytes"] for f in [*figures.values(), final])
         written = [name for name in names if (out / f"{name}.json").exists() and (out / f"{name}.csv").exists()]
@@ -145,7 +157,7 @@ def main() -> None:
             f"45-minute target); CPU {duration(cpu)}; {cpu / wall:.2f} cores busy on average; peak "
             f"{peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 12 GB)"
         )
-        own = {name: figures[name]["seconds"] for name in OWN_TARGETS if name in figures}
+        own = {name: figures[name].get("earlier", figures[name]["seconds"]) for name in OWN_TARGETS if name in figures}
         for name, seconds in own.items():
             print(
                 f"{name}: {duration(seconds)} ({seconds / OWN_TARGETS[name]:.2f} of its own {duration(OWN_TARGETS[name])} target)"
