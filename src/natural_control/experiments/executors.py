@@ -302,9 +302,8 @@ class PoolExecutor(Executor):
                         i = futures.pop(future)
                         starts(i)
                         try:
-                            result = result_of(
-                                future
-                            )  # a unit's warnings and error are raised here, as in a serial run
+                            # a unit's warnings and error are raised here, as in a serial run
+                            result = result_of(future)
                         except BrokenProcessPool:  # the units in flight: a killed worker may not have announced its own
                             flight = sorted([i, *futures.values()])
                             raise InputError(broken_message(module.NAME, [units[j] for j in flight])) from None
@@ -567,9 +566,8 @@ class DaskExecutor(Executor):
                         continue
                     for future in batch:
                         try:
-                            result = result_of(
-                                future
-                            )  # a unit's warnings and error are raised here, as in a serial run
+                            # a unit's warnings and error are raised here, as in a serial run
+                            result = result_of(future)
                         except self.distributed.KilledWorker as error:  # Dask gave up rerunning a unit
                             key = culprit(error, last_started, set(of_key) - done)
                             raise InputError(killed_message(module.NAME, of_key[key], error)) from None
