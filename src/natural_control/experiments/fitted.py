@@ -123,11 +123,15 @@ def check_state_groups(settings: dict) -> None:
 
 def validate(settings: dict) -> None:
     """all-initial-states: one unit on the task of ``radius``."""
+    check_radius_units(settings, [settings["images"]])
+
+
+def check_radius_units(settings: dict, images: list[str]) -> None:
+    """One unit per image source on the task of ``radius`` (all-initial-states, partial-training)."""
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     fraction = check_fraction(settings["fraction"]) if "fraction" in settings else 1.0
-    check_units(
-        settings, [(settings["images"], settings["representation"], n_states_for_radius(settings["radius"]))], fraction
-    )
+    n = n_states_for_radius(settings["radius"])
+    check_units(settings, [(image, settings["representation"], n) for image in images], fraction)
 
 
 def fit_policy(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):

@@ -10,10 +10,10 @@ import numpy as np
 
 from ..learning.fvi import partial_training_set
 from ..model.solvers import crosses, dynamic_programming
-from ..model.task import TrackingTask, n_states_for_radius, validate_parameters
+from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
-from .fitted import COUNT_COLUMNS, FIT_SCHEMA, check_units, costs, count_table, is_greedy_suboptimal, plot_starts
+from .fitted import COUNT_COLUMNS, FIT_SCHEMA, check_radius_units, costs, count_table, is_greedy_suboptimal, plot_starts
 from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
 
 NAME = "partial-training"
@@ -67,11 +67,7 @@ def units(settings: dict) -> list[dict]:
 
 
 def validate(settings: dict) -> None:
-    validate_parameters(settings["radius"], settings["p"], settings["boundary"])
-    n = n_states_for_radius(settings["radius"])
-    check_units(
-        settings, [(image, settings["representation"], n) for image in settings["images"]], settings["fraction"]
-    )
+    check_radius_units(settings, settings["images"])
 
 
 def run_unit(settings: dict, image: str) -> list[dict]:
