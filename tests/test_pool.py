@@ -237,14 +237,18 @@ RUN = textwrap.dedent(
     from natural_control.experiments import MODULES
     sys.modules["natural_control.experiments.{name}"] = {name}
     MODULES["{name}"] = "{name}"
-    sys.exit(main(["run", "{name}", "--out", sys.argv[2], "--no-progress", "--processes", "2"]))
+    status = main(["run", "{name}", "--out", sys.argv[2], "--no-progress", "--processes", "2"])
+    {after}
+    sys.exit(status)
     """
 )
 
 
-def run_plugin(folder: Path, name: str, body: str) -> subprocess.CompletedProcess:
+def run_plugin(folder: Path, name: str, body: str, before: str = "", after: str = "") -> subprocess.CompletedProcess:
+    """Run plug-in experiment ``name`` (whose units run ``body``) on two worker processes, with
+    the code ``before`` and ``after`` the command line's ``main``."""
     (folder / f"{name}.py").write_text(PLUGIN.format(name=name, body=body))
-    command = [sys.executable, "-c", RUN.format(name=name), str(folder), str(folder / "out")]
+    command = [sys.executable, "-c", before + RUN.format(name=name, after=after), str(folder), str(folder / "out")]
     return subprocess.run(command, capture_output=True, text=True, env=ENV, timeout=120)
 
 
@@ -255,6 +259,28 @@ def test_a_killed_worker_stops_the_run_in_one_line_naming_its_units(tmp_path):
     assert done.stderr.startswith(
         "natural-control: error: a worker process of killer died while it ran one of radius=1; radius=2 "
     )
+
+
+SLOW_MANAGER = """
+import time
+from concurrent.futures import process
+internals = process._ExecutorManagerThread.join_executor_internals
+def slowly(thread):  # a manager thread on a loaded machine
+    time.sleep(0.5)
+    internals(thread)
+process._ExecutorManagerThread.join_executor_internals = slowly
+"""
+LIVE_MANAGERS = (
+    """print(sum(t.is_alive() and not w._closed for t, w in process._threads_wakeups.items()), file=sys.stderr)"""
+)
+
+
+def test_a_killed_worker_leaves_no_manager_thread_for_the_exit_hook_to_race(tmp_path):
+    # a pool manager thread still closing its wakeup pipe when the interpreter exits races the
+    # exit hook that writes to it: an EBADF traceback after the one line, at random under load
+    done = run_plugin(tmp_path, "killer", "os.kill(os.getpid(), signal.SIGKILL)", SLOW_MANAGER, LIVE_MANAGERS)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines()[1:] == ["0"], done.stderr
 
 
 def test_a_workers_warnings_reach_the_command_line_as_one_line_each(tmp_path):

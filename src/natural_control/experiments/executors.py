@@ -186,11 +186,15 @@ class PoolExecutor(Executor):
         """Shut the workers down: after their units (``graceful``), or now, by SIGTERM."""
         if self.pool is None:
             return
+        # shutdown(wait=False) forgets the pool's manager thread; left running, it closes its wakeup
+        # pipe while the interpreter's exit hook writes to it (an EBADF traceback after our one line)
+        manager = self.pool._executor_manager_thread
         self.pool.shutdown(wait=graceful, cancel_futures=True)
         if not graceful:
             for process in set(multiprocessing.active_children()) - self.others:
                 process.terminate()
-            self.pool.shutdown(wait=True)
+            if manager is not None:
+                manager.join()
         self.started.close()
         self.started.join_thread()
         self.pool = None
