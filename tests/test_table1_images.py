@@ -38,8 +38,22 @@ def test_a_source_too_small_for_a_count_is_left_out_of_that_count_only():
         "quick",
         {"representations": "whitened", "states": "243,1323", "images": "builtin:camera,builtin"},
     )
-    units = table1_images.units(settings)
-    assert [(u["image"], u["states"]) for u in units] == [("builtin:camera", 243), ("builtin", 243), ("builtin", 1323)]
+    trials = table1_images.trials(settings)
+    assert [(u["image"], u["states"]) for u in trials] == [("builtin:camera", 243), ("builtin", 243), ("builtin", 1323)]
+
+
+def test_a_unit_holds_a_codes_trials_on_lockstep_sources_at_a_time():
+    settings = resolve_settings(
+        table1_images,
+        "quick",
+        {"representations": "whitened,sparse-x4", "states": "243;1323", "lockstep": "2",
+         "images": "builtin:camera,builtin,dead-leaves:800:1"},
+    )  # fmt: skip
+    assert table1_images.units(settings) == [
+        {"representation": "whitened", "trials": [["builtin:camera", 243], ["builtin", 243]]},
+        {"representation": "whitened", "trials": [["dead-leaves:800:1", 243]]},
+        {"representation": "sparse-x4", "trials": [["builtin", 1323], ["dead-leaves:800:1", 1323]]},
+    ]  # builtin:camera holds no 1323 states, so sparse-x4's first unit is builtin and the next source
 
 
 def test_a_count_no_source_holds_is_refused_in_one_line(tmp_path, capsys):

@@ -75,9 +75,13 @@ def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | Non
 
 
 def unit_work(settings: dict, unit: dict) -> float:
-    """The dominant cost of one unit of a run with ``settings``: ``states x horizon x features``."""
+    """The dominant cost of one unit of a run with ``settings``: ``states x horizon x features``,
+    summed over the ``trials`` ``(image, states)`` of a unit that runs several together."""
     from ..representations import get_representation
 
+    if "trials" in unit:
+        rest = {key: value for key, value in unit.items() if key != "trials"}
+        return sum(unit_work(settings, {**rest, "image": image, "states": n}) for image, n in unit["trials"])
     merged = {**settings, **unit}
     states = merged.get("states")
     if not isinstance(states, int):

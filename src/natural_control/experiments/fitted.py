@@ -35,6 +35,43 @@ FIGURE7 = {"horizon": 30, "p": 0.75}
 """The settings Figure 7's claims are about (the paper's N and p): other values leave them not run."""
 
 
+def unit_needs(
+    settings: dict,
+    image: str,
+    name: str,
+    n: int,
+    cache: Cache,
+    sources: dict,
+    fraction: float = 1.0,
+    extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
+    operator: str = "dense",
+) -> Needs:
+    """The memory and disk of one unit ``(image, name, n)`` of ``check_units``, with its files in
+    ``cache`` (``sources``: the image sources loaded so far, by spec, which it adds to)."""
+    if image not in sources:
+        sources[image] = load_source(image)
+    source, dtype = sources[image], check_dtype(settings.get("dtype", "float64"))
+    rep = get_representation(name, random_state=settings["seed"])
+    if operator == "dense":
+        design = design_needs(
+            source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
+        )
+    else:  # LSQR's float64 operator
+        design = operator_needs(
+            source, rep, n, patch=settings["patch"], extraction=settings["extraction"], operator=operator, cache=cache
+        )
+    features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
+    fit = Needs(
+        gram_bytes(trained, features, settings["solver"])
+        + value_tables(n, settings["horizon"], 4)
+        + n * ROW_BYTES
+        + (trained * features * dtype.itemsize if trained < n else 0)
+        + extra_bytes(n, features),
+        gram_files(cache, settings, (image, name, n, str(dtype)), trained, features),
+    )
+    return design + fit
+
+
 def check_units(
     settings: dict,
     units: list[tuple[str, str, int]],
@@ -52,7 +89,7 @@ def check_units(
     validate_horizon(settings["horizon"])
     check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
     check_extraction(settings["extraction"])
-    dtype = check_dtype(settings.get("dtype", "float64"))
+    check_dtype(settings.get("dtype", "float64"))
     for image, name, n in units:
         check_source(image)
         check_representation(name)
@@ -60,34 +97,8 @@ def check_units(
     cache, sources = Cache(), {}
     cache.prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
     for image, name, n in units:
-        if image not in sources:
-            sources[image] = load_source(image)
-        source = sources[image]
-        rep = get_representation(name, random_state=settings["seed"])
-        if operator == "dense":
-            design = design_needs(
-                source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
-            )
-        else:  # LSQR's float64 operator
-            design = operator_needs(
-                source,
-                rep,
-                n,
-                patch=settings["patch"],
-                extraction=settings["extraction"],
-                operator=operator,
-                cache=cache,
-            )
-        features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
-        fit = Needs(
-            gram_bytes(trained, features, settings["solver"])
-            + value_tables(n, settings["horizon"], 4)
-            + n * ROW_BYTES
-            + (trained * features * dtype.itemsize if trained < n else 0)
-            + extra_bytes(n, features),
-            gram_files(cache, settings, (image, name, n, str(dtype)), trained, features),
-        )
-        (design + fit).check(f"{work} on {n} states ({name}, {image})")
+        needs = unit_needs(settings, image, name, n, cache, sources, fraction, extra_bytes, operator)
+        needs.check(f"{work} on {n} states ({name}, {image})")
     checked = set()
     for image, name, n in units:  # after every memory check: these draw the images (once, the sources are kept)
         key = (image, n, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image

@@ -14,13 +14,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..images import load_source
+from ..infra.cache import Cache
 from ..infra.errors import InputError
-from ..learning.fvi import fitted_value_iteration, targets
+from ..infra.resources import Needs
+from ..learning.fvi import check_design, fitted_value_iteration, targets
+from ..learning.lsqr import lsqr_many
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim, format_setting
 from ..reporting.plotting import figure
 from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
-from .fitted import check_units
+from .fitted import check_units, unit_needs
 from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, P, Setting
 
 COLUMNS = [
@@ -163,24 +167,106 @@ def run_unit(settings: dict, representation: str, image: str, states: int) -> li
         maxit=settings["maxit"],
         feasible=True,
     )
-    relres = float(fit.relres.max())
-    relres_feasible = float(fit.relres_feasible.max())
+    fit_numbers = (
+        fit.total_iterations,
+        fit.relres.max(),
+        fit.total_iterations_feasible,
+        fit.relres_feasible.max(),
+        None if fit.acond is None else fit.acond.max(),
+    )
+    return [stored_row(settings, representation, image, states, phi.shape[1], fit_numbers)]
+
+
+def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, int]]) -> list[dict]:
+    """``run_unit``'s row for each trial ``(image, states)``, their LSQRs in lockstep (``lsqr_many``).
+
+    The trials on one image share one design operator, that of its largest count: a smaller
+    count's states are among its rows. Each step's products of every trial are taken together,
+    far faster than one after another (the LSQR iterations agree with ``run_unit``'s to rounding:
+    a few in ten thousand). One period from a zero cost-to-go is one LSQR, so other horizons or
+    solvers run each trial by ``run_unit``.
+    """
+    tasks = [TrackingTask(radius_for_states(n), settings["p"], settings["boundary"]) for _, n in trials]
+    if settings["horizon"] != 1 or settings["solver"] != "lsqr" or not all(t.allowed.any(axis=1).all() for t in tasks):
+        return [row for image, states in trials for row in run_unit(settings, representation, image, states)]
+    largest: dict[str, int] = {}
+    for image, states in trials:
+        largest[image] = max(largest.get(image, 0), states)
+    bases = {
+        image: design_operator(
+            image,
+            representation,
+            n,
+            patch=settings["patch"],
+            extraction=settings["extraction"],
+            seed=settings["seed"],
+            operator=unit_operator(settings),
+        )
+        for image, n in largest.items()
+    }
+    problems = []
+    for (image, states), task in zip(trials, tasks):
+        phi, beta = bases[image], targets(task, np.zeros(task.n_states))[0]
+        if states == largest[image]:
+            check_design(task, phi)
+        index = None if states == largest[image] else rows_among(image, states, largest[image], settings["patch"])
+        problems.append((phi, index, beta, beta < OUTSIDE_PENALTY))
+    results = lsqr_many(problems, tol=settings["tol"], maxit=settings["maxit"])
     return [
-        {
-            "representation": representation,
-            "image": image,
-            "patch": settings["patch"],
-            "states": states,
-            "features": phi.shape[1],
-            "iterations": fit.total_iterations,
-            "relres": relres,
-            "stored": relres <= STORED_RELRES,
-            "iterations_feasible": fit.total_iterations_feasible,
-            "relres_feasible": relres_feasible,
-            "stored_feasible": relres_feasible <= STORED_RELRES,
-            "acond": None if fit.acond is None else float(fit.acond.max()),
-        }
+        stored_row(
+            settings,
+            representation,
+            image,
+            states,
+            bases[image].shape[1],
+            (r.iterations, r.relres, r.restricted.iterations, r.restricted.relres, r.acond),
+        )
+        for (image, states), r in zip(trials, results)
     ]
+
+
+def check_lockstep(settings: dict, representation: str, trials: list[tuple[str, int]]) -> None:
+    """Refuse, before any work, trials that ``run_lockstep`` cannot hold at once: the design operator
+    of each image's largest count (``fitted.unit_needs``), all held together."""
+    largest: dict[str, int] = {}
+    for image, states in trials:
+        largest[image] = max(largest.get(image, 0), states)
+    cache, sources = Cache(), {}
+    needs = Needs()
+    for image, n in largest.items():
+        needs += unit_needs(settings, image, representation, n, cache, sources, operator=unit_operator(settings))
+    needs.check(f"lockstep LSQR of {len(trials)} trials ({representation}, {len(largest)} image sources)")
+
+
+def rows_among(image: str, states: int, larger: int, patch: int) -> np.ndarray:
+    """The rows, among the ``larger`` states' of source ``image``, of its first ``states`` states' cells."""
+    source = load_source(image)
+    small, big = (source.cells(n, patch) @ np.array([1 << 42, 1 << 21, 1]) for n in (states, larger))
+    order = np.argsort(big)
+    index = order[np.searchsorted(big, small, sorter=order)]
+    if not np.array_equal(big[index], small):
+        raise ValueError(f"the cells of {states} states of {image} are not among those of {larger}")
+    return index
+
+
+def stored_row(settings: dict, representation: str, image: str, states: int, features: int, fit: tuple) -> dict:
+    """A unit's row (``COLUMNS``) from its ``fit``: iterations, relres, and the same on the feasible
+    targets, and acond (iterations and acond None for the direct solver)."""
+    iterations, relres, iterations_feasible, relres_feasible, acond = fit
+    return {
+        "representation": representation,
+        "image": image,
+        "patch": settings["patch"],
+        "states": states,
+        "features": features,
+        "iterations": iterations,
+        "relres": float(relres),
+        "stored": float(relres) <= STORED_RELRES,
+        "iterations_feasible": iterations_feasible,
+        "relres_feasible": float(relres_feasible),
+        "stored_feasible": float(relres_feasible) <= STORED_RELRES,
+        "acond": None if acond is None else float(acond),
+    }
 
 
 def spread(counts: list[int]) -> dict[str, float | None]:

@@ -17,7 +17,7 @@ from ..infra.errors import InputError
 from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
 from . import fitted, storage
-from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
+from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, Integer, Setting, scales
 from .storage import STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 
 NAME = "table1-images"
@@ -32,6 +32,11 @@ SCHEMA = {
     "images": IMAGES.many("image sources, one trial each at every count it holds").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"], PAPER_IMAGES
     ),
+    "lockstep": Setting(
+        Integer(1),
+        "image sources per unit: a code's trials on them run as one lockstep LSQR, each step's products "
+        "taken together (iterations agree with one trial's alone to rounding)",
+    ).at(2, 4),
 }
 SETTINGS = scales(SCHEMA)
 COLUMNS = [*storage.COLUMNS, "low_contrast"]
@@ -61,7 +66,8 @@ def holds(image: str, states: int, patch: int) -> bool:
     return True
 
 
-def units(settings: dict) -> list[dict]:
+def trials(settings: dict) -> list[dict]:
+    """Every trial: a code, an image source and a count it holds."""
     return [
         {"representation": name, "image": image, "states": n}
         for name, counts in zip(settings["representations"], settings["states"])
@@ -71,9 +77,26 @@ def units(settings: dict) -> list[dict]:
     ]
 
 
-def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
-    (row,) = storage.run_unit(settings, representation, image, states)
-    return [{**row, "low_contrast": load_source(image).low_contrast(states, settings["patch"])}]
+def units(settings: dict) -> list[dict]:
+    """Per code, its trials on ``lockstep`` image sources at a time (those of the sources that hold
+    none of its counts left out), as ``[image, states]`` pairs."""
+    found = []
+    for name in settings["representations"]:
+        mine = [t for t in trials(settings) if t["representation"] == name]
+        images = list(dict.fromkeys(t["image"] for t in mine))
+        for k in range(0, len(images), settings["lockstep"]):
+            chunk = images[k : k + settings["lockstep"]]
+            pairs = [[t["image"], t["states"]] for t in mine if t["image"] in chunk]
+            found.append({"representation": name, "trials": pairs})
+    return found
+
+
+def run_unit(settings: dict, representation: str, trials: list[list]) -> list[dict]:
+    rows = storage.run_lockstep(settings, representation, [(image, states) for image, states in trials])
+    return [
+        {**row, "low_contrast": load_source(row["image"]).low_contrast(row["states"], settings["patch"])}
+        for row in rows
+    ]
 
 
 def validate(settings: dict) -> None:
@@ -87,7 +110,9 @@ def validate(settings: dict) -> None:
                     f"no image source of {format_setting(settings['images'])} holds {n} states of "
                     f"{settings['patch']} x {settings['patch']} pixels; add a larger image or ask for fewer states."
                 )
-    storage.validate(settings, units(settings))
+    storage.validate(settings, trials(settings))
+    for unit in units(settings):
+        storage.check_lockstep(settings, unit["representation"], unit["trials"])
 
 
 def summary_rows(rows: list[dict]) -> list[dict]:

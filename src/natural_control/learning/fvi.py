@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import LinearOperator
 
 from ..infra.cache import Cache
 from ..infra.errors import InputError, check_integer, check_number, echo
@@ -215,6 +216,20 @@ def targets(task: TrackingTask, next_values: np.ndarray) -> tuple[np.ndarray, np
     return task.cost + np.abs(expected).min(axis=1), expected
 
 
+def check_design(task: TrackingTask, phi: np.ndarray | LinearOperator) -> None:
+    """Check a design matrix (or operator) for ``task``: one row per state, finite entries.
+
+    Raises
+    ------
+    InputError
+        If ``phi`` is not 2-D with ``task.n_states`` rows, or is an array with entries that are not finite.
+    """
+    if phi.ndim != 2 or phi.shape[0] != task.n_states:
+        raise InputError(f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}.")
+    if isinstance(phi, np.ndarray) and not all_finite(phi):
+        raise InputError("the design matrix has entries that are not finite (NaN or inf); give finite features.")
+
+
 def fitted_value_iteration(
     task: TrackingTask,
     features: np.ndarray | Sequence[np.ndarray],
@@ -277,10 +292,7 @@ def fitted_value_iteration(
     if len(per_period) != horizon:
         raise InputError(f"give one design matrix per period ({horizon}), got {len(per_period)}.")
     for phi in {id(phi): phi for phi in per_period}.values():  # each distinct matrix once
-        if phi.ndim != 2 or phi.shape[0] != task.n_states:
-            raise InputError(f"a design matrix must have one row per state ({task.n_states}), got shape {phi.shape}.")
-        if isinstance(phi, np.ndarray) and not all_finite(phi):
-            raise InputError("the design matrix has entries that are not finite (NaN or inf); give finite features.")
+        check_design(task, phi)
     train = np.arange(task.n_states) if training is None else training_indices(training, task.n_states)
     train = train[task.allowed[train].any(axis=1)]
     solvers: dict[int, object] = {}

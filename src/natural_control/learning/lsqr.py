@@ -182,12 +182,160 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
         or is not finite, ``tol`` is not a number >= 0, ``maxit`` is not a whole number >= 0, or
         ``rows`` is neither a mask of shape (m,) nor indices in [0, m).
     """
+    product, transposed, dtype, shape = _products(A)
+    steps = lsqr_steps(shape, dtype, b, tol=tol, maxit=maxit, rows=rows)
     with blas_held_to_one() if hasattr(A, "workers") else nullcontext():
-        return _lsqr(A, b, tol, maxit, rows)
+        return drive(
+            [steps], lambda kind, running, vectors: [(product if kind == PRODUCT else transposed)(vectors[0])]
+        )[0]
 
 
-def _lsqr(A: Any, b: np.ndarray, tol: float, maxit: int, rows: np.ndarray | None) -> LsqrResult:
-    product, transposed, dtype, (m, n) = _products(A)
+PRODUCT, TRANSPOSED = "product", "transposed"
+"""What a step of ``lsqr_steps`` asks for: ``A v`` or ``A^T u``."""
+
+
+def drive(steps: list, products) -> list[LsqrResult]:
+    """Run several ``lsqr_steps`` in lockstep to their ends: their requests are answered together.
+
+    Every LSQR asks for ``A^T u`` first and then ``A v`` and ``A^T u`` in turn, so those still running
+    always ask for the same kind; one that stops leaves the others.
+
+    Parameters
+    ----------
+    steps : list of generator
+        ``lsqr_steps`` generators, not started.
+    products : callable
+        ``products(kind, running, vectors)``: the products ``kind`` (``PRODUCT`` or ``TRANSPOSED``)
+        of the operators of the LSQRs ``running`` (their indices into ``steps``) with their
+        ``vectors``, in that order.
+
+    Returns
+    -------
+    list of LsqrResult
+        Each LSQR's result, in the order of ``steps``.
+    """
+    results: list[LsqrResult | None] = [None] * len(steps)
+    asked = {}
+    for j, gen in enumerate(steps):
+        try:
+            asked[j] = next(gen)
+        except StopIteration as stop:
+            results[j] = stop.value
+    while asked:
+        (kind,) = {kind for kind, _ in asked.values()}
+        running = list(asked)
+        answers = products(kind, running, [asked[j][1] for j in running])
+        for j, answer in zip(running, answers):
+            try:
+                asked[j] = steps[j].send(answer)
+            except StopIteration as stop:
+                results[j] = stop.value
+                del asked[j]
+    return results
+
+
+def lsqr_many(
+    problems: list[tuple[Any, np.ndarray | None, np.ndarray, np.ndarray | None]],
+    *,
+    tol: float = 1e-6,
+    maxit: int = 50000,
+) -> list[LsqrResult]:
+    """``lsqr`` of several problems in lockstep, each step's products of all of them at once.
+
+    A problem ``(A, index, b, rows)`` is ``lsqr(A[index], b, rows=rows)`` (``index``: the rows of
+    ``A`` it takes, None for all), so problems on row subsets of one operator share it. Per
+    operator, its problems' vectors are one block of columns: an array or linear operator
+    multiplies it whole (``matmat``), and operators of a type with ``together`` (as
+    ``StructuredDesign``) multiply all their blocks in one call. A block's products agree with
+    the single ones to rounding, so iteration counts may differ from ``lsqr``'s by a few in ten
+    thousand; one problem alone gives ``lsqr``'s result.
+
+    Parameters
+    ----------
+    problems : list of tuple
+        ``(A, index, b, rows)`` per problem: an operator as ``lsqr`` takes, row indices into it or
+        None, the right-hand side and ``lsqr``'s ``rows`` (of the problem's own rows).
+    tol, maxit
+        As ``lsqr``, for every problem.
+
+    Returns
+    -------
+    list of LsqrResult
+        In the order of ``problems``.
+
+    Raises
+    ------
+    InputError
+        As ``lsqr``, for any problem, before any product.
+    """
+    steps, parts = [], []
+    for A, index, b, rows in problems:
+        product, transposed, dtype, (m, n) = _products(A)
+        steps.append(lsqr_steps((m if index is None else len(index), n), dtype, b, tol=tol, maxit=maxit, rows=rows))
+        parts.append((A if hasattr(A, "matvec") else np.asarray(A), index, dtype, product, transposed))
+    bases = list({id(A): A for A, *_ in parts}.values())
+
+    def products(kind: str, running: list[int], vectors: list[np.ndarray]) -> list[np.ndarray]:
+        transposed = kind == TRANSPOSED
+        if len(running) == 1:  # the last one running: its own products, as lsqr's
+            A, index, dtype, product, transpose = parts[running[0]]
+            if index is None:
+                return [(transpose if transposed else product)(vectors[0])]
+            if not transposed:
+                return [product(vectors[0])[index]]
+            full = np.zeros(A.shape[0], dtype=dtype)
+            full[index] = vectors[0]
+            return [transpose(full)]
+        blocks, where = [], {}  # per base, its block; per running problem, (base, column)
+        for base in bases:
+            mine = [(j, v) for j, v in zip(running, vectors) if parts[j][0] is base]
+            if not mine:
+                continue
+            if transposed:
+                block = np.zeros((base.shape[0], len(mine)), dtype=parts[mine[0][0]][2])
+                for col, (j, v) in enumerate(mine):
+                    block[slice(None) if parts[j][1] is None else parts[j][1], col] = v
+            else:
+                block = np.column_stack([v for _, v in mine])
+            where.update({j: (len(blocks), col) for col, (j, _) in enumerate(mine)})
+            blocks.append((base, block))
+        together = getattr(type(blocks[0][0]), "together", None)
+        if together is not None and all(type(base) is type(blocks[0][0]) for base, _ in blocks):
+            outs = together([base for base, _ in blocks], [block for _, block in blocks], transposed)
+        else:
+            outs = [_times(base, block, transposed) for base, block in blocks]
+        answers = []
+        for j in running:
+            out = outs[where[j][0]][:, where[j][1]]
+            index = None if transposed else parts[j][1]
+            answers.append(np.ascontiguousarray(out if index is None else out[index]))
+        return answers
+
+    with blas_held_to_one() if any(hasattr(A, "workers") for A in bases) else nullcontext():
+        return drive(steps, products)
+
+
+def _times(A: Any, block: np.ndarray, transposed: bool) -> np.ndarray:
+    """``A X`` or ``A^T Y`` for an array or a linear operator and a block of columns."""
+    if hasattr(A, "matmat"):
+        return A.rmatmat(block) if transposed else A.matmat(block)
+    return A.T @ block if transposed else A @ block
+
+
+def lsqr_steps(
+    shape: tuple[int, int],
+    dtype: np.dtype,
+    b: np.ndarray,
+    *,
+    tol: float = 1e-6,
+    maxit: int = 50000,
+    rows: np.ndarray | None = None,
+):
+    """LSQR of ``lsqr`` for an ``A`` of ``shape`` and ``dtype`` that it does not hold: a generator that
+    yields ``(kind, vector)`` for each product it needs (``PRODUCT``: ``A v``; ``TRANSPOSED``:
+    ``A^T u``), is sent the product, and returns the ``LsqrResult``. The arguments are checked
+    before the first request (``InputError``, as ``lsqr``)."""
+    m, n = shape
     b = np.asarray(b, dtype=np.float64)
     if b.shape != (m,):
         raise InputError(f"the right-hand side must have shape ({m},) to match A, got {b.shape}.")
@@ -197,16 +345,19 @@ def _lsqr(A: Any, b: np.ndarray, tol: float, maxit: int, rows: np.ndarray | None
         raise InputError(f"tol must be a number >= 0, got {tol}.")
     if int(maxit) != maxit or maxit < 0:
         raise InputError(f"maxit must be a whole number >= 0, got {maxit}.")
-    eps = float(np.finfo(dtype).eps)
     index = None if rows is None else _row_indices(rows, m)
+    return _lsqr(dtype, n, b, tol, maxit, index)
 
+
+def _lsqr(dtype: np.dtype, n: int, b: np.ndarray, tol: float, maxit: int, index: np.ndarray | None):
+    eps = float(np.finfo(dtype).eps)
     x = np.zeros(n)
     n2b = _norm(b)
     if n2b == 0:
         return _before_iterating(LsqrResult(x, 0, 0.0, LsqrFlag.RESIDUAL, 0.0), b, index)
     beta = n2b
     u = (b / beta).astype(dtype)
-    v = transposed(u)
+    v = yield TRANSPOSED, u
     alpha = _norm(v)
     if alpha == 0:
         return _before_iterating(LsqrResult(x, 0, 1.0, LsqrFlag.NORMAL_EQUATIONS, 0.0), b, index)
@@ -262,7 +413,7 @@ def _lsqr(A: Any, b: np.ndarray, tol: float, maxit: int, rows: np.ndarray | None
         return LsqrResult(full.x, full.iterations, full.relres, full.flag, full.normar, full.acond, restricted)
 
     for i in range(1, int(maxit) + 1):
-        product_v = product(v)
+        product_v = yield PRODUCT, v
         u = product_v - alpha * u
         beta = _norm(u)
         if beta != 0:
@@ -291,7 +442,7 @@ def _lsqr(A: Any, b: np.ndarray, tol: float, maxit: int, rows: np.ndarray | None
             w_rows = (product_v[index] - thet * w_rows) / rho
             r_rows -= phi * w_rows
         normr *= abs(s)
-        v = transposed(u) - beta * v
+        v = (yield TRANSPOSED, u) - beta * v
         alpha = _norm(v)
         if alpha != 0:
             v /= alpha

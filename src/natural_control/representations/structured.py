@@ -33,6 +33,8 @@ is held to one thread, so that BLAS's own threads do not compete with the parts 
 
 from __future__ import annotations
 
+import hashlib
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
@@ -60,6 +62,10 @@ OVERHEAD_BYTES = 48.0 * 2**20
 """``auto`` cost model: a structured product's fixed work (FFTs, Python), in dense bytes. The
 three constants: fitted to ``benchmarks/bench_structured.py`` (sparse-x4, x16 and x64 at R = 6
 to 42) on a 2-core machine."""
+
+
+_SPECTRA: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+"""The code matrices' spectra of the live operators, by the matrix's bytes and the sizes."""
 
 
 @cache
@@ -191,47 +197,42 @@ class StructuredDesign(LinearOperator):
         return np.moveaxis(split, (-3, -1), (-4, -3)).reshape(*lead, s * s, side, side)
 
     def _spectrum(self, matrix: np.ndarray) -> np.ndarray:
-        """The code matrix's phase images transformed: ``(frequencies, K, s^2)`` complex."""
-        t = self.scale * self.code
-        spectrum = sfft.rfft2(self._phases(matrix.reshape(-1, t, t), self.code), s=(self.side, self.side))
-        return np.ascontiguousarray(spectrum.reshape(*spectrum.shape[:2], -1).transpose(2, 0, 1))
+        """The code matrix's phase images transformed: ``(frequencies, K, s^2)`` complex; one array
+        for every operator of this process with the same matrix and sizes while any holds it, so
+        that ``products`` takes their columns together."""
+        key = (
+            hashlib.sha256(np.ascontiguousarray(matrix).tobytes()).hexdigest(),
+            matrix.shape,
+            self.scale,
+            self.code,
+            self.side,
+        )
+        spectrum = _SPECTRA.get(key)
+        if spectrum is None:
+            t = self.scale * self.code
+            spectrum = sfft.rfft2(self._phases(matrix.reshape(-1, t, t), self.code), s=(self.side, self.side))
+            spectrum = np.ascontiguousarray(spectrum.reshape(*spectrum.shape[:2], -1).transpose(2, 0, 1))
+            _SPECTRA[key] = spectrum
+        return spectrum
+
+    @staticmethod
+    def together(operators: list[StructuredDesign], blocks: list[np.ndarray], transposed: bool) -> list[np.ndarray]:
+        """``products`` of several operators' blocks in one call (``lsqr_many`` uses it)."""
+        return products(operators, blocks, transposed)
 
     def _matvec(self, r: np.ndarray) -> np.ndarray:
-        with blas_held_to_one():
-            return self._product(r)
+        return self._matmat(np.reshape(r, (-1, 1)))[:, 0]
 
     def _rmatvec(self, y: np.ndarray) -> np.ndarray:
+        return self._rmatmat(np.reshape(y, (-1, 1)))[:, 0]
+
+    def _matmat(self, X: np.ndarray) -> np.ndarray:
         with blas_held_to_one():
-            return self._transposed(y)
+            return products([self], [X])[0]
 
-    def _product(self, r: np.ndarray) -> np.ndarray:
-        a, L, n, w = self.patch, self.side, self.shape[0], self.workers
-        window = np.reshape(r, (self.scale * a, self.scale * a))
-        image = sfft.rfft2(self._phases(window, a), s=(L, L), workers=w)
-        image = np.conj(image.reshape(len(image), -1).T[:, :, None])  # (frequencies, s^2, 1)
-        y = np.zeros(n)
-        for spectrum, _, inputs_t, states, (combos, _) in self.codes:
-            # conj(M) X = conj(M conj(X)): every piece of r through the code matrix, as (K, shifts^2)
-            pieces = np.conj(stacked_matmul(spectrum, image, w))[:, :, 0].T.reshape(-1, L, L // 2 + 1)
-            v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *self._at)].reshape(len(pieces), -1)
-            v = np.concatenate([v, np.zeros((len(v), 1))], axis=1)  # the no-shift slot
-            served = stacked_matmul(v.T[combos], inputs_t, w).transpose(0, 2, 1)  # (classes, tiles, slots)
-            y += np.bincount(states.ravel(), served.ravel(), n + 1)[:n]
-        return y
-
-    def _transposed(self, y: np.ndarray) -> np.ndarray:
-        a, L, p, w = self.patch, self.side, len(self._at[0]), self.workers
-        y = np.append(np.ravel(y), 0.0)
-        image = 0
-        for spectrum, inputs, _, states, (_, collect) in self.codes:
-            z = collect @ stacked_matmul(y[states].transpose(0, 2, 1), inputs, w).reshape(collect.shape[1], -1)
-            grid = np.zeros((spectrum.shape[1], L, L))
-            grid[(slice(None), *self._at)] = z[:-1].T.reshape(-1, p, p)
-            pieces = sfft.rfft2(grid, workers=w).reshape(len(grid), -1).T[:, None, :]  # (frequencies, 1, K)
-            image = image + stacked_matmul(pieces, spectrum, w)[:, 0, :]
-        phases = sfft.irfft2(image.T.reshape(-1, L, L // 2 + 1), s=(L, L), workers=w)[:, :a, :a]
-        s = self.scale
-        return phases.reshape(s, s, a, a).transpose(2, 0, 3, 1).ravel()
+    def _rmatmat(self, Y: np.ndarray) -> np.ndarray:
+        with blas_held_to_one():
+            return products([self], [Y], transposed=True)[0]
 
     def dense_cost(self) -> float:
         """Bytes one dense product streams: the whole float64 design matrix.
@@ -257,6 +258,74 @@ class StructuredDesign(LinearOperator):
             sum(inputs.nbytes for _, inputs, _, _, _ in self.codes),
             sum(spectrum.nbytes for spectrum, _, _, _, _ in self.codes),
         )
+
+
+def products(operators: list[StructuredDesign], blocks: list[np.ndarray], transposed: bool = False) -> list[np.ndarray]:
+    """``Phi X`` (or ``Phi^T Y``) for several operators and blocks of columns at once.
+
+    The steps that read the large arrays, the tiles' inputs and the code matrices' spectra, take
+    every column of a block in one matrix product, and operators that share their spectra (built
+    from one code: ``structured_design`` shares them) take all their columns in one product with
+    it, so ``k`` columns cost far less than ``k`` products. One column alone is exactly the
+    product of one vector; a column among others agrees with it to rounding.
+
+    Parameters
+    ----------
+    operators : list of StructuredDesign
+        The operators, of one scale, code and patch side.
+    blocks : list of ndarray
+        Per operator, its ``(features, k)`` block (``(states, k)`` with ``transposed``).
+    transposed : bool, default False
+        ``Phi^T Y`` in place of ``Phi X``.
+
+    Returns
+    -------
+    list of ndarray
+        Per operator, ``(states, k)`` (``(features, k)`` with ``transposed``), float64.
+    """
+    first = operators[0]
+    a, L, s, w = first.patch, first.side, first.scale, first.workers
+    p, F = len(first._at[0]), L * (L // 2 + 1)
+    widths = [block.shape[1] for block in blocks]
+    ends = np.cumsum([0, *widths])
+    shared = [spectrum for spectrum, *_ in first.codes]
+    if any(len(op.codes) != len(shared) or any(a is not b for (a, *_), b in zip(op.codes, shared)) for op in operators):
+        return [out for op, block in zip(operators, blocks) for out in products([op], [block], transposed)]
+    if not transposed:
+        windows = np.concatenate([np.reshape(block.T, (-1, s * a, s * a)) for block in blocks])
+        image = sfft.rfft2(first._phases(windows, a), s=(L, L), workers=w).reshape(ends[-1], s * s, F)
+        image = np.conj(image.transpose(2, 1, 0))  # (frequencies, s^2, columns)
+        outs = [np.zeros((op.shape[0], k)) for op, k in zip(operators, widths)]
+        for c, spectrum in enumerate(shared):
+            # conj(M) X = conj(M conj(X)): every piece of each column through the code matrix
+            pieces = np.conj(stacked_matmul(spectrum, image, w)).transpose(2, 1, 0).reshape(-1, L, L // 2 + 1)
+            v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *first._at)].reshape(ends[-1], -1, p * p)
+            v = np.concatenate([v, np.zeros((*v.shape[:2], 1))], axis=2)  # the no-shift slot
+            for op, out, lo, k in zip(operators, outs, ends, widths):
+                _, _, inputs_t, states, (combos, _) = op.codes[c]
+                classes, slots = combos.shape
+                gathered = v[lo : lo + k].transpose(0, 2, 1)[:, combos].transpose(1, 0, 2, 3)
+                served = stacked_matmul(gathered.reshape(classes, k * slots, -1), inputs_t, w)
+                served = served.reshape(classes, k, slots, -1).transpose(1, 0, 3, 2)  # (k, classes, tiles, slots)
+                for j in range(k):
+                    out[:, j] += np.bincount(states.ravel(), served[j].ravel(), op.shape[0] + 1)[:-1]
+        return outs
+    image = 0
+    for c, spectrum in enumerate(shared):
+        pieces = []
+        for op, block in zip(operators, blocks):
+            _, inputs, _, states, (_, collect) = op.codes[c]
+            k, (classes, tiles, slots) = block.shape[1], states.shape
+            y = np.concatenate([block, np.zeros((1, k))])[states]  # (classes, tiles, slots, k)
+            z = stacked_matmul(y.transpose(0, 3, 2, 1).reshape(classes, k * slots, tiles), inputs, w)
+            z = collect @ z.reshape(classes, k, slots, -1).transpose(0, 2, 1, 3).reshape(classes * slots, -1)
+            grid = np.zeros((k, spectrum.shape[1], L, L))
+            grid[(slice(None), slice(None), *first._at)] = z[:-1].reshape(p, p, k, -1).transpose(2, 3, 0, 1)
+            pieces.append(sfft.rfft2(grid, workers=w).reshape(k, len(grid[0]), F).transpose(2, 0, 1))
+        image = image + stacked_matmul(np.concatenate(pieces, axis=1), spectrum, w)  # (frequencies, columns, s^2)
+    phases = sfft.irfft2(image.transpose(1, 2, 0).reshape(-1, L, L // 2 + 1), s=(L, L), workers=w)[:, :a, :a]
+    phases = phases.reshape(ends[-1], s, s, a, a).transpose(0, 3, 1, 4, 2).reshape(ends[-1], -1)
+    return [np.ascontiguousarray(phases[lo : lo + k].T) for lo, k in zip(ends, widths)]
 
 
 def _transposed_stack(inputs: np.ndarray) -> np.ndarray:
