@@ -14,7 +14,7 @@ from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.learning import least_squares, tiled
 from natural_control.learning.least_squares import DirectSolver, make_solver
-from natural_control.learning.lsqr import LsqrFlag, lsqr
+from natural_control.learning.lsqr import PRODUCT, LsqrFlag, drive, lsqr, lsqr_many, lsqr_steps
 
 
 def krylov_reference(A: np.ndarray, b: np.ndarray, kmax: int) -> list[dict]:
@@ -518,3 +518,54 @@ def test_a_factor_refused_for_its_condition_is_not_cached(tmp_path, monkeypatch)
     assert len(list(tmp_path.glob("*.npy"))) == 1 and not list(tmp_path.glob("*.tmp"))
     again = DirectSolver(Phi, cache=Cache(tmp_path))
     assert again.solve(beta).x.tobytes() == first.solve(beta).x.tobytes()
+
+
+def lockstep_problems(seed: int = 0):
+    """Three problems on two matrices, one on a subset of the rows of the first."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.standard_normal((60, 40)), rng.standard_normal((50, 40))
+    index = np.sort(rng.choice(60, 45, replace=False))
+    b = [rng.standard_normal(60), rng.standard_normal(45), rng.standard_normal(50)]
+    rows = [b[0] < 1.0, None, b[2] > -1.0]
+    return [(A, None, b[0], rows[0]), (A, index, b[1], rows[1]), (B, None, b[2], rows[2])]
+
+
+def alone(A, index, b, rows, **options):
+    return lsqr(A if index is None else A[index], b, rows=rows, **options)
+
+
+def test_lsqr_steps_driven_one_product_at_a_time_are_lsqr_exactly():
+    problems = lockstep_problems()
+    steps = [lsqr_steps((len(b), A.shape[1]), A.dtype, b, tol=1e-10, rows=rows) for A, index, b, rows in [
+        (A if index is None else A[index], None, b, rows) for A, index, b, rows in problems]]  # fmt: skip
+    matrices = [A if index is None else A[index] for A, index, _, _ in problems]
+
+    def products(kind, running, vectors):
+        return [matrices[j] @ v if kind == PRODUCT else matrices[j].T @ v for j, v in zip(running, vectors)]
+
+    for got, (A, index, b, rows) in zip(drive(steps, products), problems):
+        want = alone(A, index, b, rows, tol=1e-10)
+        assert got.iterations == want.iterations > 5 and got.relres == want.relres and got.acond == want.acond
+        assert np.array_equal(got.x, want.x)
+        if rows is not None:
+            assert got.restricted.iterations == want.restricted.iterations
+            assert np.array_equal(got.restricted.x, want.restricted.x)
+
+
+def test_lsqr_many_agrees_with_each_problem_alone_and_is_exact_for_one():
+    problems = lockstep_problems(1)
+    for got, problem in zip(lsqr_many(problems, tol=1e-10), problems):
+        want = alone(*problem, tol=1e-10)
+        assert abs(got.iterations - want.iterations) <= 1 and got.iterations > 5
+        np.testing.assert_allclose(got.x, want.x, rtol=1e-8, atol=1e-10)
+        if problem[3] is not None:
+            assert got.restricted.relres == pytest.approx(want.restricted.relres, rel=1e-6, abs=1e-12)
+    (one,) = lsqr_many(problems[2:], tol=1e-10)  # alone, a problem takes its matrix's own products
+    want = alone(*problems[2], tol=1e-10)
+    assert one.iterations == want.iterations and np.array_equal(one.x, want.x)
+
+
+def test_lsqr_many_checks_every_problem_before_any_product():
+    A, index, b, rows = lockstep_problems()[0]
+    with pytest.raises(InputError, match="shape \\(60,\\)"):
+        lsqr_many([(A, index, b, rows), (A, None, b[:10], None)])

@@ -25,7 +25,7 @@ from natural_control.representations import (
     operator_needs,
     supports_structured,
 )
-from natural_control.representations.structured import stacked_matmul, structured_design, structured_shape
+from natural_control.representations.structured import products, stacked_matmul, structured_design, structured_shape
 
 # builtin pools 11 images (the first holds 676 states of 19 x 19): 1076 states span two, with
 # enough in each to whiten the state patches themselves (aligned whitened).
@@ -228,3 +228,19 @@ def test_a_stack_split_in_parts_is_the_whole_product():
     a, b = rng.standard_normal((7, 3, 4)), rng.standard_normal((7, 4, 2))
     with threadpool_limits(1):
         assert stacked_matmul(a, b, 3).tobytes() == (a @ b).tobytes()
+
+
+def test_blocks_of_columns_of_operators_of_one_code_agree_with_their_single_products():
+    ops = [design_operator(source, "sparse-x16", n, operator="structured") for source, n in SOURCES.items()]
+    assert all(a is b for (a, *_), (b, *_) in zip(ops[0].codes, ops[1].codes))  # one spectrum for one code
+    rng = np.random.default_rng(5)
+    blocks = [rng.standard_normal((op.shape[1], k)) for op, k in zip(ops, (3, 1))]
+    duals = [rng.standard_normal((op.shape[0], k)) for op, k in zip(ops, (2, 2))]
+    for op, block, dual, got, got_t in zip(
+        ops, blocks, duals, products(ops, blocks), products(ops, duals, transposed=True)
+    ):
+        assert got.shape == (op.shape[0], block.shape[1]) and got_t.shape == (op.shape[1], dual.shape[1])
+        for j in range(block.shape[1]):
+            assert relative(got[:, j], op.matvec(block[:, j])) < 1e-13
+        for j in range(dual.shape[1]):
+            assert relative(got_t[:, j], op.rmatvec(dual[:, j])) < 1e-13

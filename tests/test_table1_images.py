@@ -7,8 +7,11 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import table1_images
+from natural_control.experiments import catalog, fitted, storage, table1_images
 from natural_control.experiments.runner import resolve_settings
+from natural_control.infra.cache import Cache
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import Limit
 from natural_control.reporting.claims import check
 
 
@@ -120,3 +123,52 @@ def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
     with open(reproduced / "table1-images.csv", newline="") as file:
         trials = list(csv.DictReader(file))
     assert all(float(r["acond"]) > 1 and 0 < float(r["low_contrast"]) < 1 for r in trials)
+
+
+@pytest.mark.parametrize(
+    "name,operator,trials",
+    [
+        ("whitened", "dense", [("builtin", 243), ("dead-leaves:800:1", 243), ("builtin", 363)]),
+        (
+            "sparse-x16",
+            "structured",
+            [("dead-leaves:1200", 243), ("dead-leaves:1200", 507), ("dead-leaves:800:1", 507)],
+        ),
+    ],
+)
+def test_trials_in_lockstep_agree_with_each_alone_and_one_alone_is_its_row(name, operator, trials):
+    settings = resolve_settings(table1_images, "quick", {"operator": operator})
+    together = storage.run_lockstep(settings, name, trials)
+    alone = [storage.run_unit(settings, name, image, n)[0] for image, n in trials]
+    assert [(r["image"], r["states"]) for r in together] == trials
+    for got, want in zip(together, alone):
+        assert {k: got[k] for k in ("features", "stored", "stored_feasible")} == {
+            k: want[k] for k in ("features", "stored", "stored_feasible")
+        }
+        for key in ("iterations", "iterations_feasible"):  # rounding apart: a few in a thousand
+            assert abs(got[key] - want[key]) <= max(2, 0.01 * want[key]), (key, got[key], want[key])
+    assert storage.run_lockstep(settings, name, trials[:1]) == alone[:1]  # exactly, bit for bit
+    horizon = {**settings, "horizon": 2}  # two periods: each trial by fitted value iteration
+    assert storage.run_lockstep(horizon, name, trials[:2]) == [
+        storage.run_unit(horizon, name, image, n)[0] for image, n in trials[:2]
+    ]
+
+
+def test_a_units_work_is_its_trials_work():
+    settings = resolve_settings(
+        table1_images, "quick", {"representations": "sparse-x4", "states": "1323,1587", "lockstep": "2"}
+    )
+    unit = table1_images.units(settings)[0]
+    features = (2 * 19) ** 2  # sparse-x4: scale 2, 19-pixel patches
+    assert catalog.unit_work(settings, unit) == sum(n for _, n in unit["trials"]) * features
+
+
+def test_a_unit_whose_operators_do_not_fit_together_is_refused_before_any_work(monkeypatch):
+    options = {"representations": "sparse-x4", "states": "1323", "images": "dead-leaves:800:1,dead-leaves:800:2"}
+    settings = resolve_settings(table1_images, "quick", {**options, "lockstep": "2"})
+    one = fitted.unit_needs(settings, "dead-leaves:800:1", "sparse-x4", 1323, Cache(), {}, operator="auto").memory
+    budget = Limit(int(1.5 * one), "this machine's free memory")
+    monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: budget)
+    table1_images.validate({**settings, "lockstep": 1})  # one source at a time fits
+    with pytest.raises(InputError, match=r"lockstep LSQR of 2 trials \(sparse-x4, 2 image sources\) needs about"):
+        table1_images.validate(settings)

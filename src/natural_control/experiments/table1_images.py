@@ -261,7 +261,9 @@ def caption(tables: dict, settings: dict) -> str:
             if fewer
             else "Every source holds every count. "
         )
-        + "table1-images-summary.csv gives mean, min and max over the trials by each criterion."
+        + f"A code's trials on {settings['lockstep']} image source(s) at a time ran as one lockstep LSQR "
+        "(each step's products of all of them together), whose iterations agree with a trial run alone to "
+        "rounding. table1-images-summary.csv gives mean, min and max over the trials by each criterion."
     )
 
 
