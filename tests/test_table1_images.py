@@ -14,6 +14,8 @@ from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
 from natural_control.reporting.claims import check
 
+from .runs import options
+
 
 def trial(image, states, iterations, stored=True, acond=None, name="whitened"):
     return {
@@ -45,18 +47,24 @@ def test_a_source_too_small_for_a_count_is_left_out_of_that_count_only():
     assert [(u["image"], u["states"]) for u in trials] == [("builtin:camera", 243), ("builtin", 243), ("builtin", 1323)]
 
 
-def test_a_unit_holds_a_codes_trials_on_lockstep_sources_at_a_time():
+def test_a_unit_holds_lockstep_consecutive_trials_of_one_code_the_remainder_first():
     settings = resolve_settings(
         table1_images,
         "quick",
         {"representations": "whitened,sparse-x4", "states": "243;1323", "lockstep": "2",
          "images": "builtin:camera,builtin,dead-leaves:800:1"},
     )  # fmt: skip
-    assert table1_images.units(settings) == [
-        {"representation": "whitened", "trials": [["builtin:camera", 243], ["builtin", 243]]},
-        {"representation": "whitened", "trials": [["dead-leaves:800:1", 243]]},
+    assert table1_images.units(settings) == [  # builtin:camera holds no 1323 states
+        {"representation": "whitened", "trials": [["builtin:camera", 243]]},
+        {"representation": "whitened", "trials": [["builtin", 243], ["dead-leaves:800:1", 243]]},
         {"representation": "sparse-x4", "trials": [["builtin", 1323], ["dead-leaves:800:1", 1323]]},
-    ]  # builtin:camera holds no 1323 states, so sparse-x4's first unit is builtin and the next source
+    ]
+    each = table1_images.units({**settings, "lockstep": 1})
+    assert each == table1_images.trials(settings) and each[0] == {
+        "representation": "whitened",
+        "image": "builtin:camera",
+        "states": 243,
+    }
 
 
 def test_a_count_no_source_holds_is_refused_in_one_line(tmp_path, capsys):
@@ -139,7 +147,7 @@ def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
 def test_trials_in_lockstep_agree_with_each_alone_and_one_alone_is_its_row(name, operator, trials):
     settings = resolve_settings(table1_images, "quick", {"operator": operator})
     together = storage.run_lockstep(settings, name, trials)
-    alone = [storage.run_unit(settings, name, image, n)[0] for image, n in trials]
+    alone = [storage.run_trial(settings, name, image, n)[0] for image, n in trials]
     assert [(r["image"], r["states"]) for r in together] == trials
     for got, want in zip(together, alone):
         assert {k: got[k] for k in ("features", "stored", "stored_feasible")} == {
@@ -150,7 +158,7 @@ def test_trials_in_lockstep_agree_with_each_alone_and_one_alone_is_its_row(name,
     assert storage.run_lockstep(settings, name, trials[:1]) == alone[:1]  # exactly, bit for bit
     horizon = {**settings, "horizon": 2}  # two periods: each trial by fitted value iteration
     assert storage.run_lockstep(horizon, name, trials[:2]) == [
-        storage.run_unit(horizon, name, image, n)[0] for image, n in trials[:2]
+        storage.run_trial(horizon, name, image, n)[0] for image, n in trials[:2]
     ]
 
 
@@ -165,10 +173,25 @@ def test_a_units_work_is_its_trials_work():
 
 def test_a_unit_whose_operators_do_not_fit_together_is_refused_before_any_work(monkeypatch):
     options = {"representations": "sparse-x4", "states": "1323", "images": "dead-leaves:800:1,dead-leaves:800:2"}
-    settings = resolve_settings(table1_images, "quick", {**options, "lockstep": "2"})
+    settings = resolve_settings(table1_images, "quick", options)  # lockstep 4: both trials in one unit
     one = fitted.unit_needs(settings, "dead-leaves:800:1", "sparse-x4", 1323, Cache(), {}, operator="auto").memory
     budget = Limit(int(1.5 * one), "this machine's free memory")
     monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: budget)
     table1_images.validate({**settings, "lockstep": 1})  # one source at a time fits
     with pytest.raises(InputError, match=r"lockstep LSQR of 2 trials \(sparse-x4, 2 image sources\) needs about"):
         table1_images.validate(settings)
+
+
+def test_capacity_in_lockstep_units_has_the_same_rows_to_rounding(tmp_path):
+    def rows(lockstep):
+        out = tmp_path / lockstep
+        overrides = {"representations": "whitened,sparse-x4", "radius": "3,4,5,7", "lockstep": lockstep}
+        assert main(["run", "capacity", "--out", str(out), "--no-progress", *options(overrides)]) == 0
+        return list(csv.DictReader((out / "capacity.csv").open())), json.loads((out / "capacity.json").read_text())
+
+    (alone, _), (together, manifest) = rows("1"), rows("3")
+    assert [len(u["trials"]) for u in manifest["unit_seconds"]] == [1, 3, 1, 3]  # the remainder first
+    assert [(r["representation"], r["states"]) for r in together] == [(r["representation"], r["states"]) for r in alone]
+    for got, want in zip(together, alone):
+        assert got["stored"] == want["stored"]
+        assert abs(int(got["iterations"]) - int(want["iterations"])) <= max(2, 0.01 * int(want["iterations"]))

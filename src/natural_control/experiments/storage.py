@@ -25,7 +25,7 @@ from ..reporting.claims import Claim, format_setting
 from ..reporting.plotting import figure
 from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
 from .fitted import check_units, unit_needs
-from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, P, Setting
+from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, Integer, P, Setting
 
 COLUMNS = [
     "representation",
@@ -55,6 +55,11 @@ STORAGE_SCHEMA = {
     "tol": TOL.at(1e-6),
     "maxit": MAXIT.at(50000),
     "seed": SEED.at(0),
+    "lockstep": Setting(
+        Integer(1),
+        "trials per unit: consecutive trials of one code run as one lockstep LSQR, each step's products of all "
+        "of them together (faster; their iterations agree with a trial alone to rounding)",
+    ).at(1, 4),
 }
 """Settings of every storage sweep (capacity, iterations): one period of LSQR fits from a zero cost-to-go."""
 STORED_RELRES = 1e-6
@@ -118,10 +123,11 @@ def feasible_tolerance(radius: int, p: float = 0.0, boundary: str = "reference",
 
 
 def validate(settings: dict, swept: list[dict] | None = None) -> None:
-    """Every setting, then every unit of ``swept`` (default: ``units(settings)``), before any work."""
+    """Every setting, then every trial of ``swept`` (default: ``trials(settings)``) and the trials of
+    each lockstep unit together, before any work."""
     for radius in settings["radius"] if swept is None else sorted({radius_for_states(u["states"]) for u in swept}):
         validate_parameters(radius, settings["p"], settings["boundary"])
-    swept = units(settings) if swept is None else swept
+    swept = trials(settings) if swept is None else swept
     check_operator(settings["operator"])
     if settings["operator"] == "structured" and settings["solver"] != "lsqr":
         raise InputError("the structured operator needs the lsqr solver; use operator 'dense' or 'auto'.")
@@ -131,6 +137,9 @@ def validate(settings: dict, swept: list[dict] | None = None) -> None:
         work="least squares of the stored values",
         operator=unit_operator(settings),
     )
+    for unit in group(swept, settings["lockstep"]):
+        if "trials" in unit:
+            check_lockstep(settings, unit["representation"], unit["trials"])
 
 
 def unit_operator(settings: dict) -> str:
@@ -138,7 +147,8 @@ def unit_operator(settings: dict) -> str:
     return settings["operator"] if settings["solver"] == "lsqr" else "dense"
 
 
-def units(settings: dict) -> list[dict]:
+def trials(settings: dict) -> list[dict]:
+    """Every trial: a code, an image source and a count."""
     return [
         {"representation": name, "image": image, "states": n_states_for_radius(radius)}
         for name in settings["representations"]
@@ -147,7 +157,33 @@ def units(settings: dict) -> list[dict]:
     ]
 
 
-def run_unit(settings: dict, representation: str, image: str, states: int) -> list[dict]:
+def units(settings: dict) -> list[dict]:
+    return group(trials(settings), settings["lockstep"])
+
+
+def group(swept: list[dict], lockstep: int) -> list[dict]:
+    """The units of the trials ``swept``: each trial alone (``lockstep`` 1), or each code's
+    consecutive trials ``lockstep`` at a time, as ``[image, states]`` pairs (``run_unit``'s
+    ``trials``); a code's first unit takes the remainder, so that its last, largest ones are whole."""
+    if lockstep == 1:
+        return list(swept)
+    found = []
+    for name in dict.fromkeys(t["representation"] for t in swept):
+        mine = [[t["image"], t["states"]] for t in swept if t["representation"] == name]
+        cuts = [0, *range(len(mine) % lockstep or lockstep, len(mine) + 1, lockstep)]
+        found += [{"representation": name, "trials": mine[lo:hi]} for lo, hi in zip(cuts, cuts[1:])]
+    return found
+
+
+def run_unit(
+    settings: dict, representation: str, image: str | None = None, states: int | None = None, trials: list | None = None
+) -> list[dict]:
+    """The row of one trial (``image``, ``states``), or of each of a lockstep unit's ``trials`` (``run_lockstep``)."""
+    return run_lockstep(settings, representation, [(image, states)] if trials is None else [tuple(t) for t in trials])
+
+
+def run_trial(settings: dict, representation: str, image: str, states: int) -> list[dict]:
+    """The row of one trial by fitted value iteration."""
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     phi = design_operator(
         image,
@@ -188,7 +224,7 @@ def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, in
     """
     tasks = [TrackingTask(radius_for_states(n), settings["p"], settings["boundary"]) for _, n in trials]
     if settings["horizon"] != 1 or settings["solver"] != "lsqr" or not all(t.allowed.any(axis=1).all() for t in tasks):
-        return [row for image, states in trials for row in run_unit(settings, representation, image, states)]
+        return [row for image, states in trials for row in run_trial(settings, representation, image, states)]
     largest: dict[str, int] = {}
     for image, states in trials:
         largest[image] = max(largest.get(image, 0), states)
@@ -363,6 +399,16 @@ def iterations_ratio(name: str, states: int):
     return read
 
 
+def lockstep_words(settings: dict) -> str:
+    """How the trials ran, for a caption: each alone, or ``lockstep`` at a time in one lockstep LSQR."""
+    if settings["lockstep"] == 1:
+        return "Each trial ran alone."
+    return (
+        f"A code's consecutive trials ran {settings['lockstep']} at a time as one lockstep LSQR (each step's "
+        "products of all of them together); their iterations agree with a trial alone to rounding."
+    )
+
+
 def caption(tables: dict, settings: dict, extra: str) -> str:
     images = settings["images"]
     source = f"averaged over {len(images)} image sources" if len(images) > 1 else f"on {images[0]}"
@@ -386,7 +432,7 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
         f"dashed lines mark each code's number of features, the most values it can store. {dominated}"
         f"Dotted: the iterations to <= {STORED_RELRES:g} over the feasible targets (below {penalty}), the "
         f"uniform criterion (columns *_feasible); codes whose largest stored count it changes: "
-        f"{criterion_changes(tables)}. {extra}"
+        f"{criterion_changes(tables)}. {lockstep_words(settings)} {extra}"
     )
 
 

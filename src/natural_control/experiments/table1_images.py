@@ -17,7 +17,7 @@ from ..infra.errors import InputError
 from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
 from . import fitted, storage
-from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, Integer, Setting, scales
+from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
 from .storage import STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 
 NAME = "table1-images"
@@ -32,11 +32,7 @@ SCHEMA = {
     "images": IMAGES.many("image sources, one trial each at every count it holds").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"], PAPER_IMAGES
     ),
-    "lockstep": Setting(
-        Integer(1),
-        "image sources per unit: a code's trials on them run as one lockstep LSQR, each step's products "
-        "taken together (iterations agree with one trial's alone to rounding)",
-    ).at(2, 4),
+    "lockstep": STORAGE_SCHEMA["lockstep"].at(4, 8),
 }
 SETTINGS = scales(SCHEMA)
 COLUMNS = [*storage.COLUMNS, "low_contrast"]
@@ -67,32 +63,22 @@ def holds(image: str, states: int, patch: int) -> bool:
 
 
 def trials(settings: dict) -> list[dict]:
-    """Every trial: a code, an image source and a count it holds."""
+    """Every trial: a code, an image source and a count it holds (a source's counts one after the other)."""
     return [
         {"representation": name, "image": image, "states": n}
         for name, counts in zip(settings["representations"], settings["states"])
-        for n in counts
         for image in settings["images"]
+        for n in counts
         if holds(image, n, settings["patch"])
     ]
 
 
 def units(settings: dict) -> list[dict]:
-    """Per code, its trials on ``lockstep`` image sources at a time (those of the sources that hold
-    none of its counts left out), as ``[image, states]`` pairs."""
-    found = []
-    for name in settings["representations"]:
-        mine = [t for t in trials(settings) if t["representation"] == name]
-        images = list(dict.fromkeys(t["image"] for t in mine))
-        for k in range(0, len(images), settings["lockstep"]):
-            chunk = images[k : k + settings["lockstep"]]
-            pairs = [[t["image"], t["states"]] for t in mine if t["image"] in chunk]
-            found.append({"representation": name, "trials": pairs})
-    return found
+    return storage.group(trials(settings), settings["lockstep"])
 
 
-def run_unit(settings: dict, representation: str, trials: list[list]) -> list[dict]:
-    rows = storage.run_lockstep(settings, representation, [(image, states) for image, states in trials])
+def run_unit(settings: dict, representation: str, **unit) -> list[dict]:
+    rows = storage.run_unit(settings, representation, **unit)
     return [
         {**row, "low_contrast": load_source(row["image"]).low_contrast(row["states"], settings["patch"])}
         for row in rows
@@ -111,8 +97,6 @@ def validate(settings: dict) -> None:
                     f"{settings['patch']} x {settings['patch']} pixels; add a larger image or ask for fewer states."
                 )
     storage.validate(settings, trials(settings))
-    for unit in units(settings):
-        storage.check_lockstep(settings, unit["representation"], unit["trials"])
 
 
 def summary_rows(rows: list[dict]) -> list[dict]:
@@ -261,9 +245,8 @@ def caption(tables: dict, settings: dict) -> str:
             if fewer
             else "Every source holds every count. "
         )
-        + f"A code's trials on {settings['lockstep']} image source(s) at a time ran as one lockstep LSQR "
-        "(each step's products of all of them together), whose iterations agree with a trial run alone to "
-        "rounding. table1-images-summary.csv gives mean, min and max over the trials by each criterion."
+        + storage.lockstep_words(settings)
+        + " table1-images-summary.csv gives mean, min and max over the trials by each criterion."
     )
 
 

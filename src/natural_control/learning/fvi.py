@@ -219,6 +219,13 @@ def targets(task: TrackingTask, next_values: np.ndarray) -> tuple[np.ndarray, np
 def check_design(task: TrackingTask, phi: np.ndarray | LinearOperator) -> None:
     """Check a design matrix (or operator) for ``task``: one row per state, finite entries.
 
+    Parameters
+    ----------
+    task : TrackingTask
+        The task whose states the rows stand for.
+    phi : ndarray of shape (n, m), or LinearOperator
+        The design matrix or operator.
+
     Raises
     ------
     InputError

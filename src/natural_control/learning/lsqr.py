@@ -331,10 +331,31 @@ def lsqr_steps(
     maxit: int = 50000,
     rows: np.ndarray | None = None,
 ):
-    """LSQR of ``lsqr`` for an ``A`` of ``shape`` and ``dtype`` that it does not hold: a generator that
-    yields ``(kind, vector)`` for each product it needs (``PRODUCT``: ``A v``; ``TRANSPOSED``:
-    ``A^T u``), is sent the product, and returns the ``LsqrResult``. The arguments are checked
-    before the first request (``InputError``, as ``lsqr``)."""
+    """LSQR of ``lsqr`` for an ``A`` it does not hold: the products come from outside.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(m, n)``, the shape of ``A``.
+    dtype : numpy.dtype
+        ``A``'s dtype, float32 or float64 (the working precision of ``u`` and ``v``).
+    b : ndarray of shape (m,)
+        The right-hand side.
+    tol, maxit, rows
+        As ``lsqr``.
+
+    Returns
+    -------
+    generator
+        Yields ``(kind, vector)`` for each product it needs (``PRODUCT``: ``A v``;
+        ``TRANSPOSED``: ``A^T u``), is sent the product, and returns the ``LsqrResult`` (the
+        value of its ``StopIteration``); ``drive`` runs it.
+
+    Raises
+    ------
+    InputError
+        As ``lsqr``, when called, before the first request.
+    """
     m, n = shape
     b = np.asarray(b, dtype=np.float64)
     if b.shape != (m,):
