@@ -28,6 +28,8 @@ SCHEMA = {
     **STORAGE_SCHEMA,
     "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),
     "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10], list(range(1, 17))),
+    # its small dense operators gain nothing from lockstep and pay its bookkeeping
+    "lockstep": STORAGE_SCHEMA["lockstep"].at(1),
 }
 SETTINGS = scales(SCHEMA)
 

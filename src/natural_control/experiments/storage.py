@@ -185,15 +185,7 @@ def run_unit(
 def run_trial(settings: dict, representation: str, image: str, states: int) -> list[dict]:
     """The row of one trial by fitted value iteration."""
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
-    phi = design_operator(
-        image,
-        representation,
-        states,
-        patch=settings["patch"],
-        extraction=settings["extraction"],
-        seed=settings["seed"],
-        operator=unit_operator(settings),
-    )
+    phi = trial_operator(settings, representation, image, states)
     fit = fitted_value_iteration(
         task,
         phi,
@@ -213,33 +205,41 @@ def run_trial(settings: dict, representation: str, image: str, states: int) -> l
     return [stored_row(settings, representation, image, states, phi.shape[1], fit_numbers)]
 
 
+def trial_operator(settings: dict, representation: str, image: str, states: int):
+    """The design operator of a trial: ``design_operator`` in the form ``unit_operator`` gives."""
+    return design_operator(
+        image,
+        representation,
+        states,
+        patch=settings["patch"],
+        extraction=settings["extraction"],
+        seed=settings["seed"],
+        operator=unit_operator(settings),
+    )
+
+
+def largest_counts(trials: list[tuple[str, int]]) -> dict[str, int]:
+    """Per image source of ``trials`` ``(image, states)``, its largest count."""
+    largest: dict[str, int] = {}
+    for image, states in trials:
+        largest[image] = max(largest.get(image, 0), states)
+    return largest
+
+
 def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, int]]) -> list[dict]:
-    """``run_unit``'s row for each trial ``(image, states)``, their LSQRs in lockstep (``lsqr_many``).
+    """``run_trial``'s row for each trial ``(image, states)``, their LSQRs in lockstep (``lsqr_many``).
 
     The trials on one image share one design operator, that of its largest count: a smaller
     count's states are among its rows. Each step's products of every trial are taken together,
-    far faster than one after another (the LSQR iterations agree with ``run_unit``'s to rounding:
-    a few in ten thousand). One period from a zero cost-to-go is one LSQR, so other horizons or
-    solvers run each trial by ``run_unit``.
+    far faster than one after another (the LSQR iterations agree with ``run_trial``'s to rounding:
+    a few in ten thousand). One period from a zero cost-to-go is one LSQR, so other horizons,
+    solvers or boundaries run each trial by ``run_trial``.
     """
     tasks = [TrackingTask(radius_for_states(n), settings["p"], settings["boundary"]) for _, n in trials]
     if settings["horizon"] != 1 or settings["solver"] != "lsqr" or not all(t.allowed.any(axis=1).all() for t in tasks):
         return [row for image, states in trials for row in run_trial(settings, representation, image, states)]
-    largest: dict[str, int] = {}
-    for image, states in trials:
-        largest[image] = max(largest.get(image, 0), states)
-    bases = {
-        image: design_operator(
-            image,
-            representation,
-            n,
-            patch=settings["patch"],
-            extraction=settings["extraction"],
-            seed=settings["seed"],
-            operator=unit_operator(settings),
-        )
-        for image, n in largest.items()
-    }
+    largest = largest_counts(trials)
+    bases = {image: trial_operator(settings, representation, image, n) for image, n in largest.items()}
     problems = []
     for (image, states), task in zip(trials, tasks):
         phi, beta = bases[image], targets(task, np.zeros(task.n_states))[0]
@@ -264,9 +264,7 @@ def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, in
 def check_lockstep(settings: dict, representation: str, trials: list[tuple[str, int]]) -> None:
     """Refuse, before any work, trials that ``run_lockstep`` cannot hold at once: the design operator
     of each image's largest count (``fitted.unit_needs``), all held together."""
-    largest: dict[str, int] = {}
-    for image, states in trials:
-        largest[image] = max(largest.get(image, 0), states)
+    largest = largest_counts(trials)
     cache, sources = Cache(), {}
     needs = Needs()
     for image, n in largest.items():
