@@ -248,7 +248,8 @@ def lsqr_many(
     multiplies it whole (``matmat``), and operators of a type with ``together`` (as
     ``StructuredDesign``) multiply all their blocks in one call. A block's products agree with
     the single ones to rounding, so iteration counts may differ from ``lsqr``'s by a few in ten
-    thousand; one problem alone gives ``lsqr``'s result.
+    thousand; a block of one column is the single product (arrays and ``StructuredDesign``), so
+    one problem alone gives ``lsqr``'s result.
 
     Parameters
     ----------
@@ -270,22 +271,13 @@ def lsqr_many(
     """
     steps, parts = [], []
     for A, index, b, rows in problems:
-        product, transposed, dtype, (m, n) = _products(A)
+        _, _, dtype, (m, n) = _products(A)
         steps.append(lsqr_steps((m if index is None else len(index), n), dtype, b, tol=tol, maxit=maxit, rows=rows))
-        parts.append((A if hasattr(A, "matvec") else np.asarray(A), index, dtype, product, transposed))
+        parts.append((A if hasattr(A, "matvec") else np.asarray(A), index, dtype))
     bases = list({id(A): A for A, *_ in parts}.values())
 
     def products(kind: str, running: list[int], vectors: list[np.ndarray]) -> list[np.ndarray]:
         transposed = kind == TRANSPOSED
-        if len(running) == 1:  # the last one running: its own products, as lsqr's
-            A, index, dtype, product, transpose = parts[running[0]]
-            if index is None:
-                return [(transpose if transposed else product)(vectors[0])]
-            if not transposed:
-                return [product(vectors[0])[index]]
-            full = np.zeros(A.shape[0], dtype=dtype)
-            full[index] = vectors[0]
-            return [transpose(full)]
         blocks, where = [], {}  # per base, its block; per running problem, (base, column)
         for base in bases:
             mine = [(j, v) for j, v in zip(running, vectors) if parts[j][0] is base]
