@@ -112,28 +112,10 @@ def gone(pid: int) -> bool:
         return True
 
 
-HELD = """
-import time
-from natural_control.experiments import capacity
-run_unit = capacity.run_unit
-def held(settings, **unit):  # the largest unit runs; the others wait until the run is stopped
-    while unit["states"] != 1587:
-        time.sleep(0.01)
-    return run_unit(settings, **unit)
-capacity.run_unit = held
-"""
-
-
 def start(out: Path, log: Path) -> subprocess.Popen:
-    """The slow sweep on two worker processes, which finish its largest unit and then wait: so the
-    run is still going, however loaded the machine, when the test stops it."""
-    site = out.parent / "held"
-    site.mkdir()
-    (site / "sitecustomize.py").write_text(HELD)  # imported by the run and by each worker it spawns
-    path = os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
-    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env={**ENV, "PYTHONPATH": path})
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=ENV)
 
 
 def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
