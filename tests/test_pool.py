@@ -112,10 +112,31 @@ def gone(pid: int) -> bool:
         return True
 
 
+HELD = """
+import os, time
+from pathlib import Path
+from natural_control.experiments import capacity
+run_unit, gate = capacity.run_unit, Path(os.environ["GATE"])
+def held(settings, **unit):  # the largest unit runs; the others wait for the test to open the gate
+    while unit["states"] != 1587 and not gate.exists():
+        time.sleep(0.01)
+    return run_unit(settings, **unit)
+capacity.run_unit = held
+"""
+
+
 def start(out: Path, log: Path) -> subprocess.Popen:
+    """The slow sweep on two worker processes, which finish its largest unit and then wait for the
+    test to open a gate (``held/open``): the run is still going, however loaded the machine, when
+    the test stops it."""
+    site = out.parent / "held"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(HELD)  # imported by the run and by each worker it spawns
+    path = os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
-    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=ENV)
+    env = {**ENV, "PYTHONPATH": path, "GATE": str(site / "open")}
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env)
 
 
 def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
@@ -139,6 +160,7 @@ def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(
         time.sleep(0.01)
     assert int(shown.search(log.read_text())[1]) in workers
     run.send_signal(signal.SIGINT)
+    (out.parent / "held" / "open").touch()  # only once the signal is sent may the other units end
     assert run.wait(timeout=60) == 130, log.read_text()
     assert "interrupted; rerun the same command to continue" in log.read_text()
     assert all(gone(pid) for pid in workers)
@@ -165,6 +187,7 @@ def test_workers_stop_when_their_parent_is_killed(tmp_path):
     assert len(workers) == 2
     run.kill()
     run.wait()
+    (out.parent / "held" / "open").touch()
     deadline = time.monotonic() + 60
     while not all(gone(pid) for pid in workers):
         assert time.monotonic() < deadline, "a worker outlived its parent"
