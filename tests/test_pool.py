@@ -136,7 +136,9 @@ def start(out: Path, log: Path) -> subprocess.Popen:
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
     env = {**ENV, "PYTHONPATH": path, "GATE": str(site / "open")}
-    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env)
+    # as from a terminal: a pytest-xdist worker ignores SIGINT, and a child inherits that
+    default = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env, preexec_fn=default)
 
 
 def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
