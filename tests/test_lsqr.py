@@ -3,6 +3,8 @@ direct solver against numpy's pseudo-inverse."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -569,3 +571,15 @@ def test_lsqr_many_checks_every_problem_before_any_product():
     A, index, b, rows = lockstep_problems()[0]
     with pytest.raises(InputError, match="shape \\(60,\\)"):
         lsqr_many([(A, index, b, rows), (A, None, b[:10], None)])
+
+
+def test_lsqr_many_takes_an_operator_with_only_matvec_and_rmatvec_as_lsqr_does():
+    (A, index, b, rows), *_ = lockstep_problems(2)
+    bare = SimpleNamespace(shape=A.shape, dtype=A.dtype, matvec=A.dot, rmatvec=A.T.dot)  # no matmat
+    together = lsqr_many([(bare, None, b, rows), (bare, None, 2 * b, None)], tol=1e-10)
+    for got, want in zip(together, (lsqr(A, b, tol=1e-10, rows=rows), lsqr(A, 2 * b, tol=1e-10))):
+        assert abs(got.iterations - want.iterations) <= 1 and got.iterations > 5
+        np.testing.assert_allclose(got.x, want.x, rtol=1e-8, atol=1e-10)
+    (one,) = lsqr_many([(bare, None, b, rows)], tol=1e-10)
+    assert one.iterations == lsqr(bare, b, tol=1e-10, rows=rows).iterations
+    assert np.array_equal(one.x, lsqr(A, b, tol=1e-10, rows=rows).x)

@@ -120,19 +120,38 @@ def _norm(w: np.ndarray) -> float:
     return float(np.linalg.norm(w))
 
 
-def _products(A: Any) -> tuple[Any, Any, np.dtype, tuple[int, int]]:
-    """``v -> A v``, ``u -> A^T u``, the working dtype and the shape, for an array or a linear operator."""
-    if callable(getattr(A, "matvec", None)) and callable(getattr(A, "rmatvec", None)):
+def _is_operator(A: Any) -> bool:
+    return callable(getattr(A, "matvec", None)) and callable(getattr(A, "rmatvec", None))
+
+
+def _operator(A: Any) -> tuple[Any, np.dtype, tuple[int, int]]:
+    """``A`` as LSQR multiplies it (a linear operator, or a float32 or float64 array), its working
+    dtype and its shape."""
+    if _is_operator(A):
         dtype = np.dtype(A.dtype)
         if dtype not in (np.float32, np.float64) or len(A.shape) != 2:
             raise InputError(f"LSQR needs a 2-D float32 or float64 operator, got {dtype} of shape {A.shape}.")
-        return A.matvec, A.rmatvec, dtype, A.shape
+        return A, dtype, tuple(A.shape)
     A = np.asarray(A)
     if A.ndim != 2:
         raise InputError(f"LSQR needs a 2-D matrix, got an array of shape {A.shape}.")
     if A.dtype not in (np.float32, np.float64):
         A = A.astype(np.float64)
-    return A.dot, A.T.dot, A.dtype, A.shape
+    return A, A.dtype, A.shape
+
+
+def _times(A: Any, x: np.ndarray, transposed: bool) -> np.ndarray:
+    """``A x`` or ``A^T x`` for an ``A`` of ``_operator``, ``x`` one vector or a block of columns (an
+    operator without ``matmat`` takes a block column by column)."""
+    if not _is_operator(A):
+        M = A.T if transposed else A
+        return M.dot(x) if x.ndim == 1 else M @ x
+    if x.ndim == 1:
+        return A.rmatvec(x) if transposed else A.matvec(x)
+    if hasattr(A, "matmat"):
+        return A.rmatmat(x) if transposed else A.matmat(x)
+    one = A.rmatvec if transposed else A.matvec
+    return np.column_stack([one(column) for column in x.T])
 
 
 def _row_indices(rows: Any, m: int) -> np.ndarray:
@@ -182,12 +201,10 @@ def lsqr(A: Any, b: np.ndarray, *, tol: float = 1e-6, maxit: int = 50000, rows: 
         or is not finite, ``tol`` is not a number >= 0, ``maxit`` is not a whole number >= 0, or
         ``rows`` is neither a mask of shape (m,) nor indices in [0, m).
     """
-    product, transposed, dtype, shape = _products(A)
+    A, dtype, shape = _operator(A)
     steps = lsqr_steps(shape, dtype, b, tol=tol, maxit=maxit, rows=rows)
     with blas_held_to_one() if hasattr(A, "workers") else nullcontext():
-        return drive(
-            [steps], lambda kind, running, vectors: [(product if kind == PRODUCT else transposed)(vectors[0])]
-        )[0]
+        return drive([steps], lambda kind, running, vectors: [_times(A, vectors[0], kind == TRANSPOSED)])[0]
 
 
 PRODUCT, TRANSPOSED = "product", "transposed"
@@ -271,9 +288,9 @@ def lsqr_many(
     """
     steps, parts = [], []
     for A, index, b, rows in problems:
-        _, _, dtype, (m, n) = _products(A)
+        A, dtype, (m, n) = _operator(A)
         steps.append(lsqr_steps((m if index is None else len(index), n), dtype, b, tol=tol, maxit=maxit, rows=rows))
-        parts.append((A if hasattr(A, "matvec") else np.asarray(A), index, dtype))
+        parts.append((A, index, dtype))
     bases = list({id(A): A for A, *_ in parts}.values())
 
     def products(kind: str, running: list[int], vectors: list[np.ndarray]) -> list[np.ndarray]:
@@ -305,13 +322,6 @@ def lsqr_many(
 
     with blas_held_to_one() if any(hasattr(A, "workers") for A in bases) else nullcontext():
         return drive(steps, products)
-
-
-def _times(A: Any, block: np.ndarray, transposed: bool) -> np.ndarray:
-    """``A X`` or ``A^T Y`` for an array or a linear operator and a block of columns."""
-    if hasattr(A, "matmat"):
-        return A.rmatmat(block) if transposed else A.matmat(block)
-    return A.T @ block if transposed else A @ block
 
 
 def lsqr_steps(
