@@ -289,7 +289,10 @@ def products(operators: list[StructuredDesign], blocks: list[np.ndarray], transp
     widths = [block.shape[1] for block in blocks]
     ends = np.cumsum([0, *widths])
     shared = [spectrum for spectrum, *_ in first.codes]
-    if any(len(op.codes) != len(shared) or any(a is not b for (a, *_), b in zip(op.codes, shared)) for op in operators):
+    if any(
+        len(op.codes) != len(shared) or any(mine is not theirs for (mine, *_), theirs in zip(op.codes, shared))
+        for op in operators
+    ):
         return [out for op, block in zip(operators, blocks) for out in products([op], [block], transposed)]
     if not transposed:
         windows = np.concatenate([np.reshape(block.T, (-1, s * a, s * a)) for block in blocks])
