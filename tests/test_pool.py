@@ -127,18 +127,26 @@ capacity.run_unit = held
 
 def start(out: Path, log: Path) -> subprocess.Popen:
     """The slow sweep on two worker processes, which finish its largest unit and then wait for the
-    test to open a gate (``held/open``): the run is still going, however loaded the machine, when
-    the test stops it."""
-    site = out.parent / "held"
+    test to open ``gate(out)``: the run is still going, however loaded the machine, when the test
+    stops it."""
+    site = gate(out).parent
     site.mkdir()
     (site / "sitecustomize.py").write_text(HELD)  # imported by the run and by each worker it spawns
     path = os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
-    env = {**ENV, "PYTHONPATH": path, "GATE": str(site / "open")}
-    # as from a terminal: a pytest-xdist worker ignores SIGINT, and a child inherits that
-    default = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
-    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env, preexec_fn=default)
+    env = {**ENV, "PYTHONPATH": path, "GATE": str(gate(out))}
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env, preexec_fn=default_sigint)
+
+
+def gate(out: Path) -> Path:
+    """The file whose creation lets ``start``'s held units run."""
+    return out.parent / "held" / "open"
+
+
+def default_sigint() -> None:
+    """Ctrl-C as from a terminal: a pytest-xdist worker ignores SIGINT, and its children inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
@@ -162,7 +170,7 @@ def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(
         time.sleep(0.01)
     assert int(shown.search(log.read_text())[1]) in workers
     run.send_signal(signal.SIGINT)
-    (out.parent / "held" / "open").touch()  # only once the signal is sent may the other units end
+    gate(out).touch()  # only once the signal is sent may the other units end
     assert run.wait(timeout=60) == 130, log.read_text()
     assert "interrupted; rerun the same command to continue" in log.read_text()
     assert all(gone(pid) for pid in workers)
@@ -189,7 +197,7 @@ def test_workers_stop_when_their_parent_is_killed(tmp_path):
     assert len(workers) == 2
     run.kill()
     run.wait()
-    (out.parent / "held" / "open").touch()
+    gate(out).touch()
     deadline = time.monotonic() + 60
     while not all(gone(pid) for pid in workers):
         assert time.monotonic() < deadline, "a worker outlived its parent"
