@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from bench_experiments import machine
-from child import run_child
+from child import Terminated, run_child, stop_on_sigterm, wait_stopping
 
 from natural_control.experiments import EXPERIMENTS
 from natural_control.experiments.catalog import MEASURED, duration
@@ -64,9 +64,9 @@ def timed(command: list[str], env: dict, log: Path) -> dict:
     figures = log.with_suffix(".time")
     started = time.perf_counter()
     with open(log, "w") as out:
-        status = subprocess.run(
-            [*TIME, str(figures), *command], env=env, stdout=out, stderr=subprocess.STDOUT
-        ).returncode
+        status = wait_stopping(
+            subprocess.Popen([*TIME, str(figures), *command], env=env, stdout=out, stderr=subprocess.STDOUT)
+        )
     wall = time.perf_counter() - started
     if status:
         print(f"exit status {status}: {' '.join(command)}\n{log.read_text()[-3000:]}", flush=True)
@@ -99,6 +99,15 @@ def main() -> None:
     args = parser.parse_args()
     if set(args.only or []) - set(EXPERIMENTS):  # before the venv is made
         parser.error(f"--only: choose from {', '.join(EXPERIMENTS)}")
+    stop_on_sigterm()
+    try:
+        bench(parser, args)
+    except Terminated:
+        sys.exit("stopped by SIGTERM; the experiment running was stopped too (rerun with the same --out to resume it)")
+
+
+def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Everything ``main`` does after checking its arguments."""
     with tempfile.TemporaryDirectory(prefix="bench-reproduce-paper-") as scratch:
         scratch = Path(scratch)
         python = args.python or fresh_python(scratch)
