@@ -7,7 +7,7 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import catalog, fitted, storage, table1_images
+from natural_control.experiments import catalog, executors, fitted, storage, table1_images
 from natural_control.experiments.runner import resolve_settings
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
@@ -169,6 +169,24 @@ def test_a_units_work_is_its_trials_work():
     unit = table1_images.units(settings)[0]
     features = (2 * 19) ** 2  # sparse-x4: scale 2, 19-pixel patches
     assert catalog.unit_work(settings, unit) == sum(n for _, n in unit["trials"]) * features
+
+
+@pytest.mark.parametrize("lockstep", ["4", "1"])
+def test_a_workers_memory_check_validates_the_units_own_code_counts_and_images(monkeypatch, lockstep):
+    # one list at a time does not narrow: each code goes with its counts, a lockstep unit takes several images
+    settings = resolve_settings(
+        table1_images, "quick", {"images": "builtin,dead-leaves:800:1,dead-leaves:800:2", "lockstep": lockstep}
+    )
+    validated = []
+    largest = executors.largest_request
+    monkeypatch.setattr(executors, "largest_request", lambda module, s: validated.append(s) or largest(module, s))
+    for unit in table1_images.units(settings):
+        executors.unit_memory(table1_images, settings, unit)
+        used = {t[0] for t in unit["trials"]} if "trials" in unit else {unit["image"]}
+        code = settings["representations"].index(unit["representation"])
+        assert validated[-1]["representations"] == [unit["representation"]]
+        assert validated[-1]["states"] == [settings["states"][code]]
+        assert validated[-1]["images"] == [image for image in settings["images"] if image in used]
 
 
 def test_a_unit_whose_operators_do_not_fit_together_is_refused_before_any_work(monkeypatch):

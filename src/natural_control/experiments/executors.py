@@ -666,8 +666,11 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
     ``validate`` checks (the estimates the client checked) for the settings narrowed to that
     unit, each list setting the sweep runs over cut to the one value that keeps the unit.
 
-    Settings that cannot be narrowed so (``validate`` refuses them) count whole: the largest
-    unit's estimate, an over-estimate for the others.
+    An experiment whose settings do not narrow one list at a time (``table1-images`` pairs each code
+    with its counts, and a lockstep unit takes several images) gives a unit's own settings by
+    ``unit_settings(settings, unit)``. Settings that cannot be narrowed (``validate`` refuses them,
+    or their units do not hold ``unit``) count whole: the largest unit's estimate, an over-estimate
+    for the others, found by validating every unit, which can take minutes.
 
     Parameters
     ----------
@@ -685,6 +688,13 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
     """
     if not hasattr(module, "validate"):
         return 0
+    if hasattr(module, "unit_settings"):
+        own = module.unit_settings(settings, unit)
+        try:
+            if unit in module.units(own):
+                return largest_request(module, own)
+        except InputError:  # the unit's own settings are refused: count whole, below
+            pass
     narrowed, count = dict(settings), len(module.units(settings))
     for key, values in settings.items():
         if not isinstance(values, list) or len(values) < 2:
