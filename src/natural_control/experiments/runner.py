@@ -3,7 +3,9 @@
 An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SCHEMA`` (its settings, see
 ``schema``) and ``SETTINGS`` (one plain dict per scale, derived from it), ``units(settings)`` (the sweep, a list of keyword dicts),
 ``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``; optionally
-``tables(rows, settings)`` (derived tables) and ``CLAIMS`` (see ``claims``). Finished
+``tables(rows, settings)`` (derived tables), ``CLAIMS`` (see ``claims``), ``validate(settings)``
+(every check before any work) and ``unit_settings(settings, unit)`` (one unit's own settings, by
+which a worker checks its memory, where cutting one list setting at a time does not give them). Finished
 units are appended to a checkpoint file, so an interrupted run continues where it stopped;
 a lock on ``.NAME.lock`` keeps a second run of the same experiment into the same folder
 waiting until the first is done.
