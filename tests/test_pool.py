@@ -4,6 +4,7 @@ killed worker, a dead parent, memory, warnings, and the cache entry two workers 
 Outputs are compared byte for byte (CSV, PNG) with a serial run on one BLAS thread, as each of
 two workers on two CPUs has; manifests without their one timing field, ``seconds``."""
 
+import collections
 import json
 import multiprocessing
 import os
@@ -93,6 +94,20 @@ def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, 
     assert err.startswith("natural-control: error: --processes 4 would need about ") and "--processes 3" in err
     assert len(err.splitlines()) == 1
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_pool_refusal_comes_from_the_checks_that_resolved_the_settings_not_from_validating_again(
+    tmp_path, capsys, monkeypatch
+):
+    settings = resolve_settings(capacity, "quick", {})
+    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    validated = collections.Counter()
+    validate = capacity.validate
+    monkeypatch.setattr(capacity, "validate", lambda settings: validated.update(["capacity"]) or validate(settings))
+    assert main(["run", "capacity", "--out", str(tmp_path / "out"), "--processes", "4"]) == 2
+    assert "--processes 4 would need about " in capsys.readouterr().err  # refused by the same estimate
+    assert validated == {"capacity": 1}  # paper scale: minutes each time (reproduce: test_reproduce_failures)
 
 
 def test_processes_1_runs_in_this_process():

@@ -66,10 +66,10 @@ def test_an_experiment_that_fails_midway_leaves_the_report_of_the_others(tmp_pat
     assert not (out / "initial-states.csv").exists()
 
 
-@pytest.mark.parametrize("options,checks", [([], 1), (["--processes", "2"], 2)])
-def test_reproduce_checks_each_experiment_once_before_the_first_runs(tmp_path, monkeypatch, options, checks):
-    """Every experiment is validated as reproduce resolves its settings, not again as it runs; with
-    --processes, once more for the pool's memory check, which its run shares."""
+@pytest.mark.parametrize("options", [[], ["--processes", "2"]])
+def test_reproduce_checks_each_experiment_once_before_the_first_runs(tmp_path, monkeypatch, options):
+    """Every experiment is validated as reproduce resolves its settings, not again as it runs, nor
+    for the pool's memory check, which takes its estimate from the same checks."""
     from natural_control import experiments
 
     names = ("horizon", "initial-states", "discounted")
@@ -79,4 +79,4 @@ def test_reproduce_checks_each_experiment_once_before_the_first_runs(tmp_path, m
         module = EXPERIMENTS[name]
         monkeypatch.setattr(module, "validate", lambda s, v=module.validate, n=name: (calls.append(n), v(s))[1])
     assert main(["reproduce", "--out", str(tmp_path / "out"), "--no-progress", *options]) == 0
-    assert sorted(calls) == sorted(names * checks)
+    assert sorted(calls) == sorted(names)

@@ -217,7 +217,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         check_outputs,
         failed_manifest,
         missing_requirements,
-        resolve_settings,
+        resolve_and_estimate,
         run_resolved,
     )
     from ..experiments.schema import setting_text
@@ -240,11 +240,13 @@ def reproduce_command(args: argparse.Namespace) -> int:
     }
     with forced(args.force):
         # every setting and unit, the cluster, then every output, checked before the first long run
-        settings = {name: resolve_settings(module, args.scale, overrides[name]) for name, module in experiments.items()}
+        settings, needs = {}, {}
+        for name, module in experiments.items():
+            settings[name], needs[name] = resolve_and_estimate(module, args.scale, overrides[name])
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
             for name, module in experiments.items():
-                executor.check(module, settings[name])
+                executor.check(module, settings[name], needs[name].memory)
             out = writable_path(args.out, directory=True)
             for name in ("claims.csv", "unchecked.csv", "claims.json", "index.html"):
                 check_replaceable(out / name)

@@ -118,8 +118,12 @@ class Executor:
     def close(self) -> None:
         """Nothing started, nothing to give back."""
 
-    def check(self, module: ModuleType, settings: dict) -> None:
-        """Nothing to check beyond the experiment's ``validate``, which checked every unit."""
+    def check(self, module: ModuleType, settings: dict, largest: int | None = None) -> None:
+        """Nothing to check beyond the experiment's ``validate``, which checked every unit.
+
+        ``largest``: the largest memory request that validating ``settings`` checked, where the
+        caller recorded it (``resources.recorded``), so that no executor validates them again.
+        """
 
     def run(
         self,
@@ -177,7 +181,7 @@ class PoolExecutor(Executor):
         self.pool: ProcessPoolExecutor | None = None
         self.started = None  # the queue on which workers announce the units they start
         self.others: set = set()  # this process's children that are not the pool's
-        self.requests: dict[str, int] = {}  # largest_request per experiment and settings: check and run share it
+        self.requests: dict[str, int] = {}  # largest request per experiment and settings: check and run share it
 
     def close(self) -> None:
         self.stop(graceful=True)
@@ -238,8 +242,8 @@ class PoolExecutor(Executor):
                 return 1
         if self.force:
             return count
-        key = json.dumps([module.NAME, settings], sort_keys=True, default=str)
-        if key not in self.requests:  # validate() again: seconds at paper scale, a minute for table1-images
+        key = request_key(module, settings)
+        if key not in self.requests:  # validate() again: seconds at paper scale, minutes for table1-images
             self.requests[key] = largest_request(module, settings)
         each = self.requests[key] + MIN_WORKER_MEMORY
         budget = memory_budget()
@@ -252,8 +256,11 @@ class PoolExecutor(Executor):
             )
         return min(count, fits)
 
-    def check(self, module: ModuleType, settings: dict) -> None:
-        """Refuse, before any work, ``processes`` the memory cannot hold at once (see ``size``)."""
+    def check(self, module: ModuleType, settings: dict, largest: int | None = None) -> None:
+        """Refuse, before any work, ``processes`` the memory cannot hold at once (see ``size``);
+        ``largest`` (see ``Executor.check``) is kept for ``size`` and ``run``."""
+        if largest is not None:
+            self.requests[request_key(module, settings)] = largest
         if self.processes is not None:
             self.size(module, settings, module.units(settings))
 
@@ -713,6 +720,11 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
         return largest_request(module, narrowed)
     except InputError:
         return largest_request(module, settings)
+
+
+def request_key(module: ModuleType, settings: dict) -> str:
+    """The key of an experiment's resolved settings among the largest requests a pool keeps."""
+    return json.dumps([module.NAME, settings], sort_keys=True, default=str)
 
 
 def largest_request(module: ModuleType, settings: dict) -> int:

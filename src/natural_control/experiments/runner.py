@@ -27,7 +27,7 @@ from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..infra.progress import shown
-from ..infra.resources import forced
+from ..infra.resources import Needs, forced, recorded
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, failed
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
@@ -72,6 +72,31 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
     if hasattr(module, "validate"):
         module.validate(settings)
     return settings
+
+
+def resolve_and_estimate(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> tuple[dict, Needs]:
+    """``resolve_settings``, and what its checks found the run needs (``catalog.combined``): one
+    validation for both (at paper scale it takes minutes of one core, table1-images' several).
+
+    Parameters
+    ----------
+    module : ModuleType
+        The experiment module.
+    scale : {"quick", "paper"}
+        The scale whose ``SETTINGS`` the overrides start from.
+    overrides : dict of str to Any, optional
+        As for ``resolve_settings``.
+
+    Returns
+    -------
+    tuple of (dict, Needs)
+        The settings, and the largest memory and the disk of the requests validating them checked.
+    """
+    from .catalog import combined  # the catalog's imports are not for --help
+
+    with recorded() as seen:
+        settings = resolve_settings(module, scale, overrides)
+    return settings, combined(seen)
 
 
 def no_setting(module: ModuleType, key: str) -> str:
@@ -250,8 +275,8 @@ def run_experiment(
     missing = missing_requirements(module)
     if missing:
         raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
-    settings = resolve_settings(module, scale, overrides)
-    (executor or SerialExecutor()).check(module, settings)
+    settings, needs = resolve_and_estimate(module, scale, overrides)
+    (executor or SerialExecutor()).check(module, settings, needs.memory)
     return run_resolved(module, check_outputs(module, out_dir), scale, settings, progress, executor)
 
 

@@ -49,7 +49,7 @@ from ..images import check_source, load_source
 from ..infra.errors import InputError, echo
 from ..infra.files import atomic_write, check_replaceable, writable_path
 from ..infra.progress import bar, shown
-from ..infra.resources import Needs, human, recorded
+from ..infra.resources import Needs, human
 from ..model.task import n_states_for_radius
 from ..reporting.plotting import figure, legend_outside
 from ..reporting.results import read_csv, save_figure, write_csv, write_manifest
@@ -62,11 +62,11 @@ from ..representations import (
     representation_origin,
 )
 from . import SCALES, capacity, code_cost, generalisation, mechanism, partial_training, storage, tracking_cost
-from .catalog import combined, duration, expected_seconds, load_measured
-from .executors import Executor
+from .catalog import duration, expected_seconds, load_measured
+from .executors import Executor, SerialExecutor
 from .fitted import FITTED_RTOL
 from .generalisation import TRAINING_SETS
-from .runner import check_outputs, finished, resolve_settings, run_resolved
+from .runner import check_outputs, finished, resolve_and_estimate, run_resolved
 from .schema import CODES, FRACTION, HORIZON, IMAGES, RADIUS, SEED, Choice, Setting, scales
 
 NAME = "scorecard"
@@ -515,9 +515,8 @@ def prepare(
                 tracking = tracking_states(settings, stored_earlier(capacity_part), patch, code)
                 tracking = tracking or tracking_states(settings, None, patch, code)
             part_overrides = overrides_for(part, code, settings, tracking)
-            with recorded() as seen:  # checked once: the estimate comes from the same checks
-                resolved = resolve_settings(module, scale, part_overrides)
-            plan.parts[code].append(Part(code, part, module, folder, part_overrides, resolved, combined(seen)))
+            resolved, needs = resolve_and_estimate(module, scale, part_overrides)
+            plan.parts[code].append(Part(code, part, module, folder, part_overrides, resolved, needs))
     plan.out = writable_path(out_dir, directory=True)  # the outputs last: bad settings leave no folder behind
     for name in FILES:
         check_replaceable(plan.out / name)
@@ -567,6 +566,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
         The manifest written to ``scorecard.json``; its ``failed`` lists the parts that failed.
     """
     started = time.perf_counter()
+    executor = executor or SerialExecutor()
     settings, scale = plan.settings, plan.scale
     patch = capacity.SETTINGS[scale]["patch"]
     results: dict[str, dict[str, list[dict]]] = {code: {} for code in plan.codes}
@@ -592,7 +592,8 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                     part.overrides = overrides_for(part.name, code, settings, counts)
                 try:
                     if part.name == "tracking-cost":  # at the counts capacity found, checked here
-                        part.settings = resolve_settings(module, scale, part.overrides)
+                        part.settings, part.needs = resolve_and_estimate(module, scale, part.overrides)
+                        executor.check(module, part.settings, part.needs.memory)
                     manifest = run_resolved(module, part.folder, scale, part.settings, progress, executor)
                     results[code][part.name] = read_csv(part.folder / f"{module.NAME}.csv", text=TEXT_COLUMNS)
                 except Exception as error:  # one part's failure must not cost the rest of the card
