@@ -140,7 +140,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             )
             slowest(out / f"{name}.json")
             if args.write_measured and f["status"] == 0:
-                write_measured(name, f)
+                write_measured(name, f, out / f"{name}.json")
         if not whole:
             failed = [name for name, f in figures.items() if f["status"]]
             print(
@@ -194,12 +194,15 @@ def slowest(manifest: Path, count: int = 3) -> None:
             print(f"    {duration(unit['seconds'])}: {where}", flush=True)
 
 
-def write_measured(name: str, figures: dict) -> None:
+def write_measured(name: str, figures: dict, manifest: Path) -> None:
     """Store one experiment's paper-scale figures in ``MEASURED`` (after each experiment, so that
-    an interrupted benchmark keeps what it measured)."""
+    an interrupted benchmark keeps what it measured), with each unit's seconds from its manifest
+    (a pool starts the longest first: ``catalog.longest_first``)."""
     measured = json.loads(MEASURED.read_text())
     measured["paper_machine"] = machine()
-    measured["experiments"].setdefault(name, {})["paper"] = {k: v for k, v in figures.items() if k != "status"}
+    paper = {k: v for k, v in figures.items() if k != "status"}
+    paper["unit_seconds"] = json.loads(manifest.read_text()).get("unit_seconds", [])
+    measured["experiments"].setdefault(name, {})["paper"] = paper
     MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
     print(f"wrote {name}'s paper-scale figures to {MEASURED}", flush=True)
 

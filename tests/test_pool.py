@@ -110,6 +110,18 @@ def test_a_pool_refusal_comes_from_the_checks_that_resolved_the_settings_not_fro
     assert validated == {"capacity": 1}  # paper scale: minutes each time (reproduce: test_reproduce_failures)
 
 
+def test_the_units_that_took_longest_when_the_benchmark_ran_them_start_first(tmp_path, monkeypatch):
+    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [3, 4, 5]})
+    units = capacity.units(settings)  # 147, 243 and 363 states: the most work last
+    measured = tmp_path / "measured.json"
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(measured))
+    took = [{**units[0], "seconds": 30.0}, {**units[1], "seconds": 10.0}, {**units[2], "seconds": 20.0}]
+    for ran, order in ((took, [0, 2, 1]), (took[:2], [2, 1, 0])):  # one not measured: all by their work
+        entry = {"paper": {"unit_seconds": json.loads(json.dumps(ran))}}  # as the benchmark stores them
+        measured.write_text(json.dumps({"machine": {}, "experiments": {"capacity": entry}}))
+        assert catalog.longest_first(capacity, settings, units) == order
+
+
 def test_processes_1_runs_in_this_process():
     assert type(make_executor(processes=1)).__name__ == "SerialExecutor"
     with pytest.raises(InputError, match="--processes must be at least 1"):

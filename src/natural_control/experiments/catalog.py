@@ -74,6 +74,24 @@ def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | Non
     return entry["seconds"] * (sum(unit_work(settings, unit) for unit in units) / quick if quick else 1.0)
 
 
+def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list[int]:
+    """The indices of ``units``, the longest first, so that the last to finish are short ones: by
+    the seconds each took when ``benchmarks/bench_reproduce_paper.py`` last ran them (its
+    ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
+    ``unit_work``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
+    photographs' x16 unit of table1-images: 46107 for one count, four times the dead-leaves ones)."""
+    from .runner import unit_key
+
+    ran = load_measured().get("experiments", {}).get(module.NAME, {}).get("paper", {}).get("unit_seconds", [])
+    took = {unit_key({k: v for k, v in unit.items() if k != "seconds"}): unit["seconds"] for unit in ran}
+    keys = [unit_key(unit) for unit in units]
+    if all(key in took for key in keys):
+        cost = [took[key] for key in keys]
+    else:
+        cost = [unit_work(settings, unit) for unit in units]
+    return sorted(range(len(units)), key=lambda i: -cost[i])
+
+
 def unit_work(settings: dict, unit: dict) -> float:
     """The dominant cost of one unit of a run with ``settings``: ``states x horizon x features``,
     summed over the ``trials`` ``(image, states)`` of a unit that runs several together."""

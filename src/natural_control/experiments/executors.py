@@ -162,7 +162,8 @@ class PoolExecutor(Executor):
     memory allow, or ``processes``; serially in this process where fewer than two would run, or,
     unless ``processes`` is given, where the run is expected to take under POOL_MIN_SECONDS.
     Unless ``processes`` is given, no more run at once than keeps the largest unit within an
-    equal share of the work (``catalog.unit_work``).
+    equal share of the work (``catalog.unit_work``). The longest start first
+    (``catalog.longest_first``), so that the last to finish are short ones.
 
     The workers start when the first parallel run is due and serve every run until ``close``
     (``reproduce``'s experiments share them). Each unit gets ``threads_per_worker`` BLAS threads
@@ -272,7 +273,7 @@ class PoolExecutor(Executor):
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
-        from .catalog import unit_work
+        from .catalog import longest_first
 
         count = self.size(module, settings, units)
         if count < 2:
@@ -280,8 +281,7 @@ class PoolExecutor(Executor):
             return
         threads = self.threads_per_worker or max(1, cpu_budget().amount // count)
         pool = self.workers()
-        # the largest first, so that the last to finish are small ones (outputs are in unit order)
-        waiting = sorted(range(len(units)), key=lambda i: -unit_work(settings, units[i]))[::-1]
+        waiting = longest_first(module, settings, units)[::-1]  # outputs are in unit order all the same
         position = {json.dumps(unit, sort_keys=True): i for i, unit in enumerate(units)}
         labels = {i: describe(unit) for i, unit in enumerate(units)}
         futures: dict = {}  # at most ``count`` at once
