@@ -73,8 +73,11 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
         centres = rng.uniform(-r_max / 4, side + r_max / 4, (batch, 2))
         grays = np.concatenate([grays, rng.random(batch)])
         half = np.ceil(radii).astype(np.int64)
-        for h in np.unique(half):  # leaves with the same box size at once
-            k = np.flatnonzero(half == h)
+        # after the first batch only bare pixels can change (a leaf of an earlier batch is in front
+        # of every other), so a leaf whose box holds none is skipped: the same image, far sooner
+        drawn = _touches_bare(front.reshape(side, side), centres, half) if start else np.ones(batch, bool)
+        for h in np.unique(half[drawn]):  # leaves with the same box size at once
+            k = np.flatnonzero((half == h) & drawn)
             if h > 16:
                 for j in k:  # few large leaves: one box each
                     _cover_one(front.reshape(side, side), centres[j], radii[j], h, start + j)
@@ -88,6 +91,29 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
     img[bare] = rng.random(int(bare.sum()))
     img += rng.normal(0.0, noise, n_px)
     return np.clip(img, 0.0, 1.0).reshape(side, side)
+
+
+def _touches_bare(front: np.ndarray, centres: np.ndarray, half: np.ndarray, block: int = 4) -> np.ndarray:
+    """Whether the box ``_cover`` tests for each leaf (half-width ``half``) may hold a bare pixel:
+    whether it meets a ``block x block`` square that holds one (a leaf let through for nothing
+    costs time, not bytes)."""
+    side = front.shape[0]
+    cells = -(-side // block)
+    bare = np.zeros((cells * block, cells * block), bool)
+    bare[:side, :side] = front == np.iinfo(np.int64).max
+    counts = np.zeros((cells + 1, cells + 1), np.int64)  # squares holding a bare pixel, above and left
+    counts[1:, 1:] = bare.reshape(cells, block, cells, block).any(axis=(1, 3)).cumsum(0).cumsum(1)
+    base = np.floor(centres).astype(np.int64)
+    lo = np.clip(base - half[:, None], 0, side) // block
+    hi = -(-np.clip(base + half[:, None] + 2, 0, side) // block)  # one past the box's last square
+    hi = np.maximum(hi, lo)
+    return (
+        counts[hi[:, 0], hi[:, 1]]
+        - counts[lo[:, 0], hi[:, 1]]
+        - counts[hi[:, 0], lo[:, 1]]
+        + counts[lo[:, 0], lo[:, 1]]
+        > 0
+    )
 
 
 def _cover(front: np.ndarray, side: int, centres: np.ndarray, radii: np.ndarray, h: int, index: np.ndarray) -> None:
