@@ -80,11 +80,7 @@ def resolve_and_estimate(module: ModuleType, scale: str, overrides: dict[str, An
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
-    scale : {"quick", "paper"}
-        The scale whose ``SETTINGS`` the overrides start from.
-    overrides : dict of str to Any, optional
+    module, scale, overrides
         As for ``resolve_settings``.
 
     Returns
