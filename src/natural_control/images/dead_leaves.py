@@ -106,7 +106,6 @@ def _touches_bare(front: np.ndarray, centres: np.ndarray, half: np.ndarray, bloc
     base = np.floor(centres).astype(np.int64)
     lo = np.clip(base - half[:, None], 0, side) // block
     hi = -(-np.clip(base + half[:, None] + 2, 0, side) // block)  # one past the box's last square
-    hi = np.maximum(hi, lo)
     return (
         counts[hi[:, 0], hi[:, 1]]
         - counts[lo[:, 0], hi[:, 1]]
