@@ -81,10 +81,9 @@ def main() -> None:
         results = json.loads(args.out.read_text())
     except FileNotFoundError:
         results = {"experiments": {}}
-    results["machine"] = machine()
     for name in args.only or EXPERIMENTS:
         module = EXPERIMENTS[name]
-        entry = {"needs": "deep"} if missing_requirements(module) else measure(name)
+        entry = {"needs": "deep"} if missing_requirements(module) else {"machine": machine(), **measure(name)}
         entry["estimates"] = {}
         for scale in SCALES:
             needs = estimate(module, scale)

@@ -126,6 +126,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         print(f"python: {python}; skipped for a missing extra: {', '.join(skipped) or 'none'}", flush=True)
         figures = {}
         for name in names:
+            where = machine()  # before the run: the load it started on
             figures[name] = timed(
                 [*cli, "run", name, "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / name
             )
@@ -140,7 +141,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             )
             slowest(out / f"{name}.json")
             if args.write_measured and f["status"] == 0:
-                write_measured(name, f, out / f"{name}.json")
+                write_measured(name, f, out / f"{name}.json", where)
         if not whole:
             failed = [name for name, f in figures.items() if f["status"]]
             print(
@@ -194,13 +195,13 @@ def slowest(manifest: Path, count: int = 3) -> None:
             print(f"    {duration(unit['seconds'])}: {where}", flush=True)
 
 
-def write_measured(name: str, figures: dict, manifest: Path) -> None:
+def write_measured(name: str, figures: dict, manifest: Path, where: dict) -> None:
     """Store one experiment's paper-scale figures in ``MEASURED`` (after each experiment, so that
-    an interrupted benchmark keeps what it measured), with each unit's seconds from its manifest
-    (a pool starts the longest first: ``catalog.longest_first``)."""
+    an interrupted benchmark keeps what it measured), with the machine ``where`` they were measured
+    and each unit's seconds from its manifest (a pool starts the longest first:
+    ``catalog.longest_first``)."""
     measured = json.loads(MEASURED.read_text())
-    measured["paper_machine"] = machine()
-    paper = {k: v for k, v in figures.items() if k != "status"}
+    paper = {k: v for k, v in figures.items() if k != "status"} | {"machine": where}
     paper["unit_seconds"] = json.loads(manifest.read_text()).get("unit_seconds", [])
     measured["experiments"].setdefault(name, {})["paper"] = paper
     MEASURED.write_text(json.dumps(measured, indent=2) + "\n")

@@ -22,15 +22,18 @@ def test_every_registered_experiment_is_listed_with_its_paper_figure(capsys):
         assert module.PAPER in rows[name] and module.TITLE in rows[name]
 
 
+MACHINE = {"cores": 3, "memory_bytes": 8 * 10**9, "date": "2000-01-02", "version": "9.9"}
+
+
 def measurements(seconds: float, rss: int) -> dict:
     entry = {
         "seconds": seconds,
         "peak_rss_bytes": rss,
         "disk_bytes": 5_000_000,
         "estimates": {scale: {"memory_bytes": 1000, "disk_bytes": 0} for scale in ("quick", "paper")},
+        "machine": MACHINE,
     }
-    machine = {"cores": 3, "memory_bytes": 8 * 10**9, "date": "2000-01-02", "version": "9.9"}
-    return {"machine": machine, "experiments": {"horizon": entry, "deep-baseline": {"needs": "deep"}}}
+    return {"experiments": {"horizon": entry, "deep-baseline": {"needs": "deep"}}}
 
 
 def test_the_numbers_are_those_of_the_measurements_file(tmp_path, monkeypatch, capsys):
@@ -98,9 +101,8 @@ def test_a_measured_paper_run_replaces_the_estimate(tmp_path, monkeypatch, capsy
     data = measurements(10.0, 10**8)
     data["experiments"]["capacity"] = {
         **data["experiments"]["horizon"],
-        "paper": {"seconds": 2929.0, "peak_rss_bytes": 4.4e9},
+        "paper": {"seconds": 2929.0, "peak_rss_bytes": 4.4e9, "machine": {**MACHINE, "date": "2000-01-03"}},
     }
-    data["paper_machine"] = {**data["machine"], "date": "2000-01-03"}
     path = tmp_path / "measured.json"
     path.write_text(json.dumps(data))
     monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
@@ -108,7 +110,26 @@ def test_a_measured_paper_run_replaces_the_estimate(tmp_path, monkeypatch, capsy
     assert "49 min" in rows["capacity"] and "~49 min" not in rows["capacity"] and "4.4 GB" in rows["capacity"]
     assert "~" in rows["horizon"].split("Tables 2 and 3")[1]  # not measured at paper scale: estimated
     assert main(["experiments"]) == 0
-    assert "paper scale measured on 3 cores" in capsys.readouterr().out
+    assert (
+        "paper scale measured on 3 cores, 8 GB of memory, 2000-01-03 (natural-control 9.9)" in capsys.readouterr().out
+    )
+
+
+def test_figures_measured_on_several_days_say_so(tmp_path, monkeypatch, capsys):
+    """Each experiment's figures carry their own machine: a benchmark of one experiment today does
+    not date the figures of the others, measured before."""
+    data = measurements(10.0, 10**8)
+    data["experiments"]["capacity"] = {**data["experiments"]["horizon"], "machine": {**MACHINE, "date": "2000-01-05"}}
+    data["experiments"]["iterations"] = {**data["experiments"]["horizon"], "machine": {**MACHINE, "cores": 16}}
+    path = tmp_path / "measured.json"
+    path.write_text(json.dumps(data))
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
+    assert main(["experiments"]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert line.startswith(
+        "quick scale measured on 3 cores, 8 GB of memory, 2000-01-02 to 2000-01-05 (natural-control 9.9) and "
+        "16 cores, 8 GB of memory, 2000-01-02 (natural-control 9.9); paper scale: not measured yet"
+    )
 
 
 def test_each_design_matrix_cached_gram_matrix_and_factor_count_in_the_disk_estimate(tmp_path, monkeypatch):

@@ -118,7 +118,7 @@ def test_the_units_that_took_longest_when_the_benchmark_ran_them_start_first(tmp
     took = [{**units[0], "seconds": 30.0}, {**units[1], "seconds": 10.0}, {**units[2], "seconds": 20.0}]
     for ran, order in ((took, [0, 2, 1]), (took[:2], [2, 1, 0])):  # one not measured: all by their work
         entry = {"paper": {"unit_seconds": json.loads(json.dumps(ran))}}  # as the benchmark stores them
-        measured.write_text(json.dumps({"machine": {}, "experiments": {"capacity": entry}}))
+        measured.write_text(json.dumps({"experiments": {"capacity": entry}}))
         assert catalog.longest_first(capacity, settings, units) == order
 
 

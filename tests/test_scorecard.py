@@ -16,6 +16,7 @@ import pytest
 
 from natural_control.cli import main
 from natural_control.experiments import capacity, scorecard
+from natural_control.experiments.catalog import MEASURED
 from natural_control.experiments.schema import check_schema, scales
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
@@ -184,8 +185,14 @@ def test_a_rerun_reuses_every_part_and_another_code_reuses_the_references(scorec
         printed = capsys.readouterr()
         assert "every part is up to date" in printed.out
         assert "benchmark: raw, mechanism" in printed.err  # the progress bar names the code and the part
+        measured = json.loads(MEASURED.read_text())
+        for entry in measured["experiments"].values():
+            entry.get("machine", {})["cores"] = 7  # the time is that of the machine each figure names
+        (tmp_path / "measured.json").write_text(json.dumps(measured))
+        patch.setenv("NATURAL_CONTROL_MEASURED", str(tmp_path / "measured.json"))
         assert main(["benchmark", "--representation", "raw-x4", *TINY, "--out", str(copy), "--no-progress"]) == 0
-    assert "6 parts to run (6 up to date)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "6 parts to run (6 up to date)" in printed and "on a machine like the one measured (7 cores)" in printed
     manifest = json.loads((copy / "scorecard.json").read_text())
     assert all(part["up_to_date"] for part in manifest["parts"]["raw"].values())
     assert not any(part["up_to_date"] for part in manifest["parts"]["raw-x4"].values())

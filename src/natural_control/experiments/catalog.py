@@ -1,7 +1,7 @@
 """What each experiment measures and what it costs, for ``natural-control experiments``.
 
 Quick scale: the wall time, peak memory (resident set) and disk written that
-``benchmarks/bench_experiments.py`` measured on one machine, read from ``measured.json``
+``benchmarks/bench_experiments.py`` measured on the machine each figure names, read from ``measured.json``
 (``$NATURAL_CONTROL_MEASURED`` names another file). Paper scale: the wall time and peak memory
 that ``benchmarks/bench_reproduce_paper.py`` measured, where it did; otherwise, marked ``~``,
 estimates: memory and disk are the package's own estimates (those ``run`` refuses requests by),
@@ -47,11 +47,11 @@ def measured_path() -> Path:
 
 
 def load_measured() -> dict[str, Any]:
-    """The benchmark's measurements (``machine`` and ``experiments``); empty where there are none."""
+    """The benchmarks' measurements (``experiments``); empty where there are none."""
     try:
         return json.loads(measured_path().read_text())
     except FileNotFoundError:
-        return {"machine": {}, "experiments": {}}
+        return {"experiments": {}}
 
 
 def work(module: ModuleType, scale: str | dict) -> float:
@@ -79,7 +79,7 @@ def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list
     the seconds each took when ``benchmarks/bench_reproduce_paper.py`` last ran them (its
     ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
     ``unit_work``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
-    photographs' x16 unit of table1-images: 46107 for one count, four times the dead-leaves ones)."""
+    photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones)."""
     from .runner import unit_key
 
     ran = load_measured().get("experiments", {}).get(module.NAME, {}).get("paper", {}).get("unit_seconds", [])
@@ -180,20 +180,26 @@ def duration(seconds: float) -> str:
 
 
 def machine_line(measured: dict[str, Any]) -> str:
-    """Where and when the quick and paper numbers were measured."""
+    """Where and when the quick and paper numbers were measured: each experiment's figures carry the
+    machine they came from (``machine``, and ``machine`` of ``paper``), so figures from several days
+    give a range of dates."""
     lines = []
-    for key, scale, bench in (
-        ("machine", "quick", "bench_experiments"),
-        ("paper_machine", "paper", "bench_reproduce_paper"),
-    ):
-        machine = measured.get(key, {})
-        if not machine:
+    for scale, bench in (("quick", "bench_experiments"), ("paper", "bench_reproduce_paper")):
+        places: dict[tuple[Any, ...], list[str]] = {}
+        for entry in measured.get("experiments", {}).values():
+            machine = (entry.get("paper", {}) if scale == "paper" else entry).get("machine")
+            if machine:
+                key = (machine["cores"], human(machine["memory_bytes"]), machine["version"])
+                places.setdefault(key, []).append(machine["date"])
+        if not places:
             lines.append(f"{scale} scale: not measured yet (run benchmarks/{bench}.py)")
             continue
-        lines.append(
-            f"{scale} scale measured on {machine['cores']} cores, {human(machine['memory_bytes'])} of memory, "
-            f"{machine['date']} (natural-control {machine['version']})"
-        )
+        where = [
+            f"{cores} cores, {memory} of memory, {min(dates)}{f' to {max(dates)}' if max(dates) != min(dates) else ''} "
+            f"(natural-control {version})"
+            for (cores, memory, version), dates in places.items()
+        ]
+        lines.append(f"{scale} scale measured on {' and '.join(where)}")
     return "; ".join(lines) + "; ~ marks an estimate"
 
 

@@ -240,7 +240,7 @@ class Plan:
         pending = self.pending()
         if not pending:
             return f"benchmark: every part is up to date in {self.out}."
-        measured = load_measured()
+        measured = load_measured().get("experiments", {})
         seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
         for part in pending:
             expected = expected_seconds(part.module, part.settings)
@@ -251,8 +251,11 @@ class Plan:
             memory = max(memory, part.needs.memory)
             for path, size in part.needs.disk.items():
                 disk[path] = max(disk.get(path, 0), size)
-        machine = measured.get("machine", {})
-        where = f" on a machine like the one measured ({machine['cores']} cores)" if machine else ""
+        names = {part.module.NAME for part in pending}
+        cores = sorted(
+            {str(measured[name]["machine"]["cores"]) for name in names if "machine" in measured.get(name, {})}
+        )
+        where = f" on a machine like the one measured ({' or '.join(cores)} cores)" if cores else ""
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
