@@ -107,6 +107,17 @@ def test_the_papers_mean_inside_or_outside_the_range_over_images():
     assert claims(one_stores_more, settings)(largest)["measured"] == "363"
 
 
+def test_both_tables_x16_largest_count_rows_note_that_the_papers_figure_7_uses_5547():
+    """The paper's Table 1 says sparse-x16 stores at most 5043; its Figure 7 text trains it on 5547."""
+    from natural_control.experiments import capacity
+
+    for module in (capacity, table1_images):
+        [row] = [claim for claim in module.CLAIMS if "the largest count sparse-x16 stores" in claim.text]
+        assert "Figure 7 text also uses 5547 states" in row.note, module.NAME
+    [row] = [claim for claim in table1_images.CLAIMS if "the largest count whitened stores" in claim.text]
+    assert row.note == "among the counts run: this one and the next"
+
+
 def test_the_condition_claim_reads_the_rank_correlation_of_the_stored_trials():
     settings = resolve_settings(table1_images, "quick", {"representations": "whitened", "states": "243,363"})
     rising = [trial(image, 243, 100 * (k + 1), acond=10.0 * (k + 1)) for k, image in enumerate("abcd")]

@@ -11,6 +11,7 @@ from .schema import CODES, IMAGES, PATCH, RADIUS, scales
 from .storage import (  # noqa: F401  (the experiment interface)
     COLUMNS,
     CRITERIA,
+    LARGEST_NOTES,
     STORAGE_SCHEMA,
     at_count,
     criterion_changes_claim,
@@ -153,7 +154,7 @@ CLAIMS = [
             states,
             iterations,
             largest=largest,
-            note="the paper's Figure 7 text also uses 5547 states for sparse-x16" if name == "sparse-x16" else "",
+            note=LARGEST_NOTES.get(name, ""),
         )
     ),
     Claim(

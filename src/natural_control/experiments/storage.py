@@ -85,6 +85,10 @@ def table1_rows() -> list[tuple[str, int, int, bool]]:
     ]
 
 
+LARGEST_NOTES = {"sparse-x16": "the paper's Figure 7 text also uses 5547 states for sparse-x16"}
+"""What the paper says elsewhere of a code's largest stored count: noted beside its Table 1 row."""
+
+
 CRITERION_WORDS = {"paper": "over all targets (the paper's criterion)", "feasible": "over the feasible targets"}
 
 

@@ -18,7 +18,7 @@ from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
 from . import fitted, storage
 from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
-from .storage import STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
+from .storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 
 NAME = "table1-images"
 PAPER = "Table 1"
@@ -188,7 +188,9 @@ def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Clai
                     best_stored(name),
                     requires=needs,
                     fitted=True,
-                    note="among the counts run: this one and the next",
+                    note="; ".join(
+                        filter(None, ["among the counts run: this one and the next", LARGEST_NOTES.get(name)])
+                    ),
                 )
             ]
             if largest
