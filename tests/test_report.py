@@ -79,6 +79,7 @@ def test_index_is_a_report(reproduced):
         for name in (
             "iterations",
             "capacity",
+            "table1-images",  # Table 1 alone: after Figure 4, which it sums up
             "horizon",
             "initial-states",
             "tracking-cost",

@@ -40,12 +40,21 @@ BEYOND = 200
 """``paper_order``'s rank of an experiment that is none of the paper's figures, tables or appendix."""
 
 
-def paper_order(manifest: dict) -> tuple[int, str]:
-    """Figures by number, then the appendix, then anything not in the paper."""
+TABLE_FIGURES = {1: 4, 2: 5, 3: 5}
+"""The figure each of the paper's tables sits beside: Table 1 sums up Figure 4, Tables 2 and 3 hold
+Figure 5's policies."""
+
+
+def paper_order(manifest: dict) -> tuple[int, int, str]:
+    """Figures by number, an experiment of a table alone after its figure's, then the appendix, then
+    anything not in the paper."""
     text = manifest.get("paper", "")
-    number = re.match(r"(?:Figure|Table) (\d+)", text)
-    rank = int(number.group(1)) if number else 100 if text.startswith("Appendix") else BEYOND
-    return rank, manifest["experiment"]
+    figure, table = re.match(r"Figure (\d+)", text), re.match(r"Table (\d+)", text)
+    if figure:
+        return int(figure.group(1)), 0, manifest["experiment"]
+    if table:
+        return TABLE_FIGURES[int(table.group(1))], 1, manifest["experiment"]
+    return 100 if text.startswith("Appendix") else BEYOND, 0, manifest["experiment"]
 
 
 def cell(text: str) -> str:
