@@ -333,3 +333,25 @@ def test_a_paper_sweeps_small_x64_states_need_a_fraction_of_the_whole_representa
         files.update(design_needs(paper_image, rep, n_states_for_radius(radius), cache=Cache()).disk)
     whole = (8 * paper_image.images[0].usable_side) ** 2 * 8
     assert sum(files.values()) < whole / 8
+
+
+@pytest.mark.parametrize(
+    "code, states, operator",
+    [("sparse-x4", 1323, "dense"), ("sparse-x64", 243, "structured"), ("whitened", 243, "structured")],
+)
+def test_a_design_is_the_same_bytes_whatever_the_blas_threads_of_the_process_that_builds_it(code, states, operator):
+    """A serial run builds on every thread, a pool's worker on one; the cache keeps whichever came
+    first, so the bytes must not depend on it (they did: the GEMM of the codes, the QR of the x64
+    dictionary and the whitening's statistics)."""
+    from threadpoolctl import threadpool_limits
+
+    from natural_control.representations import design_operator
+
+    built = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads):
+            design = design_operator("builtin", code, states, operator=operator, cache=None)
+        with threadpool_limits(limits=1):
+            x = np.linspace(-1.0, 1.0, design.shape[1])
+            built.append((design @ x).tobytes() if operator == "structured" else design.tobytes())
+    assert built[0] == built[1]

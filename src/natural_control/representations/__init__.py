@@ -41,6 +41,7 @@ import numpy as np
 from ..images import CODE_SIZE, GrayImage, ImageSource, load_source
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
+from ..infra.limits import blas_held_to_one
 from ..infra.resources import WORK_BYTES, Needs
 from . import plugins
 from .base import BaseRepresentation, Representation, check_seed, fit_to_image
@@ -411,13 +412,17 @@ def is_linear(representation: Any) -> bool:
 
 
 def _call(method: Any, arg: np.ndarray, out: np.ndarray) -> None:
-    """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``."""
-    if "out" in inspect.signature(method).parameters:
-        result = method(arg, out=out)
-        if result is not out:
-            out[...] = result
-    else:
-        out[...] = method(arg)
+    """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``; with
+    BLAS held to one thread, since floating-point sums depend on the thread count: a cached
+    representation image is then the same bytes whichever run (serial on every thread, or a
+    pool's worker on one) built it."""
+    with blas_held_to_one():
+        if "out" in inspect.signature(method).parameters:
+            result = method(arg, out=out)
+            if result is not out:
+                out[...] = result
+        else:
+            out[...] = method(arg)
 
 
 def representation_image(
@@ -873,7 +878,8 @@ def _fill(
         rows = slice(sel[0], sel[-1] + 1)
         if extraction == "aligned":
             _check_aligned_form(rep)
-            fit_to_image(rep, image, patch)
+            with blas_held_to_one():  # as in _call
+                fit_to_image(rep, image, patch)
             _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
             continue
         rep_image = representation_image(

@@ -536,8 +536,9 @@ def structured_design(
         else:
             side = image.usable_side - image.usable_side % code
             patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
-        fit_to_image(representation, image, code)
-        inputs, matrix = representation.linear_code(patches)
+        with blas_held_to_one():  # the same bytes whatever the threads of the process that builds it
+            fit_to_image(representation, image, code)
+            inputs, matrix = representation.linear_code(patches)
         entry = found.setdefault(id(matrix), [matrix, [], []])
         uses[:, 1] += sum(len(q) for q in entry[1])
         entry[1].append(inputs)
