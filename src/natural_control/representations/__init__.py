@@ -489,7 +489,8 @@ def _image_parts(image: GrayImage, representation: Representation, estimate: boo
     for a class of the package the distributions of the packages it computes with (its
     ``solvers``) and their versions, and for a class from outside the package its import path and its distribution's
     version (``estimate``: a drawn image by its recipe, a stand-in name for the same file that
-    needs no drawing)."""
+    needs no drawing), and the one BLAS thread it is built on (``_call``), which entries built on
+    the threads of whichever run came first do not share."""
     own = type(representation).__module__.split(".")[0] == __name__.split(".")[0]
     solvers = {top: plugins.distribution_of(top) for top in getattr(representation, "solvers", ())} if own else {}
     return {
@@ -497,6 +498,7 @@ def _image_parts(image: GrayImage, representation: Representation, estimate: boo
         **({"representation": type(representation).__qualname__} if own else plugins.cache_identity(representation)),
         **({"solvers": solvers} if solvers else {}),
         "params": representation.get_params(),
+        "blas_threads": 1,
     }
 
 
