@@ -880,8 +880,7 @@ def _fill(
         rows = slice(sel[0], sel[-1] + 1)
         if extraction == "aligned":
             _check_aligned_form(rep)
-            with blas_held_to_one():  # as in _call
-                fit_to_image(rep, image, patch)
+            fit_to_image(rep, image, patch)
             _call(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
             continue
         rep_image = representation_image(

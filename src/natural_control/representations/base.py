@@ -9,6 +9,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from ..infra.errors import InputError, check_integer
+from ..infra.limits import blas_held_to_one
 
 CHUNK_BYTES = 32 * 2**20
 """Float64 codes an overcomplete code computes at once (bounds its working memory)."""
@@ -217,11 +218,13 @@ class OvercompleteCode(BaseRepresentation):
 def fit_to_image(representation: Any, image: Any, side: int) -> None:
     """Fit a code that takes statistics from the image (``fit_cells``) on every ``side x side``
     cell of ``image`` (a ``natural_control.images.GrayImage``); InputError naming the image
-    if they cannot be fitted."""
+    if they cannot be fitted. With BLAS held to one thread, so that the statistics are the same
+    bytes whatever the threads of the process that fits them."""
     fit = getattr(representation, "fit_cells", None)
     if callable(fit):
         try:
-            fit(image.cells(side))
+            with blas_held_to_one():
+                fit(image.cells(side))
         except InputError as error:
             raise InputError(f"image '{image.name}': {error}") from None
 

@@ -536,8 +536,8 @@ def structured_design(
         else:
             side = image.usable_side - image.usable_side % code
             patches = code_patches(image.pixels[:side, :side], code).reshape(-1, code, code)
-        with blas_held_to_one():  # the same bytes whatever the threads of the process that builds it
-            fit_to_image(representation, image, code)
+        fit_to_image(representation, image, code)
+        with blas_held_to_one():  # as fit_to_image: the same bytes whatever the threads of the process that builds it
             inputs, matrix = representation.linear_code(patches)
         entry = found.setdefault(id(matrix), [matrix, [], []])
         uses[:, 1] += sum(len(q) for q in entry[1])
