@@ -252,10 +252,8 @@ class Plan:
             for path, size in part.needs.disk.items():
                 disk[path] = max(disk.get(path, 0), size)
         names = {part.module.NAME for part in pending}
-        cores = sorted(
-            {str(measured[name]["machine"]["cores"]) for name in names if "machine" in measured.get(name, {})}
-        )
-        where = f" on a machine like the one measured ({' or '.join(cores)} cores)" if cores else ""
+        cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
+        where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
