@@ -2,19 +2,25 @@
 
 import csv
 import importlib.util
+import json
 import math
+import os
+import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from natural_control.experiments import deep_baseline
+from natural_control.experiments import catalog, deep_baseline
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.infra.errors import InputError
 from natural_control.model.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
+from natural_control.reporting.claims import check
 
 from . import oracle
+from .runs import options
 
 needs_deep = pytest.mark.skipif(
     importlib.util.find_spec("stable_baselines3") is None or importlib.util.find_spec("torch") is None,
@@ -52,13 +58,14 @@ def test_dqn_trains_once_per_seed_and_the_exact_rows_once(paper_image):
             small(seeds=bad)
 
 
-def row(agent, representation, seed, cost, seconds=1.0, steps=0, states=27):
+def row(agent, representation, seed, cost, seconds=1.0, steps=0, states=27, share=1.0):
     return {
         "agent": agent,
         "representation": representation,
         "states": states,
         "seed": seed,
         "expected_cost": cost,
+        "optimal_share": share,
         "optimal": 4.0,
         "greedy": 16.0,
         "train_seconds": seconds,
@@ -67,11 +74,11 @@ def row(agent, representation, seed, cost, seconds=1.0, steps=0, states=27):
 
 
 SEEDED = [
-    row("dqn", "pixels", 0, 4.0, 1.0, 2000),
-    row("dqn", "pixels", 1, 5.0, 2.0, 2000),
-    row("dqn", "pixels", 2, 9.0, 6.0, 2000),
+    row("dqn", "pixels", 0, 4.0, 1.0, 2000, share=0.5),
+    row("dqn", "pixels", 1, 5.0, 2.0, 2000, share=0.25),
+    row("dqn", "pixels", 2, 9.0, 6.0, 2000, share=0.75),
     row("dqn", "sparse-x4", 0, 4.0, 3.0, 2000),
-    row("dqn", "sparse-x4", 1, math.inf, 3.0, 2000),
+    row("dqn", "sparse-x4", 1, math.inf, 3.0, 2000, share=0.5),
     row("dqn", "sparse-x4", 2, 6.0, 3.0, 2000),
     row("fitted-vi", "sparse-x4", None, 4.5, 0.01),
     row("optimal", "", None, 4.0, 0.001),
@@ -88,6 +95,7 @@ def test_spread_is_the_mean_and_min_max_over_seeds():
     assert pixels["expected_cost_mean"] == pytest.approx(6.0)  # (4 + 5 + 9) / 3
     assert (pixels["expected_cost_min"], pixels["expected_cost_max"]) == (4.0, 9.0)
     assert pixels["train_seconds_mean"] == pytest.approx(3.0)  # (1 + 2 + 6) / 3
+    assert (pixels["optimal_share_mean"], pixels["optimal_share_min"], pixels["optimal_share_max"]) == (0.5, 0.25, 0.75)
     sparse = got["dqn", "sparse-x4"]
     assert (sparse["runs"], sparse["leaving"], sparse["expected_cost_min"]) == (3, 1, 4.0)
     assert sparse["expected_cost_mean"] == sparse["expected_cost_max"] == math.inf
@@ -249,3 +257,77 @@ def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatc
         assert row["expected_cost"] == pytest.approx(want, rel=1e-12)
     else:
         assert row["expected_cost"] == math.inf
+
+
+@pytest.mark.parametrize("p", [0.0, 0.75])
+def test_optimal_share_counts_the_feasible_starts_where_the_policy_is_optimal(monkeypatch, p):
+    """The share against the oracle's state-by-state evaluation over every start: Table t2's
+    stationary policy (stay off its cycle) is optimal from some starts only; greedy from every
+    feasible start at p = 0.75 but not at p = 0."""
+    policy = [T2.get(s, 2) for s in oracle.states(1)]
+    monkeypatch.setattr(deep_baseline, "train_dqn", lambda settings, task, rep, seed: (np.array(policy), 0.5, 7))
+    settings = small(p=p)
+    got = {a: deep_baseline.run_unit(settings, 27, a, "pixels", 0)[0]["optimal_share"] for a in ("dqn", "greedy")}
+    optimal = np.array(oracle.dynamic_programming(1, p, 10)[0])
+    feasible = optimal < OUTSIDE_PENALTY
+    for agent, controls in (("dqn", policy), ("greedy", greedy_controls(TrackingTask(1, p)).tolist())):
+        boundary = "constrained" if agent == "dqn" else "reference"
+        cost = np.array(oracle.evaluate(1, p, 10, [controls] * 10, boundary))
+        want = np.isclose(cost[feasible], optimal[feasible], rtol=1e-6, atol=0).mean()
+        assert got[agent] == pytest.approx(want, abs=1e-12), agent
+    assert 0 < got["dqn"] < 1
+    assert (got["greedy"] == 1.0) == (p == 0.75)
+    assert deep_baseline.run_unit(settings, 27, "optimal", "", None)[0]["optimal_share"] == 1.0
+
+
+def claim_rows(rows, **settings):
+    tables = {"rows": rows, **{name: table for name, (table, _) in deep_baseline.tables(rows, {}).items()}}
+    given = {**deep_baseline.SETTINGS["quick"], **settings}
+    found = check(deep_baseline.CLAIMS, deep_baseline.NAME, tables, given, deep_baseline.SETTINGS["paper"])
+    return [(r["measured"], r["verdict"]) for r in found]
+
+
+def test_claims_compare_dqns_share_and_time_with_fitted_vis_at_the_largest_count():
+    # at 27 states pixels' mean share is 0.5 and sparse-x4's 5/6 of fitted VI's 1; DQN takes 300 times longer
+    assert claim_rows(SEEDED) == [("0.5", "match"), ("0.833333", "match"), ("300", "match")]
+    larger = [{**r, "states": 75} for r in SEEDED]
+    perfect = [{**r, "optimal_share": 1.0} if r["agent"] == "dqn" else r for r in larger]  # the largest count decides
+    assert claim_rows(SEEDED + perfect)[:2] == [("1", "differs"), ("1", "differs")]
+    slow = [{**r, "train_seconds": 10.0} if r["agent"] == "fitted-vi" else r for r in SEEDED]
+    assert claim_rows(slow)[2] == ("0.3", "differs")
+    assert claim_rows(SEEDED, representations=["sparse-x4"])[0][1] == "not-run"
+
+
+def test_a_units_work_is_dqns_steps_whatever_its_representation():
+    settings = small(states=[27, 75], dqn_steps=3000)
+    work = {
+        (u["agent"], u["states"]): catalog.unit_work(deep_baseline, settings, u) for u in deep_baseline.units(settings)
+    }
+    assert work[("dqn", 75)] == 3000 and work[("optimal", 27)] == work[("greedy", 75)] == 1  # no code named ''
+
+
+STANDINS = Path(__file__).parent / "standins"
+"""Stand-ins for Stable-Baselines3 and torch (see its README): the experiment's every path but DQN's training."""
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+def test_the_command_runs_to_the_end_serially_and_in_a_pool_with_the_extra_stood_in(tmp_path, processes):
+    """The command a user runs, without the deep extra: a pool once stopped it at its first
+    second (a cost guessed from a code named '' for the exact rows)."""
+    overrides = {"images": "builtin:brick", "horizon": "10", "states": "27", "seeds": "0,1", "dqn-steps": "50"}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(STANDINS), os.environ.get("PYTHONPATH")]))}
+    command = [str(Path(sys.executable).parent / "natural-control"), "run", "deep-baseline", "--out", str(tmp_path)]
+    done = subprocess.run(
+        [*command, "--processes", processes, "--no-progress", *options(overrides)],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    with open(tmp_path / "deep-baseline.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert sorted((r["agent"], r["seed"]) for r in rows if r["agent"] == "dqn") == [("dqn", s) for s in "0011"]
+    assert {r["env_steps"] for r in rows if r["agent"] == "dqn"} == {"50"}
+    manifest = json.loads((tmp_path / "deep-baseline.json").read_text())
+    assert len(manifest["claims"]) == len(deep_baseline.CLAIMS) and (tmp_path / "deep-baseline.png").exists()
+    assert {c["verdict"] for c in manifest["claims"]} <= {"match", "differs"}

@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from natural_control.experiments import (
+    EXPERIMENTS,
     all_initial_states,
     capacity,
+    catalog,
     get_experiment,
     horizon,
     iterations,
@@ -436,3 +438,14 @@ def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_ear
     first, *rest = (u["seconds"] for u in manifest["unit_seconds"])
     assert first >= 0.2 and all(s > 0 for s in rest)
     assert json.loads((tmp_path / "horizon.json").read_text())["unit_seconds"] == manifest["unit_seconds"]
+
+
+@pytest.mark.parametrize("scale", ["quick", "paper"])
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_every_units_work_is_a_positive_number(name, scale):
+    """A pool orders and sizes units by their work; a cost read from a key that is not what the
+    unit does (deep-baseline's exact rows have the representation '') stopped a run at once."""
+    module = EXPERIMENTS[name]
+    settings = module.SETTINGS[scale]
+    work = [catalog.unit_work(module, settings, unit) for unit in module.units(settings)]
+    assert work and all(isinstance(w, float | int) and w > 0 for w in work), name

@@ -72,8 +72,12 @@ def test_index_is_a_report(reproduced):
             assert f"<th>{key.replace('_', '-')}</th><td>{schema[key].kind.text(settings[key])}</td>" in text
         assert section["tables"] >= 2 and f"{name}.png" in section["img"]  # settings and data
         assert f"href='{name}.csv'" in text
-    for name in set(EXPERIMENTS) - set(ran):
+    with open(reproduced / "claims.csv", newline="") as file:
+        claims = list(csv.DictReader(file))
+    for name in set(EXPERIMENTS) - set(ran):  # a skipped experiment's statements are listed, each saying why
         assert f"<b>{name}</b>: skipped, it needs" in text
+        mine = [(c["verdict"], c["note"].split(",")[0]) for c in claims if c["experiment"] == name]
+        assert mine == [("not-run", "skipped: it needs stable_baselines3")] * len(EXPERIMENTS[name].CLAIMS)
     order = [
         text.index(f"<section id='{name}'>")
         for name in (
@@ -100,9 +104,10 @@ def test_report_opens_with_the_findings_and_counts_measured_claims_apart(reprodu
     assert start < text.index("<table class=meta>") < text.index("<h2>Claims</h2>")
     assert end < min(text.index(f"<section id='{name}'>") for name in ("horizon", "mechanism"))
     findings = text[start:end]
-    ran = [c for c in claims if c["experiment"] in ("mechanism", "generalisation")]
+    ours = ("mechanism", "generalisation", "deep-baseline")  # deep-baseline's claims are not-run where it was skipped
+    ran = [c for c in claims if c["experiment"] in ours]
     beyond = [c for c in ran if c["claim"].startswith("Ours: ")]
-    assert {c["experiment"] for c in beyond} == {"mechanism", "generalisation"}
+    assert {c["experiment"] for c in beyond} == set(ours)
     assert all(html.escape(c["claim"]) not in findings for c in ran if c not in beyond)  # the paper's, e.g. Figure 9
     for c in beyond:
         assert f"<span class=v>{c['verdict']}</span> {html.escape(c['claim'][6:])}" in findings

@@ -179,7 +179,7 @@ def test_a_units_work_is_its_trials_work():
     )
     unit = table1_images.units(settings)[0]
     features = (2 * 19) ** 2  # sparse-x4: scale 2, 19-pixel patches
-    assert catalog.unit_work(settings, unit) == sum(n for _, n in unit["trials"]) * features
+    assert catalog.unit_work(table1_images, settings, unit) == sum(n for _, n in unit["trials"]) * features
 
 
 @pytest.mark.parametrize("lockstep", ["4", "1"])

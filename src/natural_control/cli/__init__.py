@@ -226,7 +226,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
     from ..reporting.report import write_index
 
     started = time.perf_counter()
-    experiments, skipped = {}, {}
+    experiments, skipped = {}, {}  # name to the reason
     for name, module in EXPERIMENTS.items():
         missing = missing_requirements(module)
         if missing:
@@ -265,6 +265,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
                     print(f"natural-control: {name} failed: {reason}", file=sys.stderr)
                     continue
                 report(manifests[-1], args.out)
+    # a skipped experiment's statements stay in the claims table, each saying why it was not run
+    manifests += [
+        failed_manifest(EXPERIMENTS[name], args.scale, EXPERIMENTS[name].SETTINGS[args.scale], reason, skipped=True)
+        for name, reason in skipped.items()
+    ]
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
     write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
     write_csv(out / "unchecked.csv", unchecked.rows(), unchecked.COLUMNS)
@@ -275,7 +280,6 @@ def reproduce_command(args: argparse.Namespace) -> int:
         out,
         manifests,
         scale=args.scale,
-        skipped=skipped,
         paper_settings={name: module.SETTINGS["paper"] for name, module in experiments.items()},
         seconds=time.perf_counter() - started,
         texts={name: setting_text(module.SCHEMA) for name, module in experiments.items()},

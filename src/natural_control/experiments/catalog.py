@@ -58,7 +58,7 @@ def work(module: ModuleType, scale: str | dict) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
     the sum of ``unit_work`` over its units."""
     settings = module.SETTINGS[scale] if isinstance(scale, str) else scale
-    return sum(unit_work(settings, unit) for unit in module.units(settings))
+    return sum(unit_work(module, settings, unit) for unit in module.units(settings))
 
 
 def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | None = None) -> float:
@@ -71,7 +71,7 @@ def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | Non
         return math.inf
     quick = work(module, "quick")
     units = module.units(settings) if units is None else units
-    return entry["seconds"] * (sum(unit_work(settings, unit) for unit in units) / quick if quick else 1.0)
+    return entry["seconds"] * (sum(unit_work(module, settings, unit) for unit in units) / quick if quick else 1.0)
 
 
 def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list[int]:
@@ -88,18 +88,25 @@ def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list
     if all(key in took for key in keys):
         cost = [took[key] for key in keys]
     else:
-        cost = [unit_work(settings, unit) for unit in units]
+        cost = [unit_work(module, settings, unit) for unit in units]
     return sorted(range(len(units)), key=lambda i: -cost[i])
 
 
-def unit_work(settings: dict, unit: dict) -> float:
-    """The dominant cost of one unit of a run with ``settings``: ``states x horizon x features``,
+def unit_work(module: ModuleType, settings: dict, unit: dict) -> float:
+    """The relative work of one unit of a run of ``module`` with ``settings``: the experiment's own
+    ``cost(settings, unit)`` where it declares one (deep-baseline: DQN's environment steps), else
+    ``fitting_work``."""
+    return module.cost(settings, unit) if hasattr(module, "cost") else fitting_work(settings, unit)
+
+
+def fitting_work(settings: dict, unit: dict) -> float:
+    """The dominant cost of one unit that fits a code's features: ``states x horizon x features``,
     summed over the ``trials`` ``(image, states)`` of a unit that runs several together."""
     from ..representations import get_representation
 
     if "trials" in unit:
         rest = {key: value for key, value in unit.items() if key != "trials"}
-        return sum(unit_work(settings, {**rest, "image": image, "states": n}) for image, n in unit["trials"])
+        return sum(fitting_work(settings, {**rest, "image": image, "states": n}) for image, n in unit["trials"])
     merged = {**settings, **unit}
     states = merged.get("states")
     if not isinstance(states, int):

@@ -3,7 +3,9 @@ a sparse code, beside fitted value iteration and the exact optimum (needs ``natu
 
 Every policy's expected total cost is computed exactly, by policy evaluation on the model,
 from the standard starts: ``((0,1),(0,0))`` for the learned and optimal trackers and
-``((0,0),(0,0))`` for the greedy one (as in tracking-cost). DQN's policy is the greedy action
+``((0,0),(0,0))`` for the greedy one (as in tracking-cost); ``optimal_share`` is the share of
+all feasible starts from which the policy's cost is the optimum's (to ``fitted.FITTED_RTOL``),
+the measure the claims compare. DQN's policy is the greedy action
 of its Q-network at every state's observation (one batch), a stationary policy; the optimal
 policy varies with the period, so over a finite horizon the best stationary policy can cost a
 little more than the optimum. A learned policy that can leave D from its start is reported
@@ -21,6 +23,11 @@ once, with ``seed``, for DQN's observations and fitted VI alike, so the spread o
 DQN's own; fitted VI, the exact optimum and greedy draw nothing else, so each has one row per
 state count with an empty ``seed``. ``spread`` gives each learned agent's mean and min-max
 over its rows, for the plot and the derived table ``deep-baseline-spread``.
+
+What it shows and what it does not: one DQN architecture (``net_arch``) with one budget of
+environment steps (``dqn_steps``), at p = 0.75, where the greedy policy is optimal from every
+feasible start, so a stationary policy can be optimal; fitted VI uses the known model (no
+environment steps), and at these counts its code has more features than states (it interpolates).
 """
 
 from __future__ import annotations
@@ -35,9 +42,10 @@ from ..images import check_source, load_source
 from ..infra.errors import InputError
 from ..learning.fvi import fitted_value_iteration
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..model.task import TrackingTask, radius_for_states, validate_parameters
-from ..reporting.claims import state_label
+from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states, validate_parameters
+from ..reporting.claims import Claim, format_setting, state_label
 from ..representations import check_representation, design_matrix
+from .fitted import is_optimal
 from .schema import (
     BOUNDARY,
     CODE,
@@ -65,6 +73,7 @@ COLUMNS = [
     "states",
     "seed",
     "expected_cost",
+    "optimal_share",
     "optimal",
     "greedy",
     "train_seconds",
@@ -102,13 +111,15 @@ SETTINGS = scales(SCHEMA)
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
 LEARNED = ("dqn", "fitted-vi")
 SPREAD = "deep-baseline-spread"
+SPREAD_OF = ("expected_cost", "optimal_share", "train_seconds")
+"""The columns whose mean and min-max over a learned agent's rows the spread gives."""
 SPREAD_COLUMNS = [
     "agent",
     "representation",
     "states",
     "runs",
     "leaving",
-    *(f"{column}_{stat}" for column in ("expected_cost", "train_seconds") for stat in ("mean", "min", "max")),
+    *(f"{column}_{stat}" for column in SPREAD_OF for stat in ("mean", "min", "max")),
     "optimal",
     "greedy",
 ]
@@ -147,6 +158,12 @@ def units(settings: dict) -> list[dict]:
             {"states": n, "agent": "greedy", "representation": "", "seed": None},
         ]
     return out
+
+
+def cost(settings: dict, unit: dict) -> float:
+    """Relative work of a unit: DQN's environment steps; an exact row or fitted VI costs less than
+    one DQN step (about 0.4 ms here) in seconds, counted as one."""
+    return float(settings["dqn_steps"]) if unit["agent"] == "dqn" else 1.0
 
 
 def leave_cost(task: TrackingTask, horizon: int) -> float:
@@ -212,40 +229,43 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str, seed: int
 
 
 def run_unit(settings: dict, states: int, agent: str, representation: str, seed: int | None) -> list[dict]:
-    """One row: ``agent``'s expected cost at ``states`` (DQN trained with ``seed``; the others take None)."""
+    """One row: ``agent``'s expected cost at ``states`` (DQN trained with ``seed``; the others take
+    None), and the share of feasible starts from which its policy is optimal."""
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     horizon = settings["horizon"]
     start, greedy_start = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
     started = time.perf_counter()
     dp = dynamic_programming(task, horizon)
     dp_seconds = time.perf_counter() - started
-    greedy = evaluate_policy(task, greedy_controls(task), horizon)[0, greedy_start]
-    optimal = dp.values[0, start]
+    optimal = dp.values[0]
+    greedy = evaluate_policy(task, greedy_controls(task), horizon)[0]
     steps = 0
     if agent == "dqn":
         controls, seconds, steps = train_dqn(settings, task, representation, seed)
-        cost = feasible_cost(task, controls, horizon)[start]
+        costs = feasible_cost(task, controls, horizon)
     elif agent == "fitted-vi":
         phi = design_matrix(settings["images"], representation, states, patch=settings["patch"], seed=settings["seed"])
         started = time.perf_counter()
         fit = fitted_value_iteration(task, phi, horizon, solver="direct")
         seconds = time.perf_counter() - started
-        cost = feasible_cost(task, fit.controls, horizon)[start]
+        costs = feasible_cost(task, fit.controls, horizon)
     elif agent == "optimal":
-        cost, seconds = optimal, dp_seconds
+        costs, seconds = optimal, dp_seconds
     elif agent == "greedy":
-        cost, seconds = greedy, 0.0
+        costs, seconds = greedy, 0.0
     else:
         raise InputError(f"unknown agent {agent!r}; choose one of {', '.join(AGENTS)}.")
+    feasible = optimal < OUTSIDE_PENALTY
     return [
         {
             "agent": agent,
             "representation": representation,
             "states": states,
             "seed": seed,
-            "expected_cost": float(cost),
-            "optimal": float(optimal),
-            "greedy": float(greedy),
+            "expected_cost": float(costs[greedy_start if agent == "greedy" else start]),
+            "optimal_share": float(is_optimal(costs[feasible], optimal[feasible]).mean()),
+            "optimal": float(optimal[start]),
+            "greedy": float(greedy[greedy_start]),
             "train_seconds": round(seconds, 3),
             "env_steps": steps,
         }
@@ -254,7 +274,7 @@ def run_unit(settings: dict, states: int, agent: str, representation: str, seed:
 
 def spread(rows: list[dict]) -> list[dict]:
     """Per learned agent, representation and state count: the mean, min and max over its rows (one
-    per seed for DQN, one for fitted VI) of the expected cost and the training time; ``runs``
+    per seed for DQN, one for fitted VI) of each of ``SPREAD_OF``; ``runs``
     counts the rows, ``leaving`` those whose policy can leave D (cost inf, so the mean and max are inf)."""
     out = []
     for key in dict.fromkeys((r["agent"], r["representation"], r["states"]) for r in rows if r["agent"] in LEARNED):
@@ -262,7 +282,7 @@ def spread(rows: list[dict]) -> list[dict]:
         row = dict(zip(("agent", "representation", "states"), key))
         row["runs"] = len(mine)
         row["leaving"] = sum(math.isinf(r["expected_cost"]) for r in mine)
-        for column in ("expected_cost", "train_seconds"):
+        for column in SPREAD_OF:
             values = np.array([r[column] for r in mine], dtype=float)
             row.update({f"{column}_{stat}": float(getattr(values, stat)()) for stat in ("mean", "min", "max")})
         out.append({**row, "optimal": mine[0]["optimal"], "greedy": mine[0]["greedy"]})
@@ -305,10 +325,11 @@ def bars(ax, pos: np.ndarray, width: float, counts: list, rows: list[dict], grou
 
 def plot(rows: list[dict], settings: dict):
     """Expected cost per learned agent at each state count (mean over seeds, min-max, each seed)
-    with the exact optimum and greedy, and training time likewise."""
+    with the exact optimum and greedy; the share of feasible starts where each is optimal, and
+    training time, likewise."""
     from ..reporting.plotting import figure, legend_outside
 
-    fig, (cost_ax, time_ax) = figure(ncols=2, width=5.5, height=4.2)
+    fig, (cost_ax, share_ax, time_ax) = figure(ncols=3, width=4.6, height=4.2)
     counts = list(dict.fromkeys(r["states"] for r in rows))
     summary = spread(rows)
     learned = list(dict.fromkeys((s["agent"], s["representation"]) for s in summary))
@@ -322,7 +343,7 @@ def plot(rows: list[dict], settings: dict):
         mine = [r for r in rows if (r["agent"], r["representation"]) == (agent, rep)]
         name = f"DQN ({rep}), mean of {len(settings['seeds'])} seeds" if agent == "dqn" else f"fitted VI ({rep})"
         style = {"color": colours[j % len(colours)], "label": f"{name}, from {start}"}
-        for ax, column in ((cost_ax, "expected_cost"), (time_ax, "train_seconds")):
+        for ax, column in ((cost_ax, "expected_cost"), (share_ax, "optimal_share"), (time_ax, "train_seconds")):
             bars(ax, pos, width, counts, mine, group, column, style)
         for xp, n in zip(pos, counts):
             if n in group and group[n]["leaving"]:
@@ -346,10 +367,17 @@ def plot(rows: list[dict], settings: dict):
         ("greedy", {"colors": "tab:red", "linewidths": 2}, f"exact greedy, from {greedy_start}"),
     ):  # one level across each group of bars, so no marker hides a seed's dot
         cost_ax.hlines([r[key] for r in reference], x - 0.45, x + 0.45, label=label, **style)
-    for ax in (cost_ax, time_ax):
+    greedy = [
+        next((r["optimal_share"] for r in rows if (r["agent"], r["states"]) == ("greedy", n)), math.nan) for n in counts
+    ]
+    share_ax.hlines(greedy, x - 0.45, x + 0.45, colors="tab:red", linewidths=2)
+    for ax in (cost_ax, share_ax, time_ax):
         ax.set_xticks(x, [str(n) for n in counts])
         ax.set_xlabel("number of states")
     cost_ax.set(ylabel="expected total cost (exact)", title=f"N = {settings['horizon']}, p = {settings['p']:g}")
+    share_ax.set(
+        ylabel="share of feasible starts where optimal", ylim=(0, 1.05), title="optimal from every start? (red: greedy)"
+    )
     time_ax.set(ylabel="training wall-clock seconds", yscale="log", title="training time (wall clock)")
     legend_outside(fig, cost_ax, fontsize=8)
     fig.suptitle(TITLE)
@@ -366,6 +394,77 @@ def caption(tables: dict, settings: dict) -> str:
         f"start and the exact greedy policy from {state_label(settings['greedy_start'])}. "
         f"DQN's bars are the mean over its {len(seeds)} seeds, its whiskers the min-max over them (not a standard "
         f"deviation) and the faint dots each seed; the sparse code is drawn once (seed {settings['seed']}), so the "
-        "spread is DQN's own. Right: training time, shown likewise. A learned policy that can leave D has cost inf "
-        "and is marked 'leaves D' (with several seeds: how many of them); a mean over seeds with one such seed is inf."
+        "spread is DQN's own. Middle: the share of all feasible starts from which each policy's cost is the optimum's "
+        "(the red level: the greedy policy's), shown likewise. Right: training time, shown likewise; fitted VI's is "
+        "the fit alone, on the known model, with no environment steps. A learned policy that can leave D has cost inf "
+        "and is marked 'leaves D' (with several seeds: how many of them); a mean over seeds with one such seed is inf. "
+        f"This compares one DQN architecture (hidden layers {format_setting(settings['net_arch'])}) and one budget of "
+        "environment steps, at one p; it does not show that no deep network would do better, or as well with fewer "
+        "steps."
     )
+
+
+def _share_ratio(representation: str):
+    """Reader: DQN's mean share of optimal starts on ``representation`` over fitted VI's, at the
+    largest state count run (None where either is missing or fitted VI is optimal from none)."""
+
+    def read(tables) -> float | None:
+        summary = tables.get(SPREAD, [])
+        if not summary:
+            return None
+        largest = max(r["states"] for r in summary)
+        found = {(r["agent"], r["representation"]): r["optimal_share_mean"] for r in summary if r["states"] == largest}
+        fitted = [share for (agent, _), share in found.items() if agent == "fitted-vi"]
+        dqn = found.get(("dqn", representation))
+        return dqn / fitted[0] if dqn is not None and fitted and fitted[0] > 0 else None
+
+    return read
+
+
+def _least_time_ratio(tables) -> float | None:
+    """Reader: the least, over the state counts and DQN's representations, of DQN's mean training
+    seconds over fitted VI's fit seconds (None where either is missing)."""
+    summary = tables.get(SPREAD, [])
+    fitted = {r["states"]: r["train_seconds_mean"] for r in summary if r["agent"] == "fitted-vi"}
+    ratios = [
+        r["train_seconds_mean"] / max(fitted[r["states"]], 1e-3)  # the CSV rounds seconds to 1 ms
+        for r in summary
+        if r["agent"] == "dqn" and r["states"] in fitted
+    ]
+    return min(ratios) if ratios else None
+
+
+SCOPE = (
+    "one DQN architecture and one budget of environment steps at p = 0.75, where greedy is optimal from every "
+    "feasible start; fitted VI uses the known model, and at these counts its code has more features than states; "
+    "the min-max over seeds is in deep-baseline-spread.csv"
+)
+"""What the DQN comparison shows and what it does not, for the notes of its claims."""
+CLAIMS = [
+    *(
+        Claim(
+            "deep learning is not necessary for efficient optimal control with natural images (Abstract, Sec. 5): "
+            f"at the largest state count run, DQN on {name} is optimal from a smaller share of feasible starts than "
+            "fitted VI with a linear network (DQN's mean over seeds over fitted VI's share)",
+            1,
+            _share_ratio(name),
+            compare="<",
+            requires={"representations": [name]},
+            fitted=True,
+            ours=True,
+            note=SCOPE,
+        )
+        for name in (PIXELS, "sparse-x4")
+    ),
+    Claim(
+        "DQN's training takes longer than fitted VI's fit at every state count run, on each representation (the "
+        "least ratio of DQN's mean training seconds to the fit's)",
+        1,
+        _least_time_ratio,
+        compare=">",
+        fitted=True,
+        ours=True,
+        note="wall-clock seconds on the run's machine, the representation images built before either starts; "
+        "DQN also needs its environment steps (dqn-steps), fitted VI none",
+    ),
+]

@@ -237,7 +237,7 @@ class PoolExecutor(Executor):
             # no more at once than keeps the largest unit within an equal share of the work: it runs
             # on its share of the CPUs from start to end (paper-scale tracking-cost's largest unit,
             # 87% of its work, ran 1.2x slower so on one of two threads than serially on both)
-            work = [unit_work(settings, unit) for unit in units]
+            work = [unit_work(module, settings, unit) for unit in units]
             count = min(count, max(1, int(sum(work) // max(work)))) if max(work) > 0 else count
             if count < 2:
                 return 1

@@ -29,7 +29,7 @@ from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space
 from ..infra.progress import shown
 from ..infra.resources import Needs, forced, recorded
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
-from ..reporting.claims import check, failed
+from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
 from .executors import Executor, SerialExecutor, describe
@@ -463,8 +463,8 @@ def run_units(
     return manifest
 
 
-def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str) -> dict:
-    """What the report and ``claims.csv`` show of an experiment whose run failed.
+def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str, skipped: bool = False) -> dict:
+    """What the report and ``claims.csv`` show of an experiment whose run failed, or that was skipped.
 
     Parameters
     ----------
@@ -475,23 +475,26 @@ def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str)
     settings : dict
         The run's settings.
     reason : str
-        One line saying why the run failed.
+        One line saying why the run failed or was skipped.
+    skipped : bool, default False
+        The experiment was not started (its optional modules are missing), rather than failed.
 
     Returns
     -------
     dict
-        A manifest with the settings, ``"failed": reason``, no files, and each of the experiment's
-        claims with verdict ``failed``.
+        A manifest with the settings, ``"failed": reason`` (or ``"skipped": reason``), no files, and
+        each of the experiment's claims with verdict ``failed`` (or ``not-run``).
     """
+    key, verdict = ("skipped", "not-run") if skipped else ("failed", "failed")
     return {
         "experiment": module.NAME,
         "paper": module.PAPER,
         "title": module.TITLE,
         "scale": scale,
         "settings": settings,
-        "failed": reason,
+        key: reason,
         "files": [],
-        "claims": failed(getattr(module, "CLAIMS", []), module.NAME, reason),
+        "claims": unrun(getattr(module, "CLAIMS", []), module.NAME, verdict, f"{key}: {reason}" if skipped else reason),
     }
 
 

@@ -2,8 +2,8 @@
 
 Each experiment lists its claims as data, ``CLAIMS = [Claim(...), ...]``: the sentence, the
 expected value, the tolerance and how to read the measured value from the experiment's
-tables (``{"rows": rows, **tables}``). ``check`` turns them into rows of ``claims.csv``; ``failed`` gives the rows of an experiment
-whose run failed.
+tables (``{"rows": rows, **tables}``). ``check`` turns them into rows of ``claims.csv``; ``unrun`` gives the rows of an experiment
+whose run failed or was skipped.
 """
 
 from __future__ import annotations
@@ -189,10 +189,10 @@ def kind_counts(rows: list[dict]) -> str:
     )
 
 
-def failed(claims: list[Claim], experiment: str, reason: str) -> list[dict]:
-    """One ``claims.csv`` row per claim of an experiment whose run failed: verdict ``failed``,
-    the reason as the note."""
-    return [_row(claim, experiment, None, "failed", [reason]) for claim in claims]
+def unrun(claims: list[Claim], experiment: str, verdict: str, reason: str) -> list[dict]:
+    """One ``claims.csv`` row per claim of an experiment that did not run to the end: verdict
+    ``failed`` (its run failed) or ``not-run`` (it was skipped), the reason as the note."""
+    return [_row(claim, experiment, None, verdict, [reason]) for claim in claims]
 
 
 def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: list[str]) -> dict:

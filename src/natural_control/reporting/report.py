@@ -213,19 +213,21 @@ def write_index(
     out_dir: str | os.PathLike,
     manifests: list[dict],
     scale: str = "quick",
-    skipped: dict[str, str] | None = None,
     paper_settings: dict[str, dict] | None = None,
     seconds: float = math.nan,
     texts: Mapping[str, SettingText] | None = None,
 ) -> Path:
-    """Write ``out_dir/index.html`` for the given experiment manifests (a failed experiment's from
-    ``natural_control.experiments.runner.failed_manifest``); ``paper_settings`` (per experiment)
+    """Write ``out_dir/index.html`` for the given experiment manifests (a failed or skipped
+    experiment's from ``natural_control.experiments.runner.failed_manifest``: a skipped one has no
+    section, its claims are listed); ``paper_settings`` (per experiment)
     show what a reduced run leaves out; ``texts`` (per experiment) write its settings as its schema
     does. Returns the page's path."""
     out_dir = Path(out_dir)
     findings = findings_html(manifests)  # in the order the experiments ran
     manifests = sorted(manifests, key=paper_order)
     claims = [c for m in manifests for c in m.get("claims", [])]
+    skipped = {m["experiment"]: m["skipped"] for m in manifests if "skipped" in m}
+    manifests = [m for m in manifests if "skipped" not in m]
     counts = kind_counts(claims)
     images = sorted({format_setting(m["settings"]["images"]) for m in manifests if "images" in m["settings"]})
     reduced = reductions(manifests, paper_settings or {}, texts)
@@ -239,7 +241,7 @@ def write_index(
         else f"<b>{scale}</b>"
     )
     skipped_html = "".join(
-        f"<li><b>{html.escape(k)}</b>: skipped, {html.escape(v)}</li>" for k, v in (skipped or {}).items()
+        f"<li><b>{html.escape(k)}</b>: skipped, {html.escape(v)}</li>" for k, v in skipped.items()
     ) + "".join(
         f"<li><b><a href='#{m['experiment']}'>{html.escape(m['experiment'])}</a></b>: failed, "
         f"{html.escape(m['failed'])}</li>"

@@ -13,11 +13,6 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "sparse-x64 at 21675)",
     ),
     (
-        "Abstract; Sec. 5",
-        "deep learning is not necessary for efficient optimal control with natural images",
-        "a conclusion, not a measurement; the deep-baseline experiment (deep extra) compares a DQN on the same task",
-    ),
-    (
         "Sec. 1",
         "the statistical properties of natural images distinguish them from artificial images, and the method "
         "exploits them",
