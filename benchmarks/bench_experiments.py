@@ -82,11 +82,11 @@ def main() -> None:
     except FileNotFoundError:
         results = {"experiments": {}}
     for name in args.only or EXPERIMENTS:
-        module = EXPERIMENTS[name]
-        entry = {"needs": "deep"} if missing_requirements(module) else {"machine": machine(), **measure(name)}
+        experiment = EXPERIMENTS[name]
+        entry = {"needs": "deep"} if missing_requirements(experiment) else {"machine": machine(), **measure(name)}
         entry["estimates"] = {}
         for scale in SCALES:
-            needs = estimate(module, scale)
+            needs = estimate(experiment, scale)
             entry["estimates"][scale] = {"memory_bytes": needs.memory, "disk_bytes": sum(needs.disk.values())}
         if "paper" in results["experiments"].get(name, {}):  # bench_reproduce_paper.py's figures stay
             entry["paper"] = results["experiments"][name]["paper"]

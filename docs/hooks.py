@@ -38,10 +38,10 @@ def settings() -> str:
 
     parts = []
     for name in EXPERIMENTS:
-        module = EXPERIMENTS[name]
-        rows = schema_rows(module.SCHEMA)
+        experiment = EXPERIMENTS[name]
+        rows = schema_rows(experiment.schema)
         parts.append(
-            f"## {name}\n\n{module.PAPER}: {module.TITLE}. `natural-control run {name} --out DIR [--scale quick|paper]`\n\n"
+            f"## {name}\n\n{experiment.paper}: {experiment.title}. `natural-control run {name} --out DIR [--scale quick|paper]`\n\n"
             + _table(["option", "takes", "what", "quick", "paper"], rows)
         )
     return "\n\n".join(parts)

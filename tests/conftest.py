@@ -78,6 +78,6 @@ def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce-quick")
     with pytest.MonkeyPatch.context() as patch:
         for name, trimmed in SMALL.items():
-            patch.setitem(EXPERIMENTS[name].SETTINGS, "quick", {**EXPERIMENTS[name].SETTINGS["quick"], **trimmed})
+            patch.setitem(EXPERIMENTS[name].settings, "quick", {**EXPERIMENTS[name].settings["quick"], **trimmed})
         assert main(["reproduce", "--scale", "quick", "--out", str(out), "--no-progress"]) == 0
     return out

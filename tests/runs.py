@@ -22,3 +22,39 @@ def outputs(folder: Path) -> dict:
         else:
             found[path.name] = path.read_bytes()
     return found
+
+
+def swap(monkeypatch, experiment, **fields):
+    """Give the registered ``experiment`` other ``fields`` for this test: its module's
+    ``EXPERIMENT``, which ``EXPERIMENTS`` and the workers read, replaced; returns the new one."""
+    import sys
+    from dataclasses import replace
+
+    swapped = replace(experiment, **fields)
+    monkeypatch.setattr(sys.modules[experiment.module], "EXPERIMENT", swapped)
+    return swapped
+
+
+HELD = """
+import os, time
+from dataclasses import replace
+from pathlib import Path
+from natural_control.experiments import capacity
+run_unit, gate = capacity.run_unit, Path(os.environ["GATE"])
+def held(settings, **unit):  # the largest unit runs; the others wait for the test to open the gate
+    while unit["states"] != 1587 and not gate.exists():
+        time.sleep(0.01)
+    return run_unit(settings, **unit)
+capacity.EXPERIMENT = replace(capacity.EXPERIMENT, run_unit=held)
+"""
+
+
+def held_env(env: dict, site: Path, gate: Path) -> dict:
+    """``env`` for processes whose capacity units of fewer than 1587 states wait until ``gate``
+    exists (a sitecustomize in ``site``, imported by each process started with it): a run of the
+    slow sweep is still going, however loaded the machine, until the test opens the gate."""
+    import os
+
+    site.mkdir(parents=True, exist_ok=True)
+    (site / "sitecustomize.py").write_text(HELD)
+    return {**env, "PYTHONPATH": os.pathsep.join([str(site), env.get("PYTHONPATH", "")]), "GATE": str(gate)}

@@ -69,7 +69,7 @@ def test_verdicts_are_counted_per_kind_measured_first():
 
 
 def kinds() -> dict[tuple[str, str], str]:
-    return {(name, c.text): c.kind for name, module in EXPERIMENTS.items() for c in getattr(module, "CLAIMS", [])}
+    return {(name, c.text): c.kind for name, module in EXPERIMENTS.items() for c in module.claims}
 
 
 def test_claims_that_cannot_come_out_otherwise_say_so():
@@ -122,7 +122,7 @@ def exact_claims():
     return [
         (name, f"Ours: {c.text}" if c.ours else c.text)
         for name, module in EXPERIMENTS.items()
-        for c in getattr(module, "CLAIMS", [])
+        for c in module.claims
         if not c.fitted
     ]
 
@@ -221,7 +221,7 @@ def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_ne
         "rows": [],
         "table1": [{"representation": n, "states": s, "criterion": "paper"} for n, s in largest.items()],
     }
-    paper, quick = capacity.SETTINGS["paper"], capacity.SETTINGS["quick"]
+    paper, quick = capacity.EXPERIMENT.settings["paper"], capacity.EXPERIMENT.settings["quick"]
     verdicts = {r["claim"].split(" stores")[0]: r["verdict"] for r in check(claims, "capacity", tables, paper, paper)}
     assert verdicts == {
         "Table 1: the largest count whitened": "match",
@@ -251,7 +251,7 @@ def test_figure_3s_statements_read_the_curves_of_each_code():
             *curve("raw-x4", {363: (2000, True), 507: (900, False)}),
             *curve("sparse-x4", {1323: (2500, True), 1587: (900, False)}),
         ]
-        paper = iterations.SETTINGS["paper"]
+        paper = iterations.EXPERIMENT.settings["paper"]
         claims = iterations.CLAIMS[:5]
         return [r["verdict"] for r in check(claims, "iterations", {"rows": rows}, paper, paper)]
 
@@ -278,8 +278,8 @@ def test_reproduce_lists_the_statements_no_claim_checks_each_with_its_reason(rep
 def test_figure_7_claims_are_not_run_at_another_horizon_or_p(name, change):
     """Figure 7's claims are about N = 30 and p = 0.75: a run at other values does not check them."""
     module = EXPERIMENTS[name]
-    figure7 = [c for c in module.CLAIMS if name == "tracking-cost" or "Figure 7" in c.text]  # all of tracking-cost
+    figure7 = [c for c in module.claims if name == "tracking-cost" or "Figure 7" in c.text]  # all of tracking-cost
     assert figure7
-    rows = check(figure7, name, {"rows": []}, {**module.SETTINGS["quick"], **change}, module.SETTINGS["paper"])
+    rows = check(figure7, name, {"rows": []}, {**module.settings["quick"], **change}, module.settings["paper"])
     assert {row["verdict"] for row in rows} == {"not-run"}
     assert all("needs --scale paper" in row["note"] for row in rows)  # its requires, not an empty sweep

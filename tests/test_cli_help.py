@@ -39,10 +39,10 @@ def test_every_declared_value_is_accepted_by_its_own_schema_and_every_setting_is
 
     for name in EXPERIMENTS:
         module = EXPERIMENTS[name]
-        check_schema(module.SCHEMA)
-        assert module.SETTINGS == scales(module.SCHEMA), name
+        check_schema(module.schema)
+        assert module.settings == scales(module.schema), name
         text = "".join(help_text(capfd, "run", name).split())  # argparse wraps lines, also at hyphens
-        for key, setting in module.SCHEMA.items():
+        for key, setting in module.schema.items():
             assert "".join(f"--{key.replace('_', '-')} VALUE {setting.help}".split()) in text, (name, key)
     text = " ".join(help_text(capfd, "run", "capacity").split())
     assert "--operator VALUE LSQR's design operator" in text and "one of dense, structured, auto" in text
@@ -55,7 +55,7 @@ def test_no_setting_name_has_two_meanings():
 
     seen: dict = {}
     for name in EXPERIMENTS:
-        for key, setting in EXPERIMENTS[name].SCHEMA.items():
+        for key, setting in EXPERIMENTS[name].schema.items():
             kind = setting.kind
             while isinstance(kind, ListOf):  # one value or a sweep (or groups) of them: the same meaning
                 kind = kind.item

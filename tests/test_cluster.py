@@ -42,7 +42,7 @@ from natural_control.infra.limits import Limit
 from natural_control.infra.resources import estimating
 from natural_control.model.task import radius_for_states
 
-from .runs import options, outputs
+from .runs import held_env, options, outputs, swap
 
 DASK = str(Path(sys.executable).with_name("dask"))
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
@@ -77,6 +77,9 @@ class Localhost:
 
     def __init__(self, folder: Path):
         self.folder, self.processes, self.workers = folder, [], []
+        self.gate = folder / "held" / "open"  # open unless a test closes it: see ``held_env``
+        self.env = held_env(ENV, self.gate.parent, self.gate)
+        self.gate.touch()
         file = folder / "scheduler.json"
         self.spawn(
             [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
@@ -92,7 +95,7 @@ class Localhost:
 
     def spawn(self, command: list[str], name: str) -> subprocess.Popen:
         log = open(self.folder / f"{name}.log", "w")
-        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=ENV, start_new_session=True)
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
         self.processes.append(process)
         return process
 
@@ -188,7 +191,7 @@ def test_scheduler_outputs_are_byte_identical_and_only_names_and_numbers_travel(
     )
     assert outputs(out) == reference["capacity"]
     assert not (out / ".capacity.checkpoint.jsonl").exists()
-    units = len(capacity.units(resolve_settings(capacity, "quick", overrides)))
+    units = len(capacity.units(resolve_settings(capacity.EXPERIMENT, "quick", overrides)))
     assert len(sizes) == units and max(sizes) < 4096  # one task a unit; no design matrix goes through the scheduler
 
 
@@ -209,7 +212,7 @@ def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memor
     executor = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "2"]))
     assert (executor.workers, executor.blas_threads, executor.force) == (2, 1, False)
     with executor:
-        run_experiment(horizon, tmp_path / "horizon", "quick", {}, progress=False, executor=executor)
+        run_experiment(horizon.EXPERIMENT, tmp_path / "horizon", "quick", {}, progress=False, executor=executor)
         assert outputs(tmp_path / "horizon") == reference["horizon"]
         workers = executor.client.scheduler_info()["workers"].values()
         assert [worker["memory_limit"] for worker in workers] == [2 * GB, 2 * GB]  # not half the host's memory
@@ -225,7 +228,19 @@ def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memor
     assert executor.cluster is None  # stopped on leaving
 
 
-def test_a_worker_killed_mid_run_changes_nothing(cluster, reference, tmp_path):
+@pytest.fixture
+def held(cluster):
+    """The cluster's workers run the slow sweep's largest unit and hold the others until the test
+    opens ``cluster.gate`` (opened after the test whatever happens)."""
+    cluster.gate.unlink()
+    try:
+        yield cluster
+    finally:
+        cluster.gate.touch()
+
+
+def test_a_worker_killed_mid_run_changes_nothing(held, reference, tmp_path):
+    cluster = held
     cluster.ensure(2)
     out, log = tmp_path / "out", tmp_path / "client.log"
     run = client_process(cluster, out, log)
@@ -245,6 +260,7 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster, reference, tmp_path):
     os.kill(victim.pid, signal.SIGKILL)
     checkpoint = out / ".capacity.checkpoint.jsonl"
     assert run.poll() is None and len(checkpoint.read_text().splitlines()) - 1 < SLOW_UNITS  # mid-run
+    cluster.gate.touch()
     assert run.wait(timeout=120) == 0, log.read_text()
     assert outputs(out) == reference["slow"]
     assert gone not in cluster.client.scheduler_info()["workers"]
@@ -253,7 +269,8 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster, reference, tmp_path):
 
 
 @pytest.mark.parametrize("rerun", ["serial", "scheduler"])
-def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference, tmp_path, monkeypatch, rerun):
+def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(held, reference, tmp_path, monkeypatch, rerun):
+    cluster = held
     cluster.ensure(2)
     out, log = tmp_path / "out", tmp_path / "client.log"
     checkpoint = out / ".capacity.checkpoint.jsonl"
@@ -266,17 +283,20 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_a_rerun_resumes(cluster, reference
     assert running, "the first unit reached the checkpoint only after every unit had finished"  # as units finish
     run.send_signal(signal.SIGINT)
     assert run.wait(timeout=30) == 130, log.read_text()
+    cluster.gate.touch()  # only once the run has stopped may the held units end
     assert "interrupted; rerun the same command to continue" in log.read_text()
     for line in checkpoint.read_text().splitlines():
         json.loads(line)  # every line whole
-    done = read_checkpoint(checkpoint, resolve_settings(capacity, "quick", SLOW))
+    done = read_checkpoint(checkpoint, resolve_settings(capacity.EXPERIMENT, "quick", SLOW))
     assert 1 <= len(done) < SLOW_UNITS and not (out / "capacity.csv").exists()
 
     computed = []
     if rerun == "serial":
         original = capacity.run_unit
-        monkeypatch.setattr(
-            capacity, "run_unit", lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1]
+        swap(
+            monkeypatch,
+            capacity.EXPERIMENT,
+            run_unit=lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1],
         )
         with threadpool_limits(limits=1):
             assert (
@@ -402,25 +422,29 @@ def test_workers_that_would_get_too_little_memory_are_refused_in_one_line(tmp_pa
 
 
 def test_a_units_memory_is_the_experiments_estimate_for_that_unit_alone():
-    settings = resolve_settings(capacity, "quick", {"representations": "whitened,sparse-x4", "radius": "7,1"})
+    settings = resolve_settings(
+        capacity.EXPERIMENT, "quick", {"representations": "whitened,sparse-x4", "radius": "7,1"}
+    )
     found = {}
     for unit in capacity.units(settings):
         alone = {"representations": unit["representation"], "radius": str(radius_for_states(unit["states"]))}
         with estimating() as seen:
-            capacity.validate(resolve_settings(capacity, "quick", alone))
-        found[unit["states"], unit["representation"]] = unit_memory(capacity, settings, unit)
+            capacity.validate(resolve_settings(capacity.EXPERIMENT, "quick", alone))
+        found[unit["states"], unit["representation"]] = unit_memory(capacity.EXPERIMENT, settings, unit)
         assert found[unit["states"], unit["representation"]] == max(needs.memory for needs in seen)
     assert found[27, "sparse-x4"] < found[675, "sparse-x4"]
     # settings that do not narrow (one group of state counts per representation) count whole
-    whole = resolve_settings(tracking_cost, "quick")
+    whole = resolve_settings(tracking_cost.EXPERIMENT, "quick")
     with estimating() as seen:
         tracking_cost.validate(whole)
-    assert {unit_memory(tracking_cost, whole, u) for u in tracking_cost.units(whole)} == {max(n.memory for n in seen)}
+    assert {unit_memory(tracking_cost.EXPERIMENT, whole, u) for u in tracking_cost.units(whole)} == {
+        max(n.memory for n in seen)
+    }
 
 
 def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_forced(monkeypatch):
     monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(10**5, "this machine's free memory"))
-    settings = resolve_settings(horizon, "quick")
+    settings = resolve_settings(horizon.EXPERIMENT, "quick")
     unit = horizon.units(settings)[0]
     started = []
     monkeypatch.setattr(executors_module, "announce", lambda announced: started.append(announced))
@@ -450,17 +474,26 @@ KILLER = """
 import os
 import signal
 
-NAME = PAPER = TITLE = "killer"
-SCHEMA = {}
-SETTINGS = {"quick": {}, "paper": {}}
-
-
-def units(settings):
-    return [{"radius": 42}]
+from natural_control.experiments.contract import Experiment
 
 
 def run_unit(settings, radius):
     os.kill(os.getpid(), signal.SIGKILL)  # what the OOM killer does
+
+
+EXPERIMENT = Experiment(
+    name="killer",
+    module=__name__,
+    paper="killer",
+    title="killer",
+    columns=["radius"],
+    schema={},
+    units=lambda settings: [{"radius": 42}],
+    run_unit=run_unit,
+    plot=lambda rows, settings: None,
+    caption=lambda tables, settings: "",
+    cost=lambda settings, unit: 1.0,
+)
 """
 KILLER_RUN = textwrap.dedent(
     """

@@ -7,12 +7,13 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from natural_control.experiments import catalog, deep_baseline
+from natural_control.experiments import deep_baseline
 from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.infra.errors import InputError
 from natural_control.model.solvers import dynamic_programming, evaluate_policy, greedy_controls
@@ -29,12 +30,12 @@ needs_deep = pytest.mark.skipif(
 
 
 def small(**overrides) -> dict:
-    return resolve_settings(deep_baseline, "quick", {"images": "builtin:brick", "horizon": 10, **overrides})
+    return resolve_settings(deep_baseline.EXPERIMENT, "quick", {"images": "builtin:brick", "horizon": 10, **overrides})
 
 
 def test_settings_resolve_and_dqn_units_come_first(paper_image):  # paper settings read its pixels
     for scale in ("quick", "paper"):
-        resolve_settings(deep_baseline, scale)
+        resolve_settings(deep_baseline.EXPERIMENT, scale)
     settings = small(states=[27, 75])
     units = deep_baseline.units(settings)
     assert [u["agent"] for u in units[:6]] == ["dqn"] * 6  # 2 representations x 3 seeds
@@ -46,8 +47,8 @@ def test_settings_resolve_and_dqn_units_come_first(paper_image):  # paper settin
 
 
 def test_dqn_trains_once_per_seed_and_the_exact_rows_once(paper_image):
-    assert resolve_settings(deep_baseline, "quick")["seeds"] == [0, 1, 2]
-    assert resolve_settings(deep_baseline, "paper")["seeds"] == [0, 1, 2, 3, 4]
+    assert resolve_settings(deep_baseline.EXPERIMENT, "quick")["seeds"] == [0, 1, 2]
+    assert resolve_settings(deep_baseline.EXPERIMENT, "paper")["seeds"] == [0, 1, 2, 3, 4]
     units = deep_baseline.units(small(states=[27, 75], seeds=[4, 7]))
     dqn = sorted((u["states"], u["representation"], u["seed"]) for u in units if u["agent"] == "dqn")
     assert dqn == [(n, r, s) for n in (27, 75) for r in ("pixels", "sparse-x4") for s in (4, 7)]
@@ -134,10 +135,9 @@ def test_caption_names_the_starts_the_seeds_and_the_spread():
 def test_run_writes_one_row_per_seed_and_the_spread(tmp_path, monkeypatch):
     """The whole run without torch: DQN's training replaced by a known policy per seed."""
     policies = {0: [T2.get(s, 2) for s in oracle.states(1)], 1: [2] * 27}
-    monkeypatch.setattr(deep_baseline, "REQUIRES", ())
     monkeypatch.setattr(deep_baseline, "train_dqn", lambda st, task, rep, seed: (np.array(policies[seed]), 0.5, 9))
     overrides = {"images": "builtin:brick", "horizon": 10, "states": [27], "seeds": [0, 1]}
-    run_experiment(deep_baseline, tmp_path, "quick", overrides, progress=False)
+    run_experiment(replace(deep_baseline.EXPERIMENT, requires=()), tmp_path, "quick", overrides, progress=False)
     with open(tmp_path / "deep-baseline.csv", newline="") as file:
         rows = list(csv.DictReader(file))
     assert list(rows[0]) == deep_baseline.COLUMNS and "seed" in rows[0]
@@ -282,8 +282,8 @@ def test_optimal_share_counts_the_feasible_starts_where_the_policy_is_optimal(mo
 
 def claim_rows(rows, **settings):
     tables = {"rows": rows, **{name: table for name, (table, _) in deep_baseline.tables(rows, {}).items()}}
-    given = {**deep_baseline.SETTINGS["quick"], **settings}
-    found = check(deep_baseline.CLAIMS, deep_baseline.NAME, tables, given, deep_baseline.SETTINGS["paper"])
+    given = {**deep_baseline.EXPERIMENT.settings["quick"], **settings}
+    found = check(deep_baseline.CLAIMS, deep_baseline.NAME, tables, given, deep_baseline.EXPERIMENT.settings["paper"])
     return [(r["measured"], r["verdict"]) for r in found]
 
 
@@ -301,7 +301,7 @@ def test_claims_compare_dqns_share_and_time_with_fitted_vis_at_the_largest_count
 def test_a_units_work_is_dqns_steps_whatever_its_representation():
     settings = small(states=[27, 75], dqn_steps=3000)
     work = {
-        (u["agent"], u["states"]): catalog.unit_work(deep_baseline, settings, u) for u in deep_baseline.units(settings)
+        (u["agent"], u["states"]): deep_baseline.EXPERIMENT.cost(settings, u) for u in deep_baseline.units(settings)
     }
     assert work[("dqn", 75)] == 3000 and work[("optimal", 27)] == work[("greedy", 75)] == 1  # no code named ''
 

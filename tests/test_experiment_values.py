@@ -15,7 +15,7 @@ MOVE = {(0, 1): 0, (0, 0): 1, (1, 1): 2}
 def test_initial_states_rows_match_oracle_and_paper():
     """Figure result6 (p = 0, R = 4): optimal from the oracle's state-by-state DP, greedy by
     following the greedy tracker step by step; SPEC's N = 30 optimum 10 from ((0,1),(0,0))."""
-    settings = resolve_settings(initial_states, "quick")
+    settings = resolve_settings(initial_states.EXPERIMENT, "quick")
     assert settings["starts"] == [[[0, 1], [0, 0]], [[3, 0], [0, 0]], [[4, 0], [0, 0]]]
     assert (settings["radius"], settings["p"], settings["horizon"]) == (4, 0.0, 30)
     curve = oracle.value_curve(4, 0.0, 30)
@@ -44,7 +44,7 @@ def test_initial_states_rows_match_oracle_and_paper():
 def test_discounted_rows_are_appendix_a3():
     """Every row against the appendix's closed forms, written out here: J* = (1 - a p)/det at
     ((0,1),(0,0)), J^G = (a + a^2 (1-p))/det at ((0,0),(0,0)), det = 1 - a p - a^3 (1-p)."""
-    settings = resolve_settings(discounted, "quick")
+    settings = resolve_settings(discounted.EXPERIMENT, "quick")
     rows = [row for unit in discounted.units(settings) for row in discounted.run_unit(settings, **unit)]
     assert len(rows) == len(settings["p"]) * len(settings["alpha"]) >= 100
     for r in rows:

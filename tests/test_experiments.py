@@ -2,15 +2,14 @@
 
 import csv
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from natural_control.experiments import (
-    EXPERIMENTS,
     all_initial_states,
     capacity,
-    catalog,
     get_experiment,
     horizon,
     iterations,
@@ -33,16 +32,16 @@ def stored(module, representation, states, image="builtin", **overrides):
 
 
 def test_whitened_stores_243_cost_to_go_values_but_not_363():
-    assert stored(capacity, "whitened", 243)["stored"]
-    row = stored(capacity, "whitened", 363)
+    assert stored(capacity.EXPERIMENT, "whitened", 243)["stored"]
+    row = stored(capacity.EXPERIMENT, "whitened", 363)
     assert not row["stored"] and row["features"] == 361
 
 
 def test_sparse_x4_stores_1323_but_not_1587():
     """On a dead-leaves image LSQR needs a tenth of the builtin photographs' iterations."""
-    assert stored(capacity, "sparse-x4", 1323, image="dead-leaves:1200")["stored"]
+    assert stored(capacity.EXPERIMENT, "sparse-x4", 1323, image="dead-leaves:1200")["stored"]
     row = stored(
-        capacity, "sparse-x4", 1587, image="dead-leaves:1200", solver="direct"
+        capacity.EXPERIMENT, "sparse-x4", 1587, image="dead-leaves:1200", solver="direct"
     )  # LSQR cannot beat this optimum
     assert not row["stored"] and row["features"] == 1444
 
@@ -66,17 +65,17 @@ def test_capacity_rows_hold_both_criteria():
     """Whitened stores 243 values by both criteria (LSQR goes on for the feasible targets) and 363 by
     neither; with maxit between the two stops, by the paper's only; the direct solver has no
     iterations but measures the feasible targets all the same."""
-    row = stored(capacity, "whitened", 243)
+    row = stored(capacity.EXPERIMENT, "whitened", 243)
     assert row["stored"] and row["stored_feasible"] and row["relres_feasible"] <= 1e-6
     assert row["iterations_feasible"] > row["iterations"]
     between = (row["iterations"] + row["iterations_feasible"]) // 2
-    capped = stored(capacity, "whitened", 243, maxit=between)
+    capped = stored(capacity.EXPERIMENT, "whitened", 243, maxit=between)
     assert capped["stored"] and capped["iterations"] == row["iterations"]
     assert not capped["stored_feasible"] and capped["relres_feasible"] > 1e-6
     assert capped["iterations_feasible"] == between
-    row = stored(capacity, "whitened", 363)
+    row = stored(capacity.EXPERIMENT, "whitened", 363)
     assert not row["stored"] and not row["stored_feasible"] and row["relres_feasible"] > 1
-    row = stored(capacity, "whitened", 243, solver="direct")
+    row = stored(capacity.EXPERIMENT, "whitened", 243, solver="direct")
     assert row["stored_feasible"] and row["iterations"] is None and row["iterations_feasible"] is None
 
 
@@ -97,18 +96,18 @@ def storage_row(name, states, stored_paper, stored_feasible, iterations=100):
     }
 
 
-def verdicts(module, rows, settings):
-    """The claims.csv rows of ``module`` for ``rows``, by the start of the claim's text."""
-    extra = module.tables(rows, settings) if hasattr(module, "tables") else {}
+def verdicts(experiment, rows, settings):
+    """The claims.csv rows of ``experiment`` for ``rows``, by the start of the claim's text."""
+    extra = experiment.tables(rows, settings) if experiment.tables is not None else {}
     tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
-    found = check(module.CLAIMS, module.NAME, tables, settings, settings)
+    found = check(experiment.claims, experiment.name, tables, settings, settings)
     return lambda start: next(r for r in found if r["claim"].startswith(start))
 
 
 def test_table1_and_the_ours_claims_follow_the_uniform_criterion():
     """Rows where whitened's 243 values are stored by the paper's criterion only: table1.csv's
     feasible row drops to 147, and the claims about the uniform criterion read differs."""
-    settings = resolve_settings(capacity, "quick", {"representations": "whitened", "radius": "3,4,5"})
+    settings = resolve_settings(capacity.EXPERIMENT, "quick", {"representations": "whitened", "radius": "3,4,5"})
     agree = [storage_row("whitened", 147, True, True), storage_row("whitened", 243, True, True)]
     agree.append(storage_row("whitened", 363, False, False))
     disagree = [*agree[:1], storage_row("whitened", 243, True, False), agree[2]]
@@ -121,22 +120,24 @@ def test_table1_and_the_ours_claims_follow_the_uniform_criterion():
     ratio = "Ours: Table 1: storing whitened's 243 values to the uniform criterion takes more LSQR iterations"
     changes = "Ours: the uniform criterion changes no code's largest stored count"
     for rows, verdict, measured in ((agree, "match", "none"), (disagree, "differs", "whitened 243 -> 147")):
-        pick = verdicts(capacity, rows, settings)
+        pick = verdicts(capacity.EXPERIMENT, rows, settings)
         assert pick(uniform)["verdict"] == verdict
         assert (pick(changes)["verdict"], pick(changes)["measured"]) == (verdict, measured)
         assert pick(ratio)["measured"] == "2" and pick(ratio)["verdict"] == "match"
     fewer = [{**r, "iterations_feasible": r["iterations"]} for r in agree]
-    assert verdicts(capacity, fewer, settings)(ratio)["verdict"] == "differs"
+    assert verdicts(capacity.EXPERIMENT, fewer, settings)(ratio)["verdict"] == "differs"
 
 
 def test_figure3_claims_follow_the_uniform_criterion():
     """raw-x4's 675 values stored over the feasible targets but not over all (as can happen where the
     penalty target is not fitted), sparse-x4's 1323 over all targets only: the paper's claims hold, ours
     read differs."""
-    settings = resolve_settings(iterations, "quick", {"representations": "raw-x4,sparse-x4", "radius": "5,7,10"})
+    settings = resolve_settings(
+        iterations.EXPERIMENT, "quick", {"representations": "raw-x4,sparse-x4", "radius": "5,7,10"}
+    )
     rows = [storage_row("raw-x4", 363, True, True), storage_row("raw-x4", 675, False, True)]
     rows += [storage_row("sparse-x4", 1323, True, stored_feasible=False)]
-    pick = verdicts(iterations, rows, settings)
+    pick = verdicts(iterations.EXPERIMENT, rows, settings)
     assert pick("raw-x4 stores fewer than 400")["verdict"] == pick("sparse-x4 stores 1323")["verdict"] == "match"
     fewer = pick("Ours: raw-x4 stores fewer than 400 cost-to-go values under the uniform")
     uniform, changes = pick("Ours: sparse-x4 stores 1323"), pick("Ours: the uniform criterion changes")
@@ -146,13 +147,13 @@ def test_figure3_claims_follow_the_uniform_criterion():
 
 def test_raw_needs_several_times_more_iterations_than_whitened():
     for states in (147, 243):
-        raw, white = stored(iterations, "raw", states), stored(iterations, "whitened", states)
+        raw, white = stored(iterations.EXPERIMENT, "raw", states), stored(iterations.EXPERIMENT, "whitened", states)
         assert raw["stored"] and white["stored"]
         assert raw["iterations"] >= 4 * white["iterations"]
 
 
 def test_tracking_cost_is_optimal_where_stored_and_above_greedy_beyond():
-    settings = resolve_settings(tracking_cost, "quick")
+    settings = resolve_settings(tracking_cost.EXPERIMENT, "quick")
     rows = [row for unit in tracking_cost.units(settings) for row in tracking_cost.run_unit(settings, **unit)]
     by = {(r["representation"], r["states"]): r for r in rows}
     for name, (stored_count, next_count) in zip(settings["representations"], settings["states"]):
@@ -181,7 +182,7 @@ def test_tracking_cost_is_optimal_where_stored_and_above_greedy_beyond():
 
 
 def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
-    settings = resolve_settings(all_initial_states, "quick")
+    settings = resolve_settings(all_initial_states.EXPERIMENT, "quick")
     assert (settings["radius"], settings["horizon"], settings["p"], settings["representation"]) == (
         10,
         200,
@@ -197,7 +198,7 @@ def test_all_initial_states_fitted_is_optimal_from_every_feasible_start():
 
 def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts(reproduced):
     """The quick settings are the paper's Figure 9; the rows are those of the shared quick reproduction."""
-    settings = resolve_settings(partial_training, "quick")
+    settings = resolve_settings(partial_training.EXPERIMENT, "quick")
     assert (
         settings["radius"],
         settings["horizon"],
@@ -219,7 +220,11 @@ def test_partial_training_is_optimal_on_the_672_greedy_suboptimal_starts(reprodu
 
 def test_capacity_writes_table1(tmp_path):
     manifest = run_experiment(
-        capacity, tmp_path, "quick", {"representations": "whitened,sparse-x4", "radius": "2,4,5"}, progress=False
+        capacity.EXPERIMENT,
+        tmp_path,
+        "quick",
+        {"representations": "whitened,sparse-x4", "radius": "2,4,5"},
+        progress=False,
     )
     assert "table1.csv" in manifest["files"]
     lines = (tmp_path / "table1.csv").read_text().splitlines()
@@ -247,7 +252,9 @@ def test_capacity_over_two_images_gives_the_mean_least_and_most_iterations():
         storage_row("whitened", 363, False, False),
         {**storage_row("whitened", 363, False, False), "image": "dead-leaves:800"},
     ]
-    settings = resolve_settings(capacity, "quick", {"representations": "whitened", "images": "builtin,dead-leaves:800"})
+    settings = resolve_settings(
+        capacity.EXPERIMENT, "quick", {"representations": "whitened", "images": "builtin,dead-leaves:800"}
+    )
     paper = capacity.tables(rows, settings)["table1"][0][0]
     assert paper == {
         "representation": "whitened",
@@ -260,10 +267,10 @@ def test_capacity_over_two_images_gives_the_mean_least_and_most_iterations():
     }
 
 
-def interrupted_at_the_second_unit(module, out, monkeypatch, first=lambda: None) -> list[dict]:
-    """Run ``module`` into ``out`` with Ctrl-C in its second unit (``first()`` runs inside the
-    first); its ``run_unit`` is restored after. The units called, in order."""
-    original, calls = module.run_unit, []
+def interrupted_at_the_second_unit(experiment, out, first=lambda: None) -> list[dict]:
+    """Run ``experiment`` into ``out`` with Ctrl-C in its second unit (``first()`` runs inside the
+    first). The units called, in order."""
+    calls = []
 
     def interrupted(settings, **unit):
         calls.append(unit)
@@ -271,34 +278,31 @@ def interrupted_at_the_second_unit(module, out, monkeypatch, first=lambda: None)
             first()
         if len(calls) == 2:
             raise KeyboardInterrupt
-        return original(settings, **unit)
+        return experiment.run_unit(settings, **unit)
 
-    monkeypatch.setattr(module, "run_unit", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        run_experiment(module, out, progress=False)
-    monkeypatch.setattr(module, "run_unit", original)
+        run_experiment(replace(experiment, run_unit=interrupted), out, progress=False)
     return calls
 
 
-def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
+def test_interrupted_run_continues_without_recomputing(tmp_path):
     module = get_experiment("horizon")
-    original = module.run_unit
-    calls = interrupted_at_the_second_unit(module, tmp_path, monkeypatch)
+    calls = interrupted_at_the_second_unit(module, tmp_path)
     assert not (tmp_path / "horizon.csv").exists()
     checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
     settings = resolve_settings(module, "quick")
     assert len(read_checkpoint(checkpoint, settings)) == 1
     with open(checkpoint, "a") as file:
         file.write('{"unit": "cut sho')  # a line cut short by the interruption
-    monkeypatch.setattr(
-        module, "run_unit", lambda settings, **unit: (calls.append(unit), original(settings, **unit))[1]
+    module = replace(
+        module, run_unit=lambda settings, **unit: (calls.append(unit), horizon.run_unit(settings, **unit))[1]
     )
     run_experiment(module, tmp_path, progress=False)
     units = [{"p": p} for p in settings["p"]]
     assert calls == [units[0], units[1], *units[1:]]  # p = 0 was not redone
     resumed = (tmp_path / "horizon.csv").read_text()
     fresh = tmp_path / "fresh"
-    run_experiment(horizon, fresh, progress=False)
+    run_experiment(horizon.EXPERIMENT, fresh, progress=False)
     assert resumed == (fresh / "horizon.csv").read_text()
     assert not checkpoint.exists()
     before = len(calls)
@@ -316,21 +320,21 @@ def test_interrupted_run_continues_without_recomputing(tmp_path, monkeypatch):
     assert len(calls) == before + 2 * len(units) and (tmp_path / "horizon.csv").read_text().splitlines() == rows
 
 
-def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path, monkeypatch):
+def test_torn_checkpoint_line_is_cut_before_new_records(tmp_path):
     module = get_experiment("horizon")
-    interrupted_at_the_second_unit(module, tmp_path, monkeypatch)
+    interrupted_at_the_second_unit(module, tmp_path)
     checkpoint = tmp_path / ".horizon.checkpoint.jsonl"
     with open(checkpoint, "a") as file:
         file.write('{"unit": "{\\"p\\": 1.0}", "rows": [{"p"')  # killed while writing the next record
-    monkeypatch.setattr(module, "plot", lambda rows, settings: (_ for _ in ()).throw(KeyboardInterrupt))
+    unplotted = replace(module, plot=lambda rows, settings: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):  # every unit done, killed before the files are written
-        run_experiment(module, tmp_path, progress=False)
+        run_experiment(unplotted, tmp_path, progress=False)
     settings = resolve_settings(module, "quick")
     assert len(read_checkpoint(checkpoint, settings)) == len(settings["p"])
 
 
 def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
-    settings = resolve_settings(horizon, "quick")
+    settings = resolve_settings(horizon.EXPERIMENT, "quick")
     checkpoint = tmp_path / "c.jsonl"
     checkpoint.write_text(
         json.dumps(stamp({**settings, "horizon": 5})) + "\n" + json.dumps({"unit": "x", "rows": []}) + "\n"
@@ -340,45 +344,49 @@ def test_checkpoint_of_other_settings_is_not_reused(tmp_path):
 
 def test_unknown_override_names_the_settings():
     with pytest.raises(InputError, match="no setting 'alpha'"):
-        resolve_settings(capacity, "quick", {"alpha": "0.5"})
+        resolve_settings(capacity.EXPERIMENT, "quick", {"alpha": "0.5"})
     with pytest.raises(InputError, match="unknown representation"):
-        resolve_settings(capacity, "quick", {"representations": "raw,fancy"})
+        resolve_settings(capacity.EXPERIMENT, "quick", {"representations": "raw,fancy"})
     with pytest.raises(InputError, match="--solver must be one of lsqr, direct, got 'qr'"):
-        resolve_settings(all_initial_states, "quick", {"solver": "qr"})
+        resolve_settings(all_initial_states.EXPERIMENT, "quick", {"solver": "qr"})
 
 
 def test_command_line_values_take_the_shape_of_each_setting():
     settings = resolve_settings(
-        tracking_cost, "quick", {"representations": "whitened", "states": "243,363", "optimal_start": "1,1,0,0"}
+        tracking_cost.EXPERIMENT,
+        "quick",
+        {"representations": "whitened", "states": "243,363", "optimal_start": "1,1,0,0"},
     )
     assert settings["states"] == [[243, 363]] and settings["optimal_start"] == [[1, 1], [0, 0]]
     settings = resolve_settings(get_experiment("initial-states"), "quick", {"starts": "(1,1),(0,0);2,2,1,1"})
     assert settings["starts"] == [[[1, 1], [0, 0]], [[2, 2], [1, 1]]]
-    assert resolve_settings(horizon, "quick", {"p": "0.5", "horizon": "7"})["p"] == [0.5]
+    assert resolve_settings(horizon.EXPERIMENT, "quick", {"p": "0.5", "horizon": "7"})["p"] == [0.5]
     with pytest.raises(InputError, match="nearest valid counts are 75 and 147"):
-        resolve_settings(tracking_cost, "quick", {"representations": "whitened", "states": "100"})
+        resolve_settings(tracking_cost.EXPERIMENT, "quick", {"representations": "whitened", "states": "100"})
     with pytest.raises(InputError, match="one group of state counts per representation"):
-        resolve_settings(tracking_cost, "quick", {"states": "243"})
+        resolve_settings(tracking_cost.EXPERIMENT, "quick", {"states": "243"})
     with pytest.raises(InputError, match="must be a state"):
-        resolve_settings(horizon, "quick", {"optimal_start": "1,2"})
+        resolve_settings(horizon.EXPERIMENT, "quick", {"optimal_start": "1,2"})
 
 
 def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch, paper_image):
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
-    resolve_settings(all_initial_states, "paper")  # about 10 GB: the Gram matrix of 21675 states and its factor
+    resolve_settings(
+        all_initial_states.EXPERIMENT, "paper"
+    )  # about 10 GB: the Gram matrix of 21675 states and its factor
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
     with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 10 GB of memory"):
-        resolve_settings(all_initial_states, "paper")
+        resolve_settings(all_initial_states.EXPERIMENT, "paper")
 
 
 def test_api_overrides_of_the_wrong_type_are_refused():
     with pytest.raises(InputError, match="--radius must be an integer >= 1, got True"):
-        resolve_settings(horizon, "quick", {"radius": True})
+        resolve_settings(horizon.EXPERIMENT, "quick", {"radius": True})
     with pytest.raises(
         InputError,
         match=r"--p must be a comma-separated list of one or more values, each a number in \[0, 1\], got \[\]",
     ):
-        resolve_settings(horizon, "quick", {"p": []})
+        resolve_settings(horizon.EXPERIMENT, "quick", {"p": []})
 
 
 def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
@@ -389,13 +397,14 @@ def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
 
     code = (
         "import os, signal\n"
+        "from dataclasses import replace\n"
         "from natural_control.experiments import horizon\n"
         "original = horizon.run_unit\n"
         "def killed(settings, **unit):\n"
         "    if unit['p'] == 1.0:\n"
         "        os.kill(os.getpid(), signal.SIGKILL)\n"
         "    return original(settings, **unit)\n"
-        "horizon.run_unit = killed\n"
+        "horizon.EXPERIMENT = replace(horizon.EXPERIMENT, run_unit=killed)\n"
         f"from natural_control.cli import main\nmain(['run', 'horizon', '--out', {str(tmp_path)!r}, '--no-progress', '--processes', '1'])\n"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == -9
@@ -420,7 +429,9 @@ def test_a_sweep_loads_each_image_source_once_for_its_checks(monkeypatch):
     monkeypatch.setattr(fitted, "load_source", lambda spec: (loaded.append(spec), load_source(spec))[1])
     images = ["dead-leaves:400:0", "dead-leaves:400:1"]
     resolve_settings(
-        capacity, "quick", {"images": images, "radius": [1, 3, 2], "representations": ["whitened", "sparse-x4"]}
+        capacity.EXPERIMENT,
+        "quick",
+        {"images": images, "radius": [1, 3, 2], "representations": ["whitened", "sparse-x4"]},
     )
     assert sorted(loaded) == images
 
@@ -430,7 +441,7 @@ def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_ear
 
     module = get_experiment("horizon")
     # the first unit takes at least 0.2 s, so its recorded time can only be longer
-    interrupted_at_the_second_unit(module, tmp_path, monkeypatch, first=lambda: time.sleep(0.2))
+    interrupted_at_the_second_unit(module, tmp_path, first=lambda: time.sleep(0.2))
     with pytest.warns(UserWarning, match="stopped during unit"):
         manifest = run_experiment(module, tmp_path, progress=False)
     units = [{"p": p} for p in resolve_settings(module, "quick")["p"]]
@@ -438,14 +449,3 @@ def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_ear
     first, *rest = (u["seconds"] for u in manifest["unit_seconds"])
     assert first >= 0.2 and all(s > 0 for s in rest)
     assert json.loads((tmp_path / "horizon.json").read_text())["unit_seconds"] == manifest["unit_seconds"]
-
-
-@pytest.mark.parametrize("scale", ["quick", "paper"])
-@pytest.mark.parametrize("name", list(EXPERIMENTS))
-def test_every_units_work_is_a_positive_number(name, scale):
-    """A pool orders and sizes units by their work; a cost read from a key that is not what the
-    unit does (deep-baseline's exact rows have the representation '') stopped a run at once."""
-    module = EXPERIMENTS[name]
-    settings = module.SETTINGS[scale]
-    work = [catalog.unit_work(module, settings, unit) for unit in module.units(settings)]
-    assert work and all(isinstance(w, float | int) and w > 0 for w in work), name

@@ -19,7 +19,7 @@ def test_every_registered_experiment_is_listed_with_its_paper_figure(capsys):
     rows = table(capsys)
     assert set(rows) == set(EXPERIMENTS)
     for name, module in EXPERIMENTS.items():
-        assert module.PAPER in rows[name] and module.TITLE in rows[name]
+        assert module.paper in rows[name] and module.title in rows[name]
 
 
 MACHINE = {"cores": 3, "memory_bytes": 8 * 10**9, "date": "2000-01-02", "version": "9.9"}
@@ -84,8 +84,8 @@ def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_p
 
     monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))
     module = EXPERIMENTS["capacity"]
-    settings = {**module.SETTINGS["paper"], "images": ["dead-leaves:600"], "radius": [1, 2, 3]}
-    monkeypatch.setitem(module.SETTINGS, "paper", settings)
+    settings = {**module.settings["paper"], "images": ["dead-leaves:600"], "radius": [1, 2, 3]}
+    monkeypatch.setitem(module.settings, "paper", settings)
     # cached float64 representation images, (s * square)^2 pixels: whitened's of the whole usable
     # square (image statistics); the sparse codes' of the top-left squares their states need,
     # 12 * 2^k pixels: 27 and 75 states (6 and 9 cells of 19 a side) share one of 192, 147 (13) one of 384
@@ -93,7 +93,7 @@ def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_p
     images = side**2 * 8 + sum((s * square) ** 2 * 8 for s in (2, 4, 8) for square in (192, 384))
     assert sum(estimate(module, "paper").disk.values()) == images
     # two images of one size: two files per code, not one
-    monkeypatch.setitem(module.SETTINGS, "paper", {**settings, "images": ["dead-leaves:600", "dead-leaves:600:1"]})
+    monkeypatch.setitem(module.settings, "paper", {**settings, "images": ["dead-leaves:600", "dead-leaves:600:1"]})
     assert sum(estimate(module, "paper").disk.values()) == 2 * images
 
 
@@ -140,8 +140,8 @@ def test_each_design_matrix_cached_gram_matrix_and_factor_count_in_the_disk_esti
     monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))
     monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1.0)  # every matrix's entries kept
     module = EXPERIMENTS["tracking-cost"]
-    settings = {**module.SETTINGS["quick"], "representations": ["whitened"], "states": [[27, 75]]}
-    monkeypatch.setitem(module.SETTINGS, "quick", settings)
+    settings = {**module.settings["quick"], "representations": ["whitened"], "states": [[27, 75]]}
+    monkeypatch.setitem(module.settings, "quick", settings)
     disk = estimate(module, "quick").disk
     grams = {path: size for path, size in disk.items() if path.parent == tmp_path and path.name.startswith("gram-")}
     assert sorted(grams.values()) == [2 * (8 * n * n + 4096) for n in (27, 75)]  # float64 Gram matrix and factor

@@ -27,7 +27,7 @@ def test_training_sets():
 
 
 def test_trained_and_untrained_starts_add_up_to_all_feasible_starts():
-    settings = resolve_settings(generalisation, "quick", SMALL)
+    settings = resolve_settings(generalisation.EXPERIMENT, "quick", SMALL)
     task = TrackingTask(3, settings["p"])
     for kind, fraction in (("ordered", 0.6), ("random", 0.5)):
         rows = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", kind, fraction)}
@@ -42,9 +42,11 @@ def test_trained_and_untrained_starts_add_up_to_all_feasible_starts():
 
 
 def test_fraction_one_equals_all_initial_states():
-    settings = resolve_settings(generalisation, "quick", SMALL)
+    settings = resolve_settings(generalisation.EXPERIMENT, "quick", SMALL)
     reference = all_initial_states.run_unit(
-        resolve_settings(all_initial_states, "quick", {"radius": "3", "horizon": "20", "representation": "sparse-x4"}),
+        resolve_settings(
+            all_initial_states.EXPERIMENT, "quick", {"radius": "3", "horizon": "20", "representation": "sparse-x4"}
+        ),
         radius=3,
         fitted=True,
     )
@@ -70,7 +72,7 @@ def test_fraction_one_equals_all_initial_states():
 
 def test_sparse_x4_at_r10_with_the_78_percent_set():
     """Optimal on all 672 greedy-suboptimal starts, worse than optimal on 567 others."""
-    settings = resolve_settings(generalisation, "quick", {"radius": "10", "horizon": "400"})
+    settings = resolve_settings(generalisation.EXPERIMENT, "quick", {"radius": "10", "horizon": "400"})
     row = {r["subset"]: r for r in generalisation.run_unit(settings, "sparse-x4", "ordered", 0.78)}["all"]
     assert row["greedy_suboptimal_starts"] == 672
     assert row["fitted_optimal_on_greedy_suboptimal"] == 672
@@ -79,7 +81,7 @@ def test_sparse_x4_at_r10_with_the_78_percent_set():
 
 def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
     manifest = run_experiment(
-        generalisation,
+        generalisation.EXPERIMENT,
         tmp_path,
         "quick",
         {**SMALL, "representations": "sparse-x4", "fractions": "0.7,1.0"},
@@ -98,16 +100,16 @@ def test_generalisation_files_and_bad_fractions(tmp_path, capfd):
     assert 0 <= float(untrained["measured"]) <= 1 and "remain optimal under the proposed training" in untrained["note"]
     for bad in ("0", "1.5", "-0.2", "0.5,2"):
         with pytest.raises(InputError, match=r"\(0, 1\]"):
-            resolve_settings(generalisation, "quick", {"fractions": bad})
+            resolve_settings(generalisation.EXPERIMENT, "quick", {"fractions": bad})
         assert main(["run", "generalisation", "--out", str(tmp_path / "bad"), "--fractions", bad]) == 2
         assert capfd.readouterr().err.count("\n") == 1
     with pytest.raises(
         InputError,
         match="--training-sets must be a comma-separated list of one or more values, each one of ordered, random",
     ):
-        resolve_settings(generalisation, "quick", {"training_sets": "ordered,shuffled"})
+        resolve_settings(generalisation.EXPERIMENT, "quick", {"training_sets": "ordered,shuffled"})
     with pytest.raises(InputError, match="unknown representation"):
-        resolve_settings(generalisation, "quick", {"representations": "fancy-x4"})
+        resolve_settings(generalisation.EXPERIMENT, "quick", {"representations": "fancy-x4"})
 
 
 def test_plot_legend_sits_outside_every_axes():
@@ -175,8 +177,10 @@ def quick_shaped() -> list[dict]:
 
 
 def verdicts(rows):
-    settings = generalisation.SETTINGS["quick"]
-    checked = check(generalisation.CLAIMS, "generalisation", {"rows": rows}, settings, generalisation.SETTINGS["paper"])
+    settings = generalisation.EXPERIMENT.settings["quick"]
+    checked = check(
+        generalisation.CLAIMS, "generalisation", {"rows": rows}, settings, generalisation.EXPERIMENT.settings["paper"]
+    )
     return [r["verdict"] for r in checked]
 
 

@@ -147,14 +147,14 @@ def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
         assert err.count("\n") == 1 and "error" in err and "unrecognized" not in err, args
     assert not (tmp_path / "y.npy").exists()
     with pytest.raises(InputError, match="nonzeros"):
-        resolve_settings(mechanism, "quick", {"nonzeros": "600"})
+        resolve_settings(mechanism.EXPERIMENT, "quick", {"nonzeros": "600"})
     with pytest.raises(InputError, match="--lasso-penalty must be a number > 0, got 0"):
-        resolve_settings(mechanism, "quick", {"lasso_penalty": "0"})
+        resolve_settings(mechanism.EXPERIMENT, "quick", {"lasso_penalty": "0"})
 
 
 def test_mechanism_rows_claims_and_files(tmp_path):
     overrides = {"representations": "sparse-x4,random-linear-x4,random-relu-x4", "radius": "5"}
-    manifest = run_experiment(mechanism, tmp_path, "quick", overrides, progress=False)
+    manifest = run_experiment(mechanism.EXPERIMENT, tmp_path, "quick", overrides, progress=False)
     header = (tmp_path / "mechanism.csv").read_text().splitlines()[0]
     assert (
         header == "representation,extraction,image,states,features,rank,condition,residual_floor,iterations,stored,"
@@ -205,7 +205,7 @@ def test_residual_floor_is_the_least_squares_residual_within_the_rank(rows, colu
 
 def test_unstorable_targets_skip_lsqr_and_storable_ones_run_it(monkeypatch):
     """Aligned raw codes (rank <= 361) cannot store 363 values: no LSQR, iterations empty."""
-    settings = resolve_settings(mechanism, "quick", {})
+    settings = resolve_settings(mechanism.EXPERIMENT, "quick", {})
     runs = []
     original = mechanism.fitted_value_iteration
     monkeypatch.setattr(mechanism, "fitted_value_iteration", lambda *a, **k: (runs.append(1), original(*a, **k))[1])
@@ -246,8 +246,8 @@ def quick_rows() -> list[dict]:
 
 
 def findings(rows, settings=None) -> dict[str, dict]:
-    settings = settings or mechanism.SETTINGS["quick"]
-    checked = check(mechanism.CLAIMS, "mechanism", {"rows": rows}, settings, mechanism.SETTINGS["paper"])
+    settings = settings or mechanism.EXPERIMENT.settings["quick"]
+    checked = check(mechanism.CLAIMS, "mechanism", {"rows": rows}, settings, mechanism.EXPERIMENT.settings["paper"])
     return {c.text: r for c, r in zip(mechanism.CLAIMS, checked)}
 
 
@@ -280,7 +280,7 @@ def test_each_finding_reads_differs_when_its_rule_breaks(index, breaks):
 
 def test_findings_without_their_rows_are_not_run():
     mosaic_omp = [r for r in quick_rows() if (r["representation"], r["extraction"]) == ("omp-x4", "mosaic")]
-    shown = findings(mosaic_omp, {**mechanism.SETTINGS["quick"], "representations": ["omp-x4"]})
+    shown = findings(mosaic_omp, {**mechanism.EXPERIMENT.settings["quick"], "representations": ["omp-x4"]})
     assert {r["verdict"] for r in shown.values()} == {"not-run"}
     assert "needs --scale paper" in shown[mechanism.CLAIMS[3].text]["note"]
     assert "not in this run's sweep" in shown[mechanism.CLAIMS[0].text]["note"]

@@ -15,7 +15,7 @@ def verdicts(rows, settings):
 
 
 def test_one_unit_per_figure_7_count_and_one_for_figure_9():
-    settings = resolve_settings(paper_solver, "quick", {})
+    settings = resolve_settings(paper_solver.EXPERIMENT, "quick", {})
     assert paper_solver.units(settings) == [
         {"figure": "7", "representation": "whitened", "states": 243},
         {"figure": "7", "representation": "sparse-x4", "states": 1323},
@@ -26,7 +26,7 @@ def test_one_unit_per_figure_7_count_and_one_for_figure_9():
 def test_lsqr_and_the_direct_solver_on_figure_9s_training_set():
     """Figure 9's unit at R = 4: 78% of the states trained, LSQR iterations every period, and LSQR at
     1e-6 optimal from the same starts as the exact fit."""
-    settings = resolve_settings(paper_solver, "quick", {"partial_radius": "4", "partial_horizon": "30"})
+    settings = resolve_settings(paper_solver.EXPERIMENT, "quick", {"partial_radius": "4", "partial_horizon": "30"})
     (row,) = paper_solver.run_unit(settings, "9", "sparse-x4", 243)
     assert (row["trained"], row["horizon"], row["p"]) == (189, 30, 0.4)  # 78% of the 243 states, one infeasible out
     assert row["iterations_mean"] > 1 and row["periods_at_maxit"] == 0
@@ -37,7 +37,7 @@ def test_lsqr_and_the_direct_solver_on_figure_9s_training_set():
 
 
 def test_the_claim_that_lsqr_loses_no_start_reads_differs_where_it_does():
-    settings = resolve_settings(paper_solver, "quick", {})
+    settings = resolve_settings(paper_solver.EXPERIMENT, "quick", {})
     row = {"figure": "7", "representation": "whitened", "states": 243, "start_optimal": True}
     same = [{**row, "fitted_optimal_share": 1.0, "direct_optimal_share": 1.0}]
     worse = [{**row, "fitted_optimal_share": 0.9, "direct_optimal_share": 1.0}]

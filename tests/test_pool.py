@@ -28,7 +28,7 @@ from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import BLAS_VARIABLES, Limit
 
-from .runs import options, outputs
+from .runs import held_env, options, outputs, swap
 
 ENV = {**os.environ, **dict.fromkeys(BLAS_VARIABLES, "1")}
 QUICK = {"representations": "whitened,sparse-x4", "radius": "1,2,3,7"}  # the largest unit starts first
@@ -43,7 +43,7 @@ def reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("serial")
     with threadpool_limits(limits=1):
         for name, overrides in (("quick", QUICK), ("slow", SLOW)):
-            run_experiment(capacity, folder / name, "quick", overrides, progress=False)
+            run_experiment(capacity.EXPERIMENT, folder / name, "quick", overrides, progress=False)
     return {name: outputs(folder / name) for name in ("quick", "slow")}
 
 
@@ -54,39 +54,41 @@ def test_two_processes_write_the_one_thread_serial_bytes(reference, tmp_path):
 
 def test_the_default_runs_as_many_processes_as_cpus_and_memory_allow_where_the_run_is_long_enough(monkeypatch):
     images = [f"dead-leaves:300:{seed}" for seed in range(1, 5)]
-    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [3], "images": images})
+    settings = resolve_settings(
+        capacity.EXPERIMENT, "quick", {"representations": ["sparse-x4"], "radius": [3], "images": images}
+    )
     units = capacity.units(settings)  # four equal units
     monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
     pool = make_executor()
     assert isinstance(pool, PoolExecutor)
-    expected = catalog.expected_seconds(capacity, settings, units)
+    expected = catalog.expected_seconds(capacity.EXPERIMENT, settings, units)
     assert expected < executors.POOL_MIN_SECONDS  # a small run: starting workers would cost more
-    assert pool.size(capacity, settings, units) == 1
-    assert PoolExecutor(processes=8).size(capacity, settings, units) == 4  # asked for: one per unit
+    assert pool.size(capacity.EXPERIMENT, settings, units) == 1
+    assert PoolExecutor(processes=8).size(capacity.EXPERIMENT, settings, units) == 4  # asked for: one per unit
     monkeypatch.setattr(executors, "POOL_MIN_SECONDS", expected / 2)
-    assert pool.size(capacity, settings, units) == 4
-    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    assert pool.size(capacity.EXPERIMENT, settings, units) == 4
+    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
-    assert pool.size(capacity, settings, units) == 3
+    assert pool.size(capacity.EXPERIMENT, settings, units) == 3
     monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(1, "the CPU affinity of this process"))
-    assert pool.size(capacity, settings, units) == 1  # serially, in this process
+    assert pool.size(capacity.EXPERIMENT, settings, units) == 1  # serially, in this process
 
 
 def test_no_more_run_at_once_than_keeps_the_largest_unit_within_an_equal_share_of_the_work(monkeypatch):
     monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
     monkeypatch.setattr(executors, "POOL_MIN_SECONDS", 0.0)
-    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [5, 6, 7]})
+    settings = resolve_settings(capacity.EXPERIMENT, "quick", {"representations": ["sparse-x4"], "radius": [5, 6, 7]})
     units = [*capacity.units(settings), capacity.units(settings)[1]]  # 363, 507, 675 and 507 states again
-    assert make_executor().size(capacity, settings, units) == 3  # 2052 states / 675 = 3.04
-    assert make_executor().size(capacity, settings, units[1:3]) == 1  # 675 of 1182: one unit is most of it
-    assert PoolExecutor(processes=4).size(capacity, settings, units) == 4  # asked for
+    assert make_executor().size(capacity.EXPERIMENT, settings, units) == 3  # 2052 states / 675 = 3.04
+    assert make_executor().size(capacity.EXPERIMENT, settings, units[1:3]) == 1  # 675 of 1182: one unit is most of it
+    assert PoolExecutor(processes=4).size(capacity.EXPERIMENT, settings, units) == 4  # asked for
 
 
 def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
-    settings = resolve_settings(capacity, "quick", {})
-    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    settings = resolve_settings(capacity.EXPERIMENT, "quick", {})
+    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
     out = tmp_path / "out"
     assert main(["run", "capacity", "--out", str(out), "--processes", "4"]) == 2
@@ -99,19 +101,21 @@ def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, 
 def test_a_pool_refusal_comes_from_the_checks_that_resolved_the_settings_not_from_validating_again(
     tmp_path, capsys, monkeypatch
 ):
-    settings = resolve_settings(capacity, "quick", {})
-    each = executors.largest_request(capacity, settings) + executors.MIN_WORKER_MEMORY
+    settings = resolve_settings(capacity.EXPERIMENT, "quick", {})
+    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
     monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
     validated = collections.Counter()
-    validate = capacity.validate
-    monkeypatch.setattr(capacity, "validate", lambda settings: validated.update(["capacity"]) or validate(settings))
+    validate = capacity.EXPERIMENT.validate
+    swap(
+        monkeypatch, capacity.EXPERIMENT, validate=lambda settings: validated.update(["capacity"]) or validate(settings)
+    )
     assert main(["run", "capacity", "--out", str(tmp_path / "out"), "--processes", "4"]) == 2
     assert "--processes 4 would need about " in capsys.readouterr().err  # refused by the same estimate
     assert validated == {"capacity": 1}  # paper scale: minutes each time (reproduce: test_reproduce_failures)
 
 
 def test_the_units_that_took_longest_when_the_benchmark_ran_them_start_first(tmp_path, monkeypatch):
-    settings = resolve_settings(capacity, "quick", {"representations": ["sparse-x4"], "radius": [3, 4, 5]})
+    settings = resolve_settings(capacity.EXPERIMENT, "quick", {"representations": ["sparse-x4"], "radius": [3, 4, 5]})
     units = capacity.units(settings)  # 147, 243 and 363 states: the most work last
     measured = tmp_path / "measured.json"
     monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(measured))
@@ -119,7 +123,7 @@ def test_the_units_that_took_longest_when_the_benchmark_ran_them_start_first(tmp
     for ran, order in ((took, [0, 2, 1]), (took[:2], [2, 1, 0])):  # one not measured: all by their work
         entry = {"paper": {"unit_seconds": json.loads(json.dumps(ran))}}  # as the benchmark stores them
         measured.write_text(json.dumps({"experiments": {"capacity": entry}}))
-        assert catalog.longest_first(capacity, settings, units) == order
+        assert catalog.longest_first(capacity.EXPERIMENT, settings, units) == order
 
 
 def test_processes_1_runs_in_this_process():
@@ -139,30 +143,13 @@ def gone(pid: int) -> bool:
         return True
 
 
-HELD = """
-import os, time
-from pathlib import Path
-from natural_control.experiments import capacity
-run_unit, gate = capacity.run_unit, Path(os.environ["GATE"])
-def held(settings, **unit):  # the largest unit runs; the others wait for the test to open the gate
-    while unit["states"] != 1587 and not gate.exists():
-        time.sleep(0.01)
-    return run_unit(settings, **unit)
-capacity.run_unit = held
-"""
-
-
 def start(out: Path, log: Path) -> subprocess.Popen:
     """The slow sweep on two worker processes, which finish its largest unit and then wait for the
     test to open ``gate(out)``: the run is still going, however loaded the machine, when the test
     stops it."""
-    site = gate(out).parent
-    site.mkdir()
-    (site / "sitecustomize.py").write_text(HELD)  # imported by the run and by each worker it spawns
-    path = os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
-    env = {**ENV, "PYTHONPATH": path, "GATE": str(gate(out))}
+    env = held_env(ENV, gate(out).parent, gate(out))  # the run and each worker it spawns
     return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env, preexec_fn=default_sigint)
 
 
@@ -203,12 +190,14 @@ def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(
     assert all(gone(pid) for pid in workers)
     for line in checkpoint.read_text().splitlines():
         json.loads(line)  # every line whole
-    done = read_checkpoint(checkpoint, resolve_settings(capacity, "quick", SLOW))
+    done = read_checkpoint(checkpoint, resolve_settings(capacity.EXPERIMENT, "quick", SLOW))
     assert 1 <= len(done) < SLOW_UNITS and not (out / "capacity.csv").exists()
     computed = []
     original = capacity.run_unit
-    monkeypatch.setattr(
-        capacity, "run_unit", lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1]
+    swap(
+        monkeypatch,
+        capacity.EXPERIMENT,
+        run_unit=lambda settings, **unit: (computed.append(unit), original(settings, **unit))[1],
     )
     with threadpool_limits(limits=1):
         assert main(["run", "capacity", "--out", str(out), "--no-progress", "--processes", "1", *options(SLOW)]) == 0
@@ -239,7 +228,7 @@ IDLE = textwrap.dedent(
     from natural_control.experiments.runner import run_experiment
     pool = PoolExecutor(processes=2)
     overrides = {"representations": "sparse-x4", "radius": "1,2"}
-    run_experiment(capacity, sys.argv[1], "quick", overrides, progress=False, executor=pool)
+    run_experiment(capacity.EXPERIMENT, sys.argv[1], "quick", overrides, progress=False, executor=pool)
     print(" ".join(str(process.pid) for process in multiprocessing.active_children()), flush=True)
     os.kill(os.getpid(), signal.SIGKILL)
     """
@@ -267,10 +256,7 @@ import warnings
 
 from matplotlib.figure import Figure
 
-NAME = PAPER = TITLE = "{name}"
-SCHEMA = {{}}
-SETTINGS = {{"quick": {{}}, "paper": {{}}}}
-COLUMNS = ["radius"]
+from natural_control.experiments.contract import Experiment
 
 
 def plot(rows, settings):
@@ -287,6 +273,21 @@ def units(settings):
 
 def run_unit(settings, radius):
     {body}
+
+
+EXPERIMENT = Experiment(
+    name="{name}",
+    module=__name__,
+    paper="{name}",
+    title="{name}",
+    columns=["radius"],
+    schema={{}},
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=lambda settings, unit: unit["radius"],
+)
 """
 RUN = textwrap.dedent(
     """
@@ -410,9 +411,9 @@ def test_processes_that_need_one_missing_entry_at_once_build_it_once(tmp_path):
 
 def test_the_workers_serve_every_run_until_the_executor_closes(reference, tmp_path):
     with PoolExecutor(processes=2) as pool:
-        run_experiment(capacity, tmp_path / "first", "quick", QUICK, progress=False, executor=pool)
+        run_experiment(capacity.EXPERIMENT, tmp_path / "first", "quick", QUICK, progress=False, executor=pool)
         workers = set(multiprocessing.active_children())
-        run_experiment(capacity, tmp_path / "second", "quick", QUICK, progress=False, executor=pool)
+        run_experiment(capacity.EXPERIMENT, tmp_path / "second", "quick", QUICK, progress=False, executor=pool)
         assert set(multiprocessing.active_children()) == workers and len(workers) >= 2
     assert not any(process.is_alive() for process in workers)
     assert outputs(tmp_path / "first") == outputs(tmp_path / "second") == reference["quick"]

@@ -63,10 +63,10 @@ def test_index_is_a_report(reproduced):
     ran = [name for name, module in EXPERIMENTS.items() if not missing_requirements(module)]
     for name in ran:
         section = page.sections[name]
-        paper = EXPERIMENTS[name].PAPER
+        paper = EXPERIMENTS[name].paper
         assert section["h2"].startswith(paper), (name, section["h2"])
         assert len(section["caption"].split(". ")) >= 2, name
-        settings, schema = EXPERIMENTS[name].SETTINGS["quick"], EXPERIMENTS[name].SCHEMA
+        settings, schema = EXPERIMENTS[name].settings["quick"], EXPERIMENTS[name].schema
         for key in [k for k in settings if isinstance(schema[k].kind, State)]:  # captions name every start state
             assert schema[key].kind.text(settings[key]) in section["caption"], (name, key)
             assert f"<th>{key.replace('_', '-')}</th><td>{schema[key].kind.text(settings[key])}</td>" in text
@@ -77,7 +77,7 @@ def test_index_is_a_report(reproduced):
     for name in set(EXPERIMENTS) - set(ran):  # a skipped experiment's statements are listed, each saying why
         assert f"<b>{name}</b>: skipped, it needs" in text
         mine = [(c["verdict"], c["note"].split(",")[0]) for c in claims if c["experiment"] == name]
-        assert mine == [("not-run", "skipped: it needs stable_baselines3")] * len(EXPERIMENTS[name].CLAIMS)
+        assert mine == [("not-run", "skipped: it needs stable_baselines3")] * len(EXPERIMENTS[name].claims)
     order = [
         text.index(f"<section id='{name}'>")
         for name in (

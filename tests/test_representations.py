@@ -8,6 +8,7 @@ import pytest
 import scipy.linalg
 from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
+from threadpoolctl import threadpool_limits
 
 from natural_control import representations
 from natural_control.images import GrayImage, ImageSource, load_source
@@ -220,7 +221,8 @@ def test_pooled_states_use_their_own_image():
     imgs = [GrayImage.from_array("a", rng.random((160, 170))), GrayImage.from_array("b", rng.random((200, 200)))]
     src = ImageSource("two", imgs)  # usable sides 156 and 192: 4 x 4 and 5 x 5 cells of 38
     x = design_matrix(src, "whitened", 16 + 7, patch=38, cache=None)
-    rep_b = Whitened().transform_image(imgs[1].pixels[:192, :192])
+    with threadpool_limits(1):  # as design_matrix builds it: its statistics' bytes depend on the BLAS threads
+        rep_b = Whitened().transform_image(imgs[1].pixels[:192, :192])
     np.testing.assert_array_equal(x[16], rep_b[:38, :38].ravel())
     np.testing.assert_array_equal(x[22], rep_b[38:76, 38:76].ravel())  # cell (1, 1) of b's 5-wide grid
 

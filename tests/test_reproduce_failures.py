@@ -10,21 +10,22 @@ from natural_control.experiments import EXPERIMENTS
 from natural_control.infra.errors import InputError
 
 from .conftest import SMALL
+from .runs import swap
 
 
 def test_a_unit_that_would_fail_late_is_refused_before_the_first_experiment_runs(tmp_path, capsys, monkeypatch):
     """The whitened aligned code of chelsea (225 cells of 19 x 19) cannot be fitted: mechanism,
     near the end of the run, is refused before horizon, the first experiment, does any unit."""
     for name, trimmed in SMALL.items():
-        monkeypatch.setitem(EXPERIMENTS[name].SETTINGS, "quick", {**EXPERIMENTS[name].SETTINGS["quick"], **trimmed})
+        monkeypatch.setitem(EXPERIMENTS[name].settings, "quick", {**EXPERIMENTS[name].settings["quick"], **trimmed})
     mechanism = EXPERIMENTS["mechanism"]
     late = {"images": ["builtin:chelsea"], "radius": [1], "representations": ["whitened"], "extractions": ["aligned"]}
-    monkeypatch.setitem(mechanism.SETTINGS, "quick", {**mechanism.SETTINGS["quick"], **late})
+    monkeypatch.setitem(mechanism.settings, "quick", {**mechanism.settings["quick"], **late})
 
     def no_unit(*args, **kwargs):
         raise AssertionError("a unit ran before every unit was checked")
 
-    monkeypatch.setattr(EXPERIMENTS["horizon"], "run_unit", no_unit)
+    swap(monkeypatch, EXPERIMENTS["horizon"], run_unit=no_unit)
     out = tmp_path / "out"
     assert main(["reproduce", "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -44,7 +45,7 @@ def three_experiments(monkeypatch):
     def broken(*args, **kwargs):
         raise InputError("a unit broke\nover two lines")
 
-    monkeypatch.setattr(EXPERIMENTS["initial-states"], "run_unit", broken)
+    swap(monkeypatch, EXPERIMENTS["initial-states"], run_unit=broken)
 
 
 def test_an_experiment_that_fails_midway_leaves_the_report_of_the_others(tmp_path, capsys, three_experiments):
@@ -58,7 +59,7 @@ def test_an_experiment_that_fails_midway_leaves_the_report_of_the_others(tmp_pat
     verdicts = {(c["experiment"], c["verdict"]) for c in claims}
     assert verdicts >= {("horizon", "match"), ("discounted", "match"), ("initial-states", "failed")}
     failed = [c for c in claims if c["experiment"] == "initial-states"]
-    assert len(failed) == len(EXPERIMENTS["initial-states"].CLAIMS) > 0
+    assert len(failed) == len(EXPERIMENTS["initial-states"].claims) > 0
     assert all(c["verdict"] == "failed" and c["note"] == "a unit broke over two lines" for c in failed)
     page = (out / "index.html").read_text()
     assert "This experiment failed</b>: a unit broke over two lines" in page
@@ -76,7 +77,7 @@ def test_reproduce_checks_each_experiment_once_before_the_first_runs(tmp_path, m
     monkeypatch.setattr(experiments, "MODULES", {k: experiments.MODULES[k] for k in names})
     calls = []
     for name in names:
-        module = EXPERIMENTS[name]
-        monkeypatch.setattr(module, "validate", lambda s, v=module.validate, n=name: (calls.append(n), v(s))[1])
+        experiment = EXPERIMENTS[name]
+        swap(monkeypatch, experiment, validate=lambda s, v=experiment.validate, n=name: (calls.append(n), v(s))[1])
     assert main(["reproduce", "--out", str(tmp_path / "out"), "--no-progress", *options]) == 0
     assert sorted(calls) == sorted(names)

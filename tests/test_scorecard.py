@@ -251,7 +251,7 @@ def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path
     assert settings["partial_radius"] == 7 and settings["mechanism_radius"] == [5, 7]
     assert any("R = 7 (675 states) instead of R = 10" in note for note in notes) and len(notes) == 2
     untouched, none = scorecard.resolve("whitened", "quick", {})  # builtin holds 6082 states
-    assert untouched["capacity_radius"] == capacity.SETTINGS["quick"]["radius"] and none == []
+    assert untouched["capacity_radius"] == capacity.EXPERIMENT.settings["quick"]["radius"] and none == []
     given, kept = scorecard.resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
     assert given["partial_radius"] == 10 and len(kept) == 1  # a value given is not cut: the experiment refuses it
     with pytest.raises(InputError, match="holds at most 676 states"):

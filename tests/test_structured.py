@@ -161,20 +161,20 @@ def test_lsqr_on_an_operator_repeats_the_matrix_iterations():
 
 
 @pytest.mark.parametrize(
-    "module,name,states,image",
+    "experiment,name,states,image",
     [  # dead-leaves needs fewer iterations than the photographs; raw's few there drift apart by more than 2%
-        (capacity, "whitened", 243, "dead-leaves:1200"),
-        (capacity, "whitened", 363, "dead-leaves:1200"),
-        (capacity, "sparse-x4", 675, "dead-leaves:1200"),
-        (capacity, "sparse-x16", 507, "dead-leaves:1200"),
-        (iterations, "raw", 147, "builtin"),
-        (iterations, "sparse-x4", 243, "dead-leaves:1200"),
+        (capacity.EXPERIMENT, "whitened", 243, "dead-leaves:1200"),
+        (capacity.EXPERIMENT, "whitened", 363, "dead-leaves:1200"),
+        (capacity.EXPERIMENT, "sparse-x4", 675, "dead-leaves:1200"),
+        (capacity.EXPERIMENT, "sparse-x16", 507, "dead-leaves:1200"),
+        (iterations.EXPERIMENT, "raw", 147, "builtin"),
+        (iterations.EXPERIMENT, "sparse-x4", 243, "dead-leaves:1200"),
     ],
 )
-def test_storage_verdicts_and_iterations_match_dense(module, name, states, image):
+def test_storage_verdicts_and_iterations_match_dense(experiment, name, states, image):
     rows = [
-        module.run_unit(
-            resolve_settings(module, "quick", {"operator": kind, "images": [image], "representations": [name]}),
+        experiment.run_unit(
+            resolve_settings(experiment, "quick", {"operator": kind, "images": [image], "representations": [name]}),
             representation=name,
             image=image,
             states=states,
@@ -190,12 +190,14 @@ def test_storage_verdicts_and_iterations_match_dense(module, name, states, image
 
 def test_operator_setting_is_checked():
     with pytest.raises(InputError, match="--operator must be one of dense, structured, auto, got .fast."):
-        resolve_settings(capacity, "quick", {"operator": "fast"})
+        resolve_settings(capacity.EXPERIMENT, "quick", {"operator": "fast"})
     with pytest.raises(InputError, match="needs the lsqr solver"):
-        resolve_settings(iterations, "quick", {"operator": "structured", "solver": "direct"})
-    assert resolve_settings(capacity, "quick", {"operator": "dense"})["operator"] == "dense"
+        resolve_settings(iterations.EXPERIMENT, "quick", {"operator": "structured", "solver": "direct"})
+    assert resolve_settings(capacity.EXPERIMENT, "quick", {"operator": "dense"})["operator"] == "dense"
     with pytest.raises(InputError, match=r"Raw\(upscale=2\) has no structured operator for extraction 'mosaic'"):
-        resolve_settings(iterations, "quick", {"operator": "structured"})  # raw-x4 is swept: refused before any unit
+        resolve_settings(
+            iterations.EXPERIMENT, "quick", {"operator": "structured"}
+        )  # raw-x4 is swept: refused before any unit
 
 
 def test_fvi_refuses_to_restrict_an_operator_to_training_states():

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import catalog, executors, fitted, storage, table1_images
+from natural_control.experiments import executors, fitted, storage, table1_images
 from natural_control.experiments.runner import resolve_settings
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
@@ -39,7 +39,7 @@ def claims(rows, settings):
 
 def test_a_source_too_small_for_a_count_is_left_out_of_that_count_only():
     settings = resolve_settings(
-        table1_images,
+        table1_images.EXPERIMENT,
         "quick",
         {"representations": "whitened", "states": "243,1323", "images": "builtin:camera,builtin"},
     )
@@ -49,7 +49,7 @@ def test_a_source_too_small_for_a_count_is_left_out_of_that_count_only():
 
 def test_a_unit_holds_lockstep_consecutive_trials_of_one_code_the_remainder_first():
     settings = resolve_settings(
-        table1_images,
+        table1_images.EXPERIMENT,
         "quick",
         {"representations": "whitened,sparse-x4", "states": "243;1323", "lockstep": "2",
          "images": "builtin:camera,builtin,dead-leaves:800:1"},
@@ -95,7 +95,7 @@ def test_the_summary_has_mean_least_and_most_over_the_trials_by_each_criterion()
 
 
 def test_the_papers_mean_inside_or_outside_the_range_over_images():
-    settings = resolve_settings(table1_images, "quick", {"representations": "whitened", "states": "243,363"})
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
     inside = [trial("a", 243, 100), trial("b", 243, 300), trial("a", 363, 900, False), trial("b", 363, 800, False)]
     outside = [{**r, "iterations": r["iterations"] + 150} if r["states"] == 243 else r for r in inside]
     text = "Ours: Table 1 over images: the paper's mean of 177 iterations for whitened at 243 lies within"
@@ -119,7 +119,7 @@ def test_both_tables_x16_largest_count_rows_note_that_the_papers_figure_7_uses_5
 
 
 def test_the_condition_claim_reads_the_rank_correlation_of_the_stored_trials():
-    settings = resolve_settings(table1_images, "quick", {"representations": "whitened", "states": "243,363"})
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
     rising = [trial(image, 243, 100 * (k + 1), acond=10.0 * (k + 1)) for k, image in enumerate("abcd")]
     falling = [{**r, "acond": 100.0 - r["acond"]} for r in rising]
     unstored = [trial("e", 363, 1, stored=False, acond=1e9)]  # would break the ranks if it counted
@@ -156,7 +156,7 @@ def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
     ],
 )
 def test_trials_in_lockstep_agree_with_each_alone_and_one_alone_is_its_row(name, operator, trials):
-    settings = resolve_settings(table1_images, "quick", {"operator": operator})
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"operator": operator})
     together = storage.run_lockstep(settings, name, trials)
     alone = [storage.run_trial(settings, name, image, n)[0] for image, n in trials]
     assert [(r["image"], r["states"]) for r in together] == trials
@@ -175,24 +175,26 @@ def test_trials_in_lockstep_agree_with_each_alone_and_one_alone_is_its_row(name,
 
 def test_a_units_work_is_its_trials_work():
     settings = resolve_settings(
-        table1_images, "quick", {"representations": "sparse-x4", "states": "1323,1587", "lockstep": "2"}
+        table1_images.EXPERIMENT, "quick", {"representations": "sparse-x4", "states": "1323,1587", "lockstep": "2"}
     )
     unit = table1_images.units(settings)[0]
     features = (2 * 19) ** 2  # sparse-x4: scale 2, 19-pixel patches
-    assert catalog.unit_work(table1_images, settings, unit) == sum(n for _, n in unit["trials"]) * features
+    assert table1_images.EXPERIMENT.cost(settings, unit) == sum(n for _, n in unit["trials"]) * features
 
 
 @pytest.mark.parametrize("lockstep", ["4", "1"])
 def test_a_workers_memory_check_validates_the_units_own_code_counts_and_images(monkeypatch, lockstep):
     # one list at a time does not narrow: each code goes with its counts, a lockstep unit takes several images
     settings = resolve_settings(
-        table1_images, "quick", {"images": "builtin,dead-leaves:800:1,dead-leaves:800:2", "lockstep": lockstep}
+        table1_images.EXPERIMENT,
+        "quick",
+        {"images": "builtin,dead-leaves:800:1,dead-leaves:800:2", "lockstep": lockstep},
     )
     validated = []
     largest = executors.largest_request
     monkeypatch.setattr(executors, "largest_request", lambda module, s: validated.append(s) or largest(module, s))
     for unit in table1_images.units(settings):
-        executors.unit_memory(table1_images, settings, unit)
+        executors.unit_memory(table1_images.EXPERIMENT, settings, unit)
         used = {t[0] for t in unit["trials"]} if "trials" in unit else {unit["image"]}
         code = settings["representations"].index(unit["representation"])
         assert validated[-1]["representations"] == [unit["representation"]]
@@ -202,7 +204,7 @@ def test_a_workers_memory_check_validates_the_units_own_code_counts_and_images(m
 
 def test_a_unit_whose_operators_do_not_fit_together_is_refused_before_any_work(monkeypatch):
     options = {"representations": "sparse-x4", "states": "1323", "images": "dead-leaves:800:1,dead-leaves:800:2"}
-    settings = resolve_settings(table1_images, "quick", options)  # lockstep 4: both trials in one unit
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", options)  # lockstep 4: both trials in one unit
     one = fitted.unit_needs(settings, "dead-leaves:800:1", "sparse-x4", 1323, Cache(), {}, operator="auto").memory
     budget = Limit(int(1.5 * one), "this machine's free memory")
     monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: budget)

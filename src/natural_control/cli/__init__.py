@@ -141,12 +141,14 @@ def executor_from_args(args: argparse.Namespace):
 
 def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
-    its quick and paper values from the experiment's schema (only that module is imported)."""
+    its quick and paper values from the experiment's schema (only that experiment is imported)."""
     from ..experiments import EXPERIMENTS, SCALES
 
-    module = EXPERIMENTS.get(name)
+    experiment = EXPERIMENTS.get(name)
     parser.description = (
-        f"{module.PAPER}: {module.TITLE}" if module else "Run one experiment; 'run NAME --help' lists its settings."
+        f"{experiment.paper}: {experiment.title}"
+        if experiment
+        else "Run one experiment; 'run NAME --help' lists its settings."
     )
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--out", required=True, help="output folder")
@@ -155,12 +157,12 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     add_cluster_options(parser)
     add_force_argument(parser)
     parser.set_defaults(func=run_command)
-    if module is None:
+    if experiment is None:
         return
     overrides = parser.add_argument_group(
         "settings", "override a setting (lists comma-separated; states 'ax,ay,bx,by' separated by ';')"
     )
-    for key, setting in module.SCHEMA.items():
+    for key, setting in experiment.schema.items():
         overrides.add_argument(
             f"--{key.replace('_', '-')}",
             dest=f"set_{key}",
@@ -173,11 +175,11 @@ def run_command(args: argparse.Namespace) -> int:
     from ..experiments import get_experiment
     from ..experiments.runner import run_experiment
 
-    module = get_experiment(args.name)
+    experiment = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
     with forced(args.force), executor_from_args(args) as executor:
         manifest = run_experiment(
-            module, args.out, args.scale, overrides, progress=not args.no_progress, executor=executor
+            experiment, args.out, args.scale, overrides, progress=not args.no_progress, executor=executor
         )
     report(manifest, args.out)
     return 0
@@ -227,47 +229,52 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     experiments, skipped = {}, {}  # name to the reason
-    for name, module in EXPERIMENTS.items():
-        missing = missing_requirements(module)
+    for name, experiment in EXPERIMENTS.items():
+        missing = missing_requirements(experiment)
         if missing:
             skipped[name] = f"it needs {', '.join(missing)}: pip install 'natural-control[deep]'"
             print(f"{name}: skipped, {skipped[name]}")
         else:
-            experiments[name] = module
+            experiments[name] = experiment
     overrides = {
-        name: ({"images": args.images} if args.images and "images" in module.SETTINGS[args.scale] else {})
-        for name, module in experiments.items()
+        name: ({"images": args.images} if args.images and "images" in experiment.settings[args.scale] else {})
+        for name, experiment in experiments.items()
     }
     with forced(args.force):
         # every setting and unit, the cluster, then every output, checked before the first long run
         settings, needs = {}, {}
-        for name, module in experiments.items():
-            settings[name], needs[name] = resolve_and_estimate(module, args.scale, overrides[name])
+        for name, experiment in experiments.items():
+            settings[name], needs[name] = resolve_and_estimate(experiment, args.scale, overrides[name])
         manifests = []
         with executor_from_args(args) as executor:  # one cluster for every experiment
-            for name, module in experiments.items():
-                executor.check(module, settings[name], needs[name].memory)
+            for name, experiment in experiments.items():
+                executor.check(experiment, settings[name], needs[name].memory)
             out = writable_path(args.out, directory=True)
             for name in ("claims.csv", "unchecked.csv", "claims.json", "index.html"):
                 check_replaceable(out / name)
-            for module in experiments.values():
-                check_outputs(module, out)
-            for name, module in experiments.items():
+            for experiment in experiments.values():
+                check_outputs(experiment, out)
+            for name, experiment in experiments.items():
                 try:  # settings, units and outputs were checked above: not again
                     manifests.append(
                         run_resolved(
-                            module, out, args.scale, settings[name], progress=not args.no_progress, executor=executor
+                            experiment,
+                            out,
+                            args.scale,
+                            settings[name],
+                            progress=not args.no_progress,
+                            executor=executor,
                         )
                     )
                 except Exception as error:  # one experiment's failure must not cost the others' report
                     reason = one_line(error)
-                    manifests.append(failed_manifest(module, args.scale, settings[name], reason))
+                    manifests.append(failed_manifest(experiment, args.scale, settings[name], reason))
                     print(f"natural-control: {name} failed: {reason}", file=sys.stderr)
                     continue
                 report(manifests[-1], args.out)
     # a skipped experiment's statements stay in the claims table, each saying why it was not run
     manifests += [
-        failed_manifest(EXPERIMENTS[name], args.scale, EXPERIMENTS[name].SETTINGS[args.scale], reason, skipped=True)
+        failed_manifest(EXPERIMENTS[name], args.scale, EXPERIMENTS[name].settings[args.scale], reason, skipped=True)
         for name, reason in skipped.items()
     ]
     claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
@@ -280,9 +287,9 @@ def reproduce_command(args: argparse.Namespace) -> int:
         out,
         manifests,
         scale=args.scale,
-        paper_settings={name: module.SETTINGS["paper"] for name, module in experiments.items()},
+        paper_settings={name: experiment.settings["paper"] for name, experiment in experiments.items()},
         seconds=time.perf_counter() - started,
-        texts={name: setting_text(module.SCHEMA) for name, module in experiments.items()},
+        texts={name: setting_text(experiment.schema) for name, experiment in experiments.items()},
     )
     print(f"claims: {kind_counts(claims)} in {out / 'claims.csv'}")
     print(f"index: {index}")
@@ -318,8 +325,8 @@ def experiments_command(args: argparse.Namespace) -> int:
     print(f"{machine_line(measured)}\n")
     print(format_table(rows(measured), markdown=args.markdown))
     print("\nWhat quick leaves out:\n")
-    for name, module in EXPERIMENTS.items():
-        print(f"- {name}: {leaves_out(module) or 'nothing (quick is paper scale)'}")
+    for name, experiment in EXPERIMENTS.items():
+        print(f"- {name}: {leaves_out(experiment) or 'nothing (quick is paper scale)'}")
     return 0
 
 

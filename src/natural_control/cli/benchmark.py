@@ -58,7 +58,7 @@ def benchmark_command(args: argparse.Namespace) -> int:
         announce = (lambda text: print(text, flush=True)) if args.scale == "paper" else None  # minutes of checks
         plan = prepare(args.representation, args.out, args.scale, overrides, announce)
         for part in (part for parts in plan.parts.values() for part in parts):
-            executor.check(part.module, part.settings, part.needs.memory)
+            executor.check(part.experiment, part.settings, part.needs.memory)
         for note in plan.notes:
             print(f"note: {note}")
         print(plan.estimate(), flush=True)

@@ -1,4 +1,5 @@
-"""The paper's experiments, one module each; ``EXPERIMENTS`` maps CLI names to modules.
+"""The paper's experiments and ours, one module each, ending with its ``EXPERIMENT`` (see
+``contract``); ``EXPERIMENTS`` maps CLI names to them.
 
 A module is imported when its experiment is first asked for, so naming the experiments (the
 command line's help, ``run NAME``) imports none but the one named.
@@ -8,9 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from importlib import import_module
-from types import ModuleType
+from typing import TYPE_CHECKING
 
 from ..infra.errors import InputError
+
+if TYPE_CHECKING:
+    from .contract import Experiment
 
 SCALES = ("quick", "paper")
 MODULES = {  # CLI name -> module of this package, in the order of the paper
@@ -30,11 +34,11 @@ MODULES = {  # CLI name -> module of this package, in the order of the paper
 }
 
 
-class Experiments(Mapping[str, ModuleType]):
-    """CLI name -> experiment module, each imported on first access."""
+class Experiments(Mapping[str, "Experiment"]):
+    """CLI name -> experiment, its module imported on first access."""
 
-    def __getitem__(self, name: str) -> ModuleType:
-        return import_module(f"{__name__}.{MODULES[name]}")
+    def __getitem__(self, name: str) -> Experiment:
+        return import_module(f"{__name__}.{MODULES[name]}").EXPERIMENT
 
     def __contains__(self, name: object) -> bool:  # without importing
         return name in MODULES
@@ -49,8 +53,8 @@ class Experiments(Mapping[str, ModuleType]):
 EXPERIMENTS = Experiments()
 
 
-def get_experiment(name: str) -> ModuleType:
-    """The experiment module called ``name``; InputError naming the known ones otherwise."""
+def get_experiment(name: str) -> Experiment:
+    """The experiment called ``name``; InputError naming the known ones otherwise."""
     if name not in EXPERIMENTS:
         raise InputError(f"unknown experiment {name!r}; choose one of {', '.join(EXPERIMENTS)}.")
     return EXPERIMENTS[name]

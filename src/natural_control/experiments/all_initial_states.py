@@ -11,6 +11,7 @@ from ..model.solvers import dynamic_programming, evaluate_policy, greedy_control
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at, state_label
 from ..reporting.results import STATE_COLUMNS, state_rows
+from .contract import Experiment, fitting_cost
 from .fitted import (
     COUNT_COLUMNS,
     EXTREME_COLUMNS,
@@ -24,7 +25,7 @@ from .fitted import (
     validate,  # noqa: F401 (the experiment's validate is fitted's)
 )
 from .horizon import OPTIMAL_CYCLE
-from .schema import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P, Setting, scales
+from .schema import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P, Setting
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"
@@ -42,7 +43,6 @@ SCHEMA = {
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
     "dtype": DTYPE.at("float64", "float32"),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def units(settings: dict) -> list[dict]:
@@ -292,3 +292,21 @@ def plot(rows: list[dict], settings: dict):
         f"N = {settings['horizon']}, p = {settings['p']:g}"
     )
     return plot_starts([r for r in rows if r["radius"] == settings["radius"]], title, (4000, 4050))
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+)

@@ -7,8 +7,9 @@ import math
 from ..model.task import radius_for_states
 from ..reporting.claims import Claim, at
 from . import storage
-from .schema import CODES, IMAGES, PATCH, RADIUS, scales
-from .storage import (  # noqa: F401  (the experiment interface)
+from .contract import Experiment, fitting_cost
+from .schema import CODES, IMAGES, PATCH, RADIUS
+from .storage import (
     COLUMNS,
     CRITERIA,
     LARGEST_NOTES,
@@ -35,8 +36,7 @@ SCHEMA = {
     "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),
     "radius": RADIUS.many().at([1, 2, 3, 4, 5, 7, 10, 11], list(range(1, 43))),
 }
-SETTINGS = scales(SCHEMA)
-MAX_RADIUS = max(SETTINGS["paper"]["radius"])
+MAX_RADIUS = max(SCHEMA["radius"].paper)
 TABLE_COLUMNS = [
     "representation",
     "states",
@@ -179,3 +179,21 @@ CLAIMS = [
 
 def caption(tables: dict, settings: dict) -> str:
     return storage.caption(tables, settings, "Table 1 lists the largest count each code stores, by each criterion.")
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+)

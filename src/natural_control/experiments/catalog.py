@@ -18,14 +18,15 @@ import json
 import math
 import os
 from pathlib import Path
-from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..infra.resources import Needs, estimating, human
-from ..model.task import n_states_for_radius
 from ..reporting.claims import setting_changes
 from . import EXPERIMENTS, SCALES
 from .schema import setting_text
+
+if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
+    from .contract import Experiment
 
 MEASURED = Path(__file__).with_name("measured.json")
 COLUMNS = (
@@ -54,27 +55,27 @@ def load_measured() -> dict[str, Any]:
         return {"experiments": {}}
 
 
-def work(module: ModuleType, scale: str | dict) -> float:
+def work(experiment: Experiment, scale: str | dict) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
     the sum of ``unit_work`` over its units."""
-    settings = module.SETTINGS[scale] if isinstance(scale, str) else scale
-    return sum(unit_work(module, settings, unit) for unit in module.units(settings))
+    settings = experiment.settings[scale] if isinstance(scale, str) else scale
+    return sum(experiment.cost(settings, unit) for unit in experiment.units(settings))
 
 
-def expected_seconds(module: ModuleType, settings: dict, units: list[dict] | None = None) -> float:
+def expected_seconds(experiment: Experiment, settings: dict, units: list[dict] | None = None) -> float:
     """Seconds a serial run of ``units`` (default: all of them) with ``settings`` is expected to
     take: the experiment's quick-scale time measured by ``benchmarks/bench_experiments.py``,
     scaled by the ratio of their work (``unit_work``) to the quick run's; ``inf`` where the
     experiment was never measured."""
-    entry = load_measured().get("experiments", {}).get(module.NAME, {})
+    entry = load_measured().get("experiments", {}).get(experiment.name, {})
     if "seconds" not in entry:
         return math.inf
-    quick = work(module, "quick")
-    units = module.units(settings) if units is None else units
-    return entry["seconds"] * (sum(unit_work(module, settings, unit) for unit in units) / quick if quick else 1.0)
+    quick = work(experiment, "quick")
+    units = experiment.units(settings) if units is None else units
+    return entry["seconds"] * (sum(experiment.cost(settings, unit) for unit in units) / quick if quick else 1.0)
 
 
-def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list[int]:
+def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> list[int]:
     """The indices of ``units``, the longest first, so that the last to finish are short ones: by
     the seconds each took when ``benchmarks/bench_reproduce_paper.py`` last ran them (its
     ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
@@ -82,48 +83,22 @@ def longest_first(module: ModuleType, settings: dict, units: list[dict]) -> list
     photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones)."""
     from .runner import unit_key
 
-    ran = load_measured().get("experiments", {}).get(module.NAME, {}).get("paper", {}).get("unit_seconds", [])
+    ran = load_measured().get("experiments", {}).get(experiment.name, {}).get("paper", {}).get("unit_seconds", [])
     took = {unit_key({k: v for k, v in unit.items() if k != "seconds"}): unit["seconds"] for unit in ran}
     keys = [unit_key(unit) for unit in units]
     if all(key in took for key in keys):
         cost = [took[key] for key in keys]
     else:
-        cost = [unit_work(module, settings, unit) for unit in units]
+        cost = [experiment.cost(settings, unit) for unit in units]
     return sorted(range(len(units)), key=lambda i: -cost[i])
 
 
-def unit_work(module: ModuleType, settings: dict, unit: dict) -> float:
-    """The relative work of one unit of a run of ``module`` with ``settings``: the experiment's own
-    ``cost(settings, unit)`` where it declares one (deep-baseline: DQN's environment steps), else
-    ``fitting_work``."""
-    return module.cost(settings, unit) if hasattr(module, "cost") else fitting_work(settings, unit)
-
-
-def fitting_work(settings: dict, unit: dict) -> float:
-    """The dominant cost of one unit that fits a code's features: ``states x horizon x features``,
-    summed over the ``trials`` ``(image, states)`` of a unit that runs several together."""
-    from ..representations import get_representation
-
-    if "trials" in unit:
-        rest = {key: value for key, value in unit.items() if key != "trials"}
-        return sum(fitting_work(settings, {**rest, "image": image, "states": n}) for image, n in unit["trials"])
-    merged = {**settings, **unit}
-    states = merged.get("states")
-    if not isinstance(states, int):
-        states = n_states_for_radius(merged["radius"])
-    name = merged.get("representation")
-    features = 1
-    if isinstance(name, str) and merged.get("fitted", True) and name != "pixels":
-        features = (get_representation(name).scale * merged.get("patch", 19)) ** 2
-    return states * merged.get("horizon", 1) * features
-
-
-def estimate(module: ModuleType, scale: str | dict) -> Needs:
+def estimate(experiment: Experiment, scale: str | dict) -> Needs:
     """The package's estimate for the settings at ``scale`` (or for the resolved settings
     ``scale``): the largest memory of any request validated, and the disk of all of them, each
     file once (the units of one image and code share its cached representation image)."""
     with estimating() as seen:
-        module.validate(dict(module.SETTINGS[scale] if isinstance(scale, str) else scale))
+        experiment.validate(dict(experiment.settings[scale] if isinstance(scale, str) else scale))
     return combined(seen)
 
 
@@ -137,24 +112,24 @@ def combined(seen: list[Needs]) -> Needs:
     return Needs(max((needs.memory for needs in seen), default=0), files)
 
 
-def leaves_out(module: ModuleType) -> str:
+def leaves_out(experiment: Experiment) -> str:
     """The settings quick scale changes, with their paper values; empty if it changes none."""
-    quick, paper = (module.SETTINGS[scale] for scale in SCALES)
-    return setting_changes(quick, paper, text=setting_text(module.SCHEMA))
+    quick, paper = (experiment.settings[scale] for scale in SCALES)
+    return setting_changes(quick, paper, text=setting_text(experiment.schema))
 
 
 def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
     """One row per experiment (COLUMNS), its numbers from ``measured`` (default: the file's)."""
     measured = load_measured() if measured is None else measured
     table = []
-    for name, module in EXPERIMENTS.items():
+    for name, experiment in EXPERIMENTS.items():
         entry = measured.get("experiments", {}).get(name, {})
-        row = {"experiment": name, "paper": module.PAPER, "measures": module.TITLE}
+        row = {"experiment": name, "paper": experiment.paper, "measures": experiment.title}
         if "needs" in entry or not entry:
             missing = f"needs [{entry['needs']}]" if "needs" in entry else "not measured"
             row.update(dict.fromkeys(("quick time", "quick memory", "quick disk", "paper time"), missing))
         else:
-            ratio = work(module, "paper") / work(module, "quick")
+            ratio = work(experiment, "paper") / work(experiment, "quick")
             row["quick time"] = duration(entry["seconds"])
             row["quick memory"] = human(entry["peak_rss_bytes"])
             row["quick disk"] = human(entry["disk_bytes"])

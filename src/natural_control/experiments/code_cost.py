@@ -22,7 +22,8 @@ import tracemalloc
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
 from ..representations import check_representation, code_with
-from .schema import CODES, IMAGES, SEED, scales
+from .contract import Experiment
+from .schema import CODES, IMAGES, SEED
 
 NAME = "code-cost"
 PAPER = "Beyond the paper"
@@ -33,7 +34,6 @@ SCHEMA = {
     "images": IMAGES.at("builtin"),
     "seed": SEED.at(0),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
@@ -68,6 +68,12 @@ def units(settings: dict) -> list[dict]:
         ``{"representation": name}`` in the settings' order.
     """
     return [{"representation": name} for name in settings["representations"]]
+
+
+def cost(settings: dict, unit: dict) -> float:
+    """Every unit codes one image twice, whatever the code: one share of the work each (the
+    code's own time is what the unit measures, so it cannot be known before)."""
+    return 1.0
 
 
 def traced_peak(call) -> int:
@@ -188,3 +194,19 @@ def plot(rows: list[dict], settings: dict):
     image = f"{rows[0]['image']}, {rows[0]['side']} x {rows[0]['side']}" if rows else settings["images"]
     fig.suptitle(f"{TITLE} ({image})", fontsize=10)
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=cost,
+    validate=validate,
+)

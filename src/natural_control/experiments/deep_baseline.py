@@ -45,6 +45,7 @@ from ..model.solvers import dynamic_programming, evaluate_policy, greedy_control
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states, validate_parameters
 from ..reporting.claims import Claim, format_setting, state_label
 from ..representations import check_representation, design_matrix
+from .contract import Experiment
 from .fitted import is_optimal
 from .schema import (
     BOUNDARY,
@@ -61,7 +62,6 @@ from .schema import (
     Number,
     P,
     Setting,
-    scales,
 )
 
 NAME = "deep-baseline"
@@ -107,7 +107,6 @@ SCHEMA = {
         ListOf(Integer(0)), "DQN seeds, one training run each (network, exploration, replay, episode starts)"
     ).at([0, 1, 2], [0, 1, 2, 3, 4]),
 }
-SETTINGS = scales(SCHEMA)
 AGENTS = ("dqn", "fitted-vi", "optimal", "greedy")
 LEARNED = ("dqn", "fitted-vi")
 SPREAD = "deep-baseline-spread"
@@ -468,3 +467,22 @@ CLAIMS = [
         "DQN also needs its environment steps (dqn-steps), fitted VI none",
     ),
 ]
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+    requires=REQUIRES,
+)

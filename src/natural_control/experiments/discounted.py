@@ -9,7 +9,8 @@ from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import figure, legend_outside
 from . import horizon
-from .schema import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, Integer, ListOf, Number, P, Setting, scales
+from .contract import Experiment, fitting_cost
+from .schema import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, Integer, ListOf, Number, P, Setting
 
 NAME = "discounted"
 PAPER = "Appendix A3"
@@ -26,7 +27,6 @@ SCHEMA = {
     "greedy_start": GREEDY_START,
     "boundary": BOUNDARY.at("reference"),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
@@ -167,3 +167,20 @@ def caption(tables: dict, settings: dict) -> str:
         "1 + 1/(1-p) as alpha -> 1 for p < 1; at p = 1 the ratio is alpha/(1 - alpha), which diverges "
         "(log scale)."
     )
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+)

@@ -1,14 +1,14 @@
 """Where an experiment's units run: serially in this process, on local worker processes (the
 command line's default) or on a Dask cluster.
 
-An executor's ``run(module, settings, units, total, begin)`` calls ``begin(unit)`` as a unit
+An executor's ``run(experiment, settings, units, total, begin)`` calls ``begin(unit)`` as a unit
 starts and yields ``(unit, rows, seconds)`` (the unit's wall time where it ran) as units finish,
 in any order. The runner writes each finished unit to the checkpoint as it comes and
 assembles the outputs in unit order, so a parallel or distributed run writes the same files as a
 serial one and an interrupted one resumes like any other.
 
 The pool and Dask executors follow Dask's own examples: the client submits a plain function of
-plain arguments (the experiment module's name, its settings, one unit); each worker computes its
+plain arguments (the experiment's name, its settings, one unit); each worker computes its
 own design matrices from the image source (through the representation cache, which builds each
 entry once), so no large array goes between processes; only the client writes the checkpoint
 and the outputs, and re-issues the warnings each unit gave. ``dask.distributed`` is imported
@@ -46,6 +46,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import nullcontext
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..infra.errors import InputError
@@ -54,6 +55,9 @@ from ..infra.progress import bar, shown
 from ..infra.resources import describe as budget_words
 from ..infra.resources import forced, human
 from ..reporting.results import plain
+
+if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
+    from .contract import Experiment
 
 TOPIC = "natural-control-unit-started"
 """Dask event topic on which a worker announces the unit it starts (for the progress bar)."""
@@ -118,7 +122,7 @@ class Executor:
     def close(self) -> None:
         """Nothing started, nothing to give back."""
 
-    def check(self, module: ModuleType, settings: dict, largest: int | None = None) -> None:
+    def check(self, experiment: Experiment, settings: dict, largest: int | None = None) -> None:
         """Nothing to check beyond the experiment's ``validate``, which checked every unit.
 
         ``largest``: the largest memory request that validating ``settings`` checked, where the
@@ -127,7 +131,7 @@ class Executor:
 
     def run(
         self,
-        module: ModuleType,
+        experiment: Experiment,
         settings: dict,
         units: list[dict],
         total: int,
@@ -141,18 +145,18 @@ class SerialExecutor(Executor):
 
     def run(
         self,
-        module: ModuleType,
+        experiment: Experiment,
         settings: dict,
         units: list[dict],
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
-        with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
+        with bar(total=total, initial=total - len(units), desc=experiment.name, unit="unit") as units_bar:
             for unit in units:
                 units_bar.set_postfix_str(describe(unit), refresh=True)
                 begin(unit)
                 started = time.perf_counter()
-                rows = module.run_unit(settings, **unit)
+                rows = experiment.run_unit(settings, **unit)
                 units_bar.update()
                 yield unit, rows, time.perf_counter() - started
 
@@ -162,7 +166,7 @@ class PoolExecutor(Executor):
     memory allow, or ``processes``; serially in this process where fewer than two would run, or,
     unless ``processes`` is given, where the run is expected to take under POOL_MIN_SECONDS.
     Unless ``processes`` is given, no more run at once than keeps the largest unit within an
-    equal share of the work (``catalog.unit_work``). The longest start first
+    equal share of the work (the experiment's ``cost``). The longest start first
     (``catalog.longest_first``), so that the last to finish are short ones.
 
     The workers start when the first parallel run is due and serve every run until ``close``
@@ -218,7 +222,7 @@ class PoolExecutor(Executor):
             )
         return self.pool
 
-    def size(self, module: ModuleType, settings: dict, units: list[dict]) -> int:
+    def size(self, experiment: Experiment, settings: dict, units: list[dict]) -> int:
         """How many of ``units`` run at once (1: in this process, one after another).
 
         Raises
@@ -226,48 +230,48 @@ class PoolExecutor(Executor):
         InputError
             ``processes`` were asked for that the memory this process may use cannot hold at once.
         """
-        from .catalog import expected_seconds, unit_work  # the catalog's imports are not for --help
+        from .catalog import expected_seconds  # the catalog's imports are not for --help
 
         count = min(self.processes or cpu_budget().amount, len(units))
         if count < 2:
             return count
         if self.processes is None:
-            if expected_seconds(module, settings, units) < POOL_MIN_SECONDS:
+            if expected_seconds(experiment, settings, units) < POOL_MIN_SECONDS:
                 return 1
             # no more at once than keeps the largest unit within an equal share of the work: it runs
             # on its share of the CPUs from start to end (paper-scale tracking-cost's largest unit,
             # 87% of its work, ran 1.2x slower so on one of two threads than serially on both)
-            work = [unit_work(module, settings, unit) for unit in units]
+            work = [experiment.cost(settings, unit) for unit in units]
             count = min(count, max(1, int(sum(work) // max(work)))) if max(work) > 0 else count
             if count < 2:
                 return 1
         if self.force:
             return count
-        key = request_key(module, settings)
+        key = request_key(experiment, settings)
         if key not in self.requests:  # validate() again: seconds at paper scale, minutes for table1-images
-            self.requests[key] = largest_request(module, settings)
+            self.requests[key] = largest_request(experiment, settings)
         each = self.requests[key] + MIN_WORKER_MEMORY
         budget = memory_budget()
         fits = max(1, budget.amount // each)
         if self.processes is not None and fits < count:
             raise InputError(
                 f"--processes {count} would need about {human(count * each)} at once ({human(each)} per process: "
-                f"its largest unit of {module.NAME} and the process itself), but this process may use "
+                f"its largest unit of {experiment.name} and the process itself), but this process may use "
                 f"{human(budget.amount)} ({budget_words(budget)}); use --processes {fits} or ask for less."
             )
         return min(count, fits)
 
-    def check(self, module: ModuleType, settings: dict, largest: int | None = None) -> None:
+    def check(self, experiment: Experiment, settings: dict, largest: int | None = None) -> None:
         """Refuse, before any work, ``processes`` the memory cannot hold at once (see ``size``);
         ``largest`` (see ``Executor.check``) is kept for ``size`` and ``run``."""
         if largest is not None:
-            self.requests[request_key(module, settings)] = largest
+            self.requests[request_key(experiment, settings)] = largest
         if self.processes is not None:
-            self.size(module, settings, module.units(settings))
+            self.size(experiment, settings, experiment.units(settings))
 
     def run(
         self,
-        module: ModuleType,
+        experiment: Experiment,
         settings: dict,
         units: list[dict],
         total: int,
@@ -275,13 +279,13 @@ class PoolExecutor(Executor):
     ) -> Iterator[tuple[dict, list, float]]:
         from .catalog import longest_first
 
-        count = self.size(module, settings, units)
+        count = self.size(experiment, settings, units)
         if count < 2:
-            yield from SerialExecutor().run(module, settings, units, total, begin)
+            yield from SerialExecutor().run(experiment, settings, units, total, begin)
             return
         threads = self.threads_per_worker or max(1, cpu_budget().amount // count)
         pool = self.workers()
-        waiting = longest_first(module, settings, units)[::-1]  # outputs are in unit order all the same
+        waiting = longest_first(experiment, settings, units)[::-1]  # outputs are in unit order all the same
         position = {json.dumps(unit, sort_keys=True): i for i, unit in enumerate(units)}
         labels = {i: describe(unit) for i, unit in enumerate(units)}
         futures: dict = {}  # at most ``count`` at once
@@ -294,11 +298,18 @@ class PoolExecutor(Executor):
                 begin(units[i])
 
         try:
-            with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
+            with bar(total=total, initial=total - len(units), desc=experiment.name, unit="unit") as units_bar:
                 while waiting or futures:
                     while waiting and len(futures) < count:
                         i = waiting.pop()
-                        arguments = (module.__name__, settings, units[i], threads, __version__, self.force)
+                        arguments = (
+                            experiment.module,
+                            settings,
+                            units[i],
+                            threads,
+                            __version__,
+                            self.force,
+                        )
                         futures[pool.submit(pool_task, *arguments)] = i
                     done, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
                     while True:  # the announcements so far (another pipe than the results')
@@ -317,7 +328,7 @@ class PoolExecutor(Executor):
                             result = result_of(future)
                         except BrokenProcessPool:  # the units in flight: a killed worker may not have announced its own
                             flight = sorted([i, *futures.values()])
-                            raise InputError(broken_message(module.NAME, [units[j] for j in flight])) from None
+                            raise InputError(broken_message(experiment.name, [units[j] for j in flight])) from None
                         running.pop(i, None)
                         units_bar.update()
                         yield units[i], unpack(result), result["seconds"]
@@ -526,7 +537,7 @@ class DaskExecutor(Executor):
 
     def run(
         self,
-        module: ModuleType,
+        experiment: Experiment,
         settings: dict,
         units: list[dict],
         total: int,
@@ -539,8 +550,8 @@ class DaskExecutor(Executor):
 
         futures = {}
         for unit in units:  # plain arguments only: names, settings, one unit (a few hundred bytes)
-            arguments = (module.__name__, settings, unit, self.blas_threads, __version__, self.force)
-            key = f"{module.NAME}-{tokenize(*arguments)}"
+            arguments = (experiment.module, settings, unit, self.blas_threads, __version__, self.force)
+            key = f"{experiment.name}-{tokenize(*arguments)}"
             future = client.submit(run_unit_task, *arguments, key=key)
             futures[future] = unit
         labels = {future.key: describe(unit) for future, unit in futures.items()}
@@ -561,7 +572,7 @@ class DaskExecutor(Executor):
         left = len(futures)
         checked_at = 0.0
         try:
-            with bar(total=total, initial=total - len(units), desc=module.NAME, unit="unit") as units_bar:
+            with bar(total=total, initial=total - len(units), desc=experiment.name, unit="unit") as units_bar:
                 while left:
                     for key in list(running):  # workers announce on another thread; only this one writes
                         if key not in begun:
@@ -581,7 +592,7 @@ class DaskExecutor(Executor):
                             result = result_of(future)
                         except self.distributed.KilledWorker as error:  # Dask gave up rerunning a unit
                             key = culprit(error, last_started, set(of_key) - done)
-                            raise InputError(killed_message(module.NAME, of_key[key], error)) from None
+                            raise InputError(killed_message(experiment.name, of_key[key], error)) from None
                         done.add(future.key)
                         running.pop(future.key, None)
                         left -= 1
@@ -668,7 +679,7 @@ def killed_message(name: str, unit: dict, error: Exception) -> str:
     )
 
 
-def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
+def unit_memory(experiment: Experiment, settings: dict, unit: dict) -> int:
     """Bytes of memory ``unit`` needs by the experiment's own estimate: the largest request its
     ``validate`` checks (the estimates the client checked) for the settings narrowed to that
     unit, each list setting the sweep runs over cut to the one value that keeps the unit.
@@ -681,35 +692,35 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
 
     Parameters
     ----------
-    module : module
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     settings : dict
         The run's resolved settings.
     unit : dict
-        One of ``module.units(settings)``.
+        One of ``experiment.units(settings)``.
 
     Returns
     -------
     int
         Bytes; 0 for an experiment without ``validate``.
     """
-    if not hasattr(module, "validate"):
+    if experiment.validate is None:
         return 0
-    if hasattr(module, "unit_settings"):
-        own = module.unit_settings(settings, unit)
+    if experiment.unit_settings is not None:
+        own = experiment.unit_settings(settings, unit)
         try:
-            if unit in module.units(own):
-                return largest_request(module, own)
+            if unit in experiment.units(own):
+                return largest_request(experiment, own)
         except InputError:  # the unit's own settings are refused: count whole, below
             pass
-    narrowed, count = dict(settings), len(module.units(settings))
+    narrowed, count = dict(settings), len(experiment.units(settings))
     for key, values in settings.items():
         if not isinstance(values, list) or len(values) < 2:
             continue
         for value in values:
             trial = {**narrowed, key: [value]}
             try:
-                found = module.units(trial)
+                found = experiment.units(trial)
             except Exception:  # a setting that does not take one value: keep it whole
                 continue
             if unit in found and len(found) < count:
@@ -717,21 +728,21 @@ def unit_memory(module: ModuleType, settings: dict, unit: dict) -> int:
                 break
 
     try:
-        return largest_request(module, narrowed)
+        return largest_request(experiment, narrowed)
     except InputError:
-        return largest_request(module, settings)
+        return largest_request(experiment, settings)
 
 
-def request_key(module: ModuleType, settings: dict) -> str:
+def request_key(experiment: Experiment, settings: dict) -> str:
     """The key of an experiment's resolved settings among the largest requests a pool keeps."""
-    return json.dumps([module.NAME, settings], sort_keys=True, default=str)
+    return json.dumps([experiment.name, settings], sort_keys=True, default=str)
 
 
-def largest_request(module: ModuleType, settings: dict) -> int:
-    """Bytes of the largest memory request ``module.validate`` checks for ``settings`` (0 without one)."""
+def largest_request(experiment: Experiment, settings: dict) -> int:
+    """Bytes of the largest memory request ``experiment.validate`` checks for ``settings`` (0 without one)."""
     from .catalog import estimate  # the catalog's imports are not for --help
 
-    return estimate(module, settings).memory if hasattr(module, "validate") else 0
+    return estimate(experiment, settings).memory if experiment.validate is not None else 0
 
 
 def worker_budget() -> tuple[str, Limit, str]:
@@ -760,14 +771,14 @@ def worker_budget() -> tuple[str, Limit, str]:
     return f"worker {worker.address}", own, budget_words(own)
 
 
-def check_worker_memory(module: ModuleType, settings: dict, unit: dict) -> None:
+def check_worker_memory(experiment: Experiment, settings: dict, unit: dict) -> None:
     """Refuse ``unit`` unless its estimate (``unit_memory``) fits what this worker may still
     use (``worker_budget``).
 
     Parameters
     ----------
-    module : module
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     settings : dict
         The run's resolved settings.
     unit : dict
@@ -778,11 +789,11 @@ def check_worker_memory(module: ModuleType, settings: dict, unit: dict) -> None:
     InputError
         One sentence naming the worker, its limit, the unit and its estimate.
     """
-    need = unit_memory(module, settings, unit)
+    need = unit_memory(experiment, settings, unit)
     where, budget, words = worker_budget()
     if need > budget.amount:
         raise InputError(
-            f"{where} may use {human(budget.amount)} ({words}), but unit {describe(unit)} of {module.NAME} needs "
+            f"{where} may use {human(budget.amount)} ({words}), but unit {describe(unit)} of {experiment.name} needs "
             f"about {human(need)}; give each worker more memory (fewer --workers, a larger --memory-limit), "
             "ask for less, or use --force to try anyway."
         )
@@ -801,7 +812,7 @@ def run_unit_task(
     Parameters
     ----------
     module_name : str
-        The experiment module's import name.
+        The import name of the module whose ``EXPERIMENT`` the unit belongs to.
     settings : dict
         The run's resolved settings.
     unit : dict
@@ -831,15 +842,17 @@ def run_unit_task(
             f"this Dask worker has natural-control {__version__} but the client has {version}; "
             "install the same version everywhere."
         )
-    module = importlib.import_module(module_name)
+    experiment = importlib.import_module(module_name).EXPERIMENT
     if not force:
-        check_worker_memory(module, settings, unit)  # before the announcement: a refused unit never started
+        check_worker_memory(experiment, settings, unit)  # before the announcement: a refused unit never started
     announce(unit)
     with blas_limit(blas_threads), shown(False), forced(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")  # the client's filters decide
         started = time.perf_counter()
         try:
-            rows = [plain(row) for row in module.run_unit(settings, **unit)]  # memory checked above, disk by the client
+            rows = [
+                plain(row) for row in experiment.run_unit(settings, **unit)
+            ]  # memory checked above, disk by the client
         except Exception as error:  # the warnings travel with the error (``result_of``)
             error.unit_warnings = told(caught)
             raise

@@ -20,6 +20,7 @@ from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
+from .contract import Experiment, fitting_cost
 from .fitted import FIT_SCHEMA, FITTED_RTOL, INTERPOLATES, check_units, costs, is_optimal, subset_row
 from .schema import (
     CODE_PARAMS,
@@ -36,7 +37,6 @@ from .schema import (
     P,
     Setting,
     code_for,
-    scales,
 )
 
 NAME = "generalisation"
@@ -71,7 +71,6 @@ SCHEMA = {
     "horizon": HORIZON.at(100, 400),
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
@@ -318,3 +317,21 @@ def plot(rows: list[dict], settings: dict):
         fontsize=10,
     )
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+    summary=summary,
+)

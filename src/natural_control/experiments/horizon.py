@@ -12,7 +12,8 @@ from ..model.task import CONTROLS, TrackingTask, n_states_for_radius
 from ..reporting.claims import Claim, at, format_number, state_label
 from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 from . import fitted
-from .schema import CODE, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, RADIUS, P, scales
+from .contract import Experiment, fitting_cost
+from .schema import CODE, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, RADIUS, P
 
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
@@ -34,7 +35,6 @@ SCHEMA = {
     "policy_p": P.many("p of the stationary policies of tables 2 and 3").at([0.0, 1.0]),
     **FITTED_SCHEMA,
 }
-SETTINGS = scales(SCHEMA)
 OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
 GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
 TABLE_COLUMNS = ["p", "state", "control", "cost"]
@@ -367,3 +367,21 @@ def plot(rows: list[dict], settings: dict):
     legend_outside(fig, (banded or axes)[0], title=f"R = {settings['radius']}")
     fig.suptitle(TITLE)
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+)

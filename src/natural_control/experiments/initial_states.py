@@ -5,8 +5,9 @@ from __future__ import annotations
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import FITTED, figure, legend_outside
+from .contract import Experiment, fitting_cost
 from .horizon import FITTED_SCHEMA, check_fitted, check_task, fitted_claim, fitted_curves, horizon_curves
-from .schema import HORIZON, RADIUS, ListOf, P, Setting, State, scales
+from .schema import HORIZON, RADIUS, ListOf, P, Setting, State
 
 NAME = "initial-states"
 PAPER = "Figure 6"
@@ -21,7 +22,6 @@ SCHEMA = {
     ),
     **FITTED_SCHEMA,
 }
-SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
@@ -95,3 +95,20 @@ def caption(tables: dict, settings: dict) -> str:
         f"{starts}. Far from the target greedy is optimal; the curves part once the tracker reaches "
         "the stationary cycle of Tables 2 and 3, later for starts further away."
     )
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+)

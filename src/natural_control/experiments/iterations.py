@@ -6,8 +6,9 @@ import math
 
 from ..reporting.claims import Claim
 from . import storage
-from .schema import CODES, IMAGES, PATCH, RADIUS, scales
-from .storage import (  # noqa: F401  (the experiment interface)
+from .contract import Experiment, fitting_cost
+from .schema import CODES, IMAGES, PATCH, RADIUS
+from .storage import (
     COLUMNS,
     STORAGE_SCHEMA,
     at_count,
@@ -31,7 +32,6 @@ SCHEMA = {
     # its small dense operators gain nothing from lockstep and pay its bookkeeping
     "lockstep": STORAGE_SCHEMA["lockstep"].at(1),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def plot(rows: list[dict], settings: dict):
@@ -157,3 +157,20 @@ CLAIMS = [
 
 def caption(tables: dict, settings: dict) -> str:
     return storage.caption(tables, settings, "Figure 3 uses 400-pixel patches for legibility at small n.")
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+)

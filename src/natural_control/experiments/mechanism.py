@@ -48,6 +48,7 @@ from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
 from ..representations import design_matrix, is_linear
 from ..representations.sparsity import sparsity
+from .contract import Experiment, fitting_cost
 from .fitted import check_units
 from .schema import (
     BOUNDARY,
@@ -65,7 +66,6 @@ from .schema import (
     TOL,
     P,
     code_for,
-    scales,
 )
 from .storage import STORED_RELRES
 
@@ -110,7 +110,6 @@ SCHEMA = {
     "images": IMAGES.many("image sources, one trial each").at(["builtin:camera"], ["dead-leaves:2844"]),
     "radius": RADIUS.many().at([5, 7], [4, 5, 7, 10, 15, 20]),  # quick: 363, 675 states
 }
-SETTINGS = scales(SCHEMA)
 
 
 def svd_bytes(states: int, features: int) -> int:
@@ -485,3 +484,21 @@ def plot(rows: list[dict], settings: dict):
     legend_outside(fig, axes[0], fontsize=8)
     fig.suptitle(f"{TITLE}: {', '.join(sorted({r['image'] for r in rows}))}", fontsize=10)
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+    summary=summary,
+)

@@ -15,6 +15,7 @@ from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from . import fitted
+from .contract import Experiment, fitting_cost
 from .fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
 from .schema import (
     CODE,
@@ -30,7 +31,6 @@ from .schema import (
     Integer,
     P,
     Setting,
-    scales,
 )
 
 NAME = "paper-solver"
@@ -71,7 +71,6 @@ SCHEMA = {
     "partial_p": Setting(P.kind, "Figure 9's target chain parameter p").at(0.4),
     "fraction": FRACTION.at(0.78),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def _figure_settings(settings: dict, figure: str) -> dict:
@@ -151,7 +150,7 @@ CLAIMS = [
     *(
         Claim(
             f"Figure 7 with the paper's solver (LSQR, tol 1e-6): fitted VI with {name} is optimal at {n} states "
-            f"from {state_label(SETTINGS['quick']['optimal_start'])} (N=30, p=0.75)",
+            f"from {state_label(SCHEMA['optimal_start'].quick)} (N=30, p=0.75)",
             True,
             at("start_optimal", figure="7", representation=name, states=n),
             requires={"representations": [name], **FIGURE7},
@@ -229,3 +228,20 @@ def plot(rows: list[dict], settings: dict):
     iterations.legend(fontsize=8)
     fig.suptitle(f"{TITLE}\n{settings['images']}")
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+)

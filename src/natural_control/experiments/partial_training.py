@@ -13,8 +13,9 @@ from ..model.solvers import crosses, dynamic_programming
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
+from .contract import Experiment, fitting_cost
 from .fitted import COUNT_COLUMNS, FIT_SCHEMA, check_radius_units, costs, count_table, is_greedy_suboptimal, plot_starts
-from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P, scales
+from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P
 
 NAME = "partial-training"
 PAPER = "Figure 9"
@@ -37,7 +38,6 @@ SCHEMA = {
     "dtype": DTYPE.at("float64"),
     "fraction": FRACTION.at(0.78),
 }
-SETTINGS = scales(SCHEMA)
 COUNTS = f"{NAME}-counts"
 IMAGES_TABLE = f"{NAME}-images"
 IMAGE_COLUMNS = [
@@ -330,3 +330,21 @@ def plot(rows: list[dict], settings: dict):
             title=f"every image source ({len(trials)}; blue: the figure's)",
         )
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+)

@@ -1,15 +1,9 @@
 """Run an experiment: resolve its settings, do its units with progress, write its files.
 
-An experiment module declares ``NAME``, ``TITLE``, ``COLUMNS``, ``SCHEMA`` (its settings, see
-``schema``) and ``SETTINGS`` (one plain dict per scale, derived from it), ``units(settings)`` (the sweep, a list of keyword dicts),
-``run_unit(settings, **unit)`` (rows for one unit) and ``plot(rows, settings)``; optionally
-``tables(rows, settings)`` (derived tables), ``CLAIMS`` (see ``claims``), ``validate(settings)``
-(every check before any work) and ``unit_settings(settings, unit)`` (one unit's own settings, by
-which a worker checks its memory, where cutting one list setting at a time does not give them). Finished
-units are appended to a checkpoint file, so an interrupted run continues where it stopped;
-a lock on ``.NAME.lock`` keeps a second run of the same experiment into the same folder
-waiting until the first is done.
-"""
+What an experiment declares is its ``EXPERIMENT`` (``contract.Experiment``). Finished units
+are appended to a checkpoint file, so an interrupted run continues where it stopped; a lock
+on ``.NAME.lock`` keeps a second run of the same experiment into the same folder waiting until
+the first is done."""
 
 from __future__ import annotations
 
@@ -19,8 +13,7 @@ import time
 import warnings
 from importlib.util import find_spec
 from pathlib import Path
-from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..infra.cache import Cache
@@ -35,17 +28,20 @@ from . import SCALES
 from .executors import Executor, SerialExecutor, describe
 from .schema import code_identities, setting_text
 
+if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
+    from .contract import Experiment
 
-def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> dict:
+
+def resolve_settings(experiment: Experiment, scale: str, overrides: dict[str, Any] | None = None) -> dict:
     """The experiment's settings at ``scale`` with ``overrides`` applied (same names everywhere).
 
-    Each override is read and checked by its declaration in the module's ``SCHEMA``, then the
+    Each override is read and checked by its declaration in the experiment's ``SCHEMA``, then the
     experiment's own ``validate`` runs (checks that join settings, and every unit's needs).
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     scale : {"quick", "paper"}
         The scale whose ``SETTINGS`` the overrides start from.
     overrides : dict of str to Any, optional
@@ -64,23 +60,25 @@ def resolve_settings(module: ModuleType, scale: str, overrides: dict[str, Any] |
     """
     if scale not in SCALES:
         raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
-    settings = dict(module.SETTINGS[scale])
+    settings = dict(experiment.settings[scale])
     for key, value in (overrides or {}).items():
-        if key not in module.SCHEMA:
-            raise InputError(no_setting(module, key))
-        settings[key] = module.SCHEMA[key].read(key, value)
-    if hasattr(module, "validate"):
-        module.validate(settings)
+        if key not in experiment.schema:
+            raise InputError(no_setting(experiment, key))
+        settings[key] = experiment.schema[key].read(key, value)
+    if experiment.validate is not None:
+        experiment.validate(settings)
     return settings
 
 
-def resolve_and_estimate(module: ModuleType, scale: str, overrides: dict[str, Any] | None = None) -> tuple[dict, Needs]:
+def resolve_and_estimate(
+    experiment: Experiment, scale: str, overrides: dict[str, Any] | None = None
+) -> tuple[dict, Needs]:
     """``resolve_settings``, and what its checks found the run needs (``catalog.combined``): one
     validation for both (at paper scale it takes minutes of one core, table1-images' several).
 
     Parameters
     ----------
-    module, scale, overrides
+    experiment, scale, overrides
         As for ``resolve_settings``.
 
     Returns
@@ -91,17 +89,17 @@ def resolve_and_estimate(module: ModuleType, scale: str, overrides: dict[str, An
     from .catalog import combined  # the catalog's imports are not for --help
 
     with recorded() as seen:
-        settings = resolve_settings(module, scale, overrides)
+        settings = resolve_settings(experiment, scale, overrides)
     return settings, combined(seen)
 
 
-def no_setting(module: ModuleType, key: str) -> str:
+def no_setting(experiment: Experiment, key: str) -> str:
     """The message for a setting ``key`` the experiment does not have, naming those it has.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     key : str
         The setting asked for.
 
@@ -111,25 +109,25 @@ def no_setting(module: ModuleType, key: str) -> str:
         One sentence, with settings written as their command-line options are (hyphens for underscores).
     """
     return (
-        f"experiment {module.NAME!r} has no setting {echo(str(key).replace('_', '-'))}; "
-        f"its settings are {', '.join(k.replace('_', '-') for k in module.SCHEMA)}."
+        f"experiment {experiment.name!r} has no setting {echo(str(key).replace('_', '-'))}; "
+        f"its settings are {', '.join(k.replace('_', '-') for k in experiment.schema)}."
     )
 
 
-def missing_requirements(module: ModuleType) -> list[str]:
+def missing_requirements(experiment: Experiment) -> list[str]:
     """Optional modules an experiment needs (its ``REQUIRES``) that are not installed.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
 
     Returns
     -------
     list of str
         The names in ``REQUIRES`` that cannot be found, in order; empty when all are installed.
     """
-    return [name for name in getattr(module, "REQUIRES", ()) if find_spec(name) is None]
+    return [name for name in experiment.requires if find_spec(name) is None]
 
 
 def unit_key(unit: dict) -> str:
@@ -138,7 +136,7 @@ def unit_key(unit: dict) -> str:
     Parameters
     ----------
     unit : dict
-        One unit of the sweep, as the module's ``units(settings)`` gives it.
+        One unit of the sweep, as the experiment's ``units(settings)`` gives it.
 
     Returns
     -------
@@ -230,22 +228,22 @@ def read_checkpoint(
 
 
 def run_experiment(
-    module: ModuleType,
+    experiment: Experiment,
     out_dir: str | os.PathLike,
     scale: str = "quick",
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
     executor: Executor | None = None,
 ) -> dict:
-    """Run ``module`` into ``out_dir``, writing NAME.csv, NAME.png and NAME.json.
+    """Run ``experiment`` into ``out_dir``, writing NAME.csv, NAME.png and NAME.json.
 
     A finished run with the same settings is not repeated; an interrupted one continues
     from its checkpoint; a run of the same experiment into the same folder is waited for.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     out_dir : str or PathLike
         The output folder, made if missing.
     scale : {"quick", "paper"}, default "quick"
@@ -268,16 +266,16 @@ def run_experiment(
         If the experiment needs optional modules that are not installed, a setting is invalid, or
         ``out_dir`` or one of the files cannot be written.
     """
-    missing = missing_requirements(module)
+    missing = missing_requirements(experiment)
     if missing:
-        raise InputError(f"experiment {module.NAME!r} needs {', '.join(missing)}: install natural-control[deep].")
-    settings, needs = resolve_and_estimate(module, scale, overrides)
-    (executor or SerialExecutor()).check(module, settings, needs.memory)
-    return run_resolved(module, check_outputs(module, out_dir), scale, settings, progress, executor)
+        raise InputError(f"experiment {experiment.name!r} needs {', '.join(missing)}: install natural-control[deep].")
+    settings, needs = resolve_and_estimate(experiment, scale, overrides)
+    (executor or SerialExecutor()).check(experiment, settings, needs.memory)
+    return run_resolved(experiment, check_outputs(experiment, out_dir), scale, settings, progress, executor)
 
 
 def run_resolved(
-    module: ModuleType,
+    experiment: Experiment,
     out_dir: Path,
     scale: str,
     settings: dict,
@@ -291,8 +289,8 @@ def run_resolved(
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     out_dir : Path
         The output folder, checked by ``check_outputs``.
     scale : str
@@ -311,20 +309,20 @@ def run_resolved(
     """
     if "images" in settings:
         Cache().prepare()
-    with exclusive_lock(out_dir / f".{module.NAME}.lock"):
-        earlier = finished(module, out_dir, settings)
+    with exclusive_lock(out_dir / f".{experiment.name}.lock"):
+        earlier = finished(experiment, out_dir, settings)
         if earlier is not None:
             return {**earlier, "up_to_date": True}
-        return run_units(module, out_dir, scale, settings, progress, executor)
+        return run_units(experiment, out_dir, scale, settings, progress, executor)
 
 
-def check_outputs(module: ModuleType, out_dir: str | os.PathLike) -> Path:
-    """``out_dir`` as a writable folder in which ``module``'s checkpoint and files may be (re)placed.
+def check_outputs(experiment: Experiment, out_dir: str | os.PathLike) -> Path:
+    """``out_dir`` as a writable folder in which ``experiment``'s checkpoint and files may be (re)placed.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module, whose ``NAME`` names the files.
+    experiment : Experiment
+        The experiment, whose ``NAME`` names the files.
     out_dir : str or PathLike
         The output folder, made with its parents if missing.
 
@@ -340,15 +338,15 @@ def check_outputs(module: ModuleType, out_dir: str | os.PathLike) -> Path:
     """
     out_dir = writable_path(out_dir, directory=True)
     for name in (
-        f".{module.NAME}.checkpoint.jsonl",
-        *(f"{module.NAME}{suffix}" for suffix in (".csv", ".png", ".json")),
+        f".{experiment.name}.checkpoint.jsonl",
+        *(f"{experiment.name}{suffix}" for suffix in (".csv", ".png", ".json")),
     ):
         check_replaceable(out_dir / name)
     return out_dir
 
 
 def run_units(
-    module: ModuleType,
+    experiment: Experiment,
     out_dir: Path,
     scale: str,
     settings: dict,
@@ -363,8 +361,8 @@ def run_units(
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     out_dir : Path
         The output folder, already checked (see ``check_outputs``).
     scale : str
@@ -388,21 +386,21 @@ def run_units(
         For each unit the previous run started but did not finish (a run killed for memory leaves
         no other message).
     """
-    checkpoint = out_dir / f".{module.NAME}.checkpoint.jsonl"
+    checkpoint = out_dir / f".{experiment.name}.checkpoint.jsonl"
     begun: set[str] = set()
-    codes = code_identities(module.SCHEMA, settings)
+    codes = code_identities(experiment.schema, settings)
     took: dict[str, float] = {}  # each finished unit's wall seconds, this run's and the checkpoint's
     done = read_checkpoint(checkpoint, settings, begun, codes, took)
     for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
         warnings.warn(
-            f"the previous run of {module.NAME} stopped during unit {describe(json.loads(key))}; if it was killed "
+            f"the previous run of {experiment.name} stopped during unit {describe(json.loads(key))}; if it was killed "
             "for memory (exit status 137, no message), ask for less or run where more memory is free. Resuming.",
             stacklevel=2,
         )
     if not done:
         atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings, codes)) + "\n"))
     started = time.perf_counter()
-    units = module.units(settings)
+    units = experiment.units(settings)
     pending = [unit for unit in units if unit_key(unit) not in done]
     # validate() checked the memory and disk of every unit, so the units are not refused midway
     with forced(), shown(progress), open(checkpoint, "a") as log:
@@ -418,7 +416,7 @@ def run_units(
             write({"started": unit_key(unit)})
 
         for unit, unit_rows, unit_seconds in (executor or SerialExecutor()).run(
-            module, settings, pending, len(units), begin
+            experiment, settings, pending, len(units), begin
         ):
             key = unit_key(unit)  # units arrive as they finish; only this process writes
             done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
@@ -426,50 +424,52 @@ def run_units(
     rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {
-        "experiment": module.NAME,
-        "paper": module.PAPER,
-        "title": module.TITLE,
+        "experiment": experiment.name,
+        "paper": experiment.paper,
+        "title": experiment.title,
         "scale": scale,
         "settings": settings,
         "seconds": round(seconds, 3),
-        "files": [f"{module.NAME}.csv", f"{module.NAME}.png"],
+        "files": [f"{experiment.name}.csv", f"{experiment.name}.png"],
         **({"codes": codes} if codes else {}),
     }
-    if hasattr(module, "summary"):  # claims and notes computed from the rows
-        manifest["summary"] = module.summary(rows, settings)
-    extra = module.tables(rows, settings) if hasattr(module, "tables") else {}
+    if experiment.summary is not None:  # claims and notes computed from the rows
+        manifest["summary"] = experiment.summary(rows, settings)
+    extra = experiment.tables(rows, settings) if experiment.tables is not None else {}
     for name, (table, columns) in extra.items():
         write_csv(out_dir / f"{name}.csv", table, columns)
-        write_manifest(out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": module.NAME})
+        write_manifest(
+            out_dir / f"{name}.json", **{**manifest, "files": [f"{name}.csv"], "derived_from": experiment.name}
+        )
         manifest["files"].append(f"{name}.csv")
     manifest["unit_seconds"] = [
         {**unit, "seconds": took[unit_key(unit)]} for unit in units if unit_key(unit) in took
     ]  # where the time went: each unit's wall time where it ran
     tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
-    manifest["caption"] = module.caption(tables, settings)
+    manifest["caption"] = experiment.caption(tables, settings)
     manifest["claims"] = check(
-        getattr(module, "CLAIMS", []),
-        module.NAME,
+        experiment.claims,
+        experiment.name,
         tables,
         settings,
-        module.SETTINGS["paper"],
-        setting_text(module.SCHEMA),
+        experiment.settings["paper"],
+        setting_text(experiment.schema),
     )
-    stem = out_dir / module.NAME
-    write_csv(stem.with_suffix(".csv"), rows, module.COLUMNS)
-    save_figure(module.plot(rows, settings), stem.with_suffix(".png"))
+    stem = out_dir / experiment.name
+    write_csv(stem.with_suffix(".csv"), rows, experiment.columns)
+    save_figure(experiment.plot(rows, settings), stem.with_suffix(".png"))
     write_manifest(stem.with_suffix(".json"), **manifest)
     checkpoint.unlink()
     return manifest
 
 
-def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str, skipped: bool = False) -> dict:
+def failed_manifest(experiment: Experiment, scale: str, settings: dict, reason: str, skipped: bool = False) -> dict:
     """What the report and ``claims.csv`` show of an experiment whose run failed, or that was skipped.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     scale : str
         The scale of the run.
     settings : dict
@@ -487,14 +487,14 @@ def failed_manifest(module: ModuleType, scale: str, settings: dict, reason: str,
     """
     key, verdict = ("skipped", "not-run") if skipped else ("failed", "failed")
     return {
-        "experiment": module.NAME,
-        "paper": module.PAPER,
-        "title": module.TITLE,
+        "experiment": experiment.name,
+        "paper": experiment.paper,
+        "title": experiment.title,
         "scale": scale,
         "settings": settings,
         key: reason,
         "files": [],
-        "claims": unrun(getattr(module, "CLAIMS", []), module.NAME, verdict, f"{key}: {reason}" if skipped else reason),
+        "claims": unrun(experiment.claims, experiment.name, verdict, f"{key}: {reason}" if skipped else reason),
     }
 
 
@@ -507,15 +507,15 @@ def _header(path: Path) -> str | None:
         return None
 
 
-def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
+def finished(experiment: Experiment, out_dir: Path, settings: dict) -> dict | None:
     """The manifest of a finished earlier run with the same settings and package version.
 
     Only a run all of whose files exist counts as finished.
 
     Parameters
     ----------
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     out_dir : Path
         The output folder.
     settings : dict
@@ -528,17 +528,17 @@ def finished(module: ModuleType, out_dir: Path, settings: dict) -> dict | None:
         another version, of claims or rows in another form than this version writes, or a file it lists is
         missing.
     """
-    path = out_dir / f"{module.NAME}.json"
+    path = out_dir / f"{experiment.name}.json"
     try:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    expected = stamp(settings, code_identities(module.SCHEMA, settings))
+    expected = stamp(settings, code_identities(experiment.schema, settings))
     same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
     same = same == expected
     current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", [])) and _header(
-        out_dir / f"{module.NAME}.csv"
-    ) == ",".join(module.COLUMNS)  # claims and rows of today's form
+        out_dir / f"{experiment.name}.csv"
+    ) == ",".join(experiment.columns)  # claims and rows of today's form
     if same and current and all((out_dir / name).exists() for name in manifest.get("files", [])):
         return manifest
     return None

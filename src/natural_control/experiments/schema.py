@@ -445,7 +445,8 @@ class ListOf(Kind):
         Parameters
         ----------
         text : str
-            The values, such as ``"1,2,3"``; empty parts are skipped.
+            The values, such as ``"1,2,3"``; empty parts are skipped. A part ``a..b`` of integers
+            stands for ``a`` to ``b``, as ``text`` writes a run of consecutive integers.
 
         Returns
         -------
@@ -455,9 +456,19 @@ class ListOf(Kind):
         Raises
         ------
         ValueError
-            If a part stands for no value of ``item``.
+            If a part stands for no value of ``item``, or a run ends below its start.
         """
-        return [self.item.parse(part.strip()) for part in text.split(self.sep) if part.strip()]
+        values = []
+        for part in (part.strip() for part in text.split(self.sep)):
+            low, run, high = part.partition("..")
+            if run and isinstance(self.item, Integer):
+                first, last = self.item.parse(low), self.item.parse(high)
+                if last < first:
+                    raise ValueError(f"the run {part} ends below its start")
+                values += range(first, last + 1)
+            elif part:
+                values.append(self.item.parse(part))
+        return values
 
     def accepts(self, value: Any) -> bool:
         """Whether ``value`` is a non-empty list whose every entry ``item`` accepts.

@@ -39,7 +39,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -63,6 +62,7 @@ from ..representations import (
 )
 from . import SCALES, capacity, code_cost, generalisation, mechanism, partial_training, storage, tracking_cost
 from .catalog import duration, expected_seconds, load_measured
+from .contract import Experiment
 from .executors import Executor, SerialExecutor
 from .fitted import FITTED_RTOL
 from .generalisation import TRAINING_SETS
@@ -73,39 +73,43 @@ NAME = "scorecard"
 TITLE = "Scorecard of a code"
 SCHEMA = {
     "references": Setting(CODES.kind, "reference codes, measured beside the code under test on the same images").at(
-        tracking_cost.SETTINGS["quick"]["representations"], capacity.SETTINGS["paper"]["representations"]
+        tracking_cost.EXPERIMENT.settings["quick"]["representations"],
+        capacity.EXPERIMENT.settings["paper"]["representations"],
     ),
-    "images": IMAGES.at(tracking_cost.SETTINGS["quick"]["images"], tracking_cost.SETTINGS["paper"]["images"]),
+    "images": IMAGES.at(
+        tracking_cost.EXPERIMENT.settings["quick"]["images"], tracking_cost.EXPERIMENT.settings["paper"]["images"]
+    ),
     "capacity_radius": RADIUS.many(
         "R of the capacity sweep (the counts stored and their iterations; tracking cost at the largest stored and the next)"
-    ).at(capacity.SETTINGS["quick"]["radius"], capacity.SETTINGS["paper"]["radius"]),
+    ).at(capacity.EXPERIMENT.settings["quick"]["radius"], capacity.EXPERIMENT.settings["paper"]["radius"]),
     "mechanism_radius": RADIUS.many("R of the mechanism row: rank and condition at these counts").at([5, 7], [10, 20]),
     "partial_radius": RADIUS.at(
-        partial_training.SETTINGS["quick"]["radius"], partial_training.SETTINGS["paper"]["radius"]
+        partial_training.EXPERIMENT.settings["quick"]["radius"], partial_training.EXPERIMENT.settings["paper"]["radius"]
     ),
     "partial_horizon": HORIZON.at(
-        partial_training.SETTINGS["quick"]["horizon"], partial_training.SETTINGS["paper"]["horizon"]
+        partial_training.EXPERIMENT.settings["quick"]["horizon"],
+        partial_training.EXPERIMENT.settings["paper"]["horizon"],
     ),
     "generalisation_radius": RADIUS.at(
-        generalisation.SETTINGS["quick"]["radius"], generalisation.SETTINGS["paper"]["radius"]
+        generalisation.EXPERIMENT.settings["quick"]["radius"], generalisation.EXPERIMENT.settings["paper"]["radius"]
     ),
     "generalisation_horizon": HORIZON.at(
-        generalisation.SETTINGS["quick"]["horizon"], generalisation.SETTINGS["paper"]["horizon"]
+        generalisation.EXPERIMENT.settings["quick"]["horizon"], generalisation.EXPERIMENT.settings["paper"]["horizon"]
     ),
     "generalisation_training_set": Setting(
         Choice(TRAINING_SETS), "training set of the generalisation part: ordered (SPEC's) or random (seeded)"
     ).at("random"),
-    "generalisation_fraction": FRACTION.at(partial_training.SETTINGS["quick"]["fraction"]),
+    "generalisation_fraction": FRACTION.at(partial_training.EXPERIMENT.settings["quick"]["fraction"]),
     "seed": SEED.at(0),
 }
 SETTINGS = scales(SCHEMA)
-PARTS = {  # part -> (experiment module, words for the progress bar), in the order they run for each code
-    "capacity": (capacity, "capacity"),
-    "tracking-cost": (tracking_cost, "tracking cost"),
-    "mechanism": (mechanism, "mechanism"),
-    "partial-training": (partial_training, "partial training"),
-    "generalisation": (generalisation, "generalisation"),
-    "code-cost": (code_cost, "time and memory of the code"),
+PARTS = {  # part -> (experiment, words for the progress bar), in the order they run for each code
+    "capacity": (capacity.EXPERIMENT, "capacity"),
+    "tracking-cost": (tracking_cost.EXPERIMENT, "tracking cost"),
+    "mechanism": (mechanism.EXPERIMENT, "mechanism"),
+    "partial-training": (partial_training.EXPERIMENT, "partial training"),
+    "generalisation": (generalisation.EXPERIMENT, "generalisation"),
+    "code-cost": (code_cost.EXPERIMENT, "time and memory of the code"),
 }
 TABLE1_STATES = (243, 1323, 5043, 19683, 21675)
 """The state counts of the paper's Table 1 (the capacity claims check the same counts)."""
@@ -156,8 +160,8 @@ class Part:
         The code the run measures.
     name : str
         The part, a key of ``PARTS``.
-    module : ModuleType
-        The experiment module.
+    experiment : Experiment
+        The experiment.
     folder : Path
         Where its files go, ``DIR/<experiment>/<code>``.
     overrides : dict
@@ -170,7 +174,7 @@ class Part:
 
     code: str
     name: str
-    module: ModuleType
+    experiment: Experiment
     folder: Path
     overrides: dict
     settings: dict
@@ -219,7 +223,7 @@ class Plan:
             part
             for parts in self.parts.values()
             for part in parts
-            if finished(part.module, part.folder, part.settings) is None
+            if finished(part.experiment, part.folder, part.settings) is None
         ]
 
     def estimate(self) -> str:
@@ -243,15 +247,15 @@ class Plan:
         measured = load_measured().get("experiments", {})
         seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
         for part in pending:
-            expected = expected_seconds(part.module, part.settings)
+            expected = expected_seconds(part.experiment, part.settings)
             if math.isfinite(expected):
                 seconds += expected
             else:
-                unmeasured.add(part.module.NAME)
+                unmeasured.add(part.experiment.name)
             memory = max(memory, part.needs.memory)
             for path, size in part.needs.disk.items():
                 disk[path] = max(disk.get(path, 0), size)
-        names = {part.module.NAME for part in pending}
+        names = {part.experiment.name for part in pending}
         cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
         where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
@@ -350,7 +354,7 @@ def resolve(representation: str, scale: str = "quick", overrides: dict | None = 
     for name in settings["references"]:
         check_representation(name)
     check_source(settings["images"])
-    holds = load_source(settings["images"]).capacity(capacity.SETTINGS[scale]["patch"])
+    holds = load_source(settings["images"]).capacity(capacity.EXPERIMENT.settings[scale]["patch"])
     notes: list[str] = []
     for key, what in (
         ("capacity_radius", "capacity sweep"),
@@ -505,10 +509,10 @@ def prepare(
     if announce is not None:
         announce(f"benchmark: checking the settings of {len(codes) * len(PARTS)} parts ({len(codes)} codes) first.")
     plan = Plan(representation, scale, settings, notes, codes, Path(out_dir).expanduser())
-    patch = capacity.SETTINGS[scale]["patch"]
+    patch = capacity.EXPERIMENT.settings[scale]["patch"]
     for code in codes:
         plan.parts[code] = []
-        for part, (module, _) in PARTS.items():
+        for part, (experiment, _) in PARTS.items():
             folder = plan.out / part / slug(code)
             tracking = None
             if part == "tracking-cost":  # at the counts an up-to-date capacity run found, else at a stand-in
@@ -516,14 +520,14 @@ def prepare(
                 tracking = tracking_states(settings, stored_earlier(capacity_part), patch, code)
                 tracking = tracking or tracking_states(settings, None, patch, code)
             part_overrides = overrides_for(part, code, settings, tracking)
-            resolved, needs = resolve_and_estimate(module, scale, part_overrides)
-            plan.parts[code].append(Part(code, part, module, folder, part_overrides, resolved, needs))
+            resolved, needs = resolve_and_estimate(experiment, scale, part_overrides)
+            plan.parts[code].append(Part(code, part, experiment, folder, part_overrides, resolved, needs))
     plan.out = writable_path(out_dir, directory=True)  # the outputs last: bad settings leave no folder behind
     for name in FILES:
         check_replaceable(plan.out / name)
     for parts in plan.parts.values():
         for part in parts:
-            part.folder = check_outputs(part.module, plan.out / part.name / slug(part.code))
+            part.folder = check_outputs(part.experiment, plan.out / part.name / slug(part.code))
     return plan
 
 
@@ -540,9 +544,9 @@ def stored_earlier(part: Part) -> int | None:
     int or None
         ``stored_states`` of its rows; None when no run with its settings is finished there.
     """
-    if finished(part.module, part.folder, part.settings) is None:
+    if finished(part.experiment, part.folder, part.settings) is None:
         return None
-    return capacity_columns(read_csv(part.folder / f"{part.module.NAME}.csv", text=TEXT_COLUMNS))["stored_states"]
+    return capacity_columns(read_csv(part.folder / f"{part.experiment.name}.csv", text=TEXT_COLUMNS))["stored_states"]
 
 
 def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None) -> dict:
@@ -569,7 +573,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     started = time.perf_counter()
     executor = executor or SerialExecutor()
     settings, scale = plan.settings, plan.scale
-    patch = capacity.SETTINGS[scale]["patch"]
+    patch = capacity.EXPERIMENT.settings[scale]["patch"]
     results: dict[str, dict[str, list[dict]]] = {code: {} for code in plan.codes}
     record: dict[str, dict[str, Any]] = {code: {} for code in plan.codes}
     failures: list[str] = []
@@ -577,7 +581,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     with shown(progress), bar(total=total, desc="benchmark", unit="part") as parts_bar:
         for code in plan.codes:
             for part in plan.parts[code]:
-                module, words = PARTS[part.name]
+                experiment, words = PARTS[part.name]
                 parts_bar.set_description(f"benchmark: {code}, {words}")
                 if part.name == "tracking-cost":
                     if "capacity" not in results[code]:
@@ -593,10 +597,10 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                     part.overrides = overrides_for(part.name, code, settings, counts)
                 try:
                     if part.name == "tracking-cost":  # at the counts capacity found, checked here
-                        part.settings, part.needs = resolve_and_estimate(module, scale, part.overrides)
-                        executor.check(module, part.settings, part.needs.memory)
-                    manifest = run_resolved(module, part.folder, scale, part.settings, progress, executor)
-                    results[code][part.name] = read_csv(part.folder / f"{module.NAME}.csv", text=TEXT_COLUMNS)
+                        part.settings, part.needs = resolve_and_estimate(experiment, scale, part.overrides)
+                        executor.check(experiment, part.settings, part.needs.memory)
+                    manifest = run_resolved(experiment, part.folder, scale, part.settings, progress, executor)
+                    results[code][part.name] = read_csv(part.folder / f"{experiment.name}.csv", text=TEXT_COLUMNS)
                 except Exception as error:  # one part's failure must not cost the rest of the card
                     reason = failure(error)
                     failures.append(f"{code} {part.name}")
@@ -853,7 +857,7 @@ def score_row(code: str, under_test: bool, results: dict[str, list[dict]], plan:
     dict
         Column name to value (None for a cell of a part that did not run).
     """
-    patch = capacity.SETTINGS[plan.scale]["patch"]
+    patch = capacity.EXPERIMENT.settings[plan.scale]["patch"]
     rep = get_representation(code)
     row: dict[str, Any] = {
         "representation": code,
@@ -910,8 +914,8 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
     """
     s = plan.settings
     scale = plan.scale
-    track = tracking_cost.SETTINGS[scale]
-    part = partial_training.SETTINGS[scale]
+    track = tracking_cost.EXPERIMENT.settings[scale]
+    part = partial_training.EXPERIMENT.settings[scale]
     crit = {
         "": "relres <= 1e-6 over all targets, the paper's criterion",
         **{f"_{c}": f"the capacity experiment's criterion {c!r}" for c in criteria() if c != "paper"},
@@ -943,7 +947,7 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
     )
     for extraction in ("mosaic", "aligned"):
         for n in mechanism_counts(plan):
-            bound = f"pixel bound d = {capacity.SETTINGS[scale]['patch'] ** 2}"
+            bound = f"pixel bound d = {capacity.EXPERIMENT.settings[scale]['patch'] ** 2}"
             words[f"rank_{extraction}_{n}"] = (
                 f"numerical rank of the {n}-state design matrix, {extraction} extraction"
                 + (f" ({bound}; empty: the code has no transform_patches)" if extraction == "aligned" else "")
@@ -1087,7 +1091,7 @@ def plot(curves: dict[str, list[dict]], plan: Plan):
 
     fig, (ax,) = figure(width=6.4, height=4.2)
     iterations, stored = criteria()["paper"]
-    patch = capacity.SETTINGS[plan.scale]["patch"]
+    patch = capacity.EXPERIMENT.settings[plan.scale]["patch"]
     drawn, sharing = False, {}
     for k, code in enumerate(plan.codes):
         colour = f"C{k}"
@@ -1172,7 +1176,7 @@ def write_card(path: Path, plan: Plan, rows: list[dict], columns: dict[str, str]
     notes = "".join(f"<p class=note>{html.escape(note)}</p>" for note in plan.notes)
     failed = "".join(f"<p class=note>failed: {html.escape(item)}</p>" for item in manifest["failed"])
     links = ", ".join(
-        f"<a href='{html.escape(part.name)}/{html.escape(slug(code))}/{html.escape(part.module.NAME)}.png'>"
+        f"<a href='{html.escape(part.name)}/{html.escape(slug(code))}/{html.escape(part.experiment.name)}.png'>"
         f"{html.escape(part.name)}</a>"
         for code in plan.codes[:1]
         for part in plan.parts[code]

@@ -17,7 +17,8 @@ from ..infra.errors import InputError
 from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
 from . import fitted, storage
-from .schema import CODES, IMAGES, PATCH, STATE_GROUPS, scales
+from .contract import Experiment, fitting_cost
+from .schema import CODES, IMAGES, PATCH, STATE_GROUPS
 from .storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 
 NAME = "table1-images"
@@ -34,7 +35,6 @@ SCHEMA = {
     ),
     "lockstep": STORAGE_SCHEMA["lockstep"].at(4, 8),
 }
-SETTINGS = scales(SCHEMA)
 COLUMNS = [*storage.COLUMNS, "low_contrast"]
 """A trial's row: capacity's, and an image statistic of its states (``ImageSource.low_contrast``)."""
 SUMMARY = f"{NAME}-summary"
@@ -319,3 +319,22 @@ def plot(rows: list[dict], settings: dict):
     legend_outside(fig, right, fontsize=8)
     fig.suptitle(f"{TITLE}\n{settings['patch']}x{settings['patch']}-pixel patches, N = 1, p = {settings['p']:g}")
     return fig
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    tables=tables,
+    validate=validate,
+    unit_settings=unit_settings,
+)

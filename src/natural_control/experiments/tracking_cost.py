@@ -8,6 +8,7 @@ import numpy as np
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from . import fitted
+from .contract import Experiment, fitting_cost
 from .fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
 from .schema import (
     CODES,
@@ -18,7 +19,6 @@ from .schema import (
     OPTIMAL_START,
     STATE_GROUPS,
     P,
-    scales,
 )
 
 NAME = "tracking-cost"
@@ -49,7 +49,6 @@ SCHEMA = {
     "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
     "states": STATE_GROUPS.at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5547, 6075], [21675]]),
 }
-SETTINGS = scales(SCHEMA)
 
 
 def validate(settings: dict) -> None:
@@ -230,3 +229,20 @@ def caption(tables: dict, settings: dict) -> str:
         "a bar above the dash is worse than greedy. Under each bar: the share of all feasible starts from which "
         f"the fitted policy is optimal. Codes run: {', '.join(settings['representations'])}."
     )
+
+
+EXPERIMENT = Experiment(
+    name=NAME,
+    module=__name__,
+    paper=PAPER,
+    title=TITLE,
+    columns=COLUMNS,
+    schema=SCHEMA,
+    units=units,
+    run_unit=run_unit,
+    plot=plot,
+    caption=caption,
+    cost=fitting_cost,
+    claims=CLAIMS,
+    validate=validate,
+)
