@@ -16,6 +16,7 @@ nav:
       - Experiments: guide/experiments.md
       - Scoring a code: guide/benchmark.md
       - Claims and the report: guide/claims.md
+      - Adding an experiment: guide/adding-an-experiment.md
       - Gymnasium: guide/gymnasium.md
   - Running at paper scale and on a cluster: paper-scale.md
   - Results: results.md

@@ -25,7 +25,8 @@ def experiment(request) -> Experiment:
 def test_it_is_its_modules_experiment_under_its_name(experiment):
     """A worker finds an experiment by ``module`` alone; ``run NAME`` by its name."""
     assert import_module(experiment.module).EXPERIMENT is experiment
-    assert experiment.name in ALL and ALL[experiment.name] is experiment
+    registered = EXPERIMENTS[experiment.name] if experiment.name in EXPERIMENTS else ALL[experiment.name]
+    assert registered is experiment
 
 
 def test_its_settings_round_trip_through_their_command_line_text(experiment):

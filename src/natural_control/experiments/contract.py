@@ -109,7 +109,20 @@ class Experiment:
 def fitting_cost(settings: dict, unit: dict) -> float:
     """The cost of a unit that fits a code's features, or solves the task: ``states x horizon x
     features`` (the states from ``states`` or ``radius``, one feature without a fitted code),
-    summed over the ``trials`` ``(image, states)`` of a unit that runs several together."""
+    summed over the ``trials`` ``(image, states)`` of a unit that runs several together.
+
+    Parameters
+    ----------
+    settings : dict
+        The run's resolved settings.
+    unit : dict
+        One of the experiment's units, whose keys override the settings'.
+
+    Returns
+    -------
+    float
+        The unit's work relative to the experiment's other units.
+    """
     from ..model.task import n_states_for_radius
     from ..representations import get_representation
 

@@ -40,13 +40,14 @@ import numpy as np
 
 from ..images import CODE_SIZE, GrayImage, ImageSource, load_source
 from ..infra.cache import Cache
+from ..infra.entry_points import PluginWarning
 from ..infra.errors import InputError, echo
 from ..infra.limits import blas_held_to_one
 from ..infra.resources import WORK_BYTES, Needs
 from . import plugins
 from .base import BaseRepresentation, Representation, check_seed, fit_to_image
 from .dictionary_codes import LassoCode, OMPCode
-from .plugins import GROUP, Origin, PluginWarning
+from .plugins import GROUP, Origin
 from .random_features import RandomFeatures
 from .raw import Raw
 from .sparse import SparseCode

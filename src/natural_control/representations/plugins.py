@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..infra.entry_points import entry_points as installed_entry_points
 from ..infra.errors import InputError, echo
 
 GROUP = "natural_control.representations"
@@ -34,14 +35,8 @@ PROBE_SIDE = 48
 
 _IDENTIFIER = r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*"
 _IMPORT_PATH = re.compile(rf"({_IDENTIFIER}):({_IDENTIFIER})")
-_REPORTED: set[tuple[str, ...]] = set()  # clashes already warned about in this process
 _PLUGINS: dict[tuple[str, tuple[str, ...]], Plugin] = {}
-_FOUND: dict[tuple, dict[str, Any]] = {}
 _PROBED: set[tuple[str, int, str]] = set()
-
-
-class PluginWarning(UserWarning):
-    """A plug-in's entry point is shadowed by another name, or its images cannot be cached."""
 
 
 @dataclass(frozen=True)
@@ -208,58 +203,19 @@ def _import(target: str, label: str) -> Callable[..., Any]:
 
 
 def entry_points(builtin: Collection[str]) -> dict[str, Any]:
-    """The installed entry points of ``GROUP`` by name, without those a built-in name shadows.
-
-    A name registered by a built-in, or by two distributions, is reported once per process
-    with a ``PluginWarning``; the built-in (or the first distribution found) wins.
+    """The installed representations' entry points of ``GROUP`` by name (``infra.entry_points``).
 
     Parameters
     ----------
     builtin : collection of str
-        The built-in representation names.
+        The built-in representation names, which an entry point cannot take.
 
     Returns
     -------
     dict of str to importlib.metadata.EntryPoint
         Entry-point name to entry point, in the order ``importlib.metadata`` finds them.
     """
-    from importlib.metadata import entry_points as installed
-
-    key = (tuple(sys.path), tuple(builtin))
-    if key in _FOUND:  # entry points change with the folders on sys.path
-        return _FOUND[key]
-    found: dict[str, Any] = {}
-    for point in installed(group=GROUP):
-        where = _distribution_words(point)
-        if point.name in builtin:
-            _warn_once(
-                ("built-in", point.name, where),
-                f"{where} registers the representation {point.name!r} ({point.value}), a built-in name; "
-                f"the built-in is used (the distribution should rename its entry point, or use {point.value}).",
-            )
-        elif point.name in found:
-            first = _distribution_words(found[point.name])
-            _warn_once(
-                ("twice", point.name, where, first),
-                f"{where} and {first} both register the representation {point.name!r}; {first}'s is used "
-                f"(name the other by its import path, {point.value}).",
-            )
-        else:
-            found[point.name] = point
-    _FOUND.clear()
-    _FOUND[key] = found
-    return found
-
-
-def _distribution_words(point: Any) -> str:
-    dist = getattr(point, "dist", None)
-    return f"distribution {dist.name} {dist.version}" if dist is not None else "a distribution"
-
-
-def _warn_once(key: tuple[str, ...], message: str) -> None:
-    if key not in _REPORTED:
-        _REPORTED.add(key)
-        warnings.warn(message, PluginWarning, stacklevel=4)
+    return installed_entry_points(builtin, GROUP, "representation")
 
 
 def find_plugin(name: str, builtin: Collection[str]) -> Plugin | None:
