@@ -141,7 +141,13 @@ def _number(text: str) -> str:
     return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:.4g}"
 
 
+def readme() -> str:
+    """The README, the site's home page, its links into ``docs/`` made relative to the site."""
+    return (Path(__file__).parent.parent / "README.md").read_text().replace("](docs/", "](")
+
+
 MAKERS = {
+    "readme": readme,
     "benchmark-settings": benchmark_settings,
     "scorecard": scorecard,
     "settings": settings,
