@@ -41,20 +41,24 @@ from dataclasses import replace
 from pathlib import Path
 from natural_control.experiments import capacity
 run_unit, gate = capacity.run_unit, Path(os.environ["GATE"])
-def held(settings, **unit):  # the largest unit runs; the others wait for the test to open the gate
-    while unit["states"] != 1587 and not gate.exists():
+first = Path(os.environ["GATE_LARGEST"]) if os.environ.get("GATE_LARGEST") else None
+def held(settings, **unit):  # the largest unit runs (once its own gate opens); the others wait for the gate
+    door = first if unit["states"] == 1587 else gate
+    while door is not None and not door.exists():
         time.sleep(0.01)
     return run_unit(settings, **unit)
 capacity.EXPERIMENT = replace(capacity.EXPERIMENT, run_unit=held)
 """
 
 
-def held_env(env: dict, site: Path, gate: Path) -> dict:
+def held_env(env: dict, site: Path, gate: Path, largest: Path | None = None) -> dict:
     """``env`` for processes whose capacity units of fewer than 1587 states wait until ``gate``
-    exists (a sitecustomize in ``site``, imported by each process started with it): a run of the
-    slow sweep is still going, however loaded the machine, until the test opens the gate."""
+    exists (a sitecustomize in ``site``, imported by each process started with it), and the unit
+    of 1587 states, where ``largest`` is given, until that exists: a run of the slow sweep is still
+    going, however loaded the machine, until the test opens the gates."""
     import os
 
     site.mkdir(parents=True, exist_ok=True)
     (site / "sitecustomize.py").write_text(HELD)
-    return {**env, "PYTHONPATH": os.pathsep.join([str(site), env.get("PYTHONPATH", "")]), "GATE": str(gate)}
+    path = os.pathsep.join([str(site), env.get("PYTHONPATH", "")])
+    return {**env, "PYTHONPATH": path, "GATE": str(gate), "GATE_LARGEST": str(largest) if largest else ""}

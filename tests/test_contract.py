@@ -10,7 +10,7 @@ import pytest
 
 from natural_control.experiments import EXPERIMENTS, catalog, code_cost
 from natural_control.experiments.contract import Experiment
-from natural_control.experiments.runner import unit_key
+from natural_control.experiments.units import unit_key
 
 ALL = {**{name: EXPERIMENTS[name] for name in EXPERIMENTS}, "code-cost": code_cost.EXPERIMENT}
 """Every experiment: those ``reproduce`` runs and the scorecard's own part."""

@@ -143,19 +143,25 @@ def gone(pid: int) -> bool:
         return True
 
 
-def start(out: Path, log: Path) -> subprocess.Popen:
-    """The slow sweep on two worker processes, which finish its largest unit and then wait for the
-    test to open ``gate(out)``: the run is still going, however loaded the machine, when the test
-    stops it."""
+def start(out: Path, log: Path, hold_largest: bool = False) -> subprocess.Popen:
+    """The slow sweep on two worker processes, which finish its largest unit (once the test opens
+    ``largest_gate(out)``, where ``hold_largest``) and then wait for the test to open ``gate(out)``:
+    the run is still going, however loaded the machine, when the test stops it."""
     command = [sys.executable, "-m", "natural_control.cli", "run", "capacity", "--out", str(out), "--processes", "2"]
     command += options(SLOW)
-    env = held_env(ENV, gate(out).parent, gate(out))  # the run and each worker it spawns
+    first = largest_gate(out) if hold_largest else None
+    env = held_env(ENV, gate(out).parent, gate(out), first)  # the run and each worker it spawns
     return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env, preexec_fn=default_sigint)
 
 
 def gate(out: Path) -> Path:
     """The file whose creation lets ``start``'s held units run."""
     return out.parent / "held" / "open"
+
+
+def largest_gate(out: Path) -> Path:
+    """The file whose creation lets ``start``'s largest unit run, where it holds that too."""
+    return out.parent / "held" / "largest"
 
 
 def default_sigint() -> None:
@@ -173,15 +179,16 @@ def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path)
 def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(reference, tmp_path, monkeypatch):
     out, log = tmp_path / "out", tmp_path / "run.log"
     checkpoint = out / ".capacity.checkpoint.jsonl"
-    run = start(out, log)
+    run = start(out, log, hold_largest=True)
+    shown = re.compile(r"running: .*process (\d+): representation=sparse-x4, image=builtin, states=1587")
+    deadline = time.monotonic() + 60
+    while not shown.search(log.read_text()):  # who runs what, the largest unit first, shown while it is held
+        assert run.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.01)
+    largest_gate(out).touch()
     wait_for_a_finished_unit(run, checkpoint, log)
     workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
     assert len(workers) == 2
-    shown = re.compile(r"running: .*process (\d+): representation=sparse-x4, image=builtin, states=1587")
-    deadline = time.monotonic() + 60
-    while not shown.search(log.read_text()):  # who runs what, the largest unit first
-        assert run.poll() is None and time.monotonic() < deadline, log.read_text()
-        time.sleep(0.01)
     assert int(shown.search(log.read_text())[1]) in workers
     run.send_signal(signal.SIGINT)
     gate(out).touch()  # only once the signal is sent may the other units end

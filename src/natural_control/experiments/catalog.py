@@ -24,6 +24,7 @@ from ..infra.resources import Needs, estimating, human
 from ..reporting.claims import setting_changes
 from . import EXPERIMENTS, SCALES
 from .schema import setting_text
+from .units import unit_key
 
 if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
     from .contract import Experiment
@@ -81,8 +82,6 @@ def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> 
     ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
     ``unit_work``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
     photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones)."""
-    from .runner import unit_key
-
     ran = load_measured().get("experiments", {}).get(experiment.name, {}).get("paper", {}).get("unit_seconds", [])
     took = {unit_key({k: v for k, v in unit.items() if k != "seconds"}): unit["seconds"] for unit in ran}
     keys = [unit_key(unit) for unit in units]

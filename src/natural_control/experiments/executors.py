@@ -55,6 +55,7 @@ from ..infra.progress import bar, shown
 from ..infra.resources import describe as budget_words
 from ..infra.resources import forced, human
 from ..reporting.results import plain
+from .units import describe
 
 if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
     from .contract import Experiment
@@ -102,10 +103,6 @@ SCHEDULER_CONFIG = {"distributed.scheduler.allowed-failures": 1}
 
 def first_line(error: BaseException) -> str:
     return str(error).splitlines()[0] if str(error) else type(error).__name__
-
-
-def describe(unit: dict) -> str:
-    return ", ".join(f"{key}={value}" for key, value in unit.items())
 
 
 class Executor:

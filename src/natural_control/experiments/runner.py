@@ -25,8 +25,9 @@ from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from . import SCALES
-from .executors import Executor, SerialExecutor, describe
+from .executors import Executor, SerialExecutor
 from .schema import code_identities, setting_text
+from .units import describe, unit_key
 
 if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
     from .contract import Experiment
@@ -128,22 +129,6 @@ def missing_requirements(experiment: Experiment) -> list[str]:
         The names in ``REQUIRES`` that cannot be found, in order; empty when all are installed.
     """
     return [name for name in experiment.requires if find_spec(name) is None]
-
-
-def unit_key(unit: dict) -> str:
-    """The key of a unit in the checkpoint: its keyword arguments as JSON with sorted keys.
-
-    Parameters
-    ----------
-    unit : dict
-        One unit of the sweep, as the experiment's ``units(settings)`` gives it.
-
-    Returns
-    -------
-    str
-        The JSON text; values JSON cannot hold are written as their ``str``.
-    """
-    return json.dumps(unit, sort_keys=True, default=str)
 
 
 def stamp(settings: dict, codes: dict | None = None) -> dict:
