@@ -65,3 +65,19 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
 
     for r in csv_rows(out / "iterations.csv"):
         assert r["stored"] == "True" and int(r["iterations"]) > 0 and math.isfinite(float(r["relres"]))
+
+
+def test_reproduce_is_a_python_function_that_reports_each_experiment_as_it_finishes(tmp_path, monkeypatch):
+    from natural_control import experiments
+    from natural_control.experiments.executors import SerialExecutor
+    from natural_control.experiments.reproduce import reproduce
+
+    monkeypatch.setattr(experiments, "MODULES", {k: experiments.MODULES[k] for k in ("horizon", "deep-baseline")})
+    told = []
+    done = reproduce(tmp_path / "out", executor=SerialExecutor, progress=False, report=told.append)
+    ran = [m["experiment"] for m in done.manifests]
+    assert done.index == tmp_path / "out" / "index.html" and done.index.exists() and done.failed == []
+    assert {m["experiment"] for m in told} == set(ran) == {"horizon", "deep-baseline"}
+    assert told == sorted(told, key=lambda m: "skipped" not in m)  # a skipped one is told before any runs
+    assert {c["experiment"] for c in done.claims} == set(ran)
+    assert (tmp_path / "out" / "claims.csv").read_text().count("\n") == len(done.claims) + 1

@@ -22,9 +22,8 @@ from ..infra.limits import cpu_budget, limit_blas_threads
 from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
-from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import kind_counts
-from ..reporting.results import state_columns, write_columns, write_csv, write_manifest
+from ..reporting.results import state_columns, write_columns, write_manifest
 from .benchmark import BENCHMARK_HELP, add_benchmark_arguments
 from .images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_arguments, add_represent_arguments
 
@@ -212,99 +211,26 @@ def add_reproduce_arguments(parser: Parser) -> None:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
-    """Every experiment, each checked before the first runs; one that fails midway is reported
-    (its claims ``failed``) and the others still run; exit status 1 if any failed."""
-    from ..experiments import EXPERIMENTS
-    from ..experiments.runner import (
-        check_outputs,
-        failed_manifest,
-        missing_requirements,
-        resolve_and_estimate,
-        run_resolved,
-    )
-    from ..experiments.schema import setting_text
-    from ..infra.files import check_replaceable
-    from ..reporting import unchecked
-    from ..reporting.report import write_index
+    """Every experiment (``experiments.reproduce``); exit status 1 if any failed midway."""
+    from ..experiments.reproduce import reproduce
 
-    started = time.perf_counter()
-    experiments, skipped = {}, {}  # name to the reason
-    for name, experiment in EXPERIMENTS.items():
-        missing = missing_requirements(experiment)
-        if missing:
-            skipped[name] = f"it needs {', '.join(missing)}: pip install 'natural-control[deep]'"
-            print(f"{name}: skipped, {skipped[name]}")
+    def told(manifest: dict) -> None:
+        if "skipped" in manifest:
+            print(f"{manifest['experiment']}: skipped, {manifest['skipped']}")
+        elif "failed" in manifest:
+            print(f"natural-control: {manifest['experiment']} failed: {manifest['failed']}", file=sys.stderr)
         else:
-            experiments[name] = experiment
-    overrides = {
-        name: ({"images": args.images} if args.images and "images" in experiment.settings[args.scale] else {})
-        for name, experiment in experiments.items()
-    }
+            report(manifest, args.out)
+
     with forced(args.force):
-        # every setting and unit, the cluster, then every output, checked before the first long run
-        settings, needs = {}, {}
-        for name, experiment in experiments.items():
-            settings[name], needs[name] = resolve_and_estimate(experiment, args.scale, overrides[name])
-        manifests = []
-        with executor_from_args(args) as executor:  # one cluster for every experiment
-            for name, experiment in experiments.items():
-                executor.check(experiment, settings[name], needs[name].memory)
-            out = writable_path(args.out, directory=True)
-            for name in ("claims.csv", "unchecked.csv", "claims.json", "index.html"):
-                check_replaceable(out / name)
-            for experiment in experiments.values():
-                check_outputs(experiment, out)
-            for name, experiment in experiments.items():
-                try:  # settings, units and outputs were checked above: not again
-                    manifests.append(
-                        run_resolved(
-                            experiment,
-                            out,
-                            args.scale,
-                            settings[name],
-                            progress=not args.no_progress,
-                            executor=executor,
-                        )
-                    )
-                except Exception as error:  # one experiment's failure must not cost the others' report
-                    reason = one_line(error)
-                    manifests.append(failed_manifest(experiment, args.scale, settings[name], reason))
-                    print(f"natural-control: {name} failed: {reason}", file=sys.stderr)
-                    continue
-                report(manifests[-1], args.out)
-    # a skipped experiment's statements stay in the claims table, each saying why it was not run
-    manifests += [
-        failed_manifest(EXPERIMENTS[name], args.scale, EXPERIMENTS[name].settings[args.scale], reason, skipped=True)
-        for name, reason in skipped.items()
-    ]
-    claims = [claim for manifest in manifests for claim in manifest.get("claims", [])]
-    write_csv(out / "claims.csv", claims, CLAIM_COLUMNS)
-    write_csv(out / "unchecked.csv", unchecked.rows(), unchecked.COLUMNS)
-    write_manifest(
-        out / "claims.json", command="reproduce", scale=args.scale, files=["claims.csv", "unchecked.csv"], claims=claims
-    )
-    index = write_index(
-        out,
-        manifests,
-        scale=args.scale,
-        paper_settings={name: experiment.settings["paper"] for name, experiment in experiments.items()},
-        seconds=time.perf_counter() - started,
-        texts={name: setting_text(experiment.schema) for name, experiment in experiments.items()},
-    )
-    print(f"claims: {kind_counts(claims)} in {out / 'claims.csv'}")
-    print(f"index: {index}")
-    failures = [m["experiment"] for m in manifests if "failed" in m]
-    if failures:
-        print(f"natural-control: {len(failures)} experiment(s) failed: {', '.join(failures)}", file=sys.stderr)
-    return 1 if failures else 0
-
-
-def one_line(error: BaseException) -> str:
-    """An exception as one line: its message (an unexpected one prefixed by its type)."""
-    text = " ".join(str(error).split()) or "no message"
-    if isinstance(error, MemoryError):
-        return "ran out of memory"
-    return text if isinstance(error, InputError) else f"{type(error).__name__}: {text}"
+        done = reproduce(
+            args.out, args.scale, args.images, lambda: executor_from_args(args), not args.no_progress, told
+        )
+    print(f"claims: {kind_counts(done.claims)} in {done.index.parent / 'claims.csv'}")
+    print(f"index: {done.index}")
+    if done.failed:
+        print(f"natural-control: {len(done.failed)} experiment(s) failed: {', '.join(done.failed)}", file=sys.stderr)
+    return 1 if done.failed else 0
 
 
 def add_experiments_arguments(parser: Parser) -> None:

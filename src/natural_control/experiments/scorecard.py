@@ -45,7 +45,7 @@ import numpy as np
 
 from .. import __version__
 from ..images import check_source, load_source
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, echo, one_line
 from ..infra.files import atomic_write, check_replaceable, writable_path
 from ..infra.progress import bar, shown
 from ..infra.resources import Needs, human
@@ -602,7 +602,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                     manifest = run_resolved(experiment, part.folder, scale, part.settings, progress, executor)
                     results[code][part.name] = read_csv(part.folder / f"{experiment.name}.csv", text=TEXT_COLUMNS)
                 except Exception as error:  # one part's failure must not cost the rest of the card
-                    reason = failure(error)
+                    reason = one_line(error)
                     failures.append(f"{code} {part.name}")
                     record[code][part.name] = {"failed": reason}
                     print(f"natural-control: benchmark: {part.name} of {code} failed: {reason}", file=sys.stderr)
@@ -639,25 +639,6 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     write_manifest(plan.out / "scorecard.json", **manifest)
     write_card(plan.out / "scorecard.html", plan, rows, columns, manifest)
     return manifest
-
-
-def failure(error: Exception) -> str:
-    """An exception as one line: its message (an unexpected one prefixed by its type).
-
-    Parameters
-    ----------
-    error : Exception
-        What a part raised.
-
-    Returns
-    -------
-    str
-        One line.
-    """
-    if isinstance(error, MemoryError):
-        return "ran out of memory"
-    text = " ".join(str(error).split()) or "no message"
-    return text if isinstance(error, InputError) else f"{type(error).__name__}: {text}"
 
 
 def run_scorecard(

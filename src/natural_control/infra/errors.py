@@ -63,3 +63,22 @@ def interval(low: float, high: float, open_low: bool = False, open_high: bool = 
     if math.isinf(high):
         return f"a number {'>' if open_low else '>='} {low:g}"
     return f"a number in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+
+
+def one_line(error: BaseException) -> str:
+    """An exception as one line of a report: its message, an unexpected one prefixed by its type.
+
+    Parameters
+    ----------
+    error : BaseException
+        What a run or a part of it raised.
+
+    Returns
+    -------
+    str
+        One line; ``"ran out of memory"`` for a ``MemoryError``.
+    """
+    if isinstance(error, MemoryError):
+        return "ran out of memory"
+    text = " ".join(str(error).split()) or "no message"
+    return text if isinstance(error, InputError) else f"{type(error).__name__}: {text}"
