@@ -58,7 +58,7 @@ def load_measured() -> dict[str, Any]:
 
 def work(experiment: Experiment, scale: str | dict) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
-    the sum of ``unit_work`` over its units."""
+    the sum of its units' ``cost``."""
     settings = experiment.settings[scale] if isinstance(scale, str) else scale
     return sum(experiment.cost(settings, unit) for unit in experiment.units(settings))
 
@@ -66,7 +66,7 @@ def work(experiment: Experiment, scale: str | dict) -> float:
 def expected_seconds(experiment: Experiment, settings: dict, units: list[dict] | None = None) -> float:
     """Seconds a serial run of ``units`` (default: all of them) with ``settings`` is expected to
     take: the experiment's quick-scale time measured by ``benchmarks/bench_experiments.py``,
-    scaled by the ratio of their work (``unit_work``) to the quick run's; ``inf`` where the
+    scaled by the ratio of their work (the experiment's ``cost``) to the quick run's; ``inf`` where the
     experiment was never measured."""
     entry = load_measured().get("experiments", {}).get(experiment.name, {})
     if "seconds" not in entry:
@@ -80,7 +80,7 @@ def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> 
     """The indices of ``units``, the longest first, so that the last to finish are short ones: by
     the seconds each took when ``benchmarks/bench_reproduce_paper.py`` last ran them (its
     ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
-    ``unit_work``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
+    the experiment's ``cost``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
     photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones)."""
     ran = load_measured().get("experiments", {}).get(experiment.name, {}).get("paper", {}).get("unit_seconds", [])
     took = {unit_key({k: v for k, v in unit.items() if k != "seconds"}): unit["seconds"] for unit in ran}
