@@ -56,6 +56,11 @@ def test_values_accepts_states_and_reports_dead_states(tmp_path):
         (["run", "nonsense"], "unknown experiment"),
         (["run", "horizon", "--radius", "x"], "--radius must be an integer"),
         (["run", "discounted", "--seed", "3"], "no setting 'seed'"),
+        (["run", "capacity", "--rad", "3"], "has no setting 'rad'"),  # no abbreviation of --radius
+        (["run", "capacity", "--radius", "1,,2"], "--radius must be a comma-separated list"),
+        (["run", "capacity", "--radius", "1,2,"], "--radius must be a comma-separated list"),
+        (["run", "horizon", "--out", ""], "the output path is empty"),
+        (["values", "--radius", "2", "--horizon", "3", "--p", "0.5", "--out", " "], "the output path is empty"),
     ],
 )
 def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys, args, fragment):

@@ -29,7 +29,11 @@ from .images import IMAGES_HELP, REPRESENT_HELP, add_force_argument, add_images_
 
 
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+    """An ArgumentParser whose errors are one line on stderr and exit status 2, and which takes
+    no abbreviation of an option (``--rad`` is not ``--radius``: a later option could make it mean another)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **{"allow_abbrev": False, **kwargs})
 
     def error(self, message: str) -> None:  # type: ignore[override]
         message = re.sub(

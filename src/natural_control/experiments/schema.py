@@ -445,8 +445,8 @@ class ListOf(Kind):
         Parameters
         ----------
         text : str
-            The values, such as ``"1,2,3"``; empty parts are skipped. A part ``a..b`` of integers
-            stands for ``a`` to ``b``, as ``text`` writes a run of consecutive integers.
+            The values, such as ``"1,2,3"``. A part ``a..b`` of integers stands for ``a`` to
+            ``b``, as ``text`` writes a run of consecutive integers.
 
         Returns
         -------
@@ -456,17 +456,20 @@ class ListOf(Kind):
         Raises
         ------
         ValueError
-            If a part stands for no value of ``item``, or a run ends below its start.
+            If a part is empty (``1,,2``, a trailing separator) or stands for no value of
+            ``item``, or a run ends below its start.
         """
         values = []
         for part in (part.strip() for part in text.split(self.sep)):
+            if not part:
+                raise ValueError(f"an empty value between separators {self.sep!r}")
             low, run, high = part.partition("..")
             if run and isinstance(self.item, Integer):
                 first, last = self.item.parse(low), self.item.parse(high)
                 if last < first:
                     raise ValueError(f"the run {part} ends below its start")
                 values += range(first, last + 1)
-            elif part:
+            else:
                 values.append(self.item.parse(part))
         return values
 

@@ -70,6 +70,8 @@ def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str
     """Check (creating folders as needed) that ``path`` can be written; InputError if not.
 
     Temporary files that killed runs left in its folder are removed."""
+    if not str(path).strip():  # Path("") is the current folder
+        raise InputError(f"the {role} path is empty; name a file or folder (use '.' for the current folder).")
     path = Path(path)
     folder = path if directory else path.parent
     if directory:
