@@ -56,11 +56,12 @@ def load_measured() -> dict[str, Any]:
         return {"experiments": {}}
 
 
-def work(experiment: Experiment, scale: str | dict) -> float:
+def work(experiment: Experiment, scale: str | dict, units: list[dict] | None = None) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
-    the sum of its units' ``cost``."""
+    the sum of its units' ``cost``, over ``units`` where given."""
     settings = experiment.settings[scale] if isinstance(scale, str) else scale
-    return sum(experiment.cost(settings, unit) for unit in experiment.units(settings))
+    units = experiment.units(settings) if units is None else units
+    return sum(experiment.cost(settings, unit) for unit in units)
 
 
 def expected_seconds(experiment: Experiment, settings: dict, units: list[dict] | None = None) -> float:
@@ -72,8 +73,7 @@ def expected_seconds(experiment: Experiment, settings: dict, units: list[dict] |
     if "seconds" not in entry:
         return math.inf
     quick = work(experiment, "quick")
-    units = experiment.units(settings) if units is None else units
-    return entry["seconds"] * (sum(experiment.cost(settings, unit) for unit in units) / quick if quick else 1.0)
+    return entry["seconds"] * (work(experiment, settings, units) / quick if quick else 1.0)
 
 
 def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> list[int]:
