@@ -43,8 +43,8 @@ OVERRIDES = {
 
 
 def timed(executor, out: str) -> float:
+    from natural_control.engine.runner import run_experiment
     from natural_control.experiments import capacity
-    from natural_control.experiments.runner import run_experiment
 
     started = time.perf_counter()
     run_experiment(capacity, out, "quick", OVERRIDES, progress=False, executor=executor)
@@ -56,7 +56,7 @@ def on_cluster(workers: int, out: str) -> tuple[float, float, float]:
     the mean seconds of a unit's compute."""
     from distributed import get_task_stream
 
-    from natural_control.experiments.executors import DaskExecutor
+    from natural_control.engine.executors import DaskExecutor
 
     with DaskExecutor(workers=workers) as executor:
         client = executor.connect()
@@ -107,9 +107,9 @@ def main() -> None:
     os.environ["NATURAL_CONTROL_CACHE"] = os.path.join(scratch, "cache")  # inherited by the workers
     from threadpoolctl import threadpool_limits
 
+    from natural_control.engine.executors import PoolExecutor
+    from natural_control.engine.runner import resolve_settings
     from natural_control.experiments import capacity
-    from natural_control.experiments.executors import PoolExecutor
-    from natural_control.experiments.runner import resolve_settings
     from natural_control.infra.limits import cpu_budget
     from natural_control.representations import design_operator
 

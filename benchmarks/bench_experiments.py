@@ -1,5 +1,5 @@
 """Time, peak memory and disk of every experiment at quick scale, each run as a child process,
-written to ``src/natural_control/experiments/measured.json`` (what ``natural-control experiments``
+written to ``src/natural_control/engine/measured.json`` (what ``natural-control experiments``
 shows), with the package's own memory and disk estimates for the quick and paper settings.
 
     python benchmarks/bench_experiments.py [--only NAME ...] [--out FILE]
@@ -27,9 +27,9 @@ from pathlib import Path
 from child import run_child
 
 from natural_control import __version__
-from natural_control.experiments import EXPERIMENTS, SCALES
-from natural_control.experiments.catalog import MEASURED, estimate
-from natural_control.experiments.runner import missing_requirements
+from natural_control.engine.catalog import MEASURED, estimate
+from natural_control.engine.registry import EXPERIMENTS, SCALES
+from natural_control.engine.runner import missing_requirements
 from natural_control.infra.limits import memory_budget
 
 TIME = ["/usr/bin/time", "-f", "%M", "-o"]

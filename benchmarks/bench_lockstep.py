@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from natural_control.experiments.storage import rows_among
+from natural_control.experiments.shared.storage import rows_among
 from natural_control.infra.limits import blas_threads_now
 from natural_control.learning.lsqr import lsqr, lsqr_many
 from natural_control.representations import design_operator

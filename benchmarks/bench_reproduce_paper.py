@@ -38,8 +38,8 @@ from pathlib import Path
 from bench_experiments import machine
 from child import Terminated, run_child, stop_on_sigterm, wait_stopping
 
-from natural_control.experiments import EXPERIMENTS
-from natural_control.experiments.catalog import MEASURED, duration
+from natural_control.engine.catalog import MEASURED, duration
+from natural_control.engine.registry import EXPERIMENTS
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET_SECONDS = 45 * 60
@@ -83,7 +83,7 @@ def experiment_names(python: str) -> tuple[list[str], list[str]]:
     """The experiments the installed package runs, and those it skips for a missing extra."""
     code = (
         "import json; from natural_control.experiments import EXPERIMENTS as E; "
-        "from natural_control.experiments.runner import missing_requirements as m; "
+        "from natural_control.engine.runner import missing_requirements as m; "
         "print(json.dumps([[n for n in E if not m(E[n])], [n for n in E if m(E[n])]]))"
     )
     runs, skips = json.loads(run_child([python, "-c", code], capture_output=True, text=True).stdout)

@@ -25,8 +25,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def names() -> list[str]:
-    from natural_control.experiments import EXPERIMENTS
-    from natural_control.experiments.runner import missing_requirements
+    from natural_control.engine.registry import EXPERIMENTS
+    from natural_control.engine.runner import missing_requirements
 
     return [name for name in EXPERIMENTS if not missing_requirements(EXPERIMENTS[name])]
 

@@ -34,7 +34,7 @@ def schema_rows(schema: dict) -> list[list[str]]:
 
 def settings() -> str:
     """Every experiment's settings from its schema: option, what it takes, help, quick and paper values."""
-    from natural_control.experiments import EXPERIMENTS
+    from natural_control.engine.registry import EXPERIMENTS
 
     parts = []
     for name in EXPERIMENTS:
@@ -62,7 +62,7 @@ def commands() -> str:
 
 def catalog() -> str:
     """``natural-control experiments --markdown``: measured times and peaks per experiment."""
-    from natural_control.experiments.catalog import format_table, load_measured, machine_line, rows
+    from natural_control.engine.catalog import format_table, load_measured, machine_line, rows
 
     measured = load_measured()
     return f"{machine_line(measured)}\n\n{format_table(rows(measured), markdown=True)}"

@@ -73,7 +73,7 @@ def reproduced(tmp_path_factory):
     """The output folder of one ``reproduce --scale quick`` with the sweeps of ``SMALL`` trimmed
     (every exact claim, partial-training and the R=42 sweep at quick scale)."""
     from natural_control.cli import main
-    from natural_control.experiments import EXPERIMENTS
+    from natural_control.engine.registry import EXPERIMENTS
 
     out = tmp_path_factory.mktemp("reproduce-quick")
     with pytest.MonkeyPatch.context() as patch:

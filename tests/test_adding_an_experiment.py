@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import EXPERIMENTS
+from natural_control.engine.registry import EXPERIMENTS
 
 from . import test_contract as contract
 

@@ -5,8 +5,10 @@ import math
 
 import pytest
 
-from natural_control.experiments import EXPERIMENTS, horizon, initial_states
-from natural_control.experiments.schema import Integer, Setting, setting_text
+from natural_control.engine.kinds import Integer
+from natural_control.engine.registry import EXPERIMENTS
+from natural_control.engine.schema import Setting, setting_text
+from natural_control.experiments import horizon, initial_states
 from natural_control.reporting.claims import COLUMNS, KINDS, Claim, at, check, format_setting, kind_counts
 
 from . import oracle

@@ -34,8 +34,8 @@ def test_run_help_describes_deep_baselines_seeds(capfd):
 def test_every_declared_value_is_accepted_by_its_own_schema_and_every_setting_is_an_option(capfd):
     """The schema is the one declaration: SETTINGS are its values, each accepted by its kind, and
     ``run NAME`` has an option for each, with its help."""
-    from natural_control.experiments import EXPERIMENTS
-    from natural_control.experiments.schema import check_schema, scales
+    from natural_control.engine.registry import EXPERIMENTS
+    from natural_control.engine.schema import check_schema, scales
 
     for name in EXPERIMENTS:
         module = EXPERIMENTS[name]
@@ -50,8 +50,8 @@ def test_every_declared_value_is_accepted_by_its_own_schema_and_every_setting_is
 
 def test_no_setting_name_has_two_meanings():
     """A name shared by experiments has one help text and one kind wherever it appears."""
-    from natural_control.experiments import EXPERIMENTS
-    from natural_control.experiments.schema import ListOf
+    from natural_control.engine.compound import ListOf
+    from natural_control.engine.registry import EXPERIMENTS
 
     seen: dict = {}
     for name in EXPERIMENTS:

@@ -25,9 +25,8 @@ from threadpoolctl import threadpool_limits
 
 from natural_control import __version__
 from natural_control.cli import build_parser, executor_from_args, main
-from natural_control.experiments import capacity, get_experiment, horizon, tracking_cost
-from natural_control.experiments import executors as executors_module
-from natural_control.experiments.executors import (
+from natural_control.engine import executors as executors_module
+from natural_control.engine.executors import (
     BLAS_VARIABLES,
     DaskExecutor,
     culprit,
@@ -36,7 +35,9 @@ from natural_control.experiments.executors import (
     status,
     unit_memory,
 )
-from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.engine.registry import get_experiment
+from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.experiments import capacity, horizon, tracking_cost
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
 from natural_control.infra.resources import estimating
@@ -474,7 +475,7 @@ KILLER = """
 import os
 import signal
 
-from natural_control.experiments.contract import Experiment
+from natural_control.engine.contract import Experiment
 
 
 def run_unit(settings, radius):

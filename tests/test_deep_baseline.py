@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import deep_baseline
-from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.infra.errors import InputError
 from natural_control.model.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
+from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import discounted, initial_states
-from natural_control.experiments.runner import resolve_settings
 
 from . import oracle
 

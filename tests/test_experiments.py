@@ -7,18 +7,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from natural_control.engine.registry import get_experiment
+from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment, stamp
 from natural_control.experiments import (
     all_initial_states,
     capacity,
-    get_experiment,
     horizon,
     iterations,
     partial_training,
-    storage,
     tracking_cost,
 )
-from natural_control.experiments.fitted import greedy_suboptimal
-from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment, stamp
+from natural_control.experiments.shared import storage
+from natural_control.experiments.shared.fitted import greedy_suboptimal
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
 from natural_control.learning.fvi import targets
@@ -422,7 +422,7 @@ def test_a_run_killed_during_a_unit_is_named_by_the_next_run(tmp_path, capsys):
 def test_a_sweep_loads_each_image_source_once_for_its_checks(monkeypatch):
     """Each load draws a generated image anew (five seconds at 2844 x 2844): the checks of every
     unit on an image share one load."""
-    from natural_control.experiments import fitted
+    from natural_control.experiments.shared import fitted
 
     loaded = []
     load_source = fitted.load_source

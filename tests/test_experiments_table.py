@@ -5,7 +5,7 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import EXPERIMENTS
+from natural_control.engine.registry import EXPERIMENTS
 
 
 def table(capsys, *args) -> dict[str, str]:
@@ -50,7 +50,7 @@ def test_the_numbers_are_those_of_the_measurements_file(tmp_path, monkeypatch, c
 
 
 def test_paper_time_scales_the_quick_time_by_the_dominant_cost(tmp_path, monkeypatch, capsys):
-    from natural_control.experiments.catalog import duration, work
+    from natural_control.engine.catalog import duration, work
 
     data = measurements(10.0, 10**8)
     data["experiments"]["capacity"] = data["experiments"].pop("horizon")
@@ -80,7 +80,7 @@ def test_bad_input_exits_2_with_one_line(capsys, args):
 
 
 def test_a_cache_file_the_units_share_is_counted_once_in_the_disk_estimate(tmp_path, monkeypatch):
-    from natural_control.experiments.catalog import estimate
+    from natural_control.engine.catalog import estimate
 
     monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))
     module = EXPERIMENTS["capacity"]
@@ -134,7 +134,7 @@ def test_figures_measured_on_several_days_say_so(tmp_path, monkeypatch, capsys):
 
 def test_each_design_matrix_cached_gram_matrix_and_factor_count_in_the_disk_estimate(tmp_path, monkeypatch):
     """tracking-cost's two direct-solver units fit two design matrices, each stored with its factor."""
-    from natural_control.experiments.catalog import estimate
+    from natural_control.engine.catalog import estimate
     from natural_control.learning import least_squares
 
     monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import all_initial_states, generalisation
-from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.infra.errors import InputError
 from natural_control.model.task import OUTSIDE_PENALTY, TrackingTask
 from natural_control.reporting.claims import check

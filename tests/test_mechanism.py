@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import mechanism
-from natural_control.experiments.runner import resolve_settings, run_experiment
 from natural_control.images import load_source
 from natural_control.infra.errors import InputError
 from natural_control.learning.lsqr import lsqr

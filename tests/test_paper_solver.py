@@ -4,8 +4,8 @@ same design matrix and compares their policies from every start."""
 import csv
 import json
 
+from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import paper_solver
-from natural_control.experiments.runner import resolve_settings
 from natural_control.reporting.claims import check
 
 

@@ -21,9 +21,10 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from natural_control.cli import main
-from natural_control.experiments import capacity, catalog, executors
-from natural_control.experiments.executors import PoolExecutor, make_executor
-from natural_control.experiments.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.engine import catalog, executors
+from natural_control.engine.executors import PoolExecutor, make_executor
+from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.experiments import capacity
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import BLAS_VARIABLES, Limit
@@ -231,8 +232,8 @@ IDLE = textwrap.dedent(
     """
     import multiprocessing, os, signal, sys
     from natural_control.experiments import capacity
-    from natural_control.experiments.executors import PoolExecutor
-    from natural_control.experiments.runner import run_experiment
+    from natural_control.engine.executors import PoolExecutor
+    from natural_control.engine.runner import run_experiment
     pool = PoolExecutor(processes=2)
     overrides = {"representations": "sparse-x4", "radius": "1,2"}
     run_experiment(capacity.EXPERIMENT, sys.argv[1], "quick", overrides, progress=False, executor=pool)
@@ -263,7 +264,7 @@ import warnings
 
 from matplotlib.figure import Figure
 
-from natural_control.experiments.contract import Experiment
+from natural_control.engine.contract import Experiment
 
 
 def plot(rows, settings):

@@ -5,9 +5,9 @@ import html
 import re
 from html.parser import HTMLParser
 
-from natural_control.experiments import EXPERIMENTS
-from natural_control.experiments.runner import missing_requirements
-from natural_control.experiments.schema import State
+from natural_control.engine.compound import State
+from natural_control.engine.registry import EXPERIMENTS
+from natural_control.engine.runner import missing_requirements
 from natural_control.reporting.claims import COLUMNS, KINDS
 from natural_control.reporting.report import findings_html
 
@@ -139,7 +139,7 @@ def test_partial_training_rows_cover_every_state_with_trained_on_each_image(repr
 
 def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
     """Codes of equal width (raw and whitened: 400) share one dashed line, whose label names both."""
-    from natural_control.experiments import storage
+    from natural_control.experiments.shared import storage
 
     rows = [
         {
@@ -165,7 +165,7 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
 def test_feature_count_labels_cover_no_curve():
     """Each code's iterations rise steeply just below its feature count, where a label inside the axes, beside
     its line, would cover the curve: the labels cover no curve and no other text."""
-    from natural_control.experiments import storage
+    from natural_control.experiments.shared import storage
 
     curves = {  # the shape of the paper's Figure 4
         "whitened": (361, [27, 75, 147, 243, 363], [19, 35, 58, 110, 900]),

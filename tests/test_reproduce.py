@@ -69,8 +69,8 @@ def test_index_values_are_the_papers_and_independent_ones(reproduced):
 
 def test_reproduce_is_a_python_function_that_reports_each_experiment_as_it_finishes(tmp_path, monkeypatch):
     from natural_control import experiments
-    from natural_control.experiments.executors import SerialExecutor
-    from natural_control.experiments.reproduce import reproduce
+    from natural_control.engine.executors import SerialExecutor
+    from natural_control.engine.reproduce import reproduce
 
     monkeypatch.setattr(experiments, "MODULES", {k: experiments.MODULES[k] for k in ("horizon", "deep-baseline")})
     told = []

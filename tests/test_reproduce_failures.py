@@ -6,7 +6,7 @@ import csv
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import EXPERIMENTS
+from natural_control.engine.registry import EXPERIMENTS
 from natural_control.infra.errors import InputError
 
 from .conftest import SMALL

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from natural_control.cli import main
+from natural_control.engine.catalog import MEASURED
+from natural_control.engine.schema import check_schema, scales
 from natural_control.experiments import capacity, scorecard
-from natural_control.experiments.catalog import MEASURED
-from natural_control.experiments.schema import check_schema, scales
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
 

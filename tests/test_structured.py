@@ -8,8 +8,8 @@ from scipy.sparse.linalg import aslinearoperator
 from threadpoolctl import threadpool_limits
 
 from natural_control import representations
+from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import capacity, iterations
-from natural_control.experiments.runner import resolve_settings
 from natural_control.images import load_source
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError

@@ -7,8 +7,10 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.experiments import executors, fitted, storage, table1_images
-from natural_control.experiments.runner import resolve_settings
+from natural_control.engine import executors
+from natural_control.engine.runner import resolve_settings
+from natural_control.experiments import table1_images
+from natural_control.experiments.shared import fitted, storage
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit

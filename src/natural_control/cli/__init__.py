@@ -91,7 +91,7 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_cluster_options(parser: Parser) -> None:
     """``--processes``, ``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    from ..experiments.executors import INSTALL_HINT, POOL_MIN_SECONDS
+    from ..engine.executors import INSTALL_HINT, POOL_MIN_SECONDS
 
     group = parser.add_argument_group(
         "parallel",
@@ -131,7 +131,7 @@ def add_cluster_options(parser: Parser) -> None:
 
 def executor_from_args(args: argparse.Namespace):
     """The executor the parallel options ask for."""
-    from ..experiments.executors import make_executor
+    from ..engine.executors import make_executor
 
     return make_executor(
         getattr(args, "workers", None),
@@ -145,7 +145,7 @@ def executor_from_args(args: argparse.Namespace):
 def add_run_arguments(parser: Parser, name: str | None = None) -> None:
     """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
     its quick and paper values from the experiment's schema (only that experiment is imported)."""
-    from ..experiments import EXPERIMENTS, SCALES
+    from ..engine.registry import EXPERIMENTS, SCALES
 
     experiment = EXPERIMENTS.get(name)
     parser.description = (
@@ -175,8 +175,8 @@ def add_run_arguments(parser: Parser, name: str | None = None) -> None:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    from ..experiments import get_experiment
-    from ..experiments.runner import run_experiment
+    from ..engine.registry import get_experiment
+    from ..engine.runner import run_experiment
 
     experiment = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
@@ -203,7 +203,7 @@ def report(manifest: dict, out: str) -> None:
 
 
 def add_reproduce_arguments(parser: Parser) -> None:
-    from ..experiments import SCALES
+    from ..engine.registry import SCALES
 
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")
@@ -215,8 +215,8 @@ def add_reproduce_arguments(parser: Parser) -> None:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
-    """Every experiment (``experiments.reproduce``); exit status 1 if any failed midway."""
-    from ..experiments.reproduce import reproduce
+    """Every experiment (``engine.reproduce``); exit status 1 if any failed midway."""
+    from ..engine.reproduce import reproduce
 
     def told(manifest: dict) -> None:
         if "skipped" in manifest:
@@ -248,8 +248,8 @@ def add_experiments_arguments(parser: Parser) -> None:
 
 
 def experiments_command(args: argparse.Namespace) -> int:
-    from ..experiments import EXPERIMENTS
-    from ..experiments.catalog import format_table, leaves_out, load_measured, machine_line, rows
+    from ..engine.catalog import format_table, leaves_out, load_measured, machine_line, rows
+    from ..engine.registry import EXPERIMENTS
 
     measured = load_measured()
     print(f"{machine_line(measured)}\n")
@@ -404,11 +404,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> str:
     """The message for arguments no option takes: for ``run NAME`` and ``benchmark``, the setting they lack."""
-    from ..experiments import EXPERIMENTS
+    from ..engine.registry import EXPERIMENTS
 
     option = next((word for word in extra if word.startswith("--")), None)
     if getattr(args, "command", None) == "run" and args.name in EXPERIMENTS and option is not None:
-        from ..experiments.runner import no_setting
+        from ..engine.runner import no_setting
 
         return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
     if getattr(args, "command", None) == "benchmark" and option is not None:

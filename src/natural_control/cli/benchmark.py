@@ -12,7 +12,7 @@ BENCHMARK_HELP = "score one code beside the reference codes: capacity, mechanism
 
 def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     """``benchmark``: its options, and one per scorecard setting with its quick and paper values."""
-    from ..experiments import SCALES
+    from ..engine.registry import SCALES
     from ..experiments.scorecard import SCHEMA
     from . import add_cluster_options
     from .images import add_force_argument

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import math
 
+from ..engine.contract import Experiment
+from ..engine.schema import Setting
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at, state_label
 from ..reporting.results import STATE_COLUMNS, state_rows
-from .contract import Experiment, fitting_cost
-from .fitted import (
+from .shared.fitted import (
     COUNT_COLUMNS,
     EXTREME_COLUMNS,
     FIT_SCHEMA,
@@ -22,10 +23,11 @@ from .fitted import (
     extreme_table,
     is_greedy_suboptimal,
     plot_starts,
-    validate,  # noqa: F401 (the experiment's validate is fitted's)
+    validate,
 )
-from .horizon import OPTIMAL_CYCLE
-from .schema import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P, Setting
+from .shared.horizons import OPTIMAL_CYCLE
+from .shared.settings import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P
+from .shared.task import fitting_cost
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 
+from ..engine.contract import Experiment
 from ..model.task import radius_for_states
 from ..reporting.claims import Claim, at
-from . import storage
-from .contract import Experiment, fitting_cost
-from .schema import CODES, IMAGES, PATCH, RADIUS
-from .storage import (
+from .shared import storage
+from .shared.settings import CODES, IMAGES, PATCH, RADIUS
+from .shared.storage import (
     COLUMNS,
     CRITERIA,
     LARGEST_NOTES,
@@ -23,6 +23,7 @@ from .storage import (
     units,
     validate,
 )
+from .shared.task import fitting_cost
 
 NAME = "capacity"
 PAPER = "Figure 4, Table 1"

@@ -19,11 +19,11 @@ import gc
 import time
 import tracemalloc
 
+from ..engine.contract import Experiment
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
 from ..representations import check_representation, code_with
-from .contract import Experiment
-from .schema import CODES, IMAGES, SEED
+from .shared.settings import CODES, IMAGES, SEED
 
 NAME = "code-cost"
 PAPER = "Beyond the paper"

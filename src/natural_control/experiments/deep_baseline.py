@@ -37,6 +37,10 @@ import time
 
 import numpy as np
 
+from ..engine.compound import ListOf
+from ..engine.contract import Experiment
+from ..engine.kinds import Integer, Number
+from ..engine.schema import Setting
 from ..env import PIXELS, TrackingEnv
 from ..images import check_source, load_source
 from ..infra.errors import InputError
@@ -45,24 +49,8 @@ from ..model.solvers import dynamic_programming, evaluate_policy, greedy_control
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states, validate_parameters
 from ..reporting.claims import Claim, format_setting, state_label
 from ..representations import check_representation, design_matrix
-from .contract import Experiment
-from .fitted import is_optimal
-from .schema import (
-    BOUNDARY,
-    CODE,
-    CODES,
-    GREEDY_START,
-    HORIZON,
-    IMAGES,
-    OPTIMAL_START,
-    PATCH,
-    SEED,
-    Integer,
-    ListOf,
-    Number,
-    P,
-    Setting,
-)
+from .shared.fitted import is_optimal
+from .shared.settings import BOUNDARY, CODE, CODES, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, PATCH, SEED, P
 
 NAME = "deep-baseline"
 PAPER = "not in the paper (a deep-RL baseline)"

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.compound import ListOf
+from ..engine.contract import Experiment
+from ..engine.kinds import Integer, Number
+from ..engine.schema import Setting
 from ..model.solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import figure, legend_outside
-from . import horizon
-from .contract import Experiment, fitting_cost
-from .schema import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, Integer, ListOf, Number, P, Setting
+from .shared.settings import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, P
+from .shared.task import check_task, fitting_cost
 
 NAME = "discounted"
 PAPER = "Appendix A3"
@@ -30,7 +33,7 @@ SCHEMA = {
 
 
 def validate(settings: dict) -> None:
-    horizon.check_task(
+    check_task(
         settings, settings["p"], settings["policy_horizon"], [settings["optimal_start"], settings["greedy_start"]]
     )
 

@@ -15,29 +15,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.compound import ListOf
+from ..engine.contract import Experiment
+from ..engine.kinds import Choice
+from ..engine.schema import CODE_PARAMS, Setting
 from ..infra.errors import InputError
 from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
-from .contract import Experiment, fitting_cost
-from .fitted import FIT_SCHEMA, FITTED_RTOL, INTERPOLATES, check_units, costs, is_optimal, subset_row
-from .schema import (
-    CODE_PARAMS,
-    CODES,
-    DTYPE,
-    FRACTION,
-    HORIZON,
-    IMAGES,
-    LASSO_PENALTY,
-    NONZEROS,
-    RADIUS,
-    Choice,
-    ListOf,
-    P,
-    Setting,
-    code_for,
-)
+from .shared.fitted import FIT_SCHEMA, FITTED_RTOL, INTERPOLATES, check_units, costs, is_optimal, subset_row
+from .shared.settings import CODES, DTYPE, FRACTION, HORIZON, IMAGES, LASSO_PENALTY, NONZEROS, RADIUS, P, code_for
+from .shared.task import fitting_cost
 
 NAME = "generalisation"
 TITLE = "Fitted value iteration on untrained states"

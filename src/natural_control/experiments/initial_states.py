@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from ..engine.compound import ListOf, State
+from ..engine.contract import Experiment
+from ..engine.schema import Setting
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import FITTED, figure, legend_outside
-from .contract import Experiment, fitting_cost
-from .horizon import FITTED_SCHEMA, check_fitted, check_task, fitted_claim, fitted_curves, horizon_curves
-from .schema import HORIZON, RADIUS, ListOf, P, Setting, State
+from .shared.horizons import FITTED_SCHEMA, check_fitted, fitted_claim, fitted_curves, horizon_curves
+from .shared.settings import HORIZON, RADIUS, P
+from .shared.task import check_task, fitting_cost
 
 NAME = "initial-states"
 PAPER = "Figure 6"

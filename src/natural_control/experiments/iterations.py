@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
+from ..engine.contract import Experiment
 from ..reporting.claims import Claim
-from . import storage
-from .contract import Experiment, fitting_cost
-from .schema import CODES, IMAGES, PATCH, RADIUS
-from .storage import (
+from .shared import storage
+from .shared.settings import CODES, IMAGES, PATCH, RADIUS
+from .shared.storage import (
     COLUMNS,
     STORAGE_SCHEMA,
     at_count,
@@ -19,6 +19,7 @@ from .storage import (
     units,
     validate,
 )
+from .shared.task import fitting_cost
 
 NAME = "iterations"
 PAPER = "Figure 3"

@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ..engine.contract import Experiment
 from ..images import check_source
 from ..learning.fvi import fitted_value_iteration, targets
 from ..model.task import TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
@@ -48,9 +49,8 @@ from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
 from ..representations import design_matrix, is_linear
 from ..representations.sparsity import sparsity
-from .contract import Experiment, fitting_cost
-from .fitted import check_units
-from .schema import (
+from .shared.fitted import check_units
+from .shared.settings import (
     BOUNDARY,
     CODES,
     EXTRACTION,
@@ -67,7 +67,8 @@ from .schema import (
     P,
     code_for,
 )
-from .storage import STORED_RELRES
+from .shared.storage import STORED_RELRES
+from .shared.task import fitting_cost
 
 NAME = "mechanism"
 TITLE = "Capacity by cause: extraction, sparsity and nonlinearity"

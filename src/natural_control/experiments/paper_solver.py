@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.contract import Experiment
+from ..engine.kinds import Integer
+from ..engine.schema import Setting
 from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
 from ..reporting.claims import Claim, at, state_label
-from . import fitted
-from .contract import Experiment, fitting_cost
-from .fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
-from .schema import (
+from .shared import fitted
+from .shared.fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
+from .shared.settings import (
     CODE,
     CODES,
     DTYPE,
@@ -28,10 +30,9 @@ from .schema import (
     RADIUS,
     SOLVER,
     STATE_GROUPS,
-    Integer,
     P,
-    Setting,
 )
+from .shared.task import fitting_cost
 
 NAME = "paper-solver"
 PAPER = "Figure 7, Figure 9"

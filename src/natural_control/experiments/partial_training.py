@@ -8,14 +8,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.contract import Experiment
 from ..learning.fvi import partial_training_set
 from ..model.solvers import crosses, dynamic_programming
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
-from .contract import Experiment, fitting_cost
-from .fitted import COUNT_COLUMNS, FIT_SCHEMA, check_radius_units, costs, count_table, is_greedy_suboptimal, plot_starts
-from .schema import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P
+from .shared.fitted import (
+    COUNT_COLUMNS,
+    FIT_SCHEMA,
+    check_radius_units,
+    costs,
+    count_table,
+    is_greedy_suboptimal,
+    plot_starts,
+)
+from .shared.settings import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P
+from .shared.task import fitting_cost
 
 NAME = "partial-training"
 PAPER = "Figure 9"

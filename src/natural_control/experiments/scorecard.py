@@ -44,6 +44,13 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..engine.catalog import duration, expected_seconds, load_measured
+from ..engine.contract import Experiment
+from ..engine.executors import Executor, SerialExecutor
+from ..engine.kinds import Choice
+from ..engine.registry import SCALES
+from ..engine.runner import check_outputs, finished, resolve_and_estimate, run_resolved
+from ..engine.schema import Setting, scales
 from ..images import check_source, load_source
 from ..infra.errors import InputError, echo, one_line
 from ..infra.files import atomic_write, check_replaceable, writable_path
@@ -60,14 +67,11 @@ from ..representations import (
     is_linear,
     representation_origin,
 )
-from . import SCALES, capacity, code_cost, generalisation, mechanism, partial_training, storage, tracking_cost
-from .catalog import duration, expected_seconds, load_measured
-from .contract import Experiment
-from .executors import Executor, SerialExecutor
-from .fitted import FITTED_RTOL
+from . import capacity, code_cost, generalisation, mechanism, partial_training, tracking_cost
 from .generalisation import TRAINING_SETS
-from .runner import check_outputs, finished, resolve_and_estimate, run_resolved
-from .schema import CODES, FRACTION, HORIZON, IMAGES, RADIUS, SEED, Choice, Setting, scales
+from .shared import storage
+from .shared.fitted import FITTED_RTOL
+from .shared.settings import CODES, FRACTION, HORIZON, IMAGES, RADIUS, SEED
 
 NAME = "scorecard"
 TITLE = "Scorecard of a code"

@@ -12,14 +12,15 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import spearmanr
 
+from ..engine.contract import Experiment
 from ..images import load_source
 from ..infra.errors import InputError
 from ..reporting.claims import Claim, at, format_setting
 from ..reporting.plotting import figure, legend_outside
-from . import fitted, storage
-from .contract import Experiment, fitting_cost
-from .schema import CODES, IMAGES, PATCH, STATE_GROUPS
-from .storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
+from .shared import fitted, storage
+from .shared.settings import CODES, IMAGES, PATCH, STATE_GROUPS
+from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
+from .shared.task import fitting_cost
 
 NAME = "table1-images"
 PAPER = "Table 1"

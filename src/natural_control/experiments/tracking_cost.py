@@ -5,21 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.contract import Experiment
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, at, state_label
-from . import fitted
-from .contract import Experiment, fitting_cost
-from .fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
-from .schema import (
-    CODES,
-    DTYPE,
-    GREEDY_START,
-    HORIZON,
-    IMAGES,
-    OPTIMAL_START,
-    STATE_GROUPS,
-    P,
-)
+from .shared import fitted
+from .shared.fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
+from .shared.settings import CODES, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, STATE_GROUPS, P
+from .shared.task import fitting_cost
 
 NAME = "tracking-cost"
 PAPER = "Figure 7"

@@ -218,7 +218,7 @@ def write_index(
     texts: Mapping[str, SettingText] | None = None,
 ) -> Path:
     """Write ``out_dir/index.html`` for the given experiment manifests (a failed or skipped
-    experiment's from ``natural_control.experiments.runner.failed_manifest``: a skipped one has no
+    experiment's from ``natural_control.engine.runner.failed_manifest``: a skipped one has no
     section, its claims are listed); ``paper_settings`` (per experiment)
     show what a reduced run leaves out; ``texts`` (per experiment) write its settings as its schema
     does. Returns the page's path."""

@@ -9,17 +9,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..images import check_source, load_source
-from ..infra.cache import Cache
-from ..infra.errors import InputError
-from ..infra.progress import bar
-from ..infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
-from ..learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
-from ..learning.least_squares import cached_gram_bytes
-from ..model.solvers import DynamicProgram, dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
-from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
-from ..reporting.claims import state_label
-from ..representations import (
+from ...images import check_source, load_source
+from ...infra.cache import Cache
+from ...infra.errors import InputError
+from ...infra.progress import bar
+from ...infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
+from ...learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
+from ...learning.least_squares import cached_gram_bytes
+from ...model.solvers import DynamicProgram, dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
+from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ...reporting.claims import state_label
+from ...representations import (
     check_dtype,
     check_extraction,
     check_representation,
@@ -29,7 +29,7 @@ from ..representations import (
     get_representation,
     operator_needs,
 )
-from .schema import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
+from .settings import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
 FIGURE7 = {"horizon": 30, "p": 0.75}
 """The settings Figure 7's claims are about (the paper's N and p): other values leave them not run."""
@@ -325,7 +325,7 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
     after those, for the caller (the figure's last axes)."""
     from matplotlib.ticker import FuncFormatter
 
-    from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
+    from ...reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 
     starts = greedy_suboptimal(rows)
     index = np.arange(1, len(starts) + 1)

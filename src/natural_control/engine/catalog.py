@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..infra.resources import Needs, estimating, human
 from ..reporting.claims import setting_changes
-from . import EXPERIMENTS, SCALES
+from .registry import EXPERIMENTS, SCALES
 from .schema import setting_text
 from .units import unit_key
 

@@ -24,8 +24,8 @@ from ..infra.resources import Needs, forced, recorded
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
-from . import SCALES
 from .executors import Executor, SerialExecutor
+from .registry import SCALES
 from .schema import code_identities, setting_text
 from .units import describe, unit_key
 

@@ -104,37 +104,3 @@ class Experiment:
         if isinstance(self.requires, str) or not all(isinstance(r, str) for r in self.requires):
             raise TypeError(f"experiment {self.name!r}: requires must be a tuple of module names")
         object.__setattr__(self, "settings", scales(self.schema))
-
-
-def fitting_cost(settings: dict, unit: dict) -> float:
-    """The cost of a unit that fits a code's features, or solves the task: ``states x horizon x
-    features`` (the states from ``states`` or ``radius``, one feature without a fitted code),
-    summed over the ``trials`` ``(image, states)`` of a unit that runs several together.
-
-    Parameters
-    ----------
-    settings : dict
-        The run's resolved settings.
-    unit : dict
-        One of the experiment's units, whose keys override the settings'.
-
-    Returns
-    -------
-    float
-        The unit's work relative to the experiment's other units.
-    """
-    from ..model.task import n_states_for_radius
-    from ..representations import get_representation
-
-    if "trials" in unit:
-        rest = {key: value for key, value in unit.items() if key != "trials"}
-        return sum(fitting_cost(settings, {**rest, "image": image, "states": n}) for image, n in unit["trials"])
-    merged = {**settings, **unit}
-    states = merged.get("states")
-    if not isinstance(states, int):
-        states = n_states_for_radius(merged["radius"])
-    name = merged.get("representation")
-    features = 1
-    if isinstance(name, str) and merged.get("fitted", True) and name != "pixels":
-        features = (get_representation(name).scale * merged.get("patch", 19)) ** 2
-    return states * merged.get("horizon", 1) * features

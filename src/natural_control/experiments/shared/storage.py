@@ -14,18 +14,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..images import load_source
-from ..infra.cache import Cache
-from ..infra.errors import InputError
-from ..infra.resources import Needs
-from ..learning.fvi import check_design, fitted_value_iteration, targets
-from ..learning.lsqr import lsqr_many
-from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
-from ..reporting.claims import Claim, format_setting
-from ..reporting.plotting import figure
-from ..representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
+from ...engine.kinds import Choice, Integer
+from ...engine.schema import Setting
+from ...images import load_source
+from ...infra.cache import Cache
+from ...infra.errors import InputError
+from ...infra.resources import Needs
+from ...learning.fvi import check_design, fitted_value_iteration, targets
+from ...learning.lsqr import lsqr_many
+from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
+from ...reporting.claims import Claim, format_setting
+from ...reporting.plotting import figure
+from ...representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
 from .fitted import check_units, unit_needs
-from .schema import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, Choice, Integer, P, Setting
+from .settings import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, P
 
 COLUMNS = [
     "representation",
@@ -441,7 +443,7 @@ def caption(tables: dict, settings: dict, extra: str) -> str:
 def plot(rows: list[dict], settings: dict, title: str):
     from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
 
-    from ..reporting.plotting import legend_outside
+    from ...reporting.plotting import legend_outside
 
     fig, (ax,) = figure(width=7.0, height=5.0)
     colours = dict(zip(REPRESENTATIONS, ["tab:gray", "tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red"]))

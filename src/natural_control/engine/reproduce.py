@@ -21,8 +21,8 @@ from ..reporting import unchecked
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.report import write_index
 from ..reporting.results import write_csv, write_manifest
-from . import EXPERIMENTS
 from .executors import make_executor
+from .registry import EXPERIMENTS
 from .runner import check_outputs, failed_manifest, missing_requirements, resolve_and_estimate, run_resolved
 from .schema import setting_text
 
