@@ -124,12 +124,12 @@ def test_the_command_line_gives_a_bad_cache_entry_one_warning_line(tmp_path, cap
 
 
 def test_the_lasso_code_is_keyed_by_the_version_of_spams_it_computes_with(tmp_path, monkeypatch):
-    from natural_control.representations import plugins
+    from natural_control.representations import identity
 
     cache = Cache(tmp_path)
     first = design_matrix("dead-leaves:240", "lasso-x4", 27, cache=cache)
-    installed = plugins.distribution_of("spams")
+    installed = identity.distribution_of("spams")
     assert installed is not None and installed[0] == "spams-bin"
-    monkeypatch.setattr(plugins, "distribution_of", lambda top: (installed[0], "0.0") if top == "spams" else None)
+    monkeypatch.setattr(identity, "distribution_of", lambda top: (installed[0], "0.0") if top == "spams" else None)
     np.testing.assert_array_equal(design_matrix("dead-leaves:240", "lasso-x4", 27, cache=cache), first)
     assert len(list(tmp_path.glob("*.npy"))) == 2

@@ -44,7 +44,7 @@ from ..infra.entry_points import PluginWarning
 from ..infra.errors import InputError, echo
 from ..infra.limits import blas_held_to_one
 from ..infra.resources import WORK_BYTES, Needs
-from . import plugins
+from . import identity, plugins
 from .base import BaseRepresentation, Representation, check_seed, fit_to_image
 from .dictionary_codes import LassoCode, OMPCode
 from .plugins import GROUP, Origin
@@ -393,7 +393,7 @@ def code_identity(representation: Representation) -> dict[str, Any] | None:
     if type(representation).__module__.split(".")[0] == __name__.split(".")[0]:
         return None
     params = representation.get_params() if hasattr(representation, "get_params") else None
-    return {**plugins.cache_identity(representation), "params": params}
+    return {**identity.cache_identity(representation), "params": params}
 
 
 def is_linear(representation: Any) -> bool:
@@ -493,10 +493,10 @@ def _image_parts(image: GrayImage, representation: Representation, estimate: boo
     needs no drawing), and the one BLAS thread it is built on (``_call``), which entries built on
     the threads of whichever run came first do not share."""
     own = type(representation).__module__.split(".")[0] == __name__.split(".")[0]
-    solvers = {top: plugins.distribution_of(top) for top in getattr(representation, "solvers", ())} if own else {}
+    solvers = {top: identity.distribution_of(top) for top in getattr(representation, "solvers", ())} if own else {}
     return {
         "image": image.recipe if estimate and image.recipe else image.digest(),
-        **({"representation": type(representation).__qualname__} if own else plugins.cache_identity(representation)),
+        **({"representation": type(representation).__qualname__} if own else identity.cache_identity(representation)),
         **({"solvers": solvers} if solvers else {}),
         "params": representation.get_params(),
         "blas_threads": 1,
@@ -513,7 +513,7 @@ def _cached(representation: Representation, cache: Cache | None) -> bool:
         return False
     if callable(getattr(representation, "get_params", None)):
         return True
-    path = plugins.import_path(representation)
+    path = identity.import_path(representation)
     if path not in _UNCACHED:
         _UNCACHED.add(path)
         warnings.warn(

@@ -7,14 +7,12 @@ distribution can give its codes short names with an entry point in the group ``G
 name always wins over an entry point, and the clash is reported once, as a ``PluginWarning``.
 
 Before a plug-in is used, a probe codes a small synthetic image with it (``probe``), so that
-a code that breaks the protocol is refused in one sentence before any work. The disk cache
-keys a plug-in's representation images by its class's import path, its ``get_params()`` and
-its distribution's version (``cache_identity``).
+a code that breaks the protocol is refused in one sentence before any work. What a plug-in's
+results are keyed by, its import path and its distribution's version, is ``identity``'s.
 """
 
 from __future__ import annotations
 
-import hashlib
 import inspect
 import re
 import sys
@@ -27,6 +25,7 @@ import numpy as np
 
 from ..infra.entry_points import entry_points as installed_entry_points
 from ..infra.errors import InputError, echo
+from .identity import distribution_of
 
 GROUP = "natural_control.representations"
 """The entry-point group in which an installed distribution registers its representations."""
@@ -347,94 +346,3 @@ def _protocol_problem(rep: Any) -> str | None:
         if not isinstance(params, dict):
             return f"get_params() returned a {type(params).__name__}, not a dict of its constructor arguments"
     return None
-
-
-def import_path(rep: Any) -> str:
-    """``module:qualname`` of a representation's class.
-
-    Parameters
-    ----------
-    rep : Representation
-        Any object.
-
-    Returns
-    -------
-    str
-        Where its class is defined, as an import path.
-    """
-    cls = type(rep)
-    return f"{cls.__module__}:{cls.__qualname__}"
-
-
-def cache_identity(rep: Any) -> dict[str, Any]:
-    """What keys a representation of your own in the disk cache, beside its ``get_params()``.
-
-    Its class's import path, and the name and version of the installed distribution its
-    top-level package belongs to; a module that belongs to none (a file on ``PYTHONPATH``) is
-    keyed by the SHA-256 of its source file instead, so that editing it computes afresh.
-
-    Parameters
-    ----------
-    rep : Representation
-        A representation whose class is not one of the package's.
-
-    Returns
-    -------
-    dict of str to Any
-        ``{"representation": "module:Class", "package": "dist version"}``, or with ``"source"``
-        (the file's digest, None without a file) in place of ``"package"``.
-    """
-    module = type(rep).__module__
-    dist = distribution_of(module.split(".")[0])
-    if dist is not None:
-        return {"representation": import_path(rep), "package": f"{dist[0]} {dist[1]}"}
-    file = getattr(sys.modules.get(module), "__file__", None)
-    try:
-        with open(file, "rb") as handle:  # type: ignore[arg-type]
-            digest: str | None = hashlib.sha256(handle.read()).hexdigest()[:32]
-    except (OSError, TypeError):
-        digest = None
-    return {"representation": import_path(rep), "source": digest}
-
-
-def distribution_of(top: str) -> tuple[str, str] | None:
-    """The installed distribution that provides a top-level package.
-
-    Parameters
-    ----------
-    top : str
-        A top-level package name, such as ``"spams"``.
-
-    Returns
-    -------
-    tuple of (str, str) or None
-        Its distribution's name and version, None if no installed distribution provides it.
-    """
-    from importlib import metadata
-
-    try:  # most distributions are named as their package; checking that is fast
-        dist = metadata.distribution(top)
-        if top in _top_levels(dist):
-            return dist.name, dist.version
-    except metadata.PackageNotFoundError:
-        pass
-    key = tuple(sys.path)
-    if _PACKAGES.get("path") != key:
-        _PACKAGES.clear()
-        _PACKAGES.update(path=key, found=metadata.packages_distributions())
-    names = _PACKAGES["found"].get(top)
-    if not names:
-        return None
-    dist = metadata.distribution(names[0])
-    return dist.name, dist.version
-
-
-_PACKAGES: dict[str, Any] = {}
-
-
-def _top_levels(dist: Any) -> set[str]:
-    """The top-level packages a distribution installs (its top_level.txt, else its files)."""
-    text = dist.read_text("top_level.txt")
-    if text:
-        return set(text.split())
-    return {str(file).split("/")[0].removesuffix(".py") for file in dist.files or ()}
