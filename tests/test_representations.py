@@ -10,7 +10,6 @@ from scipy.sparse.linalg import lsqr
 from scipy.stats import norm
 from threadpoolctl import threadpool_limits
 
-from natural_control import representations
 from natural_control.images import GrayImage, ImageSource, load_source
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
@@ -20,9 +19,11 @@ from natural_control.representations import (
     SparseCode,
     Whitened,
     code_with,
+    design,
     design_matrix,
     design_needs,
     get_representation,
+    needs,
 )
 from natural_control.representations.gabor import gabor_functions, sample_gabor_parameters
 from natural_control.representations.raw import imresize_bicubic
@@ -318,7 +319,8 @@ def test_few_states_are_cut_from_a_square_of_the_image_with_the_same_values(name
     squares = {n: design_matrix(src, name, n, cache=cache) for n in counts}
     files = sorted(p.stat().st_size for p in tmp_path.glob("*.npy"))
     with monkeypatch.context() as patched:
-        patched.setattr(representations, "_square", lambda image, *args: image.usable_side)
+        for module in (design, needs):  # both read the square: the cut and its estimate
+            patched.setattr(module, "coded_square", lambda image, *args: image.usable_side)
         for n in counts:
             np.testing.assert_allclose(squares[n], design_matrix(src, name, n, cache=None), rtol=0, atol=1e-13)
     full = (get_representation(name).scale * src.images[0].usable_side) ** 2 * 8

@@ -7,7 +7,6 @@ import pytest
 from scipy.sparse.linalg import aslinearoperator
 from threadpoolctl import threadpool_limits
 
-from natural_control import representations
 from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import capacity, iterations
 from natural_control.images import load_source
@@ -18,6 +17,7 @@ from natural_control.learning.lsqr import lsqr
 from natural_control.model.task import TrackingTask
 from natural_control.representations import (
     StructuredDesign,
+    design,
     design_matrix,
     design_needs,
     design_operator,
@@ -110,7 +110,7 @@ def test_auto_builds_only_the_form_it_gives(monkeypatch):
     def refused(*args, **kwargs):
         raise AssertionError("built the structured operator")
 
-    monkeypatch.setattr(representations, "structured_design", refused)
+    monkeypatch.setattr(design, "structured_design", refused)
     assert isinstance(design_operator("dead-leaves:500", "sparse-x64", 75), np.ndarray)
     with pytest.raises(AssertionError, match="built the structured"):
         design_operator("dead-leaves:500", "sparse-x64", 75, operator="structured")
