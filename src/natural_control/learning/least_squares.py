@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Callable
-from typing import Protocol
 
 import numpy as np
 import scipy.linalg
@@ -30,98 +29,13 @@ from scipy.sparse.linalg import LinearOperator
 
 from ..infra.cache import Cache
 from ..infra.errors import InputError
+from .fit import Fit, LeastSquaresSolver, check_rows, float_matrix, relres, rows_relres
 from .lsqr import lsqr
 from .tiled import BLOCK_BYTES, cholesky, gram, matvec
 
 CACHED_GRAM_MACS = 1e12
 """A Gram product of at least this many multiply-adds (half a minute or more on two cores) is
 kept in the cache a ``DirectSolver`` is given; smaller ones are cheaper to redo than to store."""
-
-
-class Fit:
-    """A least-squares fit of ``Phi x ~ beta``.
-
-    ``x`` may be given as a function that computes it on first use: fitted value iteration on all
-    states needs only the predictions.
-
-    Parameters
-    ----------
-    x : ndarray of shape (m,), or callable
-        The solution, or a function of no arguments that returns it.
-    relres : float
-        ``|beta - Phi x| / |beta|`` (0 when ``beta = 0``).
-    iterations : int or None
-        The iterations LSQR took; None for the direct solver.
-    predictions : ndarray of shape (n,)
-        ``Phi x`` in float64.
-    rank : int or None, default None
-        The numerical rank of ``Phi`` the direct solver used; None for LSQR.
-    rows_relres : float or None, default None
-        With rows given to ``solve``: ``|beta_rows - (Phi x')_rows| / |beta_rows|`` (0 when
-        ``beta_rows = 0``) of the fit ``x'`` made to the rows' residual rule (the direct solver's
-        ``x'`` is ``x``); None without rows.
-    rows_iterations : int or None, default None
-        The LSQR iterations of ``x'``; None for the direct solver or without rows.
-    acond : float or None, default None
-        LSQR's running estimate of the condition number ``|Phi|_F |Phi^+|_F`` (from below); None
-        for the direct solver.
-    """
-
-    def __init__(
-        self,
-        x: np.ndarray | Callable[[], np.ndarray],
-        relres: float,
-        iterations: int | None,
-        predictions: np.ndarray,
-        rank: int | None = None,
-        rows_relres: float | None = None,
-        rows_iterations: int | None = None,
-        acond: float | None = None,
-    ) -> None:
-        self._x = x
-        self.relres = relres
-        self.iterations = iterations
-        self.predictions = predictions
-        self.rank = rank
-        self.rows_relres = rows_relres
-        self.rows_iterations = rows_iterations
-        self.acond = acond
-
-    @property
-    def x(self) -> np.ndarray:
-        """The solution, computed on first access when it was given as a function."""
-        if callable(self._x):
-            self._x = self._x()
-        return self._x
-
-
-class LeastSquaresSolver(Protocol):
-    """A solver bound to one design matrix, solving ``min |Phi x - beta|`` per call."""
-
-    def solve(self, beta: np.ndarray, rows: np.ndarray | None = None) -> Fit:
-        """Least-squares fit of one right-hand side.
-
-        Parameters
-        ----------
-        beta : ndarray of shape (n,)
-            Targets, one per row of the design matrix.
-        rows : ndarray of bool, shape (n,), optional
-            Rows whose residual gives a second criterion (the fit's ``rows_relres``).
-
-        Returns
-        -------
-        Fit
-            The solution, its relative residual and the predictions ``Phi x``.
-        """
-        ...
-
-
-def _float_matrix(Phi: np.ndarray) -> np.ndarray:
-    """``Phi`` as a 2-D float32/float64 array, without copying one that already is."""
-    Phi = np.asarray(Phi)
-    if Phi.ndim != 2 or Phi.size == 0:
-        raise InputError(f"the design matrix must be 2-D and non-empty, got shape {Phi.shape}.")
-    return Phi if Phi.dtype in (np.float32, np.float64) else Phi.astype(np.float64)
 
 
 class DirectSolver:
@@ -169,7 +83,7 @@ class DirectSolver:
     """
 
     def __init__(self, Phi: np.ndarray, *, rtol: float | None = None, cache: Cache | None = None) -> None:
-        self.Phi = _float_matrix(Phi)
+        self.Phi = float_matrix(Phi)
         n, m = self.Phi.shape
         self._rows_side = n <= m
         if rtol is None:
@@ -192,7 +106,7 @@ class DirectSolver:
         n = self.Phi.shape[0]
         if beta.shape != (n,):
             raise InputError(f"beta must have shape ({n},) to match the design matrix, got {beta.shape}.")
-        _check_rows(rows, n)
+        check_rows(rows, n)
         return beta
 
     def train_predictions(self, beta: np.ndarray) -> np.ndarray:
@@ -249,14 +163,14 @@ class DirectSolver:
             else:  # c = Q lam^-1 Q^T beta, Phi x = Q Q^T beta
                 w = self._Q.T @ beta
                 c, p = self._Q @ (w / self._lam), self._Q @ w
-            return Fit(lambda: matvec(self.Phi.T, c), _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
+            return Fit(lambda: matvec(self.Phi.T, c), relres(beta, p), None, p, self.rank, rows_relres(beta, p, rows))
         rhs = matvec(self.Phi.T, beta)
         if self._cholesky is not None:
             x = _cholesky_solve(self._cholesky, rhs)
         else:
             x = self._Q @ ((self._Q.T @ rhs) / self._lam)
         p = matvec(self.Phi, x)
-        return Fit(x, _relres(beta, p), None, p, self.rank, _rows_relres(beta, p, rows))
+        return Fit(x, relres(beta, p), None, p, self.rank, rows_relres(beta, p, rows))
 
 
 def gram_and_factor(
@@ -353,20 +267,6 @@ def _cholesky_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
     return scipy.linalg.blas.dtrsv(U, w, lower=0, trans=0)
 
 
-def _relres(beta: np.ndarray, predictions: np.ndarray) -> float:
-    norm = float(np.linalg.norm(beta))
-    return float(np.linalg.norm(beta - predictions)) / norm if norm else 0.0
-
-
-def _check_rows(rows: np.ndarray | None, n: int) -> None:
-    if rows is not None and (np.shape(rows) != (n,) or np.asarray(rows).dtype != bool):
-        raise InputError(f"rows must be a boolean mask of shape ({n},), one per row of the design matrix.")
-
-
-def _rows_relres(beta: np.ndarray, predictions: np.ndarray, rows: np.ndarray | None) -> float | None:
-    return None if rows is None else _relres(beta[rows], predictions[rows])
-
-
 def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray) -> np.ndarray | None:
     """Upper Cholesky factor of the Gram matrix ``S`` (upper triangle given) if ``S`` is positive
     definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
@@ -412,7 +312,7 @@ class LsqrSolver:
     """
 
     def __init__(self, Phi: np.ndarray | LinearOperator, *, tol: float = 1e-6, maxit: int = 50000) -> None:
-        self.Phi = Phi if isinstance(Phi, LinearOperator) else _float_matrix(Phi)
+        self.Phi = Phi if isinstance(Phi, LinearOperator) else float_matrix(Phi)
         self.tol = tol
         self.maxit = maxit
 
@@ -438,7 +338,7 @@ class LsqrSolver:
             If ``beta`` does not have shape (n,) or is not finite, ``rows`` is not a mask of shape (n,), or
             ``tol`` or ``maxit`` is invalid.
         """
-        _check_rows(rows, self.Phi.shape[0])
+        check_rows(rows, self.Phi.shape[0])
         result = lsqr(self.Phi, beta, tol=self.tol, maxit=self.maxit, rows=rows)
         restricted = result.restricted
         return Fit(
