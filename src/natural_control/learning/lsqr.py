@@ -1,5 +1,8 @@
 """LSQR (Paige & Saunders 1982) with MATLAB's stopping rules, from ``x0 = 0``.
 
+One algorithm, kept whole: ``lsqr`` and ``lsqr_many`` run the one generator of steps
+(``lsqr_steps``), whose rules are below.
+
 SciPy's ``scipy.sparse.linalg.lsqr`` cannot reproduce MATLAB's iteration counts: its
 residual test adds ``atol |A| |x|`` and its normal-equations test uses a smaller running
 ``|A|`` estimate.  This module transcribes the loop of MATLAB's ``lsqr.m`` (no

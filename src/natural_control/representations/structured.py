@@ -1,5 +1,8 @@
 """The design matrix as a structured linear operator: LSQR without forming ``Phi``.
 
+One algorithm, kept whole: its tiles and pieces, its products and its cost model share one
+padded layout.
+
 A representation with ``linear_code`` codes patches linearly, ``codes = inputs @ matrix``.
 With mosaic extraction its representation image is tiled by the codes of its
 ``code_size`` (``c``) code patches ("tiles"), so a state's ``s A x s A`` feature block is cut
