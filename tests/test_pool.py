@@ -380,7 +380,22 @@ def test_a_failed_units_warnings_reach_the_command_line_before_its_error(tmp_pat
     assert lines.index("natural-control: warning: unit 2 warned") < len(lines) - 1
 
 
-def build_slowly(root: str, building, release, log: str) -> None:
+def build_slowly(root: str, building, release, log: str, waiting=None) -> None:
+    """Build a cache entry, waiting for ``release`` while it builds; ``waiting`` (an event) is set
+    when this process finds the entry's lock held."""
+    if waiting is not None:
+        import filelock
+
+        class Telling(filelock.FileLock):
+            def acquire(self, *args, **kwargs):
+                try:
+                    return super().acquire(*args, **kwargs)
+                except filelock.Timeout:
+                    waiting.set()
+                    raise
+
+        filelock.FileLock = Telling  # exclusive_lock imports it when it locks
+
     def build(out: np.ndarray) -> None:
         with open(log, "a") as file:
             file.write("built\n")
@@ -391,22 +406,17 @@ def build_slowly(root: str, building, release, log: str) -> None:
     Cache(root).get_or_build({"what": "test"}, (3,), np.float64, build)
 
 
-def waits_for_a_lock(pid: int) -> bool:
-    """Whether process ``pid`` is blocked on a file lock (a ``->`` line of ``/proc/locks``)."""
-    return any(line.split()[1:2] == ["->"] and line.split()[5:6] == [str(pid)] for line in open("/proc/locks"))
-
-
 def test_processes_that_need_one_missing_entry_at_once_build_it_once(tmp_path):
     context = multiprocessing.get_context("spawn")
-    building, release = context.Event(), context.Event()
+    building, release, waiting = context.Event(), context.Event(), context.Event()
     log = tmp_path / "log"
     first = context.Process(target=build_slowly, args=(str(tmp_path / "cache"), building, release, str(log)))
     first.start()
     assert building.wait(60)
-    second = context.Process(target=build_slowly, args=(str(tmp_path / "cache"), building, release, str(log)))
+    second = context.Process(target=build_slowly, args=(str(tmp_path / "cache"), building, release, str(log), waiting))
     second.start()
     deadline = time.monotonic() + 60
-    while not (waits_for_a_lock(second.pid) or log.read_text().count("built") > 1):  # where each would be
+    while not (waiting.is_set() or log.read_text().count("built") > 1):  # where each would be
         assert time.monotonic() < deadline
         time.sleep(0.01)
     release.set()

@@ -9,7 +9,6 @@ Every temporary file of the package is named by ``temporary_path``:
 from __future__ import annotations
 
 import errno
-import fcntl
 import io
 import os
 import re
@@ -181,38 +180,31 @@ def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int =
 @contextmanager
 def exclusive_lock(path: Path, quiet: bool = False) -> Iterator[None]:
     """Hold an exclusive lock on the file ``path`` (made for it, removed after), waiting while
-    another process holds it, with a message unless ``quiet``."""
+    another process holds it, with a message unless ``quiet``.
+
+    The lock is ``filelock``'s, on every platform. It keeps a POSIX lock file, so this removes
+    it while the lock is still held: a process waiting for the lock then takes it on a file no
+    longer in the folder, which ``filelock`` sees and tries the path afresh. On Windows,
+    ``filelock`` removes the file itself.
+    """
+    from filelock import FileLock, Timeout  # imported with the first lock: a command that takes none does without it
+
     check_replaceable(path)
-    waiting = False
-    while True:
-        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            try:
-                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                if not waiting and not quiet:
-                    print(
-                        f"natural-control: another run is writing {path.parent} ({path.name}); "
-                        "waiting for it to finish.",
-                        file=sys.stderr,
-                    )
-                    waiting = True
-                fcntl.flock(descriptor, fcntl.LOCK_EX)
-        except BaseException:
-            os.close(descriptor)
-            raise
-        if _same_file(descriptor, path):  # not removed by the holder we waited for
-            break
-        os.close(descriptor)
+    lock = FileLock(path, mode=0o644)
+    try:
+        lock.acquire(blocking=False)
+    except Timeout:
+        if not quiet:
+            print(
+                f"natural-control: another run is writing {path.parent} ({path.name}); waiting for it to finish.",
+                file=sys.stderr,
+            )
+        lock.acquire()
     try:
         yield
     finally:
-        path.unlink(missing_ok=True)
-        os.close(descriptor)
-
-
-def _same_file(descriptor: int, path: Path) -> bool:
-    try:
-        return os.path.samestat(os.fstat(descriptor), os.stat(path))
-    except FileNotFoundError:
-        return False
+        try:
+            if os.name == "posix":
+                path.unlink(missing_ok=True)
+        finally:
+            lock.release()
