@@ -11,10 +11,14 @@ from __future__ import annotations
 import functools
 import math
 import os
-import resource
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+try:  # POSIX only: where it is absent (Windows) no ulimit applies
+    import resource
+except ImportError:
+    resource = None  # type: ignore[assignment]
 
 LIBRARY_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 """The variables with which a user sets one BLAS library's thread count."""
@@ -138,8 +142,11 @@ def rlimit_memory(root: Path = Path("/")) -> Limit | None:
     Returns
     -------
     Limit or None
-        The tighter of the two, bytes left and the soft limit in ``total``; None if neither is set.
+        The tighter of the two, bytes left and the soft limit in ``total``; None if neither is set
+        (or the platform has none, as Windows).
     """
+    if resource is None:
+        return None
     status = _read(root / "proc/self/status") or ""
     mapped = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in status.splitlines() if line.endswith(" kB")}
     best = None
