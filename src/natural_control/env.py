@@ -7,9 +7,9 @@ when this module is imported (Gymnasium's ``"module:id"`` form imports it for yo
 >>> obs, reward, terminated, truncated, info = env.step(0)
 
 Observation: the current state's representation vector (float32), or with
-``representation="pixels"`` its raw ``A x A x 1`` patch as uint8. Action: a control index in
-SPEC order ``U = [(1,0), (0,1), (0,0)]``. Reward: minus the period's cost ``|a|^2``. An
-episode starts at period 0 and is truncated after ``horizon`` periods.
+``representation="pixels"`` its raw ``A x A x 1`` patch as uint8. Action: an index into the
+controls ``U = [(1,0), (0,1), (0,0)]`` (``docs/guide/task.md``). Reward: minus the period's cost
+``|a|^2``. An episode starts at period 0 and is truncated after ``horizon`` periods.
 
 Leaving D. A move that takes the tracker outside ``D`` ends the episode (``terminated``), with
 ``info["left_D"] = True``, ``info["state"]`` the off-grid ``(a, b)`` and the observation of the
@@ -108,7 +108,7 @@ class TrackingEnv(gym.Env):
             self.observation_space = spaces.Box(low, high, self.observations.shape[1:], np.float32)
         self.action_space = spaces.Discrete(len(CONTROLS))
         self.controls: tuple[tuple[int, int], ...] = tuple((int(dx), int(dy)) for dx, dy in CONTROLS)
-        """The tracker move ``(dx, dy)`` of each action, in SPEC order."""
+        """The tracker move ``(dx, dy)`` of each action, in the order of ``U`` (``docs/guide/task.md``)."""
         self.optimal_values = dynamic_programming(self.task, self.horizon).values
         kept = np.where(self.task.exists, self.task.probabilities, 0.0)  # transitions at the floor do not exist
         self._next_move = kept / kept.sum(axis=1, keepdims=True)

@@ -1,4 +1,4 @@
-"""Image sources, MATLAB-compatible gray conversion and the patch bank (SPEC section 2).
+"""Image sources, MATLAB-compatible gray conversion and the patch bank (``docs/guide/codes.md``).
 
 A source is named by one string (the CLI's ``--images SRC``):
 
@@ -12,7 +12,7 @@ Every image is converted to gray and cropped to its top-left ``L x L`` square. T
 for states is further cropped to a multiple of the code-patch side ``CODE_SIZE``, so that
 every representation sees the same pixels for the same state.
 
-State layout. A source holding ONE image uses SPEC's layout exactly: with ``n`` states and
+State layout. A source holding ONE image lays its states out so: with ``n`` states and
 ``q = ceil(sqrt(n))``, state ``k`` takes grid cell ``divmod(k, q)``. A source holding several
 images is a pooled bank: states fill image 0's cells row-major on that image's own full grid
 (``q_i = floor(L_i' / A)`` columns, ``L_i'`` the usable side), then image 1's, and so on; so

@@ -1,5 +1,5 @@
 """The patch bank: gray images cropped to their usable square, and the states' patch cells on
-them (SPEC section 2; the layout is in the package docstring)."""
+them (``docs/guide/codes.md``, "Images"; the layout is in the package docstring)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ..infra.errors import InputError, echo
 from .gray import to_gray
 
 CODE_SIZE = 12
-"""Side ``c`` of the code patches (SPEC section 2)."""
+"""Side ``c`` of the code patches a code works on; an image's usable square is a multiple of it."""
 
 
 class GrayImage:

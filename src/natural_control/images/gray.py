@@ -1,4 +1,4 @@
-"""Gray conversion as MATLAB's ``rgb2gray(im2double(...))`` (SPEC section 2)."""
+"""Gray conversion as MATLAB's ``rgb2gray(im2double(...))``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 
 from ..infra.errors import InputError
 
-# MATLAB's rgb2gray weights: the first row of inv(NTSC matrix); SPEC quotes them to 4 digits.
+# MATLAB's rgb2gray weights: the first row of inv(NTSC matrix), 0.2989, 0.5870 and 0.1140 to 4 digits.
 _RGB2GRAY = np.linalg.inv(np.array([[1.0, 0.956, 0.621], [1.0, -0.272, -0.647], [1.0, -1.106, 1.703]]))[0]
 
 

@@ -1,4 +1,4 @@
-"""Fitted value iteration with a linear network ``J_k(phi) = r_k . phi`` (SPEC section 4).
+"""Fitted value iteration with a linear network ``J_k(phi) = r_k . phi`` (``docs/guide/task.md``).
 
 Backwards from ``r_N = 0``: the targets are ``beta_i = g(i) + min_u |E[J_{k+1}(phi(next))]|``
 (the published code's absolute value, with the task's leaving-D rules), and ``r_k`` is the
@@ -139,7 +139,7 @@ def check_fit_options(solver: str, tol: float, maxit: int) -> None:
 
 
 def partial_training_set(task: TrackingTask, fraction: float = PARTIAL_FRACTION) -> np.ndarray:
-    """SPEC's partial training set of ``floor(fraction n)`` states.
+    """The published code's partial training set of ``floor(fraction n)`` states.
 
     The first such states in state order among those with ``a_x >= 0 or a_y >= 0``, topped up in
     state order from the others.

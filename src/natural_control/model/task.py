@@ -1,4 +1,4 @@
-"""The tracking task of SPEC section 1: a controllable Markov chain held as arrays.
+"""The tracking task (``docs/guide/task.md``): a controllable Markov chain held as arrays.
 
 A state is ``(a, b)``: ``a = c - t`` (tracker minus target) in ``D = {-R..R}^2`` and ``b``
 the target's previous move. Successor indices, probabilities and costs are precomputed
@@ -16,10 +16,11 @@ import numpy as np
 from ..infra.errors import InputError, check_integer, check_number, echo
 
 MOVES = np.array([(0, 1), (0, 0), (1, 1)])
-"""Target moves ``T = [r, s, d]`` in SPEC order."""
+"""Target moves ``T = [r, s, d]``, in the order of ``docs/guide/task.md``."""
 MOVE_NAMES = ("r", "s", "d")
 CONTROLS = np.array([(1, 0), (0, 1), (0, 0)])
-"""Tracker controls ``U`` in SPEC order; argmins keep the first minimiser in this order."""
+"""Tracker controls ``U``, in the order of ``docs/guide/task.md``; argmins keep the first minimiser
+in this order."""
 PROBABILITY_FLOOR = 1e-10
 """Transitions with probability at or below this do not exist."""
 OUTSIDE_PENALTY = 1e6
@@ -121,7 +122,7 @@ def validate_parameters(radius: int, p: float, boundary: str = "reference") -> N
 class TrackingTask:
     """The benchmark task for radius ``R``, chain parameter ``p`` and a boundary mode.
 
-    ``boundary="reference"`` reproduces the published code (SPEC "Leaving D");
+    ``boundary="reference"`` reproduces the published code (``docs/guide/task.md``, "Boundary modes");
     ``"constrained"`` allows a control only if every successor stays in ``D``.
     The per-state arrays (``a``, ``cost``, ``successors``, ...) are computed on first use and kept.
 

@@ -1,4 +1,4 @@
-"""Gabor dictionaries adapted to natural-image statistics (paper appendix A2, SPEC section 3)."""
+"""Gabor dictionaries adapted to natural-image statistics (paper appendix A2; ``docs/guide/codes.md``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Whitened complete code: ZCA whitening of an image's own patches (SPEC section 3)."""
+"""Whitened complete code: ZCA whitening of an image's own patches (``docs/guide/codes.md``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ class Whitened(BaseRepresentation):
     """Patches minus their mean, times ``U diag(w)^-1/2 U^T`` of their covariance ``U diag(w) U^T``.
 
     The statistics come from every non-overlapping patch of the image: its ``code_size`` code
-    patches for the representation image (SPEC), its ``A x A`` cells (``fit_cells``) for the
+    patches for the representation image, its ``A x A`` cells (``fit_cells``) for the
     aligned code of ``A x A`` state patches. A state's patch is one of those cells, so the
     aligned code is one fixed map of the image, defined at every state count, also at fewer
     than ``A^2 + 1`` states. ``mean_`` and ``whitening_`` hold the last fit.
