@@ -250,3 +250,21 @@ def test_two_identical_runs_at_once_do_not_collide(tmp_path):
     assert (tmp_path / "out" / "horizon.csv").read_text() == (tmp_path / "fresh" / "horizon.csv").read_text()
     written = sorted(p.name for p in (tmp_path / "out").iterdir())  # no lock, checkpoint or temporary left
     assert written == sorted(p.name for p in (tmp_path / "fresh").iterdir()) and "horizon.png" in written
+
+
+@pytest.mark.parametrize("fallocate", [True, False], ids=["posix_fallocate", "zeros (macOS, Windows)"])
+def test_outputs_and_memory_maps_are_written_whole_with_or_without_posix_fallocate(tmp_path, monkeypatch, fallocate):
+    import numpy as np
+
+    from natural_control.infra.files import atomic_write, reserved_memmap
+
+    if not fallocate:
+        monkeypatch.delattr(os, "posix_fallocate", raising=False)
+    atomic_write(tmp_path / "out.csv", lambda file: file.write("a,b\n1,2\n"))
+    assert (tmp_path / "out.csv").read_text() == "a,b\n1,2\n"
+    matrix = reserved_memmap(tmp_path / "m.npy", np.float64, (3, 5), extra=100)
+    matrix[:] = np.arange(15).reshape(3, 5)
+    matrix.flush()
+    del matrix
+    assert np.array_equal(np.load(tmp_path / "m.npy")[:, :5], np.arange(15).reshape(3, 5))
+    assert os.stat(tmp_path / "m.npy").st_blocks * 512 >= 15 * 8  # allocated, not a sparse file

@@ -105,6 +105,8 @@ def sweep_temporaries(folder: Path) -> None:
 
 
 def _running(pid: int) -> bool:
+    if os.name == "nt":  # os.kill(pid, 0) terminates the process there: keep its files
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -152,8 +154,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], binary: 
     temporary = temporary_path(path)
     try:
         with space_for(path, len(data)), open(temporary, "xb") as file:
-            if data:
-                os.posix_fallocate(file.fileno(), 0, len(data))
+            allocate(file.fileno(), 0, len(data))
             file.write(data)
             file.flush()
             os.fsync(file.fileno())
@@ -161,6 +162,22 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], binary: 
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+
+
+def allocate(descriptor: int, start: int, end: int) -> None:
+    """Allocate bytes ``start`` to ``end`` of the open file ``descriptor`` on disk now, so that a
+    full disk fails here rather than midway: by ``posix_fallocate`` where the system has it
+    (Linux), else (macOS, Windows) by writing zeros there, which the caller then overwrites."""
+    if end <= start:
+        return
+    if hasattr(os, "posix_fallocate"):
+        os.posix_fallocate(descriptor, start, end - start)
+        return
+    chunk = 1 << 24
+    os.lseek(descriptor, start, os.SEEK_SET)
+    for offset in range(start, end, chunk):
+        os.write(descriptor, bytes(min(chunk, end - offset)))
+    os.lseek(descriptor, 0, os.SEEK_SET)
 
 
 def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int = 0) -> np.memmap:
@@ -171,7 +188,7 @@ def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int =
         matrix = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
         descriptor = os.open(path, os.O_RDWR)
         try:
-            os.posix_fallocate(descriptor, 0, matrix.offset + matrix.nbytes + extra)
+            allocate(descriptor, matrix.offset, matrix.offset + matrix.nbytes + extra)
         finally:
             os.close(descriptor)
     return matrix
