@@ -102,7 +102,7 @@ def unchecked() -> str:
 
 def benchmark_settings() -> str:
     """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
-    from natural_control.experiments.scorecard import SCHEMA
+    from natural_control.scorecard.settings import SCHEMA
 
     rows = schema_rows(SCHEMA)
     return _table(["option", "takes", "what", "quick", "paper"], rows)

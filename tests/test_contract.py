@@ -12,7 +12,7 @@ from natural_control.engine import catalog
 from natural_control.engine.contract import Experiment
 from natural_control.engine.registry import EXPERIMENTS
 from natural_control.engine.units import unit_key
-from natural_control.experiments import code_cost
+from natural_control.scorecard import code_cost
 
 ALL = {**{name: EXPERIMENTS[name] for name in EXPERIMENTS}, "code-cost": code_cost.EXPERIMENT}
 """Every experiment: those ``reproduce`` runs and the scorecard's own part."""

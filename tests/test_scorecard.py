@@ -17,9 +17,14 @@ import pytest
 from natural_control.cli import main
 from natural_control.engine.catalog import MEASURED
 from natural_control.engine.schema import check_schema, scales
-from natural_control.experiments import capacity, scorecard
+from natural_control.experiments import capacity
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
+from natural_control.scorecard.columns import TABLE1_STATES, capacity_columns, tracking_columns
+from natural_control.scorecard.figure import plot
+from natural_control.scorecard.parts import PARTS, slug
+from natural_control.scorecard.plan import prepare, tracking_states
+from natural_control.scorecard.settings import SCHEMA, SETTINGS, resolve
 
 from .plots import assert_one_legend_outside_the_axes
 from .test_plugins import BROKEN
@@ -131,7 +136,7 @@ def test_the_scorecard_has_one_row_per_code_the_code_under_test_first_and_flagge
 def test_the_capacity_and_tracking_columns_are_those_of_the_parts_files(scorecard_run):
     out, _, _ = scorecard_run
     for row in rows(out):
-        folder = out / "capacity" / scorecard.slug(row["representation"])
+        folder = out / "capacity" / slug(row["representation"])
         curve = read_csv(folder / "capacity.csv", text=("representation", "image"))
         stored = [r for r in curve if r["stored"]]
         assert int(row["stored_states"]) == max(r["states"] for r in stored)
@@ -161,7 +166,7 @@ def test_every_csv_and_png_has_a_manifest_and_the_scorecards_says_what_it_ran(sc
     assert list(manifest["columns"]) == list(rows(out)[0]) and manifest["failed"] == []
     assert set(manifest["files"]) == {"scorecard.csv", "scorecard.png", "scorecard.html"}
     parts = manifest["parts"]["raw"]
-    assert set(parts) == set(scorecard.PARTS) and all((out / p["folder"]).is_dir() for p in parts.values())
+    assert set(parts) == set(PARTS) and all((out / p["folder"]).is_dir() for p in parts.values())
 
 
 def test_the_card_highlights_the_code_under_test(scorecard_run):
@@ -246,26 +251,26 @@ def test_bad_input_is_one_line_and_status_2_before_any_work(tmp_path, capsys, mo
 
 
 def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path):
-    settings, notes = scorecard.resolve("whitened", "quick", {"images": "builtin:camera"})
+    settings, notes = resolve("whitened", "quick", {"images": "builtin:camera"})
     assert settings["capacity_radius"] == [1, 2, 3, 4, 5, 7]  # camera holds 676 states: R = 10 needs 1323
     assert settings["partial_radius"] == 7 and settings["mechanism_radius"] == [5, 7]
     assert any("R = 7 (675 states) instead of R = 10" in note for note in notes) and len(notes) == 2
-    untouched, none = scorecard.resolve("whitened", "quick", {})  # builtin holds 6082 states
+    untouched, none = resolve("whitened", "quick", {})  # builtin holds 6082 states
     assert untouched["capacity_radius"] == capacity.EXPERIMENT.settings["quick"]["radius"] and none == []
-    given, kept = scorecard.resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
+    given, kept = resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
     assert given["partial_radius"] == 10 and len(kept) == 1  # a value given is not cut: the experiment refuses it
     with pytest.raises(InputError, match="holds at most 676 states"):
-        scorecard.prepare(
+        prepare(
             "raw", tmp_path / "out", "quick", {"images": "builtin:camera", "partial_radius": 10, "references": "raw"}
         )
     assert not (tmp_path / "out").exists()
 
 
 def test_the_settings_are_a_schema_and_the_table1_counts_are_the_capacity_claims():
-    check_schema(scorecard.SCHEMA)
-    assert scorecard.SETTINGS == scales(scorecard.SCHEMA)
+    check_schema(SCHEMA)
+    assert SETTINGS == scales(SCHEMA)
     claimed = {int(n) for claim in capacity.CLAIMS for n in re.findall(r"^Table 1: \S+ stores (\d+) ", claim.text)}
-    assert set(scorecard.TABLE1_STATES) == claimed
+    assert set(TABLE1_STATES) == claimed
 
 
 def capacity_rows(name, points, feasible=None):
@@ -284,18 +289,18 @@ def capacity_rows(name, points, feasible=None):
 def test_table_1_semantics_largest_count_stored_by_every_image_and_its_mean_iterations():
     points = [(27, 10, True), (243, 100, True), (363, 400, True), (675, 900, False)]
     paper = ("stored_states", "stored_iterations", "iterations_243")
-    columns = scorecard.capacity_columns(capacity_rows("x", points, feasible=1000))
+    columns = capacity_columns(capacity_rows("x", points, feasible=1000))
     assert {k: columns[k] for k in paper} == {"stored_states": 243, "stored_iterations": 105.0, "iterations_243": 105.0}
-    assert {k: v for k, v in scorecard.capacity_columns([]).items() if k in paper} == {
+    assert {k: v for k, v in capacity_columns([]).items() if k in paper} == {
         "stored_states": 0,
         "stored_iterations": None,
     }
-    none = scorecard.capacity_columns(capacity_rows("x", [(243, 50, False)], feasible=1000))
+    none = capacity_columns(capacity_rows("x", [(243, 50, False)], feasible=1000))
     assert {k: none[k] for k in paper} == {"stored_states": 0, "stored_iterations": None, "iterations_243": None}
 
 
 def test_each_stored_criterion_the_capacity_rows_carry_gets_its_columns(monkeypatch):
-    columns = scorecard.capacity_columns(capacity_rows("x", [(27, 10, True), (243, 100, True)], feasible=100))
+    columns = capacity_columns(capacity_rows("x", [(27, 10, True), (243, 100, True)], feasible=100))
     assert columns["stored_states"] == 243 and columns["iterations_243"] == 105.0
     assert columns["stored_states_feasible"] == 27 and columns["stored_iterations_feasible"] == 20.0
     assert columns["iterations_feasible_243"] is None
@@ -306,15 +311,15 @@ def test_tracking_verdicts_optimal_at_the_stored_count_and_cost_at_the_next():
         {"states": 363, "fitted": 30.0, "optimal": 10.0, "greedy": 20.0},
         {"states": 243, "fitted": 10.0 + 1e-9, "optimal": 10.0, "greedy": 20.0},
     ]
-    assert scorecard.tracking_columns(rows) == {
+    assert tracking_columns(rows) == {
         "tracking_states": 243,
         "tracking_optimal": True,
         "tracking_next_states": 363,
         "tracking_next_cost": 30.0,
         "tracking_next_vs_greedy": 1.5,
     }
-    assert scorecard.tracking_columns(rows[:1])["tracking_optimal"] is False
-    assert set(scorecard.tracking_columns([]).values()) == {None}
+    assert tracking_columns(rows[:1])["tracking_optimal"] is False
+    assert set(tracking_columns([]).values()) == {None}
 
 
 def test_the_cards_figure_shows_every_code_with_its_legend_outside(scorecard_run, tmp_path):
@@ -322,12 +327,12 @@ def test_the_cards_figure_shows_every_code_with_its_legend_outside(scorecard_run
     with pytest.MonkeyPatch.context() as patch:
         patch.syspath_prepend(str(folder))
         overrides = {key[2:].replace("-", "_"): value for key, value in zip(TINY[::2], TINY[1::2])}
-        plan = scorecard.prepare("score_code:Code", tmp_path / "plan", "quick", overrides)
+        plan = prepare("score_code:Code", tmp_path / "plan", "quick", overrides)
     curves = {
-        code: read_csv(out / "capacity" / scorecard.slug(code) / "capacity.csv", text=("representation", "image"))
+        code: read_csv(out / "capacity" / slug(code) / "capacity.csv", text=("representation", "image"))
         for code in plan.codes
     }
-    labels = assert_one_legend_outside_the_axes(scorecard.plot(curves, plan))
+    labels = assert_one_legend_outside_the_axes(plot(curves, plan))
     assert labels == ["score_code:Code (under test), 361 features", "raw, 361 features", "stored", "not stored"]
 
 
@@ -339,8 +344,8 @@ def test_read_csv_gives_back_what_write_csv_wrote(tmp_path):
 
 def test_tracking_runs_at_the_largest_count_stored_and_the_next_count_of_the_sweep():
     settings = {"capacity_radius": [1, 2, 4, 3]}  # 27, 75, 243, 147
-    assert scorecard.tracking_states(settings, 75, 19, "whitened") == [75, 147]
-    assert scorecard.tracking_states(settings, 243, 19, "whitened") == [243]  # the sweep's last count
-    assert scorecard.tracking_states(settings, 0, 19, "whitened") == []  # stores none: not run
-    assert scorecard.tracking_states(settings, None, 19, "whitened") == [243]  # before capacity: up to 361 features
-    assert scorecard.tracking_states({"capacity_radius": [5, 7]}, None, 19, "whitened") == [363, 675]
+    assert tracking_states(settings, 75, 19, "whitened") == [75, 147]
+    assert tracking_states(settings, 243, 19, "whitened") == [243]  # the sweep's last count
+    assert tracking_states(settings, 0, 19, "whitened") == []  # stores none: not run
+    assert tracking_states(settings, None, 19, "whitened") == [243]  # before capacity: up to 361 features
+    assert tracking_states({"capacity_radius": [5, 7]}, None, 19, "whitened") == [363, 675]

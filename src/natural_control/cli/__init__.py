@@ -412,7 +412,7 @@ def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> 
 
         return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
     if getattr(args, "command", None) == "benchmark" and option is not None:
-        from ..experiments.scorecard import no_setting as no_scorecard_setting
+        from ..scorecard.settings import no_setting as no_scorecard_setting
 
         return no_scorecard_setting(option[2:].split("=")[0])
     return f"unrecognized arguments: {' '.join(echo(word) for word in extra)} (see '{parser.prog} --help')."

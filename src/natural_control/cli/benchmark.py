@@ -13,7 +13,7 @@ BENCHMARK_HELP = "score one code beside the reference codes: capacity, mechanism
 def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     """``benchmark``: its options, and one per scorecard setting with its quick and paper values."""
     from ..engine.registry import SCALES
-    from ..experiments.scorecard import SCHEMA
+    from ..scorecard.settings import SCHEMA
     from . import add_cluster_options
     from .images import add_force_argument
 
@@ -50,7 +50,8 @@ def benchmark_command(args: argparse.Namespace) -> int:
 
     Exit status 0, or 1 when a part failed midway (its cells are empty, the others filled).
     """
-    from ..experiments.scorecard import prepare, run_plan
+    from ..scorecard.plan import prepare
+    from ..scorecard.run import run_plan
     from . import executor_from_args
 
     overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}

@@ -20,10 +20,10 @@ import time
 import tracemalloc
 
 from ..engine.contract import Experiment
+from ..experiments.shared.settings import CODES, IMAGES, SEED
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
 from ..representations import check_representation, code_with
-from .shared.settings import CODES, IMAGES, SEED
 
 NAME = "code-cost"
 PAPER = "Beyond the paper"

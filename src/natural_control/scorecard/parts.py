@@ -1,0 +1,160 @@
+"""What a scorecard run is made of: its parts, each an experiment run for one code into a folder
+of its own, and the checked plan that holds them."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..engine.catalog import duration, expected_seconds, load_measured
+from ..engine.contract import Experiment
+from ..engine.runner import finished
+from ..experiments import capacity, generalisation, mechanism, partial_training, tracking_cost
+from ..infra.resources import Needs, human
+from . import code_cost
+
+PARTS = {  # part -> (experiment, words for the progress bar), in the order they run for each code
+    "capacity": (capacity.EXPERIMENT, "capacity"),
+    "tracking-cost": (tracking_cost.EXPERIMENT, "tracking cost"),
+    "mechanism": (mechanism.EXPERIMENT, "mechanism"),
+    "partial-training": (partial_training.EXPERIMENT, "partial training"),
+    "generalisation": (generalisation.EXPERIMENT, "generalisation"),
+    "code-cost": (code_cost.EXPERIMENT, "time and memory of the code"),
+}
+
+
+def slug(name: str) -> str:
+    """A folder name for a code: its name where that is safe, else a safe form and a digest.
+
+    Parameters
+    ----------
+    name : str
+        A representation name (``module:attribute`` included).
+
+    Returns
+    -------
+    str
+        Letters, digits, ``.``, ``_`` and ``-`` only; two names never share one.
+    """
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "code"
+    return safe if safe == name else f"{safe}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"
+
+
+@dataclass
+class Part:
+    """One experiment run of the scorecard: a part of one code's row.
+
+    Attributes
+    ----------
+    code : str
+        The code the run measures.
+    name : str
+        The part, a key of ``PARTS``.
+    experiment : Experiment
+        The experiment.
+    folder : Path
+        Where its files go, ``DIR/<experiment>/<code>``.
+    overrides : dict
+        The settings it overrides at the scale.
+    settings : dict
+        Its resolved settings (tracking cost's are resolved again once capacity has run).
+    needs : Needs
+        The memory and disk its checks found it needs (see ``catalog.combined``).
+    """
+
+    code: str
+    name: str
+    experiment: Experiment
+    folder: Path
+    overrides: dict
+    settings: dict
+    needs: Needs = field(default_factory=Needs)
+
+
+@dataclass
+class Plan:
+    """A checked scorecard run: its settings, codes, parts and output folder.
+
+    Attributes
+    ----------
+    representation : str
+        The code under test.
+    scale : str
+        The scale the settings come from.
+    settings : dict
+        The scorecard's resolved settings, after trimming to the source.
+    notes : list of str
+        What was trimmed to fit the image source, one sentence each.
+    codes : list of str
+        The code under test, then the references (without a repeat of it).
+    out : Path
+        The output folder.
+    parts : dict
+        Code to its parts, in running order.
+    """
+
+    representation: str
+    scale: str
+    settings: dict
+    notes: list[str]
+    codes: list[str]
+    out: Path
+    parts: dict[str, list[Part]] = field(default_factory=dict)
+
+    def pending(self) -> list[Part]:
+        """The parts whose earlier run (same settings, same version) is not in their folder.
+
+        Returns
+        -------
+        list of Part
+            In running order.
+        """
+        return [
+            part
+            for parts in self.parts.values()
+            for part in parts
+            if finished(part.experiment, part.folder, part.settings) is None
+        ]
+
+    def estimate(self) -> str:
+        """What the run will cost, in one line, before it starts.
+
+        Time: each pending part's experiment's quick-scale time measured by
+        ``benchmarks/bench_experiments.py`` (``natural-control experiments``), scaled by the
+        ratio of its work to the quick run's (``catalog.expected_seconds``); memory and disk: the package's
+        own estimates (``catalog.estimate``). Tracking cost is counted as if each code stored as
+        many values as the sweep holds up to its number of features; the time of one
+        ``transform_image`` per code is not counted.
+
+        Returns
+        -------
+        str
+            One sentence.
+        """
+        pending = self.pending()
+        if not pending:
+            return f"benchmark: every part is up to date in {self.out}."
+        measured = load_measured().get("experiments", {})
+        seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
+        for part in pending:
+            expected = expected_seconds(part.experiment, part.settings)
+            if math.isfinite(expected):
+                seconds += expected
+            else:
+                unmeasured.add(part.experiment.name)
+            memory = max(memory, part.needs.memory)
+            for path, size in part.needs.disk.items():
+                disk[path] = max(disk.get(path, 0), size)
+        names = {part.experiment.name for part in pending}
+        cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
+        where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
+        left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
+        done = sum(len(parts) for parts in self.parts.values()) - len(pending)
+        return (
+            f"benchmark at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
+            f"{duration(seconds)}{where}, at most {human(memory)} of memory and {human(sum(disk.values()))} "
+            f"of cache disk (estimates; tracking cost as if each code stored up to its number of features{left})."
+        )
