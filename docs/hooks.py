@@ -131,14 +131,11 @@ def scorecard() -> str:
 
 
 def _number(text: str) -> str:
-    """A CSV cell as the card shows it: integers whole, other numbers to four significant digits."""
-    try:
-        value = float(text)
-    except ValueError:
-        return text
-    if value.is_integer() and abs(value) < 1e15:
-        return str(int(value))
-    return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:.4g}"
+    """A CSV cell as the card shows it (``reporting.page``)."""
+    from natural_control.reporting.page import csv_value, number
+
+    value = csv_value(text)
+    return number(value) if isinstance(value, float) else value
 
 
 def readme() -> str:

@@ -14,9 +14,9 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from .. import __version__
-from ..infra.files import atomic_write
 from .claims import COLUMNS as CLAIM_COLUMNS
 from .claims import KINDS, OURS, SettingText, format_setting, kind_counts, plain_text, setting_changes
+from .page import cell, csv_value, write_page
 from .unchecked import COLUMNS as UNCHECKED_COLUMNS
 from .unchecked import rows as unchecked_rows
 
@@ -26,16 +26,6 @@ PAPER = (
     "P. N. Loxley, <i>Optimal Control with Natural Images: Efficient Reinforcement Learning using "
     "Overcomplete Sparse Codes</i>"
 )
-STYLE = """body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;line-height:1.4}
-img{max-width:100%}table{border-collapse:collapse;font-size:12px;margin:.5em 0}
-td,th{border:1px solid #ccc;padding:2px 6px}td.n{text-align:right}.note{color:#555;font-size:12px}
-tr.match td.v{background:#c8efc8}tr.differs td.v{background:#f6c6c6}tr.not-run td.v{background:#e4e4e4}
-tr.failed td.v{background:#f0b070}
-ul.findings li{margin:.3em 0}span.v{padding:0 4px}li.match span.v{background:#c8efc8}
-li.differs span.v{background:#f6c6c6}li.not-run span.v{background:#e4e4e4}li.failed span.v{background:#f0b070}
-p.caption{max-width:900px}"""
-
-
 BEYOND = 200
 """``paper_order``'s rank of an experiment that is none of the paper's figures, tables or appendix."""
 
@@ -57,26 +47,12 @@ def paper_order(manifest: dict) -> tuple[int, int, str]:
     return 100 if text.startswith("Appendix") else BEYOND, 0, manifest["experiment"]
 
 
-def cell(text: str) -> str:
-    """A CSV value as the page shows it: numbers rounded to four significant digits (large ones
-    to integers), right-aligned; anything else as text."""
-    try:
-        value = float(text)
-    except ValueError:
-        return f"<td>{html.escape(text)}</td>"
-    if not math.isfinite(value) or value.is_integer():
-        shown = text if not math.isfinite(value) else str(int(value))
-    else:
-        shown = f"{value:.0f}" if abs(value) >= 1e4 else f"{value:.4g}"
-    return f"<td class=n>{html.escape(shown)}</td>"
-
-
 def table_html(path: Path, max_rows: int = MAX_ROWS) -> str:
     with open(path, newline="") as file:
         rows = list(csv.reader(file))
     header, body = rows[0], rows[1:]
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    lines = "".join("<tr>" + "".join(cell(c) for c in row) + "</tr>" for row in body[:max_rows])
+    lines = "".join("<tr>" + "".join(cell(csv_value(c)) for c in row) + "</tr>" for row in body[:max_rows])
     more = f"first {max_rows} of {len(body)} rows; " if len(body) > max_rows else ""
     return (
         f"<table><thead><tr>{head}</tr></thead><tbody>{lines}</tbody></table>"
@@ -252,9 +228,7 @@ def write_index(
         f"<a href='#{m['experiment']}'>{html.escape(m.get('paper', m['experiment']))}</a>" for m in manifests
     )
     own = sum(m.get("seconds", 0.0) for m in manifests)
-    page = f"""<!doctype html><html><head><meta charset=utf-8><title>natural-control reproduction report</title>
-<style>{STYLE}</style></head><body>
-<h1>Reproduction report: {PAPER}</h1>
+    body = f"""<h1>Reproduction report: {PAPER}</h1>
 {findings}
 <table class=meta>
 <tr><th>package</th><td>natural-control {html.escape(__version__)}</td></tr>
@@ -271,7 +245,7 @@ def write_index(
 checks it, so that with the claims every statement is accounted for. Also in
 <a href='unchecked.csv'>unchecked.csv</a>.</p>{unchecked_html()}
 {f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
-<p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}</body></html>"""
+<p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}"""
     path = out_dir / "index.html"
-    atomic_write(path, lambda file: file.write(page))
+    write_page(path, "natural-control reproduction report", body)
     return path
