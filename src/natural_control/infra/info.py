@@ -1,12 +1,13 @@
 """What a bug report needs to know about this installation and this process's machine, for
-``natural-control info`` and the report's machine line (as ``sklearn.show_versions`` and
-Dask's ``get_versions`` do)."""
+``natural-control info``, the report's machine line and the scorecard's versions (as
+``sklearn.show_versions`` and Dask's ``get_versions`` do)."""
 
 from __future__ import annotations
 
 import os
 import platform
 import shutil
+from collections.abc import Iterable
 from importlib.metadata import PackageNotFoundError, version
 from importlib.util import find_spec
 from pathlib import Path
@@ -31,11 +32,26 @@ EXTRAS = {"cluster": ("dask", "distributed"), "deep": ("stable-baselines3", "tor
 MODULES = {"distributed": "distributed", "dask": "dask", "stable-baselines3": "stable_baselines3", "torch": "torch"}
 
 
-def _version(name: str) -> str | None:
-    try:
-        return version(name)
-    except PackageNotFoundError:
-        return None
+def versions(names: Iterable[str]) -> dict[str, str | None]:
+    """The installed version of each distribution named.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Distribution names.
+
+    Returns
+    -------
+    dict of str to str or None
+        Name to version, None where it is not installed.
+    """
+    found: dict[str, str | None] = {}
+    for name in names:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = None
+    return found
 
 
 def _free(folder: Path) -> int | None:
@@ -76,9 +92,9 @@ def collect(out_dir: str | os.PathLike = ".") -> dict[str, Any]:
         "natural-control": __version__,
         "python": platform.python_version(),
         "platform": f"{platform.system()} {platform.release()} {platform.machine()}",
-        "dependencies": {name: _version(name) for name in DEPENDENCIES},
+        "dependencies": versions(DEPENDENCIES),
         "extras": {
-            extra: {name: _version(name) for name in names} | {"installed": all(find_spec(MODULES[n]) for n in names)}
+            extra: versions(names) | {"installed": all(find_spec(MODULES[n]) for n in names)}
             for extra, names in EXTRAS.items()
         },
         "blas": blas(),

@@ -15,6 +15,7 @@ from ..engine.runner import resolve_and_estimate, run_resolved
 from ..experiments import capacity
 from ..images import load_source
 from ..infra.errors import one_line
+from ..infra.info import versions
 from ..infra.progress import bar, shown
 from ..reporting.results import read_csv, save_figure, write_csv, write_manifest
 from ..representations import code_identity, code_with, representation_origin
@@ -25,6 +26,8 @@ from .parts import PARTS, Plan
 from .plan import overrides_for, prepare, tracking_states
 
 TITLE = "Scorecard of a code"
+LIBRARIES = ("numpy", "scipy", "scikit-learn", "scikit-image", "matplotlib")
+"""The libraries the numbers depend on, whose versions the manifest records."""
 
 
 def code_record(code: str, under_test: bool, seed: int = 0) -> dict[str, Any]:
@@ -83,26 +86,6 @@ def image_record(spec: str) -> dict[str, Any]:
             for image in source.images
         ],
     }
-
-
-def versions() -> dict[str, str | None]:
-    """Versions of the libraries the numbers depend on, and the platform.
-
-    Returns
-    -------
-    dict of str to str or None
-        Distribution name to version (None where not installed), and ``platform``.
-    """
-    from importlib import metadata
-
-    found: dict[str, str | None] = {"natural-control": __version__, "python": platform.python_version()}
-    for name in ("numpy", "scipy", "scikit-learn", "scikit-image", "matplotlib"):
-        try:
-            found[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            found[name] = None
-    found["platform"] = platform.platform()
-    return found
 
 
 def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None) -> dict:
@@ -184,7 +167,12 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
         "notes": plan.notes,
         "codes": {code: code_record(code, code == plan.representation, settings["seed"]) for code in plan.codes},
         "images": image_record(settings["images"]),
-        "versions": versions(),
+        "versions": {
+            "natural-control": __version__,
+            "python": platform.python_version(),
+            **versions(LIBRARIES),
+            "platform": platform.platform(),
+        },
         "columns": columns,
         "parts": record,
         "failed": failures,
