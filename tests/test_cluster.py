@@ -24,7 +24,8 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from natural_control import __version__
-from natural_control.cli import build_parser, executor_from_args, main
+from natural_control.cli import build_parser, main
+from natural_control.cli.options import executor_from_args
 from natural_control.engine import executors as executors_module
 from natural_control.engine.executors import (
     BLAS_VARIABLES,
@@ -400,7 +401,7 @@ def test_progress_names_the_worker_of_each_running_unit():
 
 
 def test_workers_alone_starts_one_worker_per_usable_cpu(monkeypatch, capsys):
-    monkeypatch.setattr("natural_control.cli.cpu_budget", lambda: Limit(3, "the CPU affinity of this process"))
+    monkeypatch.setattr("natural_control.cli.options.cpu_budget", lambda: Limit(3, "the CPU affinity of this process"))
     for command in (["run", "capacity"], ["reproduce"]):
         parser = build_parser(command)
         assert parser.parse_args([*command, "--out", "x", "--workers"]).workers == 3

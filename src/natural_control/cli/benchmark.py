@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ..infra.resources import forced
+from .options import add_cluster_options, add_force_argument, executor_from_args
 
 BENCHMARK_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
 
@@ -14,8 +15,6 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     """``benchmark``: its options, and one per scorecard setting with its quick and paper values."""
     from ..engine.registry import SCALES
     from ..scorecard.settings import SCHEMA
-    from . import add_cluster_options
-    from .images import add_force_argument
 
     parser.description = (
         "The paper's protocol for one code, with reference codes measured in the same run on the same "
@@ -52,7 +51,6 @@ def benchmark_command(args: argparse.Namespace) -> int:
     """
     from ..scorecard.plan import prepare
     from ..scorecard.run import run_plan
-    from . import executor_from_args
 
     overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}
     with forced(args.force), executor_from_args(args) as executor:

@@ -11,6 +11,7 @@ from ..infra.errors import InputError, echo
 from ..infra.files import replace, reserved_memmap, temporary_path, writable_path
 from ..infra.resources import Needs, forced
 from ..reporting.results import write_manifest
+from .options import add_force_argument
 
 
 def add_images_argument(parser: argparse.ArgumentParser) -> None:
@@ -20,13 +21,6 @@ def add_images_argument(parser: argparse.ArgumentParser) -> None:
         default="builtin",
         metavar="SRC",
         help="image file or folder, builtin, builtin:NAME or dead-leaves:SIDE[:SEED] (default: builtin)",
-    )
-
-
-def add_force_argument(parser: argparse.ArgumentParser) -> None:
-    """``--force``: run even where the estimate says memory or disk will not suffice."""
-    parser.add_argument(
-        "--force", action="store_true", help="try even if the memory or disk estimate exceeds what is free"
     )
 
 
