@@ -14,7 +14,7 @@ nav:
       - The task: guide/task.md
       - Codes and extraction: guide/codes.md
       - Experiments: guide/experiments.md
-      - Scoring a code: guide/benchmark.md
+      - Scoring a code: guide/scorecard.md
       - Claims and the report: guide/claims.md
       - Adding an experiment: guide/adding-an-experiment.md
       - Gymnasium: guide/gymnasium.md

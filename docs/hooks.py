@@ -100,7 +100,7 @@ def unchecked() -> str:
     return _table(header, rows)
 
 
-def benchmark_settings() -> str:
+def scorecard_settings() -> str:
     """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
     from natural_control.scorecard.settings import SCHEMA
 
@@ -123,7 +123,7 @@ def scorecard() -> str:
     parts = [part for code in manifest["parts"].values() for part in code.values() if "seconds" in part]
     versions = ", ".join(f"{name} {version}" for name, version in manifest["versions"].items() if name != "platform")
     note = (
-        f"`natural-control benchmark --representation {manifest['representation']} --scale {manifest['scale']}` "
+        f"`natural-control scorecard --representation {manifest['representation']} --scale {manifest['scale']}` "
         f"with the example plug-in installed, on `{manifest['settings']['images']}`; its {len(parts)} parts computed "
         f"in {sum(part['seconds'] for part in parts):.0f} s; {versions}. Files in `docs/results/scorecard/`."
     )
@@ -145,7 +145,7 @@ def readme() -> str:
 
 MAKERS = {
     "readme": readme,
-    "benchmark-settings": benchmark_settings,
+    "scorecard-settings": scorecard_settings,
     "scorecard": scorecard,
     "settings": settings,
     "commands": commands,

@@ -1,6 +1,6 @@
 """The example plug-in of ``examples/plugin``: what its entry point names follows the protocol.
 
-Its source folder is put on ``sys.path`` (CI also installs it and scores it with ``benchmark``).
+Its source folder is put on ``sys.path`` (CI also installs it and scores it with ``scorecard``).
 """
 
 import tomllib

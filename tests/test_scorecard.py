@@ -1,4 +1,4 @@
-"""``natural-control benchmark``: the scorecard of a code of one's own beside the reference codes.
+"""``natural-control scorecard``: the scorecard of a code of one's own beside the reference codes.
 
 The code under test is a throwaway module in a temporary folder on ``sys.path`` (as in
 ``test_plugins``); the scorecard runs at tiny settings on one photograph, once for the tests that
@@ -105,13 +105,13 @@ def write_module(folder, source: str = CODE, name: str = "score_code") -> str:
 
 @pytest.fixture(scope="module")
 def scorecard_run(tmp_path_factory):
-    """The output folder, exit status and code folder of one tiny benchmark of ``score_code:Code`` beside raw."""
+    """The output folder, exit status and code folder of one tiny scorecard of ``score_code:Code`` beside raw."""
     folder = tmp_path_factory.mktemp("scorecard-code")
     write_module(folder)
     out = tmp_path_factory.mktemp("scorecard") / "card"
     with pytest.MonkeyPatch.context() as patch:
         patch.syspath_prepend(str(folder))
-        status = main(["benchmark", "--representation", "score_code:Code", *TINY, "--out", str(out), "--no-progress"])
+        status = main(["scorecard", "--representation", "score_code:Code", *TINY, "--out", str(out), "--no-progress"])
     return out, status, folder
 
 
@@ -186,16 +186,16 @@ def test_a_rerun_reuses_every_part_and_another_code_reuses_the_references(scorec
     shutil.copytree(out, copy)
     with pytest.MonkeyPatch.context() as patch:
         patch.syspath_prepend(str(folder))
-        assert main(["benchmark", "--representation", "score_code:Code", *TINY, "--out", str(copy)]) == 0
+        assert main(["scorecard", "--representation", "score_code:Code", *TINY, "--out", str(copy)]) == 0
         printed = capsys.readouterr()
         assert "every part is up to date" in printed.out
-        assert "benchmark: raw, mechanism" in printed.err  # the progress bar names the code and the part
+        assert "scorecard: raw, mechanism" in printed.err  # the progress bar names the code and the part
         measured = json.loads(MEASURED.read_text())
         for entry in measured["experiments"].values():
             entry.get("machine", {})["cores"] = 7  # the time is that of the machine each figure names
         (tmp_path / "measured.json").write_text(json.dumps(measured))
         patch.setenv("NATURAL_CONTROL_MEASURED", str(tmp_path / "measured.json"))
-        assert main(["benchmark", "--representation", "raw-x4", *TINY, "--out", str(copy), "--no-progress"]) == 0
+        assert main(["scorecard", "--representation", "raw-x4", *TINY, "--out", str(copy), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     assert "6 parts to run (6 up to date)" in printed and "on a machine like the one measured (7 cores)" in printed
     manifest = json.loads((copy / "scorecard.json").read_text())
@@ -210,10 +210,10 @@ def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(t
     out = tmp_path / "card"
     args = ["--references", "raw", "--capacity-radius", "1", "--mechanism-radius", "1", "--partial-radius", "1"]
     args += ["--generalisation-radius", "1", "--partial-horizon", "4", "--generalisation-horizon", "4"]
-    command = ["benchmark", "--representation", "score_fails:Fails", "--images", "builtin:camera", *args]
+    command = ["scorecard", "--representation", "score_fails:Fails", "--images", "builtin:camera", *args]
     assert main([*command, "--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "natural-control: benchmark: capacity of score_fails:Fails failed: RuntimeError: out of GPU memory" in err
+    assert "natural-control: scorecard: capacity of score_fails:Fails failed: RuntimeError: out of GPU memory" in err
     mine, raw = rows(out)
     assert mine["stored_states"] == "" and mine["tracking_states"] == "" and raw["stored_states"] == "27"
     manifest = json.loads((out / "scorecard.json").read_text())
@@ -236,18 +236,30 @@ def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(t
             ["--representation", "raw", "--references", "raw", "--partial-radius", "10", "--images", "builtin:camera"],
             "at most",
         ),
-        (["--representation", "whitened", "--radius", "3"], "benchmark has no setting '--radius'; its settings are"),
+        (["--representation", "whitened", "--radius", "3"], "scorecard has no setting '--radius'; its settings are"),
     ],
 )
 def test_bad_input_is_one_line_and_status_2_before_any_work(tmp_path, capsys, monkeypatch, args, fragment):
     monkeypatch.syspath_prepend(str(tmp_path))
     write_module(tmp_path, BROKEN["not s L x s L"][0], name="score_bad")
     out = tmp_path / "out"
-    assert main(["benchmark", *args, "--out", str(out), "--no-progress"]) == 2
+    assert main(["scorecard", *args, "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("natural-control: error: ") and err.count("\n") == 1 and "Traceback" not in err
     assert fragment in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args", [[], ["--representation", "pca", "--out", "card"], ["--help"]])
+def test_the_command_benchmark_is_now_scorecard_in_one_line_and_status_2(tmp_path, capsys, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
+    assert main(["benchmark", *args]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err == (
+        "natural-control: error: the command 'benchmark' is now 'scorecard' "
+        "(natural-control scorecard --representation NAME ...).\n"
+    )
+    assert not any(tmp_path.iterdir())
 
 
 def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path):

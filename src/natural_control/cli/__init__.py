@@ -15,7 +15,6 @@ from functools import partial
 from .. import __version__
 from ..infra.errors import ECHO_LIMIT, InputError, echo
 from ..infra.limits import limit_blas_threads
-from .benchmark import BENCHMARK_HELP, add_benchmark_arguments
 from .catalogue import (
     REPRESENTATIONS_HELP,
     add_experiments_arguments,
@@ -24,6 +23,7 @@ from .catalogue import (
 )
 from .images import IMAGES_HELP, REPRESENT_HELP, add_images_arguments, add_represent_arguments
 from .run import add_reproduce_arguments, add_run_arguments, add_values_arguments
+from .scorecard import SCORECARD_HELP, add_scorecard_arguments
 
 
 class Parser(argparse.ArgumentParser):
@@ -47,11 +47,13 @@ COMMANDS: dict[str, tuple[str, Callable[[Parser], None]]] = {
     "represent": (REPRESENT_HELP, add_represent_arguments),
     "images": (IMAGES_HELP, add_images_arguments),
     "representations": (REPRESENTATIONS_HELP, add_representations_arguments),
-    "benchmark": (BENCHMARK_HELP, add_benchmark_arguments),
+    "scorecard": (SCORECARD_HELP, add_scorecard_arguments),
     "experiments": ("list the experiments: paper figure, time, memory and disk per scale", add_experiments_arguments),
     "info": ("versions, BLAS, usable CPUs and memory, disk and cache, for bug reports", add_info_arguments),
 }
 """Sub-command -> (one-line help, function adding its arguments)."""
+RENAMED = "the command 'benchmark' is now 'scorecard' (natural-control scorecard --representation NAME ...)."
+"""What ``natural-control benchmark`` answers, in one line and exit status 2."""
 
 
 def build_parser(argv: Sequence[str] | None = None) -> Parser:
@@ -102,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> str:
-    """The message for arguments no option takes: for ``run NAME`` and ``benchmark``, the setting they lack."""
+    """The message for arguments no option takes: for ``run NAME`` and ``scorecard``, the setting they lack."""
     from ..engine.registry import EXPERIMENTS
 
     option = next((word for word in extra if word.startswith("--")), None)
@@ -110,7 +112,7 @@ def unrecognised(parser: Parser, args: argparse.Namespace, extra: list[str]) -> 
         from ..engine.runner import no_setting
 
         return no_setting(EXPERIMENTS[args.name], option[2:].split("=")[0])
-    if getattr(args, "command", None) == "benchmark" and option is not None:
+    if getattr(args, "command", None) == "scorecard" and option is not None:
         from ..scorecard.settings import no_setting as no_scorecard_setting
 
         return no_scorecard_setting(option[2:].split("=")[0])
@@ -121,6 +123,8 @@ def dispatch(argv: Sequence[str] | None) -> int:
     """Parse ``argv`` and run its sub-command, turning bad input and interruptions into exit statuses."""
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
+        if argv[:1] == ["benchmark"]:
+            raise InputError(RENAMED)
         parser = build_parser(argv)
         args, extra = parser.parse_known_args(argv)
         if extra:

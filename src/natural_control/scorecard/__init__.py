@@ -1,4 +1,4 @@
-"""The scorecard of one code (``natural-control benchmark``): the paper's protocol for it, beside
+"""The scorecard of one code (``natural-control scorecard``): the paper's protocol for it, beside
 reference codes measured in the same run.
 
 For the code under test and each reference code (by default the paper's codes at the scale), on

@@ -9,7 +9,7 @@ slows code that allocates many small objects several times over. Both objects ar
 code that fits itself to the image it sees (a learned dictionary, a PCA basis) pays for the fit
 in both.
 
-The scorecard (``natural-control benchmark``) runs it through the runner like any experiment, so
+The scorecard (``natural-control scorecard``) runs it through the runner like any experiment, so
 a rerun with the same settings reuses its rows; it is not one of the paper's experiments.
 """
 

@@ -136,7 +136,7 @@ class Plan:
         """
         pending = self.pending()
         if not pending:
-            return f"benchmark: every part is up to date in {self.out}."
+            return f"scorecard: every part is up to date in {self.out}."
         measured = load_measured().get("experiments", {})
         seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
         for part in pending:
@@ -154,7 +154,7 @@ class Plan:
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
-            f"benchmark at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
+            f"scorecard at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
             f"{duration(seconds)}{where}, at most {human(memory)} of memory and {human(sum(disk.values()))} "
             f"of cache disk (estimates; tracking cost as if each code stored up to its number of features{left})."
         )

@@ -143,7 +143,7 @@ def prepare(
     settings, notes = resolve(representation, scale, overrides)
     codes = list(dict.fromkeys([representation, *settings["references"]]))
     if announce is not None:
-        announce(f"benchmark: checking the settings of {len(codes) * len(PARTS)} parts ({len(codes)} codes) first.")
+        announce(f"scorecard: checking the settings of {len(codes) * len(PARTS)} parts ({len(codes)} codes) first.")
     plan = Plan(representation, scale, settings, notes, codes, Path(out_dir).expanduser())
     patch = capacity.EXPERIMENT.settings[scale]["patch"]
     for code in codes:

@@ -117,11 +117,11 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     record: dict[str, dict[str, Any]] = {code: {} for code in plan.codes}
     failures: list[str] = []
     total = sum(len(parts) for parts in plan.parts.values())
-    with shown(progress), bar(total=total, desc="benchmark", unit="part") as parts_bar:
+    with shown(progress), bar(total=total, desc="scorecard", unit="part") as parts_bar:
         for code in plan.codes:
             for part in plan.parts[code]:
                 experiment, words = PARTS[part.name]
-                parts_bar.set_description(f"benchmark: {code}, {words}")
+                parts_bar.set_description(f"scorecard: {code}, {words}")
                 if part.name == "tracking-cost":
                     if "capacity" not in results[code]:
                         record[code][part.name] = {"skipped": "capacity did not run"}
@@ -144,7 +144,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                     reason = one_line(error)
                     failures.append(f"{code} {part.name}")
                     record[code][part.name] = {"failed": reason}
-                    print(f"natural-control: benchmark: {part.name} of {code} failed: {reason}", file=sys.stderr)
+                    print(f"natural-control: scorecard: {part.name} of {code} failed: {reason}", file=sys.stderr)
                 else:
                     record[code][part.name] = {
                         "folder": str(part.folder.relative_to(plan.out)),

@@ -92,7 +92,7 @@ def no_setting(key: str) -> str:
         One sentence, settings written as their options are.
     """
     return (
-        f"benchmark has no setting {echo('--' + str(key).replace('_', '-'))}; its settings are "
+        f"scorecard has no setting {echo('--' + str(key).replace('_', '-'))}; its settings are "
         f"{', '.join('--' + k.replace('_', '-') for k in SCHEMA)}."
     )
 

@@ -1,4 +1,4 @@
-"""The ``benchmark`` sub-command: the scorecard of one code beside the reference codes."""
+"""The ``scorecard`` sub-command: the scorecard of one code beside the reference codes."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ import sys
 from ..infra.resources import forced
 from .options import add_cluster_options, add_force_argument, executor_from_args
 
-BENCHMARK_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
+SCORECARD_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
 
 
-def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
-    """``benchmark``: its options, and one per scorecard setting with its quick and paper values."""
+def add_scorecard_arguments(parser: argparse.ArgumentParser) -> None:
+    """``scorecard``: its options, and one per scorecard setting with its quick and paper values."""
     from ..engine.registry import SCALES
     from ..scorecard.settings import SCHEMA
 
@@ -41,10 +41,10 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
         group.add_argument(
             f"--{key.replace('_', '-')}", dest=f"set_{key}", metavar="VALUE", help=setting.describe().replace("%", "%%")
         )
-    parser.set_defaults(func=benchmark_command)
+    parser.set_defaults(func=scorecard_command)
 
 
-def benchmark_command(args: argparse.Namespace) -> int:
+def scorecard_command(args: argparse.Namespace) -> int:
     """Check everything, say what the run will cost, run it and say where the card is.
 
     Exit status 0, or 1 when a part failed midway (its cells are empty, the others filled).
@@ -63,12 +63,12 @@ def benchmark_command(args: argparse.Namespace) -> int:
         print(plan.estimate(), flush=True)
         manifest = run_plan(plan, progress=not args.no_progress, executor=executor)
     print(
-        f"benchmark: wrote {', '.join(manifest['files'])} and scorecard.json to {plan.out} "
+        f"scorecard: wrote {', '.join(manifest['files'])} and scorecard.json to {plan.out} "
         f"({manifest['seconds']:.1f} s); the card is {plan.out / 'scorecard.html'}"
     )
     if manifest["failed"]:
         print(
-            f"natural-control: benchmark: {len(manifest['failed'])} part(s) failed, their cells left empty: "
+            f"natural-control: scorecard: {len(manifest['failed'])} part(s) failed, their cells left empty: "
             f"{', '.join(manifest['failed'])}",
             file=sys.stderr,
         )
