@@ -100,9 +100,9 @@ def unchecked() -> str:
     return _table(header, rows)
 
 
-def benchmark_settings() -> str:
+def scorecard_settings() -> str:
     """The scorecard's settings from its schema: option, what it takes, help, quick and paper values."""
-    from natural_control.experiments.scorecard import SCHEMA
+    from natural_control.scorecard.settings import SCHEMA
 
     rows = schema_rows(SCHEMA)
     return _table(["option", "takes", "what", "quick", "paper"], rows)
@@ -123,7 +123,7 @@ def scorecard() -> str:
     parts = [part for code in manifest["parts"].values() for part in code.values() if "seconds" in part]
     versions = ", ".join(f"{name} {version}" for name, version in manifest["versions"].items() if name != "platform")
     note = (
-        f"`natural-control benchmark --representation {manifest['representation']} --scale {manifest['scale']}` "
+        f"`natural-control scorecard --representation {manifest['representation']} --scale {manifest['scale']}` "
         f"with the example plug-in installed, on `{manifest['settings']['images']}`; its {len(parts)} parts computed "
         f"in {sum(part['seconds'] for part in parts):.0f} s; {versions}. Files in `docs/results/scorecard/`."
     )
@@ -131,14 +131,11 @@ def scorecard() -> str:
 
 
 def _number(text: str) -> str:
-    """A CSV cell as the card shows it: integers whole, other numbers to four significant digits."""
-    try:
-        value = float(text)
-    except ValueError:
-        return text
-    if value.is_integer() and abs(value) < 1e15:
-        return str(int(value))
-    return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:.4g}"
+    """A CSV cell as the card shows it (``reporting.page``)."""
+    from natural_control.reporting.page import csv_value, number
+
+    value = csv_value(text)
+    return number(value) if isinstance(value, float) else value
 
 
 def readme() -> str:
@@ -148,7 +145,7 @@ def readme() -> str:
 
 MAKERS = {
     "readme": readme,
-    "benchmark-settings": benchmark_settings,
+    "scorecard-settings": scorecard_settings,
     "scorecard": scorecard,
     "settings": settings,
     "commands": commands,
