@@ -159,7 +159,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     curves = {code: results[code].get("capacity", []) for code in plan.codes}
     save_figure(plot(curves, plan), plan.out / "scorecard.png")
     manifest = {
-        "command": "benchmark",
+        "command": "scorecard",
         "title": TITLE,
         "representation": plan.representation,
         "scale": scale,
