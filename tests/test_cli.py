@@ -279,3 +279,36 @@ def test_a_reader_that_goes_away_ends_the_command_quietly():
     child.stdout.close()  # the reader goes away before the first line is written
     err = child.stderr.read().decode()
     assert child.wait(timeout=60) == 128 + signal.SIGPIPE and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    "args,meant",
+    [
+        (["rnu"], "invalid choice: 'rnu' (did you mean 'run'?); choose one of values, run,"),
+        (["run", "horizn", "--out", "OUT"], "unknown experiment 'horizn' (did you mean 'horizon'?); choose one of"),
+        (["run", "horizon", "--scale", "papr", "--out", "OUT"], "unknown scale 'papr' (did you mean 'paper'?)"),
+        (["run", "horizon", "--boundary", "refrence", "--out", "OUT"], "got 'refrence' (did you mean 'reference'?)."),
+        (
+            ["run", "capacity", "--representations", "sparse-x4,sprse-x16", "--out", "OUT"],
+            "unknown representation 'sprse-x16' (did you mean 'sparse-x16'?); choose one of raw,",
+        ),
+        (
+            ["represent", "--representation", "whitend", "--states", "27", "--out", "OUT.npy"],
+            "(did you mean 'whitened'?)",
+        ),
+    ],
+)
+def test_a_misspelt_name_is_answered_with_the_closest_one(tmp_path, capsys, args, meant):
+    assert main([arg.replace("OUT", str(tmp_path / "out")) for arg in args]) == 2
+    err = capsys.readouterr().err
+    assert meant in err and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "args", [["zzz"], ["run", "qqqq", "--out", "OUT"], ["run", "horizon", "--scale", "qqqq", "--out", "OUT"]]
+)
+def test_a_name_close_to_none_gets_no_guess(tmp_path, capsys, args):
+    assert main([str(tmp_path / "out") if arg == "OUT" else arg for arg in args]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean" not in err and "choose one of" in err and err.count("\n") == 1, err

@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 from .. import __version__
-from ..infra.errors import ECHO_LIMIT, InputError, echo
+from ..infra.errors import ECHO_LIMIT, InputError, did_you_mean, echo
 from ..infra.limits import limit_blas_threads
 from .catalogue import (
     REPRESENTATIONS_HELP,
@@ -37,6 +37,10 @@ class Parser(argparse.ArgumentParser):
         message = re.sub(
             rf"'([^']{{{ECHO_LIMIT - 1},}})'", lambda m: echo(m.group(1)), message
         )  # argparse echoes values whole
+        choice = re.fullmatch(r"(.*invalid choice: '([^']*)') \(choose from (.*)\)", message)
+        if choice:  # argparse before 3.12 suggests nothing
+            names = re.findall(r"'([^']*)'", choice[3])
+            message = f"{choice[1]}{did_you_mean(choice[2], names)}; choose one of {', '.join(names)}"
         raise InputError(f"{message} (see '{self.prog} --help').")
 
 

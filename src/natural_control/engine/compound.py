@@ -163,6 +163,24 @@ class ListOf(Kind):
         """
         return isinstance(value, list) and len(value) > 0 and all(self.item.accepts(v) for v in value)
 
+    def hint(self, value: Any) -> str:
+        """The hint of the first item ``item`` refuses (``Kind.hint``).
+
+        Parameters
+        ----------
+        value : Any
+            The refused value, as given (a list, or its command-line text).
+
+        Returns
+        -------
+        str
+            That item's hint, or "".
+        """
+        items = self.parse(value) if isinstance(value, str) else value
+        if not isinstance(items, list):
+            return ""
+        return next((self.item.hint(item) for item in items if not self.item.accepts(item)), "")
+
     def repeated(self, value: Any) -> Any | None:
         """The first value a list repeats (or that a value in it repeats, for a list of lists).
 

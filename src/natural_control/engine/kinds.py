@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..infra.errors import InputError, check_integer, check_number, interval
+from ..infra.errors import InputError, check_integer, check_number, did_you_mean, interval
 from ..reporting.claims import format_setting
 
 
@@ -89,6 +89,21 @@ class Kind:
             The value given twice; None when none is, or the kind is not a list.
         """
         return None
+
+    def hint(self, value: Any) -> str:
+        """What the user may have meant by a value this kind refuses (" (did you mean 'X'?)"), or "".
+
+        Parameters
+        ----------
+        value : Any
+            The refused value, as given.
+
+        Returns
+        -------
+        str
+            The hint, empty where none is close (and for kinds without names).
+        """
+        return ""
 
 
 @dataclass(frozen=True)
@@ -257,6 +272,21 @@ class Choice(Kind):
             Whether the setting may take ``value``.
         """
         return isinstance(value, str) and value in self.options
+
+    def hint(self, value: Any) -> str:
+        """The closest of ``options`` to a refused ``value`` (``did_you_mean``).
+
+        Parameters
+        ----------
+        value : Any
+            The refused value, as given.
+
+        Returns
+        -------
+        str
+            " (did you mean 'X'?)", or "" where none is close.
+        """
+        return did_you_mean(value, self.options)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING
 
 from ..infra.entry_points import entry_points
-from ..infra.errors import InputError
+from ..infra.errors import InputError, unknown
 
 if TYPE_CHECKING:
     from .contract import Experiment
@@ -70,5 +70,5 @@ EXPERIMENTS = Experiments()
 def get_experiment(name: str) -> Experiment:
     """The experiment called ``name``; InputError naming the known ones otherwise."""
     if name not in EXPERIMENTS:
-        raise InputError(f"unknown experiment {name!r}; choose one of {', '.join(EXPERIMENTS)}.")
+        raise unknown("experiment", name, EXPERIMENTS)
     return EXPERIMENTS[name]

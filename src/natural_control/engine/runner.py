@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..infra.cache import Cache
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, echo, unknown
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..infra.progress import shown
 from ..infra.resources import Needs, forced, recorded
@@ -60,7 +60,7 @@ def resolve_settings(experiment: Experiment, scale: str, overrides: dict[str, An
         experiment's ``validate`` refuses.
     """
     if scale not in SCALES:
-        raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
+        raise unknown("scale", scale, SCALES)
     settings = dict(experiment.settings[scale])
     for key, value in (overrides or {}).items():
         if key not in experiment.schema:

@@ -110,7 +110,7 @@ class Setting:
                 raise InputError(f"{option} must be {self.kind.words}, got {echo(given)}.") from None
         if not self.kind.accepts(value):
             shown = given if isinstance(value, list) else value  # a list as written, a number as read
-            raise InputError(f"{option} must be {self.kind.words}, got {echo(shown)}.")
+            raise InputError(f"{option} must be {self.kind.words}, got {echo(shown)}{self.kind.hint(value)}.")
         twice = self.kind.repeated(value)
         if twice is not None:
             raise InputError(

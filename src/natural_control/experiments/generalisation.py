@@ -19,7 +19,7 @@ from ..engine.compound import ListOf
 from ..engine.contract import Experiment
 from ..engine.kinds import Choice
 from ..engine.schema import CODE_PARAMS, Setting
-from ..infra.errors import InputError
+from ..infra.errors import unknown
 from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim
@@ -90,7 +90,7 @@ def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: in
     if kind == "random":
         size = int(np.floor(fraction * task.n_states))
         return np.sort(np.random.default_rng(seed).choice(task.n_states, size, replace=False))
-    raise InputError(f"unknown training set {kind!r}; choose one of {', '.join(TRAINING_SETS)}.")
+    raise unknown("training set", kind, TRAINING_SETS)
 
 
 def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:

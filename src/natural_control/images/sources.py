@@ -8,7 +8,7 @@ from functools import lru_cache, partial
 from importlib import resources
 from pathlib import Path
 
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, echo, unknown
 from .bank import CODE_SIZE, GrayImage, ImageSource
 from .dead_leaves import dead_leaves, dead_leaves_bytes
 from .reading import IMAGE_SUFFIXES, read_image
@@ -102,7 +102,7 @@ def check_source(spec: str) -> None:
     if spec.startswith("builtin:"):
         name = spec.split(":", 1)[1]
         if name not in BUILTIN_IMAGES:
-            raise InputError(f"there is no builtin image {echo(name)}; choose one of {', '.join(BUILTIN_IMAGES)}.")
+            raise unknown("builtin image", name, BUILTIN_IMAGES)
     elif spec.startswith("dead-leaves:"):
         _dead_leaves_parameters(spec)
     elif spec != "builtin" and not _exists(spec):

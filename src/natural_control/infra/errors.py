@@ -6,7 +6,9 @@ gave shows it through ``echo``, so NumPy scalars read as plain numbers and a hug
 
 from __future__ import annotations
 
+import difflib
 import math
+from collections.abc import Iterable
 from numbers import Real
 from typing import Any
 
@@ -32,6 +34,39 @@ def echo(value: Any) -> str:
         return text
     tail = f"... ({len(text)} characters)"
     return text[: ECHO_LIMIT - len(tail)] + tail
+
+
+def unknown(what: str, given: Any, choices: Iterable[str], others: str = "") -> InputError:
+    """The error for a name that is none of ``choices``: what it is, the closest choice where one
+    is close (``did_you_mean``), and the choices (then ``others``, words for what else it may be).
+
+    Parameters
+    ----------
+    what : str
+        What the name names ("experiment", "representation").
+    given : Any
+        The name given.
+    choices : iterable of str
+        The names it may be.
+    others : str, default ""
+        What else it may be, after the choices (", or module:attribute for ...").
+
+    Returns
+    -------
+    InputError
+        One sentence, for the caller to raise.
+    """
+    choices = list(choices)
+    return InputError(
+        f"unknown {what} {echo(given)}{did_you_mean(given, choices)}; choose one of {', '.join(choices)}{others}."
+    )
+
+
+def did_you_mean(given: Any, choices: Iterable[str]) -> str:
+    """`` (did you mean 'X'?)`` where one of ``choices`` is close to ``given`` (difflib's ratio of
+    at least 0.6), else the empty string."""
+    close = difflib.get_close_matches(given, list(choices), n=1) if isinstance(given, str) else []
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def check_integer(name: str, value: Any, minimum: int) -> int:

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..infra.errors import InputError, check_integer, check_number, echo
+from ..infra.errors import InputError, check_integer, check_number, echo, unknown
 
 MOVES = np.array([(0, 1), (0, 0), (1, 1)])
 """Target moves ``T = [r, s, d]``, in the order of ``docs/guide/task.md``."""
@@ -115,7 +115,7 @@ def validate_parameters(radius: int, p: float, boundary: str = "reference") -> N
     check_integer("radius", radius, 1)
     check_number("p", p, 0.0, 1.0)
     if boundary not in BOUNDARIES:
-        raise InputError(f"unknown boundary mode {echo(boundary)}; choose one of {', '.join(BOUNDARIES)}.")
+        raise unknown("boundary mode", boundary, BOUNDARIES)
 
 
 @dataclass(frozen=True)

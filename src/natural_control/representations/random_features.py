@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ..images import CODE_SIZE
-from ..infra.errors import InputError
+from ..infra.errors import unknown
 from .base import CHUNK_BYTES, OvercompleteCode, check_seed, output_array
 
 ACTIVATIONS = ("linear", "relu")
@@ -59,7 +59,7 @@ class RandomFeatures(OvercompleteCode):
             Unless ``activation`` is one of ``"linear"`` and ``"relu"``.
         """
         if self.activation not in ACTIVATIONS:
-            raise InputError(f"unknown activation {self.activation!r}; choose one of {', '.join(ACTIVATIONS)}.")
+            raise unknown("activation", self.activation, ACTIVATIONS)
 
     def projection(self, side: int) -> np.ndarray:
         """The Gaussian projection ``P`` for ``side x side`` patches, memoised.

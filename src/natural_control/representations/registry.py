@@ -12,7 +12,7 @@ import inspect
 from collections.abc import Sequence
 from typing import Any
 
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, unknown
 from . import identity, plugins
 from .base import Representation, check_seed
 from .dictionary_codes import LassoCode, OMPCode
@@ -74,24 +74,26 @@ def _plugin(name: str, others: Sequence[str] = (), probed: bool = True) -> plugi
     """The plug-in ``name`` stands for, probed with its defaults unless ``probed`` is false;
     None for a built-in name (InputError for an unknown one)."""
     if not isinstance(name, str) or not name:
-        raise InputError(_unknown(name, others))
+        raise _unknown(name, others)
     installed = plugins.entry_points(_REGISTRY)  # a clash with a built-in name is reported, whatever name is used
     if name in _REGISTRY:
         return None
     plugin = plugins.find_plugin(name, _REGISTRY) if plugins.is_import_path(name) or name in installed else None
     if plugin is None:
-        raise InputError(_unknown(name, others))
+        raise _unknown(name, others)
     if probed:
         plugins.probe(plugin, {})
     return plugin
 
 
-def _unknown(name: Any, others: Sequence[str]) -> str:
+def _unknown(name: Any, others: Sequence[str]) -> InputError:
     installed = list(plugins.entry_points(_REGISTRY))
     named = f"an installed plug-in ({', '.join(installed)})" if installed else "an installed plug-in's name"
-    return (
-        f"unknown representation {echo(name)}; choose one of {', '.join((*REPRESENTATIONS, *others))}, "
-        f"{named} or module:attribute for a code of your own (natural-control representations lists them)."
+    return unknown(
+        "representation",
+        name,
+        [*REPRESENTATIONS, *others],
+        f", {named} or module:attribute for a code of your own (natural-control representations lists them)",
     )
 
 
@@ -182,7 +184,7 @@ def check_extraction(extraction: str) -> None:
         Unless ``extraction`` is one of ``EXTRACTIONS``.
     """
     if not isinstance(extraction, str) or extraction not in EXTRACTIONS:
-        raise InputError(f"unknown extraction {echo(extraction)}; choose one of {', '.join(EXTRACTIONS)}.")
+        raise unknown("extraction", extraction, EXTRACTIONS)
 
 
 def get_representation(name: str, **params: Any) -> Representation:

@@ -49,7 +49,7 @@ from scipy import sparse
 from scipy.sparse.linalg import LinearOperator
 
 from ..images import ImageSource
-from ..infra.errors import InputError
+from ..infra.errors import InputError, unknown
 from ..infra.limits import blas_held_to_one, blas_threads_now
 from .base import code_patches, fit_to_image
 
@@ -115,7 +115,7 @@ def check_operator(kind: str) -> None:
         Unless ``kind`` is one of ``OPERATORS``.
     """
     if kind not in OPERATORS:
-        raise InputError(f"unknown operator {kind!r}; choose one of {', '.join(OPERATORS)}.")
+        raise unknown("operator", kind, OPERATORS)
 
 
 def supports_structured(representation: Any, extraction: str) -> bool:

@@ -10,7 +10,7 @@ from ..experiments import capacity, generalisation, partial_training, tracking_c
 from ..experiments.generalisation import TRAINING_SETS
 from ..experiments.shared.settings import CODES, FRACTION, HORIZON, IMAGES, RADIUS, SEED
 from ..images import check_source, load_source
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, echo, unknown
 from ..model.task import n_states_for_radius
 from ..representations import check_representation
 
@@ -124,7 +124,7 @@ def resolve(representation: str, scale: str = "quick", overrides: dict | None = 
         or holds too few states.
     """
     if scale not in SCALES:
-        raise InputError(f"unknown scale {echo(scale)}; choose one of {', '.join(SCALES)}.")
+        raise unknown("scale", scale, SCALES)
     overrides = dict(overrides or {})
     settings = dict(SETTINGS[scale])
     for key, value in overrides.items():
