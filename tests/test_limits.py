@@ -207,3 +207,34 @@ def test_blas_threads_follow_the_budget_and_the_users_variables_win(monkeypatch)
     assert limits.blas_threads() == {"blas": 5, "openmp": 5}
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
     assert limits.blas_threads() == {"blas": 2, "openmp": 5}
+
+
+def test_info_lists_every_declared_dependency_the_plug_ins_and_where_the_package_is(tmp_path, monkeypatch):
+    """The requirements come from the installed metadata, so a dependency added to pyproject.toml
+    (filelock, spams-bin) is listed without a second list to keep; pyproject is read here instead."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from natural_control.infra.info import collect, format_text
+
+    from .test_plugins import install
+
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    declared = [re.match(r"[A-Za-z0-9._-]+", line)[0] for line in project["dependencies"]]
+    install(tmp_path, "my-codes", "1.2", {"mine": "my_codes:Mine"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    facts = collect(tmp_path)
+    assert list(facts["dependencies"]) == declared and all(facts["dependencies"].values())
+    assert set(facts["extras"]) == set(project["optional-dependencies"]) - {"test", "docs"}
+    assert {
+        "group": "natural_control.representations",
+        "name": "mine",
+        "value": "my_codes:Mine",
+        "distribution": "my-codes",
+        "version": "1.2",
+    } in facts["plugins"]
+    text = format_text(facts)
+    assert "  mine (representations): my_codes:Mine, from my-codes 1.2" in text
+    assert Path(facts["location"]) == Path(__import__("natural_control").__file__).parent
+    assert f"({facts['location']})" in text.splitlines()[0]

@@ -6,30 +6,66 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import shutil
 from collections.abc import Iterable
-from importlib.metadata import PackageNotFoundError, version
-from importlib.util import find_spec
+from importlib.metadata import PackageNotFoundError, entry_points, requires, version
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from .limits import cpu_budget, memory_budget
 
-DEPENDENCIES = (
-    "numpy",
-    "scipy",
-    "scikit-image",
-    "scikit-learn",
-    "matplotlib",
-    "tqdm",
-    "platformdirs",
-    "gymnasium",
-    "threadpoolctl",
-)
-EXTRAS = {"cluster": ("dask", "distributed"), "deep": ("stable-baselines3", "torch")}
-"""Each optional extra and the distributions it installs."""
-MODULES = {"distributed": "distributed", "dask": "dask", "stable-baselines3": "stable_baselines3", "torch": "torch"}
+PLUGIN_GROUPS = ("natural_control.representations", "natural_control.experiments")
+"""The entry-point groups in which installed distributions register codes and experiments."""
+DEVELOPMENT_EXTRAS = ("test", "docs")
+"""Extras for working on the package, not features of it: ``info`` leaves them out."""
+
+
+def requirements() -> tuple[list[str], dict[str, list[str]]]:
+    """The distributions natural-control requires and, by extra, those each optional feature adds,
+    read from its installed metadata (``pyproject.toml``'s lists, so they cannot drift).
+
+    Returns
+    -------
+    tuple of (list of str, dict of str to list of str)
+        The required distributions; each extra (but ``DEVELOPMENT_EXTRAS``) to its distributions.
+    """
+    try:
+        lines = requires("natural-control") or []
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return [], {}
+    required: list[str] = []
+    extras: dict[str, list[str]] = {}
+    for line in lines:
+        name = re.match(r"[A-Za-z0-9._-]+", line)[0]
+        extra = re.search(r"""extra\s*==\s*['"]([^'"]+)['"]""", line)
+        if extra is None:
+            required.append(name)
+        elif extra[1] not in DEVELOPMENT_EXTRAS:
+            extras.setdefault(extra[1], []).append(name)
+    return required, extras
+
+
+def plugins() -> list[dict[str, str | None]]:
+    """Every entry point installed distributions register in ``PLUGIN_GROUPS``.
+
+    Returns
+    -------
+    list of dict
+        ``group``, ``name``, ``value`` (``module:attribute``) and the ``distribution`` with its ``version``.
+    """
+    return [
+        {
+            "group": group,
+            "name": point.name,
+            "value": point.value,
+            "distribution": point.dist.name if point.dist else None,
+            "version": point.dist.version if point.dist else None,
+        }
+        for group in PLUGIN_GROUPS
+        for point in entry_points(group=group)
+    ]
 
 
 def versions(names: Iterable[str]) -> dict[str, str | None]:
@@ -88,15 +124,17 @@ def collect(out_dir: str | os.PathLike = ".") -> dict[str, Any]:
 
     cpus, memory = cpu_budget(), memory_budget()
     cache = default_cache_dir()
+    required, extras = requirements()
     return {
         "natural-control": __version__,
         "python": platform.python_version(),
         "platform": f"{platform.system()} {platform.release()} {platform.machine()}",
-        "dependencies": versions(DEPENDENCIES),
+        "location": str(Path(__file__).resolve().parents[1]),
+        "dependencies": versions(required),
         "extras": {
-            extra: versions(names) | {"installed": all(find_spec(MODULES[n]) for n in names)}
-            for extra, names in EXTRAS.items()
+            extra: versions(names) | {"installed": all(versions(names).values())} for extra, names in extras.items()
         },
+        "plugins": plugins(),
         "blas": blas(),
         "cpus": {"usable": cpus.amount, "set_by": cpus.name, "machine": os.cpu_count()},
         "memory": {"budget_bytes": memory.amount, "set_by": memory.name, "limit_bytes": memory.total},
@@ -124,12 +162,21 @@ def format_text(facts: dict[str, Any]) -> str:
     def size(value: int | None) -> str:
         return "unknown" if value is None else human(value)
 
-    lines = [f"natural-control {facts['natural-control']}", f"python {facts['python']} on {facts['platform']}", ""]
+    lines = [
+        f"natural-control {facts['natural-control']} ({facts['location']})",
+        f"python {facts['python']} on {facts['platform']}",
+        "",
+    ]
     lines += ["dependencies:", *(f"  {k}: {v or 'not installed'}" for k, v in facts["dependencies"].items())]
     lines += ["extras:"]
     for extra, found in facts["extras"].items():
         versions = ", ".join(f"{k} {v or '-'}" for k, v in found.items() if k != "installed")
         lines.append(f"  {extra}: {'installed' if found['installed'] else 'not installed'} ({versions})")
+    found = [
+        f"  {p['name']} ({p['group'].rsplit('.', 1)[1]}): {p['value']}, from {p['distribution']} {p['version']}"
+        for p in facts["plugins"]
+    ]
+    lines += ["plug-ins:", *(found or ["  none installed"])]
     lines += ["blas:"]
     lines += [
         f"  {b['internal_api']} {b['version']}: {b['num_threads']} thread{'s' * (b['num_threads'] != 1)} ({b['filepath']})"
