@@ -414,6 +414,46 @@ def test_a_code_without_get_params_is_not_cached_and_says_so_once(plugin, tmp_pa
     np.testing.assert_allclose(np.load(tmp_path / "a.npy"), expected(2.0, states=27))
 
 
+VARYING = """
+import itertools
+
+import numpy as np
+
+COUNTER = itertools.count()
+
+
+class Stamped:
+    \"\"\"A code whose get_params() holds a fresh number on every call.\"\"\"
+
+    scale = 1
+
+    def transform_image(self, gray):
+        return gray - gray.mean()
+
+    def get_params(self):
+        return {"gain": 1.0, "made": next(COUNTER)}
+
+
+class Steady(Stamped):
+    def get_params(self):
+        return {"gain": 1.0}
+"""
+
+
+@pytest.mark.parametrize("name,warned", [("Stamped", True), ("Steady", False)])
+def test_a_code_whose_get_params_changes_on_every_call_is_said_once(plugin, tmp_path, capsys, name, warned):
+    module = plugin(VARYING)
+    args = ["represent", "--images", CAMERA, "--representation", f"{module}:{name}", "--states", "27"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        for out in ("a.npy", "b.npy"):
+            assert main([*args, "--cache-dir", str(tmp_path / "cache"), "--out", str(tmp_path / out)]) == 0
+        err = capsys.readouterr().err
+    said = f"natural-control: warning: representation '{module}:{name}': get_params() gives '{{\"gain\": 1.0, \"made\": "
+    assert (said in err and err.count("\n") == 1 and "so every run makes a new cache entry" in err) == warned, err
+    assert warned or err == ""
+
+
 def test_representations_lists_the_builtin_codes_and_your_own(plugin, capsys):
     module = plugin()
     assert main(["representations", f"{module}:Code", f"{module}:Uncached"]) == 0

@@ -16,6 +16,8 @@ import numpy as np
 
 ECHO_LIMIT = 80
 """Most characters of a value echoed in a message."""
+PLUGIN_LIMIT = 200
+"""Most characters of a plug-in's own error message quoted in a one-line message."""
 
 
 class InputError(ValueError):
@@ -100,20 +102,25 @@ def interval(low: float, high: float, open_low: bool = False, open_high: bool = 
     return f"a number in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
 
 
-def one_line(error: BaseException) -> str:
+def one_line(error: BaseException, plugin: bool = False) -> str:
     """An exception as one line of a report: its message, an unexpected one prefixed by its type.
 
     Parameters
     ----------
     error : BaseException
         What a run or a part of it raised.
+    plugin : bool, default False
+        Whether a user's own code raised it: then always with its type, even an InputError or a
+        MemoryError, and cut at ``PLUGIN_LIMIT`` characters (a plug-in's message may be a page).
 
     Returns
     -------
     str
-        One line; ``"ran out of memory"`` for a ``MemoryError``.
+        One line; ``"ran out of memory"`` for a ``MemoryError`` of the package's own.
     """
-    if isinstance(error, MemoryError):
+    if isinstance(error, MemoryError) and not plugin:
         return "ran out of memory"
     text = " ".join(str(error).split()) or "no message"
+    if plugin:
+        return f"{type(error).__name__}: {text[:PLUGIN_LIMIT]}{'...' if len(text) > PLUGIN_LIMIT else ''}"
     return text if isinstance(error, InputError) else f"{type(error).__name__}: {text}"

@@ -14,6 +14,7 @@ results are keyed by, its import path and its distribution's version, is ``ident
 from __future__ import annotations
 
 import inspect
+import json
 import re
 import sys
 import warnings
@@ -23,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from ..infra.entry_points import PluginWarning
 from ..infra.entry_points import entry_points as installed_entry_points
-from ..infra.errors import InputError, echo
+from ..infra.errors import InputError, echo, one_line
 from .identity import distribution_of
 
 GROUP = "natural_control.representations"
@@ -140,7 +142,7 @@ class Plugin:
         except Exception as error:
             call = f"{self.origin.target or self.name}({', '.join(f'{k}={v!r}' for k, v in params.items())})"
             raise InputError(
-                f"{self.label} cannot be made: {call} raised {_one_line(error)}; a plug-in must be callable with keyword arguments only (its defaults)."
+                f"{self.label} cannot be made: {call} raised {one_line(error, plugin=True)}; a plug-in must be callable with keyword arguments only (its defaults)."
             ) from None
 
 
@@ -158,12 +160,6 @@ def is_import_path(name: Any) -> bool:
         True for a string with a colon; whether it imports is for ``find_plugin`` to say.
     """
     return isinstance(name, str) and ":" in name
-
-
-def _one_line(error: BaseException) -> str:
-    """An exception as it reads in a one-line message: its type and its first 200 characters."""
-    text = " ".join(str(error).split()) or "no message"
-    return f"{type(error).__name__}: {text[:200]}{'...' if len(text) > 200 else ''}"
 
 
 def _import(target: str, label: str) -> Callable[..., Any]:
@@ -187,7 +183,9 @@ def _import(target: str, label: str) -> Callable[..., Any]:
     except BaseException as error:  # the plug-in's own code: any failure is its fault, not ours
         if isinstance(error, KeyboardInterrupt):
             raise
-        raise InputError(f"{label}: importing {module_name} raised {_one_line(error)}; fix the module.") from None
+        raise InputError(
+            f"{label}: importing {module_name} raised {one_line(error, plugin=True)}; fix the module."
+        ) from None
     for part in attribute.split("."):
         if not hasattr(value, part):
             raise InputError(
@@ -302,7 +300,28 @@ def probe(plugin: Plugin, params: dict[str, Any]) -> None:
     what = _protocol_problem(rep)
     if what:
         raise InputError(f"{plugin.label} does not follow the representation protocol: {what}.")
+    _warn_if_params_vary(plugin, params, rep)
     _PROBED.add(key)
+
+
+def _warn_if_params_vary(plugin: Plugin, params: dict[str, Any], rep: Any) -> None:
+    """Say once (a ``PluginWarning``) where ``get_params()`` gives something else on a second call
+    or on a second object made alike: the disk cache keys by it, so each run would add an entry."""
+    if not callable(getattr(rep, "get_params", None)):
+        return
+    try:
+        seen = [rep.get_params(), rep.get_params(), plugin.make(**params).get_params()]
+        texts = [json.dumps(found, sort_keys=True, default=str) for found in seen]  # as the cache's key writes them
+    except Exception:  # the probe judged the first object's get_params; a second one's failure shows in the run
+        return
+    if len(set(texts)) > 1:
+        first, other = texts[0], next(text for text in texts if text != texts[0])
+        warnings.warn(
+            f"{plugin.label}: get_params() gives {echo(first)}, then {echo(other)} for the same arguments, so every "
+            "run makes a new cache entry of its representation images; return only the constructor arguments.",
+            PluginWarning,
+            stacklevel=4,
+        )
 
 
 def _protocol_problem(rep: Any) -> str | None:
@@ -323,7 +342,7 @@ def _protocol_problem(rep: Any) -> str | None:
             warnings.simplefilter("ignore")
             result = rep.transform_image(gray)
     except Exception as error:
-        return f"transform_image of a {side} x {side} test image raised {_one_line(error)}"
+        return f"transform_image of a {side} x {side} test image raised {one_line(error, plugin=True)}"
     try:
         image = np.asarray(result, dtype=np.float64)
     except (TypeError, ValueError):
@@ -342,7 +361,7 @@ def _protocol_problem(rep: Any) -> str | None:
         try:
             params = get_params()
         except Exception as error:
-            return f"get_params() raised {_one_line(error)}"
+            return f"get_params() raised {one_line(error, plugin=True)}"
         if not isinstance(params, dict):
             return f"get_params() returned a {type(params).__name__}, not a dict of its constructor arguments"
     return None
