@@ -449,7 +449,7 @@ def test_a_code_whose_get_params_changes_on_every_call_is_said_once(plugin, tmp_
         for out in ("a.npy", "b.npy"):
             assert main([*args, "--cache-dir", str(tmp_path / "cache"), "--out", str(tmp_path / out)]) == 0
         err = capsys.readouterr().err
-    said = f"natural-control: warning: representation '{module}:{name}': get_params() gives '{{\"gain\": 1.0, \"made\": "
+    said = f'natural-control: warning: representation \'{module}:{name}\': get_params() gives \'{{"gain": 1.0, "made": '
     assert (said in err and err.count("\n") == 1 and "so every run makes a new cache entry" in err) == warned, err
     assert warned or err == ""
 
@@ -492,3 +492,161 @@ def test_a_plugin_on_pythonpath_works_from_the_command_line(plugin, tmp_path):
         "transform_image of a 48 x 48 test image returned 48 x 48, not an s L x s L = 96 x 96 array "
         "(scale 2 times the side 48).\n"
     )
+
+
+CLI = [sys.executable, "-m", "natural_control.cli"]
+MISBEHAVING = '''
+import os
+import sys
+
+import numpy as np
+
+
+class Base:
+    """Well-behaved on the 48 x 48 probe image; each subclass misbehaves on a real (larger) one."""
+
+    scale = 1
+
+    def get_params(self):
+        return {}
+
+    def transform_image(self, gray):
+        out = gray - gray.mean()
+        return self.real(gray, out) if gray.shape[0] > 48 else out
+
+
+class Raises(Base):
+    def real(self, gray, out):
+        raise RuntimeError("boom on a real image")
+
+
+class Shape(Base):
+    def real(self, gray, out):
+        return out[:-1]
+
+
+class Writes(Base):
+    def real(self, gray, out):
+        gray -= gray.mean()
+        return gray
+
+
+class Exit0(Base):
+    def real(self, gray, out):
+        sys.exit(0)
+
+
+class OsExit(Base):
+    def real(self, gray, out):
+        os._exit(3)
+
+
+class Nan(Base):
+    def real(self, gray, out):
+        out[0, 0] = np.nan
+        return out
+
+
+class Inf(Base):
+    def real(self, gray, out):
+        out[-1, -1] = -np.inf
+        return out
+
+
+class Complex(Base):
+    def real(self, gray, out):
+        return out + 1j
+
+
+class Object(Base):
+    def real(self, gray, out):
+        return out.astype(object)
+
+
+class Boolean(Base):
+    def real(self, gray, out):
+        return out > 0
+
+
+class Memory(Base):
+    def real(self, gray, out):
+        raise MemoryError()
+
+
+class Prints(Base):
+    def transform_image(self, gray):
+        print("hello from the plug-in")
+        return gray - gray.mean()
+'''
+WHAT_WENT_WRONG = {
+    "Raises": "raised RuntimeError: boom on a real image.",
+    "Shape": "returned 503 x 504, not an array of shape 504 x 504.",
+    "Writes": "raised ValueError: output array is read-only; it wrote into the image it was given, which is "
+    "read-only: copy it first.",
+    "Exit0": "called sys.exit(0), which would end natural-control; a code returns its array or raises.",
+    "OsExit": "called os._exit(3), which would end natural-control; a code returns its array or raises.",
+    "Nan": "returned 1 NaN or infinite values of 254016; a representation image must be finite.",
+    "Inf": "returned 1 NaN or infinite values of 254016; a representation image must be finite.",
+    "Complex": "returned an array of complex numbers, not an array of shape 504 x 504 of real numbers.",
+    "Object": "returned an array of Python objects, not an array of shape 504 x 504 of real numbers.",
+    "Boolean": "returned an array of booleans, not an array of shape 504 x 504 of real numbers.",
+    "Memory": "ran out of memory (MemoryError: no message); give it more memory or a smaller image.",
+}
+
+
+def leftovers(folder) -> list[str]:
+    """Temporary files under ``folder`` (the package's writers name theirs ``.NAME.PID.tmp``-like)."""
+    return sorted(str(p) for p in folder.rglob("*") if p.is_file() and ".tmp" in p.name)
+
+
+@pytest.mark.parametrize("name", WHAT_WENT_WRONG)
+def test_a_code_that_misbehaves_on_a_real_image_is_one_line_in_represent(plugin, tmp_path, capsys, name):
+    module = plugin(MISBEHAVING)
+    cache, out = tmp_path / "cache", tmp_path / "out.npy"
+    good = ["represent", "--images", CAMERA, "--states", "27", "--cache-dir", str(cache)]
+    assert main([*good, "--representation", "whitened", "--out", str(tmp_path / "before.npy")]) == 0
+    entries = sorted(p.name for p in cache.rglob("*.npy"))
+    capsys.readouterr()
+    assert main([*good, "--representation", f"{module}:{name}", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    said = (
+        f"natural-control: error: representation '{module}:{name}': transform_image of image camera (504 x 504 pixels) "
+    )
+    assert captured.err == said + WHAT_WENT_WRONG[name] + "\n" and captured.out == ""
+    assert not out.exists() and leftovers(tmp_path) == []
+    assert sorted(p.name for p in cache.rglob("*.npy")) == entries  # no entry of the code, none of another changed
+    assert main([*good, "--representation", "whitened", "--out", str(tmp_path / "after.npy")]) == 0
+    assert (tmp_path / "after.npy").read_bytes() == (tmp_path / "before.npy").read_bytes()
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+@pytest.mark.parametrize("name", ["Raises", "OsExit", "Nan", "Memory"])
+def test_a_code_that_misbehaves_on_a_real_image_is_one_line_in_run_serially_and_in_a_pool(
+    plugin, tmp_path, name, processes
+):
+    module = plugin(MISBEHAVING)
+    out = tmp_path / "out"
+    command = [*CLI, "run", "capacity", "--representations", f"sparse-x4,{module}:{name}", "--radius", "1,2"]
+    command += ["--images", CAMERA, "--processes", processes, "--out", str(out), "--no-progress"]
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path]),
+        "NATURAL_CONTROL_CACHE": str(tmp_path / "cache"),
+    }
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    said = (
+        f"natural-control: error: representation '{module}:{name}': transform_image of image camera (504 x 504 pixels) "
+    )
+    assert (done.returncode, done.stderr) == (2, said + WHAT_WENT_WRONG[name] + "\n")
+    assert leftovers(tmp_path) == [] and not list(out.glob("*.csv"))
+
+
+def test_what_a_code_prints_stays_off_the_package_s_stdout(plugin, tmp_path, capsys):
+    module = plugin(MISBEHAVING)
+    assert main(["representations", "--json", f"{module}:Prints"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)[-1]["name"] == f"{module}:Prints" and "hello" in captured.err
+    args = ["represent", "--images", CAMERA, "--states", "27", "--representation", f"{module}:Prints"]
+    assert main([*args, "--out", str(tmp_path / "p.npy"), "--cache-dir", str(tmp_path / "cache")]) == 0
+    captured = capsys.readouterr()
+    assert "hello" not in captured.out and "hello from the plug-in" in captured.err

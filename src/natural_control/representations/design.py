@@ -229,7 +229,8 @@ def _fill(
         if extraction == "aligned":
             _check_aligned_form(rep)
             fit_to_image(rep, image, patch)
-            call_into(rep.transform_patches, src.patches(cells[rows], patch), out[rows])
+            what = f"the {len(sel)} state patches of image {image.name}"
+            call_into(rep.transform_patches, src.patches(cells[rows], patch), out[rows], what)
             continue
         rep_image = representation_image(
             image, rep, dtype=dtype, cache=cache, square=coded_square(image, rep, cells[rows], patch)

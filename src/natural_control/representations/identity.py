@@ -31,6 +31,22 @@ def import_path(rep: Any) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
+def is_own(rep: Any) -> bool:
+    """Whether a representation's class is one of the package's (not a code of one's own).
+
+    Parameters
+    ----------
+    rep : Representation
+        Any object.
+
+    Returns
+    -------
+    bool
+        True for a class defined in ``natural_control``.
+    """
+    return type(rep).__module__.split(".")[0] == __name__.split(".")[0]
+
+
 def cache_identity(rep: Any) -> dict[str, Any]:
     """What keys a representation of your own in the disk cache, beside its ``get_params()``.
 

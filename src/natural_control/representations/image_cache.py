@@ -15,12 +15,13 @@ from ..images import CODE_SIZE, GrayImage
 from ..infra.cache import Cache
 from ..infra.entry_points import PluginWarning
 from ..infra.limits import blas_held_to_one
-from . import identity
+from . import identity, plugins
 from .base import Representation
 
 
-def call_into(method: Any, arg: np.ndarray, out: np.ndarray) -> None:
-    """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``.
+def call_into(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> None:
+    """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``; a
+    code of one's own through ``plugins.call_plugin``, which turns whatever it does wrong into one line.
 
     BLAS is held to one thread, since floating-point sums depend on the thread count: a cached
     representation image is then the same bytes whichever run (serial on every thread, or a
@@ -29,14 +30,18 @@ def call_into(method: Any, arg: np.ndarray, out: np.ndarray) -> None:
     Parameters
     ----------
     method : callable
-        A code's ``transform_image`` or ``transform_patches``.
+        A code's ``transform_image`` or ``transform_patches``, bound to the code.
     arg : ndarray
         What it codes: a gray image, or a stack of patches.
     out : ndarray
         Where its result goes.
+    what : str
+        What ``arg`` is, for a message ("image builtin:camera (504 x 504 pixels)").
     """
     with blas_held_to_one():
-        if "out" in inspect.signature(method).parameters:
+        if not identity.is_own(method.__self__):
+            plugins.call_plugin(method, arg, out, what)
+        elif "out" in inspect.signature(method).parameters:
             result = method(arg, out=out)
             if result is not out:
                 out[...] = result
@@ -79,7 +84,8 @@ def representation_image(
     square = image.usable_side if square is None else square
     gray = image.pixels[:square, :square]
     side = representation.scale * square
-    build = lambda out: call_into(representation.transform_image, gray, out)  # noqa: E731
+    what = f"image {image.name} ({square} x {square} pixels)"
+    build = lambda out: call_into(representation.transform_image, gray, out, what)  # noqa: E731
     if not is_cached(representation, cache):
         out = np.empty((side, side), dtype=dtype)
         build(out)
@@ -144,7 +150,7 @@ def cache_parts(image: GrayImage, representation: Representation, estimate: bool
     dict of str to Any
         The parts of the cache key (``Cache.array_path``).
     """
-    own = type(representation).__module__.split(".")[0] == __name__.split(".")[0]
+    own = identity.is_own(representation)
     solvers = {top: identity.distribution_of(top) for top in getattr(representation, "solvers", ())} if own else {}
     return {
         "image": image.recipe if estimate and image.recipe else image.digest(),
