@@ -26,6 +26,7 @@ from threadpoolctl import threadpool_limits
 from natural_control import __version__
 from natural_control.cli import build_parser, executor_from_args, main
 from natural_control.engine import executors as executors_module
+from natural_control.engine.catalog import estimate
 from natural_control.engine.executors import (
     BLAS_VARIABLES,
     DaskExecutor,
@@ -40,7 +41,6 @@ from natural_control.engine.runner import read_checkpoint, resolve_settings, run
 from natural_control.experiments import capacity, horizon, tracking_cost
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
-from natural_control.infra.resources import estimating
 from natural_control.model.task import radius_for_states
 
 from .runs import held_env, options, outputs, swap
@@ -422,25 +422,21 @@ def test_workers_that_would_get_too_little_memory_are_refused_in_one_line(tmp_pa
     assert "(this machine has 1 GB free); use fewer workers." in err and not (tmp_path / "out").exists()
 
 
-def test_a_units_memory_is_the_experiments_estimate_for_that_unit_alone():
+def test_a_units_memory_is_the_estimate_of_a_run_of_that_unit_alone():
     settings = resolve_settings(
         capacity.EXPERIMENT, "quick", {"representations": "whitened,sparse-x4", "radius": "7,1"}
     )
     found = {}
     for unit in capacity.units(settings):
         alone = {"representations": unit["representation"], "radius": str(radius_for_states(unit["states"]))}
-        with estimating() as seen:
-            capacity.validate(resolve_settings(capacity.EXPERIMENT, "quick", alone))
         found[unit["states"], unit["representation"]] = unit_memory(capacity.EXPERIMENT, settings, unit)
-        assert found[unit["states"], unit["representation"]] == max(needs.memory for needs in seen)
+        only = resolve_settings(capacity.EXPERIMENT, "quick", alone)
+        assert found[unit["states"], unit["representation"]] == estimate(capacity.EXPERIMENT, only).memory
     assert found[27, "sparse-x4"] < found[675, "sparse-x4"]
-    # settings that do not narrow (one group of state counts per representation) count whole
+    # settings that no one list narrows (one group of state counts per representation): each unit its own too
     whole = resolve_settings(tracking_cost.EXPERIMENT, "quick")
-    with estimating() as seen:
-        tracking_cost.validate(whole)
-    assert {unit_memory(tracking_cost.EXPERIMENT, whole, u) for u in tracking_cost.units(whole)} == {
-        max(n.memory for n in seen)
-    }
+    memory = [unit_memory(tracking_cost.EXPERIMENT, whole, unit) for unit in tracking_cost.units(whole)]
+    assert len(set(memory)) == len(memory) and max(memory) == estimate(tracking_cost.EXPERIMENT, whole).memory
 
 
 def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_forced(monkeypatch):
@@ -476,6 +472,7 @@ import os
 import signal
 
 from natural_control.engine.contract import Experiment
+from natural_control.experiments.shared.needs import no_estimate
 
 
 def run_unit(settings, radius):
@@ -494,6 +491,7 @@ EXPERIMENT = Experiment(
     plot=lambda rows, settings: None,
     caption=lambda tables, settings: "",
     cost=lambda settings, unit: 1.0,
+    needs=no_estimate,
 )
 """
 KILLER_RUN = textwrap.dedent(

@@ -265,6 +265,7 @@ import warnings
 from matplotlib.figure import Figure
 
 from natural_control.engine.contract import Experiment
+from natural_control.experiments.shared.needs import no_estimate
 
 
 def plot(rows, settings):
@@ -295,6 +296,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=lambda settings, unit: unit["radius"],
+    needs=no_estimate,
 )
 """
 RUN = textwrap.dedent(

@@ -8,10 +8,10 @@ import pytest
 
 from natural_control.cli import main
 from natural_control.engine import executors
+from natural_control.engine.catalog import estimate
 from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import table1_images
 from natural_control.experiments.shared import fitted, storage
-from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import Limit
 from natural_control.reporting.claims import check
@@ -185,29 +185,28 @@ def test_a_units_work_is_its_trials_work():
 
 
 @pytest.mark.parametrize("lockstep", ["4", "1"])
-def test_a_workers_memory_check_validates_the_units_own_code_counts_and_images(monkeypatch, lockstep):
-    # one list at a time does not narrow: each code goes with its counts, a lockstep unit takes several images
+def test_a_workers_memory_check_counts_the_units_own_trials(lockstep):
+    # no one list narrows table1-images to a unit: each code goes with its counts, a lockstep unit takes several images
     settings = resolve_settings(
         table1_images.EXPERIMENT,
         "quick",
         {"images": "builtin,dead-leaves:800:1,dead-leaves:800:2", "lockstep": lockstep},
     )
-    validated = []
-    largest = executors.largest_request
-    monkeypatch.setattr(executors, "largest_request", lambda module, s: validated.append(s) or largest(module, s))
     for unit in table1_images.units(settings):
-        executors.unit_memory(table1_images.EXPERIMENT, settings, unit)
-        used = {t[0] for t in unit["trials"]} if "trials" in unit else {unit["image"]}
-        code = settings["representations"].index(unit["representation"])
-        assert validated[-1]["representations"] == [unit["representation"]]
-        assert validated[-1]["states"] == [settings["states"][code]]
-        assert validated[-1]["images"] == [image for image in settings["images"] if image in used]
+        memory = executors.unit_memory(table1_images.EXPERIMENT, settings, unit)
+        if "trials" in unit:  # the most a lockstep unit holds: each image's largest operator, all at once
+            _, together = storage.lockstep_request(settings, unit["representation"], unit["trials"], {})
+            assert memory == together.memory
+        else:  # a trial alone: the estimate of a run of that trial alone
+            alone = {"representations": unit["representation"], "states": str(unit["states"]), "images": unit["image"]}
+            only = resolve_settings(table1_images.EXPERIMENT, "quick", {**alone, "lockstep": "1"})
+            assert memory == estimate(table1_images.EXPERIMENT, only).memory
 
 
 def test_a_unit_whose_operators_do_not_fit_together_is_refused_before_any_work(monkeypatch):
     options = {"representations": "sparse-x4", "states": "1323", "images": "dead-leaves:800:1,dead-leaves:800:2"}
     settings = resolve_settings(table1_images.EXPERIMENT, "quick", options)  # lockstep 4: both trials in one unit
-    one = fitted.unit_needs(settings, "dead-leaves:800:1", "sparse-x4", 1323, Cache(), {}, operator="auto").memory
+    one = fitted.unit_needs(settings, "dead-leaves:800:1", "sparse-x4", 1323, operator="auto").memory
     budget = Limit(int(1.5 * one), "this machine's free memory")
     monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: budget)
     table1_images.validate({**settings, "lockstep": 1})  # one source at a time fits

@@ -5,7 +5,7 @@ Quick scale: the wall time, peak memory (resident set) and disk written that
 (``$NATURAL_CONTROL_MEASURED`` names another file). Paper scale: the wall time and peak memory
 that ``benchmarks/bench_reproduce_paper.py`` measured, where it did; otherwise, marked ``~``,
 estimates: memory and disk are the package's own estimates (those ``run`` refuses requests by),
-which the benchmark collected by validating the paper settings; the time is the quick time
+which the benchmark collected from each experiment's ``needs`` at the paper settings; the time is the quick time
 scaled by the ratio of the dominant cost, ``sum over units of states x horizon x features``
 (features: those of the unit's representation; 1 for the exact solvers), so it leaves out image
 preparation and the growth of LSQR iterations with the number of states. Paper disk is always
@@ -20,7 +20,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..infra.resources import Needs, estimating, human
+from ..infra.resources import Needs, combined, human
 from ..reporting.claims import setting_changes
 from .registry import EXPERIMENTS, SCALES
 from .schema import setting_text
@@ -94,21 +94,11 @@ def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> 
 
 def estimate(experiment: Experiment, scale: str | dict) -> Needs:
     """The package's estimate for the settings at ``scale`` (or for the resolved settings
-    ``scale``): the largest memory of any request validated, and the disk of all of them, each
-    file once (the units of one image and code share its cached representation image)."""
-    with estimating() as seen:
-        experiment.validate(dict(experiment.settings[scale] if isinstance(scale, str) else scale))
-    return combined(seen)
-
-
-def combined(seen: list[Needs]) -> Needs:
-    """The needs of a run whose requests are ``seen``: the largest memory of any, and the disk of
-    all of them, each file once."""
-    files: dict = {}
-    for needs in seen:
-        for path, size in needs.disk.items():
-            files[path] = max(files.get(path, 0), size)
-    return Needs(max((needs.memory for needs in seen), default=0), files)
+    ``scale``): its units' ``needs`` combined (``resources.combined``): the largest memory of any
+    unit, and the disk of all of them, each file once (the units of one image and code share its
+    cached representation image)."""
+    settings = dict(experiment.settings[scale] if isinstance(scale, str) else scale)
+    return combined(experiment.needs(settings, unit) for unit in experiment.units(settings))
 
 
 def leaves_out(experiment: Experiment) -> str:

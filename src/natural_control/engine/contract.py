@@ -4,7 +4,8 @@ Each experiment module ends with ``EXPERIMENT = Experiment(...)``; the runner, t
 the catalog, ``reproduce`` and the report read nothing else of it. A piece missing or of the
 wrong type is a ``TypeError`` when the module is imported, not a failure midway through a run;
 ``tests/test_contract.py`` checks every registered experiment against the rest of the contract
-(settings round-trip, units cover the work, claims name real settings, the catalog has its row).
+(settings round-trip, units cover the work, ``needs`` bounds what a run uses, claims name real
+settings, the catalog has its row).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..infra.resources import Needs
 from ..reporting.claims import Claim
 from .schema import Schema, Setting, scales
 
@@ -50,15 +52,17 @@ class Experiment:
     cost : callable
         ``cost(settings, unit) -> float``: a unit's work relative to the experiment's other units,
         by which a pool sizes and orders them and the catalog scales measured times.
+    needs : callable
+        ``needs(settings, unit) -> Needs``: a unit's memory and disk by the experiment's own
+        estimate, by which a worker refuses a unit it cannot hold, a pool sizes itself and the
+        catalog lists a run's memory (the largest unit's) and disk (every file once); ``validate``
+        refuses, before any work, a unit that does not fit by the same estimate.
     claims : sequence of Claim, default ()
         The statements its rows check.
     tables : callable, optional
         ``tables(rows, settings) -> {name: (rows, columns)}``: derived tables, each written as a CSV.
     validate : callable, optional
-        ``validate(settings)``: every check that joins settings, before any work.
-    unit_settings : callable, optional
-        ``unit_settings(settings, unit) -> dict``: one unit's own settings, by which a worker checks
-        its memory, where cutting one list setting at a time does not give them.
+        ``validate(settings)``: every check that joins settings, and each unit's ``needs``, before any work.
     summary : callable, optional
         ``summary(rows, settings) -> dict``: figures computed from the rows, kept in the manifest.
     requires : tuple of str, default ()
@@ -76,10 +80,10 @@ class Experiment:
     plot: Callable[[Rows, dict], Any]
     caption: Callable[[Tables, dict], str]
     cost: Callable[[dict, dict], float]
+    needs: Callable[[dict, dict], Needs]
     claims: Sequence[Claim] = ()
     tables: Callable[[Rows, dict], dict[str, tuple[Rows, list[str]]]] | None = None
     validate: Callable[[dict], None] | None = None
-    unit_settings: Callable[[dict, dict], dict] | None = None
     summary: Callable[[Rows, dict], dict] | None = None
     requires: tuple[str, ...] = ()
     settings: dict[str, dict[str, Any]] = field(init=False, repr=False, compare=False)
@@ -93,10 +97,10 @@ class Experiment:
             raise TypeError(f"experiment {self.name!r}: columns must be a sequence of str")
         if not isinstance(self.schema, dict) or not all(isinstance(s, Setting) for s in self.schema.values()):
             raise TypeError(f"experiment {self.name!r}: schema must map each setting's name to a Setting")
-        for key in ("units", "run_unit", "plot", "caption", "cost"):
+        for key in ("units", "run_unit", "plot", "caption", "cost", "needs"):
             if not callable(getattr(self, key)):
                 raise TypeError(f"experiment {self.name!r}: {key} must be callable")
-        for key in ("tables", "validate", "unit_settings", "summary"):
+        for key in ("tables", "validate", "summary"):
             if getattr(self, key) is not None and not callable(getattr(self, key)):
                 raise TypeError(f"experiment {self.name!r}: {key} must be callable or None")
         if not all(isinstance(claim, Claim) for claim in self.claims):

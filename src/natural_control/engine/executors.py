@@ -122,8 +122,8 @@ class Executor:
     def check(self, experiment: Experiment, settings: dict, largest: int | None = None) -> None:
         """Nothing to check beyond the experiment's ``validate``, which checked every unit.
 
-        ``largest``: the largest memory request that validating ``settings`` checked, where the
-        caller recorded it (``resources.recorded``), so that no executor validates them again.
+        ``largest``: the memory of the largest unit (``catalog.estimate``), where the caller has
+        it, so that no executor estimates it again.
         """
 
     def run(
@@ -245,7 +245,7 @@ class PoolExecutor(Executor):
         if self.force:
             return count
         key = request_key(experiment, settings)
-        if key not in self.requests:  # validate() again: seconds at paper scale, minutes for table1-images
+        if key not in self.requests:  # every unit's needs: about a second at paper scale
             self.requests[key] = largest_request(experiment, settings)
         each = self.requests[key] + MIN_WORKER_MEMORY
         budget = memory_budget()
@@ -677,15 +677,7 @@ def killed_message(name: str, unit: dict, error: Exception) -> str:
 
 
 def unit_memory(experiment: Experiment, settings: dict, unit: dict) -> int:
-    """Bytes of memory ``unit`` needs by the experiment's own estimate: the largest request its
-    ``validate`` checks (the estimates the client checked) for the settings narrowed to that
-    unit, each list setting the sweep runs over cut to the one value that keeps the unit.
-
-    An experiment whose settings do not narrow one list at a time (``table1-images`` pairs each code
-    with its counts, and a lockstep unit takes several images) gives a unit's own settings by
-    ``unit_settings(settings, unit)``. Settings that cannot be narrowed (``validate`` refuses them,
-    or their units do not hold ``unit``) count whole: the largest unit's estimate, an over-estimate
-    for the others, found by validating every unit, which can take minutes.
+    """Bytes of memory ``unit`` needs by the experiment's own estimate (its ``needs``).
 
     Parameters
     ----------
@@ -699,35 +691,9 @@ def unit_memory(experiment: Experiment, settings: dict, unit: dict) -> int:
     Returns
     -------
     int
-        Bytes; 0 for an experiment without ``validate``.
+        Bytes.
     """
-    if experiment.validate is None:
-        return 0
-    if experiment.unit_settings is not None:
-        own = experiment.unit_settings(settings, unit)
-        try:
-            if unit in experiment.units(own):
-                return largest_request(experiment, own)
-        except InputError:  # the unit's own settings are refused: count whole, below
-            pass
-    narrowed, count = dict(settings), len(experiment.units(settings))
-    for key, values in settings.items():
-        if not isinstance(values, list) or len(values) < 2:
-            continue
-        for value in values:
-            trial = {**narrowed, key: [value]}
-            try:
-                found = experiment.units(trial)
-            except Exception:  # a setting that does not take one value: keep it whole
-                continue
-            if unit in found and len(found) < count:
-                narrowed, count = trial, len(found)
-                break
-
-    try:
-        return largest_request(experiment, narrowed)
-    except InputError:
-        return largest_request(experiment, settings)
+    return experiment.needs(settings, unit).memory
 
 
 def request_key(experiment: Experiment, settings: dict) -> str:
@@ -736,10 +702,10 @@ def request_key(experiment: Experiment, settings: dict) -> str:
 
 
 def largest_request(experiment: Experiment, settings: dict) -> int:
-    """Bytes of the largest memory request ``experiment.validate`` checks for ``settings`` (0 without one)."""
+    """Bytes of memory of the largest unit of ``experiment`` with ``settings`` (``catalog.estimate``)."""
     from .catalog import estimate  # the catalog's imports are not for --help
 
-    return estimate(experiment, settings).memory if experiment.validate is not None else 0
+    return estimate(experiment, settings).memory
 
 
 def worker_budget() -> tuple[str, Limit, str]:

@@ -20,7 +20,7 @@ from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..infra.progress import shown
-from ..infra.resources import Needs, forced, recorded
+from ..infra.resources import Needs, forced
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
@@ -74,8 +74,7 @@ def resolve_settings(experiment: Experiment, scale: str, overrides: dict[str, An
 def resolve_and_estimate(
     experiment: Experiment, scale: str, overrides: dict[str, Any] | None = None
 ) -> tuple[dict, Needs]:
-    """``resolve_settings``, and what its checks found the run needs (``catalog.combined``): one
-    validation for both (at paper scale it takes minutes of one core, table1-images' several).
+    """``resolve_settings``, and what the run needs by its units' ``needs`` (``catalog.estimate``).
 
     Parameters
     ----------
@@ -85,13 +84,12 @@ def resolve_and_estimate(
     Returns
     -------
     tuple of (dict, Needs)
-        The settings, and the largest memory and the disk of the requests validating them checked.
+        The settings, and the largest memory of any unit and the disk of all of them.
     """
-    from .catalog import combined  # the catalog's imports are not for --help
+    from .catalog import estimate  # the catalog's imports are not for --help
 
-    with recorded() as seen:
-        settings = resolve_settings(experiment, scale, overrides)
-    return settings, combined(seen)
+    settings = resolve_settings(experiment, scale, overrides)
+    return settings, estimate(experiment, settings)
 
 
 def no_setting(experiment: Experiment, key: str) -> str:

@@ -10,7 +10,7 @@ import math
 from ..engine.contract import Experiment
 from ..engine.schema import Setting
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ..model.task import TrackingTask
+from ..model.task import TrackingTask, n_states_for_radius
 from ..reporting.claims import Claim, at, state_label
 from ..reporting.results import STATE_COLUMNS, state_rows
 from .shared.fitted import (
@@ -18,16 +18,18 @@ from .shared.fitted import (
     EXTREME_COLUMNS,
     FIT_SCHEMA,
     INTERPOLATES,
+    check_radius_units,
     costs,
     count_table,
     extreme_table,
+    fit_request,
     is_greedy_suboptimal,
     plot_starts,
-    validate,
 )
 from .shared.horizons import OPTIMAL_CYCLE
+from .shared.needs import Request, needs_from
 from .shared.settings import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P
-from .shared.task import fitting_cost
+from .shared.task import exact_request, fitting_cost
 
 NAME = "all-initial-states"
 PAPER = "Figure 8"
@@ -54,6 +56,20 @@ def units(settings: dict) -> list[dict]:
         if settings["exact_radius"] != settings["radius"]
         else []
     )
+
+
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: fitted value iteration on the task of its radius, or the exact solvers alone,
+    with a row per state."""
+    if not unit["fitted"]:
+        return [exact_request(unit["radius"], settings["horizon"], per_state_rows=True)]
+    n = n_states_for_radius(unit["radius"])
+    return [fit_request(settings, settings["images"], settings["representation"], n, sources)]
+
+
+def validate(settings: dict) -> None:
+    """The fitted unit's settings and every unit's steps (``check_radius_units``)."""
+    check_radius_units(settings, [settings["images"]], requests, units(settings))
 
 
 def run_unit(settings: dict, radius: int, fitted: bool) -> list[dict]:
@@ -308,6 +324,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     tables=tables,
     validate=validate,

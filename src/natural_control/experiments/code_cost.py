@@ -23,6 +23,7 @@ from ..engine.contract import Experiment
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
 from ..representations import check_representation, code_with
+from .shared.needs import no_estimate
 from .shared.settings import CODES, IMAGES, SEED
 
 NAME = "code-cost"
@@ -208,5 +209,6 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=cost,
+    needs=no_estimate,
     validate=validate,
 )

@@ -50,6 +50,7 @@ from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states, valid
 from ..reporting.claims import Claim, format_setting, state_label
 from ..representations import check_representation, design_matrix
 from .shared.fitted import is_optimal
+from .shared.needs import no_estimate
 from .shared.settings import BOUNDARY, CODE, CODES, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, PATCH, SEED, P
 
 NAME = "deep-baseline"
@@ -469,6 +470,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=cost,
+    needs=no_estimate,
     claims=CLAIMS,
     tables=tables,
     validate=validate,

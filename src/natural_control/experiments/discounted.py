@@ -12,8 +12,9 @@ from ..model.solvers import discounted_ratio, dynamic_programming, evaluate_disc
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import figure, legend_outside
+from .shared.needs import Request, check_requests, needs_from
 from .shared.settings import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, P
-from .shared.task import check_task, fitting_cost
+from .shared.task import check_task, exact_request, fitting_cost
 
 NAME = "discounted"
 PAPER = "Appendix A3"
@@ -32,10 +33,16 @@ SCHEMA = {
 }
 
 
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: the long-horizon dynamic programme whose period-0 policy it evaluates."""
+    return [exact_request(settings["radius"], settings["policy_horizon"])]
+
+
 def validate(settings: dict) -> None:
     check_task(
         settings, settings["p"], settings["policy_horizon"], [settings["optimal_start"], settings["greedy_start"]]
     )
+    check_requests(requests, settings, units(settings))
 
 
 def units(settings: dict) -> list[dict]:
@@ -184,6 +191,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     validate=validate,
 )

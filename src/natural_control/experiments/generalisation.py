@@ -24,7 +24,17 @@ from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
-from .shared.fitted import FIT_SCHEMA, FITTED_RTOL, INTERPOLATES, check_units, costs, is_optimal, subset_row
+from .shared.fitted import (
+    FIT_SCHEMA,
+    FITTED_RTOL,
+    INTERPOLATES,
+    check_units,
+    costs,
+    fit_request,
+    is_optimal,
+    subset_row,
+)
+from .shared.needs import Request, needs_from
 from .shared.settings import CODES, DTYPE, FRACTION, HORIZON, IMAGES, LASSO_PENALTY, NONZEROS, RADIUS, P, code_for
 from .shared.task import fitting_cost
 
@@ -66,10 +76,16 @@ def validate(settings: dict) -> None:
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     n = n_states_for_radius(settings["radius"])
     check_units(
-        settings, [(settings["images"], name, n) for name in settings["representations"]], min(settings["fractions"])
+        settings, [(settings["images"], name, n) for name in settings["representations"]], requests, units(settings)
     )
     for name in settings["representations"]:
         code_for(name, settings)
+
+
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: fitted value iteration with its code, trained on its ``fraction`` of the states."""
+    n = n_states_for_radius(settings["radius"])
+    return [fit_request(settings, settings["images"], unit["representation"], n, sources, unit["fraction"])]
 
 
 def units(settings: dict) -> list[dict]:
@@ -320,6 +336,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     validate=validate,
     summary=summary,

@@ -15,10 +15,12 @@ from .shared.horizons import (
     GREEDY_CYCLE,
     OPTIMAL_CYCLE,
     check_fitted,
+    curve_requests,
     fitted_claim,
     fitted_curves,
     horizon_curves,
 )
+from .shared.needs import needs_from
 from .shared.settings import GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P
 from .shared.task import check_task, fitting_cost
 
@@ -45,7 +47,7 @@ def validate(settings: dict) -> None:
         settings["horizon"],
         [settings["optimal_start"], settings["greedy_start"]],
     )
-    check_fitted(settings, settings["p"][0])
+    check_fitted(settings, settings["p"][0], units(settings))
 
 
 def units(settings: dict) -> list[dict]:
@@ -309,6 +311,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(curve_requests),
     claims=CLAIMS,
     tables=tables,
     validate=validate,

@@ -8,7 +8,8 @@ from ..engine.schema import Setting
 from ..model.task import TrackingTask
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import FITTED, figure, legend_outside
-from .shared.horizons import FITTED_SCHEMA, check_fitted, fitted_claim, fitted_curves, horizon_curves
+from .shared.horizons import FITTED_SCHEMA, check_fitted, curve_requests, fitted_claim, fitted_curves, horizon_curves
+from .shared.needs import needs_from
 from .shared.settings import HORIZON, RADIUS, P
 from .shared.task import check_task, fitting_cost
 
@@ -29,7 +30,7 @@ SCHEMA = {
 
 def validate(settings: dict) -> None:
     check_task(settings, [settings["p"]], settings["horizon"], settings["starts"])
-    check_fitted(settings, settings["p"])
+    check_fitted(settings, settings["p"], units(settings))
 
 
 def units(settings: dict) -> list[dict]:
@@ -112,6 +113,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(curve_requests),
     claims=CLAIMS,
     validate=validate,
 )

@@ -15,6 +15,7 @@ from .shared.storage import (
     best_stored,
     criterion_changes_claim,
     iterations_ratio,
+    needs,
     run_unit,
     units,
     validate,
@@ -172,6 +173,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs,
     claims=CLAIMS,
     validate=validate,
 )

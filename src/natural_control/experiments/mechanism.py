@@ -49,7 +49,8 @@ from ..reporting.claims import Claim
 from ..reporting.plotting import figure, legend_outside
 from ..representations import design_matrix, is_linear
 from ..representations.sparsity import sparsity
-from .shared.fitted import check_units
+from .shared.fitted import check_units, fit_request
+from .shared.needs import Request, needs_from
 from .shared.settings import (
     BOUNDARY,
     CODES,
@@ -129,12 +130,25 @@ def validate(settings: dict) -> None:
     for name in settings["representations"]:
         code_for(name, settings)
     for extraction in settings["extractions"]:
-        check_units(
+        mine = [unit for unit in units(settings) if unit["extraction"] == extraction]
+        trials = [(unit["image"], unit["representation"], unit["states"]) for unit in mine]
+        check_units({**settings, "extraction": extraction}, trials, requests, mine)
+
+
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: its design matrix with its extraction, the rank profile's SVD and the fit."""
+    extraction = unit["extraction"]
+    return [
+        fit_request(
             {**settings, "extraction": extraction},
-            [(u["image"], u["representation"], u["states"]) for u in units(settings) if u["extraction"] == extraction],
+            unit["image"],
+            unit["representation"],
+            unit["states"],
+            sources,
             work=f"a rank profile and least-squares fit ({extraction} extraction)",
             extra_bytes=svd_bytes,
         )
+    ]
 
 
 def units(settings: dict) -> list[dict]:
@@ -499,6 +513,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     validate=validate,
     summary=summary,

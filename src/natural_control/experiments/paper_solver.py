@@ -19,6 +19,7 @@ from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, rad
 from ..reporting.claims import Claim, at, state_label
 from .shared import fitted
 from .shared.fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
+from .shared.needs import Request, needs_from
 from .shared.settings import (
     CODE,
     CODES,
@@ -96,16 +97,28 @@ def units(settings: dict) -> list[dict]:
     ]
 
 
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: fitted value iteration with its figure's settings (Figure 9's on ``fraction`` of the states)."""
+    fraction = settings["fraction"] if unit["figure"] == "9" else 1.0
+    figure_settings = _figure_settings(settings, unit["figure"])
+    return [
+        fitted.fit_request(
+            figure_settings, settings["images"], unit["representation"], unit["states"], sources, fraction
+        )
+    ]
+
+
 def validate(settings: dict) -> None:
     fitted.check_state_groups(settings)
     for unit in units(settings):
-        figure_settings = _figure_settings(settings, unit["figure"])
-        fraction = settings["fraction"] if unit["figure"] == "9" else 1.0
         if unit["figure"] == "7":
             TrackingTask(radius_for_states(unit["states"]), settings["p"], settings["boundary"]).index(
                 *settings["optimal_start"]
             )
-        fitted.check_units(figure_settings, [(settings["images"], unit["representation"], unit["states"])], fraction)
+    for figure in ("7", "9"):
+        mine = [unit for unit in units(settings) if unit["figure"] == figure]
+        trials = [(settings["images"], unit["representation"], unit["states"]) for unit in mine]
+        fitted.check_units(_figure_settings(settings, figure), trials, requests, mine)
 
 
 def run_unit(settings: dict, figure: str, representation: str, states: int) -> list[dict]:
@@ -243,6 +256,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     validate=validate,
 )

@@ -11,7 +11,7 @@ import numpy as np
 from ..engine.contract import Experiment
 from ..learning.fvi import partial_training_set
 from ..model.solvers import crosses, dynamic_programming
-from ..model.task import TrackingTask
+from ..model.task import TrackingTask, n_states_for_radius
 from ..reporting.claims import Claim, at
 from ..reporting.results import STATE_COLUMNS, state_rows
 from .shared.fitted import (
@@ -20,9 +20,11 @@ from .shared.fitted import (
     check_radius_units,
     costs,
     count_table,
+    fit_request,
     is_greedy_suboptimal,
     plot_starts,
 )
+from .shared.needs import Request, needs_from
 from .shared.settings import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P
 from .shared.task import fitting_cost
 
@@ -75,8 +77,14 @@ def units(settings: dict) -> list[dict]:
     return [{"image": image} for image in settings["images"]]
 
 
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: fitted value iteration on its image source, trained on ``fraction`` of the states."""
+    n = n_states_for_radius(settings["radius"])
+    return [fit_request(settings, unit["image"], settings["representation"], n, sources, settings["fraction"])]
+
+
 def validate(settings: dict) -> None:
-    check_radius_units(settings, settings["images"])
+    check_radius_units(settings, settings["images"], requests, units(settings))
 
 
 def run_unit(settings: dict, image: str) -> list[dict]:
@@ -353,6 +361,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     tables=tables,
     validate=validate,

@@ -55,7 +55,7 @@ from ..images import check_source, load_source
 from ..infra.errors import InputError, echo, one_line
 from ..infra.files import atomic_write, check_replaceable, writable_path
 from ..infra.progress import bar, shown
-from ..infra.resources import Needs, human
+from ..infra.resources import Needs, combined, human
 from ..model.task import n_states_for_radius
 from ..reporting.plotting import figure, legend_outside
 from ..reporting.results import read_csv, save_figure, write_csv, write_manifest
@@ -173,7 +173,7 @@ class Part:
     settings : dict
         Its resolved settings (tracking cost's are resolved again once capacity has run).
     needs : Needs
-        The memory and disk its checks found it needs (see ``catalog.combined``).
+        The memory and disk its units need (see ``catalog.estimate``).
     """
 
     code: str
@@ -249,16 +249,14 @@ class Plan:
         if not pending:
             return f"benchmark: every part is up to date in {self.out}."
         measured = load_measured().get("experiments", {})
-        seconds, memory, disk, unmeasured = 0.0, 0, {}, set()
+        seconds, unmeasured = 0.0, set()
         for part in pending:
             expected = expected_seconds(part.experiment, part.settings)
             if math.isfinite(expected):
                 seconds += expected
             else:
                 unmeasured.add(part.experiment.name)
-            memory = max(memory, part.needs.memory)
-            for path, size in part.needs.disk.items():
-                disk[path] = max(disk.get(path, 0), size)
+        needs = combined(part.needs for part in pending)
         names = {part.experiment.name for part in pending}
         cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
         where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
@@ -266,7 +264,7 @@ class Plan:
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
             f"benchmark at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
-            f"{duration(seconds)}{where}, at most {human(memory)} of memory and {human(sum(disk.values()))} "
+            f"{duration(seconds)}{where}, at most {human(needs.memory)} of memory and {human(sum(needs.disk.values()))} "
             f"of cache disk (estimates; tracking cost as if each code stored up to its number of features{left})."
         )
 

@@ -78,20 +78,6 @@ def units(settings: dict) -> list[dict]:
     return storage.group(trials(settings), settings["lockstep"])
 
 
-def unit_settings(settings: dict, unit: dict) -> dict:
-    """The settings of ``unit`` alone: its code with that code's counts, and the images of its
-    trials (a worker checks a unit's memory by them, ``executors.unit_memory``)."""
-    code = settings["representations"].index(unit["representation"])
-    used = {image for image, _ in unit["trials"]} if "trials" in unit else {unit["image"]}
-    images = [image for image in settings["images"] if image in used]
-    return {
-        **settings,
-        "representations": [unit["representation"]],
-        "states": [settings["states"][code]],
-        "images": images,
-    }
-
-
 def run_unit(settings: dict, representation: str, **unit) -> list[dict]:
     rows = storage.run_unit(settings, representation, **unit)
     return [
@@ -334,8 +320,8 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=storage.needs,
     claims=CLAIMS,
     tables=tables,
     validate=validate,
-    unit_settings=unit_settings,
 )

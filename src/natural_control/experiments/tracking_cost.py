@@ -10,6 +10,7 @@ from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
 from ..reporting.claims import Claim, at, state_label
 from .shared import fitted
 from .shared.fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
+from .shared.needs import Request, needs_from
 from .shared.settings import CODES, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, STATE_GROUPS, P
 from .shared.task import fitting_cost
 
@@ -50,8 +51,16 @@ def validate(settings: dict) -> None:
         task.index(*settings["optimal_start"])
         task.index(*settings["greedy_start"])
     fitted.check_units(
-        settings, [(settings["images"], unit["representation"], unit["states"]) for unit in units(settings)]
+        settings,
+        [(settings["images"], unit["representation"], unit["states"]) for unit in units(settings)],
+        requests,
+        units(settings),
     )
+
+
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's one step: fitted value iteration with its code on its states."""
+    return [fitted.fit_request(settings, settings["images"], unit["representation"], unit["states"], sources)]
 
 
 def units(settings: dict) -> list[dict]:
@@ -235,6 +244,7 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=fitting_cost,
+    needs=needs_from(requests),
     claims=CLAIMS,
     validate=validate,
 )

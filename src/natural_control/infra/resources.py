@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import contextvars
 import shutil
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,8 +31,6 @@ WORK_BYTES = 1 << 27
 """Working buffers of fixed size (converted blocks, chunks of codes)."""
 
 _FORCED = contextvars.ContextVar("natural_control_forced", default=False)
-_ESTIMATES: contextvars.ContextVar[list | None] = contextvars.ContextVar("natural_control_estimates", default=None)
-_RECORDED: contextvars.ContextVar[list | None] = contextvars.ContextVar("natural_control_recorded", default=None)
 
 
 @contextmanager
@@ -53,44 +51,6 @@ def forced(flag: bool = True) -> Iterator[None]:
         yield
     finally:
         _FORCED.reset(token)
-
-
-def _collecting(target: contextvars.ContextVar) -> Iterator[list[Needs]]:
-    """Set ``target`` to a new list of requests for the generator's life, and yield the list."""
-    seen: list[Needs] = []
-    token = target.set(seen)
-    try:
-        yield seen
-    finally:
-        target.reset(token)
-
-
-@contextmanager
-def estimating() -> Iterator[list[Needs]]:
-    """Inside this block nothing is refused: every request checked is recorded instead.
-
-    Validating a run's settings inside it gives the run's estimates without running it.
-
-    Yields
-    ------
-    list of Needs
-        The requests checked so far, in the order checked; it grows while the block runs.
-    """
-    yield from _collecting(_ESTIMATES)
-
-
-@contextmanager
-def recorded() -> Iterator[list[Needs]]:
-    """Inside this block every request checked is also recorded (and still refused if it does not fit).
-
-    Validating a run's settings inside it checks them and gives the run's estimates in one pass.
-
-    Yields
-    ------
-    list of Needs
-        The requests checked so far, in the order checked; it grows while the block runs.
-    """
-    yield from _collecting(_RECORDED)
 
 
 def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
@@ -164,9 +124,8 @@ class Needs:
     def check(self, what: str) -> None:
         """Refuse the request if memory or a disk falls short.
 
-        Inside ``estimating`` the request is recorded instead, inside ``recorded`` it is
-        recorded too, and inside ``forced`` nothing is checked. Disk needs are summed per file system (the nearest existing folder's
-        device) before they are compared with its free space.
+        Inside ``forced`` nothing is checked. Disk needs are summed per file system (the nearest
+        existing folder's device) before they are compared with its free space.
 
         Parameters
         ----------
@@ -178,13 +137,6 @@ class Needs:
         InputError
             Naming the estimate and what is free, if memory or a disk falls short.
         """
-        seen = _ESTIMATES.get()
-        if seen is not None:
-            seen.append(self)
-            return
-        kept = _RECORDED.get()
-        if kept is not None:
-            kept.append(self)
         if _FORCED.get():
             return
         budget = memory_budget()
@@ -205,6 +157,31 @@ class Needs:
                     f"{what} needs about {human(size)} of disk under {folder}; it has {human(room)} "
                     "free (ask for less, free some space, or use --force to try anyway)."
                 )
+
+
+def combined(requests: Iterable[Needs]) -> Needs:
+    """What requests made one after another need: the largest memory of any, and the disk of all
+    of them, each file (or folder) once, at its largest.
+
+    A unit's steps run one after another, and so, for a pool's sizing and the catalog, do a run's
+    units: the units of one image and code share its cached representation image.
+
+    Parameters
+    ----------
+    requests : iterable of Needs
+        The requests.
+
+    Returns
+    -------
+    Needs
+        Their combined needs; ``Needs()`` for none.
+    """
+    memory, files = 0, {}
+    for needs in requests:
+        memory = max(memory, needs.memory)
+        for path, size in needs.disk.items():
+            files[path] = max(files.get(path, 0), size)
+    return Needs(memory, files)
 
 
 def describe(limit: Limit) -> str:

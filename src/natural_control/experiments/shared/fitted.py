@@ -29,6 +29,7 @@ from ...representations import (
     get_representation,
     operator_needs,
 )
+from .needs import Request, Requests, check_requests
 from .settings import BOUNDARY, EXTRACTION, MAXIT, PATCH, SEED, SOLVER, TOL
 
 FIGURE7 = {"horizon": 30, "p": 0.75}
@@ -40,17 +41,19 @@ def unit_needs(
     image: str,
     name: str,
     n: int,
-    cache: Cache,
-    sources: dict,
+    sources: dict | None = None,
     fraction: float = 1.0,
     extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
     operator: str = "dense",
 ) -> Needs:
-    """The memory and disk of one unit ``(image, name, n)`` of ``check_units``, with its files in
-    ``cache`` (``sources``: the image sources loaded so far, by spec, which it adds to)."""
+    """The memory and disk of fitted value iteration with code ``name`` on ``n`` states of source
+    ``image``: its design matrix (in the form ``operator`` gives, as ``design_operator``), fit,
+    value tables and ``extra_bytes(states, features)``, with its files in the cache (``sources``:
+    the image sources loaded so far, by spec, which it adds to)."""
+    sources = {} if sources is None else sources
     if image not in sources:
         sources[image] = load_source(image)
-    source, dtype = sources[image], check_dtype(settings.get("dtype", "float64"))
+    source, dtype, cache = sources[image], check_dtype(settings.get("dtype", "float64")), Cache()
     rep = get_representation(name, random_state=settings["seed"])
     if operator == "dense":
         design = design_needs(
@@ -72,37 +75,45 @@ def unit_needs(
     return design + fit
 
 
-def check_units(
+def fit_request(
     settings: dict,
-    units: list[tuple[str, str, int]],
+    image: str,
+    name: str,
+    n: int,
+    sources: dict,
     fraction: float = 1.0,
     work: str = "fitted value iteration",
     extra_bytes: Callable[[int, int], int] = lambda states, features: 0,
     operator: str = "dense",
-) -> None:
-    """Every setting of a fitted-VI experiment, then each unit ``(image source, representation,
-    states)``: its states against the source and the code (``check_states``: count,
-    Proposition 1, an aligned code's image statistics) and the memory and disk its design matrix
-    (in the form ``operator`` gives, as ``design_operator``), fit, value tables and
-    ``extra_bytes(states, features)`` need; all before the first unit starts. ``work`` names
-    what a refusal refuses."""
+) -> Request:
+    """``unit_needs`` as a step of a unit (``needs.Request``), ``work`` naming what a refusal refuses."""
+    return f"{work} on {n} states ({name}, {image})", unit_needs(
+        settings, image, name, n, sources, fraction, extra_bytes, operator
+    )
+
+
+def check_units(settings: dict, trials: list[tuple[str, str, int]], requests: Requests, units: list[dict]) -> None:
+    """Every setting of a fitted-VI experiment and each trial ``(image source, representation,
+    states)`` it fits, then the memory and disk of each of ``units`` by the experiment's
+    ``requests`` (``needs.check_requests``), then each trial's states against the source and the
+    code (``check_states``: count, Proposition 1, an aligned code's image statistics, which draws
+    the images); all before the first unit starts."""
     validate_horizon(settings["horizon"])
     check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
     check_extraction(settings["extraction"])
     check_dtype(settings.get("dtype", "float64"))
-    for image, name, n in units:
+    for image, name, n in trials:
         check_source(image)
         check_representation(name)
         validate_parameters(radius_for_states(n), settings["p"], settings["boundary"])
-    cache, sources = Cache(), {}
-    cache.prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
-    for image, name, n in units:
-        needs = unit_needs(settings, image, name, n, cache, sources, fraction, extra_bytes, operator)
-        needs.check(f"{work} on {n} states ({name}, {image})")
+    Cache().prepare()  # a cache folder that cannot hold files is refused before its disk is estimated
+    sources = check_requests(requests, settings, units)
     checked = set()
-    for image, name, n in units:  # after every memory check: these draw the images (once, the sources are kept)
+    for image, name, n in trials:  # after every memory check: these draw the images (once, the sources are kept)
         key = (image, n, name if settings["extraction"] == "aligned" else None)  # only aligned codes fit per image
         if key not in checked:
+            if image not in sources:
+                sources[image] = load_source(image)
             rep = get_representation(name, random_state=settings["seed"])
             check_states(sources[image], rep, n, patch=settings["patch"], extraction=settings["extraction"])
             checked.add(key)
@@ -113,7 +124,7 @@ def gram_files(cache: Cache, settings: dict, matrix: tuple, trained: int, featur
     design matrix's recipe (``matrix``: image source, code, states, dtype; with the trained rows and
     the settings that shape it). The entry's own key, its bytes' SHA-256, is known only once the
     matrix is built; this one makes two matrices' entries add up and one matrix's count once, as
-    ``catalog.combined`` keeps each file once."""
+    ``resources.combined`` keeps each file once."""
     size = cached_gram_bytes(trained, features) if settings["solver"] == "direct" else 0
     if not size:
         return {}
@@ -132,17 +143,14 @@ def check_state_groups(settings: dict) -> None:
         )
 
 
-def validate(settings: dict) -> None:
-    """all-initial-states: one unit on the task of ``radius``."""
-    check_radius_units(settings, [settings["images"]])
-
-
-def check_radius_units(settings: dict, images: list[str]) -> None:
-    """One unit per image source on the task of ``radius`` (all-initial-states, partial-training)."""
+def check_radius_units(settings: dict, images: list[str], requests: Requests, units: list[dict]) -> None:
+    """``check_units`` of fitting ``representation`` on the task of ``radius`` on each of ``images``
+    (all-initial-states, partial-training)."""
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
-    fraction = check_fraction(settings["fraction"]) if "fraction" in settings else 1.0
+    if "fraction" in settings:
+        check_fraction(settings["fraction"])
     n = n_states_for_radius(settings["radius"])
-    check_units(settings, [(image, settings["representation"], n) for image in images], fraction)
+    check_units(settings, [(image, settings["representation"], n) for image in images], requests, units)
 
 
 def fit_policy(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):

@@ -8,7 +8,9 @@ from ...model.solvers import dynamic_programming, evaluate_policy, greedy_contro
 from ...model.task import TrackingTask, n_states_for_radius
 from ...reporting.claims import Claim, format_number
 from . import fitted
+from .needs import Request
 from .settings import CODE, DTYPE, IMAGES
+from .task import exact_request
 
 FITTED_SCHEMA = {
     "representation": CODE.at("sparse-x4"),
@@ -25,11 +27,23 @@ OPTIMAL_CYCLE = (((0, 1), (0, 0)), ((0, 0), (1, 1)), ((0, 0), (0, 1)))
 GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
 
 
-def check_fitted(settings: dict, p: float) -> None:
-    """The fitted network's one unit on the task at ``radius`` (``fitted.check_units``; ``p`` changes
-    nothing it checks but the task's parameters)."""
+def curve_requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's steps (``needs.Requests``): the exact solvers' curves, then the fitted network's on
+    the task at ``radius`` (any unit: ``p`` changes neither's memory)."""
     n = n_states_for_radius(settings["radius"])
-    fitted.check_units({**settings, "p": p}, [(settings["images"], settings["representation"], n)])
+    return [
+        exact_request(settings["radius"], settings["horizon"]),
+        fitted.fit_request(settings, settings["images"], settings["representation"], n, sources),
+    ]
+
+
+def check_fitted(settings: dict, p: float, units: list[dict]) -> None:
+    """The fitted network's settings and each of ``units``' steps (``fitted.check_units`` with
+    ``curve_requests``); ``p`` is one of the unit's, as the task's parameters are checked for it."""
+    n = n_states_for_radius(settings["radius"])
+    fitted.check_units(
+        {**settings, "p": p}, [(settings["images"], settings["representation"], n)], curve_requests, units
+    )
 
 
 def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[float, ...]]:

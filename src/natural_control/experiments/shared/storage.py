@@ -17,7 +17,6 @@ import numpy as np
 from ...engine.kinds import Choice, Integer
 from ...engine.schema import Setting
 from ...images import load_source
-from ...infra.cache import Cache
 from ...infra.errors import InputError
 from ...infra.resources import Needs
 from ...learning.fvi import check_design, fitted_value_iteration, targets
@@ -26,7 +25,8 @@ from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, ra
 from ...reporting.claims import Claim, format_setting
 from ...reporting.plotting import figure
 from ...representations import OPERATORS, REPRESENTATIONS, check_operator, design_operator
-from .fitted import check_units, unit_needs
+from .fitted import check_units, fit_request, unit_needs
+from .needs import Request, needs_from
 from .settings import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, P
 
 COLUMNS = [
@@ -129,8 +129,8 @@ def feasible_tolerance(radius: int, p: float = 0.0, boundary: str = "reference",
 
 
 def validate(settings: dict, swept: list[dict] | None = None) -> None:
-    """Every setting, then every trial of ``swept`` (default: ``trials(settings)``) and the trials of
-    each lockstep unit together, before any work."""
+    """Every setting, then every trial of ``swept`` (default: ``trials(settings)``) and the steps of
+    each of their units (``requests``), before any work."""
     for radius in settings["radius"] if swept is None else sorted({radius_for_states(u["states"]) for u in swept}):
         validate_parameters(radius, settings["p"], settings["boundary"])
     swept = trials(settings) if swept is None else swept
@@ -140,12 +140,34 @@ def validate(settings: dict, swept: list[dict] | None = None) -> None:
     check_units(
         settings,
         [(unit["image"], unit["representation"], unit["states"]) for unit in swept],
-        work="least squares of the stored values",
-        operator=unit_operator(settings),
+        requests,
+        group(swept, settings["lockstep"]),
     )
-    for unit in group(swept, settings["lockstep"]):
-        if "trials" in unit:
-            check_lockstep(settings, unit["representation"], unit["trials"])
+
+
+def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
+    """A unit's steps (``needs.Requests``): each of its trials as least squares alone (a lockstep
+    unit's too: it runs them one after another where lockstep LSQR does not apply) and a lockstep
+    unit's trials together (``lockstep_request``)."""
+    trials = unit["trials"] if "trials" in unit else [(unit["image"], unit["states"])]
+    found = [
+        fit_request(
+            settings,
+            image,
+            unit["representation"],
+            n,
+            sources,
+            work="least squares of the stored values",
+            operator=unit_operator(settings),
+        )
+        for image, n in trials
+    ]
+    if "trials" in unit:
+        found.append(lockstep_request(settings, unit["representation"], unit["trials"], sources))
+    return found
+
+
+needs = needs_from(requests)
 
 
 def unit_operator(settings: dict) -> str:
@@ -267,15 +289,14 @@ def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, in
     ]
 
 
-def check_lockstep(settings: dict, representation: str, trials: list[tuple[str, int]]) -> None:
-    """Refuse, before any work, trials that ``run_lockstep`` cannot hold at once: the design operator
-    of each image's largest count (``fitted.unit_needs``), all held together."""
+def lockstep_request(settings: dict, representation: str, trials: list[tuple[str, int]], sources: dict) -> Request:
+    """The trials that ``run_lockstep`` holds at once, as a step of a unit (``needs.Request``): the
+    design operator of each image's largest count (``fitted.unit_needs``), all held together."""
     largest = largest_counts(trials)
-    cache, sources = Cache(), {}
-    needs = Needs()
+    held = Needs()
     for image, n in largest.items():
-        needs += unit_needs(settings, image, representation, n, cache, sources, operator=unit_operator(settings))
-    needs.check(f"lockstep LSQR of {len(trials)} trials ({representation}, {len(largest)} image sources)")
+        held += unit_needs(settings, image, representation, n, sources, operator=unit_operator(settings))
+    return f"lockstep LSQR of {len(trials)} trials ({representation}, {len(largest)} image sources)", held
 
 
 def rows_among(image: str, states: int, larger: int, patch: int) -> np.ndarray:

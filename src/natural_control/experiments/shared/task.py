@@ -1,24 +1,33 @@
-"""What the experiments share about the task: its checks before any work, and the cost of a unit."""
+"""What the experiments share about the task: its checks before any work, the exact solvers' needs and the
+cost of a unit."""
 
 from __future__ import annotations
 
 from ...infra.errors import echo
-from ...infra.resources import Needs, value_tables
+from ...infra.resources import ROW_BYTES, Needs, value_tables
 from ...model.solvers import validate_horizon
 from ...model.task import TrackingTask, n_states_for_radius
 from ...representations import get_representation
+from .needs import Request
 
 
 def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> None:
-    """The task at ``radius`` for every ``p``, the horizon, the starts (inside D) and the memory
-    of the exact solvers, before any work."""
+    """The task at ``radius`` for every ``p``, the horizon and the starts (inside D), before any work
+    (the exact solvers' memory: ``exact_request``)."""
     validate_horizon(horizon)
     for p in ps:
         task = TrackingTask(settings["radius"], p, settings["boundary"])
     for start in starts:
         task.index(*start)
-    Needs(value_tables(task.n_states, horizon, 2)).check(
-        f"the exact solvers on {echo(task.n_states)} states over {horizon} periods"
+
+
+def exact_request(radius: int, horizon: int, per_state_rows: bool = False) -> Request:
+    """The exact solvers on the task at ``radius`` over ``horizon`` periods as a step of a unit
+    (``needs.Request``): an optimal and a greedy value table, and a result row per state where
+    ``per_state_rows``."""
+    n = n_states_for_radius(radius)
+    return f"the exact solvers on {echo(n)} states over {horizon} periods", Needs(
+        value_tables(n, horizon, 2) + (n * ROW_BYTES if per_state_rows else 0)
     )
 
 
