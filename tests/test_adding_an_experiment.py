@@ -30,12 +30,14 @@ def example(tmp_path, monkeypatch):
     return EXPERIMENTS["greedy-share"]
 
 
-def test_the_example_is_registered_and_passes_the_contract(example):
+def test_the_example_is_registered_and_passes_the_contract(example, monkeypatch):
     assert "greedy-share" in EXPERIMENTS and list(EXPERIMENTS)[-1] == "greedy-share"  # after the package's own
     contract.test_it_is_its_modules_experiment_under_its_name(example)
     contract.test_its_settings_round_trip_through_their_command_line_text(example)
     contract.test_its_units_are_distinct_plain_keyword_sets_its_run_unit_takes(example)
     contract.test_every_units_cost_is_a_positive_number(example)
+    contract.test_every_units_needs_are_bytes_of_memory_and_of_disk_per_path(example)
+    contract.test_its_validate_refuses_by_its_needs(example, monkeypatch)
     contract.test_its_claims_require_settings_it_has(example)
     contract.test_its_columns_are_distinct(example)
 

@@ -3,16 +3,26 @@ a new experiment that gets a piece wrong fails here, by name."""
 
 import inspect
 import json
+import os
+import subprocess
+import sys
+import textwrap
 from dataclasses import replace
 from importlib import import_module
+from pathlib import Path
 
 import pytest
 
 from natural_control.engine import catalog
 from natural_control.engine.contract import Experiment
 from natural_control.engine.registry import EXPERIMENTS
+from natural_control.engine.runner import resolve_settings
 from natural_control.engine.units import unit_key
 from natural_control.experiments import code_cost
+from natural_control.experiments.shared.needs import no_estimate
+from natural_control.infra.errors import InputError
+from natural_control.infra.limits import BLAS_VARIABLES, Limit
+from natural_control.infra.resources import Needs
 
 ALL = {**{name: EXPERIMENTS[name] for name in EXPERIMENTS}, "code-cost": code_cost.EXPERIMENT}
 """Every experiment: those ``reproduce`` runs and the scorecard's own part."""
@@ -57,6 +67,81 @@ def test_every_units_cost_is_a_positive_number(experiment):
         settings = experiment.settings[scale]
         costs = [experiment.cost(settings, unit) for unit in experiment.units(settings)]
         assert all(isinstance(c, float | int) and c > 0 for c in costs), (experiment.name, scale)
+
+
+def test_every_units_needs_are_bytes_of_memory_and_of_disk_per_path(experiment):
+    for scale in SCALES:
+        settings = experiment.settings[scale]
+        for unit in experiment.units(settings):
+            needs = experiment.needs(settings, unit)
+            assert isinstance(needs, Needs), (experiment.name, scale, unit)
+            assert isinstance(needs.memory, int) and needs.memory >= 0, (experiment.name, scale, unit)
+            assert all(isinstance(path, Path) for path in needs.disk), (experiment.name, scale, unit)
+            assert all(isinstance(size, int) and size >= 0 for size in needs.disk.values()), (experiment.name, unit)
+
+
+def test_its_validate_refuses_by_its_needs(experiment, monkeypatch):
+    """The largest unit's ``needs`` is what ``validate`` refuses a run by: a byte less memory
+    than it and the run is refused in one sentence, that much and it is not. (Refused first: the
+    checks that pass go on to draw the images, whose drawing then no longer counts.)"""
+    if experiment.needs is no_estimate:
+        pytest.skip(f"{experiment.name} makes no estimate")
+    largest = catalog.estimate(experiment, "quick").memory
+    budget = Limit(largest - 1, "this machine's free memory")
+    monkeypatch.setattr("natural_control.infra.resources.memory_budget", lambda: budget)
+    with pytest.raises(InputError, match=r" needs about .* of memory; this machine has .* free \(ask for less"):
+        resolve_settings(experiment, "quick")
+    budget = Limit(largest, "this machine's free memory")
+    resolve_settings(experiment, "quick")
+
+
+MEASURE = textwrap.dedent(
+    """
+    import json, sys
+    from natural_control.engine.registry import get_experiment
+    from natural_control.engine.runner import resolve_settings
+    from natural_control.infra.progress import shown
+    from natural_control.infra.resources import forced
+
+    def status(field):  # bytes of a field of /proc/self/status
+        return next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith(field))
+
+    experiment = get_experiment(sys.argv[1])
+    settings = resolve_settings(experiment, "quick", json.loads(sys.argv[2]))
+    (unit,) = experiment.units(settings)
+    estimate = experiment.needs(settings, unit).memory  # as a worker reads it, before the unit starts
+    with open("/proc/self/clear_refs", "w") as file:
+        file.write("5")  # the peak resident set (VmHWM) starts again from what is resident now
+    resident = status("VmRSS:")
+    with forced(), shown(False):
+        experiment.run_unit(settings, **unit)
+    print(json.dumps({"estimate": estimate, "used": status("VmHWM:") - resident}))
+    """
+)
+TOLERANCE = 1.25
+"""How far a unit's peak may go beyond its estimate: the estimates aim at the measured peaks within
+a few tens of percent (``infra.resources``), and a process's resident set also grows by what the
+unit touches that is not its data (modules it imports first, the allocator's arenas)."""
+
+
+@pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="needs Linux's /proc/self/clear_refs")
+def test_a_units_needs_bound_what_it_uses(tmp_path):
+    """tracking-cost's unit of sparse-x64 on 675 states (about 320 MB at its peak, 78% of its
+    estimate: a design matrix of 23104 features, the direct solver's factor), run alone in a fresh
+    process with one BLAS thread: its peak resident set above what the process held before it is
+    within ``TOLERANCE`` of its ``needs``. An experiment whose ``needs`` gives too little fails here."""
+    overrides = {"representations": ["sparse-x64"], "states": [[675]]}
+    env = {**os.environ, "NATURAL_CONTROL_CACHE": str(tmp_path), **dict.fromkeys(BLAS_VARIABLES, "1")}
+    done = subprocess.run(
+        [sys.executable, "-c", MEASURE, "tracking-cost", json.dumps(overrides)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout)
+    assert 0 < found["used"] <= TOLERANCE * found["estimate"], found
 
 
 def test_its_claims_require_settings_it_has(experiment):
