@@ -25,22 +25,19 @@ from threadpoolctl import threadpool_limits
 
 from natural_control import __version__
 from natural_control.cli import build_parser, executor_from_args, main
-from natural_control.engine import executors as executors_module
 from natural_control.engine.catalog import estimate
-from natural_control.engine.executors import (
-    BLAS_VARIABLES,
-    DaskExecutor,
-    culprit,
-    killed_message,
-    run_unit_task,
-    status,
-    unit_memory,
-)
+from natural_control.engine.executors import DaskExecutor, run_unit_task
+from natural_control.engine.executors import cluster as cluster_module
+from natural_control.engine.executors import memory as memory_module
+from natural_control.engine.executors import task as task_module
+from natural_control.engine.executors.base import status
+from natural_control.engine.executors.cluster import blamed_unit_key, killed_message
+from natural_control.engine.executors.memory import unit_memory
 from natural_control.engine.registry import get_experiment
 from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
 from natural_control.experiments import capacity, horizon, tracking_cost
 from natural_control.infra.errors import InputError
-from natural_control.infra.limits import Limit
+from natural_control.infra.limits import BLAS_VARIABLES, Limit
 from natural_control.model.task import radius_for_states
 
 from .runs import held_env, options, outputs, swap
@@ -209,7 +206,7 @@ def test_outputs_through_an_in_process_cluster_are_byte_identical(reference, tmp
 
 
 def test_workers_2_outputs_are_byte_identical_and_each_worker_has_half_the_memory(reference, tmp_path, monkeypatch):
-    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(4 * GB, "this machine's free memory"))
+    monkeypatch.setattr(cluster_module, "memory_budget", lambda: Limit(4 * GB, "this machine's free memory"))
     executor = executor_from_args(build_parser().parse_args(["run", "capacity", "--out", "x", "--workers", "2"]))
     assert (executor.workers, executor.blas_threads, executor.force) == (2, 1, False)
     with executor:
@@ -415,7 +412,7 @@ def test_workers_alone_starts_one_worker_per_usable_cpu(monkeypatch, capsys):
 
 
 def test_workers_that_would_get_too_little_memory_are_refused_in_one_line(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(GB, "this machine's free memory"))
+    monkeypatch.setattr(cluster_module, "memory_budget", lambda: Limit(GB, "this machine's free memory"))
     assert main(["run", "horizon", "--out", str(tmp_path / "out"), "--workers", "8"]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "--workers 8 would give each worker 125 MB of memory, less than the " in err
@@ -440,11 +437,11 @@ def test_a_units_memory_is_the_estimate_of_a_run_of_that_unit_alone():
 
 
 def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_forced(monkeypatch):
-    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(10**5, "this machine's free memory"))
+    monkeypatch.setattr(memory_module, "memory_budget", lambda: Limit(10**5, "this machine's free memory"))
     settings = resolve_settings(horizon.EXPERIMENT, "quick")
     unit = horizon.units(settings)[0]
     started = []
-    monkeypatch.setattr(executors_module, "announce", lambda announced: started.append(announced))
+    monkeypatch.setattr(task_module, "announce", lambda announced: started.append(announced))
     with pytest.raises(InputError) as error:
         run_unit_task(horizon.__name__, settings, unit, 1, __version__)
     assert str(error.value).startswith(
@@ -455,7 +452,7 @@ def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_fo
 
 
 def test_a_worker_refuses_a_unit_over_its_memory_limit_in_one_line(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(executors_module, "memory_budget", lambda: Limit(8 * 10**8, "this machine's free memory"))
+    monkeypatch.setattr(cluster_module, "memory_budget", lambda: Limit(8 * 10**8, "this machine's free memory"))
     big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # about 1.6 GB
     started = time.monotonic()
     assert main(["run", "capacity", "--out", str(tmp_path), "--workers", "1", "--no-progress", *options(big)]) == 2
@@ -545,10 +542,10 @@ def test_dask_logs_nothing_in_either_process_of_a_local_cluster_and_the_client_g
 def test_the_unit_blamed_for_killed_workers_is_the_one_the_last_worker_ran():
     worker = SimpleNamespace(address="tcp://10.0.0.2:4002", executing={}, memory_limit=2 * GB)
     error = distributed.KilledWorker("queued", worker, 1)  # Dask names any task the dead worker held
-    assert culprit(error, {worker.address: "running"}, {"queued", "running"}) == "running"
-    assert culprit(error, {worker.address: "finished"}, {"queued"}) == "queued"
+    assert blamed_unit_key(error, {worker.address: "running"}, {"queued", "running"}) == "running"
+    assert blamed_unit_key(error, {worker.address: "finished"}, {"queued"}) == "queued"
     worker.executing = {"executing": 3.0}  # its last heartbeat
-    assert culprit(error, {}, {"queued", "executing"}) == "executing"
+    assert blamed_unit_key(error, {}, {"queued", "executing"}) == "executing"
     assert killed_message("capacity", {"representation": "whitened", "states": 27}, error) == (
         "unit representation=whitened, states=27 of capacity killed its Dask worker twice (worker memory limit 2 GB); "
         "if it was killed for memory, give each worker more (fewer --workers, a larger --memory-limit) or ask for less."

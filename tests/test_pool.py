@@ -21,8 +21,10 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from natural_control.cli import main
-from natural_control.engine import catalog, executors
+from natural_control.engine import catalog
 from natural_control.engine.executors import PoolExecutor, make_executor
+from natural_control.engine.executors import memory as executor_memory
+from natural_control.engine.executors import pool as pool_module
 from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
 from natural_control.experiments import capacity
 from natural_control.infra.cache import Cache
@@ -59,27 +61,27 @@ def test_the_default_runs_as_many_processes_as_cpus_and_memory_allow_where_the_r
         capacity.EXPERIMENT, "quick", {"representations": ["sparse-x4"], "radius": [3], "images": images}
     )
     units = capacity.units(settings)  # four equal units
-    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
-    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
+    monkeypatch.setattr(pool_module, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
+    monkeypatch.setattr(pool_module, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
     pool = make_executor()
     assert isinstance(pool, PoolExecutor)
     expected = catalog.expected_seconds(capacity.EXPERIMENT, settings, units)
-    assert expected < executors.POOL_MIN_SECONDS  # a small run: starting workers would cost more
+    assert expected < pool_module.POOL_MIN_SECONDS  # a small run: starting workers would cost more
     assert pool.size(capacity.EXPERIMENT, settings, units) == 1
     assert PoolExecutor(processes=8).size(capacity.EXPERIMENT, settings, units) == 4  # asked for: one per unit
-    monkeypatch.setattr(executors, "POOL_MIN_SECONDS", expected / 2)
+    monkeypatch.setattr(pool_module, "POOL_MIN_SECONDS", expected / 2)
     assert pool.size(capacity.EXPERIMENT, settings, units) == 4
-    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
-    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    each = executor_memory.largest_request(capacity.EXPERIMENT, settings) + executor_memory.MIN_WORKER_MEMORY
+    monkeypatch.setattr(pool_module, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
     assert pool.size(capacity.EXPERIMENT, settings, units) == 3
-    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(1, "the CPU affinity of this process"))
+    monkeypatch.setattr(pool_module, "cpu_budget", lambda: Limit(1, "the CPU affinity of this process"))
     assert pool.size(capacity.EXPERIMENT, settings, units) == 1  # serially, in this process
 
 
 def test_no_more_run_at_once_than_keeps_the_largest_unit_within_an_equal_share_of_the_work(monkeypatch):
-    monkeypatch.setattr(executors, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
-    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
-    monkeypatch.setattr(executors, "POOL_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(pool_module, "cpu_budget", lambda: Limit(8, "the CPU affinity of this process"))
+    monkeypatch.setattr(pool_module, "memory_budget", lambda: Limit(100 * GB, "the free memory of this machine"))
+    monkeypatch.setattr(pool_module, "POOL_MIN_SECONDS", 0.0)
     settings = resolve_settings(capacity.EXPERIMENT, "quick", {"representations": ["sparse-x4"], "radius": [5, 6, 7]})
     units = [*capacity.units(settings), capacity.units(settings)[1]]  # 363, 507, 675 and 507 states again
     assert make_executor().size(capacity.EXPERIMENT, settings, units) == 3  # 2052 states / 675 = 3.04
@@ -89,8 +91,8 @@ def test_no_more_run_at_once_than_keeps_the_largest_unit_within_an_equal_share_o
 
 def test_processes_the_memory_cannot_hold_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
     settings = resolve_settings(capacity.EXPERIMENT, "quick", {})
-    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
-    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    each = executor_memory.largest_request(capacity.EXPERIMENT, settings) + executor_memory.MIN_WORKER_MEMORY
+    monkeypatch.setattr(pool_module, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
     out = tmp_path / "out"
     assert main(["run", "capacity", "--out", str(out), "--processes", "4"]) == 2
     err = capsys.readouterr().err
@@ -103,8 +105,8 @@ def test_a_pool_refusal_comes_from_the_checks_that_resolved_the_settings_not_fro
     tmp_path, capsys, monkeypatch
 ):
     settings = resolve_settings(capacity.EXPERIMENT, "quick", {})
-    each = executors.largest_request(capacity.EXPERIMENT, settings) + executors.MIN_WORKER_MEMORY
-    monkeypatch.setattr(executors, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
+    each = executor_memory.largest_request(capacity.EXPERIMENT, settings) + executor_memory.MIN_WORKER_MEMORY
+    monkeypatch.setattr(pool_module, "memory_budget", lambda: Limit(3 * each, "the free memory of this machine"))
     validated = collections.Counter()
     validate = capacity.EXPERIMENT.validate
     swap(

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from natural_control.cli import main
-from natural_control.engine import executors
 from natural_control.engine.catalog import estimate
+from natural_control.engine.executors.memory import unit_memory
 from natural_control.engine.runner import resolve_settings
 from natural_control.experiments import table1_images
 from natural_control.experiments.shared import fitted, storage
@@ -193,7 +193,7 @@ def test_a_workers_memory_check_counts_the_units_own_trials(lockstep):
         {"images": "builtin,dead-leaves:800:1,dead-leaves:800:2", "lockstep": lockstep},
     )
     for unit in table1_images.units(settings):
-        memory = executors.unit_memory(table1_images.EXPERIMENT, settings, unit)
+        memory = unit_memory(table1_images.EXPERIMENT, settings, unit)
         if "trials" in unit:  # the most a lockstep unit holds: each image's largest operator, all at once
             _, together = storage.lockstep_request(settings, unit["representation"], unit["trials"], {})
             assert memory == together.memory

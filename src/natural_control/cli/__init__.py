@@ -91,7 +91,8 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_cluster_options(parser: Parser) -> None:
     """``--processes``, ``--workers``, ``--scheduler`` and ``--threads-per-worker`` on a sub-command."""
-    from ..engine.executors import INSTALL_HINT, POOL_MIN_SECONDS
+    from ..engine.executors.cluster import INSTALL_HINT
+    from ..engine.executors.pool import POOL_MIN_SECONDS
 
     group = parser.add_argument_group(
         "parallel",
