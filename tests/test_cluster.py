@@ -26,6 +26,7 @@ from threadpoolctl import threadpool_limits
 from natural_control import __version__
 from natural_control.cli import build_parser, executor_from_args, main
 from natural_control.engine.catalog import estimate
+from natural_control.engine.checkpoints import read_checkpoint
 from natural_control.engine.executors import DaskExecutor, run_unit_task
 from natural_control.engine.executors import cluster as cluster_module
 from natural_control.engine.executors import memory as memory_module
@@ -34,7 +35,7 @@ from natural_control.engine.executors.base import status
 from natural_control.engine.executors.cluster import blamed_unit_key, killed_message
 from natural_control.engine.executors.memory import unit_memory
 from natural_control.engine.registry import get_experiment
-from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import capacity, horizon, tracking_cost
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import BLAS_VARIABLES, Limit

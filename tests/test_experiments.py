@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from natural_control.engine.checkpoints import read_checkpoint, stamp
 from natural_control.engine.registry import get_experiment
-from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment, stamp
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import (
     all_initial_states,
     capacity,

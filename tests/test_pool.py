@@ -22,10 +22,11 @@ from threadpoolctl import threadpool_limits
 
 from natural_control.cli import main
 from natural_control.engine import catalog
+from natural_control.engine.checkpoints import read_checkpoint
 from natural_control.engine.executors import PoolExecutor, make_executor
 from natural_control.engine.executors import memory as executor_memory
 from natural_control.engine.executors import pool as pool_module
-from natural_control.engine.runner import read_checkpoint, resolve_settings, run_experiment
+from natural_control.engine.runner import resolve_settings, run_experiment
 from natural_control.experiments import capacity
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError

@@ -1,9 +1,9 @@
 """Run an experiment: resolve its settings, do its units with progress, write its files.
 
 What an experiment declares is its ``EXPERIMENT`` (``contract.Experiment``). Finished units
-are appended to a checkpoint file, so an interrupted run continues where it stopped; a lock
-on ``.NAME.lock`` keeps a second run of the same experiment into the same folder waiting until
-the first is done."""
+are appended to a checkpoint file (``checkpoints``), so an interrupted run continues where it
+stopped and a finished one is not repeated; a lock on ``.NAME.lock`` keeps a second run of the
+same experiment into the same folder waiting until the first is done."""
 
 from __future__ import annotations
 
@@ -15,15 +15,14 @@ from importlib.util import find_spec
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import __version__
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
 from ..infra.progress import shown
 from ..infra.resources import Needs, forced
-from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
+from .checkpoints import finished, read_checkpoint, stamp
 from .executors import Executor, SerialExecutor
 from .registry import SCALES
 from .schema import code_identities, setting_text
@@ -127,87 +126,6 @@ def missing_requirements(experiment: Experiment) -> list[str]:
         The names in ``REQUIRES`` that cannot be found, in order; empty when all are installed.
     """
     return [name for name in experiment.requires if find_spec(name) is None]
-
-
-def stamp(settings: dict, codes: dict | None = None) -> dict:
-    """What identifies a run's results: its settings (as JSON reads them back), the package
-    version, and the identity of every code of one's own the settings name.
-
-    Parameters
-    ----------
-    settings : dict
-        The run's resolved settings.
-    codes : dict, optional
-        ``code_identities`` of those settings; a run of the package's codes only has none.
-
-    Returns
-    -------
-    dict
-        ``{"settings": ..., "version": ...}`` (and ``"codes"``): the checkpoint's first line, and
-        what the manifest of an earlier run must match for that run to count as finished.
-    """
-    identity = {"settings": json.loads(json.dumps(settings, default=str)), "version": __version__}
-    return {**identity, "codes": json.loads(json.dumps(codes, default=str))} if codes else identity
-
-
-def read_checkpoint(
-    path: Path,
-    settings: dict,
-    started: set[str] | None = None,
-    codes: dict | None = None,
-    seconds: dict[str, float] | None = None,
-) -> dict[str, list[dict]]:
-    """Rows of finished units from an earlier run with the same settings and version (else nothing).
-
-    A last line cut short by an interruption is cut off the file, so that the records
-    appended next start on a line of their own.
-
-    Parameters
-    ----------
-    path : Path
-        The checkpoint file, ``.NAME.checkpoint.jsonl``.
-    settings : dict
-        This run's settings, which the checkpoint's first line must match (see ``stamp``).
-    started : set of str, optional
-        When given, the keys of the units the earlier run started are added to it.
-    codes : dict, optional
-        ``code_identities`` of this run's settings, which the checkpoint must match too.
-    seconds : dict of str to float, optional
-        When given, each finished unit's wall seconds, by key, are added to it.
-
-    Returns
-    -------
-    dict of str to list of dict
-        Unit key (see ``unit_key``) to that unit's rows; empty when there is no checkpoint, or it
-        is of other settings or another version.
-    """
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        return {}
-    lines = data.split(b"\n")[:-1]  # what follows the last newline is a torn line, or nothing
-    try:
-        if not lines or json.loads(lines[0]) != stamp(settings, codes):
-            return {}
-    except json.JSONDecodeError:
-        return {}
-    done, end = {}, len(lines[0]) + 1
-    for line in lines[1:]:
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError:  # a line cut short by an interruption: redo that unit
-            break
-        if "started" in record:
-            if started is not None:
-                started.add(record["started"])
-        else:
-            done[record["unit"]] = record["rows"]
-            if seconds is not None and "seconds" in record:
-                seconds[record["unit"]] = record["seconds"]
-        end += len(line) + 1
-    if end < len(data):
-        os.truncate(path, end)
-    return done
 
 
 def run_experiment(
@@ -479,49 +397,3 @@ def failed_manifest(experiment: Experiment, scale: str, settings: dict, reason: 
         "files": [],
         "claims": unrun(experiment.claims, experiment.name, verdict, f"{key}: {reason}" if skipped else reason),
     }
-
-
-def _header(path: Path) -> str | None:
-    """The first line of a CSV file (None if it cannot be read)."""
-    try:
-        with open(path, newline="") as file:
-            return file.readline().rstrip("\r\n")
-    except (OSError, UnicodeDecodeError):
-        return None
-
-
-def finished(experiment: Experiment, out_dir: Path, settings: dict) -> dict | None:
-    """The manifest of a finished earlier run with the same settings and package version.
-
-    Only a run all of whose files exist counts as finished.
-
-    Parameters
-    ----------
-    experiment : Experiment
-        The experiment.
-    out_dir : Path
-        The output folder.
-    settings : dict
-        The settings of the run asked for.
-
-    Returns
-    -------
-    dict or None
-        The manifest read from NAME.json; None if it is missing or unreadable, of other settings or
-        another version, of claims or rows in another form than this version writes, or a file it lists is
-        missing.
-    """
-    path = out_dir / f"{experiment.name}.json"
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    expected = stamp(settings, code_identities(experiment.schema, settings))
-    same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
-    same = same == expected
-    current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", [])) and _header(
-        out_dir / f"{experiment.name}.csv"
-    ) == ",".join(experiment.columns)  # claims and rows of today's form
-    if same and current and all((out_dir / name).exists() for name in manifest.get("files", [])):
-        return manifest
-    return None

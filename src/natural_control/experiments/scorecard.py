@@ -45,11 +45,12 @@ import numpy as np
 
 from .. import __version__
 from ..engine.catalog import duration, expected_seconds, load_measured
+from ..engine.checkpoints import finished
 from ..engine.contract import Experiment
 from ..engine.executors import Executor, SerialExecutor
 from ..engine.kinds import Choice
 from ..engine.registry import SCALES
-from ..engine.runner import check_outputs, finished, resolve_and_estimate, run_resolved
+from ..engine.runner import check_outputs, resolve_and_estimate, run_resolved
 from ..engine.schema import Setting, scales
 from ..images import check_source, load_source
 from ..infra.errors import InputError, echo, one_line
