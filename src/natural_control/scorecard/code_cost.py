@@ -20,6 +20,7 @@ import time
 import tracemalloc
 
 from ..engine.contract import Experiment
+from ..experiments.shared.needs import no_estimate
 from ..experiments.shared.settings import CODES, IMAGES, SEED
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
@@ -208,5 +209,6 @@ EXPERIMENT = Experiment(
     plot=plot,
     caption=caption,
     cost=cost,
+    needs=no_estimate,
     validate=validate,
 )

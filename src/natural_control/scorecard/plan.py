@@ -6,7 +6,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from ..engine.runner import check_outputs, finished, resolve_and_estimate
+from ..engine.checkpoints import finished
+from ..engine.runner import check_outputs, resolve_and_estimate
 from ..experiments import capacity
 from ..infra.files import check_replaceable, writable_path
 from ..model.task import n_states_for_radius
