@@ -213,7 +213,10 @@ def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(t
     command = ["scorecard", "--representation", "score_fails:Fails", "--images", "builtin:camera", *args]
     assert main([*command, "--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "natural-control: scorecard: capacity of score_fails:Fails failed: RuntimeError: out of GPU memory" in err
+    assert (
+        "natural-control: scorecard: capacity of score_fails:Fails failed: representation 'score_fails:Fails': "
+        "transform_image of image camera (504 x 504 pixels) raised RuntimeError: out of GPU memory." in err
+    )
     mine, raw = rows(out)
     assert mine["stored_states"] == "" and mine["tracking_states"] == "" and raw["stored_states"] == "27"
     manifest = json.loads((out / "scorecard.json").read_text())
@@ -227,7 +230,10 @@ def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(t
         (["--representation", "nosuch"], "unknown representation 'nosuch'"),
         (["--representation", "score_bad:Code"], "does not follow the representation protocol"),
         (["--representation", "whitened", "--images", "/no/such/folder"], "image source '/no/such/folder' is neither"),
-        (["--representation", "whitened", "--images", "builtin:nosuch"], "there is no builtin image 'nosuch'"),
+        (
+            ["--representation", "whitened", "--images", "builtin:nosuch"],
+            "unknown builtin image 'nosuch'; choose one of brick, camera,",
+        ),
         (["--representation", "whitened", "--references", "whitened,nosuch"], "unknown representation 'nosuch'"),
         (["--representation", "whitened", "--scale", "huge"], "unknown scale 'huge'"),
         (["--representation", "whitened", "--capacity-radius", "0"], "--capacity-radius must be a comma-separated"),

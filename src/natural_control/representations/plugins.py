@@ -379,7 +379,12 @@ class PluginExit(BaseException):
 def guarded() -> Iterator[None]:
     """Run a code of one's own inside: what it prints goes to stderr (the package's stdout, such as
     ``representations --json``, stays its own) and ``os._exit(n)`` raises ``PluginExit``
-    (``sys.exit`` raises ``SystemExit`` anyway)."""
+    (``sys.exit`` raises ``SystemExit`` anyway).
+
+    Yields
+    ------
+    None
+    """
     real = os._exit
 
     def refused(status: int) -> None:
@@ -394,7 +399,18 @@ def guarded() -> Iterator[None]:
 
 
 def exit_call(error: SystemExit | PluginExit) -> str:
-    """The call that tried to end the process: ``sys.exit(0)``, ``os._exit(3)``."""
+    """The call that tried to end the process.
+
+    Parameters
+    ----------
+    error : SystemExit or PluginExit
+        What the code raised, or what ``guarded`` raised for it.
+
+    Returns
+    -------
+    str
+        ``sys.exit(0)``, ``os._exit(3)``.
+    """
     return f"sys.exit({error.code!r})" if isinstance(error, SystemExit) else str(error)
 
 
