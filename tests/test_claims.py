@@ -9,7 +9,7 @@ from natural_control.engine.kinds import Integer
 from natural_control.engine.registry import EXPERIMENTS
 from natural_control.engine.schema import Setting, setting_text
 from natural_control.experiments import horizon, initial_states
-from natural_control.reporting.claims import COLUMNS, KINDS, Claim, at, check, format_setting, kind_counts
+from natural_control.reporting.claims import COLUMNS, KINDS, Claim, check, format_setting, kind_counts, value_at
 
 from . import oracle
 
@@ -24,18 +24,18 @@ def verdict(claim, settings=None, paper_settings=None):
 @pytest.mark.parametrize(
     "claim,expected",
     [
-        (Claim("exact", 10, at("optimal", p=0.0, horizon=30)), "match"),
-        (Claim("off by one", 11, at("optimal", p=0.0)), "differs"),
-        (Claim("within tolerance", 11, at("optimal", p=0.0), tolerance=1), "match"),
-        (Claim("relative", 10.5, at("optimal", p=0.0), tolerance=0.1, relative=True), "match"),
-        (Claim("above", 9, at("optimal", p=0.0), compare=">"), "match"),
-        (Claim("below", 9, at("optimal", p=0.0), compare="<"), "differs"),
-        (Claim("one of tied controls", "(0,1)", at("control", p=0.0)), "match"),
-        (Claim("the tie itself", "(1,0) or (0,1)", at("control", p=0.0)), "match"),
-        (Claim("another control", "(0,0)", at("control", p=0.0)), "differs"),
-        (Claim("no such row", 1, at("optimal", p=0.5)), "not-run"),
-        (Claim("nan is not measured", 1, at("fit", p=0.0)), "not-run"),
-        (Claim("needs a setting", 10, at("optimal", p=0.0), requires={"radius": 42}), "not-run"),
+        (Claim("exact", 10, value_at("optimal", p=0.0, horizon=30)), "match"),
+        (Claim("off by one", 11, value_at("optimal", p=0.0)), "differs"),
+        (Claim("within tolerance", 11, value_at("optimal", p=0.0), tolerance=1), "match"),
+        (Claim("relative", 10.5, value_at("optimal", p=0.0), tolerance=0.1, relative=True), "match"),
+        (Claim("above", 9, value_at("optimal", p=0.0), compare=">"), "match"),
+        (Claim("below", 9, value_at("optimal", p=0.0), compare="<"), "differs"),
+        (Claim("one of tied controls", "(0,1)", value_at("control", p=0.0)), "match"),
+        (Claim("the tie itself", "(1,0) or (0,1)", value_at("control", p=0.0)), "match"),
+        (Claim("another control", "(0,0)", value_at("control", p=0.0)), "differs"),
+        (Claim("no such row", 1, value_at("optimal", p=0.5)), "not-run"),
+        (Claim("nan is not measured", 1, value_at("fit", p=0.0)), "not-run"),
+        (Claim("needs a setting", 10, value_at("optimal", p=0.0), requires={"radius": 42}), "not-run"),
     ],
 )
 def test_verdicts(claim, expected):
@@ -43,20 +43,20 @@ def test_verdicts(claim, expected):
 
 
 def test_notes_say_why():
-    needs = Claim("r42", 1, at("optimal"), requires={"radius": 42})
+    needs = Claim("r42", 1, value_at("optimal"), requires={"radius": 42})
     assert verdict(needs, paper_settings={"radius": 42})["note"] == "needs --scale paper"
     assert verdict(needs, paper_settings={"radius": 10})["note"] == "needs radius 42"
-    fitted = verdict(Claim("fit", 10, at("optimal", p=0.0), fitted=True, ours=True))
+    fitted = verdict(Claim("fit", 10, value_at("optimal", p=0.0), fitted=True, ours=True))
     assert fitted["claim"] == "Ours: fit"
     assert "48 Geisler-Perry images; this run used builtin" in fitted["note"] and "our finding" in fitted["note"]
 
 
 def test_kind_is_a_column_measured_unless_said():
-    assert verdict(Claim("exact", 10, at("optimal", p=0.0)))["kind"] == "measured"
-    assert verdict(Claim("rank", 10, at("optimal", p=0.0), kind="by-rank"))["kind"] == "by-rank"
+    assert verdict(Claim("exact", 10, value_at("optimal", p=0.0)))["kind"] == "measured"
+    assert verdict(Claim("rank", 10, value_at("optimal", p=0.0), kind="by-rank"))["kind"] == "by-rank"
     assert COLUMNS.index("kind") == COLUMNS.index("experiment") + 1
     with pytest.raises(ValueError, match="kind 'guessed' is not one of measured, by-construction, by-rank, derived"):
-        Claim("x", 1, at("optimal"), kind="guessed")
+        Claim("x", 1, value_at("optimal"), kind="guessed")
 
 
 def test_verdicts_are_counted_per_kind_measured_first():

@@ -100,8 +100,8 @@ MEASURE = textwrap.dedent(
     import json, sys
     from natural_control.engine.registry import get_experiment
     from natural_control.engine.runner import resolve_settings
-    from natural_control.infra.progress import shown
-    from natural_control.infra.resources import forced
+    from natural_control.infra.progress import progress_shown
+    from natural_control.infra.resources import without_refusals
 
     def status(field):  # bytes of a field of /proc/self/status
         return next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith(field))
@@ -113,7 +113,7 @@ MEASURE = textwrap.dedent(
     with open("/proc/self/clear_refs", "w") as file:
         file.write("5")  # the peak resident set (VmHWM) starts again from what is resident now
     resident = status("VmRSS:")
-    with forced(), shown(False):
+    with without_refusals(), progress_shown(False):
         experiment.run_unit(settings, **unit)
     print(json.dumps({"estimate": estimate, "used": status("VmHWM:") - resident}))
     """

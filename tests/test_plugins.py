@@ -28,11 +28,11 @@ from natural_control.representations import (
     GROUP,
     PluginWarning,
     check_representation,
-    code_with,
     describe_representations,
     design_matrix,
     get_representation,
     representation_origin,
+    representation_with,
 )
 
 CAMERA = "builtin:camera"
@@ -150,9 +150,9 @@ def test_an_entry_point_that_names_a_module_alone_is_refused(plugin, tmp_path):
 
 def test_a_factory_gets_the_seed_and_those_settings_it_takes(plugin):
     module = plugin()
-    code = code_with(f"{module}:make_code", 3, nonzeros=2, alpha=0.5)  # alpha: not its parameter, left out
+    code = representation_with(f"{module}:make_code", 3, nonzeros=2, alpha=0.5)  # alpha: not its parameter, left out
     assert code.seen == {"random_state": 3, "nonzeros": 2} and code.gain == 3.0 + 3 + 20
-    plain = code_with(f"{module}:Code", 7, nonzeros=2)  # takes neither: both left out
+    plain = representation_with(f"{module}:Code", 7, nonzeros=2)  # takes neither: both left out
     assert plain.get_params() == {"gain": 2.0, "scale": 1}
     np.testing.assert_allclose(design_matrix(CAMERA, f"{module}:make_code", 30, seed=1, cache=None), expected(14.0))
     with pytest.raises(InputError, match=rf"'{module}:Code' takes no parameter alpha; it takes gain, scale\."):

@@ -18,12 +18,12 @@ from natural_control.representations import (
     REPRESENTATIONS,
     SparseCode,
     Whitened,
-    code_with,
     design,
     design_matrix,
     design_needs,
     get_representation,
     needs,
+    representation_with,
 )
 from natural_control.representations.gabor import gabor_functions, sample_gabor_parameters
 from natural_control.representations.raw import imresize_bicubic
@@ -295,7 +295,7 @@ def test_represent_and_images_commands(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["sparse-x4", "omp-x4", "lasso-x4", "random-linear-x4", "random-relu-x4"])
 def test_a_code_with_a_bad_seed_is_stored_as_given_and_refused_when_it_draws(name):
     for seed in (-1, "1"):
-        code = code_with(name, seed)
+        code = representation_with(name, seed)
         assert code.random_state is seed
         with pytest.raises(InputError, match=r"seed \(random_state\) must be an integer >= 0"):
             code.transform_image(np.zeros((24, 24)))

@@ -29,7 +29,7 @@ from natural_control.scorecard.settings import SCHEMA, SETTINGS, resolve
 from .plots import assert_one_legend_outside_the_axes
 from .test_plugins import BROKEN
 
-CODE = """
+REPRESENTATION = """
 import numpy as np
 
 
@@ -98,7 +98,7 @@ FIXED = [  # the columns every scorecard has, in order (the per-count ones sit b
 ]
 
 
-def write_module(folder, source: str = CODE, name: str = "score_code") -> str:
+def write_module(folder, source: str = REPRESENTATION, name: str = "score_code") -> str:
     (folder / f"{name}.py").write_text(textwrap.dedent(source))
     return name
 

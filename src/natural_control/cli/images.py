@@ -9,7 +9,7 @@ import numpy as np
 
 from ..infra.errors import InputError, echo
 from ..infra.files import replace, reserved_memmap, temporary_path, writable_path
-from ..infra.resources import Needs, forced
+from ..infra.resources import Needs, without_refusals
 from ..reporting.results import write_manifest
 from .options import add_force_argument
 
@@ -98,7 +98,7 @@ def run_represent(args: argparse.Namespace) -> int:
     cache = None if args.no_cache else Cache(args.cache_dir)
     if cache is not None:
         cache.prepare()
-    with forced(args.force):  # the sizes and the memory and disk they need, before opening the file
+    with without_refusals(args.force):  # the sizes and the memory and disk they need, before opening the file
         source = load_source(args.images)
         shape = (args.states, (rep.scale * args.patch) ** 2)
         matrix_bytes = Needs(disk={out.parent: shape[0] * shape[1] * np.dtype(args.dtype).itemsize})
@@ -109,7 +109,7 @@ def run_represent(args: argparse.Namespace) -> int:
     tmp = temporary_path(out)
     try:
         matrix = reserved_memmap(tmp, args.dtype, shape)
-        with forced():  # checked above, as a whole
+        with without_refusals():  # checked above, as a whole
             design_matrix(source, rep, args.states, **options, out=matrix)
         matrix.flush()
         del matrix

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..infra.errors import echo
 from ..infra.files import writable_path
-from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, forced, value_tables
+from ..infra.resources import CSV_ROW_BYTES, ROW_BYTES, Needs, value_tables, without_refusals
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ..model.task import BOUNDARIES, TrackingTask, radius_for_states
 from ..reporting.claims import kind_counts
@@ -37,11 +37,11 @@ def values_command(args: argparse.Namespace) -> int:
     out = writable_path(args.out)
     manifest = writable_path(out.with_suffix(".json"))
     n = task.n_states
-    with forced(args.force):
+    with without_refusals(args.force):
         Needs(value_tables(n, args.horizon, 2) + n * ROW_BYTES, {out.parent: n * CSV_ROW_BYTES}).check(
             f"values on {echo(n)} states over {args.horizon} periods"
         )
-    with forced():  # checked above, as a whole
+    with without_refusals():  # checked above, as a whole
         started = time.perf_counter()
         optimal = dynamic_programming(task, args.horizon).values[0]
         greedy = evaluate_policy(task, greedy_controls(task), args.horizon)[0]
@@ -103,7 +103,7 @@ def run_command(args: argparse.Namespace) -> int:
 
     experiment = get_experiment(args.name)
     overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("set_") and v is not None}
-    with forced(args.force), executor_from_args(args) as executor:
+    with without_refusals(args.force), executor_from_args(args) as executor:
         manifest = run_experiment(
             experiment, args.out, args.scale, overrides, progress=not args.no_progress, executor=executor
         )
@@ -149,7 +149,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         else:
             report(manifest, args.out)
 
-    with forced(args.force):
+    with without_refusals(args.force):
         done = reproduce(
             args.out, args.scale, args.images, lambda: executor_from_args(args), not args.no_progress, told
         )

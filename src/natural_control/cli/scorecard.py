@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..infra.resources import forced
+from ..infra.resources import without_refusals
 from .options import add_cluster_options, add_force_argument, executor_from_args
 
 SCORECARD_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
@@ -21,7 +21,7 @@ def add_scorecard_arguments(parser: argparse.ArgumentParser) -> None:
         "images: capacity (largest count stored, Table 1's iterations), the mechanism row (rank and condition), "
         "control (fitted value iteration at Figure 7's settings, partial training, untrained starts) and the "
         "time and peak memory of one transform. Writes scorecard.csv, scorecard.png, scorecard.json and "
-        "scorecard.html to --out; each part's own files go to --out/EXPERIMENT/CODE/, where a rerun finds "
+        "scorecard.html to --out; each part's own files go to --out/EXPERIMENT/REPRESENTATION/, where a rerun finds "
         "them up to date."
     )
     parser.add_argument(
@@ -53,7 +53,7 @@ def scorecard_command(args: argparse.Namespace) -> int:
     from ..scorecard.run import run_plan
 
     overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}
-    with forced(args.force), executor_from_args(args) as executor:
+    with without_refusals(args.force), executor_from_args(args) as executor:
         announce = (lambda text: print(text, flush=True)) if args.scale == "paper" else None  # minutes of checks
         plan = prepare(args.representation, args.out, args.scale, overrides, announce)
         for part in (part for parts in plan.parts.values() for part in parts):

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..reporting.claims import COLUMNS as CLAIM_COLUMNS
-from .schema import code_identities
+from .schema import representation_identities
 
 if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
     from .contract import Experiment
@@ -28,7 +28,7 @@ def stamp(settings: dict, codes: dict | None = None) -> dict:
     settings : dict
         The run's resolved settings.
     codes : dict, optional
-        ``code_identities`` of those settings; a run of the package's codes only has none.
+        ``representation_identities`` of those settings; a run of the package's codes only has none.
 
     Returns
     -------
@@ -61,7 +61,7 @@ def read_checkpoint(
     started : set of str, optional
         When given, the keys of the units the earlier run started are added to it.
     codes : dict, optional
-        ``code_identities`` of this run's settings, which the checkpoint must match too.
+        ``representation_identities`` of this run's settings, which the checkpoint must match too.
     seconds : dict of str to float, optional
         When given, each finished unit's wall seconds, by key, are added to it.
 
@@ -135,7 +135,7 @@ def finished(experiment: Experiment, out_dir: Path, settings: dict) -> dict | No
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    expected = stamp(settings, code_identities(experiment.schema, settings))
+    expected = stamp(settings, representation_identities(experiment.schema, settings))
     same = {key: manifest.get(key) for key in ("settings", "version", "codes") if key in manifest or key in expected}
     same = same == expected
     current = all(list(claim) == CLAIM_COLUMNS for claim in manifest.get("claims", [])) and _header(

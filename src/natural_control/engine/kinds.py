@@ -337,7 +337,7 @@ class Text(Kind):
 
 
 @dataclass(frozen=True)
-class CodeName(Text):
+class RepresentationName(Text):
     """A representation: a built-in or entry-point name, or ``module:attribute``.
 
     Attributes

@@ -18,14 +18,14 @@ from typing import TYPE_CHECKING, Any
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo, unknown
 from ..infra.files import atomic_write, check_replaceable, exclusive_lock, space_for, writable_path
-from ..infra.progress import shown
-from ..infra.resources import Needs, forced
+from ..infra.progress import progress_shown
+from ..infra.resources import Needs, without_refusals
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
 from .checkpoints import finished, read_checkpoint, stamp
 from .executors import Executor, SerialExecutor
 from .registry import SCALES
-from .schema import code_identities, setting_text
+from .schema import representation_identities, setting_text
 from .units import describe, unit_key
 
 if TYPE_CHECKING:  # the contract imports the codes, which the command line's help does not need
@@ -289,7 +289,7 @@ def run_units(
     """
     checkpoint = out_dir / f".{experiment.name}.checkpoint.jsonl"
     begun: set[str] = set()
-    codes = code_identities(experiment.schema, settings)
+    codes = representation_identities(experiment.schema, settings)
     took: dict[str, float] = {}  # each finished unit's wall seconds, this run's and the checkpoint's
     done = read_checkpoint(checkpoint, settings, begun, codes, took)
     for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
@@ -304,7 +304,7 @@ def run_units(
     units = experiment.units(settings)
     pending = [unit for unit in units if unit_key(unit) not in done]
     # validate() checked the memory and disk of every unit, so the units are not refused midway
-    with forced(), shown(progress), open(checkpoint, "a") as log:
+    with without_refusals(), progress_shown(progress), open(checkpoint, "a") as log:
 
         def write(record: dict) -> None:
             line = json.dumps(record) + "\n"

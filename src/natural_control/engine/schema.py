@@ -16,9 +16,9 @@ from typing import Any
 
 from ..infra.errors import InputError, echo
 from ..reporting.claims import SettingText, format_setting
-from ..representations import REPRESENTATIONS, code_identity, code_with
+from ..representations import REPRESENTATIONS, representation_identity, representation_with
 from .compound import ListOf
-from .kinds import Choice, CodeName, Kind, Text
+from .kinds import Choice, Kind, RepresentationName, Text
 
 AS_QUICK = object()
 """A paper value equal to the quick one."""
@@ -167,7 +167,7 @@ def check_schema(schema: Schema) -> None:
             setting.read(name, getattr(setting, scale))
 
 
-CODE_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
+REPRESENTATION_PARAMS = {"nonzeros": "nonzeros", "lasso_penalty": "alpha"}
 """Settings passed to the representations that take them, and their parameter names there."""
 
 
@@ -187,13 +187,13 @@ def setting_text(schema: Schema) -> SettingText:
     return lambda key, value: schema[key].kind.text(value) if key in schema else format_setting(value)
 
 
-def code_identities(schema: Schema, settings: dict) -> dict[str, Any]:
-    """The identities (``code_identity``) of the codes of one's own that ``settings`` name.
+def representation_identities(schema: Schema, settings: dict) -> dict[str, Any]:
+    """The identities (``representation_identity``) of the codes of one's own that ``settings`` name.
 
     Parameters
     ----------
     schema : Schema
-        An experiment's declared settings; those of kind ``CodeName`` (or lists of it) name codes.
+        An experiment's declared settings; those of kind ``RepresentationName`` (or lists of it) name codes.
     settings : dict
         Its resolved settings.
 
@@ -205,15 +205,15 @@ def code_identities(schema: Schema, settings: dict) -> dict[str, Any]:
     names = []
     for key, setting in schema.items():
         kind = setting.kind.item if isinstance(setting.kind, ListOf) else setting.kind
-        if isinstance(kind, CodeName) and key in settings:
+        if isinstance(kind, RepresentationName) and key in settings:
             names += settings[key] if isinstance(settings[key], list) else [settings[key]]
-    params = {p: settings[k] for k, p in CODE_PARAMS.items() if k in settings}
+    params = {p: settings[k] for k, p in REPRESENTATION_PARAMS.items() if k in settings}
     found = {}
     for name in dict.fromkeys(names):
         if name in REPRESENTATIONS:
             continue
         try:
-            found[name] = code_identity(code_with(name, settings.get("seed", 0), **params))
+            found[name] = representation_identity(representation_with(name, settings.get("seed", 0), **params))
         except InputError:  # a name the experiment itself stands for (deep-baseline's pixels), not a code
             continue
     return {name: identity for name, identity in found.items() if identity is not None}

@@ -11,7 +11,7 @@ from ..engine.contract import Experiment
 from ..engine.schema import Setting
 from ..model.solvers import dynamic_programming, evaluate_policy, greedy_controls
 from ..model.task import TrackingTask, n_states_for_radius
-from ..reporting.claims import Claim, at, state_label
+from ..reporting.claims import Claim, state_label, value_at
 from ..reporting.results import STATE_COLUMNS, state_rows
 from .shared.fitted import (
     COUNT_COLUMNS,
@@ -28,7 +28,7 @@ from .shared.fitted import (
 )
 from .shared.horizons import OPTIMAL_CYCLE
 from .shared.needs import Request, needs_from
-from .shared.settings import CODE, DTYPE, HORIZON, IMAGES, RADIUS, P
+from .shared.settings import DTYPE, HORIZON, IMAGES, RADIUS, REPRESENTATION, P
 from .shared.task import exact_request, fitting_cost
 
 NAME = "all-initial-states"
@@ -43,7 +43,7 @@ SCHEMA = {
         RADIUS.kind, "radius of a sweep by dynamic programming alone (skipped when it equals radius)"
     ).at(42),
     "radius": RADIUS.at(10, 42),
-    "representation": CODE.at("sparse-x4", "sparse-x64"),
+    "representation": REPRESENTATION.at("sparse-x4", "sparse-x64"),
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
     "dtype": DTYPE.at("float64", "float32"),
 }
@@ -147,7 +147,7 @@ def _greedy_optimal_all(tables) -> int | None:
 def _predicted_greedy(tables) -> float | None:
     """The paper's prediction of the greedy cost from the lowest-cost greedy-suboptimal start:
     Appendix A3's ratio 1 + 1/(1 - p) at p = 0.4 times that start's optimal cost."""
-    optimal = at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB)(tables)
+    optimal = value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB)(tables)
     return None if optimal is None else (1 + 1 / (1 - 0.4)) * optimal
 
 
@@ -165,7 +165,9 @@ def _suboptimal_where(member):
 _R42 = "(R=42, N=200, p=0.4)"
 CLAIMS = [
     Claim(
-        f"greedy is suboptimal from 10880 of 21675 starts {_R42}", 10880, at("greedy_suboptimal", COUNTS, group="R=42")
+        f"greedy is suboptimal from 10880 of 21675 starts {_R42}",
+        10880,
+        value_at("greedy_suboptimal", COUNTS, group="R=42"),
     ),
     Claim(
         f"greedy is optimal from the remaining 10795 starts {_R42}",
@@ -177,25 +179,25 @@ CLAIMS = [
     Claim(
         f"greedy is optimal from 10794 feasible starts; one start is infeasible (optimal value >= 1e6) {_R42}",
         10794,
-        at("greedy_optimal", COUNTS, group="R=42"),
+        value_at("greedy_optimal", COUNTS, group="R=42"),
         ours=True,
         note="the paper's 10795 is 21675 - 10880 and counts the infeasible start",
     ),
     Claim(
         f"the lowest optimal cost among greedy-suboptimal starts is at ((0,0),(1,1)) {_R42}",
         "((0,0),(1,1))",
-        at("state", EXTREMES, group="R=42", extreme=LOW_SUB),
+        value_at("state", EXTREMES, group="R=42", extreme=LOW_SUB),
     ),
     Claim(
         "the optimal cost from ((0,0),(1,1)) is 54",
         54,
-        at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
+        value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
     ),
     Claim(
         "the greedy cost from ((0,0),(1,1)) is 144",
         144,
-        at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
+        value_at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
     ),
     Claim(
@@ -214,21 +216,21 @@ CLAIMS = [
     Claim(
         "for p = 0 the cost from ((0,0),(1,1)) over 200 periods is (200 - 2)/3 = 66 (R=42)",
         66,
-        at("optimal", BOUND, state="((0,0),(1,1))"),
+        value_at("optimal", BOUND, state="((0,0),(1,1))"),
         requires={"horizon": 200, "exact_radius": 42},
     ),
     Claim(
         "for p = 0 the optimal policy from ((42,-42),(1,1)) reaches the target within 42 x 3 = 126 periods "
         "(periods to the stationary cycle of Table 2, R=42)",
         126,
-        at("periods_to_cycle", BOUND, state="((42,-42),(1,1))"),
+        value_at("periods_to_cycle", BOUND, state="((42,-42),(1,1))"),
         requires={"horizon": 200, "exact_radius": 42},
         note="moving up three times in three periods gains one on the target in each coordinate",
     ),
     Claim(
         "the optimal cost 54 from ((0,0),(1,1)) at p = 0.4 is below that bound, 66 (R=42, N=200)",
         66,
-        at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
+        value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
         compare="<",
         requires={"horizon": 200, "p": 0.4},
         note="the bound is the p = 0 claim's value; Figure 5 shows the optimal cost lower for 0 < p",
@@ -244,46 +246,46 @@ CLAIMS = [
     Claim(
         f"the highest optimal cost among greedy-suboptimal starts is at ((42,-42),(1,1)) {_R42}",
         "((42,-42),(1,1))",
-        at("state", EXTREMES, group="R=42", extreme=HIGH_SUB),
+        value_at("state", EXTREMES, group="R=42", extreme=HIGH_SUB),
     ),
     Claim(
         "the optimal cost from ((42,-42),(1,1)) is 185870 (rounded)",
         185870,
-        at("optimal", EXTREMES, group="R=42", extreme=HIGH_SUB),
+        value_at("optimal", EXTREMES, group="R=42", extreme=HIGH_SUB),
         tolerance=5,
     ),
     Claim(
         "the greedy cost from ((42,-42),(1,1)) is 185890 (rounded)",
         185890,
-        at("greedy", EXTREMES, group="R=42", extreme=HIGH_SUB),
+        value_at("greedy", EXTREMES, group="R=42", extreme=HIGH_SUB),
         tolerance=5,
     ),
     Claim(
         f"where greedy is optimal, the lowest cost is at ((0,0),(0,0)) {_R42}",
         "((0,0),(0,0))",
-        at("state", EXTREMES, group="R=42", extreme=LOW_OPT),
+        value_at("state", EXTREMES, group="R=42", extreme=LOW_OPT),
     ),
     Claim(
         "the optimal and greedy cost from ((0,0),(0,0)) is 145",
         145,
-        at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT),
+        value_at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT),
         tolerance=0.5,
     ),
     Claim(
         f"where greedy is optimal, the highest cost is at ((-42,-42),(1,1)) {_R42}",
         "((-42,-42),(1,1))",
-        at("state", EXTREMES, group="R=42", extreme=HIGH_OPT),
+        value_at("state", EXTREMES, group="R=42", extreme=HIGH_OPT),
     ),
     Claim(
         "the optimal and greedy cost from ((-42,-42),(1,1)) is 701100 (rounded)",
         701100,
-        at("optimal", EXTREMES, group="R=42", extreme=HIGH_OPT),
+        value_at("optimal", EXTREMES, group="R=42", extreme=HIGH_OPT),
         tolerance=50,
     ),
     Claim(
         f"fitted VI (sparse-x64) is optimal from every feasible start {_R42}",
         21674,
-        at("fitted_optimal", COUNTS, group="R=42"),
+        value_at("fitted_optimal", COUNTS, group="R=42"),
         requires={"radius": 42, "representation": "sparse-x64"},
         fitted=True,
         kind="by-rank",

@@ -6,9 +6,9 @@ import math
 
 from ..engine.contract import Experiment
 from ..model.task import radius_for_states
-from ..reporting.claims import Claim, at
+from ..reporting.claims import Claim, value_at
 from .shared import storage
-from .shared.settings import CODES, IMAGES, PATCH, RADIUS
+from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import (
     COLUMNS,
     CRITERIA,
@@ -32,7 +32,7 @@ TITLE = "Iterations to store cost-to-go values, 361-pixel patches"
 SCHEMA = {
     "patch": PATCH.at(19),
     **STORAGE_SCHEMA,
-    "representations": CODES.at(
+    "representations": REPRESENTATION_LIST.at(
         ["whitened", "sparse-x4", "sparse-x16"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]
     ),
     "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),
@@ -91,7 +91,7 @@ def _table1(name: str, states: int, iterations: int, largest: bool = True, note:
         Claim(
             f"Table 1: the largest count {name} stores is {states} (361-pixel patches)",
             states,
-            at("states", "table1", representation=name, criterion="paper"),
+            value_at("states", "table1", representation=name, criterion="paper"),
             requires={"radius": [radius] if radius == MAX_RADIUS else [radius, radius + 1]},
             fitted=True,
             note=note,

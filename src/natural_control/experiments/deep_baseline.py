@@ -51,7 +51,18 @@ from ..reporting.claims import Claim, format_setting, state_label
 from ..representations import check_representation, design_matrix
 from .shared.fitted import is_optimal
 from .shared.needs import no_estimate
-from .shared.settings import BOUNDARY, CODE, CODES, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, PATCH, SEED, P
+from .shared.settings import (
+    BOUNDARY,
+    GREEDY_START,
+    HORIZON,
+    IMAGES,
+    OPTIMAL_START,
+    PATCH,
+    REPRESENTATION,
+    REPRESENTATION_LIST,
+    SEED,
+    P,
+)
 
 NAME = "deep-baseline"
 PAPER = "not in the paper (a deep-RL baseline)"
@@ -75,8 +86,8 @@ SCHEMA = {
     "seed": SEED.at(0),
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
-    "representations": CODES.at([PIXELS, "sparse-x4"]),
-    "fvi_representation": Setting(CODE.kind, "representation of the fitted-VI comparison").at("sparse-x4"),
+    "representations": REPRESENTATION_LIST.at([PIXELS, "sparse-x4"]),
+    "fvi_representation": Setting(REPRESENTATION.kind, "representation of the fitted-VI comparison").at("sparse-x4"),
     "learning_rate": Setting(Number(0, open_low=True), "DQN learning rate").at(1e-3),
     "gamma": Setting(Number(0, 1, open_low=True), "DQN discount factor").at(0.95),
     "buffer_size": Setting(Integer(1), "DQN replay buffer size").at(50000),

@@ -18,7 +18,7 @@ import numpy as np
 from ..engine.compound import ListOf
 from ..engine.contract import Experiment
 from ..engine.kinds import Choice
-from ..engine.schema import CODE_PARAMS, Setting
+from ..engine.schema import REPRESENTATION_PARAMS, Setting
 from ..infra.errors import unknown
 from ..learning.fvi import check_fraction, partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
@@ -35,7 +35,18 @@ from .shared.fitted import (
     subset_row,
 )
 from .shared.needs import Request, needs_from
-from .shared.settings import CODES, DTYPE, FRACTION, HORIZON, IMAGES, LASSO_PENALTY, NONZEROS, RADIUS, P, code_for
+from .shared.settings import (
+    DTYPE,
+    FRACTION,
+    HORIZON,
+    IMAGES,
+    LASSO_PENALTY,
+    NONZEROS,
+    RADIUS,
+    REPRESENTATION_LIST,
+    P,
+    representation_for,
+)
 from .shared.task import fitting_cost
 
 NAME = "generalisation"
@@ -56,7 +67,9 @@ TRAINING_SETS = ("ordered", "random")
 SUBSETS = ("trained", "untrained", "all")
 
 SCHEMA = {
-    "representations": CODES.at(["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"]),
+    "representations": REPRESENTATION_LIST.at(
+        ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "random-relu-x4"]
+    ),
     "training_sets": Setting(
         ListOf(Choice(TRAINING_SETS)), "kinds of training set: ordered (SPEC's) and/or random (seeded)"
     ).at(["ordered", "random"]),
@@ -79,7 +92,7 @@ def validate(settings: dict) -> None:
         settings, [(settings["images"], name, n) for name in settings["representations"]], requests, units(settings)
     )
     for name in settings["representations"]:
-        code_for(name, settings)
+        representation_for(name, settings)
 
 
 def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
@@ -112,7 +125,7 @@ def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: in
 def run_unit(settings: dict, representation: str, training_set: str, fraction: float) -> list[dict]:
     task = TrackingTask(settings["radius"], settings["p"], settings["boundary"])
     training = choose_training_set(task, training_set, fraction, settings["seed"])
-    rep = code_for(representation, settings)
+    rep = representation_for(representation, settings)
     optimal, greedy, fitted, _ = costs(settings, task, rep, training)
     feasible = optimal < OUTSIDE_PENALTY
     trained = np.zeros(task.n_states, dtype=bool)
@@ -176,7 +189,7 @@ def summary(rows: list[dict], settings: dict) -> dict:
         "optimal_on_every_untrained_start": always,
         "best_untrained_optimal_share": best,
         "units": units,
-        "code_params": {k: settings[k] for k in CODE_PARAMS},
+        "code_params": {k: settings[k] for k in REPRESENTATION_PARAMS},
     }
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..engine.contract import Experiment
 from ..model.solvers import dynamic_programming, greedy_scores
 from ..model.task import CONTROLS, TrackingTask
-from ..reporting.claims import Claim, at, format_number, state_label
+from ..reporting.claims import Claim, format_number, state_label, value_at
 from ..reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside
 from .shared.horizons import (
     FITTED_SCHEMA,
@@ -108,7 +108,7 @@ def _step(column: str, p: float, n: int):
     """Reader: increase of ``column`` over the last three periods up to horizon n."""
 
     def read(tables):
-        now, before = at(column, p=p, horizon=n)(tables), at(column, p=p, horizon=n - 3)(tables)
+        now, before = value_at(column, p=p, horizon=n)(tables), value_at(column, p=p, horizon=n - 3)(tables)
         return None if now is None or before is None else now - before
 
     return read
@@ -140,7 +140,10 @@ def _control_and_cost(table: str, p: float, state: str):
     """Reader: ``'CONTROL, cost G'`` of one state of a policy table at ``p``."""
 
     def read(tables):
-        control, cost = at("control", table, p=p, state=state)(tables), at("cost", table, p=p, state=state)(tables)
+        control, cost = (
+            value_at("control", table, p=p, state=state)(tables),
+            value_at("cost", table, p=p, state=state)(tables),
+        )
         return None if control is None else f"{control}, cost {format_number(cost)}"
 
     return read
@@ -148,10 +151,10 @@ def _control_and_cost(table: str, p: float, state: str):
 
 CLAIMS = [
     fitted_claim("Figure 5", "and p"),
-    Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, at("optimal", p=0.0, horizon=30)),
-    Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, at("greedy", p=0.0, horizon=30)),
-    Claim("optimal cost 1 at N=30, p=1 (R=4, from ((0,1),(0,0)))", 1, at("optimal", p=1.0, horizon=30)),
-    Claim("greedy cost 29 at N=30, p=1 (R=4, from ((0,0),(0,0)))", 29, at("greedy", p=1.0, horizon=30)),
+    Claim("optimal cost 10 at N=30, p=0 (R=4, from ((0,1),(0,0)))", 10, value_at("optimal", p=0.0, horizon=30)),
+    Claim("greedy cost 20 at N=30, p=0 (R=4, from ((0,0),(0,0)))", 20, value_at("greedy", p=0.0, horizon=30)),
+    Claim("optimal cost 1 at N=30, p=1 (R=4, from ((0,1),(0,0)))", 1, value_at("optimal", p=1.0, horizon=30)),
+    Claim("greedy cost 29 at N=30, p=1 (R=4, from ((0,0),(0,0)))", 29, value_at("greedy", p=1.0, horizon=30)),
     Claim("at p=0 the optimal cost grows by one every three periods (N=27 to 30)", 1, _step("optimal", 0.0, 30)),
     Claim("at p=0 the greedy cost grows by two every three periods (N=27 to 30)", 2, _step("greedy", 0.0, 30)),
     Claim("at p=1 greedy costs N-1 times optimal for N=1..30 (largest gap)", 0, _ratio_gap),
@@ -173,14 +176,14 @@ CLAIMS = [
     Claim(
         "from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0",
         20,
-        at("optimal_at_greedy_start", p=0.0, horizon=30),
+        value_at("optimal_at_greedy_start", p=0.0, horizon=30),
         ours=True,
         note="the figure's gap compares two different starts",
     ),
     Claim(
         "from ((0,0),(0,0)) greedy is optimal: 29 at N=30, p=1",
         29,
-        at("optimal_at_greedy_start", p=1.0, horizon=30),
+        value_at("optimal_at_greedy_start", p=1.0, horizon=30),
         ours=True,
         note="the figure's gap compares two different starts",
     ),
@@ -188,7 +191,7 @@ CLAIMS = [
         Claim(
             f"Table 2: the optimal control at {state_label(s)} is {u}, cost {g}",
             u,
-            at("control", "table2", p=0.0, state=state_label(s)),
+            value_at("control", "table2", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
         for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))
@@ -197,7 +200,7 @@ CLAIMS = [
         Claim(
             f"Table 2: the cost per period at {state_label(s)} is {g}",
             g,
-            at("cost", "table2", p=0.0, state=state_label(s)),
+            value_at("cost", "table2", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
         for s, g in zip(OPTIMAL_CYCLE, (1, 0, 0))
@@ -205,7 +208,7 @@ CLAIMS = [
     Claim(
         "Table 2: at ((0,0),(0,1)) the controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
         "(1,0) or (0,1)",
-        at("control", "table2", p=0.0, state="((0,0),(0,1))"),
+        value_at("control", "table2", p=0.0, state="((0,0),(0,1))"),
         requires={"policy_p": [0.0]},
         ours=True,
         note="the paper lists (0,1); both attain the minimum",
@@ -214,7 +217,7 @@ CLAIMS = [
         Claim(
             f"Table 3: the greedy control at {state_label(s)} is {u}",
             u,
-            at("control", "table3", p=0.0, state=state_label(s)),
+            value_at("control", "table3", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
         for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))
@@ -222,7 +225,7 @@ CLAIMS = [
     Claim(
         "Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
         "(1,0) or (0,1)",
-        at("control", "table3", p=0.0, state="((0,0),(0,0))"),
+        value_at("control", "table3", p=0.0, state="((0,0),(0,0))"),
         requires={"policy_p": [0.0]},
         ours=True,
         note="both reach distance 1 after the diagonal move",
@@ -231,7 +234,7 @@ CLAIMS = [
         Claim(
             f"Table 3: the cost per period at {state_label(s)} is {g}",
             g,
-            at("cost", "table3", p=0.0, state=state_label(s)),
+            value_at("cost", "table3", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
         for s, g in zip(GREEDY_CYCLE, (0, 1, 1))

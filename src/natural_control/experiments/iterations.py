@@ -7,7 +7,7 @@ import math
 from ..engine.contract import Experiment
 from ..reporting.claims import Claim
 from .shared import storage
-from .shared.settings import CODES, IMAGES, PATCH, RADIUS
+from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import (
     COLUMNS,
     STORAGE_SCHEMA,
@@ -26,7 +26,7 @@ NAME = "iterations"
 PAPER = "Figure 3"
 TITLE = "Iterations to store cost-to-go values, 400-pixel patches"
 SCHEMA = {
-    "representations": CODES.at(["raw", "raw-x4", "whitened", "sparse-x4"]),
+    "representations": REPRESENTATION_LIST.at(["raw", "raw-x4", "whitened", "sparse-x4"]),
     "patch": PATCH.at(20),
     **STORAGE_SCHEMA,
     "images": IMAGES.many("image sources, one trial each").at(["builtin"], ["dead-leaves:2844"]),

@@ -53,7 +53,6 @@ from .shared.fitted import check_units, fit_request
 from .shared.needs import Request, needs_from
 from .shared.settings import (
     BOUNDARY,
-    CODES,
     EXTRACTION,
     HORIZON,
     IMAGES,
@@ -62,11 +61,12 @@ from .shared.settings import (
     NONZEROS,
     PATCH,
     RADIUS,
+    REPRESENTATION_LIST,
     SEED,
     SOLVER,
     TOL,
     P,
-    code_for,
+    representation_for,
 )
 from .shared.storage import STORED_RELRES
 from .shared.task import fitting_cost
@@ -106,7 +106,7 @@ SCHEMA = {
     "seed": SEED.at(0),
     "nonzeros": NONZEROS.at(36),
     "lasso_penalty": LASSO_PENALTY.at(0.02),
-    "representations": CODES.at(
+    "representations": REPRESENTATION_LIST.at(
         ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "lasso-x4", "random-linear-x4", "random-relu-x4"]
     ),
     "images": IMAGES.many("image sources, one trial each").at(["builtin:camera"], ["dead-leaves:2844"]),
@@ -128,7 +128,7 @@ def validate(settings: dict) -> None:
     for image in settings["images"]:
         check_source(image)
     for name in settings["representations"]:
-        code_for(name, settings)
+        representation_for(name, settings)
     for extraction in settings["extractions"]:
         mine = [unit for unit in units(settings) if unit["extraction"] == extraction]
         trials = [(unit["image"], unit["representation"], unit["states"]) for unit in mine]
@@ -179,7 +179,7 @@ def rank_profile(phi: np.ndarray, targets: np.ndarray) -> dict:
 
 
 def run_unit(settings: dict, representation: str, extraction: str, image: str, states: int) -> list[dict]:
-    rep = code_for(representation, settings)
+    rep = representation_for(representation, settings)
     phi = design_matrix(image, rep, states, patch=settings["patch"], extraction=extraction, seed=settings["seed"])
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     profile = rank_profile(phi, targets(task, np.zeros(task.n_states))[0])  # the first fitted targets (J_N = 0)

@@ -16,19 +16,19 @@ from ..engine.kinds import Integer
 from ..engine.schema import Setting
 from ..learning.fvi import partial_training_set
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states
-from ..reporting.claims import Claim, at, state_label
+from ..reporting.claims import Claim, state_label, value_at
 from .shared import fitted
 from .shared.fitted import FIGURE7, FIT_SCHEMA, costs, fit_policy, greedy_suboptimal_mask, is_optimal, subset_row
 from .shared.needs import Request, needs_from
 from .shared.settings import (
-    CODE,
-    CODES,
     DTYPE,
     FRACTION,
     HORIZON,
     IMAGES,
     OPTIMAL_START,
     RADIUS,
+    REPRESENTATION,
+    REPRESENTATION_LIST,
     SOLVER,
     STATE_GROUPS,
     P,
@@ -62,12 +62,12 @@ SCHEMA = {
     "solver": SOLVER.at("lsqr"),
     "dtype": DTYPE.at("float64"),
     "images": IMAGES.at("dead-leaves:800:1", "dead-leaves:2844"),  # quick: few LSQR iterations a period
-    "representations": CODES.at(["whitened", "sparse-x4"]),
+    "representations": REPRESENTATION_LIST.at(["whitened", "sparse-x4"]),
     "states": STATE_GROUPS.at([[243], [1323]]),
     "horizon": HORIZON.at(30),
     "p": P.at(0.75),
     "optimal_start": OPTIMAL_START,
-    "partial_representation": CODE.at("sparse-x4"),
+    "partial_representation": REPRESENTATION.at("sparse-x4"),
     "partial_radius": RADIUS.at(10),
     "partial_horizon": Setting(Integer(1), "Figure 9's number of periods N").at(400),
     "partial_p": Setting(P.kind, "Figure 9's target chain parameter p").at(0.4),
@@ -166,7 +166,7 @@ CLAIMS = [
             f"Figure 7 with the paper's solver (LSQR, tol 1e-6): fitted VI with {name} is optimal at {n} states "
             f"from {state_label(SCHEMA['optimal_start'].quick)} (N=30, p=0.75)",
             True,
-            at("start_optimal", figure="7", representation=name, states=n),
+            value_at("start_optimal", figure="7", representation=name, states=n),
             requires={"representations": [name], **FIGURE7},
             fitted=True,
         )
@@ -177,7 +177,7 @@ CLAIMS = [
             f"Figure 7 with the paper's solver (LSQR, tol 1e-6): fitted VI with {name} is optimal from every "
             f"feasible start at {n} states (the share)",
             1,
-            at("fitted_optimal_share", figure="7", representation=name, states=n),
+            value_at("fitted_optimal_share", figure="7", representation=name, states=n),
             requires={"representations": [name], **FIGURE7},
             fitted=True,
         )
@@ -187,7 +187,7 @@ CLAIMS = [
         "Figure 9 with the paper's solver (LSQR, tol 1e-6): trained on 78% of the states, the fitted policy is "
         "optimal from every greedy-suboptimal start (the share; R=10, N=400, p=0.4)",
         1,
-        at("suboptimal_optimal_share", figure="9"),
+        value_at("suboptimal_optimal_share", figure="9"),
         requires={"partial_radius": 10, "partial_horizon": 400, "partial_p": 0.4, "fraction": 0.78},
         fitted=True,
         note="whether the 78% set suffices depends on the image even for the exact fit: direct_optimal_share in "

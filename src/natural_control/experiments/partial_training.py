@@ -12,7 +12,7 @@ from ..engine.contract import Experiment
 from ..learning.fvi import partial_training_set
 from ..model.solvers import crosses, dynamic_programming
 from ..model.task import TrackingTask, n_states_for_radius
-from ..reporting.claims import Claim, at
+from ..reporting.claims import Claim, value_at
 from ..reporting.results import STATE_COLUMNS, state_rows
 from .shared.fitted import (
     COUNT_COLUMNS,
@@ -25,7 +25,7 @@ from .shared.fitted import (
     plot_starts,
 )
 from .shared.needs import Request, needs_from
-from .shared.settings import CODE, DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, P
+from .shared.settings import DTYPE, FRACTION, HORIZON, IMAGES, RADIUS, REPRESENTATION, P
 from .shared.task import fitting_cost
 
 NAME = "partial-training"
@@ -41,7 +41,7 @@ SCHEMA = {
     "horizon": HORIZON.at(400),
     "p": P.at(0.4),
     **FIT_SCHEMA,
-    "representation": CODE.at("sparse-x4"),
+    "representation": REPRESENTATION.at("sparse-x4"),
     "images": IMAGES.many("image sources: the figure's first, each a trial of the same fit").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"],
         ["dead-leaves:2844", "builtin", *(f"dead-leaves:800:{seed}" for seed in range(1, 6))],
@@ -220,7 +220,7 @@ CLAIMS = [
     Claim(
         f"1031 of 1323 states form the 78% training set {_SET}",
         1031,
-        at("starts", COUNTS, group="trained"),
+        value_at("starts", COUNTS, group="trained"),
         kind="by-construction",
         note="the training set is the published code's rule (SPEC), so its size is what the rule selects",
     ),
@@ -243,11 +243,13 @@ CLAIMS = [
         ours=True,
         note="the training set is the published code's rule (SPEC); the paper's words describe 1023 of its states",
     ),
-    Claim(f"greedy is suboptimal from 672 starts {_SET}", 672, at("greedy_suboptimal", COUNTS, group="every start")),
+    Claim(
+        f"greedy is suboptimal from 672 starts {_SET}", 672, value_at("greedy_suboptimal", COUNTS, group="every start")
+    ),
     Claim(
         f"fitted VI (sparse-x4, partial training) is optimal from all 672 greedy-suboptimal starts {_SET}",
         672,
-        at("fitted_optimal", COUNTS, group="greedy suboptimal"),
+        value_at("fitted_optimal", COUNTS, group="greedy suboptimal"),
         fitted=True,
     ),
     Claim(

@@ -15,10 +15,10 @@ from scipy.stats import spearmanr
 from ..engine.contract import Experiment
 from ..images import load_source
 from ..infra.errors import InputError
-from ..reporting.claims import Claim, at, format_setting
+from ..reporting.claims import Claim, format_setting, value_at
 from ..reporting.plotting import figure, legend_outside
 from .shared import fitted, storage
-from .shared.settings import CODES, IMAGES, PATCH, STATE_GROUPS
+from .shared.settings import IMAGES, PATCH, REPRESENTATION_LIST, STATE_GROUPS
 from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
 from .shared.task import fitting_cost
 
@@ -29,7 +29,9 @@ PAPER_IMAGES = ["builtin", *(f"dead-leaves:2844:{seed}" for seed in range(8))]
 SCHEMA = {
     "patch": PATCH.at(19),
     **STORAGE_SCHEMA,
-    "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
+    "representations": REPRESENTATION_LIST.at(
+        ["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]
+    ),
     "states": STATE_GROUPS.at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5043, 5547], [19683, 21675]]),
     "images": IMAGES.many("image sources, one trial each at every count it holds").at(
         ["builtin", "dead-leaves:800:1", "dead-leaves:800:2"], PAPER_IMAGES
@@ -140,7 +142,9 @@ def within_range(name: str, states: int, iterations: int):
     """Reader: whether the paper's mean ``iterations`` lies between the least and the most iterations over
     the trials of ``name`` at ``states`` (the summary's paper-criterion row; None with fewer than two trials)."""
     where = {"representation": name, "states": states, "criterion": "paper"}
-    trials, least, most = (at(column, SUMMARY, **where) for column in ("images", "iterations_min", "iterations_max"))
+    trials, least, most = (
+        value_at(column, SUMMARY, **where) for column in ("images", "iterations_min", "iterations_max")
+    )
 
     def read(tables):
         if (trials(tables) or 0) < 2 or least(tables) is None:

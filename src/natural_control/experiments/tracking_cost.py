@@ -7,11 +7,11 @@ import numpy as np
 
 from ..engine.contract import Experiment
 from ..model.task import OUTSIDE_PENALTY, TrackingTask, radius_for_states
-from ..reporting.claims import Claim, at, state_label
+from ..reporting.claims import Claim, state_label, value_at
 from .shared import fitted
 from .shared.fitted import FIGURE7, FIT_SCHEMA, INTERPOLATES, costs, subset_row
 from .shared.needs import Request, needs_from
-from .shared.settings import CODES, DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, STATE_GROUPS, P
+from .shared.settings import DTYPE, GREEDY_START, HORIZON, IMAGES, OPTIMAL_START, REPRESENTATION_LIST, STATE_GROUPS, P
 from .shared.task import fitting_cost
 
 NAME = "tracking-cost"
@@ -39,7 +39,9 @@ SCHEMA = {
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
-    "representations": CODES.at(["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]),
+    "representations": REPRESENTATION_LIST.at(
+        ["whitened", "sparse-x4"], ["whitened", "sparse-x4", "sparse-x16", "sparse-x64"]
+    ),
     "states": STATE_GROUPS.at([[243, 363], [1323, 1587]], [[243, 363], [1323, 1587], [5547, 6075], [21675]]),
 }
 
@@ -129,7 +131,7 @@ def ratio(column: str, representation: str, states: int):
 
 def share(representation: str, states: int):
     """Reader: the share of feasible starts where fitted VI is optimal, at one representation and count."""
-    return at("fitted_optimal_share", representation=representation, states=states)
+    return value_at("fitted_optimal_share", representation=representation, states=states)
 
 
 def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:

@@ -14,7 +14,7 @@ _SHOWN = contextvars.ContextVar("natural_control_progress", default=True)
 
 
 @contextmanager
-def shown(flag: bool) -> Iterator[None]:
+def progress_shown(flag: bool) -> Iterator[None]:
     """Show (or hide) every progress bar opened inside this block."""
     token = _SHOWN.set(flag)
     try:

@@ -4,7 +4,7 @@ cgroup's limit, ``ulimit``). The estimates aim at the measured peaks (within a f
 percent), so that a request that fits runs and one that cannot is refused in one line instead
 of failing midway.
 
-A refusal is an InputError; inside ``with forced():`` (the CLI's ``--force``) nothing is refused.
+A refusal is an InputError; inside ``with without_refusals():`` (the CLI's ``--force``) nothing is refused.
 """
 
 from __future__ import annotations
@@ -34,13 +34,13 @@ _FORCED = contextvars.ContextVar("natural_control_forced", default=False)
 
 
 @contextmanager
-def forced(flag: bool = True) -> Iterator[None]:
+def without_refusals(flag: bool = True) -> Iterator[None]:
     """Inside this block requests are not refused for lack of memory or disk (``--force``).
 
     Parameters
     ----------
     flag : bool, default True
-        Whether to stop refusing; ``False`` restores the checks inside an enclosing ``forced()``.
+        Whether to stop refusing; ``False`` restores the checks inside an enclosing ``without_refusals()``.
 
     Yields
     ------
@@ -124,7 +124,7 @@ class Needs:
     def check(self, what: str) -> None:
         """Refuse the request if memory or a disk falls short.
 
-        Inside ``forced`` nothing is checked. Disk needs are summed per file system (the nearest
+        Inside ``without_refusals`` nothing is checked. Disk needs are summed per file system (the nearest
         existing folder's device) before they are compared with its free space.
 
         Parameters

@@ -102,7 +102,7 @@ def dynamic_programming(task: TrackingTask, horizon: int) -> DynamicProgram:
     ------
     InputError
         If ``horizon`` is not an integer >= 1, or the value tables need more memory than is free
-        (outside ``natural_control.infra.resources.forced``).
+        (outside ``natural_control.infra.resources.without_refusals``).
     """
     validate_horizon(horizon)
     Needs(value_tables(task.n_states, horizon)).check(

@@ -62,7 +62,7 @@ class Claim:
             raise ValueError(f"claim {self.text!r}: kind {self.kind!r} is not one of {', '.join(KINDS)}")
 
 
-def at(column: str, table: str = "rows", **where: Any) -> Callable[[Tables], Value]:
+def value_at(column: str, table: str = "rows", **where: Any) -> Callable[[Tables], Value]:
     """Reader: ``column`` of the one row of ``table`` whose fields equal ``where`` (None if none)."""
 
     def read(tables: Tables) -> Value:

@@ -1,8 +1,8 @@
 """The codes by name: the built-in ones, plug-ins (an import path ``module:attribute`` or an
 installed entry point's name, found and probed by ``plugins``), and the extractions.
 
-``get_representation`` makes a code from its name, ``code_with`` with an experiment's seed and
-code settings; ``describe_representations`` lists every usable one; ``code_identity`` is what a
+``get_representation`` makes a code from its name, ``representation_with`` with an experiment's seed and
+code settings; ``describe_representations`` lists every usable one; ``representation_identity`` is what a
 result computed with a plug-in depends on beyond its name.
 """
 
@@ -240,7 +240,7 @@ def _make_plugin(plugin: plugins.Plugin, params: dict[str, Any]) -> Any:
     return plugin.make(**params)
 
 
-def code_with(name: str, seed: int, **params: Any) -> Representation:
+def representation_with(name: str, seed: int, **params: Any) -> Representation:
     """The registered representation ``name`` with the seed and those of ``params`` it takes.
 
     An experiment's code settings, such as the nonzeros of OMP, apply to the codes that have
@@ -270,7 +270,7 @@ def code_with(name: str, seed: int, **params: Any) -> Representation:
     return get_representation(name, random_state=seed, **{k: v for k, v in params.items() if k in accepted})
 
 
-def code_identity(representation: Representation) -> dict[str, Any] | None:
+def representation_identity(representation: Representation) -> dict[str, Any] | None:
     """What a result computed with a code of your own depends on beyond the code's name.
 
     A run's checkpoint and manifest carry it, so that a plug-in edited, upgraded or given other

@@ -21,17 +21,17 @@ import tracemalloc
 
 from ..engine.contract import Experiment
 from ..experiments.shared.needs import no_estimate
-from ..experiments.shared.settings import CODES, IMAGES, SEED
+from ..experiments.shared.settings import IMAGES, REPRESENTATION_LIST, SEED
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
-from ..representations import check_representation, code_with
+from ..representations import check_representation, representation_with
 
 NAME = "code-cost"
 PAPER = "Beyond the paper"
 TITLE = "Time and peak memory of one transform_image"
 COLUMNS = ["representation", "image", "side", "scale", "seconds", "peak_bytes"]
 SCHEMA = {
-    "representations": CODES.at(["whitened", "sparse-x4"]),
+    "representations": REPRESENTATION_LIST.at(["whitened", "sparse-x4"]),
     "images": IMAGES.at("builtin"),
     "seed": SEED.at(0),
 }
@@ -122,12 +122,12 @@ def run_unit(settings: dict, representation: str) -> list[dict]:
     """
     image = load_source(settings["images"]).images[0]
     gray = image.pixels[: image.usable_side, : image.usable_side]
-    code = code_with(representation, settings["seed"])
+    code = representation_with(representation, settings["seed"])
     gc.collect()
     started = time.perf_counter()
     code.transform_image(gray)
     seconds = time.perf_counter() - started
-    fresh = code_with(representation, settings["seed"])
+    fresh = representation_with(representation, settings["seed"])
     gc.collect()
     peak = traced_peak(lambda: fresh.transform_image(gray))
     return [

@@ -16,9 +16,9 @@ from ..experiments import capacity
 from ..images import load_source
 from ..infra.errors import one_line
 from ..infra.info import versions
-from ..infra.progress import bar, shown
+from ..infra.progress import bar, progress_shown
 from ..reporting.results import read_csv, save_figure, write_csv, write_manifest
-from ..representations import code_identity, code_with, representation_origin
+from ..representations import representation_identity, representation_origin, representation_with
 from .columns import TEXT_COLUMNS, capacity_columns, score_row, scorecard_columns
 from .figure import caption, plot
 from .page import write_card
@@ -30,7 +30,7 @@ LIBRARIES = ("numpy", "scipy", "scikit-learn", "scikit-image", "matplotlib")
 """The libraries the numbers depend on, whose versions the manifest records."""
 
 
-def code_record(code: str, under_test: bool, seed: int = 0) -> dict[str, Any]:
+def representation_record(code: str, under_test: bool, seed: int = 0) -> dict[str, Any]:
     """What the manifest says of a code: origin, parameters and, for a plug-in, its identity.
 
     Parameters
@@ -46,16 +46,16 @@ def code_record(code: str, under_test: bool, seed: int = 0) -> dict[str, Any]:
     -------
     dict
         ``under_test``, ``origin`` in words, ``params`` (``get_params()``, None without) and
-        ``identity`` (``code_identity``: import path, distribution version or source digest;
+        ``identity`` (``representation_identity``: import path, distribution version or source digest;
         None for the package's codes).
     """
-    rep = code_with(code, seed)
+    rep = representation_with(code, seed)
     get_params = getattr(rep, "get_params", None)
     return {
         "under_test": under_test,
         "origin": representation_origin(code).describe(),
         "params": get_params() if callable(get_params) else None,
-        "identity": code_identity(rep),
+        "identity": representation_identity(rep),
     }
 
 
@@ -117,7 +117,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     record: dict[str, dict[str, Any]] = {code: {} for code in plan.codes}
     failures: list[str] = []
     total = sum(len(parts) for parts in plan.parts.values())
-    with shown(progress), bar(total=total, desc="scorecard", unit="part") as parts_bar:
+    with progress_shown(progress), bar(total=total, desc="scorecard", unit="part") as parts_bar:
         for code in plan.codes:
             for part in plan.parts[code]:
                 experiment, words = PARTS[part.name]
@@ -165,7 +165,9 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
         "scale": scale,
         "settings": settings,
         "notes": plan.notes,
-        "codes": {code: code_record(code, code == plan.representation, settings["seed"]) for code in plan.codes},
+        "codes": {
+            code: representation_record(code, code == plan.representation, settings["seed"]) for code in plan.codes
+        },
         "images": image_record(settings["images"]),
         "versions": {
             "natural-control": __version__,

@@ -8,14 +8,16 @@ from ..engine.registry import SCALES
 from ..engine.schema import Setting, scales
 from ..experiments import capacity, generalisation, partial_training, tracking_cost
 from ..experiments.generalisation import TRAINING_SETS
-from ..experiments.shared.settings import CODES, FRACTION, HORIZON, IMAGES, RADIUS, SEED
+from ..experiments.shared.settings import FRACTION, HORIZON, IMAGES, RADIUS, REPRESENTATION_LIST, SEED
 from ..images import check_source, load_source
 from ..infra.errors import InputError, echo, unknown
 from ..model.task import n_states_for_radius
 from ..representations import check_representation
 
 SCHEMA = {
-    "references": Setting(CODES.kind, "reference codes, measured beside the code under test on the same images").at(
+    "references": Setting(
+        REPRESENTATION_LIST.kind, "reference codes, measured beside the code under test on the same images"
+    ).at(
         tracking_cost.EXPERIMENT.settings["quick"]["representations"],
         capacity.EXPERIMENT.settings["paper"]["representations"],
     ),

@@ -14,8 +14,8 @@ import warnings
 from contextlib import nullcontext
 
 from ... import __version__
-from ...infra.progress import shown
-from ...infra.resources import forced
+from ...infra.progress import progress_shown
+from ...infra.resources import without_refusals
 from ...reporting.results import plain
 from .memory import check_worker_memory
 
@@ -108,7 +108,12 @@ def run_unit_task(
     if not force:
         check_worker_memory(experiment, settings, unit)  # before the announcement: a refused unit never started
     announce(unit)
-    with blas_limit(blas_threads), shown(False), forced(), warnings.catch_warnings(record=True) as caught:
+    with (
+        blas_limit(blas_threads),
+        progress_shown(False),
+        without_refusals(),
+        warnings.catch_warnings(record=True) as caught,
+    ):
         warnings.simplefilter("always")  # the client's filters decide
         started = time.perf_counter()
         try:

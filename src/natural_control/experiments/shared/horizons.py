@@ -9,11 +9,11 @@ from ...model.task import TrackingTask, n_states_for_radius
 from ...reporting.claims import Claim, format_number
 from . import fitted
 from .needs import Request
-from .settings import CODE, DTYPE, IMAGES
+from .settings import DTYPE, IMAGES, REPRESENTATION
 from .task import exact_request
 
 FITTED_SCHEMA = {
-    "representation": CODE.at("sparse-x4"),
+    "representation": REPRESENTATION.at("sparse-x4"),
     "images": IMAGES.at("builtin", "dead-leaves:2844"),
     **fitted.FIT_SCHEMA,
     "dtype": DTYPE.at("float64"),

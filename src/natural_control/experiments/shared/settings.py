@@ -4,10 +4,10 @@ experiment gives each its own values with ``Setting.at``."""
 from __future__ import annotations
 
 from ...engine.compound import ListOf, State
-from ...engine.kinds import Choice, CodeName, Integer, Number, Text
-from ...engine.schema import CODE_PARAMS, Setting
+from ...engine.kinds import Choice, Integer, Number, RepresentationName, Text
+from ...engine.schema import REPRESENTATION_PARAMS, Setting
 from ...model import task
-from ...representations import Representation, code_with
+from ...representations import Representation, representation_with
 
 RADIUS = Setting(Integer(1), "R: positions {-R..R}^2, n = 3(2R+1)^2 states")
 P = Setting(Number(0, 1), "target chain parameter p")
@@ -16,8 +16,8 @@ BOUNDARY = Setting(Choice(("reference", "constrained")), "leaving-D rules: refer
 PATCH = Setting(Integer(1), "state patch side A in pixels")
 SEED = Setting(Integer(0), "seed of random codes (the Gabor dictionary) and random training sets")
 IMAGES = Setting(Text("a source spec"), "image source: builtin, a file or folder, dead-leaves:SIDE")
-CODE = Setting(CodeName(), "image representation of the fitted network")
-CODES = Setting(ListOf(CodeName()), "image representations compared")
+REPRESENTATION = Setting(RepresentationName(), "image representation of the fitted network")
+REPRESENTATION_LIST = Setting(ListOf(RepresentationName()), "image representations compared")
 EXTRACTION = Setting(Choice(("mosaic", "aligned")), "state features: mosaic (the paper's) or aligned")
 SOLVER = Setting(Choice(("lsqr", "direct")), "least-squares solver: lsqr or direct")
 TOL = Setting(Number(0, 1), "LSQR tolerance")
@@ -38,7 +38,7 @@ NONZEROS = Setting(Integer(1), "nonzeros k per code patch of the omp-xK codes")
 LASSO_PENALTY = Setting(Number(0, open_low=True), "penalty of the lasso-xK codes (scikit-learn's alpha)")
 
 
-def code_for(name: str, settings: dict) -> Representation:
+def representation_for(name: str, settings: dict) -> Representation:
     """The representation ``name`` with an experiment's seed, nonzeros and lasso penalty, checked.
 
     Parameters
@@ -47,7 +47,7 @@ def code_for(name: str, settings: dict) -> Representation:
         A representation name, such as ``omp-x4``, or ``module:attribute`` (a plug-in gets
         those settings its factory takes).
     settings : dict
-        Resolved settings holding ``seed`` and the keys of ``CODE_PARAMS``.
+        Resolved settings holding ``seed`` and the keys of ``REPRESENTATION_PARAMS``.
 
     Returns
     -------
@@ -59,6 +59,6 @@ def code_for(name: str, settings: dict) -> Representation:
     InputError
         If a parameter is out of the code's range.
     """
-    code = code_with(name, settings["seed"], **{p: settings[k] for k, p in CODE_PARAMS.items()})
+    code = representation_with(name, settings["seed"], **{p: settings[k] for k, p in REPRESENTATION_PARAMS.items()})
     getattr(code, "check", lambda: None)()
     return code
