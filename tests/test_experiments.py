@@ -2,6 +2,7 @@
 
 import csv
 import json
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -298,7 +299,13 @@ def test_interrupted_run_continues_without_recomputing(tmp_path):
     module = replace(
         module, run_unit=lambda settings, **unit: (calls.append(unit), horizon.run_unit(settings, **unit))[1]
     )
-    run_experiment(module, tmp_path, progress=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_experiment(module, tmp_path, progress=False)
+    # Ctrl-C closed the checkpoint with its record: the rerun names the unit, and no kill for memory
+    assert [str(w.message) for w in caught] == [
+        "the previous run of horizon was interrupted during unit p=0.25; resuming."
+    ]
     units = [{"p": p} for p in settings["p"]]
     assert calls == [units[0], units[1], *units[1:]]  # p = 0 was not redone
     resumed = (tmp_path / "horizon.csv").read_text()
@@ -443,7 +450,7 @@ def test_the_manifest_gives_each_units_wall_time_and_a_resumed_run_keeps_the_ear
     module = get_experiment("horizon")
     # the first unit takes at least 0.2 s, so its recorded time can only be longer
     interrupted_at_the_second_unit(module, tmp_path, first=lambda: time.sleep(0.2))
-    with pytest.warns(UserWarning, match="stopped during unit"):
+    with pytest.warns(UserWarning, match="interrupted during unit"):
         manifest = run_experiment(module, tmp_path, progress=False)
     units = [{"p": p} for p in resolve_settings(module, "quick")["p"]]
     assert [{"p": u["p"]} for u in manifest["unit_seconds"]] == units

@@ -2,7 +2,8 @@
 (``.NAME.checkpoint.jsonl``: a first line that identifies the run, ``stamp``, then one record as
 each unit starts and finishes, read back by ``read_checkpoint``) and the manifest of a finished
 run, which a run with the same settings and version returns instead of running again
-(``finished``)."""
+(``finished``).
+"""
 
 from __future__ import annotations
 
@@ -46,6 +47,7 @@ def read_checkpoint(
     started: set[str] | None = None,
     codes: dict | None = None,
     seconds: dict[str, float] | None = None,
+    interrupted: set[str] | None = None,
 ) -> dict[str, list[dict]]:
     """Rows of finished units from an earlier run with the same settings and version (else nothing).
 
@@ -64,6 +66,9 @@ def read_checkpoint(
         ``representation_identities`` of this run's settings, which the checkpoint must match too.
     seconds : dict of str to float, optional
         When given, each finished unit's wall seconds, by key, are added to it.
+    interrupted : set of str, optional
+        When given, the keys of the units in flight when the earlier run was interrupted (its
+        ``{"interrupted": true}`` record: Ctrl-C, SIGTERM) are added to it.
 
     Returns
     -------
@@ -90,6 +95,9 @@ def read_checkpoint(
         if "started" in record:
             if started is not None:
                 started.add(record["started"])
+        elif "interrupted" in record:
+            if started is not None and interrupted is not None:
+                interrupted.update(started - set(done))
         else:
             done[record["unit"]] = record["rows"]
             if seconds is not None and "seconds" in record:

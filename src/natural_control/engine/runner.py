@@ -3,7 +3,8 @@
 What an experiment declares is its ``EXPERIMENT`` (``contract.Experiment``). Finished units
 are appended to a checkpoint file (``checkpoints``), so an interrupted run continues where it
 stopped and a finished one is not repeated; a lock on ``.NAME.lock`` keeps a second run of the
-same experiment into the same folder waiting until the first is done."""
+same experiment into the same folder waiting until the first is done.
+"""
 
 from __future__ import annotations
 
@@ -284,16 +285,24 @@ def run_units(
     Warns
     -----
     UserWarning
-        For each unit the previous run started but did not finish (a run killed for memory leaves
-        no other message).
+        For each unit the previous run started but did not finish: interrupted (Ctrl-C, SIGTERM),
+        or stopped with no record of why (a run killed for memory leaves no other message).
     """
     checkpoint = out_dir / f".{experiment.name}.checkpoint.jsonl"
     begun: set[str] = set()
+    interrupted: set[str] = set()
     codes = representation_identities(experiment.schema, settings)
     took: dict[str, float] = {}  # each finished unit's wall seconds, this run's and the checkpoint's
-    done = read_checkpoint(checkpoint, settings, begun, codes, took)
-    for key in sorted(begun - set(done)):  # a kill (the OOM killer's SIGKILL) leaves no message but this
-        warnings.warn(
+    done = read_checkpoint(checkpoint, settings, begun, codes, took, interrupted)
+    for key in sorted(begun - set(done)):
+        if key in interrupted:
+            warnings.warn(
+                f"the previous run of {experiment.name} was interrupted during unit {describe(json.loads(key))}; "
+                "resuming.",
+                stacklevel=2,
+            )
+            continue
+        warnings.warn(  # a kill (the OOM killer's SIGKILL) leaves no message but this
             f"the previous run of {experiment.name} stopped during unit {describe(json.loads(key))}; if it was killed "
             "for memory (exit status 137, no message), ask for less or run where more memory is free. Resuming.",
             stacklevel=2,
@@ -316,12 +325,16 @@ def run_units(
         def begin(unit: dict) -> None:
             write({"started": unit_key(unit)})
 
-        for unit, unit_rows, unit_seconds in (executor or SerialExecutor()).run(
-            experiment, settings, pending, len(units), begin
-        ):
-            key = unit_key(unit)  # units arrive as they finish; only this process writes
-            done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
-            write({"unit": key, "rows": done[key], "seconds": took[key]})
+        try:
+            for unit, unit_rows, unit_seconds in (executor or SerialExecutor()).run(
+                experiment, settings, pending, len(units), begin
+            ):
+                key = unit_key(unit)  # units arrive as they finish; only this process writes
+                done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
+                write({"unit": key, "rows": done[key], "seconds": took[key]})
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the rerun says so, not "killed for memory"
+            write({"interrupted": True})
+            raise
     rows: list[dict] = [row for unit in units for row in done[unit_key(unit)]]  # in unit order, however run
     seconds = time.perf_counter() - started
     manifest = {

@@ -68,7 +68,8 @@ def check_replaceable(path: str | os.PathLike, role: str = "output") -> None:
 def writable_path(path: str | os.PathLike, *, directory: bool = False, role: str = "output") -> Path:
     """Check (creating folders as needed) that ``path`` can be written; InputError if not.
 
-    Temporary files that killed runs left in its folder are removed."""
+    Temporary files that killed runs left in its folder are removed.
+    """
     if not str(path).strip():  # Path("") is the current folder
         raise InputError(f"the {role} path is empty; name a file or folder (use '.' for the current folder).")
     path = Path(path)
@@ -145,7 +146,8 @@ def _megabytes(size: int) -> str:
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], binary: bool = False) -> None:
     """Call ``write(file)`` on an in-memory file, then write it to a temporary file beside
-    ``path`` (its space reserved first) and rename that into place."""
+    ``path`` (its space reserved first) and rename that into place.
+    """
     path = Path(path)
     buffer: Any = io.BytesIO() if binary else io.StringIO(newline="")
     write(buffer)
@@ -167,7 +169,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], binary: 
 def allocate(descriptor: int, start: int, end: int) -> None:
     """Allocate bytes ``start`` to ``end`` of the open file ``descriptor`` on disk now, so that a
     full disk fails here rather than midway: by ``posix_fallocate`` where the system has it
-    (Linux), else (macOS, Windows) by writing zeros there, which the caller then overwrites."""
+    (Linux), else (macOS, Windows) by writing zeros there, which the caller then overwrites.
+    """
     if end <= start:
         return
     if hasattr(os, "posix_fallocate"):
@@ -182,7 +185,8 @@ def allocate(descriptor: int, start: int, end: int) -> None:
 
 def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int = 0) -> np.memmap:
     """A new ``.npy`` memory map at the temporary ``path``, its disk space (plus ``extra``
-    bytes after the array) allocated now, so a full disk is an InputError, not a SIGBUS."""
+    bytes after the array) allocated now, so a full disk is an InputError, not a SIGBUS.
+    """
     header = 128  # at least; the exact offset is known once the file exists
     with space_for(path, header + int(np.prod(shape)) * np.dtype(dtype).itemsize + extra):
         matrix = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
