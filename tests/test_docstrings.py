@@ -1,5 +1,11 @@
-"""Every function and class of the API reference has a numpydoc docstring that documents what it
-takes, what it gives back and what it raises, so that the rendered reference is complete."""
+"""Every function and class of the API reference documents what it takes, what it gives back and
+what it raises, so that the rendered reference is complete.
+
+Ruff's pydocstyle rules (``D``, numpy convention; pyproject.toml) check that docstrings are there
+and how they are laid out. This test checks what ruff cannot (without its preview rules): that
+every parameter is documented, a Returns section where the function returns, a Raises section
+where it raises, and no Sphinx roles, which MkDocs prints as text.
+"""
 
 from __future__ import annotations
 
@@ -75,7 +81,7 @@ def problems(qualified: str, value) -> list[str]:
     """What the object's docstring lacks, one phrase each."""
     doc = inspect.getdoc(value) if inspect.isclass(value) else value.__doc__
     if not doc:
-        return ["no docstring"]
+        return []  # ruff's D1xx rules require one
     found = sections(doc)
     out = [f"Sphinx role {role} (MkDocs prints it as text)" for role in re.findall(r":[a-z]+:`", doc)]
     if inspect.isclass(value):

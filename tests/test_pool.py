@@ -173,6 +173,25 @@ def default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def pool_workers(run: subprocess.Popen, log: Path, count: int = 2) -> list[int]:
+    """The pids of the run's ``count`` worker processes, once it has them all: a worker between its
+    fork and its exec does not show ``spawn_main`` yet, so the test waits for that, not for a time."""
+    deadline = time.monotonic() + 120
+    while True:
+        workers = []
+        for pid in child_pids(run.pid):
+            try:
+                if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    workers.append(pid)
+            except FileNotFoundError:  # a child that has just ended
+                continue
+        if len(workers) >= count:
+            assert len(workers) == count, workers
+            return workers
+        assert run.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.01)
+
+
 def wait_for_a_finished_unit(run: subprocess.Popen, checkpoint: Path, log: Path) -> None:
     deadline = time.monotonic() + 120
     while not checkpoint.exists() or '"rows"' not in checkpoint.read_text():
@@ -191,8 +210,7 @@ def test_ctrl_c_stops_the_workers_leaves_a_valid_checkpoint_and_a_rerun_resumes(
         time.sleep(0.01)
     largest_gate(out).touch()
     wait_for_a_finished_unit(run, checkpoint, log)
-    workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
-    assert len(workers) == 2
+    workers = pool_workers(run, log)
     assert int(shown.search(log.read_text())[1]) in workers
     run.send_signal(signal.SIGINT)
     gate(out).touch()  # only once the signal is sent may the other units end
@@ -220,8 +238,7 @@ def test_workers_stop_when_their_parent_is_killed(tmp_path):
     out, log = tmp_path / "out", tmp_path / "run.log"
     run = start(out, log)
     wait_for_a_finished_unit(run, out / ".capacity.checkpoint.jsonl", log)
-    workers = [pid for pid in child_pids(run.pid) if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
-    assert len(workers) == 2
+    workers = pool_workers(run, log)
     run.kill()
     run.wait()
     gate(out).touch()

@@ -137,6 +137,9 @@ class TrackingEnv(gym.Env):
         return self.observations[self._index].copy(), self._info(left=False)
 
     def step(self, action):
+        """Gymnasium's ``step``: the tracker makes control ``action`` and the target a random move; the reward is
+        minus the state's cost (and ``leave_cost`` on leaving D, which ends the episode; ``horizon`` truncates it).
+        """
         if not self._live:
             raise InputError("the episode has ended (or never began); call reset() before step().")
         if not self.action_space.contains(action):
@@ -170,7 +173,8 @@ class TrackingEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         """An RGB frame: the parent image with the state's patch outlined, the patch itself
         enlarged, and the grid of positions with the target (green, at the centre since
-        ``a = c - t``) and the tracker (blue); the period, state and cost are written below."""
+        ``a = c - t``) and the tracker (blue); the period, state and cost are written below.
+        """
         if self.render_mode is None:
             gym.logger.warn("render() needs render_mode='rgb_array' when the environment is made.")
             return None

@@ -28,12 +28,14 @@ from .scorecard import SCORECARD_HELP, add_scorecard_arguments
 
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2, and which takes
-    no abbreviation of an option (``--rad`` is not ``--radius``: a later option could make it mean another)."""
+    no abbreviation of an option (``--rad`` is not ``--radius``: a later option could make it mean another).
+    """
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **{"allow_abbrev": False, **kwargs})
 
     def error(self, message: str) -> None:  # type: ignore[override]
+        """Raise argparse's complaint as one InputError line, long values shortened and a near choice suggested."""
         message = re.sub(
             rf"'([^']{{{ECHO_LIMIT - 1},}})'", lambda m: echo(m.group(1)), message
         )  # argparse echoes values whole
@@ -63,7 +65,8 @@ RENAMED = "the command 'benchmark' is now 'scorecard' (natural-control scorecard
 def build_parser(argv: Sequence[str] | None = None) -> Parser:
     """The command line. Given ``argv``, only the sub-command it names gets its arguments (so
     that a command imports only what it uses) and ``run NAME`` only NAME's settings; without
-    ``argv``, every sub-command gets all of its arguments."""
+    ``argv``, every sub-command gets all of its arguments.
+    """
     parser = Parser(prog="natural-control", description=__doc__)
     parser.add_argument("--version", action="version", version=f"natural-control {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -82,6 +85,7 @@ class Terminated(KeyboardInterrupt):
 
 
 def terminate(signum: int, frame) -> None:
+    """The SIGTERM handler: raise ``Terminated`` where the program is, so that it cleans up as after Ctrl-C."""
     raise Terminated
 
 
@@ -92,7 +96,8 @@ def show_warning(message, category, filename, lineno, file=None, line=None) -> N
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run a sub-command; bad input gives one line on stderr and exit status 2, a
-    warning one line; Ctrl-C or SIGTERM clean up, say so and exit 130 or 143."""
+    warning one line; Ctrl-C or SIGTERM clean up, say so and exit 130 or 143.
+    """
     faulthandler.enable(sys.__stderr__)  # a native crash (BLAS, LAPACK) prints the Python stack on fd 2
     previous = signal.signal(signal.SIGTERM, terminate)
     with warnings.catch_warnings():

@@ -6,6 +6,7 @@ import argparse
 
 
 def add_experiments_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``experiments`` arguments: ``--markdown`` for the README's table."""
     parser.description = (
         "One row per experiment: its paper figure, what it measures, and its time, peak memory and disk "
         "at quick scale (measured by benchmarks/bench_experiments.py) and at paper scale (~ estimates); "
@@ -16,6 +17,7 @@ def add_experiments_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def experiments_command(args: argparse.Namespace) -> int:
+    """Print the machine that measured the experiments, their table, and what quick scale leaves out of each."""
     from ..engine.catalog import format_table, leaves_out, load_measured, machine_line, rows
     from ..engine.registry import EXPERIMENTS
 
@@ -29,6 +31,7 @@ def experiments_command(args: argparse.Namespace) -> int:
 
 
 def add_info_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``info`` arguments: ``--json``, and ``--out``, the folder whose free disk to show."""
     parser.description = (
         "What a bug report needs: versions of the package, its dependencies and extras, the BLAS library "
         "and its threads, the CPUs and memory this process may use and what limits them, free disk, the cache."
@@ -39,6 +42,7 @@ def add_info_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def info_command(args: argparse.Namespace) -> int:
+    """Print what a bug report needs (``infra.info.collect``), as text or JSON."""
     import json
 
     from ..infra.info import collect, format_text
@@ -52,6 +56,7 @@ REPRESENTATIONS_HELP = "list every representation it can use: built-in, installe
 
 
 def add_representations_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``representations`` arguments: codes of your own to describe too (``MODULE:ATTRIBUTE``) and ``--json``."""
     from ..representations import GROUP
 
     parser.description = (
@@ -68,6 +73,7 @@ def add_representations_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def representations_command(args: argparse.Namespace) -> int:
+    """Print one row per representation it can use, as a table or JSON, then the plug-ins it cannot use and why."""
     import json
     from dataclasses import asdict
 

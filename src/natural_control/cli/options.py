@@ -1,5 +1,6 @@
 """The options several sub-commands share: ``--force``, and where the units run (``--processes``,
-``--workers``, ``--scheduler``, ``--threads-per-worker``) with the executor they ask for."""
+``--workers``, ``--scheduler``, ``--threads-per-worker``) with the executor they ask for.
+"""
 
 from __future__ import annotations
 

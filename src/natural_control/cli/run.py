@@ -19,6 +19,7 @@ from .options import add_cluster_options, add_force_argument, executor_from_args
 
 
 def add_values_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``values`` arguments: the task's size (``--radius`` or ``--states``), horizon, ``p``, boundary and output."""
     size = parser.add_mutually_exclusive_group(required=True)
     size.add_argument("--radius", type=int, help="R: positions are {-R..R}^2")
     size.add_argument("--states", type=int, help="number of states n = 3(2R+1)^2, instead of --radius")
@@ -31,6 +32,9 @@ def add_values_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def values_command(args: argparse.Namespace) -> int:
+    """Write every state's exact optimal and greedy values (CSV) and a JSON manifest beside them, memory and
+    disk checked first.
+    """
     radius = args.radius if args.radius is not None else radius_for_states(args.states)
     task = TrackingTask(radius, args.p, args.boundary)
     validate_horizon(args.horizon)
@@ -67,7 +71,8 @@ def values_command(args: argparse.Namespace) -> int:
 
 def add_run_arguments(parser: argparse.ArgumentParser, name: str | None = None) -> None:
     """The ``run`` arguments; for a known experiment ``name`` its settings, each with its help and
-    its quick and paper values from the experiment's schema (only that experiment is imported)."""
+    its quick and paper values from the experiment's schema (only that experiment is imported).
+    """
     from ..engine.registry import EXPERIMENTS, SCALES
 
     experiment = EXPERIMENTS.get(name)
@@ -98,6 +103,7 @@ def add_run_arguments(parser: argparse.ArgumentParser, name: str | None = None) 
 
 
 def run_command(args: argparse.Namespace) -> int:
+    """Run one experiment at its scale with the settings given, on the executor the options choose, and report it."""
     from ..engine.registry import get_experiment
     from ..engine.runner import run_experiment
 
@@ -112,6 +118,7 @@ def run_command(args: argparse.Namespace) -> int:
 
 
 def report(manifest: dict, out: str) -> None:
+    """Print what a run wrote (or that it was up to date), the claims that did not match, and the verdicts per kind."""
     name = manifest["experiment"]
     if manifest.get("up_to_date"):
         print(f"{name}: up to date in {out} (same settings; delete {name}.json to recompute)")
@@ -126,6 +133,7 @@ def report(manifest: dict, out: str) -> None:
 
 
 def add_reproduce_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``reproduce`` arguments: output folder, scale, one image source for all, progress, executor, ``--force``."""
     from ..engine.registry import SCALES
 
     parser.add_argument("--out", required=True, help="output folder")

@@ -58,7 +58,8 @@ def load_measured() -> dict[str, Any]:
 
 def work(experiment: Experiment, scale: str | dict, units: list[dict] | None = None) -> float:
     """The dominant cost of a run at ``scale`` (or of a run with the resolved settings ``scale``):
-    the sum of its units' ``cost``, over ``units`` where given."""
+    the sum of its units' ``cost``, over ``units`` where given.
+    """
     settings = experiment.settings[scale] if isinstance(scale, str) else scale
     units = experiment.units(settings) if units is None else units
     return sum(experiment.cost(settings, unit) for unit in units)
@@ -68,7 +69,8 @@ def expected_seconds(experiment: Experiment, settings: dict, units: list[dict] |
     """Seconds a serial run of ``units`` (default: all of them) with ``settings`` is expected to
     take: the experiment's quick-scale time measured by ``benchmarks/bench_experiments.py``,
     scaled by the ratio of their work (the experiment's ``cost``) to the quick run's; ``inf`` where the
-    experiment was never measured."""
+    experiment was never measured.
+    """
     entry = load_measured().get("experiments", {}).get(experiment.name, {})
     if "seconds" not in entry:
         return math.inf
@@ -81,7 +83,8 @@ def longest_first(experiment: Experiment, settings: dict, units: list[dict]) -> 
     the seconds each took when ``benchmarks/bench_reproduce_paper.py`` last ran them (its
     ``unit_seconds``, stored by ``--write-measured``) where it ran every one, else by
     the experiment's ``cost``, which cannot see how many LSQR iterations an image's matrix takes (the builtin
-    photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones)."""
+    photographs' x16 unit of table1-images: about 46000 for one count, four times the dead-leaves ones).
+    """
     ran = load_measured().get("experiments", {}).get(experiment.name, {}).get("paper", {}).get("unit_seconds", [])
     took = {unit_key({k: v for k, v in unit.items() if k != "seconds"}): unit["seconds"] for unit in ran}
     keys = [unit_key(unit) for unit in units]
@@ -96,7 +99,8 @@ def estimate(experiment: Experiment, scale: str | dict) -> Needs:
     """The package's estimate for the settings at ``scale`` (or for the resolved settings
     ``scale``): its units' ``needs`` combined (``resources.combined``): the largest memory of any
     unit, and the disk of all of them, each file once (the units of one image and code share its
-    cached representation image)."""
+    cached representation image).
+    """
     settings = dict(experiment.settings[scale] if isinstance(scale, str) else scale)
     return combined(experiment.needs(settings, unit) for unit in experiment.units(settings))
 
@@ -153,7 +157,8 @@ def duration(seconds: float) -> str:
 def machine_line(measured: dict[str, Any]) -> str:
     """Where and when the quick and paper numbers were measured: each experiment's figures carry the
     machine they came from (``machine``, and ``machine`` of ``paper``), so figures from several days
-    give a range of dates."""
+    give a range of dates.
+    """
     lines = []
     for scale, bench in (("quick", "bench_experiments"), ("paper", "bench_reproduce_paper")):
         places: dict[tuple[Any, ...], list[str]] = {}

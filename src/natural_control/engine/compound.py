@@ -95,6 +95,7 @@ class ListOf(Kind):
 
     @property
     def words(self) -> str:
+        """What the list holds, in the words of an error message: its separator and its item's words."""
         how = "a comma-separated list" if self.sep == "," else f"a list separated by '{self.sep}'"
         return f"{how} of one or more values, each {self.item.words}"
 

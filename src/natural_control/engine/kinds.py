@@ -1,5 +1,6 @@
 """The kinds of a setting: its type and allowed range or choices, how the command line reads it
-and how the report writes it (``schema.Setting`` holds one)."""
+and how the report writes it (``schema.Setting`` holds one).
+"""
 
 from __future__ import annotations
 
@@ -120,6 +121,7 @@ class Integer(Kind):
 
     @property
     def words(self) -> str:
+        """'an integer >= low', in the words of an error message."""
         return f"an integer >= {self.low}"
 
     def parse(self, text: str) -> int:
@@ -185,6 +187,7 @@ class Number(Kind):
 
     @property
     def words(self) -> str:
+        """The interval, in the words of an error message ('a number in (0, 1]')."""
         return interval(self.low, self.high, self.open_low, self.open_high)
 
     def parse(self, text: str) -> float:
@@ -241,6 +244,7 @@ class Choice(Kind):
 
     @property
     def words(self) -> str:
+        """'one of' the options, in the words of an error message."""
         return f"one of {', '.join(self.options)}"
 
     def parse(self, text: str) -> str:
@@ -303,6 +307,7 @@ class Text(Kind):
 
     @property
     def words(self) -> str:
+        """``what``, the words of an error message for what the string holds."""
         return self.what
 
     def parse(self, text: str) -> str:

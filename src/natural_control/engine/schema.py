@@ -47,7 +47,7 @@ class Setting:
     paper: Any = AS_QUICK
 
     def at(self, quick: Any, paper: Any = AS_QUICK) -> Setting:
-        """This setting with an experiment's values (``paper`` defaults to ``quick``).
+        """A copy of the setting with an experiment's values (``paper`` defaults to ``quick``).
 
         Parameters
         ----------

@@ -1,5 +1,6 @@
 """Units of work: plain keyword dicts (names and numbers, so that they travel to any worker),
-their key in a run's checkpoint and their words on a progress line."""
+their key in a run's checkpoint and their words on a progress line.
+"""
 
 from __future__ import annotations
 

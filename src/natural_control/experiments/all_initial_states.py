@@ -1,7 +1,8 @@
 """Figure 'result7' (Figure 8): optimal, greedy and fitted cost from every initial state.
 
 Beside the fitted sweep, a sweep by dynamic programming alone at ``exact_radius`` (cheap:
-a fraction of a second at R = 42) checks the paper's exact counts and extremes at any scale."""
+a fraction of a second at R = 42) checks the paper's exact counts and extremes at any scale.
+"""
 
 from __future__ import annotations
 
@@ -60,7 +61,8 @@ def units(settings: dict) -> list[dict]:
 
 def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
     """A unit's one step: fitted value iteration on the task of its radius, or the exact solvers alone,
-    with a row per state."""
+    with a row per state.
+    """
     if not unit["fitted"]:
         return [exact_request(unit["radius"], settings["horizon"], per_state_rows=True)]
     n = n_states_for_radius(unit["radius"])
@@ -94,7 +96,8 @@ def bound_table(settings: dict) -> list[dict]:
     """The paper's reasoning on Figure 8 at p = 0, by dynamic programming at ``exact_radius`` (a
     fraction of a second at R = 42): from its lowest-cost start ((0,0),(1,1)) and its highest-cost
     start ((R,-R),(1,1)), the optimal cost over the horizon and the periods the optimal policy takes
-    to reach the stationary cycle of Table 2 (None if it does not within the horizon)."""
+    to reach the stationary cycle of Table 2 (None if it does not within the horizon).
+    """
     radius, horizon = settings["exact_radius"], settings["horizon"]
     task = TrackingTask(radius, 0.0, settings["boundary"])
     solution = dynamic_programming(task, horizon)
@@ -123,7 +126,8 @@ def bound_table(settings: dict) -> list[dict]:
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """Counts of starts (greedy and fitted against optimal) and the extreme starts, per radius, and
-    the p = 0 bound of the lowest-cost start."""
+    the p = 0 bound of the lowest-cost start.
+    """
     counts = count_table(rows, {f"R={r}": (lambda row, r=r: row["radius"] == r) for r in radii(settings)})
     extremes = [e for r in radii(settings) for e in extreme_table([x for x in rows if x["radius"] == r], f"R={r}")]
     return {
@@ -146,14 +150,16 @@ def _greedy_optimal_all(tables) -> int | None:
 
 def _predicted_greedy(tables) -> float | None:
     """The paper's prediction of the greedy cost from the lowest-cost greedy-suboptimal start:
-    Appendix A3's ratio 1 + 1/(1 - p) at p = 0.4 times that start's optimal cost."""
+    Appendix A3's ratio 1 + 1/(1 - p) at p = 0.4 times that start's optimal cost.
+    """
     optimal = value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB)(tables)
     return None if optimal is None else (1 + 1 / (1 - 0.4)) * optimal
 
 
 def _suboptimal_where(member):
     """Reader: (greedy-suboptimal starts, starts) among the R = 42 starts whose c - t = (ax, ay)
-    satisfies ``member``, as 'K of M' (None without the R = 42 sweep)."""
+    satisfies ``member``, as 'K of M' (None without the R = 42 sweep).
+    """
 
     def read(tables):
         mine = [r for r in tables["rows"] if r["radius"] == 42 and member(r["ax"], r["ay"])]

@@ -57,7 +57,8 @@ def plot(rows: list[dict], settings: dict):
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """table1.csv: per representation and criterion (the paper's, then the uniform one over the
     feasible targets) the largest count stored by every image, and the mean, least and most
-    iterations there over the images (none stored: states 0, no iterations)."""
+    iterations there over the images (none stored: states 0, no iterations).
+    """
     curves = {criterion: storage.mean_curves(rows, criterion) for criterion in CRITERIA}
     table = []
     for name in curves["paper"]:
@@ -85,7 +86,8 @@ def _table1(name: str, states: int, iterations: int, largest: bool = True, note:
     """Table 1's row for a code: it stores ``states`` cost-to-go values, in ``iterations``, and (for
     the code's last row) that is the largest count it stores: checked only where the sweep holds the
     next count, or ``states`` is the sweep's end; and ours: whether it stores them under the uniform
-    criterion, and in how many more iterations."""
+    criterion, and in how many more iterations.
+    """
     radius = radius_for_states(states)
     last = [
         Claim(
@@ -134,7 +136,8 @@ def _table1(name: str, states: int, iterations: int, largest: bool = True, note:
 
 def _allowed(radius: int, paper: float) -> Claim:
     """Ours: the relative residual on the feasible targets that the paper's criterion allows at
-    ``radius``, to one significant figure."""
+    ``radius``, to one significant figure.
+    """
     return Claim(
         f"the paper's criterion (relres <= 1e-6 over all targets, one of them the 1e6 leaving-D penalty) allows "
         f"relres {paper:g} on the feasible targets at R = {radius} (N = 1, p = 0)",

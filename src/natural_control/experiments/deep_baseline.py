@@ -143,7 +143,8 @@ def validate(settings: dict) -> None:
 
 def units(settings: dict) -> list[dict]:
     """Per state count: DQN on each representation with each seed first (so a missing extra fails
-    at once), then fitted VI, optimal and greedy once each (no seed)."""
+    at once), then fitted VI, optimal and greedy once each (no seed).
+    """
     out = []
     for n in settings["states"]:
         out += [
@@ -161,7 +162,8 @@ def units(settings: dict) -> list[dict]:
 
 def cost(settings: dict, unit: dict) -> float:
     """Relative work of a unit: DQN's environment steps; an exact row or fitted VI costs less than
-    one DQN step (about 0.4 ms here) in seconds, counted as one."""
+    one DQN step (about 0.4 ms here) in seconds, counted as one.
+    """
     return float(settings["dqn_steps"]) if unit["agent"] == "dqn" else 1.0
 
 
@@ -229,7 +231,8 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str, seed: int
 
 def run_unit(settings: dict, states: int, agent: str, representation: str, seed: int | None) -> list[dict]:
     """One row: ``agent``'s expected cost at ``states`` (DQN trained with ``seed``; the others take
-    None), and the share of feasible starts from which its policy is optimal."""
+    None), and the share of feasible starts from which its policy is optimal.
+    """
     task = TrackingTask(radius_for_states(states), settings["p"], settings["boundary"])
     horizon = settings["horizon"]
     start, greedy_start = task.index(*settings["optimal_start"]), task.index(*settings["greedy_start"])
@@ -274,7 +277,8 @@ def run_unit(settings: dict, states: int, agent: str, representation: str, seed:
 def spread(rows: list[dict]) -> list[dict]:
     """Per learned agent, representation and state count: the mean, min and max over its rows (one
     per seed for DQN, one for fitted VI) of each of ``SPREAD_OF``; ``runs``
-    counts the rows, ``leaving`` those whose policy can leave D (cost inf, so the mean and max are inf)."""
+    counts the rows, ``leaving`` those whose policy can leave D (cost inf, so the mean and max are inf).
+    """
     out = []
     for key in dict.fromkeys((r["agent"], r["representation"], r["states"]) for r in rows if r["agent"] in LEARNED):
         mine = [r for r in rows if (r["agent"], r["representation"], r["states"]) == key]
@@ -295,7 +299,8 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
 
 def bars(ax, pos: np.ndarray, width: float, counts: list, rows: list[dict], group: dict, column: str, style: dict):
     """One agent's bars at the mean of ``column`` over its rows at each state count (none where
-    inf), black whiskers from min to max where it has several rows, a faint dot for each seed's row."""
+    inf), black whiskers from min to max where it has several rows, a faint dot for each seed's row.
+    """
     summary = [group.get(n) for n in counts]
     mean = np.array([s[f"{column}_mean"] if s else math.nan for s in summary])
     mean[np.isinf(mean)] = math.nan
@@ -325,7 +330,8 @@ def bars(ax, pos: np.ndarray, width: float, counts: list, rows: list[dict], grou
 def plot(rows: list[dict], settings: dict):
     """Expected cost per learned agent at each state count (mean over seeds, min-max, each seed)
     with the exact optimum and greedy; the share of feasible starts where each is optimal, and
-    training time, likewise."""
+    training time, likewise.
+    """
     from ..reporting.plotting import figure, legend_outside
 
     fig, (cost_ax, share_ax, time_ax) = figure(ncols=3, width=4.6, height=4.2)
@@ -405,7 +411,8 @@ def caption(tables: dict, settings: dict) -> str:
 
 def _share_ratio(representation: str):
     """Reader: DQN's mean share of optimal starts on ``representation`` over fitted VI's, at the
-    largest state count run (None where either is missing or fitted VI is optimal from none)."""
+    largest state count run (None where either is missing or fitted VI is optimal from none).
+    """
 
     def read(tables) -> float | None:
         summary = tables.get(SPREAD, [])
@@ -422,7 +429,8 @@ def _share_ratio(representation: str):
 
 def _least_time_ratio(tables) -> float | None:
     """Reader: the least, over the state counts and DQN's representations, of DQN's mean training
-    seconds over fitted VI's fit seconds (None where either is missing)."""
+    seconds over fitted VI's fit seconds (None where either is missing).
+    """
     summary = tables.get(SPREAD, [])
     fitted = {r["states"]: r["train_seconds_mean"] for r in summary if r["agent"] == "fitted-vi"}
     ratios = [

@@ -112,7 +112,8 @@ def units(settings: dict) -> list[dict]:
 
 def choose_training_set(task: TrackingTask, kind: str, fraction: float, seed: int = 0) -> np.ndarray:
     """Sorted indices of ``floor(fraction n)`` training states: SPEC's ordered set, or uniformly
-    random without replacement from ``numpy.random.default_rng(seed)``."""
+    random without replacement from ``numpy.random.default_rng(seed)``.
+    """
     check_fraction(fraction)
     if kind == "ordered":
         return partial_training_set(task, fraction)
@@ -195,14 +196,16 @@ def summary(rows: list[dict], settings: dict) -> dict:
 
 def _best_untrained_share(tables) -> float | None:
     """The largest share of untrained starts where fitted VI is optimal, over every code, training
-    set and fraction that leaves some feasible start untrained."""
+    set and fraction that leaves some feasible start untrained.
+    """
     found = [r["fitted_optimal_share"] for r in tables["rows"] if r["subset"] == "untrained" and r["starts"] > 0]
     return max(found) if found else None
 
 
 def _least_share_all_trained(tables) -> float | None:
     """The least share of feasible starts where fitted VI is optimal, over the codes with at least
-    as many features as states, each trained on every state."""
+    as many features as states, each trained on every state.
+    """
     found = [
         r["fitted_optimal_share"]
         for r in tables["rows"]
@@ -214,7 +217,8 @@ def _least_share_all_trained(tables) -> float | None:
 def _partition_share(representation: str):
     """Reader: over the ordered training sets of ``representation`` that leave out part of the
     relevant partition (the states with a non-negative coordinate of c - t, which the ordered set
-    takes first), the greatest share of greedy-suboptimal starts where fitted VI is optimal."""
+    takes first), the greatest share of greedy-suboptimal starts where fitted VI is optimal.
+    """
 
     def read(tables) -> float | None:
         shares = [

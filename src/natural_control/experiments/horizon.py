@@ -1,5 +1,6 @@
 """Figure 'result5' (Figure 5) and tables t2, t3: optimal versus greedy expected total cost as
-the horizon grows, and the stationary policies on their three-state cycles."""
+the horizon grows, and the stationary policies on their three-state cycles.
+"""
 
 from __future__ import annotations
 
@@ -88,7 +89,8 @@ def policy_table(task: TrackingTask, scores: np.ndarray, cycle) -> list[dict]:
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """table2.csv and table3.csv: the optimal (period 0 of an N-period problem) and greedy
-    policy on their cycles, with every tied control, for each p of ``policy_p``."""
+    policy on their cycles, with every tied control, for each p of ``policy_p``.
+    """
     optimal, greedy = [], []
     for p in settings["policy_p"]:
         task = TrackingTask(settings["radius"], p, settings["boundary"])
@@ -116,14 +118,16 @@ def _step(column: str, p: float, n: int):
 
 def band(rows: list[dict], column: str) -> dict[int, tuple[float, float]]:
     """Per horizon N, the least and greatest of ``column`` at p = 0 and p = 1: the band in which the
-    paper says the curves for 0 < p < 1 lie (empty without both curves)."""
+    paper says the curves for 0 < p < 1 lie (empty without both curves).
+    """
     ends = [{r["horizon"]: r[column] for r in rows if r["p"] == q} for q in (0.0, 1.0)]
     return {n: (min(ends[0][n], ends[1][n]), max(ends[0][n], ends[1][n])) for n in ends[0] if n in ends[1]}
 
 
 def _outside_band(column: str, p: float):
     """Reader: the horizons N at which ``column`` at ``p`` lies outside ``band``, joined by ', '
-    ('none' if it never leaves; None without the three curves)."""
+    ('none' if it never leaves; None without the three curves).
+    """
 
     def read(tables):
         limits = band(tables["rows"], column)

@@ -122,7 +122,8 @@ def svd_bytes(states: int, features: int) -> int:
 
 def validate(settings: dict) -> None:
     """Every setting, then every unit (states, Proposition 1, an aligned code's image statistics,
-    memory and disk) before the first unit starts."""
+    memory and disk) before the first unit starts.
+    """
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
     for image in settings["images"]:
@@ -163,7 +164,8 @@ def units(settings: dict) -> list[dict]:
 
 def rank_profile(phi: np.ndarray, targets: np.ndarray) -> dict:
     """Rank (NumPy's rule), condition number, ranks at ``OTHER_RTOLS`` and the residual floor
-    of ``targets`` (their least relative residual within that rank), from one SVD of ``phi``."""
+    of ``targets`` (their least relative residual within that rank), from one SVD of ``phi``.
+    """
     u, s, _ = scipy.linalg.svd(phi, full_matrices=False, check_finite=False)
     tolerance = max(phi.shape) * np.finfo(np.float64).eps * s[0]
     rank = int((s > tolerance).sum())
@@ -277,7 +279,8 @@ def summary(rows: list[dict], settings: dict) -> dict:
 
 def largest_stored(rows: list[dict], representation: str, extraction: str) -> int | None:
     """The largest state count ``representation`` stores with ``extraction`` on every image of the
-    run (0 if it stores none); None if the run has no such rows."""
+    run (0 if it stores none); None if the run has no such rows.
+    """
     mine = [r for r in rows if (r["representation"], r["extraction"]) == (representation, extraction)]
     if not mine:
         return None
@@ -299,7 +302,8 @@ def _aligned_linear_rank(tables) -> int | None:
 
 def _aligned_sparse_stored(tables) -> int | None:
     """How many of the (sparse-xK code, state count above the pixels) units of aligned extraction
-    store their values on every image."""
+    store their values on every image.
+    """
     found = [r for r in _above_pixels(tables["rows"], True, "aligned") if r["representation"].startswith("sparse-")]
     units = {(r["representation"], r["states"]) for r in found}
     stored = [all(r["stored"] for r in found if (r["representation"], r["states"]) == unit) for unit in units]
@@ -325,7 +329,8 @@ def _aligned_nonlinear_stored(tables) -> int | None:
 def _random_over_sparse(what: str):
     """Reader, random-linear-x4 over sparse-x4 with mosaic extraction: ``"stored"``, the ratio of
     their largest stored counts; ``"iterations"``, of their mean LSQR iterations at the largest
-    count both store (None where either is missing or neither stores a count)."""
+    count both store (None where either is missing or neither stores a count).
+    """
 
     def read(tables) -> float | None:
         rows = tables["rows"]
@@ -464,7 +469,8 @@ EXTRACTION_COLOURS = {"mosaic": "tab:blue", "aligned": "tab:orange"}
 
 def plot(rows: list[dict], settings: dict):
     """Grouped horizontal bars, one group per code: the rank at the largest state count (left) and the
-    largest stored count (right), one bar per extraction."""
+    largest stored count (right), one bar per extraction.
+    """
     d = settings["patch"] ** 2
     extractions = list(dict.fromkeys(r["extraction"] for r in rows)) or settings["extractions"]
     names = list(dict.fromkeys(r["representation"] for r in rows))

@@ -155,7 +155,8 @@ def run_unit(settings: dict, figure: str, representation: str, states: int) -> l
 
 def _lsqr_loses(tables) -> float | None:
     """Reader: the largest share of feasible starts where the direct solver's policy is optimal and
-    LSQR's is not, over the units (None without rows)."""
+    LSQR's is not, over the units (None without rows).
+    """
     rows = tables["rows"]
     return max((r["direct_optimal_share"] - r["fitted_optimal_share"] for r in rows), default=None)
 

@@ -140,7 +140,8 @@ def image_rows(rows: list[dict], settings: dict) -> list[dict]:
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
     """How often the fitted policy is optimal on the figure's image, on every start and on the trained
-    and untrained ones; and per image source."""
+    and untrained ones; and per image source.
+    """
     return {
         COUNTS: (count_table(figure_rows(rows, settings), GROUPS), COUNT_COLUMNS),
         IMAGES_TABLE: (image_rows(rows, settings), IMAGE_COLUMNS),
@@ -161,7 +162,8 @@ def _task_rows(tables) -> list[dict]:
 
 def _described(trained_too: bool):
     """Reader: the states the paper's words describe, at least one non-negative coordinate of
-    c - t (of those, the ones in the trained set, with ``trained_too``)."""
+    c - t (of those, the ones in the trained set, with ``trained_too``).
+    """
 
     def read(tables):
         rows = _task_rows(tables)
@@ -172,7 +174,8 @@ def _described(trained_too: bool):
 
 def _crossing(ahead: bool):
     """Reader: the starts of one side of the paper's partition (a non-negative coordinate of
-    c - t, or both negative) from which the optimal policy can cross to the other side."""
+    c - t, or both negative) from which the optimal policy can cross to the other side.
+    """
 
     def read(tables):
         rows = _task_rows(tables)

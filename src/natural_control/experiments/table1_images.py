@@ -131,7 +131,8 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
 def rank_correlation(rows: list[dict], x: str = "acond", y: str = "iterations") -> float | None:
     """Spearman's rank correlation of ``x`` and ``y`` over the trials that store their values and have
     both (None below three, or where either is constant): the iterations of the others end at
-    LSQR's normal-equations rule."""
+    LSQR's normal-equations rule.
+    """
     pairs = np.array([(r[x], r[y]) for r in rows if r["stored"] and r[x] is not None and r[y] is not None], dtype=float)
     if len(pairs) < 3 or (pairs.min(axis=0) == pairs.max(axis=0)).any():
         return None
@@ -140,7 +141,8 @@ def rank_correlation(rows: list[dict], x: str = "acond", y: str = "iterations") 
 
 def within_range(name: str, states: int, iterations: int):
     """Reader: whether the paper's mean ``iterations`` lies between the least and the most iterations over
-    the trials of ``name`` at ``states`` (the summary's paper-criterion row; None with fewer than two trials)."""
+    the trials of ``name`` at ``states`` (the summary's paper-criterion row; None with fewer than two trials).
+    """
     where = {"representation": name, "states": states, "criterion": "paper"}
     trials, least, most = (
         value_at(column, SUMMARY, **where) for column in ("images", "iterations_min", "iterations_max")

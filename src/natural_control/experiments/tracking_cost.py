@@ -1,5 +1,6 @@
 """Figure 'result3' (Figure 7): cost of fitted value iteration at the largest count each code stores and
-the next one, beside the exact optimal and greedy costs."""
+the next one, beside the exact optimal and greedy costs.
+"""
 
 from __future__ import annotations
 
@@ -184,7 +185,8 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
 
 def _exact_ratio(tables) -> float | None:
     """Reader: the exact greedy over optimal cost of the run's largest count (the same at every count
-    whose region holds both starts' 30 periods)."""
+    whose region holds both starts' 30 periods).
+    """
     rows = tables["rows"]
     row = max(rows, key=lambda r: r["states"]) if rows else None
     return None if row is None else row["greedy"] / row["optimal"]

@@ -1,5 +1,6 @@
 """The patch bank: gray images cropped to their usable square, and the states' patch cells on
-them (``docs/guide/codes.md``, "Images"; the layout is in the package docstring)."""
+them (``docs/guide/codes.md``, "Images"; the layout is in the package docstring).
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """The dead-leaves occlusion model: a synthetic image with natural-image statistics, drawn
-deterministically from a seed (the paper-scale source ``dead-leaves:2844``)."""
+deterministically from a seed (the paper-scale source ``dead-leaves:2844``).
+"""
 
 from __future__ import annotations
 
@@ -96,7 +97,8 @@ def dead_leaves(side: int, seed: int = 0, *, r_min: float = 1.0, noise: float = 
 def _touches_bare(front: np.ndarray, centres: np.ndarray, half: np.ndarray, block: int = 4) -> np.ndarray:
     """Whether the box ``_cover`` tests for each leaf (half-width ``half``) may hold a bare pixel:
     whether it meets a ``block x block`` square that holds one (a leaf let through for nothing
-    costs time, not bytes)."""
+    costs time, not bytes).
+    """
     side = front.shape[0]
     cells = -(-side // block)
     bare = np.zeros((cells * block, cells * block), bool)

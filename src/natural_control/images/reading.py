@@ -1,6 +1,7 @@
 """Image files to pixel arrays: Pillow for most formats, tifffile for TIFF, and our own reader
 for 16-bit binary PGM/PPM (Pillow reads those at 8-bit precision). Every read is first held
-against a pixel limit (``max_pixels``)."""
+against a pixel limit (``max_pixels``).
+"""
 
 from __future__ import annotations
 

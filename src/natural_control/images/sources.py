@@ -1,5 +1,6 @@
 """Source specs (``--images SRC``): a file or folder, ``builtin[:NAME]`` or
-``dead-leaves:SIDE[:SEED]``, to an ``natural_control.images.bank.ImageSource``."""
+``dead-leaves:SIDE[:SEED]``, to an ``natural_control.images.bank.ImageSource``.
+"""
 
 from __future__ import annotations
 
@@ -62,7 +63,8 @@ _HELD: weakref.WeakValueDictionary[str, ImageSource] = weakref.WeakValueDictiona
 
 def _generated_source(spec: str) -> ImageSource:
     """Builtin and dead-leaves sources never change, so a process builds each once while it holds
-    it, and keeps the last few built (a dead-leaves draw takes seconds)."""
+    it, and keeps the last few built (a dead-leaves draw takes seconds).
+    """
     source = _HELD.get(spec)
     if source is None:
         source = _HELD[spec] = _recent_source(spec)

@@ -74,6 +74,7 @@ class Cache:
         return hashlib.sha256(text.encode()).hexdigest()[:40]
 
     def path(self, key: str) -> Path:
+        """The file of the array stored under ``key``."""
         return self.root / f"{key}.npy"
 
     def array_path(self, parts: dict[str, Any], shape: tuple[int, ...], dtype: np.dtype) -> Path:

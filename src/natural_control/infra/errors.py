@@ -26,7 +26,8 @@ class InputError(ValueError):
 
 def echo(value: Any) -> str:
     """``value`` as a message shows it: strings quoted, NumPy scalars as Python ones, at most
-    ``ECHO_LIMIT`` characters (a longer one is cut and its length given)."""
+    ``ECHO_LIMIT`` characters (a longer one is cut and its length given).
+    """
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, int) and value.bit_length() > 4 * ECHO_LIMIT:  # str() of a huge int is slow or refused
@@ -66,7 +67,8 @@ def unknown(what: str, given: Any, choices: Iterable[str], others: str = "") -> 
 
 def did_you_mean(given: Any, choices: Iterable[str]) -> str:
     """`` (did you mean 'X'?)`` where one of ``choices`` is close to ``given`` (difflib's ratio of
-    at least 0.6), else the empty string."""
+    at least 0.6), else the empty string.
+    """
     close = difflib.get_close_matches(given, list(choices), n=1) if isinstance(given, str) else []
     return f" (did you mean {close[0]!r}?)" if close else ""
 
@@ -85,7 +87,8 @@ def check_number(
     name: str, value: Any, low: float, high: float, *, open_low: bool = False, open_high: bool = False
 ) -> float:
     """``value`` as a float if it is a real number in ``[low, high]`` (open at an end with
-    ``open_low`` / ``open_high``), else InputError."""
+    ``open_low`` / ``open_high``), else InputError.
+    """
     if (
         isinstance(value, (bool, np.bool_))
         or not isinstance(value, Real)

@@ -1,6 +1,7 @@
 """What a bug report needs to know about this installation and this process's machine, for
 ``natural-control info``, the report's machine line and the scorecard's versions (as
-``sklearn.show_versions`` and Dask's ``get_versions`` do)."""
+``sklearn.show_versions`` and Dask's ``get_versions`` do).
+"""
 
 from __future__ import annotations
 

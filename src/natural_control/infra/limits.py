@@ -73,7 +73,7 @@ def _stat(text: str | None, key: str) -> int:
 
 
 def _groups(root: Path) -> dict[str, str]:
-    """This process's cgroup path per controller from ``/proc/self/cgroup`` (``""`` for v2)."""
+    """The cgroup path of this process per controller, from ``/proc/self/cgroup`` (``""`` for v2)."""
     groups = {}
     for line in (_read(root / "proc/self/cgroup") or "").splitlines():
         parts = line.split(":", 2)
@@ -311,8 +311,9 @@ def limit_blas_threads() -> Any:
 
 @functools.cache
 def _controller():
-    """threadpoolctl's controller of the libraries NumPy and SciPy load, loaded first: it sees
-    only the libraries already loaded when it is made."""
+    """The threadpoolctl controller of the libraries NumPy and SciPy load, loaded first: it sees
+    only the libraries already loaded when it is made.
+    """
     import numpy  # noqa: F401
     import scipy.linalg  # noqa: F401
     from threadpoolctl import ThreadpoolController

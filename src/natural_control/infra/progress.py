@@ -27,7 +27,8 @@ def bar(
     iterable=None, *, total: int | None = None, desc: str = "", unit: str = "it", leave: bool = True, initial: int = 0
 ) -> tqdm:
     """A tqdm bar saying what it is doing (``initial`` of ``total`` done before), hidden when
-    progress is switched off."""
+    progress is switched off.
+    """
     from tqdm.auto import tqdm  # imported when a bar opens: tqdm.auto takes longer to import than NumPy
 
     return tqdm(

@@ -1,2 +1,3 @@
 """Learning: least squares (MATLAB-compatible LSQR, the factorise-once direct solver and their
-tiled BLAS kernels) and fitted value iteration with a linear network."""
+tiled BLAS kernels) and fitted value iteration with a linear network.
+"""

@@ -76,7 +76,8 @@ class FittedValues:
     @property
     def total_iterations_feasible(self) -> int | None:
         """LSQR iterations over every period of the fits to the feasible targets (None for the direct
-        solver or without ``feasible``)."""
+        solver or without ``feasible``).
+        """
         return None if self.iterations_feasible is None else int(self.iterations_feasible.sum())
 
     def policy_cost(self, task: TrackingTask) -> np.ndarray:

@@ -262,7 +262,8 @@ def cached_gram_bytes(rows: int, features: int) -> int:
 
 def _cholesky_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(U^T U)^-1 b`` for the upper factor ``U``: two triangular solves (``dtrsv``), 2.5x faster
-    than ``dpotrs`` with one right-hand side at order 21675 (0.28 s against 0.69 s)."""
+    than ``dpotrs`` with one right-hand side at order 21675 (0.28 s against 0.69 s).
+    """
     w = scipy.linalg.blas.dtrsv(U, b, lower=0, trans=1)
     return scipy.linalg.blas.dtrsv(U, w, lower=0, trans=0)
 
@@ -272,7 +273,8 @@ def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray)
     definite with reciprocal condition number (LAPACK's estimate) above ``min_rcond``; else
     None, and the caller falls back to the eigendecomposition. This is the fast path (n^3/3
     flops instead of about 9 n^3) for the full-rank design matrices FVI meets at scale;
-    ``S`` is left intact for the fallback; ``out``: the Fortran-order array the factor is written to."""
+    ``S`` is left intact for the fallback; ``out``: the Fortran-order array the factor is written to.
+    """
     factor, info = cholesky(S, out=out)
     if info != 0:
         return None

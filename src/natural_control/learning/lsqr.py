@@ -129,7 +129,8 @@ def _is_operator(A: Any) -> bool:
 
 def _operator(A: Any) -> tuple[Any, np.dtype, tuple[int, int]]:
     """``A`` as LSQR multiplies it (a linear operator, or a float32 or float64 array), its working
-    dtype and its shape."""
+    dtype and its shape.
+    """
     if _is_operator(A):
         dtype = np.dtype(A.dtype)
         if dtype not in (np.float32, np.float64) or len(A.shape) != 2:
@@ -145,7 +146,8 @@ def _operator(A: Any) -> tuple[Any, np.dtype, tuple[int, int]]:
 
 def _times(A: Any, x: np.ndarray, transposed: bool) -> np.ndarray:
     """``A x`` or ``A^T x`` for an ``A`` of ``_operator``, ``x`` one vector or a block of columns (an
-    operator without ``matmat`` takes a block column by column)."""
+    operator without ``matmat`` takes a block column by column).
+    """
     if not _is_operator(A):
         M = A.T if transposed else A
         return M.dot(x) if x.ndim == 1 else M @ x
@@ -416,7 +418,8 @@ def _lsqr(dtype: np.dtype, n: int, b: np.ndarray, tol: float, maxit: int, index:
 
     def stop(flag: LsqrFlag | None, iterations: int, *, final: bool = False) -> LsqrResult | None:
         """The result once both rules have stopped (None while one goes on); a ``flag`` given stops
-        every rule still going (stagnation), ``final`` marks the test after ``maxit``."""
+        every rule still going (stagnation), ``final`` marks the test after ``maxit``.
+        """
         nonlocal full, restricted
         if full is None:
             reason = converged(normr <= tolb) if flag is None else flag
@@ -479,7 +482,8 @@ def _lsqr(dtype: np.dtype, n: int, b: np.ndarray, tol: float, maxit: int, index:
 
 def _before_iterating(result: LsqrResult, b: np.ndarray, index: np.ndarray | None) -> LsqrResult:
     """``result`` (``x = 0``, stopped before any iteration), with ``x = 0`` as its restricted result too
-    when rows are given: relres 1 on the rows, or 0 where ``b_rows = 0``."""
+    when rows are given: relres 1 on the rows, or 0 where ``b_rows = 0``.
+    """
     if index is None:
         return result
     restricted = LsqrResult(result.x.copy(), 0, float(b[index].any()), result.flag, result.normar)

@@ -27,7 +27,8 @@ factorisation, well below the orders where threaded OpenBLAS ``syrk`` crashes.""
 
 def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``M @ w`` in float64 for a float32 or float64 matrix (a transposed view too), a band of
-    rows converted at a time: float32 accumulation would lose the accuracy the fit needs."""
+    rows converted at a time: float32 accumulation would lose the accuracy the fit needs.
+    """
     w = np.asarray(w, dtype=np.float64)
     if M.dtype == np.float64:
         return M @ w
@@ -48,7 +49,8 @@ def gram(A: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Upper triangle of ``A A^T`` in float64 (Fortran order), by column panels of at most
     ``TILE`` columns (a ``gemm`` each), accumulated over column blocks of ``A`` so a
     float32 ``A`` is never converted whole.  The lower triangle outside the diagonal tiles
-    stays zero (or, in ``out``, as it was); ``out``: a Fortran-order float64 array to fill."""
+    stays zero (or, in ``out``, as it was); ``out``: a Fortran-order float64 array to fill.
+    """
     p, q = A.shape
     G = np.zeros((p, p), order="F") if out is None else out
     cols = max(1, GRAM_BLOCK_BYTES // (8 * p))
@@ -70,7 +72,8 @@ def cholesky(S: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, 
     ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
     with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
     Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read.
-    ``out``: a Fortran-order float64 array that becomes ``U``."""
+    ``out``: a Fortran-order float64 array that becomes ``U``.
+    """
     n = S.shape[0]
     if out is None:
         U = np.array(S, order="F")

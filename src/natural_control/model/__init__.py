@@ -1,2 +1,3 @@
 """The model: the tracking task as a controllable Markov chain and its exact solvers (dynamic
-programming, policy evaluation, the greedy policy)."""
+programming, policy evaluation, the greedy policy).
+"""

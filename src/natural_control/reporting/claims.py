@@ -94,7 +94,8 @@ def format_number(value: Value) -> str:
 
 def format_setting(value: Any) -> str:
     """A setting's value as plain text: lists comma-separated (groups by ';'), runs of consecutive
-    integers as ``a..b``, numbers without trailing zeros (a schema's kind may write its own)."""
+    integers as ``a..b``, numbers without trailing zeros (a schema's kind may write its own).
+    """
     if isinstance(value, list):
         if len(value) > 3 and all(type(v) is int for v in value) and value == list(range(value[0], value[-1] + 1)):
             return f"{value[0]}..{value[-1]}"
@@ -114,6 +115,7 @@ def plain_text(key: str, value: Any) -> str:
 
 
 def tolerance_text(claim: Claim) -> str:
+    """A claim's tolerance as ``claims.csv`` writes it: above or below the paper's value, exact, a percentage or ±."""
     if claim.compare != "=":
         return f"{'above' if claim.compare == '>' else 'below'} {format_number(claim.paper)}"
     if isinstance(claim.paper, str) or claim.tolerance == 0:
@@ -122,6 +124,9 @@ def tolerance_text(claim: Claim) -> str:
 
 
 def agrees(claim: Claim, measured: Value) -> bool:
+    """Whether ``measured`` matches the claim: a text among ``paper``'s alternatives, a number on the claimed side
+    or within the tolerance (give or take rounding).
+    """
     if isinstance(claim.paper, str):
         return claim.paper == str(measured) or claim.paper in str(measured).split(" or ")
     measured = float(measured)
@@ -134,6 +139,8 @@ def agrees(claim: Claim, measured: Value) -> bool:
 
 
 def satisfied(requires: dict[str, Any], settings: Mapping[str, Any]) -> bool:
+    """Whether ``settings`` are those a claim ``requires``: a list setting contains the values, any other equals it."""
+
     def has(key: str, value: Any) -> bool:
         given = settings.get(key)
         if isinstance(given, list):
@@ -152,7 +159,8 @@ def check(
     text: SettingText = plain_text,
 ) -> list[dict]:
     """One ``claims.csv`` row per claim for a run of ``experiment`` with ``settings`` (whose
-    values ``text`` writes)."""
+    values ``text`` writes).
+    """
     out = []
     for claim in claims:
         notes = ["our finding, not the paper's"] if claim.ours else []
@@ -183,7 +191,8 @@ def verdict_counts(rows: list[dict]) -> str:
 
 def kind_counts(rows: list[dict]) -> str:
     """The verdicts of claim rows counted per kind, in the order of ``KINDS``, kinds without claims
-    left out: ``'measured: 12 match, 1 differs, 3 not-run; by-rank: 2 match, 0 differs, 0 not-run'``."""
+    left out: ``'measured: 12 match, 1 differs, 3 not-run; by-rank: 2 match, 0 differs, 0 not-run'``.
+    """
     return "; ".join(
         f"{kind}: {verdict_counts(mine)}" for kind in KINDS if (mine := [r for r in rows if r["kind"] == kind])
     )
@@ -191,7 +200,8 @@ def kind_counts(rows: list[dict]) -> str:
 
 def unrun(claims: list[Claim], experiment: str, verdict: str, reason: str) -> list[dict]:
     """One ``claims.csv`` row per claim of an experiment that did not run to the end: verdict
-    ``failed`` (its run failed) or ``not-run`` (it was skipped), the reason as the note."""
+    ``failed`` (its run failed) or ``not-run`` (it was skipped), the reason as the note.
+    """
     return [_row(claim, experiment, None, verdict, [reason]) for claim in claims]
 
 
@@ -210,7 +220,8 @@ def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: li
 
 def setting_changes(settings: dict, paper: dict, label: str = "paper", text: SettingText = plain_text) -> str:
     """The settings whose values differ from ``paper``'s, each with the paper value:
-    ``'radius 10 (paper 42); images builtin (paper dead-leaves:2844)'``; empty if none differ."""
+    ``'radius 10 (paper 42); images builtin (paper dead-leaves:2844)'``; empty if none differ.
+    """
     return "; ".join(
         f"{key.replace('_', '-')} {text(key, value)} ({label} {text(key, paper[key])})"
         for key, value in settings.items()

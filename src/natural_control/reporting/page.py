@@ -1,6 +1,7 @@
 """The package's HTML pages, the reproduction report (``index.html``) and the scorecard's card
 (``scorecard.html``): the document around a page's body, its one stylesheet, and the table cell
-both show values in."""
+both show values in.
+"""
 
 from __future__ import annotations
 

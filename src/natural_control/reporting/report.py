@@ -1,6 +1,7 @@
 """The reproduction report, ``index.html``: what this reproduction found (the *Ours* claims of the
 experiments beyond the paper), what was run, which claims hold, and one section per experiment in
-the paper's order (figure, caption, settings, tables)."""
+the paper's order (figure, caption, settings, tables).
+"""
 
 from __future__ import annotations
 
@@ -37,7 +38,8 @@ Figure 5's policies."""
 
 def paper_order(manifest: dict) -> tuple[int, int, str]:
     """Figures by number, an experiment of a table alone after its figure's, then the appendix, then
-    anything not in the paper."""
+    anything not in the paper.
+    """
     text = manifest.get("paper", "")
     figure, table = re.match(r"Figure (\d+)", text), re.match(r"Table (\d+)", text)
     if figure:
@@ -48,6 +50,7 @@ def paper_order(manifest: dict) -> tuple[int, int, str]:
 
 
 def table_html(path: Path, max_rows: int = MAX_ROWS) -> str:
+    """A CSV file as an HTML table of its first ``max_rows`` rows, with a link to the whole file."""
     with open(path, newline="") as file:
         rows = list(csv.reader(file))
     header, body = rows[0], rows[1:]
@@ -67,7 +70,8 @@ def kinds_html() -> str:
 
 def styled_table_html(columns: list[str], rows: list[dict], verdicts: bool = False) -> str:
     """``rows`` as a table of the claims' style, every row whole; with ``verdicts``, each row and
-    its verdict cell classed by the row's verdict (the colours)."""
+    its verdict cell classed by the row's verdict (the colours).
+    """
     head = "".join(f"<th>{c}</th>" for c in columns)
     body = "".join(
         (f"<tr class='{r['verdict']}'>" if verdicts else "<tr>")
@@ -84,6 +88,7 @@ def styled_table_html(columns: list[str], rows: list[dict], verdicts: bool = Fal
 
 
 def claims_html(claims: list[dict]) -> str:
+    """The rows of ``claims.csv`` as a table, each coloured by its verdict."""
     return styled_table_html(CLAIM_COLUMNS, claims, verdicts=True)
 
 
@@ -106,7 +111,8 @@ def claimed(row: dict) -> str:
 def findings_html(manifests: list[dict]) -> str:
     """The section "What this reproduction found": each *Ours* claim of the experiments beyond the
     paper, with its verdict, what it measured against what it states, and its note (which sentence
-    of the paper it bears on); empty if no such experiment has one."""
+    of the paper it bears on); empty if no such experiment has one.
+    """
     findings = [
         (m["experiment"], c)
         for m in manifests
@@ -132,6 +138,7 @@ def findings_html(manifests: list[dict]) -> str:
 
 
 def settings_html(settings: dict, text: SettingText = plain_text) -> str:
+    """A run's settings as a table of name and value, each value as ``text`` writes it."""
     items = "".join(
         f"<tr><th>{html.escape(k.replace('_', '-'))}</th><td>{html.escape(text(k, v))}</td></tr>"
         for k, v in settings.items()
@@ -160,6 +167,9 @@ def machine(out_dir: Path) -> str:
 
 
 def section(out_dir: Path, manifest: dict, text: SettingText = plain_text) -> str:
+    """An experiment's section of the report: heading, caption, figure, claims, settings and tables; for a failed
+    run, why it failed instead of the figure and tables.
+    """
     name = manifest["experiment"]
     heading = (
         f"<section id='{name}'><h2>{html.escape(manifest.get('paper', ''))}: {html.escape(manifest['title'])} "
@@ -197,7 +207,8 @@ def write_index(
     experiment's from ``natural_control.engine.runner.failed_manifest``: a skipped one has no
     section, its claims are listed); ``paper_settings`` (per experiment)
     show what a reduced run leaves out; ``texts`` (per experiment) write its settings as its schema
-    does. Returns the page's path."""
+    does. Returns the page's path.
+    """
     out_dir = Path(out_dir)
     findings = findings_html(manifests)  # in the order the experiments ran
     manifests = sorted(manifests, key=paper_order)

@@ -34,14 +34,16 @@ STATE_COLUMNS = ["ax", "ay", "bx", "by"]
 
 def state_columns(task, **columns: Any) -> dict[str, list]:
     """Columns ``ax,ay,bx,by`` then ``columns`` (one value per state each, in state order), as
-    lists of plain Python numbers."""
+    lists of plain Python numbers.
+    """
     values = {"ax": task.a[:, 0], "ay": task.a[:, 1], "bx": task.b[:, 0], "by": task.b[:, 1], **columns}
     return {key: np.asarray(value).tolist() for key, value in values.items()}
 
 
 def state_rows(task, **columns: Any) -> list[dict]:
     """One row per state of ``task`` in state order: ``ax,ay,bx,by`` then ``columns`` (one
-    value per state each), as plain Python numbers."""
+    value per state each), as plain Python numbers.
+    """
     values = state_columns(task, **columns)
     return [dict(zip(values, row)) for row in zip(*values.values())]
 
@@ -97,7 +99,8 @@ def read_csv(path: str | os.PathLike, text: Sequence[str] = ()) -> list[dict]:
 
 def write_columns(path: str | os.PathLike, columns: Mapping[str, Sequence[Any]]) -> None:
     """Write equal-length ``columns`` (name -> values): the bytes ``write_csv`` writes for
-    the same rows, without a dict per row."""
+    the same rows, without a dict per row.
+    """
     cells = [map(format_value, values) for values in columns.values()]
 
     def write(file: io.StringIO) -> None:

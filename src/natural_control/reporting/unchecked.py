@@ -1,6 +1,7 @@
 """The paper's checkable statements that no claim checks, each with the reason: with the claims,
 every statement of the paper is accounted for. ``reproduce`` writes them to ``unchecked.csv`` and
-the report lists them after the claims."""
+the report lists them after the claims.
+"""
 
 from __future__ import annotations
 

@@ -122,13 +122,17 @@ class OvercompleteCode(BaseRepresentation):
     its representation image is ``scale = sqrt(overcompleteness)`` times the image's side.
 
     Subclasses define ``encode(patches, out=None)`` (flat ``side x side`` patches to their codes)
-    and may override ``check()`` (InputError for bad parameters) and ``chunk_patches``."""
+    and may override ``check()`` (InputError for bad parameters) and ``chunk_patches``.
+    """
 
     overcompleteness: int
     code_size: int
 
     @property
     def scale(self) -> int:
+        """How many times the image's side its representation image is, ``sqrt(overcompleteness)``; InputError
+        unless that is whole.
+        """
         s = math.isqrt(self.overcompleteness)
         if s < 1 or s * s != self.overcompleteness:
             raise InputError(
@@ -219,7 +223,8 @@ def fit_to_image(representation: Any, image: Any, side: int) -> None:
     """Fit a code that takes statistics from the image (``fit_cells``) on every ``side x side``
     cell of ``image`` (a ``natural_control.images.GrayImage``); InputError naming the image
     if they cannot be fitted. With BLAS held to one thread, so that the statistics are the same
-    bytes whatever the threads of the process that fits them."""
+    bytes whatever the threads of the process that fits them.
+    """
     fit = getattr(representation, "fit_cells", None)
     if callable(fit):
         try:

@@ -35,7 +35,8 @@ class _GaborSparseCode(OvercompleteCode):
     """Shared by ``OMPCode`` and ``LassoCode``: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
     extractions. Subclasses define ``_batch(side)``, ``_encode(patches, dictionary, gram, side, out)``
-    and ``check()``."""
+    and ``check()``.
+    """
 
     linear = False  # the atoms used depend on the patch
 

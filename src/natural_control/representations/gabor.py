@@ -13,7 +13,8 @@ AMPLITUDE = 0.2
 
 def sample_gabor_parameters(n: int, random_state: int | np.random.Generator = 0) -> dict[str, np.ndarray]:
     """``n`` Gabor parameter sets: one ``z ~ N(0,1)`` each drives ``sx, sy`` (copula loading 1)
-    and ``lam`` (loading ``RHO``) through Pareto marginals; ``phi, vphi, x0, y0`` are uniform."""
+    and ``lam`` (loading ``RHO``) through Pareto marginals; ``phi, vphi, x0, y0`` are uniform.
+    """
     rng = np.random.default_rng(random_state)
     z = rng.standard_normal(n)
     loads = {"sx": 1.0, "sy": 1.0, "lam": RHO}

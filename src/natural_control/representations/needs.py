@@ -119,7 +119,8 @@ def design_needs(
 
 def _images_used(source: ImageSource, cells: np.ndarray) -> tuple[dict[int, GrayImage], int]:
     """The images that hold states at ``cells``, by index, and the memory the largest drawing
-    among them takes (0 for those drawn already)."""
+    among them takes (0 for those drawn already).
+    """
     used = {i: image for i, image in enumerate(source.images) if (cells[:, 0] == i).any()}
     return used, max(image.drawing_bytes for image in used.values())
 

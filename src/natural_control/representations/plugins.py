@@ -313,7 +313,8 @@ def probe(plugin: Plugin, params: dict[str, Any]) -> None:
 
 def _warn_if_params_vary(plugin: Plugin, params: dict[str, Any], rep: Any) -> None:
     """Say once (a ``PluginWarning``) where ``get_params()`` gives something else on a second call
-    or on a second object made alike: the disk cache keys by it, so each run would add an entry."""
+    or on a second object made alike: the disk cache keys by it, so each run would add an entry.
+    """
     if not callable(getattr(rep, "get_params", None)):
         return
     try:
@@ -372,7 +373,8 @@ def output_problem(result: Any, shape: tuple[int, ...], what: str, right: str) -
 
 class PluginExit(BaseException):
     """A code of one's own called ``os._exit``, which ``call_plugin`` turns into this (a
-    BaseException, so that the code's own ``except Exception`` does not swallow it)."""
+    BaseException, so that the code's own ``except Exception`` does not swallow it).
+    """
 
 
 @contextmanager

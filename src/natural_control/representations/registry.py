@@ -72,7 +72,8 @@ def check_representation(name: str, *, others: Sequence[str] = ()) -> None:
 
 def _plugin(name: str, others: Sequence[str] = (), probed: bool = True) -> plugins.Plugin | None:
     """The plug-in ``name`` stands for, probed with its defaults unless ``probed`` is false;
-    None for a built-in name (InputError for an unknown one)."""
+    None for a built-in name (InputError for an unknown one).
+    """
     if not isinstance(name, str) or not name:
         raise _unknown(name, others)
     installed = plugins.entry_points(_REGISTRY)  # a clash with a built-in name is reported, whatever name is used

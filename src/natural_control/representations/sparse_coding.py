@@ -168,7 +168,8 @@ class _Batch:
 
     def choose_next(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The next atom of each signal, its Gram entries with the chosen atoms (one signal a
-        column), and whether the signal stops there."""
+        column), and whether the signal stops there.
+        """
         with np.errstate(over="ignore", invalid="ignore"):
             magnitude = self.factor(t, dtype=np.float32) @ self.stack32
         np.abs(magnitude, out=magnitude)
@@ -247,7 +248,8 @@ def _choose(residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The atom of largest correlation magnitude of each signal (the first by index among equals).
 
     The largest and the smallest correlation, each with its first index, give it without an
-    array of magnitudes."""
+    array of magnitudes.
+    """
     high, low = residual.argmax(axis=1), residual.argmin(axis=1)
     r = np.arange(len(high))
     top, bottom = residual[r, high], -residual[r, low]
@@ -258,7 +260,8 @@ def _choose(residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _ties_a_chosen_atom(residual: np.ndarray, support: np.ndarray, best: np.ndarray) -> np.ndarray:
     """Signals whose largest correlation magnitude is also that of a chosen atom.
 
-    scikit-learn keeps the chosen atoms first, so it picks one of them and stops there."""
+    scikit-learn keeps the chosen atoms first, so it picks one of them and stops there.
+    """
     return (np.abs(np.take_along_axis(residual, support, axis=1)) == best[:, None]).any(axis=1)
 
 
@@ -277,7 +280,8 @@ def _break_ties(
     takes the first of equal magnitudes in that swapped order. After ``t`` steps, that order
     differs from the atoms' own only for the chosen atoms (first) and for the atoms of index
     below ``t`` that were swapped out of the leading slots (``low`` marks the chosen atoms of low
-    index): only where one of those ties the largest magnitude is the swapped order replayed."""
+    index): only where one of those ties the largest magnitude is the swapped order replayed.
+    """
     atoms = residual.shape[1]
     width = min(t, low.shape[1])
     displaced = (np.abs(residual[:, :width]) == best[:, None]) & ~low[:, :width]

@@ -15,7 +15,8 @@ _BAND_BYTES = 1 << 26
 
 def sparsity(matrix: np.ndarray) -> dict[str, float]:
     """``{"zero_fraction", "hoyer"}`` of the rows of ``matrix``, a band of rows at a time
-    (so a memory-mapped design matrix is not read into memory whole)."""
+    (so a memory-mapped design matrix is not read into memory whole).
+    """
     n, m = matrix.shape
     if n == 0 or m == 0:
         return {"zero_fraction": float("nan"), "hoyer": float("nan")}

@@ -202,7 +202,8 @@ class StructuredDesign(LinearOperator):
     def _spectrum(self, matrix: np.ndarray) -> np.ndarray:
         """The code matrix's phase images transformed: ``(frequencies, K, s^2)`` complex; one array
         for every operator of this process with the same matrix and sizes while any holds it, so
-        that ``products`` takes their columns together."""
+        that ``products`` takes their columns together.
+        """
         key = (
             hashlib.sha256(np.ascontiguousarray(matrix).tobytes()).hexdigest(),
             matrix.shape,
@@ -338,13 +339,15 @@ def _transposed_stack(inputs: np.ndarray) -> np.ndarray:
     """The tiles' inputs as ``(classes, K, tiles)``: ``Phi r`` reads them so, as ``(slots, K) @ (K,
     tiles)`` per class; OpenBLAS took 11.6 ms for the ``(tiles, K) @ (K, slots)`` form of the x64
     R = 42 operator against 8.8 ms (one thread, medians of 30 turns each), and ``Phi^T y`` keeps
-    the other layout, where it is the faster one."""
+    the other layout, where it is the faster one.
+    """
     return np.ascontiguousarray(inputs.transpose(0, 2, 1))
 
 
 def _axis_pieces(origins: np.ndarray, patch: int, code: int) -> tuple[np.ndarray, np.ndarray]:
     """Per window origin (pixels), the tiles its window covers along one axis and their
-    shifts (tile origin minus window origin), padded with tile -1 to the most any covers."""
+    shifts (tile origin minus window origin), padded with tile -1 to the most any covers.
+    """
     first = origins // code
     count = (origins + patch - 1) // code - first + 1
     tiles = first[:, None] + np.arange(count.max())
@@ -364,7 +367,8 @@ def _classes(
     inputs: np.ndarray, uses: np.ndarray, n_states: int, no_shift: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The padded ``inputs``, ``states`` and ``combos`` of ``StructuredDesign`` from the
-    ``uses`` ``(state, tile, combo, class)`` of one code matrix's tiles."""
+    ``uses`` ``(state, tile, combo, class)`` of one code matrix's tiles.
+    """
     tiles, states, combos = [], [], []
     for klass in np.unique(uses[:, 3]):
         state, tile, combo = uses[uses[:, 3] == klass, :3].T
@@ -387,7 +391,8 @@ def _check_supported(representation: Any, extraction: str) -> None:
 
 def _uses(source: ImageSource, cells: np.ndarray, patch: int, code: int, extraction: str):
     """Per image with states, from the cells alone: its index, its states' rows, its tiles, and
-    the uses ``(state, tile, my, mx, class)`` of its tiles (tiles numbered within the image)."""
+    the uses ``(state, tile, my, mx, class)`` of its tiles (tiles numbered within the image).
+    """
     for i, image in enumerate(source.images):
         sel = np.flatnonzero(cells[:, 0] == i)
         if sel.size == 0:
@@ -412,7 +417,8 @@ def _uses(source: ImageSource, cells: np.ndarray, patch: int, code: int, extract
 
 def _combos(groups: list[list[np.ndarray]]) -> tuple[np.ndarray, list[np.ndarray]]:
     """The sorted shifts, and per code matrix its uses ``(state, tile, combo, class)``, ``combo``
-    the flat index of the piece's shift pair."""
+    the flat index of the piece's shift pair.
+    """
     shifts = np.unique(np.concatenate([q[:, 2:4] for parts in groups for q in parts]))
     p, out = len(shifts), []
     for parts in groups:
@@ -478,7 +484,8 @@ class StructuredShape:
         """Memory to build the operator and run its products, at most: what it holds with the
         code matrices, and the larger of one product's temporaries and the build's (the tile
         inputs before their classes are padded, the spectra once more while they are made, the
-        largest image's patches and tile inputs, and a fit's copies of its cells)."""
+        largest image's patches and tile inputs, and a fit's copies of its cells).
+        """
         held = 2 * self.input_bytes + self.state_bytes + self.spectrum_bytes + self.matrix_bytes  # both layouts
         build = self.input_bytes + self.spectrum_bytes + 2 * self.tile_bytes + self.fit_bytes
         return held + max(build, self.product_bytes)
@@ -494,7 +501,8 @@ def structured_shape(
     source: ImageSource, representation: Any, cells: np.ndarray, patch: int, extraction: str
 ) -> StructuredShape:
     """The ``StructuredShape`` of the states at ``cells`` (``ImageSource.cells`` order): no image
-    is drawn or coded."""
+    is drawn or coded.
+    """
     _check_supported(representation, extraction)
     code = patch if extraction == "aligned" else representation.code_size
     shared = not callable(getattr(representation, "fit_cells", None))

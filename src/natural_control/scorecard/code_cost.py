@@ -73,7 +73,8 @@ def units(settings: dict) -> list[dict]:
 
 def cost(settings: dict, unit: dict) -> float:
     """Every unit codes one image twice, whatever the code: one share of the work each (the
-    code's own time is what the unit measures, so it cannot be known before)."""
+    code's own time is what the unit measures, so it cannot be known before).
+    """
     return 1.0
 
 

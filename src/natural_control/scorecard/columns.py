@@ -1,5 +1,6 @@
 """The scorecard's columns: a code's row, each cell read from the rows its parts wrote, and what
-each column holds in words."""
+each column holds in words.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """What a scorecard run is made of: its parts, each an experiment run for one code into a folder
-of its own, and the checked plan that holds them."""
+of its own, and the checked plan that holds them.
+"""
 
 from __future__ import annotations
 

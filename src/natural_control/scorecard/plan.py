@@ -1,5 +1,6 @@
 """Planning a scorecard run: every part's settings for every code, checked with the outputs before
-the first part runs (``prepare``)."""
+the first part runs (``prepare``).
+"""
 
 from __future__ import annotations
 

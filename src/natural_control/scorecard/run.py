@@ -1,5 +1,6 @@
 """Running a scorecard: every part of a checked plan, then the scorecard's files (its CSV, figure,
-manifest and card)."""
+manifest and card).
+"""
 
 from __future__ import annotations
 

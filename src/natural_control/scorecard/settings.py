@@ -1,5 +1,6 @@
 """The scorecard's settings: their schema, with each part's quick and paper values, and how a
-run's are resolved, its codes checked and its sweeps cut to what the image source holds."""
+run's are resolved, its codes checked and its sweeps cut to what the image source holds.
+"""
 
 from __future__ import annotations
 
@@ -53,7 +54,8 @@ SETTINGS = scales(SCHEMA)
 def _trimmed(settings: dict, overrides: dict, key: str, holds: int, notes: list[str], what: str) -> list[int] | int:
     """``settings[key]`` (a radius or a list of them) cut to the counts the source holds, with a note.
 
-    A scale's value is cut; a value the user gave is left for the experiment to refuse."""
+    A scale's value is cut; a value the user gave is left for the experiment to refuse.
+    """
     value = settings[key]
     radii = value if isinstance(value, list) else [value]
     kept = [r for r in radii if n_states_for_radius(r) <= holds]

@@ -22,7 +22,8 @@ def _fit(rows: np.ndarray) -> PCA:
 
 def _codes(pca: PCA, rows: np.ndarray) -> np.ndarray:
     """Coefficients of the rows, one column per pixel: components the rows cannot span
-    (fewer rows than pixels) have coefficient 0."""
+    (fewer rows than pixels) have coefficient 0.
+    """
     codes = np.zeros_like(rows)
     fitted = pca.transform(rows)
     codes[:, : fitted.shape[1]] = fitted

@@ -53,7 +53,8 @@ def make_executor(
     """The executor asked for: a Dask one with ``workers`` or ``scheduler``, else a pool of
     ``processes`` local workers (None: as many as the CPUs and memory allow; 1: serially in this
     process). Nothing starts until the first unit is due; ``force`` (``--force``) keeps workers
-    from refusing units for memory."""
+    from refusing units for memory.
+    """
     if workers is None and scheduler is None:
         if processes == 1:
             if threads_per_worker is not None:

@@ -16,7 +16,8 @@ if TYPE_CHECKING:  # the contract imports the codes, which the command line's he
 class Executor:
     """Where units run: a context manager whose ``close`` gives back what it started, whose
     ``check`` refuses, before any work, what it could not run, and whose ``run`` yields each
-    unit with its rows and wall seconds as it finishes."""
+    unit with its rows and wall seconds as it finishes.
+    """
 
     def __enter__(self) -> Executor:
         return self
@@ -42,6 +43,9 @@ class Executor:
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
+        """Run ``units`` (those left of ``total``, for the progress bar), calling ``begin`` as each starts, and
+        yield each with its rows and wall seconds as it finishes; each executor defines it.
+        """
         raise NotImplementedError
 
 
@@ -56,6 +60,7 @@ class SerialExecutor(Executor):
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
+        """Each unit in turn, in this process, the progress bar naming the one running."""
         with bar(total=total, initial=total - len(units), desc=experiment.name, unit="unit") as units_bar:
             for unit in units:
                 units_bar.set_postfix_str(describe(unit), refresh=True)

@@ -1,5 +1,6 @@
 """Units as tasks on a Dask cluster: a local one (``--workers``) or a running one (``--scheduler``).
-``dask.distributed`` is imported only when one is asked for."""
+``dask.distributed`` is imported only when one is asked for.
+"""
 
 from __future__ import annotations
 
@@ -57,6 +58,7 @@ SCHEDULER_CONFIG = {"distributed.scheduler.allowed-failures": 1}
 
 
 def first_line(error: BaseException) -> str:
+    """The first line of ``error``'s message, or its type's name if it has none: errors are told in one line."""
     return str(error).splitlines()[0] if str(error) else type(error).__name__
 
 
@@ -74,7 +76,8 @@ class DaskExecutor(Executor):
     is at ``scheduler``. Entering checks that the scheduler answers; the local cluster is
     started, and the client connected, when the first unit is due; ``close`` stops the local
     cluster (an existing one is left running). Unless ``force``, each worker refuses a unit
-    its memory cannot hold (``check_worker_memory``)."""
+    its memory cannot hold (``check_worker_memory``).
+    """
 
     def __init__(
         self,
@@ -114,6 +117,9 @@ class DaskExecutor(Executor):
         return self
 
     def close(self) -> None:
+        """Close the client and stop a local cluster (its workers settled first, Dask's log level given back);
+        a ``scheduler``'s cluster is left running.
+        """
         if self.client is not None:
             if self.cluster is not None:
                 self.settle()
@@ -129,7 +135,8 @@ class DaskExecutor(Executor):
     def settle(self) -> None:
         """Wait until every local worker runs again: a nanny restarts a killed worker, and one
         still starting as the cluster closes prints a traceback (``ConnectionPool is closed``) to
-        this process's stderr. A worker that does not come back within RESTART_SECONDS is left."""
+        this process's stderr. A worker that does not come back within RESTART_SECONDS is left.
+        """
         try:
             self.client.wait_for_workers(self.workers, timeout=RESTART_SECONDS)
         except TimeoutError:
@@ -167,7 +174,8 @@ class DaskExecutor(Executor):
     def check_scheduler(self) -> None:
         """One line (InputError) unless a Dask scheduler answers at ``self.scheduler`` within
         CONNECT_SECONDS; a refused connection is retried for REFUSED_SECONDS only (a scheduler
-        that is starting up). A failed ``Client`` would take longer to give up and clean up."""
+        that is starting up). A failed ``Client`` would take longer to give up and clean up.
+        """
         import asyncio
         import socket
 
@@ -216,6 +224,9 @@ class DaskExecutor(Executor):
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
+        """Every unit as a task on the cluster, yielded as it completes, the progress bar naming each running
+        unit's worker; a unit that killed its worker is one InputError.
+        """
         if not units:
             return
         client = self.connect()

@@ -1,5 +1,6 @@
 """Memory where a unit runs: its experiment's estimate (``needs``) against what its worker may still use,
-and the largest unit's, by which a pool sizes itself."""
+and the largest unit's, by which a pool sizes itself.
+"""
 
 from __future__ import annotations
 

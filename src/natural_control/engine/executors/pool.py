@@ -45,7 +45,8 @@ class PoolExecutor(Executor):
     stops the workers (each removes its temporary files as it stops) and leaves the checkpoint
     of the units that finished; a worker whose parent dies stops too. Unless ``force``, each
     worker refuses a unit its memory cannot hold (``check_worker_memory``), and ``processes``
-    that the memory cannot hold at once are refused by ``check`` before any work."""
+    that the memory cannot hold at once are refused by ``check`` before any work.
+    """
 
     def __init__(self, processes: int | None = None, threads_per_worker: int | None = None, force: bool = False):
         if processes is not None and processes < 1:
@@ -59,6 +60,7 @@ class PoolExecutor(Executor):
         self.requests: dict[str, int] = {}  # largest request per experiment and settings: check and run share it
 
     def close(self) -> None:
+        """Stop the workers once their units are done."""
         self.stop(graceful=True)
 
     def stop(self, graceful: bool) -> None:
@@ -133,7 +135,8 @@ class PoolExecutor(Executor):
 
     def check(self, experiment: Experiment, settings: dict, largest: int | None = None) -> None:
         """Refuse, before any work, ``processes`` the memory cannot hold at once (see ``size``);
-        ``largest`` (see ``Executor.check``) is kept for ``size`` and ``run``."""
+        ``largest`` (see ``Executor.check``) is kept for ``size`` and ``run``.
+        """
         if largest is not None:
             self.requests[request_key(experiment, settings)] = largest
         if self.processes is not None:
@@ -147,6 +150,9 @@ class PoolExecutor(Executor):
         total: int,
         begin: Callable[[dict], None] = lambda unit: None,
     ) -> Iterator[tuple[dict, list, float]]:
+        """The units on the pool's workers, the longest first, each with its share of BLAS threads; serially, in
+        this process, where fewer than two would run at once.
+        """
         from ..catalog import longest_first
 
         count = self.size(experiment, settings, units)
@@ -210,7 +216,8 @@ class PoolExecutor(Executor):
 
 def broken_message(name: str, running: list[dict]) -> str:
     """The one line for a pool run of experiment ``name`` whose worker process died while the
-    units ``running`` were on the workers."""
+    units ``running`` were on the workers.
+    """
     units = "; ".join(describe(unit) for unit in running)
     return (
         f"a worker process of {name} died while it ran one of {units} (killed from outside, perhaps for memory); "

@@ -1,6 +1,7 @@
 """What runs on a worker: one unit from plain arguments (``run_unit_task``), its memory checked first,
 its start announced and its warnings sent back for the client to issue again; and a pool worker's
-setup, by which Ctrl-C, SIGTERM and its parent's death stop it."""
+setup, by which Ctrl-C, SIGTERM and its parent's death stop it.
+"""
 
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ _started = None
 def start_worker(started, parent: int) -> None:
     """Set up a pool worker: its announcement queue; Ctrl-C left to the parent, which stops its
     workers by SIGTERM, raised as ``SystemExit`` so that the unit's temporary files are removed;
-    and a watch that stops this worker when its parent ``parent`` dies."""
+    and a watch that stops this worker when its parent ``parent`` dies.
+    """
     global _started
     _started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -38,13 +40,17 @@ def start_worker(started, parent: int) -> None:
 
 
 def stop_worker(signum: int, frame) -> None:
+    """A pool worker's SIGTERM handler: ``SystemExit`` (status 128 + ``signum``), so that the unit unwinds and
+    removes its temporary files.
+    """
     raise SystemExit(128 + signum)
 
 
 def pool_task(*arguments) -> dict:
     """``run_unit_task`` on a pool worker, which ends the process once a SIGTERM has unwound
     the unit (its temporary files removed): the pool would otherwise send the ``SystemExit``
-    back as the unit's error and wait for the next unit."""
+    back as the unit's error and wait for the next unit.
+    """
     try:
         return run_unit_task(*arguments)
     except SystemExit:
@@ -54,7 +60,8 @@ def pool_task(*arguments) -> dict:
 def watch_parent(parent: int) -> None:
     """SIGTERM to this process's main thread once its parent is gone (it is then adopted by
     another). Sent to that thread, and blocked in this one, so that it interrupts the main
-    thread's wait for a unit: a signal taken by this thread would leave that wait blocked."""
+    thread's wait for a unit: a signal taken by this thread would leave that wait blocked.
+    """
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
     while os.getppid() == parent:
         time.sleep(1.0)
@@ -144,7 +151,8 @@ def reissue(given: list[tuple[type[Warning], str]]) -> None:
 
 def result_of(future) -> dict:
     """A ``run_unit_task`` future's result; if the unit failed, its warnings are issued here before
-    its error is raised, as in a serial run."""
+    its error is raised, as in a serial run.
+    """
     try:
         return future.result()
     except Exception as error:
@@ -160,7 +168,8 @@ def unpack(result: dict) -> list[dict]:
 
 def announce(unit: dict) -> None:
     """Tell the client which worker starts ``unit`` (an event, or a message on a pool's queue;
-    nothing waits for it)."""
+    nothing waits for it).
+    """
     if _started is not None:
         _started.put((os.getpid(), json.dumps(unit, sort_keys=True)))
         return

@@ -49,7 +49,8 @@ def unit_needs(
     """The memory and disk of fitted value iteration with code ``name`` on ``n`` states of source
     ``image``: its design matrix (in the form ``operator`` gives, as ``design_operator``), fit,
     value tables and ``extra_bytes(states, features)``, with its files in the cache (``sources``:
-    the image sources loaded so far, by spec, which it adds to)."""
+    the image sources loaded so far, by spec, which it adds to).
+    """
     sources = {} if sources is None else sources
     if image not in sources:
         sources[image] = load_source(image)
@@ -97,7 +98,8 @@ def check_units(settings: dict, trials: list[tuple[str, str, int]], requests: Re
     states)`` it fits, then the memory and disk of each of ``units`` by the experiment's
     ``requests`` (``needs.check_requests``), then each trial's states against the source and the
     code (``check_states``: count, Proposition 1, an aligned code's image statistics, which draws
-    the images); all before the first unit starts."""
+    the images); all before the first unit starts.
+    """
     validate_horizon(settings["horizon"])
     check_fit_options(settings["solver"], settings["tol"], settings["maxit"])
     check_extraction(settings["extraction"])
@@ -124,7 +126,8 @@ def gram_files(cache: Cache, settings: dict, matrix: tuple, trained: int, featur
     design matrix's recipe (``matrix``: image source, code, states, dtype; with the trained rows and
     the settings that shape it). The entry's own key, its bytes' SHA-256, is known only once the
     matrix is built; this one makes two matrices' entries add up and one matrix's count once, as
-    ``resources.combined`` keeps each file once."""
+    ``resources.combined`` keeps each file once.
+    """
     size = cached_gram_bytes(trained, features) if settings["solver"] == "direct" else 0
     if not size:
         return {}
@@ -145,7 +148,8 @@ def check_state_groups(settings: dict) -> None:
 
 def check_radius_units(settings: dict, images: list[str], requests: Requests, units: list[dict]) -> None:
     """``check_units`` of fitting ``representation`` on the task of ``radius`` on each of ``images``
-    (all-initial-states, partial-training)."""
+    (all-initial-states, partial-training).
+    """
     validate_parameters(settings["radius"], settings["p"], settings["boundary"])
     if "fraction" in settings:
         check_fraction(settings["fraction"])
@@ -155,7 +159,8 @@ def check_radius_units(settings: dict, images: list[str], requests: Requests, un
 
 def fit_policy(settings: dict, task: TrackingTask, representation: str, training: np.ndarray | None = None):
     """Fitted value iteration over ``settings["horizon"]`` periods with the design matrix of
-    ``representation`` on ``settings["images"]``, trained on ``training`` (every state if None)."""
+    ``representation`` on ``settings["images"]``, trained on ``training`` (every state if None).
+    """
     horizon = settings["horizon"]
     phi = design_matrix(
         settings["images"],
@@ -191,7 +196,8 @@ def costs(
     program: DynamicProgram | None = None,
 ):
     """Expected total cost from every start of the optimal, greedy and fitted policies, and the
-    fit; the optimal ones from ``program`` when the caller has solved the task already."""
+    fit; the optimal ones from ``program`` when the caller has solved the task already.
+    """
     fit = fit_policy(settings, task, representation, training)
     program = dynamic_programming(task, settings["horizon"]) if program is None else program
     optimal = program.values[0]
@@ -276,7 +282,8 @@ def greedy_suboptimal(rows: list[dict]) -> list[dict]:
 
 def count_table(rows: list[dict], groups: dict[str, Callable[[dict], bool]]) -> list[dict]:
     """Per group of starts: how many, infeasible, greedy suboptimal or optimal (feasible), and
-    where fitted values exist, how often the fitted policy is optimal and by how much it is worse."""
+    where fitted values exist, how often the fitted policy is optimal and by how much it is worse.
+    """
     table = []
     for name, member in groups.items():
         mine = [r for r in rows if member(r)]
@@ -305,7 +312,8 @@ def count_table(rows: list[dict], groups: dict[str, Callable[[dict], bool]]) -> 
 
 def extreme_table(rows: list[dict], group: str) -> list[dict]:
     """The lowest and highest optimal cost among greedy-suboptimal and among greedy-optimal
-    feasible starts (the paper's Figure 8 discussion)."""
+    feasible starts (the paper's Figure 8 discussion).
+    """
     table = []
     for kind, member in (
         ("greedy suboptimal", is_greedy_suboptimal),
@@ -330,7 +338,8 @@ def plot_starts(rows: list[dict], title: str, window: tuple[int, int], every_sta
     """Optimal, greedy and fitted cost for each start with a suboptimal greedy policy (the
     paper's view, with a close-up); with ``every_start``, a third panel of fitted over optimal
     cost from every feasible start, trained and untrained marked apart; ``panels`` empty axes
-    after those, for the caller (the figure's last axes)."""
+    after those, for the caller (the figure's last axes).
+    """
     from matplotlib.ticker import FuncFormatter
 
     from ...reporting.plotting import FITTED, GREEDY, OPTIMAL, figure, legend_outside

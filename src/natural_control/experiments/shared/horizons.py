@@ -1,6 +1,7 @@
 """The cost over the horizon that Figures 5 and 6 share: the optimal, greedy and fitted policies'
 curves from given starts, the fitted network they use, and the claim that fitted VI gives the
-optimal curves."""
+optimal curves.
+"""
 
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ GREEDY_CYCLE = (((0, 0), (0, 0)), ((0, -1), (1, 1)), ((0, -1), (0, 1)))
 
 def curve_requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
     """A unit's steps (``needs.Requests``): the exact solvers' curves, then the fitted network's on
-    the task at ``radius`` (any unit: ``p`` changes neither's memory)."""
+    the task at ``radius`` (any unit: ``p`` changes neither's memory).
+    """
     n = n_states_for_radius(settings["radius"])
     return [
         exact_request(settings["radius"], settings["horizon"]),
@@ -39,7 +41,8 @@ def curve_requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
 
 def check_fitted(settings: dict, p: float, units: list[dict]) -> None:
     """The fitted network's settings and each of ``units``' steps (``fitted.check_units`` with
-    ``curve_requests``); ``p`` is one of the unit's, as the task's parameters are checked for it."""
+    ``curve_requests``); ``p`` is one of the unit's, as the task's parameters are checked for it.
+    """
     n = n_states_for_radius(settings["radius"])
     fitted.check_units(
         {**settings, "p": p}, [(settings["images"], settings["representation"], n)], curve_requests, units
@@ -49,7 +52,8 @@ def check_fitted(settings: dict, p: float, units: list[dict]) -> None:
 def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[float, ...]]:
     """(optimal from ``starts[0]``, greedy from ``starts[1]``, optimal from ``starts[2]``, ...)
     total cost for every horizon 1..N from one backward pass each: the task is time-invariant,
-    so the cost-to-go at period k of an N-period problem is the value of an (N - k)-period one."""
+    so the cost-to-go at period k of an N-period problem is the value of an (N - k)-period one.
+    """
     values = (dynamic_programming(task, horizon).values, evaluate_policy(task, greedy_controls(task), horizon))
     columns = [values[j % 2][:, task.index(*start)] for j, start in enumerate(starts)]
     return [tuple(float(c[horizon - h]) for c in columns) for h in range(1, horizon + 1)]
@@ -57,7 +61,8 @@ def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[floa
 
 def fitted_curves(settings: dict, task: TrackingTask, *starts) -> list[tuple[float, ...]]:
     """The fitted-VI policy's expected total cost from each of ``starts`` for every horizon 1..N,
-    from one fit over N periods: as in ``horizon_curves``, its last h periods are an h-period fit."""
+    from one fit over N periods: as in ``horizon_curves``, its last h periods are an h-period fit.
+    """
     horizon = settings["horizon"]
     fit = fitted.fit_policy(settings, task, settings["representation"])
     values = evaluate_policy(task, fit.controls, horizon)
@@ -66,7 +71,8 @@ def fitted_curves(settings: dict, task: TrackingTask, *starts) -> list[tuple[flo
 
 def fitted_differs(tables) -> str | None:
     """Reader: the curves (``p`` or ``start``, then N) at which the fitted policy's cost differs from
-    the optimal one (relative ``fitted.FITTED_RTOL``), joined by ', '; 'none' where it never does."""
+    the optimal one (relative ``fitted.FITTED_RTOL``), joined by ', '; 'none' where it never does.
+    """
     rows = tables["rows"]
     if not rows:
         return None
@@ -82,7 +88,8 @@ def fitted_differs(tables) -> str | None:
 
 def fitted_claim(figure: str, curves: str) -> Claim:
     """The paper's statement that fitted VI and dynamic programming give identical curves on ``figure``
-    (one curve per ``curves``), by-rank with sparse-x4: its 1444 features interpolate R = 4's 243 states."""
+    (one curve per ``curves``), by-rank with sparse-x4: its 1444 features interpolate R = 4's 243 states.
+    """
     return Claim(
         f"{figure}: fitted VI (sparse-x4) and dynamic programming give the same optimal cost at every N {curves} "
         "(where they differ)",

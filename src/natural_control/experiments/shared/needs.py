@@ -2,7 +2,8 @@
 unit, sources)``, the steps of a unit that need memory or disk, each with the words its refusal
 starts with. The contract's ``needs`` combines them (``needs_from``); ``validate`` checks each
 of them before any work (``check_requests``), so the estimate a worker and the catalog read is
-the one a run is refused by."""
+the one a run is refused by.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """The settings several experiments share, each with one meaning wherever it appears; an
-experiment gives each its own values with ``Setting.at``."""
+experiment gives each its own values with ``Setting.at``.
+"""
 
 from __future__ import annotations
 

@@ -130,7 +130,8 @@ def feasible_tolerance(radius: int, p: float = 0.0, boundary: str = "reference",
 
 def validate(settings: dict, swept: list[dict] | None = None) -> None:
     """Every setting, then every trial of ``swept`` (default: ``trials(settings)``) and the steps of
-    each of their units (``requests``), before any work."""
+    each of their units (``requests``), before any work.
+    """
     for radius in settings["radius"] if swept is None else sorted({radius_for_states(u["states"]) for u in swept}):
         validate_parameters(radius, settings["p"], settings["boundary"])
     swept = trials(settings) if swept is None else swept
@@ -148,7 +149,8 @@ def validate(settings: dict, swept: list[dict] | None = None) -> None:
 def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
     """A unit's steps (``needs.Requests``): each of its trials as least squares alone (a lockstep
     unit's too: it runs them one after another where lockstep LSQR does not apply) and a lockstep
-    unit's trials together (``lockstep_request``)."""
+    unit's trials together (``lockstep_request``).
+    """
     trials = unit["trials"] if "trials" in unit else [(unit["image"], unit["states"])]
     found = [
         fit_request(
@@ -192,7 +194,8 @@ def units(settings: dict) -> list[dict]:
 def group(swept: list[dict], lockstep: int) -> list[dict]:
     """The units of the trials ``swept``: each trial alone (``lockstep`` 1), or each code's
     consecutive trials ``lockstep`` at a time, as ``[image, states]`` pairs (``run_unit``'s
-    ``trials``); a code's first unit takes the remainder, so that its last, largest ones are whole."""
+    ``trials``); a code's first unit takes the remainder, so that its last, largest ones are whole.
+    """
     if lockstep == 1:
         return list(swept)
     found = []
@@ -291,7 +294,8 @@ def run_lockstep(settings: dict, representation: str, trials: list[tuple[str, in
 
 def lockstep_request(settings: dict, representation: str, trials: list[tuple[str, int]], sources: dict) -> Request:
     """The trials that ``run_lockstep`` holds at once, as a step of a unit (``needs.Request``): the
-    design operator of each image's largest count (``fitted.unit_needs``), all held together."""
+    design operator of each image's largest count (``fitted.unit_needs``), all held together.
+    """
     largest = largest_counts(trials)
     held = Needs()
     for image, n in largest.items():
@@ -312,7 +316,8 @@ def rows_among(image: str, states: int, larger: int, patch: int) -> np.ndarray:
 
 def stored_row(settings: dict, representation: str, image: str, states: int, features: int, fit: tuple) -> dict:
     """A unit's row (``COLUMNS``) from its ``fit``: iterations, relres, and the same on the feasible
-    targets, and acond (iterations and acond None for the direct solver)."""
+    targets, and acond (iterations and acond None for the direct solver).
+    """
     iterations, relres, iterations_feasible, relres_feasible, acond = fit
     return {
         "representation": representation,
@@ -343,7 +348,8 @@ def spread(counts: list[int]) -> dict[str, float | None]:
 
 def mean_curves(rows: list[dict], criterion: str = "paper") -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per representation: state counts, iterations averaged over images, stored by all images,
-    under ``criterion`` (a key of ``CRITERIA``)."""
+    under ``criterion`` (a key of ``CRITERIA``).
+    """
     iterations, verdict = CRITERIA[criterion]
     curves = {}
     for name in dict.fromkeys(r["representation"] for r in rows):
@@ -362,7 +368,8 @@ def mean_curves(rows: list[dict], criterion: str = "paper") -> dict[str, tuple[n
 
 def at_count(name: str, states: int, what: str, criterion: str = "paper"):
     """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``,
-    under ``criterion``."""
+    under ``criterion``.
+    """
 
     def read(tables):
         curve = mean_curves(tables["rows"], criterion).get(name)
@@ -386,7 +393,8 @@ def best_stored(name: str, criterion: str = "paper"):
 
 def criterion_changes(tables) -> str | None:
     """Reader: the codes whose largest stored count differs under the uniform criterion,
-    ``"sparse-x16 5547 -> 5043"`` (``"; "`` between codes), ``"none"`` if none (None without rows)."""
+    ``"sparse-x16 5547 -> 5043"`` (``"; "`` between codes), ``"none"`` if none (None without rows).
+    """
     rows = tables["rows"]
     if not rows:
         return None
@@ -412,7 +420,8 @@ def criterion_changes_claim(note: str = "") -> Claim:
 
 def iterations_ratio(name: str, states: int):
     """Reader: mean LSQR iterations of ``name`` at ``states`` under the uniform criterion over those
-    under the paper's (None where either is missing, or with the direct solver)."""
+    under the paper's (None where either is missing, or with the direct solver).
+    """
 
     def read(tables):
         paper = at_count(name, states, "iterations")(tables)

@@ -1,5 +1,6 @@
 """What the experiments share about the task: its checks before any work, the exact solvers' needs and the
-cost of a unit."""
+cost of a unit.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from .needs import Request
 
 def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> None:
     """The task at ``radius`` for every ``p``, the horizon and the starts (inside D), before any work
-    (the exact solvers' memory: ``exact_request``)."""
+    (the exact solvers' memory: ``exact_request``).
+    """
     validate_horizon(horizon)
     for p in ps:
         task = TrackingTask(settings["radius"], p, settings["boundary"])
@@ -24,7 +26,8 @@ def check_task(settings: dict, ps: list[float], horizon: int, starts: list) -> N
 def exact_request(radius: int, horizon: int, per_state_rows: bool = False) -> Request:
     """The exact solvers on the task at ``radius`` over ``horizon`` periods as a step of a unit
     (``needs.Request``): an optimal and a greedy value table, and a result row per state where
-    ``per_state_rows``."""
+    ``per_state_rows``.
+    """
     n = n_states_for_radius(radius)
     return f"the exact solvers on {echo(n)} states over {horizon} periods", Needs(
         value_tables(n, horizon, 2) + (n * ROW_BYTES if per_state_rows else 0)
