@@ -139,7 +139,7 @@ def test_partial_training_rows_cover_every_state_with_trained_on_each_image(repr
 
 def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
     """Codes of equal width (raw and whitened: 400) share one dashed line, whose label names both."""
-    from natural_control.experiments.shared import storage
+    from natural_control.experiments.shared import storage_report
 
     rows = [
         {
@@ -153,7 +153,7 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
         for n in (27, 75)
     ]
     settings = {"images": ["builtin"], "radius": [1, 2], "patch": 20}
-    fig = storage.plot(rows, settings, "iterations")
+    fig = storage_report.plot(rows, settings, "iterations")
     ax = fig.axes[0]
     dashed = sorted(line.get_xdata()[0] for line in ax.get_lines() if line.get_linestyle() == "--")
     (top,) = ax.child_axes
@@ -165,7 +165,7 @@ def test_every_feature_count_line_is_labelled_once_with_all_its_codes():
 def test_feature_count_labels_cover_no_curve():
     """Each code's iterations rise steeply just below its feature count, where a label inside the axes, beside
     its line, would cover the curve: the labels cover no curve and no other text."""
-    from natural_control.experiments.shared import storage
+    from natural_control.experiments.shared import storage_report
 
     curves = {  # the shape of the paper's Figure 4
         "whitened": (361, [27, 75, 147, 243, 363], [19, 35, 58, 110, 900]),
@@ -184,7 +184,7 @@ def test_feature_count_labels_cover_no_curve():
         for name, (m, counts, iterations) in curves.items()
         for n, i in zip(counts, iterations)
     ]
-    fig = storage.plot(rows, {"images": ["x"], "radius": list(range(1, 43)), "patch": 19}, "capacity")
+    fig = storage_report.plot(rows, {"images": ["x"], "radius": list(range(1, 43)), "patch": 19}, "capacity")
     ax = fig.axes[0]
     assert [t.get_text() for t in ax.child_axes[0].get_xticklabels()][-1] == "sparse-x64: 23104 features"
     assert_texts_clear_of_lines(ax, [line for line in ax.get_lines() if line.get_linestyle() != "--"])

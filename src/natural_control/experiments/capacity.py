@@ -7,23 +7,21 @@ import math
 from ..engine.contract import Experiment
 from ..model.task import radius_for_states
 from ..reporting.claims import Claim, value_at
-from .shared import storage
+from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import (
     COLUMNS,
     CRITERIA,
     LARGEST_NOTES,
     STORAGE_SCHEMA,
-    at_count,
-    criterion_changes_claim,
     feasible_tolerance,
-    iterations_ratio,
     needs,
     run_unit,
     table1_rows,
     units,
     validate,
 )
+from .shared.storage_report import at_count, criterion_changes_claim, iterations_ratio
 from .shared.task import fitting_cost
 
 NAME = "capacity"
@@ -51,7 +49,7 @@ TABLE_COLUMNS = [
 
 
 def plot(rows: list[dict], settings: dict):
-    return storage.plot(rows, settings, TITLE)
+    return storage_report.plot(rows, settings, TITLE)
 
 
 def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list[str]]]:
@@ -59,7 +57,7 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
     feasible targets) the largest count stored by every image, and the mean, least and most
     iterations there over the images (none stored: states 0, no iterations).
     """
-    curves = {criterion: storage.mean_curves(rows, criterion) for criterion in CRITERIA}
+    curves = {criterion: storage_report.mean_curves(rows, criterion) for criterion in CRITERIA}
     table = []
     for name in curves["paper"]:
         for criterion, by_name in curves.items():
@@ -73,7 +71,7 @@ def tables(rows: list[dict], settings: dict) -> dict[str, tuple[list[dict], list
                     "states": best,
                     "criterion": criterion,
                     "images": len(trials),
-                    **storage.spread([r[iterations] for r in trials if r[iterations] is not None]),
+                    **storage_report.spread([r[iterations] for r in trials if r[iterations] is not None]),
                 }
             )
     return {"table1": (table, TABLE_COLUMNS)}
@@ -183,7 +181,9 @@ CLAIMS = [
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return storage.caption(tables, settings, "Table 1 lists the largest count each code stores, by each criterion.")
+    return storage_report.caption(
+        tables, settings, "Table 1 lists the largest count each code stores, by each criterion."
+    )
 
 
 EXPERIMENT = Experiment(

@@ -1,6 +1,9 @@
 """Deep-RL baseline: Stable-Baselines3 DQN on the Gymnasium environment, on raw pixels and on
 a sparse code, beside fitted value iteration and the exact optimum (needs ``natural-control[deep]``).
 
+One experiment kept whole (about 500 lines): DQN's training on the task, the exact and fitted
+rows it is scored against, its claims and its three-panel figure are read together.
+
 Every policy's expected total cost is computed exactly, by policy evaluation on the model,
 from the standard starts: ``((0,1),(0,0))`` for the learned and optimal trackers and
 ``((0,0),(0,0))`` for the greedy one (as in tracking-cost); ``optimal_share`` is the share of

@@ -6,20 +6,10 @@ import math
 
 from ..engine.contract import Experiment
 from ..reporting.claims import Claim
-from .shared import storage
+from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
-from .shared.storage import (
-    COLUMNS,
-    STORAGE_SCHEMA,
-    at_count,
-    best_stored,
-    criterion_changes_claim,
-    iterations_ratio,
-    needs,
-    run_unit,
-    units,
-    validate,
-)
+from .shared.storage import COLUMNS, STORAGE_SCHEMA, needs, run_unit, units, validate
+from .shared.storage_report import at_count, best_stored, criterion_changes_claim, iterations_ratio
 from .shared.task import fitting_cost
 
 NAME = "iterations"
@@ -37,7 +27,7 @@ SCHEMA = {
 
 
 def plot(rows: list[dict], settings: dict):
-    return storage.plot(rows, settings, TITLE)
+    return storage_report.plot(rows, settings, TITLE)
 
 
 def _log_ratio(numerator, denominator):
@@ -158,7 +148,7 @@ CLAIMS = [
 
 
 def caption(tables: dict, settings: dict) -> str:
-    return storage.caption(tables, settings, "Figure 3 uses 400-pixel patches for legibility at small n.")
+    return storage_report.caption(tables, settings, "Figure 3 uses 400-pixel patches for legibility at small n.")
 
 
 EXPERIMENT = Experiment(

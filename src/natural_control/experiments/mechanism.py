@@ -1,5 +1,8 @@
 """Capacity by cause: what lets a linear network store more values than a patch has pixels.
 
+One experiment kept whole (about 500 lines): the account of the mechanism below, the claims that
+test it and its figure are read together.
+
 For each representation, extraction (``mosaic``: the paper's block of the stitched representation
 image; ``aligned``: the code of the state's own patch) and state count: the numerical rank of the
 design matrix, its condition number, LSQR iterations to store the N = 1 cost-to-go values and

@@ -17,9 +17,10 @@ from ..images import load_source
 from ..infra.errors import InputError
 from ..reporting.claims import Claim, format_setting, value_at
 from ..reporting.plotting import figure, legend_outside
-from .shared import fitted, storage
+from .shared import fitted, storage, storage_report
 from .shared.settings import IMAGES, PATCH, REPRESENTATION_LIST, STATE_GROUPS
-from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, at_count, best_stored, table1_rows
+from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, table1_rows
+from .shared.storage_report import at_count, best_stored
 from .shared.task import fitting_cost
 
 NAME = "table1-images"
@@ -117,7 +118,7 @@ def summary_rows(rows: list[dict]) -> list[dict]:
                     "criterion": criterion,
                     "images": len(mine),
                     "stored_by": sum(bool(r[verdict]) for r in mine),
-                    **storage.spread(counts),
+                    **storage_report.spread(counts),
                     "acond_mean": float(np.mean(acond)) if acond else None,
                 }
             )
@@ -254,7 +255,7 @@ def caption(tables: dict, settings: dict) -> str:
             if fewer
             else "Every source holds every count. "
         )
-        + storage.lockstep_words(settings)
+        + storage_report.lockstep_words(settings)
         + " table1-images-summary.csv gives mean, min and max over the trials by each criterion."
     )
 

@@ -15,13 +15,14 @@ from ..images import CODE_SIZE, GrayImage
 from ..infra.cache import Cache
 from ..infra.entry_points import PluginWarning
 from ..infra.limits import blas_held_to_one
-from . import identity, plugins
+from . import identity
 from .base import Representation
+from .guard import call_plugin
 
 
 def call_into(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> None:
     """``method(arg, out=out)`` if the method takes ``out``, else copy its result into ``out``; a
-    code of one's own through ``plugins.call_plugin``, which turns whatever it does wrong into one line.
+    code of one's own through ``guard.call_plugin``, which turns whatever it does wrong into one line.
 
     BLAS is held to one thread, since floating-point sums depend on the thread count: a cached
     representation image is then the same bytes whichever run (serial on every thread, or a
@@ -40,7 +41,7 @@ def call_into(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> None:
     """
     with blas_held_to_one():
         if not identity.is_own(method.__self__):
-            plugins.call_plugin(method, arg, out, what)
+            call_plugin(method, arg, out, what)
         elif "out" in inspect.signature(method).parameters:
             result = method(arg, out=out)
             if result is not out:
