@@ -17,6 +17,7 @@ nav:
       - Scoring a code: guide/scorecard.md
       - Claims and the report: guide/claims.md
       - Adding an experiment: guide/adding-an-experiment.md
+      - The rooms of the package: guide/architecture.md
       - Gymnasium: guide/gymnasium.md
   - Running at paper scale and on a cluster: paper-scale.md
   - Results: results.md

@@ -138,6 +138,21 @@ def _number(text: str) -> str:
     return number(value) if isinstance(value, float) else value
 
 
+def rooms() -> str:
+    """The rooms of the package, top to bottom, as the import-linter layers in ``pyproject.toml``
+    order them, each with the first paragraph of its own docstring."""
+    import importlib
+    import tomllib
+
+    project = tomllib.loads((Path(__file__).parent.parent / "pyproject.toml").read_text())
+    (layers,) = [c["layers"] for c in project["tool"]["importlinter"]["contracts"] if c["type"] == "layers"]
+    rows = []
+    for name in layers:
+        doc = (importlib.import_module(name).__doc__ or "").strip().split("\n\n")[0]
+        rows.append([f"`{name.removeprefix('natural_control.')}`", " ".join(doc.split())])
+    return _table(["room", "its job"], rows)
+
+
 def readme() -> str:
     """The README, the site's home page, its links into ``docs/`` made relative to the site."""
     return (Path(__file__).parent.parent / "README.md").read_text().replace("](docs/", "](")
@@ -145,6 +160,7 @@ def readme() -> str:
 
 MAKERS = {
     "readme": readme,
+    "rooms": rooms,
     "scorecard-settings": scorecard_settings,
     "scorecard": scorecard,
     "settings": settings,
