@@ -17,10 +17,10 @@ import pytest
 from natural_control.cli import main
 from natural_control.engine.catalog import MEASURED
 from natural_control.engine.schema import check_schema, scales
-from natural_control.experiments import capacity
+from natural_control.experiments import capacity, tracking_cost
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
-from natural_control.scorecard.columns import TABLE1_STATES, capacity_columns, tracking_columns
+from natural_control.scorecard.columns import TABLE1_STATES, TRACKING_NEXT, capacity_columns, tracking_columns
 from natural_control.scorecard.figure import plot
 from natural_control.scorecard.parts import PARTS, slug
 from natural_control.scorecard.plan import prepare, tracking_states
@@ -89,7 +89,10 @@ FIXED = [  # the columns every scorecard has, in order (the per-count ones sit b
     "tracking_optimal",
     "tracking_next_states",
     "tracking_next_cost",
-    "tracking_next_vs_greedy",
+    "tracking_next_over_optimal_same_start",
+    "tracking_next_optimal_all",
+    "tracking_next_median_over_optimal_all",
+    "tracking_next_worst_over_optimal_all",
     "partial_optimal_greedy_suboptimal",
     "partial_optimal_all",
     "untrained_optimal_share",
@@ -324,20 +327,59 @@ def test_each_stored_criterion_the_capacity_rows_carry_gets_its_columns(monkeypa
     assert columns["iterations_feasible_243"] is None
 
 
+def tracking_row(states, fitted, optimal, greedy, share=1.0, median=1.0, worst=1.0):
+    """A tracking-cost row: costs from the paper's starts, then the measures over every feasible start."""
+    return {
+        "states": states,
+        "fitted": fitted,
+        "optimal": optimal,
+        "greedy": greedy,
+        "starts": 100,
+        "fitted_optimal_share": share,
+        "median_ratio": median,
+        "worst_ratio": worst,
+        "greedy_optimal_share": 1.0,
+    }
+
+
 def test_tracking_verdicts_optimal_at_the_stored_count_and_cost_at_the_next():
-    rows = [
-        {"states": 363, "fitted": 30.0, "optimal": 10.0, "greedy": 20.0},
-        {"states": 243, "fitted": 10.0 + 1e-9, "optimal": 10.0, "greedy": 20.0},
-    ]
+    rows = [tracking_row(363, 30.0, 10.0, 20.0, 0.5, 2.0, 4.0), tracking_row(243, 10.0 + 1e-9, 10.0, 20.0)]
     assert tracking_columns(rows) == {
         "tracking_states": 243,
         "tracking_optimal": True,
         "tracking_next_states": 363,
         "tracking_next_cost": 30.0,
-        "tracking_next_vs_greedy": 1.5,
+        "tracking_next_over_optimal_same_start": 3.0,
+        "tracking_next_optimal_all": 0.5,
+        "tracking_next_median_over_optimal_all": 2.0,
+        "tracking_next_worst_over_optimal_all": 4.0,
     }
     assert tracking_columns(rows[:1])["tracking_optimal"] is False
     assert set(tracking_columns([]).values()) == {None}
+    empty = tracking_columns([rows[1], tracking_row(363, 30.0, 10.0, 20.0, *[float("nan")] * 3)])
+    assert [empty[k] for k in TRACKING_NEXT] == [None] * 3  # no feasible start: empty, not NaN
+
+
+def test_a_code_optimal_from_the_papers_start_only_is_not_called_better_than_greedy_at_the_next_count():
+    # optimal from ((0,1),(0,0)) and cheaper than greedy from ((0,0),(0,0)), but optimal from 5% of the starts
+    rows = [tracking_row(243, 10.0, 10.0, 40.0), tracking_row(363, 10.0, 10.0, 40.0, 0.05, 3.0, 50.0)]
+    columns = tracking_columns(rows)
+    assert columns["tracking_next_over_optimal_same_start"] == 1.0 and columns["tracking_next_optimal_all"] == 0.05
+    assert columns["tracking_next_median_over_optimal_all"] == 3.0
+    assert columns["tracking_next_worst_over_optimal_all"] == 50.0
+    assert 10.0 / 40.0 not in columns.values()  # no cell divides costs from different starts
+    settings = tracking_cost.EXPERIMENT.settings["quick"]
+    assert settings["optimal_start"] != settings["greedy_start"]
+
+
+def test_each_tracking_ratio_says_its_start_or_its_set_of_starts(scorecard_run, tmp_path):
+    out, _, folder = scorecard_run
+    words = json.loads((out / "scorecard.json").read_text())["columns"]
+    ratios = [key for key in words if key.startswith("tracking_next_") and "_over_" in key]
+    assert ratios == ["tracking_next_over_optimal_same_start", *list(TRACKING_NEXT)[1:]]
+    assert "from ((0,1),(0,0))" in words["tracking_next_over_optimal_same_start"]
+    assert "((0,0),(0,0))" not in " ".join(words.values())  # the greedy start of Figure 7 is no cell's
+    assert all("same start" in words[key] or "largest such ratio" in words[key] for key in ratios[1:])
 
 
 def test_the_cards_figure_shows_every_code_with_its_legend_outside(scorecard_run, tmp_path):

@@ -11,8 +11,9 @@ import numpy as np
 
 from ..experiments import capacity, partial_training, tracking_cost
 from ..experiments.shared import storage
-from ..experiments.shared.fitted import FITTED_RTOL
-from ..model.task import n_states_for_radius
+from ..experiments.shared.fitted import FITTED_RTOL, is_optimal
+from ..model.task import OUTSIDE_PENALTY, n_states_for_radius
+from ..reporting.claims import state_label
 from ..representations import get_representation, is_linear, representation_origin
 from .parts import Plan
 
@@ -105,8 +106,35 @@ def capacity_columns(rows: list[dict]) -> dict[str, Any]:
     return out
 
 
+def finite(value: float | None) -> float | None:
+    """A measure as a cell: None where it is missing or not finite (a share over no starts is NaN).
+
+    Parameters
+    ----------
+    value : float or None
+        The measure.
+
+    Returns
+    -------
+    float or None
+        ``value``, or None.
+    """
+    return value if value is not None and math.isfinite(value) else None
+
+
+TRACKING_NEXT = {
+    "tracking_next_optimal_all": "fitted_optimal_share",
+    "tracking_next_median_over_optimal_all": "median_ratio",
+    "tracking_next_worst_over_optimal_all": "worst_ratio",
+}
+"""The next count's columns over every feasible start, each the tracking-cost row's column it reads."""
+
+
 def tracking_columns(rows: list[dict]) -> dict[str, Any]:
     """Figure 7's verdicts from a code's tracking-cost rows (the largest stored count first).
+
+    Each ratio compares one start with itself (the paper's start of the optimal and fitted
+    policies) or one set of starts (every feasible start, as the tracking-cost rows hold it).
 
     Parameters
     ----------
@@ -116,23 +144,26 @@ def tracking_columns(rows: list[dict]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``tracking_states``, ``tracking_optimal`` (fitted cost within ``FITTED_RTOL`` of the
-        optimal), ``tracking_next_states``, ``tracking_next_cost`` (fitted) and
-        ``tracking_next_vs_greedy`` (fitted over greedy cost); None where not run.
+        ``tracking_states``, ``tracking_optimal`` (fitted cost from the paper's start optimal,
+        ``is_optimal``), ``tracking_next_states``, ``tracking_next_cost`` (fitted, from that
+        start), ``tracking_next_over_optimal_same_start`` (that cost over the optimal one from the
+        same start) and the keys of ``TRACKING_NEXT`` (over every feasible start: the share where
+        the fitted policy is optimal, the median and the worst fitted/optimal ratio); None where
+        not run or over no start.
     """
-    out = dict.fromkeys(
-        ("tracking_states", "tracking_optimal", "tracking_next_states", "tracking_next_cost", "tracking_next_vs_greedy")
-    )
+    keys = ("tracking_states", "tracking_optimal", "tracking_next_states", "tracking_next_cost")
+    out = dict.fromkeys((*keys, "tracking_next_over_optimal_same_start", *TRACKING_NEXT))
     rows = sorted(rows, key=lambda r: r["states"])
     if rows:
         first = rows[0]
         out["tracking_states"] = first["states"]
-        out["tracking_optimal"] = bool(np.isclose(first["fitted"], first["optimal"], rtol=FITTED_RTOL, atol=0))
+        out["tracking_optimal"] = bool(is_optimal(np.float64(first["fitted"]), np.float64(first["optimal"])))
     if len(rows) > 1:
         last = rows[1]
         out["tracking_next_states"] = last["states"]
         out["tracking_next_cost"] = last["fitted"]
-        out["tracking_next_vs_greedy"] = last["fitted"] / last["greedy"] if last["greedy"] else None
+        out["tracking_next_over_optimal_same_start"] = last["fitted"] / last["optimal"] if last["optimal"] else None
+        out.update({key: finite(last[column]) for key, column in TRACKING_NEXT.items()})
     return out
 
 
@@ -226,8 +257,7 @@ def score_row(code: str, under_test: bool, results: dict[str, list[dict]], plan:
     partial = next(p for p in plan.parts[code] if p.name == "partial-training")
     row.update(partial_columns(results.get("partial-training", []), partial.settings))
     untrained = [r for r in results.get("generalisation", []) if r["subset"] == "untrained"]
-    share = untrained[0]["fitted_optimal_share"] if untrained else None
-    row["untrained_optimal_share"] = share if share is not None and math.isfinite(share) else None
+    row["untrained_optimal_share"] = finite(untrained[0]["fitted_optimal_share"]) if untrained else None
     cost = results.get("code-cost", [])
     row["transform_seconds"] = cost[0]["seconds"] if cost else None
     row["transform_peak_mib"] = cost[0]["peak_bytes"] / 2**20 if cost else None
@@ -268,6 +298,7 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
     s = plan.settings
     scale = plan.scale
     track = tracking_cost.EXPERIMENT.settings[scale]
+    start = state_label(track["optimal_start"])
     part = partial_training.EXPERIMENT.settings[scale]
     crit = {
         "": "relres <= 1e-6 over all targets, the paper's criterion",
@@ -291,11 +322,17 @@ def scorecard_columns(plan: Plan, rows: list[dict]) -> dict[str, str]:
         {
             "tracking_states": "largest count stored, where fitted value iteration is run "
             f"(N = {track['horizon']}, p = {track['p']:g}, Figure 7)",
-            "tracking_optimal": "whether the fitted policy's cost there equals the optimal one "
-            f"(relative {FITTED_RTOL:g})",
+            "tracking_optimal": f"whether the fitted policy's cost there from {start} equals the optimal one "
+            f"from {start} (relative {FITTED_RTOL:g})",
             "tracking_next_states": "the next count of the capacity sweep",
-            "tracking_next_cost": "expected total cost of the fitted policy at the next count",
-            "tracking_next_vs_greedy": "that cost over the greedy policy's (above 1: worse than greedy)",
+            "tracking_next_cost": f"expected total cost of the fitted policy from {start} at the next count",
+            "tracking_next_over_optimal_same_start": f"that cost over the optimal policy's from {start} "
+            "(1: optimal; at p = 0.75 greedy is optimal from every feasible start, so above 1 is worse than greedy)",
+            "tracking_next_optimal_all": "share of the feasible starts (optimal cost below the leaving penalty "
+            f"{OUTSIDE_PENALTY:g}) from which the fitted policy is optimal at the next count",
+            "tracking_next_median_over_optimal_all": "median over those starts of the fitted cost over the optimal "
+            "cost from the same start",
+            "tracking_next_worst_over_optimal_all": "the largest such ratio over those starts",
         }
     )
     for extraction in ("mosaic", "aligned"):
