@@ -12,8 +12,9 @@ among them, and an interrupted part resumes from its checkpoint):
   each of Table 1's counts in the sweep; where the capacity experiment judges stored by more
   than the paper's criterion, each criterion gets its columns;
 - ``tracking-cost``: fitted value iteration at Figure 7's settings at the largest count stored
-  (whether its policy is optimal) and at the next count of the sweep (its cost, and that cost
-  over the greedy policy's);
+  (whether its policy is optimal from the paper's start) and at the next count of the sweep (its
+  cost from that start over the optimal one, and over every feasible start the share where it is
+  optimal and its median and worst ratio to the optimal cost);
 - ``mechanism``: numerical rank and condition number of the design matrix at two counts, for
   mosaic and (where the code has ``transform_patches``) aligned extraction;
 - ``partial-training``: Figure 9's 78% training set: the share of the greedy-suboptimal starts,
