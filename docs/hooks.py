@@ -115,6 +115,7 @@ def scorecard() -> str:
     header, rows = _csv("scorecard/scorecard.csv")
     manifest = json.loads((folder / "scorecard.json").read_text())
     names = [f"**{row[0]}** (under test)" if row[1] == "True" else row[0] for row in rows]
+    scored = "".join(f" --representation {row[0]}" for row in rows if row[1] == "True")
     lines = [
         [f"`{column}`", manifest["columns"][column], *(_number(row[k]) for row in rows)]
         for k, column in enumerate(header)
@@ -123,7 +124,7 @@ def scorecard() -> str:
     parts = [part for code in manifest["parts"].values() for part in code.values() if "seconds" in part]
     versions = ", ".join(f"{name} {version}" for name, version in manifest["versions"].items() if name != "platform")
     note = (
-        f"`natural-control scorecard --representation {manifest['representation']} --scale {manifest['scale']}` "
+        f"`natural-control scorecard{scored} --scale {manifest['scale']}` "
         f"with the example plug-in installed, on `{manifest['settings']['images']}`; its {len(parts)} parts computed "
         f"in {sum(part['seconds'] for part in parts):.0f} s; {versions}. Files in `docs/results/scorecard/`."
     )

@@ -159,7 +159,7 @@ def test_every_csv_and_png_has_a_manifest_and_the_scorecards_says_what_it_ran(sc
     for path in [*out.rglob("*.csv"), *out.rglob("*.png")]:
         assert path.with_suffix(".json").exists(), path
     manifest = json.loads((out / "scorecard.json").read_text())
-    assert manifest["representation"] == "score_code:Code" and manifest["scale"] == "quick"
+    assert manifest["representations"] == ["score_code:Code"] and manifest["scale"] == "quick"
     assert manifest["settings"]["capacity_radius"] == [1, 2] and manifest["settings"]["images"] == "builtin:camera"
     assert manifest["images"]["images"][0]["name"] == "camera" and len(manifest["images"]["images"][0]["sha256"]) == 64
     assert {"natural-control", "numpy", "scipy", "scikit-learn", "python"} <= set(manifest["versions"])
@@ -204,7 +204,49 @@ def test_a_rerun_reuses_every_part_and_another_code_reuses_the_references(scorec
     manifest = json.loads((copy / "scorecard.json").read_text())
     assert all(part["up_to_date"] for part in manifest["parts"]["raw"].values())
     assert not any(part["up_to_date"] for part in manifest["parts"]["raw-x4"].values())
-    assert [r["representation"] for r in rows(copy)] == ["raw-x4", "raw"]
+    assert [r["representation"] for r in rows(copy)] == ["score_code:Code", "raw-x4", "raw"]  # the card keeps both
+    assert [r["under_test"] for r in rows(copy)] == ["True", "True", "False"]
+    assert manifest["representations"] == ["score_code:Code", "raw-x4"] and list(manifest["parts"]) == [
+        "score_code:Code",
+        "raw-x4",
+        "raw",
+    ]
+
+
+def test_one_folder_is_a_leaderboard_in_either_order_and_several_codes_score_in_one_run(scorecard_run, tmp_path):
+    out, _, folder = scorecard_run
+    card = tmp_path / "card"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(folder))
+        assert main(["scorecard", "--representation", "raw-x4", *TINY, "--out", str(card), "--no-progress"]) == 0
+        assert (
+            main(["scorecard", "--representation", "score_code:Code", *TINY, "--out", str(card), "--no-progress"]) == 0
+        )
+        assert [r["representation"] for r in rows(card)] == ["raw-x4", "score_code:Code", "raw"]
+        first = {r["representation"]: r for r in rows(card)}
+        again = ["--representation", "score_code:Code", "--representation", "raw-x4"]  # both up to date: rescored
+        assert main(["scorecard", *again, *TINY, "--out", str(card), "--no-progress"]) == 0
+    assert [r["representation"] for r in rows(card)] == ["raw-x4", "score_code:Code", "raw"]  # each row once
+    assert {r["representation"]: r["stored_states"] for r in rows(card)} == {
+        code: row["stored_states"] for code, row in first.items()
+    }
+    page = (card / "scorecard.html").read_text()
+    assert page.count("(under test)</th>") == 2 and "<h1>Scorecard: raw-x4, score_code:Code</h1>" in page
+    assert json.loads((card / "scorecard.json").read_text())["representations"] == ["raw-x4", "score_code:Code"]
+
+
+def test_a_folder_whose_card_has_other_settings_is_refused_in_one_line_before_any_work(scorecard_run, tmp_path, capsys):
+    out, _, _ = scorecard_run
+    copy = tmp_path / "card"
+    shutil.copytree(out, copy)
+    before = sorted((p, p.stat().st_mtime_ns) for p in copy.rglob("*"))
+    assert main(["scorecard", "--representation", "raw-x4", *TINY, "--seed", "1", "--out", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"natural-control: error: the card in {copy} was made with other settings (seed 0 there, 1 here): a folder "
+        "holds one card, of codes scored alike; score into another folder or with its settings.\n"
+    )
+    assert sorted((p, p.stat().st_mtime_ns) for p in copy.rglob("*")) == before
 
 
 def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(tmp_path, capsys, monkeypatch):
@@ -272,13 +314,13 @@ def test_the_command_benchmark_is_now_scorecard_in_one_line_and_status_2(tmp_pat
 
 
 def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path):
-    settings, notes = resolve("whitened", "quick", {"images": "builtin:camera"})
+    settings, notes = resolve(["whitened"], "quick", {"images": "builtin:camera"})
     assert settings["capacity_radius"] == [1, 2, 3, 4, 5, 7]  # camera holds 676 states: R = 10 needs 1323
     assert settings["partial_radius"] == 7 and settings["mechanism_radius"] == [5, 7]
     assert any("R = 7 (675 states) instead of R = 10" in note for note in notes) and len(notes) == 2
-    untouched, none = resolve("whitened", "quick", {})  # builtin holds 6082 states
+    untouched, none = resolve(["whitened"], "quick", {})  # builtin holds 6082 states
     assert untouched["capacity_radius"] == capacity.EXPERIMENT.settings["quick"]["radius"] and none == []
-    given, kept = resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
+    given, kept = resolve(["whitened"], "quick", {"images": "builtin:camera", "partial_radius": 10})
     assert given["partial_radius"] == 10 and len(kept) == 1  # a value given is not cut: the experiment refuses it
     with pytest.raises(InputError, match="holds at most 676 states"):
         prepare(

@@ -1,4 +1,4 @@
-"""The ``scorecard`` sub-command: the scorecard of one code beside the reference codes."""
+"""The ``scorecard`` sub-command: the scorecard of codes beside the reference codes, one card per folder."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 from ..infra.resources import without_refusals
 from .options import add_cluster_options, add_force_argument, executor_from_args
 
-SCORECARD_HELP = "score one code beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
+SCORECARD_HELP = "score codes beside the reference codes: capacity, mechanism, control, cost (CSV, JSON, HTML card)"
 
 
 def add_scorecard_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,19 +17,21 @@ def add_scorecard_arguments(parser: argparse.ArgumentParser) -> None:
     from ..scorecard.settings import SCHEMA
 
     parser.description = (
-        "The paper's protocol for one code, with reference codes measured in the same run on the same "
+        "The paper's protocol for each code given, with reference codes measured in the same run on the same "
         "images: capacity (largest count stored, Table 1's iterations), the mechanism row (rank and condition), "
         "control (fitted value iteration at Figure 7's settings, partial training, untrained starts) and the "
         "time and peak memory of one transform. Writes scorecard.csv, scorecard.png, scorecard.json and "
         "scorecard.html to --out; each part's own files go to --out/EXPERIMENT/REPRESENTATION/, where a rerun finds "
-        "them up to date."
+        "them up to date. A folder holds one card: each code scored into it keeps its row, the references' once."
     )
     parser.add_argument(
         "--representation",
         required=True,
+        action="append",
         metavar="NAME",
         help="the code under test: a built-in name, an installed plug-in's name, or module:attribute "
-        "('natural-control representations' lists them)",
+        "('natural-control representations' lists them); give it again to score several; each code scored "
+        "into --out keeps its row on the folder's card",
     )
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scale", default="quick", help=f"settings: {' or '.join(SCALES)} (default quick)")

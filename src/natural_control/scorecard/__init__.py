@@ -22,11 +22,12 @@ among them, and an interrupted part resumes from its checkpoint):
 - ``generalisation``: the share of untrained feasible starts from which it is optimal;
 - ``code-cost``: the time and traced peak memory of one ``transform_image``.
 
-It writes ``scorecard.csv`` (one row per code, the code under test first), ``scorecard.png``
+It writes ``scorecard.csv`` (one row per code, the codes under test first), ``scorecard.png``
 (iterations against states per code: the capacity curves), ``scorecard.json`` (the manifest:
 settings, versions, images, each part's folder and settings, what each column means) and
 ``scorecard.html``, the one-page card. Every setting, code and output is checked before the
-first part runs (``prepare``); ``run_plan`` runs them.
+first part runs (``prepare``); ``run_plan`` runs them. A folder holds one card: each code scored into it keeps its
+row, and a run with other settings than its card's is refused.
 
 Its modules, by job: ``settings`` (the schema, resolved and cut to the source), ``parts`` (the
 parts and the plan), ``plan`` (``prepare``: every part's settings, checked), ``run``

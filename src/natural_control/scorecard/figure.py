@@ -24,11 +24,11 @@ def caption(plan: Plan) -> str:
     str
         One paragraph.
     """
-    others = [c for c in plan.codes if c != plan.representation]
+    others = [c for c in plan.card_codes() if c not in plan.scored]
     s = plan.settings
     return (
-        f"LSQR iterations for a linear network to store n cost-to-go values (N = 1, p = 0) against n, for the code "
-        f"under test, {plan.representation} (thick line), and the reference codes {', '.join(others) or 'none'}, "
+        f"LSQR iterations for a linear network to store n cost-to-go values (N = 1, p = 0) against n, for the codes "
+        f"under test, {', '.join(plan.scored)} (thick lines), and the reference codes {', '.join(others) or 'none'}, "
         f"all on {s['images']} at R = {', '.join(map(str, s['capacity_radius']))} ({plan.scale} scale). Filled "
         f"circles on each code's line: stored (relres <= {storage.STORED_RELRES:g}); crosses: not stored, at the "
         "iterations where LSQR stopped; dashed lines: each code's number of features (grey where codes share it). "
@@ -42,7 +42,7 @@ def plot(curves: dict[str, list[dict]], plan: Plan):
     Parameters
     ----------
     curves : dict of str to list of dict
-        Code to its capacity rows (empty where capacity failed).
+        Each code of the card to its capacity rows (empty where capacity failed).
     plan : Plan
         The run.
 
@@ -57,9 +57,9 @@ def plot(curves: dict[str, list[dict]], plan: Plan):
     iterations, stored = criteria()["paper"]
     patch = capacity.EXPERIMENT.settings[plan.scale]["patch"]
     drawn, sharing = False, {}
-    for k, code in enumerate(plan.codes):
+    for k, code in enumerate(plan.card_codes()):
         colour = f"C{k}"
-        mine = plan.representation == code
+        mine = code in plan.scored
         points = curve(curves.get(code, []), iterations, stored)
         label = f"{code}{' (under test)' if mine else ''}, {features(code, patch)} features"
         states = np.array([p[0] for p in points], dtype=float)

@@ -13,7 +13,7 @@ from .parts import Plan, slug
 def write_card(path: Path, plan: Plan, rows: list[dict], columns: dict[str, str], manifest: dict) -> None:
     """``scorecard.html``: the figure, then one line per measure with a column per code.
 
-    The code under test's column is highlighted (class ``under-test``).
+    The columns of the codes under test are highlighted (class ``under-test``).
 
     Parameters
     ----------
@@ -48,14 +48,15 @@ def write_card(path: Path, plan: Plan, rows: list[dict], columns: dict[str, str]
         for code in plan.codes[:1]
         for part in plan.parts[code]
     )
-    body = f"""<h1>Scorecard: {html.escape(plan.representation)}</h1>
+    title = f"Scorecard: {', '.join(plan.scored)}"
+    body = f"""<h1>{html.escape(title)}</h1>
 <p>natural-control {html.escape(__version__)}, {html.escape(plan.scale)} scale, images {html.escape(plan.settings["images"])};
-the code under test is highlighted; the reference codes ran in the same run on the same images.</p>
+the codes under test are highlighted; every code of the card ran at the same settings on the same images.</p>
 {notes}{failed}
 <img src="scorecard.png" class=card alt="capacity of each code">
 <p class=caption>{html.escape(manifest["caption"])}</p>
 <table><thead><tr>{head}</tr></thead><tbody>{"".join(lines)}</tbody></table>
 <p class=note>All values in <a href="scorecard.csv">scorecard.csv</a>, settings, versions and images in
-<a href="scorecard.json">scorecard.json</a>; each part's own figure, data and claims, for the code under test: {links}
+<a href="scorecard.json">scorecard.json</a>; each part's own figure, data and claims, for {html.escape(plan.codes[0])}: {links}
 (the other codes' in the folders beside them).</p>"""
-    write_page(path, f"Scorecard: {plan.representation}", body)
+    write_page(path, title, body)

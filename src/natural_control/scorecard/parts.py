@@ -81,8 +81,8 @@ class Plan:
 
     Attributes
     ----------
-    representation : str
-        The code under test.
+    representations : list of str
+        The codes under test of this run.
     scale : str
         The scale the settings come from.
     settings : dict
@@ -90,20 +90,39 @@ class Plan:
     notes : list of str
         What was trimmed to fit the image source, one sentence each.
     codes : list of str
-        The code under test, then the references (without a repeat of it).
+        The codes this run measures: those under test, then the references (each once).
     out : Path
         The output folder.
     parts : dict
         Code to its parts, in running order.
+    scored : list of str
+        Every code under test of the folder's card once this run is written: those of the card
+        already there, in their order, then this run's new ones.
+    kept : dict
+        Each code of the card already there that this run does not measure, to what the card holds
+        of it: ``row`` (its row of ``scorecard.csv``), ``record`` and ``parts`` (its entries of
+        ``scorecard.json``'s ``codes`` and ``parts``).
     """
 
-    representation: str
+    representations: list[str]
     scale: str
     settings: dict
     notes: list[str]
     codes: list[str]
     out: Path
     parts: dict[str, list[Part]] = field(default_factory=dict)
+    scored: list[str] = field(default_factory=list)
+    kept: dict[str, dict] = field(default_factory=dict)
+
+    def card_codes(self) -> list[str]:
+        """The codes of the card, in its order: every code under test, then the references.
+
+        Returns
+        -------
+        list of str
+            ``scored``, then this run's other codes.
+        """
+        return list(dict.fromkeys([*self.scored, *self.codes]))
 
     def pending(self) -> list[Part]:
         """The parts whose earlier run (same settings, same version) is not in their folder.

@@ -4,12 +4,15 @@ the first part runs (``prepare``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from .. import __version__
 from ..engine.checkpoints import finished
 from ..engine.runner import check_outputs, resolve_and_estimate
 from ..experiments import capacity
+from ..infra.errors import InputError, one_line
 from ..infra.files import check_replaceable, writable_path
 from ..model.task import n_states_for_radius
 from ..reporting.results import read_csv
@@ -106,7 +109,7 @@ def overrides_for(part: str, code: str, settings: dict, tracking: list[int] | No
 
 
 def prepare(
-    representation: str,
+    representation: str | Sequence[str],
     out_dir: str | Path,
     scale: str = "quick",
     overrides: dict | None = None,
@@ -115,13 +118,14 @@ def prepare(
     """Check everything a scorecard run needs, before any part runs.
 
     The settings and codes (``resolve``), every part's settings as its experiment checks them
-    (states, memory and disk of every unit; tracking cost at the counts it may need), and every
-    output file and folder.
+    (states, memory and disk of every unit; tracking cost at the counts it may need), every
+    output file and folder, and the card already in the folder (``earlier_card``): its codes
+    under test that this run does not score keep their rows.
 
     Parameters
     ----------
-    representation : str
-        The code under test.
+    representation : str or sequence of str
+        The code under test, or several.
     out_dir : str or Path
         The output folder, made if missing.
     scale : {"quick", "paper"}, default "quick"
@@ -142,11 +146,17 @@ def prepare(
     InputError
         For any bad input, in one sentence.
     """
-    settings, notes = resolve(representation, scale, overrides)
-    codes = list(dict.fromkeys([representation, *settings["references"]]))
+    representations = list(dict.fromkeys([representation] if isinstance(representation, str) else representation))
+    if not representations:
+        raise InputError("give at least one code to score (--representation NAME).")
+    settings, notes = resolve(representations, scale, overrides)
+    codes = list(dict.fromkeys([*representations, *settings["references"]]))
+    card = earlier_card(Path(out_dir).expanduser(), scale, settings)
     if announce is not None:
         announce(f"scorecard: checking the settings of {len(codes) * len(PARTS)} parts ({len(codes)} codes) first.")
-    plan = Plan(representation, scale, settings, notes, codes, Path(out_dir).expanduser())
+    plan = Plan(representations, scale, settings, notes, codes, Path(out_dir).expanduser())
+    plan.scored = list(dict.fromkeys([*card["scored"], *representations]))
+    plan.kept = {code: kept for code, kept in card["kept"].items() if code not in codes}
     patch = capacity.EXPERIMENT.settings[scale]["patch"]
     for code in codes:
         plan.parts[code] = []
@@ -167,6 +177,65 @@ def prepare(
         for part in parts:
             part.folder = check_outputs(part.experiment, plan.out / part.name / slug(part.code))
     return plan
+
+
+def earlier_card(out: Path, scale: str, settings: dict) -> dict:
+    """The card already in ``out``, checked to be made as this run's will be.
+
+    A folder holds one card, a leaderboard: each run into it adds its codes' rows, so the card
+    there must have been made by this version of the package at the same scale and settings.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (it may not exist yet).
+    scale : str
+        This run's scale.
+    settings : dict
+        This run's resolved settings.
+
+    Returns
+    -------
+    dict
+        ``scored`` (the card's codes under test, in its order; empty without a card) and ``kept``
+        (each of them to its ``row``, manifest ``record`` and ``parts``).
+
+    Raises
+    ------
+    InputError
+        Where the card's manifest or rows cannot be read, or were made otherwise, naming each
+        difference.
+    """
+    manifest_path, rows_path = out / "scorecard.json", out / "scorecard.csv"
+    if not manifest_path.is_file():
+        return {"scored": [], "kept": {}}
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        rows = read_csv(rows_path, text=("representation", "origin")) if rows_path.is_file() else []
+        made = {"version": manifest["version"], "scale": manifest["scale"], **manifest["settings"]}
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InputError(
+            f"{manifest_path} is not a scorecard's manifest ({one_line(error)}); move it away or score into another folder."
+        ) from error
+    here = {"version": __version__, "scale": scale, **json.loads(json.dumps(settings))}
+    differ = [key for key in dict.fromkeys([*here, *made]) if made.get(key) != here.get(key)]
+    if differ:
+        raise InputError(
+            f"the card in {out} was made with other settings ("
+            + "; ".join(f"{key} {made.get(key)!r} there, {here.get(key)!r} here" for key in differ)
+            + "): a folder holds one card, of codes scored alike; score into another folder or with its settings."
+        )
+    scored = [row["representation"] for row in rows if row["under_test"]]
+    kept = {
+        row["representation"]: {
+            "row": row,
+            "record": manifest.get("codes", {}).get(row["representation"]),
+            "parts": manifest.get("parts", {}).get(row["representation"], {}),
+        }
+        for row in rows
+        if row["under_test"]
+    }
+    return {"scored": scored, "kept": kept}
 
 
 def stored_earlier(part: Part) -> int | None:

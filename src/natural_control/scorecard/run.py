@@ -7,6 +7,7 @@ from __future__ import annotations
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -154,20 +155,30 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                         "settings": manifest.get("settings"),
                     }
                 parts_bar.update()
-    rows = [score_row(code, code == plan.representation, results[code], plan) for code in plan.codes]
+    card = plan.card_codes()
+    rows = [
+        plan.kept[code]["row"] if code in plan.kept else score_row(code, code in plan.scored, results[code], plan)
+        for code in card
+    ]
     columns = scorecard_columns(plan, rows)
+    rows = [{key: row.get(key) for key in columns} for row in rows]  # a failed part's row lacks the per-count cells
     write_csv(plan.out / "scorecard.csv", rows, list(columns))
-    curves = {code: results[code].get("capacity", []) for code in plan.codes}
+    curves = {
+        code: kept_capacity(plan, code) if code in plan.kept else results[code].get("capacity", []) for code in card
+    }
     save_figure(plot(curves, plan), plan.out / "scorecard.png")
     manifest = {
         "command": "scorecard",
         "title": TITLE,
-        "representation": plan.representation,
+        "representations": plan.scored,
         "scale": scale,
         "settings": settings,
         "notes": plan.notes,
         "codes": {
-            code: representation_record(code, code == plan.representation, settings["seed"]) for code in plan.codes
+            code: plan.kept[code]["record"]
+            if code in plan.kept
+            else representation_record(code, code in plan.scored, settings["seed"])
+            for code in card
         },
         "images": image_record(settings["images"]),
         "versions": {
@@ -177,7 +188,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
             "platform": platform.platform(),
         },
         "columns": columns,
-        "parts": record,
+        "parts": {code: plan.kept[code]["parts"] if code in plan.kept else record[code] for code in card},
         "failed": failures,
         "caption": caption(plan),
         "files": ["scorecard.csv", "scorecard.png", "scorecard.html"],
@@ -188,20 +199,40 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     return manifest
 
 
+def kept_capacity(plan: Plan, code: str) -> list[dict]:
+    """The capacity rows of a code the folder's card keeps, from the folder its manifest names.
+
+    Parameters
+    ----------
+    plan : Plan
+        The run.
+    code : str
+        A key of ``plan.kept``.
+
+    Returns
+    -------
+    list of dict
+        Its capacity rows; empty where its capacity part did not run or its file is gone.
+    """
+    folder = plan.kept[code]["parts"].get("capacity", {}).get("folder")
+    path = plan.out / folder / f"{capacity.EXPERIMENT.name}.csv" if folder else None
+    return read_csv(path, text=TEXT_COLUMNS) if path is not None and path.is_file() else []
+
+
 def run_scorecard(
-    representation: str,
+    representation: str | Sequence[str],
     out_dir: str | Path,
     scale: str = "quick",
     overrides: dict | None = None,
     progress: bool = True,
     executor: Executor | None = None,
 ) -> dict:
-    """The scorecard of ``representation``: ``prepare`` then ``run_plan``.
+    """The scorecard of ``representation``, one code or several: ``prepare`` then ``run_plan``.
 
     Parameters
     ----------
-    representation : str
-        The code under test.
+    representation : str or sequence of str
+        The code under test, or several.
     out_dir : str or Path
         The output folder.
     scale : {"quick", "paper"}, default "quick"

@@ -101,13 +101,13 @@ def no_setting(key: str) -> str:
     )
 
 
-def resolve(representation: str, scale: str = "quick", overrides: dict | None = None) -> tuple[dict, list[str]]:
+def resolve(representations: list[str], scale: str = "quick", overrides: dict | None = None) -> tuple[dict, list[str]]:
     """The scorecard's settings at ``scale`` with ``overrides``, its codes checked, cut to the source.
 
     Parameters
     ----------
-    representation : str
-        The code under test: a built-in name, an installed plug-in's or ``module:attribute``.
+    representations : list of str
+        The codes under test: built-in names, installed plug-ins' or ``module:attribute``.
     scale : {"quick", "paper"}, default "quick"
         The scale of every part's settings.
     overrides : dict, optional
@@ -135,8 +135,7 @@ def resolve(representation: str, scale: str = "quick", overrides: dict | None = 
         if key not in SCHEMA:
             raise InputError(no_setting(key))
         settings[key] = SCHEMA[key].read(key, value)
-    check_representation(representation)
-    for name in settings["references"]:
+    for name in [*representations, *settings["references"]]:
         check_representation(name)
     check_source(settings["images"])
     holds = load_source(settings["images"]).capacity(capacity.EXPERIMENT.settings[scale]["patch"])
