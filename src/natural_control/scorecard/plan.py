@@ -217,7 +217,8 @@ def earlier_card(out: Path, scale: str, settings: dict) -> dict:
         raise InputError(
             f"{manifest_path} is not a scorecard's manifest ({one_line(error)}); move it away or score into another folder."
         ) from error
-    here = {"version": __version__, "scale": scale, **json.loads(json.dumps(settings))}
+    written = json.loads(json.dumps(settings, default=str))  # the settings as the manifest writes them
+    here = {"version": __version__, "scale": scale, **written}
     differ = [key for key in dict.fromkeys([*here, *made]) if made.get(key) != here.get(key)]
     if differ:
         raise InputError(
