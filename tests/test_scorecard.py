@@ -17,10 +17,10 @@ import pytest
 from natural_control.cli import main
 from natural_control.engine.catalog import MEASURED
 from natural_control.engine.schema import check_schema, scales
-from natural_control.experiments import capacity
+from natural_control.experiments import capacity, tracking_cost
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
-from natural_control.scorecard.columns import TABLE1_STATES, capacity_columns, tracking_columns
+from natural_control.scorecard.columns import TABLE1_STATES, TRACKING_NEXT, capacity_columns, tracking_columns
 from natural_control.scorecard.figure import plot
 from natural_control.scorecard.parts import PARTS, slug
 from natural_control.scorecard.plan import prepare, tracking_states
@@ -89,7 +89,10 @@ FIXED = [  # the columns every scorecard has, in order (the per-count ones sit b
     "tracking_optimal",
     "tracking_next_states",
     "tracking_next_cost",
-    "tracking_next_vs_greedy",
+    "tracking_next_over_optimal_same_start",
+    "tracking_next_optimal_all",
+    "tracking_next_median_over_optimal_all",
+    "tracking_next_worst_over_optimal_all",
     "partial_optimal_greedy_suboptimal",
     "partial_optimal_all",
     "untrained_optimal_share",
@@ -156,7 +159,7 @@ def test_every_csv_and_png_has_a_manifest_and_the_scorecards_says_what_it_ran(sc
     for path in [*out.rglob("*.csv"), *out.rglob("*.png")]:
         assert path.with_suffix(".json").exists(), path
     manifest = json.loads((out / "scorecard.json").read_text())
-    assert manifest["representation"] == "score_code:Code" and manifest["scale"] == "quick"
+    assert manifest["representations"] == ["score_code:Code"] and manifest["scale"] == "quick"
     assert manifest["settings"]["capacity_radius"] == [1, 2] and manifest["settings"]["images"] == "builtin:camera"
     assert manifest["images"]["images"][0]["name"] == "camera" and len(manifest["images"]["images"][0]["sha256"]) == 64
     assert {"natural-control", "numpy", "scipy", "scikit-learn", "python"} <= set(manifest["versions"])
@@ -201,7 +204,49 @@ def test_a_rerun_reuses_every_part_and_another_code_reuses_the_references(scorec
     manifest = json.loads((copy / "scorecard.json").read_text())
     assert all(part["up_to_date"] for part in manifest["parts"]["raw"].values())
     assert not any(part["up_to_date"] for part in manifest["parts"]["raw-x4"].values())
-    assert [r["representation"] for r in rows(copy)] == ["raw-x4", "raw"]
+    assert [r["representation"] for r in rows(copy)] == ["score_code:Code", "raw-x4", "raw"]  # the card keeps both
+    assert [r["under_test"] for r in rows(copy)] == ["True", "True", "False"]
+    assert manifest["representations"] == ["score_code:Code", "raw-x4"] and list(manifest["parts"]) == [
+        "score_code:Code",
+        "raw-x4",
+        "raw",
+    ]
+
+
+def test_one_folder_is_a_leaderboard_in_either_order_and_several_codes_score_in_one_run(scorecard_run, tmp_path):
+    out, _, folder = scorecard_run
+    card = tmp_path / "card"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(folder))
+        assert main(["scorecard", "--representation", "raw-x4", *TINY, "--out", str(card), "--no-progress"]) == 0
+        assert (
+            main(["scorecard", "--representation", "score_code:Code", *TINY, "--out", str(card), "--no-progress"]) == 0
+        )
+        assert [r["representation"] for r in rows(card)] == ["raw-x4", "score_code:Code", "raw"]
+        first = {r["representation"]: r for r in rows(card)}
+        again = ["--representation", "score_code:Code", "--representation", "raw-x4"]  # both up to date: rescored
+        assert main(["scorecard", *again, *TINY, "--out", str(card), "--no-progress"]) == 0
+    assert [r["representation"] for r in rows(card)] == ["raw-x4", "score_code:Code", "raw"]  # each row once
+    assert {r["representation"]: r["stored_states"] for r in rows(card)} == {
+        code: row["stored_states"] for code, row in first.items()
+    }
+    page = (card / "scorecard.html").read_text()
+    assert page.count("(under test)</th>") == 2 and "<h1>Scorecard: raw-x4, score_code:Code</h1>" in page
+    assert json.loads((card / "scorecard.json").read_text())["representations"] == ["raw-x4", "score_code:Code"]
+
+
+def test_a_folder_whose_card_has_other_settings_is_refused_in_one_line_before_any_work(scorecard_run, tmp_path, capsys):
+    out, _, _ = scorecard_run
+    copy = tmp_path / "card"
+    shutil.copytree(out, copy)
+    before = sorted((p, p.stat().st_mtime_ns) for p in copy.rglob("*"))
+    assert main(["scorecard", "--representation", "raw-x4", *TINY, "--seed", "1", "--out", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"natural-control: error: the card in {copy} was made with other settings (seed 0 there, 1 here): a folder "
+        "holds one card, of codes scored alike; score into another folder or with its settings.\n"
+    )
+    assert sorted((p, p.stat().st_mtime_ns) for p in copy.rglob("*")) == before
 
 
 def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(tmp_path, capsys, monkeypatch):
@@ -269,13 +314,13 @@ def test_the_command_benchmark_is_now_scorecard_in_one_line_and_status_2(tmp_pat
 
 
 def test_the_scales_sweeps_are_cut_to_what_the_source_holds_and_said_so(tmp_path):
-    settings, notes = resolve("whitened", "quick", {"images": "builtin:camera"})
+    settings, notes = resolve(["whitened"], "quick", {"images": "builtin:camera"})
     assert settings["capacity_radius"] == [1, 2, 3, 4, 5, 7]  # camera holds 676 states: R = 10 needs 1323
     assert settings["partial_radius"] == 7 and settings["mechanism_radius"] == [5, 7]
     assert any("R = 7 (675 states) instead of R = 10" in note for note in notes) and len(notes) == 2
-    untouched, none = resolve("whitened", "quick", {})  # builtin holds 6082 states
+    untouched, none = resolve(["whitened"], "quick", {})  # builtin holds 6082 states
     assert untouched["capacity_radius"] == capacity.EXPERIMENT.settings["quick"]["radius"] and none == []
-    given, kept = resolve("whitened", "quick", {"images": "builtin:camera", "partial_radius": 10})
+    given, kept = resolve(["whitened"], "quick", {"images": "builtin:camera", "partial_radius": 10})
     assert given["partial_radius"] == 10 and len(kept) == 1  # a value given is not cut: the experiment refuses it
     with pytest.raises(InputError, match="holds at most 676 states"):
         prepare(
@@ -324,20 +369,59 @@ def test_each_stored_criterion_the_capacity_rows_carry_gets_its_columns(monkeypa
     assert columns["iterations_feasible_243"] is None
 
 
+def tracking_row(states, fitted, optimal, greedy, share=1.0, median=1.0, worst=1.0):
+    """A tracking-cost row: costs from the paper's starts, then the measures over every feasible start."""
+    return {
+        "states": states,
+        "fitted": fitted,
+        "optimal": optimal,
+        "greedy": greedy,
+        "starts": 100,
+        "fitted_optimal_share": share,
+        "median_ratio": median,
+        "worst_ratio": worst,
+        "greedy_optimal_share": 1.0,
+    }
+
+
 def test_tracking_verdicts_optimal_at_the_stored_count_and_cost_at_the_next():
-    rows = [
-        {"states": 363, "fitted": 30.0, "optimal": 10.0, "greedy": 20.0},
-        {"states": 243, "fitted": 10.0 + 1e-9, "optimal": 10.0, "greedy": 20.0},
-    ]
+    rows = [tracking_row(363, 30.0, 10.0, 20.0, 0.5, 2.0, 4.0), tracking_row(243, 10.0 + 1e-9, 10.0, 20.0)]
     assert tracking_columns(rows) == {
         "tracking_states": 243,
         "tracking_optimal": True,
         "tracking_next_states": 363,
         "tracking_next_cost": 30.0,
-        "tracking_next_vs_greedy": 1.5,
+        "tracking_next_over_optimal_same_start": 3.0,
+        "tracking_next_optimal_all": 0.5,
+        "tracking_next_median_over_optimal_all": 2.0,
+        "tracking_next_worst_over_optimal_all": 4.0,
     }
     assert tracking_columns(rows[:1])["tracking_optimal"] is False
     assert set(tracking_columns([]).values()) == {None}
+    empty = tracking_columns([rows[1], tracking_row(363, 30.0, 10.0, 20.0, *[float("nan")] * 3)])
+    assert [empty[k] for k in TRACKING_NEXT] == [None] * 3  # no feasible start: empty, not NaN
+
+
+def test_a_code_optimal_from_the_papers_start_only_is_not_called_better_than_greedy_at_the_next_count():
+    # optimal from ((0,1),(0,0)) and cheaper than greedy from ((0,0),(0,0)), but optimal from 5% of the starts
+    rows = [tracking_row(243, 10.0, 10.0, 40.0), tracking_row(363, 10.0, 10.0, 40.0, 0.05, 3.0, 50.0)]
+    columns = tracking_columns(rows)
+    assert columns["tracking_next_over_optimal_same_start"] == 1.0 and columns["tracking_next_optimal_all"] == 0.05
+    assert columns["tracking_next_median_over_optimal_all"] == 3.0
+    assert columns["tracking_next_worst_over_optimal_all"] == 50.0
+    assert 10.0 / 40.0 not in columns.values()  # no cell divides costs from different starts
+    settings = tracking_cost.EXPERIMENT.settings["quick"]
+    assert settings["optimal_start"] != settings["greedy_start"]
+
+
+def test_each_tracking_ratio_says_its_start_or_its_set_of_starts(scorecard_run, tmp_path):
+    out, _, folder = scorecard_run
+    words = json.loads((out / "scorecard.json").read_text())["columns"]
+    ratios = [key for key in words if key.startswith("tracking_next_") and "_over_" in key]
+    assert ratios == ["tracking_next_over_optimal_same_start", *list(TRACKING_NEXT)[1:]]
+    assert "from ((0,1),(0,0))" in words["tracking_next_over_optimal_same_start"]
+    assert "((0,0),(0,0))" not in " ".join(words.values())  # the greedy start of Figure 7 is no cell's
+    assert all("same start" in words[key] or "largest such ratio" in words[key] for key in ratios[1:])
 
 
 def test_the_cards_figure_shows_every_code_with_its_legend_outside(scorecard_run, tmp_path):
