@@ -81,3 +81,26 @@ def test_reproduce_is_a_python_function_that_reports_each_experiment_as_it_finis
     assert told == sorted(told, key=lambda m: "skipped" not in m)  # a skipped one is told before any runs
     assert {c["experiment"] for c in done.claims} == set(ran)
     assert (tmp_path / "out" / "claims.csv").read_text().count("\n") == len(done.claims) + 1
+
+
+def strict_load(text: str):
+    """JSON as a strict parser (RFC 8259) reads it: NaN, Infinity and -Infinity are refused."""
+
+    def refuse(constant: str):
+        raise ValueError(f"{constant} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_every_json_file_a_reproduction_writes_is_strict_json(reproduced):
+    written = sorted(reproduced.rglob("*.json"))
+    assert len(written) >= 14  # a manifest per experiment and claims.json
+    for path in written:
+        strict_load(path.read_text())
+
+
+def test_a_manifest_writes_nan_and_infinity_as_null(tmp_path):
+    from natural_control.reporting.results import write_manifest
+
+    write_manifest(tmp_path / "m.json", summary={"ratio": float("nan"), "worst": [1.0, float("inf"), -float("inf")]})
+    assert strict_load((tmp_path / "m.json").read_text())["summary"] == {"ratio": None, "worst": [1.0, None, None]}

@@ -112,9 +112,34 @@ def write_columns(path: str | os.PathLike, columns: Mapping[str, Sequence[Any]])
 
 
 def write_manifest(path: str | os.PathLike, **payload: Any) -> None:
-    """JSON manifest: the given payload plus the package version and platform."""
+    """JSON manifest: the given payload plus the package version and platform, as strict JSON
+    (a NaN or infinite number is written ``null``, which every JSON parser reads).
+    """
     manifest = {"package": "natural-control", "version": __version__, "python": platform.python_version(), **payload}
-    atomic_write(path, lambda file: json.dump(manifest, file, indent=2, sort_keys=False, default=str))
+    text = json.dumps(strict(manifest), indent=2, sort_keys=False, default=str, allow_nan=False)
+    atomic_write(path, lambda file: file.write(text))
+
+
+def strict(value: Any) -> Any:
+    """``value`` with every NaN or infinite float, at any depth of dicts and lists, made None.
+
+    Parameters
+    ----------
+    value : Any
+        What is about to be written as JSON.
+
+    Returns
+    -------
+    Any
+        The same structure, with no number that strict JSON (RFC 8259) cannot hold.
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: strict(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(item) for item in value]
+    return value
 
 
 def save_figure(figure, path: str | os.PathLike) -> None:
