@@ -6,6 +6,7 @@ read its files (``scorecard_run``, on one worker under pytest-xdist).
 """
 
 import csv
+import dataclasses
 import json
 import re
 import shutil
@@ -249,24 +250,55 @@ def test_a_folder_whose_card_has_other_settings_is_refused_in_one_line_before_an
     assert sorted((p, p.stat().st_mtime_ns) for p in copy.rglob("*")) == before
 
 
-def test_a_part_that_fails_midway_leaves_its_cells_empty_and_the_others_filled(tmp_path, capsys, monkeypatch):
+def test_a_code_that_fails_on_a_real_image_is_one_line_and_status_2_and_the_references_are_kept(
+    tmp_path, capsys, monkeypatch
+):
+    """Its first part's failure says what the code did; its other parts would fail alike, so they are
+    skipped, not said again; the reference codes' parts run and fill their cells."""
     monkeypatch.syspath_prepend(str(tmp_path))
     write_module(tmp_path, name="score_fails")
     out = tmp_path / "card"
     args = ["--references", "raw", "--capacity-radius", "1", "--mechanism-radius", "1", "--partial-radius", "1"]
     args += ["--generalisation-radius", "1", "--partial-horizon", "4", "--generalisation-horizon", "4"]
     command = ["scorecard", "--representation", "score_fails:Fails", "--images", "builtin:camera", *args]
-    assert main([*command, "--out", str(out), "--no-progress"]) == 1
-    err = capsys.readouterr().err
-    assert (
+    assert main([*command, "--out", str(out), "--no-progress"]) == 2
+    assert capsys.readouterr().err == (
         "natural-control: scorecard: capacity of score_fails:Fails failed: representation 'score_fails:Fails': "
-        "transform_image of image camera (504 x 504 pixels) raised RuntimeError: out of GPU memory." in err
+        "transform_image of image camera (504 x 504 pixels) raised RuntimeError: out of GPU memory.\n"
     )
     mine, raw = rows(out)
     assert mine["stored_states"] == "" and mine["tracking_states"] == "" and raw["stored_states"] == "27"
     manifest = json.loads((out / "scorecard.json").read_text())
-    assert "score_fails:Fails capacity" in manifest["failed"] and "raw capacity" not in manifest["failed"]
-    assert manifest["parts"]["score_fails:Fails"]["tracking-cost"] == {"skipped": "capacity did not run"}
+    assert manifest["failed"] == ["score_fails:Fails capacity"] and manifest["broken"] == {
+        "score_fails:Fails": "capacity"
+    }
+    skipped = {"skipped": "the code failed on a real image in capacity"}
+    assert all(
+        record == skipped for name, record in manifest["parts"]["score_fails:Fails"].items() if name != "capacity"
+    )
+    assert all("folder" in record for record in manifest["parts"]["raw"].values())
+
+
+def test_a_part_that_fails_midway_for_another_reason_leaves_its_cells_empty_and_the_others_filled(
+    tmp_path, capsys, monkeypatch
+):
+    """A failure that is not the code's (here mechanism's own run raising) costs only that part."""
+    from natural_control.experiments import mechanism
+
+    def broken(settings, **unit):
+        raise RuntimeError("the disk went away")
+
+    monkeypatch.setattr(mechanism, "EXPERIMENT", dataclasses.replace(mechanism.EXPERIMENT, run_unit=broken))
+    monkeypatch.setitem(PARTS, "mechanism", (mechanism.EXPERIMENT, PARTS["mechanism"][1]))
+    out = tmp_path / "card"
+    args = ["--references", "raw", "--capacity-radius", "1", "--mechanism-radius", "1", "--partial-radius", "1"]
+    args += ["--generalisation-radius", "1", "--partial-horizon", "4", "--generalisation-horizon", "4"]
+    command = ["scorecard", "--representation", "whitened", "--images", "builtin:camera", *args, "--processes", "1"]
+    assert main([*command, "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "natural-control: scorecard: mechanism of whitened failed: RuntimeError: the disk went away"
+    mine, raw = rows(out)
+    assert mine["stored_states"] == "27" and raw["stored_states"] == "27" and mine["rank_mosaic_27"] == ""
 
 
 @pytest.mark.parametrize(

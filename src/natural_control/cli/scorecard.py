@@ -49,7 +49,9 @@ def add_scorecard_arguments(parser: argparse.ArgumentParser) -> None:
 def scorecard_command(args: argparse.Namespace) -> int:
     """Check everything, say what the run will cost, run it and say where the card is.
 
-    Exit status 0, or 1 when a part failed midway (its cells are empty, the others filled).
+    Exit status 0; 2 when a code under test failed on a real image (its one line said so; its other
+    parts are skipped, the other codes' cells filled); else 1 when a part failed midway (its cells
+    are empty, the others filled).
     """
     from ..scorecard.plan import prepare
     from ..scorecard.run import run_plan
@@ -68,10 +70,11 @@ def scorecard_command(args: argparse.Namespace) -> int:
         f"scorecard: wrote {', '.join(manifest['files'])} and scorecard.json to {plan.out} "
         f"({manifest['seconds']:.1f} s); the card is {plan.out / 'scorecard.html'}"
     )
-    if manifest["failed"]:
+    broken = manifest["broken"]  # a code that failed on a real image: bad input, said in its one line
+    others = [part for part in manifest["failed"] if part not in (f"{code} {name}" for code, name in broken.items())]
+    if others:
         print(
-            f"natural-control: scorecard: {len(manifest['failed'])} part(s) failed, their cells left empty: "
-            f"{', '.join(manifest['failed'])}",
+            f"natural-control: scorecard: {len(others)} part(s) failed, their cells left empty: {', '.join(others)}",
             file=sys.stderr,
         )
-    return 1 if manifest["failed"] else 0
+    return 2 if broken else 1 if others else 0

@@ -38,6 +38,7 @@ from ..infra.entry_points import PluginWarning
 from .base import BaseRepresentation, Representation, check_seed
 from .design import check_states, design_matrix, design_operator
 from .dictionary_codes import LassoCode, OMPCode
+from .guard import PluginError
 from .image_cache import representation_image
 from .needs import check_dtype, design_needs, operator_needs
 from .plugins import GROUP, Origin
@@ -79,6 +80,7 @@ __all__ = [
     "GROUP",
     "Origin",
     "PluginWarning",
+    "PluginError",
     "check_states",
     "representation_with",
     "is_linear",

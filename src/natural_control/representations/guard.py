@@ -59,6 +59,12 @@ def output_problem(result: Any, shape: tuple[int, ...], what: str, right: str) -
     return None
 
 
+class PluginError(InputError):
+    """A code of one's own did something wrong on a real image (``call_plugin``): bad input, named
+    in one line, and a reason to stop asking that code for more.
+    """
+
+
 class PluginExit(BaseException):
     """A code of one's own called ``os._exit``, which ``call_plugin`` turns into this (a
     BaseException, so that the code's own ``except Exception`` does not swallow it).
@@ -124,7 +130,7 @@ def call_plugin(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> Non
 
     Raises
     ------
-    InputError
+    PluginError
         One sentence: the code, the image, what went wrong.
     """
     label = f"representation {import_path(method.__self__)!r}"
@@ -134,11 +140,11 @@ def call_plugin(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> Non
             takes_out = "out" in inspect.signature(method).parameters
             result = method(arg, out=out) if takes_out else method(arg)
     except (SystemExit, PluginExit) as error:
-        raise InputError(
+        raise PluginError(
             f"{label}: {doing} called {exit_call(error)}, which would end natural-control; a code returns its array or raises."
         ) from None
     except MemoryError as error:
-        raise InputError(
+        raise PluginError(
             f"{label}: {doing} ran out of memory ({one_line(error, plugin=True)}); give it more memory or a smaller image."
         ) from None
     except Exception as error:
@@ -147,9 +153,9 @@ def call_plugin(method: Any, arg: np.ndarray, out: np.ndarray, what: str) -> Non
             if "read-only" in str(error)
             else ""
         )
-        raise InputError(f"{label}: {doing} raised {one_line(error, plugin=True)}{hint}.") from None
+        raise PluginError(f"{label}: {doing} raised {one_line(error, plugin=True)}{hint}.") from None
     problem = output_problem(result, out.shape, doing, f"an array of shape {' x '.join(map(str, out.shape))}")
     if problem:
-        raise InputError(f"{label}: {problem}.")
+        raise PluginError(f"{label}: {problem}.")
     if result is not out:
         out[...] = result

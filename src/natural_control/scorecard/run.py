@@ -20,7 +20,7 @@ from ..infra.errors import one_line
 from ..infra.info import versions
 from ..infra.progress import bar, progress_shown
 from ..reporting.results import read_csv, save_figure, write_csv, write_manifest
-from ..representations import representation_identity, representation_origin, representation_with
+from ..representations import PluginError, representation_identity, representation_origin, representation_with
 from .columns import TEXT_COLUMNS, capacity_columns, score_row, scorecard_columns
 from .figure import caption, plot
 from .page import write_card
@@ -118,12 +118,17 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
     results: dict[str, dict[str, list[dict]]] = {code: {} for code in plan.codes}
     record: dict[str, dict[str, Any]] = {code: {} for code in plan.codes}
     failures: list[str] = []
+    broken: dict[str, str] = {}  # code -> the part in which it failed on a real image: its other parts would too
     total = sum(len(parts) for parts in plan.parts.values())
     with progress_shown(progress), bar(total=total, desc="scorecard", unit="part") as parts_bar:
         for code in plan.codes:
             for part in plan.parts[code]:
                 experiment, words = PARTS[part.name]
                 parts_bar.set_description(f"scorecard: {code}, {words}")
+                if code in broken:
+                    record[code][part.name] = {"skipped": f"the code failed on a real image in {broken[code]}"}
+                    parts_bar.update()
+                    continue
                 if part.name == "tracking-cost":
                     if "capacity" not in results[code]:
                         record[code][part.name] = {"skipped": "capacity did not run"}
@@ -146,6 +151,8 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
                     reason = one_line(error)
                     failures.append(f"{code} {part.name}")
                     record[code][part.name] = {"failed": reason}
+                    if isinstance(error, PluginError):
+                        broken[code] = part.name
                     print(f"natural-control: scorecard: {part.name} of {code} failed: {reason}", file=sys.stderr)
                 else:
                     record[code][part.name] = {
@@ -190,6 +197,7 @@ def run_plan(plan: Plan, progress: bool = True, executor: Executor | None = None
         "columns": columns,
         "parts": {code: plan.kept[code]["parts"] if code in plan.kept else record[code] for code in card},
         "failed": failures,
+        "broken": broken,
         "caption": caption(plan),
         "files": ["scorecard.csv", "scorecard.png", "scorecard.html"],
         "seconds": round(time.perf_counter() - started, 3),
