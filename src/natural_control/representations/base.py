@@ -143,6 +143,22 @@ class OvercompleteCode(BaseRepresentation):
     def check(self) -> None:
         """Check the parameters before coding; subclasses raise InputError for bad ones (none here)."""
 
+    def atoms(self, side: int | None = None) -> int:
+        """Number of atoms for ``side x side`` patches (default: the code patch).
+
+        Parameters
+        ----------
+        side : int, optional
+            Side of the patches in pixels; ``code_size`` when None.
+
+        Returns
+        -------
+        int
+            ``K side^2``.
+        """
+        side = self.code_size if side is None else side
+        return self.overcompleteness * side * side
+
     def chunk_patches(self) -> int:
         """Code patches ``transform_image`` encodes per call: 32 MiB of float64 codes.
 

@@ -31,6 +31,48 @@ from .gabor import gabor_dictionary
 from .sparse_coding import omp_gram, omp_gram_bytes
 
 
+class NonzerosCode(OvercompleteCode):
+    """A code with at most ``nonzeros`` atoms per code patch (``omp-xK``, ``dictionary-x4``), and the
+    same density on an aligned patch of another side.
+    """
+
+    nonzeros: int
+
+    def check(self) -> None:
+        """Check ``nonzeros`` before coding.
+
+        Raises
+        ------
+        InputError
+            Unless ``nonzeros`` is an integer from 1 to the code patch's atoms.
+        """
+        atoms = self.atoms()
+        if (
+            isinstance(self.nonzeros, bool)
+            or not isinstance(self.nonzeros, (int, np.integer))
+            or not 1 <= self.nonzeros <= atoms
+        ):
+            raise InputError(
+                f"--nonzeros must be an integer from 1 to the {atoms} atoms of a code patch at x{self.overcompleteness}, not {self.nonzeros!r}."
+            )
+        super().check()
+
+    def nonzeros_for(self, side: int) -> int:
+        """Atoms per ``side x side`` patch: ``nonzeros`` scaled by the patch's area, at least 1.
+
+        Parameters
+        ----------
+        side : int
+            Side of the patches in pixels.
+
+        Returns
+        -------
+        int
+            ``round(nonzeros side^2 / c^2)``, from 1 to the ``K side^2`` atoms.
+        """
+        return int(min(self.atoms(side), max(1, round(self.nonzeros * side * side / self.code_size**2))))
+
+
 class _GaborSparseCode(OvercompleteCode):
     """Shared by ``OMPCode`` and ``LassoCode``: the unit-norm Gabor dictionary per
     patch side (memoised in ``dictionaries_`` and ``grams_``), chunked coding, and both
@@ -39,22 +81,6 @@ class _GaborSparseCode(OvercompleteCode):
     """
 
     linear = False  # the atoms used depend on the patch
-
-    def atoms(self, side: int | None = None) -> int:
-        """Number of atoms for ``side x side`` patches (default: the code patch).
-
-        Parameters
-        ----------
-        side : int, optional
-            Side of the patches in pixels; ``code_size`` when None.
-
-        Returns
-        -------
-        int
-            ``K side^2``.
-        """
-        side = self.code_size if side is None else side
-        return self.overcompleteness * side * side
 
     def dictionary(self, side: int) -> np.ndarray:
         """Unit-norm atoms as rows, ``(K side^2, side^2)``: the ``sparse-xK`` dictionary's columns, normalised.
@@ -116,7 +142,7 @@ class _GaborSparseCode(OvercompleteCode):
         raise NotImplementedError
 
 
-class OMPCode(_GaborSparseCode):
+class OMPCode(_GaborSparseCode, NonzerosCode):
     """Orthogonal matching pursuit: at most ``nonzeros`` atoms per 12 x 12 code patch.
 
     Default ``nonzeros = 36`` of the 576 atoms of x4 (6.25 %, a quarter of the patch's 144
@@ -146,39 +172,6 @@ class OMPCode(_GaborSparseCode):
         self.nonzeros = nonzeros
         self.code_size = code_size
         self.random_state = random_state
-
-    def check(self) -> None:
-        """Check ``nonzeros`` before coding.
-
-        Raises
-        ------
-        InputError
-            Unless ``nonzeros`` is an integer from 1 to the code patch's atoms.
-        """
-        atoms = self.atoms()
-        if (
-            isinstance(self.nonzeros, bool)
-            or not isinstance(self.nonzeros, (int, np.integer))
-            or not 1 <= self.nonzeros <= atoms
-        ):
-            raise InputError(
-                f"--nonzeros must be an integer from 1 to the {atoms} atoms of omp-x{self.overcompleteness}, not {self.nonzeros!r}."
-            )
-
-    def nonzeros_for(self, side: int) -> int:
-        """Atoms per ``side x side`` patch: ``nonzeros`` scaled by the patch's area, at least 1.
-
-        Parameters
-        ----------
-        side : int
-            Side of the patches in pixels.
-
-        Returns
-        -------
-        int
-            ``round(nonzeros side^2 / c^2)``, from 1 to the ``K side^2`` atoms.
-        """
-        return int(min(self.atoms(side), max(1, round(self.nonzeros * side * side / self.code_size**2))))
 
     def _batch(self, side: int) -> int:
         atoms = self.atoms(side)
