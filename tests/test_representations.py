@@ -42,7 +42,8 @@ def _tiles(image, side):
 def test_registry_names_and_unknown_name():
     assert REPRESENTATIONS[:6] == ("raw", "raw-x4", "whitened", "sparse-x4", "sparse-x16", "sparse-x64")
     assert [get_representation(n).scale for n in REPRESENTATIONS[:6]] == [1, 2, 1, 2, 4, 8]
-    assert {n.rsplit("-x", 1)[0] for n in REPRESENTATIONS[6:]} == {"omp", "lasso", "random-linear", "random-relu"}
+    assert {n.rsplit("-x", 1)[0] for n in REPRESENTATIONS[6:-3]} == {"omp", "lasso", "random-linear", "random-relu"}
+    assert REPRESENTATIONS[-3:] == ("pca-complete", "ica-complete", "dictionary-omp-x4")
     with pytest.raises(InputError, match="unknown representation 'sparse-x8'"):
         design_matrix(CAMERA, "sparse-x8", 10, cache=None)
     with pytest.raises(InputError, match="unknown extraction"):

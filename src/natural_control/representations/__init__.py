@@ -1,7 +1,9 @@
 """Image representations and the design matrix built from them.
 
 Names: ``raw``, ``raw-x4``, ``whitened``, ``sparse-x4``, ``sparse-x16``, ``sparse-x64``; and
-``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16.
+``omp-xK``, ``lasso-xK``, ``random-linear-xK``, ``random-relu-xK`` for K = 4, 16; the field's
+learned codes, fitted by scikit-learn on each image: ``pca-complete``, ``ica-complete`` and
+``dictionary-omp-x4``.
 Extraction ``mosaic`` (the paper's, default): a state's features are its ``s A x s A`` block
 of its image's representation image, at rows and columns ``[k s A, (k+1) s A)`` of its cell.
 Extraction ``aligned``: the code of the state's own ``A x A`` patch (``transform_patches``; a code
@@ -31,7 +33,7 @@ The room's modules, by job: ``registry`` (the codes and extractions by name), ``
 ``identity`` (codes from outside the package), ``image_cache`` (representation images and their
 disk cache), ``needs`` (memory and disk, found before any work), ``design`` (the design matrix
 and operator) and ``structured`` (the structured operator); the codes themselves in ``raw``,
-``whitened``, ``sparse``, ``dictionary_codes`` and ``random_features``.
+``whitened``, ``sparse``, ``dictionary_codes``, ``random_features`` and ``learned``.
 """
 
 from ..infra.entry_points import PluginWarning
@@ -40,6 +42,7 @@ from .design import check_states, design_matrix, design_operator
 from .dictionary_codes import LassoCode, OMPCode
 from .guard import PluginError
 from .image_cache import representation_image
+from .learned import DictionaryCode, ICACode, PCACode
 from .needs import check_dtype, design_needs, operator_needs
 from .plugins import GROUP, Origin
 from .random_features import RandomFeatures
@@ -73,6 +76,9 @@ __all__ = [
     "OMPCode",
     "LassoCode",
     "RandomFeatures",
+    "PCACode",
+    "ICACode",
+    "DictionaryCode",
     "check_representation",
     "representation_identity",
     "describe_representations",

@@ -16,6 +16,7 @@ from ..infra.errors import InputError, unknown
 from . import identity, plugins
 from .base import Representation, check_seed
 from .dictionary_codes import LassoCode, OMPCode
+from .learned import DictionaryCode, ICACode, PCACode
 from .plugins import Origin
 from .random_features import RandomFeatures
 from .raw import Raw
@@ -40,6 +41,9 @@ _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {
         )
         for k in (4, 16)
     },
+    "pca-complete": (PCACode, {}),
+    "ica-complete": (ICACode, {}),
+    "dictionary-omp-x4": (DictionaryCode, {"overcompleteness": 4}),
 }
 REPRESENTATIONS: tuple[str, ...] = tuple(_REGISTRY)
 """The registered representation names, which ``get_representation`` takes."""
