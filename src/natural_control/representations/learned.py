@@ -14,17 +14,18 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sklearn.decomposition import PCA, FastICA, MiniBatchDictionaryLearning
-from sklearn.exceptions import ConvergenceWarning
 
 from ..images import CODE_SIZE
 from ..infra.errors import InputError, check_integer
 from ..infra.limits import blas_held_to_one
 from .base import OvercompleteCode, check_seed, code_patches, crop_to_codes, output_array
 from .dictionary_codes import NonzerosCode
+
+if TYPE_CHECKING:  # scikit-learn is imported where a code is fitted, not for the command line's help
+    from sklearn.decomposition import PCA, FastICA, MiniBatchDictionaryLearning
 
 FIT_PATCHES = 4096
 """The most patches of an image a learned code is fitted on (a seeded subsample of them beyond)."""
@@ -97,6 +98,8 @@ class LearnedCode(OvercompleteCode):
             rng = np.random.default_rng(self.random_state)
             rows = rows[np.sort(rng.choice(len(rows), self.fit_patches, replace=False))]
         with blas_held_to_one(), warnings.catch_warnings():
+            from sklearn.exceptions import ConvergenceWarning
+
             warnings.simplefilter("ignore", ConvergenceWarning)  # an unconverged fit is still a code of the patch
             warnings.simplefilter("ignore", RuntimeWarning)  # a degenerate fit is refused below
             fitted = self.estimator(cells.shape[1]).fit(rows)
@@ -207,6 +210,8 @@ class PCACode(LearnedCode):
         PCA
             Unfitted.
         """
+        from sklearn.decomposition import PCA
+
         return PCA(svd_solver="full")
 
 
@@ -254,6 +259,8 @@ class ICACode(LearnedCode):
         FastICA
             Unfitted, seeded.
         """
+        from sklearn.decomposition import FastICA
+
         return FastICA(
             whiten="unit-variance", max_iter=check_integer("max_iter", self.max_iter, 1), random_state=self.random_state
         )
@@ -315,6 +322,8 @@ class DictionaryCode(LearnedCode, NonzerosCode):
         MiniBatchDictionaryLearning
             Unfitted, seeded.
         """
+        from sklearn.decomposition import MiniBatchDictionaryLearning
+
         return MiniBatchDictionaryLearning(
             n_components=self.atoms(side),
             batch_size=256,
