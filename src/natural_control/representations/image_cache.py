@@ -119,13 +119,36 @@ def coded_square(image: GrayImage, representation: Representation, cells: np.nda
     int
         The side in pixels, at most the usable side ``L``.
     """
-    code = getattr(representation, "code_size", None)
-    if code is None or callable(getattr(representation, "fit_cells", None)) or not len(cells):
+    if not len(cells):
         return image.usable_side
-    need, side = (int(cells[:, 1:].max()) + 1) * patch, math.lcm(code, CODE_SIZE)
-    while side < need:
+    need = (int(cells[:, 1:].max()) + 1) * patch
+    return next((side for side in coded_squares(image, representation) if side >= need), image.usable_side)
+
+
+def coded_squares(image: GrayImage, representation: Representation) -> list[int]:
+    """The sides of the top-left squares of ``image`` that ``coded_square`` can give, smallest first.
+
+    Parameters
+    ----------
+    image : GrayImage
+        The image.
+    representation : Representation
+        The code.
+
+    Returns
+    -------
+    list of int
+        ``m 2^k`` below the usable side ``L`` (``m`` the least common multiple of the code size
+        and 12) for a code that codes each code patch alone, then ``L``.
+    """
+    code = getattr(representation, "code_size", None)
+    if code is None or callable(getattr(representation, "fit_cells", None)):
+        return [image.usable_side]
+    sides, side = [], math.lcm(code, CODE_SIZE)
+    while side < image.usable_side:
+        sides.append(side)
         side *= 2
-    return min(side, image.usable_side)
+    return [*sides, image.usable_side]
 
 
 def cache_parts(image: GrayImage, representation: Representation, estimate: bool = False) -> dict[str, Any]:
