@@ -7,6 +7,7 @@ read its files (``scorecard_run``, on one worker under pytest-xdist).
 
 import csv
 import dataclasses
+import importlib
 import json
 import re
 import shutil
@@ -19,12 +20,14 @@ from natural_control.cli import main
 from natural_control.engine.catalog import MEASURED
 from natural_control.engine.schema import check_schema, scales
 from natural_control.experiments import capacity, tracking_cost
+from natural_control.images import load_source
+from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
 from natural_control.scorecard.columns import TABLE1_STATES, TRACKING_NEXT, capacity_columns, tracking_columns
 from natural_control.scorecard.figure import plot
 from natural_control.scorecard.parts import PARTS, slug
-from natural_control.scorecard.plan import prepare, tracking_states
+from natural_control.scorecard.plan import own_transforms, pending_squares, prepare, tracking_states
 from natural_control.scorecard.settings import SCHEMA, SETTINGS, resolve
 
 from .plots import assert_one_legend_outside_the_axes
@@ -57,6 +60,26 @@ class Fails(Code):
         if gray.shape[0] > 48:
             raise RuntimeError("out of GPU memory")
         return super().transform_image(gray)
+"""
+SLOW = """
+import time
+
+CALLS = []
+
+
+class Slow:
+    \"\"\"The gray image less its mean, 0.3 s a real image (the 48 x 48 probe is quick).\"\"\"
+
+    scale = 1
+
+    def transform_image(self, gray):
+        if gray.shape[0] > 48:
+            CALLS.append(gray.shape)
+            time.sleep(0.3)
+        return gray - gray.mean()
+
+    def get_params(self):
+        return {}
 """
 TINY = [
     "--images",
@@ -277,6 +300,24 @@ def test_a_code_that_fails_on_a_real_image_is_one_line_and_status_2_and_the_refe
         record == skipped for name, record in manifest["parts"]["score_fails:Fails"].items() if name != "capacity"
     )
     assert all("folder" in record for record in manifest["parts"]["raw"].values())
+
+
+def test_the_estimate_counts_a_code_of_ones_own_transform_timed_on_a_real_image_kept_for_the_run(tmp_path, monkeypatch):
+    """Timed on camera, the one representation image the parts build: kept in the cache, so the run
+    reads it back; the code-cost part's two transforms of camera are left, 0.3 s each at least."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path / "cache"))  # camera's representation image not built yet
+    write_module(tmp_path, SLOW, name="score_slow")
+    overrides = {"images": "builtin:camera", "references": ["raw"], "capacity_radius": [1], "mechanism_radius": [1]}
+    plan = prepare("score_slow:Slow", tmp_path / "card", "quick", overrides)
+    plan.transforms = own_transforms(plan)
+    estimate = plan.estimate()
+    share = re.search(r"of which about ([\d.]+) s is the code's own transform, timed on image camera, ", estimate)
+    assert share and float(share[1]) >= 2 * 0.3, estimate
+    assert importlib.import_module("score_slow").CALLS == [(504, 504)]
+    rep = importlib.import_module("score_slow").Slow()
+    assert pending_squares(plan.parts["score_slow:Slow"], rep, load_source("builtin:camera"), Cache()) == []
+    assert own_transforms(prepare("raw", tmp_path / "raw", "quick", overrides)) == {}  # in the measured times
 
 
 def test_a_part_that_fails_midway_for_another_reason_leaves_its_cells_empty_and_the_others_filled(

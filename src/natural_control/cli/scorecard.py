@@ -53,7 +53,7 @@ def scorecard_command(args: argparse.Namespace) -> int:
     parts are skipped, the other codes' cells filled); else 1 when a part failed midway (its cells
     are empty, the others filled).
     """
-    from ..scorecard.plan import prepare
+    from ..scorecard.plan import own_transforms, prepare
     from ..scorecard.run import run_plan
 
     overrides = {key[4:]: value for key, value in vars(args).items() if key.startswith("set_") and value is not None}
@@ -62,6 +62,7 @@ def scorecard_command(args: argparse.Namespace) -> int:
         plan = prepare(args.representation, args.out, args.scale, overrides, announce)
         for part in (part for parts in plan.parts.values() for part in parts):
             executor.check(part.experiment, part.settings, part.needs.memory)
+        plan.transforms = own_transforms(plan)  # after the checks: it codes a real image
         for note in plan.notes:
             print(f"note: {note}")
         print(plan.estimate(), flush=True)

@@ -75,6 +75,22 @@ class Part:
     needs: Needs = field(default_factory=Needs)
 
 
+@dataclass(frozen=True)
+class OwnTransform:
+    """What a code of one's own will spend in its own ``transform_image`` in a run (``plan.own_transforms``).
+
+    Attributes
+    ----------
+    seconds : float
+        The time of its transforms the run will do, from the one timed on ``image``.
+    image : str
+        The name of the real image it was timed on.
+    """
+
+    seconds: float
+    image: str
+
+
 @dataclass
 class Plan:
     """A checked scorecard run: its settings, codes, parts and output folder.
@@ -102,6 +118,9 @@ class Plan:
         Each code of the card already there that this run does not measure, to what the card holds
         of it: ``row`` (its row of ``scorecard.csv``), ``record`` and ``parts`` (its entries of
         ``scorecard.json``'s ``codes`` and ``parts``).
+    transforms : dict
+        Each code under test of one's own to its ``OwnTransform``, once ``plan.own_transforms``
+        has timed it (the package's codes' transforms are in their parts' measured times).
     """
 
     representations: list[str]
@@ -113,6 +132,7 @@ class Plan:
     parts: dict[str, list[Part]] = field(default_factory=dict)
     scored: list[str] = field(default_factory=list)
     kept: dict[str, dict] = field(default_factory=dict)
+    transforms: dict[str, OwnTransform] = field(default_factory=dict)
 
     def card_codes(self) -> list[str]:
         """The codes of the card, in its order: every code under test, then the references.
@@ -146,8 +166,8 @@ class Plan:
         ``benchmarks/bench_experiments.py`` (``natural-control experiments``), scaled by the
         ratio of its work to the quick run's (``catalog.expected_seconds``); memory and disk: the package's
         own estimates (``catalog.estimate``). Tracking cost is counted as if each code stored as
-        many values as the sweep holds up to its number of features; the time of one
-        ``transform_image`` per code is not counted.
+        many values as the sweep holds up to its number of features. A code of one's own adds the
+        time of its own transforms (``transforms``), which the measured times cannot know.
 
         Returns
         -------
@@ -165,6 +185,11 @@ class Plan:
                 seconds += expected
             else:
                 unmeasured.add(part.experiment.name)
+        own = sum(transform.seconds for transform in self.transforms.values())
+        seconds += own
+        timed = ", ".join(dict.fromkeys(transform.image for transform in self.transforms.values()))
+        whose = "the code's own transform" if len(self.transforms) == 1 else "the codes' own transforms"
+        mine = f", of which about {duration(own)} is {whose}, timed on image {timed}" if self.transforms else ""
         needs = combined(part.needs for part in pending)
         names = {part.experiment.name for part in pending}
         cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
@@ -173,6 +198,6 @@ class Plan:
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
             f"scorecard at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
-            f"{duration(seconds)}{where}, at most {human(needs.memory)} of memory and {human(sum(needs.disk.values()))} "
+            f"{duration(seconds)}{where}{mine}, at most {human(needs.memory)} of memory and {human(sum(needs.disk.values()))} "
             f"of cache disk (estimates; tracking cost as if each code stored up to its number of features{left})."
         )

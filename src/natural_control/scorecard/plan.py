@@ -5,20 +5,27 @@ the first part runs (``prepare``).
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
+import numpy as np
 
 from .. import __version__
 from ..engine.checkpoints import finished
 from ..engine.runner import check_outputs, resolve_and_estimate
 from ..experiments import capacity
+from ..images import ImageSource, load_source
+from ..infra.cache import Cache
 from ..infra.errors import InputError, one_line
 from ..infra.files import check_replaceable, writable_path
 from ..model.task import n_states_for_radius
 from ..reporting.results import read_csv
-from ..representations import get_representation
+from ..representations import PluginError, get_representation, representation_image, representation_origin
+from ..representations.base import Representation
+from ..representations.image_cache import cache_parts, coded_squares, is_cached
 from .columns import TEXT_COLUMNS, capacity_columns, features
-from .parts import PARTS, Part, Plan, slug
+from .parts import PARTS, OwnTransform, Part, Plan, slug
 from .settings import resolve
 
 FILES = ("scorecard.csv", "scorecard.png", "scorecard.json", "scorecard.html")
@@ -255,3 +262,89 @@ def stored_earlier(part: Part) -> int | None:
     if finished(part.experiment, part.folder, part.settings) is None:
         return None
     return capacity_columns(read_csv(part.folder / f"{part.experiment.name}.csv", text=TEXT_COLUMNS))["stored_states"]
+
+
+def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
+    """Time each code under test of one's own on a real image, and what its transforms will cost the run.
+
+    The measured times of ``Plan.estimate`` are those of the package's codes; a code of one's own
+    may take far longer (a learned dictionary: 91 s of an estimated 14 s on ``builtin:camera``).
+    Its first representation image the pending parts need and the cache lacks (``pending_squares``)
+    is made here, timed, and kept in the cache, so the run reads it back (where none is needed, the
+    source's first image is timed and not kept); the others are counted
+    at the same seconds per pixel, and the code-cost part's two transforms of the source's first
+    image besides. Not timed: a code whose representation images are not cached (no
+    ``get_params``: it computes them again in every unit), and one that fails on the image (its
+    first part says so in its one line).
+
+    Parameters
+    ----------
+    plan : Plan
+        What ``prepare`` checked.
+
+    Returns
+    -------
+    dict of str to OwnTransform
+        Each code under test of one's own with pending parts that was timed.
+    """
+    source, cache, timed = load_source(plan.settings["images"]), Cache(), {}
+    for code in plan.representations:
+        parts = [part for part in plan.pending() if part.code == code]
+        if representation_origin(code).kind == "built-in" or not parts:
+            continue
+        rep = get_representation(code, random_state=plan.settings["seed"])
+        if not is_cached(rep, cache):
+            continue
+        squares = pending_squares(parts, rep, source, cache)
+        coding = 2 * source.images[0].usable_side ** 2 * sum(part.name == "code-cost" for part in parts)
+        if not squares and not coding:
+            continue
+        index, square, dtype = (squares or [(0, source.images[0].usable_side, np.float64)])[0]
+        image = source.images[index]
+        started = time.perf_counter()
+        try:
+            representation_image(image, rep, dtype=dtype, cache=cache if squares else None, square=square)
+        except PluginError:
+            continue
+        per_pixel = (time.perf_counter() - started) / square**2
+        pixels = sum(side**2 for _, side, _ in squares[1:]) + coding
+        timed[code] = OwnTransform(per_pixel * pixels, image.name)
+    return timed
+
+
+def pending_squares(
+    parts: list[Part], rep: Representation, source: ImageSource, cache: Cache
+) -> list[tuple[int, int, type]]:
+    """The representation images of ``rep`` the parts' units build that the cache does not hold yet.
+
+    Each part's ``needs`` names the cache files its units build (``design_needs``), a drawn image's
+    by its recipe; a drawn image whose pixels are not at hand yet is counted as not cached.
+
+    Parameters
+    ----------
+    parts : list of Part
+        Pending parts of the code.
+    rep : Representation
+        The code, with ``get_params``.
+    source : ImageSource
+        The scorecard's images.
+    cache : Cache
+        The cache the parts build in.
+
+    Returns
+    -------
+    list of tuple
+        ``(image index, square, dtype)``, image by image, the largest square first.
+    """
+    wanted = {path for part in parts for path in part.needs.disk}
+    found = []
+    for index, image in enumerate(source.images):
+        for square in reversed(coded_squares(image, rep)):
+            shape = (rep.scale * square,) * 2
+            for dtype in (np.float64, np.float32):
+                if cache.array_path(cache_parts(image, rep, estimate=True), shape, dtype) not in wanted:
+                    continue
+                if image.drawing_bytes == 0 and cache.array_path(cache_parts(image, rep), shape, dtype).exists():
+                    continue
+                found.append((index, square, dtype))
+    return found
