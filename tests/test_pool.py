@@ -5,6 +5,8 @@ Outputs are compared byte for byte (CSV, PNG) with a serial run on one BLAS thre
 two workers on two CPUs has; manifests without their one timing field, ``seconds``."""
 
 import collections
+import dataclasses
+import io
 import json
 import multiprocessing
 import os
@@ -13,24 +15,29 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
 from natural_control.cli import main
 from natural_control.engine import catalog
 from natural_control.engine.checkpoints import read_checkpoint
-from natural_control.engine.executors import PoolExecutor, make_executor
+from natural_control.engine.executors import PoolExecutor, SerialExecutor, make_executor
+from natural_control.engine.executors import base as base_module
 from natural_control.engine.executors import memory as executor_memory
 from natural_control.engine.executors import pool as pool_module
 from natural_control.engine.runner import resolve_settings, run_experiment
+from natural_control.engine.units import describe
 from natural_control.experiments import capacity
 from natural_control.infra.cache import Cache
 from natural_control.infra.errors import InputError
 from natural_control.infra.limits import BLAS_VARIABLES, Limit
+from natural_control.infra.progress import progress_shown
 
 from .runs import held_env, options, outputs, swap
 
@@ -134,6 +141,31 @@ def test_processes_1_runs_in_this_process():
     assert type(make_executor(processes=1)).__name__ == "SerialExecutor"
     with pytest.raises(InputError, match="--processes must be at least 1"):
         make_executor(processes=0)
+
+
+def test_a_unit_running_past_three_times_its_estimate_says_so_on_its_progress_line(monkeypatch):
+    """The serial bar changes only as units end, so a thread refreshes it while one runs; the unit
+    (expected, as patched, in a hundredth of a second) waits for the note, not for a time, then ends."""
+    shown = io.StringIO()
+    monkeypatch.setattr(base_module, "bar", lambda **kwargs: tqdm(file=shown, **kwargs))
+    monkeypatch.setattr(catalog, "expected_seconds", lambda experiment, settings, units=None: 0.01)
+
+    def run_unit(settings: dict, **unit) -> list:
+        deadline = time.monotonic() + 60
+        while "past its estimate" not in shown.getvalue():
+            assert time.monotonic() < deadline, shown.getvalue()
+            time.sleep(0.05)
+        return []
+
+    experiment = dataclasses.replace(capacity.EXPERIMENT, run_unit=run_unit)
+    settings = resolve_settings(experiment, "quick")
+    units = experiment.units(settings)[:1]
+    with progress_shown(True):
+        assert [unit for unit, _, _ in SerialExecutor().run(experiment, settings, units, 1)] == units
+    assert re.search(
+        rf"unit {re.escape(describe(units[0]))} past its estimate \([\d.]+ s, expected 0.01 s\)", shown.getvalue()
+    )
+    assert not [thread for thread in threading.enumerate() if thread.name == "natural-control progress"]
 
 
 def child_pids(pid: int) -> list[int]:

@@ -17,7 +17,7 @@ from ...infra.progress import bar
 from ...infra.resources import describe as budget_words
 from ...infra.resources import human
 from ..units import describe
-from .base import Executor, status
+from .base import Executor, Overdue, status
 from .memory import MIN_WORKER_MEMORY
 from .task import TOPIC, result_of, run_unit_task, unpack
 
@@ -255,6 +255,7 @@ class DaskExecutor(Executor):
         finished = self.distributed.as_completed(list(futures), loop=client.loop)
         left = len(futures)
         checked_at = 0.0
+        overdue = Overdue(experiment, settings)
         try:
             with bar(total=total, initial=total - len(units), desc=experiment.name, unit="unit") as units_bar:
                 while left:
@@ -262,11 +263,12 @@ class DaskExecutor(Executor):
                         if key not in begun:
                             begun.add(key)
                             begin(of_key[key])
+                            overdue.start(labels[key], of_key[key])
                     batch = finished.next_batch(block=False)
                     if not batch:
                         if time.monotonic() - checked_at >= 1.0:
                             self.forget_lost(client, running)
-                            units_bar.set_postfix_str(status(running, labels), refresh=True)
+                            units_bar.set_postfix_str(status(running, labels) + overdue.note(), refresh=True)
                             checked_at = time.monotonic()
                         time.sleep(0.05)
                         continue
@@ -279,8 +281,9 @@ class DaskExecutor(Executor):
                             raise InputError(killed_message(experiment.name, of_key[key], error)) from None
                         done.add(future.key)
                         running.pop(future.key, None)
+                        overdue.stop(labels[future.key])
                         left -= 1
-                        units_bar.set_postfix_str(status(running, labels), refresh=False)
+                        units_bar.set_postfix_str(status(running, labels) + overdue.note(), refresh=False)
                         units_bar.update()
                         yield futures[future], unpack(result), result["seconds"]
                         future.release()

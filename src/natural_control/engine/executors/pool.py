@@ -18,7 +18,7 @@ from ...infra.progress import bar
 from ...infra.resources import describe as budget_words
 from ...infra.resources import human
 from ..units import describe
-from .base import Executor, SerialExecutor, status
+from .base import Executor, Overdue, SerialExecutor, status
 from .memory import MIN_WORKER_MEMORY, largest_request, request_key
 from .task import pool_task, result_of, start_worker, unpack
 
@@ -167,6 +167,7 @@ class PoolExecutor(Executor):
         futures: dict = {}  # at most ``count`` at once
         running: dict[int, str] = {}  # unit index -> 'process PID', as workers announce what they start
         begun: set[int] = set()
+        overdue = Overdue(experiment, settings)
 
         def starts(i: int) -> None:
             if i not in begun:
@@ -195,6 +196,7 @@ class PoolExecutor(Executor):
                             break
                         if text in position:  # not a unit of an earlier run that was stopped
                             running[position[text]] = f"process {pid}"
+                            overdue.start(labels[position[text]], units[position[text]])
                             starts(position[text])
                     for future in sorted(done, key=futures.__getitem__):
                         i = futures.pop(future)
@@ -206,9 +208,10 @@ class PoolExecutor(Executor):
                             flight = sorted([i, *futures.values()])
                             raise InputError(broken_message(experiment.name, [units[j] for j in flight])) from None
                         running.pop(i, None)
+                        overdue.stop(labels[i])
                         units_bar.update()
                         yield units[i], unpack(result), result["seconds"]
-                    units_bar.set_postfix_str(status(running, labels), refresh=True)
+                    units_bar.set_postfix_str(status(running, labels) + overdue.note(), refresh=True)
         except BaseException:  # Ctrl-C, an error, a killed worker: stop the others where they are
             self.stop(graceful=False)
             raise
