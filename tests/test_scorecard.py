@@ -22,6 +22,7 @@ from natural_control.engine.schema import check_schema, scales
 from natural_control.experiments import capacity, tracking_cost
 from natural_control.images import load_source
 from natural_control.infra.cache import Cache
+from natural_control.infra.entry_points import PluginWarning
 from natural_control.infra.errors import InputError
 from natural_control.reporting.results import read_csv, write_csv
 from natural_control.scorecard.columns import TABLE1_STATES, TRACKING_NEXT, capacity_columns, tracking_columns
@@ -318,6 +319,20 @@ def test_the_estimate_counts_a_code_of_ones_own_transform_timed_on_a_real_image_
     rep = importlib.import_module("score_slow").Slow()
     assert pending_squares(plan.parts["score_slow:Slow"], rep, load_source("builtin:camera"), Cache()) == []
     assert own_transforms(prepare("raw", tmp_path / "raw", "quick", overrides)) == {}  # in the measured times
+
+
+def test_the_estimate_says_the_transform_of_a_code_without_get_params_is_not_counted(tmp_path, monkeypatch):
+    """Its representation images are not cached, so every unit computes them again: the one timed is said."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    write_module(tmp_path, SLOW.replace("def get_params", "def no_params"), name="score_unkept")
+    overrides = {"images": "builtin:camera", "references": ["raw"], "capacity_radius": [1], "mechanism_radius": [1]}
+    with pytest.warns(PluginWarning, match="no get_params"):  # said once, by the checks of its parts
+        plan = prepare("score_unkept:Slow", tmp_path / "card", "quick", overrides)
+    plan.transforms = own_transforms(plan)
+    found = re.search(
+        r"; score_unkept:Slow's own transform, ([\d.]+) s on image camera, is not counted: ", plan.estimate()
+    )
+    assert found and float(found[1]) >= 0.3 and "of which" not in plan.estimate()
 
 
 def test_a_part_that_fails_midway_for_another_reason_leaves_its_cells_empty_and_the_others_filled(

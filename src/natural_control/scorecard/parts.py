@@ -82,13 +82,18 @@ class OwnTransform:
     Attributes
     ----------
     seconds : float
-        The time of its transforms the run will do, from the one timed on ``image``.
+        The time of its transforms the run will do, from the one timed on ``image``; where not
+        ``cached``, the time of that one transform.
     image : str
         The name of the real image it was timed on.
+    cached : bool, default True
+        Whether its representation images are cached (it has ``get_params``); if not, each unit
+        computes them again, which the estimate cannot count.
     """
 
     seconds: float
     image: str
+    cached: bool = True
 
 
 @dataclass
@@ -185,16 +190,23 @@ class Plan:
                 seconds += expected
             else:
                 unmeasured.add(part.experiment.name)
-        own = sum(transform.seconds for transform in self.transforms.values())
+        counted = [transform for transform in self.transforms.values() if transform.cached]
+        own = sum(transform.seconds for transform in counted)
         seconds += own
-        timed = ", ".join(dict.fromkeys(transform.image for transform in self.transforms.values()))
-        whose = "the code's own transform" if len(self.transforms) == 1 else "the codes' own transforms"
-        mine = f", of which about {duration(own)} is {whose}, timed on image {timed}" if self.transforms else ""
+        timed = ", ".join(dict.fromkeys(transform.image for transform in counted))
+        whose = "the code's own transform" if len(counted) == 1 else "the codes' own transforms"
+        mine = f", of which about {duration(own)} is {whose}, timed on image {timed}" if counted else ""
         needs = combined(part.needs for part in pending)
         names = {part.experiment.name for part in pending}
         cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
         where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
+        left += "".join(
+            f"; {code}'s own transform, {duration(transform.seconds)} on image {transform.image}, is not counted: "
+            "without get_params() its representation images are not cached, so every unit computes them again"
+            for code, transform in self.transforms.items()
+            if not transform.cached
+        )
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
             f"scorecard at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "

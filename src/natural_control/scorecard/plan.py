@@ -271,11 +271,10 @@ def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
     may take far longer (a learned dictionary: 91 s of an estimated 14 s on ``builtin:camera``).
     Its first representation image the pending parts need and the cache lacks (``pending_squares``)
     is made here, timed, and kept in the cache, so the run reads it back (where none is needed, the
-    source's first image is timed and not kept); the others are counted
-    at the same seconds per pixel, and the code-cost part's two transforms of the source's first
-    image besides. Not timed: a code whose representation images are not cached (no
-    ``get_params``: it computes them again in every unit), and one that fails on the image (its
-    first part says so in its one line).
+    source's first image is timed and not kept); the others are counted at the same seconds per
+    pixel, and the code-cost part's two transforms of the source's first image besides. A code whose representation images are not cached (no ``get_params``) computes
+    them again in every unit: its one transform is timed, and the estimate says it is not counted.
+    Not timed: a code that fails on the image (its first part says so in its one line).
 
     Parameters
     ----------
@@ -293,11 +292,10 @@ def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
         if representation_origin(code).kind == "built-in" or not parts:
             continue
         rep = get_representation(code, random_state=plan.settings["seed"])
-        if not is_cached(rep, cache):
-            continue
-        squares = pending_squares(parts, rep, source, cache)
+        cached = is_cached(rep, cache)
+        squares = pending_squares(parts, rep, source, cache) if cached else []
         coding = 2 * source.images[0].usable_side ** 2 * sum(part.name == "code-cost" for part in parts)
-        if not squares and not coding:
+        if cached and not squares and not coding:
             continue
         index, square, dtype = (squares or [(0, source.images[0].usable_side, np.float64)])[0]
         image = source.images[index]
@@ -306,9 +304,9 @@ def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
             representation_image(image, rep, dtype=dtype, cache=cache if squares else None, square=square)
         except PluginError:
             continue
-        per_pixel = (time.perf_counter() - started) / square**2
+        took = time.perf_counter() - started
         pixels = sum(side**2 for _, side, _ in squares[1:]) + coding
-        timed[code] = OwnTransform(per_pixel * pixels, image.name)
+        timed[code] = OwnTransform(took * pixels / square**2 if cached else took, image.name, cached)
     return timed
 
 
