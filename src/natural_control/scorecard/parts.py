@@ -75,6 +75,27 @@ class Part:
     needs: Needs = field(default_factory=Needs)
 
 
+@dataclass(frozen=True)
+class OwnTransform:
+    """What a code of one's own will spend in its own ``transform_image`` in a run (``plan.own_transforms``).
+
+    Attributes
+    ----------
+    seconds : float
+        The time of its transforms the run will do, from the one timed on ``image``; where not
+        ``cached``, the time of that one transform.
+    image : str
+        The name of the real image it was timed on.
+    cached : bool, default True
+        Whether its representation images are cached (it has ``get_params``); if not, each unit
+        computes them again, which the estimate cannot count.
+    """
+
+    seconds: float
+    image: str
+    cached: bool = True
+
+
 @dataclass
 class Plan:
     """A checked scorecard run: its settings, codes, parts and output folder.
@@ -102,6 +123,9 @@ class Plan:
         Each code of the card already there that this run does not measure, to what the card holds
         of it: ``row`` (its row of ``scorecard.csv``), ``record`` and ``parts`` (its entries of
         ``scorecard.json``'s ``codes`` and ``parts``).
+    transforms : dict
+        Each code under test of one's own to its ``OwnTransform``, once ``plan.own_transforms``
+        has timed it (the package's codes' transforms are in their parts' measured times).
     """
 
     representations: list[str]
@@ -113,6 +137,7 @@ class Plan:
     parts: dict[str, list[Part]] = field(default_factory=dict)
     scored: list[str] = field(default_factory=list)
     kept: dict[str, dict] = field(default_factory=dict)
+    transforms: dict[str, OwnTransform] = field(default_factory=dict)
 
     def card_codes(self) -> list[str]:
         """The codes of the card, in its order: every code under test, then the references.
@@ -146,8 +171,8 @@ class Plan:
         ``benchmarks/bench_experiments.py`` (``natural-control experiments``), scaled by the
         ratio of its work to the quick run's (``catalog.expected_seconds``); memory and disk: the package's
         own estimates (``catalog.estimate``). Tracking cost is counted as if each code stored as
-        many values as the sweep holds up to its number of features; the time of one
-        ``transform_image`` per code is not counted.
+        many values as the sweep holds up to its number of features. A code of one's own adds the
+        time of its own transforms (``transforms``), which the measured times cannot know.
 
         Returns
         -------
@@ -165,14 +190,26 @@ class Plan:
                 seconds += expected
             else:
                 unmeasured.add(part.experiment.name)
+        counted = [transform for transform in self.transforms.values() if transform.cached]
+        own = sum(transform.seconds for transform in counted)
+        seconds += own
+        timed = ", ".join(dict.fromkeys(transform.image for transform in counted))
+        whose = "the code's own transform" if len(counted) == 1 else "the codes' own transforms"
+        mine = f", of which about {duration(own)} is {whose}, timed on image {timed}" if counted else ""
         needs = combined(part.needs for part in pending)
         names = {part.experiment.name for part in pending}
         cores = sorted({measured[name]["machine"]["cores"] for name in names if "machine" in measured.get(name, {})})
         where = f" on a machine like the one measured ({' or '.join(map(str, cores))} cores)" if cores else ""
         left = f"; the {', '.join(sorted(unmeasured))} part is not counted" if unmeasured else ""
+        left += "".join(
+            f"; {code}'s own transform, {duration(transform.seconds)} on image {transform.image}, is not counted: "
+            "without get_params() its representation images are not cached, so every unit computes them again"
+            for code, transform in self.transforms.items()
+            if not transform.cached
+        )
         done = sum(len(parts) for parts in self.parts.values()) - len(pending)
         return (
             f"scorecard at {self.scale} scale: {len(pending)} parts to run ({done} up to date), about "
-            f"{duration(seconds)}{where}, at most {human(needs.memory)} of memory and {human(sum(needs.disk.values()))} "
+            f"{duration(seconds)}{where}{mine}, at most {human(needs.memory)} of memory and {human(sum(needs.disk.values()))} "
             f"of cache disk (estimates; tracking cost as if each code stored up to its number of features{left})."
         )
