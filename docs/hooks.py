@@ -108,14 +108,14 @@ def scorecard_settings() -> str:
     return _table(["option", "takes", "what", "quick", "paper"], rows)
 
 
-def scorecard() -> str:
-    """The example card: one line per column of ``scorecard.csv``, one column per code, with the
-    column's words from ``scorecard.json``, and how it was made."""
-    folder = RESULTS / "scorecard"
-    header, rows = _csv("scorecard/scorecard.csv")
-    manifest = json.loads((folder / "scorecard.json").read_text())
+def card(folder: str) -> str:
+    """A card in ``docs/results/FOLDER``: one line per column of ``scorecard.csv``, one column per
+    code, with the column's words from ``scorecard.json``, and the command that made it."""
+    header, rows = _csv(f"{folder}/scorecard.csv")
+    manifest = json.loads((RESULTS / folder / "scorecard.json").read_text())
     names = [f"**{row[0]}** (under test)" if row[1] == "True" else row[0] for row in rows]
     scored = "".join(f" --representation {row[0]}" for row in rows if row[1] == "True")
+    references = ",".join(manifest["settings"]["references"])
     lines = [
         [f"`{column}`", manifest["columns"][column], *(_number(row[k]) for row in rows)]
         for k, column in enumerate(header)
@@ -123,10 +123,12 @@ def scorecard() -> str:
     ]
     parts = [part for code in manifest["parts"].values() for part in code.values() if "seconds" in part]
     versions = ", ".join(f"{name} {version}" for name, version in manifest["versions"].items() if name != "platform")
+    plugin = any(code["origin"].startswith("entry point") for code in manifest["codes"].values())
     note = (
-        f"`natural-control scorecard{scored} --scale {manifest['scale']}` "
-        f"with the example plug-in installed, on `{manifest['settings']['images']}`; its {len(parts)} parts computed "
-        f"in {sum(part['seconds'] for part in parts):.0f} s; {versions}. Files in `docs/results/scorecard/`."
+        f"`natural-control scorecard{scored} --references {references} --scale {manifest['scale']}`"
+        f"{' with the example plug-in installed' if plugin else ''}, on `{manifest['settings']['images']}`; its "
+        f"{len(parts)} parts computed in {sum(part['seconds'] for part in parts):.0f} s; {versions}. "
+        f"Files in `docs/results/{folder}/`."
     )
     return f"{note}\n\n{_table(['column', 'what', *names], lines)}"
 
@@ -163,7 +165,8 @@ MAKERS = {
     "readme": readme,
     "rooms": rooms,
     "scorecard-settings": scorecard_settings,
-    "scorecard": scorecard,
+    "scorecard": lambda: card("scorecard"),
+    "leaderboard": lambda: card("leaderboard"),
     "settings": settings,
     "commands": commands,
     "catalog": catalog,
