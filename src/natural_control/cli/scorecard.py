@@ -72,7 +72,8 @@ def scorecard_command(args: argparse.Namespace) -> int:
         f"({manifest['seconds']:.1f} s); the card is {plan.out / 'scorecard.html'}"
     )
     broken = manifest["broken"]  # a code that failed on a real image: bad input, said in its one line
-    others = [part for part in manifest["failed"] if part not in (f"{code} {name}" for code, name in broken.items())]
+    said = {f"{code} {name}" for code, name in broken.items()}
+    others = [part for part in manifest["failed"] if part not in said]
     if others:
         print(
             f"natural-control: scorecard: {len(others)} part(s) failed, their cells left empty: {', '.join(others)}",

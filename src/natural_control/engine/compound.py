@@ -170,17 +170,16 @@ class ListOf(Kind):
         Parameters
         ----------
         value : Any
-            The refused value, as given (a list, or its command-line text).
+            The refused value, as read (a list where it is one).
 
         Returns
         -------
         str
             That item's hint, or "".
         """
-        items = self.parse(value) if isinstance(value, str) else value
-        if not isinstance(items, list):
+        if not isinstance(value, list):
             return ""
-        return next((self.item.hint(item) for item in items if not self.item.accepts(item)), "")
+        return next((self.item.hint(item) for item in value if not self.item.accepts(item)), "")
 
     def repeated(self, value: Any) -> Any | None:
         """The first value a list repeats (or that a value in it repeats, for a list of lists).

@@ -13,14 +13,14 @@ from collections.abc import Iterator, Mapping
 from importlib import import_module
 from typing import TYPE_CHECKING
 
-from ..infra.entry_points import entry_points
+from ..infra.entry_points import EXPERIMENTS_GROUP, entry_points
 from ..infra.errors import InputError, unknown
 
 if TYPE_CHECKING:
     from .contract import Experiment
 
 SCALES = ("quick", "paper")
-GROUP = "natural_control.experiments"
+GROUP = EXPERIMENTS_GROUP
 """The entry-point group in which an installed distribution registers its experiments."""
 PACKAGE = "natural_control.experiments"
 """The package whose ``MODULES`` lists the package's own experiments, in the order of the paper."""

@@ -12,6 +12,10 @@ import warnings
 from collections.abc import Collection
 from typing import Any
 
+REPRESENTATIONS_GROUP = "natural_control.representations"
+"""The entry-point group in which an installed distribution registers its codes."""
+EXPERIMENTS_GROUP = "natural_control.experiments"
+"""The entry-point group in which an installed distribution registers its experiments."""
 _REPORTED: set[tuple[str, ...]] = set()  # clashes already warned about in this process
 _FOUND: dict[tuple, dict[str, Any]] = {}
 

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from .entry_points import EXPERIMENTS_GROUP, REPRESENTATIONS_GROUP
 from .limits import cpu_budget, memory_budget
 
-PLUGIN_GROUPS = ("natural_control.representations", "natural_control.experiments")
+PLUGIN_GROUPS = (REPRESENTATIONS_GROUP, EXPERIMENTS_GROUP)
 """The entry-point groups in which installed distributions register codes and experiments."""
 DEVELOPMENT_EXTRAS = ("test", "docs")
 """Extras for working on the package, not features of it: ``info`` leaves them out."""
@@ -46,6 +47,12 @@ def requirements() -> tuple[list[str], dict[str, list[str]]]:
         elif extra[1] not in DEVELOPMENT_EXTRAS:
             extras.setdefault(extra[1], []).append(name)
     return required, extras
+
+
+def _extra(names: list[str]) -> dict[str, Any]:
+    """An extra's distributions with their versions, and whether all are installed."""
+    found = versions(names)
+    return {**found, "installed": all(found.values())}
 
 
 def plugins() -> list[dict[str, str | None]]:
@@ -132,9 +139,7 @@ def collect(out_dir: str | os.PathLike = ".") -> dict[str, Any]:
         "platform": f"{platform.system()} {platform.release()} {platform.machine()}",
         "location": str(Path(__file__).resolve().parents[1]),
         "dependencies": versions(required),
-        "extras": {
-            extra: versions(names) | {"installed": all(versions(names).values())} for extra, names in extras.items()
-        },
+        "extras": {extra: _extra(names) for extra, names in extras.items()},
         "plugins": plugins(),
         "blas": blas(),
         "cpus": {"usable": cpus.amount, "set_by": cpus.name, "machine": os.cpu_count()},

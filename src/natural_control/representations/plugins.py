@@ -24,13 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from ..infra.entry_points import PluginWarning
+from ..infra.entry_points import REPRESENTATIONS_GROUP, PluginWarning
 from ..infra.entry_points import entry_points as installed_entry_points
 from ..infra.errors import InputError, echo, one_line
 from .guard import PluginExit, exit_call, guarded, output_problem
 from .identity import distribution_of
 
-GROUP = "natural_control.representations"
+GROUP = REPRESENTATIONS_GROUP
 """The entry-point group in which an installed distribution registers its representations."""
 PROBE_SIDE = 48
 """Side of the synthetic gray image a plug-in is probed on (a multiple of the code-patch side 12)."""
