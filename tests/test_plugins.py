@@ -619,26 +619,75 @@ def test_a_code_that_misbehaves_on_a_real_image_is_one_line_in_represent(plugin,
     assert (tmp_path / "after.npy").read_bytes() == (tmp_path / "before.npy").read_bytes()
 
 
+def cache_state(folder) -> list[tuple[str, int]]:
+    """Every cache entry under ``folder`` with its modification time: an entry written or rewritten shows."""
+    return sorted((str(p.relative_to(folder)), p.stat().st_mtime_ns) for p in folder.rglob("*.npy"))
+
+
+def results(folder) -> dict[str, object]:
+    """What a command wrote under ``folder`` that a rerun must give again: its CSV and PNG files,
+    less the times (manifests, the code-cost part, the card's transform columns)."""
+    written = {}
+    for path in sorted(folder.rglob("*")):
+        name = str(path.relative_to(folder))
+        if path.suffix not in (".csv", ".png") or name.startswith("code-cost"):
+            continue
+        written[name] = path.read_bytes()
+        if name == "scorecard.csv":
+            with open(path, newline="") as file:
+                written[name] = [
+                    {k: v for k, v in row.items() if not k.startswith("transform_")} for row in csv.DictReader(file)
+                ]
+    return written
+
+
+SMALL_CARD = ["--references", "raw", "--capacity-radius", "1", "--mechanism-radius", "1", "--partial-radius", "1"]
+SMALL_CARD += ["--generalisation-radius", "1", "--partial-horizon", "4", "--generalisation-horizon", "4"]
+COMMANDS = {
+    # the arguments, the code beside a good one (or the good one alone, given None); what is said before its line
+    "run": (
+        lambda code: (
+            ["run", "capacity", "--representations", ",".join(["sparse-x4", *[code] * bool(code)])]
+            + ["--radius", "1,2", "--images", CAMERA]
+        ),
+        "error: ",
+    ),
+    "scorecard": (
+        lambda code: ["scorecard", "--representation", code or "whitened", "--images", CAMERA, *SMALL_CARD],
+        "scorecard: capacity of {code} failed: ",
+    ),
+}
+
+
 @pytest.mark.parametrize("processes", ["1", "2"])
-@pytest.mark.parametrize("name", ["Raises", "OsExit", "Nan", "Memory"])
-def test_a_code_that_misbehaves_on_a_real_image_is_one_line_in_run_serially_and_in_a_pool(
-    plugin, tmp_path, name, processes
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_misbehaviour_on_a_real_image_is_one_line_and_status_2_serially_and_in_a_pool(
+    plugin, tmp_path, capfd, monkeypatch, command, processes
 ):
+    """Each code of ``MISBEHAVING`` in turn: one line naming it, the image and what it did, status 2,
+    no temporary file, no cache entry written or rewritten; a good run before and after gives the
+    same bytes. The pool's workers write to the same stderr, which ``capfd`` reads."""
     module = plugin(MISBEHAVING)
-    out = tmp_path / "out"
-    command = [*CLI, "run", "capacity", "--representations", f"sparse-x4,{module}:{name}", "--radius", "1,2"]
-    command += ["--images", CAMERA, "--processes", processes, "--out", str(out), "--no-progress"]
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path]),
-        "NATURAL_CONTROL_CACHE": str(tmp_path / "cache"),
-    }
-    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
-    said = (
-        f"natural-control: error: representation '{module}:{name}': transform_image of image camera (504 x 504 pixels) "
-    )
-    assert (done.returncode, done.stderr) == (2, said + WHAT_WENT_WRONG[name] + "\n")
-    assert leftovers(tmp_path) == [] and not list(out.glob("*.csv"))
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(cache))
+    arguments, first = COMMANDS[command]
+    options = ["--processes", processes, "--no-progress", "--out"]
+    assert main([*arguments(None), *options, str(tmp_path / "before")]) == 0
+    entries = cache_state(cache)
+    for name, went_wrong in WHAT_WENT_WRONG.items():
+        code = f"{module}:{name}"
+        capfd.readouterr()
+        status = main([*arguments(code), *options, str(tmp_path / "misbehaving")])  # the card's reference parts reused
+        said = f"representation {code!r}: transform_image of image camera (504 x 504 pixels) {went_wrong}"
+        assert (status, capfd.readouterr().err) == (2, f"natural-control: {first.format(code=code)}{said}\n"), name
+        assert leftovers(tmp_path) == [] and cache_state(cache) == entries, name
+        if command == "run":
+            assert results(tmp_path / "misbehaving") == {}, name
+    capfd.readouterr()
+    assert main([*arguments(f"{module}:Prints"), *options, str(tmp_path / "prints")]) == 0
+    assert "hello" not in capfd.readouterr().out
+    assert main([*arguments(None), *options, str(tmp_path / "after")]) == 0
+    assert results(tmp_path / "after") == results(tmp_path / "before") != {}
 
 
 def test_what_a_code_prints_stays_off_the_package_s_stdout(plugin, tmp_path, capsys):

@@ -15,7 +15,8 @@ from .runs import swap
 
 def test_a_unit_that_would_fail_late_is_refused_before_the_first_experiment_runs(tmp_path, capsys, monkeypatch):
     """The whitened aligned code of chelsea (225 cells of 19 x 19) cannot be fitted: mechanism,
-    near the end of the run, is refused before horizon, the first experiment, does any unit."""
+    near the end of the run, is refused before horizon, the first experiment, does any unit; the
+refusal is the only line."""
     for name, trimmed in SMALL.items():
         monkeypatch.setitem(EXPERIMENTS[name].settings, "quick", {**EXPERIMENTS[name].settings["quick"], **trimmed})
     mechanism = EXPERIMENTS["mechanism"]
@@ -28,7 +29,9 @@ def test_a_unit_that_would_fail_late_is_refused_before_the_first_experiment_runs
     swap(monkeypatch, EXPERIMENTS["horizon"], run_unit=no_unit)
     out = tmp_path / "out"
     assert main(["reproduce", "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert captured.out == ""  # nor a skipped experiment's line (deep-baseline without its extra) before it
     assert len(err) == 1 and "image 'chelsea': the 225 cells of 361 pixels have a singular covariance" in err[0]
     assert not out.exists()
 

@@ -75,8 +75,8 @@ def reproduce(
     progress : bool, default True
         Whether to show progress.
     report : callable, optional
-        Called with each manifest as soon as it is known: a skipped experiment's first, then each
-        experiment's as it finishes or fails.
+        Called with each manifest as soon as it is known: a skipped experiment's once every input is
+        checked, then each experiment's as it finishes or fails.
 
     Returns
     -------
@@ -95,7 +95,6 @@ def reproduce(
         if missing:
             reason = f"it needs {', '.join(missing)}: pip install 'natural-control[deep]'"
             skipped.append(failed_manifest(experiment, scale, experiment.settings[scale], reason, skipped=True))
-            report(skipped[-1])
         else:
             experiments[name] = experiment
     settings, needs = {}, {}
@@ -111,6 +110,8 @@ def reproduce(
             check_replaceable(folder / name)
         for experiment in experiments.values():
             check_outputs(experiment, folder)
+        for manifest in skipped:  # said once every input is checked, so that bad input is the only line
+            report(manifest)
         for name, experiment in experiments.items():
             try:  # settings, units and outputs were checked above: not again
                 manifests.append(run_resolved(experiment, folder, scale, settings[name], progress, runs_on))

@@ -1,7 +1,8 @@
 """What a code costs by itself: the time and peak memory of one ``transform_image``.
 
 For each representation, a fresh object codes the usable square of the first image of the
-source once, timed with ``time.perf_counter``; a second fresh object codes it again under
+source once, as every run codes an image (BLAS on one thread; a code of one's own guarded, so
+that whatever it does is one line), timed with ``time.perf_counter``; a second fresh object codes it again under
 ``tracemalloc``, whose peak, less what was traced before the call, is the memory the call
 allocated through Python and NumPy (its result included; memory a compiled library allocates
 by itself, such as BLAS's work buffers, is not traced). The two calls are apart because tracing
@@ -24,7 +25,7 @@ from ..experiments.shared.needs import no_estimate
 from ..experiments.shared.settings import IMAGES, REPRESENTATION_LIST, SEED
 from ..images import check_source, load_source
 from ..reporting.plotting import figure
-from ..representations import check_representation, representation_with
+from ..representations import check_representation, representation_image, representation_with
 
 NAME = "code-cost"
 PAPER = "Beyond the paper"
@@ -122,15 +123,14 @@ def run_unit(settings: dict, representation: str) -> list[dict]:
         One row of ``COLUMNS``.
     """
     image = load_source(settings["images"]).images[0]
-    gray = image.pixels[: image.usable_side, : image.usable_side]
     code = representation_with(representation, settings["seed"])
     gc.collect()
     started = time.perf_counter()
-    code.transform_image(gray)
+    representation_image(image, code)
     seconds = time.perf_counter() - started
     fresh = representation_with(representation, settings["seed"])
     gc.collect()
-    peak = traced_peak(lambda: fresh.transform_image(gray))
+    peak = traced_peak(lambda: representation_image(image, fresh))
     return [
         {
             "representation": representation,
