@@ -61,11 +61,11 @@ def commands() -> str:
 
 
 def catalog() -> str:
-    """``natural-control experiments --markdown``: measured times and peaks per experiment."""
-    from natural_control.engine.catalog import format_table, load_measured, machine_line, rows
+    """``natural-control experiments --markdown``: measured times and peaks per experiment, and the
+    scorecards measured at paper scale."""
+    from natural_control.engine.catalog import summary
 
-    measured = load_measured()
-    return f"{machine_line(measured)}\n\n{format_table(rows(measured), markdown=True)}"
+    return summary(markdown=True)
 
 
 def _csv(name: str) -> tuple[list[str], list[list[str]]]:

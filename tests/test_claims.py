@@ -84,7 +84,10 @@ def test_claims_that_cannot_come_out_otherwise_say_so():
     assert by["all-initial-states", "greedy is optimal from the remaining 10795 starts (R=42, N=200, p=0.4)"] == (
         "derived"
     )
-    assert by["capacity", "whitened (361 features) cannot store 363 cost-to-go values"] == "by-rank"
+    assert by[
+        "capacity",
+        "Table 1: whitened stores no count of the grid above 243: the next, 363, is more than its 361 features",
+    ] == ("by-rank")
     assert by["iterations", "raw-x4 stores fewer than 400 cost-to-go values"] == "by-rank"
     assert by[
         "all-initial-states", "fitted VI (sparse-x64) is optimal from every feasible start (R=42, N=200, p=0.4)"
@@ -92,6 +95,45 @@ def test_claims_that_cannot_come_out_otherwise_say_so():
     assert by["tracking-cost", "fitted VI with sparse-x4 is optimal at 1323 states (N=30, p=0.75)"] == "by-rank"
     assert by["tracking-cost", "fitted VI with sparse-x4 costs more than greedy at 1587 states"] == "measured"
     assert by["capacity", "Table 1: sparse-x4 stores 1323 values in 2963 least-squares iterations"] == "measured"
+
+
+def reads_no_run(claim: Claim) -> bool:
+    """Whether the claim's reader gives a value with no table of a run at all."""
+    try:
+        return claim.read({}) is not None
+    except (KeyError, TypeError, ValueError):  # it looked for a run's table
+        return False
+
+
+def test_a_claim_is_calculated_exactly_when_its_reader_reads_no_run():
+    """A value that needs no run cannot be evidence a run gives (nor arithmetic of other claims,
+    which read runs): ``calculated``; and a claim said ``calculated`` must need no run."""
+    claims = [(name, c) for name, module in EXPERIMENTS.items() for c in module.claims]
+    wrong = [(name, c.text, c.kind) for name, c in claims if reads_no_run(c) != (c.kind == "calculated")]
+    assert wrong == []
+    assert sum(c.kind == "calculated" for _, c in claims) == 4  # the criterion allowances at R = 4, 10, 21, 42
+
+
+@pytest.mark.parametrize("scale", ["quick", "paper"])
+def test_no_claim_judging_a_count_above_its_codes_features_is_measured(scale):
+    """Storing more values than a design matrix has columns cannot happen, so a correct run cannot
+    find such a claim false: the readers say which code and count they judge (``reading``)."""
+    from natural_control.representations import feature_count
+
+    judged = [
+        (name, claim.kind, code, count, feature_count(code, module.settings[scale]["patch"]))
+        for name, module in EXPERIMENTS.items()
+        for claim in module.claims
+        for code, count in getattr(claim.read, "counts", ())
+    ]
+    assert len(judged) > 30  # the storage claims of capacity, iterations, table1-images
+    assert [j for j in judged if j[3] > j[4] and j[1] == "measured"] == []
+    assert {(j[0], j[2], j[3]) for j in judged if j[3] > j[4]} >= {
+        ("capacity", "whitened", 363),
+        ("capacity", "sparse-x4", 1587),
+        ("table1-images", "sparse-x4", 1587),
+        ("iterations", "raw", 507),
+    }
 
 
 def test_raw_x4_cannot_store_any_count_the_grid_has_from_400_up():
@@ -214,23 +256,30 @@ def test_fitted_vi_gives_the_dynamic_programming_curves_of_figures_5_and_6(repro
 
 
 def test_table1_rows_claim_the_largest_count_stored_where_the_sweep_holds_the_next():
-    """A Table 1 row says its count is the code's largest: sparse-x16 storing 5547 too differs."""
+    """A Table 1 row says its count is the code's largest: sparse-x16 storing 5547 too differs.
+    Where the next count is more than the code's features (whitened's 363, sparse-x4's 1587), that
+    half is by-rank on its own: it reads the next count's trials."""
     from natural_control.experiments import capacity
 
-    claims = [c for c in capacity.CLAIMS if c.text.startswith("Table 1: the largest count")]
-    largest = {"whitened": 243, "sparse-x4": 1323, "sparse-x16": 5547, "sparse-x64": 21675}
+    claims = [c for c in capacity.CLAIMS if c.text.startswith("Table 1: the largest count") or "no count" in c.text]
+    largest = {"sparse-x16": 5547, "sparse-x64": 21675}
     tables = {
-        "rows": [],
+        "rows": [
+            {"representation": name, "image": "x", "states": n, "iterations": 9, "stored": False}
+            for name, n in (("whitened", 363), ("sparse-x4", 1587))
+        ],
         "table1": [{"representation": n, "states": s, "criterion": "paper"} for n, s in largest.items()],
     }
     paper, quick = capacity.EXPERIMENT.settings["paper"], capacity.EXPERIMENT.settings["quick"]
     verdicts = {r["claim"].split(" stores")[0]: r["verdict"] for r in check(claims, "capacity", tables, paper, paper)}
     assert verdicts == {
-        "Table 1: the largest count whitened": "match",
-        "Table 1: the largest count sparse-x4": "match",
+        "Table 1: whitened": "match",
+        "Table 1: sparse-x4": "match",
         "Table 1: the largest count sparse-x16": "differs",
         "Table 1: the largest count sparse-x64": "match",
     }
+    tables["rows"][0]["stored"] = True  # a run that stored more values than whitened has features
+    assert check(claims[:1], "capacity", tables, paper, paper)[0]["verdict"] == "differs"
     quick_rows = check(claims, "capacity", tables, quick, paper)
     assert [r["verdict"] for r in quick_rows if "x16" in r["claim"] or "x64" in r["claim"]] == ["not-run"] * 2
 
@@ -254,11 +303,11 @@ def test_figure_3s_statements_read_the_curves_of_each_code():
             *curve("sparse-x4", {1323: (2500, True), 1587: (900, False)}),
         ]
         paper = iterations.EXPERIMENT.settings["paper"]
-        claims = iterations.CLAIMS[:5]
+        claims = iterations.CLAIMS[:7]  # each of raw and whitened: stores 363, and by rank not 507; then three
         return [r["verdict"] for r in check(claims, "iterations", {"rows": rows}, paper, paper)]
 
-    assert verdicts(300) == ["match"] * 5
-    assert verdicts(3000) == ["match", "match", "differs", "match", "match"]  # no faster than raw
+    assert verdicts(300) == ["match"] * 7
+    assert verdicts(3000) == ["match"] * 4 + ["differs", "match", "match"]  # no faster than raw
 
 
 def test_reproduce_lists_the_statements_no_claim_checks_each_with_its_reason(reproduced):

@@ -115,6 +115,23 @@ def test_a_measured_paper_run_replaces_the_estimate(tmp_path, monkeypatch, capsy
     )
 
 
+def test_a_measured_scorecard_is_listed_below_the_table_with_its_estimate(tmp_path, monkeypatch, capsys):
+    data = measurements(10.0, 10**8)
+    card = {"command": "natural-control scorecard --representation pca-complete", "seconds": 38.1}
+    card |= {"peak_rss_bytes": 5.5e8, "estimated_seconds": 324.0, "estimated_memory_bytes": 7.4e8, "machine": MACHINE}
+    path = tmp_path / "measured.json"
+    path.write_text(json.dumps(data))
+    monkeypatch.setenv("NATURAL_CONTROL_MEASURED", str(path))
+    assert main(["experiments"]) == 0
+    assert "Scorecards measured" not in capsys.readouterr().out
+    path.write_text(json.dumps({**data, "scorecards": [card]}))
+    assert main(["experiments", "--markdown"]) == 0
+    assert (
+        "\n- `natural-control scorecard --representation pca-complete`: 38 s, peak 550 MB (estimated 5.4 min and at "
+        "most 740 MB), 3 cores, 2000-01-02\n"
+    ) in capsys.readouterr().out
+
+
 def test_figures_measured_on_several_days_say_so(tmp_path, monkeypatch, capsys):
     """Each experiment's figures carry their own machine: a benchmark of one experiment today does
     not date the figures of the others, measured before."""

@@ -15,8 +15,8 @@ from .runs import swap
 
 def test_a_unit_that_would_fail_late_is_refused_before_the_first_experiment_runs(tmp_path, capsys, monkeypatch):
     """The whitened aligned code of chelsea (225 cells of 19 x 19) cannot be fitted: mechanism,
-    near the end of the run, is refused before horizon, the first experiment, does any unit; the
-refusal is the only line."""
+        near the end of the run, is refused before horizon, the first experiment, does any unit; the
+    refusal is the only line."""
     for name, trimmed in SMALL.items():
         monkeypatch.setitem(EXPERIMENTS[name].settings, "quick", {**EXPERIMENTS[name].settings["quick"], **trimmed})
     mechanism = EXPERIMENTS["mechanism"]

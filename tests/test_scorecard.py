@@ -313,12 +313,31 @@ def test_the_estimate_counts_a_code_of_ones_own_transform_timed_on_a_real_image_
     plan = prepare("score_slow:Slow", tmp_path / "card", "quick", overrides)
     plan.transforms = own_transforms(plan)
     estimate = plan.estimate()
-    share = re.search(r"of which about ([\d.]+) s is the code's own transform, timed on image camera, ", estimate)
+    share = re.search(
+        r"of which about ([\d.]+) s is the own transform of score_slow:Slow, timed on image camera, ", estimate
+    )
     assert share and float(share[1]) >= 2 * 0.3, estimate
     assert importlib.import_module("score_slow").CALLS == [(504, 504)]
     rep = importlib.import_module("score_slow").Slow()
     assert pending_squares(plan.parts["score_slow:Slow"], rep, load_source("builtin:camera"), Cache()) == []
     assert own_transforms(prepare("raw", tmp_path / "raw", "quick", overrides)) == {}  # in the measured times
+
+
+def test_the_estimate_counts_the_transform_of_a_learned_reference_code_which_the_measured_times_leave_out(
+    tmp_path, monkeypatch
+):
+    """pca-complete fits itself to the image it codes, as no paper code does: timed like a code of one's own."""
+    monkeypatch.setenv("NATURAL_CONTROL_CACHE", str(tmp_path / "cache"))
+    overrides = {
+        "images": "builtin:camera",
+        "references": ["pca-complete"],
+        "capacity_radius": [1],
+        "mechanism_radius": [1],
+    }
+    plan = prepare("raw", tmp_path / "card", "quick", overrides)
+    plan.transforms = own_transforms(plan)
+    assert list(plan.transforms) == ["pca-complete"] and plan.transforms["pca-complete"].image == "camera"
+    assert "s is the own transform of pca-complete, timed on image camera, " in plan.estimate()
 
 
 def test_the_estimate_says_the_transform_of_a_code_without_get_params_is_not_counted(tmp_path, monkeypatch):

@@ -103,10 +103,13 @@ def test_the_papers_mean_inside_or_outside_the_range_over_images():
     text = "Ours: Table 1 over images: the paper's mean of 177 iterations for whitened at 243 lies within"
     assert claims(inside, settings)(text)["verdict"] == "match"
     assert claims(outside, settings)(text)["verdict"] == "differs"
-    largest = "Table 1 over images: the largest count whitened stores by every image is 243"
-    assert claims(inside, settings)(largest)["verdict"] == "match"
+    stored = "Table 1 over images: every image stores whitened's 243 values"
+    beyond = "Table 1 over images: whitened stores no count of the grid above 243: the next, 363, is more than its 361"
+    assert claims(inside, settings)(stored)["verdict"] == claims(inside, settings)(beyond)["verdict"] == "match"
     one_stores_more = [r if r["states"] == 243 else {**r, "stored": True} for r in inside]
-    assert claims(one_stores_more, settings)(largest)["measured"] == "363"
+    assert claims(one_stores_more, settings)(beyond)["verdict"] == "differs"
+    one_fails = [r if r["states"] == 363 or r["image"] == "a" else {**r, "stored": False} for r in inside]
+    assert claims(one_fails, settings)(stored)["verdict"] == "differs"
 
 
 def test_both_tables_x16_largest_count_rows_note_that_the_papers_figure_7_uses_5547():
@@ -116,8 +119,8 @@ def test_both_tables_x16_largest_count_rows_note_that_the_papers_figure_7_uses_5
     for module in (capacity, table1_images):
         [row] = [claim for claim in module.CLAIMS if "the largest count sparse-x16 stores" in claim.text]
         assert "Figure 7 text also uses 5547 states" in row.note, module.NAME
-    [row] = [claim for claim in table1_images.CLAIMS if "the largest count whitened stores" in claim.text]
-    assert row.note == "among the counts run: this one and the next"
+    [row] = [claim for claim in table1_images.CLAIMS if "the largest count sparse-x16 stores" in claim.text]
+    assert row.note.startswith("among the counts run: this one and the next")
 
 
 def test_the_condition_claim_reads_the_rank_correlation_of_the_stored_trials():
@@ -139,7 +142,7 @@ def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
     assert all(r["images"] == "2" for r in summary)
     manifest = json.loads((reproduced / "table1-images.json").read_text())
     verdicts = {c["claim"]: c["verdict"] for c in manifest["claims"]}
-    assert verdicts["Table 1 over images: the largest count whitened stores by every image is 243"] == "match"
+    assert verdicts["Table 1 over images: every image stores whitened's 243 values"] == "match"
     assert "Spearman's rank correlation" in manifest["caption"]
     with open(reproduced / "table1-images.csv", newline="") as file:
         trials = list(csv.DictReader(file))

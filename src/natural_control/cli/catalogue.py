@@ -10,7 +10,7 @@ def add_experiments_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "One row per experiment: its paper figure, what it measures, and its time, peak memory and disk "
         "at quick scale (measured by benchmarks/bench_experiments.py) and at paper scale (~ estimates); "
-        "then what quick scale leaves out."
+        "then the scorecards measured at paper scale and what quick scale leaves out."
     )
     parser.add_argument("--markdown", action="store_true", help="print Markdown (the README's table)")
     parser.set_defaults(func=experiments_command)
@@ -18,12 +18,10 @@ def add_experiments_arguments(parser: argparse.ArgumentParser) -> None:
 
 def experiments_command(args: argparse.Namespace) -> int:
     """Print the machine that measured the experiments, their table, and what quick scale leaves out of each."""
-    from ..engine.catalog import format_table, leaves_out, load_measured, machine_line, rows
+    from ..engine.catalog import leaves_out, summary
     from ..engine.registry import EXPERIMENTS
 
-    measured = load_measured()
-    print(f"{machine_line(measured)}\n")
-    print(format_table(rows(measured), markdown=args.markdown))
+    print(summary(markdown=args.markdown))
     print("\nWhat quick leaves out:\n")
     for name, experiment in EXPERIMENTS.items():
         print(f"- {name}: {leaves_out(experiment) or 'nothing (quick is paper scale)'}")

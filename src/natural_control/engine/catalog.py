@@ -145,6 +145,33 @@ def rows(measured: dict[str, Any] | None = None) -> list[dict[str, str]]:
     return table
 
 
+def card_lines(measured: dict[str, Any] | None = None) -> list[str]:
+    """One sentence per scorecard ``benchmarks/bench_scorecard_paper.py`` measured (``scorecards``
+    of ``measured``, default the file's): its command, wall time, peak memory and the estimate the
+    card printed before it ran, on the machine it ran on.
+    """
+    measured = load_measured() if measured is None else measured
+    return [
+        f"`{card['command']}`: {duration(card['seconds'])}, peak {human(card['peak_rss_bytes'])} (estimated "
+        f"{duration(card['estimated_seconds'])} and at most {human(card['estimated_memory_bytes'])}), "
+        f"{card['machine']['cores']} cores, {card['machine']['date']}"
+        for card in measured.get("scorecards", [])
+    ]
+
+
+def summary(measured: dict[str, Any] | None = None, markdown: bool = False) -> str:
+    """Where the figures were measured, the table of ``rows`` and the measured scorecards
+    (``card_lines``): what ``natural-control experiments`` prints and the docs show.
+    """
+    measured = load_measured() if measured is None else measured
+    text = f"{machine_line(measured)}\n\n{format_table(rows(measured), markdown=markdown)}"
+    cards = card_lines(measured)
+    if cards:
+        text += "\n\nScorecards measured at paper scale (benchmarks/bench_scorecard_paper.py):\n\n"
+        text += "\n".join(f"- {line}" for line in cards)
+    return text
+
+
 def duration(seconds: float) -> str:
     """Seconds as '4.2 s', '12 min' or '3.5 h'."""
     for unit, size in (("h", 3600), ("min", 60)):

@@ -7,6 +7,7 @@ import math
 from ..engine.contract import Experiment
 from ..model.task import radius_for_states
 from ..reporting.claims import Claim, value_at
+from ..representations import feature_count
 from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import (
@@ -21,7 +22,7 @@ from .shared.storage import (
     units,
     validate,
 )
-from .shared.storage_report import at_count, criterion_changes_claim, iterations_ratio
+from .shared.storage_report import at_count, criterion_changes_claim, iterations_ratio, largest_count
 from .shared.task import fitting_cost
 
 NAME = "capacity"
@@ -87,16 +88,20 @@ def _table1(name: str, states: int, iterations: int, largest: bool = True, note:
     criterion, and in how many more iterations.
     """
     radius = radius_for_states(states)
-    last = [
-        Claim(
-            f"Table 1: the largest count {name} stores is {states} (361-pixel patches)",
-            states,
-            value_at("states", "table1", representation=name, criterion="paper"),
-            requires={"radius": [radius] if radius == MAX_RADIUS else [radius, radius + 1]},
-            fitted=True,
-            note=note,
-        )
-    ]
+    end = radius == MAX_RADIUS  # the sweep's end: no next count to judge
+    last = largest_count(
+        name,
+        states,
+        feature_count(name, SCHEMA["patch"].quick),
+        f"Table 1: the largest count {name} stores is {states} (361-pixel patches)",
+        value_at("states", "table1", representation=name, criterion="paper"),
+        None,  # "Table 1: NAME stores STATES" below
+        end=end,
+        prefix="Table 1: ",
+        requires={"radius": [radius] if end else [radius, radius + 1]},
+        fitted=True,
+        note=note,
+    )
     return [
         *(last if largest else []),
         Claim(
@@ -142,7 +147,7 @@ def _allowed(radius: int, paper: float) -> Claim:
         paper,
         lambda tables: feasible_tolerance(radius),
         tolerance=0.5 * 10 ** math.floor(math.log10(paper)),
-        kind="derived",
+        kind="calculated",
         ours=True,
         note="tol |beta| / |beta_feasible| of the N = 1 targets, computed from the task alone",
     )
@@ -159,13 +164,6 @@ CLAIMS = [
             largest=largest,
             note=LARGEST_NOTES.get(name, ""),
         )
-    ),
-    Claim(
-        "whitened (361 features) cannot store 363 cost-to-go values",
-        False,
-        at_count("whitened", 363, "stored"),
-        kind="by-rank",
-        note="361 features give a design matrix of rank at most 361 < 363",
     ),
     Claim(
         "whitened (361 features) cannot store 363 cost-to-go values under the uniform criterion either",

@@ -6,10 +6,11 @@ import math
 
 from ..engine.contract import Experiment
 from ..reporting.claims import Claim
+from ..representations import feature_count
 from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import COLUMNS, STORAGE_SCHEMA, needs, run_unit, units, validate
-from .shared.storage_report import at_count, best_stored, criterion_changes_claim, iterations_ratio
+from .shared.storage_report import at_count, best_stored, criterion_changes_claim, iterations_ratio, largest_count
 from .shared.task import fitting_cost
 
 NAME = "iterations"
@@ -52,15 +53,25 @@ def _best_iterations(name: str):
 
 CLAIMS = [
     *[
-        Claim(
-            f"{name} (400 features) gets close to 400 stored values: its largest stored count is 363",
-            363,
-            best_stored(name),
-            requires={"representations": [name], "radius": [5]},
-            fitted=True,
-            note="363 (R = 5) is the largest count of the grid 3(2R+1)^2 below 400; the next is 507",
-        )
+        claim
         for name in ("raw", "whitened")
+        for claim in largest_count(
+            name,
+            363,
+            feature_count(name, SCHEMA["patch"].quick),
+            f"{name} (400 features) gets close to 400 stored values: its largest stored count is 363",
+            best_stored(name),
+            Claim(
+                f"{name} (400 features) gets close to 400 stored values: it stores 363",
+                True,
+                at_count(name, 363, "stored"),
+                requires={"representations": [name], "radius": [5]},
+                fitted=True,
+                note="363 (R = 5) is the largest count of the grid 3(2R+1)^2 below 400; the next is 507",
+            ),
+            requires={"representations": [name], "radius": [5, 6]},
+            fitted=True,
+        )
     ],
     Claim(
         "whitened takes an order of magnitude fewer LSQR iterations than raw to store the same count "

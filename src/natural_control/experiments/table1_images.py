@@ -17,10 +17,11 @@ from ..images import load_source
 from ..infra.errors import InputError
 from ..reporting.claims import Claim, format_setting, value_at
 from ..reporting.plotting import figure, legend_outside
+from ..representations import feature_count
 from .shared import fitted, storage, storage_report
 from .shared.settings import IMAGES, PATCH, REPRESENTATION_LIST, STATE_GROUPS
 from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, table1_rows
-from .shared.storage_report import at_count, best_stored
+from .shared.storage_report import at_count, best_stored, largest_count
 from .shared.task import fitting_cost
 
 NAME = "table1-images"
@@ -173,20 +174,28 @@ def group_correlations(rows: list[dict], x: str) -> str:
 
 def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Claim]:
     needs = {"representations": [name]}
+    stored = Claim(
+        f"Table 1 over images: every image stores {name}'s {states} values",
+        True,
+        at_count(name, states, "stored"),
+        requires=needs,
+        fitted=True,
+    )
+    note = "; ".join(filter(None, ["among the counts run: this one and the next", LARGEST_NOTES.get(name)]))
     return [
         *(
-            [
-                Claim(
-                    f"Table 1 over images: the largest count {name} stores by every image is {states}",
-                    states,
-                    best_stored(name),
-                    requires=needs,
-                    fitted=True,
-                    note="; ".join(
-                        filter(None, ["among the counts run: this one and the next", LARGEST_NOTES.get(name)])
-                    ),
-                )
-            ]
+            largest_count(
+                name,
+                states,
+                feature_count(name, SCHEMA["patch"].quick),
+                f"Table 1 over images: the largest count {name} stores by every image is {states}",
+                best_stored(name),
+                stored,
+                prefix="Table 1 over images: ",
+                requires=needs,
+                fitted=True,
+                note=note,
+            )
             if largest
             else []
         ),

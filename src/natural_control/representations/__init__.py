@@ -42,7 +42,7 @@ from .design import check_states, design_matrix, design_operator
 from .dictionary_codes import LassoCode, OMPCode
 from .guard import PluginError
 from .image_cache import representation_image
-from .learned import DictionaryCode, ICACode, PCACode
+from .learned import DictionaryCode, ICACode, LearnedCode, PCACode
 from .needs import check_dtype, design_needs, operator_needs
 from .plugins import GROUP, Origin
 from .random_features import RandomFeatures
@@ -53,6 +53,7 @@ from .registry import (
     check_extraction,
     check_representation,
     describe_representations,
+    feature_count,
     get_representation,
     is_linear,
     representation_identity,
@@ -79,10 +80,12 @@ __all__ = [
     "PCACode",
     "ICACode",
     "DictionaryCode",
+    "LearnedCode",
     "check_representation",
     "representation_identity",
     "describe_representations",
     "representation_origin",
+    "feature_count",
     "GROUP",
     "Origin",
     "PluginWarning",

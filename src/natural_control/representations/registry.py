@@ -125,6 +125,24 @@ def representation_origin(name: str) -> Origin:
     return Origin("built-in") if plugin is None else plugin.origin
 
 
+def feature_count(name: str, patch: int) -> int:
+    """Number of features of a code's design matrix: ``(scale x patch)^2``.
+
+    Parameters
+    ----------
+    name : str
+        A representation name.
+    patch : int
+        Side of a state patch in pixels.
+
+    Returns
+    -------
+    int
+        The features per state.
+    """
+    return (int(get_representation(name).scale) * patch) ** 2
+
+
 def describe_representations(names: Sequence[str] = ()) -> list[dict[str, Any]]:
     """What every usable representation is: the built-in ones, the installed plug-ins and ``names``.
 

@@ -14,7 +14,7 @@ from ..experiments.shared import storage
 from ..experiments.shared.fitted import FITTED_RTOL, is_optimal
 from ..model.task import OUTSIDE_PENALTY, n_states_for_radius
 from ..reporting.claims import state_label
-from ..representations import get_representation, is_linear, representation_origin
+from ..representations import feature_count, get_representation, is_linear, representation_origin
 from .parts import Plan
 
 TABLE1_STATES = (243, 1323, 5043, 19683, 21675)
@@ -32,24 +32,6 @@ def criteria() -> dict[str, tuple[str, str]]:
         ``storage.CRITERIA``: the paper's criterion and the uniform one over the feasible targets.
     """
     return dict(storage.CRITERIA)
-
-
-def features(name: str, patch: int) -> int:
-    """Number of features of a code's design matrix: ``(scale x patch)^2``.
-
-    Parameters
-    ----------
-    name : str
-        A representation name.
-    patch : int
-        Side of a state patch in pixels.
-
-    Returns
-    -------
-    int
-        The features per state.
-    """
-    return (int(get_representation(name).scale) * patch) ** 2
 
 
 def curve(rows: list[dict], iterations: str, stored: str) -> list[tuple[int, float, bool]]:
@@ -248,7 +230,7 @@ def score_row(code: str, under_test: bool, results: dict[str, list[dict]], plan:
         "under_test": under_test,
         "origin": representation_origin(code).describe(),
         "linear": is_linear(rep),
-        "features": features(code, patch),
+        "features": feature_count(code, patch),
     }
     stored = capacity_columns(results.get("capacity", []))
     row.update(stored if "capacity" in results else dict.fromkeys(stored))  # not run: empty, not "stores none"

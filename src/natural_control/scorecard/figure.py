@@ -7,7 +7,8 @@ import numpy as np
 from ..experiments import capacity
 from ..experiments.shared import storage
 from ..reporting.plotting import figure, legend_outside
-from .columns import criteria, curve, features
+from ..representations import feature_count
+from .columns import criteria, curve
 from .parts import Plan
 
 
@@ -61,14 +62,14 @@ def plot(curves: dict[str, list[dict]], plan: Plan):
         colour = f"C{k}"
         mine = code in plan.scored
         points = curve(curves.get(code, []), iterations, stored)
-        label = f"{code}{' (under test)' if mine else ''}, {features(code, patch)} features"
+        label = f"{code}{' (under test)' if mine else ''}, {feature_count(code, patch)} features"
         states = np.array([p[0] for p in points], dtype=float)
         iters = np.array([p[1] for p in points], dtype=float)
         ok = np.array([p[2] for p in points], dtype=bool)
         width, order = (2.8, 3) if mine else (1.2, 2)
         ax.plot(states[ok], iters[ok], "o-", color=colour, lw=width, ms=5, label=label, zorder=order)
         ax.plot(states[~ok], iters[~ok], "x", color=colour, ms=8, mew=2, zorder=order)
-        sharing.setdefault(features(code, patch), []).append(colour)
+        sharing.setdefault(feature_count(code, patch), []).append(colour)
         drawn = drawn or bool(np.isfinite(iters).any())
     for count, colours in sharing.items():  # one line per feature count, grey where codes share it
         ax.axvline(count, color=colours[0] if len(colours) == 1 else "0.4", ls="--", lw=0.9)

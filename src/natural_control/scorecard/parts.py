@@ -77,7 +77,8 @@ class Part:
 
 @dataclass(frozen=True)
 class OwnTransform:
-    """What a code of one's own will spend in its own ``transform_image`` in a run (``plan.own_transforms``).
+    """What a code will spend in its own ``transform_image`` in a run where the measured times leave
+    it out: a code of one's own or a learned one (``plan.own_transforms``).
 
     Attributes
     ----------
@@ -124,8 +125,8 @@ class Plan:
         of it: ``row`` (its row of ``scorecard.csv``), ``record`` and ``parts`` (its entries of
         ``scorecard.json``'s ``codes`` and ``parts``).
     transforms : dict
-        Each code under test of one's own to its ``OwnTransform``, once ``plan.own_transforms``
-        has timed it (the package's codes' transforms are in their parts' measured times).
+        Each code of one's own or learned to its ``OwnTransform``, once ``plan.own_transforms``
+        has timed it (the paper's codes' transforms are in their parts' measured times).
     """
 
     representations: list[str]
@@ -190,11 +191,11 @@ class Plan:
                 seconds += expected
             else:
                 unmeasured.add(part.experiment.name)
-        counted = [transform for transform in self.transforms.values() if transform.cached]
-        own = sum(transform.seconds for transform in counted)
+        counted = {code: transform for code, transform in self.transforms.items() if transform.cached}
+        own = sum(transform.seconds for transform in counted.values())
         seconds += own
-        timed = ", ".join(dict.fromkeys(transform.image for transform in counted))
-        whose = "the code's own transform" if len(counted) == 1 else "the codes' own transforms"
+        timed = ", ".join(dict.fromkeys(transform.image for transform in counted.values()))
+        whose = f"the own transform{'s' * (len(counted) > 1)} of {', '.join(counted)}"
         mine = f", of which about {duration(own)} is {whose}, timed on image {timed}" if counted else ""
         needs = combined(part.needs for part in pending)
         names = {part.experiment.name for part in pending}

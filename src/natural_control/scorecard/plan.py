@@ -21,10 +21,17 @@ from ..infra.errors import InputError, one_line
 from ..infra.files import check_replaceable, writable_path
 from ..model.task import n_states_for_radius
 from ..reporting.results import read_csv
-from ..representations import PluginError, get_representation, representation_image, representation_origin
+from ..representations import (
+    LearnedCode,
+    PluginError,
+    feature_count,
+    get_representation,
+    representation_image,
+    representation_origin,
+)
 from ..representations.base import Representation
 from ..representations.image_cache import cache_parts, coded_squares, is_cached
-from .columns import TEXT_COLUMNS, capacity_columns, features
+from .columns import TEXT_COLUMNS, capacity_columns
 from .parts import PARTS, OwnTransform, Part, Plan, slug
 from .settings import resolve
 
@@ -55,7 +62,7 @@ def tracking_states(settings: dict, stored: int | None, patch: int, name: str) -
     """
     counts = sorted(n_states_for_radius(r) for r in settings["capacity_radius"])
     if stored is None:
-        stored = max((n for n in counts if n <= features(name, patch)), default=counts[0])
+        stored = max((n for n in counts if n <= feature_count(name, patch)), default=counts[0])
     if not stored:
         return []
     return [stored, *[n for n in counts if n > stored][:1]]
@@ -265,16 +272,19 @@ def stored_earlier(part: Part) -> int | None:
 
 
 def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
-    """Time each code under test of one's own on a real image, and what its transforms will cost the run.
+    """Time each code whose transform the measured times leave out on a real image, and what its
+    transforms will cost the run: a code of one's own, or a built-in one that learns from the
+    images (``LearnedCode``), under test or a reference.
 
-    The measured times of ``Plan.estimate`` are those of the package's codes; a code of one's own
-    may take far longer (a learned dictionary: 91 s of an estimated 14 s on ``builtin:camera``).
+    The measured times of ``Plan.estimate`` are those of the paper's codes; another code may take
+    far longer (a learned dictionary: 91 s of an estimated 14 s on ``builtin:camera``).
     Its first representation image the pending parts need and the cache lacks (``pending_squares``)
     is made here, timed, and kept in the cache, so the run reads it back (where none is needed, the
     source's first image is timed and not kept); the others are counted at the same seconds per
-    pixel, and the code-cost part's two transforms of the source's first image besides. A code whose representation images are not cached (no ``get_params``) computes
-    them again in every unit: its one transform is timed, and the estimate says it is not counted.
-    Not timed: a code that fails on the image (its first part says so in its one line).
+    pixel, and the code-cost part's two transforms of the source's first image besides. A code
+    whose representation images are not cached (no ``get_params``) computes them again in every
+    unit: its one transform is timed, and the estimate says it is not counted. Not timed: a code
+    that fails on the image (its first part says so in its one line).
 
     Parameters
     ----------
@@ -284,14 +294,16 @@ def own_transforms(plan: Plan) -> dict[str, OwnTransform]:
     Returns
     -------
     dict of str to OwnTransform
-        Each code under test of one's own with pending parts that was timed.
+        Each such code with pending parts that was timed.
     """
     source, cache, timed = load_source(plan.settings["images"]), Cache(), {}
-    for code in plan.representations:
+    for code in plan.codes:
         parts = [part for part in plan.pending() if part.code == code]
-        if representation_origin(code).kind == "built-in" or not parts:
+        if not parts:
             continue
         rep = get_representation(code, random_state=plan.settings["seed"])
+        if representation_origin(code).kind == "built-in" and not isinstance(rep, LearnedCode):
+            continue
         cached = is_cached(rep, cache)
         squares = pending_squares(parts, rep, source, cache) if cached else []
         coding = 2 * source.images[0].usable_side ** 2 * sum(part.name == "code-cost" for part in parts)

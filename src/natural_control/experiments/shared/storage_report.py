@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...model.task import OUTSIDE_PENALTY
+from ...model.task import OUTSIDE_PENALTY, n_states_for_radius, radius_for_states
 from ...reporting.claims import Claim, format_setting
 from ...reporting.plotting import figure
 from ...representations import REPRESENTATIONS
@@ -45,6 +45,14 @@ def mean_curves(rows: list[dict], criterion: str = "paper") -> dict[str, tuple[n
     return curves
 
 
+def reading(read, *counts: tuple[str, int]):
+    """``read``, marked with the ``(code, state count)`` pairs whose storage it judges (``counts``),
+    so that a test can tell a claim about a count above its code's features from a measured one.
+    """
+    read.counts = counts
+    return read
+
+
 def at_count(name: str, states: int, what: str, criterion: str = "paper"):
     """Reader: ``"stored"`` (by every image) or mean ``"iterations"`` of ``name`` at ``states``,
     under ``criterion``.
@@ -57,7 +65,43 @@ def at_count(name: str, states: int, what: str, criterion: str = "paper"):
         j = list(curve[0]).index(states)
         return bool(curve[2][j]) if what == "stored" else float(curve[1][j])
 
-    return read
+    return reading(read, (name, states))
+
+
+def largest_count(
+    name: str,
+    states: int,
+    features: int,
+    text: str,
+    read,
+    stored: Claim | None,
+    end: bool = False,
+    prefix: str = "",
+    **fields,
+) -> list[Claim]:
+    """The claim that ``states`` is the largest count ``name`` stores (``text``, read by ``read``).
+
+    Where the grid's next count ``3 (2R + 1)^2`` is within the code's ``features``, one measured
+    claim; where ``states`` is the ``end`` of the sweep, one measured claim that reads it alone.
+    Where the next count is more than the features, only the lower half could fail, so the claim
+    is split: ``stored``, the measured half (``states`` is stored; None where the caller claims it
+    already), and the by-rank half (the next count is not), which no design matrix of
+    ``features`` columns can store.
+    ``prefix`` begins the by-rank half's text; ``fields`` go to every claim.
+    """
+    following = n_states_for_radius(radius_for_states(states) + 1)
+    if end or following <= features:
+        counts = [(name, states)] if end else [(name, states), (name, following)]
+        return [Claim(text, states, reading(read, *counts), **fields)]
+    note = f"{features} features give a design matrix of rank at most {features} < {following}"
+    beyond = Claim(
+        f"{prefix}{name} stores no count of the grid above {states}: the next, {following}, is more than its "
+        f"{features} features",
+        False,
+        at_count(name, following, "stored"),
+        **{**fields, "kind": "by-rank", "note": note},
+    )
+    return [*([stored] if stored else []), beyond]
 
 
 def best_stored(name: str, criterion: str = "paper"):
