@@ -26,8 +26,8 @@ def verdict(claim, settings=None, paper_settings=None):
     [
         (Claim("exact", 10, value_at("optimal", p=0.0, horizon=30)), "match"),
         (Claim("off by one", 11, value_at("optimal", p=0.0)), "differs"),
-        (Claim("within tolerance", 11, value_at("optimal", p=0.0), tolerance=1), "match"),
-        (Claim("relative", 10.5, value_at("optimal", p=0.0), tolerance=0.1, relative=True), "match"),
+        (Claim("within tolerance", 11, value_at("optimal", p=0.0), tolerance=1, why="w"), "match"),
+        (Claim("relative", 10.5, value_at("optimal", p=0.0), tolerance=0.1, relative=True, why="w"), "match"),
         (Claim("above", 9, value_at("optimal", p=0.0), compare=">"), "match"),
         (Claim("below", 9, value_at("optimal", p=0.0), compare="<"), "differs"),
         (Claim("one of tied controls", "(0,1)", value_at("control", p=0.0)), "match"),
@@ -93,7 +93,10 @@ def test_claims_that_cannot_come_out_otherwise_say_so():
         "all-initial-states", "fitted VI (sparse-x64) is optimal from every feasible start (R=42, N=200, p=0.4)"
     ] == ("by-rank")
     assert by["tracking-cost", "fitted VI with sparse-x4 is optimal at 1323 states (N=30, p=0.75)"] == "by-rank"
-    assert by["tracking-cost", "fitted VI with sparse-x4 costs more than greedy at 1587 states"] == "measured"
+    assert (
+        by["tracking-cost", "fitted VI with sparse-x4 costs more than greedy from the same start at 1587 states"]
+        == "measured"
+    )
     assert by["capacity", "Table 1: sparse-x4 stores 1323 values in 2963 least-squares iterations"] == "measured"
 
 
@@ -134,6 +137,36 @@ def test_no_claim_judging_a_count_above_its_codes_features_is_measured(scale):
         ("table1-images", "sparse-x4", 1587),
         ("iterations", "raw", 507),
     }
+
+
+def test_a_tolerance_needs_its_reason_and_the_note_shows_it():
+    with pytest.raises(ValueError, match="a tolerance needs its reason"):
+        Claim("x is 2", 2, lambda tables: 2.1, tolerance=0.5)
+    claim = Claim("x is 2", 2, lambda tables: 2.1, tolerance=0.5, why="the paper rounds to the nearest one")
+    [row] = check([claim], "e", {}, {}, {})
+    assert (row["verdict"], row["note"]) == ("match", "tolerance ±0.5: the paper rounds to the nearest one")
+
+
+def number(text: str) -> float | None:
+    """A measured value of ``claims.csv`` as a number; None for text (a state, "true", empty)."""
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def test_no_real_valued_claim_is_decided_by_an_exact_tolerance(reproduced):
+    """A real number equals the paper's only by chance: every claim this run measured as a
+    non-integral number has a tolerance (with its reason) or is one-sided."""
+    with open(reproduced / "claims.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    real = [
+        r for r in rows if r["measured"] and r["measured"].lstrip("-").replace(".", "", 1).replace("e-", "").isdigit()
+    ]
+    real = [r for r in real if not float(r["measured"]).is_integer()]
+    assert len(real) > 10
+    assert [r["claim"] for r in real if r["tolerance"] == "exact"] == []
+    assert all("tolerance " in r["note"] for r in real if r["tolerance"][0].isdigit() or r["tolerance"][0] == "±")
 
 
 def test_raw_x4_cannot_store_any_count_the_grid_has_from_400_up():

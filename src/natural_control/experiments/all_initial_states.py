@@ -199,12 +199,14 @@ CLAIMS = [
         54,
         value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
+        why="the paper gives a whole number: rounding to the nearest one",
     ),
     Claim(
         "the greedy cost from ((0,0),(1,1)) is 144",
         144,
         value_at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB),
         tolerance=0.5,
+        why="the paper gives a whole number: rounding to the nearest one",
     ),
     Claim(
         f"from starts with both coordinates of c - t negative greedy is optimal: suboptimal from 0 of 5292 {_R42}",
@@ -246,6 +248,7 @@ CLAIMS = [
         144,
         _predicted_greedy,
         tolerance=0.5,
+        why="the paper gives a whole number: rounding to the nearest one",
         kind="derived",
         note="Appendix A3's infinite-horizon ratio times the optimal cost; the greedy cost itself is claimed above",
     ),
@@ -259,12 +262,14 @@ CLAIMS = [
         185870,
         value_at("optimal", EXTREMES, group="R=42", extreme=HIGH_SUB),
         tolerance=5,
+        why="the paper rounds to the nearest ten",
     ),
     Claim(
         "the greedy cost from ((42,-42),(1,1)) is 185890 (rounded)",
         185890,
         value_at("greedy", EXTREMES, group="R=42", extreme=HIGH_SUB),
         tolerance=5,
+        why="the paper rounds to the nearest ten",
     ),
     Claim(
         f"where greedy is optimal, the lowest cost is at ((0,0),(0,0)) {_R42}",
@@ -276,6 +281,7 @@ CLAIMS = [
         145,
         value_at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT),
         tolerance=0.5,
+        why="the paper gives a whole number: rounding to the nearest one",
     ),
     Claim(
         f"where greedy is optimal, the highest cost is at ((-42,-42),(1,1)) {_R42}",
@@ -287,6 +293,7 @@ CLAIMS = [
         701100,
         value_at("optimal", EXTREMES, group="R=42", extreme=HIGH_OPT),
         tolerance=50,
+        why="the paper rounds to the nearest hundred",
     ),
     Claim(
         f"fitted VI (sparse-x64) is optimal from every feasible start {_R42}",

@@ -22,7 +22,7 @@ from .shared.storage import (
     units,
     validate,
 )
-from .shared.storage_report import at_count, criterion_changes_claim, iterations_ratio, largest_count
+from .shared.storage_report import ITERATIONS_BAND, at_count, criterion_changes_claim, iterations_ratio, largest_count
 from .shared.task import fitting_cost
 
 NAME = "capacity"
@@ -116,6 +116,7 @@ def _table1(name: str, states: int, iterations: int, largest: bool = True, note:
             at_count(name, states, "iterations"),
             tolerance=0.25,
             relative=True,
+            why=ITERATIONS_BAND,
             fitted=True,
         ),
         Claim(
@@ -147,6 +148,7 @@ def _allowed(radius: int, paper: float) -> Claim:
         paper,
         lambda tables: feasible_tolerance(radius),
         tolerance=0.5 * 10 ** math.floor(math.log10(paper)),
+        why="the value is stated to one significant figure: half a unit of that figure",
         kind="calculated",
         ours=True,
         note="tol |beta| / |beta_feasible| of the N = 1 targets, computed from the task alone",

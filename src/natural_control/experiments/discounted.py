@@ -133,6 +133,7 @@ CLAIMS = [
         0,
         _worst_gap,
         tolerance=1e-9,
+        why="exact costs against a closed form: floating-point rounding alone, orders of magnitude below 1e-9",
     ),
     Claim(
         "as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 2 at p=0 (alpha = 0.9999)",
@@ -140,6 +141,7 @@ CLAIMS = [
         _near_one(0.0),
         tolerance=1e-3,
         relative=True,
+        why="alpha = 0.9999 stops short of the limit: the closed form is 1.5e-4 below it",
     ),
     Claim(
         "as alpha -> 1 the ratio tends to 1 + 1/(1-p) = 5 at p=0.75 (alpha = 0.9999)",
@@ -147,6 +149,7 @@ CLAIMS = [
         _near_one(0.75),
         tolerance=1e-3,
         relative=True,
+        why="alpha = 0.9999 stops short of the limit: the closed form is 4.2e-4 below it",
     ),
     Claim(
         "as p -> 1 the alpha -> 1 ratio tends to 1/(1-p): (1-p) x the ratio is 1 at p = 0.99 (alpha = 0.9999)",
@@ -154,7 +157,7 @@ CLAIMS = [
         _scaled(_near_one(0.99), 1 - 0.99),
         tolerance=0.02,
         relative=True,
-        note="1 + 1/(1-p) is 1/(1-p) to within 1 - p",
+        why="1 + 1/(1-p) is 1/(1-p) to within 1 - p = 1% at p = 0.99, and alpha < 1 moves it by less",
     ),
     Claim(
         "at p = 1 the ratio diverges as 1/(1-alpha): (1-alpha) x the ratio is 1 at alpha = 0.9999",
@@ -163,6 +166,7 @@ CLAIMS = [
         tolerance=1e-3,
         relative=True,
         requires={"alpha": [0.9999]},
+        why="the closed form gives (1 - alpha) x the ratio = alpha, 1e-4 below 1 at alpha = 0.9999",
         note="the closed form at p = 1 is alpha/(1 - alpha)",
     ),
 ]

@@ -85,7 +85,7 @@ CLAIMS = [
         14,
         greedy_optimal_until("((4,0),(0,0))"),
         tolerance=1,
-        note="the paper says 'around 14'",
+        why="the paper says 'around 14': one period either side",
     ),
 ]
 

@@ -10,7 +10,14 @@ from ..representations import feature_count
 from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
 from .shared.storage import COLUMNS, STORAGE_SCHEMA, needs, run_unit, units, validate
-from .shared.storage_report import at_count, best_stored, criterion_changes_claim, iterations_ratio, largest_count
+from .shared.storage_report import (
+    ITERATIONS_BAND,
+    at_count,
+    best_stored,
+    criterion_changes_claim,
+    iterations_ratio,
+    largest_count,
+)
 from .shared.task import fitting_cost
 
 NAME = "iterations"
@@ -81,7 +88,7 @@ CLAIMS = [
         tolerance=0.5,
         requires={"representations": ["raw", "whitened"], "radius": [5]},
         fitted=True,
-        note="an order of magnitude: a ratio within a factor sqrt(10) of 10",
+        why="an order of magnitude: a ratio within a factor sqrt(10) of 10",
     ),
     Claim(
         "raw-x4's best result takes about as many LSQR iterations as sparse-x4's best "
@@ -89,6 +96,7 @@ CLAIMS = [
         0,
         _log_ratio(_best_iterations("raw-x4"), _best_iterations("sparse-x4")),
         tolerance=math.log10(2),
+        why="about as many: within a factor 2 either way",
         requires={"representations": ["raw-x4", "sparse-x4"]},
         fitted=True,
         note="each code's best result is the largest count it stores",
@@ -112,6 +120,7 @@ CLAIMS = [
         at_count("sparse-x4", 1323, "iterations"),
         tolerance=0.25,
         relative=True,
+        why=ITERATIONS_BAND,
         fitted=True,
     ),
     Claim(

@@ -21,7 +21,7 @@ from ..representations import feature_count
 from .shared import fitted, storage, storage_report
 from .shared.settings import IMAGES, PATCH, REPRESENTATION_LIST, STATE_GROUPS
 from .shared.storage import LARGEST_NOTES, STORAGE_SCHEMA, TABLE1, table1_rows
-from .shared.storage_report import at_count, best_stored, largest_count
+from .shared.storage_report import ITERATIONS_BAND, at_count, best_stored, largest_count
 from .shared.task import fitting_cost
 
 NAME = "table1-images"
@@ -205,6 +205,7 @@ def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Clai
             at_count(name, states, "iterations"),
             tolerance=0.25,
             relative=True,
+            why=ITERATIONS_BAND,
             requires=needs,
             fitted=True,
         ),

@@ -24,13 +24,15 @@ COLUMNS = [
     "fitted",
     "optimal",
     "greedy",
+    "greedy_same_start",
     "starts",
     "fitted_optimal_share",
     "median_ratio",
     "worst_ratio",
     "greedy_optimal_share",
 ]
-"""A unit's costs from the paper's starts, then, over every feasible start (``starts`` of them), the
+"""A unit's costs from the paper's starts (``greedy_same_start``: the greedy policy's from the fitted
+policy's start, to compare like with like), then, over every feasible start (``starts`` of them), the
 share where the fitted (greedy) policy is optimal and the median and worst fitted/optimal ratio."""
 SCHEMA = {
     "horizon": HORIZON.at(30),
@@ -85,6 +87,7 @@ def run_unit(settings: dict, representation: str, states: int) -> list[dict]:
             "fitted": float(fitted_cost[i_opt]),
             "optimal": float(optimal[i_opt]),
             "greedy": float(greedy[i_greedy]),
+            "greedy_same_start": float(greedy[i_opt]),
             **subset_row(optimal, greedy, fitted_cost, optimal < OUTSIDE_PENALTY),
         }
     ]
@@ -121,7 +124,9 @@ def plot(rows: list[dict], settings: dict):
 
 
 def ratio(column: str, representation: str, states: int):
-    """Reader: fitted cost over ``column`` (optimal or greedy) at one representation and state count."""
+    """Reader: fitted cost over ``column`` (``optimal`` or ``greedy_same_start``, both from the fitted
+    policy's start) at one representation and state count.
+    """
 
     def read(tables):
         row = next((r for r in tables["rows"] if (r["representation"], r["states"]) == (representation, states)), None)
@@ -143,6 +148,7 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
             ratio("optimal", name, stored),
             tolerance=1e-6,
             relative=True,
+            why="the fit stores its targets to LSQR's relres 1e-6, so its cost is the optimal one to about that",
             requires=FIGURE7,
             fitted=True,
             kind="by-rank",
@@ -161,12 +167,14 @@ def _optimal_until(name: str, stored: int, beyond: int | None) -> list[Claim]:
     if beyond:
         claims += [
             Claim(
-                f"fitted VI with {name} costs more than greedy at {beyond} states",
+                f"fitted VI with {name} costs more than greedy from the same start at {beyond} states",
                 1,
-                ratio("greedy", name, beyond),
+                ratio("greedy_same_start", name, beyond),
                 compare=">",
                 requires=FIGURE7,
                 fitted=True,
+                note="both from ((0,1),(0,0)); the paper's figure sets the fitted cost from there beside the greedy "
+                "cost from ((0,0),(0,0)), a ratio of two starts",
             ),
             Claim(
                 f"fitted VI with {name} is not optimal from every feasible start at {beyond} states (the share "
@@ -214,6 +222,9 @@ CLAIMS = [
         "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)",
         5,
         _exact_ratio,
+        tolerance=0.1,
+        relative=True,
+        why="a ratio 'seen' in a figure: 10%, about what a reader tells apart between two bars by eye",
         requires=FIGURE7,
         note="5 is the infinite-horizon ratio 1 + 1/(1 - p) of Appendix A3 (the discounted experiment checks it); "
         "over N = 30 periods the exact costs give a lower ratio",

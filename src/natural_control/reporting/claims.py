@@ -39,7 +39,8 @@ class Claim:
 
     ``read(tables)`` gives the measured value, ``None`` when the run holds no such value.
     Numbers match within ``tolerance`` (relative if ``relative``), or one-sided for
-    ``compare`` ``">"``/``"<"``; a text matches when ``paper`` is one of its alternatives
+    ``compare`` ``">"``/``"<"``; ``why`` says why the tolerance is what it is, and a claim with a
+    tolerance must say; a text matches when ``paper`` is one of its alternatives
     separated by ``" or "`` (tied controls). ``requires`` names settings the claim needs
     (a list setting must contain the values, any other must equal it); ``fitted`` marks a
     claim about a fitted network, whose result depends on the images; ``ours`` a finding of
@@ -58,10 +59,13 @@ class Claim:
     ours: bool = False
     kind: str = "measured"
     note: str = ""
+    why: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"claim {self.text!r}: kind {self.kind!r} is not one of {', '.join(KINDS)}")
+        if self.tolerance and not self.why:
+            raise ValueError(f"claim {self.text!r}: a tolerance needs its reason (why=...), which the note shows")
 
 
 def value_at(column: str, table: str = "rows", **where: Any) -> Callable[[Tables], Value]:
@@ -208,6 +212,7 @@ def unrun(claims: list[Claim], experiment: str, verdict: str, reason: str) -> li
 
 
 def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: list[str]) -> dict:
+    notes = [*notes, f"tolerance {tolerance_text(claim)}: {claim.why}"] if claim.why else notes
     return {
         "claim": f"{OURS}{claim.text}" if claim.ours else claim.text,
         "experiment": experiment,

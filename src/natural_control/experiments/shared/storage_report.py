@@ -13,6 +13,12 @@ from ...reporting.plotting import figure
 from ...representations import REPRESENTATIONS
 from .storage import CRITERIA, STORED_RELRES, feasible_tolerance
 
+ITERATIONS_BAND = (
+    "a band, not a precision: this run's images against the paper's mean over 48 Geisler-Perry images, whose "
+    "spread the paper does not give; table1-images measures the spread over images at 361-pixel patches"
+)
+"""Why an iteration count is claimed within 25%: the reason every such claim shows."""
+
 
 def spread(counts: list[int]) -> dict[str, float | None]:
     """Mean, least and most of the iterations of several trials (None without any: the direct solver)."""
