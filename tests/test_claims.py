@@ -169,6 +169,64 @@ def test_no_real_valued_claim_is_decided_by_an_exact_tolerance(reproduced):
     assert all("tolerance " in r["note"] for r in real if r["tolerance"][0].isdigit() or r["tolerance"][0] == "±")
 
 
+def test_a_claim_read_off_the_figures_one_image_says_so_and_one_over_every_image_names_them_all():
+    from natural_control.experiments import partial_training
+
+    settings = partial_training.EXPERIMENT.settings["quick"]
+    first, *_ = settings["images"]
+    rows = {
+        r["claim"]: r["note"]
+        for r in check(partial_training.CLAIMS, "partial-training", {"rows": []}, settings, settings)
+    }
+    figure = next(note for claim, note in rows.items() if "is optimal from all 672 greedy-suboptimal starts" in claim)
+    assert f"this claim reads {first}, the first of the run's image sources" in figure
+    every = next(note for claim, note in rows.items() if "Figure 9's result depends on the image" in claim)
+    assert f"this run used {', '.join(settings['images'])}" in every
+
+
+def test_the_guide_names_every_experiment_with_a_claim_that_reads_differs(reproduced):
+    """docs/guide/claims.md lists the paper's statements that do not hold (in every run, or on
+    some images): each experiment with a claim that differs in the quick run is among them."""
+    import re
+    from pathlib import Path
+
+    guide = (Path(__file__).parents[1] / "docs" / "guide" / "claims.md").read_text()
+    section = guide.split("## Where the paper's statements do not hold")[1].split("\n## ")[0]
+    named = set(re.findall(r"`([a-z0-9-]+)`", section))
+    with open(reproduced / "claims.csv", newline="") as file:
+        differing = {r["experiment"] for r in csv.DictReader(file) if r["verdict"] == "differs"}
+    assert differing and differing <= named
+
+
+def test_on_the_papers_own_table_1_x4_is_not_the_code_closest_to_its_limit_by_either_reading():
+    """By the paper's counts, sparse-x64's 21675 of 23104 features is nearer by ratio (0.938 against
+    1323/1444 = 0.916) and whitened's 243 of 361 by difference (118 against 121)."""
+    from natural_control.experiments import capacity
+    from natural_control.experiments.shared.storage import TABLE1
+
+    claims = [c for c in capacity.CLAIMS if "closer to its 1444 features" in c.text]
+    paper = capacity.EXPERIMENT.settings["paper"]
+
+    def verdicts(largest):
+        table = [{"representation": n, "states": s, "criterion": "paper"} for n, s in largest.items()]
+        return [(r["verdict"], r["measured"]) for r in check(claims, "capacity", {"table1": table}, paper, paper)]
+
+    largest = {name: states for name, states, _ in TABLE1}  # each code's last row is its largest count
+    assert verdicts(largest) == [("differs", "sparse-x64"), ("differs", "whitened")]
+    assert verdicts({**largest, "sparse-x64": 19683, "whitened": 75}) == [("match", "sparse-x4")] * 2
+
+
+def test_at_p_0_greedy_costs_twice_optimal_at_every_whole_number_of_cycles():
+    from natural_control.experiments import horizon
+
+    [claim] = [c for c in horizon.CLAIMS if "complete cycles" in c.text]
+    rows = [{"p": 0.0, "horizon": n, "optimal": n // 3, "greedy": 2 * (n // 3) + (n % 3)} for n in range(1, 31)]
+    settings = horizon.EXPERIMENT.settings["quick"]
+    assert check([claim], "horizon", {"rows": rows}, settings, settings)[0]["verdict"] == "match"
+    rows[5]["greedy"] += 1  # N = 6
+    assert check([claim], "horizon", {"rows": rows}, settings, settings)[0]["measured"] == "1"
+
+
 def test_raw_x4_cannot_store_any_count_the_grid_has_from_400_up():
     """Why "raw-x4 stores fewer than 400" is by-rank: the state counts 3 (2R + 1)^2 go from 363 to 507, and
     the raw-x4 mosaic design matrix (400-pixel patches) has rank below 507 at 507 and at 675 states."""

@@ -243,13 +243,19 @@ def test_dqn_row_reports_the_exact_constrained_cost_of_the_learned_policy(monkey
 
 
 @needs_deep
-def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatch):
+def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatch, tmp_path):
+    """...and leaves no folder behind: Stable-Baselines3's default logger makes an empty
+    ``SB3-<date>`` folder in the temporary directory on every ``learn``."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     settings = small(dqn_steps=1500, learning_starts=200)
     learned = []
     train = deep_baseline.train_dqn
     monkeypatch.setattr(deep_baseline, "train_dqn", lambda *args: learned.append(train(*args)) or learned[-1])
     row = deep_baseline.run_unit(settings, 27, "dqn", "sparse-x4", 1)[0]
     controls, seconds, steps = learned[0]
+    assert list(tmp_path.iterdir()) == []
     assert row["env_steps"] == steps == 1500 and row["train_seconds"] > 0
     assert controls.shape == (27,) and set(controls.tolist()) <= {0, 1, 2}
     want = exact_cost(controls)

@@ -241,7 +241,8 @@ CLAIMS = [
         value_at("optimal", EXTREMES, group="R=42", extreme=LOW_SUB),
         compare="<",
         requires={"horizon": 200, "p": 0.4},
-        note="the bound is the p = 0 claim's value; Figure 5 shows the optimal cost lower for 0 < p",
+        note="the bound is the p = 0 claim's value, checked here rather than assumed: the horizon experiment "
+        "finds the optimal cost outside the band of its p = 0 and p = 1 curves at some horizons",
     ),
     Claim(
         "(1 + 1/(1-p)) x 54 = 144 predicts the greedy cost from ((0,0),(1,1)) (R=42, N=200, p=0.4)",

@@ -155,6 +155,32 @@ def _allowed(radius: int, paper: float) -> Claim:
     )
 
 
+def _closest_to_limit(by: str):
+    """Reader: the code whose largest stored count (``table1``, the paper's criterion) is closest to
+    its number of features, ``by`` ``"ratio"`` (count over features, highest) or ``"difference"``
+    (features less count, least); None without a code that stores a count.
+    """
+
+    def read(tables):
+        found = [r for r in tables.get("table1", []) if r["criterion"] == "paper" and r["states"]]
+        if not found:
+            return None
+        features = {r["representation"]: feature_count(r["representation"], SCHEMA["patch"].quick) for r in found}
+        near = (
+            (lambda r: r["states"] / features[r["representation"]])
+            if by == "ratio"
+            else (lambda r: r["states"] - features[r["representation"]])
+        )
+        return max(found, key=near)["representation"]
+
+    return read
+
+
+_CLOSER = (
+    'the paper, after Table 1: "the best result for the x4 sparse code is the data point at 1323 stored cost-to-go '
+    'values, which is closer to its limiting value of 1444 than any other image representation is to its limiting '
+    "value\"; 'closer' read as the count over the features and as the features less the count"
+)
 CLAIMS = [
     *(
         claim
@@ -175,6 +201,19 @@ CLAIMS = [
         ours=True,
         note="361 features give a design matrix of rank at most 361 < 363",
     ),
+    *[
+        Claim(
+            f"sparse-x4's largest count, 1323, is closer to its 1444 features than any other code's is to its own "
+            f"(the closest code, by {by})",
+            "sparse-x4",
+            _closest_to_limit(by),
+            requires={"representations": SCHEMA["representations"].paper},
+            fitted=True,
+            kind="derived",
+            note=_CLOSER,
+        )
+        for by in ("ratio", "difference")
+    ],
     criterion_changes_claim(f"table1.csv lists both criteria; uniform: {UNIFORM}"),
     *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],
 ]

@@ -186,6 +186,7 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str, seed: int
     try:
         import torch
         from stable_baselines3 import DQN
+        from stable_baselines3.common.logger import Logger
     except ImportError:
         raise InputError(
             "the DQN baseline needs the deep extra: install natural-control[deep] (Stable-Baselines3 and torch)."
@@ -225,6 +226,7 @@ def train_dqn(settings: dict, task: TrackingTask, representation: str, seed: int
             )
         },
     )
+    model.set_logger(Logger(folder=None, output_formats=[]))  # the default makes a folder in /tmp per run
     started = time.perf_counter()
     model.learn(total_timesteps=settings["dqn_steps"])
     seconds = time.perf_counter() - started

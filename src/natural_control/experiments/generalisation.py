@@ -251,7 +251,8 @@ CLAIMS = [
         compare="<",
         requires={"representations": ["sparse-x4"], "training_sets": ["ordered"]},
         fitted=True,
-        note=f"'rapidly' is not defined: the claim checks that the greatest share over such fractions is below 1; {_REMAINS}",
+        note="read at this experiment's settings, Figure 9's own (R = 10, N = 400) at paper scale only; 'rapidly' is "
+        f"not defined: the claim checks that the greatest share over such fractions is below 1; {_REMAINS}",
     ),
     Claim(
         "fitted VI does not carry optimal control to untrained states: over every code, training set and fraction "

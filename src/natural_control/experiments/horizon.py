@@ -106,6 +106,12 @@ def _ratio_gap(tables) -> float | None:
     return max(abs(r["greedy"] - (r["horizon"] - 1) * r["optimal"]) for r in mine) if mine else None
 
 
+def _complete_cycles_gap(tables) -> float | None:
+    """Largest |greedy - 2 optimal| at p = 0 over the horizons N = 3k of the sweep (None without them)."""
+    mine = [r for r in tables["rows"] if r["p"] == 0.0 and r["horizon"] % 3 == 0]
+    return max(abs(r["greedy"] - 2 * r["optimal"]) for r in mine) if mine else None
+
+
 def _step(column: str, p: float, n: int):
     """Reader: increase of ``column`` over the last three periods up to horizon n."""
 
@@ -162,6 +168,13 @@ CLAIMS = [
     Claim("at p=0 the optimal cost grows by one every three periods (N=27 to 30)", 1, _step("optimal", 0.0, 30)),
     Claim("at p=0 the greedy cost grows by two every three periods (N=27 to 30)", 2, _step("greedy", 0.0, 30)),
     Claim("at p=1 greedy costs N-1 times optimal for N=1..30 (largest gap)", 0, _ratio_gap),
+    Claim(
+        "at p=0 greedy costs twice the optimal cost over any number of complete cycles: at every N = 3k of the "
+        "sweep (largest |greedy - 2 optimal|)",
+        0,
+        _complete_cycles_gap,
+        note="each from the paper's start: greedy from ((0,0),(0,0)), optimal from ((0,1),(0,0))",
+    ),
     *[
         Claim(
             f"for 0 < p < 1 the {policy} cost lies between its curves for p = 0 and p = 1 "

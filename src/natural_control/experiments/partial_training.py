@@ -254,6 +254,7 @@ CLAIMS = [
         672,
         value_at("fitted_optimal", COUNTS, group="greedy suboptimal"),
         fitted=True,
+        first_image=True,
     ),
     Claim(
         f"outside the 672 starts of the figure, fitted VI (partial training) is worse than optimal from some "
@@ -262,6 +263,7 @@ CLAIMS = [
         _fitted_worse_outside,
         compare=">",
         fitted=True,
+        first_image=True,
         ours=True,
         note="counts by trained and untrained start in the partial-training section",
     ),

@@ -43,7 +43,8 @@ class Claim:
     tolerance must say; a text matches when ``paper`` is one of its alternatives
     separated by ``" or "`` (tied controls). ``requires`` names settings the claim needs
     (a list setting must contain the values, any other must equal it); ``fitted`` marks a
-    claim about a fitted network, whose result depends on the images; ``ours`` a finding of
+    claim about a fitted network, whose result depends on the images (``first_image``: on the
+    first of the run's image sources alone, as a figure drawn from one is); ``ours`` a finding of
     this package rather than the paper's. ``kind`` says what kind of evidence it is (one of
     ``KINDS``): only a ``measured`` claim could have come out otherwise in a correct run.
     """
@@ -56,6 +57,7 @@ class Claim:
     compare: str = "="
     requires: dict[str, Any] = field(default_factory=dict)
     fitted: bool = False
+    first_image: bool = False
     ours: bool = False
     kind: str = "measured"
     note: str = ""
@@ -184,7 +186,12 @@ def check(
                 notes.append(f"not in this run's sweep{wider}")
             if claim.fitted:
                 images = settings.get("images")
-                notes.append(f"{PAPER_IMAGES}; this run used {text('images', images)}")
+                used = (
+                    f"this claim reads {text('images', images[:1])}, the first of the run's image sources"
+                    if claim.first_image and isinstance(images, list) and len(images) > 1
+                    else f"this run used {text('images', images)}"
+                )
+                notes.append(f"{PAPER_IMAGES}; {used}")
         out.append(_row(claim, experiment, measured, verdict, notes + ([claim.note] if claim.note else [])))
     return out
 

@@ -23,7 +23,8 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
     (
         "Sec. 1",
         'a sparse code is "efficient": a low bit-rate (low entropy) representation',
-        "the codes' sparsity or entropy is not measured; the claims measure what they store",
+        "'efficient' is not defined as a threshold on any measure; entropy is not measured, sparsity is "
+        "(mechanism.csv's zero_fraction and hoyer per code)",
     ),
     (
         "Sec. 1; Sec. 5",
@@ -36,8 +37,8 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "Sec. 1; Sec. 4.2; Sec. 5",
         "a sparse code favourably conditions the Hessian and decorrelates pixels, so that design-matrix columns "
         "are closer to orthogonal and LSQR needs fewer iterations",
-        "an explanation: condition numbers and column angles are not measured; rank and iterations are "
-        "(mechanism, iterations)",
+        "an explanation; its parts are measured, not claimed: condition numbers (mechanism.csv's condition, "
+        "table1-images' acond_mean), rank and iterations (mechanism, iterations); column angles are not measured",
     ),
     (
         "Sec. 1",
@@ -90,14 +91,9 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
     ),
     (
         "Sec. 4.2, after Table 1",
-        "x4's 1323 is closer to its limit of 1444 than any other code is to its own, so its Hessian is "
-        "ill-conditioned there and needs more iterations",
-        "'closer' is not defined (ratio or difference) and the condition number is not measured",
-    ),
-    (
-        "Sec. 4.3",
-        "at p = 0 the greedy policy costs twice the optimal one over any number of complete cycles",
-        "the claims check N = 30 and the growth of both costs over the last cycle, not every N = 3k",
+        "x4's Hessian is ill-conditioned near its limit and so needs more iterations",
+        "an explanation; which code is closest to its limit is claimed (capacity, by ratio and by difference), "
+        "the condition estimate is reported (table1-images' acond_mean) but not claimed against it",
     ),
     (
         "Sec. 4.4",
@@ -146,7 +142,8 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "Sec. 5",
         "the task solved is about three orders of magnitude larger, in base 4, than with a complete code such as "
         "ICA or PCA",
-        "no ICA or PCA code is built in (a PCA plug-in example is); the complete code compared is whitening",
+        "'three orders of magnitude in base 4' is not defined; the scorecard's reference codes pca-complete and "
+        "ica-complete (--references) measure what ICA and PCA store, beside whitening, which the paper's runs use",
     ),
     (
         "Sec. 5",
