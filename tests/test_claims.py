@@ -274,14 +274,24 @@ def test_every_experiment_of_the_paper_states_claims():
 
 BAND = "for 0 < p < 1 the optimal cost lies between its curves for p = 0 and p = 1 (p = {}: the horizons N where it does not)"
 RATIO = "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)"
+
+
+def band_leaves(p: float) -> str:
+    """The horizons N = 1..30 at which the optimal cost from ((0,1),(0,0)) at ``p`` (R = 4) leaves
+    the band of its p = 0 and p = 1 curves, by plain-Python dynamic programming."""
+    at = oracle.index(4, (0, 1), 1)  # ((0,1),(0,0)), as the other tests index it
+    low, mid, high = ([values[at] for values in oracle.value_curve(4, q, 30)] for q in (0.0, p, 1.0))
+    out = [n + 1 for n, (a, b, c) in enumerate(zip(low, mid, high)) if not min(a, c) - 1e-9 <= b <= max(a, c) + 1e-9]
+    return ", ".join(map(str, out)) or "none"
+
+
 FALSE_IN_THE_PAPER = {
-    ("horizon", BAND.format(0.25)): "4, 7, 10, 13",
-    ("horizon", BAND.format(0.5)): "4, 7",
+    **{("horizon", BAND.format(p)): band_leaves(p) for p in (0.25, 0.5, 0.75)},
     ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
 }
 """The paper's exact statements that are false, and the values that show it (beside Section 4.6's
 partition, whose counts ``partition_crossings`` finds): the optimal curve for
-0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show these curves), and
+0 < p < 1 leaves the band (at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75) of the p = 0 and p = 1 curves (the paper does not show these curves), and
 Figure 7's exact costs over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the
 infinite-horizon 5."""
 

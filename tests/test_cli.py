@@ -96,7 +96,7 @@ def test_horizon_experiment_reproduces_paper_curves(tmp_path):
     rows = {(float(r["p"]), int(r["horizon"])): r for r in read_csv(tmp_path / "horizon.csv")}
     assert float(rows[0.0, 30]["optimal"]) == 10 and float(rows[0.0, 30]["greedy"]) == 20
     assert float(rows[1.0, 30]["optimal"]) == 1 and float(rows[1.0, 30]["greedy"]) == 29
-    assert len(rows) == 4 * 30  # p = 0, 0.25, 0.5, 1 over N = 1..30
+    assert len(rows) == 5 * 30  # p = 0, 0.25, 0.5, 0.75, 1 over N = 1..30
 
 
 def test_overrides_change_settings(tmp_path):

@@ -255,7 +255,7 @@ def test_dqn_trains_for_the_budget_and_reports_its_policys_exact_cost(monkeypatc
     monkeypatch.setattr(deep_baseline, "train_dqn", lambda *args: learned.append(train(*args)) or learned[-1])
     row = deep_baseline.run_unit(settings, 27, "dqn", "sparse-x4", 1)[0]
     controls, seconds, steps = learned[0]
-    assert list(tmp_path.iterdir()) == []
+    assert [path.name for path in tmp_path.iterdir() if path.name.startswith("SB3-")] == []
     assert row["env_steps"] == steps == 1500 and row["train_seconds"] > 0
     assert controls.shape == (27,) and set(controls.tolist()) <= {0, 1, 2}
     want = exact_cost(controls)

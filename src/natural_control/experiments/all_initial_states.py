@@ -156,6 +156,15 @@ def _predicted_greedy(tables) -> float | None:
     return None if optimal is None else (1 + 1 / (1 - 0.4)) * optimal
 
 
+def _lowest_over_greedy(tables) -> float | None:
+    """The lowest cost where greedy is optimal, from ((0,0),(0,0)), over the greedy cost from the
+    lowest-cost greedy-suboptimal start, ((0,0),(1,1)).
+    """
+    low = value_at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT)(tables)
+    greedy = value_at("greedy", EXTREMES, group="R=42", extreme=LOW_SUB)(tables)
+    return None if low is None or greedy is None else low / greedy
+
+
 def _suboptimal_where(member):
     """Reader: (greedy-suboptimal starts, starts) among the R = 42 starts whose c - t = (ax, ay)
     satisfies ``member``, as 'K of M' (None without the R = 42 sweep).
@@ -283,6 +292,15 @@ CLAIMS = [
         value_at("optimal", EXTREMES, group="R=42", extreme=LOW_OPT),
         tolerance=0.5,
         why="the paper gives a whole number: rounding to the nearest one",
+    ),
+    Claim(
+        "145, the lowest cost where greedy is optimal, is close to the greedy cost from ((0,0),(1,1)) (their ratio)",
+        1,
+        _lowest_over_greedy,
+        tolerance=0.01,
+        relative=True,
+        kind="derived",
+        why="'close' read as within 1%, among costs that run from 54 to 701100 over the starts",
     ),
     Claim(
         f"where greedy is optimal, the highest cost is at ((-42,-42),(1,1)) {_R42}",

@@ -176,9 +176,18 @@ def _closest_to_limit(by: str):
     return read
 
 
+def _increases_with_overcompleteness(tables) -> bool | None:
+    """Reader: whether the largest stored count (``table1``, the paper's criterion) rises from
+    sparse-x4 to sparse-x16 to sparse-x64 (None without all three).
+    """
+    largest = {r["representation"]: r["states"] for r in tables.get("table1", []) if r["criterion"] == "paper"}
+    counts = [largest.get(name) for name in ("sparse-x4", "sparse-x16", "sparse-x64")]
+    return None if None in counts else counts[0] < counts[1] < counts[2]
+
+
 _CLOSER = (
     'the paper, after Table 1: "the best result for the x4 sparse code is the data point at 1323 stored cost-to-go '
-    'values, which is closer to its limiting value of 1444 than any other image representation is to its limiting '
+    "values, which is closer to its limiting value of 1444 than any other image representation is to its limiting "
     "value\"; 'closer' read as the count over the features and as the features less the count"
 )
 CLAIMS = [
@@ -214,6 +223,14 @@ CLAIMS = [
         )
         for by in ("ratio", "difference")
     ],
+    Claim(
+        "the number of stored cost-to-go values increases as the overcompleteness increases: x4 < x16 < x64 "
+        "(largest counts stored)",
+        True,
+        _increases_with_overcompleteness,
+        requires={"representations": ["sparse-x4", "sparse-x16", "sparse-x64"]},
+        fitted=True,
+    ),
     criterion_changes_claim(f"table1.csv lists both criteria; uniform: {UNIFORM}"),
     *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],
 ]

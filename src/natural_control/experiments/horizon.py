@@ -31,7 +31,7 @@ TITLE = "Optimal and greedy expected total cost versus horizon"
 COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start", "fitted"]
 SCHEMA = {
     "radius": RADIUS.at(4),
-    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 1.0]),
+    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 1.0]),
     "horizon": HORIZON.at(30),
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
@@ -188,7 +188,7 @@ CLAIMS = [
             ("optimal", "the paper's curves are 'not shown'; the optimal cost leaves the band"),
             ("greedy", "the paper's curves are 'not shown'"),
         )
-        for p in (0.25, 0.5)
+        for p in (0.25, 0.5, 0.75)
     ],
     Claim(
         "from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0",

@@ -192,7 +192,9 @@ def check(
                     else f"this run used {text('images', images)}"
                 )
                 notes.append(f"{PAPER_IMAGES}; {used}")
-        out.append(_row(claim, experiment, measured, verdict, notes + ([claim.note] if claim.note else [])))
+        notes += [claim.note] if claim.note else []
+        notes += [f"tolerance {tolerance_text(claim)}: {claim.why}"] if claim.why else []
+        out.append(_row(claim, experiment, measured, verdict, notes))
     return out
 
 
@@ -219,7 +221,6 @@ def unrun(claims: list[Claim], experiment: str, verdict: str, reason: str) -> li
 
 
 def _row(claim: Claim, experiment: str, measured: Value, verdict: str, notes: list[str]) -> dict:
-    notes = [*notes, f"tolerance {tolerance_text(claim)}: {claim.why}"] if claim.why else notes
     return {
         "claim": f"{OURS}{claim.text}" if claim.ours else claim.text,
         "experiment": experiment,

@@ -168,6 +168,12 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
     ),
     (
         "Appendix A1",
+        "the cost per time period is the distance between the tracker and the target",
+        "a word, not a measurement: the formula beside it, ||a_1||_2^2, is the squared distance, which the task "
+        "and every claim's costs use",
+    ),
+    (
+        "Appendix A1",
         "the regular expression r* U (sdr)* generates every string of the target's language",
         "a formal-language statement, not measured; for 0 < p < 1 the chain also emits strings such as the "
         "paper's own example, which the expression does not generate",

@@ -19,6 +19,9 @@ class DQN:
             raise TypeError(f"DQN.__init__() got unexpected keyword arguments {sorted(unknown)}")
         self.env, self.seed, self.num_timesteps = env, kwargs.get("seed"), 0
 
+    def set_logger(self, logger):
+        self.logger = logger
+
     def learn(self, total_timesteps):
         self.env.reset(seed=self.seed)
         self.env.action_space.seed(self.seed)

@@ -1,0 +1,1 @@
+"""The stand-in's ``common`` package: only ``logger``."""
