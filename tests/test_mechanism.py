@@ -304,3 +304,51 @@ def test_plot_shows_rank_and_largest_stored_per_code_and_extraction():
     assert widths(rank_ax) == [361, 675, 675, 675, 361, 361, 361, 675]
     assert widths(stored_ax) == [0, 675, 675, 675, 0, 0, 0, 675]
     assert [t.get_text() for t in stored_ax.texts] == ["none"] * 4
+
+
+def test_the_gabor_ratio_is_read_only_on_a_sweep_that_brackets_the_features():
+    """Counts all below 1444 features are stored by any code of full row rank, and counts above
+    them by none: the ratio says something only where the sweep holds 1323, the last count below."""
+    from natural_control.experiments import mechanism
+    from natural_control.reporting.claims import check
+
+    [claim] = [c for c in mechanism.CLAIMS if "Gabor functions add no capacity" in c.text]
+    settings = mechanism.EXPERIMENT.settings["paper"]
+
+    def verdict(counts, random_stores=1323):
+        rows = [
+            {"representation": name, "extraction": "mosaic", "image": "x", "states": n, "features": 1444}
+            | {"stored": n <= (random_stores if name == "random-linear-x4" else 1323), "iterations": 5}
+            for name in ("sparse-x4", "random-linear-x4")
+            for n in counts
+        ]
+        return check([claim], "mechanism", {"rows": rows}, settings, settings)[0]["verdict"]
+
+    assert verdict([363, 675]) == "not-run"  # quick scale's counts: both store both by full row rank
+    assert verdict([363, 675, 1323, 2883]) == "match"
+    assert verdict([363, 675, 1323, 2883], random_stores=675) == "differs"
+
+
+def test_the_sparsity_claims_read_each_codes_mosaic_rows_at_the_largest_count():
+    from natural_control.experiments import mechanism
+    from natural_control.reporting.claims import check
+
+    claims = [c for c in mechanism.CLAIMS if "Hoyer" in c.text or "exactly zero" in c.text]
+    settings = mechanism.EXPERIMENT.settings["paper"]
+    measures = {"sparse-x4": (0.0, 0.6), "sparse-x16": (0.0, 0.62), "omp-x4": (0.94, 0.93), "lasso-x4": (0.9, 0.94)}
+    measures["random-linear-x4"] = (0.0, 0.23)
+
+    def verdicts(changed=None):
+        rows = [
+            {"representation": name, "extraction": extraction, "image": "x", "states": n}
+            | dict(zip(("zero_fraction", "hoyer"), (changed or {}).get(name, values) if n == 675 else (0.5, 0.5)))
+            for name, values in measures.items()
+            for extraction in ("mosaic", "aligned")
+            for n in (363, 675)
+        ]
+        return [r["verdict"] for r in check(claims, "mechanism", {"rows": rows}, settings, settings)]
+
+    assert verdicts() == ["match"] * 3
+    assert verdicts({"sparse-x16": (0.01, 0.62)}) == ["differs", "match", "match"]
+    assert verdicts({"sparse-x4": (0.0, 0.95)}) == ["match", "differs", "match"]
+    assert verdicts({"random-linear-x4": (0.0, 0.7)}) == ["match", "match", "differs"]

@@ -1,5 +1,5 @@
 """Table 1 over many images: trials only where a source holds the count, mean, min and max over
-the trials, and the claims about the paper's means and LSQR's condition estimate."""
+the trials, the claims about the paper's means, and LSQR's condition estimate beside the iterations."""
 
 import csv
 import json
@@ -123,16 +123,6 @@ def test_both_tables_x16_largest_count_rows_note_that_the_papers_figure_7_uses_5
     assert row.note.startswith("among the counts run: this one and the next")
 
 
-def test_the_condition_claim_reads_the_rank_correlation_of_the_stored_trials():
-    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
-    rising = [trial(image, 243, 100 * (k + 1), acond=10.0 * (k + 1)) for k, image in enumerate("abcd")]
-    falling = [{**r, "acond": 100.0 - r["acond"]} for r in rising]
-    unstored = [trial("e", 363, 1, stored=False, acond=1e9)]  # would break the ranks if it counted
-    text = "Ours: LSQR's iterations rise with its condition estimate"
-    assert claims(rising + unstored, settings)(text)["measured"] == "1"
-    assert claims(falling, settings)(text)["verdict"] == "differs"
-
-
 def test_a_run_writes_the_trials_the_summary_and_the_claims(reproduced):
     with open(reproduced / "table1-images-summary.csv", newline="") as file:
         summary = list(csv.DictReader(file))
@@ -230,3 +220,10 @@ def test_capacity_in_lockstep_units_has_the_same_rows_to_rounding(tmp_path):
     for got, want in zip(together, alone):
         assert got["stored"] == want["stored"]
         assert abs(int(got["iterations"]) - int(want["iterations"])) <= max(2, 0.01 * int(want["iterations"]))
+
+
+def test_the_captions_rank_correlation_counts_the_stored_trials_only():
+    rising = [trial(image, 243, 100 * (k + 1), acond=10.0 * (k + 1)) for k, image in enumerate("abcd")]
+    unstored = [trial("e", 363, 1, stored=False, acond=1e9)]  # would break the ranks if it counted
+    assert table1_images.rank_correlation(rising + unstored) == pytest.approx(1.0)
+    assert table1_images.rank_correlation([{**r, "acond": 100.0 - r["acond"]} for r in rising]) == pytest.approx(-1.0)

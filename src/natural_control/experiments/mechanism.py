@@ -41,6 +41,8 @@ scale), so ``stored`` there means stored within 20000 iterations; the rank does 
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import scipy.linalg
 
@@ -329,6 +331,23 @@ def _aligned_nonlinear_stored(tables) -> int | None:
     return max((largest_stored(rows, name, "aligned") for name in names), default=None)
 
 
+def _brackets_features(rows: list[dict], names: tuple[str, ...]) -> bool:
+    """Whether each code's mosaic sweep holds the grid's largest count at or below its features:
+    above them rank alone decides, so only there can the codes' largest stored counts differ.
+    """
+    for name in names:
+        mine = [r for r in rows if (r["representation"], r["extraction"]) == (name, "mosaic")]
+        if not mine:
+            return False
+        within = list(
+            itertools.takewhile(lambda n, f=mine[0]["features"]: n <= f, map(n_states_for_radius, itertools.count(1)))
+        )
+        last = within[-1] if within else None
+        if last not in {r["states"] for r in mine}:
+            return False
+    return True
+
+
 def _random_over_sparse(what: str):
     """Reader, random-linear-x4 over sparse-x4 with mosaic extraction: ``"stored"``, the ratio of
     their largest stored counts; ``"iterations"``, of their mean LSQR iterations at the largest
@@ -341,7 +360,7 @@ def _random_over_sparse(what: str):
         if random is None or sparse is None or not sparse:
             return None
         if what == "stored":
-            return random / sparse
+            return random / sparse if _brackets_features(rows, ("random-linear-x4", "sparse-x4")) else None
         both = min(random, sparse)
         if not both:
             return None
@@ -354,6 +373,45 @@ def _random_over_sparse(what: str):
     return read
 
 
+def _sparsity(name: str, column: str) -> float | None:
+    """Reader: ``column`` (``zero_fraction`` or ``hoyer``) of ``name``'s mosaic design rows at the
+    largest count run, the mean over images (None where the code was not run).
+    """
+
+    def read(tables) -> float | None:
+        mine = [r for r in tables["rows"] if (r["representation"], r["extraction"]) == (name, "mosaic")]
+        if not mine:
+            return None
+        top = max(r["states"] for r in mine)
+        return float(np.mean([r[column] for r in mine if r["states"] == top]))
+
+    return read
+
+
+def _most_zeros(names: tuple[str, ...]):
+    """Reader: the largest share of zero coefficients among ``names`` (mosaic, largest count)."""
+
+    def read(tables) -> float | None:
+        found = [v for v in (_sparsity(name, "zero_fraction")(tables) for name in names) if v is not None]
+        return max(found) if found else None
+
+    return read
+
+
+def _hoyer_ratio(names: tuple[str, ...], over: str):
+    """Reader: the least Hoyer sparseness of ``names`` over that of ``over`` (mosaic, largest count)."""
+
+    def read(tables) -> float | None:
+        mine, theirs = [_sparsity(name, "hoyer")(tables) for name in names], _sparsity(over, "hoyer")(tables)
+        return None if None in mine or not theirs else min(mine) / theirs
+
+    return read
+
+
+_SPARSE = (
+    "the paper's sparse codes are its x4, x16 and x64 codes of Appendix A2, each patch's minimum-norm "
+    "least-squares coefficients on an overcomplete Gabor dictionary"
+)
 _BOTH = (
     'the paper, after Figure 3: "These results confirm that computationally efficient image representations '
     'must be both overcomplete and sparse to increase the storage capacity of a linear network."'
@@ -413,13 +471,48 @@ CLAIMS = [
     ),
     Claim(
         "Gabor functions add no capacity: with mosaic extraction random-linear-x4 stores as many values as "
-        "sparse-x4 (ratio of their largest stored counts)",
+        "sparse-x4 (ratio of their largest stored counts, on a sweep holding the largest count at or below their "
+        "features)",
         1,
         _random_over_sparse("stored"),
         requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
         fitted=True,
         ours=True,
-        note=f"random-linear-x4 is a Gaussian random projection, neither sparse nor Gabor; {_GABOR}",
+        note="above the features rank alone decides, so the ratio is read only where the sweep holds the largest "
+        "count at or below them (1323 for 1444 features), which either code could fail to store; "
+        f"random-linear-x4 is a Gaussian random projection, neither sparse nor Gabor; {_GABOR}",
+    ),
+    Claim(
+        "the paper's 'sparse' codes have no coefficient exactly zero: sparse-x4's and sparse-x16's share of zero "
+        "coefficients (the larger)",
+        0,
+        _most_zeros(("sparse-x4", "sparse-x16")),
+        requires={"representations": ["sparse-x4", "sparse-x16"], "extractions": ["mosaic"]},
+        fitted=True,
+        ours=True,
+        note=f"zero: exactly 0.0 in the design matrix; {_SPARSE}",
+    ),
+    Claim(
+        "codes that are sparse by construction, omp-x4 and lasso-x4, are sparser than sparse-x4 by Hoyer's measure "
+        "(the lesser of theirs over sparse-x4's)",
+        1,
+        _hoyer_ratio(("omp-x4", "lasso-x4"), "sparse-x4"),
+        compare=">",
+        requires={"representations": ["sparse-x4", "omp-x4", "lasso-x4"], "extractions": ["mosaic"]},
+        fitted=True,
+        ours=True,
+        note="Hoyer's measure of a design row: 1 for one nonzero, 0 for equal magnitudes (mechanism.csv's hoyer)",
+    ),
+    Claim(
+        "sparse-x4 is sparser than the random projection random-linear-x4 by Hoyer's measure, which stores as many "
+        "values (ratio)",
+        1,
+        _hoyer_ratio(("sparse-x4",), "random-linear-x4"),
+        compare=">",
+        requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
+        fitted=True,
+        ours=True,
+        note="so equal capacity with a denser code: the capacity does not need sparsity",
     ),
     Claim(
         "nonlinearity escapes the pixel bound: with aligned extraction a nonlinear code (omp, lasso, random-relu) "

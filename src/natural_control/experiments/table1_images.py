@@ -158,10 +158,6 @@ def within_range(name: str, states: int, iterations: int):
     return read
 
 
-def _correlation(tables) -> float | None:
-    return rank_correlation(tables["rows"])
-
-
 def group_correlations(rows: list[dict], x: str) -> str:
     """Per code and stored count with three trials or more: Spearman's correlation of the iterations with ``x``."""
     parts = []
@@ -227,16 +223,6 @@ CLAIMS = [
         for name, states, iterations, largest in table1_rows()
         for claim in _claims(name, states, iterations, largest)
     ),
-    Claim(
-        "LSQR's iterations rise with its condition estimate of the design matrix (Spearman rank correlation over "
-        "every stored trial of every code and count, at least 0.8)",
-        0.8,
-        _correlation,
-        compare=">",
-        fitted=True,
-        ours=True,
-        note="acond is LSQR's running estimate of |A|_F |A^+|_F, as SciPy's lsqr returns it",
-    ),
 ]
 
 
@@ -255,7 +241,8 @@ def caption(tables: dict, settings: dict) -> str:
         "Left: every trial's iterations at each code's count of Table 1 and the next (open markers: not stored), "
         "the mean over trials as a bar and the paper's mean over 48 images as a star. Right: the same trials' "
         "iterations against LSQR's running estimate of the design matrix's condition number (acond), "
-        f"Spearman's rank correlation over the stored trials {'n/a' if rho is None else f'{rho:.2f}'}; within "
+        f"Spearman's rank correlation over the stored trials {'n/a' if rho is None else f'{rho:.2f}'} (a "
+        "description, not a claim: LSQR accumulates acond over the very iterations it is set against); within "
         f"each code and count: {group_correlations(rows, 'acond')}. Of the image statistics, the flatness of the "
         "flattest states' patches (low_contrast: the 5th percentile of patch contrast over its median, low where "
         f"patches are nearly flat) gives within each code and count: {group_correlations(rows, 'low_contrast')} "
