@@ -435,3 +435,21 @@ def test_figure_7_claims_are_not_run_at_another_horizon_or_p(name, change):
     rows = check(figure7, name, {"rows": []}, {**module.settings["quick"], **change}, module.settings["paper"])
     assert {row["verdict"] for row in rows} == {"not-run"}
     assert all("needs --scale paper" in row["note"] for row in rows)  # its requires, not an empty sweep
+
+
+def test_figure_6s_pairs_reach_the_stationary_policies_bottom_first_then_middle_then_top():
+    from natural_control.experiments import initial_states
+
+    [claim] = [c for c in initial_states.CLAIMS if "the bottom pair reaches" in c.text]
+    settings = initial_states.EXPERIMENT.settings["quick"]
+
+    def verdict(until):  # start -> the horizon up to which greedy costs the optimal amount
+        rows = [
+            {"start": start, "horizon": n, "optimal": 1.0, "greedy": 1.0 + (n > last)}
+            for start, last in until.items()
+            for n in range(1, 31)
+        ]
+        return check([claim], "initial-states", {"rows": rows}, settings, settings)[0]["verdict"]
+
+    assert verdict({"((0,1),(0,0))": 5, "((3,0),(0,0))": 11, "((4,0),(0,0))": 14}) == "match"
+    assert verdict({"((0,1),(0,0))": 12, "((3,0),(0,0))": 11, "((4,0),(0,0))": 14}) == "differs"

@@ -77,6 +77,14 @@ def greedy_optimal_until(start: str):
     return read
 
 
+def _pairs_in_order(tables) -> bool | None:
+    """Reader: whether the horizon up to which greedy is optimal rises from the bottom pair
+    ((0,1),(0,0)) to the middle ((3,0),(0,0)) to the top ((4,0),(0,0)).
+    """
+    horizons = [greedy_optimal_until(start)(tables) for start in ("((0,1),(0,0))", "((3,0),(0,0))", "((4,0),(0,0))")]
+    return None if None in horizons else horizons[0] < horizons[1] < horizons[2]
+
+
 CLAIMS = [
     fitted_claim("Figure 6", "from every start"),
     Claim(
@@ -86,6 +94,15 @@ CLAIMS = [
         greedy_optimal_until("((4,0),(0,0))"),
         tolerance=1,
         why="the paper says 'around 14': one period either side",
+    ),
+    Claim(
+        "the bottom pair reaches the stationary policies at very short horizons, the middle and top pairs later "
+        "(p=0): the horizons up to which greedy is optimal rise from the bottom to the middle to the top pair",
+        True,
+        _pairs_in_order,
+        requires={"p": 0.0},
+        note="'reaching the stationary policies' read, as for the top pair, as the horizon up to which greedy is "
+        "optimal; each pair's horizon is in initial-states.csv",
     ),
 ]
 

@@ -102,11 +102,6 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "optimal or greedy for 0 < p < 1",
     ),
     (
-        "Sec. 4.4, Figure 6",
-        "the bottom pair reaches the stationary policies at very short horizons, the middle and top pairs later",
-        "'reaching the stationary policy' is not defined precisely; the top pair's horizon of about 14 is a claim",
-    ),
-    (
         "Sec. 4.4",
         "every start with one positive and one non-negative coordinate eventually reaches the stationary policies",
         "reaching the cycle is not measured from every start; that greedy is suboptimal from all of them is a claim",
