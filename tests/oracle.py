@@ -108,3 +108,19 @@ def greedy_path_cost(radius, a, m, horizon):
         costs = [x * x + y * y for x, y in nxt]
         a = nxt[costs.index(min(costs))]
     return total
+
+
+def greedy_controls(radius, p):
+    """The greedy control of every state: the least expected next-period |a|^2, D ignored, ties
+    to the first control."""
+    table = []
+    for a, m in states(radius):
+        scores = [
+            sum(
+                prob * ((a[0] + du - MOVES[m2][0]) ** 2 + (a[1] + dv - MOVES[m2][1]) ** 2)
+                for m2, prob in chain(p)[m].items()
+            )
+            for du, dv in CONTROLS
+        ]
+        table.append(scores.index(min(scores)))
+    return table

@@ -285,13 +285,25 @@ def band_leaves(p: float) -> str:
     return ", ".join(map(str, out)) or "none"
 
 
+def greedy_suboptimal_share(p: float) -> float:
+    """The share of feasible starts (R = 4, N = 30) from which greedy costs more than optimal, by
+    plain-Python dynamic programming and policy evaluation."""
+    optimal, _ = oracle.dynamic_programming(4, p, 30)
+    greedy = oracle.evaluate(4, p, 30, [oracle.greedy_controls(4, p)] * 30)
+    feasible = [(o, g) for o, g in zip(optimal, greedy) if o < 1e6]
+    return sum(not math.isclose(g, o, rel_tol=1e-9) for o, g in feasible) / len(feasible)
+
+
+SUBOPTIMAL = "greedy policies should be suboptimal (Sec. 3): at p = {:g} greedy is suboptimal from some feasible start (the share of them, N=30, R=4)"
 FALSE_IN_THE_PAPER = {
     **{("horizon", BAND.format(p)): band_leaves(p) for p in (0.25, 0.5, 0.75)},
+    **{("horizon", SUBOPTIMAL.format(p)): "0" for p in (0.0, 0.25, 0.5, 0.75, 1.0) if greedy_suboptimal_share(p) == 0},
     ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
 }
 """The paper's exact statements that are false, and the values that show it (beside Section 4.6's
 partition, whose counts ``partition_crossings`` finds): the optimal curve for
-0 < p < 1 leaves the band (at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75) of the p = 0 and p = 1 curves (the paper does not show these curves), and
+0 < p < 1 leaves the band (at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75), greedy is
+optimal from every feasible start at p = 0.5, 0.75 and 1 (R = 4, N = 30) of the p = 0 and p = 1 curves (the paper does not show these curves), and
 Figure 7's exact costs over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the
 infinite-horizon 5."""
 

@@ -169,10 +169,14 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     assert manifest["summary"]["rank_rule"].startswith("singular values > max(n, m)")
     assert (tmp_path / "mechanism.png").stat().st_size > 0
     findings = {c["claim"]: c for c in manifest["claims"]}  # every finding, read from these rows
-    assert len(findings) == len(mechanism.CLAIMS) and all(c["verdict"] == "match" for c in findings.values())
-    rank, sparse, mosaic, random, nonlinear, iterations = (findings[f"Ours: {c.text}"] for c in mechanism.CLAIMS)
-    assert (rank["measured"], sparse["measured"], mosaic["measured"], random["measured"]) == ("361", "0", "363", "1")
-    assert nonlinear["measured"] == "363" and float(iterations["measured"]) > 1
+    rank, sparse, mosaic, random, zeros, _, denser, nonlinear, iterations = (
+        findings[f"Ours: {c.text}"] for c in mechanism.CLAIMS
+    )
+    assert len(findings) == len(mechanism.CLAIMS)
+    assert (rank["measured"], sparse["measured"], mosaic["measured"]) == ("361", "0", "363")
+    assert random["verdict"] == zeros["verdict"] == "not-run"  # no count near 1444 features; no sparse-x16
+    assert nonlinear["measured"] == "363" and float(iterations["measured"]) > 1 and float(denser["measured"]) > 1
+    assert all(c["verdict"] == "match" for c in (rank, sparse, mosaic, denser, nonlinear, iterations))
     assert [c["kind"] for c in (rank, sparse, mosaic)] == ["by-construction", "by-rank", "measured"]
     assert "overcomplete and sparse to increase the storage capacity" in sparse["note"]
 
@@ -229,7 +233,13 @@ def row(name, extraction, states, rank, stored, linear=True, iterations=100):
         "stored": stored,
         "linear": linear,
         "pixels": D,
+        "zero_fraction": SPARSITY.get(name, (0.0, 0.3))[0],
+        "hoyer": SPARSITY.get(name, (0.0, 0.3))[1],
     }
+
+
+SPARSITY = {"sparse-x4": (0.0, 0.6), "random-linear-x4": (0.0, 0.23), "omp-x4": (0.94, 0.93), "lasso-x4": (0.9, 0.94)}
+"""(zero fraction, Hoyer sparseness) of each code's rows, about as the quick run measures them."""
 
 
 def quick_rows() -> list[dict]:
@@ -245,6 +255,19 @@ def quick_rows() -> list[dict]:
     return rows
 
 
+def every_finding_rows() -> list[dict]:
+    """``quick_rows`` with what the findings the quick run leaves out read: lasso-x4 beside omp-x4,
+    and the mosaic sweep of sparse-x4 and random-linear-x4 through their 1444 features (1323 stored
+    by both, 2883 by neither)."""
+    rows = quick_rows() + [
+        row("lasso-x4", e, n, n, True, linear=False) for e in ("mosaic", "aligned") for n in (363, 675)
+    ]
+    for name in ("sparse-x4", "random-linear-x4"):
+        rows += [row(name, "mosaic", 1323, 1323, True, iterations=1323 * (3 if name.startswith("random") else 1))]
+        rows += [row(name, "mosaic", 2883, 1444, False)]
+    return rows
+
+
 def findings(rows, settings=None) -> dict[str, dict]:
     settings = settings or mechanism.EXPERIMENT.settings["quick"]
     checked = check(mechanism.CLAIMS, "mechanism", {"rows": rows}, settings, mechanism.EXPERIMENT.settings["paper"])
@@ -252,30 +275,48 @@ def findings(rows, settings=None) -> dict[str, dict]:
 
 
 def test_findings_match_on_rows_shaped_as_the_quick_run():
-    assert {text: r["verdict"] for text, r in findings(quick_rows()).items()} == dict.fromkeys(
-        (c.text for c in mechanism.CLAIMS), "match"
+    verdicts = {text: r["verdict"] for text, r in findings(quick_rows()).items()}
+    assert verdicts == {text: "not-run" if text in LEFT_OUT else "match" for text in verdicts}
+    assert {text: r["verdict"] for text, r in findings(every_finding_rows()).items()} == dict.fromkeys(
+        verdicts, "match"
     )
+
+
+LEFT_OUT = {mechanism.CLAIMS[3].text, mechanism.CLAIMS[5].text}
+"""What the quick run's rows cannot read: the Gabor ratio (no count near 1444 features), lasso-x4's sparseness."""
 
 
 def _set(rows, name, extraction, **values):
     return [{**r, **values} if (r["representation"], r["extraction"]) == (name, extraction) else r for r in rows]
 
 
+def _stored_below(rows, name, states):
+    """``rows`` with ``name`` storing no count from ``states`` up."""
+    return [{**r, "stored": r["states"] < states} if r["representation"] == name else r for r in rows]
+
+
 BREAKS = [  # (claim index, what breaks it): each finding reads differs when its rule fails in the rows
     (0, lambda rows: _set(rows, "sparse-x4", "aligned", rank=D + 2)),  # an aligned linear code above d
     (1, lambda rows: _set(rows, "sparse-x4", "aligned", stored=True, iterations=5)),  # sparsity stores aligned
     (2, lambda rows: _set(rows, "random-linear-x4", "mosaic", stored=False)),  # a mosaic linear code stores none
-    (3, lambda rows: [r for r in rows if not (r["representation"] == "random-linear-x4" and r["states"] == 675)]),
-    (4, lambda rows: _set(rows, "omp-x4", "aligned", stored=False)),  # nonlinearity does not escape d
-    (5, lambda rows: _set(rows, "random-linear-x4", "mosaic", iterations=50)),  # random fits in fewer iterations
+    (3, lambda rows: _stored_below(rows, "random-linear-x4", 1323)),  # the random code stores less
+    (4, lambda rows: _set(rows, "sparse-x4", "mosaic", zero_fraction=0.2)),  # a 'sparse' code with zeros
+    (5, lambda rows: _set(rows, "sparse-x4", "mosaic", hoyer=0.99)),  # sparser than omp and lasso
+    (6, lambda rows: _set(rows, "random-linear-x4", "mosaic", hoyer=0.7)),  # the random code sparser
+    (7, lambda rows: _set(_set(rows, "omp-x4", "aligned", stored=False), "lasso-x4", "aligned", stored=False)),
+    (8, lambda rows: _set(rows, "random-linear-x4", "mosaic", iterations=50)),  # random fits in fewer iterations
 ]
 
 
 @pytest.mark.parametrize("index,breaks", BREAKS, ids=[str(i) for i, _ in BREAKS])
 def test_each_finding_reads_differs_when_its_rule_breaks(index, breaks):
     claim = mechanism.CLAIMS[index]
-    assert findings(quick_rows())[claim.text]["verdict"] == "match"
-    assert findings(breaks(quick_rows()))[claim.text]["verdict"] == "differs"
+    assert findings(every_finding_rows())[claim.text]["verdict"] == "match"
+    assert findings(breaks(every_finding_rows()))[claim.text]["verdict"] == "differs"
+
+
+def test_every_finding_has_a_rule_that_breaks_it():
+    assert sorted(index for index, _ in BREAKS) == list(range(len(mechanism.CLAIMS)))
 
 
 def test_findings_without_their_rows_are_not_run():

@@ -489,3 +489,28 @@ def test_the_workers_serve_every_run_until_the_executor_closes(reference, tmp_pa
         assert set(multiprocessing.active_children()) == workers and len(workers) >= 2
     assert not any(process.is_alive() for process in workers)
     assert outputs(tmp_path / "first") == outputs(tmp_path / "second") == reference["quick"]
+
+
+def test_a_sigterm_that_lands_in_a_finaliser_still_stops_the_worker_quietly():
+    """The SIGTERM by which a pool stops its workers raises SystemExit, which Python only prints
+    ("Exception ignored") when it lands in a ``__del__``: it is sent again, so that the worker
+    stops with SIGTERM's status and says nothing."""
+    code = textwrap.dedent(
+        """
+        import os, signal, time
+        from natural_control.engine.executors.task import start_worker
+
+        start_worker(None, os.getppid())
+
+        class Finalised:
+            def __del__(self):
+                signal.raise_signal(signal.SIGTERM)
+                sum(range(1000))  # the handler runs here, inside __del__
+
+        Finalised()
+        time.sleep(0.5)
+        print("still running")
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout, done.stderr) == (128 + signal.SIGTERM, "", "")

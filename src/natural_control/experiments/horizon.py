@@ -19,7 +19,9 @@ from .shared.horizons import (
     curve_requests,
     fitted_claim,
     fitted_curves,
+    greedy_suboptimal_shares,
     horizon_curves,
+    horizon_values,
 )
 from .shared.needs import needs_from
 from .shared.settings import GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P
@@ -28,7 +30,7 @@ from .shared.task import check_task, fitting_cost
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
 TITLE = "Optimal and greedy expected total cost versus horizon"
-COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start", "fitted"]
+COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start", "fitted", "greedy_suboptimal_share"]
 SCHEMA = {
     "radius": RADIUS.at(4),
     "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 1.0]),
@@ -57,13 +59,15 @@ def units(settings: dict) -> list[dict]:
 
 def run_unit(settings: dict, p: float) -> list[dict]:
     task = TrackingTask(settings["radius"], p, settings["boundary"])
-    curves = horizon_curves(
-        task, settings["horizon"], settings["optimal_start"], settings["greedy_start"], settings["greedy_start"]
-    )
+    values = horizon_values(task, settings["horizon"])
+    starts = settings["optimal_start"], settings["greedy_start"], settings["greedy_start"]
+    curves = horizon_curves(task, settings["horizon"], *starts, values=values)
+    shares = greedy_suboptimal_shares(values, settings["horizon"])
     fits = fitted_curves(settings, task, settings["optimal_start"])
     return [
         {"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og, "fitted": f}
-        for h, ((o, g, og), (f,)) in enumerate(zip(curves, fits), start=1)
+        | {"greedy_suboptimal_share": share}
+        for h, ((o, g, og), (f,), share) in enumerate(zip(curves, fits, shares), start=1)
     ]
 
 
@@ -189,6 +193,19 @@ CLAIMS = [
             ("greedy", "the paper's curves are 'not shown'"),
         )
         for p in (0.25, 0.5, 0.75)
+    ],
+    *[
+        Claim(
+            f"greedy policies should be suboptimal (Sec. 3): at p = {p:g} greedy is suboptimal from some feasible "
+            "start (the share of them, N=30, R=4)",
+            0,
+            value_at("greedy_suboptimal_share", p=p, horizon=30),
+            compare=">",
+            requires={"p": [p], "horizon": 30},
+            note="the paper: 'greedy policies should be suboptimal', due to the form chosen for p (Appendix A1); "
+            "at p = 0.4 all-initial-states and partial-training count such starts",
+        )
+        for p in (0.0, 0.25, 0.5, 0.75, 1.0)
     ],
     Claim(
         "from ((0,0),(0,0)) greedy is optimal: 20 at N=30, p=0",

@@ -216,7 +216,7 @@ CLAIMS = [
         ours=True,
         note="the paper compares the optimal policy from ((0,1),(0,0)) with the greedy policy from ((0,0),(0,0)), "
         "the first states of the cycles of Tables 2 and 3; at p = 0 and 1 the horizon experiment finds Figure 5's gap "
-        "a difference of starts too, though there greedy is not optimal from every start",
+        "a difference of starts too: at p = 1 greedy is optimal from every feasible start, at p = 0 from about half",
     ),
     Claim(
         "Figure 7's exact columns show the greedy/optimal cost ratio 5 of p = 0.75 (N = 30)",

@@ -1,6 +1,7 @@
 """What runs on a worker: one unit from plain arguments (``run_unit_task``), its memory checked first,
 its start announced and its warnings sent back for the client to issue again; and a pool worker's
-setup, by which Ctrl-C, SIGTERM and its parent's death stop it.
+setup, by which Ctrl-C, SIGTERM and its parent's death stop it, quietly even when SIGTERM lands
+in a finaliser.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import importlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -36,14 +38,36 @@ def start_worker(started, parent: int) -> None:
     _started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, stop_worker)
+    sys.unraisablehook = stop_unraisable
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
 
 
 def stop_worker(signum: int, frame) -> None:
-    """A pool worker's SIGTERM handler: ``SystemExit`` (status 128 + ``signum``), so that the unit unwinds and
+    """A pool worker's SIGTERM handler: ``SystemExit`` (``STOPPED``), so that the unit unwinds and
     removes its temporary files.
     """
-    raise SystemExit(128 + signum)
+    raise SystemExit(STOPPED)
+
+
+STOPPED = 128 + signal.SIGTERM
+"""A stopped pool worker's exit status, as the shell gives one that SIGTERM ended."""
+
+
+def stop_unraisable(unraisable) -> None:
+    """A pool worker's ``sys.unraisablehook``. A SIGTERM whose ``SystemExit`` landed in a finaliser
+    (a ``__del__`` the garbage collector ran), where Python would print "Exception ignored" and go
+    on, is raised again a millisecond later by SIGALRM, out of the finaliser, where the unit can
+    unwind (without timers, as on Windows, the worker ends at once); anything else is reported as
+    Python reports it.
+    """
+    error = unraisable.exc_value
+    if not (isinstance(error, SystemExit) and error.code == STOPPED):
+        sys.__unraisablehook__(unraisable)
+    elif hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, stop_worker)
+        signal.setitimer(signal.ITIMER_REAL, 1e-3)
+    else:
+        os._exit(STOPPED)
 
 
 def pool_task(*arguments) -> dict:

@@ -5,8 +5,10 @@ optimal curves.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...model.solvers import dynamic_programming, evaluate_policy, greedy_controls
-from ...model.task import TrackingTask, n_states_for_radius
+from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius
 from ...reporting.claims import Claim, format_number
 from . import fitted
 from .needs import Request
@@ -49,14 +51,33 @@ def check_fitted(settings: dict, p: float, units: list[dict]) -> None:
     )
 
 
-def horizon_curves(task: TrackingTask, horizon: int, *starts) -> list[tuple[float, ...]]:
-    """(optimal from ``starts[0]``, greedy from ``starts[1]``, optimal from ``starts[2]``, ...)
-    total cost for every horizon 1..N from one backward pass each: the task is time-invariant,
-    so the cost-to-go at period k of an N-period problem is the value of an (N - k)-period one.
+def horizon_values(task: TrackingTask, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """The optimal and the greedy policy's values of every state at every period of an N-period
+    problem, from one backward pass each: the task is time-invariant, so the cost-to-go at period
+    k of an N-period problem is the value of an (N - k)-period one (row ``N - h``: ``h`` periods).
     """
-    values = (dynamic_programming(task, horizon).values, evaluate_policy(task, greedy_controls(task), horizon))
+    return dynamic_programming(task, horizon).values, evaluate_policy(task, greedy_controls(task), horizon)
+
+
+def horizon_curves(task: TrackingTask, horizon: int, *starts, values=None) -> list[tuple[float, ...]]:
+    """(optimal from ``starts[0]``, greedy from ``starts[1]``, optimal from ``starts[2]``, ...)
+    total cost for every horizon 1..N (``values``: ``horizon_values``' pair, computed if not given).
+    """
+    values = values or horizon_values(task, horizon)
     columns = [values[j % 2][:, task.index(*start)] for j, start in enumerate(starts)]
     return [tuple(float(c[horizon - h]) for c in columns) for h in range(1, horizon + 1)]
+
+
+def greedy_suboptimal_shares(values: tuple[np.ndarray, np.ndarray], horizon: int) -> list[float]:
+    """For every horizon 1..N, the share of feasible starts from which the greedy policy costs
+    more than the optimal one (``values``: ``horizon_values``' pair).
+    """
+    optimal, greedy = values
+    shares = []
+    for h in range(1, horizon + 1):
+        o, g = optimal[horizon - h], greedy[horizon - h]
+        shares.append(float(fitted.greedy_suboptimal_mask(o, g).sum() / (o < OUTSIDE_PENALTY).sum()))
+    return shares
 
 
 def fitted_curves(settings: dict, task: TrackingTask, *starts) -> list[tuple[float, ...]]:
