@@ -1,14 +1,25 @@
-"""Tests never touch the user's cache folder: representation images go to one temporary cache."""
+"""Tests never touch the user's cache folder: representation images go to one temporary cache,
+which the run that made it removes at its end (its xdist workers and subprocesses inherit it)."""
 
 import os
+import shutil
 import tempfile
-
-os.environ.setdefault("NATURAL_CONTROL_CACHE", tempfile.mkdtemp(prefix="natural-control-test-cache-"))
 
 import pytest
 
+OWN_CACHE = None if "NATURAL_CONTROL_CACHE" in os.environ else tempfile.mkdtemp(prefix="natural-control-test-cache-")
+if OWN_CACHE:
+    os.environ["NATURAL_CONTROL_CACHE"] = OWN_CACHE
+
 SHARED = ("reproduced", "paper_image", "scorecard_run")
 """Session fixtures worth building once: under pytest-xdist their tests share one worker."""
+
+
+def pytest_unconfigure(config):
+    """The temporary cache goes with the run that made it: each run of the suite once left one
+    behind, up to 0.7 GB each."""
+    if OWN_CACHE:
+        shutil.rmtree(OWN_CACHE, ignore_errors=True)
 
 
 def pytest_xdist_auto_num_workers(config):
