@@ -227,3 +227,12 @@ def test_the_captions_rank_correlation_counts_the_stored_trials_only():
     unstored = [trial("e", 363, 1, stored=False, acond=1e9)]  # would break the ranks if it counted
     assert table1_images.rank_correlation(rising + unstored) == pytest.approx(1.0)
     assert table1_images.rank_correlation([{**r, "acond": 100.0 - r["acond"]} for r in rising]) == pytest.approx(-1.0)
+
+
+def test_the_spread_over_images_is_claimed_wider_than_the_25_percent_band_only_where_it_is():
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
+    text = "Ours: LSQR's iterations at one code and count spread over images by more than the 25% band"
+    narrow = [trial("a", 243, 100), trial("b", 243, 150), trial("a", 363, 900, False), trial("b", 363, 5, False)]
+    wide = [trial("a", 243, 100), trial("b", 243, 300), *narrow[2:]]
+    assert (claims(narrow, settings)(text)["verdict"], claims(narrow, settings)(text)["measured"]) == ("differs", "1.5")
+    assert claims(wide, settings)(text)["verdict"] == "match"  # the unstored 363 trials (900 and 5) do not count

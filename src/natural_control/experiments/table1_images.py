@@ -217,11 +217,34 @@ def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Clai
     ]
 
 
+def _widest_spread(tables) -> float | None:
+    """Reader: over each code and count with two stored trials or more, the largest ratio of the
+    most LSQR iterations to the least (None without such a count).
+    """
+    groups: dict[tuple, list[int]] = {}
+    for r in tables["rows"]:
+        if r["stored"] and r["iterations"]:
+            groups.setdefault((r["representation"], r["states"]), []).append(r["iterations"])
+    ratios = [max(found) / min(found) for found in groups.values() if len(found) > 1]
+    return max(ratios) if ratios else None
+
+
 CLAIMS = [
     *(
         claim
         for name, states, iterations, largest in table1_rows()
         for claim in _claims(name, states, iterations, largest)
+    ),
+    Claim(
+        "LSQR's iterations at one code and count spread over images by more than the 25% band the Table 1 "
+        "claims allow (the widest ratio of most to least iterations over the images run)",
+        1.25 / 0.75,
+        _widest_spread,
+        compare=">",
+        fitted=True,
+        ours=True,
+        note="where this matches, a Table 1 iteration claim's verdict on one image says which image more than "
+        "whether the paper's mean holds; the range over images is claimed beside each mean",
     ),
 ]
 
