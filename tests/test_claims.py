@@ -295,17 +295,25 @@ def greedy_suboptimal_share(p: float) -> float:
 
 
 SUBOPTIMAL = "greedy policies should be suboptimal (Sec. 3): at p = {:g} greedy is suboptimal from some feasible start (the share of them, N=30, R=4)"
-FALSE_IN_THE_PAPER = {
-    **{("horizon", BAND.format(p)): band_leaves(p) for p in (0.25, 0.5, 0.75)},
-    **{("horizon", SUBOPTIMAL.format(p)): "0" for p in (0.0, 0.25, 0.5, 0.75, 1.0) if greedy_suboptimal_share(p) == 0},
-    ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
-}
-"""The paper's exact statements that are false, and the values that show it (beside Section 4.6's
-partition, whose counts ``partition_crossings`` finds): the optimal curve for
-0 < p < 1 leaves the band (at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75), greedy is
-optimal from every feasible start at p = 0.5, 0.75 and 1 (R = 4, N = 30) of the p = 0 and p = 1 curves (the paper does not show these curves), and
-Figure 7's exact costs over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the
-infinite-horizon 5."""
+
+
+def false_in_the_paper() -> dict:
+    """The paper's exact statements that are false, and the values that show it, each by plain
+    Python (beside Section 4.6's partition, whose counts ``partition_crossings`` finds): the optimal
+    curve for 0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show
+    these curves; at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75); greedy is optimal
+    from every feasible start at p = 0.5, 0.75 and 1 (R = 4, N = 30); and Figure 7's exact costs
+    over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the infinite-horizon 5. Computed in
+    the test that reads them, not when the module is collected (a second of dynamic programming)."""
+    return {
+        **{("horizon", BAND.format(p)): band_leaves(p) for p in (0.25, 0.5, 0.75)},
+        **{
+            ("horizon", SUBOPTIMAL.format(p)): "0"
+            for p in (0.0, 0.25, 0.5, 0.75, 1.0)
+            if greedy_suboptimal_share(p) == 0
+        },
+        ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
+    }
 
 
 PARTITION = (
@@ -346,7 +354,7 @@ def test_reproduce_quick_matches_every_exact_claim(reproduced):
     wanted = exact_claims()
     assert all(key in by for key in wanted)
     measured = {key: by[key]["measured"] for key in wanted if by[key]["verdict"] != "match"}
-    false = {**FALSE_IN_THE_PAPER, **{("partial-training", c): n for c, n in zip(PARTITION, partition_crossings())}}
+    false = {**false_in_the_paper(), **{("partial-training", c): n for c, n in zip(PARTITION, partition_crossings())}}
     assert {key: float(v) if key == ("tracking-cost", RATIO) else v for key, v in measured.items()} == false
     assert all(by[key]["verdict"] == "differs" for key in false)
     assert by["partial-training", "greedy is suboptimal from 672 starts (R=10, N=400, p=0.4)"]["measured"] == "672"

@@ -647,7 +647,7 @@ COMMANDS = {
     # the arguments, the code beside a good one (or the good one alone, given None); what is said before its line
     "run": (
         lambda code: (
-            ["run", "capacity", "--representations", ",".join(["sparse-x4", *[code] * bool(code)])]
+            ["run", "capacity", "--representations", f"sparse-x4,{code}" if code else "sparse-x4"]
             + ["--radius", "1,2", "--images", CAMERA]
         ),
         "error: ",

@@ -155,32 +155,34 @@ def _allowed(radius: int, paper: float) -> Claim:
     )
 
 
+def _largest_counts(tables) -> dict[str, int]:
+    """Each code's largest stored count by the paper's criterion (``table1``; 0 where it stores none)."""
+    return {r["representation"]: r["states"] for r in tables.get("table1", []) if r["criterion"] == "paper"}
+
+
 def _closest_to_limit(by: str):
-    """Reader: the code whose largest stored count (``table1``, the paper's criterion) is closest to
-    its number of features, ``by`` ``"ratio"`` (count over features, highest) or ``"difference"``
-    (features less count, least); None without a code that stores a count.
+    """Reader: the code whose largest stored count is closest to its number of features, ``by``
+    ``"ratio"`` (count over features, highest) or ``"difference"`` (features less count, least);
+    None without a code that stores a count.
     """
 
     def read(tables):
-        found = [r for r in tables.get("table1", []) if r["criterion"] == "paper" and r["states"]]
-        if not found:
-            return None
-        features = {r["representation"]: feature_count(r["representation"], SCHEMA["patch"].quick) for r in found}
-        near = (
-            (lambda r: r["states"] / features[r["representation"]])
-            if by == "ratio"
-            else (lambda r: r["states"] - features[r["representation"]])
-        )
-        return max(found, key=near)["representation"]
+        gaps = {
+            name: (states / features if by == "ratio" else states - features)
+            for name, states in _largest_counts(tables).items()
+            if states
+            for features in [feature_count(name, SCHEMA["patch"].quick)]
+        }
+        return max(gaps, key=gaps.get) if gaps else None
 
     return read
 
 
 def _increases_with_overcompleteness(tables) -> bool | None:
-    """Reader: whether the largest stored count (``table1``, the paper's criterion) rises from
-    sparse-x4 to sparse-x16 to sparse-x64 (None without all three).
+    """Reader: whether the largest stored count rises from sparse-x4 to sparse-x16 to sparse-x64
+    (None without all three).
     """
-    largest = {r["representation"]: r["states"] for r in tables.get("table1", []) if r["criterion"] == "paper"}
+    largest = _largest_counts(tables)
     counts = [largest.get(name) for name in ("sparse-x4", "sparse-x16", "sparse-x64")]
     return None if None in counts else counts[0] < counts[1] < counts[2]
 

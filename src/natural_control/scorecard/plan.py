@@ -62,7 +62,8 @@ def tracking_states(settings: dict, stored: int | None, patch: int, name: str) -
     """
     counts = sorted(n_states_for_radius(r) for r in settings["capacity_radius"])
     if stored is None:
-        stored = max((n for n in counts if n <= feature_count(name, patch)), default=counts[0])
+        features = feature_count(name, patch)
+        stored = max((n for n in counts if n <= features), default=counts[0])
     if not stored:
         return []
     return [stored, *[n for n in counts if n > stored][:1]]

@@ -72,12 +72,9 @@ def greedy_suboptimal_shares(values: tuple[np.ndarray, np.ndarray], horizon: int
     """For every horizon 1..N, the share of feasible starts from which the greedy policy costs
     more than the optimal one (``values``: ``horizon_values``' pair).
     """
-    optimal, greedy = values
-    shares = []
-    for h in range(1, horizon + 1):
-        o, g = optimal[horizon - h], greedy[horizon - h]
-        shares.append(float(fitted.greedy_suboptimal_mask(o, g).sum() / (o < OUTSIDE_PENALTY).sum()))
-    return shares
+    optimal, greedy = (v[horizon - 1 :: -1] for v in values)  # row h - 1: the h-period problem
+    shares = fitted.greedy_suboptimal_mask(optimal, greedy).sum(axis=1) / (optimal < OUTSIDE_PENALTY).sum(axis=1)
+    return [float(share) for share in shares]
 
 
 def fitted_curves(settings: dict, task: TrackingTask, *starts) -> list[tuple[float, ...]]:
