@@ -494,7 +494,7 @@ def test_the_workers_serve_every_run_until_the_executor_closes(reference, tmp_pa
 def test_a_sigterm_that_lands_in_a_finaliser_still_stops_the_worker_quietly():
     """The SIGTERM by which a pool stops its workers raises SystemExit, which Python only prints
     ("Exception ignored") when it lands in a ``__del__``: it is sent again, so that the worker
-    stops with SIGTERM's status and says nothing."""
+    stops with SIGTERM's status and says nothing. The worker waits on nothing but that signal."""
     code = textwrap.dedent(
         """
         import os, signal, time
@@ -508,8 +508,8 @@ def test_a_sigterm_that_lands_in_a_finaliser_still_stops_the_worker_quietly():
                 sum(range(1000))  # the handler runs here, inside __del__
 
         Finalised()
-        time.sleep(0.5)
-        print("still running")
+        while True:  # until the signal stops it: without the hook it never does, and the run times out
+            time.sleep(1)
         """
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
