@@ -114,7 +114,8 @@ def test_a_claim_is_calculated_exactly_when_its_reader_reads_no_run():
     claims = [(name, c) for name, module in EXPERIMENTS.items() for c in module.claims]
     wrong = [(name, c.text, c.kind) for name, c in claims if reads_no_run(c) != (c.kind == "calculated")]
     assert wrong == []
-    assert sum(c.kind == "calculated" for _, c in claims) == 4  # the criterion allowances at R = 4, 10, 21, 42
+    # the criterion allowances at R = 4, 10, 21, 42 and the target chain's steady state and aperiodicity
+    assert sum(c.kind == "calculated" for _, c in claims) == 6
 
 
 @pytest.mark.parametrize("scale", ["quick", "paper"])
@@ -294,6 +295,21 @@ def greedy_suboptimal_share(p: float) -> float:
     return sum(not math.isclose(g, o, rel_tol=1e-9) for o, g in feasible) / len(feasible)
 
 
+def sequence_ties() -> str:
+    """The horizons N = 2..30 at which greedy costs no more than optimal at p = 0 from Figure 1's start
+    (the tracker on the target, whose last move was r: ((0,0),(0,1))), by plain Python: the greedy
+    tracker followed step by step, the optimal values by dynamic programming."""
+    at = oracle.index(4, (0, 0), 0)
+    optimal = [values[at] for values in oracle.value_curve(4, 0.0, 30)]
+    ties = [n for n in range(2, 31) if oracle.greedy_path_cost(4, (0, 0), 0, n) <= optimal[n - 1] + 1e-9]
+    return ", ".join(map(str, ties)) or "none"
+
+
+SEQUENCE = (
+    "A greedy tracker will always be suboptimal for this sequence (Sec. 4.3, Figure 1: p = 0, from ((0,0),(0,1)), "
+    "the tracker on the target before its s and d moves): the horizons N >= 2 of the sweep at which greedy costs "
+    "no more than optimal"
+)
 SUBOPTIMAL = "greedy policies should be suboptimal (Sec. 3): at p = {:g} greedy is suboptimal from some feasible start (the share of them, N=30, R=4)"
 
 
@@ -303,7 +319,8 @@ def false_in_the_paper() -> dict:
     curve for 0 < p < 1 leaves the band of the p = 0 and p = 1 curves (the paper does not show
     these curves; at N = 4, 7, 10, 13 for p = 0.25, 4, 7 for 0.5 and 4 for 0.75); greedy is optimal
     from every feasible start at p = 0.5, 0.75 and 1 (R = 4, N = 30); and Figure 7's exact costs
-    over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the infinite-horizon 5. Computed in
+    over 30 periods, 24.42 and 5.58, have the ratio 4.37, not the infinite-horizon 5; and from Figure
+    1's start greedy ties with optimal over the sequence's own periods (N = 2, 3). Computed in
     the test that reads them, not when the module is collected (a second of dynamic programming)."""
     return {
         **{("horizon", BAND.format(p)): band_leaves(p) for p in (0.25, 0.5, 0.75)},
@@ -313,6 +330,7 @@ def false_in_the_paper() -> dict:
             if greedy_suboptimal_share(p) == 0
         },
         ("tracking-cost", RATIO): pytest.approx(24.42 / 5.58, abs=0.01),
+        ("horizon", SEQUENCE): sequence_ties(),
     }
 
 
@@ -473,3 +491,43 @@ def test_figure_6s_pairs_reach_the_stationary_policies_bottom_first_then_middle_
 
     assert verdict({"((0,1),(0,0))": 5, "((3,0),(0,0))": 11, "((4,0),(0,0))": 14}) == "match"
     assert verdict({"((0,1),(0,0))": 12, "((3,0),(0,0))": 11, "((4,0),(0,0))": 14}) == "differs"
+
+
+def test_tables_2_and_3_hold_at_every_p_of_appendix_a3_and_one_other_control_at_one_p_differs():
+    settings = {name: setting.quick for name, setting in horizon.SCHEMA.items()}
+    tables = {name: rows for name, (rows, _) in horizon.tables([], settings).items()}
+    claims = [c for c in horizon.CLAIMS if c.text.startswith("Tables 2 and 3 are stationary")]
+    assert len(claims) == 2
+    assert [r["verdict"] for r in check(claims, "horizon", tables, settings, settings)] == ["match"] * 2
+    for table in ("table2", "table3"):
+        changed = {name: [dict(row) for row in rows] for name, rows in tables.items()}
+        row = next(r for r in changed[table] if r["p"] == 0.5 and r["control"] == "(0,1)")
+        row["control"] = "(0,0)"
+        verdicts = [r["verdict"] for r in check(claims, "horizon", changed, settings, settings)]
+        assert verdicts == (["differs", "match"] if table == "table2" else ["match", "differs"])
+
+
+def test_the_chains_steady_state_and_aperiodicity_hold_at_the_papers_p_and_fail_where_they_should_not_hold():
+    from natural_control.experiments import discounted
+
+    claims = [c for c in discounted.CLAIMS if c.kind == "calculated"]
+    assert [r["verdict"] for r in check(claims, "discounted", {}, {}, {})] == ["match", "match"]
+    assert discounted._steady_state_gap(0.25) == pytest.approx(0.1)  # r has 1/(3 - 2p) = 0.4 at p = 0.25
+    assert not discounted._aperiodic([0.0]) and not discounted._aperiodic([1.0])
+
+
+def test_three_orders_of_magnitude_in_base_4_holds_on_the_papers_table_1_and_not_at_x16s_count():
+    from natural_control.experiments import capacity
+
+    (claim,) = [c for c in capacity.CLAIMS if "orders of magnitude" in c.text]
+    settings = {"representations": ["whitened", "sparse-x64"]}
+
+    def verdict(x64: int) -> str:
+        rows = [
+            {"representation": name, "states": n, "criterion": "paper"}
+            for name, n in (("whitened", 243), ("sparse-x64", x64))
+        ]
+        return check([claim], "capacity", {"table1": rows}, settings, settings)[0]["verdict"]
+
+    assert verdict(19683) == "match"  # log4(81) = 3.17
+    assert verdict(5043) == "differs"  # log4(20.8) = 2.19

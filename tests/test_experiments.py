@@ -230,13 +230,15 @@ def test_capacity_writes_table1(tmp_path):
     )
     assert "table1.csv" in manifest["files"]
     lines = (tmp_path / "table1.csv").read_text().splitlines()
-    assert lines[0] == "representation,states,criterion,images,iterations_mean,iterations_min,iterations_max"
+    assert lines[0] == (
+        "representation,states,criterion,images,iterations_mean,iterations_min,iterations_max,iterations_se"
+    )
     table = {(line.split(",")[0], line.split(",")[2]): line.split(",") for line in lines[1:]}
     assert len(lines) == 5 and [line.split(",")[2] for line in lines[1:3]] == ["paper", "feasible"]
     for criterion in ("paper", "feasible"):
         assert table["whitened", criterion][1] == "243" and table["sparse-x4", criterion][1] == "363"
-        assert table["whitened", criterion][3] == "1"  # one image: mean, min and max are its count
-        assert len(set(table["whitened", criterion][4:])) == 1
+        assert table["whitened", criterion][3] == "1"  # one image: mean, min and max are its count, no error
+        assert len(set(table["whitened", criterion][4:7])) == 1 and table["whitened", criterion][7] == ""
     assert int(table["whitened", "feasible"][4]) > int(table["whitened", "paper"][4])
     assert json.loads((tmp_path / "table1.json").read_text())["derived_from"] == "capacity"
     header = (tmp_path / "capacity.csv").read_text().splitlines()[0]
@@ -266,6 +268,7 @@ def test_capacity_over_two_images_gives_the_mean_least_and_most_iterations():
         "iterations_mean": 200.0,
         "iterations_min": 100,
         "iterations_max": 300,
+        "iterations_se": 100.0,  # standard deviation 141.4 over two images
     }
 
 

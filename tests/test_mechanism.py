@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.stats
 
 from natural_control.cli import main
 from natural_control.engine.runner import resolve_settings, run_experiment
@@ -14,7 +15,7 @@ from natural_control.learning.lsqr import lsqr
 from natural_control.reporting.claims import check
 from natural_control.representations import LassoCode, OMPCode, RandomFeatures, design_matrix, get_representation
 from natural_control.representations.base import code_patches
-from natural_control.representations.sparsity import sparsity
+from natural_control.representations.sparsity import MEASURES, sparsity
 
 from .plots import assert_one_legend_outside_the_axes, assert_texts_apart
 
@@ -89,10 +90,15 @@ def test_random_relu_is_zero_exactly_where_the_projection_is_negative():
     np.testing.assert_array_equal(rel, np.maximum(lin, 0))
 
 
-def test_sparsity_zero_fraction_and_hoyer():
+def test_sparsity_zero_fraction_near_zeros_hoyer_and_kurtosis():
     s = sparsity(np.array([[1.0, 0, 0, 0], [1.0, 1, 1, 1]]))
     assert s["zero_fraction"] == 3 / 8
     assert s["hoyer"] == pytest.approx(0.5)  # 1 for one nonzero, 0 for equal magnitudes
+    assert sparsity(np.array([[1.0, 0.009, -0.01, 0.5]]))["small_fraction"] == 1 / 4  # below 1% of the row's 1
+    draws = np.random.default_rng(0).standard_normal((400, 500))
+    gaussian, heavy = sparsity(draws)["kurtosis"], sparsity(draws**3)["kurtosis"]
+    assert gaussian == pytest.approx(scipy.stats.kurtosis(draws, axis=None), abs=1e-9) and abs(gaussian) < 0.05
+    assert heavy == pytest.approx(scipy.stats.kurtosis(draws**3, axis=None), rel=1e-9) and heavy > 10
 
 
 def test_represent_reports_sparsity_and_refuses_bad_parameters(tmp_path, capfd):
@@ -158,7 +164,7 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     header = (tmp_path / "mechanism.csv").read_text().splitlines()[0]
     assert (
         header == "representation,extraction,image,states,features,rank,condition,residual_floor,iterations,stored,"
-        "zero_fraction,hoyer"
+        "zero_fraction,small_fraction,hoyer,kurtosis"
     )
     claims = {c["claim"].split(" (")[0]: c for c in manifest["summary"]["claims"]}
     assert claims["aligned linear codes never exceed d = 361"]["holds"] is True
@@ -169,12 +175,13 @@ def test_mechanism_rows_claims_and_files(tmp_path):
     assert manifest["summary"]["rank_rule"].startswith("singular values > max(n, m)")
     assert (tmp_path / "mechanism.png").stat().st_size > 0
     findings = {c["claim"]: c for c in manifest["claims"]}  # every finding, read from these rows
-    rank, sparse, mosaic, random, zeros, _, denser, nonlinear, iterations = (
+    rank, sparse, mosaic, random, zeros, _, denser, near_zeros, tails, nonlinear, iterations = (
         findings[f"Ours: {c.text}"] for c in mechanism.CLAIMS
     )
     assert len(findings) == len(mechanism.CLAIMS)
     assert (rank["measured"], sparse["measured"], mosaic["measured"]) == ("361", "0", "363")
-    assert random["verdict"] == zeros["verdict"] == "not-run"  # no count near 1444 features; no sparse-x16
+    # no count near 1444 features; no sparse-x16 or whitened
+    assert random["verdict"] == zeros["verdict"] == near_zeros["verdict"] == tails["verdict"] == "not-run"
     assert nonlinear["measured"] == "363" and float(iterations["measured"]) > 1 and float(denser["measured"]) > 1
     assert all(c["verdict"] == "match" for c in (rank, sparse, mosaic, denser, nonlinear, iterations))
     assert [c["kind"] for c in (rank, sparse, mosaic)] == ["by-construction", "by-rank", "measured"]
@@ -233,13 +240,20 @@ def row(name, extraction, states, rank, stored, linear=True, iterations=100):
         "stored": stored,
         "linear": linear,
         "pixels": D,
-        "zero_fraction": SPARSITY.get(name, (0.0, 0.3))[0],
-        "hoyer": SPARSITY.get(name, (0.0, 0.3))[1],
+        **dict(zip(MEASURES, SPARSITY.get(name, (0.0, 0.05, 0.3, 3.0)))),
     }
 
 
-SPARSITY = {"sparse-x4": (0.0, 0.6), "random-linear-x4": (0.0, 0.23), "omp-x4": (0.94, 0.93), "lasso-x4": (0.9, 0.94)}
-"""(zero fraction, Hoyer sparseness) of each code's rows, about as the quick run measures them."""
+SPARSITY = {
+    "whitened": (0.0, 0.04, 0.25, 8.0),
+    "sparse-x4": (0.0, 0.37, 0.6, 80.0),
+    "sparse-x16": (0.0, 0.52, 0.62, 170.0),
+    "random-linear-x4": (0.0, 0.04, 0.23, 2.0),
+    "omp-x4": (0.94, 0.96, 0.93, 420.0),
+    "lasso-x4": (0.9, 0.97, 0.94, 470.0),
+}
+"""(zero fraction, near-zero fraction, Hoyer sparseness, kurtosis) of each code's rows, about as the quick
+run measures them (mosaic, 675 states)."""
 
 
 def quick_rows() -> list[dict]:
@@ -257,11 +271,14 @@ def quick_rows() -> list[dict]:
 
 def every_finding_rows() -> list[dict]:
     """``quick_rows`` with what the findings the quick run leaves out read: lasso-x4 beside omp-x4,
-    and the mosaic sweep of sparse-x4 and random-linear-x4 through their 1444 features (1323 stored
+    sparse-x16 and whitened, and the mosaic sweep of sparse-x4 and random-linear-x4 through their 1444 features (1323 stored
     by both, 2883 by neither)."""
     rows = quick_rows() + [
         row("lasso-x4", e, n, n, True, linear=False) for e in ("mosaic", "aligned") for n in (363, 675)
     ]
+    for n in (363, 675):
+        rows += [row("sparse-x16", "mosaic", n, n, True), row("sparse-x16", "aligned", n, D, False)]
+        rows += [row("whitened", e, n, D, False) for e in ("mosaic", "aligned")]
     for name in ("sparse-x4", "random-linear-x4"):
         rows += [row(name, "mosaic", 1323, 1323, True, iterations=1323 * (3 if name.startswith("random") else 1))]
         rows += [row(name, "mosaic", 2883, 1444, False)]
@@ -282,8 +299,9 @@ def test_findings_match_on_rows_shaped_as_the_quick_run():
     )
 
 
-LEFT_OUT = {mechanism.CLAIMS[3].text, mechanism.CLAIMS[5].text}
-"""What the quick run's rows cannot read: the Gabor ratio (no count near 1444 features), lasso-x4's sparseness."""
+LEFT_OUT = {mechanism.CLAIMS[i].text for i in (3, 5, 7, 8)}
+"""What ``quick_rows`` cannot read: the Gabor ratio (no count near 1444 features), lasso-x4's sparseness
+and the sparse against the dense codes (no whitened or sparse-x16 rows)."""
 
 
 def _set(rows, name, extraction, **values):
@@ -303,8 +321,10 @@ BREAKS = [  # (claim index, what breaks it): each finding reads differs when its
     (4, lambda rows: _set(rows, "sparse-x4", "mosaic", zero_fraction=0.2)),  # a 'sparse' code with zeros
     (5, lambda rows: _set(rows, "sparse-x4", "mosaic", hoyer=0.99)),  # sparser than omp and lasso
     (6, lambda rows: _set(rows, "random-linear-x4", "mosaic", hoyer=0.7)),  # the random code sparser
-    (7, lambda rows: _set(_set(rows, "omp-x4", "aligned", stored=False), "lasso-x4", "aligned", stored=False)),
-    (8, lambda rows: _set(rows, "random-linear-x4", "mosaic", iterations=50)),  # random fits in fewer iterations
+    (7, lambda rows: _set(rows, "sparse-x16", "mosaic", small_fraction=0.01)),  # fewer near zeros than dense
+    (8, lambda rows: _set(rows, "random-linear-x4", "mosaic", kurtosis=100.0)),  # dense but heavier tails
+    (9, lambda rows: _set(_set(rows, "omp-x4", "aligned", stored=False), "lasso-x4", "aligned", stored=False)),
+    (10, lambda rows: _set(rows, "random-linear-x4", "mosaic", iterations=50)),  # random fits in fewer iterations
 ]
 
 

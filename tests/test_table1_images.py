@@ -19,7 +19,7 @@ from natural_control.reporting.claims import check
 from .runs import options
 
 
-def trial(image, states, iterations, stored=True, acond=None, name="whitened"):
+def trial(image, states, iterations, stored=True, acond=None, name="whitened", low_contrast=0.1):
     return {
         "representation": name,
         "image": image,
@@ -29,7 +29,7 @@ def trial(image, states, iterations, stored=True, acond=None, name="whitened"):
         "iterations_feasible": 2 * iterations,
         "stored_feasible": stored,
         "acond": 10.0 * iterations if acond is None else acond,
-        "low_contrast": 0.1,
+        "low_contrast": low_contrast,
     }
 
 
@@ -85,13 +85,15 @@ def test_the_summary_has_mean_least_and_most_over_the_trials_by_each_criterion()
     summary = table1_images.summary_rows(rows)
     assert [r["criterion"] for r in summary] == ["paper", "feasible"]
     assert {
-        k: summary[0][k] for k in ("images", "stored_by", "iterations_mean", "iterations_min", "iterations_max")
+        k: summary[0][k]
+        for k in ("images", "stored_by", "iterations_mean", "iterations_min", "iterations_max", "iterations_se")
     } == {
         "images": 3,
         "stored_by": 2,
         "iterations_mean": 200.0,
         "iterations_min": 100,
         "iterations_max": 300,
+        "iterations_se": pytest.approx(100 / 3**0.5),  # standard deviation 100 over the three trials
     }
     assert summary[1]["iterations_mean"] == 400.0 and summary[0]["acond_mean"] == pytest.approx((1000 + 5 + 2000) / 3)
 
@@ -236,3 +238,22 @@ def test_the_spread_over_images_is_claimed_wider_than_the_25_percent_band_only_w
     wide = [trial("a", 243, 100), trial("b", 243, 300), *narrow[2:]]
     assert (claims(narrow, settings)(text)["verdict"], claims(narrow, settings)(text)["measured"]) == ("differs", "1.5")
     assert claims(wide, settings)(text)["verdict"] == "match"  # the unstored 363 trials (900 and 5) do not count
+
+
+def test_the_papers_mean_within_two_standard_errors_of_ours_or_not():
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
+    text = "Ours: Table 1 over images: the paper's mean of 177 iterations for whitened at 243 lies within two"
+    near = [trial("a", 243, 150), trial("b", 243, 250), trial("a", 363, 900, False), trial("b", 363, 800, False)]
+    far = [{**r, "iterations": r["iterations"] - 140} if r["states"] == 243 else r for r in near]
+    assert (claims(near, settings)(text)["verdict"], claims(near, settings)(text)["measured"]) == ("match", "0.46")
+    assert (claims(far, settings)(text)["verdict"], claims(far, settings)(text)["measured"]) == ("differs", "2.34")
+
+
+def test_flatter_patches_predict_more_iterations_only_where_the_trials_say_so():
+    settings = resolve_settings(table1_images.EXPERIMENT, "quick", {"representations": "whitened", "states": "243,363"})
+    text = "Ours: what predicts an image's count"
+    flatter_slower = [trial(image, 243, 100 * (k + 1), low_contrast=0.5 - 0.1 * k) for k, image in enumerate("abc")]
+    flatter_faster = [{**r, "low_contrast": 1 - r["low_contrast"]} for r in flatter_slower]
+    assert claims(flatter_slower, settings)(text)["verdict"] == "match"
+    assert claims(flatter_faster, settings)(text)["verdict"] == "differs"
+    assert claims(flatter_slower[:2], settings)(text)["verdict"] == "not-run"  # two trials give no correlation

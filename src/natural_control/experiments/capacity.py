@@ -43,9 +43,7 @@ TABLE_COLUMNS = [
     "states",
     "criterion",
     "images",
-    "iterations_mean",
-    "iterations_min",
-    "iterations_max",
+    *storage_report.SPREAD,
 ]
 
 
@@ -187,6 +185,15 @@ def _increases_with_overcompleteness(tables) -> bool | None:
     return None if None in counts else counts[0] < counts[1] < counts[2]
 
 
+def _orders_in_base_4(tables) -> float | None:
+    """Reader: log base 4 of sparse-x64's largest stored count over whitened's (None without both,
+    or where either stores none).
+    """
+    largest = _largest_counts(tables)
+    x64, complete = largest.get("sparse-x64"), largest.get("whitened")
+    return math.log(x64 / complete, 4) if x64 and complete else None
+
+
 _CLOSER = (
     'the paper, after Table 1: "the best result for the x4 sparse code is the data point at 1323 stored cost-to-go '
     "values, which is closer to its limiting value of 1444 than any other image representation is to its limiting "
@@ -232,6 +239,19 @@ CLAIMS = [
         _increases_with_overcompleteness,
         requires={"representations": ["sparse-x4", "sparse-x16", "sparse-x64"]},
         fitted=True,
+    ),
+    Claim(
+        "the task solved is about three orders of magnitude larger, in base 4, than with a complete code (Sec. 5): "
+        "log4 of sparse-x64's largest stored count over whitened's",
+        3,
+        _orders_in_base_4,
+        tolerance=0.5,
+        why="'about three orders of magnitude' read as a logarithm that rounds to 3",
+        requires={"representations": ["whitened", "sparse-x64"]},
+        fitted=True,
+        kind="derived",
+        note="the paper names ICA and PCA; whitened is the complete code its runs use (the scorecard's "
+        "--references measure pca-complete and ica-complete); the paper's own Table 1 gives log4(19683/243) = 3.17",
     ),
     criterion_changes_claim(f"table1.csv lists both criteria; uniform: {UNIFORM}"),
     *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],

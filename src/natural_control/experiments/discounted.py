@@ -9,11 +9,11 @@ from ..engine.contract import Experiment
 from ..engine.kinds import Integer, Number
 from ..engine.schema import Setting
 from ..model.solvers import discounted_ratio, dynamic_programming, evaluate_discounted, greedy_controls
-from ..model.task import TrackingTask
+from ..model.task import TrackingTask, chain_matrix
 from ..reporting.claims import Claim, state_label
 from ..reporting.plotting import figure, legend_outside
 from .shared.needs import Request, check_requests, needs_from
-from .shared.settings import BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, P
+from .shared.settings import APPENDIX_P, BOUNDARY, GREEDY_START, OPTIMAL_START, RADIUS, P
 from .shared.task import check_task, exact_request, fitting_cost
 
 NAME = "discounted"
@@ -22,7 +22,7 @@ TITLE = "Discounted infinite horizon: greedy / optimal expected cost"
 COLUMNS = ["p", "alpha", "optimal", "greedy", "ratio", "closed_form", "limit"]
 SCHEMA = {
     "radius": RADIUS.at(4),
-    "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 0.9, 0.99, 1.0]),
+    "p": P.many("target chain parameters p").at(APPENDIX_P),
     "alpha": Setting(ListOf(Number(0, 1, open_low=True, open_high=True)), "discount factors alpha").at(
         [round(float(a), 2) for a in np.linspace(0.05, 0.95, 19)] + [0.99, 0.9999]
     ),
@@ -116,6 +116,24 @@ def _scaled(read, factor: float):
     return scaled
 
 
+def _steady_state_gap(p: float) -> float:
+    """Largest gap between the chain's stationary probabilities of s, d, r at ``p`` (the left
+    eigenvector of eigenvalue 1) and the paper's 1/4, 1/4, 1/2.
+    """
+    values, vectors = np.linalg.eig(chain_matrix(p).T)
+    stationary = np.real(vectors[:, np.argmin(abs(values - 1))])
+    stationary /= stationary.sum()
+    r, s, d = stationary  # MOVES order
+    return float(np.max(abs(np.array([s, d, r]) - [0.25, 0.25, 0.5])))
+
+
+def _aperiodic(ps: list[float]) -> bool:
+    """Whether the chain is aperiodic (and irreducible) at every p of ``ps``: some power of its
+    matrix is positive everywhere (Wielandt's bound: the power (3 - 1)^2 + 1 = 5 suffices).
+    """
+    return all((np.linalg.matrix_power(chain_matrix(p), 5) > 0).all() for p in ps)
+
+
 def _near_one(p: float):
     """Reader: the evaluated ratio at p and the largest alpha."""
 
@@ -168,6 +186,23 @@ CLAIMS = [
         requires={"alpha": [0.9999]},
         why="the closed form gives (1 - alpha) x the ratio = alpha, 1e-4 below 1 at alpha = 0.9999",
         note="the closed form at p = 1 is alpha/(1 - alpha)",
+    ),
+    Claim(
+        "at p = 0.5 the chain's steady-state probabilities of s, d, r are 1/4, 1/4, 1/2 (Appendix A1; largest gap)",
+        0,
+        lambda tables: _steady_state_gap(0.5),
+        tolerance=1e-12,
+        why="an eigenvector of a 3 x 3 matrix: floating-point rounding alone, orders of magnitude below 1e-12",
+        kind="calculated",
+    ),
+    Claim(
+        f"the chain is aperiodic for 0 < p < 1 (Appendix A1): at every p = "
+        f"{', '.join(f'{p:g}' for p in APPENDIX_P if 0 < p < 1)}",
+        True,
+        lambda tables: _aperiodic([p for p in APPENDIX_P if 0 < p < 1]),
+        kind="calculated",
+        note="some power of the chain's matrix is positive everywhere; at p = 0 the chain is the cycle r, s, d "
+        "(period 3) and at p = 1 it never leaves r",
     ),
 ]
 

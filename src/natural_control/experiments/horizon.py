@@ -4,6 +4,8 @@ the horizon grows, and the stationary policies on their three-state cycles.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..engine.contract import Experiment
@@ -24,20 +26,35 @@ from .shared.horizons import (
     horizon_values,
 )
 from .shared.needs import needs_from
-from .shared.settings import GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P
+from .shared.settings import APPENDIX_P, GREEDY_START, HORIZON, OPTIMAL_START, RADIUS, P
 from .shared.task import check_task, fitting_cost
 
 NAME = "horizon"
 PAPER = "Figure 5, Tables 2 and 3"
 TITLE = "Optimal and greedy expected total cost versus horizon"
-COLUMNS = ["p", "horizon", "optimal", "greedy", "optimal_at_greedy_start", "fitted", "greedy_suboptimal_share"]
+COLUMNS = [
+    "p",
+    "horizon",
+    "optimal",
+    "greedy",
+    "optimal_at_greedy_start",
+    "fitted",
+    "greedy_suboptimal_share",
+    "optimal_at_sequence_start",
+    "greedy_at_sequence_start",
+]
+SEQUENCE_START = ((0, 0), (0, 1))
+"""Figure 1's start: the tracker on the target, whose last move was r, so that at p = 0 it stays (s)
+and then moves diagonally (d)."""
+PAPER_CONTROLS = ("(1,0)", "(0,1)", "(0,1)")
+"""The controls Tables 2 and 3 list on their cycles (the same three in both)."""
 SCHEMA = {
     "radius": RADIUS.at(4),
     "p": P.many("target chain parameters p").at([0.0, 0.25, 0.5, 0.75, 1.0]),
     "horizon": HORIZON.at(30),
     "optimal_start": OPTIMAL_START,
     "greedy_start": GREEDY_START,
-    "policy_p": P.many("p of the stationary policies of tables 2 and 3").at([0.0, 1.0]),
+    "policy_p": P.many("p of the stationary policies of tables 2 and 3").at(APPENDIX_P),
     **FITTED_SCHEMA,
 }
 TABLE_COLUMNS = ["p", "state", "control", "cost"]
@@ -61,13 +78,13 @@ def run_unit(settings: dict, p: float) -> list[dict]:
     task = TrackingTask(settings["radius"], p, settings["boundary"])
     values = horizon_values(task, settings["horizon"])
     starts = settings["optimal_start"], settings["greedy_start"], settings["greedy_start"]
-    curves = horizon_curves(task, settings["horizon"], *starts, values=values)
+    curves = horizon_curves(task, settings["horizon"], *starts, SEQUENCE_START, SEQUENCE_START, values=values)
     shares = greedy_suboptimal_shares(values, settings["horizon"])
     fits = fitted_curves(settings, task, settings["optimal_start"])
     return [
         {"p": p, "horizon": h, "optimal": o, "greedy": g, "optimal_at_greedy_start": og, "fitted": f}
-        | {"greedy_suboptimal_share": share}
-        for h, ((o, g, og), (f,), share) in enumerate(zip(curves, fits, shares), start=1)
+        | {"greedy_suboptimal_share": share, "optimal_at_sequence_start": os, "greedy_at_sequence_start": gs}
+        for h, ((o, g, og, gs, os), (f,), share) in enumerate(zip(curves, fits, shares), start=1)
     ]
 
 
@@ -114,6 +131,38 @@ def _complete_cycles_gap(tables) -> float | None:
     """Largest |greedy - 2 optimal| at p = 0 over the horizons N = 3k of the sweep (None without them)."""
     mine = [r for r in tables["rows"] if r["p"] == 0.0 and r["horizon"] % 3 == 0]
     return max(abs(r["greedy"] - 2 * r["optimal"]) for r in mine) if mine else None
+
+
+def _greedy_optimal_from_sequence_start(tables) -> str | None:
+    """The horizons N >= 2 at p = 0 at which greedy costs no more than optimal from Figure 1's start,
+    joined by ', ' ('none' where greedy is suboptimal at every one; None without p = 0).
+    """
+    mine = [r for r in tables["rows"] if r["p"] == 0.0 and r["horizon"] >= 2]
+    if not mine:
+        return None
+    ties = [str(r["horizon"]) for r in mine if r["greedy_at_sequence_start"] <= r["optimal_at_sequence_start"]]
+    return ", ".join(ties) or "none"
+
+
+def _excess_at_sequence_start(tables) -> float | None:
+    """Greedy's cost less optimal's from Figure 1's start at p = 0 over its four grids (N = 4)."""
+    row = [r for r in tables["rows"] if r["p"] == 0.0 and r["horizon"] == 4]
+    return row[0]["greedy_at_sequence_start"] - row[0]["optimal_at_sequence_start"] if row else None
+
+
+def _tables_hold_at_every_p(table: str, cycle, controls) -> Callable[[dict], bool | None]:
+    """Reader: whether the paper's control at every state of ``cycle`` is among ``table``'s minimisers
+    at every p of ``APPENDIX_P`` (None where the run's ``policy_p`` lacks one).
+    """
+
+    def read(tables) -> bool | None:
+        found = {(r["p"], r["state"]): r["control"].split(" or ") for r in tables.get(table, [])}
+        keys = [(p, state_label(s)) for p in APPENDIX_P for s in cycle]
+        if not all(k in found for k in keys):
+            return None
+        return all(u in found[(p, label)] for (p, label), u in zip(keys, controls * len(APPENDIX_P)))
+
+    return read
 
 
 def _step(column: str, p: float, n: int):
@@ -228,7 +277,7 @@ CLAIMS = [
             value_at("control", "table2", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
-        for s, u, g in zip(OPTIMAL_CYCLE, ("(1,0)", "(0,1)", "(0,1)"), (1, 0, 0))
+        for s, u, g in zip(OPTIMAL_CYCLE, PAPER_CONTROLS, (1, 0, 0))
     ],
     *[
         Claim(
@@ -254,7 +303,7 @@ CLAIMS = [
             value_at("control", "table3", p=0.0, state=state_label(s)),
             requires={"policy_p": [0.0]},
         )
-        for s, u in zip(GREEDY_CYCLE, ("(1,0)", "(0,1)", "(0,1)"))
+        for s, u in zip(GREEDY_CYCLE, PAPER_CONTROLS)
     ],
     Claim(
         "Table 3: at ((0,0),(0,0)) the greedy controls (1,0) and (0,1) tie exactly; the first minimiser is (1,0)",
@@ -273,6 +322,35 @@ CLAIMS = [
         )
         for s, g in zip(GREEDY_CYCLE, (0, 1, 1))
     ],
+    *[
+        Claim(
+            f"Tables 2 and 3 are stationary for all values of p (Sec. 4.4): the {policy} control of Table "
+            f"{table[-1]} at each state of its cycle is a minimiser at every p of "
+            f"{', '.join(format_number(p) for p in APPENDIX_P)} (period 0 of N=30, R=4)",
+            True,
+            _tables_hold_at_every_p(table, cycle, PAPER_CONTROLS),
+            requires={"policy_p": APPENDIX_P},
+            note="discounted's p, at which the paper says Appendix A3 confirms the tables",
+        )
+        for table, policy, cycle in (("table2", "optimal", OPTIMAL_CYCLE), ("table3", "greedy", GREEDY_CYCLE))
+    ],
+    Claim(
+        "A greedy tracker will always be suboptimal for this sequence (Sec. 4.3, Figure 1: p = 0, from "
+        f"{state_label(SEQUENCE_START)}, the tracker on the target before its s and d moves): the horizons "
+        "N >= 2 of the sweep at which greedy costs no more than optimal",
+        "none",
+        _greedy_optimal_from_sequence_start,
+        requires={"p": [0.0]},
+        note="N = 1 is left out: over one period greedy is optimal by definition",
+    ),
+    Claim(
+        f"over Figure 1's four grids (N = 4, p = 0, from {state_label(SEQUENCE_START)}) greedy costs more than "
+        "optimal (greedy less optimal)",
+        0,
+        _excess_at_sequence_start,
+        compare=">",
+        requires={"p": [0.0]},
+    ),
     *[
         Claim(
             f"Table {table[-1]} at p=1: the {policy} control at {state} is (0,1), cost {g}",

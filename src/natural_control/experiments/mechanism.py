@@ -91,7 +91,9 @@ COLUMNS = [
     "iterations",
     "stored",
     "zero_fraction",
+    "small_fraction",
     "hoyer",
+    "kurtosis",
 ]
 RANK_RULE = "singular values > max(n, m) * eps(float64) * sigma_max (numpy.linalg.matrix_rank's default)"
 OTHER_RTOLS = (1e-12, 1e-10, 1e-8)
@@ -374,7 +376,7 @@ def _random_over_sparse(what: str):
 
 
 def _sparsity(name: str, column: str) -> float | None:
-    """Reader: ``column`` (``zero_fraction`` or ``hoyer``) of ``name``'s mosaic design rows at the
+    """Reader: ``column`` (one of ``sparsity.MEASURES``) of ``name``'s mosaic design rows at the
     largest count run, the mean over images (None where the code was not run).
     """
 
@@ -398,12 +400,14 @@ def _most_zeros(names: tuple[str, ...]):
     return read
 
 
-def _hoyer_ratio(names: tuple[str, ...], over: str):
-    """Reader: the least Hoyer sparseness of ``names`` over that of ``over`` (mosaic, largest count)."""
+def _sparser(column: str, names: tuple[str, ...], over: tuple[str, ...]):
+    """Reader: the least ``column`` (a sparsity measure) of ``names`` over the greatest of ``over``
+    (mosaic, largest count; None where one was not run).
+    """
 
     def read(tables) -> float | None:
-        mine, theirs = [_sparsity(name, "hoyer")(tables) for name in names], _sparsity(over, "hoyer")(tables)
-        return None if None in mine or not theirs else min(mine) / theirs
+        mine, theirs = ([_sparsity(name, column)(tables) for name in group] for group in (names, over))
+        return None if None in mine or None in theirs or not max(theirs) else min(mine) / max(theirs)
 
     return read
 
@@ -496,7 +500,7 @@ CLAIMS = [
         "codes that are sparse by construction, omp-x4 and lasso-x4, are sparser than sparse-x4 by Hoyer's measure "
         "(the lesser of theirs over sparse-x4's)",
         1,
-        _hoyer_ratio(("omp-x4", "lasso-x4"), "sparse-x4"),
+        _sparser("hoyer", ("omp-x4", "lasso-x4"), ("sparse-x4",)),
         compare=">",
         requires={"representations": ["sparse-x4", "omp-x4", "lasso-x4"], "extractions": ["mosaic"]},
         fitted=True,
@@ -507,13 +511,43 @@ CLAIMS = [
         "sparse-x4 is sparser than the random projection random-linear-x4 by Hoyer's measure, which stores as many "
         "values (ratio)",
         1,
-        _hoyer_ratio(("sparse-x4",), "random-linear-x4"),
+        _sparser("hoyer", ("sparse-x4",), ("random-linear-x4",)),
         compare=">",
         requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
         fitted=True,
         ours=True,
         note="so equal capacity with a denser code: the capacity does not need sparsity",
     ),
+    *[
+        Claim(
+            f"the paper's sparse codes are sparse by {measure}: sparse-x4's and sparse-x16's {what} exceeds the "
+            "dense codes' (whitened, random-linear-x4) (the least of theirs over the greatest of the dense ones)",
+            1,
+            _sparser(column, ("sparse-x4", "sparse-x16"), ("whitened", "random-linear-x4")),
+            compare=">",
+            requires={
+                "representations": ["whitened", "sparse-x4", "sparse-x16", "random-linear-x4"],
+                "extractions": ["mosaic"],
+            },
+            fitted=True,
+            ours=True,
+            note=f"{note}; {_SPARSE}",
+        )
+        for measure, what, column, note in (
+            (
+                "near zeros",
+                "share of coefficients below 1% of their row's largest magnitude",
+                "small_fraction",
+                "mechanism.csv's small_fraction; a coefficient exactly zero is rare in any of them",
+            ),
+            (
+                "heavy tails",
+                "excess kurtosis of the coefficients",
+                "kurtosis",
+                "mechanism.csv's kurtosis: 0 for Gaussian coefficients, large for a few large ones among many small",
+            ),
+        )
+    ],
     Claim(
         "nonlinearity escapes the pixel bound: with aligned extraction a nonlinear code (omp, lasso, random-relu) "
         "stores more than d = 361 values (the largest count one stores)",

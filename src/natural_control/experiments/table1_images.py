@@ -49,13 +49,12 @@ TABLE_COLUMNS = [
     "criterion",
     "images",
     "stored_by",
-    "iterations_mean",
-    "iterations_min",
-    "iterations_max",
+    *storage_report.SPREAD,
     "acond_mean",
 ]
 """``table1-images-summary.csv``: per code, count and criterion, the trials (``images``), how many of
-them store the values, and the iterations and condition estimate over the trials."""
+them store the values, and the iterations (mean, least, most, the mean's standard error) and condition
+estimate over the trials."""
 
 
 def holds(image: str, states: int, patch: int) -> bool:
@@ -158,14 +157,42 @@ def within_range(name: str, states: int, iterations: int):
     return read
 
 
-def group_correlations(rows: list[dict], x: str) -> str:
+def standard_errors_off(name: str, states: int, iterations: int):
+    """Reader: how many standard errors of the mean over images the paper's mean ``iterations`` lies
+    from ours (the summary's paper-criterion row; None below two trials or with no spread).
+    """
+    where = {"representation": name, "states": states, "criterion": "paper"}
+    mean, error = (value_at(column, SUMMARY, **where) for column in ("iterations_mean", "iterations_se"))
+
+    def read(tables):
+        m, se = mean(tables), error(tables)
+        return abs(iterations - m) / se if m is not None and se else None
+
+    return read
+
+
+def correlations(rows: list[dict], x: str) -> dict[str, float]:
     """Per code and stored count with three trials or more: Spearman's correlation of the iterations with ``x``."""
-    parts = []
+    found = {}
     for name, n in dict.fromkeys((r["representation"], r["states"]) for r in rows):
         rho = rank_correlation([r for r in rows if (r["representation"], r["states"]) == (name, n)], x)
         if rho is not None:
-            parts.append(f"{name} at {n}: {rho:.2f}")
-    return ", ".join(parts) or "no count with three stored trials"
+            found[f"{name} at {n}"] = rho
+    return found
+
+
+def group_correlations(rows: list[dict], x: str) -> str:
+    """``correlations`` as the caption writes them."""
+    found = correlations(rows, x)
+    return ", ".join(f"{group}: {rho:.2f}" for group, rho in found.items()) or "no count with three stored trials"
+
+
+def _flatness_predicts(tables) -> float | None:
+    """Reader: the largest, over codes and counts, of Spearman's correlation of the iterations with
+    ``low_contrast`` (None without a count of three stored trials).
+    """
+    found = correlations(tables["rows"], "low_contrast")
+    return max(found.values()) if found else None
 
 
 def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Claim]:
@@ -214,6 +241,18 @@ def _claims(name: str, states: int, iterations: int, largest: bool) -> list[Clai
             fitted=True,
             ours=True,
         ),
+        Claim(
+            f"Table 1 over images: the paper's mean of {iterations} iterations for {name} at {states} lies within "
+            "two standard errors of our mean over images (how many it lies off)",
+            2,
+            standard_errors_off(name, states, iterations),
+            compare="<",
+            requires=needs,
+            fitted=True,
+            ours=True,
+            note="the standard error of the mean over the images run (table1-images-summary.csv's iterations_se); "
+            "the paper's 48 Geisler-Perry images are other images than ours",
+        ),
     ]
 
 
@@ -245,6 +284,18 @@ CLAIMS = [
         ours=True,
         note="where this matches, a Table 1 iteration claim's verdict on one image says which image more than "
         "whether the paper's mean holds; the range over images is claimed beside each mean",
+    ),
+    Claim(
+        "what predicts an image's count: the flatter its flattest state patches, the more LSQR iterations: "
+        "Spearman's correlation of iterations with low_contrast is negative within every code and count with "
+        "three stored trials or more (the largest of them)",
+        0,
+        _flatness_predicts,
+        compare="<",
+        fitted=True,
+        ours=True,
+        note="low_contrast: the 5th percentile of the states' patch contrast over its median, measured on the "
+        "image before any LSQR run, unlike LSQR's own condition estimate",
     ),
 ]
 

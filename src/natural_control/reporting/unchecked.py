@@ -24,7 +24,7 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "Sec. 1",
         'a sparse code is "efficient": a low bit-rate (low entropy) representation',
         "'efficient' is not defined as a threshold on any measure; entropy is not measured, sparsity is "
-        "(mechanism.csv's zero_fraction and hoyer per code)",
+        "(mechanism.csv's zero_fraction, small_fraction, hoyer and kurtosis per code)",
     ),
     (
         "Sec. 1; Sec. 5",
@@ -97,12 +97,6 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
     ),
     (
         "Sec. 4.4",
-        "the policies of Tables 2 and 3 are stationary for all values of p, confirmed by Appendix A3",
-        "the tables are claims at p = 0 and p = 1; Appendix A3 evaluates the two policies without showing them "
-        "optimal or greedy for 0 < p < 1",
-    ),
-    (
-        "Sec. 4.4",
         "every start with one positive and one non-negative coordinate eventually reaches the stationary policies",
         "reaching the cycle is not measured from every start; that greedy is suboptimal from all of them is a claim",
     ),
@@ -132,13 +126,6 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "the states with a non-negative coordinate are independent of those with the tracker behind and to the "
         "left of the target",
         "'independent' is not defined precisely; the generalisation claims test training on that partition",
-    ),
-    (
-        "Sec. 5",
-        "the task solved is about three orders of magnitude larger, in base 4, than with a complete code such as "
-        "ICA or PCA",
-        "'three orders of magnitude in base 4' is not defined; the scorecard's reference codes pca-complete and "
-        "ica-complete (--references) measure what ICA and PCA store, beside whitening, which the paper's runs use",
     ),
     (
         "Sec. 5",
@@ -177,11 +164,6 @@ UNCHECKED: tuple[tuple[str, str, str], ...] = (
         "Appendix A1",
         "a target starting at (2,1) stays at (2,1), then moves to (3,2) and (3,3) under sdr",
         "an example of the dynamics; the task's own tests check its moves",
-    ),
-    (
-        "Appendix A1",
-        "at p = 0.5 the chain's steady-state probabilities of s, d, r are 1/4, 1/4, 1/2; it is aperiodic for 0 < p < 1",
-        "a derivation, not a claim",
     ),
     (
         "Appendix A1",

@@ -12,6 +12,9 @@ from ...representations import Representation, representation_with
 
 RADIUS = Setting(Integer(1), "R: positions {-R..R}^2, n = 3(2R+1)^2 states")
 P = Setting(Number(0, 1), "target chain parameter p")
+APPENDIX_P = [0.0, 0.25, 0.5, 0.75, 0.9, 0.99, 1.0]
+"""Appendix A3's p: discounted evaluates the stationary policies at each, and horizon checks that
+Tables 2 and 3 hold at each."""
 HORIZON = Setting(Integer(1), "number of periods N")
 BOUNDARY = Setting(Choice(("reference", "constrained")), "leaving-D rules: reference (the paper's) or constrained")
 PATCH = Setting(Integer(1), "state patch side A in pixels")

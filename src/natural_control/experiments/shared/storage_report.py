@@ -20,14 +20,21 @@ ITERATIONS_BAND = (
 """Why an iteration count is claimed within 25%: the reason every such claim shows."""
 
 
+SPREAD = ["iterations_mean", "iterations_min", "iterations_max", "iterations_se"]
+"""``spread``'s columns."""
+
+
 def spread(counts: list[int]) -> dict[str, float | None]:
-    """Mean, least and most of the iterations of several trials (None without any: the direct solver)."""
+    """Mean, least and most of the iterations of several trials, and the mean's standard error
+    (None without any: the direct solver; the error None below two trials).
+    """
     if not counts:
-        return {"iterations_mean": None, "iterations_min": None, "iterations_max": None}
+        return dict.fromkeys(SPREAD, None)
     return {
         "iterations_mean": float(np.mean(counts)),
         "iterations_min": int(min(counts)),
         "iterations_max": int(max(counts)),
+        "iterations_se": float(np.std(counts, ddof=1) / np.sqrt(len(counts))) if len(counts) > 1 else None,
     }
 
 
