@@ -82,7 +82,7 @@ def timed(command: list[str], env: dict, log: Path) -> dict:
 def experiment_names(python: str) -> tuple[list[str], list[str]]:
     """The experiments the installed package runs, and those it skips for a missing extra."""
     code = (
-        "import json; from natural_control.experiments import EXPERIMENTS as E; "
+        "import json; from natural_control.engine.registry import EXPERIMENTS as E; "
         "from natural_control.engine.runner import missing_requirements as m; "
         "print(json.dumps([[n for n in E if not m(E[n])], [n for n in E if m(E[n])]]))"
     )

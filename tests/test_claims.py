@@ -114,8 +114,9 @@ def test_a_claim_is_calculated_exactly_when_its_reader_reads_no_run():
     claims = [(name, c) for name, module in EXPERIMENTS.items() for c in module.claims]
     wrong = [(name, c.text, c.kind) for name, c in claims if reads_no_run(c) != (c.kind == "calculated")]
     assert wrong == []
-    # the criterion allowances at R = 4, 10, 21, 42 and the target chain's steady state and aperiodicity
-    assert sum(c.kind == "calculated" for _, c in claims) == 6
+    # the criterion allowances at R = 4, 10, 21, 42, the target chain's steady state and aperiodicity, and
+    # the sparse codes' feature counts
+    assert sum(c.kind == "calculated" for _, c in claims) == 7
 
 
 @pytest.mark.parametrize("scale", ["quick", "paper"])

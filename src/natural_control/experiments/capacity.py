@@ -253,6 +253,14 @@ CLAIMS = [
         note="the paper names ICA and PCA; whitened is the complete code its runs use (the scorecard's "
         "--references measure pca-complete and ica-complete); the paper's own Table 1 gives log4(19683/243) = 3.17",
     ),
+    Claim(
+        "the x4, x16 and x64 sparse codes of 361-pixel patches have 4 x 361 = 1444, 16 x 361 = 5776 and "
+        "64 x 361 = 23104 features, the limits Figure 4 draws",
+        "1444, 5776, 23104",
+        lambda tables: ", ".join(str(feature_count(f"sparse-x{k}", SCHEMA["patch"].paper)) for k in (4, 16, 64)),
+        kind="calculated",
+        note="the codes' feature counts, which every largest-count claim compares with",
+    ),
     criterion_changes_claim(f"table1.csv lists both criteria; uniform: {UNIFORM}"),
     *[_allowed(radius, paper) for radius, paper in ((4, 4e-3), (10, 3e-4), (21, 4e-5), (42, 5e-6))],
 ]

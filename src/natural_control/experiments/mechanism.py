@@ -590,7 +590,9 @@ def caption(tables: dict, settings: dict) -> str:
         "Where the rank equals the number of states and every state is trained, fitted value iteration "
         "interpolates its targets, so its policy equals the exact one up to rounding and ties. Where the one SVD "
         f"shows the targets' least residual within the rank (residual_floor) above {STORED_RELRES:g}, they cannot "
-        "be stored and LSQR is not run (iterations empty in mechanism.csv)."
+        "be stored and LSQR is not run (iterations empty in mechanism.csv). mechanism.csv also gives each "
+        "design matrix's sparsity: its share of exact zeros, of coefficients below 1% of their row's largest "
+        "magnitude, Hoyer's measure and the excess kurtosis of its coefficients."
     )
 
 

@@ -21,8 +21,8 @@ KINDS = {
     "by-rank": "follows from the design matrix's rank alone (more states than its rank cannot all be stored; "
     "at full row rank with every state trained the fit interpolates its targets)",
     "derived": "arithmetic of other claims' values",
-    "calculated": "computed from the task's definition alone, without a run (what the paper's criterion allows "
-    "on the feasible targets)",
+    "calculated": "computed from the definition of the task or of a code alone, without a run (what the paper's "
+    "criterion allows on the feasible targets, the target chain's steady state, a code's number of features)",
 }
 """What kind of evidence a claim is, and what each kind means."""
 PAPER_IMAGES = "the paper averages 48 Geisler-Perry images"

@@ -249,11 +249,11 @@ def write_index(
 <tr><th>time</th><td>{seconds:.0f} s for this call; the experiments' own runs took {own:.0f} s</td></tr>
 <tr><th>machine</th><td>{html.escape(machine(out_dir))}</td></tr>
 </table>
-<h2>Claims</h2><p>Every number the paper states, checked against this run, counted by kind of evidence
+<h2>Claims</h2><p>The paper's statements checked against this run, counted by kind of evidence
 ({html.escape(counts)}); <i>Ours</i> marks our own findings. All in <a href='claims.csv'>claims.csv</a>.</p>
 <p class=note>{kinds_html()}</p>{claims_html(claims)}
 <h2>Statements not checked</h2><p>The paper's other checkable statements, each with the reason no claim
-checks it, so that with the claims every statement is accounted for. Also in
+checks it: with the claims they account for every number the paper states. Also in
 <a href='unchecked.csv'>unchecked.csv</a>.</p>{unchecked_html()}
 {f"<h2>Skipped or failed</h2><ul>{skipped_html}</ul>" if skipped_html else ""}
 <p>{links}</p>{"".join(section(out_dir, m, (texts or {}).get(m["experiment"], plain_text)) for m in manifests)}"""

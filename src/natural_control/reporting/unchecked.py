@@ -1,5 +1,5 @@
-"""The paper's checkable statements that no claim checks, each with the reason: with the claims,
-every statement of the paper is accounted for. ``reproduce`` writes them to ``unchecked.csv`` and
+"""The paper's checkable statements that no claim checks, each with the reason: with the claims they
+account for every number the paper states (``tests/test_statements.py``). ``reproduce`` writes them to ``unchecked.csv`` and
 the report lists them after the claims.
 """
 
