@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import io
+import mmap
 import os
 import re
 import secrets
@@ -196,6 +197,16 @@ def reserved_memmap(path: Path, dtype: Any, shape: tuple[int, ...], extra: int =
         finally:
             os.close(descriptor)
     return matrix
+
+
+def give_back_pages(array: np.ndarray) -> None:
+    """Let the kernel take back the resident pages of a file-backed array (``np.memmap`` or a view
+    of one): they stop counting in this process's resident memory, and are read from the file
+    again where used. An array in memory is left as it is.
+    """
+    mapped = getattr(array, "_mmap", None)
+    if isinstance(mapped, mmap.mmap):
+        mapped.madvise(mmap.MADV_DONTNEED)
 
 
 @contextmanager

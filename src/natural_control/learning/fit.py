@@ -5,7 +5,7 @@ back (``Fit``), with the checks and residuals its two solvers share (``least_squ
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -90,17 +90,32 @@ class LeastSquaresSolver(Protocol):
         ...
 
 
+@runtime_checkable
+class SlicedMatrix(Protocol):
+    """A float32 or float64 matrix read a block at a time, never held whole (``representations.DesignRows``):
+    ``M[i:j]`` or ``M[indices]`` its rows, ``M[:, j:k]`` a block of columns, as float arrays.
+    """
+
+    shape: tuple[int, int]
+    dtype: np.dtype
+    ndim: int
+    itemsize: int
+
+    def __getitem__(self, key) -> np.ndarray: ...
+
+
 def float_matrix(Phi: np.ndarray) -> np.ndarray:
-    """``Phi`` as a 2-D float32/float64 array, without copying one that already is.
+    """``Phi`` as a 2-D float32/float64 array, without copying one that already is (a ``SlicedMatrix``
+    is given back as it is).
 
     Parameters
     ----------
-    Phi : array_like of shape (n, m)
+    Phi : array_like or SlicedMatrix of shape (n, m)
         The design matrix; a type other than float32 or float64 is converted to float64.
 
     Returns
     -------
-    ndarray of shape (n, m)
+    ndarray or SlicedMatrix of shape (n, m)
         float32 or float64.
 
     Raises
@@ -108,6 +123,8 @@ def float_matrix(Phi: np.ndarray) -> np.ndarray:
     InputError
         If ``Phi`` is not 2-D and non-empty.
     """
+    if not isinstance(Phi, np.ndarray) and isinstance(Phi, SlicedMatrix) and Phi.dtype in (np.float32, np.float64):
+        return Phi
     Phi = np.asarray(Phi)
     if Phi.ndim != 2 or Phi.size == 0:
         raise InputError(f"the design matrix must be 2-D and non-empty, got shape {Phi.shape}.")

@@ -31,7 +31,7 @@ from ..infra.cache import Cache
 from ..infra.errors import InputError
 from .fit import Fit, LeastSquaresSolver, check_rows, float_matrix, relres, rows_relres
 from .lsqr import lsqr
-from .tiled import BLOCK_BYTES, cholesky, gram, matvec
+from .tiled import BLOCK_BYTES, cholesky, gram, matvec, transposed_matvec
 
 CACHED_GRAM_MACS = 1e12
 """A Gram product of at least this many multiply-adds (half a minute or more on two cores) is
@@ -62,9 +62,10 @@ class DirectSolver:
 
     Parameters
     ----------
-    Phi : ndarray of shape (n, m)
+    Phi : ndarray or SlicedMatrix of shape (n, m)
         The design matrix: n training states by m features, float32 or float64 (other types are
-        converted to float64).
+        converted to float64). A ``SlicedMatrix`` with ``n <= m`` is never held whole: the Gram
+        product reads it a block of columns at a time, and the predictions need only the Gram matrix.
     rtol : float, optional
         Relative cutoff of the singular values kept; default ``sqrt(max(n, m, 32) * eps)``.
     cache : Cache, optional
@@ -86,6 +87,8 @@ class DirectSolver:
         self.Phi = float_matrix(Phi)
         n, m = self.Phi.shape
         self._rows_side = n <= m
+        if not self._rows_side and not isinstance(self.Phi, np.ndarray):
+            self.Phi = self.Phi[:, :]  # the columns' Gram product reads the transpose, so it is held whole
         if rtol is None:
             rtol = float(np.sqrt(max(n, m, 32) * np.finfo(np.float64).eps))
         S, self._cholesky = gram_and_factor(self.Phi if self._rows_side else self.Phi.T, rtol**2, cache)
@@ -163,7 +166,9 @@ class DirectSolver:
             else:  # c = Q lam^-1 Q^T beta, Phi x = Q Q^T beta
                 w = self._Q.T @ beta
                 c, p = self._Q @ (w / self._lam), self._Q @ w
-            return Fit(lambda: matvec(self.Phi.T, c), relres(beta, p), None, p, self.rank, rows_relres(beta, p, rows))
+            return Fit(
+                lambda: transposed_matvec(self.Phi, c), relres(beta, p), None, p, self.rank, rows_relres(beta, p, rows)
+            )
         rhs = matvec(self.Phi.T, beta)
         if self._cholesky is not None:
             x = _cholesky_solve(self._cholesky, rhs)

@@ -39,6 +39,20 @@ def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
     return out
 
 
+def transposed_matvec(M, w: np.ndarray) -> np.ndarray:
+    """``M^T @ w`` in float64 for an array (``matvec`` of its transpose) or a matrix read by row bands
+    (``fit.SlicedMatrix``), a band at a time.
+    """
+    if isinstance(M, np.ndarray):
+        return matvec(M.T, w)
+    w = np.asarray(w, dtype=np.float64)
+    out = np.zeros(M.shape[1])
+    band = max(1, BLOCK_BYTES // (8 * M.shape[1]))
+    for i in range(0, M.shape[0], band):
+        out += np.asarray(M[i : i + band], dtype=np.float64).T @ w[i : i + band]
+    return out
+
+
 def all_finite(M: np.ndarray) -> bool:
     """Whether every entry of ``M`` is finite, a band of rows at a time (no matrix-sized temporary)."""
     band = max(1, BLOCK_BYTES // max(1, M.itemsize * M.shape[1]))

@@ -38,7 +38,7 @@ and operator) and ``structured`` (the structured operator); the codes themselves
 
 from ..infra.entry_points import PluginWarning
 from .base import BaseRepresentation, Representation, check_seed
-from .design import check_states, design_matrix, design_operator
+from .design import DesignRows, check_states, design_matrix, design_operator, design_rows
 from .dictionary_codes import LassoCode, OMPCode
 from .guard import PluginError
 from .image_cache import representation_image
@@ -97,6 +97,8 @@ __all__ = [
     "get_representation",
     "representation_image",
     "design_matrix",
+    "design_rows",
+    "DesignRows",
     "design_needs",
     "OPERATORS",
     "StructuredDesign",

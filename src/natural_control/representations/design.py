@@ -11,6 +11,7 @@ import numpy as np
 from ..images import ImageSource, load_source
 from ..infra.cache import Cache
 from ..infra.errors import InputError, echo
+from ..infra.files import give_back_pages
 from .base import Representation, fit_to_image
 from .image_cache import call_into, coded_square, representation_image
 from .needs import check_dtype, chosen_shape, design_needs
@@ -235,9 +236,102 @@ def _fill(
         rep_image = representation_image(
             image, rep, dtype=dtype, cache=cache, square=coded_square(image, rep, cells[rows], patch)
         )
-        g = rep_image.shape[0] // block
-        tiles = rep_image[: g * block, : g * block].reshape(g, block, g, block)
         for r in np.unique(cells[rows, 1]):  # one band of the representation image at a time
             k = sel[cells[sel, 1] == r]
-            out[k] = tiles[r][:, cells[k, 2], :].transpose(1, 0, 2).reshape(len(k), -1)
+            out[k] = _window_rows(rep_image, block, r, cells[k, 2], 0, block)
     return out
+
+
+def _window_rows(rep_image: np.ndarray, block: int, r: int, columns: np.ndarray, y0: int, y1: int) -> np.ndarray:
+    """Rows ``y0:y1`` of the ``block x block`` windows at tile row ``r`` and tile columns ``columns``
+    of a mosaic representation image, each window's rows flattened: features ``y0 block`` to
+    ``y1 block`` of those states.
+    """
+    width = rep_image.shape[0] // block * block
+    band = rep_image[r * block + y0 : r * block + y1, :width].reshape(y1 - y0, width // block, block)
+    return band[:, columns, :].transpose(1, 0, 2).reshape(len(columns), -1)
+
+
+class DesignRows:
+    """The mosaic design matrix of an image source's first states, never held whole: each read
+    cuts its entries from the representation images (the bytes ``design_matrix`` gives), whose
+    pages a cached image gives back after the read (``give_back_pages``).
+
+    For a fit that needs only the matrix's Gram product and its bytes (the direct solver on every
+    state with no more states than features, ``least_squares.DirectSolver``): at paper scale the
+    x64 matrix is 2 GB that would otherwise be held beside its 3.8 GB Gram matrix and factor.
+    Reads are by rows, ``D[i:j]`` or ``D[indices]``, with a slice of columns after them if wanted
+    (``D[:, j:k]``), as ``tiled.gram`` and the solver's hashing read them.
+    """
+
+    def __init__(self, src: ImageSource, rep: Representation, n_states: int, patch: int, dtype, cache) -> None:
+        self._cells = src.state_cells(n_states, patch)
+        self._block = rep.scale * patch
+        self._images = {
+            i: representation_image(
+                src.images[i], rep, dtype=dtype, cache=cache, square=coded_square(src.images[i], rep, mine, patch)
+            )
+            for i in np.unique(self._cells[:, 0])
+            for mine in [self._cells[self._cells[:, 0] == i]]
+        }
+        self.dtype = np.dtype(dtype)
+        self.shape = (len(self._cells), self._block * self._block)
+        self.ndim, self.itemsize = 2, self.dtype.itemsize
+        for image in self._images.values():
+            give_back_pages(image)
+
+    def __getitem__(self, key) -> np.ndarray:
+        rows, columns = key if isinstance(key, tuple) else (key, slice(None))
+        rows = np.arange(self.shape[0])[rows]
+        j0, j1, step = columns.indices(self.shape[1])
+        if step != 1:
+            raise IndexError("DesignRows reads a contiguous slice of columns.")
+        b = self._block
+        y0, y1 = j0 // b, -(-j1 // b)
+        cells = self._cells[rows]
+        out = np.empty((len(rows), j1 - j0), dtype=self.dtype)
+        for i, rep_image in self._images.items():
+            on = np.flatnonzero(cells[:, 0] == i)
+            for r in np.unique(cells[on, 1]):
+                k = on[cells[on, 1] == r]
+                out[k] = _window_rows(rep_image, b, r, cells[k, 2], y0, y1)[:, j0 - y0 * b : j1 - y0 * b]
+            give_back_pages(rep_image)
+        return out
+
+
+def design_rows(
+    source: str | ImageSource,
+    representation: str | Representation,
+    n_states: int,
+    *,
+    patch: int = 19,
+    seed: int = 0,
+    dtype: Any = np.float64,
+    cache: Cache | None | object = _DEFAULT,
+) -> DesignRows:
+    """``design_matrix`` with mosaic extraction as ``DesignRows``: the same entries, read a block at a
+    time, after the same checks (with the memory of its representation images, not of the matrix).
+
+    Parameters
+    ----------
+    source, representation, n_states, patch, seed, dtype, cache
+        As in ``design_matrix``.
+
+    Returns
+    -------
+    DesignRows
+        Of shape (n_states, (s A)^2).
+
+    Raises
+    ------
+    InputError
+        As ``design_matrix``.
+    """
+    dtype = check_dtype(dtype)
+    src, rep = _resolve_inputs(source, representation, "mosaic", seed)
+    if cache is _DEFAULT:
+        cache = Cache()
+    design_needs(src, rep, n_states, patch=patch, extraction="mosaic", dtype=dtype, cache=cache, allocate=False).check(
+        f"the representation images of {n_states} states ({echo(rep)})"
+    )
+    return DesignRows(src, rep, n_states, patch, dtype, cache)

@@ -26,6 +26,7 @@ from ...representations import (
     check_states,
     design_matrix,
     design_needs,
+    design_rows,
     get_representation,
     operator_needs,
 )
@@ -56,15 +57,22 @@ def unit_needs(
         sources[image] = load_source(image)
     source, dtype, cache = sources[image], check_dtype(settings.get("dtype", "float64")), Cache()
     rep = get_representation(name, random_state=settings["seed"])
+    features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
     if operator == "dense":
         design = design_needs(
-            source, rep, n, patch=settings["patch"], extraction=settings["extraction"], dtype=dtype, cache=cache
+            source,
+            rep,
+            n,
+            patch=settings["patch"],
+            extraction=settings["extraction"],
+            dtype=dtype,
+            cache=cache,
+            allocate=not reads_rows(settings, trained == n, n, features),
         )
     else:  # LSQR's float64 operator
         design = operator_needs(
             source, rep, n, patch=settings["patch"], extraction=settings["extraction"], operator=operator, cache=cache
         )
-    features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
     fit = Needs(
         gram_bytes(trained, features, settings["solver"])
         + value_tables(n, settings["horizon"], 4)
@@ -74,6 +82,14 @@ def unit_needs(
         gram_files(cache, settings, (image, name, n, str(dtype)), trained, features),
     )
     return design + fit
+
+
+def reads_rows(settings: dict, every_state: bool, states: int, features: int) -> bool:
+    """Whether a fit reads its design matrix a block at a time (``representations.DesignRows``), never
+    holding it whole: the direct solver fitting ``every_state`` of no more ``states`` than ``features``
+    (mosaic extraction) needs only the Gram matrix of its rows, which holds the predictions too.
+    """
+    return settings["solver"] == "direct" and settings["extraction"] == "mosaic" and every_state and states <= features
 
 
 def fit_request(
@@ -162,15 +178,14 @@ def fit_policy(settings: dict, task: TrackingTask, representation: str, training
     ``representation`` on ``settings["images"]``, trained on ``training`` (every state if None).
     """
     horizon = settings["horizon"]
-    phi = design_matrix(
-        settings["images"],
-        representation,
-        task.n_states,
-        patch=settings["patch"],
-        extraction=settings["extraction"],
-        seed=settings["seed"],
-        dtype=np.dtype(settings["dtype"]),
-    )
+    if isinstance(representation, str):
+        representation = get_representation(representation, random_state=settings["seed"])
+    n, features = task.n_states, (representation.scale * settings["patch"]) ** 2
+    common = {"patch": settings["patch"], "seed": settings["seed"], "dtype": np.dtype(settings["dtype"])}
+    if reads_rows(settings, training is None, n, features):
+        phi = design_rows(settings["images"], representation, n, **common)
+    else:
+        phi = design_matrix(settings["images"], representation, n, extraction=settings["extraction"], **common)
     with bar(
         total=horizon, desc=f"fitted value iteration ({settings['solver']})", unit="period", leave=False
     ) as periods:
