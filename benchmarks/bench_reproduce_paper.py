@@ -1,10 +1,13 @@
 """`natural-control reproduce --scale paper` to the end, on a fresh venv with a cold cache.
 
-Targets on the 2-core machine: exit 0, every experiment written, ``claims.csv`` and
-``index.html`` present, peak memory <= 12 GB, and every experiment but the many-image
-``table1-images`` within 45 minutes in all (``table1-images`` within its own 60).
+Targets on the 2-core machine (issue 36): exit 0, every experiment written, ``claims.csv`` and
+``index.html`` present, the whole command (every experiment, ``table1-images`` included, and the
+final ``reproduce``) within 60 minutes, aiming at 45, peak memory <= 8 GB, and each experiment's
+time within 25% of the catalog's paper-scale figure (``measured.json`` as it was before the run).
+``--verdicts CSV`` compares the run's claim verdicts with an earlier ``claims.csv``: every claim
+both hold must have the same verdict.
 
-    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--write-measured]
+    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--verdicts CSV] [--write-measured]
 
 A fresh venv is made in a temporary folder and the checkout installed into it with pip (unless
 ``--python`` names an interpreter that has natural-control installed). Each experiment then runs
@@ -27,6 +30,7 @@ split over two sittings into one ``--out`` still ends with the final ``reproduce
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import subprocess
@@ -42,10 +46,11 @@ from natural_control.engine.catalog import MEASURED, duration
 from natural_control.engine.registry import EXPERIMENTS
 
 REPO = Path(__file__).resolve().parent.parent
-TARGET_SECONDS = 45 * 60
-TARGET_PEAK = 12e9
-OWN_TARGETS = {"table1-images": 60 * 60}
-"""Experiments with a time target of their own, outside the 45 minutes of the rest."""
+TARGET_SECONDS = 60 * 60
+AIM_SECONDS = 45 * 60
+TARGET_PEAK = 8e9
+CATALOG_BAND = 0.25
+"""How far an experiment's time may be from the catalog's paper-scale figure."""
 TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]
 """GNU time: the child's peak RSS in KB and its user and system CPU seconds."""
 
@@ -95,6 +100,7 @@ def main() -> None:
     parser.add_argument("--python", help="an interpreter with natural-control installed (default: a fresh venv)")
     parser.add_argument("--out", type=Path, help="keep the results here (default: a temporary folder)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run these experiments alone (default every one)")
+    parser.add_argument("--verdicts", type=Path, help="an earlier claims.csv whose verdicts the run must repeat")
     parser.add_argument("--write-measured", action="store_true", help=f"store the paper-scale figures in {MEASURED}")
     args = parser.parse_args()
     if set(args.only or []) - set(EXPERIMENTS):  # before the venv is made
@@ -124,6 +130,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         whole = not args.only or set(args.only) == set(names)
         names = [name for name in names if not args.only or name in args.only]
         print(f"python: {python}; skipped for a missing extra: {', '.join(skipped) or 'none'}", flush=True)
+        catalog = json.loads(MEASURED.read_text())["experiments"]  # before --write-measured changes it
         figures = {}
         for name in names:
             where = machine()  # before the run: the load it started on
@@ -152,26 +159,22 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             [*cli, "reproduce", "--scale", "paper", "--no-progress", "--out", str(out)], env, logs / "reproduce"
         )
         print((logs / "reproduce").read_text().strip())
-        judged = {name: f for name, f in figures.items() if name not in OWN_TARGETS}
         earlier = [name for name, f in figures.items() if "earlier" in f]
         if earlier:
             print(
                 f"finished by an earlier run (their wall time from their manifests, no CPU or peak): {', '.join(earlier)}"
             )
-        wall = sum(f.get("earlier", f["seconds"]) for f in judged.values()) + final["seconds"]
-        cpu = sum(f["cpu_seconds"] for f in judged.values()) + final["cpu_seconds"]
+        wall = sum(f.get("earlier", f["seconds"]) for f in figures.values()) + final["seconds"]
+        cpu = sum(f["cpu_seconds"] for f in figures.values()) + final["cpu_seconds"]
         peak = max(f["peak_rss_bytes"] for f in [*figures.values(), final])
         written = [name for name in names if (out / f"{name}.json").exists() and (out / f"{name}.csv").exists()]
         print(
-            f"\nwall {duration(wall)} without {', '.join(OWN_TARGETS)} ({wall / TARGET_SECONDS:.2f} of the "
-            f"45-minute target); CPU {duration(cpu)}; {cpu / wall:.2f} cores busy on average; peak "
-            f"{peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 12 GB)"
+            f"\nwall {duration(wall)} ({wall / TARGET_SECONDS:.2f} of the 60-minute target, {wall / AIM_SECONDS:.2f} "
+            f"of the 45 aimed at); CPU {duration(cpu)}; {cpu / wall:.2f} cores busy on average; peak "
+            f"{peak / 1e9:.2f} GB ({peak / TARGET_PEAK:.2f} of 8 GB)"
         )
-        own = {name: figures[name].get("earlier", figures[name]["seconds"]) for name in OWN_TARGETS if name in figures}
-        for name, seconds in own.items():
-            print(
-                f"{name}: {duration(seconds)} ({seconds / OWN_TARGETS[name]:.2f} of its own {duration(OWN_TARGETS[name])} target)"
-            )
+        in_band = catalog_agrees(figures, catalog)
+        same = verdicts_agree(args.verdicts, out / "claims.csv") if args.verdicts else True
         print(
             f"experiments written: {len(written)} of {len(names)}; claims.csv {(out / 'claims.csv').exists()}; "
             f"index.html {(out / 'index.html').exists()}"
@@ -182,8 +185,40 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             and (out / "claims.csv").exists()
             and (out / "index.html").exists()
         )
-        in_time = wall <= TARGET_SECONDS and all(own[name] <= OWN_TARGETS[name] for name in own)
-        sys.exit(0 if ok and peak <= TARGET_PEAK and in_time else 1)
+        sys.exit(0 if ok and peak <= TARGET_PEAK and wall <= TARGET_SECONDS and in_band and same else 1)
+
+
+def catalog_agrees(figures: dict, catalog: dict) -> bool:
+    """Print each experiment's time against the catalog's paper-scale figure from before the run;
+    whether every one is within ``CATALOG_BAND`` of it."""
+    agrees = True
+    for name, f in figures.items():
+        listed = catalog.get(name, {}).get("paper", {}).get("seconds")
+        seconds = f.get("earlier", f["seconds"])
+        if listed is None:
+            print(f"{name}: {duration(seconds)}; the catalog has no paper-scale time")
+            agrees = False
+            continue
+        within = abs(seconds / listed - 1) <= CATALOG_BAND
+        agrees &= within
+        print(
+            f"{name}: {duration(seconds)}, the catalog {duration(listed)} ({seconds / listed:.2f}{'' if within else ', outside 25%'})"
+        )
+    return agrees
+
+
+def verdicts_agree(before: Path, after: Path) -> bool:
+    """Print the claims whose verdict differs between two ``claims.csv`` (those both hold); whether none does."""
+    read = lambda path: {(r["experiment"], r["claim"]): r["verdict"] for r in csv.DictReader(path.open())}  # noqa: E731
+    old, new = read(before), read(after)
+    changed = {key: (old[key], new[key]) for key in old.keys() & new.keys() if old[key] != new[key]}
+    for (experiment, claim), (was, now) in sorted(changed.items()):
+        print(f"verdict changed: {experiment}: {claim}: {was} -> {now}")
+    print(
+        f"verdicts: {len(old.keys() & new.keys())} claims in both, {len(changed)} changed; only before "
+        f"{len(old.keys() - new.keys())}, only now {len(new.keys() - old.keys())}"
+    )
+    return not changed
 
 
 def slowest(manifest: Path, count: int = 3) -> None:
