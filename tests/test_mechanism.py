@@ -413,3 +413,39 @@ def test_the_sparsity_claims_read_each_codes_mosaic_rows_at_the_largest_count():
     assert verdicts({"sparse-x16": (0.01, 0.62)}) == ["differs", "match", "match"]
     assert verdicts({"sparse-x4": (0.0, 0.95)}) == ["match", "differs", "match"]
     assert verdicts({"random-linear-x4": (0.0, 0.7)}) == ["match", "match", "differs"]
+
+
+def test_the_ratio_images_run_only_the_ratios_codes_with_mosaic_extraction():
+    settings = {**mechanism.EXPERIMENT.settings["quick"], "ratio_images": ["dead-leaves:800:1"], "radius": [5]}
+    extra = [u for u in mechanism.units(settings) if u["image"] == "dead-leaves:800:1"]
+    assert extra == [
+        {"representation": name, "extraction": "mosaic", "image": "dead-leaves:800:1", "states": 363}
+        for name in ("sparse-x4", "random-linear-x4")
+    ]
+    assert len(mechanism.units(settings)) == len(extra) + len(mechanism.units({**settings, "ratio_images": []}))
+    assert mechanism.EXPERIMENT.settings["paper"]["ratio_images"] == ["dead-leaves:2844:1", "dead-leaves:2844:2"]
+
+
+def on_another_image(rows, image="dead-leaves:800:1", **values):
+    """The ratio's codes' mosaic rows again on ``image``, with ``values`` changed."""
+    return [
+        {**r, "image": image, **values}
+        for r in rows
+        if r["representation"] in mechanism.RATIO_CODES and r["extraction"] == "mosaic"
+    ]
+
+
+def test_the_gabor_ratio_reads_every_image_and_the_sparsity_claims_only_those_every_code_ran_on():
+    rows = every_finding_rows()
+    ratio, hoyer = mechanism.CLAIMS[3].text, mechanism.CLAIMS[6].text
+    assert findings(rows + on_another_image(rows))[ratio]["verdict"] == "match"
+    # the random code storing no more than 675 on the second image: the ratio over both images differs
+    weaker = on_another_image(rows)
+    weaker = [{**r, "stored": r["states"] <= 675} if r["representation"] == "random-linear-x4" else r for r in weaker]
+    assert findings(rows + weaker)[ratio]["verdict"] == "differs"
+    # a denser sparse-x4 on the ratio's image alone does not move the sparsity claims: other codes did not run there
+    denser = on_another_image(rows, hoyer=0.01, kurtosis=0.0, small_fraction=0.0)
+    assert {text: r["verdict"] for text, r in findings(rows + denser).items() if text != ratio} == {
+        text: r["verdict"] for text, r in findings(rows).items() if text != ratio
+    }
+    assert findings(rows + denser)[hoyer]["measured"] == findings(rows)[hoyer]["measured"]

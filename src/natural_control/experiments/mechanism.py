@@ -117,6 +117,10 @@ SCHEMA = {
         ["raw", "whitened", "sparse-x4", "sparse-x16", "omp-x4", "lasso-x4", "random-linear-x4", "random-relu-x4"]
     ),
     "images": IMAGES.many("image sources, one trial each").at(["builtin:camera"], ["dead-leaves:2844"]),
+    "ratio_images": IMAGES.many(
+        "further image sources on which only the Gabor ratio's codes (sparse-x4, random-linear-x4) run, "
+        "with mosaic extraction"
+    ).at([], ["dead-leaves:2844:1", "dead-leaves:2844:2"]),
     "radius": RADIUS.many().at([5, 7], [4, 5, 7, 10, 15, 20]),  # quick: 363, 675 states
 }
 
@@ -133,7 +137,7 @@ def validate(settings: dict) -> None:
     """
     for radius in settings["radius"]:
         validate_parameters(radius, settings["p"], settings["boundary"])
-    for image in settings["images"]:
+    for image in [*settings["images"], *settings["ratio_images"]]:
         check_source(image)
     for name in settings["representations"]:
         representation_for(name, settings)
@@ -159,12 +163,29 @@ def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
     ]
 
 
+RATIO_CODES = ("sparse-x4", "random-linear-x4")
+"""The codes of the Gabor ratio, which also run on ``ratio_images``."""
+
+
 def units(settings: dict) -> list[dict]:
+    """Every code, extraction, image and count; then the ratio's codes on ``ratio_images`` (mosaic)."""
+    unit = lambda name, extraction, image, radius: {  # noqa: E731
+        "representation": name,
+        "extraction": extraction,
+        "image": image,
+        "states": n_states_for_radius(radius),
+    }
     return [
-        {"representation": name, "extraction": extraction, "image": image, "states": n_states_for_radius(radius)}
+        unit(name, extraction, image, radius)
         for name in settings["representations"]
         for extraction in settings["extractions"]
         for image in settings["images"]
+        for radius in settings["radius"]
+    ] + [
+        unit(name, "mosaic", image, radius)
+        for name in RATIO_CODES
+        if name in settings["representations"] and "mosaic" in settings["extractions"]
+        for image in settings["ratio_images"]
         for radius in settings["radius"]
     ]
 
@@ -375,13 +396,27 @@ def _random_over_sparse(what: str):
     return read
 
 
+def _on_every_codes_images(rows: list[dict]) -> list[dict]:
+    """The rows on the images every code of the run has rows on (not ``ratio_images``), so that codes are
+    compared on the same images.
+    """
+    codes = {r["representation"] for r in rows}
+    shared = [
+        i
+        for i in dict.fromkeys(r["image"] for r in rows)
+        if {r["representation"] for r in rows if r["image"] == i} == codes
+    ]
+    return [r for r in rows if r["image"] in shared]
+
+
 def _sparsity(name: str, column: str) -> float | None:
     """Reader: ``column`` (one of ``sparsity.MEASURES``) of ``name``'s mosaic design rows at the
-    largest count run, the mean over images (None where the code was not run).
+    largest count run, the mean over the images every code ran on (None where the code was not run).
     """
 
     def read(tables) -> float | None:
-        mine = [r for r in tables["rows"] if (r["representation"], r["extraction"]) == (name, "mosaic")]
+        rows = _on_every_codes_images(tables["rows"])
+        mine = [r for r in rows if (r["representation"], r["extraction"]) == (name, "mosaic")]
         if not mine:
             return None
         top = max(r["states"] for r in mine)
@@ -475,15 +510,16 @@ CLAIMS = [
     ),
     Claim(
         "Gabor functions add no capacity: with mosaic extraction random-linear-x4 stores as many values as "
-        "sparse-x4 (ratio of their largest stored counts, on a sweep holding the largest count at or below their "
-        "features)",
+        "sparse-x4 (ratio of their largest counts stored by every image, on a sweep holding the largest count at or "
+        "below their features)",
         1,
         _random_over_sparse("stored"),
         requires={"representations": ["sparse-x4", "random-linear-x4"], "extractions": ["mosaic"]},
         fitted=True,
         ours=True,
         note="above the features rank alone decides, so the ratio is read only where the sweep holds the largest "
-        "count at or below them (1323 for 1444 features), which either code could fail to store; "
+        "count at or below them (1323 for 1444 features), which either code could fail to store; the images: "
+        "images and ratio_images (three at paper scale); "
         f"random-linear-x4 is a Gaussian random projection, neither sparse nor Gabor; {_GABOR}",
     ),
     Claim(
