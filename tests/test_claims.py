@@ -532,3 +532,25 @@ def test_three_orders_of_magnitude_in_base_4_holds_on_the_papers_table_1_and_not
 
     assert verdict(19683) == "match"  # log4(81) = 3.17
     assert verdict(5043) == "differs"  # log4(20.8) = 2.19
+
+
+def test_over_figure_1s_four_grids_greedy_costs_more_and_a_tie_there_differs():
+    (claim,) = [c for c in horizon.CLAIMS if c.text.startswith("over Figure 1's four grids")]
+    row = {"p": 0.0, "horizon": 4, "optimal_at_sequence_start": 1.0, "greedy_at_sequence_start": 2.0}
+    settings = {"p": [0.0]}
+    assert check([claim], "horizon", {"rows": [row]}, settings, settings)[0]["verdict"] == "match"
+    tie = {**row, "greedy_at_sequence_start": 1.0}
+    assert check([claim], "horizon", {"rows": [tie]}, settings, settings)[0]["verdict"] == "differs"
+
+
+def test_always_suboptimal_for_figure_1s_sequence_lists_the_horizons_where_greedy_ties():
+    claim = next(c for c in horizon.CLAIMS if c.text.startswith("A greedy tracker will always be suboptimal"))
+    rows = [
+        {"p": 0.0, "horizon": n, "optimal_at_sequence_start": 1.0, "greedy_at_sequence_start": 1.0 + (n > 3)}
+        for n in range(1, 7)
+    ]
+    settings = {"p": [0.0]}
+    found = check([claim], "horizon", {"rows": rows}, settings, settings)[0]
+    assert (found["verdict"], found["measured"]) == ("differs", "2, 3")  # N = 1 is left out
+    always = [{**r, "greedy_at_sequence_start": 2.0} for r in rows]
+    assert check([claim], "horizon", {"rows": always}, settings, settings)[0]["verdict"] == "match"
