@@ -283,6 +283,23 @@ def test_tiled_gram_and_cholesky_match_numpy_with_tiny_tiles_and_blocks(monkeypa
     assert tiled.cholesky(not_definite)[1] == 6  # LAPACK's info: the leading minor of order 6
 
 
+def test_a_factor_written_into_out_leaves_the_lower_triangle_below_the_diagonal_tiles_untouched(monkeypatch):
+    """``out`` below the diagonal tiles (half a paper-scale factor's pages) is neither read nor written:
+    a sentinel there stays, and the factor is the bytes of the whole-copy one."""
+    monkeypatch.setattr(tiled, "TILE", 3)
+    A = np.random.default_rng(13).standard_normal((20, 45))
+    S = tiled.gram(A)
+    whole, _ = tiled.cholesky(S)
+    below = np.tril(np.ones((20, 20), dtype=bool), k=-1)
+    for k in range(0, 20, 3):
+        below[k : k + 3, k : k + 3] = False  # the diagonal tiles, which gram writes whole
+    out = np.asfortranarray(np.where(below, -7.0, 0.0))
+    U, info = tiled.cholesky(S, out=out)
+    assert info == 0 and U is out
+    assert (U[below] == -7.0).all()
+    np.testing.assert_array_equal(U[~below], whole[~below])
+
+
 def test_float32_products_accumulate_in_float64_bands(monkeypatch):
     rng = np.random.default_rng(14)
     M = rng.standard_normal((50, 30)).astype(np.float32)

@@ -85,15 +85,17 @@ def cholesky(S: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, 
     intact), blocked right-looking: ``dpotrf`` on diagonal tiles of order ``TILE``,
     ``dtrsm`` for the row panel, ``gemm`` for the trailing update.  Returns ``(U, info)``
     with LAPACK's ``info`` (> 0: the leading minor of that order is not positive definite).
-    Below the diagonal tiles ``U`` keeps what ``S`` had there; only the upper triangle is read.
-    ``out``: a Fortran-order float64 array that becomes ``U``.
+    Below the diagonal tiles ``U`` keeps what ``S`` had there (given ``out``: what ``out`` had, zeros for
+    a new one, so that the pages of the lower triangle, half the matrix, are never touched); only the
+    upper triangle is read. ``out``: a Fortran-order float64 array that becomes ``U``.
     """
     n = S.shape[0]
     if out is None:
         U = np.array(S, order="F")
-    else:
+    else:  # the upper triangle and the diagonal tiles, all ``gram`` writes: below them ``out`` keeps its own
         U = out
-        U[...] = S
+        for k in range(0, n, TILE):
+            U[: k + TILE, k : k + TILE] = S[: k + TILE, k : k + TILE]
     for k in range(0, n, TILE):
         e = min(k + TILE, n)
         tile, info = scipy.linalg.lapack.dpotrf(U[k:e, k:e], lower=False, clean=True)
