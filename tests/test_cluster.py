@@ -10,6 +10,7 @@ import json
 import logging
 import os
 import pickle
+import re
 import signal
 import socket
 import subprocess
@@ -455,14 +456,18 @@ def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_fo
 
 def test_a_worker_refuses_a_unit_over_its_memory_limit_in_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(cluster_module, "memory_budget", lambda: Limit(8 * 10**8, "this machine's free memory"))
-    big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # about 1.6 GB
+    big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # its Gram matrix and factor: 0.4 GB
     started = time.monotonic()
     assert main(["run", "capacity", "--out", str(tmp_path), "--workers", "1", "--no-progress", *options(big)]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1, err
     assert "natural-control: error: worker tcp://127.0.0.1:" in err
     assert "may use " in err and "(its --memory-limit of 800 MB, less the " in err
-    assert "but unit representation=sparse-x64, image=builtin, states=5043 of capacity needs about 1.6 GB" in err
+    needs = re.search(
+        r"but unit representation=sparse-x64, image=builtin, states=5043 of capacity needs about (\d+) MB", err
+    )
+    may = re.search(r"may use (\d+) MB", err)
+    assert needs and may and int(needs[1]) > int(may[1]), err
     assert time.monotonic() - started < 120  # refused, not rerun
 
 

@@ -384,9 +384,9 @@ def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monke
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
     resolve_settings(
         all_initial_states.EXPERIMENT, "paper"
-    )  # about 10 GB: the Gram matrix of 21675 states and its factor
+    )  # about 8.3 GB: the Gram matrix of 21675 states and its factor, 3.8 GB each
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
-    with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 10 GB of memory"):
+    with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 8.3 GB of memory"):
         resolve_settings(all_initial_states.EXPERIMENT, "paper")
 
 

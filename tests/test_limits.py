@@ -137,7 +137,7 @@ def test_a_paper_run_under_an_address_space_limit_is_refused_in_one_line(tmp_pat
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert "this process's address-space limit (ulimit -v) is 3 GB" in result.stderr
-    assert "needs about 10 GB of memory" in result.stderr
+    assert "needs about 8.4 GB of memory" in result.stderr
     assert not out.exists() or not any(out.iterdir())
 
 

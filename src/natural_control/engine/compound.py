@@ -100,8 +100,7 @@ class ListOf(Kind):
         return f"{how} of one or more values, each {self.item.words}"
 
     def text(self, value: Any) -> str:
-        """The values, each as ``item`` writes it: ``'; '`` between states, else ``format_setting``'s list
-        ('none' for no value).
+        """The values, each as ``item`` writes it: ``'; '`` between states, else ``format_setting``'s list.
 
         Parameters
         ----------
@@ -112,8 +111,6 @@ class ListOf(Kind):
         -------
         str
         """
-        if not value:
-            return "none"
         if isinstance(self.item, State):
             return "; ".join(self.item.text(v) for v in value)
         return format_setting(value)

@@ -120,7 +120,7 @@ SCHEMA = {
     "ratio_images": IMAGES.many(
         "further image sources on which only the Gabor ratio's codes (sparse-x4, random-linear-x4) run, "
         "with mosaic extraction"
-    ).at([], ["dead-leaves:2844:1", "dead-leaves:2844:2"]),
+    ).at(["dead-leaves:800:1"], ["dead-leaves:2844:1", "dead-leaves:2844:2"]),
     "radius": RADIUS.many().at([5, 7], [4, 5, 7, 10, 15, 20]),  # quick: 363, 675 states
 }
 

@@ -262,6 +262,21 @@ class DesignRows:
     x64 matrix is 2 GB that would otherwise be held beside its 3.8 GB Gram matrix and factor.
     Reads are by rows, ``D[i:j]`` or ``D[indices]``, with a slice of columns after them if wanted
     (``D[:, j:k]``), as ``tiled.gram`` and the solver's hashing read them.
+
+    Parameters
+    ----------
+    src : ImageSource
+        The images the states are cut from.
+    rep : Representation
+        The code.
+    n_states : int
+        Number of states (the first ``n_states`` in state order).
+    patch : int
+        Side ``A`` of a state patch in pixels.
+    dtype : float32 or float64
+        Type of the entries and of the representation images.
+    cache : Cache or None
+        Disk cache of representation images.
     """
 
     def __init__(self, src: ImageSource, rep: Representation, n_states: int, patch: int, dtype, cache) -> None:

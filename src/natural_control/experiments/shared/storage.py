@@ -22,7 +22,8 @@ from ...infra.resources import Needs
 from ...learning.fvi import check_design, fitted_value_iteration, targets
 from ...learning.lsqr import lsqr_many
 from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
-from ...representations import OPERATORS, check_operator, design_operator
+from ...representations import OPERATORS, check_operator, design_operator, design_rows, feature_count
+from . import fitted
 from .fitted import check_units, fit_request, unit_needs
 from .needs import Request, needs_from
 from .settings import BOUNDARY, EXTRACTION, HORIZON, MAXIT, SEED, SOLVER, TOL, P
@@ -235,7 +236,11 @@ def run_trial(settings: dict, representation: str, image: str, states: int) -> l
 
 
 def trial_operator(settings: dict, representation: str, image: str, states: int):
-    """The design operator of a trial: ``design_operator`` in the form ``unit_operator`` gives."""
+    """The design operator of a trial: ``design_operator`` in the form ``unit_operator`` gives, or
+    ``design_rows`` where the direct solver needs only the Gram matrix of its rows (``fitted.reads_rows``).
+    """
+    if fitted.reads_rows(settings, True, states, feature_count(representation, settings["patch"])):
+        return design_rows(image, representation, states, patch=settings["patch"], seed=settings["seed"])
     return design_operator(
         image,
         representation,
