@@ -10,6 +10,7 @@ import pytest
 OWN_CACHE = None if "NATURAL_CONTROL_CACHE" in os.environ else tempfile.mkdtemp(prefix="natural-control-test-cache-")
 if OWN_CACHE:
     os.environ["NATURAL_CONTROL_CACHE"] = OWN_CACHE
+os.environ.setdefault("NATURAL_CONTROL_REUSE", "0")  # every run computes its units; tests/test_reuse.py reads them
 
 SHARED = ("reproduced", "paper_image", "scorecard_run")
 """Session fixtures worth building once: under pytest-xdist their tests share one worker."""

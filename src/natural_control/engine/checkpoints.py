@@ -48,6 +48,7 @@ def read_checkpoint(
     codes: dict | None = None,
     seconds: dict[str, float] | None = None,
     interrupted: set[str] | None = None,
+    read: set[str] | None = None,
 ) -> dict[str, list[dict]]:
     """Rows of finished units from an earlier run with the same settings and version (else nothing).
 
@@ -69,6 +70,9 @@ def read_checkpoint(
     interrupted : set of str, optional
         When given, the keys of the units in flight when the earlier run was interrupted (its
         ``{"interrupted": true}`` record: Ctrl-C, SIGTERM) are added to it.
+    read : set of str, optional
+        When given, the keys of the units whose rows were read from the result cache
+        (``engine.reuse``), not run, are added to it.
 
     Returns
     -------
@@ -102,6 +106,8 @@ def read_checkpoint(
             done[record["unit"]] = record["rows"]
             if seconds is not None and "seconds" in record:
                 seconds[record["unit"]] = record["seconds"]
+            if read is not None and record.get("read"):
+                read.add(record["unit"])
         end += len(line) + 1
     if end < len(data):
         os.truncate(path, end)

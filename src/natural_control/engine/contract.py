@@ -67,6 +67,11 @@ class Experiment:
         ``summary(rows, settings) -> dict``: figures computed from the rows, kept in the manifest.
     requires : tuple of str, default ()
         Optional modules it needs (an extra); ``reproduce`` skips it without them.
+    recipe : callable, optional
+        ``recipe(settings, unit) -> dict``: what determines the unit's rows, as plain data (every
+        setting they depend on, the images and the code, and which rows they are). Units of any
+        experiment or run with equal recipes have the same rows, so a unit whose recipe's rows
+        are in the result cache is read, not run (``engine.reuse``). None: never read.
     """
 
     name: str
@@ -86,6 +91,7 @@ class Experiment:
     validate: Callable[[dict], None] | None = None
     summary: Callable[[Rows, dict], dict] | None = None
     requires: tuple[str, ...] = ()
+    recipe: Callable[[dict, dict], dict] | None = None
     settings: dict[str, dict[str, Any]] = field(init=False, repr=False, compare=False)
     """Each scale's values, ``{"quick": {...}, "paper": {...}}``, derived from ``schema``."""
 
@@ -100,7 +106,7 @@ class Experiment:
         for key in ("units", "run_unit", "plot", "caption", "cost", "needs"):
             if not callable(getattr(self, key)):
                 raise TypeError(f"experiment {self.name!r}: {key} must be callable")
-        for key in ("tables", "validate", "summary"):
+        for key in ("tables", "validate", "summary", "recipe"):
             if getattr(self, key) is not None and not callable(getattr(self, key)):
                 raise TypeError(f"experiment {self.name!r}: {key} must be callable or None")
         if not all(isinstance(claim, Claim) for claim in self.claims):

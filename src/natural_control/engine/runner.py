@@ -23,6 +23,7 @@ from ..infra.progress import progress_shown
 from ..infra.resources import Needs, without_refusals
 from ..reporting.claims import check, unrun
 from ..reporting.results import plain, save_figure, write_csv, write_manifest
+from . import reuse
 from .checkpoints import finished, read_checkpoint, stamp
 from .executors import Executor, SerialExecutor
 from .registry import SCALES
@@ -257,7 +258,8 @@ def run_units(
 ) -> dict:
     """Do the units not in the checkpoint, then write the files; returns the manifest.
 
-    Every unit is recorded in the checkpoint when it starts and, with its rows, when it finishes.
+    Every unit is recorded in the checkpoint when it starts and, with its rows, when it finishes;
+    one whose recipe's rows the result cache holds (``reuse``) is read, not run.
     Derived tables are written beside NAME.csv, NAME.png and NAME.json, and the checkpoint is
     removed at the end.
 
@@ -280,7 +282,8 @@ def run_units(
     -------
     dict
         The manifest: experiment, scale, settings, seconds, files, each unit's wall seconds
-        (``unit_seconds``), caption, claims and any summary.
+        (``unit_seconds``), the units read from the result cache (``units_read``, for an
+        experiment with a recipe), caption, claims and any summary.
 
     Warns
     -----
@@ -293,7 +296,8 @@ def run_units(
     interrupted: set[str] = set()
     codes = representation_identities(experiment.schema, settings)
     took: dict[str, float] = {}  # each finished unit's wall seconds, this run's and the checkpoint's
-    done = read_checkpoint(checkpoint, settings, begun, codes, took, interrupted)
+    read: set[str] = set()  # the units whose rows the result cache held (``reuse``)
+    done = read_checkpoint(checkpoint, settings, begun, codes, took, interrupted, read)
     for key in sorted(begun - set(done)):
         if key in interrupted:
             warnings.warn(
@@ -311,7 +315,7 @@ def run_units(
         atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings, codes)) + "\n"))
     started = time.perf_counter()
     units = experiment.units(settings)
-    pending = [unit for unit in units if unit_key(unit) not in done]
+    results = reuse.result_cache()
     # validate() checked the memory and disk of every unit, so the units are not refused midway
     with without_refusals(), progress_shown(progress), open(checkpoint, "a") as log:
 
@@ -325,6 +329,12 @@ def run_units(
         def begin(unit: dict) -> None:
             write({"started": unit_key(unit)})
 
+        pending = [unit for unit in units if unit_key(unit) not in done]
+        for key, unit_rows in reuse.read_rows(experiment, settings, pending, codes, results).items():
+            done[key] = unit_rows
+            read.add(key)
+            write({"unit": key, "rows": unit_rows, "read": True})
+        pending = [unit for unit in pending if unit_key(unit) not in done]
         try:
             for unit, unit_rows, unit_seconds in (executor or SerialExecutor()).run(
                 experiment, settings, pending, len(units), begin
@@ -332,6 +342,7 @@ def run_units(
                 key = unit_key(unit)  # units arrive as they finish; only this process writes
                 done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
                 write({"unit": key, "rows": done[key], "seconds": took[key]})
+                reuse.keep_rows(experiment, settings, unit, done[key], codes, results)
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the rerun says so, not "killed for memory"
             write({"interrupted": True})
             raise
@@ -359,6 +370,8 @@ def run_units(
     manifest["unit_seconds"] = [
         {**unit, "seconds": took[unit_key(unit)]} for unit in units if unit_key(unit) in took
     ]  # where the time went: each unit's wall time where it ran
+    if experiment.recipe is not None:  # the rows another run computed
+        manifest["units_read"] = [unit for unit in units if unit_key(unit) in read]
     tables = {"rows": rows, **{name: table for name, (table, _) in extra.items()}}
     manifest["caption"] = experiment.caption(tables, settings)
     manifest["claims"] = check(

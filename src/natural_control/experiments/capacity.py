@@ -17,6 +17,7 @@ from .shared.storage import (
     STORAGE_SCHEMA,
     feasible_tolerance,
     needs,
+    recipe,
     run_unit,
     table1_rows,
     units,
@@ -288,4 +289,5 @@ EXPERIMENT = Experiment(
     claims=CLAIMS,
     tables=tables,
     validate=validate,
+    recipe=recipe,
 )

@@ -9,7 +9,7 @@ from ..reporting.claims import Claim
 from ..representations import feature_count
 from .shared import storage_report
 from .shared.settings import IMAGES, PATCH, RADIUS, REPRESENTATION_LIST
-from .shared.storage import COLUMNS, STORAGE_SCHEMA, needs, run_unit, units, validate
+from .shared.storage import COLUMNS, STORAGE_SCHEMA, needs, recipe, run_unit, units, validate
 from .shared.storage_report import (
     ITERATIONS_BAND,
     at_count,
@@ -186,4 +186,5 @@ EXPERIMENT = Experiment(
     needs=needs,
     claims=CLAIMS,
     validate=validate,
+    recipe=recipe,
 )

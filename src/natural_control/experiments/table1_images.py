@@ -81,6 +81,11 @@ def units(settings: dict) -> list[dict]:
     return storage.group(trials(settings), settings["lockstep"])
 
 
+def recipe(settings: dict, unit: dict) -> dict:
+    """A storage unit's recipe (``storage.recipe``) for rows with ``low_contrast`` beside capacity's."""
+    return storage.recipe(settings, unit, rows=NAME)
+
+
 def run_unit(settings: dict, representation: str, **unit) -> list[dict]:
     rows = storage.run_unit(settings, representation, **unit)
     return [
@@ -402,4 +407,5 @@ EXPERIMENT = Experiment(
     claims=CLAIMS,
     tables=tables,
     validate=validate,
+    recipe=recipe,
 )

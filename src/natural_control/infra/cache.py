@@ -1,4 +1,4 @@
-"""Disk cache of representation images: atomic writes, checksummed files, self-healing.
+"""Disk cache of representation images and other results: atomic writes, checksummed files, self-healing.
 
 A cached array is an ordinary ``.npy`` file followed by a trailer (``MAGIC`` + the SHA-256 of
 its key and of everything before the trailer), so ``numpy.load`` reads it as is, and a valid
@@ -7,7 +7,9 @@ cache folder (space reserved first) and renamed into place, so a crash never lea
 file under a real name; a file whose checksum does not match is reported with a warning and
 rebuilt, and an entry that is not a regular file is left alone and computed without the cache.
 Processes that need the same missing entry at once (a run's parallel units, Dask workers on a
-shared cache) build it once: the others wait on a lock beside it and read what it wrote.
+shared cache) build it once: the others wait on a lock beside it and read what it wrote. A
+record (``store_record``: a unit's rows, say) is a JSON value kept the same way, as the array of
+its UTF-8 bytes.
 """
 
 from __future__ import annotations
@@ -143,6 +145,22 @@ class Cache:
         with exclusive_lock(path.with_name(f".{key}.lock"), quiet=True):
             found = self.load(key)  # built by the process this one waited for
             return found if found is not None else self._build(path, shape, dtype, build)
+
+    def load_record(self, parts: dict[str, Any]) -> Any:
+        """The JSON value kept for ``parts`` by ``store_record``, if present and intact, else None."""
+        found = self.load(self.key({**parts, "record": True}))
+        return None if found is None else json.loads(found.tobytes())
+
+    def store_record(self, parts: dict[str, Any], value: Any) -> None:
+        """Keep the JSON value ``value`` (strict JSON) for ``parts``, as an array entry is kept:
+        written to a temporary name, checksummed, renamed into place.
+        """
+        data = np.frombuffer(json.dumps(value, allow_nan=False).encode(), np.uint8)
+        path = self.path(self.key({**parts, "record": True}))
+        self.prepare()
+        if file_kind(path) is None:
+            with exclusive_lock(path.with_name(f".{path.stem}.lock"), quiet=True):
+                self._build(path, data.shape, np.uint8, lambda out: np.copyto(out, data))
 
     def _build(
         self, path: Path, shape: tuple[int, ...], dtype: np.dtype, build: Callable[[np.ndarray], None]

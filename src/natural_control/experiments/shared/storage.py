@@ -171,6 +171,28 @@ def requests(settings: dict, unit: dict, sources: dict) -> list[Request]:
 needs = needs_from(requests)
 
 
+SWEEP = ("representations", "images", "radius", "states", "lockstep")
+"""Settings that only choose a storage sweep's units: each unit names its code and trials itself."""
+
+
+def recipe(settings: dict, unit: dict, rows: str = "storage") -> dict:
+    """What determines a storage unit's ``rows`` (the contract's ``recipe``): its code, its trials
+    (each image source by name and by what fixes its pixels: a drawn image's recipe, else the
+    pixels' digest) and every setting but those of ``SWEEP``. A one-trial unit and a lockstep unit
+    of that one trial run the same LSQR, so they share a recipe; a lockstep unit's rows depend on
+    all of its trials (they share an operator and products), so it is keyed by them all.
+    """
+    trials = unit["trials"] if "trials" in unit else [[unit["image"], unit["states"]]]
+    sources = {image: load_source(image) for image, _ in trials}
+    pixels = {name: [image.recipe or image.digest() for image in source.images] for name, source in sources.items()}
+    return {
+        "rows": rows,
+        "representation": unit["representation"],
+        "trials": [[image, pixels[image], states] for image, states in trials],
+        "settings": {key: value for key, value in settings.items() if key not in SWEEP},
+    }
+
+
 def unit_operator(settings: dict) -> str:
     """The design operator a unit asks for: the ``operator`` setting for LSQR, the dense matrix for the direct solver."""
     return settings["operator"] if settings["solver"] == "lsqr" else "dense"
