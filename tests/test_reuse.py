@@ -117,21 +117,19 @@ def test_a_corrupt_record_is_said_and_run_again_to_the_same_rows(cache, tmp_path
     assert rows(tmp_path / "a", "capacity") == rows(tmp_path / "b", "capacity")
 
 
-def test_rows_that_strict_json_cannot_hold_are_not_kept_and_the_run_says_so(cache, tmp_path, monkeypatch):
-    from natural_control.engine import reuse
+def test_rows_that_strict_json_cannot_hold_are_not_kept_and_the_run_says_so(cache):
+    from natural_control.engine.reuse import Reuse
 
     unit = {"representation": "whitened", "image": "builtin", "states": 27}
     experiment = EXPERIMENTS["capacity"]
-    settings = resolve_settings(experiment, "quick", SMALL)
+    results = Reuse(experiment, resolve_settings(experiment, "quick", SMALL), {}, cache)
     with pytest.warns(UserWarning, match="not kept in the result cache"):
-        reuse.keep_rows(experiment, settings, unit, [{"relres": float("nan")}], {}, cache)
+        results.keep(unit, [{"relres": float("nan")}])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert reuse.read_rows(experiment, settings, [unit], {}, cache) == {}
-    reuse.keep_rows(experiment, settings, unit, [{"relres": 1.0}], {}, cache)
-    assert reuse.read_rows(experiment, settings, [unit], {}, cache) == {
-        json.dumps(unit, sort_keys=True): [{"relres": 1.0}]
-    }
+        assert results.read([unit]) == {}
+    results.keep(unit, [{"relres": 1.0}])
+    assert results.read([unit]) == {json.dumps(unit, sort_keys=True): [{"relres": 1.0}]}
 
 
 def test_a_checkpoint_keeps_which_units_were_read_for_the_resumed_run(tmp_path):

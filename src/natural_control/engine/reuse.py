@@ -34,76 +34,69 @@ def result_cache() -> Cache | None:
     return None if os.environ.get("NATURAL_CONTROL_REUSE", "1") == "0" else Cache()
 
 
-def _parts(experiment: Experiment, settings: dict, unit: dict, codes: dict) -> dict | None:
-    return None if experiment.recipe is None else {"rows-of": experiment.recipe(settings, unit), "codes": codes}
-
-
-def read_rows(
-    experiment: Experiment, settings: dict, units: list[dict], codes: dict, cache: Cache | None
-) -> dict[str, list[dict]]:
-    """The rows the cache holds for ``units``, by unit key (``unit_key``); none without a recipe.
+class Reuse:
+    """The result cache as one run of one experiment reads and fills it.
 
     Parameters
     ----------
     experiment : Experiment
-        The experiment.
+        The experiment; without a recipe nothing is read or kept.
     settings : dict
         Its resolved settings.
-    units : list of dict
-        The units to look for.
     codes : dict
-        ``representation_identities`` of the settings.
+        ``representation_identities`` of the settings, part of every key.
     cache : Cache or None
-        The result cache (``result_cache``); None: nothing is read.
-
-    Returns
-    -------
-    dict of str to list of dict
-        The units found, with their rows.
+        The result cache (``result_cache``); None: nothing is read or kept.
     """
-    found = {}
-    for unit in units:
-        parts = None if cache is None else _parts(experiment, settings, unit, codes)
-        rows = None if parts is None else cache.load_record(parts)
-        if rows is not None:
-            found[unit_key(unit)] = rows
-    return found
 
+    def __init__(self, experiment: Experiment, settings: dict, codes: dict, cache: Cache | None) -> None:
+        self.experiment, self.settings, self.codes = experiment, settings, codes
+        self.cache = cache if experiment.recipe is not None else None
 
-def keep_rows(
-    experiment: Experiment, settings: dict, unit: dict, rows: list[dict], codes: dict, cache: Cache | None
-) -> None:
-    """Keep a finished unit's ``rows`` under its recipe, for the next run that asks for it.
+    def _parts(self, unit: dict) -> dict:
+        return {"rows-of": self.experiment.recipe(self.settings, unit), "codes": self.codes}
 
-    Parameters
-    ----------
-    experiment : Experiment
-        The experiment.
-    settings : dict
-        Its resolved settings.
-    unit : dict
-        The unit.
-    rows : list of dict
-        Its rows, as the checkpoint holds them.
-    codes : dict
-        ``representation_identities`` of the settings.
-    cache : Cache or None
-        The result cache (``result_cache``); None: nothing is kept.
+    def read(self, units: list[dict]) -> dict[str, list[dict]]:
+        """The rows the cache holds for ``units``.
 
-    Warns
-    -----
-    UserWarning
-        Where the cache cannot take them (no space, rows strict JSON cannot hold): they are in the
-        run's own checkpoint and files all the same.
-    """
-    parts = None if cache is None else _parts(experiment, settings, unit, codes)
-    if parts is None:
-        return
-    try:
-        cache.store_record(parts, rows)
-    except (OSError, InputError, ValueError) as error:
-        warnings.warn(
-            f"the rows of unit {describe(unit)} of {experiment.name} were not kept in the result cache ({error}); "
-            "a later run will compute them again.",
-            stacklevel=2,
-        )
+        Parameters
+        ----------
+        units : list of dict
+            The units to look for.
+
+        Returns
+        -------
+        dict of str to list of dict
+            Unit key (``unit_key``) to rows, for the units found.
+        """
+        if self.cache is None:
+            return {}
+        found = {unit_key(unit): self.cache.load_record(self._parts(unit)) for unit in units}
+        return {key: rows for key, rows in found.items() if rows is not None}
+
+    def keep(self, unit: dict, rows: list[dict]) -> None:
+        """Keep a finished unit's rows under its recipe, for the next run that asks for it.
+
+        Parameters
+        ----------
+        unit : dict
+            The unit.
+        rows : list of dict
+            Its rows, as the checkpoint holds them.
+
+        Warns
+        -----
+        UserWarning
+            Where the cache cannot take them (no space, rows strict JSON cannot hold): they are in
+            the run's own checkpoint and files all the same.
+        """
+        if self.cache is None:
+            return
+        try:
+            self.cache.store_record(self._parts(unit), rows)
+        except (OSError, InputError, ValueError) as error:
+            warnings.warn(
+                f"the rows of unit {describe(unit)} of {self.experiment.name} were not kept in the result cache "
+                f"({error}); a later run will compute them again.",
+                stacklevel=2,
+            )

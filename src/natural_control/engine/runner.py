@@ -315,7 +315,7 @@ def run_units(
         atomic_write(checkpoint, lambda file: file.write(json.dumps(stamp(settings, codes)) + "\n"))
     started = time.perf_counter()
     units = experiment.units(settings)
-    results = reuse.result_cache()
+    results = reuse.Reuse(experiment, settings, codes, reuse.result_cache())
     # validate() checked the memory and disk of every unit, so the units are not refused midway
     with without_refusals(), progress_shown(progress), open(checkpoint, "a") as log:
 
@@ -330,7 +330,7 @@ def run_units(
             write({"started": unit_key(unit)})
 
         pending = [unit for unit in units if unit_key(unit) not in done]
-        for key, unit_rows in reuse.read_rows(experiment, settings, pending, codes, results).items():
+        for key, unit_rows in results.read(pending).items():
             done[key] = unit_rows
             read.add(key)
             write({"unit": key, "rows": unit_rows, "read": True})
@@ -342,7 +342,7 @@ def run_units(
                 key = unit_key(unit)  # units arrive as they finish; only this process writes
                 done[key], took[key] = [plain(row) for row in unit_rows], round(unit_seconds, 3)
                 write({"unit": key, "rows": done[key], "seconds": took[key]})
-                reuse.keep_rows(experiment, settings, unit, done[key], codes, results)
+                results.keep(unit, done[key])
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the rerun says so, not "killed for memory"
             write({"interrupted": True})
             raise
