@@ -52,9 +52,13 @@ class Reuse:
     def __init__(self, experiment: Experiment, settings: dict, codes: dict, cache: Cache | None) -> None:
         self.experiment, self.settings, self.codes = experiment, settings, codes
         self.cache = cache if experiment.recipe is not None else None
+        self._keys: dict[str, dict] = {}  # each unit's parts, found once: a recipe may read its images' pixels
 
     def _parts(self, unit: dict) -> dict:
-        return {"rows-of": self.experiment.recipe(self.settings, unit), "codes": self.codes}
+        key = unit_key(unit)
+        if key not in self._keys:
+            self._keys[key] = {"rows-of": self.experiment.recipe(self.settings, unit), "codes": self.codes}
+        return self._keys[key]
 
     def read(self, units: list[dict]) -> dict[str, list[dict]]:
         """The rows the cache holds for ``units``.

@@ -146,9 +146,13 @@ class Cache:
             found = self.load(key)  # built by the process this one waited for
             return found if found is not None else self._build(path, shape, dtype, build)
 
+    def record_path(self, parts: dict[str, Any]) -> Path:
+        """Where ``store_record`` keeps the JSON value for ``parts`` (whatever its length)."""
+        return self.path(self.key({**parts, "record": True}))
+
     def load_record(self, parts: dict[str, Any]) -> Any:
         """The JSON value kept for ``parts`` by ``store_record``, if present and intact, else None."""
-        found = self.load(self.key({**parts, "record": True}))
+        found = self.load(self.record_path(parts).stem)
         return None if found is None else json.loads(found.tobytes())
 
     def store_record(self, parts: dict[str, Any], value: Any) -> None:
@@ -156,7 +160,7 @@ class Cache:
         written to a temporary name, checksummed, renamed into place.
         """
         data = np.frombuffer(json.dumps(value, allow_nan=False).encode(), np.uint8)
-        path = self.path(self.key({**parts, "record": True}))
+        path = self.record_path(parts)
         self.prepare()
         if file_kind(path) is None:
             with exclusive_lock(path.with_name(f".{path.stem}.lock"), quiet=True):
