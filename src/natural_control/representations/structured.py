@@ -182,16 +182,29 @@ class StructuredDesign(LinearOperator):
         self.workers = blas_threads_now()
         self.side = _fft_side(patch, code, shifts)
         self._at = np.ix_(shifts % self.side, shifts % self.side)
+        self._flipped = np.ix_(-shifts % self.side, -shifts % self.side)
         self.codes = [
-            (self._spectrum(matrix), inputs, _transposed_stack(inputs), states, self._collect(combos))
+            (self._spectrum(matrix), inputs, _transposed_stack(inputs), *self._slots(states, combos))
             for matrix, inputs, states, combos in codes
         ]
 
-    def _collect(self, combos: np.ndarray) -> tuple[np.ndarray, sparse.csr_array]:
-        """``combos`` and the 0/1 matrix that adds the slots of each shift (no-shift last)."""
+    def _slots(
+        self, states: np.ndarray, combos: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, sparse.csr_array, list[tuple[int, int, int]]]]:
+        """The slots the products use: per run of classes with the same number of used slots
+        (``_classes`` puts them so), ``(first class, end, slots)``; the states of those slots
+        flat, ``(class, slot, tile)`` within each run; ``combos``; and the 0/1 matrix that adds
+        the used slots, in that order, of each shift (no-shift last). A class's unused slots are
+        never multiplied: at x64 more than two in five of the padded ones.
+        """
         p2 = len(self._at[0]) ** 2
-        flat = combos.ravel()
-        return combos, sparse.csr_array((np.ones(flat.size), (flat, np.arange(flat.size))), shape=(p2 + 1, flat.size))
+        used = (combos < p2).sum(axis=1)
+        cuts = [0, *(np.flatnonzero(np.diff(used)) + 1), len(used)]
+        runs = [(int(a), int(b), int(used[a])) for a, b in zip(cuts, cuts[1:])]
+        served = np.concatenate([states[a:b, :, :u].transpose(0, 2, 1).ravel() for a, b, u in runs])
+        flat = np.concatenate([combos[a:b, :u].ravel() for a, b, u in runs])
+        collect = sparse.csr_array((np.ones(flat.size), (flat, np.arange(flat.size))), shape=(p2 + 1, flat.size))
+        return served, (combos, collect, runs)
 
     def _phases(self, blocks: np.ndarray, side: int) -> np.ndarray:
         """``(..., side s, side s)`` feature blocks as ``(..., s^2, side, side)`` phase images."""
@@ -304,33 +317,58 @@ def products(operators: list[StructuredDesign], blocks: list[np.ndarray], transp
         image = np.conj(image.transpose(2, 1, 0))  # (frequencies, s^2, columns)
         outs = [np.zeros((op.shape[0], k)) for op, k in zip(operators, widths)]
         for c, spectrum in enumerate(shared):
-            # conj(M) X = conj(M conj(X)): every piece of each column through the code matrix
-            pieces = np.conj(stacked_matmul(spectrum, image, w)).transpose(2, 1, 0).reshape(-1, L, L // 2 + 1)
-            v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *first._at)].reshape(ends[-1], -1, p * p)
+            # conj(M) X = conj(M conj(X)), and the inverse transform of a conjugate is the inverse
+            # transform read at minus each shift: every piece of each column through the code matrix
+            pieces = stacked_matmul(spectrum, image, w).transpose(2, 1, 0).reshape(-1, L, L // 2 + 1)
+            v = sfft.irfft2(pieces, s=(L, L), workers=w)[(slice(None), *first._flipped)].reshape(ends[-1], -1, p * p)
             v = np.concatenate([v, np.zeros((*v.shape[:2], 1))], axis=2)  # the no-shift slot
             for op, out, lo, k in zip(operators, outs, ends, widths):
-                _, _, inputs_t, states, (combos, _) = op.codes[c]
-                classes, slots = combos.shape
-                gathered = v[lo : lo + k].transpose(0, 2, 1)[:, combos].transpose(1, 0, 2, 3)
-                served = stacked_matmul(gathered.reshape(classes, k * slots, -1), inputs_t, w)
-                served = served.reshape(classes, k, slots, -1).transpose(1, 0, 3, 2)  # (k, classes, tiles, slots)
+                _, _, inputs_t, states, (combos, _, runs) = op.codes[c]
+                gathered = v[lo : lo + k].transpose(0, 2, 1)[:, combos]  # (k, classes, slots, K)
+                served = np.concatenate(
+                    [
+                        stacked_matmul(
+                            gathered[:, start:stop, :u].transpose(1, 0, 2, 3).reshape(stop - start, k * u, -1),
+                            inputs_t[start:stop],
+                            w,
+                        )
+                        .reshape(stop - start, k, -1)
+                        .transpose(1, 0, 2)
+                        .reshape(k, -1)
+                        for start, stop, u in runs
+                    ],
+                    axis=1,
+                )  # (k, used slots x tiles), in the order of states
                 for j in range(k):
-                    out[:, j] += np.bincount(states.ravel(), served[j].ravel(), op.shape[0] + 1)[:-1]
+                    out[:, j] += np.bincount(states, served[j], op.shape[0] + 1)[:-1]
         return outs
     image = 0
     for c, spectrum in enumerate(shared):
         pieces = []
         for op, block in zip(operators, blocks):
-            _, inputs, _, states, (_, collect) = op.codes[c]
-            k, (classes, tiles, slots) = block.shape[1], states.shape
-            y = np.concatenate([block, np.zeros((1, k))])[states]  # (classes, tiles, slots, k)
-            z = stacked_matmul(y.transpose(0, 3, 2, 1).reshape(classes, k * slots, tiles), inputs, w)
-            z = collect @ z.reshape(classes, k, slots, -1).transpose(0, 2, 1, 3).reshape(classes * slots, -1)
+            _, inputs, _, states, (_, collect, runs) = op.codes[c]
+            k, tiles = block.shape[1], inputs.shape[1]
+            padded = np.ascontiguousarray(np.concatenate([block, np.zeros((1, k))]).T)
+            y = np.take(padded, states, axis=1)  # (k, used slots x tiles): a seventh of indexing's time
+            z, at = [], 0
+            for start, stop, u in runs:
+                mine = (
+                    y[:, at : at + (stop - start) * u * tiles].reshape(k, stop - start, u, tiles).transpose(1, 0, 2, 3)
+                )
+                z.append(
+                    stacked_matmul(mine.reshape(stop - start, k * u, tiles), inputs[start:stop], w)
+                    .reshape(stop - start, k, u, -1)
+                    .transpose(0, 2, 1, 3)
+                    .reshape((stop - start) * u, -1)
+                )
+                at += (stop - start) * u * tiles
+            z = collect @ np.concatenate(z)
             grid = np.zeros((k, spectrum.shape[1], L, L))
             grid[(slice(None), slice(None), *first._at)] = z[:-1].reshape(p, p, k, -1).transpose(2, 3, 0, 1)
-            pieces.append(sfft.rfft2(grid, workers=w).reshape(k, len(grid[0]), F).transpose(2, 0, 1))
-        image = image + stacked_matmul(np.concatenate(pieces, axis=1), spectrum, w)  # (frequencies, columns, s^2)
-    phases = sfft.irfft2(image.transpose(1, 2, 0).reshape(-1, L, L // 2 + 1), s=(L, L), workers=w)[:, :a, :a]
+            pieces.append(sfft.rfft2(grid, workers=w).reshape(k, len(grid[0]), F).transpose(2, 1, 0))
+        # (frequencies, s^2, columns) as M^T P^T: OpenBLAS takes half the time of P M with few columns
+        image = image + stacked_matmul(spectrum.transpose(0, 2, 1), np.concatenate(pieces, axis=2), w)
+    phases = sfft.irfft2(image.transpose(2, 1, 0).reshape(-1, L, L // 2 + 1), s=(L, L), workers=w)[:, :a, :a]
     phases = phases.reshape(ends[-1], s, s, a, a).transpose(0, 3, 1, 4, 2).reshape(ends[-1], -1)
     return [np.ascontiguousarray(phases[lo : lo + k].T) for lo, k in zip(ends, widths)]
 
@@ -379,7 +417,10 @@ def _classes(
         tiles.append(inputs[mine])
         states.append(served)
         combos.append(slots)
-    return _pad(tiles, 0.0), _pad(states, n_states), _pad(combos, no_shift)
+    order = np.argsort([len(slots) for slots in combos], kind="stable")  # classes with as many slots together
+    return tuple(
+        _pad([parts[i] for i in order], fill) for parts, fill in ((tiles, 0.0), (states, n_states), (combos, no_shift))
+    )
 
 
 def _check_supported(representation: Any, extraction: str) -> None:
@@ -450,8 +491,8 @@ class StructuredShape:
     n_states, features : int
         The design matrix's shape.
     input_bytes, state_bytes, spectrum_bytes : int
-        The padded tile inputs (float64), the states each tile serves (int64) and the code
-        matrices' spectra (complex128), over the code matrices.
+        The padded tile inputs (float64), the states each tile serves through its class's used
+        slots (int64) and the code matrices' spectra (complex128), over the code matrices.
     matrix_bytes : int
         The code matrices, twice (a code keeps the dictionary it inverts beside them).
     tile_bytes : int
@@ -520,9 +561,9 @@ def structured_shape(
     inputs = states = 0
     for uses in per_matrix:
         classes = len(np.unique(uses[:, 3]))
-        tiles, slots = (_most_per_class(uses[:, 3], uses[:, k]) for k in (1, 2))
+        tiles = _most_per_class(uses[:, 3], uses[:, 1])
         inputs += 8 * classes * tiles * width
-        states += 8 * classes * tiles * slots
+        states += 8 * tiles * len(np.unique(uses[:, 3] * (int(uses[:, 2].max()) + 1) + uses[:, 2]))  # used slots
     spectrum = 16 * frequencies * width * s * s * len(per_matrix)
     matrices = 2 * 8 * width * (s * code) ** 2 * len(per_matrix)
     fit = 0 if shared else 2 * 8 * max(image.usable_side**2 for image in source.images)
