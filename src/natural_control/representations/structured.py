@@ -532,10 +532,10 @@ class StructuredShape:
         return held + max(build, self.product_bytes)
 
 
-def _most_per_class(classes: np.ndarray, values: np.ndarray) -> int:
-    """The most distinct ``values`` any class has."""
+def _distinct_per_class(classes: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """How many distinct ``values`` each class has (by class number)."""
     span = int(values.max()) + 1
-    return int(np.bincount(np.unique(classes * span + values) // span).max())
+    return np.bincount(np.unique(classes * span + values) // span)
 
 
 def structured_shape(
@@ -561,9 +561,9 @@ def structured_shape(
     inputs = states = 0
     for uses in per_matrix:
         classes = len(np.unique(uses[:, 3]))
-        tiles = _most_per_class(uses[:, 3], uses[:, 1])
+        tiles = int(_distinct_per_class(uses[:, 3], uses[:, 1]).max())
         inputs += 8 * classes * tiles * width
-        states += 8 * tiles * len(np.unique(uses[:, 3] * (int(uses[:, 2].max()) + 1) + uses[:, 2]))  # used slots
+        states += 8 * tiles * int(_distinct_per_class(uses[:, 3], uses[:, 2]).sum())  # the used slots
     spectrum = 16 * frequencies * width * s * s * len(per_matrix)
     matrices = 2 * 8 * width * (s * code) ** 2 * len(per_matrix)
     fit = 0 if shared else 2 * 8 * max(image.usable_side**2 for image in source.images)
