@@ -125,12 +125,21 @@ unit touches that is not its data (modules it imports first, the allocator's are
 
 
 @pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="needs Linux's /proc/self/clear_refs")
-def test_a_units_needs_bound_what_it_uses(tmp_path):
-    """tracking-cost's unit of sparse-x64 on 675 states (about 320 MB at its peak, 78% of its
-    estimate: a design matrix of 23104 features, the direct solver's factor), run alone in a fresh
-    process with one BLAS thread: its peak resident set above what the process held before it is
-    within ``TOLERANCE`` of its ``needs``. An experiment whose ``needs`` gives too little fails here."""
-    overrides = {"representations": ["sparse-x64"], "states": [[675]]}
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"representations": ["sparse-x64"], "states": [[675]]},
+        {"representations": ["sparse-x64"], "states": [[1587]], "images": "dead-leaves:800:1", "dtype": "float32"},
+    ],
+    ids=["675-float64", "1587-float32"],
+)
+def test_a_units_needs_bound_what_it_uses(tmp_path, overrides):
+    """tracking-cost's unit of sparse-x64, run alone in a fresh process with one BLAS thread: its
+    peak resident set above what the process held before it is within ``TOLERANCE`` of its
+    ``needs``. On 675 states the design matrix of 23104 features is read whole; on 1587 float32
+    ones the Gram product reads it in two blocks, each converted to float64 (about 500 MB at the
+    peak, which an estimate of the Gram matrix and its factor alone put at 340 MB). An experiment
+    whose ``needs`` gives too little fails here."""
     env = {**os.environ, "NATURAL_CONTROL_CACHE": str(tmp_path), **dict.fromkeys(BLAS_VARIABLES, "1")}
     done = subprocess.run(
         [sys.executable, "-c", MEASURE, "tracking-cost", json.dumps(overrides)],

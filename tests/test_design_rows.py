@@ -9,6 +9,7 @@ import pytest
 
 from natural_control.experiments.shared import fitted
 from natural_control.infra.files import give_back_pages
+from natural_control.learning import tiled
 from natural_control.learning.fvi import fitted_value_iteration
 from natural_control.learning.least_squares import DirectSolver
 from natural_control.model.task import TrackingTask
@@ -64,6 +65,9 @@ def test_a_fit_reads_rows_exactly_where_the_direct_solver_fits_every_state(monke
 
 
 def test_a_fit_that_reads_rows_is_not_charged_the_matrixs_memory(monkeypatch):
+    """With Gram products over blocks of 100 of the 1444 columns, the block a fit reads is smaller than
+    the factorisation's working arrays, so only the matrix held sets the two fits apart."""
+    monkeypatch.setattr(tiled, "GRAM_BLOCK_BYTES", 8 * 243 * 100)
     settings = {**SETTINGS, "dtype": "float32"}
     read = fitted.unit_needs(settings, "builtin", "sparse-x4", 243).memory
     monkeypatch.setattr(fitted, "reads_rows", lambda *args: False)

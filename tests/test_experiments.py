@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import warnings
 from dataclasses import replace
 
@@ -380,14 +381,20 @@ def test_command_line_values_take_the_shape_of_each_setting():
         resolve_settings(horizon.EXPERIMENT, "quick", {"optimal_start": "1,2"})
 
 
-def test_paper_all_initial_states_fits_a_24_gb_machine_but_not_an_8_gb_one(monkeypatch, paper_image):
-    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(22 * 10**9, "free"))
-    resolve_settings(
-        all_initial_states.EXPERIMENT, "paper"
-    )  # about 8.3 GB: the Gram matrix of 21675 states and its factor, 3.8 GB each
+TRIANGLES_GB = 2 * 8 * 21675**2 / 2 / 1e9
+"""The upper triangles of the Gram matrix of 21675 states and of its factor, which the direct solver
+holds: a floor under any honest estimate of paper-scale all-initial-states (3.8 GB)."""
+
+
+def test_paper_all_initial_states_fits_an_8_gb_machine_but_not_a_4_gb_one(monkeypatch, paper_image):
+    """The direct solver's Gram matrix and factor count only the pages they touch, half of each, so
+    the paper's largest fit runs on a laptop's 8 GB (it was refused there at 8.3 GB)."""
     monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(8 * 10**9, "free"))
-    with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about 8.3 GB of memory"):
+    resolve_settings(all_initial_states.EXPERIMENT, "paper")
+    monkeypatch.setattr("natural_control.infra.limits.host_memory", lambda root=None: Limit(4 * 10**9, "free"))
+    with pytest.raises(InputError, match=r"21675 states \(sparse-x64, dead-leaves:2844\) needs about") as error:
         resolve_settings(all_initial_states.EXPERIMENT, "paper")
+    assert TRIANGLES_GB < float(re.search(r"needs about ([\d.]+) GB", str(error.value)).group(1)) < 8
 
 
 def test_api_overrides_of_the_wrong_type_are_refused():

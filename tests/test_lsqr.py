@@ -3,6 +3,8 @@ direct solver against numpy's pseudo-inverse."""
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -490,6 +492,63 @@ def test_acond_is_scipys_running_condition_estimate(steps):
     assert ours.acond <= np.linalg.norm(A) * np.linalg.norm(np.linalg.pinv(A))
     with_rows = lsqr(A, b, tol=0, maxit=steps, rows=np.arange(10))
     assert with_rows.acond == ours.acond and with_rows.restricted.acond == ours.acond
+
+
+def _resident(path: Path) -> int:
+    """Bytes of the file ``path`` resident in this process's mappings of it (``/proc/self/smaps``)."""
+    total, mine = 0, False
+    for line in Path("/proc/self/smaps").read_text().splitlines():
+        fields = line.split()
+        if not fields[0].endswith(":"):  # a mapping's first line: address range, ..., path
+            mine = fields[-1] == str(path)
+        elif mine and fields[0] == "Rss:":
+            total += int(fields[1]) * 1024
+    return total
+
+
+def test_the_direct_solvers_estimate_counts_the_copies_of_a_block_it_reads():
+    """At 243 x 1444 the Gram product reads all columns as one block: a float32 matrix converts it to
+    float64 (8 bytes an entry) and one read by rows also makes it in float32 first (4 more); with
+    those copies the Gram phase is the peak, above the factorisation's, so the two estimates differ
+    by exactly the float32 block, and both exceed a float64 matrix read in place."""
+    p, q = 243, 1444
+    in_place, converted, read = (
+        least_squares.solver_bytes(p, q, "direct", itemsize, by_rows)
+        for itemsize, by_rows in ((8, False), (4, False), (4, True))
+    )
+    assert read - converted == 4 * p * q and converted > in_place
+    assert least_squares.solver_bytes(q, p, "direct", 4, True) == read  # the Gram matrix of the smaller side
+
+
+SHM = Path("/dev/shm")
+"""A tmpfs: its files' pages are mapped one at a time (a disk file system may map a large folio's together)."""
+
+
+@pytest.mark.skipif(not (Path("/proc/self/smaps").exists() and SHM.is_dir()), reason="needs Linux's smaps and /dev/shm")
+def test_a_gram_matrix_and_its_factor_in_fresh_files_are_resident_only_where_triangle_bytes_counts(monkeypatch):
+    """A Gram matrix and its factor written into fresh file mappings, as the cache's entries are, are
+    resident in at most ``triangle_bytes`` each, about half the matrix, and the 1-norm that the
+    condition estimate takes reads no other page: read by bands of rows, it made the whole Gram
+    matrix resident. Tiles of order 256 on order 4096, so that a column spans 8 pages."""
+    monkeypatch.setattr(tiled, "TILE", 256)
+    p = 4096
+    A = np.random.default_rng(16).standard_normal((p, 300))
+    with tempfile.TemporaryDirectory(dir=SHM) as folder:
+        paths = [Path(folder) / name for name in ("S.npy", "U.npy")]
+        S, U = (
+            np.lib.format.open_memmap(path, mode="w+", dtype=np.float64, shape=(p, p), fortran_order=True)
+            for path in paths
+        )
+        tiled.gram(A, out=S)
+        S[np.diag_indices(p)] += 300.0  # positive definite
+        written = _resident(paths[0])
+        assert tiled.cholesky(S, out=U)[1] == 0
+        norm = tiled.symmetric_norm1(S)
+        assert _resident(paths[0]) == written
+        assert 4 * p * p < written <= tiled.triangle_bytes(p) < 0.8 * 8 * p * p
+        assert _resident(paths[1]) <= tiled.triangle_bytes(p)
+    whole = np.triu(S) + np.triu(S, 1).T  # reads every page
+    assert norm == pytest.approx(np.abs(whole).sum(axis=0).max(), rel=1e-12)
 
 
 @pytest.mark.parametrize("shape,dtype", [((30, 80), np.float32), ((80, 30), np.float64), ((30, 80), np.float64)])

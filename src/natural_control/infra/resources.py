@@ -73,31 +73,6 @@ def value_tables(n_states: int, horizon: int, tables: int = 1) -> int:
     return n_states * (STATE_BYTES + 8 * (horizon + 1) * tables)
 
 
-def gram_bytes(rows: int, features: int, solver: str) -> int:
-    """Extra bytes of a least-squares solver on a ``rows x features`` design matrix.
-
-    The direct solver holds the float64 Gram matrix of the smaller side and its factor; LSQR a
-    few vectors. Both add fixed working buffers.
-
-    Parameters
-    ----------
-    rows : int
-        Rows of the design matrix (training states).
-    features : int
-        Columns of the design matrix.
-    solver : str
-        ``"direct"``; any other name is costed as LSQR.
-
-    Returns
-    -------
-    int
-        Estimated bytes beyond the design matrix.
-    """
-    if solver == "direct":
-        return 16 * min(rows, features) ** 2 + WORK_BYTES
-    return 8 * 4 * (rows + features) + WORK_BYTES
-
-
 @dataclass
 class Needs:
     """Bytes of memory, and of disk per folder or per file to be written, that a request needs.

@@ -29,9 +29,10 @@ from scipy.sparse.linalg import LinearOperator
 
 from ..infra.cache import Cache
 from ..infra.errors import InputError
+from ..infra.resources import WORK_BYTES
 from .fit import Fit, LeastSquaresSolver, check_rows, float_matrix, relres, rows_relres
 from .lsqr import lsqr
-from .tiled import BLOCK_BYTES, cholesky, gram, matvec, transposed_matvec
+from .tiled import BLOCK_BYTES, cholesky, gram, gram_and_cholesky_bytes, matvec, symmetric_norm1, transposed_matvec
 
 CACHED_GRAM_MACS = 1e12
 """A Gram product of at least this many multiply-adds (half a minute or more on two cores) is
@@ -57,8 +58,8 @@ class DirectSolver:
     ``Phi`` is kept by reference, not copied; products with it are accumulated in float64
     (a band of rows at a time), since float32 accumulation loses the accuracy the fit needs.
     Memory beyond ``Phi`` is two float64 matrices of the smaller side's size: ``S`` and its
-    Cholesky factor, or ``S`` and its eigenvectors during factorisation and then the
-    ``rank`` kept eigenvectors.
+    Cholesky factor, of which the pages of about half each are ever touched (``solver_bytes``), or
+    ``S`` and its eigenvectors during factorisation and then the ``rank`` kept eigenvectors.
 
     Parameters
     ----------
@@ -247,6 +248,39 @@ class _NotKept(Exception):
     """A Cholesky factor refused for its condition: its cache entry is not written."""
 
 
+def solver_bytes(rows: int, features: int, solver: str, itemsize: int = 8, read: bool = False) -> int:
+    """Peak bytes of a least-squares solver beyond its ``rows x features`` design matrix.
+
+    The direct solver forms the float64 Gram matrix of the smaller side and its Cholesky factor
+    (``tiled.gram_and_cholesky_bytes``: the pages they touch, half of each, and their working
+    arrays; the eigendecomposition taken instead for an ill-conditioned Gram matrix is not
+    counted); LSQR holds a few vectors. Both add fixed working buffers.
+
+    Parameters
+    ----------
+    rows : int
+        Rows of the design matrix (training states).
+    features : int
+        Columns of the design matrix.
+    solver : str
+        ``"direct"``; any other name is costed as LSQR.
+    itemsize : int, default 8
+        Bytes of an entry of the design matrix (4 for float32, whose blocks are converted).
+    read : bool, default False
+        Whether the design matrix is read into new arrays a block at a time
+        (``representations.DesignRows``) rather than held.
+
+    Returns
+    -------
+    int
+        Estimated bytes beyond the design matrix.
+    """
+    if solver != "direct":
+        return 8 * 4 * (rows + features) + WORK_BYTES
+    copied = (itemsize if read else 0) + (8 if itemsize != 8 else 0)
+    return gram_and_cholesky_bytes(min(rows, features), max(rows, features), copied) + WORK_BYTES
+
+
 def cached_gram_bytes(rows: int, features: int) -> int:
     """Disk the direct solver's cache entries for a design matrix take (``gram_and_factor``).
 
@@ -283,20 +317,8 @@ def _well_conditioned_cholesky(S: np.ndarray, min_rcond: float, out: np.ndarray)
     factor, info = cholesky(S, out=out)
     if info != 0:
         return None
-    rcond, info = scipy.linalg.lapack.dpocon(factor, _symmetric_norm1(S), uplo="U")
+    rcond, info = scipy.linalg.lapack.dpocon(factor, symmetric_norm1(S), uplo="U")
     return factor if info == 0 and rcond > min_rcond else None
-
-
-def _symmetric_norm1(S: np.ndarray) -> float:
-    """1-norm of the symmetric matrix whose upper triangle is ``S``, a band of rows at a time."""
-    n = S.shape[0]
-    columns, rows = np.zeros(n), np.zeros(n)
-    band = max(1, BLOCK_BYTES // (8 * n))
-    for i in range(0, n, band):
-        block = np.abs(np.triu(S[i : i + band], k=i))
-        columns += block.sum(axis=0)  # entries above the diagonal of each column
-        rows[i : i + band] = block.sum(axis=1)  # the same entries, as the column's lower part
-    return float((columns + rows - np.abs(np.diag(S))).max())
 
 
 class LsqrSolver:

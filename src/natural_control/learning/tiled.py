@@ -24,6 +24,9 @@ TILE = 2048
 """Order of the diagonal tiles of the Gram product and of the blocked Cholesky
 factorisation, well below the orders where threaded OpenBLAS ``syrk`` crashes."""
 
+PAGE_BYTES = 4096
+"""A memory page: the unit in which the untouched part of a fresh array stays unresident."""
+
 
 def matvec(M: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``M @ w`` in float64 for a float32 or float64 matrix (a transposed view too), a band of
@@ -77,7 +80,65 @@ def gram(A: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
                 panel += product
             else:
                 panel[...] = product
+        del block  # before the next block is read: one block held at a time
     return G
+
+
+def triangle_bytes(p: int) -> int:
+    """Resident bytes of a fresh ``p x p`` float64 array that ``gram`` or ``cholesky`` fills: in
+    Fortran order they touch each column down to the end of its diagonal tile only (the upper
+    triangle and the diagonal tiles), and the pages those parts begin and end in, whole.
+    """
+    touched = 8 * int(np.minimum(p, (np.arange(p) // TILE + 1) * TILE).sum())
+    return min(8 * p * p, touched + 2 * PAGE_BYTES * p)
+
+
+def gram_and_cholesky_bytes(p: int, q: int, copied: int) -> int:
+    """Peak bytes of ``gram`` of a ``p x q`` matrix into a fresh array and then ``cholesky`` of it
+    into another (as ``least_squares.gram_and_factor`` does).
+
+    The Gram phase holds the Gram matrix's touched pages (``triangle_bytes``), one column block of
+    ``copied`` bytes per entry (the reads and the float64 conversion of a block that is not a view,
+    which exist together while the block is converted) and a panel product, with the next one made
+    before the last is released; the factor phase both matrices' touched pages, two row panels (the
+    last one and the next, or one and a trailing product) and three diagonal tiles (the last one,
+    LAPACK's copy and its result).
+
+    Parameters
+    ----------
+    p, q : int
+        The matrix's rows (the Gram matrix's order) and columns.
+    copied : int
+        Bytes per entry of the column block that are copies: 0 for a float64 array read in place,
+        8 for a float32 one, plus the entry size of a matrix read into new arrays.
+
+    Returns
+    -------
+    int
+        Bytes at the larger of the two phases' peaks.
+    """
+    cols, tile = min(q, max(1, GRAM_BLOCK_BYTES // (8 * p))), min(p, TILE)
+    gram_phase = triangle_bytes(p) + copied * p * cols + 16 * p * tile
+    factor_phase = 2 * triangle_bytes(p) + 16 * p * tile + 24 * tile * tile
+    return max(gram_phase, factor_phase)
+
+
+def symmetric_norm1(S: np.ndarray) -> float:
+    """1-norm of the symmetric matrix whose upper triangle is the Fortran-order ``S``, read by bands
+    of columns inside a diagonal tile's: only the pages ``gram`` writes are read (a band of rows
+    read the whole lower triangle too, 1.9 GB of a cached Gram matrix's file at paper scale).
+    """
+    n = S.shape[0]
+    columns, rows = np.zeros(n), np.zeros(n)
+    band = min(
+        TILE, 1 << max(0, (BLOCK_BYTES // (8 * n)).bit_length() - 1)
+    )  # a power of two: none crosses a tile of 2048
+    for j in range(0, n, band):
+        e = min(j + band, n)
+        block = np.abs(np.triu(S[:e, j:e], k=-j))
+        columns[j:e] = block.sum(axis=0)  # each column's entries on and above the diagonal
+        rows[:e] += block.sum(axis=1)  # the same entries, as the lower part of the column of their row
+    return float((columns + rows - np.abs(np.diag(S))).max())
 
 
 def cholesky(S: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, int]:

@@ -13,9 +13,9 @@ from ...images import check_source, load_source
 from ...infra.cache import Cache
 from ...infra.errors import InputError
 from ...infra.progress import bar
-from ...infra.resources import ROW_BYTES, Needs, gram_bytes, value_tables
+from ...infra.resources import ROW_BYTES, Needs, value_tables
 from ...learning.fvi import check_fit_options, check_fraction, fitted_value_iteration
-from ...learning.least_squares import cached_gram_bytes
+from ...learning.least_squares import cached_gram_bytes, solver_bytes
 from ...model.solvers import DynamicProgram, dynamic_programming, evaluate_policy, greedy_controls, validate_horizon
 from ...model.task import OUTSIDE_PENALTY, TrackingTask, n_states_for_radius, radius_for_states, validate_parameters
 from ...reporting.claims import state_label
@@ -58,6 +58,7 @@ def unit_needs(
     source, dtype, cache = sources[image], check_dtype(settings.get("dtype", "float64")), Cache()
     rep = get_representation(name, random_state=settings["seed"])
     features, trained = (rep.scale * settings["patch"]) ** 2, int(fraction * n)
+    read = operator == "dense" and reads_rows(settings, trained == n, n, features)
     if operator == "dense":
         design = design_needs(
             source,
@@ -67,14 +68,14 @@ def unit_needs(
             extraction=settings["extraction"],
             dtype=dtype,
             cache=cache,
-            allocate=not reads_rows(settings, trained == n, n, features),
+            allocate=not read,
         )
     else:  # LSQR's float64 operator
         design = operator_needs(
             source, rep, n, patch=settings["patch"], extraction=settings["extraction"], operator=operator, cache=cache
         )
     fit = Needs(
-        gram_bytes(trained, features, settings["solver"])
+        solver_bytes(trained, features, settings["solver"], dtype.itemsize, read)
         + value_tables(n, settings["horizon"], 4)
         + n * ROW_BYTES
         + (trained * features * dtype.itemsize if trained < n else 0)
