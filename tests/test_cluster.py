@@ -456,7 +456,7 @@ def test_a_unit_over_the_memory_it_may_use_is_refused_before_it_starts_unless_fo
 
 def test_a_worker_refuses_a_unit_over_its_memory_limit_in_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(cluster_module, "memory_budget", lambda: Limit(8 * 10**8, "this machine's free memory"))
-    big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # its Gram matrix and factor: 0.4 GB
+    big = {"representations": "sparse-x64", "radius": "20", "solver": "direct"}  # its Gram product and factor: 1.2 GB
     started = time.monotonic()
     assert main(["run", "capacity", "--out", str(tmp_path), "--workers", "1", "--no-progress", *options(big)]) == 2
     err = capsys.readouterr().err
@@ -464,10 +464,11 @@ def test_a_worker_refuses_a_unit_over_its_memory_limit_in_one_line(tmp_path, cap
     assert "natural-control: error: worker tcp://127.0.0.1:" in err
     assert "may use " in err and "(its --memory-limit of 800 MB, less the " in err
     needs = re.search(
-        r"but unit representation=sparse-x64, image=builtin, states=5043 of capacity needs about (\d+) MB", err
+        r"but unit representation=sparse-x64, image=builtin, states=5043 of capacity needs about ([\d.]+ [MG]B)", err
     )
-    may = re.search(r"may use (\d+) MB", err)
-    assert needs and may and int(needs[1]) > int(may[1]), err
+    may = re.search(r"may use ([\d.]+ [MG]B)", err)
+    size = lambda text: float(text.split()[0]) * (1e9 if text.endswith("GB") else 1e6)  # noqa: E731
+    assert needs and may and size(needs[1]) > size(may[1]), err
     assert time.monotonic() - started < 120  # refused, not rerun
 
 
