@@ -21,6 +21,7 @@ nav:
       - Gymnasium: guide/gymnasium.md
   - Running at paper scale and on a cluster: paper-scale.md
   - Results: results.md
+  - Results at paper scale: results-paper.md
   - Benchmarks: benchmarks.md
   - Reference:
       - Command line: reference/cli.md

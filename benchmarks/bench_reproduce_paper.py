@@ -4,10 +4,11 @@ Targets on the 2-core machine (issue 36): exit 0, every experiment written, ``cl
 ``index.html`` present, the whole command (every experiment, ``table1-images`` included, and the
 final ``reproduce``) within 60 minutes, aiming at 45, peak memory <= 8 GB, and each experiment's
 time within 25% of the catalog's paper-scale figure (``measured.json`` as it was before the run).
-``--verdicts CSV`` compares the run's claim verdicts with an earlier ``claims.csv``: every claim
-both hold must have the same verdict.
+``--verdicts CSV`` compares the run's claim verdicts with an earlier ``claims.csv`` (by default the
+paper-scale run the documentation shows, ``docs/results/paper/claims.csv``): every claim both hold
+must have the same verdict.
 
-    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--verdicts CSV] [--write-measured]
+    python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--verdicts CSV] [--write-measured] [--write-results]
 
 A fresh venv is made in a temporary folder and the checkout installed into it with pip (unless
 ``--python`` names an interpreter that has natural-control installed). Each experiment then runs
@@ -19,7 +20,8 @@ time and peak resident set come from GNU time, so every experiment gets its own 
 prints them, the totals and the mean number of busy cores (CPU time over wall time), each
 against its target, with each experiment's three slowest units (its manifest's
 ``unit_seconds``); ``--write-measured`` stores the per-experiment figures as the paper-scale
-measurements of ``natural-control experiments`` (``measured.json``). ``--only`` runs the experiments
+measurements of ``natural-control experiments`` (``measured.json``), and ``--write-results`` a whole
+run's files that the documentation's paper-scale page shows (``docs/results/paper/``). ``--only`` runs the experiments
 named, in the paper's order, and leaves out the final ``reproduce`` unless every experiment is named;
 its targets are then not judged. An experiment already finished in ``--out`` (same settings and
 version: ``run`` finds it up to date) is not timed again: the totals take the wall time its
@@ -51,6 +53,21 @@ AIM_SECONDS = 45 * 60
 TARGET_PEAK = 8e9
 CATALOG_BAND = 0.25
 """How far an experiment's time may be from the catalog's paper-scale figure."""
+RESULTS = REPO / "docs" / "results" / "paper"
+"""The paper-scale run the documentation shows, and whose verdicts a run is compared with by default."""
+SHOWN = [
+    f"{stem}.{suffix}"
+    for stem, suffixes in {
+        "claims": ["csv", "json"],
+        "unchecked": ["csv"],
+        "table1": ["csv", "json"],
+        "table1-images-summary": ["csv", "json"],
+        "capacity": ["png", "json"],
+        "table1-images": ["png", "json"],
+    }.items()
+    for suffix in suffixes
+]
+"""The files of a run that ``docs/results-paper.md`` shows, each with its manifest."""
 TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]
 """GNU time: the child's peak RSS in KB and its user and system CPU seconds."""
 
@@ -100,11 +117,20 @@ def main() -> None:
     parser.add_argument("--python", help="an interpreter with natural-control installed (default: a fresh venv)")
     parser.add_argument("--out", type=Path, help="keep the results here (default: a temporary folder)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run these experiments alone (default every one)")
-    parser.add_argument("--verdicts", type=Path, help="an earlier claims.csv whose verdicts the run must repeat")
+    parser.add_argument(
+        "--verdicts",
+        type=Path,
+        help=f"an earlier claims.csv whose verdicts the run must repeat (default: {RESULTS / 'claims.csv'}, if there)",
+    )
     parser.add_argument("--write-measured", action="store_true", help=f"store the paper-scale figures in {MEASURED}")
+    parser.add_argument("--write-results", action="store_true", help=f"store the files the docs show in {RESULTS}")
     args = parser.parse_args()
     if set(args.only or []) - set(EXPERIMENTS):  # before the venv is made
         parser.error(f"--only: choose from {', '.join(EXPERIMENTS)}")
+    if args.verdicts and not args.verdicts.is_file():
+        parser.error(f"--verdicts: {args.verdicts} is not a file; name an earlier run's claims.csv")
+    if args.verdicts is None and (RESULTS / "claims.csv").is_file():
+        args.verdicts = RESULTS / "claims.csv"
     stop_on_sigterm()
     try:
         bench(parser, args)
@@ -185,6 +211,11 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             and (out / "claims.csv").exists()
             and (out / "index.html").exists()
         )
+        if args.write_results and ok:
+            RESULTS.mkdir(parents=True, exist_ok=True)
+            for name in SHOWN:
+                (RESULTS / name).write_bytes((out / name).read_bytes())
+            print(f"wrote {', '.join(SHOWN)} to {RESULTS}")
         sys.exit(0 if ok and peak <= TARGET_PEAK and wall <= TARGET_SECONDS and in_band and same else 1)
 
 
@@ -215,7 +246,7 @@ def verdicts_agree(before: Path, after: Path) -> bool:
     for (experiment, claim), (was, now) in sorted(changed.items()):
         print(f"verdict changed: {experiment}: {claim}: {was} -> {now}")
     print(
-        f"verdicts: {len(old.keys() & new.keys())} claims in both, {len(changed)} changed; only before "
+        f"verdicts against {before}: {len(old.keys() & new.keys())} claims in both, {len(changed)} changed; only before "
         f"{len(old.keys() - new.keys())}, only now {len(new.keys() - old.keys())}"
     )
     return not changed

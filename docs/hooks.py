@@ -68,35 +68,36 @@ def catalog() -> str:
     return summary(markdown=True)
 
 
-def _csv(name: str) -> tuple[list[str], list[list[str]]]:
-    with open(RESULTS / name, newline="") as file:
+def _csv(name: str, folder: str = "") -> tuple[list[str], list[list[str]]]:
+    with open(RESULTS / folder / name, newline="") as file:
         rows = list(csv.reader(file))
     return rows[0], rows[1:]
 
 
-def run_note() -> str:
-    """Where the files of the results page come from (their manifest)."""
-    manifest = json.loads((RESULTS / "claims.json").read_text())
-    return f"`natural-control reproduce --scale {manifest.get('scale', '?')}`, files in `docs/results/`."
+def run_note(folder: str = "") -> str:
+    """Where the files of a results page come from (their manifest)."""
+    manifest = json.loads((RESULTS / folder / "claims.json").read_text())
+    where = "/".join(part for part in ("docs/results", folder) if part)
+    return f"`natural-control reproduce --scale {manifest.get('scale', '?')}`, files in `{where}/`."
 
 
-def table1() -> str:
-    header, rows = _csv("table1.csv")
+def table1(folder: str = "") -> str:
+    header, rows = _csv("table1.csv", folder)
     return _table(header, rows)
 
 
-def table1_images() -> str:
-    header, rows = _csv("table1-images-summary.csv")
+def table1_images(folder: str = "") -> str:
+    header, rows = _csv("table1-images-summary.csv", folder)
     return _table(header, [[_number(cell) for cell in row] for row in rows])
 
 
-def claims() -> str:
-    header, rows = _csv("claims.csv")
+def claims(folder: str = "") -> str:
+    header, rows = _csv("claims.csv", folder)
     return _table(header, rows)
 
 
-def unchecked() -> str:
-    header, rows = _csv("unchecked.csv")
+def unchecked(folder: str = "") -> str:
+    header, rows = _csv("unchecked.csv", folder)
     return _table(header, rows)
 
 
@@ -175,6 +176,10 @@ MAKERS = {
     "table1-images": table1_images,
     "claims": claims,
     "unchecked": unchecked,
+    "paper-run-note": lambda: run_note("paper"),
+    "paper-table1": lambda: table1("paper"),
+    "paper-table1-images": lambda: table1_images("paper"),
+    "paper-claims": lambda: claims("paper"),
 }
 
 
