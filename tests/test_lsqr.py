@@ -551,6 +551,39 @@ def test_a_gram_matrix_and_its_factor_in_fresh_files_are_resident_only_where_tri
     assert norm == pytest.approx(np.abs(whole).sum(axis=0).max(), rel=1e-12)
 
 
+def test_the_cached_gram_matrix_and_factor_are_resident_only_where_triangle_bytes_counts_on_disk_too(
+    tmp_path, monkeypatch
+):
+    """The direct solver's cache entries, in files in the test's folder (on a disk file system
+    here, not tmpfs), are resident in at most ``triangle_bytes`` each while they are built and
+    after a solve has read them. Without ``pages_where_touched`` the kernel's read-ahead and larger
+    page-cache folios made most of the other triangle resident too. Order 4096, tiles of 256, so
+    that a column spans 8 pages."""
+    monkeypatch.setattr(tiled, "TILE", 256)
+    monkeypatch.setattr(least_squares, "CACHED_GRAM_MACS", 1.0)
+    p = 4096
+    rng = np.random.default_rng(16)
+    Phi = rng.standard_normal((p, p + 64))  # a well-conditioned Gram matrix: its factor is kept
+    resident = {}
+
+    def recorded(name, original):
+        def wrapped(*args, out, **kwargs):
+            result = original(*args, out=out, **kwargs)
+            resident[name] = _resident(Path(out.filename))
+            return result
+
+        return wrapped
+
+    monkeypatch.setattr(least_squares, "gram", recorded("gram", tiled.gram))
+    monkeypatch.setattr(least_squares, "cholesky", recorded("cholesky", tiled.cholesky))
+    solver = DirectSolver(Phi, cache=Cache(tmp_path))
+    solver.solve(rng.standard_normal(p))
+    entries = sorted(tmp_path.glob("*.npy"))
+    assert len(entries) == 2 and set(resident) == {"gram", "cholesky"}
+    resident.update({entry.name: _resident(entry) for entry in entries})
+    assert all(0 < size <= tiled.triangle_bytes(p) for size in resident.values()), resident
+
+
 @pytest.mark.parametrize("shape,dtype", [((30, 80), np.float32), ((80, 30), np.float64), ((30, 80), np.float64)])
 def test_a_large_gram_matrix_and_its_factor_are_cached_under_their_design_matrix(tmp_path, monkeypatch, shape, dtype):
     """Above CACHED_GRAM_MACS the direct solver stores its Gram matrix and Cholesky factor: a

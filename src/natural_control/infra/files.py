@@ -17,7 +17,7 @@ import secrets
 import shutil
 import stat
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -207,6 +207,33 @@ def give_back_pages(array: np.ndarray) -> None:
     mapped = getattr(array, "_mmap", None)
     if isinstance(mapped, mmap.mmap):
         mapped.madvise(mmap.MADV_DONTNEED)
+
+
+def pages_where_touched(array: np.ndarray, untouched: Iterable[tuple[int, int]] = ()) -> np.ndarray:
+    """``array``, its file's pages from now on mapped only where touched, for an array that is
+    filled or read in parts (a triangle, column by column).
+
+    On a disk file system a fault otherwise maps more than its page: read-ahead and larger
+    page-cache folios bring in the pages around it, and the kernel maps with it any page of the
+    file already cached nearby (a checksum's read caches them all). So the mapping takes no
+    read-ahead (``MADV_RANDOM``), and the cached pages inside the byte ranges ``untouched`` (from
+    the array's first byte) are dropped (``POSIX_FADV_DONTNEED``: they are clean, and read again
+    if used). An array in memory is returned as it is, and either step is left out on a system
+    without it.
+    """
+    mapped = getattr(array, "_mmap", None)
+    if not isinstance(mapped, mmap.mmap):
+        return array
+    if hasattr(mmap, "MADV_RANDOM"):
+        mapped.madvise(mmap.MADV_RANDOM)
+    if hasattr(os, "posix_fadvise"):
+        descriptor = os.open(array.filename, os.O_RDONLY)
+        try:
+            for start, end in untouched:
+                os.posix_fadvise(descriptor, array.offset + start, end - start, os.POSIX_FADV_DONTNEED)
+        finally:
+            os.close(descriptor)
+    return array
 
 
 @contextmanager

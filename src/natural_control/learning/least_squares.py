@@ -29,10 +29,20 @@ from scipy.sparse.linalg import LinearOperator
 
 from ..infra.cache import Cache
 from ..infra.errors import InputError
+from ..infra.files import pages_where_touched
 from ..infra.resources import WORK_BYTES
 from .fit import Fit, LeastSquaresSolver, check_rows, float_matrix, relres, rows_relres
 from .lsqr import lsqr
-from .tiled import BLOCK_BYTES, cholesky, gram, gram_and_cholesky_bytes, matvec, symmetric_norm1, transposed_matvec
+from .tiled import (
+    BLOCK_BYTES,
+    cholesky,
+    gram,
+    gram_and_cholesky_bytes,
+    matvec,
+    symmetric_norm1,
+    transposed_matvec,
+    untouched_ranges,
+)
 
 CACHED_GRAM_MACS = 1e12
 """A Gram product of at least this many multiply-adds (half a minute or more on two cores) is
@@ -228,7 +238,8 @@ def gram_and_factor(
             build(out)
             return out
         # stored in C order: the transpose of a Fortran-order upper triangle is that array's lower one
-        return cache.get_or_build({**parts, **key}, (p, p), np.float64, lambda out: build(out.T)).T
+        entry = cache.get_or_build({**parts, **key}, (p, p), np.float64, lambda out: build(pages_where_touched(out).T))
+        return pages_where_touched(entry, untouched_ranges(p)).T
 
     S = kept({}, lambda out: gram(A, out=out))
     if not np.isfinite(np.diag(S)).all():

@@ -10,6 +10,8 @@ threaded and safe.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import scipy.linalg
 
@@ -84,13 +86,28 @@ def gram(A: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return G
 
 
-def triangle_bytes(p: int) -> int:
-    """Resident bytes of a fresh ``p x p`` float64 array that ``gram`` or ``cholesky`` fills: in
-    Fortran order they touch each column down to the end of its diagonal tile only (the upper
-    triangle and the diagonal tiles), and the pages those parts begin and end in, whole.
+def touched_rows(p: int) -> np.ndarray:
+    """Per column of a ``p x p`` Fortran-order array that ``gram`` or ``cholesky`` fills, how many
+    of its first entries they touch: down to the end of its diagonal tile (the upper triangle
+    and the diagonal tiles).
     """
-    touched = 8 * int(np.minimum(p, (np.arange(p) // TILE + 1) * TILE).sum())
-    return min(8 * p * p, touched + 2 * PAGE_BYTES * p)
+    return np.minimum(p, (np.arange(p) // TILE + 1) * TILE)
+
+
+def untouched_ranges(p: int) -> Iterator[tuple[int, int]]:
+    """The byte ranges of a ``p x p`` Fortran-order float64 array that ``gram`` and ``cholesky``
+    never touch, the rest of each column below ``touched_rows``.
+    """
+    for j, rows in enumerate(touched_rows(p).tolist()):
+        if rows < p:
+            yield 8 * (p * j + rows), 8 * p * (j + 1)
+
+
+def triangle_bytes(p: int) -> int:
+    """Resident bytes of a fresh ``p x p`` float64 array that ``gram`` or ``cholesky`` fills: the
+    entries of ``touched_rows``, and the pages those parts begin and end in, whole.
+    """
+    return min(8 * p * p, 8 * int(touched_rows(p).sum()) + 2 * PAGE_BYTES * p)
 
 
 def gram_and_cholesky_bytes(p: int, q: int, copied: int) -> int:
