@@ -56,16 +56,17 @@ CATALOG_BAND = 0.25
 RESULTS = REPO / "docs" / "results" / "paper"
 """The paper-scale run the documentation shows, and whose verdicts a run is compared with by default."""
 SHOWN = [
-    f"{stem}.{suffix}"
-    for stem, suffixes in {
-        "claims": ["csv", "json"],
-        "unchecked": ["csv"],
-        "table1": ["csv", "json"],
-        "table1-images-summary": ["csv", "json"],
-        "capacity": ["png", "json"],
-        "table1-images": ["png", "json"],
-    }.items()
-    for suffix in suffixes
+    "claims.csv",
+    "claims.json",
+    "unchecked.csv",
+    "table1.csv",
+    "table1.json",
+    "table1-images-summary.csv",
+    "table1-images-summary.json",
+    "capacity.png",
+    "capacity.json",
+    "table1-images.png",
+    "table1-images.json",
 ]
 """The files of a run that ``docs/results-paper.md`` shows, each with its manifest."""
 TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]

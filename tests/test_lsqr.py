@@ -551,6 +551,7 @@ def test_a_gram_matrix_and_its_factor_in_fresh_files_are_resident_only_where_tri
     assert norm == pytest.approx(np.abs(whole).sum(axis=0).max(), rel=1e-12)
 
 
+@pytest.mark.skipif(not Path("/proc/self/smaps").exists(), reason="needs Linux's smaps")
 def test_the_cached_gram_matrix_and_factor_are_resident_only_where_triangle_bytes_counts_on_disk_too(
     tmp_path, monkeypatch
 ):

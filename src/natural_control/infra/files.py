@@ -204,29 +204,36 @@ def give_back_pages(array: np.ndarray) -> None:
     of one): they stop counting in this process's resident memory, and are read from the file
     again where used. An array in memory is left as it is.
     """
-    mapped = getattr(array, "_mmap", None)
-    if isinstance(mapped, mmap.mmap):
+    mapped = _mapping(array)
+    if mapped is not None:
         mapped.madvise(mmap.MADV_DONTNEED)
 
 
-def pages_where_touched(array: np.ndarray, untouched: Iterable[tuple[int, int]] = ()) -> np.ndarray:
+def _mapping(array: np.ndarray) -> mmap.mmap | None:
+    """The file mapping under a ``np.memmap`` (or a view of one); None for an array in memory."""
+    mapped = getattr(array, "_mmap", None)
+    return mapped if isinstance(mapped, mmap.mmap) else None
+
+
+def pages_where_touched(array: np.ndarray, untouched: Iterable[tuple[int, int]] | None = None) -> np.ndarray:
     """``array``, its file's pages from now on mapped only where touched, for an array that is
     filled or read in parts (a triangle, column by column).
 
     On a disk file system a fault otherwise maps more than its page: read-ahead and larger
     page-cache folios bring in the pages around it, and the kernel maps with it any page of the
     file already cached nearby (a checksum's read caches them all). So the mapping takes no
-    read-ahead (``MADV_RANDOM``), and the cached pages inside the byte ranges ``untouched`` (from
-    the array's first byte) are dropped (``POSIX_FADV_DONTNEED``: they are clean, and read again
-    if used). An array in memory is returned as it is, and either step is left out on a system
+    read-ahead (``MADV_RANDOM``), and the cached pages inside the byte ranges ``untouched`` are
+    dropped (``POSIX_FADV_DONTNEED``: they are clean, and read again if used). The ranges count
+    from the mapped array's first byte, so ``array`` is then the whole mapped array, not a view of
+    part of it. An array in memory is returned as it is, and either step is left out on a system
     without it.
     """
-    mapped = getattr(array, "_mmap", None)
-    if not isinstance(mapped, mmap.mmap):
+    mapped = _mapping(array)
+    if mapped is None:
         return array
     if hasattr(mmap, "MADV_RANDOM"):
         mapped.madvise(mmap.MADV_RANDOM)
-    if hasattr(os, "posix_fadvise"):
+    if untouched is not None and hasattr(os, "posix_fadvise"):
         descriptor = os.open(array.filename, os.O_RDONLY)
         try:
             for start, end in untouched:

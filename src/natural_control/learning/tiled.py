@@ -134,9 +134,9 @@ def gram_and_cholesky_bytes(p: int, q: int, copied: int) -> int:
     int
         Bytes at the larger of the two phases' peaks.
     """
-    cols, tile = min(q, max(1, GRAM_BLOCK_BYTES // (8 * p))), min(p, TILE)
-    gram_phase = triangle_bytes(p) + copied * p * cols + 16 * p * tile
-    factor_phase = 2 * triangle_bytes(p) + 16 * p * tile + 24 * tile * tile
+    cols, tile, triangle = min(q, max(1, GRAM_BLOCK_BYTES // (8 * p))), min(p, TILE), triangle_bytes(p)
+    gram_phase = triangle + copied * p * cols + 16 * p * tile
+    factor_phase = 2 * triangle + 16 * p * tile + 24 * tile * tile
     return max(gram_phase, factor_phase)
 
 
