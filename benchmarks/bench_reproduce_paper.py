@@ -9,6 +9,7 @@ paper-scale run the documentation shows, ``docs/results/paper/claims.csv``): eve
 must have the same verdict.
 
     python benchmarks/bench_reproduce_paper.py [--python PY] [--out DIR] [--only NAME ...] [--verdicts CSV] [--write-measured] [--write-results]
+    python benchmarks/bench_reproduce_paper.py --measured-from DIR
 
 A fresh venv is made in a temporary folder and the checkout installed into it with pip (unless
 ``--python`` names an interpreter that has natural-control installed). Each experiment then runs
@@ -26,7 +27,9 @@ named, in the paper's order, and leaves out the final ``reproduce`` unless every
 its targets are then not judged. An experiment already finished in ``--out`` (same settings and
 version: ``run`` finds it up to date) is not timed again: the totals take the wall time its
 manifest recorded, say so, and ``--write-measured`` leaves its figures as they are; so a benchmark
-split over two sittings into one ``--out`` still ends with the final ``reproduce``.
+split over two sittings into one ``--out`` still ends with the final ``reproduce``. Each experiment's
+figures, with the machine it ran on, are kept in ``--out`` (``RECORD``) as soon as it ends, so that
+``--measured-from DIR`` can store a finished run's figures in the catalog later, without a rerun.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from child import Terminated, run_child, stop_on_sigterm, wait_stopping
 
 from natural_control.engine.catalog import MEASURED, duration
 from natural_control.engine.registry import EXPERIMENTS
+from natural_control.infra.files import atomic_write
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET_SECONDS = 60 * 60
@@ -69,6 +73,8 @@ SHOWN = [
     "table1-images.json",
 ]
 """The files of a run that ``docs/results-paper.md`` shows, each with its manifest."""
+RECORD = "bench-reproduce-paper.json"
+"""In ``--out``: per experiment, the figures this benchmark measured and the machine it started on."""
 TIME = ["/usr/bin/time", "-f", "%M %U %S", "-o"]
 """GNU time: the child's peak RSS in KB and its user and system CPU seconds."""
 
@@ -125,7 +131,20 @@ def main() -> None:
     )
     parser.add_argument("--write-measured", action="store_true", help=f"store the paper-scale figures in {MEASURED}")
     parser.add_argument("--write-results", action="store_true", help=f"store the files the docs show in {RESULTS}")
+    parser.add_argument(
+        "--measured-from",
+        type=Path,
+        metavar="DIR",
+        help=f"run nothing: store in {MEASURED} the figures of the run whose --out was DIR (its {RECORD})",
+    )
     args = parser.parse_args()
+    if args.measured_from:
+        if not (args.measured_from / RECORD).is_file():
+            parser.error(f"--measured-from: {args.measured_from} holds no {RECORD}; name the --out of a finished run")
+        for name, f in json.loads((args.measured_from / RECORD).read_text()).items():
+            if f["status"] == 0:
+                write_measured(name, f, args.measured_from / f"{name}.json", f["machine"])
+        return
     if set(args.only or []) - set(EXPERIMENTS):  # before the venv is made
         parser.error(f"--only: choose from {', '.join(EXPERIMENTS)}")
     if args.verdicts and not args.verdicts.is_file():
@@ -159,6 +178,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         print(f"python: {python}; skipped for a missing extra: {', '.join(skipped) or 'none'}", flush=True)
         catalog = json.loads(MEASURED.read_text())["experiments"]  # before --write-measured changes it
         figures = {}
+        kept = json.loads((out / RECORD).read_text()) if (out / RECORD).is_file() else {}
         for name in names:
             where = machine()  # before the run: the load it started on
             figures[name] = timed(
@@ -169,6 +189,8 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
                 f["earlier"] = json.loads((out / f"{name}.json").read_text())["seconds"]
                 print(f"{name}: finished in {out} by an earlier run, which took {duration(f['earlier'])}", flush=True)
                 continue
+            kept[name] = {**f, "machine": where}
+            atomic_write(out / RECORD, lambda file: file.write(json.dumps(kept, indent=2, allow_nan=False) + "\n"))
             print(
                 f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
                 flush=True,
