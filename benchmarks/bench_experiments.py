@@ -30,6 +30,7 @@ from natural_control import __version__
 from natural_control.engine.catalog import MEASURED, estimate
 from natural_control.engine.registry import EXPERIMENTS, SCALES
 from natural_control.engine.runner import missing_requirements
+from natural_control.infra.files import atomic_write
 from natural_control.infra.limits import memory_budget
 
 TIME = ["/usr/bin/time", "-f", "%M", "-o"]
@@ -72,6 +73,12 @@ def machine() -> dict:
     }
 
 
+def write_json(path: Path, value: dict) -> None:
+    """``value`` as strict, indented JSON in ``path``, replaced whole (a killed benchmark leaves the
+    old file, never half of the new one): the catalog and the benchmarks' records."""
+    atomic_write(path, lambda file: file.write(json.dumps(value, indent=2, allow_nan=False) + "\n"))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=list(EXPERIMENTS), help="experiments to measure (default all)")
@@ -92,7 +99,7 @@ def main() -> None:
             entry["paper"] = results["experiments"][name]["paper"]
         results["experiments"][name] = entry
         print(f"{name}: {entry}", flush=True)
-        args.out.write_text(json.dumps(results, indent=2) + "\n")  # after each, so an interrupted run keeps its results
+        write_json(args.out, results)  # after each, so an interrupted run keeps its results
 
 
 if __name__ == "__main__":

@@ -44,12 +44,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_experiments import machine
+from bench_experiments import machine, write_json
 from child import Terminated, run_child, stop_on_sigterm, wait_stopping
 
 from natural_control.engine.catalog import MEASURED, duration
 from natural_control.engine.registry import EXPERIMENTS
-from natural_control.infra.files import atomic_write
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET_SECONDS = 60 * 60
@@ -190,7 +189,7 @@ def bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
                 print(f"{name}: finished in {out} by an earlier run, which took {duration(f['earlier'])}", flush=True)
                 continue
             kept[name] = {**f, "machine": where}
-            atomic_write(out / RECORD, lambda file: file.write(json.dumps(kept, indent=2, allow_nan=False) + "\n"))
+            write_json(out / RECORD, kept)
             print(
                 f"{name}: {duration(f['seconds'])}, {f['cpu_seconds'] / f['seconds']:.2f} cores busy, peak {f['peak_rss_bytes'] / 1e9:.2f} GB",
                 flush=True,
@@ -293,7 +292,7 @@ def write_measured(name: str, figures: dict, manifest: Path, where: dict) -> Non
     paper = {k: v for k, v in figures.items() if k != "status"} | {"machine": where}
     paper["unit_seconds"] = json.loads(manifest.read_text()).get("unit_seconds", [])
     measured["experiments"].setdefault(name, {})["paper"] = paper
-    MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
+    write_json(MEASURED, measured)
     print(f"wrote {name}'s paper-scale figures to {MEASURED}", flush=True)
 
 

@@ -23,7 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench_experiments import machine
+from bench_experiments import machine, write_json
 from bench_reproduce_paper import fresh_python, timed
 from child import Terminated, stop_on_sigterm
 
@@ -88,7 +88,7 @@ def bench(args: argparse.Namespace) -> None:
             del card["status"]
             cards = [c for c in measured.get("scorecards", []) if c["command"] != card["command"]]
             measured["scorecards"] = [*cards, card]
-            MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
+            write_json(MEASURED, measured)
             print(f"wrote the card's figures to {MEASURED}")
 
 
